@@ -1,0 +1,168 @@
+"""Intrinsic calibration of the camera from views of a planar pattern, with OpenCV's detectors and
+``cv2.calibrateCameraExtended``.
+
+Rows and columns count inner corners for a chessboard and circles for the grids. ``spacing`` is the
+distance between neighbouring corners or circles (metres); for the asymmetric grid it follows
+OpenCV's convention: circles in a row are 2·spacing apart and rows spacing apart, every other row
+shifted by spacing.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vservo_cli.camera import Camera
+from vservo_cli.errors import FAILED, VservoError
+
+PATTERNS = ("chessboard", "circles", "acircles")
+DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational")
+MIN_IMAGES = 3
+
+
+@dataclass(frozen=True)
+class Board:
+    """A planar calibration pattern."""
+
+    pattern: str
+    rows: int
+    cols: int
+    spacing: float
+
+    def __post_init__(self) -> None:
+        if self.pattern not in PATTERNS:
+            raise VservoError(f"unknown pattern {self.pattern!r} (use one of {', '.join(PATTERNS)})")
+        if self.rows < 2 or self.cols < 2:
+            raise VservoError(f"a {self.rows}x{self.cols} pattern is too small: rows and cols must be ≥ 2")
+        if not self.spacing > 0:
+            raise VservoError(f"--spacing must be positive, got {self.spacing}")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """OpenCV's patternSize: points per row, points per column."""
+        return (self.cols, self.rows)
+
+    def object_points(self) -> np.ndarray:
+        """(N,3) points of the pattern in its own frame, in OpenCV's detection order."""
+        i, j = np.divmod(np.arange(self.rows * self.cols), self.cols)
+        x = (2 * j + i % 2) if self.pattern == "acircles" else j
+        return np.stack([x * self.spacing, i * self.spacing, np.zeros_like(i, dtype=float)], axis=1)
+
+
+def detect(gray: np.ndarray, board: Board) -> np.ndarray | None:
+    """(N,2) sub-pixel image points of the pattern in ``gray``, or None when it is not found.
+
+    Circle grids are tried as dark on light, then as light on dark.
+    """
+    import cv2
+
+    if board.pattern == "chessboard":
+        flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+        found, corners = cv2.findChessboardCorners(gray, board.size, flags=flags)
+        if not found:
+            return None
+        corners = corners.reshape(-1, 2).astype(np.float32)
+        # A refinement window that stays inside one square, whatever the pattern's size in the image.
+        step = np.min(np.linalg.norm(np.diff(corners.reshape(board.rows, board.cols, 2), axis=1), axis=2))
+        half = int(np.clip(step / 2 - 1, 2, 11))
+        criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+        return cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), criteria).reshape(-1, 2)
+    grid = cv2.CALIB_CB_SYMMETRIC_GRID if board.pattern == "circles" else cv2.CALIB_CB_ASYMMETRIC_GRID
+    for image in (gray, 255 - gray):
+        found, centres = cv2.findCirclesGrid(image, board.size, flags=grid)
+        if found:
+            return centres.reshape(-1, 2)
+    return None
+
+
+@dataclass
+class ImageResult:
+    """One calibration image: ``status`` is ``used`` or why it was rejected."""
+
+    name: str
+    status: str
+    rms_px: float | None = None
+    points: np.ndarray | None = field(default=None, repr=False)
+
+
+@dataclass
+class IntrinsicCalibration:
+    """The calibrated camera, its fit and the standard deviation of each intrinsic."""
+
+    camera: Camera
+    rms_px: float
+    std: dict[str, float]
+    images: list[ImageResult]
+
+
+def _flags(cv2, distortion: str) -> int:
+    if distortion not in DISTORTION_MODELS:
+        raise VservoError(f"unknown distortion model {distortion!r} (use one of {', '.join(DISTORTION_MODELS)})")
+    return {
+        "none": cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
+        "radial": cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
+        "plumb_bob": 0,
+        "rational": cv2.CALIB_RATIONAL_MODEL,
+    }[distortion]
+
+
+def calibrate_intrinsics(
+    images: list[tuple[str, np.ndarray | None]],
+    board: Board,
+    distortion: str = "plumb_bob",
+    outlier_factor: float = 3.0,
+) -> IntrinsicCalibration:
+    """Calibrate from (name, grey image or None if unreadable) pairs.
+
+    Images that cannot be read, lack the pattern or differ in size are rejected with the reason; so
+    is, after a first fit, an image whose RMS error exceeds both 1 px and ``outlier_factor`` times
+    the median, and the fit is made again without it. Fewer than three usable images is exit 1.
+    """
+    import cv2
+
+    flags = _flags(cv2, distortion)
+    results: list[ImageResult] = []
+    size: tuple[int, int] | None = None
+    for name, gray in images:
+        if gray is None:
+            results.append(ImageResult(name, "unreadable image"))
+            continue
+        h, w = gray.shape[:2]
+        if size is not None and (w, h) != size:
+            results.append(ImageResult(name, f"size {w}x{h} differs from the first image's {size[0]}x{size[1]}"))
+            continue
+        points = detect(gray, board)
+        if points is None:
+            results.append(ImageResult(name, f"{board.pattern} {board.rows}x{board.cols} not found"))
+            continue
+        size = size or (w, h)
+        results.append(ImageResult(name, "used", points=points))
+
+    obj = board.object_points().astype(np.float32)
+    fit = _fit(cv2, results, obj, size, flags)
+    errors = [r.rms_px for r in results if r.status == "used"]
+    limit = max(1.0, outlier_factor * float(np.median(errors)))
+    outliers = [r for r in results if r.status == "used" and r.rms_px > limit]
+    if outliers and len(errors) - len(outliers) >= MIN_IMAGES:
+        for r in outliers:
+            r.status = f"outlier: {r.rms_px:.2f} px RMS, over {limit:.2f} px"
+        fit = _fit(cv2, results, obj, size, flags)
+    return fit
+
+
+def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> IntrinsicCalibration:
+    used = [r for r in results if r.status == "used"]
+    if len(used) < MIN_IMAGES:
+        reasons = "; ".join(f"{r.name}: {r.status}" for r in results if r.status != "used")
+        raise VservoError(f"{len(used)} usable image(s), at least {MIN_IMAGES} are needed"
+                          + (f" ({reasons})" if reasons else ""), FAILED)
+    rms, K, dist, rvecs, tvecs, std, _, _ = cv2.calibrateCameraExtended(
+        [obj] * len(used), [r.points.astype(np.float32) for r in used], size, None, None, flags=flags)
+    for r, rvec, tvec in zip(used, rvecs, tvecs, strict=True):
+        proj, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+        r.rms_px = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - r.points) ** 2, axis=1))))
+    n = 8 if flags & cv2.CALIB_RATIONAL_MODEL else 5
+    d = dist.ravel()[:n]
+    camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], size[0], size[1], dist=tuple(d) if d.any() else ())
+    names = ("px", "py", "u0", "v0", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")[: 4 + n]
+    return IntrinsicCalibration(camera, float(rms), dict(zip(names, map(float, std.ravel()), strict=False)),
+                                results)

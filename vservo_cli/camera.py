@@ -1,0 +1,156 @@
+"""Pinhole camera with OpenCV's distortion model or ViSP's one-term radial model.
+
+Pixels (u, v) and normalised coordinates (x, y) = (X/Z, Y/Z) are related by
+u = u0 + px·x_d, v = v0 + py·y_d, where (x_d, y_d) is the distorted point:
+- OpenCV (``dist`` = k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4]]]): the rational radial,
+  tangential and thin-prism terms of ``cv2.projectPoints``; unprojection inverts them iteratively;
+- ViSP (``kud``, ``kdu``, vpCameraParameters): x_d = x (1 + kud r²) with r² = x² + y², and
+  unprojection by its own approximate inverse x = x_d (1 + kdu r_d²).
+"""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vservo_cli.errors import VservoError
+
+_DIST_LENGTHS = (0, 4, 5, 8, 12)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """Intrinsics in pixels; ``width``/``height`` are 0 when unknown."""
+
+    px: float
+    py: float
+    u0: float
+    v0: float
+    width: int = 0
+    height: int = 0
+    dist: tuple[float, ...] = ()
+    kud: float = 0.0
+    kdu: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("px", "py", "u0", "v0", "kud", "kdu"):
+            object.__setattr__(self, name, float(getattr(self, name)))
+        object.__setattr__(self, "dist", tuple(float(x) for x in self.dist))
+        if len(self.dist) not in _DIST_LENGTHS:
+            raise VservoError(
+                f"{len(self.dist)} distortion coefficients: expected one of {', '.join(map(str, _DIST_LENGTHS))}"
+            )
+        if self.dist and (self.kud or self.kdu):
+            raise VservoError("a camera has either OpenCV distortion coefficients or ViSP's kud/kdu, not both")
+        if not (self.px > 0 and self.py > 0 and np.isfinite([self.u0, self.v0]).all()):
+            raise VservoError(f"invalid intrinsics px={self.px}, py={self.py}, u0={self.u0}, v0={self.v0}")
+
+    @property
+    def K(self) -> np.ndarray:
+        """The 3x3 intrinsic matrix."""
+        return np.array([[self.px, 0.0, self.u0], [0.0, self.py, self.v0], [0.0, 0.0, 1.0]])
+
+    @property
+    def model(self) -> str:
+        """``pinhole``, ``opencv`` or ``visp``."""
+        if any(self.dist):
+            return "opencv"
+        return "visp" if (self.kud or self.kdu) else "pinhole"
+
+    def opencv_dist(self) -> np.ndarray:
+        """OpenCV's coefficient vector for this camera (ViSP's kud is OpenCV's k1 exactly)."""
+        if self.model == "visp":
+            return np.array([self.kud, 0.0, 0.0, 0.0, 0.0])
+        return np.array(self.dist or (0.0,) * 5, dtype=float)
+
+
+def _opencv_terms(cam: Camera, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """OpenCV's model split as x_d = radial(x)·x + Δ(x): the (N,1) radial factor and the (N,2)
+    tangential and thin-prism terms Δ."""
+    d = np.zeros(12)
+    d[: len(cam.dist)] = cam.dist
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
+    x, y = xy[:, :1], xy[:, 1:]
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    radial = (1 + k1 * r2 + k2 * r4 + k3 * r4 * r2) / (1 + k4 * r2 + k5 * r4 + k6 * r4 * r2)
+    dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
+    dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4
+    return radial, np.concatenate([dx, dy], axis=1)
+
+
+def distort(cam: Camera, xy: np.ndarray) -> np.ndarray:
+    """Normalised undistorted (N,2) → normalised distorted (N,2)."""
+    if cam.model == "pinhole":
+        return xy
+    if cam.model == "visp":
+        return xy * (1.0 + cam.kud * np.sum(xy**2, axis=1, keepdims=True))
+    radial, delta = _opencv_terms(cam, xy)
+    return radial * xy + delta
+
+
+def normalized_to_pixel(cam: Camera, xy: np.ndarray) -> np.ndarray:
+    """(N,2) normalised coordinates → (N,2) pixels, distortion applied."""
+    xd = distort(cam, np.atleast_2d(np.asarray(xy, dtype=float)))
+    return np.stack([cam.u0 + cam.px * xd[:, 0], cam.v0 + cam.py * xd[:, 1]], axis=1)
+
+
+def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np.ndarray:
+    """(N,2) pixels → (N,2) normalised coordinates, distortion removed.
+
+    OpenCV's model is inverted by the fixed-point iteration x ← (x_d − Δ(x)) / radial(x), as
+    ``cv2.undistortPoints`` does; ViSP's by its own inverse term: x = x_d (1 + kdu r_d²).
+    """
+    uv = np.atleast_2d(np.asarray(uv, dtype=float))
+    xd = np.stack([(uv[:, 0] - cam.u0) / cam.px, (uv[:, 1] - cam.v0) / cam.py], axis=1)
+    if cam.model == "pinhole":
+        return xd
+    if cam.model == "visp":
+        return xd * (1.0 + cam.kdu * np.sum(xd**2, axis=1, keepdims=True))
+    x = xd
+    for _ in range(iterations):
+        radial, delta = _opencv_terms(cam, x)
+        x = (xd - delta) / radial
+    return x
+
+
+def project(cam: Camera, c_P: np.ndarray) -> np.ndarray:
+    """Pixels (N,2) of points (N,3) given in the camera frame."""
+    c_P = np.atleast_2d(np.asarray(c_P, dtype=float))
+    return normalized_to_pixel(cam, c_P[:, :2] / c_P[:, 2:3])
+
+
+def with_error(cam: Camera, error: float) -> Camera:
+    """The camera as believed with a calibration error E: px, py, u0, v0 scaled by 1 + E.
+
+    This is the paper's "calibration +20 %" (E = 0.2) of Tables 1 and 2.
+    """
+    s = 1.0 + error
+    if s <= 0:
+        raise VservoError(f"camera_error={error} makes the focal length non-positive")
+    return replace(cam, px=cam.px * s, py=cam.py * s, u0=cam.u0 * s, v0=cam.v0 * s)
+
+
+def fit_visp_distortion(cam: Camera, samples: int = 41) -> tuple[Camera, float]:
+    """ViSP's one-term model (kud, kdu) fitted by least squares to an OpenCV-model camera.
+
+    Returns the ViSP camera and the largest pixel disagreement of its projection over the image
+    (0 when the OpenCV model was k1 alone: then kud = k1 exactly and only kdu is fitted).
+    """
+    if cam.model != "opencv":
+        return cam, 0.0
+    w = cam.width or 2 * cam.u0
+    h = cam.height or 2 * cam.v0
+    uu, vv = np.meshgrid(np.linspace(0, w, samples), np.linspace(0, h, samples))
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    x = pixel_to_normalized(cam, uv)  # undistorted
+    xd = distort(cam, x)
+    r2 = np.sum(x**2, axis=1, keepdims=True)
+    rd2 = np.sum(xd**2, axis=1, keepdims=True)
+    # Both models are linear in their coefficient: x_d − x = kud·x·r², x − x_d = kdu·x_d·r_d².
+    a, b = (x * r2).ravel(), (xd - x).ravel()
+    kud = float(a @ b / (a @ a)) if a @ a > 0 else 0.0
+    a, b = (xd * rd2).ravel(), (x - xd).ravel()
+    kdu = float(a @ b / (a @ a)) if a @ a > 0 else 0.0
+    visp = replace(cam, dist=(), kud=kud, kdu=kdu)
+    err = float(np.max(np.linalg.norm(normalized_to_pixel(visp, x) - uv, axis=1)))
+    return visp, err

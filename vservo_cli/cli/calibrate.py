@@ -1,0 +1,91 @@
+"""`vservo calibrate`: intrinsic calibration of the camera."""
+
+from pathlib import Path
+from typing import Literal
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info
+
+app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
+
+
+@app.command("intrinsics")
+def intrinsics(
+    images: list[Path] = typer.Argument(..., metavar="IMAGES...", help="Images of the pattern (files or folders)."),
+    pattern: Literal["chessboard", "circles", "acircles"] = typer.Option(..., help="chessboard, circles (symmetric grid) or acircles (asymmetric)."),
+    rows: int = typer.Option(..., help="Inner corners per column (chessboard) or circles per column (grids)."),
+    cols: int = typer.Option(..., help="Inner corners per row (chessboard) or circles per row (grids)."),
+    spacing: float = typer.Option(..., help="Corner or circle spacing in metres (acircles: half the in-row gap)."),
+    out: Path = typer.Option(..., help="Camera file to write."),
+    fmt: Literal["ros", "opencv", "visp"] = typer.Option("ros", "--format", help="ros, opencv (.xml or .yaml by --out) or visp."),
+    distortion: Literal["none", "radial", "plumb_bob", "rational"] = typer.Option("plumb_bob", help="none, radial (k1 k2), plumb_bob (k1 k2 p1 p2 k3) or rational."),
+    overlay: Path | None = typer.Option(None, help="Folder for each image with the detected pattern drawn."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Calibrate px, py, u0, v0 and distortion from views of a planar pattern.
+
+    Prints the intrinsics with their standard deviations, the RMS reprojection error overall and per
+    image, and which images were rejected and why. Fewer than 3 usable images is exit 1.
+
+    \b
+    Example:
+      vservo calibrate intrinsics /usr/share/visp-images-data/ViSP-images/calibration/grid36-0*.pgm
+      --pattern circles --rows 6 --cols 6 --spacing 0.034 --out camera.yaml
+    """
+    from vservo_cli.calibration import Board, calibrate_intrinsics
+    from vservo_cli.io import images as image_files
+    from vservo_cli.io.atomic import write_meta
+    from vservo_cli.io.camera_file import write_camera
+
+    board = Board(pattern, rows, cols, spacing)
+    paths = image_files.expand(images)
+    result = calibrate_intrinsics([(str(p), image_files.read_gray(p)) for p in paths], board, distortion)
+    write_camera(result.camera, out, fmt)
+    summary = _summary(result)
+    write_meta(out, paths, {"pattern": pattern, "rows": rows, "cols": cols, "spacing": spacing,
+                            "distortion": distortion, "format": fmt}, calibration=summary)
+    if overlay is not None:
+        _write_overlays(overlay, paths, board, result)
+    if json_out:
+        emit_json(summary)
+        return
+    cam = result.camera
+    s = result.std
+    print(f"px = {cam.px:.3f} ± {s['px']:.3f}   py = {cam.py:.3f} ± {s['py']:.3f}")
+    print(f"u0 = {cam.u0:.3f} ± {s['u0']:.3f}   v0 = {cam.v0:.3f} ± {s['v0']:.3f}")
+    if cam.dist:
+        print("distortion: " + "  ".join(f"{k}={v:.5g}" for k, v in summary["distortion"].items()))
+    print(f"RMS reprojection error: {result.rms_px:.3f} px")
+    for r in result.images:
+        print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")
+    info(f"wrote {out}")
+
+
+def _summary(result) -> dict:
+    cam = result.camera
+    names = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
+    return {
+        "camera": {"px": cam.px, "py": cam.py, "u0": cam.u0, "v0": cam.v0, "width": cam.width, "height": cam.height},
+        "distortion": dict(zip(names, cam.dist, strict=False)),
+        "std": result.std,
+        "rms_px": result.rms_px,
+        "images": [{"name": r.name, "status": r.status, "rms_px": r.rms_px} for r in result.images],
+    }
+
+
+def _write_overlays(folder: Path, paths: list[Path], board, result) -> None:
+    import cv2
+    import numpy as np
+
+    from vservo_cli.io.atomic import write_bytes
+
+    for path, r in zip(paths, result.images, strict=True):
+        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        if image is None:
+            continue
+        if r.points is not None:
+            cv2.drawChessboardCorners(image, board.size, r.points.reshape(-1, 1, 2).astype(np.float32), True)
+        label = f"{r.rms_px:.3f} px RMS" if r.status == "used" else f"rejected: {r.status}"
+        cv2.putText(image, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 255), 2, cv2.LINE_AA)
+        write_bytes(folder / (path.stem + ".png"), cv2.imencode(".png", image)[1].tobytes())

@@ -1,0 +1,57 @@
+"""Atomic writes and the JSON sidecar every written table carries."""
+
+import hashlib
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from vservo_cli import __version__
+from vservo_cli.errors import VservoError
+
+
+def write_bytes(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename, so no half file is left."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
+
+
+def write_text(path: Path, text: str) -> None:
+    """UTF-8 text, written atomically."""
+    write_bytes(path, text.encode("utf-8"))
+
+
+def sha256(path: Path) -> str:
+    """Hex digest of a file's content."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **extra: Any) -> None:
+    """The sidecar ``<name>.meta.json`` of a written file: version, command line, inputs and their
+    sha256, parameters, time, and whatever the command adds."""
+    path = Path(path)
+    meta = {
+        "vservo": __version__,
+        "command": sys.argv,
+        "inputs": {str(p): sha256(p) for p in inputs},
+        "parameters": parameters,
+        "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        **extra,
+    }
+    write_text(path.with_name(path.stem + ".meta.json"), json.dumps(meta, indent=2, default=str) + "\n")

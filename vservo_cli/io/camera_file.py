@@ -1,0 +1,190 @@
+"""Camera files: ROS camera_info YAML, OpenCV FileStorage YAML/XML and ViSP XML.
+
+The format is detected from the content on reading; on writing it is chosen by the caller.
+"""
+
+import warnings
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from vservo_cli.camera import Camera, fit_visp_distortion
+from vservo_cli.errors import VservoError
+from vservo_cli.io.atomic import write_text
+
+FORMATS = ("ros", "opencv", "visp")
+_ROS_MODELS = {5: "plumb_bob", 8: "rational_polynomial"}
+
+
+def read_camera(path: Path) -> Camera:
+    """A camera from any of the supported files; exit 2 naming the file if it cannot be read."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise VservoError(f"{path}: camera file not found") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise VservoError(f"{path}: cannot read camera file ({e})") from None
+    head = text.lstrip()
+    try:
+        if head.startswith("<"):
+            root = ET.fromstring(text)
+            if root.tag == "opencv_storage":
+                return _read_opencv(text, ".xml")
+            if root.find("camera") is not None:
+                return _read_visp(root)
+            raise ValueError(f"XML root <{root.tag}> is neither <opencv_storage> nor ViSP's <root><camera>")
+        if head.startswith("%YAML") or "!!opencv-matrix" in text:
+            return _read_opencv(text, ".yaml")
+        return _read_ros(yaml.safe_load(text))
+    except VservoError as e:
+        raise VservoError(f"{path}: {e}") from None
+    except (ValueError, TypeError, KeyError, IndexError, yaml.YAMLError, ET.ParseError) as e:
+        raise VservoError(f"{path}: not a camera file ({_one_line(e)})") from None
+
+
+def _one_line(e: BaseException) -> str:
+    text = str(e).strip().splitlines()
+    return text[0] if text else type(e).__name__
+
+
+def _from_K(K: np.ndarray, dist: np.ndarray, width: float, height: float) -> Camera:
+    K = np.asarray(K, dtype=float).reshape(3, 3)
+    if abs(K[0, 1]) > 1e-9 * K[0, 0]:
+        raise ValueError("camera matrix has a skew term, which vservo's pinhole model does not carry")
+    d = tuple(float(x) for x in np.asarray(dist, dtype=float).ravel())
+    if not any(d):
+        d = ()
+    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(width or 0), int(height or 0), dist=d)
+
+
+def _read_ros(doc: object) -> Camera:
+    if not isinstance(doc, dict) or not isinstance(doc.get("camera_matrix"), dict):
+        raise ValueError("no camera_matrix with data (ROS camera_info layout)")
+    model = doc.get("distortion_model", "plumb_bob")
+    if model not in ("plumb_bob", "rational_polynomial"):
+        raise ValueError(f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial)")
+    dist = (doc.get("distortion_coefficients") or {}).get("data") or []
+    return _from_K(np.array(doc["camera_matrix"]["data"]), np.array(dist), doc.get("image_width", 0),
+                   doc.get("image_height", 0))
+
+
+def _read_opencv(text: str, suffix: str) -> Camera:
+    import cv2
+
+    try:
+        fs = cv2.FileStorage(text, cv2.FILE_STORAGE_READ | cv2.FILE_STORAGE_MEMORY | _fmt_flag(cv2, suffix))
+    except Exception as e:  # cv2 raises SystemError wrapping cv2.error on a parse failure
+        cause = e.__cause__ or e
+        raise ValueError(_one_line(cause).split("error: ")[-1]) from None
+    K = fs.getNode("camera_matrix")
+    if K.empty():
+        raise ValueError("no camera_matrix node (OpenCV FileStorage layout)")
+    D = fs.getNode("distortion_coefficients")
+    dist = np.zeros(0) if D.empty() else D.mat()
+    size = [fs.getNode(k) for k in ("image_width", "image_height")]
+    w, h = (0 if n.empty() else n.real() for n in size)
+    return _from_K(K.mat(), dist, w, h)
+
+
+def _fmt_flag(cv2, suffix: str) -> int:
+    return cv2.FILE_STORAGE_FORMAT_XML if suffix == ".xml" else cv2.FILE_STORAGE_FORMAT_YAML
+
+
+def _read_visp(root: ET.Element) -> Camera:
+    cam = root.find("camera")
+    models = {m.findtext("type", "").strip(): m for m in cam.findall("model")}
+    # A ViSP file may hold both calibrations; the one with distortion is the finer model.
+    m = models.get("perspectiveProjWithDistortion") or models.get("perspectiveProjWithoutDistortion")
+    if m is None:
+        raise ValueError(f"no perspective projection model in <camera> (found {sorted(models) or 'none'})")
+
+    def num(tag: str, default: float | None = None) -> float:
+        text = m.findtext(tag)
+        if text is None:
+            if default is None:
+                raise ValueError(f"model has no <{tag}>")
+            return default
+        return float(text)
+
+    return Camera(num("px"), num("py"), num("u0"), num("v0"), int(float(cam.findtext("image_width", "0"))),
+                  int(float(cam.findtext("image_height", "0"))), kud=num("kud", 0.0), kdu=num("kdu", 0.0))
+
+
+def write_camera(cam: Camera, path: Path, fmt: str = "ros", name: str = "camera") -> None:
+    """Write ``cam`` atomically in ``fmt`` (ros, opencv, visp; OpenCV picks XML for a .xml path).
+
+    A format that cannot hold the camera's distortion model gets the closest one it can, with a
+    warning that says by how much it differs.
+    """
+    path = Path(path)
+    if fmt == "ros":
+        text = _ros_text(cam, name)
+    elif fmt == "opencv":
+        text = _opencv_text(cam, ".xml" if path.suffix.lower() == ".xml" else ".yaml")
+    elif fmt == "visp":
+        text = _visp_text(cam, name)
+    else:
+        raise VservoError(f"unknown camera file format {fmt!r} (use one of {', '.join(FORMATS)})")
+    write_text(path, text)
+
+
+def _dist_for_ros_opencv(cam: Camera) -> list[float]:
+    d = [float(x) for x in cam.opencv_dist()]
+    if cam.model == "visp" and cam.kdu:
+        warnings.warn("ViSP's kdu has no place in OpenCV's model: kud is kept as k1, and unprojection "
+                      "will invert it exactly instead", stacklevel=3)
+    if len(d) == 4:
+        d.append(0.0)
+    if len(d) == 12:
+        raise VservoError("ROS and OpenCV camera files here hold 5 or 8 distortion coefficients, not 12")
+    return d
+
+
+def _ros_text(cam: Camera, name: str) -> str:
+    d = _dist_for_ros_opencv(cam)
+
+    def mat(rows: int, cols: int, data: list[float]) -> str:
+        return f"  rows: {rows}\n  cols: {cols}\n  data: [{', '.join(repr(float(x)) for x in data)}]\n"
+
+    K = cam.K.ravel().tolist()
+    P = np.hstack([cam.K, np.zeros((3, 1))]).ravel().tolist()
+    return (f"image_width: {cam.width}\nimage_height: {cam.height}\ncamera_name: {name}\n"
+            f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {_ROS_MODELS[len(d)]}\n"
+            f"distortion_coefficients:\n{mat(1, len(d), d)}"
+            f"rectification_matrix:\n{mat(3, 3, np.eye(3).ravel().tolist())}"
+            f"projection_matrix:\n{mat(3, 4, P)}")
+
+
+def _opencv_text(cam: Camera, suffix: str) -> str:
+    import cv2
+
+    fs = cv2.FileStorage("camera" + suffix,
+                         cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY | _fmt_flag(cv2, suffix))
+    fs.write("image_width", int(cam.width))
+    fs.write("image_height", int(cam.height))
+    fs.write("camera_matrix", cam.K)
+    fs.write("distortion_coefficients", np.array(_dist_for_ros_opencv(cam)).reshape(-1, 1))
+    return fs.releaseAndGetString()
+
+
+def _visp_text(cam: Camera, name: str) -> str:
+    if cam.model == "opencv":
+        cam, err = fit_visp_distortion(cam)
+        warnings.warn(f"ViSP's model keeps one radial term: kud={cam.kud:.6g}, kdu={cam.kdu:.6g} fitted to the "
+                      f"OpenCV coefficients, {err:.2f} px apart at worst over the image", stacklevel=3)
+    root = ET.Element("root")
+    c = ET.SubElement(root, "camera")
+    ET.SubElement(c, "name").text = name
+    ET.SubElement(c, "image_width").text = str(cam.width)
+    ET.SubElement(c, "image_height").text = str(cam.height)
+    m = ET.SubElement(c, "model")
+    with_dist = cam.model == "visp"
+    ET.SubElement(m, "type").text = "perspectiveProjWithDistortion" if with_dist else "perspectiveProjWithoutDistortion"
+    fields = ("px", "py", "u0", "v0") + (("kud", "kdu") if with_dist else ())
+    for tag in fields:
+        ET.SubElement(m, tag).text = repr(float(getattr(cam, tag)))
+    ET.indent(root)
+    return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
