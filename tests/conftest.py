@@ -1,0 +1,23 @@
+"""Shared fixtures: the public ViSP image set, and a way to run the real `vservo` command."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+VISP_IMAGES = Path("/usr/share/visp-images-data/ViSP-images")
+
+
+@pytest.fixture(scope="session")
+def visp_images() -> Path:
+    """ViSP's image set from Debian's visp-images-data; tests skip when it is absent."""
+    if not (VISP_IMAGES / "calibration" / "grid36-01.pgm").exists():
+        pytest.skip("ViSP image set absent: apt-get install -y visp-images-data")
+    return VISP_IMAGES
+
+
+def run_vservo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    """Run the installed command line as a user would, capturing its output."""
+    return subprocess.run([sys.executable, "-m", "vservo_cli", *map(str, args)], capture_output=True, text=True,
+                          cwd=cwd, timeout=300)
