@@ -19,5 +19,10 @@ def visp_images() -> Path:
 
 def run_vservo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     """Run the installed command line as a user would, capturing its output."""
-    return subprocess.run([sys.executable, "-m", "vservo_cli", *map(str, args)], capture_output=True, text=True,
-                          cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "vservo_cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )

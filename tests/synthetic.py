@@ -17,7 +17,7 @@ def chessboard_texture(rows: int, cols: int, square: float, margin: float) -> tu
     """
     s = TEXTURE_PX_PER_M
     w, h = (cols + 1) * square + 2 * margin, (rows + 1) * square + 2 * margin
-    W, H = int(round(w * s)), int(round(h * s))
+    W, H = round(w * s), round(h * s)
     y, x = np.mgrid[0:H, 0:W]
     bx, by = (x + 0.5) / s - margin, (y + 0.5) / s - margin
     inside = (bx >= 0) & (by >= 0) & (bx < (cols + 1) * square) & (by < (rows + 1) * square)
@@ -35,8 +35,9 @@ def render_plane(cam: Camera, c_M_b: np.ndarray, texture: np.ndarray, A: np.ndar
     # pixel (u, v) of the final image covers the supersampled pixels around f·u + (f − 1)/2
     S = np.array([[f, 0, (f - 1) / 2], [0, f, (f - 1) / 2], [0, 0, 1]])
     H = S @ cam.K @ c_M_b[:3, [0, 1, 3]] @ A
-    big = cv2.warpPerspective(texture, H, (cam.width * f, cam.height * f), flags=cv2.INTER_LINEAR,
-                              borderValue=128)
+    big = cv2.warpPerspective(
+        texture, H, (cam.width * f, cam.height * f), flags=cv2.INTER_LINEAR, borderValue=128
+    )
     return cv2.resize(big, (cam.width, cam.height), interpolation=cv2.INTER_AREA)
 
 
@@ -46,8 +47,11 @@ def calibration_views(cam: Camera, n: int, seed: int = 0) -> list[np.ndarray]:
     poses = []
     for _ in range(n):
         tilt = np.deg2rad(rng.uniform(15, 35)) * _unit(np.append(rng.normal(size=2), 0.2 * rng.normal()))
-        poses.append(from_pose(np.array([-0.11, -0.08, 0.0]) + rng.uniform([-0.04, -0.04, 0.4], [0.04, 0.04, 0.6]),
-                               tilt))
+        poses.append(
+            from_pose(
+                np.array([-0.11, -0.08, 0.0]) + rng.uniform([-0.04, -0.04, 0.4], [0.04, 0.04, 0.6]), tilt
+            )
+        )
     return poses
 
 

@@ -35,7 +35,7 @@ def test_grid36_leave_one_out_moves_focal_lengths_under_two_percent(visp_images)
     images = grid36(visp_images)
     full = calibrate_intrinsics(images, GRID36).camera
     for k in range(len(images)):
-        cam = calibrate_intrinsics(images[:k] + images[k + 1:], GRID36).camera
+        cam = calibrate_intrinsics(images[:k] + images[k + 1 :], GRID36).camera
         assert abs(cam.px / full.px - 1) < 0.02 and abs(cam.py / full.py - 1) < 0.02, images[k][0]
 
 
@@ -52,11 +52,19 @@ def test_grid36_agrees_with_a_direct_opencv_calibration(visp_images):
 def test_rendered_views_recover_the_true_intrinsics(pattern):
     """Ten rendered chessboard views of a known camera give px, py, u0, v0 within 0.5 %."""
     texture, A = chessboard_texture(7, 9, 0.025, 0.02)
-    images = [(f"view{k}", render_plane(TRUE_CAM, M, texture, A)) for k, M in enumerate(calibration_views(TRUE_CAM, 10))]
+    images = [
+        (f"view{k}", render_plane(TRUE_CAM, M, texture, A))
+        for k, M in enumerate(calibration_views(TRUE_CAM, 10))
+    ]
     result = calibrate_intrinsics(images, Board(pattern, 7, 9, 0.025))
     cam = result.camera
     assert [r.status for r in result.images] == ["used"] * 10
-    for got, true in [(cam.px, TRUE_CAM.px), (cam.py, TRUE_CAM.py), (cam.u0, TRUE_CAM.u0), (cam.v0, TRUE_CAM.v0)]:
+    for got, true in [
+        (cam.px, TRUE_CAM.px),
+        (cam.py, TRUE_CAM.py),
+        (cam.u0, TRUE_CAM.u0),
+        (cam.v0, TRUE_CAM.v0),
+    ]:
         assert got == pytest.approx(true, rel=0.005)
     assert result.rms_px < 0.1
 
@@ -74,9 +82,12 @@ def test_detected_corners_match_the_projected_truth():
 
 def test_images_without_the_pattern_are_rejected_with_the_reason(visp_images):
     """A mire-2 frame among grid36 views is rejected (size, then pattern) and the rest calibrate."""
-    images = grid36(visp_images) + [("blank", np.full((480, 640), 200, np.uint8)),
-                                    ("mire", cv2.imread(str(visp_images / "mire-2/image.0001.pgm"), 0)),
-                                    ("corrupt", None)]
+    images = [
+        *grid36(visp_images),
+        ("blank", np.full((480, 640), 200, np.uint8)),
+        ("mire", cv2.imread(str(visp_images / "mire-2/image.0001.pgm"), 0)),
+        ("corrupt", None),
+    ]
     result = calibrate_intrinsics(images, GRID36)
     status = {r.name: r.status for r in result.images}
     assert status["blank"] == "circles 6x6 not found"
@@ -87,7 +98,7 @@ def test_images_without_the_pattern_are_rejected_with_the_reason(visp_images):
 
 def test_fewer_than_three_usable_images_fail_with_exit_1(visp_images):
     """Two usable views is exit 1, naming why the others were refused."""
-    images = grid36(visp_images)[:2] + [("blank", np.full((480, 640), 200, np.uint8))]
+    images = [*grid36(visp_images)[:2], ("blank", np.full((480, 640), 200, np.uint8))]
     with pytest.raises(VservoError, match=r"2 usable image\(s\).*blank: circles 6x6 not found") as e:
         calibrate_intrinsics(images, GRID36)
     assert e.value.exit_code == 1
@@ -96,9 +107,26 @@ def test_fewer_than_three_usable_images_fail_with_exit_1(visp_images):
 def test_cli_writes_a_camera_file_and_a_json_summary(visp_images, tmp_path):
     """`vservo calibrate intrinsics --json` writes the file, its sidecar and a summary that agree."""
     out = tmp_path / "cam.xml"
-    r = run_vservo("calibrate", "intrinsics", *sorted((visp_images / "calibration").glob("grid36-0*.pgm")),
-                   "--pattern", "circles", "--rows", "6", "--cols", "6", "--spacing", "0.034",
-                   "--out", out, "--format", "opencv", "--json", "--overlay", tmp_path / "ov")
+    r = run_vservo(
+        "calibrate",
+        "intrinsics",
+        *sorted((visp_images / "calibration").glob("grid36-0*.pgm")),
+        "--pattern",
+        "circles",
+        "--rows",
+        "6",
+        "--cols",
+        "6",
+        "--spacing",
+        "0.034",
+        "--out",
+        out,
+        "--format",
+        "opencv",
+        "--json",
+        "--overlay",
+        tmp_path / "ov",
+    )
     assert r.returncode == 0, r.stderr
     summary = json.loads(r.stdout)
     cam = read_camera(out)
@@ -108,13 +136,16 @@ def test_cli_writes_a_camera_file_and_a_json_summary(visp_images, tmp_path):
     assert sorted(p.name for p in (tmp_path / "ov").iterdir()) == [f"grid36-0{k}.png" for k in range(1, 5)]
 
 
-@pytest.mark.parametrize("args,code,needle", [
-    (["missing.pgm"], 2, "missing.pgm: no such file or folder"),
-    (["--pattern", "hexagons"], 2, "hexagons"),
-    (["--rows", "1"], 2, "1x6 pattern is too small"),
-    (["--spacing", "0"], 2, "--spacing must be positive"),
-    (["blank.png"], 1, "blank.png: circles 6x6 not found"),
-])
+@pytest.mark.parametrize(
+    "args,code,needle",
+    [
+        (["missing.pgm"], 2, "missing.pgm: no such file or folder"),
+        (["--pattern", "hexagons"], 2, "hexagons"),
+        (["--rows", "1"], 2, "1x6 pattern is too small"),
+        (["--spacing", "0"], 2, "--spacing must be positive"),
+        (["blank.png"], 1, "blank.png: circles 6x6 not found"),
+    ],
+)
 def test_cli_bad_input_gets_one_line_and_the_exit_code(visp_images, tmp_path, args, code, needle):
     """Bad input as a new user types it: the documented exit code, the cause named, no traceback."""
     cv2.imwrite(str(tmp_path / "blank.png"), np.full((480, 640), 200, np.uint8))

@@ -4,7 +4,14 @@ import cv2
 import numpy as np
 import pytest
 
-from vservo_cli.camera import Camera, fit_visp_distortion, normalized_to_pixel, pixel_to_normalized, project, with_error
+from vservo_cli.camera import (
+    Camera,
+    fit_visp_distortion,
+    normalized_to_pixel,
+    pixel_to_normalized,
+    project,
+    with_error,
+)
 from vservo_cli.errors import VservoError
 
 rng = np.random.default_rng(11)
@@ -47,13 +54,17 @@ def test_visp_model_by_hand():
     cam = Camera(600.0, 590.0, 320.0, 240.0, kud=-0.2, kdu=0.21)
     x, y = 0.3, -0.2
     r2 = x * x + y * y
-    np.testing.assert_allclose(normalized_to_pixel(cam, [[x, y]]),
-                               [[320 + 600 * x * (1 - 0.2 * r2), 240 + 590 * y * (1 - 0.2 * r2)]], atol=1e-12)
+    np.testing.assert_allclose(
+        normalized_to_pixel(cam, [[x, y]]),
+        [[320 + 600 * x * (1 - 0.2 * r2), 240 + 590 * y * (1 - 0.2 * r2)]],
+        atol=1e-12,
+    )
     u, v = 400.0, 100.0
     xd, yd = (u - 320) / 600, (v - 240) / 590
     rd2 = xd * xd + yd * yd
-    np.testing.assert_allclose(pixel_to_normalized(cam, [[u, v]]), [[xd * (1 + 0.21 * rd2), yd * (1 + 0.21 * rd2)]],
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        pixel_to_normalized(cam, [[u, v]]), [[xd * (1 + 0.21 * rd2), yd * (1 + 0.21 * rd2)]], atol=1e-15
+    )
 
 
 def test_visp_kud_is_opencv_k1():

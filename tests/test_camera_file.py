@@ -12,12 +12,16 @@ from vservo_cli.io.camera_file import read_camera, write_camera
 
 CALIB = Path(__file__).resolve().parent.parent / "calib"
 OPENCV_CAM = Camera(612.25, 608.5, 318.75, 243.125, 640, 480, dist=(-0.28, 0.09, 0.0012, -0.0008, -0.01))
-RATIONAL_CAM = Camera(612.25, 608.5, 318.75, 243.125, 640, 480, dist=(0.3, -0.1, 0.001, -0.002, 0.02, 0.35, -0.08, 0.03))
+RATIONAL_CAM = Camera(
+    612.25, 608.5, 318.75, 243.125, 640, 480, dist=(0.3, -0.1, 0.001, -0.002, 0.02, 0.35, -0.08, 0.03)
+)
 VISP_CAM = Camera(1089.9, 1090.1, 326.1, 230.5, 640, 480, kud=-0.196, kdu=0.204)
 PINHOLE_CAM = Camera(1129.0, 1130.6, 317.9, 229.1, 640, 480)
 
 
-@pytest.mark.parametrize("cam", [OPENCV_CAM, RATIONAL_CAM, PINHOLE_CAM], ids=["plumb_bob", "rational", "pinhole"])
+@pytest.mark.parametrize(
+    "cam", [OPENCV_CAM, RATIONAL_CAM, PINHOLE_CAM], ids=["plumb_bob", "rational", "pinhole"]
+)
 @pytest.mark.parametrize("fmt,name", [("ros", "c.yaml"), ("opencv", "c.yaml"), ("opencv", "c.xml")])
 def test_ros_and_opencv_round_trip_exactly(tmp_path, cam, fmt, name):
     """ROS YAML, OpenCV YAML and OpenCV XML hold the camera to the last bit."""
@@ -55,7 +59,8 @@ def test_visp_file_with_both_models_reads_the_distorted_one(tmp_path):
         "<image_height>480</image_height><model><type>perspectiveProjWithoutDistortion</type><px>1129.0</px>"
         "<py>1130.6</py><u0>317.9</u0><v0>229.1</v0></model><model><type>perspectiveProjWithDistortion</type>"
         "<px>1089.9</px><py>1090.1</py><u0>326.1</u0><v0>230.5</v0><kud>-0.196</kud><kdu>0.204</kdu></model>"
-        "</camera></root>")
+        "</camera></root>"
+    )
     assert read_camera(tmp_path / "c.xml") == VISP_CAM
 
 
@@ -66,11 +71,14 @@ def test_ros_file_as_written_by_camera_calibration(tmp_path):
         "  data: [612.25, 0, 318.75, 0, 608.5, 243.125, 0, 0, 1]\ndistortion_model: plumb_bob\n"
         "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [-0.28, 0.09, 0.0012, -0.0008, -0.01]\n"
         "rectification_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n"
-        "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [612.25, 0, 318.75, 0, 0, 608.5, 243.125, 0, 0, 0, 1, 0]\n")
+        "projection_matrix:\n  rows: 3\n  cols: 4\n  data: [612.25, 0, 318.75, 0, 0, 608.5, 243.125, 0, 0, 0, 1, 0]\n"
+    )
     assert read_camera(tmp_path / "c.yaml") == OPENCV_CAM
 
 
-@pytest.mark.parametrize("name", ["camera.ros.yaml", "camera.opencv.yaml", "camera.opencv.xml", "camera.visp.xml"])
+@pytest.mark.parametrize(
+    "name", ["camera.ros.yaml", "camera.opencv.yaml", "camera.opencv.xml", "camera.visp.xml"]
+)
 def test_example_files_in_calib_read(name):
     """The example files in calib/ are the same camera in each format."""
     cam = read_camera(CALIB / name)

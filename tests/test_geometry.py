@@ -3,7 +3,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
@@ -21,8 +21,11 @@ from vservo_cli.geometry import (
 )
 
 rng = np.random.default_rng(7)
-vectors = st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3).filter(
-    lambda v: np.linalg.norm(v) > 1e-12).map(np.array)
+vectors = (
+    st.lists(st.floats(-1.0, 1.0, allow_nan=False), min_size=3, max_size=3)
+    .filter(lambda v: np.linalg.norm(v) > 1e-12)
+    .map(np.array)
+)
 angles = st.floats(0.0, np.pi, allow_nan=False)
 
 
@@ -31,7 +34,17 @@ def edge_thetaus() -> list[np.ndarray]:
     axes = [np.array([1.0, 0, 0]), np.array([0, 0, 1.0]), np.array([1.0, -2.0, 0.5]) / np.sqrt(5.25)]
     out = [np.zeros(3)]
     for u in axes:
-        for theta in (1e-12, 1e-8, 1e-5, 1e-3, np.pi / 2 - 1e-9, np.pi / 2 + 1e-9, np.pi - 1e-6, np.pi - 1e-9, np.pi):
+        for theta in (
+            1e-12,
+            1e-8,
+            1e-5,
+            1e-3,
+            np.pi / 2 - 1e-9,
+            np.pi / 2 + 1e-9,
+            np.pi - 1e-6,
+            np.pi - 1e-9,
+            np.pi,
+        ):
             out.append(theta * u)
     return out
 
@@ -110,8 +123,9 @@ def test_twist_transform_moves_point_velocities():
     V_a = twist_transform(a_M_b) @ np.concatenate([v_b, w_b])
     a_p = rng.normal(size=3)  # a point, in a
     b_p = (inverse(a_M_b) @ np.append(a_p, 1.0))[:3]
-    np.testing.assert_allclose(a_M_b[:3, :3] @ (v_b + np.cross(w_b, b_p)), V_a[:3] + np.cross(V_a[3:], a_p),
-                               atol=1e-12)
+    np.testing.assert_allclose(
+        a_M_b[:3, :3] @ (v_b + np.cross(w_b, b_p)), V_a[:3] + np.cross(V_a[3:], a_p), atol=1e-12
+    )
 
 
 @pytest.mark.parametrize("theta", [0.0, 1e-9, 1e-5, 1e-4, 0.3, 1.5, 3.0])

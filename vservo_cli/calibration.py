@@ -96,7 +96,9 @@ class IntrinsicCalibration:
 
 def _flags(cv2, distortion: str) -> int:
     if distortion not in DISTORTION_MODELS:
-        raise VservoError(f"unknown distortion model {distortion!r} (use one of {', '.join(DISTORTION_MODELS)})")
+        raise VservoError(
+            f"unknown distortion model {distortion!r} (use one of {', '.join(DISTORTION_MODELS)})"
+        )
     return {
         "none": cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
         "radial": cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
@@ -128,7 +130,9 @@ def calibrate_intrinsics(
             continue
         h, w = gray.shape[:2]
         if size is not None and (w, h) != size:
-            results.append(ImageResult(name, f"size {w}x{h} differs from the first image's {size[0]}x{size[1]}"))
+            results.append(
+                ImageResult(name, f"size {w}x{h} differs from the first image's {size[0]}x{size[1]}")
+            )
             continue
         points = detect(gray, board)
         if points is None:
@@ -153,10 +157,14 @@ def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> 
     used = [r for r in results if r.status == "used"]
     if len(used) < MIN_IMAGES:
         reasons = "; ".join(f"{r.name}: {r.status}" for r in results if r.status != "used")
-        raise VservoError(f"{len(used)} usable image(s), at least {MIN_IMAGES} are needed"
-                          + (f" ({reasons})" if reasons else ""), FAILED)
+        raise VservoError(
+            f"{len(used)} usable image(s), at least {MIN_IMAGES} are needed"
+            + (f" ({reasons})" if reasons else ""),
+            FAILED,
+        )
     rms, K, dist, rvecs, tvecs, std, _, _ = cv2.calibrateCameraExtended(
-        [obj] * len(used), [r.points.astype(np.float32) for r in used], size, None, None, flags=flags)
+        [obj] * len(used), [r.points.astype(np.float32) for r in used], size, None, None, flags=flags
+    )
     for r, rvec, tvec in zip(used, rvecs, tvecs, strict=True):
         proj, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
         r.rms_px = float(np.sqrt(np.mean(np.sum((proj.reshape(-1, 2) - r.points) ** 2, axis=1))))
@@ -164,5 +172,6 @@ def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> 
     d = dist.ravel()[:n]
     camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], size[0], size[1], dist=tuple(d) if d.any() else ())
     names = ("px", "py", "u0", "v0", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")[: 4 + n]
-    return IntrinsicCalibration(camera, float(rms), dict(zip(names, map(float, std.ravel()), strict=False)),
-                                results)
+    return IntrinsicCalibration(
+        camera, float(rms), dict(zip(names, map(float, std.ravel()), strict=False)), results
+    )

@@ -40,7 +40,9 @@ class Camera:
                 f"{len(self.dist)} distortion coefficients: expected one of {', '.join(map(str, _DIST_LENGTHS))}"
             )
         if self.dist and (self.kud or self.kdu):
-            raise VservoError("a camera has either OpenCV distortion coefficients or ViSP's kud/kdu, not both")
+            raise VservoError(
+                "a camera has either OpenCV distortion coefficients or ViSP's kud/kdu, not both"
+            )
         if not (self.px > 0 and self.py > 0 and np.isfinite([self.u0, self.v0]).all()):
             raise VservoError(f"invalid intrinsics px={self.px}, py={self.py}, u0={self.u0}, v0={self.v0}")
 

@@ -12,14 +12,26 @@ app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
 @app.command("intrinsics")
 def intrinsics(
-    images: list[Path] = typer.Argument(..., metavar="IMAGES...", help="Images of the pattern (files or folders)."),
-    pattern: Literal["chessboard", "circles", "acircles"] = typer.Option(..., help="chessboard, circles (symmetric grid) or acircles (asymmetric)."),
-    rows: int = typer.Option(..., help="Inner corners per column (chessboard) or circles per column (grids)."),
+    images: list[Path] = typer.Argument(
+        ..., metavar="IMAGES...", help="Images of the pattern (files or folders)."
+    ),
+    pattern: Literal["chessboard", "circles", "acircles"] = typer.Option(
+        ..., help="chessboard, circles (symmetric grid) or acircles (asymmetric)."
+    ),
+    rows: int = typer.Option(
+        ..., help="Inner corners per column (chessboard) or circles per column (grids)."
+    ),
     cols: int = typer.Option(..., help="Inner corners per row (chessboard) or circles per row (grids)."),
-    spacing: float = typer.Option(..., help="Corner or circle spacing in metres (acircles: half the in-row gap)."),
+    spacing: float = typer.Option(
+        ..., help="Corner or circle spacing in metres (acircles: half the in-row gap)."
+    ),
     out: Path = typer.Option(..., help="Camera file to write."),
-    fmt: Literal["ros", "opencv", "visp"] = typer.Option("ros", "--format", help="ros, opencv (.xml or .yaml by --out) or visp."),
-    distortion: Literal["none", "radial", "plumb_bob", "rational"] = typer.Option("plumb_bob", help="none, radial (k1 k2), plumb_bob (k1 k2 p1 p2 k3) or rational."),
+    fmt: Literal["ros", "opencv", "visp"] = typer.Option(
+        "ros", "--format", help="ros, opencv (.xml or .yaml by --out) or visp."
+    ),
+    distortion: Literal["none", "radial", "plumb_bob", "rational"] = typer.Option(
+        "plumb_bob", help="none, radial (k1 k2), plumb_bob (k1 k2 p1 p2 k3) or rational."
+    ),
     overlay: Path | None = typer.Option(None, help="Folder for each image with the detected pattern drawn."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
@@ -43,8 +55,19 @@ def intrinsics(
     result = calibrate_intrinsics([(str(p), image_files.read_gray(p)) for p in paths], board, distortion)
     write_camera(result.camera, out, fmt)
     summary = _summary(result)
-    write_meta(out, paths, {"pattern": pattern, "rows": rows, "cols": cols, "spacing": spacing,
-                            "distortion": distortion, "format": fmt}, calibration=summary)
+    write_meta(
+        out,
+        paths,
+        {
+            "pattern": pattern,
+            "rows": rows,
+            "cols": cols,
+            "spacing": spacing,
+            "distortion": distortion,
+            "format": fmt,
+        },
+        calibration=summary,
+    )
     if overlay is not None:
         _write_overlays(overlay, paths, board, result)
     if json_out:
@@ -66,7 +89,14 @@ def _summary(result) -> dict:
     cam = result.camera
     names = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
     return {
-        "camera": {"px": cam.px, "py": cam.py, "u0": cam.u0, "v0": cam.v0, "width": cam.width, "height": cam.height},
+        "camera": {
+            "px": cam.px,
+            "py": cam.py,
+            "u0": cam.u0,
+            "v0": cam.v0,
+            "width": cam.width,
+            "height": cam.height,
+        },
         "distortion": dict(zip(names, cam.dist, strict=False)),
         "std": result.std,
         "rms_px": result.rms_px,

@@ -67,8 +67,12 @@ def _read_ros(doc: object) -> Camera:
     if model not in ("plumb_bob", "rational_polynomial"):
         raise ValueError(f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial)")
     dist = (doc.get("distortion_coefficients") or {}).get("data") or []
-    return _from_K(np.array(doc["camera_matrix"]["data"]), np.array(dist), doc.get("image_width", 0),
-                   doc.get("image_height", 0))
+    return _from_K(
+        np.array(doc["camera_matrix"]["data"]),
+        np.array(dist),
+        doc.get("image_width", 0),
+        doc.get("image_height", 0),
+    )
 
 
 def _read_opencv(text: str, suffix: str) -> Camera:
@@ -109,8 +113,16 @@ def _read_visp(root: ET.Element) -> Camera:
             return default
         return float(text)
 
-    return Camera(num("px"), num("py"), num("u0"), num("v0"), int(float(cam.findtext("image_width", "0"))),
-                  int(float(cam.findtext("image_height", "0"))), kud=num("kud", 0.0), kdu=num("kdu", 0.0))
+    return Camera(
+        num("px"),
+        num("py"),
+        num("u0"),
+        num("v0"),
+        int(float(cam.findtext("image_width", "0"))),
+        int(float(cam.findtext("image_height", "0"))),
+        kud=num("kud", 0.0),
+        kdu=num("kdu", 0.0),
+    )
 
 
 def write_camera(cam: Camera, path: Path, fmt: str = "ros", name: str = "camera") -> None:
@@ -134,8 +146,11 @@ def write_camera(cam: Camera, path: Path, fmt: str = "ros", name: str = "camera"
 def _dist_for_ros_opencv(cam: Camera) -> list[float]:
     d = [float(x) for x in cam.opencv_dist()]
     if cam.model == "visp" and cam.kdu:
-        warnings.warn("ViSP's kdu has no place in OpenCV's model: kud is kept as k1, and unprojection "
-                      "will invert it exactly instead", stacklevel=3)
+        warnings.warn(
+            "ViSP's kdu has no place in OpenCV's model: kud is kept as k1, and unprojection "
+            "will invert it exactly instead",
+            stacklevel=3,
+        )
     if len(d) == 4:
         d.append(0.0)
     if len(d) == 12:
@@ -151,18 +166,21 @@ def _ros_text(cam: Camera, name: str) -> str:
 
     K = cam.K.ravel().tolist()
     P = np.hstack([cam.K, np.zeros((3, 1))]).ravel().tolist()
-    return (f"image_width: {cam.width}\nimage_height: {cam.height}\ncamera_name: {name}\n"
-            f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {_ROS_MODELS[len(d)]}\n"
-            f"distortion_coefficients:\n{mat(1, len(d), d)}"
-            f"rectification_matrix:\n{mat(3, 3, np.eye(3).ravel().tolist())}"
-            f"projection_matrix:\n{mat(3, 4, P)}")
+    return (
+        f"image_width: {cam.width}\nimage_height: {cam.height}\ncamera_name: {name}\n"
+        f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {_ROS_MODELS[len(d)]}\n"
+        f"distortion_coefficients:\n{mat(1, len(d), d)}"
+        f"rectification_matrix:\n{mat(3, 3, np.eye(3).ravel().tolist())}"
+        f"projection_matrix:\n{mat(3, 4, P)}"
+    )
 
 
 def _opencv_text(cam: Camera, suffix: str) -> str:
     import cv2
 
-    fs = cv2.FileStorage("camera" + suffix,
-                         cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY | _fmt_flag(cv2, suffix))
+    fs = cv2.FileStorage(
+        "camera" + suffix, cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY | _fmt_flag(cv2, suffix)
+    )
     fs.write("image_width", int(cam.width))
     fs.write("image_height", int(cam.height))
     fs.write("camera_matrix", cam.K)
@@ -173,8 +191,11 @@ def _opencv_text(cam: Camera, suffix: str) -> str:
 def _visp_text(cam: Camera, name: str) -> str:
     if cam.model == "opencv":
         cam, err = fit_visp_distortion(cam)
-        warnings.warn(f"ViSP's model keeps one radial term: kud={cam.kud:.6g}, kdu={cam.kdu:.6g} fitted to the "
-                      f"OpenCV coefficients, {err:.2f} px apart at worst over the image", stacklevel=3)
+        warnings.warn(
+            f"ViSP's model keeps one radial term: kud={cam.kud:.6g}, kdu={cam.kdu:.6g} fitted to the "
+            f"OpenCV coefficients, {err:.2f} px apart at worst over the image",
+            stacklevel=3,
+        )
     root = ET.Element("root")
     c = ET.SubElement(root, "camera")
     ET.SubElement(c, "name").text = name
@@ -182,7 +203,9 @@ def _visp_text(cam: Camera, name: str) -> str:
     ET.SubElement(c, "image_height").text = str(cam.height)
     m = ET.SubElement(c, "model")
     with_dist = cam.model == "visp"
-    ET.SubElement(m, "type").text = "perspectiveProjWithDistortion" if with_dist else "perspectiveProjWithoutDistortion"
+    ET.SubElement(m, "type").text = (
+        "perspectiveProjWithDistortion" if with_dist else "perspectiveProjWithoutDistortion"
+    )
     fields = ("px", "py", "u0", "v0") + (("kud", "kdu") if with_dist else ())
     for tag in fields:
         ET.SubElement(m, tag).text = repr(float(getattr(cam, tag)))
