@@ -4,6 +4,8 @@ Notation as in the paper: ``a_M_b`` maps coordinates in frame b to frame a, so
 ``a_M_b @ b_M_c`` is ``a_M_c``. Twists are (v, ω), translation first.
 """
 
+import math
+
 import numpy as np
 
 # Below this angle the closed forms lose digits and their Taylor series take over.
@@ -18,16 +20,22 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 def _sinc(x: float) -> float:
     """sin(x) / x, exact at 0 (NumPy's sinc is sin(πx) / (πx))."""
-    return float(np.sinc(x / np.pi))
+    return math.sin(x) / x if abs(x) > 1e-8 else 1.0 - x * x / 6.0
 
 
 def rotation(thetau: np.ndarray) -> np.ndarray:
     """Rotation matrix of the vector θu (Rodrigues), exact for every angle including 0."""
-    w = np.asarray(thetau, dtype=float)
-    theta = float(np.linalg.norm(w))
-    W = skew(w)
-    # (1 − cos θ) / θ² written as sinc²(θ/2) / 2 keeps its digits as θ → 0.
-    return np.eye(3) + _sinc(theta) * W + 0.5 * _sinc(theta / 2) ** 2 * (W @ W)
+    x, y, z = (float(c) for c in thetau)
+    theta = math.sqrt(x * x + y * y + z * z)
+    a = _sinc(theta)
+    b = 0.5 * _sinc(theta / 2) ** 2  # (1 − cos θ) / θ², keeping its digits as θ → 0
+    return np.array(
+        [
+            [1 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
+            [b * x * y + a * z, 1 - b * (x * x + z * z), b * y * z - a * x],
+            [b * x * z - a * y, b * y * z + a * x, 1 - b * (x * x + y * y)],
+        ]
+    )
 
 
 def thetau(R: np.ndarray) -> np.ndarray:
@@ -37,9 +45,9 @@ def thetau(R: np.ndarray) -> np.ndarray:
     the axis comes from the symmetric part (1 − cos θ) u uᵀ instead.
     """
     s = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    c = 0.5 * (np.trace(R) - 1.0)
-    sin_theta = float(np.linalg.norm(s))
-    theta = float(np.arctan2(sin_theta, c))
+    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    sin_theta = math.sqrt(s @ s)
+    theta = math.atan2(sin_theta, c)
     if c > 0.0:  # θ < π/2: the skew part is well conditioned
         return s / _sinc(theta)
     B = 0.5 * (R + R.T) - c * np.eye(3)  # (1 − cos θ) u uᵀ
