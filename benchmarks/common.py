@@ -41,7 +41,11 @@ def report(name: str, columns: list[str], rows: list[list[object]], **extra: obj
     RESULTS.mkdir(exist_ok=True)
     out = {
         "benchmark": name,
-        "machine": {"python": platform.python_version(), "processor": platform.machine(), "system": platform.system()},
+        "machine": {
+            "python": platform.python_version(),
+            "processor": platform.machine(),
+            "system": platform.system(),
+        },
         "columns": columns,
         "rows": rows,
         **extra,
