@@ -1,0 +1,389 @@
+"""Pose of the target from its dots: DeMenthon's POSIT, then Lowe's Levenberg-Marquardt (section 3.1).
+
+Everything works on normalised, undistorted image coordinates (x, y) = (X/Z, Y/Z); residuals are
+scaled by (px, py) so that errors, thresholds and covariances are in pixels. A pose is ``c_M_o``:
+the target (object) frame in the camera frame.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vservo_cli.camera import Camera, pixel_to_normalized
+from vservo_cli.geometry import L_omega, homogeneous, rotation, skew, thetau
+
+METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
+STATUSES = ("ok", "too-few-points", "degenerate", "diverged")
+
+_RANK_TOL = 1e-6  # relative singular value below which point sets count as flat or collinear
+_RESTART_RMS_PX = 2.0  # a warm start that ends above this is tried again from scratch
+_DIVERGED_RMS_PX = 50.0
+
+
+@dataclass(frozen=True)
+class PoseResult:
+    """One frame's pose, or why there is none; ``std`` is σ of (tx, ty, tz, tux, tuy, tuz)."""
+
+    c_M_o: np.ndarray | None
+    status: str
+    n_points: int
+    rms_px: float = math.nan
+    iterations: int = 0
+    std: np.ndarray | None = None
+    dropped: int | None = None  # index, among the points given, of the point robust mode left out
+
+
+def _no_pose(status: str, n: int) -> PoseResult:
+    return PoseResult(None, status, n)
+
+
+def _singular_values(P: np.ndarray) -> np.ndarray:
+    return np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+
+
+def _is_planar(o_P: np.ndarray) -> bool:
+    s = _singular_values(o_P)
+    return s[2] <= _RANK_TOL * s[0]
+
+
+def _frame_from_rows(i: np.ndarray, j: np.ndarray) -> np.ndarray:
+    """The rotation closest to the rows (i, j, i × j), by SVD."""
+    k = np.cross(i, j)
+    U, _, Vt = np.linalg.svd(np.stack([i, j, k / np.linalg.norm(k)]))
+    return U @ Vt
+
+
+def _posit_pose(I: np.ndarray, J: np.ndarray, x0: float, y0: float, o_P0: np.ndarray) -> np.ndarray:
+    """c_M_o from DeMenthon's scaled vectors I = s·i, J = s·j and the reference point's image (x0, y0)."""
+    nI, nJ = np.linalg.norm(I), np.linalg.norm(J)
+    R = _frame_from_rows(I / nI, J / nJ)
+    Z0 = 2.0 / (nI + nJ)  # the scale of the scaled orthographic projection is 1 / Z0
+    return homogeneous(R, Z0 * np.array([x0, y0, 1.0]) - R @ o_P0)
+
+
+def dementhon(o_P: np.ndarray, xy: np.ndarray, iterations: int = 100) -> list[np.ndarray]:
+    """Pose candidates by DeMenthon's POSIT (DeMenthon & Davis 1995), best residual first.
+
+    Non-coplanar points give one candidate. Coplanar points leave I and J free along the plane's
+    normal, which gives two poses at every step (Oberkampf, DeMenthon & Davis 1996); both branches
+    are followed, each keeping the child nearest its parent, and both are returned.
+    """
+    A = o_P[1:] - o_P[0]
+    x0, y0 = xy[0]
+    dx, dy = xy[1:, 0], xy[1:, 1]
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    planar = S[2] <= _RANK_TOL * S[0]
+    rank = 2 if planar else 3
+    B = (Vt[:rank].T / S[:rank]) @ U[:, :rank].T  # pseudo-inverse of A on its range
+    normal = Vt[2]
+
+    def solutions(eps: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        I0 = B @ (dx * (1 + eps) - x0)
+        J0 = B @ (dy * (1 + eps) - y0)
+        if not planar:
+            return [(I0, J0)]
+        # I = I0 + λn, J = J0 + μn with I·J = 0 and |I| = |J|: (λ + iμ)² = |J0|² − |I0|² − 2i I0·J0.
+        c2 = complex(J0 @ J0 - I0 @ I0, -2.0 * (I0 @ J0))
+        c = np.sqrt(c2)
+        lam, mu = c.real, c.imag
+        return [(I0 + lam * normal, J0 + mu * normal), (I0 - lam * normal, J0 - mu * normal)]
+
+    def axis_and_depth(I: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, float]:
+        (a, b, c), (d, e, f) = I.tolist(), J.tolist()
+        k = np.array([b * f - c * e, c * d - a * f, a * e - b * d])
+        return k / math.sqrt(k @ k), 2.0 / (math.sqrt(I @ I) + math.sqrt(J @ J))
+
+    eps0 = np.zeros(len(A))
+    candidates = []
+    for I, J in solutions(eps0):
+        eps = eps0
+        for _ in range(iterations):
+            k, Z0 = axis_and_depth(I, J)
+            new_eps = A @ k / Z0
+            # of the two children of a planar step, the one whose axis stays nearest keeps the branch
+            I, J = max(solutions(new_eps), key=lambda IJ, k=k: axis_and_depth(*IJ)[0] @ k)
+            converged = np.max(np.abs(new_eps - eps)) < 1e-9  # LM finishes the job
+            eps = new_eps
+            if converged:
+                break
+        candidates.append(_posit_pose(I, J, x0, y0, o_P[0]))
+    return sorted(candidates, key=lambda M: _cost(o_P, xy, M, 1.0, 1.0))
+
+
+def _cost(o_P: np.ndarray, xy: np.ndarray, c_M_o: np.ndarray, px: float, py: float) -> float:
+    """Sum of squared scaled reprojection errors; infinite when a point is not in front of the camera."""
+    c_P = o_P @ c_M_o[:3, :3].T + c_M_o[:3, 3]
+    Z = c_P[:, 2]
+    if np.any(Z <= 0):
+        return math.inf
+    ex = px * (c_P[:, 0] / Z - xy[:, 0])
+    ey = py * (c_P[:, 1] / Z - xy[:, 1])
+    return float(ex @ ex + ey @ ey)
+
+
+def _scaled_error(o_P: np.ndarray, xy: np.ndarray, R: np.ndarray, t: np.ndarray, s: np.ndarray):
+    """Points in the camera frame (N,3), their normalised projections (N,2) and the scaled errors (N,2)."""
+    c_P = o_P @ R.T + t
+    p = c_P[:, :2] / c_P[:, 2:]
+    return c_P, p, (p - xy) * s
+
+
+def _cost_at(o_P, xy, R, t, s) -> float:
+    c_P, _, e = _scaled_error(o_P, xy, R, t, s)
+    return float(np.vdot(e, e)) if c_P[:, 2].min() > 0 else math.inf
+
+
+def _jacobian(c_P: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """∂(scaled error)/∂(δv, δω) (2N x 6) for the update c_M_o ← exp(δv, δω) c_M_o.
+
+    Each row is the point's interaction matrix with its sign changed (the target moves, not the
+    camera): x-rows (1/Z, 0, −x/Z, −xy, 1 + x², −y), y-rows (0, 1/Z, −y/Z, −(1 + y²), xy, x).
+    """
+    iz = 1.0 / c_P[:, 2]
+    x, y = p[:, 0], p[:, 1]
+    xy_ = x * y
+    z = np.zeros_like(x)
+    J = np.array([[iz, z, -x * iz, -xy_, 1 + x * x, -y], [z, iz, -y * iz, -1 - y * y, xy_, x]])
+    return (J * s[:, None, None]).transpose(0, 2, 1).reshape(-1, 6)
+
+
+@dataclass(frozen=True)
+class Refined:
+    """A pose after refinement, with what its covariance needs."""
+
+    c_M_o: np.ndarray
+    cost: float
+    iterations: int
+    JtJ: np.ndarray
+    converged: bool
+
+
+def refine_lm(
+    o_P: np.ndarray,
+    xy: np.ndarray,
+    c_M_o: np.ndarray,
+    px: float = 1.0,
+    py: float = 1.0,
+    max_iterations: int = 100,
+    gain_tol: float = 1e-6,
+) -> Refined:
+    """Lowe's non-linear refinement by Levenberg-Marquardt on the reprojection error (section 3.1).
+
+    Analytic Jacobian; the pose is updated on SE(3) from the left, R ← exp([δω]×) R and
+    t ← exp([δω]×) t + δv. Stops when the cost stops decreasing (a relative gain under ``gain_tol``), reaches the rounding
+    floor, or the step vanishes; a small step alone is no reason to stop, as the depth of a small
+    planar target moves a lot for a tiny change of the error.
+    """
+    s = np.array([px, py])
+    R, t = c_M_o[:3, :3], c_M_o[:3, 3]
+    c_P, p, e = _scaled_error(o_P, xy, R, t, s)
+    cost = float(np.vdot(e, e)) if c_P[:, 2].min() > 0 else math.inf
+    J = _jacobian(c_P, p, s)
+    mu = 1e-9  # Gauss-Newton unless a step fails: damping only slows this well-modelled problem
+    converged = False
+    it = 0
+    while it < max_iterations and math.isfinite(cost):
+        it += 1
+        JtJ = J.T @ J
+        g = J.T @ e.T.ravel()
+        new_cost = math.inf
+        while mu <= 1e12:
+            try:
+                step = np.linalg.solve(JtJ + mu * np.diag(np.diag(JtJ) + 1e-12), -g)
+            except np.linalg.LinAlgError:
+                mu *= 10.0
+                continue
+            dR = rotation(step[3:])
+            R_new, t_new = dR @ R, dR @ t + step[:3]
+            new_cost = _cost_at(o_P, xy, R_new, t_new, s)
+            if new_cost <= cost:
+                break
+            mu *= 10.0
+        if not new_cost <= cost:  # no step lowers the cost: at the minimum to working precision
+            converged = True
+            break
+        done = (
+            cost - new_cost <= gain_tol * cost
+            or new_cost <= 1e-24 * len(o_P)
+            or step @ step <= 1e-30 * (1.0 + t @ t)
+        )
+        R, t, cost = R_new, t_new, new_cost
+        c_P, p, e = _scaled_error(o_P, xy, R, t, s)
+        J = _jacobian(c_P, p, s)
+        mu = max(mu / 10.0, 1e-12)
+        if done:
+            converged = True
+            break
+    return Refined(homogeneous(R, t), cost, it, J.T @ J, converged)
+
+
+def _to_pose_parameters(c_M_o: np.ndarray, rotation_as_thetau: bool = True) -> np.ndarray:
+    """The linear map from (δv, δω) to (δt, δθu): δt = δv − [t]× δω and δθu = L_ω δω (eq. (4))."""
+    G = np.eye(6)
+    G[:3, 3:] = -skew(c_M_o[:3, 3])
+    if rotation_as_thetau:
+        G[3:, 3:] = L_omega(thetau(c_M_o[:3, :3]))
+    return G
+
+
+def pose_std(c_M_o: np.ndarray, JtJ: np.ndarray, cost: float, n: int) -> np.ndarray | None:
+    """σ of (t, θu) from the Gauss-Newton normal matrix and the residual-estimated pixel noise."""
+    dof = 2 * n - 6
+    if dof <= 0:
+        return None
+    try:
+        cov = (cost / dof) * np.linalg.inv(JtJ)
+    except np.linalg.LinAlgError:
+        return None
+    G = _to_pose_parameters(c_M_o)
+    return np.sqrt(np.clip(np.diag(G @ cov @ G.T), 0.0, None))
+
+
+def cramer_rao(o_P: np.ndarray, c_M_o: np.ndarray, cam: Camera, sigma_px: float) -> np.ndarray:
+    """The Cramér–Rao bound for Gaussian pixel noise σ at the true pose, on (δt, δω).
+
+    δt is the translation error and |δω| the rotation error angle (R_est = exp([δω]×) R_true).
+    """
+    s = np.array([cam.px, cam.py])
+    c_P = o_P @ c_M_o[:3, :3].T + c_M_o[:3, 3]
+    J = _jacobian(c_P, c_P[:, :2] / c_P[:, 2:], s)
+    G = _to_pose_parameters(c_M_o, rotation_as_thetau=False)
+    return sigma_px**2 * G @ np.linalg.inv(J.T @ J) @ G.T
+
+
+def _fronto_parallel_guess(o_P: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    """A start with no prior: the target facing the camera at the depth its image spread implies."""
+    spread_obj = np.sqrt(np.sum(_singular_values(o_P)[:2] ** 2))
+    spread_img = np.sqrt(np.sum(_singular_values(xy) ** 2))
+    Z = spread_obj / max(spread_img, 1e-12)
+    c = xy.mean(axis=0)
+    return homogeneous(np.eye(3), np.array([c[0] * Z, c[1] * Z, Z]) - o_P.mean(axis=0))
+
+
+def _is_collinear(P: np.ndarray) -> bool:
+    """Whether points (N,2) or (N,3) lie on a line: the second singular value of the centred set is
+    negligible, tested on the Gram matrix (e1·e2 + e1·e3 + e2·e3 ≈ e1·e2 against e1²)."""
+    C = P - P.mean(axis=0)
+    G = C.T @ C
+    tr = float(np.trace(G))
+    minors = 0.5 * (tr * tr - float(np.vdot(G, G)))
+    return not minors > _RANK_TOL**2 * tr * tr
+
+
+def _check_input(o_P: np.ndarray, uv: np.ndarray) -> str | None:
+    if len(o_P) < 4:
+        return "too-few-points"
+    if not (np.isfinite(o_P).all() and np.isfinite(uv).all()):
+        return "degenerate"
+    # collinear model points, or collinear image points (a plane seen edge-on), fix no pose
+    if _is_collinear(o_P) or _is_collinear(uv):
+        return "degenerate"
+    return None
+
+
+def _finish(
+    o_P: np.ndarray, refined: Refined, px: float, py: float, dropped: int | None = None
+) -> PoseResult:
+    n = len(o_P)
+    rms = math.sqrt(refined.cost / n) if math.isfinite(refined.cost) else math.inf
+    if not math.isfinite(rms) or rms > _DIVERGED_RMS_PX:
+        return PoseResult(None, "diverged", n, rms, refined.iterations, dropped=dropped)
+    std = pose_std(refined.c_M_o, refined.JtJ, refined.cost, n)
+    return PoseResult(refined.c_M_o, "ok", n, rms, refined.iterations, std, dropped)
+
+
+def _solve(o_P, xy, uv, cam, method, previous) -> Refined | None:
+    px, py = cam.px, cam.py
+    if method == "dementhon":
+        M = dementhon(o_P, xy)[0]
+        return refine_lm(o_P, xy, M, px, py, max_iterations=0)
+    if method == "lm":
+        return refine_lm(o_P, xy, _fronto_parallel_guess(o_P, xy), px, py)
+    if method.startswith("opencv-"):
+        M = _opencv_pose(o_P, uv, cam, method, previous)
+        return None if M is None else refine_lm(o_P, xy, M, px, py, max_iterations=0)
+    # dementhon-lm: warm start from the previous frame, from scratch the first time or when that fails
+    if previous is not None:
+        warm = refine_lm(o_P, xy, previous, px, py)
+        if math.isfinite(warm.cost) and math.sqrt(warm.cost / len(o_P)) <= _RESTART_RMS_PX:
+            return warm
+    best = None
+    for M in dementhon(o_P, xy):
+        refined = refine_lm(o_P, xy, M, px, py)
+        if best is None or refined.cost < best.cost:
+            best = refined
+    if previous is not None and warm.cost < best.cost:
+        best = warm
+    return best
+
+
+def _opencv_pose(o_P, uv, cam, method, previous) -> np.ndarray | None:
+    import cv2
+
+    flag = cv2.SOLVEPNP_ITERATIVE if method == "opencv-iterative" else cv2.SOLVEPNP_SQPNP
+    guess = previous is not None and flag == cv2.SOLVEPNP_ITERATIVE
+    rvec = cv2.Rodrigues(previous[:3, :3])[0] if guess else None
+    tvec = previous[:3, 3].reshape(3, 1).copy() if guess else None
+    try:
+        ok, rvec, tvec = cv2.solvePnP(
+            o_P, uv, cam.K, cam.opencv_dist(), rvec, tvec, useExtrinsicGuess=guess, flags=flag
+        )
+    except cv2.error:
+        return None
+    if not ok:
+        return None
+    return homogeneous(cv2.Rodrigues(rvec)[0], tvec.ravel())
+
+
+def estimate_pose(
+    o_P: np.ndarray,
+    uv: np.ndarray,
+    cam: Camera,
+    method: str = "dementhon-lm",
+    previous: np.ndarray | None = None,
+    robust: bool = False,
+    robust_threshold_px: float = 2.0,
+) -> PoseResult:
+    """The pose c_M_o of a target from its model points o_P (N,3) and their pixels uv (N,2).
+
+    ``previous`` is the last frame's pose (a warm start). With ``robust``, a fit above
+    ``robust_threshold_px`` RMS is tried again without each point in turn, and the point whose
+    removal brings it under the threshold best is dropped (at least five points are needed).
+    """
+    o_P = np.asarray(o_P, dtype=float).reshape(-1, 3)
+    uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+    if method not in METHODS:
+        raise ValueError(f"unknown pose method {method!r}")
+    bad = _check_input(o_P, uv)
+    if bad:
+        return _no_pose(bad, len(o_P))
+    xy = pixel_to_normalized(cam, uv)
+    refined = _solve(o_P, xy, uv, cam, method, previous)
+    if refined is None:
+        return _no_pose("diverged", len(o_P))
+    result = _finish(o_P, refined, cam.px, cam.py)
+    if robust and len(o_P) >= 5 and not result.rms_px <= robust_threshold_px:
+        result = _drop_one(o_P, uv, xy, cam, refined, result, robust_threshold_px)
+    return result
+
+
+def _drop_one(o_P, uv, xy, cam, refined, result, threshold) -> PoseResult:
+    """Leave-one-out: the fit without the point whose removal lowers the error most, if under threshold."""
+    start = refined.c_M_o if result.status == "ok" else None
+    best, best_k = None, None
+    for k in range(len(o_P)):
+        keep = np.arange(len(o_P)) != k
+        if _check_input(o_P[keep], uv[keep]):
+            continue
+        inits = [start] if start is not None else dementhon(o_P[keep], xy[keep])
+        for M in inits:
+            r = refine_lm(o_P[keep], xy[keep], M, cam.px, cam.py)
+            if best is None or r.cost < best.cost:
+                best, best_k = r, k
+    if best is None:
+        return result
+    candidate = _finish(o_P[np.arange(len(o_P)) != best_k], best, cam.px, cam.py, dropped=best_k)
+    if candidate.status == "ok" and candidate.rms_px <= threshold:
+        return candidate
+    return result
