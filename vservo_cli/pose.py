@@ -18,7 +18,7 @@ STATUSES = ("ok", "too-few-points", "degenerate", "diverged")
 
 _RANK_TOL = 1e-6  # relative singular value below which point sets count as flat or collinear
 _RESTART_RMS_PX = 2.0  # a warm start that ends above this is tried again from scratch
-_DIVERGED_RMS_PX = 50.0
+_DIVERGED_RMS_PX = 10.0  # a fit this bad is not of this target
 
 
 @dataclass(frozen=True)
@@ -65,50 +65,64 @@ def _posit_pose(I: np.ndarray, J: np.ndarray, x0: float, y0: float, o_P0: np.nda
 def dementhon(o_P: np.ndarray, xy: np.ndarray, iterations: int = 100) -> list[np.ndarray]:
     """Pose candidates by DeMenthon's POSIT (DeMenthon & Davis 1995), best residual first.
 
-    Non-coplanar points give one candidate. Coplanar points leave I and J free along the plane's
-    normal, which gives two poses at every step (Oberkampf, DeMenthon & Davis 1996); both branches
-    are followed, each keeping the child nearest its parent, and both are returned.
+    Coplanar points leave I and J free along the plane's normal, which gives two poses at every
+    step (Oberkampf, DeMenthon & Davis 1996): both branches of the first step are followed, each
+    keeping the child of smaller residual, and both are returned. Points that are nearly coplanar
+    make the non-coplanar solution ill-conditioned, so they get the coplanar candidates as well.
     """
     A = o_P[1:] - o_P[0]
+    U, S, Vt = np.linalg.svd(A, full_matrices=False)
+    candidates = []
+    if S[2] > _RANK_TOL * S[0]:
+        candidates += _posit(o_P, xy, A, U, S, Vt, 3, iterations)
+    if S[2] < 0.1 * S[0]:
+        candidates += _posit(o_P, xy, A, U, S, Vt, 2, iterations)
+    return sorted(candidates, key=lambda M: _cost(o_P, xy, M, 1.0, 1.0))
+
+
+def _posit(o_P, xy, A, U, S, Vt, rank: int, iterations: int) -> list[np.ndarray]:
+    """POSIT with the pseudo-inverse of A of the given rank (3: general, 2: coplanar, both branches)."""
     x0, y0 = xy[0]
     dx, dy = xy[1:, 0], xy[1:, 1]
-    U, S, Vt = np.linalg.svd(A, full_matrices=False)
-    planar = S[2] <= _RANK_TOL * S[0]
-    rank = 2 if planar else 3
-    B = (Vt[:rank].T / S[:rank]) @ U[:, :rank].T  # pseudo-inverse of A on its range
+    B = (Vt[:rank].T / S[:rank]) @ U[:, :rank].T
     normal = Vt[2]
 
     def solutions(eps: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         I0 = B @ (dx * (1 + eps) - x0)
         J0 = B @ (dy * (1 + eps) - y0)
-        if not planar:
+        if rank == 3:
             return [(I0, J0)]
         # I = I0 + λn, J = J0 + μn with I·J = 0 and |I| = |J|: (λ + iμ)² = |J0|² − |I0|² − 2i I0·J0.
-        c2 = complex(J0 @ J0 - I0 @ I0, -2.0 * (I0 @ J0))
-        c = np.sqrt(c2)
-        lam, mu = c.real, c.imag
-        return [(I0 + lam * normal, J0 + mu * normal), (I0 - lam * normal, J0 - mu * normal)]
+        c = np.sqrt(complex(J0 @ J0 - I0 @ I0, -2.0 * (I0 @ J0)))
+        return [(I0 + c.real * normal, J0 + c.imag * normal), (I0 - c.real * normal, J0 - c.imag * normal)]
 
-    def axis_and_depth(I: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, float]:
-        (a, b, c), (d, e, f) = I.tolist(), J.tolist()
-        k = np.array([b * f - c * e, c * d - a * f, a * e - b * d])
-        return k / math.sqrt(k @ k), 2.0 / (math.sqrt(I @ I) + math.sqrt(J @ J))
+    def poses(eps: np.ndarray) -> list[np.ndarray]:
+        IJ = [(I, J) for I, J in solutions(eps) if np.all(np.isfinite(I)) and np.all(np.isfinite(J))]
+        return [_posit_pose(I, J, x0, y0, o_P[0]) for I, J in IJ if np.linalg.norm(np.cross(I, J)) > 0]
 
-    eps0 = np.zeros(len(A))
     candidates = []
-    for I, J in solutions(eps0):
-        eps = eps0
+    for M in poses(np.zeros(len(A))):
+        candidates.append(M)  # the scaled orthographic pose itself: a start that POSIT may leave
+        # POSIT may wander near the perspective solution instead of settling: keep its best iterate
+        best, best_cost = M, _cost(o_P, xy, M, 1.0, 1.0)
+        eps = np.zeros(len(A))
         for _ in range(iterations):
-            k, Z0 = axis_and_depth(I, J)
+            k, Z0 = M[2, :3], M[2, 3] + M[2, :3] @ o_P[0]  # the optical axis in o, the depth of point 0
+            if not Z0 > 0:
+                break
             new_eps = A @ k / Z0
-            # of the two children of a planar step, the one whose axis stays nearest keeps the branch
-            I, J = max(solutions(new_eps), key=lambda IJ, k=k: axis_and_depth(*IJ)[0] @ k)
+            scored = [(_cost(o_P, xy, C, 1.0, 1.0), i, C) for i, C in enumerate(poses(new_eps))]
+            if not scored:
+                break
+            cost, _, M = min(scored)
+            if cost < best_cost:
+                best, best_cost = M, cost
             converged = np.max(np.abs(new_eps - eps)) < 1e-9  # LM finishes the job
             eps = new_eps
             if converged:
                 break
-        candidates.append(_posit_pose(I, J, x0, y0, o_P[0]))
-    return sorted(candidates, key=lambda M: _cost(o_P, xy, M, 1.0, 1.0))
+        candidates.append(best)
+    return candidates
 
 
 def _cost(o_P: np.ndarray, xy: np.ndarray, c_M_o: np.ndarray, px: float, py: float) -> float:
@@ -166,7 +180,7 @@ def refine_lm(
     px: float = 1.0,
     py: float = 1.0,
     max_iterations: int = 100,
-    gain_tol: float = 1e-6,
+    gain_tol: float = 1e-10,
 ) -> Refined:
     """Lowe's non-linear refinement by Levenberg-Marquardt on the reprojection error (section 3.1).
 
@@ -359,12 +373,14 @@ def estimate_pose(
     if bad:
         return _no_pose(bad, len(o_P))
     xy = pixel_to_normalized(cam, uv)
-    refined = _solve(o_P, xy, uv, cam, method, previous)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # bad candidates cost inf
+        refined = _solve(o_P, xy, uv, cam, method, previous)
     if refined is None:
         return _no_pose("diverged", len(o_P))
     result = _finish(o_P, refined, cam.px, cam.py)
     if robust and len(o_P) >= 5 and not result.rms_px <= robust_threshold_px:
-        result = _drop_one(o_P, uv, xy, cam, refined, result, robust_threshold_px)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            result = _drop_one(o_P, uv, xy, cam, refined, result, robust_threshold_px)
     return result
 
 
@@ -387,3 +403,13 @@ def _drop_one(o_P, uv, xy, cam, refined, result, threshold) -> PoseResult:
     if candidate.status == "ok" and candidate.rms_px <= threshold:
         return candidate
     return result
+
+
+def estimate_poses(frames, cam: Camera, method: str = "dementhon-lm", robust: bool = False):
+    """Poses of a sequence of (o_P, uv) frames, each warm-started from the last frame that had one."""
+    previous = None
+    for o_P, uv in frames:
+        result = estimate_pose(o_P, uv, cam, method, previous, robust)
+        if result.status == "ok":
+            previous = result.c_M_o
+        yield result

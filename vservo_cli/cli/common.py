@@ -16,3 +16,23 @@ def info(message: str) -> None:
 def emit_json(summary: dict[str, Any]) -> None:
     """The machine-readable summary of --json, on stdout."""
     print(json.dumps(summary, indent=2, default=float))
+
+
+def progress(iterable, total: int, label: str):
+    """Iterate with a progress bar on an interactive terminal; silently otherwise or with --quiet."""
+    if state["quiet"] or not sys.stderr.isatty():
+        yield from iterable
+        return
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+
+    columns = (
+        "[progress.description]{task.description}",
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeRemainingColumn(),
+    )
+    with Progress(*columns, transient=True) as bar:
+        task = bar.add_task(label, total=total)
+        for item in iterable:
+            yield item
+            bar.advance(task)

@@ -1,0 +1,1 @@
+"""Built-in robots, targets and scenarios, installed as ``vservo_cli.datasets``."""

@@ -1,0 +1,80 @@
+"""`vservo pose`: the target's pose in every frame of a tracks table."""
+
+from pathlib import Path
+from typing import Literal
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.errors import FAILED, VservoError
+
+USED_STATUSES = ("tracked", "reacquired")
+STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
+
+
+def pose(
+    tracks: Path = typer.Argument(..., metavar="TRACKS.csv", help="tracks.csv (frame, t, dot, u, v, area, status)."),
+    target: str = typer.Option(..., help="Target file, or a built-in name (mire2, cylinder)."),
+    camera: Path = typer.Option(..., help="Camera file (ROS, OpenCV or ViSP)."),
+    method: Literal["dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp"] = typer.Option(
+        "dementhon-lm",
+        help="dementhon-lm: the paper's DeMenthon then Lowe's LM, warm-started frame to frame.",
+    ),
+    robust: bool = typer.Option(False, help="Find and drop one mis-tracked dot per frame."),
+    out: Path = typer.Option(..., help="poses.csv to write."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Compute cc_M_oc in every frame from the dots tracked or reacquired.
+
+    Writes poses.csv (frame, t, tx, ty, tz, tux, tuy, tuz, n_points, rms_px, status, the standard
+    deviations, iterations, dropped_dot) and its .meta.json. A frame without a pose has a status
+    (too-few-points, degenerate, diverged); no pose in any frame is exit 1.
+
+    \b
+    Example:
+      vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
+    """
+    import numpy as np
+
+    from vservo_cli.geometry import to_pose
+    from vservo_cli.io.camera_file import read_camera
+    from vservo_cli.io.tables import POSE_COLUMNS, read_tracks, write_csv
+    from vservo_cli.pose import estimate_poses
+    from vservo_cli.target import load_target
+
+    tgt = load_target(target)
+    cam = read_camera(camera)
+    frames = read_tracks(tracks)
+    if not frames:
+        raise VservoError(f"{tracks}: no frame in the table")
+    used = [np.array([s in USED_STATUSES for s in f.status], dtype=bool) for f in frames]
+    inputs = ((tgt.xyz[tgt.index(f.dots[m])], f.uv[m]) for f, m in zip(frames, used, strict=True))
+    results = list(progress(estimate_poses(inputs, cam, method, robust), len(frames), "pose"))
+
+    rows = []
+    for f, m, r in zip(frames, used, results, strict=True):
+        t, tu = to_pose(r.c_M_o) if r.c_M_o is not None else ([None] * 3, [None] * 3)
+        std = r.std if r.std is not None else [None] * 6
+        dropped = int(f.dots[m][r.dropped]) if r.dropped is not None else None
+        rows.append([f.frame, f.t, *t, *tu, r.n_points, r.rms_px, r.status, *std, r.iterations, dropped])
+    write_csv(
+        out,
+        [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"],
+        rows,
+        [Path(tracks), Path(camera)],
+        {"target": target, "method": method, "robust": robust},
+    )
+    counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
+    ok = [r for r in results if r.status == "ok"]
+    summary = {
+        "frames": len(results),
+        "statuses": counts,
+        "median_rms_px": float(np.median([r.rms_px for r in ok])) if ok else None,
+        "dropped": sum(r.dropped is not None for r in results),
+    }
+    if json_out:
+        emit_json(summary)
+    else:
+        info(f"wrote {out}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    if not ok:
+        raise VservoError(f"{tracks}: no frame gave a pose ({', '.join(counts)})", FAILED)

@@ -1,0 +1,105 @@
+"""Result tables: CSV with a header row, written atomically with a ``.meta.json`` sidecar."""
+
+import csv
+import io
+import math
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vservo_cli.errors import VservoError
+from vservo_cli.io.atomic import write_meta, write_text
+
+TRACK_COLUMNS = ("frame", "t", "dot", "u", "v", "area", "status")
+POSE_COLUMNS = ("frame", "t", "tx", "ty", "tz", "tux", "tuy", "tuz", "n_points", "rms_px", "status")
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float | np.floating):
+        return "" if math.isnan(value) else f"{float(value):.12g}"
+    return str(value)
+
+
+def write_csv(
+    path: Path, columns: Sequence[str], rows: Iterable[Sequence[Any]], inputs: list[Path], parameters: dict
+) -> None:
+    """Write the table and its sidecar; None and NaN become empty cells."""
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(columns)
+    for row in rows:
+        w.writerow([_cell(v) for v in row])
+    write_text(path, buf.getvalue())
+    write_meta(path, inputs, parameters)
+
+
+def read_csv(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
+    """Rows of a CSV as dicts; a missing file or column is exit 2 naming it."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            missing = [c for c in required if c not in (reader.fieldnames or [])]
+            if missing:
+                raise VservoError(f"{path}: missing column {missing[0]!r} (needs {', '.join(required)})")
+            return list(reader)
+    except FileNotFoundError:
+        raise VservoError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise VservoError(f"{path}: cannot read table ({e})") from None
+
+
+def number(row: dict[str, str], key: str, path: Path, line: int, kind=float):
+    """A cell as a number (empty: NaN for floats); anything else is exit 2 naming file, line and column."""
+    text = (row.get(key) or "").strip()
+    if text == "" and kind is float:
+        return math.nan
+    try:
+        return kind(text)
+    except ValueError:
+        raise VservoError(f"{path}:{line}: column {key!r} holds {text!r}, not a number") from None
+
+
+@dataclass(frozen=True)
+class TrackFrame:
+    """One frame of tracks.csv: its dots, their pixels and statuses."""
+
+    frame: int
+    t: float
+    dots: np.ndarray
+    uv: np.ndarray
+    status: tuple[str, ...]
+
+
+def read_tracks(path: Path) -> list[TrackFrame]:
+    """tracks.csv grouped by frame, in file order."""
+    rows = read_csv(path, TRACK_COLUMNS)
+    frames: dict[int, list] = {}
+    for line, row in enumerate(rows, start=2):
+        f = number(row, "frame", path, line, int)
+        frames.setdefault(f, []).append(
+            (
+                number(row, "t", path, line),
+                number(row, "dot", path, line, int),
+                number(row, "u", path, line),
+                number(row, "v", path, line),
+                row["status"].strip(),
+            )
+        )
+    out = []
+    for f, items in frames.items():
+        out.append(
+            TrackFrame(
+                f,
+                items[0][0],
+                np.array([i[1] for i in items], dtype=int),
+                np.array([[i[2], i[3]] for i in items], dtype=float).reshape(-1, 2),
+                tuple(i[4] for i in items),
+            )
+        )
+    return out
