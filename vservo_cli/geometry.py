@@ -18,6 +18,12 @@ def skew(v: np.ndarray) -> np.ndarray:
     return np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])
 
 
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b of two 3-vectors (np.cross costs ten times more on vectors this small)."""
+    (a0, a1, a2), (b0, b1, b2) = a.tolist(), b.tolist()
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+
+
 def _sinc(x: float) -> float:
     """sin(x) / x, exact at 0 (NumPy's sinc is sin(πx) / (πx))."""
     return math.sin(x) / x if abs(x) > 1e-8 else 1.0 - x * x / 6.0

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from vservo_cli.camera import Camera, pixel_to_normalized
-from vservo_cli.geometry import L_omega, homogeneous, rotation, skew, thetau
+from vservo_cli.geometry import L_omega, cross, homogeneous, rotation, skew, thetau
 
 METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
 STATUSES = ("ok", "too-few-points", "degenerate", "diverged")
@@ -47,17 +47,14 @@ def _is_planar(o_P: np.ndarray) -> bool:
     return s[2] <= _RANK_TOL * s[0]
 
 
-def _frame_from_rows(i: np.ndarray, j: np.ndarray) -> np.ndarray:
-    """The rotation closest to the rows (i, j, i × j), by SVD."""
-    k = np.cross(i, j)
-    U, _, Vt = np.linalg.svd(np.stack([i, j, k / np.linalg.norm(k)]))
-    return U @ Vt
-
-
 def _posit_pose(I: np.ndarray, J: np.ndarray, x0: float, y0: float, o_P0: np.ndarray) -> np.ndarray:
     """c_M_o from DeMenthon's scaled vectors I = s·i, J = s·j and the reference point's image (x0, y0)."""
-    nI, nJ = np.linalg.norm(I), np.linalg.norm(J)
-    R = _frame_from_rows(I / nI, J / nJ)
+    nI, nJ = math.sqrt(I @ I), math.sqrt(J @ J)
+    # rows i, j, k of c_R_o: j is made orthogonal to i (Gram-Schmidt), k = i × j
+    i = I / nI
+    j = J - (J @ i) * i
+    j /= math.sqrt(j @ j)
+    R = np.stack([i, j, cross(i, j)])
     Z0 = 2.0 / (nI + nJ)  # the scale of the scaled orthographic projection is 1 / Z0
     return homogeneous(R, Z0 * np.array([x0, y0, 1.0]) - R @ o_P0)
 
@@ -98,7 +95,7 @@ def _posit(o_P, xy, A, U, S, Vt, rank: int, iterations: int) -> list[np.ndarray]
 
     def poses(eps: np.ndarray) -> list[np.ndarray]:
         IJ = [(I, J) for I, J in solutions(eps) if np.all(np.isfinite(I)) and np.all(np.isfinite(J))]
-        return [_posit_pose(I, J, x0, y0, o_P[0]) for I, J in IJ if np.linalg.norm(np.cross(I, J)) > 0]
+        return [_posit_pose(I, J, x0, y0, o_P[0]) for I, J in IJ if np.any(cross(I, J))]
 
     candidates = []
     for M in poses(np.zeros(len(A))):
@@ -143,11 +140,6 @@ def _scaled_error(o_P: np.ndarray, xy: np.ndarray, R: np.ndarray, t: np.ndarray,
     return c_P, p, (p - xy) * s
 
 
-def _cost_at(o_P, xy, R, t, s) -> float:
-    c_P, _, e = _scaled_error(o_P, xy, R, t, s)
-    return float(np.vdot(e, e)) if c_P[:, 2].min() > 0 else math.inf
-
-
 def _jacobian(c_P: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:
     """∂(scaled error)/∂(δv, δω) (2N x 6) for the update c_M_o ← exp(δv, δω) c_M_o.
 
@@ -180,7 +172,7 @@ def refine_lm(
     px: float = 1.0,
     py: float = 1.0,
     max_iterations: int = 100,
-    gain_tol: float = 1e-10,
+    gain_tol: float = 1e-6,
 ) -> Refined:
     """Lowe's non-linear refinement by Levenberg-Marquardt on the reprojection error (section 3.1).
 
@@ -210,7 +202,8 @@ def refine_lm(
                 continue
             dR = rotation(step[3:])
             R_new, t_new = dR @ R, dR @ t + step[:3]
-            new_cost = _cost_at(o_P, xy, R_new, t_new, s)
+            c_P, p, e_new = _scaled_error(o_P, xy, R_new, t_new, s)
+            new_cost = float(np.vdot(e_new, e_new)) if c_P[:, 2].min() > 0 else math.inf
             if new_cost <= cost:
                 break
             mu *= 10.0
@@ -222,8 +215,7 @@ def refine_lm(
             or new_cost <= 1e-24 * len(o_P)
             or step @ step <= 1e-30 * (1.0 + t @ t)
         )
-        R, t, cost = R_new, t_new, new_cost
-        c_P, p, e = _scaled_error(o_P, xy, R, t, s)
+        R, t, e, cost = R_new, t_new, e_new, new_cost
         J = _jacobian(c_P, p, s)
         mu = max(mu / 10.0, 1e-12)
         if done:

@@ -1,0 +1,75 @@
+"""Pose estimation: accuracy against the Cramér–Rao bound, and microseconds per frame.
+
+Run: python benchmarks/bench_pose.py [--frames 1000]
+Targets: RMS translation and rotation errors of dementhon-lm within 5 % of the Cramér–Rao bound;
+a warm-started 4-dot pose in ≤ 30 µs in-process (ViSP's C++ Lowe takes about 15 µs).
+"""
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import report, time_call  # noqa: E402
+
+from vservo_cli.camera import Camera, project  # noqa: E402
+from vservo_cli.geometry import from_pose, thetau  # noqa: E402
+from vservo_cli.pose import cramer_rao, estimate_pose  # noqa: E402
+
+CAM = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+C_M_O = from_pose(np.array([0.03, -0.02, 0.9]), np.array([0.3, -0.4, 0.2]))
+
+
+def target(n: int, planar: bool, rng) -> np.ndarray:
+    a = 2 * np.pi * (np.arange(n) + rng.uniform(-0.25, 0.25, n)) / n
+    r = rng.uniform(0.04, 0.08, n)
+    z = np.zeros(n) if planar else rng.uniform(-0.05, 0.05, n)
+    return np.stack([r * np.cos(a), r * np.sin(a), z], axis=1)
+
+
+def efficiency(planar: bool, frames: int, sigma: float = 0.5) -> list:
+    rng = np.random.default_rng(11)
+    o_P = target(8, planar, rng)
+    clean = project(CAM, o_P @ C_M_O[:3, :3].T + C_M_O[:3, 3])
+    errs = []
+    for _ in range(frames):
+        r = estimate_pose(o_P, clean + rng.normal(0, sigma, clean.shape), CAM)
+        errs.append((np.linalg.norm(r.c_M_o[:3, 3] - C_M_O[:3, 3]),
+                     np.linalg.norm(thetau(r.c_M_o[:3, :3].T @ C_M_O[:3, :3]))))
+    crb = cramer_rao(o_P, C_M_O, CAM, sigma)
+    rms_t, rms_r = np.sqrt(np.mean(np.square(errs), axis=0))
+    bound_t, bound_r = math.sqrt(np.trace(crb[:3, :3])), math.sqrt(np.trace(crb[3:, 3:]))
+    return ["planar" if planar else "non-planar", frames, rms_t * 1e3, bound_t * 1e3, rms_t / bound_t,
+            math.degrees(rms_r), math.degrees(bound_r), rms_r / bound_r]
+
+
+def speed(n: int) -> list:
+    rng = np.random.default_rng(n)
+    o_P = target(n, True, rng)
+    uv = project(CAM, o_P @ C_M_O[:3, :3].T + C_M_O[:3, 3]) + rng.normal(0, 0.3, (n, 2))
+    warm = time_call(lambda: estimate_pose(o_P, uv, CAM, previous=C_M_O))
+    scratch = time_call(lambda: estimate_pose(o_P, uv, CAM))
+    ocv = time_call(lambda: cv2.solvePnP(o_P, uv, CAM.K, None, flags=cv2.SOLVEPNP_SQPNP))
+    ocv_it = time_call(lambda: cv2.solvePnP(o_P, uv, CAM.K, None, flags=cv2.SOLVEPNP_ITERATIVE))
+    return [n, warm * 1e6, scratch * 1e6, ocv * 1e6, ocv_it * 1e6]
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=1000, help="noisy frames per accuracy row")
+    args = ap.parse_args()
+    acc = [efficiency(False, args.frames), efficiency(True, args.frames)]
+    report("pose_accuracy", ["target", "frames", "rms_t_mm", "crb_t_mm", "ratio_t", "rms_r_deg", "crb_r_deg",
+                             "ratio_r"], acc, sigma_px=0.5, target_ratio="within 5 % of 1")
+    print()
+    rows = [speed(n) for n in (4, 8, 20)]
+    report("pose_speed", ["points", "warm_us", "scratch_us", "cv2_sqpnp_us", "cv2_iterative_us"], rows,
+           target="warm 4-dot pose ≤ 30 µs")
+
+
+if __name__ == "__main__":
+    main()
