@@ -13,7 +13,9 @@ STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
 
 
 def pose(
-    tracks: Path = typer.Argument(..., metavar="TRACKS.csv", help="tracks.csv (frame, t, dot, u, v, area, status)."),
+    tracks: Path = typer.Argument(
+        ..., metavar="TRACKS.csv", help="tracks.csv (frame, t, dot, u, v, area, status)."
+    ),
     target: str = typer.Option(..., help="Target file, or a built-in name (mire2, cylinder)."),
     camera: Path = typer.Option(..., help="Camera file (ROS, OpenCV or ViSP)."),
     method: Literal["dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp"] = typer.Option(

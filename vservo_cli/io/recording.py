@@ -1,0 +1,161 @@
+"""Writing recordings: a bare MCAP file, a ROS 1 bag or a ROS 2 bag (sqlite3 or MCAP storage).
+
+Messages are built with rosbags' type stores (ROS 2 Humble for CDR, Noetic for ROS 1) and written
+with rosbags' writers or the mcap library, so that any ROS tool reads them back.
+"""
+
+from pathlib import Path
+
+import numpy as np
+
+from vservo_cli.camera import Camera
+from vservo_cli.errors import VservoError
+from vservo_cli.geometry import thetau
+
+FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
+
+
+class RecordingWriter:
+    """Open with a path and a format; add messages with their time in seconds; close (or use ``with``)."""
+
+    def __init__(self, path: Path, fmt: str = "mcap"):
+        from rosbags.typesys import Stores, get_typestore
+
+        if fmt not in FORMATS:
+            raise VservoError(f"unknown recording format {fmt!r} (use one of {', '.join(FORMATS)})")
+        self.path, self.fmt = Path(path), fmt
+        self.store = get_typestore(Stores.ROS1_NOETIC if fmt == "ros1" else Stores.ROS2_HUMBLE)
+        self._channels: dict[str, object] = {}
+        if self.path.exists():
+            raise VservoError(f"{self.path}: already exists; a recording is never overwritten")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if fmt == "mcap":
+            from mcap.writer import Writer
+
+            self._stream = open(self.path, "wb")  # noqa: SIM115 - closed by close()
+            self._writer = Writer(self._stream)
+            self._writer.start(profile="ros2", library="vservo")
+        elif fmt == "ros1":
+            from rosbags.rosbag1 import Writer
+
+            self._writer = Writer(self.path)
+            self._writer.open()
+        else:
+            from rosbags.rosbag2 import StoragePlugin, Writer
+
+            plugin = StoragePlugin.SQLITE3 if fmt == "ros2-sqlite3" else StoragePlugin.MCAP
+            self._writer = Writer(self.path, version=9, storage_plugin=plugin)
+            self._writer.open()
+
+    def __enter__(self) -> "RecordingWriter":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self.fmt == "mcap":
+            self._writer.finish()
+            self._stream.close()
+        else:
+            self._writer.close()
+
+    def _write(self, topic: str, msgtype: str, t: float, msg) -> None:
+        ns = int(round(t * 1e9))
+        if self.fmt == "mcap":
+            if topic not in self._channels:
+                schema = self._writer.register_schema(
+                    msgtype, "ros2msg", self.store.generate_msgdef(msgtype, ros_version=2)[0].encode()
+                )
+                self._channels[topic] = self._writer.register_channel(topic, "cdr", schema)
+            self._writer.add_message(
+                self._channels[topic], ns, bytes(self.store.serialize_cdr(msg, msgtype)), ns
+            )
+            return
+        if topic not in self._channels:
+            self._channels[topic] = self._writer.add_connection(topic, msgtype, typestore=self.store)
+        data = (
+            self.store.serialize_ros1(msg, msgtype)
+            if self.fmt == "ros1"
+            else self.store.serialize_cdr(msg, msgtype)
+        )
+        self._writer.write(self._channels[topic], ns, bytes(data))
+
+    def _header(self, t: float, frame_id: str):
+        types = self.store.types
+        sec = int(np.floor(t))
+        stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=int(round((t - sec) * 1e9)))
+        if self.fmt == "ros1":
+            return types["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame_id)
+        return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
+
+    def add_image(self, topic: str, t: float, image: np.ndarray, frame_id: str = "camera") -> None:
+        """A mono8 sensor_msgs/Image."""
+        Image = self.store.types["sensor_msgs/msg/Image"]
+        h, w = image.shape[:2]
+        msg = Image(
+            header=self._header(t, frame_id),
+            height=h,
+            width=w,
+            encoding="mono8",
+            is_bigendian=0,
+            step=w,
+            data=np.ascontiguousarray(image, dtype=np.uint8).ravel(),
+        )
+        self._write(topic, "sensor_msgs/msg/Image", t, msg)
+
+    def add_camera_info(self, topic: str, t: float, cam: Camera, frame_id: str = "camera") -> None:
+        """sensor_msgs/CameraInfo with the plumb_bob coefficients (ViSP's kud as k1)."""
+        types = self.store.types
+        d = list(cam.opencv_dist())
+        roi = types["sensor_msgs/msg/RegionOfInterest"](
+            x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+        )
+        P = np.hstack([cam.K, np.zeros((3, 1))]).ravel()
+        fields = {
+            "header": self._header(t, frame_id),
+            "height": cam.height,
+            "width": cam.width,
+            "distortion_model": "rational_polynomial" if len(d) == 8 else "plumb_bob",
+            "binning_x": 0,
+            "binning_y": 0,
+            "roi": roi,
+        }
+        if self.fmt == "ros1":
+            fields.update(D=np.array(d[:8]), K=cam.K.ravel(), R=np.eye(3).ravel(), P=P)
+        else:
+            fields.update(d=np.array(d[:8]), k=cam.K.ravel(), r=np.eye(3).ravel(), p=P)
+        self._write(topic, "sensor_msgs/msg/CameraInfo", t, types["sensor_msgs/msg/CameraInfo"](**fields))
+
+    def add_joint_state(self, topic: str, t: float, names: list[str], positions: np.ndarray) -> None:
+        """sensor_msgs/JointState with positions only."""
+        JointState = self.store.types["sensor_msgs/msg/JointState"]
+        msg = JointState(
+            header=self._header(t, ""),
+            name=list(names),
+            position=np.asarray(positions, dtype=float),
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        self._write(topic, "sensor_msgs/msg/JointState", t, msg)
+
+    def add_pose(self, topic: str, t: float, a_M_b: np.ndarray, frame_id: str) -> None:
+        """geometry_msgs/PoseStamped of a homogeneous matrix."""
+        types = self.store.types
+        q = _quaternion(a_M_b[:3, :3])
+        pose = types["geometry_msgs/msg/Pose"](
+            position=types["geometry_msgs/msg/Point"](x=a_M_b[0, 3], y=a_M_b[1, 3], z=a_M_b[2, 3]),
+            orientation=types["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+        )
+        msg = types["geometry_msgs/msg/PoseStamped"](header=self._header(t, frame_id), pose=pose)
+        self._write(topic, "geometry_msgs/msg/PoseStamped", t, msg)
+
+
+def _quaternion(R: np.ndarray) -> np.ndarray:
+    """(x, y, z, w) of a rotation matrix, w ≥ 0."""
+    tu = thetau(R)
+    theta = float(np.linalg.norm(tu))
+    if theta < 1e-12:
+        return np.array([0.0, 0.0, 0.0, 1.0])
+    xyz = np.sin(theta / 2) * tu / theta
+    return np.append(xyz, np.cos(theta / 2))

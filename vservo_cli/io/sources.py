@@ -1,0 +1,330 @@
+"""Image sources: a folder, a printf pattern, a glob, a video, a ROS 1 bag, a ROS 2 bag, an MCAP file.
+
+Every source yields `Frame`s: the 0-based position in the source as read, the time (the message
+stamp in a recording, frame / fps otherwise), the image as 8-bit grey, or None with the reason when
+it cannot be decoded — the run goes on and the frame's dots are lost.
+"""
+
+import glob as globlib
+import re
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from vservo_cli.errors import VservoError
+from vservo_cli.io.images import IMAGE_SUFFIXES
+
+VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+DEFAULT_FPS = 25.0
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One image of a source; ``image`` is None when it could not be decoded (``error`` says why)."""
+
+    index: int
+    t: float
+    image: np.ndarray | None
+    name: str
+    error: str | None = None
+
+
+@dataclass
+class Source:
+    """An opened source: its kind, the frames it will give, and how many when that is known."""
+
+    kind: str
+    frames: Iterator[Frame]
+    count: int | None
+    description: str
+
+
+def open_source(
+    source: str | Path,
+    topic: str | None = None,
+    first: int = 0,
+    last: int | None = None,
+    fps: float = DEFAULT_FPS,
+) -> Source:
+    """Open any supported source; a missing source, unknown format or missing topic is exit 2."""
+    text = str(source)
+    path = Path(text)
+    if "%" in text:
+        return _selected(_files_source("pattern", _pattern_files(text), text, fps), first, last)
+    if any(c in text for c in "*?["):
+        files = sorted(Path(p) for p in globlib.glob(text))
+        if not files:
+            raise VservoError(f"{text}: the glob matches no file")
+        return _selected(_files_source("glob", files, text, fps), first, last)
+    if not path.exists():
+        raise VservoError(f"{text}: no such file or folder")
+    suffix = path.suffix.lower()
+    if path.is_dir():
+        if (path / "metadata.yaml").exists():
+            return _selected(_bag_source("ros2", path, topic), first, last)
+        files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+        if not files:
+            raise VservoError(f"{text}: folder holds neither images nor a ROS 2 bag (metadata.yaml)")
+        return _selected(_files_source("folder", files, text, fps), first, last)
+    if suffix == ".bag":
+        return _selected(_bag_source("ros1", path, topic), first, last)
+    if suffix == ".db3":
+        if not (path.parent / "metadata.yaml").exists():
+            raise VservoError(f"{text}: a .db3 needs the metadata.yaml of its ROS 2 bag beside it")
+        return _selected(_bag_source("ros2", path.parent, topic), first, last)
+    if suffix == ".mcap":
+        return _selected(_mcap_source(path, topic), first, last)
+    if suffix in VIDEO_SUFFIXES:
+        return _selected(_video_source(path, fps), first, last)
+    if suffix in IMAGE_SUFFIXES:
+        return _selected(_files_source("image", [path], text, fps), first, last)
+    raise VservoError(
+        f"{text}: unknown source format {suffix or '(no suffix)'} (a folder, a pattern such as image.%04d.pgm, "
+        "a glob, a video, .bag, a ROS 2 bag folder or .db3, or .mcap)"
+    )
+
+
+def _selected(src: Source, first: int, last: int | None) -> Source:
+    """Frames first..last (inclusive, 0-based positions in the source as read)."""
+    if first < 0 or (last is not None and last < first):
+        raise VservoError(f"--first {first} --last {last}: not a range of frames")
+
+    def frames() -> Iterator[Frame]:
+        for f in src.frames:
+            if last is not None and f.index > last:
+                return
+            if f.index >= first:
+                yield f
+
+    count = None
+    if src.count is not None:
+        end = src.count - 1 if last is None else min(last, src.count - 1)
+        count = max(end - first + 1, 0)
+    return Source(src.kind, frames(), count, src.description)
+
+
+def _pattern_files(pattern: str) -> list[Path]:
+    """The files of a printf pattern, in the order of their numbers (gaps skipped)."""
+    m = re.search(r"%0?(\d*)d", pattern)
+    if m is None:
+        raise VservoError(f"{pattern}: a pattern needs one %d field, such as image.%04d.pgm")
+    head, tail = pattern[: m.start()], pattern[m.end() :]
+    regex = re.compile(re.escape(Path(head).name) + r"(\d+)" + re.escape(tail) + "$")
+    numbered = []
+    for p in globlib.glob(globlib.escape(head) + "*" + globlib.escape(tail)):
+        hit = regex.match(Path(p).name)
+        if hit and pattern % int(hit.group(1)) == p:
+            numbered.append((int(hit.group(1)), Path(p)))
+    if not numbered:
+        raise VservoError(f"{pattern}: the pattern matches no file")
+    return [p for _, p in sorted(numbered)]
+
+
+def _files_source(kind: str, files: list[Path], description: str, fps: float) -> Source:
+    import cv2
+
+    def frames() -> Iterator[Frame]:
+        for k, p in enumerate(files):
+            image = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
+            yield Frame(k, k / fps, image, str(p), None if image is not None else "cannot decode the image")
+
+    return Source(kind, frames(), len(files), description)
+
+
+def _video_source(path: Path, fps: float) -> Source:
+    import cv2
+
+    cap = cv2.VideoCapture(str(path))
+    if not cap.isOpened():
+        raise VservoError(f"{path}: cannot open the video")
+    rate = cap.get(cv2.CAP_PROP_FPS) or fps
+    count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
+
+    def frames() -> Iterator[Frame]:
+        k = 0
+        try:
+            while True:
+                ok, image = cap.read()
+                if not ok:
+                    return
+                yield Frame(k, k / rate, cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), f"{path} frame {k}")
+                k += 1
+        finally:
+            cap.release()
+
+    return Source("video", frames(), count, str(path))
+
+
+def decode_image_message(msg, msgtype: str) -> np.ndarray:
+    """8-bit grey pixels of a sensor_msgs/Image or CompressedImage (ValueError when undecodable)."""
+    import cv2
+
+    if msgtype.endswith("CompressedImage"):
+        image = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_GRAYSCALE)
+        if image is None:
+            raise ValueError(f"cannot decode the {msg.format or 'compressed'} data")
+        return image
+    enc = msg.encoding.lower()
+    channels = {"mono8": 1, "8uc1": 1, "mono16": 1, "16uc1": 1, "rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4}
+    if enc not in channels and not enc.startswith("bayer_"):
+        raise ValueError(f"image encoding {msg.encoding!r} is not supported")
+    wide = enc in ("mono16", "16uc1")
+    dtype = np.dtype(">u2" if msg.is_bigendian else "<u2") if wide else np.dtype(np.uint8)
+    n = channels.get(enc, 1)
+    row = msg.width * n * dtype.itemsize
+    data = np.frombuffer(bytes(msg.data), np.uint8)
+    if msg.step < row or len(data) < msg.step * msg.height:
+        raise ValueError(f"{len(data)} bytes do not hold a {msg.width}x{msg.height} {msg.encoding} image")
+    rows = data[: msg.step * msg.height].reshape(msg.height, msg.step)[:, :row]
+    pixels = np.ascontiguousarray(rows).view(dtype).reshape(msg.height, msg.width, n)
+    if wide:
+        return (pixels[:, :, 0] >> 8).astype(np.uint8)  # cv_bridge's mono16 → mono8 scaling
+    if n == 1:
+        if enc.startswith("bayer_"):
+            code = {
+                "rggb": cv2.COLOR_BayerBG2GRAY,
+                "bggr": cv2.COLOR_BayerRG2GRAY,
+                "gbrg": cv2.COLOR_BayerGR2GRAY,
+                "grbg": cv2.COLOR_BayerGB2GRAY,
+            }[enc[6:10]]
+            return cv2.cvtColor(pixels[:, :, 0], code)
+        return pixels[:, :, 0].copy()
+    code = {
+        "rgb8": cv2.COLOR_RGB2GRAY,
+        "bgr8": cv2.COLOR_BGR2GRAY,
+        "rgba8": cv2.COLOR_RGBA2GRAY,
+        "bgra8": cv2.COLOR_BGRA2GRAY,
+    }[enc]
+    return cv2.cvtColor(pixels, code)
+
+
+def _stamp(msg, fallback_ns: int) -> float:
+    stamp = getattr(getattr(msg, "header", None), "stamp", None)
+    if stamp is not None and (stamp.sec or stamp.nanosec):
+        return stamp.sec + stamp.nanosec * 1e-9
+    return fallback_ns * 1e-9
+
+
+def _pick_topic(path: Path, topics: dict[str, str], wanted: str | None) -> str:
+    """The image topic: the one asked for, or the only one; otherwise exit 2 listing them."""
+    images = sorted(t for t, ty in topics.items() if ty in IMAGE_TYPES)
+    if wanted is not None:
+        if wanted not in topics:
+            raise VservoError(f"{path}: no topic {wanted} (image topics: {', '.join(images) or 'none'})")
+        if topics[wanted] not in IMAGE_TYPES:
+            raise VservoError(f"{path}: topic {wanted} is {topics[wanted]}, not an image")
+        return wanted
+    if len(images) == 1:
+        return images[0]
+    if not images:
+        raise VservoError(f"{path}: no sensor_msgs/Image or CompressedImage topic")
+    raise VservoError(f"{path}: several image topics, pick one with --topic: {', '.join(images)}")
+
+
+def _bag_source(kind: str, path: Path, topic: str | None) -> Source:
+    from rosbags.highlevel import AnyReader
+
+    try:
+        reader = AnyReader([path])
+        reader.open()
+    except Exception as e:  # rosbags raises its own errors for every kind of broken bag
+        raise VservoError(f"{path}: cannot read the {kind} bag ({e})") from None
+    topics = {c.topic: _ros2_name(c.msgtype) for c in reader.connections}
+    try:
+        chosen = _pick_topic(path, topics, topic)
+    except VservoError:
+        reader.close()
+        raise
+    connections = [c for c in reader.connections if c.topic == chosen]
+    count = sum(c.msgcount for c in connections)
+
+    def frames() -> Iterator[Frame]:
+        try:
+            for k, (con, t_ns, raw) in enumerate(reader.messages(connections=connections)):
+                yield _message_frame(
+                    k,
+                    t_ns,
+                    lambda con=con, raw=raw: reader.deserialize(raw, con.msgtype),
+                    _ros2_name(con.msgtype),
+                    f"{path} {chosen} message {k}",
+                )
+        finally:
+            reader.close()
+
+    return Source(kind, frames(), count, f"{path} {chosen}")
+
+
+def _ros2_name(msgtype: str) -> str:
+    """rosbags names ROS 1 types the ROS 2 way already; keep any other spelling comparable too."""
+    return msgtype if "/msg/" in msgtype else msgtype.replace("/", "/msg/", 1)
+
+
+def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str) -> Frame:
+    try:
+        msg = decode()
+        return Frame(k, _stamp(msg, t_ns), decode_image_message(msg, msgtype), name)
+    except Exception as e:  # a corrupt message is one lost frame, not a failed run
+        return Frame(k, t_ns * 1e-9, None, name, f"cannot decode: {e}")
+
+
+def _mcap_source(path: Path, topic: str | None) -> Source:
+    from mcap.reader import make_reader
+    from rosbags.typesys import Stores, get_typestore
+
+    try:
+        stream = open(path, "rb")  # noqa: SIM115 - closed when the frames are exhausted
+        reader = make_reader(stream)
+        summary = reader.get_summary()
+    except Exception as e:
+        raise VservoError(f"{path}: cannot read the MCAP file ({e})") from None
+    if summary is None:
+        stream.close()
+        raise VservoError(f"{path}: the MCAP file has no summary (was it closed properly?)")
+    topics = {}
+    encodings = {}
+    for ch in summary.channels.values():
+        schema = summary.schemas.get(ch.schema_id)
+        topics[ch.topic] = _ros2_name(schema.name) if schema else "?"
+        encodings[ch.topic] = ch.message_encoding
+    try:
+        chosen = _pick_topic(path, topics, topic)
+    except VservoError:
+        stream.close()
+        raise
+    if encodings[chosen] not in ("cdr", "ros1"):
+        stream.close()
+        raise VservoError(f"{path}: topic {chosen} is encoded as {encodings[chosen]}, not ROS (cdr or ros1)")
+    store = get_typestore(Stores.ROS2_HUMBLE if encodings[chosen] == "cdr" else Stores.ROS1_NOETIC)
+    msgtype = topics[chosen]
+    count = (
+        sum(
+            summary.statistics.channel_message_counts.get(cid, 0)
+            for cid, ch in summary.channels.items()
+            if ch.topic == chosen
+        )
+        if summary.statistics
+        else None
+    )
+
+    def decode(data: bytes):
+        if encodings[chosen] == "cdr":
+            return store.deserialize_cdr(data, msgtype)
+        return store.deserialize_ros1(data, msgtype)
+
+    def frames() -> Iterator[Frame]:
+        try:
+            for k, (_, _, message) in enumerate(reader.iter_messages(topics=[chosen])):
+                yield _message_frame(
+                    k,
+                    message.log_time,
+                    lambda d=message.data: decode(d),
+                    msgtype,
+                    f"{path} {chosen} message {k}",
+                )
+        finally:
+            stream.close()
+
+    return Source("mcap", frames(), count, f"{path} {chosen}")
