@@ -61,7 +61,7 @@ class RecordingWriter:
             self._writer.close()
 
     def _write(self, topic: str, msgtype: str, t: float, msg) -> None:
-        ns = int(round(t * 1e9))
+        ns = round(t * 1e9)
         if self.fmt == "mcap":
             if topic not in self._channels:
                 schema = self._writer.register_schema(
@@ -84,7 +84,7 @@ class RecordingWriter:
     def _header(self, t: float, frame_id: str):
         types = self.store.types
         sec = int(np.floor(t))
-        stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=int(round((t - sec) * 1e9)))
+        stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=round((t - sec) * 1e9))
         if self.fmt == "ros1":
             return types["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame_id)
         return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
