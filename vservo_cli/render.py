@@ -1,0 +1,120 @@
+"""Synthetic images of a dot target seen by a camera: each dot the projection of a disc.
+
+The disc's boundary is projected through the full camera model (distortion included) and filled on a
+supersampled canvas, which anti-aliases the ellipse. Each dot sits on a black backing disc, as on the
+paper's target; the scene around may carry a smooth texture. Blur, illumination change and noise
+come after. The truth comes with the image: the projected disc centres and the centroid of each
+rendered ellipse (the two differ under perspective, which is what a blob tracker measures).
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vservo_cli.camera import Camera, project
+from vservo_cli.target import Target, visible
+
+_SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
+
+
+@dataclass(frozen=True)
+class RenderOptions:
+    """How an image looks; grey levels in 0..255, distances in pixels."""
+
+    supersample: int = 4
+    scene: float = 110.0  # grey level of the world behind the target
+    texture: float = 0.0  # amplitude of a smooth random texture on the scene
+    dot: float = 235.0
+    backing: float = 20.0  # grey level of the black disc around each dot
+    backing_radius: float = 2.6  # in dot radii
+    blur: float = 0.0  # Gaussian σ
+    noise: float = 0.0  # Gaussian σ of the grey levels
+    gain: float = 1.0  # illumination change: I ← gain·I + offset
+    offset: float = 0.0
+    vertices: int = 96
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Rendered:
+    """An image and its truth per dot; rows of hidden or out-of-image dots hold NaN."""
+
+    image: np.ndarray
+    centres: np.ndarray  # (N,2) projections of the disc centres
+    centroids: np.ndarray  # (N,2) centroids of the rendered ellipses
+    areas: np.ndarray  # (N,) areas of the ellipses, px²
+    visible: np.ndarray  # (N,) facing the camera and wholly inside the image
+
+
+def _disc_outline(centre: np.ndarray, normal: np.ndarray, radius: float, n: int) -> np.ndarray:
+    """n points (n,3) on a circle of the given centre, normal and radius."""
+    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return centre + radius * (np.outer(np.cos(a), e1) + np.outer(np.sin(a), e2))
+
+
+def _polygon_centroid(p: np.ndarray) -> tuple[np.ndarray, float]:
+    """Area centroid and area of a closed polygon (shoelace formula)."""
+    x, y = p[:, 0], p[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = cross.sum() / 2.0
+    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area), abs(area)
+
+
+def _texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+    import cv2
+
+    coarse = rng.uniform(-1.0, 1.0, (max(shape[0] // 24, 2), max(shape[1] // 24, 2))).astype(np.float32)
+    return cv2.resize(coarse, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
+
+
+def render(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions = RenderOptions()) -> Rendered:
+    """The camera's image of the target at pose c_M_o, and where each dot truly is."""
+    import cv2
+
+    if not (cam.width > 0 and cam.height > 0):
+        raise ValueError("rendering needs the camera's image size")
+    f = options.supersample
+    rng = np.random.default_rng(options.seed)
+    W, H = cam.width, cam.height
+    canvas = np.full((H * f, W * f), options.scene, np.float32)
+    if options.texture:
+        canvas += options.texture * cv2.resize(_texture((H, W), rng), (W * f, H * f))
+    R, t = c_M_o[:3, :3], c_M_o[:3, 3]
+    facing = visible(target, c_M_o)
+    n = len(target.ids)
+    centres, centroids = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
+    areas, inside = np.full(n, np.nan), np.zeros(n, dtype=bool)
+    outlines = []
+    for k in np.flatnonzero(facing):
+        c_centre = R @ target.xyz[k] + t
+        c_normal = R @ target.normal[k]
+        dot = project(cam, _disc_outline(c_centre, c_normal, target.radius[k], options.vertices))
+        back = _disc_outline(c_centre, c_normal, options.backing_radius * target.radius[k], options.vertices)
+        if np.any(back[:, 2] <= 0):
+            continue
+        outlines.append((project(cam, back), dot))
+        centres[k] = project(cam, c_centre)[0]
+        centroids[k], areas[k] = _polygon_centroid(dot)
+        inside[k] = bool(np.all((dot >= 0) & (dot <= [W - 1, H - 1])))
+
+    def fill(poly: np.ndarray, level: float) -> None:
+        pts = np.round((f * poly + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int32)
+        cv2.fillPoly(canvas, [pts], float(level), lineType=cv2.LINE_8, shift=_SHIFT)
+
+    for back, _ in outlines:
+        fill(back, options.backing)
+    for _, dot in outlines:
+        fill(dot, options.dot)
+    image = cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
+    if options.blur > 0:
+        image = cv2.GaussianBlur(image, (0, 0), options.blur)
+    image = options.gain * image + options.offset
+    if options.noise > 0:
+        image = image + rng.normal(0.0, options.noise, image.shape)
+    centres[~inside] = np.nan
+    centroids[~inside] = np.nan
+    return Rendered(np.clip(np.round(image), 0, 255).astype(np.uint8), centres, centroids, areas, inside)
