@@ -71,7 +71,9 @@ def _texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     return cv2.resize(coarse, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
 
 
-def render(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions = RenderOptions()) -> Rendered:
+def render(
+    target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions = RenderOptions()
+) -> Rendered:
     """The camera's image of the target at pose c_M_o, and where each dot truly is."""
     import cv2
 

@@ -31,15 +31,17 @@ class Target:
             ) from None
 
 
-def visible(target: Target, c_M_o: np.ndarray) -> np.ndarray:
+def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarray:
     """Dots whose face looks at the camera: the normal points towards the camera centre.
 
-    A dot on a cylinder facing away hides itself (section 3.1); the test is n · (−c_P) > 0 in the camera frame.
+    A dot on a cylinder facing away hides itself (section 3.1); the test is n · (−c_P) / |c_P| > min_cos
+    in the camera frame (``min_cos`` > 0 also hides dots seen nearly edge-on).
     """
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
     c_P = target.xyz @ R.T + t
     c_n = target.normal @ R.T
-    return (np.einsum("ij,ij->i", c_n, -c_P) > 0) & (c_P[:, 2] > 0)
+    cos = np.einsum("ij,ij->i", c_n, -c_P) / np.linalg.norm(c_P, axis=1)
+    return (cos > min_cos) & (c_P[:, 2] > 0)
 
 
 def load_target(name_or_path: str | Path) -> Target:

@@ -103,3 +103,15 @@ def read_tracks(path: Path) -> list[TrackFrame]:
             )
         )
     return out
+
+
+def read_init(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The first frame's clicks: a CSV ``dot, u, v`` → (ids, (N,2) pixels)."""
+    rows = read_csv(path, ("dot", "u", "v"))
+    ids = [number(r, "dot", path, k, int) for k, r in enumerate(rows, start=2)]
+    uv = [[number(r, "u", path, k), number(r, "v", path, k)] for k, r in enumerate(rows, start=2)]
+    if len(set(ids)) != len(ids):
+        raise VservoError(f"{path}: a dot appears twice")
+    if not np.all(np.isfinite(uv)):
+        raise VservoError(f"{path}: every dot needs u and v")
+    return np.array(ids, dtype=int), np.array(uv, dtype=float).reshape(-1, 2)

@@ -1,0 +1,133 @@
+"""`vservo track`: follow the target's dots through a recorded sequence."""
+
+import warnings
+from pathlib import Path
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.errors import FAILED, VservoError
+
+
+def track(
+    source: str = typer.Argument(
+        ...,
+        metavar="SOURCE",
+        help="Folder, image.%04d.pgm pattern, glob, video, .bag, ROS 2 bag (folder or .db3) or .mcap.",
+    ),
+    target: str = typer.Option(..., help="Target file, or a built-in name (mire2, cylinder)."),
+    camera: Path | None = typer.Option(
+        None, help="Camera file: makes the tracker model-based (hidden, predicted and reacquired dots)."
+    ),
+    init: str = typer.Option(
+        "auto", help="CSV 'dot, u, v' of four dots or more in the first frame, or 'auto'."
+    ),
+    topic: str | None = typer.Option(None, help="Image topic of a recording (needed when it has several)."),
+    first: int = typer.Option(0, help="First frame (0-based position in the source)."),
+    last: int | None = typer.Option(None, help="Last frame, included."),
+    out: Path = typer.Option(..., help="tracks.csv to write."),
+    overlay: Path | None = typer.Option(None, help="Folder for each frame with the dots drawn."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Track the target's dots and write tracks.csv (frame, t, dot, u, v, area, status).
+
+    Statuses: tracked, predicted, reacquired, lost, hidden (the last three kinds need --camera).
+    A frame that cannot be decoded is a warning and a frame of lost dots. Without --camera, --init
+    auto assumes a focal length of one image width to find the correspondence.
+
+    \b
+    Example:
+      vservo track /usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm --target mire2
+      --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv
+    """
+    from vservo_cli.io.camera_file import read_camera
+    from vservo_cli.io.sources import open_source
+    from vservo_cli.io.tables import TRACK_COLUMNS, read_init, write_csv
+    from vservo_cli.target import load_target
+    from vservo_cli.tracking import MEASURED, track_sequence
+
+    tgt = load_target(target)
+    cam = read_camera(camera) if camera else None
+    clicks = None if init == "auto" else read_init(Path(init))
+    if clicks is not None:
+        tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
+    src = open_source(source, topic, first, last)
+
+    def frames():
+        for f in src.frames:
+            if f.image is None:
+                warnings.warn(f"{f.name}: {f.error}; its dots are lost", stacklevel=1)
+            yield f
+
+    rows, last_seen, counts, drawn = [], None, {}, []
+    results = track_sequence(frames(), tgt, cam, clicks)
+    for r in progress(results, src.count or 0, "track"):
+        for k, dot_id in enumerate(tgt.ids):
+            if r.status[k] == "untracked":
+                continue
+            rows.append([r.frame, r.t, dot_id, r.uv[k, 0], r.uv[k, 1], r.area[k], r.status[k]])
+            counts[r.status[k]] = counts.get(r.status[k], 0) + 1
+        if any(s in MEASURED for s in r.status):
+            last_seen = r.frame
+        if overlay is not None:
+            drawn.append(r)
+    if not rows:
+        raise VservoError(f"{source}: no frame in the selected range")
+    write_csv(
+        out,
+        TRACK_COLUMNS,
+        rows,
+        [p for p in (camera, Path(init)) if p and p.is_file()],
+        {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last},
+    )
+    if overlay is not None:
+        _draw(overlay, source, topic, first, last, drawn, tgt)
+    summary = {"frames": len({r[0] for r in rows}), "statuses": counts, "last_frame_with_a_dot": last_seen}
+    if json_out:
+        emit_json(summary)
+    else:
+        info(f"wrote {out}: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
+    final = rows[-1][0]
+    if last_seen is None or last_seen < final:
+        lost_at = "the first frame" if last_seen is None else f"frame {last_seen + 1}"
+        raise VservoError(f"{source}: tracking lost for good from {lost_at}", FAILED)
+
+
+def _draw(folder: Path, source, topic, first, last, results, tgt) -> None:
+    """The paper's Fig. 3 look: each dot's id and status, predictions as crosses."""
+    import cv2
+    import numpy as np
+
+    from vservo_cli.io.atomic import write_bytes
+    from vservo_cli.io.sources import open_source
+
+    colours = {
+        "tracked": (0, 200, 0),
+        "reacquired": (0, 200, 255),
+        "predicted": (255, 128, 0),
+        "lost": (0, 0, 255),
+        "hidden": (128, 128, 128),
+    }
+    for f, r in zip(open_source(source, topic, first, last).frames, results, strict=False):
+        image = np.zeros((8, 8), np.uint8) if f.image is None else f.image
+        canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+        for k, dot_id in enumerate(tgt.ids):
+            s = r.status[k]
+            if s == "untracked" or not np.all(np.isfinite(r.uv[k])):
+                continue
+            p = tuple(int(round(c)) for c in r.uv[k])
+            if s in ("tracked", "reacquired"):
+                cv2.circle(canvas, p, max(3, int(np.sqrt(r.area[k] / np.pi))), colours[s], 1, cv2.LINE_AA)
+            else:
+                cv2.drawMarker(canvas, p, colours[s], cv2.MARKER_CROSS, 8, 1)
+            cv2.putText(
+                canvas,
+                f"{dot_id}",
+                (p[0] + 5, p[1] - 5),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.35,
+                colours[s],
+                1,
+                cv2.LINE_AA,
+            )
+        write_bytes(folder / f"frame_{f.index:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
