@@ -103,9 +103,9 @@ def measure(
         x, y, w, h, a = stats[k]
         if a < 3 or (area is not None and not area / options.area_ratio <= a <= area * options.area_ratio):
             continue
-        if x == 0 or y == 0 or x + w == win.shape[1] or y + h == win.shape[0]:
-            if not (x0 == 0 or y0 == 0 or x1 == W or y1 == H):
-                continue  # cut by the window: not the whole dot
+        touches_window = x == 0 or y == 0 or x + w == win.shape[1] or y + h == win.shape[0]
+        if touches_window and not (x0 == 0 or y0 == 0 or x1 == W or y1 == H):
+            continue  # cut by the window, not by the image: not the whole dot
         fill = a / (w * h)
         if fill < options.min_fill:
             continue

@@ -115,7 +115,7 @@ def _draw(folder: Path, source, topic, first, last, results, tgt) -> None:
             s = r.status[k]
             if s == "untracked" or not np.all(np.isfinite(r.uv[k])):
                 continue
-            p = tuple(int(round(c)) for c in r.uv[k])
+            p = tuple(round(float(c)) for c in r.uv[k])
             if s in ("tracked", "reacquired"):
                 cv2.circle(canvas, p, max(3, int(np.sqrt(r.area[k] / np.pi))), colours[s], 1, cv2.LINE_AA)
             else:
