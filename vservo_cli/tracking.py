@@ -219,7 +219,7 @@ class DotTracker:
     def _finish_image_only(self, found, uv, area, status):
         for row, dot in self.dots.items():
             if row in found:
-                self._update(row, found[row], TRACKED if dot.status == TRACKED else REACQUIRED)
+                self._update(row, found[row], TRACKED if dot.status in MEASURED else REACQUIRED)
                 uv[row], area[row], status[row] = found[row].uv, found[row].area, self.dots[row].status
             else:
                 dot.status, dot.velocity = LOST, np.zeros(2)
@@ -261,7 +261,7 @@ class DotTracker:
                 m.uv - predicted[row]
             ) <= opts.gate + 0.5 * math.sqrt(m.area)
             if consistent and inside[row]:  # seen where the model puts it, however obliquely
-                self._update(row, m, TRACKED if self.dots[row].status == TRACKED else REACQUIRED)
+                self._update(row, m, TRACKED if self.dots[row].status in MEASURED else REACQUIRED)
                 uv[row], area[row], status[row] = m.uv, m.area, self.dots[row].status
                 continue
             if not (facing[row] and inside[row]):

@@ -1,0 +1,109 @@
+"""The dot tracker on rendered sequences with known truth."""
+
+import cv2
+import numpy as np
+import pytest
+
+from tests.sequences import CAM, cylinder_poses, plate_poses, rendered
+from vservo_cli.errors import VservoError
+from vservo_cli.io.sources import Frame
+from vservo_cli.render import RenderOptions
+from vservo_cli.target import load_target
+from vservo_cli.tracking import find_correspondence, track_sequence
+
+PLATE, CYLINDER = load_target("mire2"), load_target("cylinder")
+
+
+def worst_error(results, truth) -> float:
+    return max(
+        np.nanmax(np.linalg.norm(r.uv - t.centroids, axis=1)) for r, t in zip(results, truth, strict=True)
+    )
+
+
+def test_clean_centroids_within_a_tenth_of_a_pixel():
+    """On clean anti-aliased images every dot's centroid is within 0.1 px of the rendered ellipse's."""
+    frames, truth = rendered(PLATE, plate_poses(40))
+    results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
+    assert {s for r in results for s in r.status} == {"tracked"}
+    assert worst_error(results, truth) < 0.1
+
+
+def test_noisy_blurred_textured_centroids_within_a_fifth_of_a_pixel():
+    """With grey-level noise σ = 3, a 0.8 px blur and a textured scene, within 0.2 px."""
+    frames, truth = rendered(PLATE, plate_poses(40), RenderOptions(noise=3, blur=0.8, texture=30))
+    results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
+    assert {s for r in results for s in r.status} == {"tracked"}
+    assert worst_error(results, truth) < 0.2
+
+
+def test_illumination_change_is_followed():
+    """The image darkening by half over the sequence loses no dot (thresholds adapt frame to frame)."""
+    frames, truth = rendered(PLATE, plate_poses(30))
+    frames = [Frame(f.index, f.t, (f.image * (1 - f.index / 60)).astype(np.uint8), f.name) for f in frames]
+    results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
+    assert {s for r in results for s in r.status} == {"tracked"}
+    assert worst_error(results, truth) < 0.15
+
+
+def test_occluded_dot_is_predicted_then_reacquired_where_it_is():
+    """A dot covered for five frames is `predicted` by the pose of the others, then `reacquired` at its
+    true place and `tracked` after."""
+    frames, truth = rendered(PLATE, plate_poses(30))
+    for k in range(10, 15):
+        image = frames[k].image.copy()
+        cv2.circle(image, tuple(int(c) for c in truth[k].centroids[1]), 12, 20, -1)
+        frames[k] = Frame(k, frames[k].t, image, frames[k].name)
+    results = list(track_sequence(frames, PLATE, CAM, (np.array(PLATE.ids), truth[0].centroids)))
+    assert [r.status[1] for r in results[8:18]] == ["tracked"] * 2 + ["predicted"] * 5 + ["reacquired"] + [
+        "tracked"
+    ] * 2
+    for r, t in zip(results[10:15], truth[10:15], strict=True):
+        assert np.linalg.norm(r.uv[1] - t.centroids[1]) < 1.0
+    assert np.linalg.norm(results[15].uv[1] - truth[15].centroids[1]) < 0.1
+
+
+def test_cylinder_dots_turning_away_are_hidden_and_come_back():
+    """The cylinder turning about its axis: no dot is reported measured while it faces away, dots
+    coming round are picked up again, within 1 px of the truth (noise σ = 2)."""
+    frames, truth = rendered(CYLINDER, cylinder_poses(60), RenderOptions(noise=2, texture=30))
+    results = list(track_sequence(frames, CYLINDER, CAM))
+    measured_hidden, errors, came_back = 0, [], set()
+    for r, t in zip(results, truth, strict=True):
+        for k, s in enumerate(r.status):
+            if s in ("tracked", "reacquired"):
+                if not t.visible[k]:
+                    measured_hidden += 1
+                else:
+                    errors.append(np.linalg.norm(r.uv[k] - t.centroids[k]))
+            if s == "reacquired":
+                came_back.add(k)
+    assert measured_hidden == 0
+    assert max(errors) < 1.0 and np.median(errors) < 0.05
+    assert len(came_back) >= 8  # a turn of 3.5 rad brings round most of the dots
+
+
+def test_undecodable_frame_loses_the_dots_for_that_frame_only():
+    """A frame that cannot be decoded has every dot lost; the next frame reacquires them all."""
+    frames, truth = rendered(PLATE, plate_poses(12))
+    frames[5] = Frame(5, frames[5].t, None, "frame 5", "cannot decode the image")
+    results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
+    assert set(results[5].status) == {"lost"}
+    assert set(results[6].status) == {"reacquired"}
+    assert {s for r in results[7:] for s in r.status} == {"tracked"}
+    assert worst_error(results[6:], truth[6:]) < 0.1
+
+
+def test_auto_init_finds_the_asymmetric_cylinder():
+    """Without clicks the correspondence of the cylinder's dots is found from the first frame alone."""
+    frames, truth = rendered(CYLINDER, cylinder_poses(1), RenderOptions(noise=2, texture=30))
+    found = find_correspondence(frames[0].image, CYLINDER, CAM)
+    assert len(found.rows) >= 8
+    np.testing.assert_allclose(found.uv, truth[0].centroids[found.rows], atol=0.2)
+
+
+def test_auto_init_reports_a_symmetric_target_as_ambiguous():
+    """The mire-2 plate looks the same turned by 90°: auto init says so instead of guessing."""
+    frames, _ = rendered(PLATE, plate_poses(1))
+    with pytest.raises(VservoError, match="ambiguous") as e:
+        find_correspondence(frames[0].image, PLATE, CAM)
+    assert e.value.exit_code == 1
