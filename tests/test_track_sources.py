@@ -1,0 +1,223 @@
+"""`vservo track` on real sequences and on recordings in every container, and its bad inputs."""
+
+import csv
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from tests.conftest import run_vservo
+from tests.dots import mire2_dots
+from tests.sequences import CAM, plate_poses, rendered, write_images
+from vservo_cli.io.camera_file import write_camera
+from vservo_cli.io.recording import RecordingWriter
+from vservo_cli.io.sources import decode_image_message, open_source
+from vservo_cli.render import RenderOptions
+from vservo_cli.target import load_target
+
+CALIB = Path(__file__).resolve().parent.parent / "calib"
+PLATE = load_target("mire2")
+
+
+def read_rows(path: Path) -> list[dict]:
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_mire2_all_five_dots_tracked_in_every_frame(visp_images, tmp_path):
+    """ViSP's mire-2, 501 real frames: from the first frame's positions the five dots are tracked in
+    every frame, each within 0.5 px of an independent per-frame detection (tests/dots.py)."""
+    r = run_vservo(
+        "track",
+        str(visp_images / "mire-2/image.%04d.pgm"),
+        "--target",
+        "mire2",
+        "--camera",
+        CALIB / "mire2.ros.yaml",
+        "--init",
+        CALIB / "mire2-init.csv",
+        "--out",
+        tmp_path / "tracks.csv",
+    )
+    assert r.returncode == 0, r.stderr
+    rows = read_rows(tmp_path / "tracks.csv")
+    assert len(rows) == 5 * 501 and {row["status"] for row in rows} == {"tracked"}
+    uv = np.array([[float(row["u"]), float(row["v"])] for row in rows]).reshape(501, 5, 2)
+    previous = None
+    for k in range(501):
+        gray = cv2.imread(str(visp_images / f"mire-2/image.{k + 1:04d}.pgm"), cv2.IMREAD_GRAYSCALE)
+        previous = mire2_dots(gray, previous)
+        assert np.linalg.norm(uv[k] - previous, axis=1).max() < 0.5, k
+    assert np.abs(np.diff(uv, axis=0)).max() < 15  # no jump: hand-held motion only
+
+
+@pytest.fixture(scope="module")
+def plate_sequence():
+    return rendered(PLATE, plate_poses(15), RenderOptions(noise=2, texture=20))
+
+
+def write_recording(path: Path, fmt: str, frames) -> Path:
+    with RecordingWriter(path, fmt) as w:
+        for f in frames:
+            w.add_image("/camera/image_raw", 100.0 + f.t, f.image)
+            w.add_joint_state("/pantilt/joint_states", 100.0 + f.t, ["pan", "tilt"], [0.0, 0.0])
+    return path
+
+
+@pytest.mark.parametrize(
+    "fmt,name", [("mcap", "rec.mcap"), ("ros1", "rec.bag"), ("ros2", "rec2"), ("ros2-sqlite3", "rec3")]
+)
+def test_every_container_gives_the_same_tracks(plate_sequence, tmp_path, fmt, name):
+    """A rendered sequence written as MCAP, ROS 1 bag, ROS 2 bag (MCAP and sqlite3 storage) and read
+    back by `vservo track` gives the tracks of the image folder, with the message stamps as times."""
+    frames, truth = plate_sequence
+    folder = write_images(tmp_path / "images", frames)
+    recording = write_recording(tmp_path / name, fmt, frames)
+    write_camera(CAM, tmp_path / "cam.yaml")
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    source = recording / "rec3.db3" if fmt == "ros2-sqlite3" else recording
+    for src, out in [(folder, "a.csv"), (source, "b.csv")]:
+        r = run_vservo(
+            "track",
+            src,
+            "--target",
+            "mire2",
+            "--camera",
+            tmp_path / "cam.yaml",
+            "--init",
+            init,
+            "--out",
+            tmp_path / out,
+        )
+        assert r.returncode == 0, r.stderr
+    a, b = read_rows(tmp_path / "a.csv"), read_rows(tmp_path / "b.csv")
+    assert [(x["frame"], x["dot"], x["u"], x["v"], x["status"]) for x in a] == [
+        (x["frame"], x["dot"], x["u"], x["v"], x["status"]) for x in b
+    ]
+    assert [float(x["t"]) for x in b[::5]] == pytest.approx([100.0 + k / 25 for k in range(15)])
+    uv = np.array([[float(x["u"]), float(x["v"])] for x in b]).reshape(15, 5, 2)
+    assert max(np.linalg.norm(uv[k] - truth[k].centroids, axis=1).max() for k in range(15)) < 0.2
+
+
+def test_compressed_and_other_encodings_decode():
+    """CompressedImage (PNG) and Image in mono16, rgb8 and bgr8 all decode to the same grey image."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    header = T["std_msgs/msg/Header"](stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="c")
+    gray = np.random.default_rng(0).integers(0, 256, (6, 8)).astype(np.uint8)
+    png = T["sensor_msgs/msg/CompressedImage"](
+        header=header, format="png", data=np.frombuffer(cv2.imencode(".png", gray)[1], np.uint8)
+    )
+    assert np.array_equal(decode_image_message(png, "sensor_msgs/msg/CompressedImage"), gray)
+    wide = (gray.astype(np.uint16) << 8).astype("<u2")
+    mono16 = T["sensor_msgs/msg/Image"](
+        header=header,
+        height=6,
+        width=8,
+        encoding="mono16",
+        is_bigendian=0,
+        step=16,
+        data=np.frombuffer(wide.tobytes(), np.uint8),
+    )
+    assert np.array_equal(decode_image_message(mono16, "sensor_msgs/msg/Image"), gray)
+    rgb = np.repeat(gray[:, :, None], 3, axis=2)
+    for enc in ("rgb8", "bgr8"):
+        msg = T["sensor_msgs/msg/Image"](
+            header=header, height=6, width=8, encoding=enc, is_bigendian=0, step=24, data=rgb.ravel()
+        )
+        assert np.array_equal(decode_image_message(msg, "sensor_msgs/msg/Image"), gray)
+
+
+def test_several_image_topics_need_topic(plate_sequence, tmp_path):
+    """A bag with two image topics: without --topic exit 2 listing both; with it, that topic is read."""
+    frames, _ = plate_sequence
+    with RecordingWriter(tmp_path / "two.mcap", "mcap") as w:
+        for f in frames[:3]:
+            w.add_image("/left/image_raw", f.t, f.image)
+            w.add_image("/right/image_raw", f.t, 255 - f.image)
+    r = run_vservo("track", tmp_path / "two.mcap", "--target", "mire2", "--out", tmp_path / "t.csv")
+    assert r.returncode == 2 and "/left/image_raw, /right/image_raw" in r.stderr
+    src = open_source(tmp_path / "two.mcap", topic="/right/image_raw")
+    assert np.array_equal(next(src.frames).image, 255 - frames[0].image)
+
+
+def test_corrupt_frame_is_a_warning_and_a_lost_frame(plate_sequence, tmp_path):
+    """A broken file in the folder: one warning naming it, its dots lost, the run completes (exit 0)."""
+    frames, truth = plate_sequence
+    folder = write_images(tmp_path / "images", frames)
+    (folder / "image.0007.png").write_bytes(b"not a png at all")
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    r = run_vservo("track", folder, "--target", "mire2", "--init", init, "--out", tmp_path / "t.csv")
+    assert r.returncode == 0, r.stderr
+    assert "image.0007.png: cannot decode the image; its dots are lost" in r.stderr
+    rows = read_rows(tmp_path / "t.csv")
+    assert {x["status"] for x in rows if x["frame"] == "7"} == {"lost"}
+    assert {x["status"] for x in rows if int(x["frame"]) > 8} == {"tracked"}
+
+
+def ros2_bag_with_joint_states_only(path: Path) -> Path:
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    with Writer(path, version=9, storage_plugin=StoragePlugin.SQLITE3) as w:
+        c = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
+        msg = T["sensor_msgs/msg/JointState"](
+            header=T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=0, nanosec=0), frame_id=""
+            ),
+            name=["a"],
+            position=np.zeros(1),
+            velocity=np.zeros(0),
+            effort=np.zeros(0),
+        )
+        w.write(c, 0, store.serialize_cdr(msg, "sensor_msgs/msg/JointState"))
+    return path
+
+
+@pytest.mark.parametrize(
+    "case,code,needle",
+    [
+        ("missing", 2, "nowhere.bag: no such file or folder"),
+        ("unknown format", 2, "unknown source format .xyz"),
+        ("pattern without files", 2, "the pattern matches no file"),
+        ("missing topic", 2, "no topic /nope"),
+        ("no image topic", 2, "no sensor_msgs/Image or CompressedImage topic"),
+        ("three clicks", 2, "--init gives 3 dots; at least 4 are needed"),
+        ("unknown dot", 2, "dot 7 is not in target 'mire2'"),
+        ("symmetric auto", 1, "auto init is ambiguous"),
+    ],
+)
+def test_track_bad_input(plate_sequence, tmp_path, case, code, needle):
+    """Bad input gets the documented exit code and one line naming the cause."""
+    frames, truth = plate_sequence
+    folder = write_images(tmp_path / "images", frames[:3])
+    source, extra = str(folder), ["--init", str(tmp_path / "init.csv")]
+    clicks = list(enumerate(truth[0].centroids))
+    if case == "missing":
+        source = str(tmp_path / "nowhere.bag")
+    elif case == "unknown format":
+        source = str(tmp_path / "x.xyz")
+        Path(source).write_text("?")
+    elif case == "pattern without files":
+        source = str(tmp_path / "frame%03d.png")
+    elif case == "missing topic":
+        source = str(write_recording(tmp_path / "r.bag", "ros1", frames[:2]))
+        extra += ["--topic", "/nope"]
+    elif case == "no image topic":
+        source = str(ros2_bag_with_joint_states_only(tmp_path / "js"))
+    elif case == "three clicks":
+        clicks = clicks[:3]
+    elif case == "unknown dot":
+        clicks = [*clicks[:4], (7, clicks[4][1])]
+    elif case == "symmetric auto":
+        write_camera(CAM, tmp_path / "cam.yaml")
+        extra = ["--init", "auto", "--camera", str(tmp_path / "cam.yaml")]
+    (tmp_path / "init.csv").write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in clicks))
+    r = run_vservo("track", source, "--target", "mire2", *extra, "--out", tmp_path / "t.csv")
+    assert r.returncode == code, r.stderr
+    assert needle in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1
