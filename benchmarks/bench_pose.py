@@ -38,13 +38,25 @@ def efficiency(planar: bool, frames: int, sigma: float = 0.5) -> list:
     errs = []
     for _ in range(frames):
         r = estimate_pose(o_P, clean + rng.normal(0, sigma, clean.shape), CAM)
-        errs.append((np.linalg.norm(r.c_M_o[:3, 3] - C_M_O[:3, 3]),
-                     np.linalg.norm(thetau(r.c_M_o[:3, :3].T @ C_M_O[:3, :3]))))
+        errs.append(
+            (
+                np.linalg.norm(r.c_M_o[:3, 3] - C_M_O[:3, 3]),
+                np.linalg.norm(thetau(r.c_M_o[:3, :3].T @ C_M_O[:3, :3])),
+            )
+        )
     crb = cramer_rao(o_P, C_M_O, CAM, sigma)
     rms_t, rms_r = np.sqrt(np.mean(np.square(errs), axis=0))
     bound_t, bound_r = math.sqrt(np.trace(crb[:3, :3])), math.sqrt(np.trace(crb[3:, 3:]))
-    return ["planar" if planar else "non-planar", frames, rms_t * 1e3, bound_t * 1e3, rms_t / bound_t,
-            math.degrees(rms_r), math.degrees(bound_r), rms_r / bound_r]
+    return [
+        "planar" if planar else "non-planar",
+        frames,
+        rms_t * 1e3,
+        bound_t * 1e3,
+        rms_t / bound_t,
+        math.degrees(rms_r),
+        math.degrees(bound_r),
+        rms_r / bound_r,
+    ]
 
 
 def speed(n: int) -> list:
@@ -63,12 +75,21 @@ def main() -> None:
     ap.add_argument("--frames", type=int, default=1000, help="noisy frames per accuracy row")
     args = ap.parse_args()
     acc = [efficiency(False, args.frames), efficiency(True, args.frames)]
-    report("pose_accuracy", ["target", "frames", "rms_t_mm", "crb_t_mm", "ratio_t", "rms_r_deg", "crb_r_deg",
-                             "ratio_r"], acc, sigma_px=0.5, target_ratio="within 5 % of 1")
+    report(
+        "pose_accuracy",
+        ["target", "frames", "rms_t_mm", "crb_t_mm", "ratio_t", "rms_r_deg", "crb_r_deg", "ratio_r"],
+        acc,
+        sigma_px=0.5,
+        target_ratio="within 5 % of 1",
+    )
     print()
     rows = [speed(n) for n in (4, 8, 20)]
-    report("pose_speed", ["points", "warm_us", "scratch_us", "cv2_sqpnp_us", "cv2_iterative_us"], rows,
-           target="warm 4-dot pose ≤ 30 µs")
+    report(
+        "pose_speed",
+        ["points", "warm_us", "scratch_us", "cv2_sqpnp_us", "cv2_iterative_us"],
+        rows,
+        target="warm 4-dot pose ≤ 30 µs",
+    )
 
 
 if __name__ == "__main__":

@@ -21,6 +21,8 @@ from vservo_cli.errors import FAILED, VservoError
 from vservo_cli.pose import dementhon, estimate_pose, refine_lm
 from vservo_cli.target import Target, visible
 
+_KERNEL3 = np.ones((3, 3), np.uint8)
+_KERNEL7 = np.ones((7, 7), np.uint8)
 TRACKED, PREDICTED, REACQUIRED, LOST, HIDDEN = "tracked", "predicted", "reacquired", "lost", "hidden"
 MEASURED = (TRACKED, REACQUIRED)
 
@@ -30,7 +32,7 @@ class TrackerOptions:
     """Search and check parameters; distances in pixels."""
 
     min_window: float = 10.0  # smallest half-width of the search window
-    window_sizes: float = 2.0  # half-width beyond the motion, in dot diameters
+    window_sizes: float = 0.75  # half-width beyond the motion, in dot diameters
     growth: float = 2.0  # the window grows by this factor when the check fails
     growth_steps: int = 2
     area_ratio: float = 2.5  # accepted change of area from one frame to the next (× or ÷)
@@ -115,18 +117,18 @@ def measure(
     if best is None:
         return None
     region = (labels == best).astype(np.uint8)
-    grown = cv2.dilate(region, np.ones((3, 3), np.uint8))
-    ring = cv2.dilate(region, np.ones((7, 7), np.uint8)) - grown
-    inside = win[region > 0].astype(float)
-    new_fg = float(np.percentile(inside, 75))
+    grown = cv2.dilate(region, _KERNEL3)
+    ring = cv2.dilate(region, _KERNEL7) - grown
+    new_fg = float(cv2.mean(win, mask=region)[0])
     new_bg = float(np.median(win[ring > 0])) if ring.any() else bg
-    weights = np.clip(win.astype(float) - new_bg, 0.0, None) * grown
-    total = weights.sum()
-    if not total > 0 or new_fg - new_bg < 10:
+    if new_fg - new_bg < 10:
         return None
-    ys, xs = np.mgrid[y0:y1, x0:x1]
-    uv = np.array([(weights * xs).sum() / total, (weights * ys).sum() / total])
+    weights = np.maximum(win.astype(np.float32) - np.float32(new_bg), 0) * grown
+    mo = cv2.moments(weights)
+    if not mo["m00"] > 0:
+        return None
     x, y, w, h, a = stats[best]
+    uv = np.array([x0 + mo["m10"] / mo["m00"], y0 + mo["m01"] / mo["m00"]])
     return DotMeasure(uv, float(a), new_fg, new_bg, a / (w * h))
 
 
@@ -151,8 +153,8 @@ def start_dot(gray: np.ndarray, uv: np.ndarray, options: TrackerOptions) -> Dot 
 def track_dot(gray: np.ndarray, dot: Dot, options: TrackerOptions) -> DotMeasure | None:
     """The dot in a new image: around the constant-velocity prediction, growing the window on failure."""
     prediction = dot.uv + dot.velocity
-    half = max(options.min_window, options.window_sizes * 2 * math.sqrt(dot.area / math.pi))
-    half += float(np.linalg.norm(dot.velocity))
+    speed = math.hypot(*dot.velocity)
+    half = options.window_sizes * 2 * math.sqrt(dot.area / math.pi) + max(options.min_window, speed)
     for _ in range(options.growth_steps + 1):
         m = measure(gray, prediction, half, dot.fg, dot.bg, dot.area, options)
         if m is not None:
