@@ -40,6 +40,7 @@ class TrackerOptions:
     gate: float = 4.0  # a measured dot farther than this from the model's prediction is refused
     min_facing: float = 0.25  # cosine under which a dot seen edge-on counts as hidden
     margin: float = 3.0  # a dot this close to the border counts as leaving the image
+    min_reacquire_area: float = 10.0  # smaller blobs are too uncertain to be taken for a dot coming back
 
 
 @dataclass
@@ -300,7 +301,9 @@ class DotTracker:
         fg, bg = self._levels()
         half = self.options.gate + 2 * math.sqrt(expected_area / math.pi)
         m = measure(gray, prediction, half, fg, bg, expected_area, replace(self.options, area_ratio=3.0))
-        if m is None or np.linalg.norm(m.uv - prediction) > self.options.gate + 0.5 * math.sqrt(m.area):
+        if m is None or m.area < self.options.min_reacquire_area:
+            return None
+        if np.linalg.norm(m.uv - prediction) > self.options.gate + 0.5 * math.sqrt(m.area):
             return None
         if any(np.linalg.norm(m.uv - other.uv) < 1.0 for other in found.values()):
             return None  # that blob is another dot's
