@@ -175,3 +175,89 @@ def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> 
     return IntrinsicCalibration(
         camera, float(rms), dict(zip(names, map(float, std.ravel()), strict=False)), results
     )
+
+
+# ---------------------------------------------------------------------------------------------
+# The rig: robot-world / hand-eye
+
+
+@dataclass
+class RigCalibration:
+    """pt_M_m and e_M_o solving pt_M_c_i · c_M_o_i = pt_M_m · m_M_e_i · e_M_o, and each pose's residual."""
+
+    pt_M_m: np.ndarray
+    e_M_o: np.ndarray
+    residual_mm: np.ndarray
+    residual_deg: np.ndarray
+
+
+def _rotation_axis_spread(B: list[np.ndarray]) -> tuple[float, float]:
+    """The largest relative rotation (rad) between the B_i, and the largest angle between the axes of
+    the relative rotations that turn by more than 5° (rad, folded to [0, π/2])."""
+    from vservo_cli.geometry import thetau
+
+    tus = [thetau(B[0][:3, :3].T @ b[:3, :3]) for b in B[1:]]
+    tus += [thetau(B[i][:3, :3].T @ B[j][:3, :3]) for i in range(1, len(B)) for j in range(i + 1, len(B))]
+    angles = [float(np.linalg.norm(t)) for t in tus]
+    axes = [t / a for t, a in zip(tus, angles, strict=True) if a > np.radians(5)]
+    spread = 0.0
+    for i in range(len(axes)):
+        for j in range(i + 1, len(axes)):
+            spread = max(spread, float(np.arccos(min(1.0, abs(axes[i] @ axes[j])))))
+    return max(angles, default=0.0), spread
+
+
+def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
+    """Solve A_i = X B_i Y for X = pt_M_m and Y = e_M_o, with A_i = pt_M_c_i · c_M_o_i (head odometry
+    and measured pose) and B_i = m_M_e_i (forward kinematics of the known joints).
+
+    OpenCV's robot-world/hand-eye solver (Shah's method) gives the start, written as
+    A_i⁻¹ X = Y⁻¹ B_i⁻¹; a least-squares refinement over all the poses' full residuals follows.
+    Fewer than 3 poses, or poses that do not turn about two different axes, are refused.
+    """
+    import cv2
+    from scipy.optimize import least_squares
+
+    from vservo_cli.geometry import from_pose, inverse, thetau, to_pose
+
+    if len(A) < 3:
+        raise VservoError(f"{len(A)} poses: the rig needs at least 3 (better 10 or more)")
+    largest, spread = _rotation_axis_spread(B)
+    if largest < np.radians(10) or spread < np.radians(10):
+        raise VservoError(
+            f"the poses are too similar (largest relative turn {np.degrees(largest):.1f}°, axes at most "
+            f"{np.degrees(spread):.1f}° apart): turn the end effector about two different axes by 10° or more"
+        )
+    Ai = [inverse(a) for a in A]  # "world to camera" in OpenCV's words: here pt → o
+    Bi = [inverse(b) for b in B]  # "base to gripper": here m → e
+    R_b2w, t_b2w, R_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
+        [a[:3, :3].copy() for a in Ai],
+        [a[:3, 3].reshape(3, 1).copy() for a in Ai],
+        [b[:3, :3].copy() for b in Bi],
+        [b[:3, 3].reshape(3, 1).copy() for b in Bi],
+    )
+    X0 = np.eye(4)
+    X0[:3, :3], X0[:3, 3] = R_b2w, t_b2w.ravel()
+    Y0_inv = np.eye(4)
+    Y0_inv[:3, :3], Y0_inv[:3, 3] = R_g2c, t_g2c.ravel()
+
+    scale = max(np.median([np.linalg.norm(a[:3, 3]) for a in A]), 1e-3)  # metres per radian in the cost
+
+    def unpack(p):
+        return from_pose(p[:3], p[3:6]), from_pose(p[6:9], p[9:12])
+
+    def residuals(p):
+        X, Y = unpack(p)
+        out = []
+        for a, b in zip(A, B, strict=True):
+            E = inverse(X @ b @ Y) @ a
+            out.append(np.concatenate([E[:3, 3], scale * thetau(E[:3, :3])]))
+        return np.concatenate(out)
+
+    p0 = np.concatenate([*to_pose(X0), *to_pose(inverse(Y0_inv))])
+    fit = least_squares(residuals, p0, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    X, Y = unpack(fit.x)
+    res = fit.fun.reshape(-1, 6)
+    return RigCalibration(
+        X, Y, 1e3 * np.linalg.norm(res[:, :3], axis=1), np.degrees(np.linalg.norm(res[:, 3:], axis=1) / scale)
+    )

@@ -119,3 +119,77 @@ def _write_overlays(folder: Path, paths: list[Path], board, result) -> None:
         label = f"{r.rms_px:.3f} px RMS" if r.status == "used" else f"rejected: {r.status}"
         cv2.putText(image, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 255), 2, cv2.LINE_AA)
         write_bytes(folder / (path.stem + ".png"), cv2.imencode(".png", image)[1].tobytes())
+
+
+@app.command("rig")
+def rig(
+    poses: Path = typer.Argument(..., metavar="POSES.csv", help="Measured target poses (`vservo pose`)."),
+    joints: Path = typer.Option(..., help="Known joint values per frame: CSV 'frame, q0, q1, ...'."),
+    robot: str = typer.Option(..., help="URDF file, or a built-in robot (gantry6, rov-arm6)."),
+    ee_frame: str | None = typer.Option(
+        None, help="End-effector frame of the URDF (default: its last frame)."
+    ),
+    rig_in: Path = typer.Option(..., "--rig", help="Rough rig file: its pan/tilt head model is kept."),
+    pantilt: Path | None = typer.Option(
+        None, help="Head angles: CSV 'frame, pan, tilt' (rad); default (0, 0)."
+    ),
+    out: Path = typer.Option(..., help="Rig file to write."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Calibrate pt_M_m and e_M_o from a calibration run (robot-world / hand-eye).
+
+    Each frame pairs a measured pose cc_M_oc with known joint values and head angles:
+    pt_M_c · c_M_o = pt_M_m · m_M_e(q) · e_M_o. Prints each pose's residual; refuses fewer than 3
+    poses or poses that do not turn about two different axes.
+
+    \b
+    Example:
+      vservo calibrate rig poses.csv --joints commanded.csv --robot gantry6 --rig calib/rig.yaml --out rig.yaml
+    """
+    import numpy as np
+
+    from vservo_cli.calibration import calibrate_rig
+    from vservo_cli.errors import VservoError
+    from vservo_cli.io.atomic import write_meta
+    from vservo_cli.io.rig_file import read_rig, write_rig
+    from vservo_cli.io.tables import number, read_csv, read_pantilt, read_poses
+    from vservo_cli.kinematics import Rig, fk, load_robot
+
+    arm = load_robot(robot, ee_frame)
+    rough = read_rig(rig_in)
+    q_cols = [f"q{i}" for i in range(arm.nq)]
+    table = {
+        number(r, "frame", joints, k, int): np.array([number(r, c, joints, k) for c in q_cols])
+        for k, r in enumerate(read_csv(joints, ("frame", *q_cols)), start=2)
+    }
+    head = read_pantilt(pantilt) if pantilt else {}
+    A, B, frames = [], [], []
+    for p in read_poses(poses):
+        if p.c_M_o is None or p.frame not in table or not np.all(np.isfinite(table[p.frame])):
+            continue
+        if pantilt is not None and p.frame not in head:
+            raise VservoError(f"{pantilt}: no head angles for frame {p.frame}")
+        pan, tilt = head.get(p.frame, (0.0, 0.0))
+        A.append(rough.pantilt.pt_M_c(pan, tilt) @ p.c_M_o)
+        B.append(fk(arm, table[p.frame]))
+        frames.append(p.frame)
+    result = calibrate_rig(A, B)
+    write_rig(
+        Rig(result.pt_M_m, result.e_M_o, rough.pantilt),
+        out,
+        f"vservo calibrate rig from {poses} and {joints}, {len(A)} poses;\n"
+        f"residuals: median {np.median(result.residual_mm):.3f} mm, {np.median(result.residual_deg):.4f} deg",
+    )
+    summary = {
+        "poses": len(A),
+        "residual_mm": dict(zip(map(str, frames), result.residual_mm.tolist(), strict=True)),
+        "residual_deg": dict(zip(map(str, frames), result.residual_deg.tolist(), strict=True)),
+    }
+    write_meta(out, [p for p in (poses, joints, rig_in, pantilt) if p], {"robot": robot}, calibration=summary)
+    if json_out:
+        emit_json(summary)
+        return
+    print(f"{len(A)} poses; residual per pose (translation mm, rotation deg):")
+    for f, mm, deg in zip(frames, result.residual_mm, result.residual_deg, strict=True):
+        print(f"  frame {f}: {mm:.3f} mm  {deg:.4f} deg")
+    info(f"wrote {out}")

@@ -6,7 +6,7 @@ import warnings
 import typer
 
 from vservo_cli import __version__
-from vservo_cli.cli import calibrate, pose, track
+from vservo_cli.cli import calibrate, joints, pose, track
 from vservo_cli.cli.common import state
 from vservo_cli.errors import FAILED, VservoError
 
@@ -25,6 +25,7 @@ app = typer.Typer(
 app.add_typer(calibrate.app, name="calibrate")
 app.command("track")(track.track)
 app.command("pose")(pose.pose)
+app.command("joints")(joints.joints)
 
 
 def _version(value: bool) -> None:

@@ -328,3 +328,47 @@ def _mcap_source(path: Path, topic: str | None) -> Source:
             stream.close()
 
     return Source("mcap", frames(), count, f"{path} {chosen}")
+
+
+def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("pan", "tilt")):
+    """(t, positions of ``names``) of every sensor_msgs/JointState message of a recording's topic.
+
+    Without a topic the only JointState topic is read; joints are found by name, else the first ones.
+    """
+    from rosbags.highlevel import AnyReader
+
+    path = Path(path)
+    if not path.exists():
+        raise VservoError(f"{path}: no such file or folder")
+    try:
+        reader = AnyReader([path.parent if path.suffix == ".db3" else path])
+        reader.open()
+    except Exception as e:
+        raise VservoError(f"{path}: cannot read the recording ({e})") from None
+    try:
+        states = sorted({c.topic for c in reader.connections if c.msgtype == "sensor_msgs/msg/JointState"})
+        if topic is None:
+            if len(states) != 1:
+                raise VservoError(
+                    f"{path}: {len(states)} JointState topics, pick one with --topic: "
+                    f"{', '.join(states) or 'none'}"
+                )
+            topic = states[0]
+        elif topic not in states:
+            raise VservoError(
+                f"{path}: no JointState topic {topic} (JointState topics: {', '.join(states) or 'none'})"
+            )
+        out = []
+        for con, t_ns, raw in reader.messages(
+            connections=[c for c in reader.connections if c.topic == topic]
+        ):
+            msg = reader.deserialize(raw, con.msgtype)
+            idx = [list(msg.name).index(n) if n in msg.name else k for k, n in enumerate(names)]
+            if max(idx) >= len(msg.position):
+                raise VservoError(
+                    f"{path}: {topic} message has {len(msg.position)} positions, needs {len(names)}"
+                )
+            out.append((_stamp(msg, t_ns), np.array([msg.position[i] for i in idx])))
+        return out
+    finally:
+        reader.close()

@@ -115,3 +115,45 @@ def read_init(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if not np.all(np.isfinite(uv)):
         raise VservoError(f"{path}: every dot needs u and v")
     return np.array(ids, dtype=int), np.array(uv, dtype=float).reshape(-1, 2)
+
+
+@dataclass(frozen=True)
+class PoseRow:
+    """One frame of poses.csv: cc_M_oc (None without a pose) and σ of (t, θu) when the table has them."""
+
+    frame: int
+    t: float
+    c_M_o: np.ndarray | None
+    std: np.ndarray | None
+
+
+def read_poses(path: Path) -> list[PoseRow]:
+    from vservo_cli.geometry import from_pose
+
+    rows = read_csv(path, POSE_COLUMNS)
+    out = []
+    std_cols = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
+    for line, row in enumerate(rows, start=2):
+        frame, t = number(row, "frame", path, line, int), number(row, "t", path, line)
+        values = [number(row, k, path, line) for k in POSE_COLUMNS[2:8]]
+        ok = row["status"].strip() == "ok" and np.all(np.isfinite(values))
+        std = (
+            np.array([number(row, k, path, line) for k in std_cols])
+            if all(k in row for k in std_cols)
+            else None
+        )
+        if std is not None and not np.all(np.isfinite(std)):
+            std = None
+        out.append(
+            PoseRow(frame, t, from_pose(np.array(values[:3]), np.array(values[3:])) if ok else None, std)
+        )
+    return out
+
+
+def read_pantilt(path: Path) -> dict[int, tuple[float, float]]:
+    """The head's odometry: a CSV ``frame, pan, tilt`` (radians) → {frame: (pan, tilt)}."""
+    rows = read_csv(path, ("frame", "pan", "tilt"))
+    return {
+        number(r, "frame", path, k, int): (number(r, "pan", path, k), number(r, "tilt", path, k))
+        for k, r in enumerate(rows, start=2)
+    }

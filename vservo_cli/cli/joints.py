@@ -1,0 +1,117 @@
+"""`vservo joints`: the arm's joint values from the target's poses, through the inverse geometric model."""
+
+from pathlib import Path
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.errors import FAILED, VservoError
+
+
+def joints(
+    poses: Path = typer.Argument(..., metavar="POSES.csv", help="poses.csv from `vservo pose`."),
+    robot: str = typer.Option(..., help="URDF file, or a built-in robot (gantry6, rov-arm6)."),
+    ee_frame: str | None = typer.Option(
+        None, help="End-effector frame of the URDF (default: its last frame)."
+    ),
+    rig: Path = typer.Option(..., help="Rig file: pt_M_m, e_M_o and the pan/tilt head."),
+    pantilt: Path | None = typer.Option(
+        None,
+        help="Head angles: CSV 'frame, pan, tilt' (rad), or a recording "
+        "with a sensor_msgs/JointState topic. Without it the head is at (0, 0).",
+    ),
+    topic: str | None = typer.Option(None, help="JointState topic of the --pantilt recording."),
+    q0: str | None = typer.Option(
+        None, help="Joint values 'q0,q1,...' near the first frame's solution (the branch)."
+    ),
+    out: Path = typer.Option(..., help="joints.csv to write."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Estimate q in every frame: q = f⁻¹(m_M_ec) with m_M_ec from eq. (31).
+
+    Writes joints.csv (frame, t, q0 … q{n-1}, branch, status, then σ of each joint when poses.csv has
+    standard deviations). Status ok, no-pose, unreachable, singular or not-converged; no solution in
+    any frame is exit 1.
+
+    \b
+    Example:
+      vservo joints poses.csv --robot gantry6 --rig calib/rig.yaml --pantilt pantilt.csv --out joints.csv
+    """
+    from vservo_cli.io.rig_file import read_rig
+    from vservo_cli.io.tables import read_poses, write_csv
+    from vservo_cli.kinematics import estimate_joints, load_robot
+
+    arm = load_robot(robot, ee_frame)
+    the_rig = read_rig(rig)
+    start = _parse_q0(q0, arm.nq) if q0 else None
+    rows_in = read_poses(poses)
+    head = _head_angles(pantilt, topic, rows_in)
+    frames = ((r.c_M_o, *head(r), r.std) for r in rows_in)
+    results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
+
+    n = arm.nq
+    with_std = any(r.std is not None for r in results)
+    columns = ["frame", "t", *[f"q{i}" for i in range(n)], "branch", "status"]
+    columns += [f"std_q{i}" for i in range(n)] if with_std else []
+    rows = []
+    for p, r in zip(rows_in, results, strict=True):
+        q = r.q if r.q is not None else [None] * n
+        row = [p.frame, p.t, *q, r.branch, r.status]
+        if with_std:
+            row += list(r.std) if r.std is not None else [None] * n
+        rows.append(row)
+    inputs = [Path(poses), Path(rig)] + ([Path(pantilt)] if pantilt and Path(pantilt).is_file() else [])
+    write_csv(
+        out, columns, rows, inputs, {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "topic": topic}
+    )
+    counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
+    if json_out:
+        emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names})
+    else:
+        info(f"wrote {out}: " + ", ".join(f"{k} {s}" for s, k in counts.items()))
+    if not any(r.q is not None for r in results):
+        raise VservoError(f"{poses}: no frame gave joint values ({', '.join(counts)})", FAILED)
+
+
+def _parse_q0(text: str, n: int):
+    import numpy as np
+
+    try:
+        q = np.array([float(x) for x in text.replace(" ", "").split(",") if x != ""])
+    except ValueError:
+        raise VservoError(f"--q0 {text!r}: expected {n} comma-separated numbers") from None
+    if len(q) != n:
+        raise VservoError(f"--q0 has {len(q)} values; the robot has {n} joints")
+    return q
+
+
+def _head_angles(pantilt: Path | None, topic: str | None, rows):
+    """A function from a pose row to its (pan, tilt)."""
+    from vservo_cli.io.tables import read_pantilt
+
+    if pantilt is None:
+        if topic is not None:
+            raise VservoError("--topic names a JointState topic of the --pantilt recording: give --pantilt")
+        return lambda r: (0.0, 0.0)
+    if Path(pantilt).suffix.lower() == ".csv":
+        table = read_pantilt(pantilt)
+        missing = [r.frame for r in rows if r.frame not in table]
+        if missing:
+            raise VservoError(f"{pantilt}: no head angles for frame {missing[0]}")
+        return lambda r: table[r.frame]
+    import numpy as np
+
+    from vservo_cli.io.sources import read_joint_states
+
+    states = read_joint_states(pantilt, topic)
+    if not states:
+        raise VservoError(f"{pantilt}: the JointState topic has no message")
+    times = np.array([t for t, _ in states])
+
+    def at(r):
+        k = int(
+            np.clip(np.searchsorted(times, r.t + 1e-9) - 1, 0, len(times) - 1)
+        )  # the last message at or before t
+        return tuple(float(x) for x in states[k][1])
+
+    return at

@@ -1,0 +1,384 @@
+"""Robot models through Pinocchio, the inverse geometric model (section 2.5), and the pan/tilt head.
+
+``fk`` gives m_M_e, the end-effector frame in the manipulator base frame F_m; ``jacobian`` maps q̇ to
+the end-effector twist (v of its origin, ω) with base-frame axes, which eq. (9) inverts. The inverse
+geometric model q = f⁻¹(m_M_e), eq. (30), is closed-form for the built-in robots (every branch) and
+numeric (damped least squares on SE(3)) for any other URDF.
+"""
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vservo_cli.builtin import builtin_names, resolve
+from vservo_cli.errors import VservoError
+from vservo_cli.geometry import homogeneous, inverse, rotation
+
+IK_STATUSES = ("ok", "unreachable", "singular", "not-converged")
+SINGULAR_SIN = 1e-3  # |sin| of a wrist or elbow angle under which the solution is called singular
+
+
+@dataclass
+class Robot:
+    """A kinematic model: Pinocchio's model and data, the end-effector frame, and the joint limits."""
+
+    name: str
+    model: object
+    data: object
+    frame_id: int
+    frame_name: str
+    lower: np.ndarray
+    upper: np.ndarray
+    joint_names: list[str] = field(default_factory=list)
+    revolute: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    @property
+    def nq(self) -> int:
+        return int(self.model.nq)
+
+    @property
+    def middle(self) -> np.ndarray:
+        return 0.5 * (self.lower + self.upper)
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+        return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
+
+
+def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
+    """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame."""
+    import pinocchio as pin
+
+    path = resolve(name_or_path, "robots", ".urdf")
+    try:
+        model = pin.buildModelFromUrdf(str(path))
+    except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
+        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+        raise VservoError(f"{path}: not a URDF that Pinocchio can load ({first})") from None
+    if model.nq != model.nv:
+        raise VservoError(
+            f"{path}: continuous or spherical joints are not supported (nq={model.nq}, nv={model.nv})"
+        )
+    if model.nq == 0:
+        raise VservoError(f"{path}: the robot has no joint")
+    names = [f.name for f in model.frames]
+    if ee_frame is None:
+        frame_id = len(model.frames) - 1
+    elif ee_frame in names:
+        frame_id = model.getFrameId(ee_frame)
+    else:
+        raise VservoError(f"{path}: no frame {ee_frame!r} (frames: {', '.join(names[1:])})")
+    lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+    # URDFs without limits give ±1.8e308: keep the solver in a sensible range
+    lower = np.where(np.isfinite(lower) & (lower > -1e6), lower, -math.pi)
+    upper = np.where(np.isfinite(upper) & (upper < 1e6), upper, math.pi)
+    revolute = np.array(
+        [model.joints[i].shortname().startswith("JointModelR") for i in range(1, model.njoints)]
+    )
+    return Robot(
+        model.name or path.stem,
+        model,
+        model.createData(),
+        frame_id,
+        model.frames[frame_id].name,
+        lower,
+        upper,
+        [model.names[i] for i in range(1, model.njoints)],
+        revolute,
+    )
+
+
+def robot_names() -> list[str]:
+    return builtin_names("robots", ".urdf")
+
+
+def fk(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """m_M_e: the end-effector frame in the base frame at joint values q."""
+    import pinocchio as pin
+
+    pin.framesForwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
+    return robot.data.oMf[robot.frame_id].homogeneous.copy()
+
+
+def jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
+    """6 x n: q̇ → (v of the end-effector origin, ω), both with the base frame's axes."""
+    import pinocchio as pin
+
+    return pin.computeFrameJacobian(
+        robot.model, robot.data, np.asarray(q, dtype=float), robot.frame_id, pin.LOCAL_WORLD_ALIGNED
+    ).copy()
+
+
+# ---------------------------------------------------------------------------------------------
+# Inverse geometric model
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Every solution within the joint limits, nearest first, with the number of its branch in the
+    closed form (the same number means the same shoulder, elbow and wrist configuration), or why
+    there is none."""
+
+    solutions: list[np.ndarray]
+    status: str  # ok, unreachable, singular, not-converged
+    branches: list[int] = field(default_factory=list)
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def ik_gantry6(m_M_e: np.ndarray, q_near: np.ndarray | None = None) -> tuple[list[np.ndarray], bool]:
+    """Closed form for gantry6: R = Rz(q4) Rx(q5) Rz(q6) (Z-X-Z, two branches ±q5), then the prismatic
+    joints from the flange position less the 7 cm wrist offset. Returns the branches and whether the
+    wrist is singular (q5 ≈ 0: q4 and q6 turn about one axis)."""
+    R, p = m_M_e[:3, :3], m_M_e[:3, 3]
+    xyz = p + 0.07 * R[:, 2]  # the flange hangs 7 cm below the q5 axis, along the flange's z
+    c5 = float(np.clip(R[2, 2], -1.0, 1.0))
+    s5 = math.sqrt(max(0.0, 1.0 - c5 * c5))
+    if s5 < 1e-9:  # only q4 + q6 is defined: keep q4 where it was (or at 0) and turn q6
+        total = math.atan2(R[1, 0], R[0, 0])
+        q4 = 0.0 if q_near is None else float(q_near[3])
+        splits = [(q4, _wrap(total - q4)), (_wrap(total), 0.0), (0.0, _wrap(total))]
+        return [np.array([*xyz, a, math.acos(c5), b]) for a, b in splits], True
+    out = []
+    for s in (s5, -s5):
+        q4 = math.atan2(R[0, 2] / s, -R[1, 2] / s)
+        q6 = math.atan2(R[2, 0] / s, R[2, 1] / s)
+        out.append(np.array([*xyz, q4, math.atan2(s, c5), q6]))
+    return out, s5 < SINGULAR_SIN
+
+
+def ik_rov_arm6(m_M_e: np.ndarray, q_near: np.ndarray | None = None) -> tuple[list[np.ndarray], bool]:
+    """Closed form for rov-arm6: the wrist centre fixes q1 (two shoulder branches) and q2, q3 (elbow up
+    and down); the wrist's X-Y-X angles follow from R_03ᵀ R (two branches): eight solutions."""
+    d1, a2, a3, d6 = 0.2, 0.5, 0.45, 0.1
+    R, p = m_M_e[:3, :3], m_M_e[:3, 3]
+    w = p - d6 * R[:, 0]
+    out, singular = [], False
+    rho = math.hypot(w[0], w[1])
+    singular |= rho < 1e-4
+    for shoulder in (1.0, -1.0):
+        q1 = math.atan2(shoulder * w[1], shoulder * w[0]) if rho > 1e-12 else 0.0
+        X, Z = shoulder * rho, -(w[2] - d1)
+        c3 = (X * X + Z * Z - a2 * a2 - a3 * a3) / (2 * a2 * a3)
+        if c3 > 1.0 + 1e-12 or c3 < -1.0 - 1e-12:
+            continue
+        c3 = float(np.clip(c3, -1.0, 1.0))
+        s3_abs = math.sqrt(max(0.0, 1 - c3 * c3))
+        singular |= s3_abs < SINGULAR_SIN
+        for s3 in (s3_abs, -s3_abs) if s3_abs > 0 else (0.0,):
+            q3 = math.atan2(s3, c3)
+            q2 = math.atan2(Z, X) - math.atan2(a3 * s3, a2 + a3 * c3)
+            c1, s1, ca, sa = math.cos(q1), math.sin(q1), math.cos(q2 + q3), math.sin(q2 + q3)
+            R03 = np.array(
+                [[c1 * ca, -s1, c1 * sa], [s1 * ca, c1, s1 * sa], [-sa, 0.0, ca]]
+            )  # Rz(q1) Ry(q2+q3)
+            M = R03.T @ R
+            c5 = float(np.clip(M[0, 0], -1.0, 1.0))
+            s5_abs = math.sqrt(max(0.0, 1 - c5 * c5))
+            singular |= s5_abs < SINGULAR_SIN
+            if s5_abs < 1e-9:  # only q4 + q6 is defined: keep q4 where it was (or at 0)
+                q4 = 0.0 if q_near is None else float(q_near[3])
+                out.append(np.array([q1, q2, q3, q4, math.acos(c5), math.atan2(M[2, 1], M[1, 1]) - q4]))
+                continue
+            for s5 in (s5_abs, -s5_abs):
+                q4 = math.atan2(M[1, 0] / s5, -M[2, 0] / s5)
+                q6 = math.atan2(M[0, 1] / s5, M[0, 2] / s5)
+                out.append(np.array([q1, q2, q3, q4, math.atan2(s5, c5), q6]))
+    return [np.array([_wrap(a) for a in q]) for q in out], singular
+
+
+CLOSED_FORMS = {("gantry6", "flange"): ik_gantry6, ("rov-arm6", "flange"): ik_rov_arm6}
+
+
+def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: float = 1e-10) -> IKSolution:
+    """q = f⁻¹(m_M_e), eq. (30): all solutions within the joint limits, nearest ``q_near`` first."""
+    solver = CLOSED_FORMS.get((robot.name, robot.frame_name))
+    if solver is None:
+        return ik_numeric(robot, m_M_e, robot.middle if q_near is None else q_near)
+    branches, singular = solver(m_M_e, q_near)
+    inside = [
+        (q, k) for k, q in ((k, _into_limits(robot, q)) for k, q in enumerate(branches)) if q is not None
+    ]
+    if not inside:
+        return IKSolution([], "unreachable")
+    ref = robot.middle if q_near is None else q_near
+    inside.sort(key=lambda qk: float(np.linalg.norm(qk[0] - ref)))
+    return IKSolution([q for q, _ in inside], "singular" if singular else "ok", [k for _, k in inside])
+
+
+def _into_limits(robot: Robot, q: np.ndarray) -> np.ndarray | None:
+    """q within the joint limits, a revolute joint moved by a turn if that brings it inside; else None."""
+    q = q.copy()
+    for j in range(robot.nq):
+        if q[j] < robot.lower[j] - 1e-9 and q[j] + 2 * math.pi <= robot.upper[j] + 1e-9 and robot.revolute[j]:
+            q[j] += 2 * math.pi
+        elif (
+            q[j] > robot.upper[j] + 1e-9 and q[j] - 2 * math.pi >= robot.lower[j] - 1e-9 and robot.revolute[j]
+        ):
+            q[j] -= 2 * math.pi
+    return q if robot.within_limits(q) else None
+
+
+def _pose_error(M: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """log6 of M⁻¹ target: the twist (in M's frame) that takes M onto the target."""
+    import pinocchio as pin
+
+    return pin.log6(pin.SE3(inverse(M) @ target)).vector
+
+
+def ik_numeric(
+    robot: Robot,
+    m_M_e: np.ndarray,
+    q0: np.ndarray,
+    tol: float = 1e-10,
+    max_iterations: int = 100,
+    restarts: int = 8,
+    seed: int = 0,
+) -> IKSolution:
+    """Damped least squares on SE(3) with Pinocchio's log6 error, from ``q0`` then from random starts.
+
+    A run that stalls with the error still large means the pose is out of reach from there; when
+    every start stalls the answer is ``unreachable``; when the iteration limit stops a run that was
+    still progressing, ``not-converged``.
+    """
+    import pinocchio as pin
+
+    rng = np.random.default_rng(seed)
+    target = pin.SE3(m_M_e)
+    stalled = True
+    starts = [np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)]
+    for attempt in range(restarts + 1):
+        if attempt:
+            starts.append(rng.uniform(robot.lower, robot.upper))
+        q = starts[-1].copy()
+        lam = 1e-6
+        err = None
+        for _ in range(max_iterations):
+            pin.framesForwardKinematics(robot.model, robot.data, q)
+            e = pin.log6(robot.data.oMf[robot.frame_id].actInv(target)).vector
+            en = float(e @ e)
+            if en < tol * tol:
+                return IKSolution([q], "ok" if _well_conditioned(robot, q) else "singular", [0])
+            J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL)
+            if err is not None and en > err:
+                lam *= 10
+            else:
+                lam = max(lam / 10, 1e-9)
+            err = en
+            dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
+            q_new = np.clip(q + dq, robot.lower, robot.upper)
+            if float(np.linalg.norm(q_new - q)) < 1e-12:
+                break  # stalled at a limit or a local minimum with the error still there
+            q = q_new
+        else:
+            stalled = False
+    return IKSolution([], "unreachable" if stalled else "not-converged")
+
+
+def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
+    s = np.linalg.svd(jacobian(robot, q), compute_uv=False)
+    return bool(s[-1] > 1e-4 * s[0])
+
+
+# ---------------------------------------------------------------------------------------------
+# The pan/tilt head and the rig
+
+
+@dataclass(frozen=True)
+class PanTilt:
+    """pt_M_c(pan, tilt) = R(pan_axis, pan) · pan_M_tilt · R(tilt_axis, tilt) · tilt_M_c."""
+
+    pan_axis: np.ndarray
+    tilt_axis: np.ndarray
+    pan_M_tilt: np.ndarray
+    tilt_M_c: np.ndarray
+
+    def pt_M_c(self, pan: float, tilt: float) -> np.ndarray:
+        return (
+            homogeneous(rotation(pan * self.pan_axis), np.zeros(3))
+            @ self.pan_M_tilt
+            @ homogeneous(rotation(tilt * self.tilt_axis), np.zeros(3))
+            @ self.tilt_M_c
+        )
+
+
+@dataclass(frozen=True)
+class Rig:
+    """The rough extrinsics of section 2.1: pt_M_m and e_M_o hand-measured, the head's model."""
+
+    pt_M_m: np.ndarray
+    e_M_o: np.ndarray
+    pantilt: PanTilt
+
+
+def m_M_ec(rig: Rig, pan: float, tilt: float, cc_M_oc: np.ndarray) -> np.ndarray:
+    """The end effector in F_m from the pose, eq. (31): m_M_pt · pt_M_cc · cc_M_oc · oc_M_ec."""
+    return inverse(rig.pt_M_m) @ rig.pantilt.pt_M_c(pan, tilt) @ cc_M_oc @ inverse(rig.e_M_o)
+
+
+# ---------------------------------------------------------------------------------------------
+# Joints from vision, frame after frame
+
+
+@dataclass(frozen=True)
+class JointResult:
+    """One frame's joint estimate, or why there is none; ``std`` from the pose's standard deviations."""
+
+    q: np.ndarray | None
+    status: str  # ok, no-pose, unreachable, singular, not-converged
+    branch: int | None = None
+    std: np.ndarray | None = None
+
+
+def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None):
+    """q from each frame's pose and head angles: eq. (31) then eq. (30).
+
+    ``frames`` yields (cc_M_oc or None, pan, tilt, σ of (t, θu) or None). The first frame takes the
+    solution nearest ``q0`` (the operator's choice) or, without it, nearest the middle of the joint
+    ranges, with a warning when there are several; later frames the one nearest the previous q.
+    """
+    import warnings
+
+    previous = None
+    for k, (cc_M_oc, pan, tilt, std) in enumerate(frames):
+        if cc_M_oc is None:
+            yield JointResult(None, "no-pose")
+            continue
+        near = previous if previous is not None else q0
+        solution = ik(robot, m_M_ec(rig, pan, tilt, cc_M_oc), near)
+        if not solution.solutions:
+            yield JointResult(None, solution.status)
+            continue
+        if previous is None and q0 is None and len(solution.solutions) > 1:
+            warnings.warn(
+                f"frame {k}: {len(solution.solutions)} solutions of the inverse geometric model; "
+                "taking the one nearest the middle of the joint ranges (give --q0 to choose)",
+                stacklevel=2,
+            )
+        q = solution.solutions[0]
+        sigma = None if std is None else _joint_std(robot, rig, pan, tilt, cc_M_oc, q, std)
+        previous = q
+        yield JointResult(q, solution.status, solution.branches[0], sigma)
+
+
+def _joint_std(robot, rig, pan, tilt, cc_M_oc, q, std, h: float = 1e-6) -> np.ndarray | None:
+    """σ of q from σ of the pose's (t, θu), by central differences of the inverse model."""
+    from vservo_cli.geometry import from_pose, to_pose
+
+    t, tu = to_pose(cc_M_oc)
+    p = np.concatenate([t, tu])
+    D = np.zeros((robot.nq, 6))
+    for i in range(6):
+        qs = []
+        for sign in (1, -1):
+            pp = p.copy()
+            pp[i] += sign * h
+            sol = ik(robot, m_M_ec(rig, pan, tilt, from_pose(pp[:3], pp[3:])), q)
+            if not sol.solutions:
+                return None
+            qs.append(sol.solutions[0])
+        D[:, i] = (qs[0] - qs[1]) / (2 * h)
+    return np.sqrt((D**2) @ (np.asarray(std) ** 2))
