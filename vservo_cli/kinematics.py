@@ -6,7 +6,11 @@ geometric model q = f⁻¹(m_M_e), eq. (30), is closed-form for the built-in rob
 numeric (damped least squares on SE(3)) for any other URDF.
 """
 
+import contextlib
 import math
+import os
+import sys
+import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,11 +55,17 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     import pinocchio as pin
 
     path = resolve(name_or_path, "robots", ".urdf")
-    try:
-        model = pin.buildModelFromUrdf(str(path))
-    except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
-        first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
-        raise VservoError(f"{path}: not a URDF that Pinocchio can load ({first})") from None
+    with _captured_stderr() as log:
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
+            model, failure = None, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    if model is None:
+        # urdfdom writes its reason on stderr from C++: give its first line instead of Pinocchio's summary
+        reasons = [line.split("Error:", 1)[1].strip() for line in log() if "Error:" in line]
+        raise VservoError(
+            f"{path}: not a URDF that Pinocchio can load ({reasons[0] if reasons else failure})"
+        )
     if model.nq != model.nv:
         raise VservoError(
             f"{path}: continuous or spherical joints are not supported (nq={model.nq}, nv={model.nv})"
@@ -87,6 +97,23 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
         [model.names[i] for i in range(1, model.njoints)],
         revolute,
     )
+
+
+@contextlib.contextmanager
+def _captured_stderr():
+    """Collect what C++ code writes on file descriptor 2 meanwhile; yields a function giving its lines."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        lines: list[str] = []
+        try:
+            yield lambda: lines
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            lines.extend(tmp.read().decode("utf-8", "replace").splitlines())
 
 
 def robot_names() -> list[str]:
