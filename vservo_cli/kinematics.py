@@ -181,40 +181,52 @@ def ik_rov_arm6(m_M_e: np.ndarray, q_near: np.ndarray | None = None) -> tuple[li
     """Closed form for rov-arm6: the wrist centre fixes q1 (two shoulder branches) and q2, q3 (elbow up
     and down); the wrist's X-Y-X angles follow from R_03ᵀ R (two branches): eight solutions."""
     d1, a2, a3, d6 = 0.2, 0.5, 0.45, 0.1
-    R, p = m_M_e[:3, :3], m_M_e[:3, 3]
-    w = p - d6 * R[:, 0]
+    R = m_M_e[:3, :3].tolist()
+    wx, wy, wz = (m_M_e[i, 3] - d6 * R[i][0] for i in range(3))  # the wrist centre
     out, singular = [], False
-    rho = math.hypot(w[0], w[1])
+    rho = math.hypot(wx, wy)
     singular |= rho < 1e-4
     for shoulder in (1.0, -1.0):
-        q1 = math.atan2(shoulder * w[1], shoulder * w[0]) if rho > 1e-12 else 0.0
-        X, Z = shoulder * rho, -(w[2] - d1)
+        q1 = math.atan2(shoulder * wy, shoulder * wx) if rho > 1e-12 else 0.0
+        X, Z = shoulder * rho, d1 - wz
         c3 = (X * X + Z * Z - a2 * a2 - a3 * a3) / (2 * a2 * a3)
-        if c3 > 1.0 + 1e-12 or c3 < -1.0 - 1e-12:
+        if abs(c3) > 1.0 + 1e-12:
             continue
-        c3 = float(np.clip(c3, -1.0, 1.0))
+        c3 = max(-1.0, min(1.0, c3))
         s3_abs = math.sqrt(max(0.0, 1 - c3 * c3))
         singular |= s3_abs < SINGULAR_SIN
+        c1, s1 = math.cos(q1), math.sin(q1)
         for s3 in (s3_abs, -s3_abs) if s3_abs > 0 else (0.0,):
             q3 = math.atan2(s3, c3)
             q2 = math.atan2(Z, X) - math.atan2(a3 * s3, a2 + a3 * c3)
-            c1, s1, ca, sa = math.cos(q1), math.sin(q1), math.cos(q2 + q3), math.sin(q2 + q3)
-            R03 = np.array(
-                [[c1 * ca, -s1, c1 * sa], [s1 * ca, c1, s1 * sa], [-sa, 0.0, ca]]
-            )  # Rz(q1) Ry(q2+q3)
-            M = R03.T @ R
-            c5 = float(np.clip(M[0, 0], -1.0, 1.0))
+            ca, sa = math.cos(q2 + q3), math.sin(q2 + q3)
+            # the rows of R_03ᵀ, R_03 = Rz(q1) Ry(q2 + q3), against the columns of R: M = R_03ᵀ R
+            r0, r1, r2 = (c1 * ca, s1 * ca, -sa), (-s1, c1, 0.0), (c1 * sa, s1 * sa, ca)
+
+            def m(row, j, R=R):
+                return row[0] * R[0][j] + row[1] * R[1][j] + row[2] * R[2][j]
+
+            c5 = max(-1.0, min(1.0, m(r0, 0)))
             s5_abs = math.sqrt(max(0.0, 1 - c5 * c5))
             singular |= s5_abs < SINGULAR_SIN
             if s5_abs < 1e-9:  # only q4 + q6 is defined: keep q4 where it was (or at 0)
                 q4 = 0.0 if q_near is None else float(q_near[3])
-                out.append(np.array([q1, q2, q3, q4, math.acos(c5), math.atan2(M[2, 1], M[1, 1]) - q4]))
+                out.append([q1, q2, q3, q4, math.acos(c5), math.atan2(m(r2, 1), m(r1, 1)) - q4])
                 continue
+            m10, m20, m01, m02 = m(r1, 0), m(r2, 0), m(r0, 1), m(r0, 2)
             for s5 in (s5_abs, -s5_abs):
-                q4 = math.atan2(M[1, 0] / s5, -M[2, 0] / s5)
-                q6 = math.atan2(M[0, 1] / s5, M[0, 2] / s5)
-                out.append(np.array([q1, q2, q3, q4, math.atan2(s5, c5), q6]))
-    return [np.array([_wrap(a) for a in q]) for q in out], singular
+                out.append(
+                    [
+                        q1,
+                        q2,
+                        q3,
+                        math.atan2(m10 / s5, -m20 / s5),
+                        math.atan2(s5, c5),
+                        math.atan2(m01 / s5, m02 / s5),
+                    ]
+                )
+    Q = (np.array(out).reshape(-1, 6) + math.pi) % (2 * math.pi) - math.pi
+    return list(Q), singular
 
 
 CLOSED_FORMS = {("gantry6", "flange"): ik_gantry6, ("rov-arm6", "flange"): ik_rov_arm6}
@@ -226,27 +238,23 @@ def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: f
     if solver is None:
         return ik_numeric(robot, m_M_e, robot.middle if q_near is None else q_near)
     branches, singular = solver(m_M_e, q_near)
-    inside = [
-        (q, k) for k, q in ((k, _into_limits(robot, q)) for k, q in enumerate(branches)) if q is not None
-    ]
-    if not inside:
+    if not branches:
+        return IKSolution([], "unreachable")
+    Q = _into_limits(robot, np.array(branches))
+    keep = np.flatnonzero(np.all((Q >= robot.lower - 1e-9) & (Q <= robot.upper + 1e-9), axis=1))
+    if len(keep) == 0:
         return IKSolution([], "unreachable")
     ref = robot.middle if q_near is None else q_near
-    inside.sort(key=lambda qk: float(np.linalg.norm(qk[0] - ref)))
-    return IKSolution([q for q, _ in inside], "singular" if singular else "ok", [k for _, k in inside])
+    keep = keep[np.argsort(np.linalg.norm(Q[keep] - ref, axis=1), kind="stable")]
+    return IKSolution(list(Q[keep]), "singular" if singular else "ok", keep.tolist())
 
 
-def _into_limits(robot: Robot, q: np.ndarray) -> np.ndarray | None:
-    """q within the joint limits, a revolute joint moved by a turn if that brings it inside; else None."""
-    q = q.copy()
-    for j in range(robot.nq):
-        if q[j] < robot.lower[j] - 1e-9 and q[j] + 2 * math.pi <= robot.upper[j] + 1e-9 and robot.revolute[j]:
-            q[j] += 2 * math.pi
-        elif (
-            q[j] > robot.upper[j] + 1e-9 and q[j] - 2 * math.pi >= robot.lower[j] - 1e-9 and robot.revolute[j]
-        ):
-            q[j] -= 2 * math.pi
-    return q if robot.within_limits(q) else None
+def _into_limits(robot: Robot, Q: np.ndarray) -> np.ndarray:
+    """Each row of Q with its revolute joints moved by a turn where that brings them within the limits."""
+    turn = 2 * math.pi * robot.revolute
+    up = (Q < robot.lower - 1e-9) & (Q + turn <= robot.upper + 1e-9)
+    down = (Q > robot.upper + 1e-9) & (Q - turn >= robot.lower - 1e-9)
+    return Q + turn * up - turn * down
 
 
 def _pose_error(M: np.ndarray, target: np.ndarray) -> np.ndarray:
