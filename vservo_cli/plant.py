@@ -1,0 +1,77 @@
+"""The kinematic plant: an uninstrumented arm integrating commanded joint velocities, and the head.
+
+The arm applies each joint's command with its own velocity-gain error, a dead band, saturation, a
+first-order lag or a pure delay, and noise; a joint at its limit stops there and says so. Its q is
+the "robot odometry" that measures the achieved displacement; the controller never reads it. The
+head integrates its rates exactly and reports its angles (it has odometry, as in the paper).
+"""
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class ActuatorModel:
+    """Imperfections of the arm's actuators; a scalar applies to every joint."""
+
+    gain_error: float = 0.0  # σ of the per-joint velocity gain error (drawn once, with the seed)
+    dead_band: float = 0.0  # commands smaller than this (rad/s or m/s) do nothing
+    saturation: float = np.inf  # largest speed
+    lag: float = 0.0  # first-order time constant, s
+    delay_steps: int = 0  # pure delay of the command, in control periods
+    noise: float = 0.0  # σ of a random velocity added each step
+
+
+@dataclass
+class ArmPlant:
+    """Integrates q̇ with the actuators' imperfections within the joint limits."""
+
+    q: np.ndarray
+    lower: np.ndarray
+    upper: np.ndarray
+    model: ActuatorModel = field(default_factory=ActuatorModel)
+    seed: int = 0
+
+    def __post_init__(self):
+        self.q = np.asarray(self.q, dtype=float).copy()
+        self.rng = np.random.default_rng(self.seed)
+        self.gains = 1.0 + self.model.gain_error * self.rng.standard_normal(len(self.q))
+        self.applied = np.zeros(len(self.q))
+        self.queue = deque([np.zeros(len(self.q))] * self.model.delay_steps)
+        self.at_limit = np.zeros(len(self.q), dtype=bool)
+
+    def step(self, qdot: np.ndarray, dt: float) -> np.ndarray:
+        """Apply a command for one period; returns the new q."""
+        m = self.model
+        self.queue.append(np.asarray(qdot, dtype=float))
+        cmd = self.queue.popleft()
+        cmd = np.where(np.abs(cmd) < m.dead_band, 0.0, cmd)
+        cmd = np.clip(cmd * self.gains, -m.saturation, m.saturation)
+        if m.lag > 0:
+            self.applied += (1.0 - np.exp(-dt / m.lag)) * (cmd - self.applied)
+        else:
+            self.applied = cmd
+        velocity = self.applied + (m.noise * self.rng.standard_normal(len(self.q)) if m.noise else 0.0)
+        q = self.q + velocity * dt
+        self.at_limit = (q < self.lower) | (q > self.upper)
+        self.q = np.clip(q, self.lower, self.upper)
+        self.applied[self.at_limit] = 0.0
+        return self.q
+
+
+@dataclass
+class HeadPlant:
+    """The pan/tilt head: integrates its rates within its range, and knows its angles."""
+
+    pan: float = 0.0
+    tilt: float = 0.0
+    limit: float = 2.5
+    rate_limit: float = 1.0
+
+    def step(self, rates: np.ndarray, dt: float) -> tuple[float, float]:
+        r = np.clip(rates, -self.rate_limit, self.rate_limit)
+        self.pan = float(np.clip(self.pan + r[0] * dt, -self.limit, self.limit))
+        self.tilt = float(np.clip(self.tilt + r[1] * dt, -self.limit, self.limit))
+        return self.pan, self.tilt
