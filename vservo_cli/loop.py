@@ -66,6 +66,9 @@ class LoopResult:
     desired: np.ndarray | None = None  # tx_mm … rz_deg in the task's frame, by the true kinematics
     achieved: np.ndarray | None = None
     trajectory: list[np.ndarray] = field(default_factory=list)  # true m_M_o over time
+    progress: list[np.ndarray] = field(
+        default_factory=list
+    )  # the displacement achieved so far, as `achieved`
     reference: list[np.ndarray] = field(
         default_factory=list
     )  # the goal (position) or of(t) (velocity), believed
@@ -120,13 +123,40 @@ def centre_head(sc: Scenario, world: "_World", believed: Rig, cam_b: Camera, q, 
     head = HeadPlant(pan, tilt)
     centring = control.CentringLaw(sc.gains.pantilt, 0.0)
     for _ in range(300):
-        rows, uv = world.observe(q, head.pan, head.tilt, noise=False)
+        _, uv = world.observe(q, head.pan, head.tilt, noise=False)
         if not len(uv):
             break
         if np.linalg.norm(uv.mean(axis=0) - [cam_b.u0, cam_b.v0]) < 0.2:
             break
         head.step(_head_rates(believed, cam_b, centring, uv, head.pan, head.tilt), sc.dt)
     return head.pan, head.tilt
+
+
+def image_observer(world: "_World", cam_b: Camera):
+    """``--images``: render each frame with the true camera and follow the dots with the real,
+    model-based tracker (it believes the controller's camera), started from the first frame's dots."""
+    from vservo_cli.render import RenderOptions, render
+    from vservo_cli.tracking import MEASURED, DotTracker
+
+    tracker = DotTracker(world.target, cam_b)
+    frames = iter(range(1 << 30))
+    options = RenderOptions(
+        noise=2.0 * world.sc.pixel_noise / 0.3 if world.sc.pixel_noise else 0.0, texture=20.0
+    )
+
+    def observe(c_M_o):
+        k = next(frames)
+        shot = render(
+            world.target, world.cam, c_M_o, RenderOptions(**{**options.__dict__, "seed": world.sc.seed + k})
+        )
+        if not tracker.dots:  # the operator's clicks: the dots seen in the first image
+            rows = np.flatnonzero(shot.visible & visible(world.target, c_M_o, 0.25))
+            tracker.start(shot.image, rows, shot.centroids[rows])
+        uv, _, status = tracker.step(shot.image)
+        rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
+        return rows, uv[rows]
+
+    return observe
 
 
 def _goals(sc: Scenario, world: "_World", q0, pan0, tilt0, ci_M_oi_est, believed: Rig, cam_b: Camera):
@@ -173,8 +203,9 @@ def _true_step(frame, m_M_o, m_M_ci, dT, dR):
     return homogeneous(R @ dR @ R.T @ m_M_o[:3, :3], m_M_o[:3, 3] + R @ dT)
 
 
-def run(sc: Scenario, images: bool = False, observer=None) -> LoopResult:
-    """Run a scenario to convergence (or its end, or a failure), returning the time series."""
+def run(sc: Scenario, images: bool = False) -> LoopResult:
+    """Run a scenario to convergence (or its end, or a failure), returning the time series; with
+    ``images`` the camera's frames are rendered and the real tracker finds the dots."""
     robot = load_robot(sc.robot, sc.ee_frame)
     target = load_target(sc.target)
     true_rig, believed = rigs(sc)
@@ -201,8 +232,8 @@ def run(sc: Scenario, images: bool = False, observer=None) -> LoopResult:
     head = HeadPlant(*sc.pantilt0)
     if sc.pantilt_control:  # the run starts with the target centred
         head.pan, head.tilt = centre_head(sc, world, believed, cam_b, q0, head.pan, head.tilt)
-    track = observer(world, cam_b) if (images and observer) else None
 
+    track = image_observer(world, cam_b) if images else None
     rows, uv = world.observe(plant.q, head.pan, head.tilt, track)
     first = estimate_pose(target.xyz[rows], uv, cam_b)
     if first.status != "ok":
@@ -283,6 +314,7 @@ def run(sc: Scenario, images: bool = False, observer=None) -> LoopResult:
             break
         result.rows.append([k, k * sc.dt, *e, *twist, *qdot, *plant.q, head.pan, head.tilt, row_status])
         result.trajectory.append(world.m_M_o(plant.q))
+        result.progress.append(displacement(frame, m_M_oi_true, result.trajectory[-1], m_M_ci_true))
         if not segments:
             # judged against the noise: the error averaged over the last iterations is small
             recent.append((e_mm, e_deg))

@@ -6,7 +6,7 @@ import warnings
 import typer
 
 from vservo_cli import __version__
-from vservo_cli.cli import calibrate, joints, pose, track
+from vservo_cli.cli import calibrate, joints, pose, replay, track
 from vservo_cli.cli.common import state
 from vservo_cli.errors import FAILED, VservoError
 
@@ -26,6 +26,7 @@ app.add_typer(calibrate.app, name="calibrate")
 app.command("track")(track.track)
 app.command("pose")(pose.pose)
 app.command("joints")(joints.joints)
+app.command("replay")(replay.replay)
 
 
 def _version(value: bool) -> None:

@@ -1,0 +1,96 @@
+"""`vservo replay`: run a scenario in closed loop against the kinematic plant."""
+
+import json
+from pathlib import Path
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info
+from vservo_cli.errors import FAILED, VservoError
+
+
+def _list(value: bool) -> None:
+    if value:
+        from vservo_cli.scenario import builtin_scenarios
+
+        for name, description, suites in builtin_scenarios():
+            print(f"{name:28s} {description}" + (f"  [{', '.join(suites)}]" if suites else ""))
+        raise typer.Exit()
+
+
+def replay(
+    scenario: str = typer.Argument(
+        ..., metavar="SCENARIO", help="Scenario file, or a built-in name (--list)."
+    ),
+    set_: list[str] = typer.Option([], "--set", help="Override a field: key.path=value (repeatable)."),
+    images: bool = typer.Option(
+        False, "--images", help="Render the camera's images and run the real tracker."
+    ),
+    out: Path = typer.Option(..., help="Folder for timeseries.csv, summary.json and the plots."),
+    json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout."),
+    list_: bool = typer.Option(
+        False, "--list", callback=_list, is_eager=True, help="List the built-in scenarios."
+    ),
+) -> None:
+    """Run SCENARIO in closed loop and write timeseries.csv, summary.json and the Fig. 6 (or Fig. 7) plots.
+
+    summary.json holds the desired and achieved displacement (tx_mm … rz_deg, in the task's frame,
+    achieved as the plant's odometry measures it), converged, iterations and status. A run that
+    does not converge (target lost, unreachable, diverged, joint limit, iteration limit) is exit 1.
+
+    \b
+    Example:
+      vservo replay paper-table2-trans --set camera_error=0.2 --out runs/trans+20
+    """
+    summary = run_and_write(scenario, set_, images, out)
+    if json_out:
+        emit_json(summary)
+    else:
+        d, a = summary["desired"], summary["achieved"]
+        info(f"{summary['scenario']}: {summary['status']} after {summary['iterations']} iterations")
+        if d:
+            info("desired  " + "  ".join(f"{k}={d[k]:8.1f}" for k in d))
+        info("achieved " + "  ".join(f"{k}={a[k]:8.1f}" for k in a))
+        info(f"wrote {out}")
+    if not summary["converged"]:
+        raise VservoError(f"{scenario}: the loop ended with status {summary['status']}", FAILED)
+
+
+def run_and_write(scenario: str, sets: list[str], images: bool, out: Path) -> dict:
+    """Run one scenario and write its folder; returns the summary (the library of replay and report)."""
+    from vservo_cli.io.atomic import write_text
+    from vservo_cli.io.tables import write_csv
+    from vservo_cli.loop import run
+    from vservo_cli.report import AXES, plot_fig6, plot_fig7
+    from vservo_cli.scenario import load_scenario
+
+    sc = load_scenario(scenario, sets)
+    try:
+        result = run(sc, images=images)
+    except ValueError as e:
+        raise VservoError(f"{scenario}: {e}") from None
+    out = Path(out)
+    write_csv(
+        out / "timeseries.csv",
+        result.columns,
+        result.rows,
+        [],
+        {"scenario": scenario, "set": sets, "images": images},
+    )
+    summary = {
+        "scenario": sc.name,
+        "set": list(sets),
+        "desired": None
+        if result.desired is None
+        else dict(zip(AXES, map(float, result.desired), strict=True)),
+        "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "status": result.status,
+    }
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    if result.rows:
+        plot_fig6(result, out / "fig6.png", f"{sc.name} {' '.join(sets)}")
+        if sc.task.kind == "velocity":
+            plot_fig7(result, out / "fig7.png", f"{sc.name} {' '.join(sets)}")
+    return summary
