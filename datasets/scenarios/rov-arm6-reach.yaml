@@ -1,13 +1,14 @@
 # An ROV arm: rov-arm6 with the cylinder at its flange, watched by a pan/tilt camera on the vehicle.
 name: rov-arm6-reach
-description: "rov-arm6: 150 mm and 20 deg in the initial object frame, a rough rig and a hydraulic-like plant"
+description: "rov-arm6: (100, 100, 50) mm and 20 deg in the initial object frame, a rough rig and a hydraulic-like plant"
 robot: rov-arm6
 target: cylinder
 camera: {px: 900.0, py: 900.0, u0: 320.0, v0: 240.0, width: 640, height: 480}
 rig:
-  # the camera 1.6 m in front of the base, 0.6 m up; the dots' frame 5 cm past the flange
-  pt_M_m: {t: [-1.6, 0.0, -0.35], thetau: [0.0, 0.0, 0.0]}
-  e_M_o: {t: [0.05, 0.0, 0.0], thetau: [0.0, 1.5707963267948966, 0.0]}
+  # the camera 1.6 m in front of the base, level with the gripper 0.45 m below the shoulder; the
+  # dots' cylinder 5 cm past the flange, across the forearm, its x looking back along the arm
+  pt_M_m: {t: [-1.6, 0.0, 0.5], thetau: [0.0, 0.0, 0.0]}
+  e_M_o: {t: [0.05, 0.0, 0.0], thetau: [-1.5707963267948966, 0.0, 0.0]}
   pantilt:
     pan_axis: [0, 0, 1]
     tilt_axis: [0, 1, 0]
@@ -22,3 +23,4 @@ plant: {gain_error: 0.1, dead_band: 0.002, saturation: 0.4, lag: 0.1, delay_step
 pixel_noise: 0.5
 seed: 2
 max_iterations: 2000
+convergence: {translation_mm: 4.0, rotation_deg: 1.5, iterations: 10}

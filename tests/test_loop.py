@@ -1,0 +1,178 @@
+"""The closed loop on the built-in scenarios, against the paper's Tables 1-2 and Figs. 6-7."""
+
+import json
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_vservo
+from vservo_cli.camera import Camera, project
+from vservo_cli.loop import rigs, run
+from vservo_cli.scenario import load_scenario
+
+IDEAL = [
+    "pixel_noise=0",
+    "plant.gain_error=0",
+    "plant.noise=0",
+    "plant.dead_band=0",
+    "plant.lag=0",
+    "rig_error.pt_M_m.t=[0,0,0]",
+    "rig_error.pt_M_m.thetau=[0,0,0]",
+    "rig_error.e_M_o.t=[0,0,0]",
+    "rig_error.e_M_o.thetau=[0,0,0]",
+    "convergence.translation_mm=0.01",
+    "convergence.rotation_deg=0.001",
+    "max_iterations=4000",
+]
+
+
+def achieved(name, *sets):
+    r = run(load_scenario(name, list(sets)))
+    assert r.converged, r.status
+    return r
+
+
+@pytest.mark.parametrize(
+    "name", ["paper-table2-trans", "paper-table2-rot", "paper-table2-full", "paper-table1"]
+)
+def test_perfect_calibration_reaches_the_desired_displacement(name):
+    """No noise, no calibration error, an ideal plant: the achieved displacement is the desired one
+    within 0.1 mm and 0.01°."""
+    r = achieved(name, *IDEAL)
+    np.testing.assert_allclose(r.achieved[:3], r.desired[:3], atol=0.1)
+    np.testing.assert_allclose(r.achieved[3:], r.desired[3:], atol=0.01)
+
+
+@pytest.mark.parametrize("error", [-0.4, 0.0, 0.4])
+def test_image_to_reach_is_independent_of_focal_error(error):
+    """Table 1: with the learnt image as the goal, calibration errors of ±40 % leave no bias: within
+    5 mm / 1° without image noise, and within the table's worst (8 mm / 4°) with the default noise."""
+    clean = achieved("paper-table1", f"camera_error={error}", "pixel_noise=0")
+    assert np.abs(clean.achieved[:3] - clean.desired[:3]).max() < 5
+    assert np.abs(clean.achieved[3:] - clean.desired[3:]).max() < 1
+    noisy = achieved("paper-table1", f"camera_error={error}")
+    assert np.abs(noisy.achieved[:3] - noisy.desired[:3]).max() < 8
+    assert np.abs(noisy.achieved[3:] - noisy.desired[3:]).max() < 4
+
+
+def test_focal_error_biases_the_translation_as_in_table2():
+    """Table 2: a wrong focal length scales the 300 mm move by about 1 / (1 + E): +40 % shortest,
+    −20 % longest; and estimated q does as well as measured q (within 3 mm)."""
+    moves = {
+        e: achieved("paper-table2-trans", f"camera_error={e}").achieved[0] for e in (-0.2, 0.0, 0.2, 0.4)
+    }
+    assert moves[0.4] < moves[0.2] < moves[0.0] < moves[-0.2]
+    for e, tx in moves.items():
+        assert tx == pytest.approx(300 / (1 + e), rel=0.05), e
+    estimated = achieved("paper-table2-full").achieved
+    measured = achieved("paper-table2-full", "measured_q=true").achieved
+    assert np.abs(estimated[:3] - measured[:3]).max() < 3 and np.abs(estimated[3:] - measured[3:]).max() < 0.5
+
+
+def rectangle_error(r) -> float:
+    """Largest distance (mm) between the achieved target and the trajectory of(t) it follows."""
+    sc = load_scenario("paper-velocity-rectangle")
+    del sc
+    achieved_ = np.array([M[:3, 3] for M in r.trajectory])
+    wanted = np.array([M[:3, 3] for M in r.reference])
+    offset = wanted[0] - achieved_[0]  # the believed and the true frames differ by a constant
+    return float(1e3 * np.linalg.norm(achieved_ - wanted + offset, axis=1).max())
+
+
+def test_velocity_control_follows_the_rectangle_and_feedforward_helps():
+    """Fig. 7: the rectangle and the turn are followed with a bounded tracking error, which the
+    feed-forward term of eq. (27) shrinks (compared with it off)."""
+    with_ff = run(load_scenario("paper-velocity-rectangle"))
+    without = run(load_scenario("paper-velocity-rectangle", ["feedforward=false"]))
+    assert with_ff.status == without.status == "done"
+    assert rectangle_error(with_ff) < 12
+    assert rectangle_error(with_ff) < 0.5 * rectangle_error(without)
+
+
+def test_the_head_keeps_the_target_centred_and_without_it_the_target_is_lost():
+    """A 400 mm move downwards: the head keeps the dots' centre of gravity near the image centre; with
+    pantilt_control=false the same move takes the target out of the image."""
+    move = ["task.frame=reference", "task.translation_mm=[0,0,-400]", "task.rotation_deg=[0,0,0]"]
+    r = achieved("paper-table2-trans", *move)
+    sc = load_scenario("paper-table2-trans", move)
+    true, _ = rigs(sc)
+    cam = Camera(sc.camera.px, sc.camera.py, sc.camera.u0, sc.camera.v0, sc.camera.width, sc.camera.height)
+    worst = 0.0
+    for row, m_M_o in zip(r.rows, r.trajectory, strict=True):
+        pan, tilt = row[-3], row[-2]
+        c_M_o = np.linalg.inv(true.pantilt.pt_M_c(pan, tilt)) @ true.pt_M_m @ m_M_o
+        worst = max(worst, float(np.linalg.norm(project(cam, c_M_o[:3, 3])[0] - [cam.u0, cam.v0])))
+    assert worst < 120
+    lost = run(load_scenario("paper-table2-trans", [*move, "pantilt_control=false"]))
+    assert lost.status == "target-lost"
+
+
+def test_peg_in_hole_aligns_within_the_clearance_then_inserts():
+    """Section 3.3: a 40 mm peg into a 50 mm hole leaves 5 mm: after reaching the learnt image and the
+    50 mm insertion, the peg's axis is within 5 mm and 1° of the hole's, and it went in."""
+    r = achieved("paper-peg-in-hole")
+    final = r.trajectory[-1]
+    sc = load_scenario("paper-peg-in-hole")
+    from vservo_cli.kinematics import fk, load_robot
+
+    true, _ = rigs(sc)
+    hole = (
+        fk(load_robot("gantry6"), np.array(sc.task.learn_q)) @ true.e_M_o
+    )  # the peg over the hole, its z the axis
+    h_M_f = np.linalg.inv(hole) @ final
+    assert np.hypot(*h_M_f[:2, 3]) * 1e3 < 5  # lateral
+    assert np.degrees(np.arccos(np.clip(h_M_f[2, 2], -1, 1))) < 1  # axes aligned
+    assert h_M_f[2, 3] * 1e3 < -40  # inserted along -z by most of the 50 mm
+
+
+def test_images_and_feature_level_loops_agree():
+    """With rendered images and the real tracker the 300 mm move lands where the feature-level loop does."""
+    features = achieved("paper-table2-trans").achieved
+    images = run(load_scenario("paper-table2-trans"), images=True)
+    assert images.converged
+    assert np.abs(images.achieved[:3] - features[:3]).max() < 5
+    assert np.abs(images.achieved[3:] - features[3:]).max() < 1
+
+
+def test_rov_arm_scenario_converges():
+    """The rov-arm6 scenario, with its hydraulic-like plant, reaches its goal within 10 mm / 2°."""
+    r = achieved("rov-arm6-reach")
+    assert np.abs(r.achieved[:3] - r.desired[:3]).max() < 10
+    assert np.abs(r.achieved[3:] - r.desired[3:]).max() < 2
+
+
+def test_replay_cli_writes_the_run(tmp_path):
+    """`vservo replay` writes timeseries.csv, summary.json and the Fig. 6 plot."""
+    r = run_vservo(
+        "replay", "paper-table2-rot", "--set", "camera_error=0.2", "--out", tmp_path / "run", "--json"
+    )
+    assert r.returncode == 0, r.stderr
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    assert summary == json.loads(r.stdout)
+    assert summary["converged"] and summary["desired"]["rz_deg"] == pytest.approx(30)
+    assert abs(summary["achieved"]["rz_deg"] - 30) < 3
+    assert (tmp_path / "run" / "fig6.png").stat().st_size > 10_000
+    header = (tmp_path / "run" / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[:8] == ["k", "t", "e0", "e1", "e2", "e3", "e4", "e5"] and header[-3:] == [
+        "pan",
+        "tilt",
+        "status",
+    ]
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["nosuch"], "nosuch: no such file, nor a built-in scenario"),
+        (["paper-table1", "--set", "gains.speed=2"], "gains.speed: unknown key"),
+        (["paper-table1", "--set", "pixel_noise=loud"], "pixel_noise: Input should be a valid number"),
+        (["paper-table1", "--set", "camera_error"], "expected key.path=value"),
+        (["bad.yaml"], "task: Input should be a valid dictionary"),
+    ],
+)
+def test_replay_bad_scenarios(tmp_path, args, needle):
+    """Bad scenarios and overrides: exit 2 and one line naming the key."""
+    (tmp_path / "bad.yaml").write_text("extends: paper-table1\nname: bad\ntask: null\n")
+    r = run_vservo("replay", *args, "--out", tmp_path / "o", cwd=tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
