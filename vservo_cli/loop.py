@@ -146,7 +146,7 @@ def image_observer(world: "_World", cam_b: Camera):
 
     def observe(c_M_o):
         k = next(frames)
-        shot = render(
+        shot = observe.last = render(
             world.target, world.cam, c_M_o, RenderOptions(**{**options.__dict__, "seed": world.sc.seed + k})
         )
         if not tracker.dots:  # the operator's clicks: the dots seen in the first image
@@ -156,6 +156,7 @@ def image_observer(world: "_World", cam_b: Camera):
         rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
         return rows, uv[rows]
 
+    observe.last = None
     return observe
 
 
@@ -203,9 +204,13 @@ def _true_step(frame, m_M_o, m_M_ci, dT, dR):
     return homogeneous(R @ dR @ R.T @ m_M_o[:3, :3], m_M_o[:3, 3] + R @ dT)
 
 
-def run(sc: Scenario, images: bool = False) -> LoopResult:
+def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     """Run a scenario to convergence (or its end, or a failure), returning the time series; with
-    ``images`` the camera's frames are rendered and the real tracker finds the dots."""
+    ``images`` the camera's frames are rendered and the real tracker finds the dots.
+
+    ``recorder(k, t, image, cc_M_oc, q, pan, tilt)`` is called with each iteration's truth (and its
+    rendered image, or None without ``images``), which is what `vservo synth` records.
+    """
     robot = load_robot(sc.robot, sc.ee_frame)
     target = load_target(sc.target)
     true_rig, believed = rigs(sc)
@@ -266,6 +271,16 @@ def run(sc: Scenario, images: bool = False) -> LoopResult:
                 status = "target-lost"
                 break
             c_M_o_est = r.c_M_o
+        if recorder is not None:
+            recorder(
+                k,
+                k * sc.dt,
+                track.last.image if track else None,
+                world.c_M_o(plant.q, head.pan, head.tilt),
+                plant.q.copy(),
+                head.pan,
+                head.tilt,
+            )
         pt_M_cc = believed.pantilt.pt_M_c(head.pan, head.tilt)
         if sc.measured_q:
             q_hat = plant.q.copy()
