@@ -6,7 +6,7 @@ import warnings
 import typer
 
 from vservo_cli import __version__
-from vservo_cli.cli import calibrate, joints, pose, replay, synth, track
+from vservo_cli.cli import calibrate, joints, pose, replay, sweep, synth, track
 from vservo_cli.cli.common import state
 from vservo_cli.errors import FAILED, VservoError
 
@@ -27,6 +27,7 @@ app.command("track")(track.track)
 app.command("pose")(pose.pose)
 app.command("joints")(joints.joints)
 app.command("replay")(replay.replay)
+app.command("sweep")(sweep.sweep)
 app.command("synth")(synth.synth)
 
 

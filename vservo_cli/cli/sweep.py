@@ -1,0 +1,120 @@
+"""`vservo sweep`: a scenario over a grid or random draws of its parameters."""
+
+import os
+import sys
+from pathlib import Path
+from typing import Literal
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info, state
+from vservo_cli.errors import VservoError
+
+
+def sweep(
+    scenario: str = typer.Argument(..., metavar="SCENARIO", help="Scenario file, or a built-in name."),
+    vary: list[str] = typer.Option(..., help="key=v1,v2,... or key=start:stop:step (repeat: a product)."),
+    samples: int | None = typer.Option(
+        None, help="Draw this many random runs within the --vary ranges instead."
+    ),
+    seed: int = typer.Option(0, help="Seed of the --samples draws."),
+    workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
+    executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
+    scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
+    out: Path = typer.Option(..., help="Folder for results.csv (resumed if it exists)."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Run SCENARIO over a grid of parameters and write results.csv, one row per run as it finishes.
+
+    The same command again runs only what is missing: an interrupted sweep loses no finished run. A
+    run that fails is a row with its status. Columns: the varied parameters, the achieved tx_mm …
+    rz_deg, the same desired, iterations, converged, status.
+
+    \b
+    Example:
+      vservo sweep paper-table2-trans --vary camera_error=-0.4:0.4:0.1 --out sweeps/focal
+    """
+    from vservo_cli.io.atomic import write_meta
+    from vservo_cli.sweep import ResultStore, check_keys, execute, grid_runs, parse_vary, sample_runs
+
+    grid = parse_vary(vary)
+    runs = sample_runs(grid, samples, seed) if samples else grid_runs(grid)
+    if not runs:
+        raise VservoError("the sweep has no run")
+    check_keys(scenario, runs)
+    if executor == "local" and scheduler:
+        raise VservoError("--scheduler goes with --executor dask")
+    store = ResultStore(Path(out) / "results.csv", list(runs[0]), runs)
+    total, already = len(runs), sum(store.done(p) for p in runs)
+    counts = {"done": already, "failed": 0}
+    bar = _Bar(total, already)
+
+    def on_done(params, outcome):
+        counts["done"] += 1
+        counts["failed"] += outcome.get("converged") in (False, "False")
+        bar.update(counts)
+
+    try:
+        made = execute(scenario, runs, store, workers, executor, scheduler, on_done)
+    except KeyboardInterrupt:
+        bar.close()
+        print(
+            f"vservo: interrupted; {counts['done']} of {total} runs are in {store.path}, run the same command "
+            "to finish",
+            file=sys.stderr,
+        )
+        raise typer.Exit(130) from None
+    bar.close()
+    write_meta(
+        store.path,
+        [],
+        {
+            "scenario": scenario,
+            "vary": vary,
+            "samples": samples,
+            "seed": seed,
+            "executor": executor,
+            "workers": workers,
+        },
+    )
+    summary = {
+        "runs": total,
+        "made": made,
+        "resumed": already,
+        "not_converged": sum(r.get("converged") in ("False", False) for r in store.rows.values()),
+    }
+    if json_out:
+        emit_json(summary)
+    else:
+        info(
+            f"wrote {store.path}: {total} runs ({made} made now, {already} already there), "
+            f"{summary['not_converged']} did not converge"
+        )
+
+
+class _Bar:
+    """Runs done and failed, and the time left, on an interactive terminal."""
+
+    def __init__(self, total: int, done: int):
+        self.progress = None
+        if state["quiet"] or not sys.stderr.isatty():
+            return
+        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+
+        self.progress = Progress(
+            TextColumn("sweep"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[failed]} failed"),
+            TimeRemainingColumn(),
+        )
+        self.progress.start()
+        self.task = self.progress.add_task("sweep", total=total, completed=done, failed=0)
+
+    def update(self, counts: dict) -> None:
+        if self.progress:
+            self.progress.update(self.task, completed=counts["done"], failed=counts["failed"])
+
+    def close(self) -> None:
+        if self.progress:
+            self.progress.stop()
