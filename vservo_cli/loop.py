@@ -261,7 +261,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     ci_M_of = first.c_M_o
     seg_index, seg_time = 0, 0.0
     goal_index, recent = 0, []
-    c_M_o_est, q_hat = first.c_M_o, None
+    c_M_o_est, q_hat, misses = first.c_M_o, None, 0
     status = "max-iterations"
     for k in range(sc.max_iterations):
         if k:
@@ -288,10 +288,13 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
             sol = ik(
                 robot, m_M_ec(believed, head.pan, head.tilt, c_M_o_est), q_hat if q_hat is not None else q0
             )
-            if not sol.solutions:
-                status = "unreachable"
-                break
-            q_hat = sol.solutions[0]
+            if sol.solutions:
+                q_hat, misses = sol.solutions[0], 0
+            else:  # a noisy frame out of reach: keep the last estimate, unless it goes on
+                misses += 1
+                if q_hat is None or misses > 5:
+                    status = "unreachable"
+                    break
         m_M_oc = m_M_pt_b @ pt_M_cc @ c_M_o_est  # eq. (6) inverted
         if segments:
             seg = segments[min(seg_index, len(segments) - 1)]

@@ -87,3 +87,372 @@ def plot_fig7(result, path: Path, title: str = "") -> None:
         a.legend(fontsize=8)
     fig.suptitle(title or "velocity control", fontsize=11)
     _save(plt, fig, path)
+
+
+# ---------------------------------------------------------------------------------------------
+# The suite's report: the paper's Tables 1-2 side by side with ours, sensitivity, figures, reading
+
+# Each row: (label as the paper writes it, scenario, overrides). Table 2's rows run without the head's
+# control unless marked (PT), as the paper's do.
+NO_PT = ["pantilt_control=false"]
+TABLE1 = [
+    ("actual", "paper-table1", []),
+    ("actual (calibration -20%)", "paper-table1", ["camera_error=-0.2"]),
+    ("actual (calibration +20%)", "paper-table1", ["camera_error=0.2"]),
+    ("actual (calibration +40%)", "paper-table1", ["camera_error=0.4"]),
+]
+TABLE2 = {
+    "paper-table2-rot": [
+        ("actual", NO_PT),
+        ("actual with measured q", [*NO_PT, "measured_q=true"]),
+        ("actual (calibration +20%)", [*NO_PT, "camera_error=0.2"]),
+        ("actual (calibration +40%)", [*NO_PT, "camera_error=0.4"]),
+        ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
+    ],
+    "paper-table2-trans": [
+        ("actual", NO_PT),
+        ("actual with measured q", [*NO_PT, "measured_q=true"]),
+        ("actual (calibration +20%)", [*NO_PT, "camera_error=0.2"]),
+        ("actual (calibration +40%)", [*NO_PT, "camera_error=0.4"]),
+        ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
+    ],
+    "paper-table2-full": [
+        ("actual", NO_PT),
+        ("actual with measured q", [*NO_PT, "measured_q=true"]),
+        ("actual (calibration +20%)", [*NO_PT, "camera_error=0.2"]),
+        ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
+        ("actual (PT)", []),
+        ("actual (calibration +20%) (PT)", ["camera_error=0.2"]),
+        ("actual (calibration -20%) (PT)", ["camera_error=-0.2"]),
+    ],
+}
+SENSITIVITY_TASKS = ("paper-table1", "paper-table2-rot", "paper-table2-trans", "paper-table2-full")
+SENSITIVITY_ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
+
+
+def _full_run(scenario: str, sets: list[str]):
+    """A run's whole result (worker side: importable, picklable)."""
+    from vservo_cli.loop import run
+    from vservo_cli.scenario import load_scenario
+
+    sc = load_scenario(scenario, sets)
+    return sc.name, sc.task.kind, run(sc)
+
+
+def _paper_tables() -> dict:
+    import yaml
+
+    from vservo_cli.builtin import builtin_dir
+
+    return yaml.safe_load((builtin_dir(".") / "paper_tables.yaml").read_text(encoding="utf-8"))
+
+
+def build_report(suite_name: str, out: Path, workers: int, progress=None) -> dict:
+    """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    from vservo_cli.scenario import suite
+    from vservo_cli.sweep import run_one
+
+    if suite_name != "paper":
+        suite(suite_name)  # an unknown suite is an error naming it
+        raise ValueError("only the paper suite has tables to lay out")
+    out = Path(out)
+    jobs = [(s, sets) for _, s, sets in TABLE1]
+    jobs += [(s, sets) for s, rows in TABLE2.items() for _, sets in rows]
+    jobs += [(s, [f"camera_error={e}"]) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS]
+    figures = [(s, []) for s in suite(suite_name)]
+    with ProcessPoolExecutor(max_workers=max(workers, 1)) as pool:
+        table_futures = [
+            pool.submit(run_one, s, {k: _value(v) for k, v in (x.split("=", 1) for x in sets)})
+            for s, sets in jobs
+        ]
+        figure_futures = [pool.submit(_full_run, s, sets) for s, sets in figures]
+        outcomes = []
+        for f in table_futures:
+            outcomes.append(f.result())
+            if progress:
+                progress()
+        runs = []
+        for f in figure_futures:
+            runs.append(f.result())
+            if progress:
+                progress()
+    results = {(s, tuple(sets)): o for (s, sets), o in zip(jobs, outcomes, strict=True)}
+    paper = _paper_tables()
+    t1 = _table1(results, paper)
+    t2 = _table2(results, paper)
+    sens = _sensitivity(results)
+    plots = out / "plots"
+    _plot_sensitivity(sens, plots / "sensitivity.png")
+    for name, kind, r in runs:
+        if r.rows:
+            plot_fig6(r, plots / f"fig6-{name}.png", name)
+            if kind == "velocity":
+                plot_fig7(r, plots / f"fig7-{name}.png", name)
+    findings = _findings(t1, t2, sens)
+    _write_tables(out, t1, t2, sens)
+    md = _markdown(t1, t2, findings, runs)
+    from vservo_cli.io.atomic import write_text
+
+    write_text(out / "report.md", md)
+    write_text(out / "report.html", _html(md, out))
+    return {"runs": len(jobs) + len(figures), "findings": findings}
+
+
+def _value(text: str):
+    import yaml
+
+    return yaml.safe_load(text)
+
+
+def _achieved(o: dict) -> list[float]:
+    return [float(o[a]) for a in AXES]
+
+
+def _desired(o: dict) -> list[float]:
+    return [float(o[f"desired_{a}"]) for a in AXES]
+
+
+def _table1(results, paper) -> list[dict]:
+    rows = []
+    paper_rows = {r["label"]: r["values"] for r in paper["table1"]["rows"]}
+    first = results[("paper-table1", ())]
+    rows.append({"label": "desired", "ours": _desired(first), "paper": paper_rows["desired"], "status": ""})
+    for label, s, sets in TABLE1:
+        o = results[(s, tuple(sets))]
+        rows.append(
+            {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": o["status"]}
+        )
+    return rows
+
+
+def _table2(results, paper) -> dict:
+    blocks = {}
+    for (s, rows), block in zip(TABLE2.items(), paper["table2"]["blocks"], strict=True):
+        paper_rows = {r["label"]: r["values"] for r in block["rows"]}
+        first = results[(s, tuple(rows[0][1]))]
+        out = [{"label": "desired", "ours": _desired(first), "paper": block["desired"], "status": ""}]
+        for label, sets in rows:
+            o = results[(s, tuple(sets))]
+            out.append(
+                {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": o["status"]}
+            )
+        blocks[s] = out
+    return blocks
+
+
+def _sensitivity(results) -> dict:
+    sens = {}
+    for s in SENSITIVITY_TASKS:
+        pts = []
+        for e in SENSITIVITY_ERRORS:
+            o = results[(s, (f"camera_error={e}",))]
+            d, a = np.array(_desired(o)), np.array(_achieved(o))
+            pts.append(
+                (e, float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:])), o["status"])
+            )
+        sens[s] = pts
+    return sens
+
+
+def _plot_sensitivity(sens: dict, path: Path) -> None:
+    plt, fig, ax = _figure(1, 2, (11, 4))
+    for s, pts in sens.items():
+        e = [100 * p[0] for p in pts]
+        ax[0].plot(e, [p[1] for p in pts], "o-", label=s)
+        ax[1].plot(e, [p[2] for p in pts], "o-", label=s)
+    ax[0].set_ylabel("translation error (mm)")
+    ax[1].set_ylabel("rotation error (deg)")
+    for a in ax:
+        a.set_xlabel("calibration error of px, py, u0, v0 (%)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("how wrong the calibration may be: achieved minus desired, by task", fontsize=11)
+    _save(plt, fig, path)
+
+
+def _findings(t1, t2, sens) -> list[str]:
+    out = []
+    desired = np.array(t1[0]["ours"])
+    dev = [np.array(r["ours"]) - desired for r in t1[1:] if r["status"] == "converged"]
+    if dev:
+        worst_t = max(np.abs(d[:3]).max() for d in dev)
+        worst_r = max(np.abs(d[3:]).max() for d in dev)
+        holds = worst_t <= 5 and worst_r <= 1
+        out.append(
+            f"Image to reach (Table 1): for calibration errors from -20 % to +40 % the arm ends within "
+            f"{worst_t:.1f} mm and {worst_r:.2f}° of the learnt position — the paper's finding that "
+            f"precision does not depend on the calibration {'holds' if holds else 'does not hold here'} "
+            f"(paper: within 5 mm and 1°)."
+        )
+    trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
+    errors = {
+        "actual": 0.0,
+        "actual (calibration +20%)": 0.2,
+        "actual (calibration +40%)": 0.4,
+        "actual (calibration -20%)": -0.2,
+    }
+    pts = [(e, trans[k]) for k, e in errors.items() if k in trans]
+    if len(pts) >= 3:
+        e, tx = np.array(pts).T
+        corr = float(np.corrcoef(e, tx)[0, 1])
+        ratio = ", ".join(
+            f"{100 * ee:+.0f} %: {t:.1f} mm (300/(1+E) = {300 / (1 + ee):.1f})" for ee, t in pts
+        )
+        out.append(
+            f"Bias and calibration (Table 2, 300 mm along x): the move comes out as {ratio}; the "
+            f"correlation of the achieved length with the calibration error is {corr:.3f}, so the bias "
+            f"{'follows' if corr < -0.9 else 'does not follow'} the calibration error as in the paper."
+        )
+    gaps = []
+    for rows in t2.values():
+        by = {r["label"]: np.array(r["ours"]) for r in rows}
+        if "actual" in by and "actual with measured q" in by:
+            g = by["actual"] - by["actual with measured q"]
+            gaps.append((np.abs(g[:3]).max(), np.abs(g[3:]).max()))
+    if gaps:
+        gt, gr = max(g[0] for g in gaps), max(g[1] for g in gaps)
+        out.append(
+            f"Estimated q as good as measured q (Table 2): over the three displacements the two differ by "
+            f"at most {gt:.1f} mm and {gr:.2f}° — the joints estimated from vision "
+            f"{'do as well as' if gt <= 5 else 'do worse than'} the robot's own odometry."
+        )
+    worst = {
+        s: max(p[1] for p in pts if p[3] == "converged")
+        for s, pts in sens.items()
+        if any(p[3] == "converged" for p in pts)
+    }
+    if worst:
+        out.append(
+            "Sensitivity (calibration error -30 % to +40 %): largest translation error "
+            + ", ".join(f"{s}: {v:.1f} mm" for s, v in worst.items())
+            + "."
+        )
+    return out
+
+
+def _fmt(values) -> str:
+    return " | ".join("—" if values is None else f"{v:.1f}" for v in (values or [None] * 6))
+
+
+def _table_md(rows) -> str:
+    head = (
+        "| | " + " | ".join(AXES) + " | paper: " + " | ".join(a.split("_")[0] for a in AXES) + " | status |\n"
+    )
+    head += "|---" * 14 + "|\n"
+    body = ""
+    for r in rows:
+        paper = " | ".join("—" for _ in AXES) if r["paper"] is None else _fmt(r["paper"])
+        body += f"| {r['label']} | {_fmt(r['ours'])} | {paper} | {r['status']} |\n"
+    return head + body
+
+
+def _markdown(t1, t2, findings, runs) -> str:
+    md = [
+        "# vservo — the paper's experiments, reproduced",
+        "",
+        "Marchand, Chaumette, Spindler, Perrier, *Controlling an uninstrumented manipulator by visual servoing*, "
+        "IJRR 21(7), 2002. Our rows come from the closed loop against the kinematic plant (`vservo replay`), the "
+        "achieved displacement measured by the plant's odometry; the paper's figures stand beside them. "
+        "Translations in mm, rotations as θu in degrees. Regenerate with `vservo report`.",
+        "",
+        "## What the tables say",
+        "",
+        *[f"- {f}" for f in findings],
+        "",
+        "## Table 1 — displacement specified as an image to reach (in R_Fm)",
+        "",
+        _table_md(t1),
+        "## Table 2 — displacements in the initial object frame R_oi",
+        "",
+    ]
+    for name, rows in t2.items():
+        md += [f"### {name}", "", _table_md(rows)]
+    md += [
+        "## Sensitivity to the calibration error",
+        "",
+        "![sensitivity](plots/sensitivity.png)",
+        "",
+        "## Runs (Fig. 6, and Fig. 7 for velocity control)",
+        "",
+    ]
+    for name, _, r in runs:
+        md.append(f"- **{name}**: {r.status} after {r.iterations} iterations")
+    md.append("")
+    for name, kind, r in runs:
+        if r.rows:
+            md.append(f"![{name}](plots/fig6-{name}.png)")
+            if kind == "velocity":
+                md.append(f"![{name} trajectory](plots/fig7-{name}.png)")
+    return "\n".join(md) + "\n"
+
+
+def _write_tables(out: Path, t1, t2, sens) -> None:
+    import csv
+    import io
+
+    from vservo_cli.io.atomic import write_text
+
+    def table(rows, block=None):
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow((["block"] if block else []) + ["row", *AXES, *(f"paper_{a}" for a in AXES), "status"])
+        for b, r in rows:
+            paper = r["paper"] or [""] * 6
+            w.writerow(
+                ([b] if block else []) + [r["label"], *(f"{v:.2f}" for v in r["ours"]), *paper, r["status"]]
+            )
+        return buf.getvalue()
+
+    write_text(out / "table1.csv", table([(None, r) for r in t1]))
+    write_text(out / "table2.csv", table([(b, r) for b, rows in t2.items() for r in rows], block=True))
+    lines = ["task,camera_error,translation_error_mm,rotation_error_deg,status"]
+    lines += [f"{s},{e},{t:.3f},{r:.4f},{st}" for s, pts in sens.items() for e, t, r, st in pts]
+    write_text(out / "sensitivity.csv", "\n".join(lines) + "\n")
+
+
+def _html(md: str, out: Path) -> str:
+    """The Markdown rendered to a self-contained page (plots inlined), without a Markdown library."""
+    import base64
+    import html
+    import re
+
+    body, in_table = [], False
+    for line in md.splitlines():
+        if line.startswith("|"):
+            cells = [c.strip() for c in line.strip("|").split("|")]
+            if set("".join(cells)) <= {"-"}:
+                continue
+            tag = "th" if not in_table else "td"
+            if not in_table:
+                body.append("<table>")
+                in_table = True
+            body.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
+            continue
+        if in_table:
+            body.append("</table>")
+            in_table = False
+        m = re.match(r"!\[(.*)\]\((.*)\)", line)
+        if m:
+            data = base64.b64encode((out / m.group(2)).read_bytes()).decode()
+            body.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
+        elif line.startswith("#"):
+            level = len(line) - len(line.lstrip("#"))
+            body.append(f"<h{level}>{html.escape(line.lstrip('#').strip())}</h{level}>")
+        elif line.startswith("- "):
+            text = re.sub(r"[*][*](.+?)[*][*]", r"<b>\1</b>", html.escape(line[2:]))
+            body.append(f"<ul><li>{text}</li></ul>")
+        elif line.strip():
+            body.append(f"<p>{html.escape(line)}</p>")
+    if in_table:
+        body.append("</table>")
+    style = (
+        "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+        "table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;"
+        "padding:3px 6px;text-align:right}td:first-child{text-align:left}img{max-width:100%}"
+    )
+    return (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>vservo report</title><style>{style}</style>"
+        f"</head><body>{''.join(body)}</body></html>\n"
+    )

@@ -5,4 +5,6 @@ suite: [paper]
 task:
   kind: image
   frame: reference
-  learn_q: [0.154, 0.044, -0.098, 0.45, 0.75, 0.35]
+  # the arm where the image was learnt: (154, 44, -98) mm and (29.3, 6.9, 33.6) deg from the start in
+  # R_Fm, the displacement of the paper's Table 1
+  learn_q: [0.232, 0.0038, -0.1578, 0.57, 1.017, 0.04]

@@ -6,7 +6,7 @@ import warnings
 import typer
 
 from vservo_cli import __version__
-from vservo_cli.cli import calibrate, joints, pose, replay, sweep, synth, track
+from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, track
 from vservo_cli.cli.common import state
 from vservo_cli.errors import FAILED, VservoError
 
@@ -29,6 +29,7 @@ app.command("joints")(joints.joints)
 app.command("replay")(replay.replay)
 app.command("sweep")(sweep.sweep)
 app.command("synth")(synth.synth)
+app.command("report")(report.report)
 
 
 def _version(value: bool) -> None:

@@ -1,0 +1,49 @@
+"""`vservo report`: the paper's experiments run and laid out as its Tables 1-2, with plots."""
+
+import os
+from pathlib import Path
+
+import typer
+
+from vservo_cli.cli.common import emit_json, info, state
+
+
+def report(
+    suite: str = typer.Option("paper", help="The suite of built-in scenarios to run."),
+    out: Path | None = typer.Option(None, help="Folder for the report (default: reports/SUITE)."),
+    workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
+) -> None:
+    """Run the suite and write report.md, a self-contained report.html, the tables as CSV and plots.
+
+    Table 1 (image to reach) and Table 2 (displacements in the initial object frame) are laid out as
+    the paper's, its figures beside ours; a sensitivity plot per task, the Fig. 6 plots of the runs,
+    the Fig. 7 trajectory, and a short reading of which findings of the paper hold.
+
+    \b
+    Example:
+      vservo report
+    """
+    import sys
+
+    from vservo_cli.report import build_report
+
+    out = Path(out or Path("reports") / suite)
+    bar = None
+    if not state["quiet"] and sys.stderr.isatty():
+        from rich.progress import Progress
+
+        bar = Progress(transient=True)
+        bar.start()
+        task = bar.add_task("report", total=None)
+    try:
+        summary = build_report(suite, out, workers, (lambda: bar.advance(task)) if bar else None)
+    finally:
+        if bar:
+            bar.stop()
+    if json_out:
+        emit_json(summary)
+    else:
+        for f in summary["findings"]:
+            info(f"- {f}")
+        info(f"wrote {out / 'report.md'} and {out / 'report.html'} ({summary['runs']} runs)")
