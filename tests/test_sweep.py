@@ -1,0 +1,124 @@
+"""Sweeps: grids, resumption after a kill, Dask against local processes, failures as rows; the report."""
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import run_vservo
+from vservo_cli.errors import VservoError
+from vservo_cli.sweep import grid_runs, parse_vary, sample_runs
+
+
+def test_lists_and_ranges_parse():
+    """Ranges include their end; lists keep brackets whole; several --vary make a product."""
+    grid = parse_vary(
+        ["camera_error=-0.4:0.4:0.2", "q0=[0,0,0,0,0.5,0],[0.1,0,0,0,0.5,0]", "pantilt_control=true,false"]
+    )
+    assert grid["camera_error"] == [-0.4, -0.2, 0.0, 0.2, 0.4]
+    assert grid["q0"] == [[0, 0, 0, 0, 0.5, 0], [0.1, 0, 0, 0, 0.5, 0]]
+    assert grid["pantilt_control"] == [True, False]
+    runs = grid_runs(grid)
+    assert len(runs) == 20 and runs[0] == {
+        "camera_error": -0.4,
+        "q0": [0, 0, 0, 0, 0.5, 0],
+        "pantilt_control": True,
+    }
+    draws = sample_runs(parse_vary(["camera_error=-0.2:0.2:0.1"]), 50, seed=3)
+    assert len(draws) == 50 and all(-0.2 <= d["camera_error"] <= 0.2 for d in draws)
+    assert draws == sample_runs(parse_vary(["camera_error=-0.2:0.2:0.1"]), 50, seed=3)
+    for bad in (["camera_error=0.4:-0.4:0.1"], ["camera_error=0:1:0"], ["camera_error="], ["=1"]):
+        with pytest.raises(VservoError):
+            parse_vary(bad)
+
+
+def read(path: Path) -> list[dict]:
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.1", "--vary", "pixel_noise=0,0.3"]
+
+
+def test_interrupted_sweep_resumes_to_the_same_results(tmp_path):
+    """A sweep killed mid-way keeps its finished runs; the same command again runs only the missing
+    ones, and the file equals that of a sweep that ran straight through."""
+    whole = run_vservo(*SWEEP, "--workers", "2", "--out", tmp_path / "whole")
+    assert whole.returncode == 0, whole.stderr
+    cmd = [sys.executable, "-m", "vservo_cli", *SWEEP, "--workers", "1", "--out", str(tmp_path / "cut")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    results = tmp_path / "cut" / "results.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (results.exists() and len(read(results)) >= 3):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = len(read(results))
+    assert 3 <= kept < 10
+    again = run_vservo(*SWEEP, "--workers", "2", "--out", tmp_path / "cut", "--json")
+    assert again.returncode == 0, again.stderr
+    assert f'"made": {10 - kept}' in again.stdout
+    assert results.read_text() == (tmp_path / "whole" / "results.csv").read_text()
+
+
+def test_dask_and_local_executors_give_identical_results(tmp_path):
+    """A local Dask cluster of 2 workers and local processes give the same results.csv."""
+    pytest.importorskip("distributed")
+    args = ["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.2", "--vary", "seed=1,2"]
+    local = run_vservo(*args, "--out", tmp_path / "local")
+    dask = run_vservo(*args, "--executor", "dask", "--workers", "2", "--out", tmp_path / "dask")
+    assert local.returncode == 0 and dask.returncode == 0, dask.stderr
+    assert (tmp_path / "local" / "results.csv").read_text() == (tmp_path / "dask" / "results.csv").read_text()
+
+
+def test_a_failing_run_is_a_row(tmp_path):
+    """A run that cannot start (q0 of the wrong length) is a row with its error; the others are fine."""
+    r = run_vservo("sweep", "paper-table2-rot", "--vary", "q0=[0,0,0,0,0.5,0],[0,0,0]", "--out", tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = read(tmp_path / "results.csv")
+    assert rows[0]["status"] == "converged"
+    assert rows[1]["status"].startswith("error: ValueError") and rows[1]["converged"] == "False"
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["--vary", "camera_eror=0.1"], "camera_eror: unknown key"),
+        (["--vary", "camera_error=0.4:0:0.1"], "the range is empty"),
+        (
+            ["--vary", "camera_error=0.1", "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"],
+            "cannot reach the Dask scheduler",
+        ),
+    ],
+)
+def test_sweep_bad_input(tmp_path, args, needle):
+    """An unknown key, an empty range and an unreachable scheduler: exit 2, one line."""
+    if "dask" in args:
+        pytest.importorskip("distributed")
+    r = run_vservo("sweep", "paper-table2-trans", *args, "--out", tmp_path)
+    assert r.returncode == 2, r.stderr
+    assert needle in r.stderr and "Traceback" not in r.stderr
+
+
+def test_report_has_both_tables_with_both_sets_of_figures(tmp_path):
+    """`vservo report` writes the two tables with the paper's figures beside ours, the plots, the CSVs
+    and a self-contained HTML page; its reading states the three findings."""
+    r = run_vservo("report", "--out", tmp_path, "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    md = (tmp_path / "report.md").read_text()
+    assert "## Table 1" in md and "## Table 2" in md
+    assert "| actual (calibration +40%) |" in md and "| 150.0 | 47.0 | -100.0 |" in md  # the paper's Table 1
+    assert "291.7" in md and "220.4" in md and "| actual (PT) |" in md  # the paper's Table 2
+    assert "Image to reach" in md and "correlation" in md and "measured q" in md
+    rows = read(tmp_path / "table2.csv")
+    trans = {r["row"]: float(r["tx_mm"]) for r in rows if r["block"] == "paper-table2-trans"}
+    assert trans["actual (calibration +40%)"] < trans["actual"] < trans["actual (calibration -20%)"]
+    for name in ("sensitivity.png", "fig6-paper-table2-full.png", "fig7-paper-velocity-rectangle.png"):
+        assert (tmp_path / "plots" / name).stat().st_size > 10_000
+    html = (tmp_path / "report.html").read_text()
+    assert html.count("data:image/png;base64,") >= 8 and "<table>" in html
