@@ -7,8 +7,13 @@ from vservo_cli.errors import VservoError
 
 
 def builtin_dir(kind: str) -> Path:
-    """The folder of built-in ``kind`` (robots, targets, scenarios) inside the installed package."""
-    return Path(str(files("vservo_cli.datasets").joinpath(kind)))
+    """The folder of built-in ``kind`` (robots, targets, scenarios): ``datasets/`` installed as
+    vservo_cli.datasets, or beside the package in a source tree that is imported directly."""
+    try:
+        root = Path(str(files("vservo_cli.datasets")))
+    except ModuleNotFoundError:
+        root = Path(__file__).resolve().parent.parent / "datasets"
+    return root / kind
 
 
 def builtin_names(kind: str, suffix: str) -> list[str]:
