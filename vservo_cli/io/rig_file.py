@@ -33,21 +33,21 @@ def _axis(value, where: str) -> np.ndarray:
     return a / np.linalg.norm(a)
 
 
+def _check_keys(value: object, keys: set[str], where: str, prefix: str = "") -> dict:
+    """``value`` as a mapping with exactly ``keys``; the first missing or unknown key is the error."""
+    if not isinstance(value, dict):
+        raise VservoError(f"{where}: {prefix or 'a rig'} is a mapping with {', '.join(sorted(keys))}")
+    for key in sorted(keys - set(value)):
+        raise VservoError(f"{where}: missing key {prefix + key!r}")
+    for key in sorted(set(value) - keys):
+        raise VservoError(f"{where}: unknown key {prefix + key!r}")
+    return value
+
+
 def parse_rig(doc: object, where: str) -> Rig:
     """A rig from its YAML mapping; ``where`` names it in errors (a file, or a scenario's key)."""
-    if not isinstance(doc, dict):
-        raise VservoError(f"{where}: a rig is a mapping with {', '.join(sorted(_KEYS))}")
-    for key in sorted(_KEYS - set(doc)):
-        raise VservoError(f"{where}: missing key {key!r}")
-    for key in sorted(set(doc) - _KEYS):
-        raise VservoError(f"{where}: unknown key {key!r}")
-    head = doc["pantilt"]
-    if not isinstance(head, dict):
-        raise VservoError(f"{where}: pantilt is a mapping with {', '.join(sorted(_HEAD_KEYS))}")
-    for key in sorted(_HEAD_KEYS - set(head)):
-        raise VservoError(f"{where}: missing key 'pantilt.{key}'")
-    for key in sorted(set(head) - _HEAD_KEYS):
-        raise VservoError(f"{where}: unknown key 'pantilt.{key}'")
+    doc = _check_keys(doc, _KEYS, where)
+    head = _check_keys(doc["pantilt"], _HEAD_KEYS, where, "pantilt.")
     return Rig(
         _pose(doc["pt_M_m"], f"{where}: pt_M_m"),
         _pose(doc["e_M_o"], f"{where}: e_M_o"),
