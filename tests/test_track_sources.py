@@ -221,3 +221,43 @@ def test_track_bad_input(plate_sequence, tmp_path, case, code, needle):
     assert r.returncode == code, r.stderr
     assert needle in r.stderr and "Traceback" not in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+def test_visp_cube_dots_coming_into_view_are_picked_up(visp_images, tmp_path):
+    """ViSP's cube, 80 real frames, turning: from the first face's twelve dots the model-based tracker
+    keeps them all and picks up the bottom face's dots as they come round; at the end every measured
+    dot sits on a blob found by an independent detector (tests/dots.py), and over the sequence at
+    least 95 % of the measurements do (the rest are dots just coming round, seen edge-on)."""
+    from tests.dots import bright_blobs_on_dark
+
+    r = run_vservo(
+        "track",
+        str(visp_images / "cube/image.%04d.pgm"),
+        "--target",
+        "visp-cube",
+        "--camera",
+        CALIB / "visp-cube.ros.yaml",
+        "--init",
+        CALIB / "visp-cube-init.csv",
+        "--out",
+        tmp_path / "t.csv",
+    )
+    assert r.returncode == 0, r.stderr
+    rows = read_rows(tmp_path / "t.csv")
+    measured = [x for x in rows if x["status"] in ("tracked", "reacquired")]
+    first_face = [x for x in measured if int(x["dot"]) < 12]
+    assert len(first_face) == 12 * 80
+    blobs = {}
+    near = 0
+    for x in measured:
+        k = int(x["frame"])
+        if k not in blobs:
+            gray = cv2.imread(str(visp_images / f"cube/image.{k:04d}.pgm"), cv2.IMREAD_GRAYSCALE)
+            blobs[k] = bright_blobs_on_dark(gray, threshold=100)[:, :2]
+        d = np.linalg.norm(blobs[k] - [float(x["u"]), float(x["v"])], axis=1).min()
+        near += d < 1.5
+        if k == 79:
+            assert d < 0.5, x
+    assert near >= 0.95 * len(measured)
+    last = {int(x["dot"]) for x in measured if x["frame"] == "79"}
+    assert len({d for d in last if 12 <= d < 24}) >= 8  # the bottom face, picked up on the way
