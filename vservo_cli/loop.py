@@ -266,7 +266,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     for k in range(sc.max_iterations):
         if k:
             rows, uv = world.observe(plant.q, head.pan, head.tilt, track)
-            r = estimate_pose(target.xyz[rows], uv, cam_b, previous=c_M_o_est)
+            r = estimate_pose(target.xyz[rows], uv, cam_b, previous=c_M_o_est, covariance=False)
             if r.status != "ok":
                 status = "target-lost"
                 break

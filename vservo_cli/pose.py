@@ -289,13 +289,13 @@ def _check_input(o_P: np.ndarray, uv: np.ndarray) -> str | None:
 
 
 def _finish(
-    o_P: np.ndarray, refined: Refined, px: float, py: float, dropped: int | None = None
+    o_P: np.ndarray, refined: Refined, dropped: int | None = None, covariance: bool = True
 ) -> PoseResult:
     n = len(o_P)
     rms = math.sqrt(refined.cost / n) if math.isfinite(refined.cost) else math.inf
     if not math.isfinite(rms) or rms > _DIVERGED_RMS_PX:
         return PoseResult(None, "diverged", n, rms, refined.iterations, dropped=dropped)
-    std = pose_std(refined.c_M_o, refined.JtJ, refined.cost, n)
+    std = pose_std(refined.c_M_o, refined.JtJ, refined.cost, n) if covariance else None
     return PoseResult(refined.c_M_o, "ok", n, rms, refined.iterations, std, dropped)
 
 
@@ -350,10 +350,12 @@ def estimate_pose(
     previous: np.ndarray | None = None,
     robust: bool = False,
     robust_threshold_px: float = 2.0,
+    covariance: bool = True,
 ) -> PoseResult:
     """The pose c_M_o of a target from its model points o_P (N,3) and their pixels uv (N,2).
 
-    ``previous`` is the last frame's pose (a warm start). With ``robust``, a fit above
+    ``previous`` is the last frame's pose (a warm start); ``covariance=False`` skips the standard
+    deviations (a closed loop does not use them). With ``robust``, a fit above
     ``robust_threshold_px`` RMS is tried again without each point in turn, and the point whose
     removal brings it under the threshold best is dropped (at least five points are needed).
     """
@@ -369,7 +371,7 @@ def estimate_pose(
         refined = _solve(o_P, xy, uv, cam, method, previous)
     if refined is None:
         return _no_pose("diverged", len(o_P))
-    result = _finish(o_P, refined, cam.px, cam.py)
+    result = _finish(o_P, refined, covariance=covariance)
     if robust and len(o_P) >= 5 and not result.rms_px <= robust_threshold_px:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             result = _drop_one(o_P, uv, xy, cam, refined, result, robust_threshold_px)
@@ -391,7 +393,7 @@ def _drop_one(o_P, uv, xy, cam, refined, result, threshold) -> PoseResult:
                 best, best_k = r, k
     if best is None:
         return result
-    candidate = _finish(o_P[np.arange(len(o_P)) != best_k], best, cam.px, cam.py, dropped=best_k)
+    candidate = _finish(o_P[np.arange(len(o_P)) != best_k], best, dropped=best_k)
     if candidate.status == "ok" and candidate.rms_px <= threshold:
         return candidate
     return result
