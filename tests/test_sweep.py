@@ -122,3 +122,33 @@ def test_report_has_both_tables_with_both_sets_of_figures(tmp_path):
         assert (tmp_path / "plots" / name).stat().st_size > 10_000
     html = (tmp_path / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 8 and "<table>" in html
+
+
+def test_monte_carlo_over_intrinsics_and_rig(tmp_path):
+    """--samples draws runs within the --vary ranges (a rig coordinate picked by its index), each with
+    its own seed; the same draw again finds them all done."""
+    args = [
+        "sweep",
+        "paper-table2-rot",
+        "--samples",
+        "6",
+        "--seed",
+        "4",
+        "--vary",
+        "camera_error=-0.2:0.2:0.1",
+        "--vary",
+        "rig_error.pt_M_m.t.0=-0.02:0.02:0.01",
+        "--out",
+        tmp_path,
+    ]
+    r = run_vservo(*args)
+    assert r.returncode == 0, r.stderr
+    rows = read(tmp_path / "results.csv")
+    assert len(rows) == 6 and list(rows[0])[:3] == ["camera_error", "rig_error.pt_M_m.t.0", "seed"]
+    assert all(
+        -0.2 <= float(x["camera_error"]) <= 0.2 and -0.02 <= float(x["rig_error.pt_M_m.t.0"]) <= 0.02
+        for x in rows
+    )
+    assert len({x["seed"] for x in rows}) == 6 and all(x["status"] == "converged" for x in rows)
+    again = run_vservo(*args, "--json")
+    assert '"made": 0' in again.stdout

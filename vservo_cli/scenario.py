@@ -169,7 +169,8 @@ def _read(name_or_path: str | Path, seen: tuple = ()) -> dict:
 
 
 def apply_set(doc: dict, assignment: str) -> dict:
-    """``key.path=value`` set into the scenario's mapping (the value read as YAML)."""
+    """``key.path=value`` set into the scenario's mapping (the value read as YAML); a number in the
+    path indexes a list, so ``rig_error.pt_M_m.t.0=0.02`` moves one coordinate."""
     key, sep, text = assignment.partition("=")
     if not sep or not key:
         raise VservoError(f"--set {assignment!r}: expected key.path=value")
@@ -179,11 +180,22 @@ def apply_set(doc: dict, assignment: str) -> dict:
         raise VservoError(f"--set {assignment!r}: the value is not valid YAML") from None
     parts = key.strip().split(".")
     node = doc
-    for p in parts[:-1]:
-        if not isinstance(node.get(p, {}), dict):
-            raise VservoError(f"--set {key}: {p} is not a mapping")
-        node = node.setdefault(p, {})
-    node[parts[-1]] = value
+    for i, p in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not p.isdigit() or int(p) >= len(node):
+                raise VservoError(f"--set {key}: {p} is not an index of a list of {len(node)}")
+            if last:
+                node[int(p)] = value
+            else:
+                node = node[int(p)]
+        elif isinstance(node, dict):
+            if last:
+                node[p] = value
+            else:
+                node = node.setdefault(p, {})
+        else:
+            raise VservoError(f"--set {key}: {'.'.join(parts[:i])} holds a value, not keys")
     return doc
 
 
