@@ -14,8 +14,8 @@ app = typer.Typer(
     name="vservo",
     help="Eye-to-hand visual servoing of manipulators without joint sensors "
     "(Marchand, Chaumette, Spindler, Perrier, IJRR 2002).\n\n"
-    "Example: vservo calibrate intrinsics grid*.pgm --pattern circles --rows 6 --cols 6 "
-    "--spacing 0.034 --out camera.yaml",
+    "Examples: vservo report (the paper's Tables 1-2 into reports/paper/); "
+    "vservo replay paper-table2-trans --set camera_error=0.2 --out run/",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
