@@ -10,11 +10,18 @@ def test_version_prints_the_package_version():
     assert r.returncode == 0 and r.stdout.strip() == f"vservo {__version__}"
 
 
+COMMANDS = ["calibrate", "track", "pose", "joints", "replay", "sweep", "synth", "report"]
+
+
 def test_help_lists_the_commands_with_an_example():
-    """`vservo --help` names every registered command and shows an example."""
+    """`vservo --help` names every command of the design and shows examples; each command's own
+    --help has an example too."""
     r = run_vservo("--help")
     assert r.returncode == 0
-    assert "calibrate" in r.stdout and "Example:" in r.stdout
+    assert all(c in r.stdout for c in COMMANDS) and "Examples:" in r.stdout
+    for c in [*COMMANDS[1:], "calibrate intrinsics", "calibrate rig"]:
+        r = run_vservo(*c.split(), "--help")
+        assert r.returncode == 0 and "Example:" in r.stdout, c
 
 
 def test_an_error_is_one_line_without_traceback_and_debug_shows_it(tmp_path):
