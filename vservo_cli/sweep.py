@@ -123,6 +123,11 @@ def run_one(scenario: str, params: dict) -> dict:
     return row
 
 
+def run_many(scenario: str, params: list[dict]) -> list[dict]:
+    """Several runs in one task (Dask)."""
+    return [run_one(scenario, p) for p in params]
+
+
 @dataclass
 class ResultStore:
     """results.csv: one row per finished run, rewritten atomically after each, read back to resume.
@@ -232,9 +237,12 @@ def _dask(
     except (OSError, TimeoutError) as e:
         raise VservoError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") from None
     try:
-        futures = {client.submit(run_one, scenario, p, pure=False): i for i, p in enumerate(todo)}
+        # a few runs per task: the scheduler's round trip costs about as much as a short run
+        size = max(1, min(8, len(todo) // (4 * max(workers, 1))))
+        chunks = [todo[i : i + size] for i in range(0, len(todo), size)]
+        futures = {client.submit(run_many, scenario, chunk, pure=False): chunk for chunk in chunks}
         for f in as_completed(futures):
-            yield todo[futures[f]], f.result()
+            yield from zip(futures[f], f.result(), strict=True)
     finally:
         client.close()
         if cluster is not None:
