@@ -100,23 +100,19 @@ def measure(
         return None
     win = gray[y0:y1, x0:x1]
     level = 0.5 * (fg + bg)
-    n, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
-    best, best_d = None, math.inf
-    for k in range(1, n):
-        x, y, w, h, a = stats[k]
-        if a < 3 or (area is not None and not area / options.area_ratio <= a <= area * options.area_ratio):
-            continue
-        touches_window = x == 0 or y == 0 or x + w == win.shape[1] or y + h == win.shape[0]
-        if touches_window and not (x0 == 0 or y0 == 0 or x1 == W or y1 == H):
-            continue  # cut by the window, not by the image: not the whole dot
-        fill = a / (w * h)
-        if fill < options.min_fill:
-            continue
-        d = math.hypot(cents[k][0] + x0 - centre[0], cents[k][1] + y0 - centre[1])
-        if d < best_d:
-            best, best_d = k, d
-    if best is None:
+    _, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
+    x, y, w, h, a = stats[1:].T  # every region but the background, at once
+    ok = a >= 3
+    if area is not None:
+        ok &= (a >= area / options.area_ratio) & (a <= area * options.area_ratio)
+    window_cut = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
+    if not (x0 == 0 or y0 == 0 or x1 == W or y1 == H):
+        ok &= ~window_cut  # cut by the window, not by the image: not the whole dot
+    ok &= a >= options.min_fill * w * h
+    if not ok.any():
         return None
+    d = np.hypot(cents[1:, 0] + x0 - centre[0], cents[1:, 1] + y0 - centre[1])
+    best = 1 + int(np.argmin(np.where(ok, d, np.inf)))
     region = (labels == best).astype(np.uint8)
     grown = cv2.dilate(region, _KERNEL3)
     ring = cv2.dilate(region, _KERNEL7) - grown
@@ -128,9 +124,8 @@ def measure(
     mo = cv2.moments(weights)
     if not mo["m00"] > 0:
         return None
-    x, y, w, h, a = stats[best]
     uv = np.array([x0 + mo["m10"] / mo["m00"], y0 + mo["m01"] / mo["m00"]])
-    return DotMeasure(uv, float(a), new_fg, new_bg, a / (w * h))
+    return DotMeasure(uv, float(a[best - 1]), new_fg, new_bg, a[best - 1] / (w[best - 1] * h[best - 1]))
 
 
 def start_dot(gray: np.ndarray, uv: np.ndarray, options: TrackerOptions) -> Dot | None:
