@@ -5,7 +5,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import info
+from vservo_cli.cli.common import emit_json, info, progress
 from vservo_cli.errors import VservoError
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
@@ -18,6 +18,7 @@ def synth(
     fmt: Literal["mcap", "ros1", "ros2", "images"] = typer.Option(
         "mcap", "--format", help="mcap, ros1, ros2 or images."
     ),
+    json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run SCENARIO with rendered images and write a recorded dataset with its truth.
 
@@ -73,9 +74,16 @@ def synth(
         joints.append([k, t, *q, 0, "ok"])
         heads.append([k, pan, tilt])
 
+    ticks = progress(iter(lambda: True, None), sc.max_iterations, "synth")  # advanced once a frame
+
+    def record_and_tick(*frame):
+        record(*frame)
+        next(ticks)
+
     try:
-        result = run(sc, images=True, recorder=record)
+        result = run(sc, images=True, recorder=record_and_tick)
     finally:
+        ticks.close()
         if writer is not None:
             writer.close()
     if not poses:
@@ -94,4 +102,7 @@ def synth(
         [],
         params,
     )
-    info(f"wrote {target_path} and its truth: {len(poses)} frames ({result.status})")
+    if json_out:
+        emit_json({"recording": str(target_path), "frames": len(poses), "status": result.status})
+    else:
+        info(f"wrote {target_path} and its truth: {len(poses)} frames ({result.status})")
