@@ -63,9 +63,9 @@ class LoopResult:
     status: str = "max-iterations"
     converged: bool = False
     iterations: int = 0
-    desired: np.ndarray | None = None  # tx_mm … rz_deg in the task's frame, by the true kinematics
+    desired: np.ndarray | None = None  # tx_mm … rz_deg in the task's frame, by the robot's odometry
     achieved: np.ndarray | None = None
-    trajectory: list[np.ndarray] = field(default_factory=list)  # true m_M_o over time
+    trajectory: list[np.ndarray] = field(default_factory=list)  # the true m_M_o over time
     progress: list[np.ndarray] = field(
         default_factory=list
     )  # the displacement achieved so far, as `achieved`
@@ -170,8 +170,8 @@ def _goals(sc: Scenario, world: "_World", q0, pan0, tilt0, ci_M_oi_est, believed
     m_M_pt_b = inverse(believed.pt_M_m)
     ci_R_m = (inverse(pt_M_ci) @ believed.pt_M_m)[:3, :3]
     m_M_ci_true = inverse(world.rig.pt_M_m) @ world.rig.pantilt.pt_M_c(pan0, tilt0)
-    m_M_oi_true = world.m_M_o(q0)
-    goals, truth = [], m_M_oi_true
+    odometry = _odometry(world, believed)
+    goals, truth = [], odometry(q0)
     if task.kind == "image":
         # the learning step: the pose seen, with the believed camera, when the arm was at learn_q
         q_learn = np.array(task.learn_q, dtype=float)
@@ -180,7 +180,7 @@ def _goals(sc: Scenario, world: "_World", q0, pan0, tilt0, ci_M_oi_est, believed
         if learnt.status != "ok":
             raise ValueError(f"the image to reach gives no pose ({learnt.status})")
         goals.append(m_M_pt_b @ pt_M_ci @ learnt.c_M_o)
-        truth = world.m_M_o(q_learn)
+        truth = odometry(q_learn)
         ci_M_prev = learnt.c_M_o
     else:
         ci_M_prev = ci_M_oi_est
@@ -194,6 +194,12 @@ def _goals(sc: Scenario, world: "_World", q0, pan0, tilt0, ci_M_oi_est, believed
         truth = _true_step(step.frame, truth, m_M_ci_true, dT, dR)
         ci_M_prev = ci_M_od
     return goals, truth, m_M_ci_true, ci_R_m, pt_M_ci
+
+
+def _odometry(world: "_World", believed: Rig):
+    """The target's pose as the robot's odometry gives it: forward kinematics of the plant's q and
+    the hand-measured e_M_o, as the paper measured its achieved displacements (section 3.2)."""
+    return lambda q: fk(world.robot, q) @ believed.e_M_o
 
 
 def _true_step(frame, m_M_o, m_M_ci, dT, dR):
@@ -247,7 +253,8 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     goals, truth, m_M_ci_true, ci_R_m, pt_M_ci = _goals(
         sc, world, q0, head.pan, head.tilt, first.c_M_o, believed, cam_b
     )
-    m_M_oi_true = world.m_M_o(q0)
+    odometry = _odometry(world, believed)
+    m_M_oi_measured = odometry(q0)
     frame = sc.task.frame
     gain = control.AdaptiveGain(sc.gains.at_zero, sc.gains.at_infinity, sc.gains.slope_at_zero)
     centring = control.CentringLaw(sc.gains.pantilt, sc.gains.pantilt_mu)
@@ -261,7 +268,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     ci_M_of = first.c_M_o
     seg_index, seg_time = 0, 0.0
     goal_index, recent = 0, []
-    c_M_o_est, q_hat, misses = first.c_M_o, None, 0
+    c_M_o_est, q_hat = first.c_M_o, None
     status = "max-iterations"
     for k in range(sc.max_iterations):
         if k:
@@ -282,6 +289,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
                 head.tilt,
             )
         pt_M_cc = believed.pantilt.pt_M_c(head.pan, head.tilt)
+        row_status = "ok"
         if sc.measured_q:
             q_hat = plant.q.copy()
         else:
@@ -289,12 +297,12 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
                 robot, m_M_ec(believed, head.pan, head.tilt, c_M_o_est), q_hat if q_hat is not None else q0
             )
             if sol.solutions:
-                q_hat, misses = sol.solutions[0], 0
-            else:  # a noisy frame out of reach: keep the last estimate, unless it goes on
-                misses += 1
-                if q_hat is None or misses > 5:
-                    status = "unreachable"
-                    break
+                q_hat, row_status = sol.solutions[0], "ok"
+            elif q_hat is None:
+                status = "unreachable"
+                break
+            else:  # the estimate is out of the joint ranges: the Jacobian of the last one still steers
+                row_status = "unreachable"
         m_M_oc = m_M_pt_b @ pt_M_cc @ c_M_o_est  # eq. (6) inverted
         if segments:
             seg = segments[min(seg_index, len(segments) - 1)]
@@ -325,14 +333,13 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
         rates = np.zeros(2)
         if sc.pantilt_control and len(uv):
             rates = _head_rates(believed, cam_b, centring, uv, head.pan, head.tilt)
-        row_status = "ok"
         e_mm, e_deg = 1e3 * np.linalg.norm(e[:3]), math.degrees(np.linalg.norm(e[3:]))
         if not np.all(np.isfinite(qdot)) or e_mm > 5e3:
             status = "diverged"
             break
         result.rows.append([k, k * sc.dt, *e, *twist, *qdot, *plant.q, head.pan, head.tilt, row_status])
         result.trajectory.append(world.m_M_o(plant.q))
-        result.progress.append(displacement(frame, m_M_oi_true, result.trajectory[-1], m_M_ci_true))
+        result.progress.append(displacement(frame, m_M_oi_measured, odometry(plant.q), m_M_ci_true))
         if not segments:
             # judged against the noise: the error averaged over the last iterations is small
             recent.append((e_mm, e_deg))
@@ -359,7 +366,6 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.iterations = len(result.rows)
     result.status = status
     result.converged = status in ("converged", "done")
-    m_M_of_true = world.m_M_o(plant.q)
-    result.achieved = displacement(frame, m_M_oi_true, m_M_of_true, m_M_ci_true)
-    result.desired = displacement(frame, m_M_oi_true, truth, m_M_ci_true) if not segments else None
+    result.achieved = displacement(frame, m_M_oi_measured, odometry(plant.q), m_M_ci_true)
+    result.desired = displacement(frame, m_M_oi_measured, truth, m_M_ci_true) if not segments else None
     return result
