@@ -275,16 +275,20 @@ def _plot_sensitivity(sens: dict, path: Path) -> None:
 def _findings(t1, t2, sens) -> list[str]:
     out = []
     desired = np.array(t1[0]["ours"])
-    dev = [np.array(r["ours"]) - desired for r in t1[1:] if r["status"] == "converged"]
-    if dev:
-        worst_t = max(np.abs(d[:3]).max() for d in dev)
-        worst_r = max(np.abs(d[3:]).max() for d in dev)
-        holds = worst_t <= 5 and worst_r <= 1
+    rows = [np.array(r["ours"]) for r in t1[1:] if r["status"] == "converged"]
+    if rows:
+        worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
+        worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
+        # independence of the calibration: how far the miscalibrated runs land from the calibrated one
+        spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
+        spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
+        holds = spread_t <= 5 and spread_r <= 1
         out.append(
-            f"Image to reach (Table 1): for calibration errors from -20 % to +40 % the arm ends within "
-            f"{worst_t:.1f} mm and {worst_r:.2f}° of the learnt position — the paper's finding that "
-            f"precision does not depend on the calibration {'holds' if holds else 'does not hold here'} "
-            f"(paper: within 5 mm and 1°)."
+            f"Image to reach (Table 1): with calibration errors from -20 % to +40 % the arm ends within "
+            f"{spread_t:.1f} mm and {spread_r:.2f}° of where the calibrated run ends, so the paper's finding "
+            f"that this precision does not depend on the calibration {'holds' if holds else 'does not hold here'} "
+            f"(paper: within 5 mm and 1°); all runs are within {worst_t:.1f} mm and {worst_r:.2f}° of the learnt "
+            f"position (the paper's table: 8 mm and 3.7°)."
         )
     trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
     errors = {
