@@ -5,7 +5,7 @@ translation first, in the manipulator's reference frame F_m unless their name sa
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -125,10 +125,7 @@ class CentringLaw:
 
     gain: float
     mu: float
-    total: np.ndarray = None
-
-    def __post_init__(self):
-        self.total = np.zeros(2)
+    total: np.ndarray = field(init=False, default_factory=lambda: np.zeros(2))
 
     def __call__(self, X: float, Y: float) -> np.ndarray:
         e = centring_error(X, Y)
