@@ -338,8 +338,9 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
             status = "diverged"
             break
         result.rows.append([k, k * sc.dt, *e, *twist, *qdot, *plant.q, head.pan, head.tilt, row_status])
-        result.trajectory.append(world.m_M_o(plant.q))
-        result.progress.append(displacement(frame, m_M_oi_measured, odometry(plant.q), m_M_ci_true))
+        m_M_e = fk(robot, plant.q)  # once for both: the truth, and the odometry's reading of it
+        result.trajectory.append(m_M_e @ true_rig.e_M_o)
+        result.progress.append(displacement(frame, m_M_oi_measured, m_M_e @ believed.e_M_o, m_M_ci_true))
         if not segments:
             # judged against the noise: the error averaged over the last iterations is small
             recent.append((e_mm, e_deg))
