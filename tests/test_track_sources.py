@@ -261,3 +261,35 @@ def test_visp_cube_dots_coming_into_view_are_picked_up(visp_images, tmp_path):
     assert near >= 0.95 * len(measured)
     last = {int(x["dot"]) for x in measured if x["frame"] == "79"}
     assert len({d for d in last if 12 <= d < 24}) >= 8  # the bottom face, picked up on the way
+
+
+def test_video_and_glob_sources_track_like_the_folder(plate_sequence, tmp_path):
+    """The rendered sequence as an MJPEG video (times from its frame rate) and as a glob gives the
+    folder's tracks: the glob exactly, the video within the compression's 0.3 px."""
+    frames, truth = plate_sequence
+    folder = write_images(tmp_path / "images", frames)
+    video = cv2.VideoWriter(
+        str(tmp_path / "rec.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 25, (640, 480), isColor=False
+    )
+    assert video.isOpened()
+    for f in frames:
+        video.write(f.image)
+    video.release()
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    for src, out in [
+        (folder, "folder.csv"),
+        (str(folder / "image.*.png"), "glob.csv"),
+        (tmp_path / "rec.avi", "video.csv"),
+    ]:
+        r = run_vservo("track", src, "--target", "mire2", "--init", init, "--out", tmp_path / out)
+        assert r.returncode == 0, r.stderr
+    a, g, v = (read_rows(tmp_path / n) for n in ("folder.csv", "glob.csv", "video.csv"))
+    assert a == g
+    assert len(v) == len(a) and {x["status"] for x in v} == {"tracked"}
+    gap = max(
+        np.hypot(float(x["u"]) - float(y["u"]), float(x["v"]) - float(y["v"]))
+        for x, y in zip(a, v, strict=True)
+    )
+    assert gap < 0.3
+    assert float(v[-1]["t"]) == pytest.approx(14 / 25)
