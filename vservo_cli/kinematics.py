@@ -16,11 +16,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.builtin import builtin_names, resolve
+from vservo_cli.builtin import resolve
 from vservo_cli.errors import VservoError
 from vservo_cli.geometry import homogeneous, inverse, rotation
 
-IK_STATUSES = ("ok", "unreachable", "singular", "not-converged")
 SINGULAR_SIN = 1e-3  # |sin| of a wrist or elbow angle under which the solution is called singular
 
 
@@ -114,10 +113,6 @@ def _captured_stderr():
             os.close(saved)
             tmp.seek(0)
             lines.extend(tmp.read().decode("utf-8", "replace").splitlines())
-
-
-def robot_names() -> list[str]:
-    return builtin_names("robots", ".urdf")
 
 
 def fk(robot: Robot, q: np.ndarray) -> np.ndarray:
@@ -255,13 +250,6 @@ def _into_limits(robot: Robot, Q: np.ndarray) -> np.ndarray:
     up = (Q < robot.lower - 1e-9) & (Q + turn <= robot.upper + 1e-9)
     down = (Q > robot.upper + 1e-9) & (Q - turn >= robot.lower - 1e-9)
     return Q + turn * up - turn * down
-
-
-def _pose_error(M: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """log6 of M⁻¹ target: the twist (in M's frame) that takes M onto the target."""
-    import pinocchio as pin
-
-    return pin.log6(pin.SE3(inverse(M) @ target)).vector
 
 
 def ik_numeric(

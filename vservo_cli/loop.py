@@ -21,8 +21,6 @@ from vservo_cli.pose import estimate_pose
 from vservo_cli.scenario import PoseModel, Scenario
 from vservo_cli.target import load_target, visible
 
-STATUSES = ("converged", "max-iterations", "target-lost", "unreachable", "diverged", "joint-limit", "done")
-
 
 def _pose(p: PoseModel) -> np.ndarray:
     return from_pose(np.array(p.t), np.array(p.thetau))

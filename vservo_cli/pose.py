@@ -14,7 +14,6 @@ from vservo_cli.camera import Camera, pixel_to_normalized
 from vservo_cli.geometry import L_omega, cross, homogeneous, rotation, skew, thetau
 
 METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
-STATUSES = ("ok", "too-few-points", "degenerate", "diverged")
 
 _RANK_TOL = 1e-6  # relative singular value below which point sets count as flat or collinear
 _RESTART_RMS_PX = 2.0  # a warm start that ends above this is tried again from scratch
@@ -40,11 +39,6 @@ def _no_pose(status: str, n: int) -> PoseResult:
 
 def _singular_values(P: np.ndarray) -> np.ndarray:
     return np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
-
-
-def _is_planar(o_P: np.ndarray) -> bool:
-    s = _singular_values(o_P)
-    return s[2] <= _RANK_TOL * s[0]
 
 
 def _posit_pose(I: np.ndarray, J: np.ndarray, x0: float, y0: float, o_P0: np.ndarray) -> np.ndarray:
