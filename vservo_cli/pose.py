@@ -116,22 +116,23 @@ def _posit(o_P, xy, A, U, S, Vt, rank: int, iterations: int) -> list[np.ndarray]
     return candidates
 
 
-def _cost(o_P: np.ndarray, xy: np.ndarray, c_M_o: np.ndarray, px: float, py: float) -> float:
-    """Sum of squared scaled reprojection errors; infinite when a point is not in front of the camera."""
-    c_P = o_P @ c_M_o[:3, :3].T + c_M_o[:3, 3]
-    Z = c_P[:, 2]
-    if np.any(Z <= 0):
-        return math.inf
-    ex = px * (c_P[:, 0] / Z - xy[:, 0])
-    ey = py * (c_P[:, 1] / Z - xy[:, 1])
-    return float(ex @ ex + ey @ ey)
-
-
 def _scaled_error(o_P: np.ndarray, xy: np.ndarray, R: np.ndarray, t: np.ndarray, s: np.ndarray):
     """Points in the camera frame (N,3), their normalised projections (N,2) and the scaled errors (N,2)."""
     c_P = o_P @ R.T + t
     p = c_P[:, :2] / c_P[:, 2:]
     return c_P, p, (p - xy) * s
+
+
+def _sum_of_squares(c_P: np.ndarray, e: np.ndarray) -> float:
+    """The cost of scaled errors e; infinite when a point is not in front of the camera."""
+    return float(np.vdot(e, e)) if c_P[:, 2].min() > 0 else math.inf
+
+
+def _cost(o_P: np.ndarray, xy: np.ndarray, c_M_o: np.ndarray, px: float, py: float) -> float:
+    """Sum of squared scaled reprojection errors of a pose (infinite when a point is behind the camera)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c_P, _, e = _scaled_error(o_P, xy, c_M_o[:3, :3], c_M_o[:3, 3], np.array([px, py]))
+    return _sum_of_squares(c_P, e)
 
 
 def _jacobian(c_P: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:
@@ -178,7 +179,7 @@ def refine_lm(
     s = np.array([px, py])
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
     c_P, p, e = _scaled_error(o_P, xy, R, t, s)
-    cost = float(np.vdot(e, e)) if c_P[:, 2].min() > 0 else math.inf
+    cost = _sum_of_squares(c_P, e)
     J = _jacobian(c_P, p, s)
     mu = 1e-9  # Gauss-Newton unless a step fails: damping only slows this well-modelled problem
     converged = False
@@ -197,7 +198,7 @@ def refine_lm(
             dR = rotation(step[3:])
             R_new, t_new = dR @ R, dR @ t + step[:3]
             c_P, p, e_new = _scaled_error(o_P, xy, R_new, t_new, s)
-            new_cost = float(np.vdot(e_new, e_new)) if c_P[:, 2].min() > 0 else math.inf
+            new_cost = _sum_of_squares(c_P, e_new)
             if new_cost <= cost:
                 break
             mu *= 10.0
