@@ -101,21 +101,16 @@ TABLE1 = [
     ("actual (calibration +20%)", "paper-table1", ["camera_error=0.2"]),
     ("actual (calibration +40%)", "paper-table1", ["camera_error=0.4"]),
 ]
+SIMPLE_ROWS = [  # the rows of Table 2's rotation and translation blocks
+    ("actual", NO_PT),
+    ("actual with measured q", [*NO_PT, "measured_q=true"]),
+    ("actual (calibration +20%)", [*NO_PT, "camera_error=0.2"]),
+    ("actual (calibration +40%)", [*NO_PT, "camera_error=0.4"]),
+    ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
+]
 TABLE2 = {
-    "paper-table2-rot": [
-        ("actual", NO_PT),
-        ("actual with measured q", [*NO_PT, "measured_q=true"]),
-        ("actual (calibration +20%)", [*NO_PT, "camera_error=0.2"]),
-        ("actual (calibration +40%)", [*NO_PT, "camera_error=0.4"]),
-        ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
-    ],
-    "paper-table2-trans": [
-        ("actual", NO_PT),
-        ("actual with measured q", [*NO_PT, "measured_q=true"]),
-        ("actual (calibration +20%)", [*NO_PT, "camera_error=0.2"]),
-        ("actual (calibration +40%)", [*NO_PT, "camera_error=0.4"]),
-        ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
-    ],
+    "paper-table2-rot": SIMPLE_ROWS,
+    "paper-table2-trans": SIMPLE_ROWS,
     "paper-table2-full": [
         ("actual", NO_PT),
         ("actual with measured q", [*NO_PT, "measured_q=true"]),
