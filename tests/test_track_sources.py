@@ -293,3 +293,31 @@ def test_video_and_glob_sources_track_like_the_folder(plate_sequence, tmp_path):
     )
     assert gap < 0.3
     assert float(v[-1]["t"]) == pytest.approx(14 / 25)
+
+
+def test_overlay_draws_every_frame_with_its_dots(plate_sequence, tmp_path):
+    """--overlay writes one image a frame, a tracked dot ringed in green where it was found."""
+    frames, truth = plate_sequence
+    folder = write_images(tmp_path / "images", frames[:4])
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    r = run_vservo(
+        "track",
+        folder,
+        "--target",
+        "mire2",
+        "--init",
+        init,
+        "--out",
+        tmp_path / "t.csv",
+        "--overlay",
+        tmp_path / "ov",
+    )
+    assert r.returncode == 0, r.stderr
+    drawn = sorted((tmp_path / "ov").iterdir())
+    assert [p.name for p in drawn] == [f"frame_{k:06d}.png" for k in range(4)]
+    image = cv2.imread(str(drawn[3]))
+    u, v = truth[3].centroids[0]
+    ring = image[int(v) - 15 : int(v) + 16, int(u) - 15 : int(u) + 16]
+    green = (ring[:, :, 1] > 150) & (ring[:, :, 0] < 80) & (ring[:, :, 2] < 80)
+    assert green.sum() > 10

@@ -53,13 +53,16 @@ def track(
         tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
     src = open_source(source, topic, first, last)
 
+    current = [None]  # the frame being tracked, for its overlay
+
     def frames():
         for f in src.frames:
             if f.image is None:
                 warnings.warn(f"{f.name}: {f.error}; its dots are lost", stacklevel=1)
+            current[0] = f
             yield f
 
-    rows, last_seen, counts, drawn = [], None, {}, []
+    rows, last_seen, counts = [], None, {}
     results = track_sequence(frames(), tgt, cam, clicks)
     for r in progress(results, src.count or 0, "track"):
         for k, dot_id in enumerate(tgt.ids):
@@ -70,7 +73,7 @@ def track(
         if any(s in MEASURED for s in r.status):
             last_seen = r.frame
         if overlay is not None:
-            drawn.append(r)
+            _draw(overlay, current[0], r, tgt)
     if not rows:
         raise VservoError(f"{source}: no frame in the selected range")
     write_csv(
@@ -80,8 +83,6 @@ def track(
         [p for p in (camera, Path(init)) if p and p.is_file()],
         {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last},
     )
-    if overlay is not None:
-        _draw(overlay, source, topic, first, last, drawn, tgt)
     summary = {"frames": len({r[0] for r in rows}), "statuses": counts, "last_frame_with_a_dot": last_seen}
     if json_out:
         emit_json(summary)
@@ -93,13 +94,12 @@ def track(
         raise VservoError(f"{source}: tracking lost for good from {lost_at}", FAILED)
 
 
-def _draw(folder: Path, source, topic, first, last, results, tgt) -> None:
-    """The paper's Fig. 3 look: each dot's id and status, predictions as crosses."""
+def _draw(folder: Path, f, r, tgt) -> None:
+    """A frame in the paper's Fig. 3 look: each dot's id and status, predictions as crosses."""
     import cv2
     import numpy as np
 
     from vservo_cli.io.atomic import write_bytes
-    from vservo_cli.io.sources import open_source
 
     colours = {
         "tracked": (0, 200, 0),
@@ -108,26 +108,25 @@ def _draw(folder: Path, source, topic, first, last, results, tgt) -> None:
         "lost": (0, 0, 255),
         "hidden": (128, 128, 128),
     }
-    for f, r in zip(open_source(source, topic, first, last).frames, results, strict=False):
-        image = np.zeros((8, 8), np.uint8) if f.image is None else f.image
-        canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
-        for k, dot_id in enumerate(tgt.ids):
-            s = r.status[k]
-            if s == "untracked" or not np.all(np.isfinite(r.uv[k])):
-                continue
-            p = tuple(round(float(c)) for c in r.uv[k])
-            if s in ("tracked", "reacquired"):
-                cv2.circle(canvas, p, max(3, int(np.sqrt(r.area[k] / np.pi))), colours[s], 1, cv2.LINE_AA)
-            else:
-                cv2.drawMarker(canvas, p, colours[s], cv2.MARKER_CROSS, 8, 1)
-            cv2.putText(
-                canvas,
-                f"{dot_id}",
-                (p[0] + 5, p[1] - 5),
-                cv2.FONT_HERSHEY_SIMPLEX,
-                0.35,
-                colours[s],
-                1,
-                cv2.LINE_AA,
-            )
-        write_bytes(folder / f"frame_{f.index:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
+    image = np.zeros((8, 8), np.uint8) if f.image is None else f.image
+    canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    for k, dot_id in enumerate(tgt.ids):
+        s = r.status[k]
+        if s == "untracked" or not np.all(np.isfinite(r.uv[k])):
+            continue
+        p = tuple(round(float(c)) for c in r.uv[k])
+        if s in ("tracked", "reacquired"):
+            cv2.circle(canvas, p, max(3, int(np.sqrt(r.area[k] / np.pi))), colours[s], 1, cv2.LINE_AA)
+        else:
+            cv2.drawMarker(canvas, p, colours[s], cv2.MARKER_CROSS, 8, 1)
+        cv2.putText(
+            canvas,
+            f"{dot_id}",
+            (p[0] + 5, p[1] - 5),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.35,
+            colours[s],
+            1,
+            cv2.LINE_AA,
+        )
+    write_bytes(folder / f"frame_{f.index:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
