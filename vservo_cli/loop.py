@@ -102,12 +102,12 @@ class _World:
 
 
 def _head_rates(
-    believed: Rig, cam_b: Camera, centring, uv: np.ndarray, pan: float, tilt: float
+    believed: Rig, cam_b: Camera, centring, uv: np.ndarray, pan: float, pt_M_cc: np.ndarray
 ) -> np.ndarray:
-    """Pan and tilt rates from the centring law, eqs. (32)-(34), through the head's model."""
+    """Pan and tilt rates from the centring law, eqs. (32)-(34), through the head's model
+    (pt_M_cc is the camera at the current angles, pan the current pan)."""
     X, Y = pixel_to_normalized(cam_b, uv.mean(axis=0, keepdims=True))[0]
     omega = centring(X, Y)
-    pt_M_cc = believed.pantilt.pt_M_c(pan, tilt)
     pan_R = homogeneous(rotation(pan * believed.pantilt.pan_axis), np.zeros(3))
     c_R_tilt = (inverse(pt_M_cc) @ pan_R @ believed.pantilt.pan_M_tilt)[:3, :3]
     return control.head_rates(
@@ -126,7 +126,8 @@ def centre_head(sc: Scenario, world: "_World", believed: Rig, cam_b: Camera, q, 
             break
         if np.linalg.norm(uv.mean(axis=0) - [cam_b.u0, cam_b.v0]) < 0.2:
             break
-        head.step(_head_rates(believed, cam_b, centring, uv, head.pan, head.tilt), sc.dt)
+        pt_M_c = believed.pantilt.pt_M_c(head.pan, head.tilt)
+        head.step(_head_rates(believed, cam_b, centring, uv, head.pan, pt_M_c), sc.dt)
     return head.pan, head.tilt
 
 
@@ -330,7 +331,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
         )  # (9)
         rates = np.zeros(2)
         if sc.pantilt_control and len(uv):
-            rates = _head_rates(believed, cam_b, centring, uv, head.pan, head.tilt)
+            rates = _head_rates(believed, cam_b, centring, uv, head.pan, pt_M_cc)
         e_mm, e_deg = 1e3 * np.linalg.norm(e[:3]), math.degrees(np.linalg.norm(e[3:]))
         if not np.all(np.isfinite(qdot)) or e_mm > 5e3:
             status = "diverged"
