@@ -115,3 +115,12 @@ def test_head_rates_reproduce_the_camera_rotation():
     r = control.head_rates(omega, c_R_pan, c_R_tilt, pan_axis, tilt_axis)
     w = r[0] * c_R_pan @ pan_axis + r[1] * c_R_tilt @ tilt_axis
     np.testing.assert_allclose(w[:2], omega, atol=1e-12)
+
+
+def test_desired_pose_in_the_current_camera_is_the_reference_frame_goal():
+    """Eq. (10) re-expresses the goal in the current camera frame as the head moves; it is the same
+    target pose as eq. (7)'s m_M_od seen through the current camera."""
+    pt_M_m, pt_M_ci, pt_M_cc, ci_M_od = random_pose(), random_pose(), random_pose(), random_pose()
+    m_M_od = inverse(pt_M_m) @ pt_M_ci @ ci_M_od  # eq. (7)
+    cc_M_od = control.desired_in_current_camera(inverse(pt_M_cc), pt_M_ci, ci_M_od)  # eq. (10)
+    np.testing.assert_allclose(cc_M_od, inverse(pt_M_cc) @ pt_M_m @ m_M_od, atol=1e-12)
