@@ -1,5 +1,6 @@
 """What every command shares: the global flags and how it talks to the user."""
 
+import itertools
 import json
 import sys
 from typing import Any
@@ -18,7 +19,7 @@ def emit_json(summary: dict[str, Any]) -> None:
     print(json.dumps(summary, indent=2, default=float))
 
 
-def progress(iterable, total: int, label: str):
+def progress(iterable, total: int | None, label: str):
     """Iterate with a progress bar on an interactive terminal; silently otherwise or with --quiet."""
     if state["quiet"] or not sys.stderr.isatty():
         yield from iterable
@@ -36,3 +37,8 @@ def progress(iterable, total: int, label: str):
         for item in iterable:
             yield item
             bar.advance(task)
+
+
+def ticker(total: int | None, label: str):
+    """A progress bar advanced by hand: ``next()`` it once a step, ``close()`` it at the end."""
+    return progress(itertools.repeat(None), total, label)

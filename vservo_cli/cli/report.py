@@ -5,7 +5,7 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, state
+from vservo_cli.cli.common import emit_json, info, ticker
 
 
 def report(
@@ -24,23 +24,15 @@ def report(
     Example:
       vservo report
     """
-    import sys
 
     from vservo_cli.report import build_report
 
     out = Path(out or Path("reports") / suite)
-    bar = None
-    if not state["quiet"] and sys.stderr.isatty():
-        from rich.progress import Progress
-
-        bar = Progress(transient=True)
-        bar.start()
-        task = bar.add_task("report", total=None)
+    ticks = ticker(None, "report")
     try:
-        summary = build_report(suite, out, workers, (lambda: bar.advance(task)) if bar else None)
+        summary = build_report(suite, out, workers, lambda: next(ticks))
     finally:
-        if bar:
-            bar.stop()
+        ticks.close()
     if json_out:
         emit_json(summary)
     else:

@@ -5,7 +5,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.cli.common import emit_json, info, ticker
 from vservo_cli.errors import VservoError
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
@@ -74,7 +74,7 @@ def synth(
         joints.append([k, t, *q, 0, "ok"])
         heads.append([k, pan, tilt])
 
-    ticks = progress(iter(lambda: True, None), sc.max_iterations, "synth")  # advanced once a frame
+    ticks = ticker(sc.max_iterations, "synth")
 
     def record_and_tick(*frame):
         record(*frame)
