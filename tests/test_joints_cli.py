@@ -162,7 +162,7 @@ def test_calibrate_rig_through_the_cli(tmp_path):
         ("unknown robot", "nosuch: no such file, nor a built-in robot"),
         ("bad urdf", "not a URDF that Pinocchio can load"),
         ("bad frame", "no frame 'hand'"),
-        ("rig missing key", "missing key 'e_M_o'"),
+        ("rig missing key", "rig.yaml: e_M_o: missing key"),
         ("q0 length", "--q0 has 3 values; the robot has 6 joints"),
         ("missing head frame", "no head angles for frame 59"),
     ],

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
-from vservo_cli.camera import Camera, project
-from vservo_cli.loop import rigs, run
-from vservo_cli.scenario import load_scenario
+from vservo_cli.camera import project
+from vservo_cli.loop import run
+from vservo_cli.scenario import load_scenario, truth
 
 IDEAL = [
     "pixel_noise=0",
@@ -46,13 +46,28 @@ def test_perfect_calibration_reaches_the_desired_displacement(name):
 @pytest.mark.parametrize("error", [-0.4, 0.0, 0.4])
 def test_image_to_reach_is_independent_of_focal_error(error):
     """Table 1: with the learnt image as the goal, calibration errors of ±40 % leave no bias: within
-    5 mm / 1° without image noise, and within the table's worst (8 mm / 4°) with the default noise."""
-    clean = achieved("paper-table1", f"camera_error={error}", "pixel_noise=0")
+    5 mm / 1° without image noise, and within the table's worst (8 mm / 4°) with the default noise.
+    At −40 % some estimates fall outside the joint ranges: those runs steer on (on_unreachable=hold)."""
+    hold = ["on_unreachable=hold"] if error < -0.3 else []
+    clean = achieved("paper-table1", f"camera_error={error}", "pixel_noise=0", *hold)
     assert np.abs(clean.achieved[:3] - clean.desired[:3]).max() < 5
     assert np.abs(clean.achieved[3:] - clean.desired[3:]).max() < 1
-    noisy = achieved("paper-table1", f"camera_error={error}")
+    noisy = achieved("paper-table1", f"camera_error={error}", *hold)
     assert np.abs(noisy.achieved[:3] - noisy.desired[:3]).max() < 8
     assert np.abs(noisy.achieved[3:] - noisy.desired[3:]).max() < 4
+
+
+def test_an_estimate_out_of_reach_stops_the_run_unless_held():
+    """At −40 % calibration error the estimated q leaves gantry6's joint ranges: by default the run
+    stops there (`unreachable`, counted); with on_unreachable=hold it goes on and counts every such
+    iteration, each marked in the time series."""
+    stopped = run(load_scenario("paper-table1", ["camera_error=-0.4", "pixel_noise=0"]))
+    assert stopped.status == "unreachable" and not stopped.converged
+    assert stopped.unreachable_iterations == 1
+    held = run(load_scenario("paper-table1", ["camera_error=-0.4", "pixel_noise=0", "on_unreachable=hold"]))
+    assert held.converged and held.unreachable_iterations >= 1
+    assert held.series.status.count("unreachable") == held.unreachable_iterations
+    assert held.iterations > stopped.iterations
 
 
 def test_focal_error_biases_the_translation_as_in_table2():
@@ -94,12 +109,10 @@ def test_the_head_keeps_the_target_centred_and_without_it_the_target_is_lost():
     pantilt_control=false the same move takes the target out of the image."""
     move = ["task.frame=reference", "task.translation_mm=[0,0,-400]", "task.rotation_deg=[0,0,0]"]
     r = achieved("paper-table2-trans", *move)
-    sc = load_scenario("paper-table2-trans", move)
-    true, _ = rigs(sc)
-    cam = Camera(sc.camera.px, sc.camera.py, sc.camera.u0, sc.camera.v0, sc.camera.width, sc.camera.height)
+    world = truth(load_scenario("paper-table2-trans", move))
+    true, cam = world.rig, world.camera
     worst = 0.0
-    for row, m_M_o in zip(r.rows, r.trajectory, strict=True):
-        pan, tilt = row[-3], row[-2]
+    for pan, tilt, m_M_o in zip(r.series.pan, r.series.tilt, r.trajectory, strict=True):
         c_M_o = np.linalg.inv(true.pantilt.pt_M_c(pan, tilt)) @ true.pt_M_m @ m_M_o
         worst = max(worst, float(np.linalg.norm(project(cam, c_M_o[:3, 3])[0] - [cam.u0, cam.v0])))
     assert worst < 120
@@ -115,9 +128,8 @@ def test_peg_in_hole_aligns_within_the_clearance_then_inserts():
     sc = load_scenario("paper-peg-in-hole")
     from vservo_cli.kinematics import fk, load_robot
 
-    true, _ = rigs(sc)
     hole = (
-        fk(load_robot("gantry6"), np.array(sc.task.learn_q)) @ true.e_M_o
+        fk(load_robot("gantry6"), np.array(sc.task.learn_q)) @ truth(sc).rig.e_M_o
     )  # the peg over the hole, its z the axis
     h_M_f = np.linalg.inv(hole) @ final
     assert np.hypot(*h_M_f[:2, 3]) * 1e3 < 5  # lateral
@@ -153,11 +165,9 @@ def test_replay_cli_writes_the_run(tmp_path):
     assert abs(summary["achieved"]["rz_deg"] - 30) < 3
     assert (tmp_path / "run" / "fig6.png").stat().st_size > 10_000
     header = (tmp_path / "run" / "timeseries.csv").read_text().splitlines()[0].split(",")
-    assert header[:8] == ["k", "t", "e0", "e1", "e2", "e3", "e4", "e5"] and header[-3:] == [
-        "pan",
-        "tilt",
-        "status",
-    ]
+    assert header[:8] == ["k", "t", "e0", "e1", "e2", "e3", "e4", "e5"]
+    assert header[-3 - 6 :] == [*(f"qhat{i}" for i in range(6)), "pan", "tilt", "status"]
+    assert summary["unreachable_iterations"] == 0
 
 
 @pytest.mark.parametrize(

@@ -82,7 +82,7 @@ def test_a_failing_run_is_a_row(tmp_path):
     assert r.returncode == 0, r.stderr
     rows = read(tmp_path / "results.csv")
     assert rows[0]["status"] == "converged"
-    assert rows[1]["status"].startswith("error: ValueError") and rows[1]["converged"] == "False"
+    assert "q0 has 3 values; gantry6 has 6 joints" in rows[1]["status"] and rows[1]["converged"] == "False"
 
 
 @pytest.mark.parametrize(

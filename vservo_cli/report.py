@@ -1,10 +1,13 @@
 """Tables, plots and reports: the paper's Figs. 6 and 7 for a run, and the suite's report."""
 
+import math
 from pathlib import Path
 
 import numpy as np
 
+from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_bytes
+from vservo_cli.names import UNREACHABLE
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
@@ -31,14 +34,14 @@ def plot_fig6(result, path: Path, title: str = "") -> None:
     """Fig. 6's four panels over time: (a) the error P − P_d, (b) the control law (V, Ω), (c) the
     translation achieved (mm) and (d) the rotation achieved (deg), with the desired values dashed."""
     plt, fig, ax = _figure(2, 2, (10, 6.5))
-    data = np.array([r[:-1] for r in result.rows], dtype=float)
-    t = data[:, 1]
+    series = result.series
+    t, e, v = np.array(series.t), np.array(series.error), np.array(series.twist)
     labels = ("x", "y", "z")
     for i in range(3):
-        ax[0, 0].plot(t, 1e3 * data[:, 2 + i], label=f"T{labels[i]} (mm)")
-        ax[0, 0].plot(t, np.degrees(data[:, 5 + i]), "--", label=f"θu{labels[i]} (deg)")
-        ax[0, 1].plot(t, 1e3 * data[:, 8 + i], label=f"V{labels[i]} (mm/s)")
-        ax[0, 1].plot(t, np.degrees(data[:, 11 + i]), "--", label=f"Ω{labels[i]} (deg/s)")
+        ax[0, 0].plot(t, 1e3 * e[:, i], label=f"T{labels[i]} (mm)")
+        ax[0, 0].plot(t, np.degrees(e[:, 3 + i]), "--", label=f"θu{labels[i]} (deg)")
+        ax[0, 1].plot(t, 1e3 * v[:, i], label=f"V{labels[i]} (mm/s)")
+        ax[0, 1].plot(t, np.degrees(v[:, 3 + i]), "--", label=f"Ω{labels[i]} (deg/s)")
     progress = np.array(result.progress)
     for i in range(3):
         ax[1, 0].plot(t, progress[:, i], label=labels[i])
@@ -77,10 +80,10 @@ def plot_fig7(result, path: Path, title: str = "") -> None:
     ax[0].set_xlabel("y (mm)")
     ax[0].set_ylabel("z (mm)")
     ax[0].axis("equal")
-    data = np.array([r[:-1] for r in result.rows], dtype=float)
+    t, v = np.array(result.series.t), np.array(result.series.twist)
     for i, n in enumerate("xyz"):
-        ax[1].plot(data[:, 1], 1e3 * data[:, 8 + i], label=f"V{n} (mm/s)")
-        ax[1].plot(data[:, 1], np.degrees(data[:, 11 + i]), "--", label=f"Ω{n} (deg/s)")
+        ax[1].plot(t, 1e3 * v[:, i], label=f"V{n} (mm/s)")
+        ax[1].plot(t, np.degrees(v[:, 3 + i]), "--", label=f"Ω{n} (deg/s)")
     ax[1].set_xlabel("time (s)")
     for a in ax:
         a.grid(alpha=0.3)
@@ -125,13 +128,12 @@ SENSITIVITY_TASKS = ("paper-table1", "paper-table2-rot", "paper-table2-trans", "
 SENSITIVITY_ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
 
 
-def _full_run(scenario: str, sets: list[str]):
-    """A run's whole result (worker side: importable, picklable)."""
-    from vservo_cli.loop import run
-    from vservo_cli.scenario import load_scenario
-
-    sc = load_scenario(scenario, sets)
-    return sc.name, sc.task.kind, run(sc)
+def plot_run(result, sc, folder: Path) -> None:
+    """A run's Fig. 6, and Fig. 7 for velocity control, as fig6-NAME.png (fig7-NAME.png) in ``folder``."""
+    if result.iterations:
+        plot_fig6(result, folder / f"fig6-{sc.name}.png", sc.name)
+        if sc.task.kind == "velocity":
+            plot_fig7(result, folder / f"fig7-{sc.name}.png", sc.name)
 
 
 def _paper_tables() -> dict:
@@ -142,57 +144,85 @@ def _paper_tables() -> dict:
     return yaml.safe_load((builtin_dir(".") / "paper_tables.yaml").read_text(encoding="utf-8"))
 
 
-def build_report(suite_name: str, out: Path, workers: int, progress=None) -> dict:
-    """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``."""
-    from concurrent.futures import ProcessPoolExecutor
+def _jobs(suite_name: str, plots: Path):
+    """The report's runs, each once: rows that ask for the same scenario (e.g. Table 1's "actual"
+    and the sensitivity's 0 %) share a run. Returns the jobs, and the job of each (scenario, sets)."""
+    import dataclasses
+    import json
 
-    from vservo_cli.scenario import suite
-    from vservo_cli.sweep import run_one
+    from vservo_cli.scenario import load_scenario, suite
+    from vservo_cli.sweep import Job
+
+    entries = [(s, sets, False) for _, s, sets in TABLE1]
+    entries += [(s, sets, False) for s, rows in TABLE2.items() for _, sets in rows]
+    entries += [(s, [f"camera_error={e}"], False) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS]
+    entries += [(s, [], True) for s in suite(suite_name)]
+    unique: dict[str, Job] = {}
+    which: dict[tuple, str] = {}
+    for s, sets, figures in entries:
+        identity = json.dumps(load_scenario(s, sets).model_dump(mode="json"), sort_keys=True)
+        job = unique.setdefault(identity, Job(s, {k: _value(v) for k, v in (x.split("=", 1) for x in sets)}))
+        if figures:
+            unique[identity] = dataclasses.replace(job, figures=str(plots))
+        which[(s, tuple(sets))] = identity
+    return list(unique.values()), {key: unique[identity] for key, identity in which.items()}
+
+
+def build_report(
+    suite_name: str,
+    out: Path,
+    workers: int,
+    progress=None,
+    executor: str = "local",
+    scheduler: str | None = None,
+) -> dict:
+    """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``.
+
+    Everything is made in a sibling folder and moved into place only when complete, so that a
+    failed or interrupted report leaves the previous one whole; run again, it resumes there (its
+    runs.csv) and makes only the runs that are missing.
+    """
+    from vservo_cli.io.atomic import write_meta, write_text
+    from vservo_cli.scenario import load_scenario, suite
+    from vservo_cli.sweep import ResultStore, execute
 
     if suite_name != "paper":
         suite(suite_name)  # an unknown suite is an error naming it
         raise ValueError("only the paper suite has tables to lay out")
     out = Path(out)
-    jobs = [(s, sets) for _, s, sets in TABLE1]
-    jobs += [(s, sets) for s, rows in TABLE2.items() for _, sets in rows]
-    jobs += [(s, [f"camera_error={e}"]) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS]
-    figures = [(s, []) for s in suite(suite_name)]
-    with ProcessPoolExecutor(max_workers=max(workers, 1)) as pool:
-        table_futures = [
-            pool.submit(run_one, s, {k: _value(v) for k, v in (x.split("=", 1) for x in sets)})
-            for s, sets in jobs
-        ]
-        figure_futures = [pool.submit(_full_run, s, sets) for s, sets in figures]
-        outcomes = []
-        for f in table_futures:
-            outcomes.append(f.result())
-            if progress:
-                progress()
-        runs = []
-        for f in figure_futures:
-            runs.append(f.result())
-            if progress:
-                progress()
-    results = {(s, tuple(sets)): o for (s, sets), o in zip(jobs, outcomes, strict=True)}
+    if out.exists() and any(out.iterdir()) and not (out / "report.md").exists():
+        raise VservoError(f"--out {out}: exists and holds no report; give a new or a report's folder")
+    staging = out.with_name(f".{out.name}.partial")
+    jobs, job_of = _jobs(suite_name, staging / "plots")
+    store = ResultStore(staging / "runs.csv", ["scenario", "set"], jobs)
+    made = execute(store, workers, executor, scheduler, progress and (lambda job, outcome: progress()))
+    write_meta(store.path, [], {"suite": suite_name, "executor": executor, "workers": workers})
+    results = {key: store.outcome(job) for key, job in job_of.items()}
     paper = _paper_tables()
     t1 = _table1(results, paper)
     t2 = _table2(results, paper)
     sens = _sensitivity(results)
-    plots = out / "plots"
-    _plot_sensitivity(sens, plots / "sensitivity.png")
-    for name, kind, r in runs:
-        if r.rows:
-            plot_fig6(r, plots / f"fig6-{name}.png", name)
-            if kind == "velocity":
-                plot_fig7(r, plots / f"fig7-{name}.png", name)
+    _plot_sensitivity(sens, staging / "plots" / "sensitivity.png")
+    runs = [(name, load_scenario(name).task.kind, results[(name, ())]) for name in suite(suite_name)]
     findings = _findings(t1, t2, sens)
-    _write_tables(out, t1, t2, sens)
-    md = _markdown(t1, t2, findings, runs)
-    from vservo_cli.io.atomic import write_text
+    _write_tables(staging, t1, t2, sens, {"suite": suite_name})
+    md = _markdown(t1, t2, findings, runs, staging)
+    write_text(staging / "report.md", md)
+    write_text(staging / "report.html", _html(md, staging))
+    _replace_folder(staging, out)
+    return {"runs": len(jobs), "made": made, "findings": findings}
 
-    write_text(out / "report.md", md)
-    write_text(out / "report.html", _html(md, out))
-    return {"runs": len(jobs) + len(figures), "findings": findings}
+
+def _replace_folder(new: Path, old: Path) -> None:
+    """Put the folder ``new`` where ``old`` is, the old one removed only once the new is in place."""
+    import shutil
+
+    previous = old.with_name(f".{old.name}.previous")
+    shutil.rmtree(previous, ignore_errors=True)
+    if old.exists():
+        old.rename(previous)
+    new.rename(old)
+    shutil.rmtree(previous, ignore_errors=True)
 
 
 def _value(text: str):
@@ -201,12 +231,19 @@ def _value(text: str):
     return yaml.safe_load(text)
 
 
-def _achieved(o: dict) -> list[float]:
-    return [float(o[a]) for a in AXES]
+def _achieved(o) -> list[float]:
+    return list(o.achieved or [math.nan] * 6)
 
 
-def _desired(o: dict) -> list[float]:
-    return [float(o[f"desired_{a}"]) for a in AXES]
+def _desired(o) -> list[float]:
+    return list(o.desired or [math.nan] * 6)
+
+
+def _status(o) -> str:
+    """The run's status, with the iterations it steered on without an inverse-model solution."""
+    if o.unreachable_iterations and o.status != UNREACHABLE:
+        return f"{o.status} ({o.unreachable_iterations} iterations unreachable, held)"
+    return o.status
 
 
 def _table1(results, paper) -> list[dict]:
@@ -217,7 +254,7 @@ def _table1(results, paper) -> list[dict]:
     for label, s, sets in TABLE1:
         o = results[(s, tuple(sets))]
         rows.append(
-            {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": o["status"]}
+            {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": _status(o)}
         )
     return rows
 
@@ -231,7 +268,7 @@ def _table2(results, paper) -> dict:
         for label, sets in rows:
             o = results[(s, tuple(sets))]
             out.append(
-                {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": o["status"]}
+                {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": _status(o)}
             )
         blocks[s] = out
     return blocks
@@ -245,7 +282,7 @@ def _sensitivity(results) -> dict:
             o = results[(s, (f"camera_error={e}",))]
             d, a = np.array(_desired(o)), np.array(_achieved(o))
             pts.append(
-                (e, float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:])), o["status"])
+                (e, float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:])), _status(o))
             )
         sens[s] = pts
     return sens
@@ -347,7 +384,7 @@ def _table_md(rows) -> str:
     return head + body
 
 
-def _markdown(t1, t2, findings, runs) -> str:
+def _markdown(t1, t2, findings, runs, folder: Path) -> str:
     md = [
         "# vservo — the paper's experiments, reproduced",
         "",
@@ -376,22 +413,22 @@ def _markdown(t1, t2, findings, runs) -> str:
         "## Runs (Fig. 6, and Fig. 7 for velocity control)",
         "",
     ]
-    for name, _, r in runs:
-        md.append(f"- **{name}**: {r.status} after {r.iterations} iterations")
+    for name, _, o in runs:
+        md.append(f"- **{name}**: {_status(o)} after {o.iterations} iterations")
     md.append("")
-    for name, kind, r in runs:
-        if r.rows:
+    for name, kind, _ in runs:
+        if (folder / "plots" / f"fig6-{name}.png").exists():
             md.append(f"![{name}](plots/fig6-{name}.png)")
             if kind == "velocity":
                 md.append(f"![{name} trajectory](plots/fig7-{name}.png)")
     return "\n".join(md) + "\n"
 
 
-def _write_tables(out: Path, t1, t2, sens) -> None:
+def _write_tables(out: Path, t1, t2, sens, parameters: dict) -> None:
     import csv
     import io
 
-    from vservo_cli.io.atomic import write_text
+    from vservo_cli.io.atomic import write_meta, write_text
 
     def table(rows, block=None):
         buf = io.StringIO()
@@ -409,6 +446,8 @@ def _write_tables(out: Path, t1, t2, sens) -> None:
     lines = ["task,camera_error,translation_error_mm,rotation_error_deg,status"]
     lines += [f"{s},{e},{t:.3f},{r:.4f},{st}" for s, pts in sens.items() for e, t, r, st in pts]
     write_text(out / "sensitivity.csv", "\n".join(lines) + "\n")
+    for name in ("table1.csv", "table2.csv", "sensitivity.csv"):
+        write_meta(out / name, [], parameters)
 
 
 def _html(md: str, out: Path) -> str:

@@ -5,14 +5,21 @@ A scenario is YAML validated by pydantic: unknown keys and wrong types are error
 ``--set key.path=value`` overrides any field afterwards (the value is read as YAML: 0.2, true, [1, 2]).
 """
 
+import math
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
+import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, field_validator
 
 from vservo_cli.builtin import builtin_dir, resolve
+from vservo_cli.camera import Camera, with_error
 from vservo_cli.errors import VservoError
+from vservo_cli.geometry import from_pose
+from vservo_cli.kinematics import PanTilt, Rig, Robot, load_robot
+from vservo_cli.target import Target, load_target
 
 
 class _Strict(BaseModel):
@@ -22,13 +29,30 @@ class _Strict(BaseModel):
 def _three(v: list[float]) -> list[float]:
     if len(v) != 3:
         raise ValueError(f"expected 3 numbers, got {len(v)}")
+    if not all(math.isfinite(x) for x in v):
+        raise ValueError("expected finite numbers")
     return v
 
 
+def _axis(v: list[float]) -> list[float]:
+    _three(v)
+    if not any(v):
+        raise ValueError("an axis is three numbers, not all zero")
+    return v
+
+
+Frame = Literal["object", "camera", "reference"]
+
+
 class PoseModel(_Strict):
+    """A pose {t: [x, y, z], thetau: [ux, uy, uz]} in metres and radians."""
+
     t: list[float] = [0.0, 0.0, 0.0]
     thetau: list[float] = [0.0, 0.0, 0.0]
     _check = field_validator("t", "thetau")(_three)
+
+    def matrix(self) -> np.ndarray:
+        return from_pose(np.array(self.t, dtype=float), np.array(self.thetau, dtype=float))
 
 
 class CameraModel(_Strict):
@@ -45,10 +69,12 @@ class HeadModel(_Strict):
     tilt_axis: list[float]
     pan_M_tilt: PoseModel
     tilt_M_c: PoseModel
-    _check = field_validator("pan_axis", "tilt_axis")(_three)
+    _check = field_validator("pan_axis", "tilt_axis")(_axis)
 
 
 class RigModel(_Strict):
+    """A rig file's contents, and a scenario's ``rig``: the extrinsics of section 2.1."""
+
     pt_M_m: PoseModel
     e_M_o: PoseModel
     pantilt: HeadModel
@@ -61,11 +87,38 @@ class RigErrorModel(_Strict):
     e_M_o: PoseModel = PoseModel()
 
 
+class DotModel(_Strict):
+    id: StrictInt
+    xyz: list[float]
+    radius: float = Field(default=0.005, gt=0)
+    normal: list[float] = [0.0, 0.0, 1.0]
+    _check = field_validator("xyz")(_three)
+    _check_normal = field_validator("normal")(_axis)
+
+
+class TargetModel(_Strict):
+    """A target file: ``name`` and its ``dots`` (section 3.1's white dots on black)."""
+
+    name: str | None = None
+    dots: list[DotModel]
+
+    @field_validator("dots")
+    @classmethod
+    def _enough_distinct(cls, dots: list[DotModel]) -> list[DotModel]:
+        ids = [d.id for d in dots]
+        for i in ids:
+            if ids.count(i) > 1:
+                raise ValueError(f"dot id {i} appears twice")
+        if len(ids) < 4:
+            raise ValueError(f"{len(ids)} dots; a pose needs a target of at least 4")
+        return dots
+
+
 class SegmentModel(_Strict):
     """A piece of a velocity task: this velocity for this long (in the task's frame, unless given)."""
 
     duration_s: float = Field(gt=0)
-    frame: Literal["object", "camera", "reference"] | None = None
+    frame: Frame | None = None
     velocity_mm_s: list[float] = [0.0, 0.0, 0.0]
     rotation_deg_s: list[float] = [0.0, 0.0, 0.0]
     _check = field_validator("velocity_mm_s", "rotation_deg_s")(_three)
@@ -74,26 +127,39 @@ class SegmentModel(_Strict):
 class StepModel(_Strict):
     """A displacement to make once the previous goal is reached (section 2.3.3)."""
 
-    frame: Literal["object", "camera", "reference"] = "object"
+    frame: Frame = "object"
     translation_mm: list[float] = [0.0, 0.0, 0.0]
     rotation_deg: list[float] = [0.0, 0.0, 0.0]
     _check = field_validator("translation_mm", "rotation_deg")(_three)
 
 
-class TaskModel(_Strict):
-    """displacement: (translation_mm, rotation_deg) in ``frame``; image: the pose seen when the arm was
-    at ``learn_q`` (an image to reach); velocity: ``segments`` followed ``repeat`` times. ``then``
-    lists displacements made after the first goal, each once the previous is reached."""
+class DisplacementTask(StepModel):
+    """(translation_mm, rotation_deg) in ``frame``, eqs. (11)-(15); then each of ``then`` in turn."""
 
-    kind: Literal["displacement", "image", "velocity"]
-    frame: Literal["object", "camera", "reference"] = "object"
-    translation_mm: list[float] = [0.0, 0.0, 0.0]
-    rotation_deg: list[float] = [0.0, 0.0, 0.0]
-    learn_q: list[float] | None = None
-    segments: list[SegmentModel] = []
-    repeat: int = Field(default=1, ge=1)
+    kind: Literal["displacement"]
     then: list[StepModel] = []
-    _check = field_validator("translation_mm", "rotation_deg")(_three)
+
+
+class ImageTask(_Strict):
+    """An image to reach: the pose seen when the arm was at ``learn_q``; then each of ``then``."""
+
+    kind: Literal["image"]
+    frame: Frame = "object"
+    learn_q: list[float]
+    then: list[StepModel] = []
+
+
+class VelocityTask(_Strict):
+    """Velocity control, section 2.4: ``segments`` followed ``repeat`` times."""
+
+    kind: Literal["velocity"]
+    frame: Frame = "object"
+    segments: list[SegmentModel] = Field(min_length=1)
+    repeat: int = Field(default=1, ge=1)
+
+
+TaskModel = Annotated[DisplacementTask | ImageTask | VelocityTask, Field(discriminator="kind")]
+TASK_KINDS = ("displacement", "image", "velocity")
 
 
 class GainModel(_Strict):
@@ -133,7 +199,7 @@ class Scenario(_Strict):
     rig: RigModel
     rig_error: RigErrorModel = RigErrorModel()
     q0: list[float]
-    pantilt0: list[float] = [0.0, 0.0]
+    pantilt0: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
     task: TaskModel
     gains: GainModel = GainModel()
     plant: PlantModel = PlantModel()
@@ -145,6 +211,9 @@ class Scenario(_Strict):
     pantilt_control: bool = True
     measured_q: bool = False  # use the plant's true q instead of the estimate (the paper's "measured q" rows)
     feedforward: bool = True  # velocity tasks: the feed-forward term of eq. (27)
+    # an estimate with no inverse-geometric solution: stop (the paper: servoing fails there), or
+    # hold, steering on with the last estimate's Jacobian (the run is then marked in the report)
+    on_unreachable: Literal["stop", "hold"] = "stop"
 
 
 def _merge(base: dict, over: dict) -> dict:
@@ -208,13 +277,21 @@ def load_scenario(name_or_path: str | Path, overrides: list[str] = ()) -> Scenar
 
 
 def validate(doc: dict, where: str) -> Scenario:
+    return validate_model(Scenario, doc, where)
+
+
+def validate_model(model: type[BaseModel], doc: object, where: str):
+    """``doc`` as ``model``; the first error is a VservoError naming the key, ``where: key: message``."""
     try:
-        return Scenario.model_validate(doc)
+        return model.model_validate(doc)
     except ValidationError as e:
         err = e.errors()[0]
-        key = ".".join(str(p) for p in err["loc"])
-        msg = "unknown key" if err["type"] == "extra_forbidden" else err["msg"]
-        raise VservoError(f"{where}: {key}: {msg}") from None
+        # a discriminated union puts the chosen kind in the path (task.image.learn_q): leave it out
+        loc = [p for i, p in enumerate(err["loc"]) if not (p in TASK_KINDS and err["loc"][i - 1] == "task")]
+        key = ".".join(str(p) for p in loc)
+        words = {"extra_forbidden": "unknown key", "missing": "missing key"}
+        msg = words.get(err["type"]) or err["msg"].removeprefix("Value error, ")
+        raise VservoError(f"{where}: {key}: {msg}" if key else f"{where}: {msg}") from None
 
 
 def builtin_scenarios() -> list[tuple[str, str, list[str]]]:
@@ -233,3 +310,94 @@ def suite(name: str) -> list[str]:
     if not names:
         raise VservoError(f"no built-in suite {name!r}")
     return names
+
+
+# ---------------------------------------------------------------------------------------------
+# From the validated file to the domain objects: the one place where that happens
+
+
+def rig_of(model: RigModel) -> Rig:
+    """A rig's model as the kinematics' Rig (axes normalised)."""
+    head = model.pantilt
+    pan_axis, tilt_axis = (np.array(a, dtype=float) for a in (head.pan_axis, head.tilt_axis))
+    return Rig(
+        model.pt_M_m.matrix(),
+        model.e_M_o.matrix(),
+        PanTilt(
+            pan_axis / np.linalg.norm(pan_axis),
+            tilt_axis / np.linalg.norm(tilt_axis),
+            head.pan_M_tilt.matrix(),
+            head.tilt_M_c.matrix(),
+        ),
+    )
+
+
+def camera_of(model: CameraModel) -> Camera:
+    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height)
+
+
+@dataclass(frozen=True)
+class Belief:
+    """What the controller knows: the camera, rig, head and arm model and target it believes."""
+
+    camera: Camera
+    rig: Rig
+    robot: Robot
+    target: Target
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What the world is: the true camera, rig, arm and target, and how the plant and the image err."""
+
+    camera: Camera
+    rig: Rig
+    robot: Robot
+    target: Target
+    plant: PlantModel
+    q0: np.ndarray
+    pantilt0: tuple[float, float]
+    pixel_noise: float
+    seed: int
+
+
+@dataclass(frozen=True)
+class Setup:
+    true: Truth
+    believed: Belief
+
+
+def believed(sc: Scenario) -> Belief:
+    """The believed half of a scenario: the truth composed with the scenario's errors."""
+    rig = rig_of(sc.rig)
+    rig = Rig(rig.pt_M_m @ sc.rig_error.pt_M_m.matrix(), rig.e_M_o @ sc.rig_error.e_M_o.matrix(), rig.pantilt)
+    return Belief(
+        with_error(camera_of(sc.camera), sc.camera_error),
+        rig,
+        load_robot(sc.robot, sc.ee_frame),
+        load_target(sc.target),
+    )
+
+
+def truth(sc: Scenario) -> Truth:
+    """The true half of a scenario, for the world and the judge only."""
+    robot = load_robot(sc.robot, sc.ee_frame)
+    q0 = np.array(sc.q0, dtype=float)
+    if len(q0) != robot.nq:
+        raise VservoError(f"{sc.name}: q0 has {len(q0)} values; {sc.robot} has {robot.nq} joints")
+    return Truth(
+        camera_of(sc.camera),
+        rig_of(sc.rig),
+        robot,
+        load_target(sc.target),
+        sc.plant,
+        q0,
+        (float(sc.pantilt0[0]), float(sc.pantilt0[1])),
+        sc.pixel_noise,
+        sc.seed,
+    )
+
+
+def build(sc: Scenario) -> Setup:
+    """The scenario as domain objects: the world's truth and the controller's belief, apart."""
+    return Setup(truth(sc), believed(sc))

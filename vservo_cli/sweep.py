@@ -2,6 +2,7 @@
 into a results table that is written atomically after every run and resumed where it stopped.
 """
 
+import contextlib
 import csv
 import io
 import itertools
@@ -18,7 +19,9 @@ from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_text
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
-OUTCOME = (*AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status")
+OUTCOME = (
+    *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations"
+)  # fmt: skip
 
 
 def parse_values(text: str, key: str) -> list:
@@ -92,9 +95,81 @@ def sample_runs(grid: dict[str, list], samples: int, seed: int) -> list[dict]:
     return runs
 
 
-def key_of(params: dict) -> str:
-    """A run's identity: its parameters, canonically."""
-    return json.dumps(params, sort_keys=True)
+@dataclass(frozen=True)
+class Job:
+    """One run: a scenario and its overrides; ``figures`` a folder for its Fig. 6 (and Fig. 7) plots."""
+
+    scenario: str
+    params: dict
+    figures: str | None = None
+
+    def sets(self) -> list[str]:
+        return [f"{k}={json.dumps(v)}" for k, v in self.params.items()]
+
+    def cell(self, key: str) -> str:
+        """The run's identity in a results table: ``scenario``, ``set`` (every override, as JSON)
+        or one varied key's value, as JSON: compared as written, so 1e-05 matches 1e-05."""
+        if key == "scenario":
+            return self.scenario
+        if key == "set":
+            return json.dumps(self.params, sort_keys=True)
+        return json.dumps(self.params[key])
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What one run gave: the displacements (tx_mm … rz_deg; None when the run never started), how
+    it ended, and how many of its iterations had no inverse-geometric solution."""
+
+    status: str
+    converged: bool = False
+    iterations: int = 0
+    achieved: tuple[float, ...] | None = None
+    desired: tuple[float, ...] | None = None
+    unreachable_iterations: int = 0
+
+    @classmethod
+    def of(cls, r) -> "Outcome":
+        """From a loop result."""
+        return cls(
+            r.status,
+            r.converged,
+            r.iterations,
+            None if r.achieved is None else tuple(map(float, r.achieved)),
+            None if r.desired is None else tuple(map(float, r.desired)),
+            r.unreachable_iterations,
+        )
+
+    def cells(self) -> dict[str, str]:
+        nan = (math.nan,) * 6
+        values = [*(self.achieved or nan), *(self.desired or nan)]
+        out = {k: _cell(v) for k, v in zip(OUTCOME[:12], values, strict=True)}
+        return {
+            **out,
+            "iterations": str(self.iterations),
+            "converged": str(self.converged),
+            "status": self.status,
+            "unreachable_iterations": str(self.unreachable_iterations),
+        }
+
+    @classmethod
+    def from_cells(cls, row: dict[str, str]) -> "Outcome":
+        """Read back from results.csv; a row that does not parse is a ValueError."""
+
+        def axes(prefix: str) -> tuple[float, ...] | None:
+            values = tuple(float(row[f"{prefix}{a}"] or "nan") for a in AXES)
+            return None if all(math.isnan(v) for v in values) else values
+
+        if row.get("converged") not in ("True", "False") or not row.get("status"):
+            raise ValueError("not a finished row")
+        return cls(
+            row["status"],
+            row["converged"] == "True",
+            int(row["iterations"]),
+            axes(""),
+            axes("desired_"),
+            int(row.get("unreachable_iterations") or 0),
+        )
 
 
 def check_keys(scenario: str, runs: list[dict]) -> None:
@@ -102,113 +177,117 @@ def check_keys(scenario: str, runs: list[dict]) -> None:
     from vservo_cli.scenario import load_scenario
 
     if runs:
-        load_scenario(scenario, [f"{k}={json.dumps(v)}" for k, v in runs[0].items()])
+        load_scenario(scenario, Job(scenario, runs[0]).sets())
 
 
-def run_one(scenario: str, params: dict) -> dict:
-    """One run of the sweep; a failure is a row with its status, never an exception."""
+def run_one(job: Job) -> Outcome:
+    """One run; a failure is an outcome with its status, never an exception."""
     from vservo_cli.loop import run
     from vservo_cli.scenario import load_scenario
 
-    row = {**{k: math.nan for k in OUTCOME}, "iterations": 0, "converged": False}
     try:
-        sc = load_scenario(scenario, [f"{k}={json.dumps(v)}" for k, v in params.items()])
+        sc = load_scenario(job.scenario, job.sets())
         r = run(sc)
-        row.update(dict(zip(AXES, map(float, r.achieved), strict=True)) if r.achieved is not None else {})
-        if r.desired is not None:
-            row.update({f"desired_{a}": float(v) for a, v in zip(AXES, r.desired, strict=True)})
-        row.update(iterations=r.iterations, converged=r.converged, status=r.status)
+        if job.figures:
+            from vservo_cli.report import plot_run
+
+            plot_run(r, sc, Path(job.figures))
+        return Outcome.of(r)
+    except VservoError as e:
+        return Outcome(f"error: {e}"[:200])
     except Exception as e:  # the sweep records the failure and goes on
-        row["status"] = f"error: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"[:200]
-    return row
+        return Outcome(f"error: {type(e).__name__}: {str(e).splitlines()[0] if str(e) else ''}"[:200])
 
 
-def run_many(scenario: str, params: list[dict]) -> list[dict]:
+def run_many(jobs: list[Job]) -> list[Outcome]:
     """Several runs in one task (Dask)."""
-    return [run_one(scenario, p) for p in params]
+    return [run_one(j) for j in jobs]
 
 
 @dataclass
 class ResultStore:
     """results.csv: one row per finished run, rewritten atomically after each, read back to resume.
 
-    Rows stay in the order of ``runs`` whatever order they finish in, so that a sweep resumed after
-    an interruption writes the same file as one that ran straight through.
+    ``keys`` are the columns that say which run a row is (see `Job.cell`). Rows stay in the order of
+    ``jobs`` whatever order they finish in, so that a sweep resumed after an interruption writes the
+    same file as one that ran straight through. A row that does not read back is run again.
     """
 
     path: Path
     keys: list[str]
-    runs: list[dict]
+    jobs: list[Job]
 
     def __post_init__(self):
-        self.rows: dict[str, dict] = {}
-        if self.path.exists():
-            with open(self.path, newline="", encoding="utf-8") as f:
-                reader = csv.DictReader(f)
-                if reader.fieldnames and list(reader.fieldnames[: len(self.keys)]) != self.keys:
-                    raise VservoError(
-                        f"{self.path}: made by a sweep over {reader.fieldnames[: len(self.keys)]}, "
-                        f"not {self.keys}; use another --out"
-                    )
-                for r in reader:
-                    params = {k: yaml.safe_load(r[k]) for k in self.keys}
-                    self.rows[key_of(params)] = r
+        self.rows: dict[tuple[str, ...], Outcome] = {}
+        if not self.path.exists():
+            return
+        with open(self.path, newline="", encoding="utf-8") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames and list(reader.fieldnames[: len(self.keys)]) != self.keys:
+                raise VservoError(
+                    f"{self.path}: made by a sweep over {reader.fieldnames[: len(self.keys)]}, "
+                    f"not {self.keys}; use another --out"
+                )
+            for r in reader:
+                with contextlib.suppress(ValueError, TypeError, KeyError):
+                    self.rows[tuple(r[k] for k in self.keys)] = Outcome.from_cells(r)
 
-    def done(self, params: dict) -> bool:
-        return key_of(params) in self.rows
+    def _id(self, job: Job) -> tuple[str, ...]:
+        return tuple(job.cell(k) for k in self.keys)
 
-    def add(self, params: dict, outcome: dict) -> None:
-        self.rows[key_of(params)] = {**{k: json.dumps(v) for k, v in params.items()}, **outcome}
+    def done(self, job: Job) -> bool:
+        return self._id(job) in self.rows
+
+    def outcome(self, job: Job) -> Outcome:
+        return self.rows[self._id(job)]
+
+    def add(self, job: Job, outcome: Outcome) -> None:
+        self.rows[self._id(job)] = outcome
         self._write()
 
     def _write(self) -> None:
-        order = {key_of(p): i for i, p in enumerate(self.runs)}
+        order = {self._id(j): i for i, j in enumerate(self.jobs)}
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow([*self.keys, *OUTCOME])
-        for _, r in sorted(self.rows.items(), key=lambda kv: order.get(kv[0], len(order))):
-            w.writerow([r[k] for k in self.keys] + [_cell(r.get(k)) for k in OUTCOME])
+        for key, outcome in sorted(self.rows.items(), key=lambda kv: order.get(kv[0], len(order))):
+            cells = outcome.cells()
+            w.writerow([*key, *(cells[k] for k in OUTCOME)])
         write_text(self.path, buf.getvalue())
 
 
-def _cell(v) -> str:
-    if isinstance(v, float):
-        return "" if math.isnan(v) else f"{v:.6g}"
-    return "" if v is None else str(v)
+def _cell(v: float) -> str:
+    return "" if math.isnan(v) else f"{v:.6g}"
 
 
 def execute(
-    scenario: str,
-    runs: list[dict],
     store: ResultStore,
     workers: int,
     executor: str = "local",
     scheduler: str | None = None,
-    on_done: Callable[[dict, dict], None] | None = None,
+    on_done: Callable[[Job, Outcome], None] | None = None,
 ) -> int:
-    """Run what the store lacks; returns how many runs were made. Rows are stored as runs finish."""
-    todo = [p for p in runs if not store.done(p)]
+    """Run the store's jobs that it lacks; returns how many were made. Rows are stored as runs finish."""
+    todo = [j for j in store.jobs if not store.done(j)]
     if not todo:
         return 0
-    results = (
-        _dask(scenario, todo, workers, scheduler) if executor == "dask" else _local(scenario, todo, workers)
-    )
-    for params, outcome in results:
-        store.add(params, outcome)
+    results = _dask(todo, workers, scheduler) if executor == "dask" else _local(todo, workers)
+    for job, outcome in results:
+        store.add(job, outcome)
         if on_done:
-            on_done(params, outcome)
+            on_done(job, outcome)
     return len(todo)
 
 
-def _local(scenario: str, todo: list[dict], workers: int) -> Iterator[tuple[dict, dict]]:
+def _local(todo: list[Job], workers: int) -> Iterator[tuple[Job, Outcome]]:
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     if workers <= 1:
-        for p in todo:
-            yield p, run_one(scenario, p)
+        for j in todo:
+            yield j, run_one(j)
         return
     with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_one, scenario, p): p for p in todo}
+        futures = {pool.submit(run_one, j): j for j in todo}
         try:
             for f in as_completed(futures):
                 yield futures[f], f.result()
@@ -218,9 +297,7 @@ def _local(scenario: str, todo: list[dict], workers: int) -> Iterator[tuple[dict
             raise
 
 
-def _dask(
-    scenario: str, todo: list[dict], workers: int, scheduler: str | None
-) -> Iterator[tuple[dict, dict]]:
+def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tuple[Job, Outcome]]:
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -240,7 +317,7 @@ def _dask(
         # a few runs per task: the scheduler's round trip costs about as much as a short run
         size = max(1, min(8, len(todo) // (4 * max(workers, 1))))
         chunks = [todo[i : i + size] for i in range(0, len(todo), size)]
-        futures = {client.submit(run_many, scenario, chunk, pure=False): chunk for chunk in chunks}
+        futures = {client.submit(run_many, chunk, pure=False): chunk for chunk in chunks}
         for f in as_completed(futures):
             yield from zip(futures[f], f.result(), strict=True)
     finally:

@@ -45,55 +45,21 @@ def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarr
 
 
 def load_target(name_or_path: str | Path) -> Target:
-    """A target file (DESIGN's YAML) or the name of a built-in (``mire2``, ``cylinder``)."""
+    """A target file (DESIGN's YAML) or the name of a built-in (``mire2``, ``cylinder``), validated
+    with the scenario's models: a wrong key or value is an error naming it."""
+    from vservo_cli.scenario import TargetModel, validate_model
+
     path = resolve(name_or_path, "targets", ".yaml")
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("dots"), list):
-        raise VservoError(f"{path}: a target file needs 'dots: [{{id, xyz, radius, normal}}, ...]'")
-    unknown = set(doc) - {"name", "dots"}
-    if unknown:
-        raise VservoError(f"{path}: unknown key {sorted(unknown)[0]!r} (a target has 'name' and 'dots')")
-    ids, xyz, radius, normal = [], [], [], []
-    for k, dot in enumerate(doc["dots"]):
-        where = f"{path}: dots[{k}]"
-        if not isinstance(dot, dict):
-            raise VservoError(f"{where}: expected a mapping with id, xyz, radius, normal")
-        extra = set(dot) - {"id", "xyz", "radius", "normal"}
-        if extra:
-            raise VservoError(f"{where}: unknown key {sorted(extra)[0]!r}")
-        try:
-            ids.append(_int(dot["id"]))
-            xyz.append(_vector(dot["xyz"]))
-            radius.append(float(dot.get("radius", 0.005)))
-            n = _vector(dot.get("normal", [0, 0, 1]))
-        except KeyError as e:
-            raise VservoError(f"{where}: missing {e.args[0]!r}") from None
-        except (TypeError, ValueError) as e:
-            raise VservoError(f"{where}: {e}") from None
-        if not np.linalg.norm(n) > 0 or not radius[-1] > 0:
-            raise VservoError(f"{where}: the normal must be non-zero and the radius positive")
-        normal.append(n / np.linalg.norm(n))
-    if len(set(ids)) != len(ids):
-        dup = next(i for i in ids if ids.count(i) > 1)
-        raise VservoError(f"{path}: dot id {dup} appears twice")
-    if len(ids) < 4:
-        raise VservoError(f"{path}: {len(ids)} dots; a pose needs a target of at least 4")
+    model = validate_model(TargetModel, doc, str(path))
+    normal = np.array([d.normal for d in model.dots], dtype=float)
     return Target(
-        str(doc.get("name", path.stem)), tuple(ids), np.array(xyz), np.array(radius), np.array(normal)
+        model.name or path.stem,
+        tuple(d.id for d in model.dots),
+        np.array([d.xyz for d in model.dots], dtype=float),
+        np.array([d.radius for d in model.dots], dtype=float),
+        normal / np.linalg.norm(normal, axis=1, keepdims=True),
     )
-
-
-def _int(value) -> int:
-    if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"id must be an integer, got {value!r}")
-    return value
-
-
-def _vector(value) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (3,) or not np.all(np.isfinite(v)):
-        raise ValueError(f"expected three finite numbers, got {value!r}")
-    return v

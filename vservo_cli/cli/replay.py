@@ -72,8 +72,8 @@ def run_and_write(scenario: str, sets: list[str], images: bool, out: Path) -> di
     out = Path(out)
     write_csv(
         out / "timeseries.csv",
-        result.columns,
-        result.rows,
+        result.series.columns,
+        result.series.rows(),
         [],
         {"scenario": scenario, "set": sets, "images": images},
     )
@@ -87,9 +87,10 @@ def run_and_write(scenario: str, sets: list[str], images: bool, out: Path) -> di
         "converged": result.converged,
         "iterations": result.iterations,
         "status": result.status,
+        "unreachable_iterations": result.unreachable_iterations,
     }
     write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    if result.rows:
+    if result.iterations:
         plot_fig6(result, out / "fig6.png", f"{sc.name} {' '.join(sets)}")
         if sc.task.kind == "velocity":
             plot_fig7(result, out / "fig7.png", f"{sc.name} {' '.join(sets)}")

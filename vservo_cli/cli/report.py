@@ -2,6 +2,7 @@
 
 import os
 from pathlib import Path
+from typing import Literal
 
 import typer
 
@@ -12,6 +13,8 @@ def report(
     suite: str = typer.Option("paper", help="The suite of built-in scenarios to run."),
     out: Path | None = typer.Option(None, help="Folder for the report (default: reports/SUITE)."),
     workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
+    executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
+    scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run the suite and write report.md, a self-contained report.html, the tables as CSV and plots.
@@ -30,7 +33,7 @@ def report(
     out = Path(out or Path("reports") / suite)
     ticks = ticker(None, "report")
     try:
-        summary = build_report(suite, out, workers, lambda: next(ticks))
+        summary = build_report(suite, out, workers, lambda: next(ticks), executor, scheduler)
     finally:
         ticks.close()
     if json_out:
@@ -38,4 +41,6 @@ def report(
     else:
         for f in summary["findings"]:
             info(f"- {f}")
-        info(f"wrote {out / 'report.md'} and {out / 'report.html'} ({summary['runs']} runs)")
+        info(
+            f"wrote {out / 'report.md'} and {out / 'report.html'} ({summary['runs']} runs, {summary['made']} made now)"
+        )

@@ -35,7 +35,7 @@ def sweep(
       vservo sweep paper-table2-trans --vary camera_error=-0.4:0.4:0.1 --out sweeps/focal
     """
     from vservo_cli.io.atomic import write_meta
-    from vservo_cli.sweep import ResultStore, check_keys, execute, grid_runs, parse_vary, sample_runs
+    from vservo_cli.sweep import Job, ResultStore, check_keys, execute, grid_runs, parse_vary, sample_runs
 
     grid = parse_vary(vary)
     runs = sample_runs(grid, samples, seed) if samples else grid_runs(grid)
@@ -44,18 +44,19 @@ def sweep(
     check_keys(scenario, runs)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
-    store = ResultStore(Path(out) / "results.csv", list(runs[0]), runs)
-    total, already = len(runs), sum(store.done(p) for p in runs)
+    jobs = [Job(scenario, p) for p in runs]
+    store = ResultStore(Path(out) / "results.csv", list(runs[0]), jobs)
+    total, already = len(jobs), sum(store.done(j) for j in jobs)
     counts = {"done": already, "failed": 0}
     bar = _Bar(total, already)
 
-    def on_done(params, outcome):
+    def on_done(job, outcome):
         counts["done"] += 1
-        counts["failed"] += outcome.get("converged") in (False, "False")
+        counts["failed"] += not outcome.converged
         bar.update(counts)
 
     try:
-        made = execute(scenario, runs, store, workers, executor, scheduler, on_done)
+        made = execute(store, workers, executor, scheduler, on_done)
     except KeyboardInterrupt:
         bar.close()
         print(
@@ -81,7 +82,7 @@ def sweep(
         "runs": total,
         "made": made,
         "resumed": already,
-        "not_converged": sum(r.get("converged") in ("False", False) for r in store.rows.values()),
+        "not_converged": sum(not o.converged for o in store.rows.values()),
     }
     if json_out:
         emit_json(summary)

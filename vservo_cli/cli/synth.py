@@ -37,26 +37,22 @@ def synth(
     import cv2
 
     from vservo_cli.builtin import resolve
-    from vservo_cli.camera import Camera
     from vservo_cli.geometry import to_pose
     from vservo_cli.io.atomic import write_bytes
     from vservo_cli.io.camera_file import write_camera
     from vservo_cli.io.recording import RecordingWriter
     from vservo_cli.io.rig_file import write_rig
     from vservo_cli.io.tables import POSE_COLUMNS, write_csv
-    from vservo_cli.kinematics import load_robot
-    from vservo_cli.loop import rigs, run
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.loop import run
+    from vservo_cli.scenario import load_scenario, truth
 
     sc = load_scenario(scenario, set_)
     out = Path(out)
     target_path = out / RECORDINGS[fmt]
     if target_path.exists():
         raise VservoError(f"{target_path}: already exists; synth never overwrites a recording")
-    c = sc.camera
-    cam = Camera(c.px, c.py, c.u0, c.v0, c.width, c.height)
-    true_rig, _ = rigs(sc)
-    robot = load_robot(sc.robot, sc.ee_frame)
+    world = truth(sc)
+    cam, true_rig, robot = world.camera, world.rig, world.robot
     writer = None if fmt == "images" else RecordingWriter(target_path, "ros2" if fmt == "ros2" else fmt)
     poses, joints, heads = [], [], []
 

@@ -1,0 +1,155 @@
+"""The controller as a component: it sees only its belief and measurements, and any world can drive it."""
+
+import ast
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_vservo
+from vservo_cli.camera import project
+from vservo_cli.geometry import inverse, thetau
+from vservo_cli.kinematics import fk
+from vservo_cli.loop import run
+from vservo_cli.render import RenderOptions, render
+from vservo_cli.scenario import load_scenario, truth
+from vservo_cli.servo import Measurement, Servo
+from vservo_cli.target import visible
+from vservo_cli.world import World
+
+ROOT = Path(__file__).resolve().parent.parent
+SIMULATOR = ("world", "plant", "render", "loop", "sweep", "report", "cli")
+
+
+def test_the_controller_imports_nothing_of_the_simulator():
+    """servo.py names none of the simulator's modules, and building a Servo from a scenario loads
+    none of them either (a leak of truth would show up here, not in a table)."""
+    tree = ast.parse((ROOT / "vservo_cli" / "servo.py").read_text())
+    names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
+    names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
+    assert not [n for n in names if n.split(".")[-1] in SIMULATOR or ".cli" in n], names
+    code = (
+        "import sys; from vservo_cli.scenario import load_scenario; from vservo_cli.servo import Servo;"
+        "Servo.from_scenario(load_scenario('paper-table2-trans'));"
+        "print(' '.join(m for m in sys.modules if m.startswith('vservo_cli.')))"
+    )
+    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert not [m for m in loaded.split() if m.split(".")[1] in SIMULATOR], loaded
+
+
+def outside_simulator(sc, steps: int = 3000) -> tuple[np.ndarray, np.ndarray]:
+    """A world written here, not the package's: the true arm integrating q̇ exactly, the true
+    camera projecting the dots, a head that turns as told. Returns the target's true pose in F_m at
+    the start and at the end."""
+    true = truth(sc)
+    q, pan, tilt = true.q0.copy(), 0.0, 0.0
+
+    def m_M_o():
+        return fk(true.robot, q) @ true.rig.e_M_o
+
+    def seen(t):
+        c_M_o = inverse(true.rig.pantilt.pt_M_c(pan, tilt)) @ true.rig.pt_M_m @ m_M_o()
+        rows = np.flatnonzero(visible(true.target, c_M_o, 0.25))
+        uv = project(true.camera, true.target.xyz[rows] @ c_M_o[:3, :3].T + c_M_o[:3, 3])
+        return Measurement(t, np.array(true.target.ids)[rows], uv, pan, tilt)
+
+    servo = Servo.from_scenario(sc)
+    start = m_M_o()
+    assert servo.start(seen(0.0)) == "ok"
+    for k in range(1, steps):
+        cmd = servo.step(seen(k * sc.dt))
+        if cmd.done:
+            break
+        q = q + cmd.qdot * sc.dt
+        pan, tilt = pan + cmd.head_rates[0] * sc.dt, tilt + cmd.head_rates[1] * sc.dt
+    assert servo.state.status == "converged"
+    return start, m_M_o()
+
+
+@pytest.mark.parametrize("head", ["true", "false"])
+def test_an_outside_simulator_reaches_the_move_through_the_api(head):
+    """Driven only through Servo, Measurement and Command, noise-free, the 300 mm move along the
+    target's x is made within 1 mm and 0.2° in the true object frame, with the head turning or not
+    (the rough rig cancels for an object-frame task: the dots are the truth)."""
+    sc = load_scenario(
+        "paper-table2-trans",
+        [
+            "pixel_noise=0",
+            f"pantilt_control={head}",
+            "convergence.translation_mm=0.05",
+            "convergence.rotation_deg=0.01",
+        ],
+    )
+    start, end = outside_simulator(sc)
+    oi_M_o = inverse(start) @ end
+    np.testing.assert_allclose(1e3 * oi_M_o[:3, 3], [300, 0, 0], atol=1.0)
+    assert np.degrees(np.linalg.norm(thetau(oi_M_o[:3, :3]))) < 0.2
+
+
+class WorldAsRig:
+    """The simulated world standing in for a live rig: camera images rendered with the true camera,
+    the head's odometry, and commands sent to the plant."""
+
+    def __init__(self, sc):
+        self.world = World(truth(sc))
+        self.frames = 0
+
+    def grab(self) -> np.ndarray:
+        w = self.world
+        self.frames += 1
+        return render(w.target, w.camera, w.c_M_o(), RenderOptions(texture=20.0, seed=self.frames)).image
+
+    def head_angles(self) -> tuple[float, float]:
+        return self.world.head.pan, self.world.head.tilt
+
+    def send(self, qdot, head_rates, dt) -> None:
+        self.world.arm.step(qdot, dt)
+        self.world.head.step(head_rates, dt)
+
+
+def test_the_readme_driver_runs_as_written():
+    """The README's driver for a live arm — images, the tracker, servo.step — run with the simulated
+    world as the rig, makes the move the offline loop makes (within 5 mm / 1°)."""
+    readme = (ROOT / "README.md").read_text()
+    section = readme.split("## Python API", 1)[1]
+    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+    sc = load_scenario("paper-table2-trans", ["pixel_noise=0"])
+    rig = WorldAsRig(sc)
+    start = fk(rig.world.robot, rig.world.arm.q)
+    namespace = {"rig": rig, "print": lambda *a: None}
+    exec(compile(code, "README.md", "exec"), namespace)
+    assert namespace["servo"].state.status == "converged"
+    believed_e_M_o = namespace["servo"].belief.rig.e_M_o  # the offline loop's judge measures with it
+    oi_M_o = inverse(start @ believed_e_M_o) @ fk(rig.world.robot, rig.world.arm.q) @ believed_e_M_o
+    offline = run(load_scenario("paper-table2-trans", ["pixel_noise=0", "pantilt_control=false"]))
+    np.testing.assert_allclose(1e3 * oi_M_o[:3, 3], offline.achieved[:3], atol=5)
+    np.testing.assert_allclose(np.degrees(thetau(oi_M_o[:3, :3])), offline.achieved[3:], atol=1)
+
+
+def test_measured_q_comes_in_the_measurement():
+    """An instrumented arm passes q in its measurements and the servo uses it as is: every q̂ of
+    the time series is the plant's q of that iteration."""
+    r = run(load_scenario("paper-table2-rot", ["measured_q=true", "pixel_noise=0"]))
+    assert r.converged
+    np.testing.assert_array_equal(np.array(r.series.q_hat), np.array(r.series.q))
+
+
+@pytest.mark.parametrize(
+    "override,needle",
+    [
+        ("task={kind: velocity}", "task.segments: missing key"),
+        ("task={kind: image}", "task.learn_q: missing key"),
+        ("task={kind: image, learn_q: [0,0,0,0,0.5,0], segments: []}", "task.segments: unknown key"),
+        ("task={kind: displacement, learn_q: [0,0,0,0,0.5,0]}", "task.learn_q: unknown key"),
+        ("task={kind: turn}", "does not match any of the expected tags"),
+        ("on_unreachable=skip", "on_unreachable: Input should be 'stop' or 'hold'"),
+    ],
+)
+def test_a_task_is_one_of_three_kinds(tmp_path, override, needle):
+    """The task is a tagged union: a velocity task without segments, an image without learn_q, or a
+    key of another kind is exit 2 naming the key."""
+    r = run_vservo("replay", "paper-table2-trans", "--set", override, "--out", tmp_path)
+    assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

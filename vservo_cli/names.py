@@ -1,0 +1,26 @@
+"""The words vservo writes in its tables: statuses and frame names, in one place.
+
+Every module that sets or compares a status uses these constants, so that a new status is added
+here, once, and a misspelt one is a NameError instead of a row that silently matches nothing.
+"""
+
+# The frames a displacement or a velocity is given in (section 2.3.3)
+OBJECT, CAMERA, REFERENCE = "object", "camera", "reference"
+FRAMES = (OBJECT, CAMERA, REFERENCE)
+
+# A frame's estimate (poses.csv, joints.csv, the servo's iterations)
+OK = "ok"
+TOO_FEW_POINTS, DEGENERATE, DIVERGED = "too-few-points", "degenerate", "diverged"
+NO_POSE, UNREACHABLE, SINGULAR, NOT_CONVERGED = "no-pose", "unreachable", "singular", "not-converged"
+
+# A dot in a frame (tracks.csv)
+TRACKED, PREDICTED, REACQUIRED, LOST, HIDDEN = "tracked", "predicted", "reacquired", "lost", "hidden"
+UNTRACKED = "untracked"  # not followed (no camera to predict it): never written
+
+# A closed-loop run (summary.json, results.csv); DIVERGED and UNREACHABLE end runs too
+CONVERGED = "converged"  # a position task reached its last goal
+DONE = "done"  # a velocity task followed its whole trajectory
+TARGET_LOST = "target-lost"
+JOINT_LIMIT = "joint-limit"
+MAX_ITERATIONS = "max-iterations"
+SUCCESS = (CONVERGED, DONE)

@@ -1,0 +1,125 @@
+"""THE SIMULATOR: the true camera, rig, head, arm and plant, and how the camera sees the target.
+
+The world holds the truth of a scenario (`scenario.Truth`) and nothing the controller believes.
+It measures — the dots projected through the true camera with pixel noise (`ProjectedDots`), or
+rendered and followed by the real tracker (`TrackedImages`) — and applies the controller's commands
+to the plant. Only the recorder and the judge read its truth.
+"""
+
+import numpy as np
+
+from vservo_cli.camera import Camera, project
+from vservo_cli.geometry import inverse
+from vservo_cli.kinematics import fk
+from vservo_cli.names import JOINT_LIMIT
+from vservo_cli.plant import ActuatorModel, ArmPlant, HeadPlant
+from vservo_cli.scenario import Truth
+from vservo_cli.servo import Command, Measurement
+from vservo_cli.target import Target, visible
+
+EDGE_ON_COS = 0.25  # a dot seen more nearly edge-on than this is not measured
+MARGIN_PX = 3.0  # nor one this close to the image border
+
+
+class ProjectedDots:
+    """The tracker idealised: each visible dot's projection, with Gaussian pixel noise."""
+
+    def __init__(self, noise_px: float, seed: int):
+        self.noise_px, self.rng = noise_px, np.random.default_rng(seed)
+        self.image = None
+
+    def __call__(
+        self, world: "World", c_M_o: np.ndarray, noise: bool = True
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The target's rows seen and their pixels."""
+        cam, target = world.camera, world.target
+        uv = project(cam, target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3])
+        inside = (uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX])
+        rows = np.flatnonzero(visible(target, c_M_o, EDGE_ON_COS) & np.all(inside, axis=1))
+        sigma = self.noise_px if noise else 0.0
+        return rows, uv[rows] + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
+
+
+class TrackedImages:
+    """Each frame rendered with the true camera and followed by the real, model-based tracker
+    (which believes ``tracker_camera``), started from the first frame's dots as an operator clicks."""
+
+    def __init__(self, target: Target, tracker_camera: Camera, pixel_noise: float, seed: int):
+        from vservo_cli.render import RenderOptions
+        from vservo_cli.tracking import DotTracker
+
+        self.tracker = DotTracker(target, tracker_camera)
+        self.options = RenderOptions(noise=2.0 * pixel_noise / 0.3 if pixel_noise else 0.0, texture=20.0)
+        self.seed, self.frames, self.image = seed, 0, None
+
+    def __call__(self, world: "World", c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        from dataclasses import replace
+
+        from vservo_cli.render import render
+        from vservo_cli.tracking import MEASURED
+
+        shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames))
+        self.frames += 1
+        self.image = shot.image
+        if not self.tracker.dots:
+            rows = np.flatnonzero(shot.visible & visible(world.target, c_M_o, EDGE_ON_COS))
+            self.tracker.start(shot.image, rows, shot.centroids[rows])
+        uv, _, status = self.tracker.step(shot.image)
+        rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
+        return rows, uv[rows]
+
+
+class World:
+    """The arm on its plant, the head, the camera and the target, as they truly are."""
+
+    def __init__(self, truth: Truth, observer=None, instrumented: bool = False):
+        """``observer`` measures the dots (default: projected with the truth's pixel noise);
+        ``instrumented`` puts the arm's q in every measurement (the paper's "measured q")."""
+        self.truth, self.camera, self.target, self.rig = truth, truth.camera, truth.target, truth.rig
+        self.robot = truth.robot
+        self.projected = ProjectedDots(truth.pixel_noise, truth.seed)
+        self.observer = observer or self.projected
+        self.instrumented = instrumented
+        self.arm = ArmPlant(
+            truth.q0,
+            self.robot.lower,
+            self.robot.upper,
+            ActuatorModel(**truth.plant.model_dump()),
+            truth.seed,
+        )
+        self.head = HeadPlant(*truth.pantilt0)
+
+    @property
+    def image(self) -> np.ndarray | None:
+        """The last rendered frame (None when the dots are projected)."""
+        return self.observer.image
+
+    def c_M_o(self) -> np.ndarray:
+        """The target in the camera frame now: cc_M_oc, the truth."""
+        pt_M_c = self.rig.pantilt.pt_M_c(self.head.pan, self.head.tilt)
+        return inverse(pt_M_c) @ self.rig.pt_M_m @ fk(self.robot, self.arm.q) @ self.rig.e_M_o
+
+    def measure(self, t: float) -> Measurement:
+        """What the controller gets at time t: the dots through the observer, the head's odometry."""
+        return self._measurement(t, *self.observer(self, self.c_M_o()))
+
+    def project(self, t: float, noise: bool = True) -> Measurement:
+        """The dots projected (noise-free with ``noise=False``): the operator's view when centring
+        the head and learning an image, whatever the observer."""
+        return self._measurement(t, *self.projected(self, self.c_M_o(), noise))
+
+    def _measurement(self, t: float, rows: np.ndarray, uv: np.ndarray) -> Measurement:
+        ids = np.array(self.target.ids, dtype=int)[rows]
+        q = self.arm.q.copy() if self.instrumented else None
+        return Measurement(t, ids, uv, self.head.pan, self.head.tilt, q)
+
+    def place(self, q: np.ndarray, pan: float, tilt: float) -> None:
+        """Put the arm and the head somewhere at once (the learning step happens elsewhere in time)."""
+        self.arm.q = np.asarray(q, dtype=float).copy()
+        self.head.pan, self.head.tilt = pan, tilt
+
+    def apply(self, cmd: Command, dt: float) -> str | None:
+        """Send a command for one period; ``joint-limit`` when a joint ran into its stop."""
+        self.arm.step(cmd.qdot, dt)
+        self.head.step(cmd.head_rates, dt)
+        return JOINT_LIMIT if np.any(self.arm.at_limit) else None
