@@ -153,3 +153,17 @@ def test_a_task_is_one_of_three_kinds(tmp_path, override, needle):
     key of another kind is exit 2 naming the key."""
     r = run_vservo("replay", "paper-table2-trans", "--set", override, "--out", tmp_path)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def test_the_goal_as_the_current_camera_sees_it():
+    """Command.cc_M_od (eq. (10)) is where the believed goal m_M_od is seen through the believed
+    head at the measured angles: the same pose as eq. (7)'s goal brought into the current camera."""
+    sc = load_scenario("paper-table2-full", ["pixel_noise=0"])
+    world = World(truth(sc))
+    servo = Servo.from_scenario(sc)
+    assert servo.start(world.measure(0.0)) == "ok"
+    world.head.pan, world.head.tilt = 0.05, -0.03  # the head has turned since the start
+    cmd = servo.step(world.measure(sc.dt))
+    rig = servo.belief.rig
+    cc_M_pt = inverse(rig.pantilt.pt_M_c(0.05, -0.03))
+    np.testing.assert_allclose(cmd.cc_M_od, cc_M_pt @ rig.pt_M_m @ cmd.reference, atol=1e-12)

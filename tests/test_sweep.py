@@ -1,7 +1,9 @@
 """Sweeps: grids, resumption after a kill, Dask against local processes, failures as rows; the report."""
 
 import csv
+import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -105,23 +107,78 @@ def test_sweep_bad_input(tmp_path, args, needle):
     assert needle in r.stderr and "Traceback" not in r.stderr
 
 
-def test_report_has_both_tables_with_both_sets_of_figures(tmp_path):
-    """`vservo report` writes the two tables with the paper's figures beside ours, the plots, the CSVs
-    and a self-contained HTML page; its reading states the three findings."""
-    r = run_vservo("report", "--out", tmp_path, "--workers", "2")
+@pytest.fixture(scope="module")
+def whole_report(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("report") / "paper"
+    r = run_vservo("report", "--out", out, "--workers", "2")
     assert r.returncode == 0, r.stderr
-    md = (tmp_path / "report.md").read_text()
+    return out
+
+
+def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
+    """`vservo report` writes the two tables with the paper's figures beside ours, the plots, the CSVs
+    with their .meta.json and a self-contained HTML page; its reading states the three findings."""
+    md = (whole_report / "report.md").read_text()
     assert "## Table 1" in md and "## Table 2" in md
     assert "| actual (calibration +40%) |" in md and "| 150.0 | 47.0 | -100.0 |" in md  # the paper's Table 1
     assert "291.7" in md and "220.4" in md and "| actual (PT) |" in md  # the paper's Table 2
     assert "Image to reach" in md and "correlation" in md and "measured q" in md
-    rows = read(tmp_path / "table2.csv")
+    rows = read(whole_report / "table2.csv")
     trans = {r["row"]: float(r["tx_mm"]) for r in rows if r["block"] == "paper-table2-trans"}
     assert trans["actual (calibration +40%)"] < trans["actual"] < trans["actual (calibration -20%)"]
     for name in ("sensitivity.png", "fig6-paper-table2-full.png", "fig7-paper-velocity-rectangle.png"):
-        assert (tmp_path / "plots" / name).stat().st_size > 10_000
-    html = (tmp_path / "report.html").read_text()
+        assert (whole_report / "plots" / name).stat().st_size > 10_000
+    for name in ("table1", "table2", "sensitivity", "runs"):
+        assert (whole_report / f"{name}.meta.json").exists(), name
+    html = (whole_report / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 8 and "<table>" in html
+
+
+def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report):
+    """Rows that ask for the same scenario share one run (48 distinct of the 59 rows and figures);
+    the run whose estimate left the joint ranges is listed as unreachable, not converged."""
+    runs = read(whole_report / "runs.csv")
+    assert len(runs) == 48 and len({(r["scenario"], r["set"]) for r in runs}) == 48
+    full = {
+        r["camera_error"]: r["status"]
+        for r in read(whole_report / "sensitivity.csv")
+        if r["task"] == "paper-table2-full"
+    }
+    assert full["-0.3"] == "unreachable"
+
+
+def tables(folder: Path) -> dict[str, str]:
+    return {n: (folder / n).read_text() for n in ("report.md", "table1.csv", "table2.csv", "sensitivity.csv")}
+
+
+def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp_path):
+    """`vservo report` killed half-way leaves the previous report whole; run again it makes only the
+    missing runs, and its tables equal those of a report that ran straight through."""
+    out = tmp_path / "paper"
+    shutil.copytree(whole_report, out)
+    (out / "report.md").write_text("the previous report\n")
+    cmd = [sys.executable, "-m", "vservo_cli", "report", "--out", str(out), "--workers", "1"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    store = tmp_path / ".paper.partial" / "runs.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (store.exists() and len(read(store)) >= 5):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    kept = len(read(store))
+    assert 5 <= kept < 48 and (out / "report.md").read_text() == "the previous report\n"
+    again = run_vservo("report", "--out", out, "--workers", "2", "--json")
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["made"] == 48 - kept
+    assert tables(out) == tables(whole_report) and not store.parent.exists()
+
+
+def test_the_report_on_dask_gives_the_same_tables(whole_report, tmp_path):
+    """`vservo report --executor dask` (a local cluster of 2 workers) writes the same tables."""
+    pytest.importorskip("distributed")
+    r = run_vservo("report", "--out", tmp_path / "paper", "--executor", "dask", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert tables(tmp_path / "paper") == tables(whole_report)
 
 
 def test_monte_carlo_over_intrinsics_and_rig(tmp_path):

@@ -83,10 +83,12 @@ def test_cylinder_dots_turning_away_are_hidden_and_come_back():
 
 
 def test_undecodable_frame_loses_the_dots_for_that_frame_only():
-    """A frame that cannot be decoded has every dot lost; the next frame reacquires them all."""
+    """A frame that cannot be decoded is a warning naming it and has every dot lost; the next frame
+    reacquires them all."""
     frames, truth = rendered(PLATE, plate_poses(12))
     frames[5] = Frame(5, frames[5].t, None, "frame 5", "cannot decode the image")
-    results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
+    with pytest.warns(UserWarning, match="frame 5: cannot decode the image; its dots are lost"):
+        results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
     assert set(results[5].status) == {"lost"}
     assert set(results[6].status) == {"reacquired"}
     assert {s for r in results[7:] for s in r.status} == {"tracked"}

@@ -207,6 +207,26 @@ def _rotation_axis_spread(B: list[np.ndarray]) -> tuple[float, float]:
     return max(angles, default=0.0), spread
 
 
+def rig_pairs(poses, joints: dict, head: dict | None, robot, pantilt, head_file=None):
+    """The calibration run's pairs (pt_M_c · c_M_o, m_M_e(q)) of section 2.1's loop: every frame that
+    has a pose and known joint values; returns them and their frames. ``head`` maps a frame to its
+    (pan, tilt) (None: the head at (0, 0)); a frame missing from it is an error naming ``head_file``."""
+    from vservo_cli.kinematics import fk
+
+    A, B, frames = [], [], []
+    for p in poses:
+        q = joints.get(p.frame)
+        if p.c_M_o is None or q is None or not np.all(np.isfinite(q)):
+            continue
+        if head is not None and p.frame not in head:
+            raise VservoError(f"{head_file}: no head angles for frame {p.frame}")
+        pan, tilt = (0.0, 0.0) if head is None else head[p.frame]
+        A.append(pantilt.pt_M_c(pan, tilt) @ p.c_M_o)
+        B.append(fk(robot, q))
+        frames.append(p.frame)
+    return A, B, frames
+
+
 def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
     """Solve A_i = X B_i Y for X = pt_M_m and Y = e_M_o, with A_i = pt_M_c_i · c_M_o_i (head odometry
     and measured pose) and B_i = m_M_e_i (forward kinematics of the known joints).

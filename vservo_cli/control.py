@@ -9,7 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.geometry import homogeneous, skew, thetau
+from vservo_cli.geometry import homogeneous, rotation, skew, thetau
+from vservo_cli.names import CAMERA, OBJECT, REFERENCE
 
 
 def position_law(m_M_oc: np.ndarray, m_M_od: np.ndarray, gain: float) -> np.ndarray:
@@ -50,12 +51,12 @@ def desired_pose(
 ) -> np.ndarray:
     """ci_M_od, the desired target pose in the initial camera frame, from a displacement (ΔT, ΔR) in
     the initial camera frame (11)(12), the reference frame (13)(14) or the initial object frame (15)."""
-    if frame == "camera":
+    if frame == CAMERA:
         return homogeneous(dR @ ci_M_oi[:3, :3], ci_M_oi[:3, 3] + dT)
-    if frame == "reference":
+    if frame == REFERENCE:
         m_R_oi = ci_R_m.T @ ci_M_oi[:3, :3]
         return homogeneous(ci_R_m @ dR @ m_R_oi, ci_M_oi[:3, 3] + ci_R_m @ dT)
-    if frame == "object":
+    if frame == OBJECT:
         return ci_M_oi @ homogeneous(dR, dT)
     raise ValueError(f"unknown frame {frame!r} (camera, reference, object)")
 
@@ -69,24 +70,13 @@ def desired_in_current_camera(cc_M_pt: np.ndarray, pt_M_ci: np.ndarray, ci_M_od:
 # Velocity control, section 2.4
 
 
-def delta_rotation(axis: np.ndarray, omega: float, dt: float) -> np.ndarray:
-    """ΔR = cos(ωΔt) I + (1 − cos(ωΔt)) v vᵀ + sin(ωΔt) [v]×, section 2.4.2."""
-    v = np.asarray(axis, dtype=float)
-    n = np.linalg.norm(v)
-    if n == 0 or omega == 0:
-        return np.eye(3)
-    v = v / n
-    a = omega * dt
-    return math.cos(a) * np.eye(3) + (1 - math.cos(a)) * np.outer(v, v) + math.sin(a) * skew(v)
-
-
 def advance_trajectory(
     frame: str, ci_M_of: np.ndarray, ci_R_m: np.ndarray, V: np.ndarray, W: np.ndarray, dt: float
 ) -> np.ndarray:
     """ci_M_of(t + Δt) from ci_M_of(t) and the operator's velocity (V, Ω = ω v) in ``frame``:
-    object (21)(22), camera (23)(24) or reference (25)(26)."""
-    w = float(np.linalg.norm(W))
-    dR = delta_rotation(W / w if w else np.zeros(3), w, dt)
+    object (21)(22), camera (23)(24) or reference (25)(26). ΔR is section 2.4.2's rotation by ωΔt
+    about v, i.e. exp([Ω Δt]×)."""
+    dR = rotation(np.asarray(W, dtype=float) * dt)
     return desired_pose(frame, ci_M_of, ci_R_m, np.asarray(V) * dt, dR)
 
 
@@ -94,7 +84,7 @@ def velocity_in_reference(
     frame: str, twist: np.ndarray, m_R_cc: np.ndarray, m_R_oc: np.ndarray
 ) -> np.ndarray:
     """(V, Ω) in F_m from the frame the operator gave it in: camera (28), object (29) or reference."""
-    R = {"camera": m_R_cc, "object": m_R_oc, "reference": np.eye(3)}[frame]
+    R = {CAMERA: m_R_cc, OBJECT: m_R_oc, REFERENCE: np.eye(3)}[frame]
     return np.concatenate([R @ twist[:3], R @ twist[3:]])
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from vservo_cli.builtin import resolve
 from vservo_cli.errors import VservoError
 from vservo_cli.geometry import homogeneous, inverse, rotation
+from vservo_cli.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
 
 SINGULAR_SIN = 1e-3  # |sin| of a wrist or elbow angle under which the solution is called singular
 
@@ -234,14 +235,14 @@ def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: f
         return ik_numeric(robot, m_M_e, robot.middle if q_near is None else q_near)
     branches, singular = solver(m_M_e, q_near)
     if not branches:
-        return IKSolution([], "unreachable")
+        return IKSolution([], UNREACHABLE)
     Q = _into_limits(robot, np.array(branches))
     keep = np.flatnonzero(np.all((Q >= robot.lower - 1e-9) & (Q <= robot.upper + 1e-9), axis=1))
     if len(keep) == 0:
-        return IKSolution([], "unreachable")
+        return IKSolution([], UNREACHABLE)
     ref = robot.middle if q_near is None else q_near
     keep = keep[np.argsort(np.linalg.norm(Q[keep] - ref, axis=1), kind="stable")]
-    return IKSolution(list(Q[keep]), "singular" if singular else "ok", keep.tolist())
+    return IKSolution(list(Q[keep]), SINGULAR if singular else OK, keep.tolist())
 
 
 def _into_limits(robot: Robot, Q: np.ndarray) -> np.ndarray:
@@ -284,7 +285,7 @@ def ik_numeric(
             e = pin.log6(robot.data.oMf[robot.frame_id].actInv(target)).vector
             en = float(e @ e)
             if en < tol * tol:
-                return IKSolution([q], "ok" if _well_conditioned(robot, q) else "singular", [0])
+                return IKSolution([q], OK if _well_conditioned(robot, q) else SINGULAR, [0])
             J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL)
             if err is not None and en > err:
                 lam *= 10
@@ -298,7 +299,7 @@ def ik_numeric(
             q = q_new
         else:
             stalled = False
-    return IKSolution([], "unreachable" if stalled else "not-converged")
+    return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
 
 
 def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
@@ -354,6 +355,7 @@ class JointResult:
     status: str  # ok, no-pose, unreachable, singular, not-converged
     branch: int | None = None
     std: np.ndarray | None = None
+    solutions: int = 0  # how many the inverse geometric model had
 
 
 def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None):
@@ -368,23 +370,34 @@ def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None
     previous = None
     for k, (cc_M_oc, pan, tilt, std) in enumerate(frames):
         if cc_M_oc is None:
-            yield JointResult(None, "no-pose")
+            yield JointResult(None, NO_POSE)
             continue
-        near = previous if previous is not None else q0
-        solution = ik(robot, m_M_ec(rig, pan, tilt, cc_M_oc), near)
-        if not solution.solutions:
-            yield JointResult(None, solution.status)
+        result = joints_from_pose(robot, m_M_ec(rig, pan, tilt, cc_M_oc), previous, q0)
+        if result.q is None:
+            yield result
             continue
-        if previous is None and q0 is None and len(solution.solutions) > 1:
+        if previous is None and q0 is None and result.solutions > 1:
             warnings.warn(
-                f"frame {k}: {len(solution.solutions)} solutions of the inverse geometric model; "
+                f"frame {k}: {result.solutions} solutions of the inverse geometric model; "
                 "taking the one nearest the middle of the joint ranges (give --q0 to choose)",
                 stacklevel=2,
             )
-        q = solution.solutions[0]
-        sigma = None if std is None else _joint_std(robot, rig, pan, tilt, cc_M_oc, q, std)
-        previous = q
-        yield JointResult(q, solution.status, solution.branches[0], sigma)
+        sigma = None if std is None else _joint_std(robot, rig, pan, tilt, cc_M_oc, result.q, std)
+        previous = result.q
+        yield JointResult(result.q, result.status, result.branch, sigma, result.solutions)
+
+
+def joints_from_pose(
+    robot: Robot, m_M_e: np.ndarray, previous: np.ndarray | None, q0: np.ndarray | None = None
+) -> JointResult:
+    """One frame's q from the end effector's pose, eq. (30): the solution nearest the previous
+    frame's q, or nearest ``q0`` (the operator's choice of branch) when there is none yet."""
+    solution = ik(robot, m_M_e, previous if previous is not None else q0)
+    if not solution.solutions:
+        return JointResult(None, solution.status)
+    return JointResult(
+        solution.solutions[0], solution.status, solution.branches[0], None, len(solution.solutions)
+    )
 
 
 def _joint_std(robot, rig, pan, tilt, cc_M_oc, q, std, h: float = 1e-6) -> np.ndarray | None:

@@ -163,8 +163,8 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     """Run a scenario to convergence (or its end, or a failure); with ``images`` the camera's frames
     are rendered and the real tracker finds the dots.
 
-    ``recorder(k, t, image, cc_M_oc, q, pan, tilt)`` is called with each frame's truth (and its
-    rendered image, or None without ``images``): what `vservo synth` records.
+    ``recorder(k, t, world)`` is called with each frame measured, before the servo's step: the
+    world's truth and rendered image are what `vservo synth` records.
     """
     setup = build(sc)
     servo = Servo.from_scenario(sc, setup.believed)
@@ -195,7 +195,7 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
         m = first if k == 0 else world.measure(k * sc.dt)
         q = world.arm.q.copy()
         if recorder is not None:
-            recorder(k, m.t, world.image, world.c_M_o(), q, m.pan, m.tilt)
+            recorder(k, m.t, world)
         cmd = servo.step(m)
         if cmd.done and servo.state.status not in SUCCESS:  # stopped without a law: nothing to log
             return servo.state.status

@@ -16,6 +16,7 @@ NO_POSE, UNREACHABLE, SINGULAR, NOT_CONVERGED = "no-pose", "unreachable", "singu
 # A dot in a frame (tracks.csv)
 TRACKED, PREDICTED, REACQUIRED, LOST, HIDDEN = "tracked", "predicted", "reacquired", "lost", "hidden"
 UNTRACKED = "untracked"  # not followed (no camera to predict it): never written
+MEASURED = (TRACKED, REACQUIRED)  # the dots a pose is computed from
 
 # A closed-loop run (summary.json, results.csv); DIVERGED and UNREACHABLE end runs too
 CONVERGED = "converged"  # a position task reached its last goal

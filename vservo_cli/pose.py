@@ -12,6 +12,7 @@ import numpy as np
 
 from vservo_cli.camera import Camera, pixel_to_normalized
 from vservo_cli.geometry import L_omega, cross, homogeneous, rotation, skew, thetau
+from vservo_cli.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
 
 METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
 
@@ -274,12 +275,12 @@ def _is_collinear(P: np.ndarray) -> bool:
 
 def _check_input(o_P: np.ndarray, uv: np.ndarray) -> str | None:
     if len(o_P) < 4:
-        return "too-few-points"
+        return TOO_FEW_POINTS
     if not (np.isfinite(o_P).all() and np.isfinite(uv).all()):
-        return "degenerate"
+        return DEGENERATE
     # collinear model points, or collinear image points (a plane seen edge-on), fix no pose
     if _is_collinear(o_P) or _is_collinear(uv):
-        return "degenerate"
+        return DEGENERATE
     return None
 
 
@@ -289,9 +290,9 @@ def _finish(
     n = len(o_P)
     rms = math.sqrt(refined.cost / n) if math.isfinite(refined.cost) else math.inf
     if not math.isfinite(rms) or rms > _DIVERGED_RMS_PX:
-        return PoseResult(None, "diverged", n, rms, refined.iterations, dropped=dropped)
+        return PoseResult(None, DIVERGED, n, rms, refined.iterations, dropped=dropped)
     std = pose_std(refined.c_M_o, refined.JtJ, refined.cost, n) if covariance else None
-    return PoseResult(refined.c_M_o, "ok", n, rms, refined.iterations, std, dropped)
+    return PoseResult(refined.c_M_o, OK, n, rms, refined.iterations, std, dropped)
 
 
 def _solve(o_P, xy, uv, cam, method, previous) -> Refined | None:
@@ -365,7 +366,7 @@ def estimate_pose(
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # bad candidates cost inf
         refined = _solve(o_P, xy, uv, cam, method, previous)
     if refined is None:
-        return _no_pose("diverged", len(o_P))
+        return _no_pose(DIVERGED, len(o_P))
     result = _finish(o_P, refined, covariance=covariance)
     if robust and len(o_P) >= 5 and not result.rms_px <= robust_threshold_px:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -375,7 +376,7 @@ def estimate_pose(
 
 def _drop_one(o_P, uv, xy, cam, refined, result, threshold) -> PoseResult:
     """Leave-one-out: the fit without the point whose removal lowers the error most, if under threshold."""
-    start = refined.c_M_o if result.status == "ok" else None
+    start = refined.c_M_o if result.status == OK else None
     best, best_k = None, None
     for k in range(len(o_P)):
         keep = np.arange(len(o_P)) != k
@@ -389,7 +390,7 @@ def _drop_one(o_P, uv, xy, cam, refined, result, threshold) -> PoseResult:
     if best is None:
         return result
     candidate = _finish(o_P[np.arange(len(o_P)) != best_k], best, dropped=best_k)
-    if candidate.status == "ok" and candidate.rms_px <= threshold:
+    if candidate.status == OK and candidate.rms_px <= threshold:
         return candidate
     return result
 
@@ -399,6 +400,6 @@ def estimate_poses(frames, cam: Camera, method: str = "dementhon-lm", robust: bo
     previous = None
     for o_P, uv in frames:
         result = estimate_pose(o_P, uv, cam, method, previous, robust)
-        if result.status == "ok":
+        if result.status == OK:
             previous = result.c_M_o
         yield result

@@ -7,7 +7,7 @@ import numpy as np
 
 from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_bytes
-from vservo_cli.names import UNREACHABLE
+from vservo_cli.names import CONVERGED, UNREACHABLE
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
@@ -128,12 +128,38 @@ SENSITIVITY_TASKS = ("paper-table1", "paper-table2-rot", "paper-table2-trans", "
 SENSITIVITY_ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
 
 
-def plot_run(result, sc, folder: Path) -> None:
-    """A run's Fig. 6, and Fig. 7 for velocity control, as fig6-NAME.png (fig7-NAME.png) in ``folder``."""
+def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> None:
+    """A run's Fig. 6, and Fig. 7 for velocity control, as fig6SUFFIX.png (fig7SUFFIX.png) in ``folder``."""
     if result.iterations:
-        plot_fig6(result, folder / f"fig6-{sc.name}.png", sc.name)
+        plot_fig6(result, Path(folder) / f"fig6{suffix}.png", title or sc.name)
         if sc.task.kind == "velocity":
-            plot_fig7(result, folder / f"fig7-{sc.name}.png", sc.name)
+            plot_fig7(result, Path(folder) / f"fig7{suffix}.png", title or sc.name)
+
+
+def write_run(result, sc, out: Path, parameters: dict) -> dict:
+    """A run's folder: timeseries.csv, summary.json and its plots; returns the summary."""
+    import json
+
+    from vservo_cli.io.atomic import write_text
+    from vservo_cli.io.tables import write_csv
+
+    out = Path(out)
+    write_csv(out / "timeseries.csv", result.series.columns, result.series.rows(), [], parameters)
+    summary = {
+        "scenario": sc.name,
+        "set": list(parameters.get("set", [])),
+        "desired": None
+        if result.desired is None
+        else dict(zip(AXES, map(float, result.desired), strict=True)),
+        "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "status": result.status,
+        "unreachable_iterations": result.unreachable_iterations,
+    }
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    plot_run(result, sc, out, title=f"{sc.name} {' '.join(parameters.get('set', []))}")
+    return summary
 
 
 def _paper_tables() -> dict:
@@ -307,7 +333,7 @@ def _plot_sensitivity(sens: dict, path: Path) -> None:
 def _findings(t1, t2, sens) -> list[str]:
     out = []
     desired = np.array(t1[0]["ours"])
-    rows = [np.array(r["ours"]) for r in t1[1:] if r["status"] == "converged"]
+    rows = [np.array(r["ours"]) for r in t1[1:] if r["status"] == CONVERGED]
     if rows:
         worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
         worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
@@ -355,9 +381,9 @@ def _findings(t1, t2, sens) -> list[str]:
             f"{'do as well as' if gt <= 5 else 'do worse than'} the robot's own odometry."
         )
     worst = {
-        s: max(p[1] for p in pts if p[3] == "converged")
+        s: max(p[1] for p in pts if p[3] == CONVERGED)
         for s, pts in sens.items()
-        if any(p[3] == "converged" for p in pts)
+        if any(p[3] == CONVERGED for p in pts)
     }
     if worst:
         out.append(

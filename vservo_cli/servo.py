@@ -17,8 +17,8 @@ import numpy as np
 from vservo_cli import control
 from vservo_cli.camera import pixel_to_normalized
 from vservo_cli.geometry import homogeneous, inverse, rotation
-from vservo_cli.kinematics import fk, ik, jacobian
-from vservo_cli.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST, UNREACHABLE
+from vservo_cli.kinematics import fk, jacobian, joints_from_pose
+from vservo_cli.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
 from vservo_cli.pose import PoseResult, estimate_pose
 from vservo_cli.scenario import (
     Belief,
@@ -51,11 +51,12 @@ class Measurement:
 class Command:
     """What to send: joint velocities and head rates (SI units), with what they came from — the
     feature error P − P_d (3)/(17), the target's twist (V, Ω) in F_m, the estimated q and the goal
-    m_M_od (or the trajectory point m_M_of) as believed.
+    m_M_od (or the trajectory point m_M_of) as believed, and where the current camera sees it
+    (``cc_M_od``, eq. (10): to draw the desired position on the image as the head turns).
 
-    ``status`` is this iteration's: ``ok``, ``unreachable`` (no inverse-model solution: held on the
-    last q̂), or why the servo stopped without a law (``target-lost``, ``unreachable``,
-    ``diverged``). ``done``: stop sending; ``Servo.state.status`` then says how the servo ended."""
+    ``status`` is this iteration's: the inverse model's (``ok``, ``singular``; ``unreachable`` or
+    ``not-converged`` when it had no solution and the servo held the last q̂), or why the servo
+    stopped without a law (``target-lost``, ``unreachable``, ``not-converged``, ``diverged``). ``done``: stop sending; ``Servo.state.status`` then says how the servo ended."""
 
     qdot: np.ndarray
     head_rates: np.ndarray
@@ -65,6 +66,7 @@ class Command:
     status: str
     done: bool
     reference: np.ndarray | None = None
+    cc_M_od: np.ndarray | None = None  # the goal as the current camera sees it, eq. (10)
 
 
 @dataclass(frozen=True)
@@ -72,7 +74,8 @@ class Plan:
     """The goals planned from the first view: the desired poses m_M_od in turn (eq. (7)), or the
     segments of a velocity task; with the initial camera pt_M_ci and ci_R_m they are defined in."""
 
-    goals: list[np.ndarray]
+    goals: list[np.ndarray]  # m_M_od, eq. (7)
+    ci_goals: list[np.ndarray]  # the same in the initial camera frame, ci_M_od
     segments: list
     pt_M_ci: np.ndarray
     ci_R_m: np.ndarray
@@ -181,16 +184,16 @@ class Servo:
         ci_R_m = (inverse(pt_M_ci) @ self.belief.rig.pt_M_m)[:3, :3]
         task = self.task
         if isinstance(task, VelocityTask):
-            return Plan([], [s for _ in range(task.repeat) for s in task.segments], pt_M_ci, ci_R_m)
-        goals = [self.m_M_pt @ pt_M_ci @ ci_M_oi] if isinstance(task, ImageTask) else []
+            return Plan([], [], [s for _ in range(task.repeat) for s in task.segments], pt_M_ci, ci_R_m)
+        ci_goals = [ci_M_oi] if isinstance(task, ImageTask) else []
         steps: list[StepModel] = ([] if isinstance(task, ImageTask) else [task]) + list(task.then)
         ci_M_prev = ci_M_oi
         for step in steps:
             dT, dR = np.array(step.translation_mm) / 1e3, rotation(np.radians(step.rotation_deg))
-            ci_M_od = control.desired_pose(step.frame, ci_M_prev, ci_R_m, dT, dR)  # (11)-(15)
-            goals.append(self.m_M_pt @ pt_M_ci @ ci_M_od)  # eq. (7)
-            ci_M_prev = ci_M_od
-        return Plan(goals, [], pt_M_ci, ci_R_m)
+            ci_goals.append(control.desired_pose(step.frame, ci_M_prev, ci_R_m, dT, dR))  # (11)-(15)
+            ci_M_prev = ci_goals[-1]
+        goals = [self.m_M_pt @ pt_M_ci @ ci_M_od for ci_M_od in ci_goals]  # eq. (7)
+        return Plan(goals, ci_goals, [], pt_M_ci, ci_R_m)
 
     # -----------------------------------------------------------------------------------------
 
@@ -226,10 +229,12 @@ class Servo:
         e_mm, e_deg = 1e3 * np.linalg.norm(e[:3]), math.degrees(np.linalg.norm(e[3:]))
         if not np.all(np.isfinite(qdot)) or e_mm > DIVERGED_MM:
             return self._stop(DIVERGED)
+        ci_M_od = st.ci_M_of if self.plan.segments else self.plan.ci_goals[st.goal]
+        cc_M_od = control.desired_in_current_camera(inverse(pt_M_cc), self.plan.pt_M_ci, ci_M_od)  # (10)
         finished = self._finished(e_mm, e_deg)
         if finished:
             st.status = finished
-        return Command(qdot, rates, e, twist, st.q_hat.copy(), status, bool(finished), reference)
+        return Command(qdot, rates, e, twist, st.q_hat.copy(), status, bool(finished), reference, cc_M_od)
 
     def _joints(self, m: Measurement, m_M_oc: np.ndarray) -> tuple[str, bool]:
         """q̂ = f⁻¹(m_M_ec), eqs. (30)(31), nearest the previous (or the operator's q0), or the
@@ -238,15 +243,16 @@ class Servo:
         if m.q is not None:
             st.q_hat = np.asarray(m.q, dtype=float).copy()
             return OK, False
-        near = st.q_hat if st.q_hat is not None else self.q0
-        sol = ik(self.belief.robot, m_M_oc @ inverse(self.belief.rig.e_M_o), near)
-        if sol.solutions:
-            st.q_hat = sol.solutions[0]
-            return OK, False
-        # the estimate is out of the joint ranges: the paper's servo fails there; hold steers on
-        # with the last q̂'s Jacobian
+        result = joints_from_pose(
+            self.belief.robot, m_M_oc @ inverse(self.belief.rig.e_M_o), st.q_hat, self.q0
+        )
+        if result.q is not None:
+            st.q_hat = result.q
+            return result.status, False
+        # no solution (out of the joint ranges): the paper's servo fails there; hold steers on with
+        # the last q̂'s Jacobian
         st.unreachable_iterations += 1
-        return UNREACHABLE, st.q_hat is None or self.on_unreachable != "hold"
+        return result.status, st.q_hat is None or self.on_unreachable != "hold"
 
     def _position_law(self, m_M_oc: np.ndarray):
         m_M_od = self.plan.goals[self.state.goal]

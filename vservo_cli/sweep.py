@@ -191,7 +191,7 @@ def run_one(job: Job) -> Outcome:
         if job.figures:
             from vservo_cli.report import plot_run
 
-            plot_run(r, sc, Path(job.figures))
+            plot_run(r, sc, Path(job.figures), f"-{sc.name}")
         return Outcome.of(r)
     except VservoError as e:
         return Outcome(f"error: {e}"[:200])
@@ -257,7 +257,8 @@ class ResultStore:
 
 
 def _cell(v: float) -> str:
-    return "" if math.isnan(v) else f"{v:.6g}"
+    """Shortest text that reads back as the same float: a resumed run is the run."""
+    return "" if math.isnan(v) else repr(float(v))
 
 
 def execute(

@@ -11,6 +11,7 @@ verified and ``reacquired``.
 
 import itertools
 import math
+import warnings
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field, replace
 
@@ -18,13 +19,12 @@ import numpy as np
 
 from vservo_cli.camera import Camera, pixel_to_normalized, project
 from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 from vservo_cli.pose import dementhon, estimate_pose, refine_lm
 from vservo_cli.target import Target, visible
 
 _KERNEL3 = np.ones((3, 3), np.uint8)
 _KERNEL7 = np.ones((7, 7), np.uint8)
-TRACKED, PREDICTED, REACQUIRED, LOST, HIDDEN = "tracked", "predicted", "reacquired", "lost", "hidden"
-MEASURED = (TRACKED, REACQUIRED)
 
 
 @dataclass(frozen=True)
@@ -74,6 +74,27 @@ class FrameTracks:
     area: np.ndarray
     status: tuple[str, ...]
     c_M_o: np.ndarray | None = None
+    image: np.ndarray | None = field(default=None, repr=False)  # the frame tracked (None: undecodable)
+
+    def rows(self, ids) -> list[list]:
+        """tracks.csv's rows of this frame (dots followed only)."""
+        return [
+            [self.frame, self.t, dot, self.uv[k, 0], self.uv[k, 1], self.area[k], s]
+            for k, (dot, s) in enumerate(zip(ids, self.status, strict=True))
+            if s != UNTRACKED
+        ]
+
+
+def lost_for_good(results: Iterable[FrameTracks]) -> int | None:
+    """The frame from which no dot was measured any more (None when the last frame has one)."""
+    last_seen, final = None, None
+    for r in results:
+        final = r.frame
+        if any(s in MEASURED for s in r.status):
+            last_seen = r.frame
+    if final is None or last_seen == final:
+        return None
+    return 0 if last_seen is None else last_seen + 1
 
 
 def measure(
@@ -238,7 +259,7 @@ class DotTracker:
                 robust=len(rows) >= 5,
                 robust_threshold_px=opts.gate,
             )
-            if r.status == "ok":
+            if r.status == OK:
                 pose = r.c_M_o
                 if r.dropped is not None:  # a blob that fits nowhere in the model is not the dot
                     del found[int(rows[r.dropped])]
@@ -337,10 +358,12 @@ def track_sequence(
                 rows, uv = target.index(init[0]), np.asarray(init[1], dtype=float)
             tracker = DotTracker(target, cam, options)
             tracker.start(f.image, rows, uv)
+        if f.image is None:
+            warnings.warn(f"{f.name}: {f.error}; its dots are lost", stacklevel=2)
         uv_f, area, status = tracker.step(f.image)
         if cam is None:
-            status = [s if row in tracker.dots else "untracked" for row, s in enumerate(status)]
-        yield FrameTracks(f.index, f.t, uv_f, area, tuple(status), tracker.c_M_o)
+            status = [s if row in tracker.dots else UNTRACKED for row, s in enumerate(status)]
+        yield FrameTracks(f.index, f.t, uv_f, area, tuple(status), tracker.c_M_o, f.image)
 
 
 def detect_blobs(
@@ -444,7 +467,7 @@ def find_correspondence(
             if len(rows) < 5:
                 continue
             final = estimate_pose(target.xyz[rows], uv_all[cols], cam, previous=c_M_o)
-            if final.status != "ok":
+            if final.status != OK:
                 continue
             found = set(zip(rows.tolist(), cols.tolist(), strict=True))
             explained.append(found)

@@ -32,12 +32,17 @@ class ProjectedDots:
         self, world: "World", c_M_o: np.ndarray, noise: bool = True
     ) -> tuple[np.ndarray, np.ndarray]:
         """The target's rows seen and their pixels."""
-        cam, target = world.camera, world.target
-        uv = project(cam, target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3])
-        inside = (uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX])
-        rows = np.flatnonzero(visible(target, c_M_o, EDGE_ON_COS) & np.all(inside, axis=1))
+        rows, uv = seen(world.camera, world.target, c_M_o)
         sigma = self.noise_px if noise else 0.0
-        return rows, uv[rows] + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
+        return rows, uv + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
+
+
+def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rows of the dots the camera sees (facing it, within the image) and their projections."""
+    uv = project(cam, target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3])
+    inside = (uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX])
+    rows = np.flatnonzero(visible(target, c_M_o, EDGE_ON_COS) & np.all(inside, axis=1))
+    return rows, uv[rows]
 
 
 class TrackedImages:
@@ -98,6 +103,10 @@ class World:
         """The target in the camera frame now: cc_M_oc, the truth."""
         pt_M_c = self.rig.pantilt.pt_M_c(self.head.pan, self.head.tilt)
         return inverse(pt_M_c) @ self.rig.pt_M_m @ fk(self.robot, self.arm.q) @ self.rig.e_M_o
+
+    def seen_rows(self) -> np.ndarray:
+        """The rows of the target's dots the camera truly sees now."""
+        return seen(self.camera, self.target, self.c_M_o())[0]
 
     def measure(self, t: float) -> Measurement:
         """What the controller gets at time t: the dots through the observer, the head's odometry."""

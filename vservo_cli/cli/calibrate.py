@@ -148,31 +148,18 @@ def rig(
     """
     import numpy as np
 
-    from vservo_cli.calibration import calibrate_rig
-    from vservo_cli.errors import VservoError
+    from vservo_cli.calibration import calibrate_rig, rig_pairs
     from vservo_cli.io.atomic import write_meta
     from vservo_cli.io.rig_file import read_rig, write_rig
-    from vservo_cli.io.tables import number, read_csv, read_pantilt, read_poses
-    from vservo_cli.kinematics import Rig, fk, load_robot
+    from vservo_cli.io.tables import read_joint_table, read_pantilt, read_poses
+    from vservo_cli.kinematics import Rig, load_robot
 
     arm = load_robot(robot, ee_frame)
     rough = read_rig(rig_in)
-    q_cols = [f"q{i}" for i in range(arm.nq)]
-    table = {
-        number(r, "frame", joints, k, int): np.array([number(r, c, joints, k) for c in q_cols])
-        for k, r in enumerate(read_csv(joints, ("frame", *q_cols)), start=2)
-    }
-    head = read_pantilt(pantilt) if pantilt else {}
-    A, B, frames = [], [], []
-    for p in read_poses(poses):
-        if p.c_M_o is None or p.frame not in table or not np.all(np.isfinite(table[p.frame])):
-            continue
-        if pantilt is not None and p.frame not in head:
-            raise VservoError(f"{pantilt}: no head angles for frame {p.frame}")
-        pan, tilt = head.get(p.frame, (0.0, 0.0))
-        A.append(rough.pantilt.pt_M_c(pan, tilt) @ p.c_M_o)
-        B.append(fk(arm, table[p.frame]))
-        frames.append(p.frame)
+    head = read_pantilt(pantilt) if pantilt else None
+    A, B, frames = rig_pairs(
+        read_poses(poses), read_joint_table(joints, arm.nq), head, arm, rough.pantilt, pantilt
+    )
     result = calibrate_rig(A, B)
     write_rig(
         Rig(result.pt_M_m, result.e_M_o, rough.pantilt),

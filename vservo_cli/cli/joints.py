@@ -37,6 +37,7 @@ def joints(
     Example:
       vservo joints poses.csv --robot gantry6 --rig calib/rig.yaml --pantilt pantilt.csv --out joints.csv
     """
+    from vservo_cli.io.pantilt import head_angles
     from vservo_cli.io.rig_file import read_rig
     from vservo_cli.io.tables import read_poses, write_csv
     from vservo_cli.kinematics import estimate_joints, load_robot
@@ -45,7 +46,7 @@ def joints(
     the_rig = read_rig(rig)
     start = _parse_q0(q0, arm.nq) if q0 else None
     rows_in = read_poses(poses)
-    head = _head_angles(pantilt, topic, rows_in)
+    head = head_angles(pantilt, topic, rows_in)
     frames = ((r.c_M_o, *head(r), r.std) for r in rows_in)
     results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
 
@@ -83,35 +84,3 @@ def _parse_q0(text: str, n: int):
     if len(q) != n:
         raise VservoError(f"--q0 has {len(q)} values; the robot has {n} joints")
     return q
-
-
-def _head_angles(pantilt: Path | None, topic: str | None, rows):
-    """A function from a pose row to its (pan, tilt)."""
-    from vservo_cli.io.tables import read_pantilt
-
-    if pantilt is None:
-        if topic is not None:
-            raise VservoError("--topic names a JointState topic of the --pantilt recording: give --pantilt")
-        return lambda r: (0.0, 0.0)
-    if Path(pantilt).suffix.lower() == ".csv":
-        table = read_pantilt(pantilt)
-        missing = [r.frame for r in rows if r.frame not in table]
-        if missing:
-            raise VservoError(f"{pantilt}: no head angles for frame {missing[0]}")
-        return lambda r: table[r.frame]
-    import numpy as np
-
-    from vservo_cli.io.sources import read_joint_states
-
-    states = read_joint_states(pantilt, topic)
-    if not states:
-        raise VservoError(f"{pantilt}: the JointState topic has no message")
-    times = np.array([t for t, _ in states])
-
-    def at(r):
-        k = int(
-            np.clip(np.searchsorted(times, r.t + 1e-9) - 1, 0, len(times) - 1)
-        )  # the last message at or before t
-        return tuple(float(x) for x in states[k][1])
-
-    return at

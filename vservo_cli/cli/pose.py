@@ -7,8 +7,8 @@ import typer
 
 from vservo_cli.cli.common import emit_json, info, progress
 from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.names import MEASURED, OK
 
-USED_STATUSES = ("tracked", "reacquired")
 STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
 
 
@@ -49,7 +49,7 @@ def pose(
     frames = read_tracks(tracks)
     if not frames:
         raise VservoError(f"{tracks}: no frame in the table")
-    used = [np.array([s in USED_STATUSES for s in f.status], dtype=bool) for f in frames]
+    used = [np.array([s in MEASURED for s in f.status], dtype=bool) for f in frames]
     inputs = ((tgt.xyz[tgt.index(f.dots[m])], f.uv[m]) for f, m in zip(frames, used, strict=True))
     results = list(progress(estimate_poses(inputs, cam, method, robust), len(frames), "pose"))
 
@@ -67,7 +67,7 @@ def pose(
         {"target": target, "method": method, "robust": robust},
     )
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
-    ok = [r for r in results if r.status == "ok"]
+    ok = [r for r in results if r.status == OK]
     summary = {
         "frames": len(results),
         "statuses": counts,

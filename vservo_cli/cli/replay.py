@@ -1,6 +1,5 @@
 """`vservo replay`: run a scenario in closed loop against the kinematic plant."""
 
-import json
 from pathlib import Path
 
 import typer
@@ -42,7 +41,14 @@ def replay(
     Example:
       vservo replay paper-table2-trans --set camera_error=0.2 --out runs/trans+20
     """
-    summary = run_and_write(scenario, set_, images, out)
+    from vservo_cli.loop import run
+    from vservo_cli.report import write_run
+    from vservo_cli.scenario import load_scenario
+
+    sc = load_scenario(scenario, set_)
+    summary = write_run(
+        run(sc, images=images), sc, out, {"scenario": scenario, "set": set_, "images": images}
+    )
     if json_out:
         emit_json(summary)
     else:
@@ -54,44 +60,3 @@ def replay(
         info(f"wrote {out}")
     if not summary["converged"]:
         raise VservoError(f"{scenario}: the loop ended with status {summary['status']}", FAILED)
-
-
-def run_and_write(scenario: str, sets: list[str], images: bool, out: Path) -> dict:
-    """Run one scenario and write its folder; returns the summary (the library of replay and report)."""
-    from vservo_cli.io.atomic import write_text
-    from vservo_cli.io.tables import write_csv
-    from vservo_cli.loop import run
-    from vservo_cli.report import AXES, plot_fig6, plot_fig7
-    from vservo_cli.scenario import load_scenario
-
-    sc = load_scenario(scenario, sets)
-    try:
-        result = run(sc, images=images)
-    except ValueError as e:
-        raise VservoError(f"{scenario}: {e}") from None
-    out = Path(out)
-    write_csv(
-        out / "timeseries.csv",
-        result.series.columns,
-        result.series.rows(),
-        [],
-        {"scenario": scenario, "set": sets, "images": images},
-    )
-    summary = {
-        "scenario": sc.name,
-        "set": list(sets),
-        "desired": None
-        if result.desired is None
-        else dict(zip(AXES, map(float, result.desired), strict=True)),
-        "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),
-        "converged": result.converged,
-        "iterations": result.iterations,
-        "status": result.status,
-        "unreachable_iterations": result.unreachable_iterations,
-    }
-    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
-    if result.iterations:
-        plot_fig6(result, out / "fig6.png", f"{sc.name} {' '.join(sets)}")
-        if sc.task.kind == "velocity":
-            plot_fig7(result, out / "fig7.png", f"{sc.name} {' '.join(sets)}")
-    return summary

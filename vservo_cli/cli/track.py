@@ -1,12 +1,14 @@
 """`vservo track`: follow the target's dots through a recorded sequence."""
 
-import warnings
+from collections import Counter
+from dataclasses import replace
 from pathlib import Path
 
 import typer
 
 from vservo_cli.cli.common import emit_json, info, progress
 from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.names import HIDDEN, LOST, MEASURED, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 
 
 def track(
@@ -44,7 +46,7 @@ def track(
     from vservo_cli.io.sources import open_source
     from vservo_cli.io.tables import TRACK_COLUMNS, read_init, write_csv
     from vservo_cli.target import load_target
-    from vservo_cli.tracking import MEASURED, track_sequence
+    from vservo_cli.tracking import lost_for_good, track_sequence
 
     tgt = load_target(target)
     cam = read_camera(camera) if camera else None
@@ -52,49 +54,31 @@ def track(
     if clicks is not None:
         tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
     src = open_source(source, topic, first, last)
-
-    current = [None]  # the frame being tracked, for its overlay
-
-    def frames():
-        for f in src.frames:
-            if f.image is None:
-                warnings.warn(f"{f.name}: {f.error}; its dots are lost", stacklevel=1)
-            current[0] = f
-            yield f
-
-    rows, last_seen, counts = [], None, {}
-    results = track_sequence(frames(), tgt, cam, clicks)
-    for r in progress(results, src.count or 0, "track"):
-        for k, dot_id in enumerate(tgt.ids):
-            if r.status[k] == "untracked":
-                continue
-            rows.append([r.frame, r.t, dot_id, r.uv[k, 0], r.uv[k, 1], r.area[k], r.status[k]])
-            counts[r.status[k]] = counts.get(r.status[k], 0) + 1
-        if any(s in MEASURED for s in r.status):
-            last_seen = r.frame
+    results = []
+    for r in progress(track_sequence(src.frames, tgt, cam, clicks), src.count or 0, "track"):
         if overlay is not None:
-            _draw(overlay, current[0], r, tgt)
+            _draw(overlay, r, tgt)
+        results.append(replace(r, image=None))
+    rows = [row for r in results for row in r.rows(tgt.ids)]
     if not rows:
         raise VservoError(f"{source}: no frame in the selected range")
-    write_csv(
-        out,
-        TRACK_COLUMNS,
-        rows,
-        [p for p in (camera, Path(init)) if p and p.is_file()],
-        {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last},
-    )
-    summary = {"frames": len({r[0] for r in rows}), "statuses": counts, "last_frame_with_a_dot": last_seen}
+    inputs = [p for p in (camera, Path(init)) if p and p.is_file()]
+    params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last}
+    write_csv(out, TRACK_COLUMNS, rows, inputs, params)
+    counts = dict(sorted(Counter(row[-1] for row in rows).items()))
+    lost = lost_for_good(results)
     if json_out:
-        emit_json(summary)
+        seen = [r.frame for r in results if any(s in MEASURED for s in r.status)]
+        emit_json(
+            {"frames": len(results), "statuses": counts, "last_frame_with_a_dot": max(seen, default=None)}
+        )
     else:
-        info(f"wrote {out}: " + ", ".join(f"{n} {s}" for s, n in sorted(counts.items())))
-    final = rows[-1][0]
-    if last_seen is None or last_seen < final:
-        lost_at = "the first frame" if last_seen is None else f"frame {last_seen + 1}"
-        raise VservoError(f"{source}: tracking lost for good from {lost_at}", FAILED)
+        info(f"wrote {out}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+    if lost is not None:
+        raise VservoError(f"{source}: tracking lost for good from frame {lost}", FAILED)
 
 
-def _draw(folder: Path, f, r, tgt) -> None:
+def _draw(folder: Path, r, tgt) -> None:
     """A frame in the paper's Fig. 3 look: each dot's id and status, predictions as crosses."""
     import cv2
     import numpy as np
@@ -102,20 +86,20 @@ def _draw(folder: Path, f, r, tgt) -> None:
     from vservo_cli.io.atomic import write_bytes
 
     colours = {
-        "tracked": (0, 200, 0),
-        "reacquired": (0, 200, 255),
-        "predicted": (255, 128, 0),
-        "lost": (0, 0, 255),
-        "hidden": (128, 128, 128),
+        TRACKED: (0, 200, 0),
+        REACQUIRED: (0, 200, 255),
+        PREDICTED: (255, 128, 0),
+        LOST: (0, 0, 255),
+        HIDDEN: (128, 128, 128),
     }
-    image = np.zeros((8, 8), np.uint8) if f.image is None else f.image
+    image = np.zeros((8, 8), np.uint8) if r.image is None else r.image
     canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
     for k, dot_id in enumerate(tgt.ids):
         s = r.status[k]
-        if s == "untracked" or not np.all(np.isfinite(r.uv[k])):
+        if s == UNTRACKED or not np.all(np.isfinite(r.uv[k])):
             continue
         p = tuple(round(float(c)) for c in r.uv[k])
-        if s in ("tracked", "reacquired"):
+        if s in MEASURED:
             cv2.circle(canvas, p, max(3, int(np.sqrt(r.area[k] / np.pi))), colours[s], 1, cv2.LINE_AA)
         else:
             cv2.drawMarker(canvas, p, colours[s], cv2.MARKER_CROSS, 8, 1)
@@ -129,4 +113,4 @@ def _draw(folder: Path, f, r, tgt) -> None:
             1,
             cv2.LINE_AA,
         )
-    write_bytes(folder / f"frame_{f.index:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
+    write_bytes(folder / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())

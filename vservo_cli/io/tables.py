@@ -12,6 +12,7 @@ import numpy as np
 
 from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_meta, write_text
+from vservo_cli.names import OK
 
 TRACK_COLUMNS = ("frame", "t", "dot", "u", "v", "area", "status")
 POSE_COLUMNS = ("frame", "t", "tx", "ty", "tz", "tux", "tuy", "tuz", "n_points", "rms_px", "status")
@@ -136,7 +137,7 @@ def read_poses(path: Path) -> list[PoseRow]:
     for line, row in enumerate(rows, start=2):
         frame, t = number(row, "frame", path, line, int), number(row, "t", path, line)
         values = [number(row, k, path, line) for k in POSE_COLUMNS[2:8]]
-        ok = row["status"].strip() == "ok" and np.all(np.isfinite(values))
+        ok = row["status"].strip() == OK and np.all(np.isfinite(values))
         std = (
             np.array([number(row, k, path, line) for k in std_cols])
             if all(k in row for k in std_cols)
@@ -156,4 +157,13 @@ def read_pantilt(path: Path) -> dict[int, tuple[float, float]]:
     return {
         number(r, "frame", path, k, int): (number(r, "pan", path, k), number(r, "tilt", path, k))
         for k, r in enumerate(rows, start=2)
+    }
+
+
+def read_joint_table(path: Path, n: int) -> dict[int, np.ndarray]:
+    """Known joint values per frame: a CSV ``frame, q0 … q{n-1}`` → {frame: q}."""
+    columns = [f"q{i}" for i in range(n)]
+    return {
+        number(r, "frame", path, k, int): np.array([number(r, c, path, k) for c in columns])
+        for k, r in enumerate(read_csv(path, ("frame", *columns)), start=2)
     }

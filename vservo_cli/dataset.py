@@ -1,0 +1,99 @@
+"""Recorded datasets with their truth (`vservo synth`): a scenario run with rendered images, written
+as an MCAP file, a ROS 1 or ROS 2 bag or an image folder, beside the files needed to process it and
+the ground truth. Everything is written into a hidden sibling folder and moved into place when the
+run is over, so that an interrupted or failed synth leaves nothing behind.
+"""
+
+import os
+import shutil
+from pathlib import Path
+
+from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.names import OK
+
+RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
+TRUTH_FILES = ("camera.yaml", "target.yaml", "rig.yaml", "pantilt.csv", "truth_poses.csv", "truth_joints.csv")
+
+
+class _Recorder:
+    """Each frame of the run: the image and the head's angles into the recording, the truth into rows."""
+
+    def __init__(self, folder: Path, fmt: str, world_truth, on_frame=None):
+        from vservo_cli.io.recording import RecordingWriter
+
+        self.path, self.fmt, self.truth, self.on_frame = folder / RECORDINGS[fmt], fmt, world_truth, on_frame
+        self.writer = None if fmt == "images" else RecordingWriter(self.path, fmt)
+        self.poses, self.joints, self.heads = [], [], []
+
+    def __call__(self, k: int, t: float, world) -> None:
+        import cv2
+
+        from vservo_cli.geometry import to_pose
+        from vservo_cli.io.atomic import write_bytes
+
+        cc_M_oc, q, pan, tilt = world.c_M_o(), world.arm.q, world.head.pan, world.head.tilt
+        if self.writer is None:
+            write_bytes(self.path / f"image.{k:04d}.png", cv2.imencode(".png", world.image)[1].tobytes())
+        else:
+            w = self.writer
+            w.add_image("/camera/image_raw", t, world.image)
+            w.add_camera_info("/camera/camera_info", t, self.truth.camera)
+            w.add_joint_state("/pantilt/joint_states", t, ["pan", "tilt"], [pan, tilt])
+            w.add_pose("/truth/target_pose", t, cc_M_oc, "camera")
+            w.add_joint_state("/truth/joint_states", t, self.truth.robot.joint_names, q)
+        tr, tu = to_pose(cc_M_oc)
+        self.poses.append([k, t, *tr, *tu, len(world.seen_rows()), 0.0, OK])
+        self.joints.append([k, t, *q, 0, OK])
+        self.heads.append([k, pan, tilt])
+        if self.on_frame:
+            self.on_frame()
+
+    def close(self) -> None:
+        if self.writer is not None:
+            self.writer.close()
+            self.writer = None
+
+
+def synthesize(sc, out: Path, fmt: str, parameters: dict, on_frame=None) -> tuple[Path, int, str]:
+    """Run ``sc`` with images and write its dataset into ``out``; returns the recording's path, the
+    number of frames and the run's status. Files already there are never overwritten."""
+    from vservo_cli.loop import run
+    from vservo_cli.scenario import truth
+
+    out = Path(out)
+    taken = [n for n in (RECORDINGS[fmt], *TRUTH_FILES) if (out / n).exists()]
+    if taken:
+        raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")
+    staging = out / f".synth-{os.getpid()}.partial"
+    world_truth = truth(sc)
+    record = None
+    try:
+        record = _Recorder(staging, fmt, world_truth, on_frame)
+        result = run(sc, images=True, recorder=record)
+        record.close()
+        if not record.poses:
+            raise VservoError(f"{sc.name}: the run recorded nothing ({result.status})", FAILED)
+        _write_truth(staging, sc, world_truth, record, parameters)
+        for path in staging.iterdir():  # all complete: into place
+            os.replace(path, out / path.name)
+    finally:
+        if record is not None:
+            record.close()
+        shutil.rmtree(staging, ignore_errors=True)
+    return out / RECORDINGS[fmt], len(record.poses), result.status
+
+
+def _write_truth(folder: Path, sc, world_truth, record: _Recorder, parameters: dict) -> None:
+    from vservo_cli.builtin import resolve
+    from vservo_cli.io.camera_file import write_camera
+    from vservo_cli.io.rig_file import write_rig
+    from vservo_cli.io.tables import POSE_COLUMNS, write_csv
+
+    write_camera(world_truth.camera, folder / "camera.yaml", "ros", name=sc.name)
+    shutil.copyfile(resolve(sc.target, "targets", ".yaml"), folder / "target.yaml")
+    write_rig(world_truth.rig, folder / "rig.yaml", f"the true rig of scenario {sc.name}")
+    n = world_truth.robot.nq
+    write_csv(folder / "pantilt.csv", ["frame", "pan", "tilt"], record.heads, [], parameters)
+    write_csv(folder / "truth_poses.csv", POSE_COLUMNS, record.poses, [], parameters)
+    columns = ["frame", "t", *(f"q{i}" for i in range(n)), "branch", "status"]
+    write_csv(folder / "truth_joints.csv", columns, record.joints, [], parameters)
