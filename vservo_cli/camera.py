@@ -121,15 +121,20 @@ def project(cam: Camera, c_P: np.ndarray) -> np.ndarray:
     return normalized_to_pixel(cam, c_P[:, :2] / c_P[:, 2:3])
 
 
-def with_error(cam: Camera, error: float) -> Camera:
-    """The camera as believed with a calibration error E: px, py, u0, v0 scaled by 1 + E.
-
-    This is the paper's "calibration +20 %" (E = 0.2) of Tables 1 and 2.
-    """
-    s = 1.0 + error
-    if s <= 0:
-        raise VservoError(f"camera_error={error} makes the focal length non-positive")
-    return replace(cam, px=cam.px * s, py=cam.py * s, u0=cam.u0 * s, v0=cam.v0 * s)
+def with_error(
+    cam: Camera, error: float = 0.0, relative: dict[str, float] | None = None, distortion=None
+) -> Camera:
+    """The camera as believed with calibration errors: px, py, u0, v0 scaled by 1 + E (the paper's
+    "calibration +20 %", E = 0.2, of Tables 1 and 2) plus each one's own relative error in
+    ``relative``; ``distortion`` (k1 k2 p1 p2 k3) added to the coefficients."""
+    for name in ("px", "py", "u0", "v0"):
+        s = 1.0 + error + (relative or {}).get(name, 0.0)
+        if s <= 0:
+            raise VservoError(f"a calibration error of {s - 1:+g} makes {name} non-positive")
+        cam = replace(cam, **{name: getattr(cam, name) * s})
+    if distortion is not None and any(distortion):
+        cam = replace(cam, dist=tuple(cam.opencv_dist()[:5] + np.asarray(distortion, dtype=float)))
+    return cam
 
 
 def fit_visp_distortion(cam: Camera, samples: int = 41) -> tuple[Camera, float]:

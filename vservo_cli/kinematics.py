@@ -11,7 +11,7 @@ import math
 import os
 import sys
 import tempfile
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -37,6 +37,7 @@ class Robot:
     upper: np.ndarray
     joint_names: list[str] = field(default_factory=list)
     revolute: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    closed_form: bool = True  # the URDF as written: a built-in's closed form holds (not when perturbed)
 
     @property
     def nq(self) -> int:
@@ -97,6 +98,23 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
         [model.names[i] for i in range(1, model.njoints)],
         revolute,
     )
+
+
+def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> Robot:
+    """The same arm with each joint's placement in its parent composed with ``origins[i]`` and its
+    zero moved by ``offsets[i]`` (fk_b(q) moves joint i as the original would at q_i + offset):
+    an arm model with the errors of one drawn from its datasheet. Its inverse model is numeric."""
+    import pinocchio as pin
+
+    model = robot.model.copy()
+    for i, (o_M, offset) in enumerate(zip(origins, offsets, strict=True), start=1):
+        joint = model.joints[i]
+        q = pin.neutral(model)
+        q[joint.idx_q] = offset
+        data = joint.createData()
+        joint.calc(data, q)
+        model.jointPlacements[i] = model.jointPlacements[i] * pin.SE3(o_M) * data.M
+    return replace(robot, model=model, data=model.createData(), closed_form=False)
 
 
 @contextlib.contextmanager
@@ -230,7 +248,7 @@ CLOSED_FORMS = {("gantry6", "flange"): ik_gantry6, ("rov-arm6", "flange"): ik_ro
 
 def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: float = 1e-10) -> IKSolution:
     """q = f⁻¹(m_M_e), eq. (30): all solutions within the joint limits, nearest ``q_near`` first."""
-    solver = CLOSED_FORMS.get((robot.name, robot.frame_name))
+    solver = CLOSED_FORMS.get((robot.name, robot.frame_name)) if robot.closed_form else None
     if solver is None:
         return ik_numeric(robot, m_M_e, robot.middle if q_near is None else q_near)
     branches, singular = solver(m_M_e, q_near)
@@ -313,18 +331,26 @@ def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
 
 @dataclass(frozen=True)
 class PanTilt:
-    """pt_M_c(pan, tilt) = R(pan_axis, pan) · pan_M_tilt · R(tilt_axis, tilt) · tilt_M_c."""
+    """pt_M_c(pan, tilt) = R(pan_axis, a) · pan_M_tilt · R(tilt_axis, b) · tilt_M_c, where the joint
+    angles (a, b) = scale · (pan, tilt) + offset come from the encoders' readings (pan, tilt)."""
 
     pan_axis: np.ndarray
     tilt_axis: np.ndarray
     pan_M_tilt: np.ndarray
     tilt_M_c: np.ndarray
+    offset: tuple[float, float] = (0.0, 0.0)
+    scale: tuple[float, float] = (1.0, 1.0)
+
+    def angles(self, pan: float, tilt: float) -> tuple[float, float]:
+        """The joint angles of the encoders' readings."""
+        return self.scale[0] * pan + self.offset[0], self.scale[1] * tilt + self.offset[1]
 
     def pt_M_c(self, pan: float, tilt: float) -> np.ndarray:
+        a, b = self.angles(pan, tilt)
         return (
-            homogeneous(rotation(pan * self.pan_axis), np.zeros(3))
+            homogeneous(rotation(a * self.pan_axis), np.zeros(3))
             @ self.pan_M_tilt
-            @ homogeneous(rotation(tilt * self.tilt_axis), np.zeros(3))
+            @ homogeneous(rotation(b * self.tilt_axis), np.zeros(3))
             @ self.tilt_M_c
         )
 

@@ -33,11 +33,13 @@ class ArmPlant:
     upper: np.ndarray
     model: ActuatorModel = field(default_factory=ActuatorModel)
     seed: int = 0
+    gains: np.ndarray | None = None  # each joint's velocity gain; None: drawn with σ = gain_error
 
     def __post_init__(self):
         self.q = np.asarray(self.q, dtype=float).copy()
         self.rng = np.random.default_rng(self.seed)
-        self.gains = 1.0 + self.model.gain_error * self.rng.standard_normal(len(self.q))
+        drawn = 1.0 + self.model.gain_error * self.rng.standard_normal(len(self.q))  # drawn either way:
+        self.gains = drawn if self.gains is None else np.asarray(self.gains, dtype=float)  # same noise
         self.applied = np.zeros(len(self.q))
         self.queue = deque([np.zeros(len(self.q))] * self.model.delay_steps)
         self.at_limit = np.zeros(len(self.q), dtype=bool)

@@ -6,7 +6,7 @@ A scenario is YAML validated by pydantic: unknown keys and wrong types are error
 """
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -17,7 +17,7 @@ from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, f
 from vservo_cli.builtin import builtin_dir, resolve
 from vservo_cli.camera import Camera, with_error
 from vservo_cli.errors import VservoError
-from vservo_cli.geometry import from_pose
+from vservo_cli.geometry import from_pose, rotation
 from vservo_cli.kinematics import PanTilt, Rig, Robot, load_robot
 from vservo_cli.target import Target, load_target
 
@@ -85,6 +85,143 @@ class RigErrorModel(_Strict):
 
     pt_M_m: PoseModel = PoseModel()
     e_M_o: PoseModel = PoseModel()
+
+
+def _five(v: list[float]) -> list[float]:
+    if len(v) != 5 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"expected 5 finite numbers (k1 k2 p1 p2 k3), got {v}")
+    return v
+
+
+class CameraErrors(_Strict):
+    """The believed intrinsics: px, py, u0, v0 relative (0.2 = +20 %); distortion added (k1 k2 p1 p2 k3)."""
+
+    px: float = 0.0
+    py: float = 0.0
+    u0: float = 0.0
+    v0: float = 0.0
+    distortion: list[float] = [0.0] * 5
+    _check = field_validator("distortion")(_five)
+
+
+class HeadErrors(_Strict):
+    """The believed head model: its two placements (composed on the right), its axes tilted by these
+    θu, the encoders' zeros (rad) and scales (relative)."""
+
+    pan_M_tilt: PoseModel = PoseModel()
+    tilt_M_c: PoseModel = PoseModel()
+    pan_axis: list[float] = [0.0, 0.0, 0.0]
+    tilt_axis: list[float] = [0.0, 0.0, 0.0]
+    pan_offset: float = 0.0
+    tilt_offset: float = 0.0
+    pan_scale: float = 0.0
+    tilt_scale: float = 0.0
+    _check = field_validator("pan_axis", "tilt_axis")(_three)
+
+
+class ArmErrors(_Strict):
+    """The believed arm model (its URDF): each joint's placement in its parent composed with a pose
+    (link lengths and twists) and its zero moved by an offset (in the joint's unit). Empty lists: none;
+    otherwise one entry per joint."""
+
+    origins: list[PoseModel] = []
+    offsets: list[float] = []
+
+
+class TargetErrors(_Strict):
+    """The believed dots: scaled by 1 + scale, then each moved by ``offsets`` (one [x, y, z] per dot,
+    m) or, without them, by a draw of σ = ``dots`` m from the scenario's seed."""
+
+    dots: float = Field(default=0.0, ge=0)
+    scale: float = 0.0
+    offsets: list[list[float]] = []
+    _check = field_validator("offsets")(lambda v: [_three(x) for x in v])
+
+
+class ErrorsModel(_Strict):
+    """What the controller believes is the truth composed with these (the world keeps the truth)."""
+
+    camera: CameraErrors = CameraErrors()
+    head: HeadErrors = HeadErrors()
+    rig: RigErrorModel = RigErrorModel()
+    arm: ArmErrors = ArmErrors()
+    target: TargetErrors = TargetErrors()
+    latency: float = Field(default=0.0, ge=0)  # s: the image the controller gets is that old
+
+
+def _sigma(v: float) -> float:
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError("a tolerance is a σ: a finite number ≥ 0")
+    return v
+
+
+Sigma = Annotated[float, Field(ge=0, allow_inf_nan=False)]  # a tolerance: a standard deviation
+
+
+def _sigmas(v: list[float]) -> list[float]:
+    return [_sigma(x) for x in v]
+
+
+class PoseTolerance(_Strict):
+    t: list[float] = [0.0, 0.0, 0.0]  # σ of each coordinate, m
+    thetau: list[float] = [0.0, 0.0, 0.0]  # σ of each θu component, rad
+    _check = field_validator("t", "thetau")(lambda v: _sigmas(_three(v)))
+
+
+# The defaults say where they come from: a rough calibration, as section 2.1 describes one.
+class CameraTolerance(_Strict):
+    px: Sigma = 0.10  # a focal length taken from the lens' data sheet: 10 %
+    py: Sigma = 0.10
+    u0: Sigma = 0.03  # the principal point assumed at the image centre: 3 % (about 10 px)
+    v0: Sigma = 0.03
+    distortion: list[float] = [0.05, 0.0, 0.0, 0.0, 0.0]  # an uncalibrated lens: k1 of a few percent
+    _check = field_validator("distortion")(lambda v: _sigmas(_five(v)))
+
+
+class HeadTolerance(_Strict):
+    pan_M_tilt: PoseTolerance = PoseTolerance(t=[0.003] * 3, thetau=[0.01] * 3)  # from the head's drawing
+    tilt_M_c: PoseTolerance = PoseTolerance(t=[0.005] * 3, thetau=[0.02] * 3)  # the camera hand-mounted
+    pan_axis: list[float] = [0.005] * 3  # the axes within a third of a degree
+    tilt_axis: list[float] = [0.005] * 3
+    pan_offset: Sigma = 0.005  # the encoders' zeros within a third of a degree
+    tilt_offset: Sigma = 0.005
+    pan_scale: Sigma = 0.002
+    tilt_scale: Sigma = 0.002
+    _check = field_validator("pan_axis", "tilt_axis")(lambda v: _sigmas(_three(v)))
+
+
+class RigTolerance(_Strict):
+    pt_M_m: PoseTolerance = PoseTolerance(t=[0.03] * 3, thetau=[0.03] * 3)  # hand-measured: cm and degrees
+    e_M_o: PoseTolerance = PoseTolerance(t=[0.01] * 3, thetau=[0.03] * 3)
+
+
+class ArmTolerance(_Strict):
+    origins: PoseTolerance = PoseTolerance(
+        t=[0.002] * 3, thetau=[0.003] * 3
+    )  # every joint: the datasheet's mm
+    offsets: Sigma = 0.003  # every joint's zero
+
+
+class TargetTolerance(_Strict):
+    dots: Sigma = 0.0005  # each dot placed by hand within half a millimetre
+    scale: Sigma = 0.002  # the print's scale
+
+
+class PlantTolerance(_Strict):
+    gain_error: Sigma = 0.05  # σ of each joint's velocity gain (a hydraulic arm's valves)
+
+
+class TolerancesModel(_Strict):
+    """The σ of each error for a rough calibration (`vservo tolerance` draws from them); a pose
+    tolerance applies to every joint of the arm."""
+
+    camera: CameraTolerance = CameraTolerance()
+    head: HeadTolerance = HeadTolerance()
+    rig: RigTolerance = RigTolerance()
+    arm: ArmTolerance = ArmTolerance()
+    target: TargetTolerance = TargetTolerance()
+    latency: Sigma = 0.02  # s: a frame's age not accounted for
+    plant: PlantTolerance = PlantTolerance()
 
 
 class DotModel(_Strict):
@@ -171,7 +308,10 @@ class GainModel(_Strict):
 
 
 class PlantModel(_Strict):
-    gain_error: float = Field(default=0.05, ge=0)
+    gain_error: float = Field(
+        default=0.05, ge=0
+    )  # σ of each joint's velocity gain error, drawn with the seed
+    gains: list[float] | None = None  # or each joint's velocity gain itself (1 = exact)
     dead_band: float = Field(default=1e-4, ge=0)
     saturation: float = Field(default=0.5, gt=0)
     lag: float = Field(default=0.04, ge=0)
@@ -197,7 +337,9 @@ class Scenario(_Strict):
     camera: CameraModel
     camera_error: float = Field(default=0.0, gt=-1.0)
     rig: RigModel
-    rig_error: RigErrorModel = RigErrorModel()
+    rig_error: RigErrorModel = RigErrorModel()  # the alias of errors.rig (both compose)
+    errors: ErrorsModel = ErrorsModel()
+    tolerances: TolerancesModel = TolerancesModel()
     q0: list[float]
     pantilt0: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
     task: TaskModel
@@ -359,6 +501,7 @@ class Truth:
     pantilt0: tuple[float, float]
     pixel_noise: float
     seed: int
+    latency: float = 0.0  # s: the age of the image the controller gets
 
 
 @dataclass(frozen=True)
@@ -369,14 +512,63 @@ class Setup:
 
 def believed(sc: Scenario) -> Belief:
     """The believed half of a scenario: the truth composed with the scenario's errors."""
-    rig = rig_of(sc.rig)
-    rig = Rig(rig.pt_M_m @ sc.rig_error.pt_M_m.matrix(), rig.e_M_o @ sc.rig_error.e_M_o.matrix(), rig.pantilt)
-    return Belief(
-        with_error(camera_of(sc.camera), sc.camera_error),
-        rig,
-        load_robot(sc.robot, sc.ee_frame),
-        load_target(sc.target),
+    e = sc.errors
+    true_rig = rig_of(sc.rig)
+    pantilt = true_rig.pantilt
+    head = PanTilt(
+        rotation(np.array(e.head.pan_axis)) @ pantilt.pan_axis,
+        rotation(np.array(e.head.tilt_axis)) @ pantilt.tilt_axis,
+        pantilt.pan_M_tilt @ e.head.pan_M_tilt.matrix(),
+        pantilt.tilt_M_c @ e.head.tilt_M_c.matrix(),
+        (e.head.pan_offset, e.head.tilt_offset),
+        (1.0 + e.head.pan_scale, 1.0 + e.head.tilt_scale),
     )
+    rig = Rig(
+        true_rig.pt_M_m @ sc.rig_error.pt_M_m.matrix() @ e.rig.pt_M_m.matrix(),
+        true_rig.e_M_o @ sc.rig_error.e_M_o.matrix() @ e.rig.e_M_o.matrix(),
+        head,
+    )
+    return Belief(_believed_camera(sc), rig, _believed_robot(sc), _believed_target(sc))
+
+
+def _believed_camera(sc: Scenario) -> Camera:
+    e = sc.errors.camera
+    try:
+        return with_error(
+            camera_of(sc.camera), sc.camera_error, e.model_dump(exclude={"distortion"}), e.distortion
+        )
+    except VservoError as err:
+        raise VservoError(f"{sc.name}: errors.camera: {err}") from None
+
+
+def _believed_robot(sc: Scenario) -> Robot:
+    from vservo_cli.kinematics import perturbed
+
+    robot = load_robot(sc.robot, sc.ee_frame)
+    arm = sc.errors.arm
+    for key, values in (("origins", arm.origins), ("offsets", arm.offsets)):
+        if values and len(values) != robot.nq:
+            raise VservoError(
+                f"{sc.name}: errors.arm.{key}: {len(values)} entries; {sc.robot} has {robot.nq} joints"
+            )
+    if not (any(any(o.t) or any(o.thetau) for o in arm.origins) or any(arm.offsets)):
+        return robot
+    origins = [o.matrix() for o in arm.origins] or [np.eye(4)] * robot.nq
+    return perturbed(robot, origins, arm.offsets or [0.0] * robot.nq)
+
+
+def _believed_target(sc: Scenario) -> Target:
+    e, target = sc.errors.target, load_target(sc.target)
+    xyz = target.xyz * (1.0 + e.scale)
+    if e.offsets:
+        if len(e.offsets) != len(target.ids):
+            raise VservoError(
+                f"{sc.name}: errors.target.offsets: {len(e.offsets)} entries; the target has {len(target.ids)} dots"
+            )
+        xyz = xyz + np.array(e.offsets)
+    elif e.dots:
+        xyz = xyz + np.random.default_rng([sc.seed, 7]).normal(0.0, e.dots, xyz.shape)
+    return replace(target, xyz=xyz)
 
 
 def truth(sc: Scenario) -> Truth:
@@ -385,6 +577,10 @@ def truth(sc: Scenario) -> Truth:
     q0 = np.array(sc.q0, dtype=float)
     if len(q0) != robot.nq:
         raise VservoError(f"{sc.name}: q0 has {len(q0)} values; {sc.robot} has {robot.nq} joints")
+    if sc.plant.gains is not None and len(sc.plant.gains) != robot.nq:
+        raise VservoError(
+            f"{sc.name}: plant.gains: {len(sc.plant.gains)} values; {sc.robot} has {robot.nq} joints"
+        )
     return Truth(
         camera_of(sc.camera),
         rig_of(sc.rig),
@@ -395,6 +591,7 @@ def truth(sc: Scenario) -> Truth:
         (float(sc.pantilt0[0]), float(sc.pantilt0[1])),
         sc.pixel_noise,
         sc.seed,
+        sc.errors.latency,
     )
 
 

@@ -314,9 +314,10 @@ class Servo:
         head = self.belief.rig.pantilt
         X, Y = pixel_to_normalized(self.belief.camera, m.uv.mean(axis=0, keepdims=True))[0]
         omega = law(X, Y)
-        pan_R = homogeneous(rotation(m.pan * head.pan_axis), np.zeros(3))
+        pan_R = homogeneous(rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis), np.zeros(3))
         c_R_tilt = (inverse(pt_M_cc) @ pan_R @ head.pan_M_tilt)[:3, :3]
-        return control.head_rates(omega, pt_M_cc[:3, :3].T, c_R_tilt, head.pan_axis, head.tilt_axis)
+        rates = control.head_rates(omega, pt_M_cc[:3, :3].T, c_R_tilt, head.pan_axis, head.tilt_axis)
+        return rates / np.array(head.scale)  # the joints' rates as the encoders count them
 
     def centring_rates(self, m: Measurement, tolerance_px: float = 0.2) -> np.ndarray | None:
         """The rates that bring the target to the image centre with the arm still, as an operator

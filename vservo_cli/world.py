@@ -6,6 +6,8 @@ rendered and followed by the real tracker (`TrackedImages`) — and applies the 
 to the plant. Only the recorder and the judge read its truth.
 """
 
+from collections import deque
+
 import numpy as np
 
 from vservo_cli.camera import Camera, project
@@ -89,9 +91,11 @@ class World:
             truth.q0,
             self.robot.lower,
             self.robot.upper,
-            ActuatorModel(**truth.plant.model_dump()),
+            ActuatorModel(**truth.plant.model_dump(exclude={"gains"})),
             truth.seed,
+            truth.plant.gains,
         )
+        self.captured: deque[Measurement] = deque()  # frames not yet delivered (the latency)
         self.head = HeadPlant(*truth.pantilt0)
 
     @property
@@ -109,8 +113,12 @@ class World:
         return seen(self.camera, self.target, self.c_M_o())[0]
 
     def measure(self, t: float) -> Measurement:
-        """What the controller gets at time t: the dots through the observer, the head's odometry."""
-        return self._measurement(t, *self.observer(self, self.c_M_o()))
+        """What the controller gets at time t: the dots through the observer and the head's
+        odometry, captured ``latency`` earlier (at the start, the first frame)."""
+        self.captured.append(self._measurement(t, *self.observer(self, self.c_M_o())))
+        while len(self.captured) > 1 and self.captured[1].t <= t - self.truth.latency + 1e-9:
+            self.captured.popleft()
+        return self.captured[0]
 
     def project(self, t: float, noise: bool = True) -> Measurement:
         """The dots projected (noise-free with ``noise=False``): the operator's view when centring
