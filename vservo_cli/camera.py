@@ -68,9 +68,7 @@ class Camera:
 def _opencv_terms(cam: Camera, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """OpenCV's model split as x_d = radial(x)·x + Δ(x): the (N,1) radial factor and the (N,2)
     tangential and thin-prism terms Δ."""
-    d = np.zeros(12)
-    d[: len(cam.dist)] = cam.dist
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = d
+    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = (*cam.dist, *(0.0,) * (12 - len(cam.dist)))
     x, y = xy[:, :1], xy[:, 1:]
     r2 = x * x + y * y
     r4 = r2 * r2
@@ -111,7 +109,9 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     x = xd
     for _ in range(iterations):
         radial, delta = _opencv_terms(cam, x)
-        x = (xd - delta) / radial
+        x, previous = (xd - delta) / radial, x
+        if np.max(np.abs(x - previous)) < 1e-15:  # converged: more turns change nothing
+            break
     return x
 
 

@@ -6,6 +6,7 @@ logs and applies its command. The judge measures the achieved displacement as th
 the robot's odometry: forward kinematics of the plant's q and the hand-measured e_M_o (section 3.2).
 """
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,6 +83,7 @@ class LoopResult:
     desired: np.ndarray | None = None
     achieved: np.ndarray | None = None
     unreachable_iterations: int = 0
+    true_error: tuple[float, float] = (math.nan, math.nan)  # (mm, deg) from the goal, measured truly
     trajectory: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_o over time
     progress: list[np.ndarray] = field(
         default_factory=list, repr=False
@@ -107,22 +109,25 @@ def displacement(frame: str, m_M_a: np.ndarray, m_M_b: np.ndarray, m_M_ci: np.nd
 
 
 class Judge:
-    """The achieved and desired displacements as the paper measured them (section 3.2): the plant's
-    q through the true arm, with the hand-measured (believed) e_M_o; the desired one is the task's
-    displacement made exactly from the true start, in the true initial camera frame."""
+    """The achieved and desired displacements, and the error between them, as measured with
+    ``e_M_o``: the hand-measured (believed) one is the paper's way (section 3.2, the robot's
+    odometry); the true one gives the true error. The plant's q goes through the true arm; the
+    desired pose is the task's displacement made exactly from the start, in the true initial camera
+    frame."""
 
-    def __init__(self, setup: Setup, task, view: Measurement, q_start: np.ndarray):
-        self.robot, self.e_M_o = setup.true.robot, setup.believed.rig.e_M_o
+    def __init__(self, setup: Setup, task, view: Measurement, q_start: np.ndarray, e_M_o: np.ndarray):
+        self.robot, self.e_M_o = setup.true.robot, e_M_o
         rig = setup.true.rig
         self.frame = task.frame
         self.m_M_ci = inverse(rig.pt_M_m) @ rig.pantilt.pt_M_c(view.pan, view.tilt)
         self.m_M_oi = self.odometry(q_start)
-        self.desired = None if isinstance(task, VelocityTask) else self._desired(task)
+        self.m_M_od = None if isinstance(task, VelocityTask) else self._goal(task)
+        self.desired = None if self.m_M_od is None else self.achieved(self.m_M_od)
 
     def odometry(self, q: np.ndarray) -> np.ndarray:
         return fk(self.robot, q) @ self.e_M_o
 
-    def _desired(self, task) -> np.ndarray:
+    def _goal(self, task) -> np.ndarray:
         image = isinstance(task, ImageTask)
         m_M_o = self.odometry(np.array(task.learn_q, dtype=float)) if image else self.m_M_oi
         for step in ([] if image else [task]) + list(task.then):
@@ -132,11 +137,21 @@ class Judge:
             else:
                 R = np.eye(3) if step.frame == REFERENCE else self.m_M_ci[:3, :3]
                 m_M_o = homogeneous(R @ dR @ R.T @ m_M_o[:3, :3], m_M_o[:3, 3] + R @ dT)
-        return self.achieved(m_M_o)
+        return m_M_o
 
     def achieved(self, m_M_o: np.ndarray) -> np.ndarray:
         """The displacement from the start to m_M_o (as the odometry gives it)."""
         return displacement(self.frame, self.m_M_oi, m_M_o, self.m_M_ci)
+
+    def error(self, q: np.ndarray) -> tuple[float, float]:
+        """How far the target at q is from the goal: (mm, deg of the rotation between them)."""
+        if self.m_M_od is None:
+            return math.nan, math.nan
+        m_M_o = self.odometry(q)
+        d_M_o = inverse(self.m_M_od) @ m_M_o
+        return 1e3 * float(np.linalg.norm(m_M_o[:3, 3] - self.m_M_od[:3, 3])), math.degrees(
+            float(np.linalg.norm(thetau(d_M_o[:3, :3])))
+        )
 
 
 def centre_head(world: World, servo: Servo, dt: float) -> None:
@@ -178,13 +193,15 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     first = world.measure(0.0)
     learnt = learn(world, servo, sc) if isinstance(sc.task, ImageTask) and len(first.ids) else None
     result.status = servo.start(first, learnt)
-    judge = Judge(setup, sc.task, learnt or first, setup.true.q0)
+    view = learnt or first
+    judge = Judge(setup, sc.task, view, setup.true.q0, setup.believed.rig.e_M_o)
     if result.status == OK:
         result.status = _iterate(sc, world, servo, judge, first, recorder, result)
     result.converged = result.status in SUCCESS
     result.unreachable_iterations = servo.state.unreachable_iterations if servo.state else 0
     result.achieved = judge.achieved(judge.odometry(world.arm.q))
     result.desired = judge.desired
+    result.true_error = Judge(setup, sc.task, view, setup.true.q0, setup.true.rig.e_M_o).error(world.arm.q)
     return result
 
 

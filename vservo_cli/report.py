@@ -234,7 +234,7 @@ def build_report(
     _write_tables(staging, t1, t2, sens, {"suite": suite_name})
     md = _markdown(t1, t2, findings, runs, staging)
     write_text(staging / "report.md", md)
-    write_text(staging / "report.html", _html(md, staging))
+    write_text(staging / "report.html", markdown_to_html(md, staging))
     _replace_folder(staging, out)
     return {"runs": len(jobs), "made": made, "findings": findings}
 
@@ -476,47 +476,44 @@ def _write_tables(out: Path, t1, t2, sens, parameters: dict) -> None:
         write_meta(out / name, [], parameters)
 
 
-def _html(md: str, out: Path) -> str:
-    """The Markdown rendered to a self-contained page (plots inlined), without a Markdown library."""
+def markdown_to_html(md: str, folder: Path, title: str = "vservo report") -> str:
+    """The Markdown as a self-contained page (markdown-it-py, tables on; the plots inlined)."""
     import base64
     import html
     import re
 
-    body, in_table = [], False
-    for line in md.splitlines():
-        if line.startswith("|"):
-            cells = [c.strip() for c in line.strip("|").split("|")]
-            if set("".join(cells)) <= {"-"}:
-                continue
-            tag = "th" if not in_table else "td"
-            if not in_table:
-                body.append("<table>")
-                in_table = True
-            body.append("<tr>" + "".join(f"<{tag}>{html.escape(c)}</{tag}>" for c in cells) + "</tr>")
-            continue
-        if in_table:
-            body.append("</table>")
-            in_table = False
-        m = re.match(r"!\[(.*)\]\((.*)\)", line)
-        if m:
-            data = base64.b64encode((out / m.group(2)).read_bytes()).decode()
-            body.append(f'<p><img alt="{html.escape(m.group(1))}" src="data:image/png;base64,{data}"></p>')
-        elif line.startswith("#"):
-            level = len(line) - len(line.lstrip("#"))
-            body.append(f"<h{level}>{html.escape(line.lstrip('#').strip())}</h{level}>")
-        elif line.startswith("- "):
-            text = re.sub(r"[*][*](.+?)[*][*]", r"<b>\1</b>", html.escape(line[2:]))
-            body.append(f"<ul><li>{text}</li></ul>")
-        elif line.strip():
-            body.append(f"<p>{html.escape(line)}</p>")
-    if in_table:
-        body.append("</table>")
+    from markdown_it import MarkdownIt
+
+    body = MarkdownIt("commonmark").enable("table").render(md)
+
+    def inline(m: re.Match) -> str:
+        data = base64.b64encode((Path(folder) / html.unescape(m.group(1))).read_bytes()).decode()
+        return f'src="data:image/png;base64,{data}"'
+
+    body = re.sub(r'src="([^"]+\.png)"', inline, body)
     style = (
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
         "table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;"
         "padding:3px 6px;text-align:right}td:first-child{text-align:left}img{max-width:100%}"
     )
     return (
-        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>vservo report</title><style>{style}</style>"
-        f"</head><body>{''.join(body)}</body></html>\n"
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
+        f"<style>{style}</style></head><body>{body}</body></html>\n"
     )
+
+
+def plot_histograms(errors: dict[str, np.ndarray], target: tuple[float, float], path: Path) -> None:
+    """Per task, the distribution of the true translation and rotation errors, the target dashed."""
+    plt, fig, ax = _figure(1, 2, (11, 4))
+    for name, e in errors.items():
+        finite = e[np.all(np.isfinite(e), axis=1)]
+        for a, col in zip(ax, (0, 1), strict=True):
+            a.hist(finite[:, col], bins=20, alpha=0.5, label=name)
+    for a, limit, label in zip(ax, target, ("translation error (mm)", "rotation error (deg)"), strict=True):
+        a.axvline(limit, color="k", ls="--", lw=1)
+        a.set_xlabel(label)
+        a.set_ylabel("runs")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("true error at the end, calibrations drawn from the tolerances", fontsize=11)
+    _save(plt, fig, path)

@@ -9,7 +9,7 @@ import itertools
 import json
 import math
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -20,7 +20,8 @@ from vservo_cli.io.atomic import write_text
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 OUTCOME = (
-    *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations"
+    *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations",
+    "error_mm", "error_deg",
 )  # fmt: skip
 
 
@@ -102,13 +103,17 @@ class Job:
     scenario: str
     params: dict
     figures: str | None = None
+    labels: dict = field(default_factory=dict)  # columns of its own (a tolerance run's task, sample, draws)
 
     def sets(self) -> list[str]:
         return [f"{k}={json.dumps(v)}" for k, v in self.params.items()]
 
     def cell(self, key: str) -> str:
-        """The run's identity in a results table: ``scenario``, ``set`` (every override, as JSON)
-        or one varied key's value, as JSON: compared as written, so 1e-05 matches 1e-05."""
+        """The run's cell in a results table: a label, ``scenario``, ``set`` (every override, as
+        JSON) or one varied key's value, as JSON: compared as written, so 1e-05 matches 1e-05."""
+        if key in self.labels:
+            v = self.labels[key]
+            return v if isinstance(v, str) else _cell(v) if isinstance(v, float) else json.dumps(v)
         if key == "scenario":
             return self.scenario
         if key == "set":
@@ -127,6 +132,8 @@ class Outcome:
     achieved: tuple[float, ...] | None = None
     desired: tuple[float, ...] | None = None
     unreachable_iterations: int = 0
+    error_mm: float = math.nan  # the true distance from the goal (true arm, true e_M_o)
+    error_deg: float = math.nan
 
     @classmethod
     def of(cls, r) -> "Outcome":
@@ -138,6 +145,7 @@ class Outcome:
             None if r.achieved is None else tuple(map(float, r.achieved)),
             None if r.desired is None else tuple(map(float, r.desired)),
             r.unreachable_iterations,
+            *map(float, r.true_error),
         )
 
     def cells(self) -> dict[str, str]:
@@ -150,6 +158,8 @@ class Outcome:
             "converged": str(self.converged),
             "status": self.status,
             "unreachable_iterations": str(self.unreachable_iterations),
+            "error_mm": _cell(self.error_mm),
+            "error_deg": _cell(self.error_deg),
         }
 
     @classmethod
@@ -169,6 +179,8 @@ class Outcome:
             axes(""),
             axes("desired_"),
             int(row.get("unreachable_iterations") or 0),
+            float(row.get("error_mm") or "nan"),
+            float(row.get("error_deg") or "nan"),
         )
 
 
@@ -216,9 +228,11 @@ class ResultStore:
     path: Path
     keys: list[str]
     jobs: list[Job]
+    extra: list[str] = field(default_factory=list)  # columns after the keys that do not identify a run
 
     def __post_init__(self):
         self.rows: dict[tuple[str, ...], Outcome] = {}
+        self.read_extra: dict[tuple[str, ...], list[str]] = {}
         if not self.path.exists():
             return
         with open(self.path, newline="", encoding="utf-8") as f:
@@ -231,6 +245,15 @@ class ResultStore:
             for r in reader:
                 with contextlib.suppress(ValueError, TypeError, KeyError):
                     self.rows[tuple(r[k] for k in self.keys)] = Outcome.from_cells(r)
+                    self.read_extra[tuple(r[k] for k in self.keys)] = [r.get(c) or "" for c in self.extra]
+
+    def extend(self, jobs: list[Job]) -> None:
+        """More runs to make (those it has already are not added twice)."""
+        known = {self._id(j) for j in self.jobs}
+        for j in jobs:
+            if self._id(j) not in known:
+                known.add(self._id(j))
+                self.jobs.append(j)
 
     def _id(self, job: Job) -> tuple[str, ...]:
         return tuple(job.cell(k) for k in self.keys)
@@ -249,10 +272,14 @@ class ResultStore:
         order = {self._id(j): i for i, j in enumerate(self.jobs)}
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow([*self.keys, *OUTCOME])
+        w.writerow([*self.keys, *self.extra, *OUTCOME])
+        jobs = {self._id(j): j for j in self.jobs}
         for key, outcome in sorted(self.rows.items(), key=lambda kv: order.get(kv[0], len(order))):
-            cells = outcome.cells()
-            w.writerow([*key, *(cells[k] for k in OUTCOME)])
+            cells, job = outcome.cells(), jobs.get(key)
+            extra = self.read_extra.get(key, [""] * len(self.extra))
+            if job is not None:
+                extra = [job.cell(c) if c in job.labels or c in job.params else "" for c in self.extra]
+            w.writerow([*key, *extra, *(cells[k] for k in OUTCOME)])
         write_text(self.path, buf.getvalue())
 
 

@@ -6,7 +6,7 @@ import warnings
 import typer
 
 from vservo_cli import __version__
-from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, track
+from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, tolerance, track
 from vservo_cli.cli.common import state
 from vservo_cli.errors import FAILED, VservoError
 
@@ -30,6 +30,7 @@ app.command("replay")(replay.replay)
 app.command("sweep")(sweep.sweep)
 app.command("synth")(synth.synth)
 app.command("report")(report.report)
+app.command("tolerance")(tolerance.tolerance)
 
 
 def _version(value: bool) -> None:

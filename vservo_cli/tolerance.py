@@ -1,0 +1,447 @@
+"""How rough may the calibration be? Error draws from the tolerances, Sobol sensitivity, budgets.
+
+Each run draws every error of a source — camera, head, rig, arm, target, latency, plant — from the
+scenario's ``tolerances`` (each number the σ of a normal error; latency half-normal; each joint's
+velocity gain 1 + N(0, σ)) and runs the task in closed loop; its outcome is the true error at the
+end (true arm, true e_M_o). Over a Saltelli design grouped by source, Sobol's first-order and total
+indices say which calibration matters; a bisection on each source's scale factor, the others at
+their tolerances and common random numbers throughout, gives the tolerance that keeps the
+95th-percentile error within the target.
+"""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from vservo_cli.errors import VservoError
+from vservo_cli.sweep import Job, Outcome, ResultStore, execute
+
+SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")
+OUTPUTS = ("translation_mm", "rotation_deg")
+TOP, BOTTOM = 4.0, 1 / 16  # the budget's search range of a tolerance's scale factor
+BISECTIONS = 3
+
+
+@dataclass(frozen=True)
+class Variable:
+    """One scalar error: its source, the column that names it (a scenario key path) and its σ."""
+
+    source: str
+    column: str
+    sigma: float
+
+
+def _pose(prefix: str, source: str, tol) -> list[Variable]:
+    return [Variable(source, f"{prefix}.t.{i}", s) for i, s in enumerate(tol.t)] + [
+        Variable(source, f"{prefix}.thetau.{i}", s) for i, s in enumerate(tol.thetau)
+    ]
+
+
+def variables(sc, n_joints: int, n_dots: int, only: tuple[str, ...] = SOURCES) -> list[Variable]:
+    """Every error drawn for ``sc`` (those with σ > 0, of the sources in ``only``)."""
+    t = sc.tolerances
+    out = [Variable("camera", f"errors.camera.{k}", getattr(t.camera, k)) for k in ("px", "py", "u0", "v0")]
+    out += [Variable("camera", f"errors.camera.distortion.{i}", s) for i, s in enumerate(t.camera.distortion)]
+    out += _pose("errors.head.pan_M_tilt", "head", t.head.pan_M_tilt)
+    out += _pose("errors.head.tilt_M_c", "head", t.head.tilt_M_c)
+    out += [
+        Variable("head", f"errors.head.{a}.{i}", s)
+        for a in ("pan_axis", "tilt_axis")
+        for i, s in enumerate(getattr(t.head, a))
+    ]
+    out += [
+        Variable("head", f"errors.head.{k}", getattr(t.head, k))
+        for k in ("pan_offset", "tilt_offset", "pan_scale", "tilt_scale")
+    ]
+    out += _pose("errors.rig.pt_M_m", "rig", t.rig.pt_M_m) + _pose("errors.rig.e_M_o", "rig", t.rig.e_M_o)
+    for j in range(n_joints):
+        out += _pose(f"errors.arm.origins.{j}", "arm", t.arm.origins)
+        out.append(Variable("arm", f"errors.arm.offsets.{j}", t.arm.offsets))
+    out += [
+        Variable("target", f"errors.target.offsets.{d}.{i}", t.target.dots)
+        for d in range(n_dots)
+        for i in range(3)
+    ]
+    out.append(Variable("target", "errors.target.scale", t.target.scale))
+    out.append(Variable("latency", "errors.latency", t.latency))
+    out += [Variable("plant", f"plant.gains.{j}", t.plant.gain_error) for j in range(n_joints)]
+    return [v for v in out if v.sigma > 0 and v.source in only]
+
+
+def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:
+    """The overrides of one run: the drawn errors as the scenario's ``errors`` tree (replacing the
+    scenario's own, and its camera_error and rig_error), and each joint's plant gain."""
+
+    def pose(prefix: str) -> dict:
+        return {k: [values.get(f"{prefix}.{k}.{i}", 0.0) for i in range(3)] for k in ("t", "thetau")}
+
+    def get(key: str) -> float:
+        return values.get(key, 0.0)
+
+    errors = {
+        "camera": {**{k: get(f"errors.camera.{k}") for k in ("px", "py", "u0", "v0")},
+                   "distortion": [get(f"errors.camera.distortion.{i}") for i in range(5)]},
+        "head": {"pan_M_tilt": pose("errors.head.pan_M_tilt"), "tilt_M_c": pose("errors.head.tilt_M_c"),
+                 **{a: [get(f"errors.head.{a}.{i}") for i in range(3)] for a in ("pan_axis", "tilt_axis")},
+                 **{k: get(f"errors.head.{k}") for k in ("pan_offset", "tilt_offset", "pan_scale", "tilt_scale")}},
+        "rig": {"pt_M_m": pose("errors.rig.pt_M_m"), "e_M_o": pose("errors.rig.e_M_o")},
+        "arm": {"origins": [pose(f"errors.arm.origins.{j}") for j in range(n_joints)],
+                "offsets": [get(f"errors.arm.offsets.{j}") for j in range(n_joints)]},
+        "target": {"scale": get("errors.target.scale"),
+                   "offsets": [[get(f"errors.target.offsets.{d}.{i}") for i in range(3)] for d in range(n_dots)]},
+        "latency": abs(get("errors.latency")),
+    }  # fmt: skip
+    out = {"camera_error": 0.0, "rig_error": {}, "errors": errors}
+    if any(k.startswith("plant.gains.") for k in values):
+        out["plant.gains"] = [1.0 + get(f"plant.gains.{j}") for j in range(n_joints)]
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The study of one task
+
+
+@dataclass
+class Task:
+    """A scenario's study: its variables, Sobol design and budget draws (common random numbers)."""
+
+    name: str
+    scenario: str
+    sets: list[str]
+    variables: list[Variable]
+    n_joints: int
+    n_dots: int
+    sobol: np.ndarray  # rows of the Saltelli design, in σ units
+    normals: np.ndarray  # the budget's standard normal draws, one row per run
+
+    @property
+    def groups(self) -> list[str]:
+        return [s for s in SOURCES if any(v.source == s for v in self.variables)]
+
+    def problem(self) -> dict:
+        return {
+            "num_vars": len(self.variables),
+            "names": [v.column for v in self.variables],
+            "groups": [v.source for v in self.variables],
+            "bounds": [[0.0, v.sigma] for v in self.variables],
+            "dists": ["norm"] * len(self.variables),
+        }
+
+    def job(self, sample: str, values: np.ndarray) -> Job:
+        drawn = {v.column: float(x) for v, x in zip(self.variables, values, strict=True)}
+        overrides = dict(a.split("=", 1) for a in self.sets)
+        import yaml
+
+        p = {
+            **{k: yaml.safe_load(v) for k, v in overrides.items()},
+            **params(drawn, self.n_joints, self.n_dots),
+        }
+        return Job(self.scenario, p, labels={"task": self.name, "sample": sample, **drawn})
+
+    def sobol_jobs(self) -> list[Job]:
+        return [self.job(f"sobol-{i}", row) for i, row in enumerate(self.sobol)]
+
+    def budget_jobs(self, source: str | None, scale: float) -> list[Job]:
+        """The budget's runs with ``source``'s errors scaled (None: all at their tolerances)."""
+        k = np.array([scale if v.source == source else 1.0 for v in self.variables])
+        sigma = np.array([v.sigma for v in self.variables])
+        tag = "all" if source is None else f"{source}x{scale:.6g}"
+        return [self.job(f"budget-{tag}-{i}", z * sigma * k) for i, z in enumerate(self.normals)]
+
+
+def make_task(scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...]) -> Task:
+    from SALib.sample import sobol
+
+    from vservo_cli.scenario import load_scenario, truth
+
+    sc = load_scenario(scenario, sets)
+    world = truth(sc)
+    n_joints, n_dots = world.robot.nq, len(world.target.ids)
+    vs = variables(sc, n_joints, n_dots, only)
+    if len({v.source for v in vs}) < 2:
+        raise VservoError(
+            f"{scenario}: a Sobol analysis needs errors from two sources or more (--only, tolerances)"
+        )
+    task = Task(
+        sc.name, scenario, list(sets), vs, n_joints, n_dots, np.zeros((0, len(vs))), np.zeros((0, len(vs)))
+    )
+    import warnings
+
+    with warnings.catch_warnings():  # SALib warns when N is not a power of 2; the user chose N
+        warnings.simplefilter("ignore")
+        task.sobol = sobol.sample(task.problem(), samples, calc_second_order=False, seed=seed)
+    task.normals = np.random.default_rng([seed, 11]).standard_normal((samples, len(vs)))
+    return task
+
+
+def true_errors(outcomes: list[Outcome]) -> np.ndarray:
+    """(n, 2): each run's true translation (mm) and rotation (deg) error; a run that never started
+    counts as infinitely wrong (it is never silently dropped)."""
+    return np.array(
+        [[o.error_mm, o.error_deg] if math.isfinite(o.error_mm) else [math.inf, math.inf] for o in outcomes]
+    )
+
+
+def sensitivity(task: Task, outcomes: list[Outcome], seed: int) -> list[dict]:
+    """Sobol's S1 and ST with their confidence intervals (a bootstrap seeded by ``seed`` ≥ 1: SALib
+    leaves 0 unseeded), per source and output."""
+    from SALib.analyze import sobol
+
+    Y = true_errors(outcomes)
+    rows = []
+    for j, output in enumerate(OUTPUTS):
+        y = np.where(
+            np.isfinite(Y[:, j]), Y[:, j], np.nanmax(np.where(np.isfinite(Y[:, j]), Y[:, j], np.nan)) * 10
+        )
+        import warnings
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            S = sobol.analyze(task.problem(), y, calc_second_order=False, seed=seed)
+        for g, name in enumerate(dict.fromkeys(task.problem()["groups"])):  # SALib's order of the groups
+            rows.append({"task": task.name, "source": name, "output": output,
+                         "S1": float(S["S1"][g]), "S1_conf": float(S["S1_conf"][g]),
+                         "ST": float(S["ST"][g]), "ST_conf": float(S["ST_conf"][g])})  # fmt: skip
+    return rows
+
+
+def p95(outcomes: list[Outcome]) -> tuple[float, float]:
+    Y = true_errors(outcomes)
+    return float(np.percentile(Y[:, 0], 95)), float(np.percentile(Y[:, 1], 95))
+
+
+# ---------------------------------------------------------------------------------------------
+# The whole study
+
+
+@dataclass
+class Budget:
+    task: str
+    source: str
+    scale: float  # the tolerance's factor that keeps the 95th percentile within the target (0: none does)
+    p95: tuple[float, float]  # at that factor
+    meets: bool  # whether any factor in the search range met the target
+
+
+def study(
+    tasks: list[Task],
+    store_path,
+    target: tuple[float, float],
+    workers: int,
+    executor: str = "local",
+    scheduler: str | None = None,
+    progress=None,
+) -> tuple[ResultStore, list[dict], list[Budget]]:
+    """Run the Sobol designs, then the budgets' bisection rounds, every round in parallel, all in
+    one resumable results table; returns it, the sensitivity rows and the budgets."""
+    columns = list(dict.fromkeys(v.column for t in tasks for v in t.variables))
+    jobs = [j for t in tasks for j in t.sobol_jobs()]
+    store = ResultStore(store_path, ["task", "sample"], jobs, columns)
+
+    def run(new: list[Job]) -> None:
+        store.extend(new)
+        execute(store, workers, executor, scheduler, progress and (lambda job, outcome: progress()))
+
+    run([])
+    sens = [row for t in tasks for row in sensitivity(t, [store.outcome(j) for j in t.sobol_jobs()], seed=1)]
+    searches = {(t.name, s): _Search(t, s, target) for t in tasks for s in t.groups}
+    run([j for t in tasks for j in t.budget_jobs(None, 1.0)])
+    for t in tasks:
+        at_tolerance = p95([store.outcome(j) for j in t.budget_jobs(None, 1.0)])
+        for s in t.groups:
+            searches[(t.name, s)].record(1.0, at_tolerance)
+    for _ in range(BISECTIONS + 2):
+        pending = {key: s.next_scale() for key, s in searches.items()}
+        pending = {key: k for key, k in pending.items() if k is not None}
+        if not pending:
+            break
+        run(
+            [
+                j
+                for (name, source), k in pending.items()
+                for j in searches[(name, source)].task.budget_jobs(source, k)
+            ]
+        )
+        for (name, source), k in pending.items():
+            search = searches[(name, source)]
+            search.record(k, p95([store.outcome(j) for j in search.task.budget_jobs(source, k)]))
+    return store, sens, [s.result() for s in searches.values()]
+
+
+class _Search:
+    """Bisection in log scale for the largest factor of one source's tolerance that keeps both
+    95th percentiles within the target, the other sources at their tolerances: from 1 upwards to
+    ``TOP`` when the tolerances already meet it; else downwards, once a perfect calibration of this
+    source (factor 0) is known to meet it at all."""
+
+    def __init__(self, task: Task, source: str, target: tuple[float, float]):
+        self.task, self.source, self.target = task, source, target
+        self.p: dict[float, tuple[float, float]] = {}
+        self.lo: float | None = None  # the largest factor known to meet the target
+        self.hi: float | None = None  # the smallest known not to
+        self.steps = 0
+
+    def record(self, scale: float, p: tuple[float, float]) -> None:
+        self.p[scale] = p
+        if p[0] <= self.target[0] and p[1] <= self.target[1]:
+            self.lo = scale if self.lo is None else max(self.lo, scale)
+        else:
+            self.hi = scale if self.hi is None else min(self.hi, scale)
+        self.steps += scale not in (0.0, 1.0, TOP)
+
+    def next_scale(self) -> float | None:
+        if self.lo is None:
+            return None if 0.0 in self.p else 0.0
+        if self.hi is None:
+            return None if TOP in self.p else TOP
+        if self.steps >= BISECTIONS:
+            return None
+        return math.sqrt(max(self.lo, BOTTOM) * self.hi)
+
+    def result(self) -> Budget:
+        if self.lo is None:  # even a perfect calibration of this source leaves the others above
+            return Budget(self.task.name, self.source, 0.0, self.p[0.0], False)
+        return Budget(self.task.name, self.source, self.lo, self.p[self.lo], True)
+
+
+# ---------------------------------------------------------------------------------------------
+# Files: the tables, the histograms, tolerance.md and tolerance.html
+
+SUMMARY = {  # what a source's budget means, in words: the entries its scale factor applies to
+    "camera": [("px, py", "errors.camera.px", "%"), ("u0, v0", "errors.camera.u0", "%"), ("k1", "errors.camera.distortion.0", "")],
+    "head": [("the camera's mounting", "errors.head.tilt_M_c.thetau.0", "deg"), ("the encoders' zeros", "errors.head.pan_offset", "deg")],
+    "rig": [("pt_M_m", "errors.rig.pt_M_m.t.0", "mm"), ("pt_M_m", "errors.rig.pt_M_m.thetau.0", "deg"),
+            ("e_M_o", "errors.rig.e_M_o.t.0", "mm"), ("e_M_o", "errors.rig.e_M_o.thetau.0", "deg")],
+    "arm": [("each joint's placement", "errors.arm.origins.0.t.0", "mm"), ("each joint's placement", "errors.arm.origins.0.thetau.0", "deg"),
+            ("each joint's zero", "errors.arm.offsets.0", "")],
+    "target": [("each dot", "errors.target.offsets.0.0", "mm"), ("the print's scale", "errors.target.scale", "%")],
+    "latency": [("the latency", "errors.latency", "ms")],
+    "plant": [("each joint's velocity gain", "plant.gains.0", "%")],
+}  # fmt: skip
+
+
+def _quantity(sigma: float, unit: str) -> str:
+    value = {"%": 100 * sigma, "mm": 1e3 * sigma, "deg": math.degrees(sigma), "ms": 1e3 * sigma}.get(
+        unit, sigma
+    )
+    return f"{value:.3g}{' ' + unit if unit and unit != '%' else unit}"
+
+
+def in_words(task: Task, b: Budget, target: tuple[float, float]) -> str:
+    """One budget as a sentence a team can act on."""
+    sigma = {v.column: v.sigma for v in task.variables if v.source == b.source}
+    parts = [
+        f"{what} within {_quantity(b.scale * sigma[col], unit)}"
+        for what, col, unit in SUMMARY[b.source]
+        if col in sigma
+    ]
+    goal = f"{target[0]:g} mm / {target[1]:g}°"
+    if not b.meets:
+        return (
+            f"{b.source}: even a perfect calibration of it does not reach {goal} with the others at their "
+            f"tolerances (p95 {b.p95[0]:.1f} mm / {b.p95[1]:.2f}°)"
+        )
+    if b.scale >= TOP:
+        return f"{b.source}: {TOP:g}× its tolerance still reaches {goal} ({', '.join(parts)} is enough)"
+    return f"{b.source}: to reach {goal}, {', '.join(parts)} (×{b.scale:.2g} of its tolerance)"  # fmt: skip
+
+
+def write(
+    out,
+    tasks: list[Task],
+    store: ResultStore,
+    sens: list[dict],
+    budgets: list[Budget],
+    target,
+    parameters: dict,
+) -> dict:
+    """sensitivity.csv, budget.csv, the histograms, tolerance.md and tolerance.html; returns the summary."""
+    from pathlib import Path
+
+    from vservo_cli.io.atomic import write_meta, write_text
+    from vservo_cli.io.tables import write_csv
+    from vservo_cli.report import markdown_to_html, plot_histograms
+
+    out = Path(out)
+    write_meta(store.path, [], parameters)
+    write_csv(
+        out / "sensitivity.csv",
+        ["task", "source", "output", "S1", "S1_conf", "ST", "ST_conf"],
+        [[r[k] for k in ("task", "source", "output", "S1", "S1_conf", "ST", "ST_conf")] for r in sens],
+        [],
+        parameters,
+    )
+    write_csv(out / "budget.csv", ["task", "source", "tolerance_scale", "p95_translation_mm", "p95_rotation_deg"],
+              [[b.task, b.source, b.scale if b.meets else None, *b.p95] for b in budgets], [], parameters)  # fmt: skip
+    errors = {t.name: true_errors([store.outcome(j) for j in t.sobol_jobs()]) for t in tasks}
+    plot_histograms(errors, target, out / "plots" / "errors.png")
+    md = _markdown(tasks, errors, sens, budgets, target, parameters)
+    write_text(out / "tolerance.md", md)
+    write_text(out / "tolerance.html", markdown_to_html(md, out, "vservo tolerance"))
+    failed = {t.name: sum(not store.outcome(j).converged for j in t.sobol_jobs()) for t in tasks}
+    return {
+        "tasks": [t.name for t in tasks],
+        "runs": len(store.jobs),
+        "p95": {name: [float(np.percentile(e[:, 0], 95)), float(np.percentile(e[:, 1], 95))] for name, e in errors.items()},
+        "not_converged": failed,
+        "reading": [in_words(t, b, target) for t in tasks for b in budgets if b.task == t.name],
+    }  # fmt: skip
+
+
+def _markdown(tasks, errors, sens, budgets, target, parameters) -> str:
+    md = [
+        "# vservo tolerance — how rough may the calibration be?",
+        "",
+        f"Each run draws every error from the scenario's tolerances (normal, σ as below) and runs the task in "
+        f"closed loop, feature level (projected dots with the scenario's pixel noise, not the image pipeline); "
+        f"its error is the true one at the end (true arm, true e_M_o), not the odometry's. "
+        f"{parameters['samples']} Saltelli base samples per task (seed {parameters['seed']}), Sobol indices "
+        f"grouped by source; the budget keeps the 95th percentile within {target[0]:g} mm and {target[1]:g}° with "
+        f"the other sources at their tolerances ({parameters['samples']} runs per point, common random numbers, "
+        f"{BISECTIONS} bisections in a factor from {BOTTOM:g} to {TOP:g}).",
+        "",
+        "![errors](plots/errors.png)",
+        "",
+    ]
+    for t in tasks:
+        e = errors[t.name]
+        hold = np.percentile(e[:, 0], 95) <= target[0] and np.percentile(e[:, 1], 95) <= target[1]
+        md += [
+            f"## {t.name}",
+            "",
+            f"At the tolerances: median {np.median(e[:, 0]):.1f} mm / {np.median(e[:, 1]):.2f}°, 95th percentile "
+            f"{np.percentile(e[:, 0], 95):.1f} mm / {np.percentile(e[:, 1], 95):.2f}° — the target "
+            f"{target[0]:g} mm / {target[1]:g}° {'holds' if hold else 'does not hold'}.",
+            "",
+            "| source | S1 translation | ST translation | S1 rotation | ST rotation | tolerance scale for the target | p95 there (mm, °) |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        rows = {(r["source"], r["output"]): r for r in sens if r["task"] == t.name}
+        ranked = sorted(t.groups, key=lambda s: -rows[(s, "translation_mm")]["ST"])
+        for s in ranked:
+            b = next(b for b in budgets if b.task == t.name and b.source == s)
+            cells = [
+                f"{rows[(s, o)][k]:.2f} ± {rows[(s, o)][k + '_conf']:.2f}"
+                for o in OUTPUTS
+                for k in ("S1", "ST")
+            ]
+            cells = [cells[0], cells[1], cells[2], cells[3]]
+            scale = (f"≥ {TOP:g}" if b.scale >= TOP else f"{b.scale:.2g}") if b.meets else "none"
+            md.append(f"| {s} | {' | '.join(cells)} | {scale} | {b.p95[0]:.1f}, {b.p95[1]:.2f} |")
+        md += [
+            "",
+            *[
+                f"- {in_words(t, b, target)}."
+                for s in ranked
+                for b in budgets
+                if b.task == t.name and b.source == s
+            ],
+            "",
+        ]
+    md += ["## Tolerances used (σ)", ""]
+    for t in tasks:
+        md.append(f"- **{t.name}**: " + "; ".join(
+            f"{s}: " + ", ".join(f"{what} {_quantity(v.sigma, unit)}" for what, col, unit in SUMMARY[s]
+                                 for v in t.variables if v.column == col) for s in t.groups))  # fmt: skip
+    return "\n".join(md) + "\n"
