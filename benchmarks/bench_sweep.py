@@ -14,7 +14,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import report
 
-from vservo_cli.sweep import ResultStore, execute, grid_runs, parse_vary
+from vservo_cli.sweep import Job, ResultStore, execute, grid_runs, parse_vary
 
 GRID = ["camera_error=-0.2:0.2:0.1", "seed=0:19:1"]  # 5 x 20 = 100 runs
 
@@ -23,9 +23,9 @@ def timed(executor: str, workers: int) -> float:
     runs = grid_runs(parse_vary(GRID))
     folder = Path(tempfile.mkdtemp())
     try:
-        store = ResultStore(folder / "results.csv", list(runs[0]), runs)
+        store = ResultStore(folder / "results.csv", list(runs[0]), [Job("paper-table2-rot", r) for r in runs])
         t0 = time.perf_counter()
-        execute("paper-table2-rot", runs, store, workers, executor)
+        execute(store, workers, executor)
         return len(runs) / (time.perf_counter() - t0)
     finally:
         shutil.rmtree(folder)

@@ -26,7 +26,10 @@ HEAD = [
     "errors.head.tilt_scale=0.05",
 ]
 RIG = ["errors.rig.pt_M_m.t=[0.03,-0.02,0.02]", "errors.rig.pt_M_m.thetau=[0.03,0.02,-0.03]"]
-EXACT_RIG = ["rig_error={}"]  # the paper scenarios' rough rig removed: q̂ then depends on the arm model only
+EXACT_RIG = [
+    "rig_error={}",
+    "errors={}",
+]  # the paper scenarios' rough rig and head removed: q̂ then depends on the arm model only
 
 
 def achieved(name, *sets):
@@ -75,6 +78,7 @@ def test_a_base_error_cancels_in_the_object_frame_not_in_the_reference_frame():
 def test_the_believed_half_is_the_truth_composed_with_the_errors():
     """Each error lands in the believed object it names, and the truth keeps the scenario's values."""
     sets = [
+        "errors={}",
         "errors.camera.px=0.1",
         "errors.camera.v0=-0.05",
         "camera_error=0.2",

@@ -23,6 +23,7 @@ IDEAL = [
     "convergence.translation_mm=0.01",
     "convergence.rotation_deg=0.001",
     "max_iterations=4000",
+    "errors.head={}",
 ]
 
 

@@ -110,7 +110,7 @@ def test_sweep_bad_input(tmp_path, args, needle):
 @pytest.fixture(scope="module")
 def whole_report(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("report") / "paper"
-    r = run_vservo("report", "--out", out, "--workers", "2")
+    r = run_vservo("report", "--out", out, "--workers", "2", "--tolerance-samples", "2")
     assert r.returncode == 0, r.stderr
     return out
 
@@ -131,7 +131,10 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
     for name in ("table1", "table2", "sensitivity", "runs"):
         assert (whole_report / f"{name}.meta.json").exists(), name
     html = (whole_report / "report.html").read_text()
-    assert html.count("data:image/png;base64,") >= 8 and "<table>" in html
+    assert html.count("data:image/png;base64,") >= 8 and "<table>" in html and "<em>Controlling" in html
+    assert "## Tolerance budget" in md and (whole_report / "tolerance" / "budget.csv").exists()
+    budget = read(whole_report / "tolerance" / "budget.csv")
+    assert {r["task"] for r in budget} == {"paper-table1", "paper-table2-trans"} and len(budget) == 14
 
 
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report):
@@ -148,7 +151,13 @@ def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report):
 
 
 def tables(folder: Path) -> dict[str, str]:
-    return {n: (folder / n).read_text() for n in ("report.md", "table1.csv", "table2.csv", "sensitivity.csv")}
+    """The report's tables, and its text without the tolerance study (made only by the first)."""
+    out = {n: (folder / n).read_text() for n in ("report.md", "table1.csv", "table2.csv", "sensitivity.csv")}
+    md = out["report.md"]
+    if "## Tolerance budget" in md:
+        head, rest = md.split("## Tolerance budget", 1)
+        out["report.md"] = head + "## " + rest.split("\n## ", 1)[1]
+    return out
 
 
 def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp_path):
@@ -157,7 +166,18 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp
     out = tmp_path / "paper"
     shutil.copytree(whole_report, out)
     (out / "report.md").write_text("the previous report\n")
-    cmd = [sys.executable, "-m", "vservo_cli", "report", "--out", str(out), "--workers", "1"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "vservo_cli",
+        "report",
+        "--out",
+        str(out),
+        "--workers",
+        "1",
+        "--tolerance-samples",
+        "0",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     store = tmp_path / ".paper.partial" / "runs.csv"
     deadline = time.time() + 120
@@ -167,7 +187,7 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp
     proc.wait()
     kept = len(read(store))
     assert 5 <= kept < 48 and (out / "report.md").read_text() == "the previous report\n"
-    again = run_vservo("report", "--out", out, "--workers", "2", "--json")
+    again = run_vservo("report", "--out", out, "--workers", "2", "--tolerance-samples", "0", "--json")
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["made"] == 48 - kept
     assert tables(out) == tables(whole_report) and not store.parent.exists()
@@ -176,7 +196,17 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp
 def test_the_report_on_dask_gives_the_same_tables(whole_report, tmp_path):
     """`vservo report --executor dask` (a local cluster of 2 workers) writes the same tables."""
     pytest.importorskip("distributed")
-    r = run_vservo("report", "--out", tmp_path / "paper", "--executor", "dask", "--workers", "2")
+    r = run_vservo(
+        "report",
+        "--out",
+        tmp_path / "paper",
+        "--executor",
+        "dask",
+        "--workers",
+        "2",
+        "--tolerance-samples",
+        "0",
+    )
     assert r.returncode == 0, r.stderr
     assert tables(tmp_path / "paper") == tables(whole_report)
 

@@ -65,14 +65,19 @@ class Camera:
         return np.array(self.dist or (0.0,) * 5, dtype=float)
 
 
-def _opencv_terms(cam: Camera, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _opencv_terms(cam: Camera, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray | float]:
     """OpenCV's model split as x_d = radial(x)·x + Δ(x): the (N,1) radial factor and the (N,2)
-    tangential and thin-prism terms Δ."""
+    tangential and thin-prism terms Δ (0 when the model has none: the terms that are zero are not
+    computed, a loop's small arrays pay for every numpy call)."""
     k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = (*cam.dist, *(0.0,) * (12 - len(cam.dist)))
     x, y = xy[:, :1], xy[:, 1:]
     r2 = x * x + y * y
+    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    if k4 or k5 or k6:
+        radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
+    if not (p1 or p2 or s1 or s2 or s3 or s4):
+        return radial, 0.0
     r4 = r2 * r2
-    radial = (1 + k1 * r2 + k2 * r4 + k3 * r4 * r2) / (1 + k4 * r2 + k5 * r4 + k6 * r4 * r2)
     dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
     dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4
     return radial, np.concatenate([dx, dy], axis=1)
@@ -110,7 +115,7 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     for _ in range(iterations):
         radial, delta = _opencv_terms(cam, x)
         x, previous = (xd - delta) / radial, x
-        if np.max(np.abs(x - previous)) < 1e-15:  # converged: more turns change nothing
+        if np.max(np.abs(x - previous)) < 1e-14:  # converged to rounding: more turns change nothing
             break
     return x
 

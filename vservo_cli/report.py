@@ -201,8 +201,11 @@ def build_report(
     progress=None,
     executor: str = "local",
     scheduler: str | None = None,
+    tolerance_samples: int = 8,
 ) -> dict:
-    """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``.
+    """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``,
+    with a tolerance study of TOLERANCE_TASKS (``tolerance_samples`` base samples; 0: none) in
+    ``out/tolerance/``.
 
     Everything is made in a sibling folder and moved into place only when complete, so that a
     failed or interrupted report leaves the previous one whole; run again, it resumes there (its
@@ -232,11 +235,62 @@ def build_report(
     runs = [(name, load_scenario(name).task.kind, results[(name, ())]) for name in suite(suite_name)]
     findings = _findings(t1, t2, sens)
     _write_tables(staging, t1, t2, sens, {"suite": suite_name})
-    md = _markdown(t1, t2, findings, runs, staging)
+    budget = _tolerance(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
+    md = _markdown(t1, t2, findings, runs, staging, budget)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
     _replace_folder(staging, out)
     return {"runs": len(jobs), "made": made, "findings": findings}
+
+
+TOLERANCE_TASKS = ("paper-table1", "paper-table2-trans")
+TOLERANCE_TARGET = (5.0, 1.0)  # the precision the paper reports for an image to reach: 5 mm, 1°
+
+
+def _tolerance(folder: Path, samples: int, workers: int, executor: str, scheduler, progress) -> list[str]:
+    """The tolerance study of TOLERANCE_TASKS into ``folder``; returns the report's section."""
+    if not samples:
+        return []
+    from vservo_cli import tolerance as tol
+
+    tasks = [tol.make_task(name, [], samples, 0, tol.SOURCES) for name in TOLERANCE_TASKS]
+    store, sens, budgets, floors = tol.study(
+        tasks, folder / "results.csv", TOLERANCE_TARGET, workers, executor, scheduler, progress
+    )
+    parameters = {
+        "scenarios": list(TOLERANCE_TASKS),
+        "samples": samples,
+        "seed": 0,
+        "target": TOLERANCE_TARGET,
+    }
+    summary = tol.write(folder, tasks, store, sens, budgets, floors, TOLERANCE_TARGET, parameters)
+    md = [
+        "## Tolerance budget: how rough may the calibration be?",
+        "",
+        f"Not in the paper: every calibration error drawn from the default tolerances (`vservo tolerance`, "
+        f"feature level: projected dots, not the image pipeline; {samples} Saltelli base samples per task, "
+        f"{len(store.jobs)} runs), the true error at the end. Few samples: the indices' confidence "
+        "intervals are wide — read the ranking, not the decimals. Details in "
+        "[tolerance/tolerance.md](tolerance/tolerance.md). With every calibration perfect the 95th percentile is "
+        + ", ".join(f"{name}: {p[0]:.1f} mm / {p[1]:.2f}°" for name, p in floors.items())
+        + f" — the paper scenarios' servo stops within its convergence thresholds ({tasks[0].convergence.translation_mm:g} mm"
+        f" / {tasks[0].convergence.rotation_deg:g}°, averaged) and sees pixel noise: a floor under every budget.",
+        "",
+        "| task | p95 at the tolerances (mm, °) | source | ST translation | ST rotation | tolerance scale for 5 mm / 1° |",
+        "|---|---|---|---|---|---|",
+    ]
+    rows = {(r["task"], r["source"], r["output"]): r["ST"] for r in sens}
+    for t in tasks:
+        p = summary["p95"][t.name]
+        for b in sorted(
+            (b for b in budgets if b.task == t.name),
+            key=lambda b: -rows[(t.name, b.source, "translation_mm")],
+        ):
+            scale = (f"≥ {tol.TOP:g}" if b.scale >= tol.TOP else f"{b.scale:.2g}") if b.meets else "none"
+            md.append(f"| {t.name} | {p[0]:.1f}, {p[1]:.2f} | {b.source} | {rows[(t.name, b.source, 'translation_mm')]:.2f} | "
+                      f"{rows[(t.name, b.source, 'rotation_deg')]:.2f} | {scale} |")  # fmt: skip
+    md += ["", *[f"- {line}." for line in summary["reading"]], ""]
+    return md
 
 
 def _replace_folder(new: Path, old: Path) -> None:
@@ -410,7 +464,7 @@ def _table_md(rows) -> str:
     return head + body
 
 
-def _markdown(t1, t2, findings, runs, folder: Path) -> str:
+def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str]) -> str:
     md = [
         "# vservo — the paper's experiments, reproduced",
         "",
@@ -436,6 +490,7 @@ def _markdown(t1, t2, findings, runs, folder: Path) -> str:
         "",
         "![sensitivity](plots/sensitivity.png)",
         "",
+        *budget,
         "## Runs (Fig. 6, and Fig. 7 for velocity control)",
         "",
     ]

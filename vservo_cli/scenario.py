@@ -358,6 +358,11 @@ class Scenario(_Strict):
     on_unreachable: Literal["stop", "hold"] = "stop"
 
 
+def load_yaml(text: str):
+    """YAML with libyaml's C loader where PyYAML has it (several times faster than the Python one)."""
+    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+
+
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for k, v in over.items():
@@ -370,7 +375,7 @@ def _read(name_or_path: str | Path, seen: tuple = ()) -> dict:
     if path in seen:
         raise VservoError(f"{path}: 'extends' goes round in a circle")
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = load_yaml(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read scenario ({str(e).splitlines()[0]})") from None
     if not isinstance(doc, dict):
@@ -386,7 +391,7 @@ def apply_set(doc: dict, assignment: str) -> dict:
     if not sep or not key:
         raise VservoError(f"--set {assignment!r}: expected key.path=value")
     try:
-        value = yaml.safe_load(text)
+        value = load_yaml(text)
     except yaml.YAMLError:
         raise VservoError(f"--set {assignment!r}: the value is not valid YAML") from None
     parts = key.strip().split(".")

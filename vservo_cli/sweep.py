@@ -8,6 +8,7 @@ import io
 import itertools
 import json
 import math
+import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,8 @@ import yaml
 
 from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_text
+
+FLUSH_S = 1.0  # results.csv is rewritten at most this often while runs finish (a kill loses less)
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 OUTCOME = (
@@ -233,6 +236,7 @@ class ResultStore:
     def __post_init__(self):
         self.rows: dict[tuple[str, ...], Outcome] = {}
         self.read_extra: dict[tuple[str, ...], list[str]] = {}
+        self.written = -math.inf
         if not self.path.exists():
             return
         with open(self.path, newline="", encoding="utf-8") as f:
@@ -265,8 +269,14 @@ class ResultStore:
         return self.rows[self._id(job)]
 
     def add(self, job: Job, outcome: Outcome) -> None:
+        """Keep a run's outcome; the file is rewritten at most every FLUSH_S seconds (and by flush)."""
         self.rows[self._id(job)] = outcome
+        if time.monotonic() - self.written >= FLUSH_S:
+            self.flush()
+
+    def flush(self) -> None:
         self._write()
+        self.written = time.monotonic()
 
     def _write(self) -> None:
         order = {self._id(j): i for i, j in enumerate(self.jobs)}
@@ -300,10 +310,13 @@ def execute(
     if not todo:
         return 0
     results = _dask(todo, workers, scheduler) if executor == "dask" else _local(todo, workers)
-    for job, outcome in results:
-        store.add(job, outcome)
-        if on_done:
-            on_done(job, outcome)
+    try:
+        for job, outcome in results:
+            store.add(job, outcome)
+            if on_done:
+                on_done(job, outcome)
+    finally:  # interrupted or not, what finished is on disk
+        store.flush()
     return len(todo)
 
 

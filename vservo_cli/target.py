@@ -47,11 +47,11 @@ def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarr
 def load_target(name_or_path: str | Path) -> Target:
     """A target file (DESIGN's YAML) or the name of a built-in (``mire2``, ``cylinder``), validated
     with the scenario's models: a wrong key or value is an error naming it."""
-    from vservo_cli.scenario import TargetModel, validate_model
+    from vservo_cli.scenario import TargetModel, load_yaml, validate_model
 
     path = resolve(name_or_path, "targets", ".yaml")
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = load_yaml(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
     model = validate_model(TargetModel, doc, str(path))

@@ -10,9 +10,11 @@ their tolerances and common random numbers throughout, gives the tolerance that 
 """
 
 import math
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
+import yaml
 
 from vservo_cli.errors import VservoError
 from vservo_cli.sweep import Job, Outcome, ResultStore, execute
@@ -114,6 +116,7 @@ class Task:
     n_dots: int
     sobol: np.ndarray  # rows of the Saltelli design, in σ units
     normals: np.ndarray  # the budget's standard normal draws, one row per run
+    convergence: object = None  # the scenario's convergence thresholds
 
     @property
     def groups(self) -> list[str]:
@@ -131,8 +134,6 @@ class Task:
     def job(self, sample: str, values: np.ndarray) -> Job:
         drawn = {v.column: float(x) for v, x in zip(self.variables, values, strict=True)}
         overrides = dict(a.split("=", 1) for a in self.sets)
-        import yaml
-
         p = {
             **{k: yaml.safe_load(v) for k, v in overrides.items()},
             **params(drawn, self.n_joints, self.n_dots),
@@ -143,10 +144,10 @@ class Task:
         return [self.job(f"sobol-{i}", row) for i, row in enumerate(self.sobol)]
 
     def budget_jobs(self, source: str | None, scale: float) -> list[Job]:
-        """The budget's runs with ``source``'s errors scaled (None: all at their tolerances)."""
-        k = np.array([scale if v.source == source else 1.0 for v in self.variables])
+        """The budget's runs with ``source``'s errors scaled (None: every source's)."""
+        k = np.array([scale if source in (None, v.source) else 1.0 for v in self.variables])
         sigma = np.array([v.sigma for v in self.variables])
-        tag = "all" if source is None else f"{source}x{scale:.6g}"
+        tag = f"{source or 'all'}x{scale:.6g}"
         return [self.job(f"budget-{tag}-{i}", z * sigma * k) for i, z in enumerate(self.normals)]
 
 
@@ -163,11 +164,8 @@ def make_task(scenario: str, sets: list[str], samples: int, seed: int, only: tup
         raise VservoError(
             f"{scenario}: a Sobol analysis needs errors from two sources or more (--only, tolerances)"
         )
-    task = Task(
-        sc.name, scenario, list(sets), vs, n_joints, n_dots, np.zeros((0, len(vs))), np.zeros((0, len(vs)))
-    )
-    import warnings
-
+    empty = np.zeros((0, len(vs)))
+    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, empty, empty, sc.convergence)
     with warnings.catch_warnings():  # SALib warns when N is not a power of 2; the user chose N
         warnings.simplefilter("ignore")
         task.sobol = sobol.sample(task.problem(), samples, calc_second_order=False, seed=seed)
@@ -191,11 +189,9 @@ def sensitivity(task: Task, outcomes: list[Outcome], seed: int) -> list[dict]:
     Y = true_errors(outcomes)
     rows = []
     for j, output in enumerate(OUTPUTS):
-        y = np.where(
-            np.isfinite(Y[:, j]), Y[:, j], np.nanmax(np.where(np.isfinite(Y[:, j]), Y[:, j], np.nan)) * 10
-        )
-        import warnings
-
+        finite = np.isfinite(Y[:, j])
+        worst = 10 * Y[finite, j].max() if finite.any() else 1.0  # a run that never started: far off
+        y = np.where(finite, Y[:, j], worst)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             S = sobol.analyze(task.problem(), y, calc_second_order=False, seed=seed)
@@ -232,9 +228,10 @@ def study(
     executor: str = "local",
     scheduler: str | None = None,
     progress=None,
-) -> tuple[ResultStore, list[dict], list[Budget]]:
+) -> tuple[ResultStore, list[dict], list[Budget], dict[str, tuple[float, float]]]:
     """Run the Sobol designs, then the budgets' bisection rounds, every round in parallel, all in
-    one resumable results table; returns it, the sensitivity rows and the budgets."""
+    one resumable results table; returns it, the sensitivity rows, the budgets and each task's
+    floor (the 95th percentiles with every calibration perfect: noise, plant, stopping rule)."""
     columns = list(dict.fromkeys(v.column for t in tasks for v in t.variables))
     jobs = [j for t in tasks for j in t.sobol_jobs()]
     store = ResultStore(store_path, ["task", "sample"], jobs, columns)
@@ -246,9 +243,11 @@ def study(
     run([])
     sens = [row for t in tasks for row in sensitivity(t, [store.outcome(j) for j in t.sobol_jobs()], seed=1)]
     searches = {(t.name, s): _Search(t, s, target) for t in tasks for s in t.groups}
-    run([j for t in tasks for j in t.budget_jobs(None, 1.0)])
+    run([j for t in tasks for k in (1.0, 0.0) for j in t.budget_jobs(None, k)])
+    floors = {}
     for t in tasks:
         at_tolerance = p95([store.outcome(j) for j in t.budget_jobs(None, 1.0)])
+        floors[t.name] = p95([store.outcome(j) for j in t.budget_jobs(None, 0.0)])  # every source perfect
         for s in t.groups:
             searches[(t.name, s)].record(1.0, at_tolerance)
     for _ in range(BISECTIONS + 2):
@@ -266,7 +265,7 @@ def study(
         for (name, source), k in pending.items():
             search = searches[(name, source)]
             search.record(k, p95([store.outcome(j) for j in search.task.budget_jobs(source, k)]))
-    return store, sens, [s.result() for s in searches.values()]
+    return store, sens, [s.result() for s in searches.values()], floors
 
 
 class _Search:
@@ -288,16 +287,18 @@ class _Search:
             self.lo = scale if self.lo is None else max(self.lo, scale)
         else:
             self.hi = scale if self.hi is None else min(self.hi, scale)
-        self.steps += scale not in (0.0, 1.0, TOP)
+        self.steps += scale not in (0.0, BOTTOM, 1.0, TOP)
 
     def next_scale(self) -> float | None:
         if self.lo is None:
             return None if 0.0 in self.p else 0.0
         if self.hi is None:
             return None if TOP in self.p else TOP
+        if self.lo == 0.0:  # only perfection met it so far: does the bottom of the range?
+            return None if BOTTOM in self.p else BOTTOM
         if self.steps >= BISECTIONS:
             return None
-        return math.sqrt(max(self.lo, BOTTOM) * self.hi)
+        return math.sqrt(self.lo * self.hi)
 
     def result(self) -> Budget:
         if self.lo is None:  # even a perfect calibration of this source leaves the others above
@@ -344,17 +345,21 @@ def in_words(task: Task, b: Budget, target: tuple[float, float]) -> str:
         )
     if b.scale >= TOP:
         return f"{b.source}: {TOP:g}× its tolerance still reaches {goal} ({', '.join(parts)} is enough)"
+    if b.scale == 0.0:
+        finer = [
+            f"{what} within {_quantity(BOTTOM * sigma[col], unit)}"
+            for what, col, unit in SUMMARY[b.source]
+            if col in sigma
+        ]
+        return (
+            f"{b.source}: to reach {goal} it must be known better than ×{BOTTOM:g} of its tolerance "
+            f"({', '.join(finer)} is not enough; a perfect one gives p95 {b.p95[0]:.1f} mm / {b.p95[1]:.2f}°)"
+        )
     return f"{b.source}: to reach {goal}, {', '.join(parts)} (×{b.scale:.2g} of its tolerance)"  # fmt: skip
 
 
 def write(
-    out,
-    tasks: list[Task],
-    store: ResultStore,
-    sens: list[dict],
-    budgets: list[Budget],
-    target,
-    parameters: dict,
+    out, tasks: list[Task], store: ResultStore, sens, budgets: list[Budget], floors, target, parameters: dict
 ) -> dict:
     """sensitivity.csv, budget.csv, the histograms, tolerance.md and tolerance.html; returns the summary."""
     from pathlib import Path
@@ -376,7 +381,7 @@ def write(
               [[b.task, b.source, b.scale if b.meets else None, *b.p95] for b in budgets], [], parameters)  # fmt: skip
     errors = {t.name: true_errors([store.outcome(j) for j in t.sobol_jobs()]) for t in tasks}
     plot_histograms(errors, target, out / "plots" / "errors.png")
-    md = _markdown(tasks, errors, sens, budgets, target, parameters)
+    md = _markdown(tasks, errors, sens, budgets, floors, target, parameters)
     write_text(out / "tolerance.md", md)
     write_text(out / "tolerance.html", markdown_to_html(md, out, "vservo tolerance"))
     failed = {t.name: sum(not store.outcome(j).converged for j in t.sobol_jobs()) for t in tasks}
@@ -385,11 +390,12 @@ def write(
         "runs": len(store.jobs),
         "p95": {name: [float(np.percentile(e[:, 0], 95)), float(np.percentile(e[:, 1], 95))] for name, e in errors.items()},
         "not_converged": failed,
-        "reading": [in_words(t, b, target) for t in tasks for b in budgets if b.task == t.name],
+        "floor": floors,
+        "reading": [f"{t.name}: {in_words(t, b, target)}" for t in tasks for b in budgets if b.task == t.name],
     }  # fmt: skip
 
 
-def _markdown(tasks, errors, sens, budgets, target, parameters) -> str:
+def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
     md = [
         "# vservo tolerance — how rough may the calibration be?",
         "",
@@ -412,7 +418,12 @@ def _markdown(tasks, errors, sens, budgets, target, parameters) -> str:
             "",
             f"At the tolerances: median {np.median(e[:, 0]):.1f} mm / {np.median(e[:, 1]):.2f}°, 95th percentile "
             f"{np.percentile(e[:, 0], 95):.1f} mm / {np.percentile(e[:, 1], 95):.2f}° — the target "
-            f"{target[0]:g} mm / {target[1]:g}° {'holds' if hold else 'does not hold'}.",
+            f"{target[0]:g} mm / {target[1]:g}° {'holds' if hold else 'does not hold'}. The servo itself stops "
+            f"once its own error, averaged over {t.convergence.iterations} iterations, is within "
+            f"{t.convergence.translation_mm:g} mm / {t.convergence.rotation_deg:g}° (the scenario's convergence). "
+            f"With every calibration perfect the 95th percentile is {floors[t.name][0]:.1f} mm / "
+            f"{floors[t.name][1]:.2f}° (that stopping rule, the pixel noise and the plant): the floor under every "
+            "budget below.",
             "",
             "| source | S1 translation | ST translation | S1 rotation | ST rotation | tolerance scale for the target | p95 there (mm, °) |",
             "|---|---|---|---|---|---|---|",

@@ -21,6 +21,19 @@ rig:
 rig_error:
   pt_M_m: {t: [0.03, -0.02, 0.02], thetau: [0.02, -0.015, 0.03]}
   e_M_o: {t: [0.004, 0.017, -0.01], thetau: [0.015, 0.02, -0.16]}
+# The head's model is believed with errors too, as on a real rig, so that the rows with the head
+# turning (PT) differ from the fixed-head ones: one draw (numpy seed 2002) from the default head
+# tolerances (scenario.HeadTolerance), written down here. Not fitted to any row of the paper.
+errors:
+  head:
+    pan_M_tilt: {t: [0.0004, -0.0038, 0.0004], thetau: [-0.0028, 0.0101, 0.0072]}
+    tilt_M_c: {t: [0.0036, 0.0016, -0.0007], thetau: [-0.0263, -0.017, -0.0061]}
+    pan_axis: [0.01, 0.0015, -0.003]
+    tilt_axis: [0.0098, 0.0046, 0.0041]
+    pan_offset: -0.0003
+    tilt_offset: -0.0029
+    pan_scale: 0.0012
+    tilt_scale: 0.0037
 q0: [0.0, 0.0, 0.0, 0.0, 0.5, 0.0]
 pantilt0: [0.0, 0.0]
 pixel_noise: 0.3

@@ -15,6 +15,9 @@ def report(
     workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
+    tolerance_samples: int = typer.Option(
+        8, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run the suite and write report.md, a self-contained report.html, the tables as CSV and plots.
@@ -33,7 +36,9 @@ def report(
     out = Path(out or Path("reports") / suite)
     ticks = ticker(None, "report")
     try:
-        summary = build_report(suite, out, workers, lambda: next(ticks), executor, scheduler)
+        summary = build_report(
+            suite, out, workers, lambda: next(ticks), executor, scheduler, tolerance_samples
+        )
     finally:
         ticks.close()
     if json_out:

@@ -65,7 +65,7 @@ def tolerance(
     target = (target_mm, target_deg)
     ticks = ticker(None, "tolerance")
     try:
-        store, sens, budgets = study(
+        store, sens, budgets, floors = study(
             tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks)
         )
     finally:
@@ -78,7 +78,7 @@ def tolerance(
         "only": only,
         "target": target,
     }
-    summary = write(out, tasks, store, sens, budgets, target, parameters)
+    summary = write(out, tasks, store, sens, budgets, floors, target, parameters)
     if json_out:
         emit_json(summary)
     else:

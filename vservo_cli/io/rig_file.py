@@ -18,9 +18,11 @@ def parse_rig(doc: object, where: str) -> Rig:
 
 
 def read_rig(path: Path) -> Rig:
+    from vservo_cli.scenario import load_yaml
+
     path = Path(path)
     try:
-        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        doc = load_yaml(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise VservoError(f"{path}: rig file not found") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
