@@ -145,3 +145,111 @@ def test_tolerance_is_reproducible_resumable_and_the_same_on_dask(small_study, t
 def test_tolerance_bad_input(tmp_path, args, needle):
     r = run_vservo("tolerance", *args, "--out", tmp_path)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+
+
+def noisy_calibration_run(seed: int, truth_rig, robot, q0):
+    """A calibration run's pairs: 30 poses turning about every axis, the measured poses with 1 mm /
+    0.1° of noise (seeded), as `vservo calibrate rig` pairs them."""
+    from vservo_cli.geometry import from_pose
+    from vservo_cli.kinematics import fk
+
+    rng = np.random.default_rng(0)
+    B = [
+        fk(robot, q0 + np.concatenate([rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.4, 0.4, 3)]))
+        for _ in range(30)
+    ]
+    noise = np.random.default_rng(seed + 1)
+    A = [
+        truth_rig.pt_M_m
+        @ b
+        @ truth_rig.e_M_o
+        @ from_pose(noise.normal(0, 1e-3, 3), noise.normal(0, np.radians(0.1), 3))
+        for b in B
+    ]
+    return A, B
+
+
+def test_the_rig_covariance_predicts_the_scatter_of_repeated_calibrations():
+    """Over 40 calibration runs that differ only in their noise, the fitted rig's errors scatter as
+    the covariance of one fit says, within 30 % for each of the 12 parameters; the bootstrap over a
+    run's 30 frames (itself noisy) agrees within 30 % in the median and 50 % for each."""
+    from vservo_cli.calibration import bootstrap_rig, calibrate_rig
+    from vservo_cli.geometry import inverse, to_pose
+    from vservo_cli.scenario import truth
+
+    t = truth(load_scenario("rig-calibration"))
+    errors, predicted = [], []
+    for seed in range(40):
+        c = calibrate_rig(*noisy_calibration_run(seed, t.rig, t.robot, t.q0))
+        errors.append([*to_pose(inverse(t.rig.pt_M_m) @ c.pt_M_m), *to_pose(inverse(t.rig.e_M_o) @ c.e_M_o)])
+        predicted.append(np.sqrt(np.diag(c.covariance)))
+    scatter = np.std(np.array(errors).reshape(40, 12), axis=0, ddof=1)
+    np.testing.assert_allclose(scatter / np.mean(predicted, axis=0), 1.0, atol=0.3)
+    A, B = noisy_calibration_run(0, t.rig, t.robot, t.q0)
+    fit = calibrate_rig(A, B)
+    ratio = bootstrap_rig(A, B, fit, 100) / np.sqrt(np.diag(fit.covariance))
+    assert abs(np.median(ratio) - 1) < 0.3 and np.all(np.abs(ratio - 1) < 0.5), ratio
+
+
+def test_intrinsics_covariance_matches_opencvs_deviations(visp_images):
+    """The covariance `calibrate intrinsics` writes has OpenCV's own σ on its diagonal (ViSP's grid)."""
+    from vservo_cli.calibration import Board, calibrate_intrinsics
+    from vservo_cli.io import images
+
+    paths = sorted((visp_images / "calibration").glob("grid36-0*.pgm"))
+    r = calibrate_intrinsics(
+        [(str(p), images.read_gray(p)) for p in paths], Board("circles", 6, 6, 0.034), "radial"
+    )
+    names, cov = r.covariance["parameters"], np.array(r.covariance["matrix"])
+    assert names == ["px", "py", "u0", "v0", "k1", "k2"]
+    np.testing.assert_allclose(np.sqrt(np.diag(cov)), [r.std[n] for n in names], rtol=1e-3)
+
+
+def test_tolerances_from_a_rig_calibration(tmp_path):
+    """`calibrate rig` writes its covariance beside the rig file; `tolerance --tolerances-from - RIG`
+    draws the rig's errors from it, correlated, says so, and keeps the scenario's camera tolerances."""
+    from vservo_cli.geometry import to_pose
+    from vservo_cli.io.rig_file import write_rig
+    from vservo_cli.io.tables import POSE_COLUMNS, write_csv
+    from vservo_cli.scenario import truth
+
+    t = truth(load_scenario("rig-calibration"))
+    A, _ = noisy_calibration_run(3, t.rig, t.robot, t.q0)
+    rng = np.random.default_rng(0)
+    qs = [t.q0 + np.concatenate([rng.uniform(-0.1, 0.1, 3), rng.uniform(-0.4, 0.4, 3)]) for _ in range(30)]
+    poses = [
+        [
+            k,
+            0.04 * k,
+            *to_pose(np.linalg.inv(t.rig.pantilt.pt_M_c(0, 0)) @ a)[0],
+            *to_pose(np.linalg.inv(t.rig.pantilt.pt_M_c(0, 0)) @ a)[1],
+            23,
+            0.1,
+            "ok",
+        ]
+        for k, a in enumerate(A)
+    ]
+    write_csv(tmp_path / "poses.csv", POSE_COLUMNS, poses, [], {})
+    write_csv(
+        tmp_path / "joints.csv",
+        ["frame", *(f"q{i}" for i in range(6))],
+        [[k, *q] for k, q in enumerate(qs)],
+        [],
+        {},
+    )
+    write_rig(t.rig, tmp_path / "rough.yaml")
+    r = run_vservo("calibrate", "rig", tmp_path / "poses.csv", "--joints", tmp_path / "joints.csv", "--robot", "gantry6",
+                   "--rig", tmp_path / "rough.yaml", "--out", tmp_path / "rig.yaml", "--json")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    std = json.loads(r.stdout)["std"]
+    meta = json.loads((tmp_path / "rig.meta.json").read_text())
+    assert len(meta["covariance"]["matrix"]) == 12 and 0.1e-3 < std["pt_M_m.t.0"] < 1e-3
+    out = tmp_path / "tol"
+    args = ["paper-table2-trans", "--samples", "2", "--only", "camera", "--only", "rig"]
+    r = run_vservo("tolerance", *args, "--tolerances-from", "-", tmp_path / "rig.yaml", "--out", out)
+    assert r.returncode == 0, r.stderr
+    assert "rig: errors drawn from" in r.stderr and "(from " in (out / "tolerance.md").read_text()
+    rows = read(out / "results.csv")
+    drawn = np.array([float(x["errors.rig.pt_M_m.t.0"]) for x in rows])
+    assert np.abs(drawn).max() < 6 * std["pt_M_m.t.0"] and np.abs(drawn).max() > 0
+    assert max(abs(float(x["errors.camera.px"])) for x in rows) > 0.01  # the scenario's 10 % tolerance

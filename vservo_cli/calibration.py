@@ -7,6 +7,7 @@ OpenCV's convention: circles in a row are 2·spacing apart and rows spacing apar
 shifted by spacing.
 """
 
+import contextlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -92,6 +93,7 @@ class IntrinsicCalibration:
     rms_px: float
     std: dict[str, float]
     images: list[ImageResult]
+    covariance: dict | None = None  # {"parameters": names, "matrix": the free intrinsics' covariance}
 
 
 def _flags(cv2, distortion: str) -> int:
@@ -172,9 +174,44 @@ def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> 
     d = dist.ravel()[:n]
     camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], size[0], size[1], dist=tuple(d) if d.any() else ())
     names = ("px", "py", "u0", "v0", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")[: 4 + n]
+    free = [0, 1, 2, 3] + [4 + i for i in _free_distortion(cv2, flags, n)]
+    cov = _intrinsics_covariance(cv2, used, obj, K, dist.ravel()[:n], rvecs, tvecs, free)
     return IntrinsicCalibration(
-        camera, float(rms), dict(zip(names, map(float, std.ravel()), strict=False)), results
+        camera,
+        float(rms),
+        dict(zip(names, map(float, std.ravel()), strict=False)),
+        results,
+        None if cov is None else {"parameters": [names[i] for i in free], "matrix": cov.tolist()},
     )
+
+
+def _free_distortion(cv2, flags: int, n: int) -> list[int]:
+    """The distortion coefficients the fit estimated (indices into k1 k2 p1 p2 k3 …)."""
+    fixed = {0: cv2.CALIB_FIX_K1, 1: cv2.CALIB_FIX_K2, 4: cv2.CALIB_FIX_K3}
+    tangential = bool(flags & cv2.CALIB_ZERO_TANGENT_DIST)
+    return [i for i in range(n) if not (flags & fixed.get(i, 0)) and not (tangential and i in (2, 3))]
+
+
+def _intrinsics_covariance(cv2, used, obj, K, dist, rvecs, tvecs, free: list[int]) -> np.ndarray | None:
+    """Covariance of the free intrinsics: σ² (JᵀJ)⁻¹ over every view's reprojection residuals, the
+    views' own poses estimated alongside (OpenCV gives only the σ; a draw needs the correlations)."""
+    m, k = 2 * len(obj) * len(used), len(free)
+    J = np.zeros((m, k + 6 * len(used)))
+    residuals = []
+    for v, (r, rvec, tvec) in enumerate(zip(used, rvecs, tvecs, strict=True)):
+        proj, jac = cv2.projectPoints(obj.astype(np.float64), rvec, tvec, K, dist)
+        rows = slice(2 * len(obj) * v, 2 * len(obj) * (v + 1))
+        J[rows, :k] = jac[:, 6:][:, free]
+        J[rows, k + 6 * v : k + 6 * v + 6] = jac[:, :6]
+        residuals.append((proj.reshape(-1, 2) - r.points).ravel())
+    dof = m - J.shape[1]
+    if dof <= 0:
+        return None
+    sigma2 = float(np.sum(np.concatenate(residuals) ** 2)) / dof
+    try:
+        return sigma2 * np.linalg.inv(J.T @ J)[:k, :k]
+    except np.linalg.LinAlgError:
+        return None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -189,22 +226,25 @@ class RigCalibration:
     e_M_o: np.ndarray
     residual_mm: np.ndarray
     residual_deg: np.ndarray
+    covariance: np.ndarray | None = None  # 12×12 of the errors Δ of pt_M_m and e_M_o (RIG_PARAMETERS)
+
+
+# The rig's uncertainty is written as that of right-composed errors, believed = true · Δ, Δ = (t, θu),
+# as a scenario's errors.rig are: its σ are directly tolerances.rig.
+RIG_PARAMETERS = tuple(f"{x}.{k}.{i}" for x in ("pt_M_m", "e_M_o") for k in ("t", "thetau") for i in range(3))
 
 
 def _rotation_axis_spread(B: list[np.ndarray]) -> tuple[float, float]:
-    """The largest relative rotation (rad) between the B_i, and the largest angle between the axes of
-    the relative rotations that turn by more than 5° (rad, folded to [0, π/2])."""
+    """The largest rotation (rad) of the B_i relative to the first, and the largest angle between
+    the axes of those relative rotations that turn by more than 5° (rad, folded to [0, π/2]):
+    linear in the poses, then one vectorised product of the axes (was every pair of pairs)."""
     from vservo_cli.geometry import thetau
 
-    tus = [thetau(B[0][:3, :3].T @ b[:3, :3]) for b in B[1:]]
-    tus += [thetau(B[i][:3, :3].T @ B[j][:3, :3]) for i in range(1, len(B)) for j in range(i + 1, len(B))]
-    angles = [float(np.linalg.norm(t)) for t in tus]
-    axes = [t / a for t, a in zip(tus, angles, strict=True) if a > np.radians(5)]
-    spread = 0.0
-    for i in range(len(axes)):
-        for j in range(i + 1, len(axes)):
-            spread = max(spread, float(np.arccos(min(1.0, abs(axes[i] @ axes[j])))))
-    return max(angles, default=0.0), spread
+    tus = np.array([thetau(B[0][:3, :3].T @ b[:3, :3]) for b in B[1:]]).reshape(-1, 3)
+    angles = np.linalg.norm(tus, axis=1)
+    axes = tus[angles > np.radians(5)] / angles[angles > np.radians(5), None]
+    spread = float(np.arccos(np.clip(np.abs(axes @ axes.T), 0.0, 1.0)).max()) if len(axes) > 1 else 0.0
+    return float(angles.max(initial=0.0)), spread
 
 
 def rig_pairs(poses, joints: dict, head: dict | None, robot, pantilt, head_file=None):
@@ -279,5 +319,61 @@ def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
     X, Y = unpack(fit.x)
     res = fit.fun.reshape(-1, 6)
     return RigCalibration(
-        X, Y, 1e3 * np.linalg.norm(res[:, :3], axis=1), np.degrees(np.linalg.norm(res[:, 3:], axis=1) / scale)
+        X,
+        Y,
+        1e3 * np.linalg.norm(res[:, :3], axis=1),
+        np.degrees(np.linalg.norm(res[:, 3:], axis=1) / scale),
+        _rig_covariance(fit, unpack),
     )
+
+
+def _rig_covariance(fit, unpack) -> np.ndarray | None:
+    """Covariance of the rig's right-composed errors from the refinement: the Jacobian whitened by
+    the translation and the rotation residuals' own variances (they have different units), then
+    (JᵀJ)⁻¹ carried from the parameters (t, θu) of pt_M_m and e_M_o to Δ = true⁻¹ · believed."""
+    from vservo_cli.geometry import inverse, to_pose
+
+    m, p = fit.fun.size, fit.x.size
+    if m <= p:
+        return None
+    r = fit.fun.reshape(-1, 6)
+    dof = (m - p) / m
+    var = np.array([np.mean(r[:, :3] ** 2), np.mean(r[:, 3:] ** 2)]) / dof
+    w = np.tile(np.repeat(1 / np.sqrt(np.maximum(var, 1e-30)), 3), len(r))
+    Jw = fit.jac * w[:, None]
+    try:
+        cov_p = np.linalg.inv(Jw.T @ Jw)
+    except np.linalg.LinAlgError:
+        return None
+    X, Y = unpack(fit.x)
+    T, h = np.zeros((12, 12)), 1e-7
+    for i in range(12):
+        dX, dY = unpack(fit.x + h * np.eye(12)[i])
+        T[:, i] = np.concatenate([*to_pose(inverse(X) @ dX), *to_pose(inverse(Y) @ dY)]) / h
+    return T @ cov_p @ T.T
+
+
+def rig_std(covariance: np.ndarray) -> dict[str, float]:
+    """σ of each rig error (RIG_PARAMETERS: m and rad) from its covariance."""
+    return dict(zip(RIG_PARAMETERS, np.sqrt(np.diag(covariance)).tolist(), strict=True))
+
+
+def bootstrap_rig(
+    A: list[np.ndarray], B: list[np.ndarray], fit: RigCalibration, n: int, seed: int = 0
+) -> np.ndarray:
+    """σ of the rig errors (RIG_PARAMETERS) over ``n`` refits on the frames drawn with replacement:
+    an estimate that assumes nothing of the residuals' distribution, to check the covariance by."""
+    from vservo_cli.geometry import inverse, to_pose
+
+    rng = np.random.default_rng(seed)
+    draws = []
+    for _ in range(n):
+        pick = rng.integers(len(A), size=len(A))
+        with contextlib.suppress(VservoError):  # a draw of too similar poses is skipped
+            c = calibrate_rig([A[i] for i in pick], [B[i] for i in pick])
+            draws.append(
+                np.concatenate(
+                    [*to_pose(inverse(fit.pt_M_m) @ c.pt_M_m), *to_pose(inverse(fit.e_M_o) @ c.e_M_o)]
+                )
+            )
+    return np.std(draws, axis=0, ddof=1) if len(draws) > 1 else np.full(12, np.nan)

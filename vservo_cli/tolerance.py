@@ -11,7 +11,7 @@ their tolerances and common random numbers throughout, gives the tolerance that 
 
 import math
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import yaml
@@ -23,6 +23,23 @@ SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")
 OUTPUTS = ("translation_mm", "rotation_deg")
 TOP, BOTTOM = 4.0, 1 / 16  # the budget's search range of a tolerance's scale factor
 BISECTIONS = 3
+
+
+@dataclass(frozen=True)
+class Correlated:
+    """A source's errors drawn together from a calibration's covariance: the columns they set, their
+    covariance (in the columns' units) and how many images or poses that calibration used."""
+
+    source: str
+    columns: list[str]
+    covariance: np.ndarray
+    count: int
+    origin: str  # the file it came from
+
+    def factor(self) -> np.ndarray:
+        """L with L Lᵀ = covariance (a positive semi-definite one too)."""
+        w, V = np.linalg.eigh(self.covariance)
+        return V * np.sqrt(np.clip(w, 0.0, None))
 
 
 @dataclass(frozen=True)
@@ -100,6 +117,46 @@ def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:
     return out
 
 
+def from_files(camera_file, rig_file) -> list[Correlated]:
+    """The camera's and the rig's errors as their calibrations estimated them: the covariances that
+    `vservo calibrate intrinsics` and `vservo calibrate rig` write into the files' .meta.json."""
+    import json
+    from pathlib import Path
+
+    from vservo_cli.io.camera_file import read_camera
+
+    def meta(path: Path, what: str) -> dict:
+        sidecar = path.with_name(path.stem + ".meta.json")
+        try:
+            doc = json.loads(sidecar.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as e:
+            raise VservoError(f"{sidecar}: cannot read the calibration's sidecar ({e})") from None
+        if not isinstance(doc.get("covariance"), dict):
+            raise VservoError(f"{sidecar}: no covariance: make {path} with `vservo calibrate {what}`")
+        return doc
+
+    out = []
+    if camera_file is not None:
+        path = Path(camera_file)
+        doc, cam = meta(path, "intrinsics"), read_camera(path)
+        names, cov = doc["covariance"]["parameters"], np.array(doc["covariance"]["matrix"], dtype=float)
+        columns = {k: f"errors.camera.{k}" for k in ("px", "py", "u0", "v0")}
+        columns |= {k: f"errors.camera.distortion.{i}" for i, k in enumerate(("k1", "k2", "p1", "p2", "k3"))}
+        keep = [i for i, n in enumerate(names) if n in columns]
+        relative = ("px", "py", "u0", "v0")  # their errors are relative
+        scale = np.array([1 / getattr(cam, names[i]) if names[i] in relative else 1.0 for i in keep])
+        used = sum(r.get("status") == "used" for r in doc.get("calibration", {}).get("images", []))
+        cov = cov[np.ix_(keep, keep)] * np.outer(scale, scale)
+        out.append(Correlated("camera", [columns[names[i]] for i in keep], cov, used, str(path)))
+    if rig_file is not None:
+        path = Path(rig_file)
+        doc = meta(path, "rig")
+        names, cov = doc["covariance"]["parameters"], np.array(doc["covariance"]["matrix"], dtype=float)
+        poses = int(doc.get("calibration", {}).get("poses", 0))
+        out.append(Correlated("rig", [f"errors.rig.{n}" for n in names], cov, poses, str(path)))
+    return out
+
+
 # ---------------------------------------------------------------------------------------------
 # The study of one task
 
@@ -117,6 +174,14 @@ class Task:
     sobol: np.ndarray  # rows of the Saltelli design, in σ units
     normals: np.ndarray  # the budget's standard normal draws, one row per run
     convergence: object = None  # the scenario's convergence thresholds
+    correlated: dict = field(default_factory=dict)  # source → Correlated, drawn by its factor
+
+    def sigma(self, column: str) -> float | None:
+        """The σ of one error column, from the tolerances or from a calibration's covariance."""
+        for c in self.correlated.values():
+            if column in c.columns:
+                return float(np.sqrt(c.covariance[c.columns.index(column), c.columns.index(column)]))
+        return next((v.sigma for v in self.variables if v.column == column), None)
 
     @property
     def groups(self) -> list[str]:
@@ -133,6 +198,9 @@ class Task:
 
     def job(self, sample: str, values: np.ndarray) -> Job:
         drawn = {v.column: float(x) for v, x in zip(self.variables, values, strict=True)}
+        for c in self.correlated.values():  # its variables are unit normals z: the errors are L z
+            z = np.array([drawn.pop(f"{c.source}:z{i}") for i in range(len(c.columns))])
+            drawn.update(zip(c.columns, map(float, c.factor() @ z), strict=True))
         overrides = dict(a.split("=", 1) for a in self.sets)
         p = {
             **{k: yaml.safe_load(v) for k, v in overrides.items()},
@@ -151,7 +219,9 @@ class Task:
         return [self.job(f"budget-{tag}-{i}", z * sigma * k) for i, z in enumerate(self.normals)]
 
 
-def make_task(scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...]) -> Task:
+def make_task(
+    scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...], correlated=()
+) -> Task:
     from SALib.sample import sobol
 
     from vservo_cli.scenario import load_scenario, truth
@@ -159,13 +229,19 @@ def make_task(scenario: str, sets: list[str], samples: int, seed: int, only: tup
     sc = load_scenario(scenario, sets)
     world = truth(sc)
     n_joints, n_dots = world.robot.nq, len(world.target.ids)
-    vs = variables(sc, n_joints, n_dots, only)
+    correlated = {c.source: c for c in correlated if c.source in only}
+    vs = [v for v in variables(sc, n_joints, n_dots, only) if v.source not in correlated]
+    vs += [
+        Variable(c.source, f"{c.source}:z{i}", 1.0)
+        for c in correlated.values()
+        for i in range(len(c.columns))
+    ]
     if len({v.source for v in vs}) < 2:
         raise VservoError(
             f"{scenario}: a Sobol analysis needs errors from two sources or more (--only, tolerances)"
         )
     empty = np.zeros((0, len(vs)))
-    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, empty, empty, sc.convergence)
+    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, empty, empty, sc.convergence, correlated)
     with warnings.catch_warnings():  # SALib warns when N is not a power of 2; the user chose N
         warnings.simplefilter("ignore")
         task.sobol = sobol.sample(task.problem(), samples, calc_second_order=False, seed=seed)
@@ -232,8 +308,8 @@ def study(
     """Run the Sobol designs, then the budgets' bisection rounds, every round in parallel, all in
     one resumable results table; returns it, the sensitivity rows, the budgets and each task's
     floor (the 95th percentiles with every calibration perfect: noise, plant, stopping rule)."""
-    columns = list(dict.fromkeys(v.column for t in tasks for v in t.variables))
     jobs = [j for t in tasks for j in t.sobol_jobs()]
+    columns = list(dict.fromkeys(k for j in jobs for k in j.labels if k not in ("task", "sample")))
     store = ResultStore(store_path, ["task", "sample"], jobs, columns)
 
     def run(new: list[Job]) -> None:
@@ -331,12 +407,17 @@ def _quantity(sigma: float, unit: str) -> str:
 
 def in_words(task: Task, b: Budget, target: tuple[float, float]) -> str:
     """One budget as a sentence a team can act on."""
-    sigma = {v.column: v.sigma for v in task.variables if v.source == b.source}
+    sigma = {col: task.sigma(col) for _, col, _ in SUMMARY[b.source] if task.sigma(col)}
     parts = [
         f"{what} within {_quantity(b.scale * sigma[col], unit)}"
         for what, col, unit in SUMMARY[b.source]
         if col in sigma
     ]
+    source = task.correlated.get(b.source)
+    if source and source.count and b.meets and 0 < b.scale < 1:  # σ shrinks as 1/√n
+        parts.append(
+            f"about {math.ceil(source.count / b.scale**2)} {'images' if b.source == 'camera' else 'poses'} instead of {source.count}"
+        )
     goal = f"{target[0]:g} mm / {target[1]:g}°"
     if not b.meets:
         return (
@@ -393,6 +474,11 @@ def write(
         "floor": floors,
         "reading": [f"{t.name}: {in_words(t, b, target)}" for t in tasks for b in budgets if b.task == t.name],
     }  # fmt: skip
+
+
+def _origin(task: Task, source: str) -> str:
+    c = task.correlated.get(source)
+    return f" (from {c.origin}, correlated)" if c else " (the scenario's tolerances)"
 
 
 def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
@@ -453,6 +539,6 @@ def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
     md += ["## Tolerances used (σ)", ""]
     for t in tasks:
         md.append(f"- **{t.name}**: " + "; ".join(
-            f"{s}: " + ", ".join(f"{what} {_quantity(v.sigma, unit)}" for what, col, unit in SUMMARY[s]
-                                 for v in t.variables if v.column == col) for s in t.groups))  # fmt: skip
+            f"{s}{_origin(t, s)}: " + ", ".join(f"{what} {_quantity(t.sigma(col), unit)}" for what, col, unit in SUMMARY[s]
+                                            if t.sigma(col)) for s in t.groups))  # fmt: skip
     return "\n".join(md) + "\n"

@@ -67,6 +67,7 @@ def intrinsics(
             "format": fmt,
         },
         calibration=summary,
+        covariance=result.covariance,
     )
     if overlay is not None:
         _write_overlays(overlay, paths, board, result)
@@ -134,9 +135,16 @@ def rig(
         None, help="Head angles: CSV 'frame, pan, tilt' (rad); default (0, 0)."
     ),
     out: Path = typer.Option(..., help="Rig file to write."),
+    bootstrap: int = typer.Option(
+        0, help="Also refit on this many resamplings of the frames (σ to compare)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Calibrate pt_M_m and e_M_o from a calibration run (robot-world / hand-eye).
+
+    The rig file's .meta.json holds the fit's covariance of pt_M_m's and e_M_o's errors (12×12,
+    right-composed: believed = true · Δ, as a scenario's errors.rig), which `vservo tolerance
+    --tolerances-from` draws from; their σ are printed in mm and degrees.
 
     Each frame pairs a measured pose cc_M_oc with known joint values and head angles:
     pt_M_c · c_M_o = pt_M_m · m_M_e(q) · e_M_o. Prints each pose's residual; refuses fewer than 3
@@ -148,7 +156,7 @@ def rig(
     """
     import numpy as np
 
-    from vservo_cli.calibration import calibrate_rig, rig_pairs
+    from vservo_cli.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
     from vservo_cli.io.atomic import write_meta
     from vservo_cli.io.rig_file import read_rig, write_rig
     from vservo_cli.io.tables import read_joint_table, read_pantilt, read_poses
@@ -167,16 +175,44 @@ def rig(
         f"vservo calibrate rig from {poses} and {joints}, {len(A)} poses;\n"
         f"residuals: median {np.median(result.residual_mm):.3f} mm, {np.median(result.residual_deg):.4f} deg",
     )
+    std = rig_std(result.covariance) if result.covariance is not None else {}
     summary = {
         "poses": len(A),
         "residual_mm": dict(zip(map(str, frames), result.residual_mm.tolist(), strict=True)),
         "residual_deg": dict(zip(map(str, frames), result.residual_deg.tolist(), strict=True)),
+        "std": std,
     }
-    write_meta(out, [p for p in (poses, joints, rig_in, pantilt) if p], {"robot": robot}, calibration=summary)
+    if bootstrap:
+        summary["bootstrap_std"] = dict(
+            zip(RIG_PARAMETERS, bootstrap_rig(A, B, result, bootstrap).tolist(), strict=True)
+        )
+    covariance = (
+        None
+        if result.covariance is None
+        else {"parameters": list(RIG_PARAMETERS), "matrix": result.covariance.tolist()}
+    )
+    write_meta(
+        out,
+        [p for p in (poses, joints, rig_in, pantilt) if p],
+        {"robot": robot},
+        calibration=summary,
+        covariance=covariance,
+    )
     if json_out:
         emit_json(summary)
         return
     print(f"{len(A)} poses; residual per pose (translation mm, rotation deg):")
     for f, mm, deg in zip(frames, result.residual_mm, result.residual_deg, strict=True):
         print(f"  frame {f}: {mm:.3f} mm  {deg:.4f} deg")
+    for name, key in (("σ (covariance)", "std"), ("σ (bootstrap)", "bootstrap_std")):
+        if summary.get(key):
+            print(f"{name}: " + "  ".join(_sigma_text(x, summary[key]) for x in ("pt_M_m", "e_M_o")))
     info(f"wrote {out}")
+
+
+def _sigma_text(x: str, std: dict[str, float]) -> str:
+    import numpy as np
+
+    t = [1e3 * std[f"{x}.t.{i}"] for i in range(3)]
+    r = [float(np.degrees(std[f"{x}.thetau.{i}"])) for i in range(3)]
+    return f"{x}: t {t[0]:.2f} {t[1]:.2f} {t[2]:.2f} mm, θu {r[0]:.3f} {r[1]:.3f} {r[2]:.3f} deg"

@@ -23,6 +23,13 @@ def tolerance(
     set_: list[str] = typer.Option(
         [], "--set", help="Override a field of every scenario, e.g. tolerances.camera.px=0.02."
     ),
+    tolerances_from: tuple[Path, Path] | None = typer.Option(
+        None,
+        "--tolerances-from",
+        metavar="CAMERA_FILE RIG_FILE",
+        help="Draw the camera's and the rig's errors from these calibrations' covariances (their .meta.json; "
+        "- for one keeps the scenario's tolerances).",
+    ),
     target_mm: float = typer.Option(
         5.0, help="Precision to reach: the 95th percentile of the translation error (mm)."
     ),
@@ -49,7 +56,7 @@ def tolerance(
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
     from vservo_cli.scenario import suite as suite_names
-    from vservo_cli.tolerance import SOURCES, make_task, study, write
+    from vservo_cli.tolerance import SOURCES, from_files, make_task, study, write
 
     names = list(scenarios or []) + (suite_names(suite) if suite else [])
     if not names:
@@ -61,7 +68,13 @@ def tolerance(
         raise VservoError("--samples: at least 2")
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
-    tasks = [make_task(n, set_, samples, seed, tuple(only) or SOURCES) for n in names]
+    files = [None if str(f) == "-" else f for f in tolerances_from or ()]
+    correlated = from_files(*files) if files else []
+    for c in correlated:
+        info(
+            f"{c.source}: errors drawn from {c.origin} ({c.count} {'images' if c.source == 'camera' else 'poses'})"
+        )
+    tasks = [make_task(n, set_, samples, seed, tuple(only) or SOURCES, correlated) for n in names]
     target = (target_mm, target_deg)
     ticks = ticker(None, "tolerance")
     try:
