@@ -44,6 +44,19 @@ def read(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+def kill_once_written(args: list, table: Path, rows: int) -> int:
+    """Run `vservo ARGS`, SIGKILL its process group once ``table`` holds ``rows`` rows; returns how
+    many rows it kept."""
+    cmd = [sys.executable, "-m", "vservo_cli", *map(str, args)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (table.exists() and len(read(table)) >= rows):
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    return len(read(table))
+
+
 SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.1", "--vary", "pixel_noise=0,0.3"]
 
 
@@ -52,15 +65,8 @@ def test_interrupted_sweep_resumes_to_the_same_results(tmp_path):
     ones, and the file equals that of a sweep that ran straight through."""
     whole = run_vservo(*SWEEP, "--workers", "2", "--out", tmp_path / "whole")
     assert whole.returncode == 0, whole.stderr
-    cmd = [sys.executable, "-m", "vservo_cli", *SWEEP, "--workers", "1", "--out", str(tmp_path / "cut")]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     results = tmp_path / "cut" / "results.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (results.exists() and len(read(results)) >= 3):
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    kept = len(read(results))
+    kept = kill_once_written([*SWEEP, "--workers", "1", "--out", tmp_path / "cut"], results, 3)
     assert 3 <= kept < 10
     again = run_vservo(*SWEEP, "--workers", "2", "--out", tmp_path / "cut", "--json")
     assert again.returncode == 0, again.stderr
@@ -166,26 +172,9 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp
     out = tmp_path / "paper"
     shutil.copytree(whole_report, out)
     (out / "report.md").write_text("the previous report\n")
-    cmd = [
-        sys.executable,
-        "-m",
-        "vservo_cli",
-        "report",
-        "--out",
-        str(out),
-        "--workers",
-        "1",
-        "--tolerance-samples",
-        "0",
-    ]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
     store = tmp_path / ".paper.partial" / "runs.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline and not (store.exists() and len(read(store)) >= 5):
-        time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    kept = len(read(store))
+    args = ["report", "--out", out, "--workers", "1", "--tolerance-samples", "0"]
+    kept = kill_once_written(args, store, 5)
     assert 5 <= kept < 48 and (out / "report.md").read_text() == "the previous report\n"
     again = run_vservo("report", "--out", out, "--workers", "2", "--tolerance-samples", "0", "--json")
     assert again.returncode == 0, again.stderr
