@@ -37,9 +37,9 @@ class TimeSeries:
     tilt: list[float] = field(default_factory=list)
     status: list[str] = field(default_factory=list)
 
-    def add(self, k: int, m: Measurement, cmd: Command, q: np.ndarray) -> None:
+    def add(self, k: int, t: float, m: Measurement, cmd: Command, q: np.ndarray) -> None:
         self.k.append(k)
-        self.t.append(m.t)
+        self.t.append(t)
         self.error.append(cmd.error)
         self.twist.append(cmd.twist)
         self.qdot.append(cmd.qdot)
@@ -209,14 +209,15 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
     """measure → step → log → apply, until the servo is done or something stops the run."""
     true_e_M_o = world.rig.e_M_o
     for k in range(sc.max_iterations):
-        m = first if k == 0 else world.measure(k * sc.dt)
+        t = k * sc.dt
+        m = first if k == 0 else world.measure(t)  # with latency, m was captured earlier than t
         q = world.arm.q.copy()
         if recorder is not None:
-            recorder(k, m.t, world)
+            recorder(k, t, world)
         cmd = servo.step(m)
         if cmd.done and servo.state.status not in SUCCESS:  # stopped without a law: nothing to log
             return servo.state.status
-        result.series.add(k, m, cmd, q)
+        result.series.add(k, t, m, cmd, q)
         m_M_e = fk(world.robot, q)  # once for both: the truth, and the odometry's reading of it
         result.trajectory.append(m_M_e @ true_e_M_o)
         result.progress.append(judge.achieved(m_M_e @ judge.e_M_o))

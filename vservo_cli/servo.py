@@ -153,9 +153,10 @@ class Servo:
 
     def pose(self, m: Measurement, previous: np.ndarray | None = None, covariance: bool = True) -> PoseResult:
         """cc_M_oc from the dots seen, with the believed camera and target (section 3.1)."""
-        rows = [self.rows[int(i)] for i in m.ids] if all(int(i) in self.rows for i in m.ids) else None
-        if rows is None:
-            rows = self.belief.target.index(m.ids)  # names the unknown dot
+        try:
+            rows = [self.rows[int(i)] for i in m.ids]
+        except KeyError:
+            rows = self.belief.target.index(m.ids)  # raises, naming the dot the target has not
         return estimate_pose(
             self.belief.target.xyz[rows], m.uv, self.belief.camera, previous=previous, covariance=covariance
         )

@@ -7,6 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
+from vservo_cli.errors import VservoError
 
 
 def report(
@@ -33,6 +34,8 @@ def report(
 
     from vservo_cli.report import build_report
 
+    if executor == "local" and scheduler:
+        raise VservoError("--scheduler goes with --executor dask")
     out = Path(out or Path("reports") / suite)
     ticks = ticker(None, "report")
     try:
