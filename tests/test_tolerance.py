@@ -139,6 +139,7 @@ def test_tolerance_is_reproducible_resumable_and_the_same_on_dask(small_study, t
         (["paper-table1", "--only", "lens"], "--only lens: not a source"),
         (["paper-table1", "--only", "camera"], "needs errors from two sources or more"),
         ([], "give SCENARIO... or --suite NAME"),
+        (["paper-velocity-rectangle"], "a velocity task has no goal to miss"),
         (["paper-table1", "--set", "tolerances.rig.e_M_o.t=[0,0]"], "expected 3 numbers"),
     ],
 )

@@ -227,6 +227,10 @@ def make_task(
     from vservo_cli.scenario import load_scenario, truth
 
     sc = load_scenario(scenario, sets)
+    if sc.task.kind == "velocity":
+        raise VservoError(
+            f"{scenario}: a velocity task has no goal to miss; a tolerance study needs a position task"
+        )
     world = truth(sc)
     n_joints, n_dots = world.robot.nq, len(world.target.ids)
     correlated = {c.source: c for c in correlated if c.source in only}

@@ -58,7 +58,15 @@ def tolerance(
     from vservo_cli.scenario import suite as suite_names
     from vservo_cli.tolerance import SOURCES, from_files, make_task, study, write
 
-    names = list(scenarios or []) + (suite_names(suite) if suite else [])
+    names = list(scenarios or [])
+    if suite:  # a suite's velocity tasks have no final goal to miss: left out, saying so
+        from vservo_cli.scenario import load_scenario
+
+        for name in suite_names(suite):
+            if load_scenario(name).task.kind == "velocity":
+                info(f"{name}: a velocity task, left out of the study")
+            else:
+                names.append(name)
     if not names:
         raise VservoError("give SCENARIO... or --suite NAME")
     unknown = [s for s in only if s not in SOURCES]
