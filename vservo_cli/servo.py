@@ -126,7 +126,7 @@ class Servo:
         self.gain = control.AdaptiveGain(gains.at_zero, gains.at_infinity, gains.slope_at_zero)
         self.centring = control.CentringLaw(gains.pantilt, gains.pantilt_mu)
         self.settling = control.CentringLaw(gains.pantilt, 0.0)  # the operator's centring, no integrator
-        self.m_M_pt = inverse(belief.rig.pt_M_m)
+        self.m_M_pt, self.o_M_e = inverse(belief.rig.pt_M_m), inverse(belief.rig.e_M_o)  # fixed: once
         self.rows = {d: k for k, d in enumerate(belief.target.ids)}
         self.plan: Plan | None = None
         self.state: ServoState | None = None
@@ -244,9 +244,7 @@ class Servo:
         if m.q is not None:
             st.q_hat = np.asarray(m.q, dtype=float).copy()
             return OK, False
-        result = joints_from_pose(
-            self.belief.robot, m_M_oc @ inverse(self.belief.rig.e_M_o), st.q_hat, self.q0
-        )
+        result = joints_from_pose(self.belief.robot, m_M_oc @ self.o_M_e, st.q_hat, self.q0)  # (31)
         if result.q is not None:
             st.q_hat = result.q
             return result.status, False
