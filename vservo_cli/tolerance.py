@@ -9,6 +9,7 @@ their tolerances and common random numbers throughout, gives the tolerance that 
 95th-percentile error within the target.
 """
 
+import functools
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -36,6 +37,7 @@ class Correlated:
     count: int
     origin: str  # the file it came from
 
+    @functools.cached_property
     def factor(self) -> np.ndarray:
         """L with L Lᵀ = covariance (a positive semi-definite one too)."""
         w, V = np.linalg.eigh(self.covariance)
@@ -175,6 +177,7 @@ class Task:
     normals: np.ndarray  # the budget's standard normal draws, one row per run
     convergence: object = None  # the scenario's convergence thresholds
     correlated: dict = field(default_factory=dict)  # source → Correlated, drawn by its factor
+    made: dict = field(default_factory=dict, repr=False)  # the jobs made so far, by design and scale
 
     def sigma(self, column: str) -> float | None:
         """The σ of one error column, from the tolerances or from a calibration's covariance."""
@@ -200,23 +203,31 @@ class Task:
         drawn = {v.column: float(x) for v, x in zip(self.variables, values, strict=True)}
         for c in self.correlated.values():  # its variables are unit normals z: the errors are L z
             z = np.array([drawn.pop(f"{c.source}:z{i}") for i in range(len(c.columns))])
-            drawn.update(zip(c.columns, map(float, c.factor() @ z), strict=True))
-        overrides = dict(a.split("=", 1) for a in self.sets)
-        p = {
-            **{k: yaml.safe_load(v) for k, v in overrides.items()},
-            **params(drawn, self.n_joints, self.n_dots),
-        }
+            drawn.update(zip(c.columns, map(float, c.factor @ z), strict=True))
+        p = {**self.overrides, **params(drawn, self.n_joints, self.n_dots)}
         return Job(self.scenario, p, labels={"task": self.name, "sample": sample, **drawn})
 
+    @functools.cached_property
+    def overrides(self) -> dict:
+        """The task's own --set values, read once."""
+        return {k: yaml.safe_load(v) for k, v in (a.split("=", 1) for a in self.sets)}
+
     def sobol_jobs(self) -> list[Job]:
-        return [self.job(f"sobol-{i}", row) for i, row in enumerate(self.sobol)]
+        """The Saltelli design's runs (made once: the study reads them several times)."""
+        if "sobol" not in self.made:
+            self.made["sobol"] = [self.job(f"sobol-{i}", row) for i, row in enumerate(self.sobol)]
+        return self.made["sobol"]
 
     def budget_jobs(self, source: str | None, scale: float) -> list[Job]:
-        """The budget's runs with ``source``'s errors scaled (None: every source's)."""
-        k = np.array([scale if source in (None, v.source) else 1.0 for v in self.variables])
-        sigma = np.array([v.sigma for v in self.variables])
+        """The budget's runs with ``source``'s errors scaled (None: every source's), made once."""
         tag = f"{source or 'all'}x{scale:.6g}"
-        return [self.job(f"budget-{tag}-{i}", z * sigma * k) for i, z in enumerate(self.normals)]
+        if tag not in self.made:
+            k = np.array([scale if source in (None, v.source) else 1.0 for v in self.variables])
+            sigma = np.array([v.sigma for v in self.variables])
+            self.made[tag] = [
+                self.job(f"budget-{tag}-{i}", z * sigma * k) for i, z in enumerate(self.normals)
+            ]
+        return self.made[tag]
 
 
 def make_task(
