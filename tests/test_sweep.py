@@ -49,12 +49,16 @@ def kill_once_written(args: list, table: Path, rows: int) -> int:
     many rows it kept."""
     cmd = [sys.executable, "-m", "vservo_cli", *map(str, args)]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.time() + 120
-    while time.time() < deadline and not (table.exists() and len(read(table)) >= rows):
-        time.sleep(0.05)
+    wait_rows(table, rows)
     os.killpg(proc.pid, signal.SIGKILL)
     proc.wait()
     return len(read(table))
+
+
+def wait_rows(table: Path, rows: int) -> None:
+    deadline = time.time() + 120
+    while time.time() < deadline and not (table.exists() and len(read(table)) >= rows):
+        time.sleep(0.05)
 
 
 SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.1", "--vary", "pixel_noise=0,0.3"]
@@ -167,15 +171,20 @@ def tables(folder: Path) -> dict[str, str]:
 
 
 def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp_path):
-    """`vservo report` killed half-way leaves the previous report whole; run again it makes only the
+    """`vservo report` interrupted half-way (Ctrl-C twice to its process group, two workers) exits
+    130 within 5 s with one line and leaves the previous report whole; run again it makes only the
     missing runs, and its tables equal those of a report that ran straight through."""
+    from tests.test_interrupts import assert_interrupted, interrupt
+
     out = tmp_path / "paper"
     shutil.copytree(whole_report, out)
     (out / "report.md").write_text("the previous report\n")
     store = tmp_path / ".paper.partial" / "runs.csv"
-    args = ["report", "--out", out, "--workers", "1", "--tolerance-samples", "0"]
-    kept = kill_once_written(args, store, 5)
+    args = ["report", "--out", out, "--workers", "2", "--tolerance-samples", "0"]
+    assert_interrupted(interrupt(args, lambda: store.exists() and len(read(store)) >= 5, True, 0.0))
+    kept = len(read(store))
     assert 5 <= kept < 48 and (out / "report.md").read_text() == "the previous report\n"
+    assert not list(tmp_path.rglob("*.tmp"))
     again = run_vservo("report", "--out", out, "--workers", "2", "--tolerance-samples", "0", "--json")
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["made"] == 48 - kept

@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.interrupts import deferred
 from vservo_cli.names import OK
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
@@ -65,6 +66,7 @@ def synthesize(sc, out: Path, fmt: str, parameters: dict, on_frame=None) -> tupl
     if taken:
         raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")
     staging = out / f".synth-{os.getpid()}.partial"
+    fresh = not out.exists()  # a folder synth made is removed again if the run fails
     world_truth = truth(sc)
     record = None
     try:
@@ -74,12 +76,15 @@ def synthesize(sc, out: Path, fmt: str, parameters: dict, on_frame=None) -> tupl
         if not record.poses:
             raise VservoError(f"{sc.name}: the run recorded nothing ({result.status})", FAILED)
         _write_truth(staging, sc, world_truth, record, parameters)
-        for path in staging.iterdir():  # all complete: into place
-            os.replace(path, out / path.name)
+        with deferred():  # all complete: into place, never half of it
+            for path in staging.iterdir():
+                os.replace(path, out / path.name)
     finally:
         if record is not None:
             record.close()
         shutil.rmtree(staging, ignore_errors=True)
+        if fresh and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
     return out / RECORDINGS[fmt], len(record.poses), result.status
 
 

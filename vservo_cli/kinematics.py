@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from vservo_cli.builtin import resolve
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.geometry import homogeneous, inverse, rotation
 from vservo_cli.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
 
@@ -406,6 +406,7 @@ def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None
             warnings.warn(
                 f"frame {k}: {result.solutions} solutions of the inverse geometric model; "
                 "taking the one nearest the middle of the joint ranges (give --q0 to choose)",
+                VservoWarning,
                 stacklevel=2,
             )
         sigma = None if std is None else _joint_std(robot, rig, pan, tilt, cc_M_oc, result.q, std)

@@ -297,11 +297,14 @@ def _replace_folder(new: Path, old: Path) -> None:
     """Put the folder ``new`` where ``old`` is, the old one removed only once the new is in place."""
     import shutil
 
+    from vservo_cli.interrupts import deferred
+
     previous = old.with_name(f".{old.name}.previous")
     shutil.rmtree(previous, ignore_errors=True)
-    if old.exists():
-        old.rename(previous)
-    new.rename(old)
+    with deferred():  # never a moment without a report at ``old``
+        if old.exists():
+            old.rename(previous)
+        new.rename(old)
     shutil.rmtree(previous, ignore_errors=True)
 
 

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from vservo_cli import interrupts
 from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_text
 
@@ -315,7 +316,8 @@ def execute(
             store.add(job, outcome)
             if on_done:
                 on_done(job, outcome)
-    finally:  # interrupted or not, what finished is on disk
+    finally:  # interrupted or not, the workers are stopped and what finished is on disk
+        results.close()
         store.flush()
     return len(todo)
 
@@ -327,15 +329,30 @@ def _local(todo: list[Job], workers: int) -> Iterator[tuple[Job, Outcome]]:
         for j in todo:
             yield j, run_one(j)
         return
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_one, j): j for j in todo}
-        try:
-            for f in as_completed(futures):
-                yield futures[f], f.result()
-        except KeyboardInterrupt:
-            for f in futures:
-                f.cancel()
-            raise
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=interrupts.worker_init)
+    try:
+        with interrupts.workers_started():  # the workers are forked by the submits
+            futures = {pool.submit(run_one, j): j for j in todo}
+        for f in as_completed(futures):
+            yield futures[f], f.result()
+        pool.shutdown()
+    except BaseException:  # Ctrl-C, or the consumer gone: stop now, not after the queued runs
+        _terminate(pool)
+        raise
+
+
+def _terminate(pool) -> None:
+    """Kill a process pool's workers and drop its queue (Python 3.14 has ``terminate_workers``;
+    before it, the processes are killed by hand, before ``shutdown`` forgets them)."""
+    if hasattr(pool, "terminate_workers"):
+        pool.terminate_workers()
+        return
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    for p in processes:
+        p.terminate()
+    for p in processes:
+        p.join(timeout=1)
+    pool.shutdown(wait=False, cancel_futures=True)
 
 
 def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tuple[Job, Outcome]]:
@@ -348,9 +365,10 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
         if scheduler:
             client = Client(scheduler, timeout="5s")
         else:
-            cluster = LocalCluster(
-                n_workers=max(workers, 1), threads_per_worker=1, processes=True, dashboard_address=None
-            )
+            with interrupts.workers_started():  # its worker processes never see the terminal's Ctrl-C
+                cluster = LocalCluster(
+                    n_workers=max(workers, 1), threads_per_worker=1, processes=True, dashboard_address=None
+                )
             client = Client(cluster)
     except (OSError, TimeoutError) as e:
         raise VservoError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") from None
@@ -362,6 +380,6 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
         for f in as_completed(futures):
             yield from zip(futures[f], f.result(), strict=True)
     finally:
-        client.close()
+        client.close(timeout=2)
         if cluster is not None:
-            cluster.close()
+            cluster.close(timeout=3)

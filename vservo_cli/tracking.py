@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from vservo_cli.camera import Camera, pixel_to_normalized, project
-from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 from vservo_cli.pose import dementhon, estimate_pose, refine_lm
 from vservo_cli.target import Target, visible
@@ -359,7 +359,7 @@ def track_sequence(
             tracker = DotTracker(target, cam, options)
             tracker.start(f.image, rows, uv)
         if f.image is None:
-            warnings.warn(f"{f.name}: {f.error}; its dots are lost", stacklevel=2)
+            warnings.warn(f"{f.name}: {f.error}; its dots are lost", VservoWarning, stacklevel=2)
         uv_f, area, status = tracker.step(f.image)
         if cam is None:
             status = [s if row in tracker.dots else UNTRACKED for row, s in enumerate(status)]

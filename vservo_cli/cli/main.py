@@ -1,14 +1,17 @@
 """The `vservo` command: global options, the error policy, and the subcommands."""
 
+import os
+import signal
 import sys
+import traceback
 import warnings
 
 import typer
 
-from vservo_cli import __version__
+from vservo_cli import __version__, interrupts
 from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, tolerance, track
 from vservo_cli.cli.common import state
-from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.errors import FAILED, INTERRUPTED, USAGE, Interrupted, VservoError, VservoWarning
 
 app = typer.Typer(
     name="vservo",
@@ -55,24 +58,52 @@ def _show_warning(message, category, filename, lineno, file=None, line=None) -> 
         print(f"vservo: warning: {message}", file=sys.stderr)
 
 
+def _quiet_libraries() -> None:
+    """Only vservo's own warnings reach the user; numpy's, OpenCV's and the others' with --debug."""
+    warnings.showwarning = _show_warning
+    if "--debug" not in sys.argv[1:]:
+        os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")  # read when cv2 is first imported
+        warnings.simplefilter("ignore")
+        warnings.simplefilter("default", VservoWarning)
+
+
+def _fail(message: str, code: int) -> None:
+    """One line on stderr and the exit code; with --debug the traceback first, same code."""
+    if state["debug"]:
+        traceback.print_exc()
+    print(f"vservo: {message}", file=sys.stderr)
+    if code == INTERRUPTED:  # a second Ctrl-C must not kill the exit itself (the shell would see -2)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    sys.exit(code)
+
+
 def main() -> None:
     """Console entry point: one stderr line and the documented exit code for every error.
 
-    Typer reports bad usage itself (exit 2); errors raised by the work are turned into one line here.
+    Bad usage is one line naming the option (exit 2); errors raised by the work are one line naming
+    the file, frame or key; Ctrl-C is one line saying what was kept (exit 130).
     """
-    warnings.showwarning = _show_warning
+    _quiet_libraries()
+    interrupts.install()
     try:
-        app()
+        code = app(standalone_mode=False)
+    except typer.Abort:
+        _fail("error: aborted (end of input)", FAILED)
+    except typer.TyperException as e:  # typer's (vendored click's) usage errors
+        if type(e).__name__ == "NoArgsIsHelpError":  # `vservo` alone, or a group alone: the help
+            e.show()
+            sys.exit(0)
+        where = f" (see {e.ctx.command_path} --help)" if getattr(e, "ctx", None) else ""
+        _fail(f"error: {e.format_message()}{where}", getattr(e, "exit_code", USAGE))
+    except Interrupted as e:
+        _fail(f"interrupted; {e}", e.exit_code)
     except VservoError as e:
-        if state["debug"]:
-            raise
-        print(f"vservo: error: {e}", file=sys.stderr)
-        sys.exit(e.exit_code)
+        _fail(f"error: {e}", e.exit_code)
+    except KeyboardInterrupt:  # outside a command's own handling
+        _fail("interrupted", INTERRUPTED)
     except Exception as e:
-        if state["debug"]:
-            raise
-        print(
-            f"vservo: internal error: {type(e).__name__}: {e} (run with --debug for the traceback)",
-            file=sys.stderr,
-        )
-        sys.exit(FAILED)
+        first = str(e).splitlines()[0] if str(e) else ""
+        _fail(f"internal error: {type(e).__name__}: {first} (run with --debug for the traceback)", FAILED)
+    if code == INTERRUPTED and interrupts.interrupted():  # typer turned a Ctrl-C into exit 130
+        _fail("interrupted", INTERRUPTED)
+    sys.exit(code if isinstance(code, int) else 0)

@@ -7,13 +7,13 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import Interrupted, VservoError
 
 
 def report(
     suite: str = typer.Option("paper", help="The suite of built-in scenarios to run."),
     out: Path | None = typer.Option(None, help="Folder for the report (default: reports/SUITE)."),
-    workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
+    workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     tolerance_samples: int = typer.Option(
@@ -42,6 +42,10 @@ def report(
         summary = build_report(
             suite, out, workers, lambda: next(ticks), executor, scheduler, tolerance_samples
         )
+    except KeyboardInterrupt:
+        raise Interrupted(
+            f"{out} is as it was; the finished runs are kept beside it and the same command again makes the rest"
+        ) from None
     finally:
         ticks.close()
     if json_out:

@@ -8,7 +8,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, state
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import Interrupted, VservoError
 
 
 def sweep(
@@ -18,7 +18,7 @@ def sweep(
         None, help="Draw this many random runs within the --vary ranges instead."
     ),
     seed: int = typer.Option(0, help="Seed of the --samples draws."),
-    workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
+    workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     out: Path = typer.Option(..., help="Folder for results.csv (resumed if it exists)."),
@@ -59,12 +59,9 @@ def sweep(
         made = execute(store, workers, executor, scheduler, on_done)
     except KeyboardInterrupt:
         bar.close()
-        print(
-            f"vservo: interrupted; {counts['done']} of {total} runs are in {store.path}, run the same command "
-            "to finish",
-            file=sys.stderr,
-        )
-        raise typer.Exit(130) from None
+        raise Interrupted(
+            f"{counts['done']} of {total} runs are in {store.path}; the same command again makes the rest"
+        ) from None
     bar.close()
     write_meta(
         store.path,

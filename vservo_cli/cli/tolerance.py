@@ -7,7 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import Interrupted, VservoError
 
 
 def tolerance(
@@ -34,7 +34,7 @@ def tolerance(
         5.0, help="Precision to reach: the 95th percentile of the translation error (mm)."
     ),
     target_deg: float = typer.Option(1.0, help="... and of the rotation error (deg)."),
-    workers: int = typer.Option(os.cpu_count() or 1, help="Parallel runs (default: the cores)."),
+    workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     out: Path = typer.Option(
@@ -89,6 +89,10 @@ def tolerance(
         store, sens, budgets, floors = study(
             tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks)
         )
+    except KeyboardInterrupt:
+        raise Interrupted(
+            f"the finished runs are in {Path(out) / 'results.csv'}; the same command again makes the rest"
+        ) from None
     finally:
         ticks.close()
     parameters = {

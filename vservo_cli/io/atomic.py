@@ -1,5 +1,6 @@
 """Atomic writes and the JSON sidecar every written table carries."""
 
+import contextlib
 import hashlib
 import json
 import os
@@ -13,19 +14,39 @@ from vservo_cli import __version__
 from vservo_cli.errors import VservoError
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+FILE_MODE = 0o666 & ~_umask()  # what open() would give: mkstemp's 0600 is for secrets
+
+
 def write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename, so no half file is left."""
+    """Write ``data`` to ``path`` through a temporary file and a rename, so no half file is left,
+    whatever stops it (an error, Ctrl-C): the temporary file is removed."""
     path = Path(path)
+    blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+    if blocking is not None:
+        raise VservoError(f"{path}: cannot write, {blocking} is a file and not a folder")
+    tmp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
+            os.fchmod(f.fileno(), FILE_MODE)
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+        tmp = None
     except OSError as e:
         raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
 
 
 def write_text(path: Path, text: str) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 import yaml
 
 from vservo_cli.camera import Camera, fit_visp_distortion
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.io.atomic import write_text
 
 FORMATS = ("ros", "opencv", "visp")
@@ -149,6 +149,7 @@ def _dist_for_ros_opencv(cam: Camera) -> list[float]:
         warnings.warn(
             "ViSP's kdu has no place in OpenCV's model: kud is kept as k1, and unprojection "
             "will invert it exactly instead",
+            VservoWarning,
             stacklevel=3,
         )
     if len(d) == 4:
@@ -194,6 +195,7 @@ def _visp_text(cam: Camera, name: str) -> str:
         warnings.warn(
             f"ViSP's model keeps one radial term: kud={cam.kud:.6g}, kdu={cam.kdu:.6g} fitted to the "
             f"OpenCV coefficients, {err:.2f} px apart at worst over the image",
+            VservoWarning,
             stacklevel=3,
         )
     root = ET.Element("root")

@@ -1,0 +1,138 @@
+"""Ctrl-C, as a terminal sends it (SIGINT to the whole process group, once or twice): exit 130 within
+5 s with one line, no partial file, and the same command again finishes to what a straight run gives."""
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import run_vservo
+
+
+def interrupt(args: list, ready, twice: bool, delay: float) -> subprocess.CompletedProcess:
+    """Start `vservo ARGS` in its own process group, wait until ``ready()`` and ``delay`` more
+    seconds, send SIGINT to the group (twice 50 ms apart if ``twice``); the process must be gone
+    within 5 s."""
+    cmd = [sys.executable, "-m", "vservo_cli", *map(str, args)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not ready() and proc.poll() is None:
+        time.sleep(0.02)
+    time.sleep(delay)
+    sent = time.time()
+    with_group = proc.poll() is None
+    if with_group:
+        os.killpg(proc.pid, signal.SIGINT)
+        if twice:
+            time.sleep(0.05)
+            os.killpg(proc.pid, signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=5)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail(f"vservo {args[0]} still running 5 s after Ctrl-C")
+    assert time.time() - sent < 5
+    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
+
+
+def assert_interrupted(r: subprocess.CompletedProcess) -> None:
+    """Exit 130 and one line on stderr saying what was kept: no traceback of the parent or a worker."""
+    assert r.returncode == 130, r.stderr
+    assert r.stderr.startswith("vservo: interrupted") and r.stderr.count("\n") == 1, r.stderr
+
+
+def leftovers(folder: Path) -> list[str]:
+    """Temporary files of atomic writes, or staging folders, anywhere below ``folder``."""
+    return [str(p) for p in folder.rglob("*") if p.name.endswith((".tmp", ".partial"))]
+
+
+SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.05", "--vary", "pixel_noise=0,0.3"]
+
+
+@pytest.fixture(scope="module")
+def straight_sweep(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("straight") / "sweep"
+    r = run_vservo(*SWEEP, "--workers", "2", "--out", out)
+    assert r.returncode == 0, r.stderr
+    return out / "results.csv"
+
+
+@pytest.mark.parametrize("twice", [False, True])
+@pytest.mark.parametrize("seed", [1, 2])
+def test_sweep_interrupted(straight_sweep, tmp_path, twice, seed):
+    """At a random moment (one run or more made), single or double: 130, whole rows, then resumed."""
+    out = tmp_path / "sweep"
+    results = out / "results.csv"
+    delay = random.Random(seed).uniform(0.0, 1.5)
+    r = interrupt([*SWEEP, "--workers", "2", "--out", out], results.exists, twice, delay)
+    if r.returncode == 0:  # finished before the interrupt arrived: nothing to resume
+        assert results.read_text() == straight_sweep.read_text()
+        return
+    assert_interrupted(r)
+    assert not leftovers(tmp_path)
+    kept = results.read_text().splitlines()
+    assert 2 <= len(kept) and set(kept) <= set(straight_sweep.read_text().splitlines())
+    again = run_vservo(*SWEEP, "--workers", "2", "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert results.read_text() == straight_sweep.read_text()
+
+
+TOLERANCE = ["tolerance", "paper-table2-trans", "--samples", "2", "--only", "camera", "--only", "rig"]
+
+
+@pytest.fixture(scope="module")
+def straight_tolerance(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("straight") / "tolerance"
+    assert run_vservo(*TOLERANCE, "--workers", "2", "--out", out).returncode == 0
+    return out
+
+
+@pytest.mark.parametrize("twice", [False, True])
+def test_tolerance_interrupted(straight_tolerance, tmp_path, twice):
+    """`vservo tolerance` interrupted keeps its finished runs and, run again, writes what a straight
+    run writes."""
+    straight = straight_tolerance
+    out = tmp_path / "cut"
+    r = interrupt([*TOLERANCE, "--workers", "2", "--out", out], (out / "results.csv").exists, twice, 0.3)
+    assert_interrupted(r)
+    assert not leftovers(tmp_path) and not (out / "tolerance.md").exists()
+    again = run_vservo(*TOLERANCE, "--workers", "2", "--out", out)
+    assert again.returncode == 0, again.stderr
+    for name in ("results.csv", "sensitivity.csv", "budget.csv"):
+        assert (out / name).read_text() == (straight / name).read_text(), name
+
+
+SYNTH = ["synth", "paper-table2-trans", "--format", "ros1"]
+
+
+@pytest.fixture(scope="module")
+def straight_synth(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("straight") / "synth"
+    assert run_vservo(*SYNTH, "--out", out).returncode == 0
+    return out
+
+
+@pytest.mark.parametrize("twice", [False, True])
+def test_synth_interrupted(straight_synth, tmp_path, twice):
+    """`vservo synth` interrupted mid-run leaves nothing (not even the folder it made); run again it
+    writes the same truth as a straight run."""
+    args, straight = SYNTH, straight_synth
+    out = tmp_path / "cut"
+
+    def started() -> bool:  # the recording is being written
+        return any(out.glob(".synth-*.partial/recording.bag"))
+
+    r = interrupt([*args, "--out", out], started, twice, random.Random(3).uniform(0.2, 1.0))
+    assert_interrupted(r)
+    assert not out.exists() and not leftovers(tmp_path)
+    again = run_vservo(*args, "--out", out)
+    assert again.returncode == 0, again.stderr
+    for name in ("truth_poses.csv", "truth_joints.csv", "pantilt.csv", "camera.yaml", "rig.yaml"):
+        assert (out / name).read_text() == (straight / name).read_text(), name
+    assert (out / "recording.bag").stat().st_size == (straight / "recording.bag").stat().st_size

@@ -1,0 +1,66 @@
+"""Ctrl-C: the first stops the work where it is, later ones never interrupt the clean-up.
+
+The command installs `install` once. Worker processes are started with SIGINT blocked
+(`workers_started`) and ignore it for good (`worker_init`): the terminal's Ctrl-C reaches the whole
+process group, and it is the parent's to decide — it stops the pool, keeps what finished and exits.
+"""
+
+import contextlib
+import signal
+import threading
+
+_count = [0]
+
+
+def _on_sigint(signum, frame) -> None:
+    _count[0] += 1
+    if _count[0] == 1:
+        raise KeyboardInterrupt
+    # a second Ctrl-C: the first is being handled (workers stopped, files closed); let it finish
+
+
+def install() -> None:
+    """The first SIGINT raises KeyboardInterrupt; the next ones are swallowed so the clean-up
+    (terminating workers, removing temporary files) runs to its end."""
+    if threading.current_thread() is threading.main_thread():
+        _count[0] = 0
+        signal.signal(signal.SIGINT, _on_sigint)
+
+
+def interrupted() -> bool:
+    """Whether Ctrl-C was pressed in this process."""
+    return _count[0] > 0
+
+
+def worker_init() -> None:
+    """In a worker process: Ctrl-C is the parent's business; then let signals through again."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+@contextlib.contextmanager
+def workers_started():
+    """Start processes inside this block: they are born with SIGINT blocked, so a Ctrl-C in the
+    instant before `worker_init` (or, for Dask's processes, at any time) does not reach them."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+
+
+@contextlib.contextmanager
+def deferred():
+    """A few steps that must not be cut in the middle (two renames): a Ctrl-C during them is
+    raised once they are done."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending = []
+    old = signal.signal(signal.SIGINT, lambda s, f: pending.append(s))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+        if pending and callable(old):
+            old(signal.SIGINT, None)
