@@ -19,7 +19,9 @@ def interrupt(args: list, ready, twice: bool, delay: float) -> subprocess.Comple
     seconds, send SIGINT to the group (twice 50 ms apart if ``twice``); the process must be gone
     within 5 s."""
     cmd = [sys.executable, "-m", "vservo_cli", *map(str, args)]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
+    )
     deadline = time.time() + 120
     while time.time() < deadline and not ready() and proc.poll() is None:
         time.sleep(0.02)

@@ -13,7 +13,7 @@ class VservoError(Exception):
         self.exit_code = exit_code
 
 
-class Interrupted(VservoError):
+class InterruptError(VservoError):
     """Ctrl-C, with what was kept and how to resume: printed as one line, exit 130."""
 
     def __init__(self, message: str):

@@ -11,7 +11,7 @@ import typer
 from vservo_cli import __version__, interrupts
 from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, tolerance, track
 from vservo_cli.cli.common import state
-from vservo_cli.errors import FAILED, INTERRUPTED, USAGE, Interrupted, VservoError, VservoWarning
+from vservo_cli.errors import FAILED, INTERRUPTED, USAGE, InterruptError, VservoError, VservoWarning
 
 app = typer.Typer(
     name="vservo",
@@ -95,7 +95,7 @@ def main() -> None:
             sys.exit(0)
         where = f" (see {e.ctx.command_path} --help)" if getattr(e, "ctx", None) else ""
         _fail(f"error: {e.format_message()}{where}", getattr(e, "exit_code", USAGE))
-    except Interrupted as e:
+    except InterruptError as e:
         _fail(f"interrupted; {e}", e.exit_code)
     except VservoError as e:
         _fail(f"error: {e}", e.exit_code)

@@ -7,7 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
-from vservo_cli.errors import Interrupted, VservoError
+from vservo_cli.errors import InterruptError, VservoError
 
 
 def report(
@@ -43,7 +43,7 @@ def report(
             suite, out, workers, lambda: next(ticks), executor, scheduler, tolerance_samples
         )
     except KeyboardInterrupt:
-        raise Interrupted(
+        raise InterruptError(
             f"{out} is as it was; the finished runs are kept beside it and the same command again makes the rest"
         ) from None
     finally:

@@ -8,7 +8,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, state
-from vservo_cli.errors import Interrupted, VservoError
+from vservo_cli.errors import InterruptError, VservoError
 
 
 def sweep(
@@ -59,7 +59,7 @@ def sweep(
         made = execute(store, workers, executor, scheduler, on_done)
     except KeyboardInterrupt:
         bar.close()
-        raise Interrupted(
+        raise InterruptError(
             f"{counts['done']} of {total} runs are in {store.path}; the same command again makes the rest"
         ) from None
     bar.close()

@@ -7,7 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
-from vservo_cli.errors import Interrupted, VservoError
+from vservo_cli.errors import InterruptError, VservoError
 
 
 def tolerance(
@@ -90,7 +90,7 @@ def tolerance(
             tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks)
         )
     except KeyboardInterrupt:
-        raise Interrupted(
+        raise InterruptError(
             f"the finished runs are in {Path(out) / 'results.csv'}; the same command again makes the rest"
         ) from None
     finally:
