@@ -12,11 +12,13 @@ FRAMES = (OBJECT, CAMERA, REFERENCE)
 OK = "ok"
 TOO_FEW_POINTS, DEGENERATE, DIVERGED = "too-few-points", "degenerate", "diverged"
 NO_POSE, UNREACHABLE, SINGULAR, NOT_CONVERGED = "no-pose", "unreachable", "singular", "not-converged"
+POSE_STATUSES = (OK, TOO_FEW_POINTS, DEGENERATE, DIVERGED)
 
 # A dot in a frame (tracks.csv)
 TRACKED, PREDICTED, REACQUIRED, LOST, HIDDEN = "tracked", "predicted", "reacquired", "lost", "hidden"
 UNTRACKED = "untracked"  # not followed (no camera to predict it): never written
 MEASURED = (TRACKED, REACQUIRED)  # the dots a pose is computed from
+DOT_STATUSES = (TRACKED, PREDICTED, REACQUIRED, LOST, HIDDEN)
 
 # A closed-loop run (summary.json, results.csv); DIVERGED and UNREACHABLE end runs too
 CONVERGED = "converged"  # a position task reached its last goal

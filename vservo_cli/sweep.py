@@ -29,32 +29,62 @@ OUTCOME = (
 )  # fmt: skip
 
 
-def parse_values(text: str, key: str) -> list:
-    """``v1,v2,...`` (each read as YAML) or an inclusive range ``start:stop:step``."""
+MAX_RUNS = 100_000  # a sweep larger than this is refused before anything runs (--max-runs)
+
+
+def parse_values(text: str, key: str, max_runs: int = MAX_RUNS) -> list:
+    """``v1,v2,...`` (each read as YAML) or an inclusive range ``start:stop:step`` of numbers.
+
+    A ``:`` outside brackets or quotes is always a range: YAML would read ``0:0.4`` as a base-60
+    number. A range of more than ``max_runs`` values is refused before it is built.
+    """
     text = text.strip()
     if not text:
         raise VservoError(f"--vary {key}=: no value")
-    if text.count(":") == 2 and not text.startswith("["):
+    items = _split(text, key)
+    if len(items) == 1 and _unquoted_colon(text):
+        return _range(text, key, max_runs)
+    values = []
+    for item in items:
+        if _unquoted_colon(item):
+            raise VservoError(
+                f"--vary {key}={text}: {item.strip()!r} is neither a value nor a range start:stop:step"
+            )
         try:
-            start, stop, step = (float(x) for x in text.split(":"))
-        except ValueError:
-            raise VservoError(f"--vary {key}={text}: a range is start:stop:step, three numbers") from None
-        if step == 0 or (stop - start) / step < -1e-9:
-            raise VservoError(f"--vary {key}={text}: the range is empty")
-        n = math.floor((stop - start) / step + 1e-9) + 1
-        return [round(start + i * step, 12) for i in range(n)]
+            values.append(yaml.safe_load(item))
+        except yaml.YAMLError:
+            raise VservoError(f"--vary {key}={text}: {item.strip()!r} is not a value") from None
+    return values
+
+
+def _unquoted_colon(item: str) -> bool:
+    return ":" in item and not item.strip().startswith(("[", "{", '"', "'"))
+
+
+def _range(text: str, key: str, max_runs: int) -> list[float]:
+    parts = text.split(":")
     try:
-        return [yaml.safe_load(v) for v in _split(text)]
-    except yaml.YAMLError:
-        raise VservoError(f"--vary {key}={text}: not a list of values") from None
+        start, stop, step = (float(x) for x in parts) if len(parts) == 3 else (None,) * 3
+    except ValueError:
+        start = None
+    if start is None:
+        raise VservoError(f"--vary {key}={text}: a range is start:stop:step, three numbers")
+    if not all(map(math.isfinite, (start, stop, step))):
+        raise VservoError(f"--vary {key}={text}: a range's bounds and step must be finite numbers")
+    if step == 0 or (stop - start) / step < -1e-9:
+        raise VservoError(f"--vary {key}={text}: the range is empty")
+    n = math.floor((stop - start) / step + 1e-9) + 1
+    if n > max_runs:
+        raise VservoError(f"--vary {key}={text}: {n:.3g} values, more than --max-runs {max_runs}")
+    return [round(start + i * step, 12) for i in range(n)]
 
 
-def _split(text: str) -> list[str]:
+def _split(text: str, key: str) -> list[str]:
     """Split on commas outside brackets, so that [0,0,1] stays one value."""
     out, depth, cur = [], 0, ""
     for ch in text:
-        depth += ch == "["
-        depth -= ch == "]"
+        depth += ch in "[{"
+        depth -= ch in "]}"
         if ch == "," and depth == 0:
             out.append(cur)
             cur = ""
@@ -62,18 +92,24 @@ def _split(text: str) -> list[str]:
             cur += ch
     out.append(cur)
     if any(not v.strip() for v in out):
-        raise VservoError(f"--vary value list {text!r} has an empty item")
+        raise VservoError(f"--vary {key}={text}: an empty item")
     return out
 
 
-def parse_vary(items: list[str]) -> dict[str, list]:
+def parse_vary(items: list[str], max_runs: int = MAX_RUNS) -> dict[str, list]:
     grid = {}
     for item in items:
         key, sep, values = item.partition("=")
         if not sep or not key.strip():
             raise VservoError(f"--vary {item!r}: expected key=v1,v2,... or key=start:stop:step")
-        grid[key.strip()] = parse_values(values, key.strip())
+        if key.strip() in grid:
+            raise VservoError(f"--vary {key.strip()}: given twice")
+        grid[key.strip()] = parse_values(values, key.strip(), max_runs)
     return grid
+
+
+def count_runs(grid: dict[str, list]) -> int:
+    return math.prod(len(v) for v in grid.values())
 
 
 def grid_runs(grid: dict[str, list]) -> list[dict]:
@@ -90,7 +126,7 @@ def sample_runs(grid: dict[str, list], samples: int, seed: int) -> list[dict]:
     for _ in range(samples):
         run = {}
         for k, values in grid.items():
-            nums = [v for v in values if isinstance(v, int | float) and not isinstance(v, bool)]
+            nums = [v for v in values if _is_number(v)]
             if len(nums) != len(values):
                 run[k] = values[int(rng.integers(len(values)))]
             else:
@@ -188,12 +224,25 @@ class Outcome:
         )
 
 
-def check_keys(scenario: str, runs: list[dict]) -> None:
-    """Every varied key must be a key of the scenario: validated before any run starts."""
+def check_values(scenario: str, grid: dict[str, list]) -> None:
+    """Every varied value must make a valid scenario: checked before any run starts, one key at a
+    time (each distinct value, or only the smallest and largest of more than 1000 numbers: the
+    schema's bounds are intervals). The first that does not is a VservoError naming it."""
     from vservo_cli.scenario import load_scenario
 
-    if runs:
-        load_scenario(scenario, Job(scenario, runs[0]).sets())
+    for key, values in grid.items():
+        distinct = list({json.dumps(v, sort_keys=True): v for v in values}.values())
+        if len(distinct) > 1000 and all(_is_number(v) for v in distinct):
+            distinct = [min(distinct), max(distinct)]
+        for v in distinct:
+            try:
+                load_scenario(scenario, [f"{key}={json.dumps(v)}"])
+            except VservoError as e:
+                raise VservoError(f"--vary {key}={json.dumps(v)}: {e}") from None
+
+
+def _is_number(v) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool)
 
 
 def run_one(job: Job) -> Outcome:
@@ -224,9 +273,11 @@ def run_many(jobs: list[Job]) -> list[Outcome]:
 class ResultStore:
     """results.csv: one row per finished run, rewritten atomically after each, read back to resume.
 
-    ``keys`` are the columns that say which run a row is (see `Job.cell`). Rows stay in the order of
+    ``keys`` are the columns that say which run a row is (see `Job.cell`); a row read back is
+    matched to its run by value (1e-05, 0.00001 and 1.0e-5 are one run). Rows stay in the order of
     ``jobs`` whatever order they finish in, so that a sweep resumed after an interruption writes the
-    same file as one that ran straight through. A row that does not read back is run again.
+    same file as one that ran straight through. A row that does not read back whole (a last line cut
+    short, a missing cell) is run again; a file that is not a results table is refused.
     """
 
     path: Path
@@ -236,21 +287,39 @@ class ResultStore:
 
     def __post_init__(self):
         self.rows: dict[tuple[str, ...], Outcome] = {}
-        self.read_extra: dict[tuple[str, ...], list[str]] = {}
+        self.read_cells: dict[tuple[str, ...], list[str]] = {}  # a row's key and extra cells, as read
         self.written = -math.inf
-        if not self.path.exists():
-            return
-        with open(self.path, newline="", encoding="utf-8") as f:
-            reader = csv.DictReader(f)
-            if reader.fieldnames and list(reader.fieldnames[: len(self.keys)]) != self.keys:
-                raise VservoError(
-                    f"{self.path}: made by a sweep over {reader.fieldnames[: len(self.keys)]}, "
-                    f"not {self.keys}; use another --out"
-                )
-            for r in reader:
-                with contextlib.suppress(ValueError, TypeError, KeyError):
-                    self.rows[tuple(r[k] for k in self.keys)] = Outcome.from_cells(r)
-                    self.read_extra[tuple(r[k] for k in self.keys)] = [r.get(c) or "" for c in self.extra]
+        if self.path.exists():
+            self._read()
+
+    def _read(self) -> None:
+        try:
+            text = self.path.read_text(encoding="utf-8")
+            lines = text.splitlines(keepends=True)
+            if lines and not lines[-1].endswith("\n"):  # cut short while written by another tool
+                lines.pop()
+            reader = csv.DictReader(lines)
+            header = reader.fieldnames or []
+            rows = list(reader)
+        except (OSError, UnicodeDecodeError, csv.Error) as e:
+            raise VservoError(
+                f"{self.path}: not a results table ({e}); move it away or use another --out"
+            ) from None
+        if header[: len(self.keys)] != self.keys:
+            raise VservoError(
+                f"{self.path}: made by a sweep over {header[: len(self.keys)]}, not {self.keys}; use another --out"
+            )
+        if not set(OUTCOME) <= set(header):
+            raise VservoError(
+                f"{self.path}: not a results table (no {', '.join(sorted(set(OUTCOME) - set(header)))} column)"
+            )
+        for r in rows:
+            if None in r or None in r.values():  # too many or too few cells
+                continue
+            with contextlib.suppress(ValueError, TypeError, KeyError):
+                cells = [r[k] for k in self.keys]
+                self.rows[_canonical(cells)] = Outcome.from_cells(r)
+                self.read_cells[_canonical(cells)] = [*cells, *(r.get(c) or "" for c in self.extra)]
 
     def extend(self, jobs: list[Job]) -> None:
         """More runs to make (those it has already are not added twice)."""
@@ -261,7 +330,7 @@ class ResultStore:
                 self.jobs.append(j)
 
     def _id(self, job: Job) -> tuple[str, ...]:
-        return tuple(job.cell(k) for k in self.keys)
+        return _canonical([job.cell(k) for k in self.keys])
 
     def done(self, job: Job) -> bool:
         return self._id(job) in self.rows
@@ -281,17 +350,38 @@ class ResultStore:
 
     def _write(self) -> None:
         order = {self._id(j): i for i, j in enumerate(self.jobs)}
+        jobs = {self._id(j): j for j in self.jobs}
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
         w.writerow([*self.keys, *self.extra, *OUTCOME])
-        jobs = {self._id(j): j for j in self.jobs}
         for key, outcome in sorted(self.rows.items(), key=lambda kv: order.get(kv[0], len(order))):
             cells, job = outcome.cells(), jobs.get(key)
-            extra = self.read_extra.get(key, [""] * len(self.extra))
             if job is not None:
-                extra = [job.cell(c) if c in job.labels or c in job.params else "" for c in self.extra]
-            w.writerow([*key, *extra, *(cells[k] for k in OUTCOME)])
+                head = [job.cell(k) for k in self.keys]
+                head += [job.cell(c) if c in job.labels or c in job.params else "" for c in self.extra]
+            else:
+                head = self.read_cells[key]
+            w.writerow([*head, *(cells[k] for k in OUTCOME)])
         write_text(self.path, buf.getvalue())
+
+
+def _canonical(cells: list[str]) -> tuple[str, ...]:
+    """Cells as values: numbers as floats (1, 1.0 and 1e0 are one value), JSON re-written sorted."""
+
+    def as_floats(v):
+        if isinstance(v, list):
+            return [as_floats(x) for x in v]
+        if isinstance(v, dict):
+            return {k: as_floats(x) for k, x in v.items()}
+        return float(v) if _is_number(v) else v
+
+    out = []
+    for c in cells:
+        try:
+            out.append(json.dumps(as_floats(json.loads(c)), sort_keys=True))
+        except ValueError:
+            out.append(c)
+    return tuple(out)
 
 
 def _cell(v: float) -> str:

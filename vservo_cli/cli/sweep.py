@@ -18,6 +18,7 @@ def sweep(
         None, help="Draw this many random runs within the --vary ranges instead."
     ),
     seed: int = typer.Option(0, help="Seed of the --samples draws."),
+    max_runs: int = typer.Option(100_000, min=1, help="Refuse a sweep of more runs than this."),
     workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
@@ -30,20 +31,35 @@ def sweep(
     run that fails is a row with its status. Columns: the varied parameters, the achieved tx_mm …
     rz_deg, the same desired, iterations, converged, status.
 
+    Every value is checked against the scenario before anything runs (exit 2 naming it), and a sweep
+    of more than --max-runs runs is refused.
+
     \b
     Example:
       vservo sweep paper-table2-trans --vary camera_error=-0.4:0.4:0.1 --out sweeps/focal
     """
     from vservo_cli.io.atomic import write_meta
-    from vservo_cli.sweep import Job, ResultStore, check_keys, execute, grid_runs, parse_vary, sample_runs
+    from vservo_cli.sweep import (
+        Job,
+        ResultStore,
+        check_values,
+        count_runs,
+        execute,
+        grid_runs,
+        parse_vary,
+        sample_runs,
+    )
 
-    grid = parse_vary(vary)
-    runs = sample_runs(grid, samples, seed) if samples else grid_runs(grid)
-    if not runs:
-        raise VservoError("the sweep has no run")
-    check_keys(scenario, runs)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
+    if samples is not None and samples < 1:
+        raise VservoError(f"--samples {samples}: at least 1")
+    grid = parse_vary(vary, max_runs)
+    count = samples or count_runs(grid)
+    if count > max_runs:
+        raise VservoError(f"the sweep has {count:.3g} runs, more than --max-runs {max_runs}")
+    check_values(scenario, grid)
+    runs = sample_runs(grid, samples, seed) if samples else grid_runs(grid)
     jobs = [Job(scenario, p) for p in runs]
     store = ResultStore(Path(out) / "results.csv", list(runs[0]), jobs)
     total, already = len(jobs), sum(store.done(j) for j in jobs)

@@ -10,7 +10,7 @@ from vservo_cli.errors import VservoError
 def head_angles(pantilt: Path | None, topic: str | None, rows):
     """A function from a pose row (its ``frame`` and ``t``) to the head's (pan, tilt) then: the CSV's
     row of that frame, or the last JointState message at or before t; (0, 0) without a source."""
-    from vservo_cli.io.tables import read_pantilt
+    from vservo_cli.io.tables import check_head_angles, read_pantilt
 
     if pantilt is None:
         if topic is not None:
@@ -27,6 +27,8 @@ def head_angles(pantilt: Path | None, topic: str | None, rows):
     states = read_joint_states(pantilt, topic)
     if not states:
         raise VservoError(f"{pantilt}: the JointState topic has no message")
+    for t, angles in states:
+        check_head_angles(*angles[:2], f"{pantilt}: the JointState at t = {t!r}")
     times = np.array([t for t, _ in states])
 
     def at(r):

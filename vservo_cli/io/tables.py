@@ -3,6 +3,7 @@
 import csv
 import io
 import math
+import warnings
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -10,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.io.atomic import write_meta, write_text
-from vservo_cli.names import OK
+from vservo_cli.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 
 TRACK_COLUMNS = ("frame", "t", "dot", "u", "v", "area", "status")
 POSE_COLUMNS = ("frame", "t", "tx", "ty", "tz", "tux", "tuy", "tuz", "n_points", "rms_px", "status")
@@ -78,20 +79,36 @@ class TrackFrame:
 
 
 def read_tracks(path: Path) -> list[TrackFrame]:
-    """tracks.csv grouped by frame, in file order."""
+    """tracks.csv grouped by frame, in file order.
+
+    Refused (exit 2 naming the line): a status that is not a dot's, a frame whose rows are not
+    together or that comes after a later one, a dot twice in a frame. A dot without finite u, v is
+    dropped from its frame (its status becomes ``lost``) with a warning naming the line.
+    """
     rows = read_csv(path, TRACK_COLUMNS)
     frames: dict[int, list] = {}
+    last = None
     for line, row in enumerate(rows, start=2):
         f = number(row, "frame", path, line, int)
-        frames.setdefault(f, []).append(
-            (
-                number(row, "t", path, line),
-                number(row, "dot", path, line, int),
-                number(row, "u", path, line),
-                number(row, "v", path, line),
-                row["status"].strip(),
-            )
+        if f != last:
+            _check_next_frame(path, line, f, last, frames)
+            last = f
+        dot, u, v = (
+            number(row, "dot", path, line, int),
+            number(row, "u", path, line),
+            number(row, "v", path, line),
         )
+        status = _known(row, "status", DOT_STATUSES, path, line)
+        if any(d == dot for _, d, *_ in frames[f]):
+            raise VservoError(f"{path}:{line}: dot {dot} of frame {f} a second time")
+        if status in MEASURED and not (math.isfinite(u) and math.isfinite(v)):
+            warnings.warn(
+                f"{path}:{line}: dot {dot} of frame {f} has no finite u, v; dropped",
+                VservoWarning,
+                stacklevel=2,
+            )
+            status = LOST
+        frames[f].append((number(row, "t", path, line), dot, u, v, status))
     out = []
     for f, items in frames.items():
         out.append(
@@ -104,6 +121,22 @@ def read_tracks(path: Path) -> list[TrackFrame]:
             )
         )
     return out
+
+
+def _check_next_frame(path: Path, line: int, frame: int, last: int | None, seen) -> None:
+    """A new frame's number must be new and larger than the last one's."""
+    if frame in seen:
+        raise VservoError(f"{path}:{line}: frame {frame} a second time (its rows must be together, once)")
+    if last is not None and frame < last:
+        raise VservoError(f"{path}:{line}: frame {frame} after frame {last}: frames out of order")
+    seen[frame] = []
+
+
+def _known(row: dict[str, str], key: str, allowed: Sequence[str], path: Path, line: int) -> str:
+    value = (row.get(key) or "").strip()
+    if value not in allowed:
+        raise VservoError(f"{path}:{line}: column {key!r} holds {value!r}, not one of {', '.join(allowed)}")
+    return value
 
 
 def read_init(path: Path) -> tuple[np.ndarray, np.ndarray]:
@@ -129,15 +162,19 @@ class PoseRow:
 
 
 def read_poses(path: Path) -> list[PoseRow]:
+    """poses.csv; a frame twice or out of order, or a status that is not a pose's, is exit 2 naming
+    the line."""
     from vservo_cli.geometry import from_pose
 
     rows = read_csv(path, POSE_COLUMNS)
     out = []
     std_cols = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
+    seen: dict[int, list] = {}
     for line, row in enumerate(rows, start=2):
         frame, t = number(row, "frame", path, line, int), number(row, "t", path, line)
+        _check_next_frame(path, line, frame, out[-1].frame if out else None, seen)
         values = [number(row, k, path, line) for k in POSE_COLUMNS[2:8]]
-        ok = row["status"].strip() == OK and np.all(np.isfinite(values))
+        ok = _known(row, "status", POSE_STATUSES, path, line) == OK and np.all(np.isfinite(values))
         std = (
             np.array([number(row, k, path, line) for k in std_cols])
             if all(k in row for k in std_cols)
@@ -151,19 +188,39 @@ def read_poses(path: Path) -> list[PoseRow]:
     return out
 
 
+ANGLE_LIMIT = 2 * math.pi  # a head angle beyond one turn is taken for degrees, and refused
+
+
+def check_head_angles(pan: float, tilt: float, where: str) -> None:
+    """Pan and tilt in radians, finite and within ±2π (90 is degrees, most likely)."""
+    for name, a in (("pan", pan), ("tilt", tilt)):
+        if not math.isfinite(a):
+            raise VservoError(f"{where}: {name} is {a}, not an angle")
+        if abs(a) > ANGLE_LIMIT:
+            raise VservoError(f"{where}: {name} = {a:g} is beyond ±2π: radians are expected (degrees?)")
+
+
 def read_pantilt(path: Path) -> dict[int, tuple[float, float]]:
-    """The head's odometry: a CSV ``frame, pan, tilt`` (radians) → {frame: (pan, tilt)}."""
-    rows = read_csv(path, ("frame", "pan", "tilt"))
-    return {
-        number(r, "frame", path, k, int): (number(r, "pan", path, k), number(r, "tilt", path, k))
-        for k, r in enumerate(rows, start=2)
-    }
+    """The head's odometry: a CSV ``frame, pan, tilt`` (radians) → {frame: (pan, tilt)}; a frame
+    twice, or an angle that is not one in radians, is exit 2 naming the line."""
+    out = {}
+    for k, r in enumerate(read_csv(path, ("frame", "pan", "tilt")), start=2):
+        frame = number(r, "frame", path, k, int)
+        if frame in out:
+            raise VservoError(f"{path}:{k}: frame {frame} a second time")
+        out[frame] = (number(r, "pan", path, k), number(r, "tilt", path, k))
+        check_head_angles(*out[frame], f"{path}:{k}")
+    return out
 
 
 def read_joint_table(path: Path, n: int) -> dict[int, np.ndarray]:
-    """Known joint values per frame: a CSV ``frame, q0 … q{n-1}`` → {frame: q}."""
+    """Known joint values per frame: a CSV ``frame, q0 … q{n-1}`` → {frame: q}; a frame twice is
+    exit 2 naming the line."""
     columns = [f"q{i}" for i in range(n)]
-    return {
-        number(r, "frame", path, k, int): np.array([number(r, c, path, k) for c in columns])
-        for k, r in enumerate(read_csv(path, ("frame", *columns)), start=2)
-    }
+    out = {}
+    for k, r in enumerate(read_csv(path, ("frame", *columns)), start=2):
+        frame = number(r, "frame", path, k, int)
+        if frame in out:
+            raise VservoError(f"{path}:{k}: frame {frame} a second time")
+        out[frame] = np.array([number(r, c, path, k) for c in columns])
+    return out
