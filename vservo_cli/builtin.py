@@ -1,9 +1,11 @@
 """Where the built-in robots, targets and scenarios are, and how a name or a path finds one."""
 
+import os
+import warnings
 from importlib.resources import files
 from pathlib import Path
 
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import VservoError, VservoWarning
 
 
 def builtin_dir(kind: str) -> Path:
@@ -23,12 +25,24 @@ def builtin_names(kind: str, suffix: str) -> list[str]:
 
 
 def resolve(name_or_path: str | Path, kind: str, suffix: str) -> Path:
-    """A path as given when it exists, else the built-in of that name; exit 2 naming both choices."""
-    path = Path(name_or_path)
+    """A built-in when a name is meant (no folder separator, no extension), else the path.
+
+    A bare name that is both a built-in and a file or folder here takes the built-in and says so;
+    ``./NAME`` means the other. Neither is exit 2 naming both choices.
+    """
+    text = str(name_or_path)
+    path = Path(text)
+    builtin = builtin_dir(kind) / (text + suffix)
+    if "/" not in text and os.sep not in text and not path.suffix and builtin.exists():
+        if path.exists():
+            warnings.warn(
+                f"{text}: a built-in {kind[:-1]} and a {'folder' if path.is_dir() else 'file'} here; "
+                f"took the built-in (write ./{text} for the other)",
+                VservoWarning,
+                stacklevel=2,
+            )
+        return builtin
     if path.exists():
         return path
-    builtin = builtin_dir(kind) / (str(name_or_path) + suffix)
-    if builtin.exists():
-        return builtin
-    names = ", ".join(builtin_names(kind, suffix)) or "none"
+    names = ", ".join(n for n in builtin_names(kind, suffix) if not n.startswith("_")) or "none"
     raise VservoError(f"{name_or_path}: no such file, nor a built-in {kind[:-1]} (built-in: {names})")

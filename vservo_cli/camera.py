@@ -43,8 +43,21 @@ class Camera:
             raise VservoError(
                 "a camera has either OpenCV distortion coefficients or ViSP's kud/kdu, not both"
             )
-        if not (self.px > 0 and self.py > 0 and np.isfinite([self.u0, self.v0]).all()):
+        if not (self.px > 0 and self.py > 0 and np.isfinite([self.px, self.py, self.u0, self.v0]).all()):
             raise VservoError(f"invalid intrinsics px={self.px}, py={self.py}, u0={self.u0}, v0={self.v0}")
+        if not np.isfinite([*self.dist, self.kud, self.kdu]).all():
+            raise VservoError(
+                f"distortion coefficients must be finite numbers, not {[*self.dist, self.kud, self.kdu]}"
+            )
+        if (
+            self.width < 0
+            or self.height < 0
+            or self.width != int(self.width)
+            or self.height != int(self.height)
+        ):
+            raise VservoError(
+                f"image size {self.width} x {self.height}: whole numbers of pixels, 0 if unknown"
+            )
 
     @property
     def K(self) -> np.ndarray:

@@ -1,5 +1,6 @@
 """The target: white dots on the end-effector, their centres, radii and normals in the target frame o."""
 
+import itertools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,6 +30,67 @@ class Target:
             raise VservoError(
                 f"dot {e.args[0]} is not in target {self.name!r} (ids {min(self.ids)}..{max(self.ids)})"
             ) from None
+
+
+def symmetries(target: Target, tol: float = 1e-6) -> int:
+    """How many rigid motions other than the identity map the dots onto dots of the same radius,
+    normals included: a target with any looks the same from several poses, and which dot is which
+    cannot be told from an image of it alone.
+
+    Each motion is found from three non-collinear dots sent onto three others with the same
+    distances (Kabsch), then checked on every dot.
+    """
+    P, n, r = target.xyz, target.normal, target.radius
+    a, b, c = _spanning_triple(P, tol)
+    if c is None:
+        return 0
+    found = set()
+    for i, j, k in itertools.permutations(range(len(P)), 3):
+        if (i, j, k) == (a, b, c) or not np.allclose(r[[i, j, k]], r[[a, b, c]], atol=tol):
+            continue
+        src, dst = P[[a, b, c]], P[[i, j, k]]
+        if not np.allclose(
+            np.linalg.norm(src - src[[1, 2, 0]], axis=1),
+            np.linalg.norm(dst - dst[[1, 2, 0]], axis=1),
+            atol=tol,
+        ):
+            continue
+        R, t = _kabsch(src, dst)
+        image, turned = P @ R.T + t, n @ R.T
+        perm = []
+        for p_img, n_img, rad in zip(image, turned, r, strict=True):
+            hit = np.flatnonzero(
+                (np.linalg.norm(P - p_img, axis=1) < 1e3 * tol)
+                & (np.abs(r - rad) < tol)
+                & (np.einsum("ij,j->i", n, n_img) > 1 - 1e-6)
+            )
+            if len(hit) != 1:
+                break
+            perm.append(int(hit[0]))
+        else:
+            found.add(tuple(perm))
+    found.discard(tuple(range(len(P))))
+    return len(found)
+
+
+def _spanning_triple(P: np.ndarray, tol: float):
+    """Three dots that are not on one line (the first, the farthest from it, the farthest from both)."""
+    if len(P) < 3:
+        return 0, None, None
+    b = int(np.argmax(np.linalg.norm(P - P[0], axis=1)))
+    u = (P[b] - P[0]) / max(np.linalg.norm(P[b] - P[0]), tol)
+    off = P - P[0]
+    c = int(np.argmax(np.linalg.norm(off - np.outer(off @ u, u), axis=1)))
+    return 0, b, (c if np.linalg.norm(off[c] - (off[c] @ u) * u) > tol else None)
+
+
+def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rotation and translation taking ``src`` onto ``dst`` (least squares, proper rotation)."""
+    cs, cd = src.mean(0), dst.mean(0)
+    U, _, Vt = np.linalg.svd((src - cs).T @ (dst - cd))
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
+    R = Vt.T @ D @ U.T
+    return R, cd - R @ cs
 
 
 def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarray:

@@ -21,7 +21,7 @@ from vservo_cli.camera import Camera, pixel_to_normalized, project
 from vservo_cli.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 from vservo_cli.pose import dementhon, estimate_pose, refine_lm
-from vservo_cli.target import Target, visible
+from vservo_cli.target import Target, symmetries, visible
 
 _KERNEL3 = np.ones((3, 3), np.uint8)
 _KERNEL7 = np.ones((7, 7), np.uint8)
@@ -349,6 +349,12 @@ def track_sequence(
         if tracker is None:
             if f.image is None:
                 raise VservoError(f"{f.name}: the first frame cannot be decoded ({f.error})")
+            h, w = f.image.shape[:2]
+            if cam is not None and cam.width and (cam.width, cam.height) != (w, h):
+                raise VservoError(
+                    f"{f.name}: the image is {w} x {h} pixels, the camera file's {cam.width} x {cam.height}"
+                    " (a calibration of another camera or resolution)"
+                )
             if init is None:
                 found = find_correspondence(f.image, target, cam or default_camera(f.image), options)
                 rows, uv = found.rows, found.uv
@@ -433,6 +439,13 @@ def find_correspondence(
     scored by how many other dots reproject onto blobs. Two different correspondences explaining the
     image equally well mean the target is symmetric: that is an error, not a guess.
     """
+    turns = symmetries(target)
+    if turns:  # the image of pose M and of M composed with a symmetry are the same image
+        raise VservoError(
+            f"auto init is ambiguous: target {target.name!r} is symmetric ({turns} rigid motions besides the "
+            "identity map its dots onto each other), no image can tell its dots apart; give --init FILE",
+            FAILED,
+        )
     blobs = detect_blobs(gray, options)
     if len(blobs) < 5:
         raise VservoError(

@@ -5,7 +5,8 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info
+from vservo_cli.cli.common import emit_json, info, refuse_overwriting_inputs
+from vservo_cli.errors import VservoError
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
@@ -52,6 +53,8 @@ def intrinsics(
 
     board = Board(pattern, rows, cols, spacing)
     paths = image_files.expand(images)
+    refuse_overwriting_inputs(out, *paths)
+    _refuse_repeated(paths)
     result = calibrate_intrinsics([(str(p), image_files.read_gray(p)) for p in paths], board, distortion)
     write_camera(result.camera, out, fmt)
     summary = _summary(result)
@@ -84,6 +87,18 @@ def intrinsics(
     for r in result.images:
         print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")
     info(f"wrote {out}")
+
+
+def _refuse_repeated(paths: list[Path]) -> None:
+    """The same view twice weighs it twice and shrinks the σ as if it were new evidence: refused."""
+    from vservo_cli.io.atomic import sha256
+
+    first: dict[str, Path] = {}
+    for p in paths:
+        digest = sha256(p)
+        if digest in first:
+            raise VservoError(f"{p}: the same image as {first[digest]}; give each view once")
+        first[digest] = p
 
 
 def _summary(result) -> dict:
@@ -162,6 +177,7 @@ def rig(
     from vservo_cli.io.tables import read_joint_table, read_pantilt, read_poses
     from vservo_cli.kinematics import Rig, load_robot
 
+    refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
     arm = load_robot(robot, ee_frame)
     rough = read_rig(rig_in)
     head = read_pantilt(pantilt) if pantilt else None

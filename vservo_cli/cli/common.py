@@ -3,7 +3,10 @@
 import itertools
 import json
 import sys
+from pathlib import Path
 from typing import Any
+
+from vservo_cli.errors import VservoError
 
 state = {"quiet": False, "debug": False}
 
@@ -42,3 +45,16 @@ def progress(iterable, total: int | None, label: str):
 def ticker(total: int | None, label: str):
     """A progress bar advanced by hand: ``next()`` it once a step, ``close()`` it at the end."""
     return progress(itertools.repeat(None), total, label)
+
+
+def refuse_overwriting_inputs(out: Path, *inputs) -> None:
+    """``--out`` (or its .meta.json) must not be one of the inputs, or the input would be replaced
+    by the output: exit 2 naming it, before any work."""
+    target = Path(out).resolve()
+    sidecar = target.with_name(target.stem + ".meta.json")
+    for given in inputs:
+        if given is None:
+            continue
+        p = Path(str(given)).resolve()
+        if p in (target, sidecar):
+            raise VservoError(f"--out {out}: that is the input {given}; write somewhere else")

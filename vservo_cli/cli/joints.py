@@ -4,7 +4,7 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
 from vservo_cli.errors import FAILED, VservoError
 
 
@@ -42,6 +42,7 @@ def joints(
     from vservo_cli.io.tables import read_poses, write_csv
     from vservo_cli.kinematics import estimate_joints, load_robot
 
+    refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
     arm = load_robot(robot, ee_frame)
     the_rig = read_rig(rig)
     start = _parse_q0(q0, arm.nq) if q0 else None
@@ -83,4 +84,6 @@ def _parse_q0(text: str, n: int):
         raise VservoError(f"--q0 {text!r}: expected {n} comma-separated numbers") from None
     if len(q) != n:
         raise VservoError(f"--q0 has {len(q)} values; the robot has {n} joints")
+    if not np.isfinite(q).all():
+        raise VservoError(f"--q0 {text!r}: every joint value must be a finite number")
     return q

@@ -5,7 +5,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
 from vservo_cli.errors import FAILED, VservoError
 from vservo_cli.names import MEASURED, OK
 
@@ -44,6 +44,7 @@ def pose(
     from vservo_cli.pose import estimate_poses
     from vservo_cli.target import load_target
 
+    refuse_overwriting_inputs(out, tracks, camera, target)
     tgt = load_target(target)
     cam = read_camera(camera)
     frames = read_tracks(tracks)

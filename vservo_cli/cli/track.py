@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress
+from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
 from vservo_cli.errors import FAILED, VservoError
 from vservo_cli.names import HIDDEN, LOST, MEASURED, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 
@@ -48,6 +48,7 @@ def track(
     from vservo_cli.target import load_target
     from vservo_cli.tracking import lost_for_good, track_sequence
 
+    refuse_overwriting_inputs(out, source, camera, None if init == "auto" else init, target)
     tgt = load_target(target)
     cam = read_camera(camera) if camera else None
     clicks = None if init == "auto" else read_init(Path(init))

@@ -41,7 +41,17 @@ def read_camera(path: Path) -> Camera:
         return _read_ros(yaml.safe_load(text))
     except VservoError as e:
         raise VservoError(f"{path}: {e}") from None
-    except (ValueError, TypeError, KeyError, IndexError, yaml.YAMLError, ET.ParseError) as e:
+    except (
+        ValueError,
+        TypeError,
+        KeyError,
+        IndexError,
+        AttributeError,
+        OverflowError,
+        yaml.YAMLError,
+        ET.ParseError,
+    ) as e:
+        # a malformed document: a node of the wrong kind (a text where a mapping goes), a bad number
         raise VservoError(f"{path}: not a camera file ({_one_line(e)})") from None
 
 
@@ -83,14 +93,20 @@ def _read_opencv(text: str, suffix: str) -> Camera:
     except Exception as e:  # cv2 raises SystemError wrapping cv2.error on a parse failure
         cause = e.__cause__ or e
         raise ValueError(_one_line(cause).split("error: ")[-1]) from None
-    K = fs.getNode("camera_matrix")
-    if K.empty():
-        raise ValueError("no camera_matrix node (OpenCV FileStorage layout)")
-    D = fs.getNode("distortion_coefficients")
-    dist = np.zeros(0) if D.empty() else D.mat()
-    size = [fs.getNode(k) for k in ("image_width", "image_height")]
-    w, h = (0 if n.empty() else n.real() for n in size)
-    return _from_K(K.mat(), dist, w, h)
+    try:
+        K = fs.getNode("camera_matrix")
+        if K.empty():
+            raise ValueError("no camera_matrix node (OpenCV FileStorage layout)")
+        D = fs.getNode("distortion_coefficients")
+        dist = np.zeros(0) if D.empty() else D.mat()
+        size = [fs.getNode(k) for k in ("image_width", "image_height")]
+        w, h = (0 if n.empty() else n.real() for n in size)
+        K = K.mat()
+    except cv2.error as e:  # a matrix node whose data does not fill its rows × cols
+        raise ValueError(_one_line(e).split("error: ")[-1]) from None
+    if K is None or dist is None:
+        raise ValueError("camera_matrix or distortion_coefficients is not a matrix")
+    return _from_K(K, dist, w, h)
 
 
 def _fmt_flag(cv2, suffix: str) -> int:
