@@ -32,7 +32,11 @@ def run(*args) -> tuple[int, str]:
     argv, handler = sys.argv, signal.getsignal(signal.SIGINT)
     sys.argv = ["vservo", *map(str, args)]
     try:
-        with warnings.catch_warnings(), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        with (
+            warnings.catch_warnings(),
+            contextlib.redirect_stderr(err),
+            contextlib.redirect_stdout(io.StringIO()),
+        ):
             main()
         code = 0
     except SystemExit as e:
@@ -72,9 +76,15 @@ def test_tracks_table(tmp_path, data):
     (tmp_path / "tracks.csv").write_bytes(data)
     assert_clean(
         *run(
-            "pose", tmp_path / "tracks.csv", "--target", "mire2", "--camera", ROOT / "calib" / "mire2.ros.yaml",
-            "--out", tmp_path / "poses.csv",
-        )  # fmt: skip
+            "pose",
+            tmp_path / "tracks.csv",
+            "--target",
+            "mire2",
+            "--camera",
+            ROOT / "calib" / "mire2.ros.yaml",
+            "--out",
+            tmp_path / "poses.csv",
+        )
     )
 
 
@@ -83,8 +93,16 @@ def test_tracks_table(tmp_path, data):
 def test_poses_table(tmp_path, data):
     (tmp_path / "poses.csv").write_bytes(data)
     assert_clean(
-        *run("joints", tmp_path / "poses.csv", "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml",
-             "--out", tmp_path / "joints.csv")  # fmt: skip
+        *run(
+            "joints",
+            tmp_path / "poses.csv",
+            "--robot",
+            "gantry6",
+            "--rig",
+            ROOT / "calib" / "rig.yaml",
+            "--out",
+            tmp_path / "joints.csv",
+        )
     )
 
 
@@ -94,8 +112,18 @@ def test_pantilt_table(tmp_path, data):
     (tmp_path / "poses.csv").write_bytes(POSES)
     (tmp_path / "pantilt.csv").write_bytes(data)
     assert_clean(
-        *run("joints", tmp_path / "poses.csv", "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml",
-             "--pantilt", tmp_path / "pantilt.csv", "--out", tmp_path / "joints.csv")  # fmt: skip
+        *run(
+            "joints",
+            tmp_path / "poses.csv",
+            "--robot",
+            "gantry6",
+            "--rig",
+            ROOT / "calib" / "rig.yaml",
+            "--pantilt",
+            tmp_path / "pantilt.csv",
+            "--out",
+            tmp_path / "joints.csv",
+        )
     )
 
 
@@ -113,8 +141,16 @@ def test_target_file(tmp_path, data):
     (tmp_path / "tracks.csv").write_bytes(TRACKS)
     (tmp_path / "target.yaml").write_bytes(data)
     assert_clean(
-        *run("pose", tmp_path / "tracks.csv", "--target", tmp_path / "target.yaml",
-             "--camera", ROOT / "calib" / "mire2.ros.yaml", "--out", tmp_path / "poses.csv")  # fmt: skip
+        *run(
+            "pose",
+            tmp_path / "tracks.csv",
+            "--target",
+            tmp_path / "target.yaml",
+            "--camera",
+            ROOT / "calib" / "mire2.ros.yaml",
+            "--out",
+            tmp_path / "poses.csv",
+        )
     )
 
 
@@ -127,8 +163,16 @@ def test_camera_file(tmp_path_factory, suffix):
         (folder / "tracks.csv").write_bytes(TRACKS)
         (folder / f"camera.{suffix}").write_bytes(data)
         assert_clean(
-            *run("pose", folder / "tracks.csv", "--target", "mire2", "--camera", folder / f"camera.{suffix}",
-                 "--out", folder / "poses.csv")  # fmt: skip
+            *run(
+                "pose",
+                folder / "tracks.csv",
+                "--target",
+                "mire2",
+                "--camera",
+                folder / f"camera.{suffix}",
+                "--out",
+                folder / "poses.csv",
+            )
         )
 
     check()
