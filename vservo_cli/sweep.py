@@ -8,6 +8,7 @@ import io
 import itertools
 import json
 import math
+import re
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -29,6 +30,8 @@ OUTCOME = (
 )  # fmt: skip
 
 
+NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
+INTEGER = re.compile(r"[-+]?\d+")
 MAX_RUNS = 100_000  # a sweep larger than this is refused before anything runs (--max-runs)
 
 
@@ -50,6 +53,9 @@ def parse_values(text: str, key: str, max_runs: int = MAX_RUNS) -> list:
             raise VservoError(
                 f"--vary {key}={text}: {item.strip()!r} is neither a value nor a range start:stop:step"
             )
+        if NUMBER.fullmatch(item.strip()):  # as a number, not YAML's (which reads 1e-05 as a text)
+            values.append(int(item) if INTEGER.fullmatch(item.strip()) else float(item))
+            continue
         try:
             values.append(yaml.safe_load(item))
         except yaml.YAMLError:
