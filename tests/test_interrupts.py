@@ -85,6 +85,18 @@ def test_sweep_interrupted(straight_sweep, tmp_path, twice, seed):
     assert results.read_text() == straight_sweep.read_text()
 
 
+def test_dask_sweep_interrupted(straight_sweep, tmp_path):
+    """On a local Dask cluster too: its nannies restart no worker, nothing waits at exit."""
+    pytest.importorskip("distributed")
+    out = tmp_path / "sweep"
+    results = out / "results.csv"
+    r = interrupt([*SWEEP, "--executor", "dask", "--workers", "2", "--out", out], results.exists, True, 0.2)
+    assert_interrupted(r)
+    again = run_vservo(*SWEEP, "--workers", "2", "--out", out)
+    assert again.returncode == 0, again.stderr
+    assert results.read_text() == straight_sweep.read_text()
+
+
 TOLERANCE = ["tolerance", "paper-table2-trans", "--samples", "2", "--only", "camera", "--only", "rig"]
 
 

@@ -64,3 +64,15 @@ def deferred():
         signal.signal(signal.SIGINT, old)
         if pending and callable(old):
             old(signal.SIGINT, None)
+
+
+def kill_children() -> None:
+    """Kill the worker processes this process started (a pool's, a local Dask cluster's workers),
+    so that nothing at exit waits for a run in progress."""
+    import multiprocessing
+
+    children = multiprocessing.active_children()
+    for child in children:
+        child.kill()
+    for child in children:
+        child.join(timeout=1)

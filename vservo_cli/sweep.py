@@ -8,6 +8,7 @@ import io
 import itertools
 import json
 import math
+import os
 import re
 import time
 from collections.abc import Callable, Iterator
@@ -452,6 +453,9 @@ def _terminate(pool) -> None:
 
 
 def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tuple[Job, Outcome]]:
+    # Dask's own log lines (a worker restarted, tasks recomputed) are not the user's business;
+    # set before distributed is imported, so that its worker processes read it too
+    os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "error")
     try:
         from distributed import Client, LocalCluster, as_completed
     except ImportError:
@@ -475,7 +479,23 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
         futures = {client.submit(run_many, chunk, pure=False): chunk for chunk in chunks}
         for f in as_completed(futures):
             yield from zip(futures[f], f.result(), strict=True)
-    finally:
+    except BaseException:
+        if cluster is not None:  # stop now: the process is leaving, and a clean close waits for the runs
+            _abandon(cluster)
+            raise
         client.close(timeout=2)
-        if cluster is not None:
-            cluster.close(timeout=3)
+        raise
+    client.close(timeout=2)
+    if cluster is not None:
+        cluster.close(timeout=5)
+
+
+def _abandon(cluster) -> None:
+    """A local Dask cluster left at once: its nannies marked closing (they restart no worker), its
+    worker processes killed, and nothing left for distributed's exit hook to close."""
+    from distributed.core import Status
+
+    cluster.shutdown_on_close = False
+    for nanny in cluster.workers.values():
+        nanny.status = Status.closing
+    interrupts.kill_children()

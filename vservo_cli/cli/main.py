@@ -74,6 +74,7 @@ def _fail(message: str, code: int) -> None:
     print(f"vservo: {message}", file=sys.stderr)
     if code == INTERRUPTED:  # a second Ctrl-C must not kill the exit itself (the shell would see -2)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        interrupts.kill_children()  # no worker left for the exit to wait for
     sys.exit(code)
 
 
@@ -106,4 +107,7 @@ def main() -> None:
         _fail(f"internal error: {type(e).__name__}: {first} (run with --debug for the traceback)", FAILED)
     if code == INTERRUPTED and interrupts.interrupted():  # typer turned a Ctrl-C into exit 130
         _fail("interrupted", INTERRUPTED)
+    signal.signal(
+        signal.SIGINT, signal.SIG_IGN
+    )  # the work is done and written: a late Ctrl-C changes nothing
     sys.exit(code if isinstance(code, int) else 0)
