@@ -10,3 +10,36 @@ try:
     __version__ = version("vservo")
 except PackageNotFoundError:  # running from a source tree that was not installed
     __version__ = "0.0.0+unknown"
+
+# The public API, imported on first use (PEP 562) so that `vservo --help` does not load numpy,
+# OpenCV and Pinocchio.
+_EXPORTS = {
+    "open_source": "vservo_cli.io.sources",
+    "read_camera": "vservo_cli.io.camera_file",
+    "load_target": "vservo_cli.target",
+    "track_sequence": "vservo_cli.tracking",
+    "estimate_pose": "vservo_cli.pose",
+    "estimate_poses": "vservo_cli.pose",
+    "load_robot": "vservo_cli.kinematics",
+    "ik": "vservo_cli.kinematics",
+    "joints_from_pose": "vservo_cli.kinematics",
+    "Servo": "vservo_cli.servo",
+    "Measurement": "vservo_cli.servo",
+    "Command": "vservo_cli.servo",
+    "load_scenario": "vservo_cli.scenario",
+    "World": "vservo_cli.world",
+    "run": "vservo_cli.loop",
+}
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str):
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'vservo_cli' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_EXPORTS[name]), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

@@ -21,6 +21,8 @@ def joints(
         "with a sensor_msgs/JointState topic. Without it the head is at (0, 0).",
     ),
     topic: str | None = typer.Option(None, help="JointState topic of the --pantilt recording."),
+    pan_joint: str = typer.Option("pan", help="The pan joint's name in the --pantilt JointState."),
+    tilt_joint: str = typer.Option("tilt", help="The tilt joint's name in the --pantilt JointState."),
     q0: str | None = typer.Option(
         None, help="Joint values 'q0,q1,...' near the first frame's solution (the branch)."
     ),
@@ -47,7 +49,7 @@ def joints(
     the_rig = read_rig(rig)
     start = _parse_q0(q0, arm.nq) if q0 else None
     rows_in = read_poses(poses)
-    head = head_angles(pantilt, topic, rows_in)
+    head = head_angles(pantilt, topic, rows_in, (pan_joint, tilt_joint))
     frames = ((r.c_M_o, *head(r), r.std) for r in rows_in)
     results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
 
@@ -64,7 +66,18 @@ def joints(
         rows.append(row)
     inputs = [Path(poses), Path(rig)] + ([Path(pantilt)] if pantilt and Path(pantilt).is_file() else [])
     write_csv(
-        out, columns, rows, inputs, {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "topic": topic}
+        out,
+        columns,
+        rows,
+        inputs,
+        {
+            "robot": robot,
+            "ee_frame": arm.frame_name,
+            "q0": q0,
+            "topic": topic,
+            "pan_joint": pan_joint,
+            "tilt_joint": tilt_joint,
+        },
     )
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if json_out:

@@ -7,9 +7,10 @@ import numpy as np
 from vservo_cli.errors import VservoError
 
 
-def head_angles(pantilt: Path | None, topic: str | None, rows):
+def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str, str] = ("pan", "tilt")):
     """A function from a pose row (its ``frame`` and ``t``) to the head's (pan, tilt) then: the CSV's
-    row of that frame, or the last JointState message at or before t; (0, 0) without a source."""
+    row of that frame, or the last JointState message at or before t, the head's ``joints`` found by
+    name; (0, 0) without a source."""
     from vservo_cli.io.tables import check_head_angles, read_pantilt
 
     if pantilt is None:
@@ -24,7 +25,7 @@ def head_angles(pantilt: Path | None, topic: str | None, rows):
         return lambda r: table[r.frame]
     from vservo_cli.io.sources import read_joint_states
 
-    states = read_joint_states(pantilt, topic)
+    states = read_joint_states(pantilt, topic, joints)
     if not states:
         raise VservoError(f"{pantilt}: the JointState topic has no message")
     for t, angles in states:
@@ -32,9 +33,12 @@ def head_angles(pantilt: Path | None, topic: str | None, rows):
     times = np.array([t for t, _ in states])
 
     def at(r):
-        k = int(
-            np.clip(np.searchsorted(times, r.t + 1e-9) - 1, 0, len(times) - 1)
-        )  # the last message at or before t
+        # the last message at or before t; "at" within a microsecond, as an epoch stamp in seconds
+        # is only good to a few hundred nanoseconds in a float, and ns-rounded stamps differ by that
+        k = int(np.clip(np.searchsorted(times, r.t + STAMP_TOLERANCE_S, side="right") - 1, 0, len(times) - 1))
         return tuple(float(x) for x in states[k][1])
 
     return at
+
+
+STAMP_TOLERANCE_S = 1e-6

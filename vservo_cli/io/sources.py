@@ -333,7 +333,9 @@ def _mcap_source(path: Path, topic: str | None) -> Source:
 def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("pan", "tilt")):
     """(t, positions of ``names``) of every sensor_msgs/JointState message of a recording's topic.
 
-    Without a topic the only JointState topic is read; joints are found by name, else the first ones.
+    Without a topic the only JointState topic is read. Joints are found by name: a message without
+    one of them is exit 2 naming the joints it has (never positions taken by their order, which
+    would read an arm's joints as the head's).
     """
     from rosbags.highlevel import AnyReader
 
@@ -363,10 +365,17 @@ def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("
             connections=[c for c in reader.connections if c.topic == topic]
         ):
             msg = reader.deserialize(raw, con.msgtype)
-            idx = [list(msg.name).index(n) if n in msg.name else k for k, n in enumerate(names)]
+            have = list(msg.name)
+            missing = [n for n in names if n not in have]
+            if missing:
+                raise VservoError(
+                    f"{path}: {topic} has no joint {missing[0]!r} (it has {', '.join(have) or 'none'}); "
+                    "name them with --pan-joint / --tilt-joint"
+                )
+            idx = [have.index(n) for n in names]
             if max(idx) >= len(msg.position):
                 raise VservoError(
-                    f"{path}: {topic} message has {len(msg.position)} positions, needs {len(names)}"
+                    f"{path}: {topic} message names {len(have)} joints but has {len(msg.position)} positions"
                 )
             out.append((_stamp(msg, t_ns), np.array([msg.position[i] for i in idx])))
         return out

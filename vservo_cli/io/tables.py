@@ -20,10 +20,12 @@ POSE_COLUMNS = ("frame", "t", "tx", "ty", "tz", "tux", "tuy", "tuz", "n_points",
 
 
 def _cell(value: Any) -> str:
+    """A cell's text; a float as the shortest text that reads back as the same float (an epoch
+    stamp keeps its microseconds: 1723456789.1234567, not 1723456789.12)."""
     if value is None:
         return ""
     if isinstance(value, float | np.floating):
-        return "" if math.isnan(value) else f"{float(value):.12g}"
+        return "" if math.isnan(value) else repr(float(value))
     return str(value)
 
 
