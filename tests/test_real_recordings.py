@@ -38,7 +38,8 @@ def ros2_joint_states(path: Path, stamps, names: list[str], positions) -> Path:
 
 def shift_times(poses: Path, t0: float, fps: float) -> list[float]:
     """Re-stamp poses.csv at ``t0 + k / fps`` (written exactly); returns the stamps."""
-    rows = list(csv.DictReader(open(poses)))
+    with open(poses) as f:
+        rows = list(csv.DictReader(f))
     stamps = [t0 + k / fps for k in range(len(rows))]
     for row, t in zip(rows, stamps, strict=True):
         row["t"] = repr(t)
@@ -76,3 +77,18 @@ def test_head_joints_by_name_at_epoch_stamps(tmp_path):
     rows, q = read_q(tmp_path / "joints.csv", 6)
     np.testing.assert_allclose(q, np.array(qs), atol=1e-6)
     assert [float(r["t"]) for r in rows] == stamps
+
+
+def test_the_public_api_is_exported_and_costs_nothing_to_import():
+    """Every name of vservo_cli.__all__ resolves; importing vservo_cli loads none of numpy, cv2, pinocchio."""
+    import subprocess
+    import sys
+
+    import vservo_cli
+
+    assert all(callable(getattr(vservo_cli, n)) for n in vservo_cli.__all__ if n != "__version__")
+    probe = (
+        "import sys, vservo_cli; print(sorted(m for m in ('numpy', 'cv2', 'pinocchio') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
+    assert out.strip() == "[]"
