@@ -2,9 +2,11 @@
 example-robot-data's URDFs, read back with the numbers checked."""
 
 import csv
+import subprocess
 from pathlib import Path
 
 import numpy as np
+import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
@@ -92,3 +94,78 @@ def test_the_public_api_is_exported_and_costs_nothing_to_import():
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "[]"
+
+
+def mcap_ros2_images(path: Path, frames, t0: float, finish: bool) -> Path:
+    """Images written by mcap-ros2-support's writer (one chunk a message); without ``finish`` the
+    file ends as a killed recorder leaves it: no summary, no footer."""
+    from mcap_ros2.writer import Writer as McapRos2Writer
+
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    stream = open(path, "wb")  # noqa: SIM115 - closed below, finished or not
+    writer = McapRos2Writer(stream, chunk_size=1)
+    schema = writer.register_msgdef(
+        "sensor_msgs/msg/Image", store.generate_msgdef("sensor_msgs/msg/Image", ros_version=2)[0]
+    )
+    for f in frames:
+        t = t0 + f.t
+        sec, ns = int(t), round((t - int(t)) * 1e9)
+        h, w = f.image.shape
+        msg = {
+            "header": {"stamp": {"sec": sec, "nanosec": ns}, "frame_id": "camera"},
+            "height": h, "width": w, "encoding": "mono8", "is_bigendian": 0, "step": w,
+            "data": f.image.tobytes(),
+        }  # fmt: skip
+        writer.write_message("/camera/image_raw", schema, msg, log_time=sec * 10**9 + ns)
+    if finish:
+        writer.finish()
+    stream.close()
+    return path
+
+
+@pytest.fixture(scope="module")
+def plate():
+    from tests.sequences import plate_poses, rendered
+    from vservo_cli.render import RenderOptions
+    from vservo_cli.target import load_target
+
+    return rendered(load_target("mire2"), plate_poses(15), RenderOptions(noise=2, texture=20))
+
+
+def track(tmp: Path, source: Path, truth) -> subprocess.CompletedProcess:
+    from tests.sequences import CAM
+    from vservo_cli.io.camera_file import write_camera
+
+    write_camera(CAM, tmp / "cam.yaml")
+    init = tmp / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    return run_vservo("track", source, "--target", "mire2", "--camera", tmp / "cam.yaml", "--init", init,
+                      "--out", tmp / "tracks.csv")  # fmt: skip
+
+
+def tracked(tmp: Path, truth) -> tuple[list[float], float]:
+    """The frames' times and the worst distance of a dot from its true centre (px)."""
+    with open(tmp / "tracks.csv") as f:
+        rows = list(csv.DictReader(f))
+    uv = np.array([[float(r["u"]), float(r["v"])] for r in rows]).reshape(-1, 5, 2)
+    worst = max(np.linalg.norm(uv[k] - truth[k].centroids, axis=1).max() for k in range(len(uv)))
+    return [float(r["t"]) for r in rows[::5]], worst
+
+
+def test_mcap_without_summary_and_cut_short(plate, tmp_path):
+    """An MCAP whose recorder was killed (no summary) is read whole; one cut in the middle of a
+    message is read up to the last whole one, with a warning giving its time; the dots within 0.2 px."""
+    frames, truth = plate
+    stamps = [EPOCH + f.t for f in frames]
+    for name, finish in (("whole.mcap", True), ("killed.mcap", False)):
+        r = track(tmp_path, mcap_ros2_images(tmp_path / name, frames, EPOCH, finish), truth)
+        assert r.returncode == 0, r.stderr
+        times, worst = tracked(tmp_path, truth)
+        assert times == pytest.approx(stamps, abs=1e-6) and worst < 0.2
+    killed = (tmp_path / "killed.mcap").read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(killed[: int(len(killed) * 0.6)])
+    r = track(tmp_path, tmp_path / "cut.mcap", truth)
+    assert r.returncode == 0, r.stderr
+    times, worst = tracked(tmp_path, truth)
+    assert 5 <= len(times) < 15 and worst < 0.2
+    assert f"cut.mcap: the recording is cut short after t = {times[-1]:.6f} s" in r.stderr

@@ -7,13 +7,14 @@ it cannot be decoded — the run goes on and the frame's dots are lost.
 
 import glob as globlib
 import re
+import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.errors import VservoError
+from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.io.images import IMAGE_SUFFIXES
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
@@ -270,63 +271,104 @@ def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str) -> Frame:
         return Frame(k, t_ns * 1e-9, None, name, f"cannot decode: {e}")
 
 
+@dataclass
+class _McapIndex:
+    """What an MCAP file holds: each topic's message type and encoding, its message count when the
+    file has a summary (None without), and whether it has one (a file whose recorder was killed
+    has none, and may end in the middle of a record)."""
+
+    types: dict[str, str]
+    encodings: dict[str, str]
+    counts: dict[str, int] | None
+    summary: bool
+
+
+def _mcap_index(path: Path) -> _McapIndex:
+    from mcap.reader import make_reader
+
+    try:
+        with open(path, "rb") as stream:
+            summary = make_reader(stream).get_summary()
+    except Exception:  # a file cut short: its end is not a summary section
+        summary = None
+    if summary is not None:
+        types, encodings, counts = {}, {}, {}
+        for cid, ch in summary.channels.items():
+            schema = summary.schemas.get(ch.schema_id)
+            types[ch.topic] = _ros2_name(schema.name) if schema else "?"
+            encodings[ch.topic] = ch.message_encoding
+            if summary.statistics:
+                counts[ch.topic] = counts.get(ch.topic, 0) + summary.statistics.channel_message_counts.get(
+                    cid, 0
+                )
+        return _McapIndex(types, encodings, counts if summary.statistics else None, True)
+    types, encodings = {}, {}
+    for schema, channel, _ in _mcap_stream(path, None, warn=False):
+        types.setdefault(channel.topic, _ros2_name(schema.name) if schema else "?")
+        encodings.setdefault(channel.topic, channel.message_encoding)
+    return _McapIndex(types, encodings, None, False)
+
+
+def _mcap_stream(path: Path, topic: str | None, warn: bool = True):
+    """(schema, channel, message) of every message (of ``topic``) in the order written, read from
+    the start without the summary; a file cut short is read as far as it goes, with a warning
+    giving the last good time."""
+    import struct
+
+    from mcap.exceptions import McapError
+    from mcap.reader import NonSeekingReader
+
+    last = None
+    with open(path, "rb") as stream:
+        try:
+            for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+                last = message.log_time
+                if topic is None or channel.topic == topic:
+                    yield schema, channel, message
+        except (McapError, struct.error, EOFError, ValueError) as e:
+            if warn:
+                when = "before its first message" if last is None else f"after t = {last * 1e-9:.6f} s"
+                warnings.warn(
+                    f"{path}: the recording is cut short {when} ({type(e).__name__}); read as far as it goes",
+                    VservoWarning,
+                    stacklevel=2,
+                )
+
+
 def _mcap_source(path: Path, topic: str | None) -> Source:
     from mcap.reader import make_reader
     from rosbags.typesys import Stores, get_typestore
 
     try:
-        stream = open(path, "rb")  # noqa: SIM115 - closed when the frames are exhausted
-        reader = make_reader(stream)
-        summary = reader.get_summary()
+        index = _mcap_index(path)
     except Exception as e:
         raise VservoError(f"{path}: cannot read the MCAP file ({e})") from None
-    if summary is None:
-        stream.close()
-        raise VservoError(f"{path}: the MCAP file has no summary (was it closed properly?)")
-    topics = {}
-    encodings = {}
-    for ch in summary.channels.values():
-        schema = summary.schemas.get(ch.schema_id)
-        topics[ch.topic] = _ros2_name(schema.name) if schema else "?"
-        encodings[ch.topic] = ch.message_encoding
-    try:
-        chosen = _pick_topic(path, topics, topic)
-    except VservoError:
-        stream.close()
-        raise
-    if encodings[chosen] not in ("cdr", "ros1"):
-        stream.close()
-        raise VservoError(f"{path}: topic {chosen} is encoded as {encodings[chosen]}, not ROS (cdr or ros1)")
-    store = get_typestore(Stores.ROS2_HUMBLE if encodings[chosen] == "cdr" else Stores.ROS1_NOETIC)
-    msgtype = topics[chosen]
-    count = (
-        sum(
-            summary.statistics.channel_message_counts.get(cid, 0)
-            for cid, ch in summary.channels.items()
-            if ch.topic == chosen
-        )
-        if summary.statistics
-        else None
-    )
+    chosen = _pick_topic(path, index.types, topic)
+    encoding = index.encodings[chosen]
+    if encoding not in ("cdr", "ros1"):
+        raise VservoError(f"{path}: topic {chosen} is encoded as {encoding}, not ROS (cdr or ros1)")
+    store = get_typestore(Stores.ROS2_HUMBLE if encoding == "cdr" else Stores.ROS1_NOETIC)
+    msgtype = index.types[chosen]
 
     def decode(data: bytes):
-        if encodings[chosen] == "cdr":
+        if encoding == "cdr":
             return store.deserialize_cdr(data, msgtype)
         return store.deserialize_ros1(data, msgtype)
 
-    def frames() -> Iterator[Frame]:
-        try:
-            for k, (_, _, message) in enumerate(reader.iter_messages(topics=[chosen])):
-                yield _message_frame(
-                    k,
-                    message.log_time,
-                    lambda d=message.data: decode(d),
-                    msgtype,
-                    f"{path} {chosen} message {k}",
-                )
-        finally:
-            stream.close()
+    def messages():
+        if not index.summary:
+            yield from _mcap_stream(path, chosen)
+            return
+        with open(path, "rb") as stream:
+            yield from make_reader(stream).iter_messages(topics=[chosen])
 
+    def frames() -> Iterator[Frame]:
+        for k, (_, _, message) in enumerate(messages()):
+            yield _message_frame(
+                k, message.log_time, lambda d=message.data: decode(d), msgtype, f"{path} {chosen} message {k}"
+            )
+
+    count = index.counts.get(chosen) if index.counts is not None else None
     return Source("mcap", frames(), count, f"{path} {chosen}")
 
 
