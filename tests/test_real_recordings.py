@@ -54,9 +54,20 @@ def shift_times(poses: Path, t0: float, fps: float) -> list[float]:
 
 def joints_cmd(tmp: Path, q0, *extra) -> list:
     return [
-        "joints", tmp / "poses.csv", "--robot", "rov-arm6", "--rig", tmp / "rig.yaml", "--pantilt", tmp / "js",
-        "--q0", ",".join(map(str, q0)), "--out", tmp / "joints.csv", *extra,
-    ]  # fmt: skip
+        "joints",
+        tmp / "poses.csv",
+        "--robot",
+        "rov-arm6",
+        "--rig",
+        tmp / "rig.yaml",
+        "--pantilt",
+        tmp / "js",
+        "--q0",
+        ",".join(map(str, q0)),
+        "--out",
+        tmp / "joints.csv",
+        *extra,
+    ]
 
 
 def test_head_joints_by_name_at_epoch_stamps(tmp_path):
@@ -113,9 +124,13 @@ def mcap_ros2_images(path: Path, frames, t0: float, finish: bool) -> Path:
         h, w = f.image.shape
         msg = {
             "header": {"stamp": {"sec": sec, "nanosec": ns}, "frame_id": "camera"},
-            "height": h, "width": w, "encoding": "mono8", "is_bigendian": 0, "step": w,
+            "height": h,
+            "width": w,
+            "encoding": "mono8",
+            "is_bigendian": 0,
+            "step": w,
             "data": f.image.tobytes(),
-        }  # fmt: skip
+        }
         writer.write_message("/camera/image_raw", schema, msg, log_time=sec * 10**9 + ns)
     if finish:
         writer.finish()
@@ -139,8 +154,18 @@ def track(tmp: Path, source: Path, truth) -> subprocess.CompletedProcess:
     write_camera(CAM, tmp / "cam.yaml")
     init = tmp / "init.csv"
     init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
-    return run_vservo("track", source, "--target", "mire2", "--camera", tmp / "cam.yaml", "--init", init,
-                      "--out", tmp / "tracks.csv")  # fmt: skip
+    return run_vservo(
+        "track",
+        source,
+        "--target",
+        "mire2",
+        "--camera",
+        tmp / "cam.yaml",
+        "--init",
+        init,
+        "--out",
+        tmp / "tracks.csv",
+    )
 
 
 def tracked(tmp: Path, truth) -> tuple[list[float], float]:
@@ -169,3 +194,130 @@ def test_mcap_without_summary_and_cut_short(plate, tmp_path):
     times, worst = tracked(tmp_path, truth)
     assert 5 <= len(times) < 15 and worst < 0.2
     assert f"cut.mcap: the recording is cut short after t = {times[-1]:.6f} s" in r.stderr
+
+
+# ---------------------------------------------------------------------------------------------
+# Robots of example-robot-data
+
+
+def erd(relative: str) -> Path:
+    """A URDF of example-robot-data (installed by pip as a cmeel package)."""
+    import sysconfig
+
+    path = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix/share/example-robot-data/robots" / relative
+    if not path.exists():
+        pytest.skip("example-robot-data absent: pip install example-robot-data")
+    return path
+
+
+def test_continuous_joints_kinova():
+    """Kinova's j2s6s200 has three continuous joints: each becomes revolute over [-π, π]; its forward
+    kinematics equal Pinocchio's on the URDF as written (cos/sin coordinates), and the inverse model
+    recovers q."""
+    import pinocchio as pin
+
+    from vservo_cli.kinematics import fk, ik
+
+    path = erd("kinova_description/robots/kinova.urdf")
+    arm = load_robot(path)
+    original = pin.buildModelFromUrdf(str(path))
+    data = original.createData()
+    assert arm.nq == 6 and original.nq == 9
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(arm.lower, arm.upper)
+        coords = []
+        for i in range(1, original.njoints):
+            a = q[i - 1]
+            coords += [np.cos(a), np.sin(a)] if original.joints[i].nq == 2 else [a]
+        pin.framesForwardKinematics(original, data, np.array(coords))
+        expected = data.oMf[original.getFrameId(arm.frame_name)].homogeneous
+        np.testing.assert_allclose(fk(arm, q), expected, atol=1e-12)
+        solution = ik(arm, expected, q + 0.05)
+        np.testing.assert_allclose(solution.solutions[0], q, atol=1e-8)
+
+
+def test_fingers_locked_and_a_shared_name_asked_z1():
+    """Unitree's Z1: its last frame is on the gripper (7 joints: refused); `gripperStator` names a
+    joint and a link (asked which); as a link, the gripper joint is locked, saying so, and the
+    remaining 6-joint arm moves as Pinocchio's full model with the gripper at 0."""
+    import pinocchio as pin
+
+    from vservo_cli.errors import VservoError, VservoWarning
+    from vservo_cli.kinematics import fk
+
+    path = erd("z1_description/urdf/z1.urdf")
+    with pytest.raises(VservoError, match="7 joints move gripperMover"):
+        load_robot(path)
+    with pytest.raises(VservoError, match="names both a joint and a link; give gripperStator:joint"):
+        load_robot(path, "gripperStator")
+    with pytest.warns(VservoWarning, match="locked jointGripper"):
+        arm = load_robot(path, "gripperStator:link")
+    full = pin.buildModelFromUrdf(str(path))
+    data = full.createData()
+    q = np.array([0.3, 1.0, -1.2, 0.4, 0.2, -0.5])
+    pin.framesForwardKinematics(full, data, np.append(q, 0.0))
+    frame = next(
+        i for i, f in enumerate(full.frames) if f.name == "gripperStator" and str(f.type).endswith("BODY")
+    )
+    np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
+
+
+def test_a_redundant_arm_is_refused_panda(tmp_path):
+    """Franka's Panda: its fingers are locked, and the 7 joints left are refused by name (a pose
+    cannot fix them), exit 2 from `vservo joints`."""
+    (tmp_path / "p.csv").write_text("frame,t,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n")
+    r = run_vservo(
+        "joints",
+        tmp_path / "p.csv",
+        "--robot",
+        erd("panda_description/urdf/panda.urdf"),
+        "--rig",
+        Path(__file__).parent.parent / "calib" / "rig.yaml",
+        "--out",
+        tmp_path / "j.csv",
+    )
+    assert r.returncode == 2
+    assert "locked panda_finger_joint1, panda_finger_joint2" in r.stderr
+    assert "7 joints move panda_hand_tcp (panda_joint1" in r.stderr
+
+
+def test_a_branch_jump_is_a_status_ur5(tmp_path):
+    """UR5: a frame whose nearest solution is another posture (the wrist turned over) is not `ok`
+    but `branch-jump`; the smooth frames around it are ok."""
+    arm = load_robot(erd("ur_description/urdf/ur5_robot.urdf"))
+    q_a = np.array([0.2, -1.2, 1.4, -0.6, 1.2, 0.3])
+    q_b = q_a + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.5])
+    qs = [q_a, q_a + 0.01, q_b, q_b + 0.01]
+    write_run(tmp_path, arm, qs, [(0.0, 0.0)] * 4)
+    r = run_vservo(
+        "joints",
+        tmp_path / "poses.csv",
+        "--robot",
+        erd("ur_description/urdf/ur5_robot.urdf"),
+        "--rig",
+        tmp_path / "rig.yaml",
+        "--q0",
+        ",".join(map(str, q_a)),
+        "--out",
+        tmp_path / "j.csv",
+    )
+    assert r.returncode == 0, r.stderr
+    rows, q = read_q(tmp_path / "j.csv", 6)
+    assert [row["status"] for row in rows] == ["ok", "ok", "branch-jump", "ok"]
+    np.testing.assert_allclose(q, np.array(qs), atol=1e-6)
+
+
+def test_xacro_is_refused_with_the_command(tmp_path):
+    (tmp_path / "arm.urdf.xacro").write_text("<robot name='a' xmlns:xacro='http://ros.org/wiki/xacro'/>")
+    r = run_vservo(
+        "joints",
+        tmp_path / "p.csv",
+        "--robot",
+        tmp_path / "arm.urdf.xacro",
+        "--rig",
+        tmp_path / "rig.yaml",
+        "--out",
+        tmp_path / "j.csv",
+    )
+    assert r.returncode == 2 and "expand it first: xacro" in r.stderr, r.stderr

@@ -11,6 +11,7 @@ import math
 import os
 import sys
 import tempfile
+import warnings
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -19,6 +20,7 @@ import numpy as np
 from vservo_cli.builtin import resolve
 from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.geometry import homogeneous, inverse, rotation
+from vservo_cli.names import BRANCH_JUMP as BRANCH_JUMP_STATUS
 from vservo_cli.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
 
 SINGULAR_SIN = 1e-3  # |sin| of a wrist or elbow angle under which the solution is called singular
@@ -52,13 +54,23 @@ class Robot:
 
 
 def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
-    """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame."""
+    """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame.
+
+    Continuous joints become revolute over [-π, π]. Joints that do not move the end effector (a
+    gripper's fingers, mimic joints on a branch) are locked at their neutral values, saying which.
+    An arm left with more than 6 joints is refused: a pose does not fix its posture. A ``.xacro``
+    is refused with the command that expands it.
+    """
     import pinocchio as pin
 
     path = resolve(name_or_path, "robots", ".urdf")
+    if path.suffix == ".xacro" or path.name.endswith(".urdf.xacro"):
+        raise VservoError(
+            f"{path}: a xacro file; expand it first: xacro {path} > {path.stem.removesuffix('.urdf')}.urdf"
+        )
     with _captured_stderr() as log:
         try:
-            model = pin.buildModelFromUrdf(str(path))
+            model = pin.buildModelFromXML(_bounded_continuous(path))
         except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
             model, failure = None, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
     if model is None:
@@ -69,17 +81,18 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
         )
     if model.nq != model.nv:
         raise VservoError(
-            f"{path}: continuous or spherical joints are not supported (nq={model.nq}, nv={model.nv})"
+            f"{path}: spherical or free-flyer joints are not supported (nq={model.nq}, nv={model.nv})"
         )
     if model.nq == 0:
         raise VservoError(f"{path}: the robot has no joint")
-    names = [f.name for f in model.frames]
-    if ee_frame is None:
-        frame_id = len(model.frames) - 1
-    elif ee_frame in names:
-        frame_id = model.getFrameId(ee_frame)
-    else:
-        raise VservoError(f"{path}: no frame {ee_frame!r} (frames: {', '.join(names[1:])})")
+    frame_id = _frame(model, path, ee_frame)
+    model, frame_id = _lock_off_chain(pin, model, frame_id, path)
+    if model.nq > 6:
+        moving = [model.names[i] for i in range(1, model.njoints)]
+        raise VservoError(
+            f"{path}: {model.nq} joints move {model.frames[frame_id].name} ({', '.join(moving)}); a pose fixes "
+            "6, the rest would drift unseen along the null space: vservo solves arms of 6 joints or fewer"
+        )
     lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
     # URDFs without limits give ±1.8e308: keep the solver in a sensible range
     lower = np.where(np.isfinite(lower) & (lower > -1e6), lower, -math.pi)
@@ -98,6 +111,70 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
         [model.names[i] for i in range(1, model.njoints)],
         revolute,
     )
+
+
+def _bounded_continuous(path: Path) -> str:
+    """The URDF's text, each continuous joint made revolute over [-π, π] (Pinocchio would give it
+    two coordinates, cos and sin, which the inverse models here do not handle)."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as e:
+        raise VservoError(f"{path}: cannot read ({e})") from None
+    if 'type="continuous"' not in text and "type='continuous'" not in text:
+        return text
+    try:
+        root = ET.fromstring(text)
+    except ET.ParseError:
+        return text  # Pinocchio names the fault
+    for joint in root.iter("joint"):
+        if joint.get("type") == "continuous":
+            joint.set("type", "revolute")
+            limit = joint.find("limit")
+            if limit is None:
+                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+            limit.set("lower", repr(-math.pi))
+            limit.set("upper", repr(math.pi))
+    return ET.tostring(root, encoding="unicode")
+
+
+def _frame(model, path: Path, ee_frame: str | None) -> int:
+    """The end effector's frame: the last one, or the one named; a name shared by a joint and a
+    link is asked about (NAME:joint or NAME:link)."""
+    if ee_frame is None:
+        return len(model.frames) - 1
+    name, _, kind = ee_frame.partition(":")
+    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    if kind:
+        wanted = {"joint": ("JOINT", "FIXED_JOINT"), "link": ("BODY",)}.get(kind)
+        if wanted is None:
+            raise VservoError(f"--ee-frame {ee_frame}: the kind after ':' is joint or link")
+        matches = [i for i in matches if str(model.frames[i].type).rsplit(".", 1)[-1] in wanted]
+    if not matches:
+        names = ", ".join(dict.fromkeys(f.name for f in model.frames[1:]))
+        raise VservoError(f"{path}: no frame {ee_frame!r} (frames: {names})")
+    if len(matches) > 1:
+        raise VservoError(f"{path}: {name!r} names both a joint and a link; give {name}:joint or {name}:link")
+    return matches[0]
+
+
+def _lock_off_chain(pin, model, frame_id: int, path: Path):
+    """Lock (at their neutral values) the joints that are not between the base and the end effector."""
+    frame = model.frames[frame_id]
+    parent = frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
+    chain = set(model.supports[parent])
+    lock = [j for j in range(1, model.njoints) if j not in chain]
+    if not lock:
+        return model, frame_id
+    warnings.warn(
+        f"{path}: locked {', '.join(model.names[j] for j in lock)} at the neutral position: not between the base and "
+        f"{frame.name}",
+        VservoWarning,
+        stacklevel=3,
+    )
+    reduced = pin.buildReducedModel(model, lock, pin.neutral(model))
+    return reduced, reduced.getFrameId(frame.name, frame.type)
 
 
 def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> Robot:
@@ -384,15 +461,18 @@ class JointResult:
     solutions: int = 0  # how many the inverse geometric model had
 
 
+BRANCH_JUMP = 1.0  # rad (or m) of one joint between two frames: a change of posture, not a motion
+
+
 def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None):
     """q from each frame's pose and head angles: eq. (31) then eq. (30).
 
     ``frames`` yields (cc_M_oc or None, pan, tilt, σ of (t, θu) or None). The first frame takes the
     solution nearest ``q0`` (the operator's choice) or, without it, nearest the middle of the joint
-    ranges, with a warning when there are several; later frames the one nearest the previous q.
+    ranges, with a warning when there are several; later frames the one nearest the previous q. A
+    solution more than BRANCH_JUMP from the previous frame's in some joint is ``branch-jump``: the
+    arm cannot have moved so far, the inverse model has changed posture (give --q0).
     """
-    import warnings
-
     previous = None
     for k, (cc_M_oc, pan, tilt, std) in enumerate(frames):
         if cc_M_oc is None:
@@ -410,8 +490,13 @@ def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None
                 stacklevel=2,
             )
         sigma = None if std is None else _joint_std(robot, rig, pan, tilt, cc_M_oc, result.q, std)
+        status = result.status
+        if previous is not None and status == OK and np.abs(result.q - previous).max() > BRANCH_JUMP:
+            status = (
+                BRANCH_JUMP_STATUS  # the nearest solution is another posture: not a motion between frames
+            )
         previous = result.q
-        yield JointResult(result.q, result.status, result.branch, sigma, result.solutions)
+        yield JointResult(result.q, status, result.branch, sigma, result.solutions)
 
 
 def joints_from_pose(

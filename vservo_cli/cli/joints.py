@@ -32,8 +32,9 @@ def joints(
     """Estimate q in every frame: q = f⁻¹(m_M_ec) with m_M_ec from eq. (31).
 
     Writes joints.csv (frame, t, q0 … q{n-1}, branch, status, then σ of each joint when poses.csv has
-    standard deviations). Status ok, no-pose, unreachable, singular or not-converged; no solution in
-    any frame is exit 1.
+    standard deviations). Status ok, no-pose, unreachable, singular, not-converged or branch-jump
+    (q more than 1 rad from the previous frame's in a joint: another posture of the arm, give
+    --q0); no solution in any frame is exit 1.
 
     \b
     Example:
