@@ -321,3 +321,77 @@ def test_xacro_is_refused_with_the_command(tmp_path):
         tmp_path / "j.csv",
     )
     assert r.returncode == 2 and "expand it first: xacro" in r.stderr, r.stderr
+
+
+def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
+    """A ROS 1 bag of rosbags' writer with images and a sensor_msgs/CameraInfo: `--camera
+    topic:/cam/camera_info`, and no --camera at all (saying so), track as the camera file does."""
+    from rosbags.rosbag1 import Writer as Bag1Writer
+
+    from tests.sequences import CAM
+    from vservo_cli.io.camera_file import write_camera
+
+    frames, truth = plate
+    store = get_typestore(Stores.ROS1_NOETIC)
+    T = store.types
+    h, w = frames[0].image.shape
+    with Bag1Writer(tmp_path / "rec.bag") as bag:
+        image = bag.add_connection("/cam/image_raw", "sensor_msgs/msg/Image", typestore=store)
+        info = bag.add_connection("/cam/camera_info", "sensor_msgs/msg/CameraInfo", typestore=store)
+        for f in frames:
+            t = EPOCH + f.t
+            stamp = T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round((t - int(t)) * 1e9))
+            header = T["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id="cam")
+            ns = int(t) * 10**9 + round((t - int(t)) * 1e9)
+            msg = T["sensor_msgs/msg/Image"](
+                header=header,
+                height=h,
+                width=w,
+                encoding="mono8",
+                is_bigendian=0,
+                step=w,
+                data=f.image.ravel(),
+            )
+            bag.write(image, ns, store.serialize_ros1(msg, "sensor_msgs/msg/Image"))
+            roi = T["sensor_msgs/msg/RegionOfInterest"](
+                x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+            )
+            cam = T["sensor_msgs/msg/CameraInfo"](
+                header=header,
+                height=h,
+                width=w,
+                distortion_model="plumb_bob",
+                D=np.array(CAM.opencv_dist()[:5]),
+                K=CAM.K.ravel(),
+                R=np.eye(3).ravel(),
+                P=np.hstack([CAM.K, np.zeros((3, 1))]).ravel(),
+                binning_x=0,
+                binning_y=0,
+                roi=roi,
+            )
+            bag.write(info, ns, store.serialize_ros1(cam, "sensor_msgs/msg/CameraInfo"))
+    write_camera(CAM, tmp_path / "cam.yaml")
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    outputs = {}
+    for name, camera in (
+        ("file", ["--camera", tmp_path / "cam.yaml"]),
+        ("topic", ["--camera", "topic:/cam/camera_info"]),
+        ("none", []),
+    ):
+        r = run_vservo(
+            "track",
+            tmp_path / "rec.bag",
+            "--target",
+            "mire2",
+            *camera,
+            "--init",
+            init,
+            "--out",
+            tmp_path / f"{name}.csv",
+        )
+        assert r.returncode == 0, r.stderr
+        outputs[name] = (tmp_path / f"{name}.csv").read_text()
+        if name == "none":
+            assert "camera: the recording's /cam/camera_info" in r.stderr
+    assert outputs["file"] == outputs["topic"] == outputs["none"]

@@ -19,7 +19,9 @@ def track(
     ),
     target: str = typer.Option(..., help="Target file, or a built-in name (mire2, cylinder)."),
     camera: Path | None = typer.Option(
-        None, help="Camera file: makes the tracker model-based (hidden, predicted and reacquired dots)."
+        None,
+        help="Camera file, or topic:/camera/camera_info of the recording: makes the tracker model-based "
+        "(hidden, predicted and reacquired dots). Default: the recording's CameraInfo, if it has one.",
     ),
     init: str = typer.Option(
         "auto", help="CSV 'dot, u, v' of four dots or more in the first frame, or 'auto'."
@@ -42,15 +44,17 @@ def track(
       vservo track /usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm --target mire2
       --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv
     """
-    from vservo_cli.io.camera_file import read_camera
     from vservo_cli.io.sources import open_source
     from vservo_cli.io.tables import TRACK_COLUMNS, read_init, write_csv
     from vservo_cli.target import load_target
     from vservo_cli.tracking import lost_for_good, track_sequence
 
-    refuse_overwriting_inputs(out, source, camera, None if init == "auto" else init, target)
+    from_topic = camera is not None and str(camera).startswith("topic:")
+    refuse_overwriting_inputs(
+        out, source, None if from_topic else camera, None if init == "auto" else init, target
+    )
     tgt = load_target(target)
-    cam = read_camera(camera) if camera else None
+    cam = _camera(source, camera)
     clicks = None if init == "auto" else read_init(Path(init))
     if clicks is not None:
         tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
@@ -63,7 +67,7 @@ def track(
     rows = [row for r in results for row in r.rows(tgt.ids)]
     if not rows:
         raise VservoError(f"{source}: no frame in the selected range")
-    inputs = [p for p in (camera, Path(init)) if p and p.is_file()]
+    inputs = [p for p in (camera, Path(init)) if p and not str(p).startswith("topic:") and p.is_file()]
     params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last}
     write_csv(out, TRACK_COLUMNS, rows, inputs, params)
     counts = dict(sorted(Counter(row[-1] for row in rows).items()))
@@ -115,3 +119,21 @@ def _draw(folder: Path, r, tgt) -> None:
             cv2.LINE_AA,
         )
     write_bytes(folder / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
+
+
+def _camera(source: str, camera: Path | None):
+    """--camera FILE, --camera topic:/…/camera_info of the recording, or, without --camera, the
+    recording's only CameraInfo topic (saying so); None when there is none."""
+    from vservo_cli.io.camera_file import read_camera
+    from vservo_cli.io.sources import CAMERA_INFO, read_camera_info, recording_topics
+
+    if camera is not None and str(camera).startswith("topic:"):
+        return read_camera_info(Path(source), str(camera).removeprefix("topic:"))
+    if camera is not None:
+        return read_camera(camera)
+    topics = recording_topics(Path(source)) if "%" not in source and Path(source).exists() else None
+    infos = sorted(t for t, ty in (topics or {}).items() if ty == CAMERA_INFO)
+    if len(infos) != 1:
+        return None
+    info(f"camera: the recording's {infos[0]} (give --camera to use another)")
+    return read_camera_info(Path(source), infos[0])

@@ -423,3 +423,102 @@ def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("
         return out
     finally:
         reader.close()
+
+
+CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
+
+
+def recording_topics(path: Path) -> dict[str, str] | None:
+    """Topic → message type of a recording (ROS 1 bag, ROS 2 bag, MCAP); None for other sources."""
+    kind = _recording_kind(Path(path))
+    if kind is None:
+        return None
+    if kind == "mcap":
+        return _mcap_index(Path(path)).types
+    reader = _any_reader(Path(path))
+    try:
+        return {c.topic: _ros2_name(c.msgtype) for c in reader.connections}
+    finally:
+        reader.close()
+
+
+def read_camera_info(path: Path, topic: str | None = None):
+    """The camera of a recording's first sensor_msgs/CameraInfo message (of ``topic``, or of the
+    only CameraInfo topic): its K, distortion (plumb_bob or rational_polynomial) and image size."""
+    from vservo_cli.camera import Camera
+
+    path = Path(path)
+    topics = recording_topics(path)
+    if topics is None:
+        raise VservoError(
+            f"{path}: not a recording (a .bag, a ROS 2 bag or an .mcap) to take camera_info from"
+        )
+    infos = sorted(t for t, ty in topics.items() if ty == CAMERA_INFO)
+    if topic is None:
+        if len(infos) != 1:
+            raise VservoError(
+                f"{path}: {len(infos)} CameraInfo topics, name one: {', '.join(infos) or 'none'}"
+            )
+        topic = infos[0]
+    elif topic not in infos:
+        raise VservoError(
+            f"{path}: no CameraInfo topic {topic} (CameraInfo topics: {', '.join(infos) or 'none'})"
+        )
+    msg = next(_decoded(path, topic), None)
+    if msg is None:
+        raise VservoError(f"{path}: {topic} has no message")
+    K = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=float).reshape(3, 3)
+    d = np.asarray(getattr(msg, "d", getattr(msg, "D", [])), dtype=float)
+    model = msg.distortion_model or "plumb_bob"
+    if model not in ("plumb_bob", "rational_polynomial", ""):
+        raise VservoError(f"{path}: {topic}: distortion model {model!r} is not supported")
+    if K[0, 0] <= 0:
+        raise VservoError(f"{path}: {topic}: the camera is not calibrated (K is zero)")
+    dist = tuple(float(x) for x in d) if np.any(d) else ()
+    try:
+        return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(msg.width), int(msg.height), dist=dist)
+    except VservoError as e:
+        raise VservoError(f"{path}: {topic}: {e}") from None
+
+
+def _recording_kind(path: Path) -> str | None:
+    if path.is_dir() and (path / "metadata.yaml").exists():
+        return "ros2"
+    return {".bag": "ros1", ".mcap": "mcap", ".db3": "ros2"}.get(path.suffix.lower())
+
+
+def _any_reader(path: Path):
+    from rosbags.highlevel import AnyReader
+
+    try:
+        reader = AnyReader([path.parent if path.suffix == ".db3" else path])
+        reader.open()
+    except Exception as e:  # rosbags raises its own errors for every kind of broken bag
+        raise VservoError(f"{path}: cannot read the recording ({e})") from None
+    return reader
+
+
+def _decoded(path: Path, topic: str):
+    """The messages of one topic of a recording, deserialised, in the order written."""
+    if _recording_kind(path) == "mcap":
+        from mcap.reader import make_reader
+        from rosbags.typesys import Stores, get_typestore
+
+        index = _mcap_index(path)
+        cdr = index.encodings[topic] == "cdr"
+        store = get_typestore(Stores.ROS2_HUMBLE if cdr else Stores.ROS1_NOETIC)
+        msgtype = index.types[topic]
+        if index.summary:
+            with open(path, "rb") as stream:
+                records = list(make_reader(stream).iter_messages(topics=[topic]))
+        else:
+            records = _mcap_stream(path, topic)
+        for _, _, m in records:
+            yield store.deserialize_cdr(m.data, msgtype) if cdr else store.deserialize_ros1(m.data, msgtype)
+        return
+    reader = _any_reader(path)
+    try:
+        for con, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic == topic]):
+            yield reader.deserialize(raw, con.msgtype)
+    finally:
+        reader.close()
