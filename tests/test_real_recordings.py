@@ -395,3 +395,23 @@ def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
         if name == "none":
             assert "camera: the recording's /cam/camera_info" in r.stderr
     assert outputs["file"] == outputs["topic"] == outputs["none"]
+
+
+def test_synth_stamps_at_an_epoch_and_offers_qos(tmp_path):
+    """`vservo synth` stamps its messages from --start-time (not 0, which ROS 1 players drop), and
+    each MCAP channel says the QoS it was offered with, as `ros2 bag record` does."""
+    import yaml
+    from mcap.reader import make_reader
+
+    r = run_vservo("synth", "paper-table2-trans", "--out", tmp_path, "--start-time", "1723456789.5")
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "recording.mcap", "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        first = next(reader.iter_messages())[2]
+    assert first.log_time == 1723456789_500000000
+    for channel in summary.channels.values():
+        qos = yaml.safe_load(channel.metadata["offered_qos_profiles"])
+        assert qos[0]["reliability"] == 1 and qos[0]["durability"] == 2
+    with open(tmp_path / "truth_poses.csv") as f:
+        assert float(next(csv.DictReader(f))["t"]) == 1723456789.5

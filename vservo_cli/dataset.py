@@ -13,16 +13,18 @@ from vservo_cli.interrupts import deferred
 from vservo_cli.names import OK
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
+START_TIME = 1704067200.0  # 2024-01-01T00:00:00Z: recordings start at a real epoch, as a robot's do
 TRUTH_FILES = ("camera.yaml", "target.yaml", "rig.yaml", "pantilt.csv", "truth_poses.csv", "truth_joints.csv")
 
 
 class _Recorder:
     """Each frame of the run: the image and the head's angles into the recording, the truth into rows."""
 
-    def __init__(self, folder: Path, fmt: str, world_truth, on_frame=None):
+    def __init__(self, folder: Path, fmt: str, world_truth, on_frame=None, start_time: float = START_TIME):
         from vservo_cli.io.recording import RecordingWriter
 
         self.path, self.fmt, self.truth, self.on_frame = folder / RECORDINGS[fmt], fmt, world_truth, on_frame
+        self.start = start_time
         self.writer = None if fmt == "images" else RecordingWriter(self.path, fmt)
         self.poses, self.joints, self.heads = [], [], []
 
@@ -33,6 +35,7 @@ class _Recorder:
         from vservo_cli.io.atomic import write_bytes
 
         cc_M_oc, q, pan, tilt = world.c_M_o(), world.arm.q, world.head.pan, world.head.tilt
+        t = self.start + t  # the loop's time from 0; a recording's stamps are epoch times
         if self.writer is None:
             write_bytes(self.path / f"image.{k:04d}.png", cv2.imencode(".png", world.image)[1].tobytes())
         else:
@@ -55,7 +58,9 @@ class _Recorder:
             self.writer = None
 
 
-def synthesize(sc, out: Path, fmt: str, parameters: dict, on_frame=None) -> tuple[Path, int, str]:
+def synthesize(
+    sc, out: Path, fmt: str, parameters: dict, on_frame=None, start_time: float = START_TIME
+) -> tuple[Path, int, str]:
     """Run ``sc`` with images and write its dataset into ``out``; returns the recording's path, the
     number of frames and the run's status. Files already there are never overwritten."""
     from vservo_cli.loop import run
@@ -70,7 +75,7 @@ def synthesize(sc, out: Path, fmt: str, parameters: dict, on_frame=None) -> tupl
     world_truth = truth(sc)
     record = None
     try:
-        record = _Recorder(staging, fmt, world_truth, on_frame)
+        record = _Recorder(staging, fmt, world_truth, on_frame, start_time)
         result = run(sc, images=True, recorder=record)
         record.close()
         if not record.poses:

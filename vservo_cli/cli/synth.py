@@ -15,6 +15,9 @@ def synth(
     fmt: Literal["mcap", "ros1", "ros2", "images"] = typer.Option(
         "mcap", "--format", help="mcap, ros1, ros2 or images."
     ),
+    start_time: float = typer.Option(
+        1704067200.0, min=0, help="Epoch time (s) of the first frame's stamp (default 2024-01-01T00:00:00Z)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run SCENARIO with rendered images and write a recorded dataset with its truth.
@@ -36,7 +39,12 @@ def synth(
     ticks = ticker(sc.max_iterations, "synth")
     try:
         path, frames, status = synthesize(
-            sc, out, fmt, {"scenario": scenario, "set": set_, "format": fmt}, lambda: next(ticks)
+            sc,
+            out,
+            fmt,
+            {"scenario": scenario, "set": set_, "format": fmt, "start_time": start_time},
+            lambda: next(ticks),
+            start_time,
         )
     finally:
         ticks.close()

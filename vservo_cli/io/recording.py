@@ -15,6 +15,26 @@ from vservo_cli.geometry import thetau
 FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
 
 
+# What `ros2 bag record` writes for a reliable, volatile publisher that keeps the last message:
+# players (`ros2 bag play`, Foxglove) read it to publish each topic as it was offered
+QOS_RELIABLE_VOLATILE = """- history: 1
+  depth: 1
+  reliability: 1
+  durability: 2
+  deadline:
+    sec: 9223372036
+    nsec: 854775807
+  lifespan:
+    sec: 9223372036
+    nsec: 854775807
+  liveliness: 1
+  liveliness_lease_duration:
+    sec: 9223372036
+    nsec: 854775807
+  avoid_ros_namespace_conventions: false
+"""
+
+
 class RecordingWriter:
     """Open with a path and a format; add messages with their time in seconds; close (or use ``with``)."""
 
@@ -67,7 +87,9 @@ class RecordingWriter:
                 schema = self._writer.register_schema(
                     msgtype, "ros2msg", self.store.generate_msgdef(msgtype, ros_version=2)[0].encode()
                 )
-                self._channels[topic] = self._writer.register_channel(topic, "cdr", schema)
+                self._channels[topic] = self._writer.register_channel(
+                    topic, "cdr", schema, metadata={"offered_qos_profiles": QOS_RELIABLE_VOLATILE}
+                )
             self._writer.add_message(
                 self._channels[topic], ns, bytes(self.store.serialize_cdr(msg, msgtype)), ns
             )
