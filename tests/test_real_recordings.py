@@ -415,3 +415,52 @@ def test_synth_stamps_at_an_epoch_and_offers_qos(tmp_path):
         assert qos[0]["reliability"] == 1 and qos[0]["durability"] == 2
     with open(tmp_path / "truth_poses.csv") as f:
         assert float(next(csv.DictReader(f))["t"]) == 1723456789.5
+
+
+def test_visp_xml_with_several_cameras(tmp_path):
+    """A ViSP XML of two cameras (as vpXmlParserCamera writes when cameras are added to a file):
+    refused without a name, listing them; each picked by --camera-name gives its own pose."""
+    from tests.test_fuzz import TRACKS
+
+    xml = """<?xml version="1.0"?>
+<root>
+  <camera><name>left</name><image_width>384</image_width><image_height>288</image_height>
+    <model><type>perspectiveProjWithoutDistortion</type><px>820</px><py>820</py><u0>192</u0><v0>144</v0></model>
+  </camera>
+  <camera><name>right</name><image_width>384</image_width><image_height>288</image_height>
+    <model><type>perspectiveProjWithoutDistortion</type><px>410</px><py>410</py><u0>192</u0><v0>144</v0></model>
+  </camera>
+</root>
+"""
+    (tmp_path / "cams.xml").write_text(xml)
+    (tmp_path / "tracks.csv").write_bytes(
+        TRACKS.replace(
+            b"0,0.0,1,200,80,30,tracked\n",
+            b"".join(
+                b"0,0.0,%d,%s,30,tracked\n" % (d, uv)
+                for d, uv in (
+                    (1, b"242.4,248.1"),
+                    (2, b"93.0,266.0"),
+                    (3, b"85.3,178.8"),
+                    (4, b"159.6,212.8"),
+                )
+            ),
+        ).replace(b"0,0.0,0,100.5,80.25", b"0,0.0,0,215.4,166.8")
+    )
+    args = ["pose", tmp_path / "tracks.csv", "--target", "mire2", "--camera", tmp_path / "cams.xml"]
+    refused = run_vservo(*args, "--out", tmp_path / "p.csv")
+    assert (
+        refused.returncode == 2 and "2 cameras (left, right): pick one with --camera-name" in refused.stderr
+    )
+    for name, px in (("left", 820), ("right", 410)):
+        r = run_vservo(*args, "--camera-name", name, "--out", tmp_path / f"{name}.csv")
+        assert r.returncode == 0, r.stderr
+        alone = (
+            "image_width: 384\nimage_height: 288\ncamera_matrix: {rows: 3, cols: 3, data: "
+            f"[{px}, 0, 192, 0, {px}, 144, 0, 0, 1]}}\n"
+        )
+        (tmp_path / f"{name}.yaml").write_text(alone)
+        r = run_vservo(*args[:-1], tmp_path / f"{name}.yaml", "--out", tmp_path / f"{name}-alone.csv")
+        assert r.returncode == 0, r.stderr
+        assert (tmp_path / f"{name}.csv").read_text() == (tmp_path / f"{name}-alone.csv").read_text()
+    assert (tmp_path / "left.csv").read_text() != (tmp_path / "right.csv").read_text()

@@ -18,6 +18,7 @@ def pose(
     ),
     target: str = typer.Option(..., help="Target file, or a built-in name (mire2, cylinder)."),
     camera: Path = typer.Option(..., help="Camera file (ROS, OpenCV or ViSP)."),
+    camera_name: str | None = typer.Option(None, help="Which camera of a ViSP XML holding several."),
     method: Literal["dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp"] = typer.Option(
         "dementhon-lm",
         help="dementhon-lm: the paper's DeMenthon then Lowe's LM, warm-started frame to frame.",
@@ -46,7 +47,7 @@ def pose(
 
     refuse_overwriting_inputs(out, tracks, camera, target)
     tgt = load_target(target)
-    cam = read_camera(camera)
+    cam = read_camera(camera, camera_name)
     frames = read_tracks(tracks)
     if not frames:
         raise VservoError(f"{tracks}: no frame in the table")

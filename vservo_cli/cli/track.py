@@ -23,6 +23,7 @@ def track(
         help="Camera file, or topic:/camera/camera_info of the recording: makes the tracker model-based "
         "(hidden, predicted and reacquired dots). Default: the recording's CameraInfo, if it has one.",
     ),
+    camera_name: str | None = typer.Option(None, help="Which camera of a ViSP XML holding several."),
     init: str = typer.Option(
         "auto", help="CSV 'dot, u, v' of four dots or more in the first frame, or 'auto'."
     ),
@@ -54,7 +55,7 @@ def track(
         out, source, None if from_topic else camera, None if init == "auto" else init, target
     )
     tgt = load_target(target)
-    cam = _camera(source, camera)
+    cam = _camera(source, camera, camera_name)
     clicks = None if init == "auto" else read_init(Path(init))
     if clicks is not None:
         tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
@@ -121,7 +122,7 @@ def _draw(folder: Path, r, tgt) -> None:
     write_bytes(folder / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
 
 
-def _camera(source: str, camera: Path | None):
+def _camera(source: str, camera: Path | None, name: str | None):
     """--camera FILE, --camera topic:/…/camera_info of the recording, or, without --camera, the
     recording's only CameraInfo topic (saying so); None when there is none."""
     from vservo_cli.io.camera_file import read_camera
@@ -130,7 +131,7 @@ def _camera(source: str, camera: Path | None):
     if camera is not None and str(camera).startswith("topic:"):
         return read_camera_info(Path(source), str(camera).removeprefix("topic:"))
     if camera is not None:
-        return read_camera(camera)
+        return read_camera(camera, name)
     topics = recording_topics(Path(source)) if "%" not in source and Path(source).exists() else None
     infos = sorted(t for t, ty in (topics or {}).items() if ty == CAMERA_INFO)
     if len(infos) != 1:

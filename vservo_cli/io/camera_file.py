@@ -18,8 +18,12 @@ FORMATS = ("ros", "opencv", "visp")
 _ROS_MODELS = {5: "plumb_bob", 8: "rational_polynomial"}
 
 
-def read_camera(path: Path) -> Camera:
-    """A camera from any of the supported files; exit 2 naming the file if it cannot be read."""
+def read_camera(path: Path, name: str | None = None) -> Camera:
+    """A camera from any of the supported files; exit 2 naming the file if it cannot be read.
+
+    ``name`` picks one camera of a ViSP XML holding several (several and no name is exit 2 listing
+    them); the other formats hold one camera, whose name is not checked.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -34,7 +38,7 @@ def read_camera(path: Path) -> Camera:
             if root.tag == "opencv_storage":
                 return _read_opencv(text, ".xml")
             if root.find("camera") is not None:
-                return _read_visp(root)
+                return _read_visp(root, name)
             raise ValueError(f"XML root <{root.tag}> is neither <opencv_storage> nor ViSP's <root><camera>")
         if head.startswith("%YAML") or "!!opencv-matrix" in text:
             return _read_opencv(text, ".yaml")
@@ -113,8 +117,17 @@ def _fmt_flag(cv2, suffix: str) -> int:
     return cv2.FILE_STORAGE_FORMAT_XML if suffix == ".xml" else cv2.FILE_STORAGE_FORMAT_YAML
 
 
-def _read_visp(root: ET.Element) -> Camera:
-    cam = root.find("camera")
+def _read_visp(root: ET.Element, name: str | None) -> Camera:
+    cameras = root.findall("camera")
+    names = [(c.findtext("name") or "").strip() for c in cameras]
+    if name is not None:
+        if name not in names:
+            raise VservoError(f"no camera named {name!r} (cameras: {', '.join(names)})")
+        cam = cameras[names.index(name)]
+    elif len(cameras) > 1:
+        raise VservoError(f"{len(cameras)} cameras ({', '.join(names)}): pick one with --camera-name")
+    else:
+        cam = cameras[0]
     models = {m.findtext("type", "").strip(): m for m in cam.findall("model")}
     # A ViSP file may hold both calibrations; the one with distortion is the finer model.
     m = models.get("perspectiveProjWithDistortion") or models.get("perspectiveProjWithoutDistortion")
