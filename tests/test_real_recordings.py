@@ -464,3 +464,34 @@ def test_visp_xml_with_several_cameras(tmp_path):
         assert r.returncode == 0, r.stderr
         assert (tmp_path / f"{name}.csv").read_text() == (tmp_path / f"{name}-alone.csv").read_text()
     assert (tmp_path / "left.csv").read_text() != (tmp_path / "right.csv").read_text()
+
+
+def test_yuv422_images_decode_as_rosbags_image_does(plate):
+    """yuv422 (UYVY) and yuv422_yuy2 (YUYV), as usb_cam publishes them: the luma, equal to
+    rosbags-image's conversion to mono8."""
+    from rosbags.image import message_to_cvimage
+
+    from vservo_cli.io.sources import decode_image_message
+
+    frames, _ = plate
+    grey = frames[0].image
+    T = get_typestore(Stores.ROS2_HUMBLE).types
+    h, w = grey.shape
+    chroma = np.full_like(grey, 128)
+    for encoding, order in (("yuv422", (chroma, grey)), ("yuv422_yuy2", (grey, chroma))):
+        packed = np.stack(order, axis=-1).reshape(h, w * 2)  # U Y V Y … or Y U Y V …
+        msg = T["sensor_msgs/msg/Image"](
+            header=T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="c"
+            ),
+            height=h,
+            width=w,
+            encoding=encoding,
+            is_bigendian=0,
+            step=2 * w,
+            data=packed.ravel(),
+        )
+        ours = decode_image_message(msg, "sensor_msgs/msg/Image")
+        np.testing.assert_array_equal(ours, grey)
+        theirs = message_to_cvimage(msg, "mono8")
+        assert np.abs(theirs.astype(int) - grey).max() <= 1

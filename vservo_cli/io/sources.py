@@ -163,12 +163,25 @@ def decode_image_message(msg, msgtype: str) -> np.ndarray:
     """8-bit grey pixels of a sensor_msgs/Image or CompressedImage (ValueError when undecodable)."""
     import cv2
 
+    yuv422 = {  # ROS's names of the two byte orders
+        "yuv422": cv2.COLOR_YUV2GRAY_UYVY,
+        "uyvy": cv2.COLOR_YUV2GRAY_UYVY,
+        "yuv422_yuy2": cv2.COLOR_YUV2GRAY_YUY2,
+        "yuyv": cv2.COLOR_YUV2GRAY_YUY2,
+    }
+
     if msgtype.endswith("CompressedImage"):
         image = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_GRAYSCALE)
         if image is None:
             raise ValueError(f"cannot decode the {msg.format or 'compressed'} data")
         return image
     enc = msg.encoding.lower()
+    if enc in yuv422:  # two bytes a pixel, the luma every other byte (usb_cam, many UVC cameras)
+        data = np.frombuffer(bytes(msg.data), np.uint8)
+        if msg.step < 2 * msg.width or len(data) < msg.step * msg.height:
+            raise ValueError(f"{len(data)} bytes do not hold a {msg.width}x{msg.height} {msg.encoding} image")
+        rows = data[: msg.step * msg.height].reshape(msg.height, msg.step)[:, : 2 * msg.width]
+        return cv2.cvtColor(np.ascontiguousarray(rows).reshape(msg.height, msg.width, 2), yuv422[enc])
     channels = {"mono8": 1, "8uc1": 1, "mono16": 1, "16uc1": 1, "rgb8": 3, "bgr8": 3, "rgba8": 4, "bgra8": 4}
     if enc not in channels and not enc.startswith("bayer_"):
         raise ValueError(f"image encoding {msg.encoding!r} is not supported")
