@@ -495,3 +495,45 @@ def test_yuv422_images_decode_as_rosbags_image_does(plate):
         np.testing.assert_array_equal(ours, grey)
         theirs = message_to_cvimage(msg, "mono8")
         assert np.abs(theirs.astype(int) - grey).max() <= 1
+
+
+@pytest.mark.parametrize("kind", ["RawImage", "CompressedImage"])
+def test_foxglove_sdk_images(plate, tmp_path, kind):
+    """An MCAP written by the Foxglove SDK (foxglove.RawImage or CompressedImage, protobuf): the
+    same tracks as the image folder, the stamps the messages' timestamps."""
+    import cv2
+    import foxglove
+    from foxglove.messages import CompressedImage, RawImage, Timestamp
+
+    from tests.sequences import write_images
+
+    frames, truth = plate
+    writer = foxglove.open_mcap(tmp_path / "fox.mcap")
+    for f in frames:
+        t = EPOCH + f.t
+        stamp = Timestamp(sec=int(t), nsec=round((t - int(t)) * 1e9))
+        h, w = f.image.shape
+        if kind == "RawImage":
+            msg = RawImage(
+                timestamp=stamp,
+                frame_id="cam",
+                width=w,
+                height=h,
+                encoding="mono8",
+                step=w,
+                data=f.image.tobytes(),
+            )
+        else:
+            msg = CompressedImage(
+                timestamp=stamp, frame_id="cam", format="png", data=cv2.imencode(".png", f.image)[1].tobytes()
+            )
+        foxglove.log(f"/camera/{kind}", msg, log_time=int(t) * 10**9 + round((t - int(t)) * 1e9))
+    writer.close()
+    r = track(tmp_path, tmp_path / "fox.mcap", truth)
+    assert r.returncode == 0, r.stderr
+    from_mcap = (tmp_path / "tracks.csv").read_text()
+    times, worst = tracked(tmp_path, truth)
+    assert times == pytest.approx([EPOCH + f.t for f in frames], abs=1e-6) and worst < 0.2
+    r = track(tmp_path, write_images(tmp_path / "images", frames), truth)
+    strip = lambda text: [line.split(",", 2)[2] for line in text.splitlines()]  # noqa: E731 - all but frame, t
+    assert strip(from_mcap) == strip((tmp_path / "tracks.csv").read_text())

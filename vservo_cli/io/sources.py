@@ -18,7 +18,8 @@ from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.io.images import IMAGE_SUFFIXES
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
-IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage")
+FOXGLOVE_IMAGES = ("foxglove.RawImage", "foxglove.CompressedImage")  # Foxglove SDK's schemas (MCAP)
+IMAGE_TYPES = ("sensor_msgs/msg/Image", "sensor_msgs/msg/CompressedImage", *FOXGLOVE_IMAGES)
 DEFAULT_FPS = 25.0
 
 
@@ -358,12 +359,20 @@ def _mcap_source(path: Path, topic: str | None) -> Source:
         raise VservoError(f"{path}: cannot read the MCAP file ({e})") from None
     chosen = _pick_topic(path, index.types, topic)
     encoding = index.encodings[chosen]
-    if encoding not in ("cdr", "ros1"):
+    msgtype = index.types[chosen]
+    foxglove = msgtype in FOXGLOVE_IMAGES
+    if foxglove and encoding not in ("protobuf", "json"):
+        raise VservoError(f"{path}: topic {chosen} is {msgtype} encoded as {encoding}, not protobuf or JSON")
+    if not foxglove and encoding not in ("cdr", "ros1"):
         raise VservoError(f"{path}: topic {chosen} is encoded as {encoding}, not ROS (cdr or ros1)")
     store = get_typestore(Stores.ROS2_HUMBLE if encoding == "cdr" else Stores.ROS1_NOETIC)
-    msgtype = index.types[chosen]
+    decoders = {}
 
-    def decode(data: bytes):
+    def decode(data: bytes, schema):
+        if foxglove:
+            if "decoder" not in decoders:
+                decoders["decoder"] = _foxglove_decoder(path, encoding, schema)
+            return _FoxgloveImage.of(decoders["decoder"](data), msgtype)
         if encoding == "cdr":
             return store.deserialize_cdr(data, msgtype)
         return store.deserialize_ros1(data, msgtype)
@@ -376,13 +385,72 @@ def _mcap_source(path: Path, topic: str | None) -> Source:
             yield from make_reader(stream).iter_messages(topics=[chosen])
 
     def frames() -> Iterator[Frame]:
-        for k, (_, _, message) in enumerate(messages()):
+        for k, (schema, _, message) in enumerate(messages()):
             yield _message_frame(
-                k, message.log_time, lambda d=message.data: decode(d), msgtype, f"{path} {chosen} message {k}"
+                k,
+                message.log_time,
+                lambda d=message.data, s=schema: decode(d, s),
+                msgtype.replace("foxglove.", "foxglove/"),
+                f"{path} {chosen} message {k}",
             )
 
     count = index.counts.get(chosen) if index.counts is not None else None
     return Source("mcap", frames(), count, f"{path} {chosen}")
+
+
+def _foxglove_decoder(path: Path, encoding: str, schema):
+    """bytes → a Foxglove message: protobuf from the schema the file carries, or JSON."""
+    if encoding == "json":
+        import json
+
+        return lambda data: json.loads(data)
+    try:
+        from mcap_protobuf.decoder import DecoderFactory
+    except ImportError:
+        raise VservoError(
+            f"{path}: Foxglove protobuf images need mcap-protobuf-support: pip install mcap-protobuf-support"
+        ) from None
+    return DecoderFactory().decoder_for("protobuf", schema)
+
+
+@dataclass(frozen=True)
+class _FoxgloveImage:
+    """A foxglove.RawImage / CompressedImage under sensor_msgs' field names, for the decoder."""
+
+    header: object
+    data: bytes
+    format: str = ""
+    encoding: str = ""
+    width: int = 0
+    height: int = 0
+    step: int = 0
+    is_bigendian: bool = False
+
+    @classmethod
+    def of(cls, msg, msgtype: str) -> "_FoxgloveImage":
+        import base64
+        from types import SimpleNamespace
+
+        get = msg.get if isinstance(msg, dict) else lambda k, d=None: getattr(msg, k, d)
+        ts = get("timestamp") or {}
+        tget = ts.get if isinstance(ts, dict) else lambda k, d=None: getattr(ts, k, d)
+        stamp = SimpleNamespace(
+            sec=int(tget("sec", tget("seconds", 0)) or 0), nanosec=int(tget("nsec", tget("nanos", 0)) or 0)
+        )
+        data = get("data") or b""
+        if isinstance(data, str):  # JSON carries bytes as base64
+            data = base64.b64decode(data)
+        fields = (
+            {"format": get("format") or ""}
+            if msgtype.endswith("CompressedImage")
+            else {
+                "encoding": get("encoding") or "",
+                "width": int(get("width") or 0),
+                "height": int(get("height") or 0),
+                "step": int(get("step") or 0),
+            }
+        )
+        return cls(SimpleNamespace(stamp=stamp), bytes(data), **fields)
 
 
 def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("pan", "tilt")):
