@@ -537,3 +537,72 @@ def test_foxglove_sdk_images(plate, tmp_path, kind):
     r = track(tmp_path, write_images(tmp_path / "images", frames), truth)
     strip = lambda text: [line.split(",", 2)[2] for line in text.splitlines()]  # noqa: E731 - all but frame, t
     assert strip(from_mcap) == strip((tmp_path / "tracks.csv").read_text())
+
+
+def test_estimates_as_mcap_for_foxglove(tmp_path):
+    """`vservo joints --mcap`: read back with mcap-ros2-support's decoder, /vservo/joint_states carries
+    the URDF's joint names and joints.csv's values, /vservo/target_pose and /tf the poses.csv pose
+    and the head's pt_M_c."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from vservo_cli.geometry import from_pose
+    from vservo_cli.io.rig_file import read_rig
+
+    robot = load_robot("rov-arm6")
+    qs, heads = trajectory(robot, n=10, centre=np.array([0.3, -0.3, 1.2, 0.4, 0.8, 0.0]))
+    write_run(tmp_path, robot, qs, heads)
+    r = run_vservo(
+        "joints",
+        tmp_path / "poses.csv",
+        "--robot",
+        "rov-arm6",
+        "--rig",
+        tmp_path / "rig.yaml",
+        "--pantilt",
+        tmp_path / "pantilt.csv",
+        "--q0",
+        ",".join(map(str, qs[0])),
+        "--out",
+        tmp_path / "joints.csv",
+        "--mcap",
+        tmp_path / "est.mcap",
+    )
+    assert r.returncode == 0, r.stderr
+    _, q = read_q(tmp_path / "joints.csv", 6)
+    with open(tmp_path / "poses.csv") as f:
+        poses = list(csv.DictReader(f))
+    rig = read_rig(tmp_path / "rig.yaml")
+    seen = {"/vservo/joint_states": 0, "/vservo/target_pose": 0, "/tf": 0}
+    with open(tmp_path / "est.mcap", "rb") as f:
+        for _, channel, message, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            k = seen[channel.topic]
+            seen[channel.topic] += 1
+            assert message.log_time == round(float(poses[k]["t"]) * 1e9)
+            if channel.topic == "/vservo/joint_states":
+                assert list(msg.name) == robot.joint_names
+                np.testing.assert_allclose(msg.position, q[k], atol=1e-12)
+                continue
+            expected = from_pose(
+                np.array([float(poses[k][c]) for c in ("tx", "ty", "tz")]),
+                np.array([float(poses[k][c]) for c in ("tux", "tuy", "tuz")]),
+            )
+            if channel.topic == "/vservo/target_pose":
+                p = msg.pose.position
+                np.testing.assert_allclose([p.x, p.y, p.z], expected[:3, 3], atol=1e-12)
+            else:
+                head, target = msg.transforms
+                assert (head.header.frame_id, head.child_frame_id, target.child_frame_id) == (
+                    "pantilt_base",
+                    "camera",
+                    "target",
+                )
+                tr = head.transform.translation
+                np.testing.assert_allclose(
+                    [tr.x, tr.y, tr.z], rig.pantilt.pt_M_c(*heads[k])[:3, 3], atol=1e-12
+                )
+                tr = target.transform.translation
+                np.testing.assert_allclose([tr.x, tr.y, tr.z], expected[:3, 3], atol=1e-12)
+    assert seen == {"/vservo/joint_states": 10, "/vservo/target_pose": 10, "/tf": 10}

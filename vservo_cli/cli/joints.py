@@ -27,6 +27,11 @@ def joints(
         None, help="Joint values 'q0,q1,...' near the first frame's solution (the branch)."
     ),
     out: Path = typer.Option(..., help="joints.csv to write."),
+    mcap: Path | None = typer.Option(
+        None,
+        help="Also an MCAP for Foxglove / rviz: /vservo/joint_states (the URDF's joint names), "
+        "/vservo/target_pose and /tf pantilt_base → camera → target.",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Estimate q in every frame: q = f⁻¹(m_M_ec) with m_M_ec from eq. (31).
@@ -46,6 +51,8 @@ def joints(
     from vservo_cli.kinematics import estimate_joints, load_robot
 
     refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
+    if mcap is not None:
+        refuse_overwriting_inputs(mcap, poses, rig, pantilt, robot)
     arm = load_robot(robot, ee_frame)
     the_rig = read_rig(rig)
     start = _parse_q0(q0, arm.nq) if q0 else None
@@ -80,6 +87,8 @@ def joints(
             "tilt_joint": tilt_joint,
         },
     )
+    if mcap is not None:
+        _write_mcap(mcap, arm, the_rig, rows_in, [head(r) for r in rows_in], results)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if json_out:
         emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names})
@@ -101,3 +110,20 @@ def _parse_q0(text: str, n: int):
     if not np.isfinite(q).all():
         raise VservoError(f"--q0 {text!r}: every joint value must be a finite number")
     return q
+
+
+def _write_mcap(path: Path, arm, rig, poses, heads, results) -> None:
+    """What was estimated, as ROS 2 messages: the joints, the target's pose and the frames' tree."""
+    from vservo_cli.io.recording import write_mcap
+
+    def fill(w):
+        for p, (pan, tilt), r in zip(poses, heads, results, strict=True):
+            tree = [("pantilt_base", "camera", rig.pantilt.pt_M_c(pan, tilt))]
+            if p.c_M_o is not None:
+                w.add_pose("/vservo/target_pose", p.t, p.c_M_o, "camera")
+                tree.append(("camera", "target", p.c_M_o))
+            w.add_transforms("/tf", p.t, tree)
+            if r.q is not None:
+                w.add_joint_state("/vservo/joint_states", p.t, arm.joint_names, r.q)
+
+    write_mcap(path, fill)

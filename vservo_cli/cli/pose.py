@@ -25,6 +25,10 @@ def pose(
     ),
     robust: bool = typer.Option(False, help="Find and drop one mis-tracked dot per frame."),
     out: Path = typer.Option(..., help="poses.csv to write."),
+    mcap: Path | None = typer.Option(
+        None,
+        help="Also an MCAP for Foxglove / rviz: /vservo/target_pose (PoseStamped) and /tf camera → target.",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Compute cc_M_oc in every frame from the dots tracked or reacquired.
@@ -46,6 +50,8 @@ def pose(
     from vservo_cli.target import load_target
 
     refuse_overwriting_inputs(out, tracks, camera, target)
+    if mcap is not None:
+        refuse_overwriting_inputs(mcap, tracks, camera, target)
     tgt = load_target(target)
     cam = read_camera(camera, camera_name)
     frames = read_tracks(tracks)
@@ -68,6 +74,16 @@ def pose(
         [Path(tracks), Path(camera)],
         {"target": target, "method": method, "robust": robust},
     )
+    if mcap is not None:
+        from vservo_cli.io.recording import write_mcap
+
+        def fill(w):
+            for f, r in zip(frames, results, strict=True):
+                if r.c_M_o is not None:
+                    w.add_pose("/vservo/target_pose", f.t, r.c_M_o, "camera")
+                    w.add_transforms("/tf", f.t, [("camera", "target", r.c_M_o)])
+
+        write_mcap(mcap, fill)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     ok = [r for r in results if r.status == OK]
     summary = {

@@ -172,6 +172,43 @@ class RecordingWriter:
         msg = types["geometry_msgs/msg/PoseStamped"](header=self._header(t, frame_id), pose=pose)
         self._write(topic, "geometry_msgs/msg/PoseStamped", t, msg)
 
+    def add_transforms(self, topic: str, t: float, transforms: list[tuple[str, str, np.ndarray]]) -> None:
+        """tf2_msgs/TFMessage: each (parent, child, parent_M_child) as a TransformStamped."""
+        types = self.store.types
+        stamped = []
+        for parent, child, M in transforms:
+            q = _quaternion(M[:3, :3])
+            transform = types["geometry_msgs/msg/Transform"](
+                translation=types["geometry_msgs/msg/Vector3"](x=M[0, 3], y=M[1, 3], z=M[2, 3]),
+                rotation=types["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
+            )
+            stamped.append(
+                types["geometry_msgs/msg/TransformStamped"](
+                    header=self._header(t, parent), child_frame_id=child, transform=transform
+                )
+            )
+        self._write(topic, "tf2_msgs/msg/TFMessage", t, types["tf2_msgs/msg/TFMessage"](transforms=stamped))
+
+
+def write_mcap(path: Path, fill) -> None:
+    """An MCAP file of what ``fill(writer)`` adds, written beside and renamed into place whole (an
+    output, replaced if it exists, like the tables)."""
+    import os
+
+    from vservo_cli.io.atomic import FILE_MODE
+
+    path = Path(path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with RecordingWriter(tmp, "mcap") as writer:
+            fill(writer)
+        os.chmod(tmp, FILE_MODE)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
+    finally:
+        tmp.unlink(missing_ok=True)
+
 
 def _quaternion(R: np.ndarray) -> np.ndarray:
     """(x, y, z, w) of a rotation matrix, w ≥ 0."""
