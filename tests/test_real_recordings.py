@@ -606,3 +606,42 @@ def test_estimates_as_mcap_for_foxglove(tmp_path):
                 tr = target.transform.translation
                 np.testing.assert_allclose([tr.x, tr.y, tr.z], expected[:3, 3], atol=1e-12)
     assert seen == {"/vservo/joint_states": 10, "/vservo/target_pose": 10, "/tf": 10}
+
+
+def test_track_overlays_as_mcap(plate, tmp_path):
+    """`vservo track --mcap`: one bgr8 overlay a frame, read back with mcap-ros2-support's decoder,
+    pixel for pixel the PNG of --overlay."""
+    import cv2
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from tests.sequences import CAM, write_images
+    from vservo_cli.io.camera_file import write_camera
+
+    frames, truth = plate
+    write_camera(CAM, tmp_path / "cam.yaml")
+    (tmp_path / "init.csv").write_text(
+        "dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids))
+    )
+    r = run_vservo(
+        "track",
+        write_images(tmp_path / "images", frames),
+        "--target",
+        "mire2",
+        "--camera",
+        tmp_path / "cam.yaml",
+        "--init",
+        tmp_path / "init.csv",
+        "--out",
+        tmp_path / "t.csv",
+        "--overlay",
+        tmp_path / "png",
+        "--mcap",
+        tmp_path / "overlay.mcap",
+    )
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "overlay.mcap", "rb") as f:
+        images = [m for *_, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()]
+    assert len(images) == len(frames) and {m.encoding for m in images} == {"bgr8"}
+    png = cv2.imread(str(tmp_path / "png" / "frame_000003.png"))
+    np.testing.assert_array_equal(np.frombuffer(images[3].data, np.uint8).reshape(png.shape), png)

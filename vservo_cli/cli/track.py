@@ -1,5 +1,6 @@
 """`vservo track`: follow the target's dots through a recorded sequence."""
 
+import contextlib
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
@@ -32,6 +33,9 @@ def track(
     last: int | None = typer.Option(None, help="Last frame, included."),
     out: Path = typer.Option(..., help="tracks.csv to write."),
     overlay: Path | None = typer.Option(None, help="Folder for each frame with the dots drawn."),
+    mcap: Path | None = typer.Option(
+        None, help="Also an MCAP of those overlays (/vservo/overlay, bgr8 images) for Foxglove / rviz."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Track the target's dots and write tracks.csv (frame, t, dot, u, v, area, status).
@@ -45,6 +49,10 @@ def track(
       vservo track /usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm --target mire2
       --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv
     """
+    import cv2
+
+    from vservo_cli.io.atomic import write_bytes
+    from vservo_cli.io.recording import mcap_output
     from vservo_cli.io.sources import open_source
     from vservo_cli.io.tables import TRACK_COLUMNS, read_init, write_csv
     from vservo_cli.target import load_target
@@ -61,10 +69,18 @@ def track(
         tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
     src = open_source(source, topic, first, last)
     results = []
-    for r in progress(track_sequence(src.frames, tgt, cam, clicks), src.count or 0, "track"):
-        if overlay is not None:
-            _draw(overlay, r, tgt)
-        results.append(replace(r, image=None))
+    with contextlib.ExitStack() as stack:
+        video = stack.enter_context(mcap_output(mcap)) if mcap is not None else None
+        for r in progress(track_sequence(src.frames, tgt, cam, clicks), src.count or 0, "track"):
+            if overlay is not None or video is not None:
+                canvas = _drawn(r, tgt)
+                if overlay is not None:
+                    write_bytes(
+                        overlay / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes()
+                    )
+                if video is not None:
+                    video.add_image("/vservo/overlay", r.t, canvas)
+            results.append(replace(r, image=None))
     rows = [row for r in results for row in r.rows(tgt.ids)]
     if not rows:
         raise VservoError(f"{source}: no frame in the selected range")
@@ -84,12 +100,10 @@ def track(
         raise VservoError(f"{source}: tracking lost for good from frame {lost}", FAILED)
 
 
-def _draw(folder: Path, r, tgt) -> None:
+def _drawn(r, tgt):
     """A frame in the paper's Fig. 3 look: each dot's id and status, predictions as crosses."""
     import cv2
     import numpy as np
-
-    from vservo_cli.io.atomic import write_bytes
 
     colours = {
         TRACKED: (0, 200, 0),
@@ -119,7 +133,7 @@ def _draw(folder: Path, r, tgt) -> None:
             1,
             cv2.LINE_AA,
         )
-    write_bytes(folder / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
+    return canvas
 
 
 def _camera(source: str, camera: Path | None, name: str | None):

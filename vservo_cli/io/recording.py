@@ -4,6 +4,8 @@ Messages are built with rosbags' type stores (ROS 2 Humble for CDR, Noetic for R
 with rosbags' writers or the mcap library, so that any ROS tool reads them back.
 """
 
+import contextlib
+import os
 from pathlib import Path
 
 import numpy as np
@@ -112,16 +114,17 @@ class RecordingWriter:
         return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
 
     def add_image(self, topic: str, t: float, image: np.ndarray, frame_id: str = "camera") -> None:
-        """A mono8 sensor_msgs/Image."""
+        """A sensor_msgs/Image: mono8, or bgr8 for a colour image (H, W, 3)."""
         Image = self.store.types["sensor_msgs/msg/Image"]
         h, w = image.shape[:2]
+        colour = image.ndim == 3
         msg = Image(
             header=self._header(t, frame_id),
             height=h,
             width=w,
-            encoding="mono8",
+            encoding="bgr8" if colour else "mono8",
             is_bigendian=0,
-            step=w,
+            step=3 * w if colour else w,
             data=np.ascontiguousarray(image, dtype=np.uint8).ravel(),
         )
         self._write(topic, "sensor_msgs/msg/Image", t, msg)
@@ -190,24 +193,29 @@ class RecordingWriter:
         self._write(topic, "tf2_msgs/msg/TFMessage", t, types["tf2_msgs/msg/TFMessage"](transforms=stamped))
 
 
-def write_mcap(path: Path, fill) -> None:
-    """An MCAP file of what ``fill(writer)`` adds, written beside and renamed into place whole (an
-    output, replaced if it exists, like the tables)."""
-    import os
-
+@contextlib.contextmanager
+def mcap_output(path: Path):
+    """A writer of an MCAP output: written beside and renamed into place whole when the block ends
+    without error (replaced if it exists, like the tables); nothing is left otherwise."""
     from vservo_cli.io.atomic import FILE_MODE
 
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with RecordingWriter(tmp, "mcap") as writer:
-            fill(writer)
+            yield writer
         os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
     except OSError as e:
         raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def write_mcap(path: Path, fill) -> None:
+    """An MCAP output of what ``fill(writer)`` adds (see `mcap_output`)."""
+    with mcap_output(path) as writer:
+        fill(writer)
 
 
 def _quaternion(R: np.ndarray) -> np.ndarray:
