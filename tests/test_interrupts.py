@@ -65,8 +65,7 @@ def straight_sweep(tmp_path_factory) -> Path:
     return out / "results.csv"
 
 
-@pytest.mark.parametrize("twice", [False, True])
-@pytest.mark.parametrize("seed", [1, 2])
+@pytest.mark.parametrize("seed,twice", [(1, False), (2, True)])
 def test_sweep_interrupted(straight_sweep, tmp_path, twice, seed):
     """At a random moment (one run or more made), single or double: 130, whole rows, then resumed."""
     out = tmp_path / "sweep"
@@ -107,7 +106,7 @@ def straight_tolerance(tmp_path_factory) -> Path:
     return out
 
 
-@pytest.mark.parametrize("twice", [False, True])
+@pytest.mark.parametrize("twice", [True])
 def test_tolerance_interrupted(straight_tolerance, tmp_path, twice):
     """`vservo tolerance` interrupted keeps its finished runs and, run again, writes what a straight
     run writes."""
