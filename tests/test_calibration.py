@@ -48,6 +48,27 @@ def test_grid36_agrees_with_a_direct_opencv_calibration(visp_images):
     np.testing.assert_allclose(calibrate_intrinsics(images, GRID36).camera.K, K, rtol=1e-6)
 
 
+def test_grid36_in_visps_own_distortion_model(visp_images):
+    """`--distortion visp`: kud is the k1 of OpenCV's calibrateCamera with k1 alone free, called by
+    hand; kdu inverts it within 0.05 px over the image; the views reproject below 0.5 px."""
+    from vservo_cli.camera import normalized_to_pixel, pixel_to_normalized
+
+    images = grid36(visp_images)
+    result = calibrate_intrinsics(images, GRID36, "visp")
+    cam = result.camera
+    assert cam.model == "visp" and result.rms_px < 0.5
+    obj = GRID36.object_points().astype(np.float32)
+    pts = [cv2.findCirclesGrid(g, (6, 6), flags=cv2.CALIB_CB_SYMMETRIC_GRID)[1] for _, g in images]
+    flags = cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
+    _, K, dist, _, _ = cv2.calibrateCamera([obj] * 4, pts, (640, 480), None, None, flags=flags)
+    np.testing.assert_allclose(cam.K, K, rtol=1e-6)
+    assert cam.kud == pytest.approx(float(dist.ravel()[0]), rel=1e-6)
+    uu, vv = np.meshgrid(np.linspace(0, 640, 17), np.linspace(0, 480, 13))
+    uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
+    x = pixel_to_normalized(cam, uv)  # through kdu, ViSP's approximate inverse
+    assert np.abs(normalized_to_pixel(cam, x) - uv).max() < 0.05
+
+
 @pytest.mark.parametrize("pattern", ["chessboard"])
 def test_rendered_views_recover_the_true_intrinsics(pattern):
     """Ten rendered chessboard views of a known camera give px, py, u0, v0 within 0.5 %."""

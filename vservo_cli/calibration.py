@@ -16,7 +16,7 @@ from vservo_cli.camera import Camera
 from vservo_cli.errors import FAILED, VservoError
 
 PATTERNS = ("chessboard", "circles", "acircles")
-DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational")
+DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational", "visp")
 MIN_IMAGES = 3
 
 
@@ -104,6 +104,8 @@ def _flags(cv2, distortion: str) -> int:
     return {
         "none": cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
         "radial": cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
+        # ViSP's x_d = x (1 + kud r²) is OpenCV's k1 term alone: fitted as such, kud = k1 exactly
+        "visp": cv2.CALIB_FIX_K2 | cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST,
         "plumb_bob": 0,
         "rational": cv2.CALIB_RATIONAL_MODEL,
     }[distortion]
@@ -152,6 +154,12 @@ def calibrate_intrinsics(
         for r in outliers:
             r.status = f"outlier: {r.rms_px:.2f} px RMS, over {limit:.2f} px"
         fit = _fit(cv2, results, obj, size, flags)
+    if distortion == "visp":  # kud = k1; kdu, ViSP's approximate inverse, fitted over the image
+        from dataclasses import replace as with_camera
+
+        from vservo_cli.camera import fit_visp_distortion
+
+        fit = with_camera(fit, camera=fit_visp_distortion(fit.camera)[0])
     return fit
 
 

@@ -30,8 +30,10 @@ def intrinsics(
     fmt: Literal["ros", "opencv", "visp"] = typer.Option(
         "ros", "--format", help="ros, opencv (.xml or .yaml by --out) or visp."
     ),
-    distortion: Literal["none", "radial", "plumb_bob", "rational"] = typer.Option(
-        "plumb_bob", help="none, radial (k1 k2), plumb_bob (k1 k2 p1 p2 k3) or rational."
+    distortion: Literal["none", "radial", "plumb_bob", "rational", "visp"] = typer.Option(
+        "plumb_bob",
+        help="none, radial (k1 k2), plumb_bob (k1 k2 p1 p2 k3), rational, or visp (ViSP's kud, kdu: "
+        "k1 alone fitted, kdu its inverse).",
     ),
     overlay: Path | None = typer.Option(None, help="Folder for each image with the detected pattern drawn."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
