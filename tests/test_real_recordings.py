@@ -645,3 +645,26 @@ def test_track_overlays_as_mcap(plate, tmp_path):
     assert len(images) == len(frames) and {m.encoding for m in images} == {"bgr8"}
     png = cv2.imread(str(tmp_path / "png" / "frame_000003.png"))
     np.testing.assert_array_equal(np.frombuffer(images[3].data, np.uint8).reshape(png.shape), png)
+
+
+def test_replay_as_mcap(tmp_path):
+    """`vservo replay --mcap`: each iteration's estimated and true joints and head angles, read back
+    with mcap-ros2-support's decoder, equal timeseries.csv's."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    r = run_vservo("replay", "paper-table2-trans", "--out", tmp_path / "run", "--mcap", tmp_path / "run.mcap")
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "run" / "timeseries.csv") as f:
+        rows = list(csv.DictReader(f))
+    got: dict[str, list] = {}
+    with open(tmp_path / "run.mcap", "rb") as f:
+        for _, channel, _, msg in make_reader(
+            f, decoder_factories=[DecoderFactory()]
+        ).iter_decoded_messages():
+            got.setdefault(channel.topic, []).append(list(msg.position))
+    columns = {"/vservo/joint_states": "qhat", "/truth/joint_states": "q"}
+    for topic, prefix in columns.items():
+        expected = [[float(row[f"{prefix}{i}"]) for i in range(6)] for row in rows]
+        np.testing.assert_allclose(got[topic], expected, atol=1e-12)
+    np.testing.assert_allclose(got["/vservo/pantilt"], [[float(r["pan"]), float(r["tilt"])] for r in rows])

@@ -26,6 +26,11 @@ def replay(
         False, "--images", help="Render the camera's images and run the real tracker."
     ),
     out: Path = typer.Option(..., help="Folder for timeseries.csv, summary.json and the plots."),
+    mcap: Path | None = typer.Option(
+        None,
+        help="Also an MCAP for Foxglove / rviz: /vservo/joint_states (the servo's estimate), "
+        "/truth/joint_states (the plant's) and /vservo/pantilt, one message an iteration.",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print summary.json on stdout."),
     list_: bool = typer.Option(
         False, "--list", callback=_list, is_eager=True, help="List the built-in scenarios."
@@ -46,9 +51,10 @@ def replay(
     from vservo_cli.scenario import load_scenario
 
     sc = load_scenario(scenario, set_)
-    summary = write_run(
-        run(sc, images=images), sc, out, {"scenario": scenario, "set": set_, "images": images}
-    )
+    result = run(sc, images=images)
+    summary = write_run(result, sc, out, {"scenario": scenario, "set": set_, "images": images})
+    if mcap is not None:
+        _write_mcap(mcap, sc, result.series)
     if json_out:
         emit_json(summary)
     else:
@@ -60,3 +66,22 @@ def replay(
         info(f"wrote {out}")
     if not summary["converged"]:
         raise VservoError(f"{scenario}: the loop ended with status {summary['status']}", FAILED)
+
+
+def _write_mcap(path: Path, sc, series) -> None:
+    """The run's joints, believed and true, and the head's angles, at each iteration's time."""
+    from vservo_cli.io.recording import write_mcap
+    from vservo_cli.scenario import truth
+
+    names = truth(sc).robot.joint_names
+
+    def fill(w):
+        for t, q, q_hat, pan, tilt in zip(
+            series.t, series.q, series.q_hat, series.pan, series.tilt, strict=True
+        ):
+            if q_hat is not None:
+                w.add_joint_state("/vservo/joint_states", t, names, q_hat)
+            w.add_joint_state("/truth/joint_states", t, names, q)
+            w.add_joint_state("/vservo/pantilt", t, ["pan", "tilt"], [pan, tilt])
+
+    write_mcap(path, fill)
