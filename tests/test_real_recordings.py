@@ -668,3 +668,31 @@ def test_replay_as_mcap(tmp_path):
         expected = [[float(row[f"{prefix}{i}"]) for i in range(6)] for row in rows]
         np.testing.assert_allclose(got[topic], expected, atol=1e-12)
     np.testing.assert_allclose(got["/vservo/pantilt"], [[float(r["pan"]), float(r["tilt"])] for r in rows])
+
+
+def test_ros2_bags_in_humbles_metadata_version(tmp_path):
+    """`vservo synth --format ros2` writes metadata version 5 (Humble's `ros2 bag` reads 5; rosbags
+    writes 9): none of the later keys, and rosbags' reader gets every message back; `--ros2-version 9`
+    keeps rosbags' own."""
+    import yaml
+    from rosbags.highlevel import AnyReader
+
+    r = run_vservo("synth", "paper-table2-trans", "--format", "ros2", "--out", tmp_path / "five")
+    assert r.returncode == 0, r.stderr
+    info = yaml.safe_load((tmp_path / "five" / "recording" / "metadata.yaml").read_text())[
+        "rosbag2_bagfile_information"
+    ]
+    assert info["version"] == 5 and not {"ros_distro", "custom_data"} & set(info)
+    assert all("type_description_hash" not in t["topic_metadata"] for t in info["topics_with_message_count"])
+    with AnyReader([tmp_path / "five" / "recording"]) as reader:
+        assert sum(1 for _ in reader.messages()) == info["message_count"] > 0
+    from vservo_cli.io.recording import RecordingWriter
+
+    with RecordingWriter(tmp_path / "nine", "ros2", ros2_version=9) as w:
+        w.add_joint_state("/js", 1.0, ["pan", "tilt"], [0.0, 0.0])
+    assert (
+        yaml.safe_load((tmp_path / "nine" / "metadata.yaml").read_text())["rosbag2_bagfile_information"][
+            "version"
+        ]
+        == 9
+    )

@@ -20,12 +20,20 @@ TRUTH_FILES = ("camera.yaml", "target.yaml", "rig.yaml", "pantilt.csv", "truth_p
 class _Recorder:
     """Each frame of the run: the image and the head's angles into the recording, the truth into rows."""
 
-    def __init__(self, folder: Path, fmt: str, world_truth, on_frame=None, start_time: float = START_TIME):
+    def __init__(
+        self,
+        folder: Path,
+        fmt: str,
+        world_truth,
+        on_frame=None,
+        start_time: float = START_TIME,
+        ros2_version: int = 5,
+    ):
         from vservo_cli.io.recording import RecordingWriter
 
         self.path, self.fmt, self.truth, self.on_frame = folder / RECORDINGS[fmt], fmt, world_truth, on_frame
         self.start = start_time
-        self.writer = None if fmt == "images" else RecordingWriter(self.path, fmt)
+        self.writer = None if fmt == "images" else RecordingWriter(self.path, fmt, ros2_version)
         self.poses, self.joints, self.heads = [], [], []
 
     def __call__(self, k: int, t: float, world) -> None:
@@ -59,7 +67,13 @@ class _Recorder:
 
 
 def synthesize(
-    sc, out: Path, fmt: str, parameters: dict, on_frame=None, start_time: float = START_TIME
+    sc,
+    out: Path,
+    fmt: str,
+    parameters: dict,
+    on_frame=None,
+    start_time: float = START_TIME,
+    ros2_version: int = 5,
 ) -> tuple[Path, int, str]:
     """Run ``sc`` with images and write its dataset into ``out``; returns the recording's path, the
     number of frames and the run's status. Files already there are never overwritten."""
@@ -75,7 +89,7 @@ def synthesize(
     world_truth = truth(sc)
     record = None
     try:
-        record = _Recorder(staging, fmt, world_truth, on_frame, start_time)
+        record = _Recorder(staging, fmt, world_truth, on_frame, start_time, ros2_version)
         result = run(sc, images=True, recorder=record)
         record.close()
         if not record.poses:

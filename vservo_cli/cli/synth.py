@@ -18,6 +18,9 @@ def synth(
     start_time: float = typer.Option(
         1704067200.0, min=0, help="Epoch time (s) of the first frame's stamp (default 2024-01-01T00:00:00Z)."
     ),
+    ros2_version: int = typer.Option(
+        5, help="ROS 2 bag metadata version: 5 (Humble's `ros2 bag` reads it) or 9 (Jazzy)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run SCENARIO with rendered images and write a recorded dataset with its truth.
@@ -42,9 +45,16 @@ def synth(
             sc,
             out,
             fmt,
-            {"scenario": scenario, "set": set_, "format": fmt, "start_time": start_time},
+            {
+                "scenario": scenario,
+                "set": set_,
+                "format": fmt,
+                "start_time": start_time,
+                "ros2_version": ros2_version,
+            },
             lambda: next(ticks),
             start_time,
+            ros2_version,
         )
     finally:
         ticks.close()

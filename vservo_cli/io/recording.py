@@ -37,15 +37,42 @@ QOS_RELIABLE_VOLATILE = """- history: 1
 """
 
 
+ROS2_VERSIONS = (5, 9)  # 5: what Humble's `ros2 bag` reads; 9: Jazzy's, as rosbags writes it
+
+
+def _as_humble(metadata: Path) -> None:
+    """A version-9 metadata.yaml (rosbags') rewritten as version 5, which Humble reads: no
+    ros_distro, custom_data or type_description_hash, and each topic's offered QoS an empty text
+    (the players' default; a QoS text here would no longer match the storage's own record of it)."""
+    import yaml
+
+    from vservo_cli.io.atomic import write_text
+
+    doc = yaml.safe_load(metadata.read_text())
+    info = doc["rosbag2_bagfile_information"]
+    info["version"] = 5
+    for key in ("ros_distro", "custom_data"):
+        info.pop(key, None)
+    for topic in info["topics_with_message_count"]:
+        meta = topic["topic_metadata"]
+        meta.pop("type_description_hash", None)
+        meta["offered_qos_profiles"] = ""
+    write_text(metadata, yaml.safe_dump(doc, sort_keys=False))
+
+
 class RecordingWriter:
     """Open with a path and a format; add messages with their time in seconds; close (or use ``with``)."""
 
-    def __init__(self, path: Path, fmt: str = "mcap"):
+    def __init__(self, path: Path, fmt: str = "mcap", ros2_version: int = 5):
         from rosbags.typesys import Stores, get_typestore
 
         if fmt not in FORMATS:
             raise VservoError(f"unknown recording format {fmt!r} (use one of {', '.join(FORMATS)})")
-        self.path, self.fmt = Path(path), fmt
+        if ros2_version not in ROS2_VERSIONS:
+            raise VservoError(
+                f"ROS 2 bag metadata version {ros2_version}: one of {', '.join(map(str, ROS2_VERSIONS))}"
+            )
+        self.path, self.fmt, self.ros2_version = Path(path), fmt, ros2_version
         self.store = get_typestore(Stores.ROS1_NOETIC if fmt == "ros1" else Stores.ROS2_HUMBLE)
         self._channels: dict[str, object] = {}
         if self.path.exists():
@@ -79,8 +106,10 @@ class RecordingWriter:
         if self.fmt == "mcap":
             self._writer.finish()
             self._stream.close()
-        else:
-            self._writer.close()
+            return
+        self._writer.close()
+        if self.fmt.startswith("ros2") and self.ros2_version == 5:
+            _as_humble(self.path / "metadata.yaml")
 
     def _write(self, topic: str, msgtype: str, t: float, msg) -> None:
         ns = round(t * 1e9)
