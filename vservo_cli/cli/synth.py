@@ -19,7 +19,7 @@ def synth(
         1704067200.0, min=0, help="Epoch time (s) of the first frame's stamp (default 2024-01-01T00:00:00Z)."
     ),
     ros2_version: int = typer.Option(
-        5, help="ROS 2 bag metadata version: 5 (Humble's `ros2 bag` reads it) or 9 (Jazzy)."
+        5, help="ROS 2 bag metadata version: 5 (as Humble's rosbag2 writes) or 9 (as Jazzy's)."
     ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:

@@ -37,11 +37,11 @@ QOS_RELIABLE_VOLATILE = """- history: 1
 """
 
 
-ROS2_VERSIONS = (5, 9)  # 5: what Humble's `ros2 bag` reads; 9: Jazzy's, as rosbags writes it
+ROS2_VERSIONS = (5, 9)  # 5: as Humble's rosbag2 writes; 9: as Jazzy's and rosbags write
 
 
 def _as_humble(metadata: Path) -> None:
-    """A version-9 metadata.yaml (rosbags') rewritten as version 5, which Humble reads: no
+    """A version-9 metadata.yaml (rosbags') rewritten as version 5, Humble's: no
     ros_distro, custom_data or type_description_hash, and each topic's offered QoS an empty text
     (the players' default; a QoS text here would no longer match the storage's own record of it)."""
     import yaml
