@@ -180,3 +180,45 @@ def test_cli_bad_input_gets_one_line_and_the_exit_code(visp_images, tmp_path, ar
     assert r.returncode == code
     assert needle in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "c.yaml").exists()
+
+
+def test_a_visp_file_holds_both_of_visps_models(visp_images, tmp_path):
+    """`--format visp --distortion visp --camera-name left`: the file names the camera, holds the
+    model with distortion (read back by default) and one without, each its own fit."""
+    import xml.etree.ElementTree as ET
+
+    paths = sorted((visp_images / "calibration").glob("grid36-0*.pgm"))
+    r = run_vservo(
+        "calibrate",
+        "intrinsics",
+        *paths,
+        "--pattern",
+        "circles",
+        "--rows",
+        "6",
+        "--cols",
+        "6",
+        "--spacing",
+        "0.034",
+        "--distortion",
+        "visp",
+        "--format",
+        "visp",
+        "--camera-name",
+        "left",
+        "--out",
+        tmp_path / "cam.xml",
+    )
+    assert r.returncode == 0, r.stderr
+    root = ET.parse(tmp_path / "cam.xml").getroot()
+    assert root.findtext("camera/name") == "left"
+    models = {m.findtext("type"): m for m in root.findall("camera/model")}
+    assert set(models) == {"perspectiveProjWithoutDistortion", "perspectiveProjWithDistortion"}
+    without = calibrate_intrinsics(grid36(visp_images), GRID36, "none").camera
+    assert float(models["perspectiveProjWithoutDistortion"].findtext("px")) == pytest.approx(
+        without.px, rel=1e-9
+    )
+    cam = read_camera(tmp_path / "cam.xml", "left")
+    visp = calibrate_intrinsics(grid36(visp_images), GRID36, "visp").camera
+    assert cam.model == "visp" and cam.kud == pytest.approx(visp.kud, rel=1e-9)
+    assert cam.px == pytest.approx(visp.px, rel=1e-9) and cam.px != pytest.approx(without.px, rel=1e-6)

@@ -36,6 +36,9 @@ def intrinsics(
         "k1 alone fitted, kdu its inverse).",
     ),
     overlay: Path | None = typer.Option(None, help="Folder for each image with the detected pattern drawn."),
+    camera_name: str = typer.Option(
+        "camera", help="The camera's name in the file (ROS camera_name, ViSP <name>)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Calibrate px, py, u0, v0 and distortion from views of a planar pattern.
@@ -57,8 +60,13 @@ def intrinsics(
     paths = image_files.expand(images)
     refuse_overwriting_inputs(out, *paths)
     _refuse_repeated(paths)
-    result = calibrate_intrinsics([(str(p), image_files.read_gray(p)) for p in paths], board, distortion)
-    write_camera(result.camera, out, fmt)
+    views = [(str(p), image_files.read_gray(p)) for p in paths]
+    result = calibrate_intrinsics(views, board, distortion)
+    # a ViSP file holds both of ViSP's models: the one without distortion is a fit of its own
+    without = (
+        calibrate_intrinsics(views, board, "none").camera if fmt == "visp" and distortion != "none" else None
+    )
+    write_camera(result.camera, out, fmt, camera_name, without)
     summary = _summary(result)
     write_meta(
         out,

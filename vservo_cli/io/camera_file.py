@@ -154,11 +154,14 @@ def _read_visp(root: ET.Element, name: str | None) -> Camera:
     )
 
 
-def write_camera(cam: Camera, path: Path, fmt: str = "ros", name: str = "camera") -> None:
+def write_camera(
+    cam: Camera, path: Path, fmt: str = "ros", name: str = "camera", without: Camera | None = None
+) -> None:
     """Write ``cam`` atomically in ``fmt`` (ros, opencv, visp; OpenCV picks XML for a .xml path).
 
     A format that cannot hold the camera's distortion model gets the closest one it can, with a
-    warning that says by how much it differs.
+    warning that says by how much it differs. A ViSP file also holds ``without``, the camera
+    calibrated without distortion, as ViSP's calibration writes both models.
     """
     path = Path(path)
     if fmt == "ros":
@@ -166,7 +169,7 @@ def write_camera(cam: Camera, path: Path, fmt: str = "ros", name: str = "camera"
     elif fmt == "opencv":
         text = _opencv_text(cam, ".xml" if path.suffix.lower() == ".xml" else ".yaml")
     elif fmt == "visp":
-        text = _visp_text(cam, name)
+        text = _visp_text(cam, name, without)
     else:
         raise VservoError(f"unknown camera file format {fmt!r} (use one of {', '.join(FORMATS)})")
     write_text(path, text)
@@ -218,7 +221,7 @@ def _opencv_text(cam: Camera, suffix: str) -> str:
     return fs.releaseAndGetString()
 
 
-def _visp_text(cam: Camera, name: str) -> str:
+def _visp_text(cam: Camera, name: str, without: Camera | None = None) -> str:
     if cam.model == "opencv":
         cam, err = fit_visp_distortion(cam)
         warnings.warn(
@@ -232,13 +235,13 @@ def _visp_text(cam: Camera, name: str) -> str:
     ET.SubElement(c, "name").text = name
     ET.SubElement(c, "image_width").text = str(cam.width)
     ET.SubElement(c, "image_height").text = str(cam.height)
-    m = ET.SubElement(c, "model")
-    with_dist = cam.model == "visp"
-    ET.SubElement(m, "type").text = (
-        "perspectiveProjWithDistortion" if with_dist else "perspectiveProjWithoutDistortion"
-    )
-    fields = ("px", "py", "u0", "v0") + (("kud", "kdu") if with_dist else ())
-    for tag in fields:
-        ET.SubElement(m, tag).text = repr(float(getattr(cam, tag)))
+    models = [(without, False)] if without is not None and cam.model == "visp" else []
+    for model, with_dist in [*models, (cam, cam.model == "visp")]:
+        m = ET.SubElement(c, "model")
+        ET.SubElement(m, "type").text = (
+            "perspectiveProjWithDistortion" if with_dist else "perspectiveProjWithoutDistortion"
+        )
+        for tag in ("px", "py", "u0", "v0") + (("kud", "kdu") if with_dist else ()):
+            ET.SubElement(m, tag).text = repr(float(getattr(model, tag)))
     ET.indent(root)
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
