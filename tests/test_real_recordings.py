@@ -696,3 +696,65 @@ def test_ros2_bags_in_humbles_metadata_version(tmp_path):
         ]
         == 9
     )
+
+
+def test_calibrate_rig_from_a_recorded_arm(tmp_path):
+    """The instrumented arm's joints of a calibration run from a ROS 2 bag's JointState (rosbags'
+    writer), named as in the URDF and in another order, with a gripper joint besides: the rig that
+    made the poses comes back within 1e-6, as from the CSV."""
+    from vservo_cli.io.rig_file import read_rig
+
+    robot = load_robot("gantry6")
+    rng = np.random.default_rng(4)
+    qs = [rng.uniform(robot.lower * 0.6, robot.upper * 0.6) for _ in range(12)]
+    heads = [(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2)) for _ in range(12)]
+    truth = write_run(tmp_path, robot, qs, heads)
+    stamps = shift_times(tmp_path / "poses.csv", EPOCH, 2.0)
+    names = [*reversed(robot.joint_names), "gripper"]
+    ros2_joint_states(tmp_path / "js", stamps, names, [[*reversed(q), 0.01] for q in qs])
+    r = run_vservo(
+        "calibrate",
+        "rig",
+        tmp_path / "poses.csv",
+        "--joints",
+        tmp_path / "js",
+        "--robot",
+        "gantry6",
+        "--rig",
+        tmp_path / "rig.yaml",
+        "--pantilt",
+        tmp_path / "pantilt.csv",
+        "--out",
+        tmp_path / "fitted.yaml",
+    )
+    assert r.returncode == 0, r.stderr
+    fitted = read_rig(tmp_path / "fitted.yaml")
+    np.testing.assert_allclose(fitted.pt_M_m, truth.pt_M_m, atol=1e-6)
+    np.testing.assert_allclose(fitted.e_M_o, truth.e_M_o, atol=1e-6)
+
+
+def test_outputs_take_the_umask(tmp_path):
+    """Written files get the umask's mode (0640 under umask 027), not mkstemp's 0600."""
+    import os
+    import subprocess
+    import sys
+
+    from tests.test_fuzz import TRACKS
+
+    (tmp_path / "tracks.csv").write_bytes(TRACKS)
+    cmd = [
+        sys.executable,
+        "-m",
+        "vservo_cli",
+        "pose",
+        str(tmp_path / "tracks.csv"),
+        "--target",
+        "mire2",
+        "--camera",
+        str(Path(__file__).parent.parent / "calib" / "mire2.ros.yaml"),
+        "--out",
+        str(tmp_path / "p.csv"),
+    ]
+    subprocess.run(cmd, capture_output=True, check=False, preexec_fn=lambda: os.umask(0o027))
+    assert (tmp_path / "p.csv").stat().st_mode & 0o777 == 0o640
+    assert (tmp_path / "p.meta.json").stat().st_mode & 0o777 == 0o640

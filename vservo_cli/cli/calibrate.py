@@ -150,7 +150,12 @@ def _write_overlays(folder: Path, paths: list[Path], board, result) -> None:
 @app.command("rig")
 def rig(
     poses: Path = typer.Argument(..., metavar="POSES.csv", help="Measured target poses (`vservo pose`)."),
-    joints: Path = typer.Option(..., help="Known joint values per frame: CSV 'frame, q0, q1, ...'."),
+    joints: Path = typer.Option(
+        ...,
+        help="Known joint values per frame: CSV 'frame, q0, q1, ...', or a recording whose JointState "
+        "names the URDF's joints (matched to the poses by time).",
+    ),
+    joints_topic: str | None = typer.Option(None, help="The JointState topic of a --joints recording."),
     robot: str = typer.Option(..., help="URDF file, or a built-in robot (gantry6, rov-arm6)."),
     ee_frame: str | None = typer.Option(
         None, help="End-effector frame of the URDF (default: its last frame)."
@@ -183,16 +188,23 @@ def rig(
 
     from vservo_cli.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
     from vservo_cli.io.atomic import write_meta
+    from vservo_cli.io.pantilt import arm_joints
     from vservo_cli.io.rig_file import read_rig, write_rig
-    from vservo_cli.io.tables import read_joint_table, read_pantilt, read_poses
+    from vservo_cli.io.tables import read_pantilt, read_poses
     from vservo_cli.kinematics import Rig, load_robot
 
     refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
     arm = load_robot(robot, ee_frame)
     rough = read_rig(rig_in)
     head = read_pantilt(pantilt) if pantilt else None
+    measured = read_poses(poses)
     A, B, frames = rig_pairs(
-        read_poses(poses), read_joint_table(joints, arm.nq), head, arm, rough.pantilt, pantilt
+        measured,
+        arm_joints(joints, joints_topic, arm.joint_names, measured),
+        head,
+        arm,
+        rough.pantilt,
+        pantilt,
     )
     result = calibrate_rig(A, B)
     write_rig(
@@ -219,7 +231,7 @@ def rig(
     )
     write_meta(
         out,
-        [p for p in (poses, joints, rig_in, pantilt) if p],
+        [p for p in (poses, joints, rig_in, pantilt) if p and Path(p).is_file()],
         {"robot": robot},
         calibration=summary,
         covariance=covariance,

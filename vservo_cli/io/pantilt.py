@@ -30,13 +30,36 @@ def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str
         raise VservoError(f"{pantilt}: the JointState topic has no message")
     for t, angles in states:
         check_head_angles(*angles[:2], f"{pantilt}: the JointState at t = {t!r}")
+    latest = _latest(states)
+    return lambda r: tuple(float(x) for x in latest(r.t))
+
+
+def arm_joints(path: Path, topic: str | None, names: list[str], rows) -> dict[int, np.ndarray]:
+    """The arm's known joint values per pose row's frame: a CSV ``frame, q0 …`` or, from a
+    recording's JointState topic, the joints named as in the URDF, the last message at or before
+    each row's time."""
+    from vservo_cli.io.tables import read_joint_table
+
+    if Path(path).suffix.lower() == ".csv":
+        return read_joint_table(path, len(names))
+    from vservo_cli.io.sources import read_joint_states
+
+    states = read_joint_states(path, topic, tuple(names))
+    if not states:
+        raise VservoError(f"{path}: the JointState topic has no message")
+    latest = _latest(states)
+    return {r.frame: latest(r.t) for r in rows if r.t >= states[0][0] - STAMP_TOLERANCE_S}
+
+
+def _latest(states):
+    """t → the values of the last (t, values) at or before t (the first before they start)."""
     times = np.array([t for t, _ in states])
 
-    def at(r):
-        # the last message at or before t; "at" within a microsecond, as an epoch stamp in seconds
-        # is only good to a few hundred nanoseconds in a float, and ns-rounded stamps differ by that
-        k = int(np.clip(np.searchsorted(times, r.t + STAMP_TOLERANCE_S, side="right") - 1, 0, len(times) - 1))
-        return tuple(float(x) for x in states[k][1])
+    def at(t: float):
+        # "at" within a microsecond: an epoch stamp in seconds is good to a few hundred
+        # nanoseconds in a float, and ns-rounded stamps differ by that
+        k = int(np.clip(np.searchsorted(times, t + STAMP_TOLERANCE_S, side="right") - 1, 0, len(times) - 1))
+        return np.asarray(states[k][1], dtype=float)
 
     return at
 
