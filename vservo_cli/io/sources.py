@@ -246,7 +246,12 @@ def _bag_source(kind: str, path: Path, topic: str | None) -> Source:
         reader = AnyReader([path])
         reader.open()
     except Exception as e:  # rosbags raises its own errors for every kind of broken bag
-        raise VservoError(f"{path}: cannot read the {kind} bag ({e})") from None
+        hint = (
+            "; a bag cut short needs `rosbag reindex` first"
+            if kind == "ros1" and "index" in str(e).lower()
+            else ""
+        )
+        raise VservoError(f"{path}: cannot read the {kind} bag ({e}){hint}") from None
     topics = {c.topic: _ros2_name(c.msgtype) for c in reader.connections}
     try:
         chosen = _pick_topic(path, topics, topic)
