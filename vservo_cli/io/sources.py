@@ -580,8 +580,13 @@ def _any_reader(path: Path):
         reader = AnyReader([path.parent if path.suffix == ".db3" else path])
         reader.open()
     except Exception as e:  # rosbags raises its own errors for every kind of broken bag
-        raise VservoError(f"{path}: cannot read the recording ({e})") from None
+        raise VservoError(f"{path}: cannot read the recording ({e}){_reindex_hint(e)}") from None
     return reader
+
+
+def _reindex_hint(e: Exception) -> str:
+    """A ROS 1 bag cut short has no index; rosbags reads only indexed bags."""
+    return "; a bag cut short needs `rosbag reindex` first" if "index" in str(e).lower() else ""
 
 
 def _decoded(path: Path, topic: str):
