@@ -465,16 +465,10 @@ def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("
     one of them is exit 2 naming the joints it has (never positions taken by their order, which
     would read an arm's joints as the head's).
     """
-    from rosbags.highlevel import AnyReader
-
     path = Path(path)
     if not path.exists():
         raise VservoError(f"{path}: no such file or folder")
-    try:
-        reader = AnyReader([path.parent if path.suffix == ".db3" else path])
-        reader.open()
-    except Exception as e:
-        raise VservoError(f"{path}: cannot read the recording ({e})") from None
+    reader = _any_reader(path)
     try:
         states = sorted({c.topic for c in reader.connections if c.msgtype == "sensor_msgs/msg/JointState"})
         if topic is None:
