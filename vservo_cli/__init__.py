@@ -4,13 +4,6 @@ After E. Marchand, F. Chaumette, F. Spindler, M. Perrier, *Controlling an uninst
 manipulator by visual servoing*, IJRR 21(7), 2002.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("vservo")
-except PackageNotFoundError:  # running from a source tree that was not installed
-    __version__ = "0.0.0+unknown"
-
 # The public API, imported on first use (PEP 562) so that `vservo --help` does not load numpy,
 # OpenCV and Pinocchio.
 _EXPORTS = {
@@ -34,6 +27,13 @@ __all__ = ["__version__", *_EXPORTS]
 
 
 def __getattr__(name: str):
+    if name == "__version__":  # read on demand: importlib.metadata costs every command ~40 ms
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            return version("vservo")
+        except PackageNotFoundError:  # running from a source tree that was not installed
+            return "0.0.0+unknown"
     if name not in _EXPORTS:
         raise AttributeError(f"module 'vservo_cli' has no attribute {name!r}")
     import importlib

@@ -8,7 +8,7 @@ import warnings
 
 import typer
 
-from vservo_cli import __version__, interrupts
+from vservo_cli import interrupts
 from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, tolerance, track
 from vservo_cli.cli.common import state
 from vservo_cli.errors import FAILED, INTERRUPTED, USAGE, InterruptError, VservoError, VservoWarning
@@ -38,6 +38,8 @@ app.command("tolerance")(tolerance.tolerance)
 
 def _version(value: bool) -> None:
     if value:
+        from vservo_cli import __version__
+
         print(f"vservo {__version__}")
         raise typer.Exit()
 

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vservo_cli import __version__
+import vservo_cli
 from vservo_cli.errors import VservoError
 
 
@@ -68,7 +68,7 @@ def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **ext
     sha256, parameters, time, and whatever the command adds."""
     path = Path(path)
     meta = {
-        "vservo": __version__,
+        "vservo": vservo_cli.__version__,
         "command": sys.argv,
         "inputs": {str(p): sha256(p) for p in inputs},
         "parameters": parameters,
