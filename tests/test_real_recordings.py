@@ -758,3 +758,56 @@ def test_outputs_take_the_umask(tmp_path):
     subprocess.run(cmd, capture_output=True, check=False, preexec_fn=lambda: os.umask(0o027))
     assert (tmp_path / "p.csv").stat().st_mode & 0o777 == 0o640
     assert (tmp_path / "p.meta.json").stat().st_mode & 0o777 == 0o640
+
+
+def test_an_uncalibrated_camera_info_is_not_used_unasked(plate, tmp_path):
+    """A recording whose CameraInfo is all zeros (an uncalibrated driver): without --camera the
+    tracker stays model-free, saying why; asked for by topic, it is exit 2."""
+    from rosbags.rosbag1 import Writer as Bag1Writer
+
+    frames, truth = plate
+    store = get_typestore(Stores.ROS1_NOETIC)
+    T = store.types
+    h, w = frames[0].image.shape
+    with Bag1Writer(tmp_path / "rec.bag") as bag:
+        image = bag.add_connection("/cam/image_raw", "sensor_msgs/msg/Image", typestore=store)
+        info = bag.add_connection("/cam/camera_info", "sensor_msgs/msg/CameraInfo", typestore=store)
+        for k, f in enumerate(frames):
+            header = T["std_msgs/msg/Header"](
+                seq=k, stamp=T["builtin_interfaces/msg/Time"](sec=100 + k, nanosec=0), frame_id="cam"
+            )
+            msg = T["sensor_msgs/msg/Image"](
+                header=header,
+                height=h,
+                width=w,
+                encoding="mono8",
+                is_bigendian=0,
+                step=w,
+                data=f.image.ravel(),
+            )
+            bag.write(image, (100 + k) * 10**9, store.serialize_ros1(msg, "sensor_msgs/msg/Image"))
+            roi = T["sensor_msgs/msg/RegionOfInterest"](
+                x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
+            )
+            cam = T["sensor_msgs/msg/CameraInfo"](
+                header=header,
+                height=h,
+                width=w,
+                distortion_model="",
+                D=np.zeros(0),
+                K=np.zeros(9),
+                R=np.zeros(9),
+                P=np.zeros(12),
+                binning_x=0,
+                binning_y=0,
+                roi=roi,
+            )
+            bag.write(info, (100 + k) * 10**9, store.serialize_ros1(cam, "sensor_msgs/msg/CameraInfo"))
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    args = ["track", tmp_path / "rec.bag", "--target", "mire2", "--init", init, "--out", tmp_path / "t.csv"]
+    r = run_vservo(*args)
+    assert r.returncode == 0, r.stderr
+    assert "not using the recording's camera" in r.stderr and "the camera is not calibrated" in r.stderr
+    asked = run_vservo(*args, "--camera", "topic:/cam/camera_info")
+    assert asked.returncode == 2 and "the camera is not calibrated" in asked.stderr

@@ -1,6 +1,7 @@
 """`vservo track`: follow the target's dots through a recorded sequence."""
 
 import contextlib
+import warnings
 from collections import Counter
 from dataclasses import replace
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import typer
 
 from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
-from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.names import HIDDEN, LOST, MEASURED, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 
 
@@ -150,5 +151,10 @@ def _camera(source: str, camera: Path | None, name: str | None):
     infos = sorted(t for t, ty in (topics or {}).items() if ty == CAMERA_INFO)
     if len(infos) != 1:
         return None
+    try:
+        cam = read_camera_info(Path(source), infos[0])
+    except VservoError as e:  # asked for nothing: an unusable CameraInfo leaves the tracker model-free
+        warnings.warn(f"not using the recording's camera: {e}", VservoWarning, stacklevel=2)
+        return None
     info(f"camera: the recording's {infos[0]} (give --camera to use another)")
-    return read_camera_info(Path(source), infos[0])
+    return cam
