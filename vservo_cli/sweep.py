@@ -37,7 +37,8 @@ MAX_RUNS = 100_000  # a sweep larger than this is refused before anything runs (
 
 
 def parse_values(text: str, key: str, max_runs: int = MAX_RUNS) -> list:
-    """``v1,v2,...`` (each read as YAML) or an inclusive range ``start:stop:step`` of numbers.
+    """``v1,v2,...`` (numbers as numbers, anything else read as YAML) or an inclusive range
+    ``start:stop:step`` of numbers.
 
     A ``:`` outside brackets or quotes is always a range: YAML would read ``0:0.4`` as a base-60
     number. A range of more than ``max_runs`` values is refused before it is built.

@@ -109,7 +109,6 @@ def main() -> None:
         _fail(f"internal error: {type(e).__name__}: {first} (run with --debug for the traceback)", FAILED)
     if code == INTERRUPTED and interrupts.interrupted():  # typer turned a Ctrl-C into exit 130
         _fail("interrupted", INTERRUPTED)
-    signal.signal(
-        signal.SIGINT, signal.SIG_IGN
-    )  # the work is done and written: a late Ctrl-C changes nothing
+    # the work is done and written: a late Ctrl-C changes nothing (and must not kill the teardown)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     sys.exit(code if isinstance(code, int) else 0)
