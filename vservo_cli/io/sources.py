@@ -354,8 +354,19 @@ def _mcap_stream(path: Path, topic: str | None, warn: bool = True):
                 )
 
 
-def _mcap_source(path: Path, topic: str | None) -> Source:
+def _mcap_records(path: Path, index: _McapIndex, topic: str):
+    """(schema, channel, message) of one topic: through the summary's index when the file has one,
+    else read from the start (as far as it goes)."""
+    if not index.summary:
+        yield from _mcap_stream(path, topic)
+        return
     from mcap.reader import make_reader
+
+    with open(path, "rb") as stream:
+        yield from make_reader(stream).iter_messages(topics=[topic])
+
+
+def _mcap_source(path: Path, topic: str | None) -> Source:
     from rosbags.typesys import Stores, get_typestore
 
     try:
@@ -382,15 +393,8 @@ def _mcap_source(path: Path, topic: str | None) -> Source:
             return store.deserialize_cdr(data, msgtype)
         return store.deserialize_ros1(data, msgtype)
 
-    def messages():
-        if not index.summary:
-            yield from _mcap_stream(path, chosen)
-            return
-        with open(path, "rb") as stream:
-            yield from make_reader(stream).iter_messages(topics=[chosen])
-
     def frames() -> Iterator[Frame]:
-        for k, (schema, _, message) in enumerate(messages()):
+        for k, (schema, _, message) in enumerate(_mcap_records(path, index, chosen)):
             yield _message_frame(
                 k,
                 message.log_time,
@@ -586,19 +590,13 @@ def _reindex_hint(e: Exception) -> str:
 def _decoded(path: Path, topic: str):
     """The messages of one topic of a recording, deserialised, in the order written."""
     if _recording_kind(path) == "mcap":
-        from mcap.reader import make_reader
         from rosbags.typesys import Stores, get_typestore
 
         index = _mcap_index(path)
         cdr = index.encodings[topic] == "cdr"
         store = get_typestore(Stores.ROS2_HUMBLE if cdr else Stores.ROS1_NOETIC)
         msgtype = index.types[topic]
-        if index.summary:
-            with open(path, "rb") as stream:
-                records = list(make_reader(stream).iter_messages(topics=[topic]))
-        else:
-            records = _mcap_stream(path, topic)
-        for _, _, m in records:
+        for _, _, m in _mcap_records(path, index, topic):
             yield store.deserialize_cdr(m.data, msgtype) if cdr else store.deserialize_ros1(m.data, msgtype)
         return
     reader = _any_reader(path)
