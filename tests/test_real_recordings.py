@@ -323,19 +323,14 @@ def test_xacro_is_refused_with_the_command(tmp_path):
     assert r.returncode == 2 and "expand it first: xacro" in r.stderr, r.stderr
 
 
-def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
-    """A ROS 1 bag of rosbags' writer with images and a sensor_msgs/CameraInfo: `--camera
-    topic:/cam/camera_info`, and no --camera at all (saying so), track as the camera file does."""
+def bag1_with_camera_info(path: Path, frames, K, D, model: str) -> None:
+    """A ROS 1 bag (rosbags' writer) of mono8 images and a sensor_msgs/CameraInfo (K, D, model) each."""
     from rosbags.rosbag1 import Writer as Bag1Writer
 
-    from tests.sequences import CAM
-    from vservo_cli.io.camera_file import write_camera
-
-    frames, truth = plate
     store = get_typestore(Stores.ROS1_NOETIC)
     T = store.types
     h, w = frames[0].image.shape
-    with Bag1Writer(tmp_path / "rec.bag") as bag:
+    with Bag1Writer(path) as bag:
         image = bag.add_connection("/cam/image_raw", "sensor_msgs/msg/Image", typestore=store)
         info = bag.add_connection("/cam/camera_info", "sensor_msgs/msg/CameraInfo", typestore=store)
         for f in frames:
@@ -356,20 +351,34 @@ def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
             roi = T["sensor_msgs/msg/RegionOfInterest"](
                 x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
             )
+            P = np.hstack([np.asarray(K, dtype=float).reshape(3, 3), np.zeros((3, 1))]).ravel()
             cam = T["sensor_msgs/msg/CameraInfo"](
                 header=header,
                 height=h,
                 width=w,
-                distortion_model="plumb_bob",
-                D=np.array(CAM.opencv_dist()[:5]),
-                K=CAM.K.ravel(),
+                distortion_model=model,
+                D=np.asarray(D, dtype=float),
+                K=np.asarray(K, dtype=float),
                 R=np.eye(3).ravel(),
-                P=np.hstack([CAM.K, np.zeros((3, 1))]).ravel(),
+                P=P,
                 binning_x=0,
                 binning_y=0,
                 roi=roi,
             )
             bag.write(info, ns, store.serialize_ros1(cam, "sensor_msgs/msg/CameraInfo"))
+
+
+def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
+    """A ROS 1 bag of rosbags' writer with images and a sensor_msgs/CameraInfo: `--camera
+    topic:/cam/camera_info`, and no --camera at all (saying so), track as the camera file does."""
+
+    from tests.sequences import CAM
+    from vservo_cli.io.camera_file import write_camera
+
+    frames, truth = plate
+    bag1_with_camera_info(
+        tmp_path / "rec.bag", frames, CAM.K.ravel(), np.array(CAM.opencv_dist()[:5]), "plumb_bob"
+    )
     write_camera(CAM, tmp_path / "cam.yaml")
     init = tmp_path / "init.csv"
     init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
@@ -763,46 +772,9 @@ def test_outputs_take_the_umask(tmp_path):
 def test_an_uncalibrated_camera_info_is_not_used_unasked(plate, tmp_path):
     """A recording whose CameraInfo is all zeros (an uncalibrated driver): without --camera the
     tracker stays model-free, saying why; asked for by topic, it is exit 2."""
-    from rosbags.rosbag1 import Writer as Bag1Writer
 
     frames, truth = plate
-    store = get_typestore(Stores.ROS1_NOETIC)
-    T = store.types
-    h, w = frames[0].image.shape
-    with Bag1Writer(tmp_path / "rec.bag") as bag:
-        image = bag.add_connection("/cam/image_raw", "sensor_msgs/msg/Image", typestore=store)
-        info = bag.add_connection("/cam/camera_info", "sensor_msgs/msg/CameraInfo", typestore=store)
-        for k, f in enumerate(frames):
-            header = T["std_msgs/msg/Header"](
-                seq=k, stamp=T["builtin_interfaces/msg/Time"](sec=100 + k, nanosec=0), frame_id="cam"
-            )
-            msg = T["sensor_msgs/msg/Image"](
-                header=header,
-                height=h,
-                width=w,
-                encoding="mono8",
-                is_bigendian=0,
-                step=w,
-                data=f.image.ravel(),
-            )
-            bag.write(image, (100 + k) * 10**9, store.serialize_ros1(msg, "sensor_msgs/msg/Image"))
-            roi = T["sensor_msgs/msg/RegionOfInterest"](
-                x_offset=0, y_offset=0, height=0, width=0, do_rectify=False
-            )
-            cam = T["sensor_msgs/msg/CameraInfo"](
-                header=header,
-                height=h,
-                width=w,
-                distortion_model="",
-                D=np.zeros(0),
-                K=np.zeros(9),
-                R=np.zeros(9),
-                P=np.zeros(12),
-                binning_x=0,
-                binning_y=0,
-                roi=roi,
-            )
-            bag.write(info, (100 + k) * 10**9, store.serialize_ros1(cam, "sensor_msgs/msg/CameraInfo"))
+    bag1_with_camera_info(tmp_path / "rec.bag", frames, np.zeros(9), np.zeros(0), "")
     init = tmp_path / "init.csv"
     init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
     args = ["track", tmp_path / "rec.bag", "--target", "mire2", "--init", init, "--out", tmp_path / "t.csv"]
