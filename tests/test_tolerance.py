@@ -149,9 +149,10 @@ def test_tolerance_bad_input(tmp_path, args, needle):
 
 
 def noisy_calibration_run(seed: int, truth_rig, robot, q0):
-    """A calibration run's pairs: 30 poses turning about every axis, the measured poses with 1 mm /
-    0.1° of noise (seeded), as `vservo calibrate rig` pairs them."""
-    from vservo_cli.geometry import from_pose
+    """A calibration run's pairs: 30 poses turning about every axis, the measured poses with noise as
+    a pose estimator's (seeded): 0.3 mm across the line of sight and 3 mm along it, 0.1° about the
+    target's origin; paired as `vservo calibrate rig` pairs them."""
+    from vservo_cli.geometry import from_pose, inverse
     from vservo_cli.kinematics import fk
 
     rng = np.random.default_rng(0)
@@ -160,20 +161,21 @@ def noisy_calibration_run(seed: int, truth_rig, robot, q0):
         for _ in range(30)
     ]
     noise = np.random.default_rng(seed + 1)
-    A = [
-        truth_rig.pt_M_m
-        @ b
-        @ truth_rig.e_M_o
-        @ from_pose(noise.normal(0, 1e-3, 3), noise.normal(0, np.radians(0.1), 3))
-        for b in B
-    ]
+    pt_M_c = truth_rig.pantilt.pt_M_c(0, 0)
+    A = []
+    for b in B:
+        c_M_o = inverse(pt_M_c) @ truth_rig.pt_M_m @ b @ truth_rig.e_M_o
+        along_z = from_pose(noise.normal(0, [0.3e-3, 0.3e-3, 3e-3]), np.zeros(3))
+        A.append(pt_M_c @ along_z @ c_M_o @ from_pose(np.zeros(3), noise.normal(0, np.radians(0.1), 3)))
     return A, B
 
 
 def test_the_rig_covariance_predicts_the_scatter_of_repeated_calibrations():
     """Over 40 calibration runs that differ only in their noise, the fitted rig's errors scatter as
-    the covariance of one fit says, within 30 % for each of the 12 parameters; the bootstrap over a
-    run's 30 frames (itself noisy) agrees within 30 % in the median and 50 % for each."""
+    the covariance of one fit says, within 30 % for each of the 12 parameters, though a pose's noise
+    is ten times larger along the line of sight (one noise variance per residual kind gave 0.35–1.33
+    here); the bootstrap over a run's 30 frames (itself noisy) agrees within 30 % in the median and
+    50 % for each."""
     from vservo_cli.calibration import bootstrap_rig, calibrate_rig
     from vservo_cli.geometry import inverse, to_pose
     from vservo_cli.scenario import truth

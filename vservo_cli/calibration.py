@@ -336,29 +336,42 @@ def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
 
 
 def _rig_covariance(fit, unpack) -> np.ndarray | None:
-    """Covariance of the rig's right-composed errors from the refinement: the Jacobian whitened by
-    the translation and the rotation residuals' own variances (they have different units), then
-    (JᵀJ)⁻¹ carried from the parameters (t, θu) of pt_M_m and e_M_o to Δ = true⁻¹ · believed."""
+    """Covariance of the rig's right-composed errors from the refinement, robust to what the
+    residuals are: the sandwich (JᵀJ)⁻¹ S (JᵀJ)⁻¹ with S built from each pose's score g_i = J_iᵀ r_i,
+    so that a pose's six residuals may have any covariance of their own (a pose is far less certain
+    along the line of sight than across it) and consecutive frames may be correlated (Newey-West
+    weights over ``_hac_lags`` neighbours); then carried from the parameters (t, θu) of pt_M_m and
+    e_M_o to Δ = true⁻¹ · believed. (One noise variance per residual kind, the usual σ²(JᵀJ)⁻¹,
+    gave σ between 0.4 and 1.7 times the scatter of repeated calibrations on rendered runs.)"""
     from vservo_cli.geometry import inverse, to_pose
 
-    m, p = fit.fun.size, fit.x.size
-    if m <= p:
+    n, p = fit.fun.size // 6, fit.x.size
+    if 6 * n <= p or n < 3:
         return None
-    r = fit.fun.reshape(-1, 6)
-    dof = (m - p) / m
-    var = np.array([np.mean(r[:, :3] ** 2), np.mean(r[:, 3:] ** 2)]) / dof
-    w = np.tile(np.repeat(1 / np.sqrt(np.maximum(var, 1e-30)), 3), len(r))
-    Jw = fit.jac * w[:, None]
+    J = fit.jac.reshape(n, 6, p)
+    g = np.einsum("nkp,nk->np", J, fit.fun.reshape(n, 6))
+    S = g.T @ g
+    lags = _hac_lags(n)
+    for lag in range(1, lags + 1):
+        G = g[lag:].T @ g[:-lag]
+        S += (1 - lag / (lags + 1)) * (G + G.T)
     try:
-        cov_p = np.linalg.inv(Jw.T @ Jw)
+        H_inv = np.linalg.inv(fit.jac.T @ fit.jac)
     except np.linalg.LinAlgError:
         return None
+    m = 6 * n  # the small-sample factor of a covariance clustered by pose
+    cov_p = n / (n - 1) * (m - 1) / (m - p) * H_inv @ S @ H_inv
     X, Y = unpack(fit.x)
     T, h = np.zeros((12, 12)), 1e-7
     for i in range(12):
         dX, dY = unpack(fit.x + h * np.eye(12)[i])
         T[:, i] = np.concatenate([*to_pose(inverse(X) @ dX), *to_pose(inverse(Y) @ dY)]) / h
     return T @ cov_p @ T.T
+
+
+def _hac_lags(n: int) -> int:
+    """How many neighbouring frames the covariance lets correlate: Newey and West's rule of thumb."""
+    return int(4 * (n / 100) ** (2 / 9))
 
 
 def rig_std(covariance: np.ndarray) -> dict[str, float]:

@@ -556,4 +556,11 @@ def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
         md.append(f"- **{t.name}**: " + "; ".join(
             f"{s}{_origin(t, s)}: " + ", ".join(f"{what} {_quantity(t.sigma(col), unit)}" for what, col, unit in SUMMARY[s]
                                             if t.sigma(col)) for s in t.groups))  # fmt: skip
+    if any(t.correlated for t in tasks):
+        md += [
+            "",
+            "A calibration's covariance holds its random error only (the scatter of repeated calibrations: "
+            "benchmarks/bench_rig_calibration.py). An error all its frames share, such as a bias of the pose "
+            "estimates or an error of the intrinsics it was made with, is not in it and not drawn here.",
+        ]
     return "\n".join(md) + "\n"
