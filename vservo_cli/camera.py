@@ -119,7 +119,7 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     ``cv2.undistortPoints`` does; ViSP's by its own inverse term: x = x_d (1 + kdu r_d²).
     """
     uv = np.atleast_2d(np.asarray(uv, dtype=float))
-    xd = np.stack([(uv[:, 0] - cam.u0) / cam.px, (uv[:, 1] - cam.v0) / cam.py], axis=1)
+    xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
     if cam.model == "pinhole":
         return xd
     if cam.model == "visp":

@@ -20,6 +20,7 @@ import numpy as np
 from vservo_cli.builtin import resolve
 from vservo_cli.errors import VservoError, VservoWarning
 from vservo_cli.geometry import homogeneous, inverse, rotation
+from vservo_cli.kernels import native
 from vservo_cli.names import BRANCH_JUMP as BRANCH_JUMP_STATUS
 from vservo_cli.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
 
@@ -275,7 +276,7 @@ def ik_rov_arm6(m_M_e: np.ndarray, q_near: np.ndarray | None = None) -> tuple[li
     R = m_M_e[:3, :3].tolist()
     wx, wy, wz = (m_M_e[i, 3] - d6 * R[i][0] for i in range(3))  # the wrist centre
     out, singular = [], False
-    rho = math.hypot(wx, wy)
+    rho = math.sqrt(wx * wx + wy * wy)  # not math.hypot: its own rounding, which C's libm does not share
     singular |= rho < 1e-4
     for shoulder in (1.0, -1.0):
         q1 = math.atan2(shoulder * wy, shoulder * wx) if rho > 1e-12 else 0.0
@@ -320,7 +321,26 @@ def ik_rov_arm6(m_M_e: np.ndarray, q_near: np.ndarray | None = None) -> tuple[li
     return list(Q), singular
 
 
-CLOSED_FORMS = {("gantry6", "flange"): ik_gantry6, ("rov-arm6", "flange"): ik_rov_arm6}
+def _compiled(kernel):
+    """A closed form by its compiled twin (vservo_cli/_kernels.c): the branches as rows of an array."""
+
+    def solve(m_M_e: np.ndarray, q_near: np.ndarray | None = None) -> tuple[np.ndarray, bool]:
+        out = np.empty((8, 6))
+        near = None if q_near is None else float(q_near[3])
+        count, singular = kernel(np.ascontiguousarray(m_M_e, dtype=float), near, out)
+        return out[:count], singular
+
+    return solve
+
+
+CLOSED_FORMS = (
+    {("gantry6", "flange"): ik_gantry6, ("rov-arm6", "flange"): ik_rov_arm6}
+    if native is None
+    else {
+        ("gantry6", "flange"): _compiled(native.ik_gantry6),
+        ("rov-arm6", "flange"): _compiled(native.ik_rov_arm6),
+    }
+)
 
 
 def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: float = 1e-10) -> IKSolution:
@@ -329,15 +349,30 @@ def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: f
     if solver is None:
         return ik_numeric(robot, m_M_e, robot.middle if q_near is None else q_near)
     branches, singular = solver(m_M_e, q_near)
-    if not branches:
+    Q, keep = _select(robot, branches, robot.middle if q_near is None else q_near)
+    if not keep:
         return IKSolution([], UNREACHABLE)
+    return IKSolution(list(Q[keep]), SINGULAR if singular else OK, keep)
+
+
+def _select(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    """The branches as rows moved into the joint limits, and those within them, nearest ``ref`` first."""
+    if native is None:
+        return _select_python(robot, branches, ref)
+    Q = np.ascontiguousarray(branches, dtype=float)
+    if not len(Q):
+        return Q, []
+    turn = 2 * math.pi * robot.revolute.astype(float)
+    return Q, native.ik_select(Q, robot.lower, robot.upper, turn, np.ascontiguousarray(ref, dtype=float))
+
+
+def _select_python(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[int]]:
+    if not len(branches):
+        return np.zeros((0, robot.nq)), []
     Q = _into_limits(robot, np.array(branches))
     keep = np.flatnonzero(np.all((Q >= robot.lower - 1e-9) & (Q <= robot.upper + 1e-9), axis=1))
-    if len(keep) == 0:
-        return IKSolution([], UNREACHABLE)
-    ref = robot.middle if q_near is None else q_near
     keep = keep[np.argsort(np.linalg.norm(Q[keep] - ref, axis=1), kind="stable")]
-    return IKSolution(list(Q[keep]), SINGULAR if singular else OK, keep.tolist())
+    return Q, keep.tolist()
 
 
 def _into_limits(robot: Robot, Q: np.ndarray) -> np.ndarray:

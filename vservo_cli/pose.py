@@ -12,6 +12,7 @@ import numpy as np
 
 from vservo_cli.camera import Camera, pixel_to_normalized
 from vservo_cli.geometry import L_omega, cross, homogeneous, rotation, skew, thetau
+from vservo_cli.kernels import native
 from vservo_cli.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
 
 METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
@@ -170,6 +171,36 @@ def refine_lm(
     max_iterations: int = 100,
     gain_tol: float = 1e-6,
 ) -> Refined:
+    """Lowe's refinement of c_M_o (section 3.1): the compiled kernel, or `_refine_lm_python`."""
+    if native is None:
+        return _refine_lm_python(o_P, xy, c_M_o, px, py, max_iterations, gain_tol)
+    return _refine_lm_native(o_P, xy, c_M_o, px, py, max_iterations, gain_tol)
+
+
+def _refine_lm_native(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refined:
+    out = np.empty(52)
+    cost, iterations, converged = native.refine_lm(
+        np.ascontiguousarray(o_P, dtype=float),
+        np.ascontiguousarray(xy, dtype=float),
+        np.ascontiguousarray(c_M_o, dtype=float),
+        float(px),
+        float(py),
+        int(max_iterations),
+        float(gain_tol),
+        out,
+    )
+    return Refined(out[:16].reshape(4, 4), cost, iterations, out[16:].reshape(6, 6), converged)
+
+
+def _refine_lm_python(
+    o_P: np.ndarray,
+    xy: np.ndarray,
+    c_M_o: np.ndarray,
+    px: float = 1.0,
+    py: float = 1.0,
+    max_iterations: int = 100,
+    gain_tol: float = 1e-6,
+) -> Refined:
     """Lowe's non-linear refinement by Levenberg-Marquardt on the reprojection error (section 3.1).
 
     Analytic Jacobian; the pose is updated on SE(3) from the left, R ← exp([δω]×) R and
@@ -177,6 +208,11 @@ def refine_lm(
     floor, or the step vanishes; a small step alone is no reason to stop, as the depth of a small
     planar target moves a lot for a tiny change of the error.
     """
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a point at z = 0 costs inf
+        return _lm_iterations(o_P, xy, c_M_o, px, py, max_iterations, gain_tol)
+
+
+def _lm_iterations(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refined:
     s = np.array([px, py])
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
     c_P, p, e = _scaled_error(o_P, xy, R, t, s)
@@ -231,6 +267,16 @@ def _to_pose_parameters(c_M_o: np.ndarray, rotation_as_thetau: bool = True) -> n
 
 def pose_std(c_M_o: np.ndarray, JtJ: np.ndarray, cost: float, n: int) -> np.ndarray | None:
     """σ of (t, θu) from the Gauss-Newton normal matrix and the residual-estimated pixel noise."""
+    if native is None:
+        return _pose_std_python(c_M_o, JtJ, cost, n)
+    out = np.empty(6)
+    ok = native.pose_std(
+        np.ascontiguousarray(c_M_o, float), np.ascontiguousarray(JtJ, float), float(cost), n, out
+    )
+    return out if ok else None
+
+
+def _pose_std_python(c_M_o: np.ndarray, JtJ: np.ndarray, cost: float, n: int) -> np.ndarray | None:
     dof = 2 * n - 6
     if dof <= 0:
         return None
@@ -263,9 +309,18 @@ def _fronto_parallel_guess(o_P: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return homogeneous(np.eye(3), np.array([c[0] * Z, c[1] * Z, Z]) - o_P.mean(axis=0))
 
 
-def _is_collinear(P: np.ndarray) -> bool:
-    """Whether points (N,2) or (N,3) lie on a line: the second singular value of the centred set is
-    negligible, tested on the Gram matrix (e1·e2 + e1·e3 + e2·e3 ≈ e1·e2 against e1²)."""
+def _degenerate(P: np.ndarray) -> bool:
+    """Whether points (N,2) or (N,3) fix no pose: a coordinate not finite, or all on a line (the
+    second singular value of the centred set negligible, tested on the Gram matrix:
+    e1·e2 + e1·e3 + e2·e3 ≈ e1·e2 against e1²)."""
+    if native is not None:
+        return native.degenerate(np.ascontiguousarray(P, dtype=float), P.shape[1], _RANK_TOL)
+    return _degenerate_python(P)
+
+
+def _degenerate_python(P: np.ndarray) -> bool:
+    if not np.isfinite(P).all():
+        return True
     C = P - P.mean(axis=0)
     G = C.T @ C
     tr = float(np.trace(G))
@@ -276,10 +331,8 @@ def _is_collinear(P: np.ndarray) -> bool:
 def _check_input(o_P: np.ndarray, uv: np.ndarray) -> str | None:
     if len(o_P) < 4:
         return TOO_FEW_POINTS
-    if not (np.isfinite(o_P).all() and np.isfinite(uv).all()):
-        return DEGENERATE
-    # collinear model points, or collinear image points (a plane seen edge-on), fix no pose
-    if _is_collinear(o_P) or _is_collinear(uv):
+    # non-finite or collinear model points, or such image points (a plane seen edge-on), fix no pose
+    if _degenerate(o_P) or _degenerate(uv):
         return DEGENERATE
     return None
 
@@ -296,6 +349,17 @@ def _finish(
 
 
 def _solve(o_P, xy, uv, cam, method, previous) -> Refined | None:
+    if method == "dementhon-lm" and previous is not None:  # warm start from the previous frame
+        warm = refine_lm(o_P, xy, previous, cam.px, cam.py)
+        if math.isfinite(warm.cost) and math.sqrt(warm.cost / len(o_P)) <= _RESTART_RMS_PX:
+            return warm
+    else:
+        warm = None
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # bad candidates cost inf
+        return _solve_from_scratch(o_P, xy, uv, cam, method, previous, warm)
+
+
+def _solve_from_scratch(o_P, xy, uv, cam, method, previous, warm: Refined | None) -> Refined | None:
     px, py = cam.px, cam.py
     if method == "dementhon":
         M = dementhon(o_P, xy)[0]
@@ -305,17 +369,13 @@ def _solve(o_P, xy, uv, cam, method, previous) -> Refined | None:
     if method.startswith("opencv-"):
         M = _opencv_pose(o_P, uv, cam, method, previous)
         return None if M is None else refine_lm(o_P, xy, M, px, py, max_iterations=0)
-    # dementhon-lm: warm start from the previous frame, from scratch the first time or when that fails
-    if previous is not None:
-        warm = refine_lm(o_P, xy, previous, px, py)
-        if math.isfinite(warm.cost) and math.sqrt(warm.cost / len(o_P)) <= _RESTART_RMS_PX:
-            return warm
+    # dementhon-lm from scratch: the first time, or when the warm start failed
     best = None
     for M in dementhon(o_P, xy):
         refined = refine_lm(o_P, xy, M, px, py)
         if best is None or refined.cost < best.cost:
             best = refined
-    if previous is not None and warm.cost < best.cost:
+    if warm is not None and warm.cost < best.cost:
         best = warm
     return best
 
@@ -363,8 +423,7 @@ def estimate_pose(
     if bad:
         return _no_pose(bad, len(o_P))
     xy = pixel_to_normalized(cam, uv)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # bad candidates cost inf
-        refined = _solve(o_P, xy, uv, cam, method, previous)
+    refined = _solve(o_P, xy, uv, cam, method, previous)
     if refined is None:
         return _no_pose(DIVERGED, len(o_P))
     result = _finish(o_P, refined, covariance=covariance)

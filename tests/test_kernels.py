@@ -1,0 +1,119 @@
+"""The compiled kernels (vservo_cli/_kernels.c) against their pure-Python twins, which stay the
+reference: the same results to rounding on random and edge-case inputs. CI also runs the whole
+suite with VSERVO_PURE_PYTHON=1, so both paths are tested end to end."""
+
+import math
+
+import numpy as np
+import pytest
+
+from vservo_cli import kinematics, pose
+from vservo_cli.geometry import from_pose
+from vservo_cli.kernels import native
+
+pytestmark = pytest.mark.skipif(native is None, reason="the compiled kernels are not built or not selected")
+
+
+def scene(rng, n: int, planar: bool):
+    """Model points, their noisy normalised image and the true pose of a target about 1 m away."""
+    a = 2 * np.pi * (np.arange(n) + rng.uniform(-0.3, 0.3, n)) / n
+    r = rng.uniform(0.03, 0.1, n)
+    o_P = np.stack([r * np.cos(a), r * np.sin(a), np.zeros(n) if planar else rng.uniform(-0.05, 0.05, n)], 1)
+    M = from_pose(rng.uniform([-0.2, -0.2, 0.5], [0.2, 0.2, 2.0]), rng.normal(0, 0.6, 3))
+    c_P = o_P @ M[:3, :3].T + M[:3, 3]
+    xy = c_P[:, :2] / c_P[:, 2:] + rng.normal(0, 0.5 / 800, (n, 2))
+    return o_P, xy, M
+
+
+def test_refine_lm_matches_python():
+    """Warm starts near the pose, starts from DeMenthon's candidates, and starts with points behind
+    the camera: the same pose within 1e-9, the same cost, iterations and convergence."""
+    rng = np.random.default_rng(0)
+    cases = 0
+    for k in range(300):
+        o_P, xy, M = scene(rng, [4, 5, 8, 20][k % 4], planar=k % 3 == 0)
+        starts = [M @ from_pose(rng.normal(0, 0.01, 3), rng.normal(0, 0.02, 3)), *pose.dementhon(o_P, xy)]
+        starts.append(from_pose(np.array([0.0, 0.0, -1.0]), np.zeros(3)))  # behind the camera
+        for start in starts:
+            for iterations in (0, 100):
+                a = pose._refine_lm_python(o_P, xy, start, 800.0, 780.0, iterations)
+                b = pose._refine_lm_native(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
+                assert (a.iterations, a.converged) == (b.iterations, b.converged)
+                assert a.cost == pytest.approx(b.cost, rel=1e-9, abs=1e-18) or a.cost == b.cost == math.inf
+                np.testing.assert_allclose(b.c_M_o, a.c_M_o, rtol=1e-9, atol=1e-9)
+                np.testing.assert_allclose(b.JtJ, a.JtJ, rtol=1e-8)  # ∝ 1/Z²: twice the depth's difference
+                cases += 1
+    assert cases > 2000
+
+
+def test_pose_std_matches_python():
+    rng = np.random.default_rng(1)
+    for k in range(200):
+        o_P, xy, M = scene(rng, 4 + k % 6, planar=k % 2 == 0)
+        r = pose._refine_lm_python(o_P, xy, M, 800.0, 800.0)
+        n = len(o_P) if k % 7 else 3  # 3 points: no degree of freedom left, no σ
+        a = pose._pose_std_python(r.c_M_o, r.JtJ, r.cost, n)
+        out = np.empty(6)
+        ok = native.pose_std(r.c_M_o, r.JtJ, r.cost, n, out)
+        assert ok == (a is not None)
+        if ok:
+            np.testing.assert_allclose(out, a, rtol=1e-8)
+    flat = np.zeros((6, 6))  # singular: no σ on either path
+    assert pose._pose_std_python(np.eye(4), flat, 1.0, 8) is None
+    assert not native.pose_std(np.eye(4), flat, 1.0, 8, np.empty(6))
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_degenerate_matches_python(dim):
+    rng = np.random.default_rng(dim)
+    for k in range(300):
+        P = rng.normal(size=(4 + k % 5, dim))
+        if k % 3 == 0:  # on a line, up to a little noise
+            P = np.outer(rng.normal(size=len(P)), rng.normal(size=dim)) + rng.normal(
+                0, 10.0 ** -(k % 12), P.shape
+            )
+        if k % 10 == 1:
+            P[k % len(P), 0] = [np.nan, np.inf, -np.inf][k % 3]
+        assert pose._degenerate(P) == pose._degenerate_python(P)
+
+
+@pytest.mark.parametrize(
+    ("name", "python"), [("gantry6", kinematics.ik_gantry6), ("rov-arm6", kinematics.ik_rov_arm6)]
+)
+def test_closed_forms_match_python(name, python):
+    """Random poses within reach, wrist-singular ones, with and without a joint guess: the same
+    branches in the same order, bit for bit, and the same singular flag."""
+    robot = kinematics.load_robot(name)
+    compiled = kinematics._compiled(native.ik_gantry6 if name == "gantry6" else native.ik_rov_arm6)
+    rng = np.random.default_rng(7)
+    for k in range(500):
+        q = rng.uniform(robot.lower, robot.upper)
+        if k % 5 == 0:
+            q[4] = 0.0  # the wrist lined up
+        m_M_e = kinematics.fk(robot, q)
+        near = None if k % 2 else q + rng.normal(0, 0.1, robot.nq)
+        a, sa = python(m_M_e, near)
+        b, sb = compiled(m_M_e, near)
+        assert sa == sb and len(a) == len(b)
+        for x, y in zip(a, b, strict=True):
+            np.testing.assert_array_equal(x, y)
+    far = np.eye(4)
+    far[:3, 3] = [5.0, 0.0, 0.0]  # out of reach of rov-arm6: no branch at all
+    assert len(python(far)[0]) == len(compiled(far)[0])
+
+
+@pytest.mark.parametrize("name", ["gantry6", "rov-arm6"])
+def test_branch_selection_matches_python(name):
+    """Branches beyond the limits by a turn or more, ties in distance: the same rows kept, moved into
+    the limits alike, in the same order."""
+    robot = kinematics.load_robot(name)
+    rng = np.random.default_rng(3)
+    for k in range(300):
+        Q = rng.uniform(robot.lower - 4.0, robot.upper + 4.0, (1 + k % 8, robot.nq))
+        if k % 4 == 0:
+            Q[-1] = Q[0]  # a tie: the stable order keeps the first
+        ref = rng.uniform(robot.lower, robot.upper)
+        Qa, keep_a = kinematics._select_python(robot, Q.copy(), ref)
+        Qb, keep_b = kinematics._select(robot, Q.copy(), ref)
+        assert keep_a == keep_b
+        np.testing.assert_array_equal(Qa[keep_a], Qb[keep_b])

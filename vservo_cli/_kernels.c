@@ -1,0 +1,693 @@
+/* vservo's compiled kernels: the inner loops on tiny arrays where NumPy's per-call overhead is
+ * the cost (issue 14). Each function is the C twin of a Python function that stays the tested
+ * fallback (vservo_cli/kernels.py chooses; VSERVO_PURE_PYTHON=1 asks for Python). The arithmetic
+ * follows the Python line by line, so results agree to rounding:
+ *
+ *   refine_lm    pose.refine_lm       Lowe's Levenberg-Marquardt pose refinement (section 3.1)
+ *   pose_std     pose.pose_std        σ of (t, θu) from the Gauss-Newton normal matrix
+ *   degenerate   pose._degenerate     whether points fix no pose: not finite, or on a line
+ *   ik_gantry6   kinematics.ik_gantry6   closed-form inverse geometric models, eq. (30)
+ *   ik_rov_arm6  kinematics.ik_rov_arm6
+ *   ik_select    kinematics._select_python  the branches within the joint limits, nearest first
+ *
+ * Arrays come in through the buffer protocol as C-contiguous float64 (the Python side makes sure);
+ * results go into float64 buffers the caller allocates, so no NumPy headers are needed to build.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <math.h>
+#include <string.h>
+
+/* ------------------------------------------------------------------------------------------ */
+/* Buffers */
+
+typedef struct {
+    Py_buffer view;
+    double *data;
+    Py_ssize_t n; /* number of doubles */
+} Doubles;
+
+static int get_doubles(PyObject *obj, Doubles *d, int writable, const char *what)
+{
+    int flags = PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | (writable ? PyBUF_WRITABLE : 0);
+    if (PyObject_GetBuffer(obj, &d->view, flags) < 0)
+        return -1;
+    if (d->view.itemsize != 8 || d->view.format == NULL || strcmp(d->view.format, "d") != 0) {
+        PyBuffer_Release(&d->view);
+        PyErr_Format(PyExc_TypeError, "%s: expected a C-contiguous float64 array", what);
+        return -1;
+    }
+    d->data = (double *)d->view.buf;
+    d->n = d->view.len / 8;
+    return 0;
+}
+
+static void release(Doubles *d, int count)
+{
+    for (int i = 0; i < count; i++)
+        PyBuffer_Release(&d[i].view);
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Geometry (geometry.py) */
+
+static double sinc(double x) { return fabs(x) > 1e-8 ? sin(x) / x : 1.0 - x * x / 6.0; }
+
+/* geometry.rotation: Rodrigues, row-major 3x3 */
+static void rotation(const double w[3], double R[9])
+{
+    double x = w[0], y = w[1], z = w[2];
+    double theta = sqrt(x * x + y * y + z * z);
+    double a = sinc(theta);
+    double h = sinc(theta / 2);
+    double b = 0.5 * (h * h);
+    R[0] = 1 - b * (y * y + z * z);
+    R[1] = b * x * y - a * z;
+    R[2] = b * x * z + a * y;
+    R[3] = b * x * y + a * z;
+    R[4] = 1 - b * (x * x + z * z);
+    R[5] = b * y * z - a * x;
+    R[6] = b * x * z - a * y;
+    R[7] = b * y * z + a * x;
+    R[8] = 1 - b * (x * x + y * y);
+}
+
+/* geometry.thetau */
+static void thetau(const double R[9], double out[3])
+{
+    double s[3] = {0.5 * (R[7] - R[5]), 0.5 * (R[2] - R[6]), 0.5 * (R[3] - R[1])};
+    double c = 0.5 * (R[0] + R[4] + R[8] - 1.0);
+    double sin_theta = sqrt(s[0] * s[0] + s[1] * s[1] + s[2] * s[2]);
+    double theta = atan2(sin_theta, c);
+    if (c > 0.0) {
+        double k = sinc(theta);
+        for (int i = 0; i < 3; i++)
+            out[i] = s[i] / k;
+        return;
+    }
+    double B[9];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            B[3 * i + j] = 0.5 * (R[3 * i + j] + R[3 * j + i]) - (i == j ? c : 0.0);
+    int j = 0;
+    for (int k = 1; k < 3; k++)
+        if (B[4 * k] > B[4 * j])
+            j = k;
+    double norm = sqrt(B[4 * j] * (1.0 - c));
+    double u[3] = {B[j] / norm, B[3 + j] / norm, B[6 + j] / norm};
+    if (u[0] * s[0] + u[1] * s[1] + u[2] * s[2] < 0.0)
+        for (int i = 0; i < 3; i++)
+            u[i] = -u[i];
+    for (int i = 0; i < 3; i++)
+        out[i] = theta * u[i];
+}
+
+/* geometry.L_omega, eq. (4) */
+static void L_omega(const double w[3], double L[9])
+{
+    double theta = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+    double W[9] = {0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0};
+    double k;
+    if (theta < 1e-4) {
+        k = 1.0 / 12.0 + (theta * theta) / 720.0;
+    } else {
+        double h = sinc(theta / 2);
+        k = (1.0 - sinc(theta) / (h * h)) / (theta * theta);
+    }
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++) {
+            double WW = W[3 * i] * W[j] + W[3 * i + 1] * W[3 + j] + W[3 * i + 2] * W[6 + j];
+            L[3 * i + j] = (i == j ? 1.0 : 0.0) - 0.5 * W[3 * i + j] + k * WW;
+        }
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Small dense linear algebra */
+
+/* Solve A x = b (n x n, row-major, A and b overwritten) by LU with partial pivoting, as LAPACK's
+ * gesv does; returns 0, or -1 when a pivot is exactly zero (NumPy's LinAlgError). */
+static int solve(double *A, double *b, int n)
+{
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        for (int i = k + 1; i < n; i++)
+            if (fabs(A[i * n + k]) > fabs(A[p * n + k]))
+                p = i;
+        if (A[p * n + k] == 0.0)
+            return -1;
+        if (p != k) {
+            for (int j = 0; j < n; j++) {
+                double tmp = A[k * n + j];
+                A[k * n + j] = A[p * n + j];
+                A[p * n + j] = tmp;
+            }
+            double tmp = b[k];
+            b[k] = b[p];
+            b[p] = tmp;
+        }
+        for (int i = k + 1; i < n; i++) {
+            double f = A[i * n + k] / A[k * n + k];
+            A[i * n + k] = f;
+            for (int j = k + 1; j < n; j++)
+                A[i * n + j] -= f * A[k * n + j];
+            b[i] -= f * b[k];
+        }
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < n; j++)
+            s -= A[i * n + j] * b[j];
+        b[i] = s / A[i * n + i];
+    }
+    return 0;
+}
+
+/* The inverse of a 6x6 matrix (row-major) column by column; -1 when singular. */
+static int inverse6(const double *A, double *out)
+{
+    for (int c = 0; c < 6; c++) {
+        double M[36], e[6] = {0};
+        memcpy(M, A, sizeof M);
+        e[c] = 1.0;
+        if (solve(M, e, 6) < 0)
+            return -1;
+        for (int r = 0; r < 6; r++)
+            out[6 * r + c] = e[r];
+    }
+    return 0;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Pose (pose.py) */
+
+/* pose._scaled_error then pose._sum_of_squares: points in the camera frame, their normalised
+ * projections p (N,2) and scaled errors e (N,2); the cost, infinite when a point is not in front. */
+static double scaled_error(const double *o_P, const double *xy, int n, const double R[9], const double t[3],
+                           const double s[2], double *c_P, double *p, double *e)
+{
+    double cost = 0.0;
+    int in_front = 1;
+    for (int i = 0; i < n; i++) {
+        const double *P = o_P + 3 * i;
+        for (int r = 0; r < 3; r++)
+            c_P[3 * i + r] = P[0] * R[3 * r] + P[1] * R[3 * r + 1] + P[2] * R[3 * r + 2] + t[r];
+        double z = c_P[3 * i + 2];
+        if (!(z > 0))
+            in_front = 0;
+        for (int k = 0; k < 2; k++) {
+            p[2 * i + k] = c_P[3 * i + k] / z;
+            e[2 * i + k] = (p[2 * i + k] - xy[2 * i + k]) * s[k];
+            cost += e[2 * i + k] * e[2 * i + k];
+        }
+    }
+    return in_front ? cost : INFINITY;
+}
+
+/* pose._jacobian: rows 0..n-1 are the points' x rows, rows n..2n-1 their y rows (2n x 6). */
+static void jacobian(const double *c_P, const double *p, int n, const double s[2], double *J)
+{
+    for (int i = 0; i < n; i++) {
+        double iz = 1.0 / c_P[3 * i + 2], x = p[2 * i], y = p[2 * i + 1], xy = x * y;
+        double *a = J + 6 * i, *b = J + 6 * (n + i);
+        a[0] = iz * s[0], a[1] = 0.0, a[2] = -x * iz * s[0];
+        a[3] = -xy * s[0], a[4] = (1 + x * x) * s[0], a[5] = -y * s[0];
+        b[0] = 0.0, b[1] = iz * s[1], b[2] = -y * iz * s[1];
+        b[3] = (-1 - y * y) * s[1], b[4] = xy * s[1], b[5] = x * s[1];
+    }
+}
+
+/* JᵀJ (6x6) and, with e given, the gradient Jᵀe in the order (x rows, then y rows). */
+static void normal_equations(const double *J, const double *e, int n, double JtJ[36], double g[6])
+{
+    memset(JtJ, 0, 36 * sizeof(double));
+    if (g)
+        memset(g, 0, 6 * sizeof(double));
+    for (int r = 0; r < 2 * n; r++) {
+        const double *row = J + 6 * r;
+        for (int i = 0; i < 6; i++) {
+            for (int j = 0; j < 6; j++)
+                JtJ[6 * i + j] += row[i] * row[j];
+            if (g)
+                g[i] += row[i] * (r < n ? e[2 * r] : e[2 * (r - n) + 1]);
+        }
+    }
+}
+
+static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)
+     * out: 16 + 36 doubles, the refined c_M_o (4x4) and JᵀJ at it. */
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "refine_lm takes 8 arguments");
+        return NULL;
+    }
+    Doubles d[4];
+    if (get_doubles(args[0], &d[0], 0, "o_P") < 0)
+        return NULL;
+    if (get_doubles(args[1], &d[1], 0, "xy") < 0) {
+        release(d, 1);
+        return NULL;
+    }
+    if (get_doubles(args[2], &d[2], 0, "c_M_o") < 0) {
+        release(d, 2);
+        return NULL;
+    }
+    if (get_doubles(args[7], &d[3], 1, "out") < 0) {
+        release(d, 3);
+        return NULL;
+    }
+    double px = PyFloat_AsDouble(args[3]), py = PyFloat_AsDouble(args[4]);
+    long max_iterations = PyLong_AsLong(args[5]);
+    double gain_tol = PyFloat_AsDouble(args[6]);
+    int n = (int)(d[0].n / 3);
+    if (PyErr_Occurred() || d[1].n != 2 * n || d[2].n != 16 || d[3].n != 52 || n < 1 || n > 100000) {
+        release(d, 4);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "refine_lm: o_P (N,3), xy (N,2), c_M_o (4,4), out (52,)");
+        return NULL;
+    }
+    double *work = PyMem_Malloc(sizeof(double) * (size_t)n * 28);
+    if (!work) {
+        release(d, 4);
+        return PyErr_NoMemory();
+    }
+    double *c_P = work, *p = c_P + 3 * n, *e = p + 2 * n, *e_new = e + 2 * n, *J = e_new + 2 * n;
+    double *c_P_new = J + 12 * n, *p_new = c_P_new + 3 * n;
+    const double *o_P = d[0].data, *xy = d[1].data, *M = d[2].data;
+    double s[2] = {px, py};
+    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, t[3] = {M[3], M[7], M[11]};
+    double cost = scaled_error(o_P, xy, n, R, t, s, c_P, p, e);
+    jacobian(c_P, p, n, s, J);
+    double mu = 1e-9, JtJ[36], g[6];
+    int converged = 0;
+    long it = 0;
+    while (it < max_iterations && isfinite(cost)) {
+        it++;
+        normal_equations(J, e, n, JtJ, g);
+        double new_cost = INFINITY, step[6], R_new[9], t_new[3];
+        while (mu <= 1e12) {
+            double A[36];
+            memcpy(A, JtJ, sizeof A);
+            for (int i = 0; i < 6; i++) {
+                A[7 * i] = JtJ[7 * i] + mu * (JtJ[7 * i] + 1e-12);
+                step[i] = -g[i];
+            }
+            if (solve(A, step, 6) < 0) {
+                mu *= 10.0;
+                continue;
+            }
+            double dR[9];
+            rotation(step + 3, dR);
+            for (int i = 0; i < 3; i++) {
+                for (int j = 0; j < 3; j++)
+                    R_new[3 * i + j] = dR[3 * i] * R[j] + dR[3 * i + 1] * R[3 + j] + dR[3 * i + 2] * R[6 + j];
+                t_new[i] = dR[3 * i] * t[0] + dR[3 * i + 1] * t[1] + dR[3 * i + 2] * t[2] + step[i];
+            }
+            new_cost = scaled_error(o_P, xy, n, R_new, t_new, s, c_P_new, p_new, e_new);
+            if (new_cost <= cost)
+                break;
+            mu *= 10.0;
+        }
+        if (!(new_cost <= cost)) { /* no step lowers the cost: at the minimum to working precision */
+            converged = 1;
+            break;
+        }
+        double step2 = 0.0, t2 = t[0] * t[0] + t[1] * t[1] + t[2] * t[2];
+        for (int i = 0; i < 6; i++)
+            step2 += step[i] * step[i];
+        int done = cost - new_cost <= gain_tol * cost || new_cost <= 1e-24 * n || step2 <= 1e-30 * (1.0 + t2);
+        memcpy(R, R_new, sizeof R);
+        memcpy(t, t_new, sizeof t);
+        memcpy(e, e_new, sizeof(double) * 2 * n);
+        memcpy(c_P, c_P_new, sizeof(double) * 3 * n);
+        memcpy(p, p_new, sizeof(double) * 2 * n);
+        cost = new_cost;
+        jacobian(c_P, p, n, s, J);
+        mu = mu / 10.0 > 1e-12 ? mu / 10.0 : 1e-12;
+        if (done) {
+            converged = 1;
+            break;
+        }
+    }
+    double *out = d[3].data;
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++)
+            out[4 * i + j] = R[3 * i + j];
+        out[4 * i + 3] = t[i];
+    }
+    out[12] = out[13] = out[14] = 0.0;
+    out[15] = 1.0;
+    normal_equations(J, NULL, n, out + 16, NULL);
+    PyMem_Free(work);
+    release(d, 4);
+    return Py_BuildValue("dlO", cost, it, converged ? Py_True : Py_False);
+}
+
+static PyObject *k_pose_std(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* pose_std(c_M_o, JtJ, cost, n, out) -> bool: out (6,) the σ of (t, θu); False when there are
+     * too few points or JᵀJ is singular. */
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "pose_std takes 5 arguments");
+        return NULL;
+    }
+    Doubles d[3];
+    if (get_doubles(args[0], &d[0], 0, "c_M_o") < 0)
+        return NULL;
+    if (get_doubles(args[1], &d[1], 0, "JtJ") < 0) {
+        release(d, 1);
+        return NULL;
+    }
+    if (get_doubles(args[4], &d[2], 1, "out") < 0) {
+        release(d, 2);
+        return NULL;
+    }
+    double cost = PyFloat_AsDouble(args[2]);
+    long n = PyLong_AsLong(args[3]);
+    if (PyErr_Occurred() || d[0].n != 16 || d[1].n != 36 || d[2].n != 6) {
+        release(d, 3);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "pose_std: c_M_o (4,4), JtJ (6,6), out (6,)");
+        return NULL;
+    }
+    long dof = 2 * n - 6;
+    double cov[36];
+    if (dof <= 0 || inverse6(d[1].data, cov) < 0) {
+        release(d, 3);
+        Py_RETURN_FALSE;
+    }
+    const double *M = d[0].data;
+    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, w[3], L[9];
+    thetau(R, w);
+    L_omega(w, L);
+    /* G = [[I, -[t]x], [0, L_ω]] (pose._to_pose_parameters) */
+    double G[36] = {0};
+    double tx = M[3], ty = M[7], tz = M[11];
+    double S[9] = {0.0, tz, -ty, -tz, 0.0, tx, ty, -tx, 0.0}; /* -[t]x */
+    for (int i = 0; i < 3; i++) {
+        G[7 * i] = 1.0;
+        for (int j = 0; j < 3; j++) {
+            G[6 * i + 3 + j] = S[3 * i + j];
+            G[6 * (3 + i) + 3 + j] = L[3 * i + j];
+        }
+    }
+    double scale = cost / (double)dof;
+    for (int i = 0; i < 36; i++)
+        cov[i] *= scale;
+    for (int i = 0; i < 6; i++) {
+        double v = 0.0;
+        for (int a = 0; a < 6; a++) {
+            double Gc = 0.0;
+            for (int b = 0; b < 6; b++)
+                Gc += cov[6 * a + b] * G[6 * i + b];
+            v += G[6 * i + a] * Gc;
+        }
+        d[2].data[i] = isnan(v) ? v : sqrt(v > 0.0 ? v : 0.0); /* np.clip keeps a NaN */
+    }
+    release(d, 3);
+    Py_RETURN_TRUE;
+}
+
+static PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* degenerate(P, dim, tol) -> bool, P (N, dim) */
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "degenerate takes 3 arguments");
+        return NULL;
+    }
+    Doubles d;
+    if (get_doubles(args[0], &d, 0, "P") < 0)
+        return NULL;
+    long dim = PyLong_AsLong(args[1]);
+    double tol = PyFloat_AsDouble(args[2]);
+    if (PyErr_Occurred() || dim < 1 || dim > 3 || d.n % dim) {
+        PyBuffer_Release(&d.view);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "degenerate: P (N, dim), dim 1..3");
+        return NULL;
+    }
+    Py_ssize_t n = d.n / dim;
+    for (Py_ssize_t i = 0; i < d.n; i++)
+        if (!isfinite(d.data[i])) {
+            PyBuffer_Release(&d.view);
+            Py_RETURN_TRUE;
+        }
+    double mean[3] = {0}, G[9] = {0};
+    for (Py_ssize_t i = 0; i < n; i++)
+        for (int k = 0; k < dim; k++)
+            mean[k] += d.data[dim * i + k];
+    for (int k = 0; k < dim; k++)
+        mean[k] /= (double)n;
+    for (Py_ssize_t i = 0; i < n; i++)
+        for (int a = 0; a < dim; a++)
+            for (int b = 0; b < dim; b++)
+                G[3 * a + b] += (d.data[dim * i + a] - mean[a]) * (d.data[dim * i + b] - mean[b]);
+    PyBuffer_Release(&d.view);
+    double tr = 0.0, GG = 0.0;
+    for (int a = 0; a < dim; a++) {
+        tr += G[4 * a];
+        for (int b = 0; b < dim; b++)
+            GG += G[3 * a + b] * G[3 * a + b];
+    }
+    double minors = 0.5 * (tr * tr - GG);
+    return PyBool_FromLong(!(minors > tol * tol * tr * tr));
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* Closed-form inverse geometric models (kinematics.py) */
+
+static double py_mod(double a, double m) /* Python's a % m for m > 0 */
+{
+    double r = fmod(a, m);
+    if (r != 0.0) {
+        if (r < 0)
+            r += m;
+    } else {
+        r = 0.0;
+    }
+    return r;
+}
+
+static double wrap(double a) { return py_mod(a + M_PI, 2 * M_PI) - M_PI; }
+
+static int k_args_ik(PyObject *const *args, Py_ssize_t nargs, Doubles d[2], int *has_near, double *q4_near,
+                     const char *name)
+{
+    if (nargs != 3) {
+        PyErr_Format(PyExc_TypeError, "%s takes 3 arguments (m_M_e, q4_near or None, out)", name);
+        return -1;
+    }
+    if (get_doubles(args[0], &d[0], 0, "m_M_e") < 0)
+        return -1;
+    if (get_doubles(args[2], &d[1], 1, "out") < 0) {
+        release(d, 1);
+        return -1;
+    }
+    *has_near = args[1] != Py_None;
+    *q4_near = *has_near ? PyFloat_AsDouble(args[1]) : 0.0;
+    if (PyErr_Occurred() || d[0].n != 16 || d[1].n < 48) {
+        release(d, 2);
+        if (!PyErr_Occurred())
+            PyErr_Format(PyExc_ValueError, "%s: m_M_e (4,4), out (8,6)", name);
+        return -1;
+    }
+    return 0;
+}
+
+static PyObject *k_ik_gantry6(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* ik_gantry6(m_M_e, q4_near, out) -> (branches, singular); out (8,6) takes the branches */
+    Doubles d[2];
+    int has_near;
+    double q4_near;
+    if (k_args_ik(args, nargs, d, &has_near, &q4_near, "ik_gantry6") < 0)
+        return NULL;
+    const double *M = d[0].data;
+    double *out = d[1].data;
+    double xyz[3];
+    for (int i = 0; i < 3; i++)
+        xyz[i] = M[4 * i + 3] + 0.07 * M[4 * i + 2];
+    double c5 = M[10] < -1.0 ? -1.0 : (M[10] > 1.0 ? 1.0 : M[10]);
+    double r = 1.0 - c5 * c5;
+    double s5 = sqrt(r > 0.0 ? r : 0.0);
+    int count = 0, singular;
+    if (s5 < 1e-9) {
+        double total = atan2(M[4], M[0]);
+        double q4 = has_near ? q4_near : 0.0;
+        double splits[3][2] = {{q4, wrap(total - q4)}, {wrap(total), 0.0}, {0.0, wrap(total)}};
+        for (int k = 0; k < 3; k++) {
+            double *q = out + 6 * count++;
+            q[0] = xyz[0], q[1] = xyz[1], q[2] = xyz[2];
+            q[3] = splits[k][0], q[4] = acos(c5), q[5] = splits[k][1];
+        }
+        singular = 1;
+    } else {
+        double signs[2] = {s5, -s5};
+        for (int k = 0; k < 2; k++) {
+            double s = signs[k], *q = out + 6 * count++;
+            q[0] = xyz[0], q[1] = xyz[1], q[2] = xyz[2];
+            q[3] = atan2(M[2] / s, -M[6] / s);
+            q[4] = atan2(s, c5);
+            q[5] = atan2(M[8] / s, M[9] / s);
+        }
+        singular = s5 < 1e-3;
+    }
+    release(d, 2);
+    return Py_BuildValue("iO", count, singular ? Py_True : Py_False);
+}
+
+static double clip1(double x) { return x < -1.0 ? -1.0 : (x > 1.0 ? 1.0 : x); }
+
+static PyObject *k_ik_rov_arm6(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* ik_rov_arm6(m_M_e, q4_near, out) -> (branches, singular); out (8,6) takes the branches */
+    Doubles d[2];
+    int has_near;
+    double q4_near;
+    if (k_args_ik(args, nargs, d, &has_near, &q4_near, "ik_rov_arm6") < 0)
+        return NULL;
+    const double d1 = 0.2, a2 = 0.5, a3 = 0.45, d6 = 0.1, SING = 1e-3;
+    const double *M = d[0].data;
+    double *out = d[1].data;
+    double R[3][3];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            R[i][j] = M[4 * i + j];
+    double wx = M[3] - d6 * R[0][0], wy = M[7] - d6 * R[1][0], wz = M[11] - d6 * R[2][0];
+    int count = 0, singular = 0;
+    double rho = sqrt(wx * wx + wy * wy);
+    singular |= rho < 1e-4;
+    for (int sh = 0; sh < 2; sh++) {
+        double shoulder = sh == 0 ? 1.0 : -1.0;
+        double q1 = rho > 1e-12 ? atan2(shoulder * wy, shoulder * wx) : 0.0;
+        double X = shoulder * rho, Z = d1 - wz;
+        double c3 = (X * X + Z * Z - a2 * a2 - a3 * a3) / (2 * a2 * a3);
+        if (fabs(c3) > 1.0 + 1e-12)
+            continue;
+        c3 = clip1(c3);
+        double r3 = 1 - c3 * c3;
+        double s3_abs = sqrt(r3 > 0.0 ? r3 : 0.0);
+        singular |= s3_abs < SING;
+        double c1 = cos(q1), s1 = sin(q1);
+        double s3s[2] = {s3_abs, -s3_abs};
+        int n3 = s3_abs > 0 ? 2 : 1;
+        if (n3 == 1)
+            s3s[0] = 0.0;
+        for (int e3 = 0; e3 < n3; e3++) {
+            double s3 = s3s[e3];
+            double q3 = atan2(s3, c3);
+            double q2 = atan2(Z, X) - atan2(a3 * s3, a2 + a3 * c3);
+            double ca = cos(q2 + q3), sa = sin(q2 + q3);
+            double r0[3] = {c1 * ca, s1 * ca, -sa}, r1[3] = {-s1, c1, 0.0}, r2[3] = {c1 * sa, s1 * sa, ca};
+#define MM(row, j) ((row)[0] * R[0][j] + (row)[1] * R[1][j] + (row)[2] * R[2][j])
+            double c5 = clip1(MM(r0, 0));
+            double r5 = 1 - c5 * c5;
+            double s5_abs = sqrt(r5 > 0.0 ? r5 : 0.0);
+            singular |= s5_abs < SING;
+            if (s5_abs < 1e-9) {
+                double q4 = has_near ? q4_near : 0.0;
+                double *q = out + 6 * count++;
+                q[0] = q1, q[1] = q2, q[2] = q3, q[3] = q4, q[4] = acos(c5);
+                q[5] = atan2(MM(r2, 1), MM(r1, 1)) - q4;
+                continue;
+            }
+            double m10 = MM(r1, 0), m20 = MM(r2, 0), m01 = MM(r0, 1), m02 = MM(r0, 2);
+#undef MM
+            double s5s[2] = {s5_abs, -s5_abs};
+            for (int e5 = 0; e5 < 2; e5++) {
+                double s5 = s5s[e5], *q = out + 6 * count++;
+                q[0] = q1, q[1] = q2, q[2] = q3;
+                q[3] = atan2(m10 / s5, -m20 / s5);
+                q[4] = atan2(s5, c5);
+                q[5] = atan2(m01 / s5, m02 / s5);
+            }
+        }
+    }
+    for (int i = 0; i < 6 * count; i++)
+        out[i] = py_mod(out[i] + M_PI, 2 * M_PI) - M_PI;
+    release(d, 2);
+    return Py_BuildValue("iO", count, singular ? Py_True : Py_False);
+}
+
+static PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* ik_select(Q, lower, upper, turn, ref) -> [rows kept, nearest ref first]: kinematics._select.
+     * Q (k, nq) is moved into the limits in place (a revolute joint by a turn where that helps). */
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "ik_select takes 5 arguments (Q, lower, upper, turn, ref)");
+        return NULL;
+    }
+    Doubles d[5];
+    static const char *names[5] = {"Q", "lower", "upper", "turn", "ref"};
+    for (int i = 0; i < 5; i++)
+        if (get_doubles(args[i], &d[i], i == 0, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    Py_ssize_t nq = d[1].n;
+    if (nq < 1 || d[2].n != nq || d[3].n != nq || d[4].n != nq || d[0].n % nq || d[0].n / nq > 64) {
+        release(d, 5);
+        PyErr_SetString(PyExc_ValueError, "ik_select: Q (k<=64, nq), lower, upper, turn, ref (nq,)");
+        return NULL;
+    }
+    int k = (int)(d[0].n / nq), kept = 0, order[64];
+    double dist[64];
+    const double *lo = d[1].data, *up = d[2].data, *turn = d[3].data, *ref = d[4].data;
+    for (int r = 0; r < k; r++) {
+        double *q = d[0].data + r * nq, ss = 0.0;
+        int inside = 1;
+        for (Py_ssize_t j = 0; j < nq; j++) {
+            int raise = q[j] < lo[j] - 1e-9 && q[j] + turn[j] <= up[j] + 1e-9;
+            int lower = q[j] > up[j] + 1e-9 && q[j] - turn[j] >= lo[j] - 1e-9;
+            q[j] = q[j] + turn[j] * raise - turn[j] * lower;
+            inside &= q[j] >= lo[j] - 1e-9 && q[j] <= up[j] + 1e-9;
+            ss += (q[j] - ref[j]) * (q[j] - ref[j]);
+        }
+        if (!inside)
+            continue;
+        /* insertion keeps equal distances in their order: a stable sort */
+        double dr = sqrt(ss);
+        int at = kept++;
+        while (at > 0 && dist[at - 1] > dr) {
+            dist[at] = dist[at - 1];
+            order[at] = order[at - 1];
+            at--;
+        }
+        dist[at] = dr;
+        order[at] = r;
+    }
+    release(d, 5);
+    PyObject *list = PyList_New(kept);
+    if (!list)
+        return NULL;
+    for (int i = 0; i < kept; i++)
+        PyList_SET_ITEM(list, i, PyLong_FromLong(order[i]));
+    return list;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+
+static PyMethodDef methods[] = {
+    {"refine_lm", (PyCFunction)(void (*)(void))k_refine_lm, METH_FASTCALL,
+     "refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)"},
+    {"pose_std", (PyCFunction)(void (*)(void))k_pose_std, METH_FASTCALL,
+     "pose_std(c_M_o, JtJ, cost, n, out) -> bool"},
+    {"degenerate", (PyCFunction)(void (*)(void))k_degenerate, METH_FASTCALL, "degenerate(P, dim, tol) -> bool"},
+    {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,
+     "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"},
+    {"ik_rov_arm6", (PyCFunction)(void (*)(void))k_ik_rov_arm6, METH_FASTCALL,
+     "ik_rov_arm6(m_M_e, q4_near, out) -> (branches, singular)"},
+    {"ik_select", (PyCFunction)(void (*)(void))k_ik_select, METH_FASTCALL,
+     "ik_select(Q, lower, upper, turn, ref) -> rows kept, nearest first"},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT,
+    .m_name = "_kernels",
+    .m_doc = "vservo's compiled kernels (see vservo_cli/kernels.py).",
+    .m_size = -1,
+    .m_methods = methods,
+};
+
+PyMODINIT_FUNC PyInit__kernels(void) { return PyModule_Create(&module); }
