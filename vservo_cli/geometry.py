@@ -64,9 +64,12 @@ def thetau(R: np.ndarray) -> np.ndarray:
     return theta * u
 
 
+_IDENTITY4 = np.eye(4)
+
+
 def homogeneous(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """The 4x4 matrix [[R, t], [0, 1]]."""
-    M = np.eye(4)
+    M = _IDENTITY4.copy()  # half the cost of np.eye(4), called several times an iteration
     M[:3, :3] = R
     M[:3, 3] = t
     return M

@@ -458,13 +458,20 @@ class PanTilt:
         return self.scale[0] * pan + self.offset[0], self.scale[1] * tilt + self.offset[1]
 
     def pt_M_c(self, pan: float, tilt: float) -> np.ndarray:
+        # A closed loop asks for the same angles several times an iteration: the last answer is kept
+        # (outside the dataclass's fields, so equality and replace() ignore it).
+        last = self.__dict__.get("_last")
+        if last is not None and last[0] == pan and last[1] == tilt:
+            return last[2].copy()
         a, b = self.angles(pan, tilt)
-        return (
+        M = (
             homogeneous(rotation(a * self.pan_axis), np.zeros(3))
             @ self.pan_M_tilt
             @ homogeneous(rotation(b * self.tilt_axis), np.zeros(3))
             @ self.tilt_M_c
         )
+        object.__setattr__(self, "_last", (pan, tilt, M))
+        return M.copy()
 
 
 @dataclass(frozen=True)
