@@ -1,7 +1,9 @@
 """The closed loop's speed: feature-level iterations per second, and the image-level loop's frames per second.
 
 Run: python benchmarks/bench_loop.py
-Target: ≥ 5,000 feature-level iterations per second on one core (gantry6).
+Targets (issue 14): ≥ 5,000 feature-level iterations per second on one core, set-up included
+(800–1300 before it on the machine that set the target), and ≥ 150 image-level frames per second
+(30 before). Measured on the compiled kernels beside the pure-Python ones in the same run.
 """
 
 import sys
@@ -9,7 +11,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import report
+from common import kernels, on_both_paths, report
 
 from vservo_cli.loop import run
 from vservo_cli.scenario import load_scenario
@@ -22,18 +24,31 @@ def rate(name: str, images: bool, sets: list[str]) -> tuple[int, float]:
     return r.iterations, r.iterations / (time.perf_counter() - t0)
 
 
+RUNS = [
+    ("paper-table2-trans", False, ["max_iterations=400"]),
+    ("paper-table2-full", False, ["max_iterations=400"]),
+    ("rov-arm6-reach", False, ["max_iterations=400"]),
+    ("paper-table2-trans", True, ["max_iterations=60"]),
+]
+
+
+def measure() -> dict[str, list]:
+    rate("paper-table2-trans", False, ["max_iterations=5"])  # imports and first calls, not counted
+    return {f"{name} {images}": list(rate(name, images, sets)) for name, images, sets in RUNS}
+
+
 def main() -> None:
+    here, python = on_both_paths(__file__, measure)
     rows = []
-    for name in ("paper-table2-trans", "paper-table2-full", "rov-arm6-reach"):
-        n, per_s = rate(name, False, ["max_iterations=400"])
-        rows.append([name, "features", n, per_s, 1e3 / per_s])
-    n, per_s = rate("paper-table2-trans", True, ["max_iterations=60"])
-    rows.append(["paper-table2-trans", "images (render + track)", n, per_s, 1e3 / per_s])
+    for name, images, _ in RUNS:
+        (n, per_s), (_, per_s_python) = here[f"{name} {images}"], python[f"{name} {images}"]
+        loop = "images (render + track)" if images else "features"
+        rows.append([name, loop, n, per_s, per_s_python, "≥ 150" if images else "≥ 5000"])
     report(
         "loop",
-        ["scenario", "loop", "iterations", "per_second", "ms_each"],
+        ["scenario", "loop", "iterations", "per_second", "per_second_python", "target"],
         rows,
-        target="≥ 5000 feature-level iterations per second on gantry6",
+        kernels=kernels(),
     )
 
 

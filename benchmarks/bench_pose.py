@@ -2,7 +2,8 @@
 
 Run: python benchmarks/bench_pose.py [--frames 1000]
 Targets: RMS translation and rotation errors of dementhon-lm within 5 % of the Cramér–Rao bound;
-a warm-started 4-dot pose in ≤ 30 µs in-process (ViSP's C++ Lowe takes about 15 µs).
+a warm-started 4-dot pose in ≤ 10 µs in-process (issue 14; ViSP's C++ Lowe takes 15–24 µs), measured
+on the compiled kernels beside the pure-Python ones (the code before them) in the same run.
 """
 
 import argparse
@@ -14,7 +15,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import report, time_call
+from common import kernels, on_both_paths, report, time_call
 
 from vservo_cli.camera import Camera, project
 from vservo_cli.geometry import from_pose, thetau
@@ -59,21 +60,47 @@ def efficiency(planar: bool, frames: int, sigma: float = 0.5) -> list:
     ]
 
 
-def speed(n: int) -> list:
-    rng = np.random.default_rng(n)
-    o_P = target(n, True, rng)
-    uv = project(CAM, o_P @ C_M_O[:3, :3].T + C_M_O[:3, 3]) + rng.normal(0, 0.3, (n, 2))
-    warm = time_call(lambda: estimate_pose(o_P, uv, CAM, previous=C_M_O))
-    scratch = time_call(lambda: estimate_pose(o_P, uv, CAM))
-    ocv = time_call(lambda: cv2.solvePnP(o_P, uv, CAM.K, None, flags=cv2.SOLVEPNP_SQPNP))
-    ocv_it = time_call(lambda: cv2.solvePnP(o_P, uv, CAM.K, None, flags=cv2.SOLVEPNP_ITERATIVE))
-    return [n, warm * 1e6, scratch * 1e6, ocv * 1e6, ocv_it * 1e6]
+def speed() -> dict[str, float]:
+    """µs per pose, warm-started and from scratch, for 4, 8 and 20 dots; OpenCV's for comparison."""
+    out = {}
+    for n in (4, 8, 20):
+        rng = np.random.default_rng(n)
+        o_P = target(n, True, rng)
+        uv = project(CAM, o_P @ C_M_O[:3, :3].T + C_M_O[:3, 3]) + rng.normal(0, 0.3, (n, 2))
+        out[f"warm {n}"] = 1e6 * time_call(lambda o_P=o_P, uv=uv: estimate_pose(o_P, uv, CAM, previous=C_M_O))
+        out[f"scratch {n}"] = 1e6 * time_call(lambda o_P=o_P, uv=uv: estimate_pose(o_P, uv, CAM))
+        out[f"cv2 sqpnp {n}"] = 1e6 * time_call(
+            lambda o_P=o_P, uv=uv: cv2.solvePnP(o_P, uv, CAM.K, None, flags=cv2.SOLVEPNP_SQPNP)
+        )
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1000, help="noisy frames per accuracy row")
     args = ap.parse_args()
+    here, python = on_both_paths(__file__, speed)
+    rows = [
+        [n, here[f"warm {n}"], python[f"warm {n}"], here[f"scratch {n}"], python[f"scratch {n}"],
+         here[f"cv2 sqpnp {n}"], "≤ 10" if n == 4 else ""]
+        for n in (4, 8, 20)
+    ]  # fmt: skip
+    report(
+        "pose_speed",
+        [
+            "points",
+            "warm_us",
+            "warm_us_python",
+            "scratch_us",
+            "scratch_us_python",
+            "cv2_sqpnp_us",
+            "target_warm_us",
+        ],
+        rows,
+        kernels=kernels(),
+        target="warm 4-dot pose ≤ 10 µs (issue 14; 230–290 µs before it on the machine that set the target)",
+    )
+    print()
     acc = [efficiency(False, args.frames), efficiency(True, args.frames)]
     report(
         "pose_accuracy",
@@ -81,14 +108,6 @@ def main() -> None:
         acc,
         sigma_px=0.5,
         target_ratio="within 5 % of 1",
-    )
-    print()
-    rows = [speed(n) for n in (4, 8, 20)]
-    report(
-        "pose_speed",
-        ["points", "warm_us", "scratch_us", "cv2_sqpnp_us", "cv2_iterative_us"],
-        rows,
-        target="warm 4-dot pose ≤ 30 µs",
     )
 
 

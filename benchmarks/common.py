@@ -1,7 +1,10 @@
 """The benchmark convention: each script prints a table and writes JSON to benchmarks/results/."""
 
 import json
+import os
 import platform
+import subprocess
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -52,3 +55,28 @@ def report(name: str, columns: list[str], rows: list[list[object]], **extra: obj
     }
     (RESULTS / f"{name}.json").write_text(json.dumps(out, indent=2) + "\n")
     print(f"\nwrote {RESULTS / (name + '.json')}")
+
+
+_CHILD = "_VSERVO_BENCH_PURE_CHILD"
+
+
+def on_both_paths(script: str, measure: Callable[[], dict[str, float]]) -> tuple[dict, dict]:
+    """``measure()`` here, on the compiled kernels, and in a child process on their pure-Python
+    twins (VSERVO_PURE_PYTHON=1: the code as it was before the kernels), both in the same run.
+    In that child this prints the figures as JSON and exits."""
+    if os.environ.get(_CHILD):
+        print(json.dumps(measure()))
+        sys.exit(0)
+    here = measure()
+    env = {**os.environ, "VSERVO_PURE_PYTHON": "1", _CHILD: "1"}
+    child = subprocess.run(
+        [sys.executable, script, *sys.argv[1:]], env=env, capture_output=True, text=True, check=True
+    )
+    return here, json.loads(child.stdout.strip().splitlines()[-1])
+
+
+def kernels() -> str:
+    """Which kernels this process runs, for the tables' headers."""
+    from vservo_cli.kernels import native
+
+    return "compiled" if native is not None else "pure Python (the extension is not built)"

@@ -7,6 +7,7 @@ numeric (damped least squares on SE(3)) for any other URDF.
 """
 
 import contextlib
+import functools
 import math
 import os
 import sys
@@ -49,6 +50,11 @@ class Robot:
     @property
     def middle(self) -> np.ndarray:
         return 0.5 * (self.lower + self.upper)
+
+    @functools.cached_property
+    def turn(self) -> np.ndarray:
+        """2π for a revolute joint, 0 for a prismatic one (float64, contiguous)."""
+        return 2 * math.pi * np.asarray(self.revolute, dtype=float)
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
         return bool(np.all(q >= self.lower - tol) and np.all(q <= self.upper + tol))
@@ -362,8 +368,7 @@ def _select(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[i
     Q = np.ascontiguousarray(branches, dtype=float)
     if not len(Q):
         return Q, []
-    turn = 2 * math.pi * robot.revolute.astype(float)
-    return Q, native.ik_select(Q, robot.lower, robot.upper, turn, np.ascontiguousarray(ref, dtype=float))
+    return Q, native.ik_select(Q, robot.lower, robot.upper, robot.turn, np.ascontiguousarray(ref, dtype=float))
 
 
 def _select_python(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[int]]:
