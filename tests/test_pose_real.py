@@ -154,3 +154,20 @@ def test_cli_pose_bad_input(tmp_path, case, needle):
     assert r.returncode == 2, r.stderr
     assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "p.csv").exists()
+
+
+def test_track_with_poses_writes_what_pose_writes_from_its_tracks(tmp_path):
+    """`vservo track … --poses` on mire-2 (model-based, frames 0–80): the poses.csv that `vservo pose`
+    makes from the tracks.csv of the same run, byte for byte, in one process."""
+    source = "/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm"
+    common = ["--target", "mire2", "--camera", CALIB / "mire2.ros.yaml"]
+    r = run_vservo("track", source, *common, "--init", CALIB / "mire2-init.csv", "--last", "80",
+                   "--out", tmp_path / "tracks.csv", "--poses", tmp_path / "poses.csv", "--json")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["poses"]["statuses"] == {"ok": 81}
+    r = run_vservo("pose", tmp_path / "tracks.csv", *common, "--out", tmp_path / "again.csv")
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "poses.csv").read_bytes() == (tmp_path / "again.csv").read_bytes()
+    r = run_vservo("track", source, "--target", "mire2", "--init", CALIB / "mire2-init.csv", "--last", "3",
+                   "--out", tmp_path / "t2.csv", "--poses", tmp_path / "p2.csv")  # fmt: skip
+    assert r.returncode == 2 and "--poses needs the camera" in r.stderr and not (tmp_path / "t2.csv").exists()

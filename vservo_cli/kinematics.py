@@ -368,7 +368,9 @@ def _select(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[i
     Q = np.ascontiguousarray(branches, dtype=float)
     if not len(Q):
         return Q, []
-    return Q, native.ik_select(Q, robot.lower, robot.upper, robot.turn, np.ascontiguousarray(ref, dtype=float))
+    return Q, native.ik_select(
+        Q, robot.lower, robot.upper, robot.turn, np.ascontiguousarray(ref, dtype=float)
+    )
 
 
 def _select_python(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[int]]:

@@ -33,6 +33,11 @@ def track(
     first: int = typer.Option(0, help="First frame (0-based position in the source)."),
     last: int | None = typer.Option(None, help="Last frame, included."),
     out: Path = typer.Option(..., help="tracks.csv to write."),
+    poses: Path | None = typer.Option(
+        None,
+        help="Also poses.csv, as `vservo pose` makes from tracks.csv (same columns and statuses), in this "
+        "run (needs the camera).",
+    ),
     overlay: Path | None = typer.Option(None, help="Folder for each frame with the dots drawn."),
     mcap: Path | None = typer.Option(
         None, help="Also an MCAP of those overlays (/vservo/overlay, bgr8 images) for Foxglove / rviz."
@@ -45,10 +50,13 @@ def track(
     A frame that cannot be decoded is a warning and a frame of lost dots. Without --camera, --init
     auto assumes a focal length of one image width to find the correspondence.
 
+    With --poses, the poses of `vservo pose` (dementhon-lm, warm-started) are computed in the same
+    process and written beside the tracks: one pass from images to poses.
+
     \b
     Example:
       vservo track /usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm --target mire2
-      --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv
+      --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv --poses poses.csv
     """
     import cv2
 
@@ -60,11 +68,17 @@ def track(
     from vservo_cli.tracking import lost_for_good, track_sequence
 
     from_topic = camera is not None and str(camera).startswith("topic:")
-    refuse_overwriting_inputs(
-        out, source, None if from_topic else camera, None if init == "auto" else init, target
-    )
+    for written in (out, poses, mcap):
+        if written is not None:
+            refuse_overwriting_inputs(
+                written, source, None if from_topic else camera, None if init == "auto" else init, target
+            )
+    if poses is not None and Path(poses).resolve() == Path(out).resolve():
+        raise VservoError(f"{poses}: --poses and --out name the same file")
     tgt = load_target(target)
     cam = _camera(source, camera, camera_name)
+    if poses is not None and cam is None:
+        raise VservoError("--poses needs the camera: give --camera (a file, or topic:/…/camera_info)")
     clicks = None if init == "auto" else read_init(Path(init))
     if clicks is not None:
         tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
@@ -90,15 +104,48 @@ def track(
     write_csv(out, TRACK_COLUMNS, rows, inputs, params)
     counts = dict(sorted(Counter(row[-1] for row in rows).items()))
     lost = lost_for_good(results)
+    summary = None
+    if poses is not None:
+        from vservo_cli.cli.pose import pose_summary, write_poses
+
+        posed = write_poses(
+            poses, _as_table(results, tgt.ids), tgt, cam, "dementhon-lm", False, inputs,
+            {"target": target, "method": "dementhon-lm", "robust": False, "tracks": str(out)},
+        )  # fmt: skip
+        summary = pose_summary(posed)
     if json_out:
         seen = [r.frame for r in results if any(s in MEASURED for s in r.status)]
-        emit_json(
-            {"frames": len(results), "statuses": counts, "last_frame_with_a_dot": max(seen, default=None)}
-        )
+        doc = {"frames": len(results), "statuses": counts, "last_frame_with_a_dot": max(seen, default=None)}
+        emit_json(doc if summary is None else {**doc, "poses": summary})
     else:
         info(f"wrote {out}: " + ", ".join(f"{n} {s}" for s, n in counts.items()))
+        if summary is not None:
+            info(f"wrote {poses}: " + ", ".join(f"{n} {s}" for s, n in summary["statuses"].items()))
     if lost is not None:
         raise VservoError(f"{source}: tracking lost for good from frame {lost}", FAILED)
+    if summary is not None and summary["median_rms_px"] is None:
+        raise VservoError(f"{source}: no frame gave a pose ({', '.join(summary['statuses'])})", FAILED)
+
+
+def _as_table(results, ids):
+    """The frames as tracks.csv gives them back to `vservo pose`: the dots followed, a measured dot
+    without a finite pixel counted lost (read_tracks does the same)."""
+    import numpy as np
+
+    from vservo_cli.io.tables import TrackFrame
+
+    out = []
+    for r in results:
+        keep = [k for k, s in enumerate(r.status) if s != UNTRACKED]
+        if not keep:
+            continue
+        uv = r.uv[keep]
+        status = tuple(
+            LOST if r.status[k] in MEASURED and not np.all(np.isfinite(uv[i])) else r.status[k]
+            for i, k in enumerate(keep)
+        )
+        out.append(TrackFrame(r.frame, r.t, np.array(ids, dtype=int)[keep], uv, status))
+    return out
 
 
 def _drawn(r, tgt):
