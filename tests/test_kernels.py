@@ -117,3 +117,22 @@ def test_branch_selection_matches_python(name):
         Qb, keep_b = kinematics._select(robot, Q.copy(), ref)
         assert keep_a == keep_b
         np.testing.assert_array_equal(Qa[keep_a], Qb[keep_b])
+
+
+def test_undistortion_matches_python_bit_for_bit():
+    """OpenCV's model inverted for 4, 5, 8 and 12 coefficients (tangential, rational, thin-prism
+    terms on and off), over the whole image and beyond it: the same normalised points exactly."""
+    from vservo_cli.camera import Camera, _undistort_python, pixel_to_normalized
+
+    rng = np.random.default_rng(5)
+    for k in range(200):
+        n = [4, 5, 8, 12][k % 4]
+        dist = rng.normal(0, 0.05, n) * (rng.uniform(size=n) < 0.7)
+        if not dist.any():
+            dist[0] = 0.1
+        cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, tuple(dist))
+        uv = rng.uniform(-100, 740, (1 + k % 30, 2))
+        xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
+        with np.errstate(all="ignore"):  # far outside the image the iteration may diverge: alike
+            expected = _undistort_python(cam, xd, 20)
+        np.testing.assert_array_equal(pixel_to_normalized(cam, uv), expected)

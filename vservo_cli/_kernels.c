@@ -6,6 +6,7 @@
  *   refine_lm    pose.refine_lm       Lowe's Levenberg-Marquardt pose refinement (section 3.1)
  *   pose_std     pose.pose_std        σ of (t, θu) from the Gauss-Newton normal matrix
  *   degenerate   pose._degenerate     whether points fix no pose: not finite, or on a line
+ *   undistort    camera.pixel_to_normalized  OpenCV's distortion model inverted
  *   ik_gantry6   kinematics.ik_gantry6   closed-form inverse geometric models, eq. (30)
  *   ik_rov_arm6  kinematics.ik_rov_arm6
  *   ik_select    kinematics._select_python  the branches within the joint limits, nearest first
@@ -454,6 +455,88 @@ static PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t 
 }
 
 /* ------------------------------------------------------------------------------------------ */
+/* Undistortion (camera.py) */
+
+static PyObject *k_undistort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* undistort(uv, dist, intrinsics, iterations, out): camera.pixel_to_normalized for OpenCV's
+     * model. dist: the 12 coefficients k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4; intrinsics: u0 v0 px py;
+     * out (N,2). All points iterate together and stop together, as the NumPy version does. */
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "undistort takes 5 arguments");
+        return NULL;
+    }
+    Doubles d[4];
+    static const char *names[4] = {"uv", "dist", "intrinsics", "out"};
+    PyObject *objs[4] = {args[0], args[1], args[2], args[4]};
+    for (int i = 0; i < 4; i++)
+        if (get_doubles(objs[i], &d[i], i == 3, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    long iterations = PyLong_AsLong(args[3]);
+    Py_ssize_t n = d[0].n / 2;
+    if (PyErr_Occurred() || d[0].n % 2 || d[1].n != 12 || d[2].n != 4 || d[3].n != d[0].n) {
+        release(d, 4);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "undistort: uv (N,2), dist (12,), intrinsics (4,), out (N,2)");
+        return NULL;
+    }
+    const double *k = d[1].data, *c = d[2].data, *uv = d[0].data;
+    double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4], k4 = k[5], k5 = k[6], k6 = k[7];
+    double s1 = k[8], s2 = k[9], s3 = k[10], s4 = k[11];
+    int rational = k4 != 0 || k5 != 0 || k6 != 0;
+    int tangential = p1 != 0 || p2 != 0 || s1 != 0 || s2 != 0 || s3 != 0 || s4 != 0;
+    double *x = d[3].data;
+    double *xd = PyMem_Malloc(sizeof(double) * 4 * (size_t)(n ? n : 1));
+    if (!xd) {
+        release(d, 4);
+        return PyErr_NoMemory();
+    }
+    double *next = xd + 2 * n;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        xd[2 * i] = (uv[2 * i] - c[0]) / c[2];
+        xd[2 * i + 1] = (uv[2 * i + 1] - c[1]) / c[3];
+    }
+    memcpy(x, xd, sizeof(double) * 2 * n);
+    for (long it = 0; it < iterations; it++) {
+        double change = 0.0;
+        int nan = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double X = x[2 * i], Y = x[2 * i + 1];
+            double r2 = X * X + Y * Y;
+            double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            if (rational)
+                radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)));
+            double dx = 0.0, dy = 0.0;
+            if (tangential) {
+                double r4 = r2 * r2;
+                dx = 2 * p1 * X * Y + p2 * (r2 + 2 * X * X) + s1 * r2 + s2 * r4;
+                dy = p1 * (r2 + 2 * Y * Y) + 2 * p2 * X * Y + s3 * r2 + s4 * r4;
+                next[2 * i] = (xd[2 * i] - dx) / radial;
+                next[2 * i + 1] = (xd[2 * i + 1] - dy) / radial;
+            } else {
+                next[2 * i] = xd[2 * i] / radial;
+                next[2 * i + 1] = xd[2 * i + 1] / radial;
+            }
+            for (int j = 0; j < 2; j++) {
+                double a = fabs(next[2 * i + j] - x[2 * i + j]);
+                if (isnan(a))
+                    nan = 1;
+                else if (a > change)
+                    change = a;
+            }
+        }
+        memcpy(x, next, sizeof(double) * 2 * n);
+        if (!nan && change < 1e-14) /* np.max propagates a NaN, which compares false */
+            break;
+    }
+    PyMem_Free(xd);
+    release(d, 4);
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------------------------------ */
 /* Closed-form inverse geometric models (kinematics.py) */
 
 static double py_mod(double a, double m) /* Python's a % m for m > 0 */
@@ -673,6 +756,8 @@ static PyMethodDef methods[] = {
     {"pose_std", (PyCFunction)(void (*)(void))k_pose_std, METH_FASTCALL,
      "pose_std(c_M_o, JtJ, cost, n, out) -> bool"},
     {"degenerate", (PyCFunction)(void (*)(void))k_degenerate, METH_FASTCALL, "degenerate(P, dim, tol) -> bool"},
+    {"undistort", (PyCFunction)(void (*)(void))k_undistort, METH_FASTCALL,
+     "undistort(uv, dist, intrinsics, iterations, out)"},
     {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,
      "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"},
     {"ik_rov_arm6", (PyCFunction)(void (*)(void))k_ik_rov_arm6, METH_FASTCALL,

@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from vservo_cli.errors import VservoError
+from vservo_cli.kernels import native
 
 _DIST_LENGTHS = (0, 4, 5, 8, 12)
 
@@ -119,11 +120,22 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     ``cv2.undistortPoints`` does; ViSP's by its own inverse term: x = x_d (1 + kdu r_d²).
     """
     uv = np.atleast_2d(np.asarray(uv, dtype=float))
+    model = cam.model
+    if model == "opencv" and native is not None:
+        x = np.empty(uv.shape)
+        dist = np.array([*cam.dist, *(0.0,) * (12 - len(cam.dist))])
+        intrinsics = np.array([cam.u0, cam.v0, cam.px, cam.py])
+        native.undistort(np.ascontiguousarray(uv), dist, intrinsics, iterations, x)
+        return x
     xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
-    if cam.model == "pinhole":
+    if model == "pinhole":
         return xd
-    if cam.model == "visp":
+    if model == "visp":
         return xd * (1.0 + cam.kdu * np.sum(xd**2, axis=1, keepdims=True))
+    return _undistort_python(cam, xd, iterations)
+
+
+def _undistort_python(cam: Camera, xd: np.ndarray, iterations: int) -> np.ndarray:
     x = xd
     for _ in range(iterations):
         radial, delta = _opencv_terms(cam, x)
