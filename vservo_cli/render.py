@@ -71,6 +71,17 @@ def _texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
     return cv2.resize(coarse, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
 
 
+def _patch(polygons: list[np.ndarray], W: int, H: int, margin: int = 2) -> tuple[int, int, int, int]:
+    """The pixels (x0, y0, x1, y1), x1 and y1 excluded, that the polygons may touch, in the image."""
+    if not polygons:
+        return 0, 0, 0, 0
+    p = np.concatenate(polygons)
+    lo, hi = np.floor(p.min(axis=0)) - margin, np.ceil(p.max(axis=0)) + margin + 1
+    x0, y0 = (int(min(max(v, 0), n)) for v, n in zip(lo, (W, H), strict=True))
+    x1, y1 = (int(min(max(v, 0), n)) for v, n in zip(hi, (W, H), strict=True))
+    return x0, y0, max(x1, x0), max(y1, y0)
+
+
 def render(
     target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions = RenderOptions()
 ) -> Rendered:
@@ -82,9 +93,6 @@ def render(
     f = options.supersample
     rng = np.random.default_rng(options.seed)
     W, H = cam.width, cam.height
-    canvas = np.full((H * f, W * f), options.scene, np.float32)
-    if options.texture:
-        canvas += options.texture * cv2.resize(_texture((H, W), rng), (W * f, H * f))
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
     facing = visible(target, c_M_o)
     n = len(target.ids)
@@ -103,15 +111,30 @@ def render(
         centroids[k], areas[k] = _polygon_centroid(dot)
         inside[k] = bool(np.all((dot >= 0) & (dot <= [W - 1, H - 1])))
 
+    # Supersampled only where the discs are: the rest of the image is the scene's level, which
+    # the area resampling of a block of it gives (it works block by block, so the pixels are the
+    # ones a whole supersampled canvas gives). A textured scene is drawn whole.
+    x0, y0, x1, y1 = _patch([back for back, _ in outlines], W, H) if not options.texture else (0, 0, W, H)
+    canvas = np.full(((y1 - y0) * f, (x1 - x0) * f), options.scene, np.float32)
+    if options.texture:
+        canvas += options.texture * cv2.resize(_texture((H, W), rng), (W * f, H * f))
+    shift = np.array([x0 * f, y0 * f], dtype=np.int64) << _SHIFT
+
     def fill(poly: np.ndarray, level: float) -> None:
-        pts = np.round((f * poly + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int32)
+        pts = (np.round((f * poly + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int64) - shift).astype(np.int32)
         cv2.fillPoly(canvas, [pts], float(level), lineType=cv2.LINE_8, shift=_SHIFT)
 
     for back, _ in outlines:
         fill(back, options.backing)
     for _, dot in outlines:
         fill(dot, options.dot)
-    image = cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
+    if (x0, y0, x1, y1) == (0, 0, W, H):
+        image = cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
+    else:
+        block = np.full((f, f), options.scene, np.float32)
+        image = np.full((H, W), cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0], np.float32)
+        if x1 > x0 and y1 > y0:
+            image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
     image = options.gain * image + options.offset
