@@ -136,3 +136,54 @@ def test_undistortion_matches_python_bit_for_bit():
         with np.errstate(all="ignore"):  # far outside the image the iteration may diverge: alike
             expected = _undistort_python(cam, xd, 20)
         np.testing.assert_array_equal(pixel_to_normalized(cam, uv), expected)
+
+
+def test_dot_measurement_matches_python_bit_for_bit(visp_images):
+    """Windows on rendered cylinder and plate images (noise, blur, texture) and on ViSP's real mire-2,
+    centred near dots, between them, cut by the image border, with and without a previous area: the
+    same blob, grey levels and centroid as the OpenCV-based measurement, exactly."""
+    import cv2
+
+    from tests.sequences import cylinder_poses, plate_poses, rendered
+    from vservo_cli import tracking
+    from vservo_cli.render import RenderOptions
+    from vservo_cli.target import load_target
+
+    images = []
+    for name, poses in (("cylinder", cylinder_poses(6)), ("mire2", plate_poses(6))):
+        options = RenderOptions(noise=3.0, blur=0.7, texture=20.0)
+        frames, truth = rendered(load_target(name), poses, options)
+        images += [(f.image, t.centroids) for f, t in zip(frames, truth, strict=True)]
+    for k in (1, 200, 400):
+        gray = cv2.imread(str(visp_images / f"mire-2/image.{k:04d}.pgm"), cv2.IMREAD_GRAYSCALE)
+        images.append((gray, np.array([b.uv for b in tracking.detect_blobs(gray)])))
+    rng = np.random.default_rng(9)
+    options, compared, found = tracking.TrackerOptions(), 0, 0
+    for gray, centres in images:
+        H, W = gray.shape
+        points = [c for c in centres if np.all(np.isfinite(c))]
+        points += [rng.uniform([0, 0], [W, H]) for _ in range(10)] + [
+            np.array([2.0, 3.0]),
+            np.array([W - 2.0, H - 1.0]),
+        ]
+        for c in points:
+            centre = c + rng.normal(0, 2.0, 2)
+            for half in (6.0, 12.0, 40.0):
+                for area in (None, 60.0, 400.0):
+                    fg, bg = rng.uniform(150, 250), rng.uniform(0, 120)
+                    x0, y0 = max(int(centre[0] - half), 0), max(int(centre[1] - half), 0)
+                    x1, y1 = min(int(centre[0] + half) + 2, W), min(int(centre[1] + half) + 2, H)
+                    if x1 - x0 < 3 or y1 - y0 < 3:
+                        continue
+                    at_border = x0 == 0 or y0 == 0 or x1 == W or y1 == H
+                    a = tracking._measure_python(
+                        gray[y0:y1, x0:x1], x0, y0, centre, fg, bg, area, options, at_border
+                    )
+                    b = tracking.measure(gray, centre, half, fg, bg, area, options)
+                    compared += 1
+                    assert (a is None) == (b is None)
+                    if a is not None:
+                        found += 1
+                        np.testing.assert_array_equal(a.uv, b.uv)
+                        assert (a.area, a.fg, a.bg, a.fill) == (b.area, b.fg, b.bg, b.fill)
+    assert compared > 1000 and found > 300, (compared, found)

@@ -6,6 +6,7 @@
  *   refine_lm    pose.refine_lm       Lowe's Levenberg-Marquardt pose refinement (section 3.1)
  *   pose_std     pose.pose_std        σ of (t, θu) from the Gauss-Newton normal matrix
  *   degenerate   pose._degenerate     whether points fix no pose: not finite, or on a line
+ *   measure      tracking.measure     one dot: threshold, regions, grey levels, centroid
  *   undistort    camera.pixel_to_normalized  OpenCV's distortion model inverted
  *   ik_gantry6   kinematics.ik_gantry6   closed-form inverse geometric models, eq. (30)
  *   ik_rov_arm6  kinematics.ik_rov_arm6
@@ -455,6 +456,276 @@ static PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t 
 }
 
 /* ------------------------------------------------------------------------------------------ */
+/* Dot measurement (tracking.py) */
+
+static int find_root(int *parent, int i)
+{
+    while (parent[i] != i) {
+        parent[i] = parent[parent[i]];
+        i = parent[i];
+    }
+    return i;
+}
+
+static void unite(int *parent, int a, int b)
+{
+    a = find_root(parent, a);
+    b = find_root(parent, b);
+    if (a < b)
+        parent[b] = a;
+    else if (b < a)
+        parent[a] = b;
+}
+
+/* the 8-connected regions of the binary window, labelled 1.. in the raster order of their first
+ * pixel; returns how many, or -1 without memory */
+static int label_regions(const unsigned char *bin, int w, int h, int *labels)
+{
+    int *parent = PyMem_Malloc(sizeof(int) * ((size_t)w * h + 1));
+    if (!parent)
+        return -1;
+    int next = 1;
+    parent[0] = 0;
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            int i = y * w + x;
+            labels[i] = 0;
+            if (!bin[i])
+                continue;
+            int nb[4], k = 0;
+            if (x > 0 && labels[i - 1])
+                nb[k++] = labels[i - 1];
+            if (y > 0) {
+                if (x > 0 && labels[i - w - 1])
+                    nb[k++] = labels[i - w - 1];
+                if (labels[i - w])
+                    nb[k++] = labels[i - w];
+                if (x + 1 < w && labels[i - w + 1])
+                    nb[k++] = labels[i - w + 1];
+            }
+            if (!k) {
+                parent[next] = next;
+                labels[i] = next++;
+                continue;
+            }
+            int m = nb[0];
+            for (int j = 1; j < k; j++)
+                if (nb[j] < m)
+                    m = nb[j];
+            labels[i] = m;
+            for (int j = 0; j < k; j++)
+                unite(parent, m, nb[j]);
+        }
+    /* roots in order of creation = regions in the raster order of their first pixel */
+    int *final = PyMem_Malloc(sizeof(int) * (size_t)next);
+    if (!final) {
+        PyMem_Free(parent);
+        return -1;
+    }
+    int count = 0;
+    final[0] = 0;
+    for (int l = 1; l < next; l++)
+        final[l] = find_root(parent, l) == l ? ++count : 0;
+    for (int l = 1; l < next; l++)
+        final[l] = final[find_root(parent, l)];
+    for (int i = 0; i < w * h; i++)
+        labels[i] = final[labels[i]];
+    PyMem_Free(final);
+    PyMem_Free(parent);
+    return count;
+}
+
+/* the mask of the pixels within `reach` (a square of side 2 reach + 1) of the region's pixels:
+ * cv2.dilate with a square kernel, the border adding nothing */
+static void dilate_square(const unsigned char *in, int w, int h, int reach, unsigned char *out, unsigned char *tmp)
+{
+    for (int y = 0; y < h; y++) /* rows, then columns: a square is separable */
+        for (int x = 0; x < w; x++) {
+            unsigned char v = 0;
+            for (int dx = -reach; dx <= reach && !v; dx++) {
+                int xx = x + dx;
+                if (xx >= 0 && xx < w)
+                    v = in[y * w + xx];
+            }
+            tmp[y * w + x] = v;
+        }
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            unsigned char v = 0;
+            for (int dy = -reach; dy <= reach && !v; dy++) {
+                int yy = y + dy;
+                if (yy >= 0 && yy < h)
+                    v = tmp[yy * w + x];
+            }
+            out[y * w + x] = v;
+        }
+}
+
+typedef struct {
+    long area, sx, sy;
+    int left, top, right, bottom;
+} Region;
+
+static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* measure(win, x0, y0, cx, cy, fg, bg, area or None, area_ratio, min_fill, at_border)
+     * -> None or (u, v, area, fg, bg, fill): tracking.measure on the window win (a C-contiguous
+     * uint8 copy of the image's pixels from column x0, row y0), with the arithmetic of OpenCV's
+     * connected components, masked mean and moments, and NumPy's median. */
+    if (nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "measure takes 11 arguments");
+        return NULL;
+    }
+    Py_buffer view;
+    if (PyObject_GetBuffer(args[0], &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return NULL;
+    if (view.itemsize != 1 || view.ndim != 2 || !view.format || strcmp(view.format, "B") != 0) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_TypeError, "measure: the window must be a C-contiguous uint8 image");
+        return NULL;
+    }
+    long x0 = PyLong_AsLong(args[1]), y0 = PyLong_AsLong(args[2]);
+    double cx = PyFloat_AsDouble(args[3]), cy = PyFloat_AsDouble(args[4]);
+    double fg = PyFloat_AsDouble(args[5]), bg = PyFloat_AsDouble(args[6]);
+    int has_area = args[7] != Py_None;
+    double area = has_area ? PyFloat_AsDouble(args[7]) : 0.0;
+    double area_ratio = PyFloat_AsDouble(args[8]), min_fill = PyFloat_AsDouble(args[9]);
+    int at_border = PyObject_IsTrue(args[10]);
+    if (PyErr_Occurred() || view.shape[0] < 1 || view.shape[1] < 1 || view.shape[0] * view.shape[1] > (1 << 26)) {
+        PyBuffer_Release(&view);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "measure: an empty or huge window");
+        return NULL;
+    }
+    int w = (int)view.shape[1], h = (int)view.shape[0], n = w * h;
+    const unsigned char *img = view.buf;
+    unsigned char *bytes = PyMem_Malloc((size_t)n * 5);
+    int *labels = PyMem_Malloc(sizeof(int) * (size_t)n);
+    float *weights = PyMem_Malloc(sizeof(float) * (size_t)n);
+    if (!bytes || !labels || !weights) {
+        PyMem_Free(bytes), PyMem_Free(labels), PyMem_Free(weights);
+        PyBuffer_Release(&view);
+        return PyErr_NoMemory();
+    }
+    unsigned char *win = bytes, *region = win + n, *grown = region + n, *ring = grown + n, *tmp = ring + n;
+    double level = 0.5 * (fg + bg);
+    for (int i = 0; i < n; i++) {
+        win[i] = img[i];
+        region[i] = win[i] > level;
+    }
+    PyObject *result = NULL;
+    int count = label_regions(region, w, h, labels);
+    Region *r = count > 0 ? PyMem_Calloc((size_t)count + 1, sizeof(Region)) : NULL;
+    if (count < 0 || (count > 0 && !r)) {
+        PyErr_NoMemory();
+        goto done;
+    }
+    for (int l = 1; l <= count; l++)
+        r[l].left = w, r[l].top = h, r[l].right = -1, r[l].bottom = -1;
+    for (int y = 0; y < h; y++)
+        for (int x = 0; x < w; x++) {
+            int l = labels[y * w + x];
+            if (!l)
+                continue;
+            Region *g = &r[l];
+            g->area++, g->sx += x, g->sy += y;
+            if (x < g->left) g->left = x;
+            if (x > g->right) g->right = x;
+            if (y < g->top) g->top = y;
+            if (y > g->bottom) g->bottom = y;
+        }
+    int best = 0;
+    double best_d = INFINITY;
+    for (int l = 1; l <= count; l++) {
+        Region *g = &r[l];
+        long a = g->area, rw = g->right - g->left + 1, rh = g->bottom - g->top + 1;
+        int ok = a >= 3;
+        if (has_area)
+            ok &= a >= area / area_ratio && a <= area * area_ratio;
+        int cut = g->left == 0 || g->top == 0 || g->left + rw == w || g->top + rh == h;
+        if (!at_border)
+            ok &= !cut; /* cut by the window, not by the image: not the whole dot */
+        ok &= a >= min_fill * rw * rh;
+        if (!ok)
+            continue;
+        double d = hypot((double)g->sx / a + x0 - cx, (double)g->sy / a + y0 - cy);
+        if (!best || (!isnan(best_d) && (isnan(d) || d < best_d))) /* np.argmin: the first NaN */
+            best_d = d, best = l;
+    }
+    if (!best) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    for (int i = 0; i < n; i++)
+        region[i] = labels[i] == best;
+    dilate_square(region, w, h, 1, grown, tmp);
+    dilate_square(region, w, h, 3, ring, tmp);
+    long fg_sum = 0, fg_n = 0, hist[256] = {0}, ring_n = 0;
+    for (int i = 0; i < n; i++) {
+        if (region[i])
+            fg_sum += win[i], fg_n++;
+        if (ring[i] && !grown[i])
+            hist[win[i]]++, ring_n++;
+    }
+    double new_fg = fg_sum * (1.0 / fg_n), new_bg = bg;
+    if (ring_n) { /* np.median of the ring's grey levels: the middle one, or the mean of the two */
+        long lo = (ring_n - 1) / 2, hi = ring_n / 2, seen = 0;
+        int a = -1, b = -1;
+        for (int v = 0; v < 256; v++) {
+            seen += hist[v];
+            if (a < 0 && seen > lo)
+                a = v;
+            if (b < 0 && seen > hi) {
+                b = v;
+                break;
+            }
+        }
+        new_bg = ((double)a + (double)b) / 2;
+    }
+    if (new_fg - new_bg < 10) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    float bgf = (float)new_bg;
+    for (int i = 0; i < n; i++) {
+        float v = (float)win[i] - bgf;
+        weights[i] = (v > 0.0f ? v : 0.0f) * (float)grown[i];
+    }
+    /* cv2.moments of a float32 image: tiles of 32 x 32, rows summed in double, tiles composed */
+    double m00 = 0.0, m10 = 0.0, m01 = 0.0;
+    for (int ty = 0; ty < h; ty += 32)
+        for (int tx = 0; tx < w; tx += 32) {
+            double t0 = 0.0, t1 = 0.0, t2 = 0.0;
+            for (int y = 0; y < 32 && ty + y < h; y++) {
+                double s0 = 0.0, s1 = 0.0;
+                for (int x = 0; x < 32 && tx + x < w; x++) {
+                    double p = weights[(ty + y) * w + tx + x];
+                    s0 += p;
+                    s1 += x * p;
+                }
+                t2 += y * s0;
+                t1 += s1;
+                t0 += s0;
+            }
+            m00 += t0;
+            m10 += t1 + tx * t0;
+            m01 += t2 + ty * t0;
+        }
+    if (!(m00 > 0)) {
+        result = Py_NewRef(Py_None);
+        goto done;
+    }
+    long a = r[best].area, rw = r[best].right - r[best].left + 1, rh = r[best].bottom - r[best].top + 1;
+    result = Py_BuildValue("dddddd", x0 + m10 / m00, y0 + m01 / m00, (double)a, new_fg, new_bg,
+                           (double)a / (double)(rw * rh));
+done:
+    PyMem_Free(r);
+    PyMem_Free(bytes), PyMem_Free(labels), PyMem_Free(weights);
+    PyBuffer_Release(&view);
+    return result;
+}
+
+/* ------------------------------------------------------------------------------------------ */
 /* Undistortion (camera.py) */
 
 static PyObject *k_undistort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -756,6 +1027,8 @@ static PyMethodDef methods[] = {
     {"pose_std", (PyCFunction)(void (*)(void))k_pose_std, METH_FASTCALL,
      "pose_std(c_M_o, JtJ, cost, n, out) -> bool"},
     {"degenerate", (PyCFunction)(void (*)(void))k_degenerate, METH_FASTCALL, "degenerate(P, dim, tol) -> bool"},
+    {"measure", (PyCFunction)(void (*)(void))k_measure, METH_FASTCALL,
+     "measure(win, x0, y0, cx, cy, fg, bg, area, area_ratio, min_fill, at_border)"},
     {"undistort", (PyCFunction)(void (*)(void))k_undistort, METH_FASTCALL,
      "undistort(uv, dist, intrinsics, iterations, out)"},
     {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,

@@ -19,6 +19,7 @@ import numpy as np
 
 from vservo_cli.camera import Camera, pixel_to_normalized, project
 from vservo_cli.errors import FAILED, VservoError, VservoWarning
+from vservo_cli.kernels import native
 from vservo_cli.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 from vservo_cli.pose import dementhon, estimate_pose, refine_lm
 from vservo_cli.target import Target, symmetries, visible
@@ -112,14 +113,26 @@ def measure(
     centroid weighs each pixel of the region (grown by one pixel) by how far it rises above ``bg``,
     which keeps the anti-aliased rim in the measure.
     """
-    import cv2
-
     H, W = gray.shape
     x0, y0 = max(int(centre[0] - half), 0), max(int(centre[1] - half), 0)
     x1, y1 = min(int(centre[0] + half) + 2, W), min(int(centre[1] + half) + 2, H)
     if x1 - x0 < 3 or y1 - y0 < 3:
         return None
     win = gray[y0:y1, x0:x1]
+    at_border = x0 == 0 or y0 == 0 or x1 == W or y1 == H
+    if native is not None and win.dtype == np.uint8:
+        found = native.measure(
+            np.ascontiguousarray(win), x0, y0, float(centre[0]), float(centre[1]),
+            float(fg), float(bg), None if area is None else float(area), options.area_ratio, options.min_fill,
+            at_border,
+        )  # fmt: skip
+        return None if found is None else DotMeasure(np.array(found[:2]), *found[2:])
+    return _measure_python(win, x0, y0, centre, fg, bg, area, options, at_border)
+
+
+def _measure_python(win, x0, y0, centre, fg, bg, area, options, at_border) -> DotMeasure | None:
+    import cv2
+
     level = 0.5 * (fg + bg)
     _, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
     x, y, w, h, a = stats[1:].T  # every region but the background, at once
@@ -127,7 +140,7 @@ def measure(
     if area is not None:
         ok &= (a >= area / options.area_ratio) & (a <= area * options.area_ratio)
     window_cut = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
-    if not (x0 == 0 or y0 == 0 or x1 == W or y1 == H):
+    if not at_border:
         ok &= ~window_cut  # cut by the window, not by the image: not the whole dot
     ok &= a >= options.min_fill * w * h
     if not ok.any():
