@@ -478,12 +478,11 @@ static void unite(int *parent, int a, int b)
 }
 
 /* the 8-connected regions of the binary window, labelled 1.. in the raster order of their first
- * pixel; returns how many, or -1 without memory */
-static int label_regions(const unsigned char *bin, int w, int h, int *labels)
+ * pixel; returns how many. `parent` holds w h + 1 ints. Of the four neighbours already seen
+ * (up-left a, up b, up-right c, left d), b touches all the others and a touches d, so at most one
+ * union is needed per pixel (the decision tree of Wu, Otoo and Suzuki). */
+static int label_regions(const unsigned char *bin, int w, int h, int *labels, int *parent)
 {
-    int *parent = PyMem_Malloc(sizeof(int) * ((size_t)w * h + 1));
-    if (!parent)
-        return -1;
     int next = 1;
     parent[0] = 0;
     for (int y = 0; y < h; y++)
@@ -492,73 +491,84 @@ static int label_regions(const unsigned char *bin, int w, int h, int *labels)
             labels[i] = 0;
             if (!bin[i])
                 continue;
-            int nb[4], k = 0;
-            if (x > 0 && labels[i - 1])
-                nb[k++] = labels[i - 1];
-            if (y > 0) {
-                if (x > 0 && labels[i - w - 1])
-                    nb[k++] = labels[i - w - 1];
-                if (labels[i - w])
-                    nb[k++] = labels[i - w];
-                if (x + 1 < w && labels[i - w + 1])
-                    nb[k++] = labels[i - w + 1];
-            }
-            if (!k) {
+            int a = y > 0 && x > 0 ? labels[i - w - 1] : 0, b = y > 0 ? labels[i - w] : 0;
+            int c = y > 0 && x + 1 < w ? labels[i - w + 1] : 0, d = x > 0 ? labels[i - 1] : 0;
+            if (b) {
+                labels[i] = b;
+            } else if (c) {
+                labels[i] = c;
+                if (a)
+                    unite(parent, c, a);
+                else if (d)
+                    unite(parent, c, d);
+            } else if (a) {
+                labels[i] = a;
+            } else if (d) {
+                labels[i] = d;
+            } else {
                 parent[next] = next;
                 labels[i] = next++;
-                continue;
             }
-            int m = nb[0];
-            for (int j = 1; j < k; j++)
-                if (nb[j] < m)
-                    m = nb[j];
-            labels[i] = m;
-            for (int j = 0; j < k; j++)
-                unite(parent, m, nb[j]);
         }
-    /* roots in order of creation = regions in the raster order of their first pixel */
-    int *final = PyMem_Malloc(sizeof(int) * (size_t)next);
-    if (!final) {
-        PyMem_Free(parent);
-        return -1;
-    }
+    /* a union keeps the smaller root, so parent[l] <= l: in one pass up, each root gets the next
+     * final label (stored negated in its slot) and every other label its parent's, already final;
+     * roots in order of creation = regions in the raster order of their first pixel */
     int count = 0;
-    final[0] = 0;
     for (int l = 1; l < next; l++)
-        final[l] = find_root(parent, l) == l ? ++count : 0;
-    for (int l = 1; l < next; l++)
-        final[l] = final[find_root(parent, l)];
+        parent[l] = parent[l] == l ? -(++count) : parent[parent[l]];
     for (int i = 0; i < w * h; i++)
-        labels[i] = final[labels[i]];
-    PyMem_Free(final);
-    PyMem_Free(parent);
+        labels[i] = labels[i] ? -parent[labels[i]] : 0;
     return count;
 }
 
-/* the mask of the pixels within `reach` (a square of side 2 reach + 1) of the region's pixels:
- * cv2.dilate with a square kernel, the border adding nothing */
-static void dilate_square(const unsigned char *in, int w, int h, int reach, unsigned char *out, unsigned char *tmp)
+/* One scratch buffer for every call, grown when a window needs more: a fresh allocation of a
+ * large window's buffers each time costs more than the measurement (the GIL is held throughout). */
+static void *scratch = NULL;
+static size_t scratch_size = 0;
+
+static void *scratch_for(size_t size)
 {
-    for (int y = 0; y < h; y++) /* rows, then columns: a square is separable */
-        for (int x = 0; x < w; x++) {
-            unsigned char v = 0;
-            for (int dx = -reach; dx <= reach && !v; dx++) {
-                int xx = x + dx;
-                if (xx >= 0 && xx < w)
-                    v = in[y * w + xx];
-            }
-            tmp[y * w + x] = v;
+    if (size > scratch_size) {
+        void *grown = PyMem_Realloc(scratch, size);
+        if (!grown)
+            return NULL;
+        scratch = grown, scratch_size = size;
+    }
+    return scratch;
+}
+
+/* the mask of the pixels within `reach` (a square of side 2 reach + 1) of the set pixels of `in`,
+ * as cv2.dilate with a square kernel (the border adding nothing), computed in the box
+ * [bx0, bx1] x [by0, by1] only (the rest of `out` is left as it is): running counts along the rows,
+ * then along the columns, as a square is separable */
+static void dilate_square(const unsigned char *in, int w, int bx0, int by0, int bx1, int by1, int reach,
+                          unsigned char *out, unsigned char *tmp)
+{
+    for (int y = by0; y <= by1; y++) {
+        const unsigned char *row = in + y * w;
+        int count = 0;
+        for (int x = bx0; x <= bx1 && x <= bx0 + reach - 1; x++)
+            count += row[x] != 0;
+        for (int x = bx0; x <= bx1; x++) {
+            if (x + reach <= bx1)
+                count += row[x + reach] != 0;
+            if (x - reach - 1 >= bx0)
+                count -= row[x - reach - 1] != 0;
+            tmp[y * w + x] = count > 0;
         }
-    for (int y = 0; y < h; y++)
-        for (int x = 0; x < w; x++) {
-            unsigned char v = 0;
-            for (int dy = -reach; dy <= reach && !v; dy++) {
-                int yy = y + dy;
-                if (yy >= 0 && yy < h)
-                    v = tmp[yy * w + x];
-            }
-            out[y * w + x] = v;
+    }
+    for (int x = bx0; x <= bx1; x++) {
+        int count = 0;
+        for (int y = by0; y <= by1 && y <= by0 + reach - 1; y++)
+            count += tmp[y * w + x];
+        for (int y = by0; y <= by1; y++) {
+            if (y + reach <= by1)
+                count += tmp[(y + reach) * w + x];
+            if (y - reach - 1 >= by0)
+                count -= tmp[(y - reach - 1) * w + x];
+            out[y * w + x] = count > 0;
         }
+    }
 }
 
 typedef struct {
@@ -599,24 +609,26 @@ static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nar
     }
     int w = (int)view.shape[1], h = (int)view.shape[0], n = w * h;
     const unsigned char *img = view.buf;
-    unsigned char *bytes = PyMem_Malloc((size_t)n * 5);
-    int *labels = PyMem_Malloc(sizeof(int) * (size_t)n);
-    float *weights = PyMem_Malloc(sizeof(float) * (size_t)n);
-    if (!bytes || !labels || !weights) {
-        PyMem_Free(bytes), PyMem_Free(labels), PyMem_Free(weights);
+    /* labels, parent, weights (4 bytes each a pixel), then win, region, grown, ring, tmp (1 each) */
+    char *buffer = scratch_for((size_t)n * 17 + 4);
+    if (!buffer) {
         PyBuffer_Release(&view);
         return PyErr_NoMemory();
     }
+    int *labels = (int *)buffer, *parent = labels + n;
+    float *weights = (float *)(parent + n + 1);
+    unsigned char *bytes = (unsigned char *)(weights + n);
     unsigned char *win = bytes, *region = win + n, *grown = region + n, *ring = grown + n, *tmp = ring + n;
+    /* a grey level v (a whole number) is above the level exactly when it is above its floor */
     double level = 0.5 * (fg + bg);
-    for (int i = 0; i < n; i++) {
-        win[i] = img[i];
-        region[i] = win[i] > level;
-    }
+    int above = isnan(level) || level >= 255 ? 255 : (level < 0 ? -1 : (int)floor(level));
+    memcpy(win, img, (size_t)n);
+    for (int i = 0; i < n; i++)
+        region[i] = win[i] > above;
     PyObject *result = NULL;
-    int count = label_regions(region, w, h, labels);
+    int count = label_regions(region, w, h, labels, parent);
     Region *r = count > 0 ? PyMem_Calloc((size_t)count + 1, sizeof(Region)) : NULL;
-    if (count < 0 || (count > 0 && !r)) {
+    if (count > 0 && !r) {
         PyErr_NoMemory();
         goto done;
     }
@@ -656,17 +668,26 @@ static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nar
         result = Py_NewRef(Py_None);
         goto done;
     }
-    for (int i = 0; i < n; i++)
-        region[i] = labels[i] == best;
-    dilate_square(region, w, h, 1, grown, tmp);
-    dilate_square(region, w, h, 3, ring, tmp);
+    /* everything from here lives in the region's box grown by the ring's reach: the masks, grey
+     * levels and weights are zero outside it, and adding zeros changes no sum */
+    Region *g = &r[best];
+    int bx0 = g->left > 3 ? g->left - 3 : 0, by0 = g->top > 3 ? g->top - 3 : 0;
+    int bx1 = g->right + 3 < w ? g->right + 3 : w - 1, by1 = g->bottom + 3 < h ? g->bottom + 3 : h - 1;
+    memset(region, 0, (size_t)n * 3);
+    for (int y = g->top; y <= g->bottom; y++)
+        for (int x = g->left; x <= g->right; x++)
+            region[y * w + x] = labels[y * w + x] == best;
+    dilate_square(region, w, bx0, by0, bx1, by1, 1, grown, tmp);
+    dilate_square(region, w, bx0, by0, bx1, by1, 3, ring, tmp);
     long fg_sum = 0, fg_n = 0, hist[256] = {0}, ring_n = 0;
-    for (int i = 0; i < n; i++) {
-        if (region[i])
-            fg_sum += win[i], fg_n++;
-        if (ring[i] && !grown[i])
-            hist[win[i]]++, ring_n++;
-    }
+    for (int y = by0; y <= by1; y++)
+        for (int x = bx0; x <= bx1; x++) {
+            int i = y * w + x;
+            if (region[i])
+                fg_sum += win[i], fg_n++;
+            if (ring[i] && !grown[i])
+                hist[win[i]]++, ring_n++;
+        }
     double new_fg = fg_sum * (1.0 / fg_n), new_bg = bg;
     if (ring_n) { /* np.median of the ring's grey levels: the middle one, or the mean of the two */
         long lo = (ring_n - 1) / 2, hi = ring_n / 2, seen = 0;
@@ -687,23 +708,28 @@ static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nar
         goto done;
     }
     float bgf = (float)new_bg;
-    for (int i = 0; i < n; i++) {
-        float v = (float)win[i] - bgf;
-        weights[i] = (v > 0.0f ? v : 0.0f) * (float)grown[i];
-    }
-    /* cv2.moments of a float32 image: tiles of 32 x 32, rows summed in double, tiles composed */
+    for (int y = by0; y <= by1; y++)
+        for (int x = bx0; x <= bx1; x++) {
+            int i = y * w + x;
+            float v = (float)win[i] - bgf;
+            weights[i] = (v > 0.0f ? v : 0.0f) * (float)grown[i];
+        }
+    /* cv2.moments of a float32 image: tiles of 32 x 32 from the window's corner, rows summed in
+     * double, tiles composed; only the box's pixels, the others weigh nothing */
     double m00 = 0.0, m10 = 0.0, m01 = 0.0;
-    for (int ty = 0; ty < h; ty += 32)
-        for (int tx = 0; tx < w; tx += 32) {
+    for (int ty = by0 - by0 % 32; ty <= by1; ty += 32)
+        for (int tx = bx0 - bx0 % 32; tx <= bx1; tx += 32) {
             double t0 = 0.0, t1 = 0.0, t2 = 0.0;
-            for (int y = 0; y < 32 && ty + y < h; y++) {
+            int ya = ty > by0 ? ty : by0, yb = ty + 31 < by1 ? ty + 31 : by1;
+            int xa = tx > bx0 ? tx : bx0, xb = tx + 31 < bx1 ? tx + 31 : bx1;
+            for (int y = ya; y <= yb; y++) {
                 double s0 = 0.0, s1 = 0.0;
-                for (int x = 0; x < 32 && tx + x < w; x++) {
-                    double p = weights[(ty + y) * w + tx + x];
+                for (int x = xa; x <= xb; x++) {
+                    double p = weights[y * w + x];
                     s0 += p;
-                    s1 += x * p;
+                    s1 += (x - tx) * p;
                 }
-                t2 += y * s0;
+                t2 += (y - ty) * s0;
                 t1 += s1;
                 t0 += s0;
             }
@@ -720,7 +746,6 @@ static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nar
                            (double)a / (double)(rw * rh));
 done:
     PyMem_Free(r);
-    PyMem_Free(bytes), PyMem_Free(labels), PyMem_Free(weights);
     PyBuffer_Release(&view);
     return result;
 }
