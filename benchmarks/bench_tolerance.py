@@ -3,6 +3,7 @@
 
 Run: python benchmarks/bench_tolerance.py   (the Dask row needs pip install 'vservo[dask]')
 Target: the paper suite's default study (16 base samples) within 10 minutes on two cores.
+Measured on the compiled kernels beside the pure-Python ones (the code before them) in the same run.
 """
 
 import shutil
@@ -12,7 +13,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import report
+from common import kernels, on_both_paths, report
 
 from vservo_cli.sweep import ResultStore, execute
 from vservo_cli.tolerance import SOURCES, make_task
@@ -32,20 +33,41 @@ def timed(executor: str, workers: int) -> tuple[int, float]:
         shutil.rmtree(folder)
 
 
-def main() -> None:
-    rows = []
-    for executor, workers in (("local", 1), ("local", 2), ("dask", 2)):
+SETUPS = (("local", 1), ("local", 2), ("dask", 2))
+
+
+def measure() -> dict[str, list]:
+    out = {}
+    for executor, workers in SETUPS:
         try:
-            n, per_core = timed(executor, workers)
+            out[f"{executor} {workers}"] = [*timed(executor, workers), ""]
         except Exception as e:  # Dask absent: the row says so
-            rows.append([executor, workers, 0, float("nan"), f"{type(e).__name__}"])
-            continue
-        rows.append([executor, workers, n, per_core, ""])
+            out[f"{executor} {workers}"] = [0, float("nan"), type(e).__name__]
+    return out
+
+
+def main() -> None:
+    here, python = on_both_paths(__file__, measure)
+    rows = []
+    for executor, workers in SETUPS:
+        (n, per_core, note), (_, per_core_python, _) = (
+            here[f"{executor} {workers}"],
+            python[f"{executor} {workers}"],
+        )
+        rows.append([executor, workers, n, per_core, per_core_python, note])
     report(
         "tolerance",
-        ["executor", "workers", "runs", "runs_per_minute_per_core", "note"],
+        [
+            "executor",
+            "workers",
+            "runs",
+            "runs_per_minute_per_core",
+            "runs_per_minute_per_core_python",
+            "note",
+        ],
         rows,
         samples=SAMPLES,
+        kernels=kernels(),
     )
 
 
