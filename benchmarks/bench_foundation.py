@@ -1,7 +1,7 @@
 """Start-up time of `vservo --help` and the cost of the geometry primitives.
 
 Run: python benchmarks/bench_foundation.py
-Target: `vservo --help` well under 0.3 s (heavy libraries are imported only by the commands that use them).
+Target: `vservo --help` ≤ 0.10 s (issue 14; heavy libraries are imported only by the commands that use them).
 """
 
 import shutil
@@ -37,7 +37,7 @@ def main() -> None:
     tu = np.array([0.3, -0.5, 1.1])
     R = rotation(tu)
     M = from_pose(np.array([0.1, 0.2, 0.3]), tu)
-    rows = [["vservo --help (process)", help_time() * 1e3, "ms", "< 300"]]
+    rows = [["vservo --help (process)", help_time() * 1e3, "ms", "≤ 100"]]
     for name, fn in [
         ("rotation(θu)", lambda: rotation(tu)),
         ("thetau(R)", lambda: thetau(R)),
