@@ -147,6 +147,29 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
     assert {r["task"] for r in budget} == {"paper-table1", "paper-table2-trans"} and len(budget) == 14
 
 
+def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole_report):
+    """The reading names the fitted e_M_o error and the row it was fitted on, says how the rows were
+    measured, lists where ours and the paper's differ, and judges Table 1 by the paper's own
+    criterion (each axis within 5 mm / 1° of the desired position), computed from the table; every
+    row carries the arm's true final error."""
+    md = (whole_report / "report.md").read_text()
+    assert "**Fitted.**" in md and "-9.2°" in md and "row `actual`" in md and "**Measured how.**" in md
+    assert "**Where we differ from the paper**" in md
+    rows = read(whole_report / "table1.csv")
+    desired = next(r for r in rows if r["row"] == "desired")
+    worst = max(
+        abs(float(r[a]) - float(desired[a])) / (5.0 if a.endswith("_mm") else 1.0)
+        for r in rows
+        if r["row"] != "desired"
+        for a in ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+    )
+    verdict = "holds" if worst <= 1 else "does not hold here"
+    assert "by the paper's criterion (each axis within 5 mm and 1° of the desired position" in md
+    assert f"): {verdict} — our worst axis" in md
+    assert all(float(r["true_error_mm"]) >= 0 for r in rows if r["row"] != "desired")
+    assert all(r["true_error_mm"] for r in read(whole_report / "table2.csv") if r["row"] != "desired")
+
+
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report):
     """Rows that ask for the same scenario share one run (48 distinct of the 59 rows and figures);
     the run whose estimate left the joint ranges is listed as unreachable, not converged."""

@@ -336,10 +336,15 @@ def _table1(results, paper) -> list[dict]:
     rows.append({"label": "desired", "ours": _desired(first), "paper": paper_rows["desired"], "status": ""})
     for label, s, sets in TABLE1:
         o = results[(s, tuple(sets))]
-        rows.append(
-            {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": _status(o)}
-        )
+        rows.append(_row(label, o, paper_rows.get(label)))
     return rows
+
+
+def _row(label: str, o, paper) -> dict:
+    """A table row: our achieved displacement (the odometry's, as the paper measures it), the paper's,
+    the run's status, and how far the arm truly ended from its goal (true arm, true e_M_o)."""
+    return {"label": label, "ours": _achieved(o), "paper": paper, "status": _status(o),
+            "true": (o.error_mm, o.error_deg)}  # fmt: skip
 
 
 def _table2(results, paper) -> dict:
@@ -349,10 +354,7 @@ def _table2(results, paper) -> dict:
         first = results[(s, tuple(rows[0][1]))]
         out = [{"label": "desired", "ours": _desired(first), "paper": block["desired"], "status": ""}]
         for label, sets in rows:
-            o = results[(s, tuple(sets))]
-            out.append(
-                {"label": label, "ours": _achieved(o), "paper": paper_rows.get(label), "status": _status(o)}
-            )
+            out.append(_row(label, results[(s, tuple(sets))], paper_rows.get(label)))
         blocks[s] = out
     return blocks
 
@@ -397,13 +399,17 @@ def _findings(t1, t2, sens) -> list[str]:
         # independence of the calibration: how far the miscalibrated runs land from the calibrated one
         spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
         spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
-        holds = spread_t <= 5 and spread_r <= 1
+        true_t = max(r["true"][0] for r in t1[1:] if r["status"] == CONVERGED)
+        true_r = max(r["true"][1] for r in t1[1:] if r["status"] == CONVERGED)
+        holds = worst_t <= 5 and worst_r <= 1
         out.append(
-            f"Image to reach (Table 1): with calibration errors from -20 % to +40 % the arm ends within "
-            f"{spread_t:.1f} mm and {spread_r:.2f}° of where the calibrated run ends, so the paper's finding "
-            f"that this precision does not depend on the calibration {'holds' if holds else 'does not hold here'} "
-            f"(paper: within 5 mm and 1°); all runs are within {worst_t:.1f} mm and {worst_r:.2f}° of the learnt "
-            f"position (the paper's table: 8 mm and 3.7°)."
+            f"Image to reach (Table 1), by the paper's criterion (each axis within 5 mm and 1° of the desired "
+            f"position, whatever the calibration error from -20 % to +40 %): "
+            f"{'holds' if holds else 'does not hold here'} — our worst axis is {worst_t:.1f} mm and "
+            f"{worst_r:.2f}° from the desired position (the arm truly ends up to {true_t:.1f} mm and "
+            f"{true_r:.2f}° from it); the paper's own table reaches 8 mm and 3.7°. Separately, the "
+            f"miscalibrated runs end within {spread_t:.1f} mm and {spread_r:.2f}° of the calibrated one: the "
+            f"end point hardly depends on the calibration, the other half of the paper's claim."
         )
     trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
     errors = {
@@ -451,19 +457,65 @@ def _findings(t1, t2, sens) -> list[str]:
     return out
 
 
+def _disclosures(t1, t2) -> list[str]:
+    """What was fitted, what was interpreted, how the rows were measured, and where they differ from
+    the paper's: computed from the tables and the scenarios, so that nothing is hidden."""
+    from vservo_cli.scenario import load_scenario
+
+    yaw = math.degrees(load_scenario("paper-table2-trans").rig_error.e_M_o.thetau[2])
+    trans = {r["label"]: r for r in t2["paper-table2-trans"]}["actual"]
+    out = [
+        f"**Fitted.** The error of the believed e_M_o (`rig_error.e_M_o` of `_paper-common.yaml`: a yaw of "
+        f"{yaw:.1f}°, and its translation, moved in the same change from (10, 5, -10) to (4, 17, -10) mm) was "
+        "chosen in the first session so that the 300 mm move along x shows the paper's y of about 49 mm: it "
+        "is fitted on one number, the ty of Table 2's translation block (row `actual`). The other errors of "
+        "the rig were written when the scenarios were made, before their rows were compared with the "
+        "paper's. The achieved displacements are "
+        "measured as in the paper, by the odometry through the believed e_M_o, so that error enters every "
+        f"Table 2 row: there the table reads ty = {trans['ours'][1]:.1f} mm while the arm truly ends "
+        f"{trans['true'][0]:.1f} mm and {trans['true'][1]:.2f}° from its goal (last column). Every other "
+        "number is a prediction of this model, not fitted.",
+        "**Interpreted.** The paper's θx θy θz are read as θu; Table 1's rows as displacements from the "
+        "start in R_Fm; a calibration error E scales px, py, u0 and v0 together by 1 + E; the scene (the "
+        "head 1.3 m from the base, the cylinder of 5 cm radius with three rings of dots, the rig's errors) "
+        "is ours, as the paper gives no numbers for it (`_paper-common.yaml` says why each value).",
+        "**Measured how.** Every row is the feature-level closed loop: the dots projected with 0.3 px of "
+        "Gaussian noise and known correspondence. The tracker of section 3.1 is in none of these numbers "
+        "(`vservo replay --images` runs it in the loop); the tolerance study is feature-level too.",
+    ]
+    apart = []
+    for name, rows in [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]:
+        for r in rows[1:]:
+            if r["paper"] is None:
+                continue
+            d = np.abs(np.array(r["ours"]) - np.array(r["paper"]))
+            far = [f"{a} {o:.1f} vs {p:.1f}" for a, o, p, x, lim in zip(
+                AXES, r["ours"], r["paper"], d, (5, 5, 5, 2, 2, 2), strict=True) if x > lim]  # fmt: skip
+            if far:
+                apart.append(f"{name} `{r['label']}`: " + ", ".join(far))
+    out.append(
+        "**Where we differ from the paper** by more than 5 mm or 2° on an axis (ours vs the paper's): "
+        + ("; ".join(apart) if apart else "nowhere")
+        + "."
+    )
+    return out
+
+
 def _fmt(values) -> str:
     return " | ".join("—" if values is None else f"{v:.1f}" for v in (values or [None] * 6))
 
 
 def _table_md(rows) -> str:
     head = (
-        "| | " + " | ".join(AXES) + " | paper: " + " | ".join(a.split("_")[0] for a in AXES) + " | status |\n"
-    )
-    head += "|---" * 14 + "|\n"
+        "| | " + " | ".join(AXES) + " | paper: " + " | ".join(a.split("_")[0] for a in AXES)
+        + " | status | true error mm, ° |\n"
+    )  # fmt: skip
+    head += "|---" * 15 + "|\n"
     body = ""
     for r in rows:
         paper = " | ".join("—" for _ in AXES) if r["paper"] is None else _fmt(r["paper"])
-        body += f"| {r['label']} | {_fmt(r['ours'])} | {paper} | {r['status']} |\n"
+        true = f"{r['true'][0]:.1f}, {r['true'][1]:.2f}" if "true" in r else ""
+        body += f"| {r['label']} | {_fmt(r['ours'])} | {paper} | {r['status']} | {true} |\n"
     return head + body
 
 
@@ -482,6 +534,10 @@ def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str]) -> str:
         "## What the tables say",
         "",
         *[f"- {f}" for f in findings],
+        "",
+        "## How these numbers were obtained",
+        "",
+        *[f"- {line}" for line in _disclosures(t1, t2)],
         "",
         "## Table 1 — displacement specified as an image to reach (in R_Fm)",
         "",
@@ -520,11 +576,16 @@ def _write_tables(out: Path, t1, t2, sens, parameters: dict) -> None:
     def table(rows, block=None):
         buf = io.StringIO()
         w = csv.writer(buf, lineterminator="\n")
-        w.writerow((["block"] if block else []) + ["row", *AXES, *(f"paper_{a}" for a in AXES), "status"])
+        w.writerow(
+            (["block"] if block else [])
+            + ["row", *AXES, *(f"paper_{a}" for a in AXES), "status", "true_error_mm", "true_error_deg"]
+        )
         for b, r in rows:
             paper = r["paper"] or [""] * 6
+            true = [f"{r['true'][0]:.2f}", f"{r['true'][1]:.3f}"] if "true" in r else ["", ""]
             w.writerow(
-                ([b] if block else []) + [r["label"], *(f"{v:.2f}" for v in r["ours"]), *paper, r["status"]]
+                ([b] if block else [])
+                + [r["label"], *(f"{v:.2f}" for v in r["ours"]), *paper, r["status"], *true]
             )
         return buf.getvalue()
 
