@@ -36,7 +36,7 @@ def test_refine_lm_matches_python():
         starts.append(from_pose(np.array([0.0, 0.0, -1.0]), np.zeros(3)))  # behind the camera
         for start in starts:
             for iterations in (0, 100):
-                a = pose._refine_lm_python(o_P, xy, start, 800.0, 780.0, iterations)
+                a = pose._refine_lm_python(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
                 b = pose._refine_lm_native(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
                 assert (a.iterations, a.converged) == (b.iterations, b.converged)
                 assert a.cost == pytest.approx(b.cost, rel=1e-9, abs=1e-18) or a.cost == b.cost == math.inf
@@ -50,7 +50,7 @@ def test_pose_std_matches_python():
     rng = np.random.default_rng(1)
     for k in range(200):
         o_P, xy, M = scene(rng, 4 + k % 6, planar=k % 2 == 0)
-        r = pose._refine_lm_python(o_P, xy, M, 800.0, 800.0)
+        r = pose._refine_lm_python(o_P, xy, M, 800.0, 800.0, 100, 1e-6)
         n = len(o_P) if k % 7 else 3  # 3 points: no degree of freedom left, no σ
         a = pose._pose_std_python(r.c_M_o, r.JtJ, r.cost, n)
         out = np.empty(6)

@@ -171,7 +171,14 @@ def refine_lm(
     max_iterations: int = 100,
     gain_tol: float = 1e-6,
 ) -> Refined:
-    """Lowe's refinement of c_M_o (section 3.1): the compiled kernel, or `_refine_lm_python`."""
+    """Lowe's non-linear refinement by Levenberg-Marquardt on the reprojection error (section 3.1).
+
+    Analytic Jacobian; the pose is updated on SE(3) from the left, R ← exp([δω]×) R and
+    t ← exp([δω]×) t + δv. Stops when the cost stops decreasing (a relative gain under ``gain_tol``), reaches the rounding
+    floor, or the step vanishes; a small step alone is no reason to stop, as the depth of a small
+    planar target moves a lot for a tiny change of the error. The compiled kernel runs it, or its
+    Python twin `_refine_lm_python`.
+    """
     if native is None:
         return _refine_lm_python(o_P, xy, c_M_o, px, py, max_iterations, gain_tol)
     return _refine_lm_native(o_P, xy, c_M_o, px, py, max_iterations, gain_tol)
@@ -192,22 +199,7 @@ def _refine_lm_native(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refin
     return Refined(out[:16].reshape(4, 4), cost, iterations, out[16:].reshape(6, 6), converged)
 
 
-def _refine_lm_python(
-    o_P: np.ndarray,
-    xy: np.ndarray,
-    c_M_o: np.ndarray,
-    px: float = 1.0,
-    py: float = 1.0,
-    max_iterations: int = 100,
-    gain_tol: float = 1e-6,
-) -> Refined:
-    """Lowe's non-linear refinement by Levenberg-Marquardt on the reprojection error (section 3.1).
-
-    Analytic Jacobian; the pose is updated on SE(3) from the left, R ← exp([δω]×) R and
-    t ← exp([δω]×) t + δv. Stops when the cost stops decreasing (a relative gain under ``gain_tol``), reaches the rounding
-    floor, or the step vanishes; a small step alone is no reason to stop, as the depth of a small
-    planar target moves a lot for a tiny change of the error.
-    """
+def _refine_lm_python(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refined:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # a point at z = 0 costs inf
         return _lm_iterations(o_P, xy, c_M_o, px, py, max_iterations, gain_tol)
 
