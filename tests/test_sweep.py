@@ -119,8 +119,24 @@ def test_sweep_bad_input(tmp_path, args, needle):
 
 @pytest.fixture(scope="module")
 def whole_report(tmp_path_factory) -> Path:
+    """The report as the README's main job makes it (the tables through the image pipeline), with
+    few tolerance and band samples."""
     out = tmp_path_factory.mktemp("report") / "paper"
-    r = run_vservo("report", "--out", out, "--workers", "2", "--tolerance-samples", "2")
+    r = run_vservo(
+        "report", "--out", out, "--workers", "2", "--tolerance-samples", "2", "--band-samples", "2"
+    )
+    assert r.returncode == 0, r.stderr
+    return out
+
+
+QUICK = ["--workers", "2", "--tolerance-samples", "0", "--band-samples", "2", "--pipeline", "features"]
+
+
+@pytest.fixture(scope="module")
+def quick_report(tmp_path_factory) -> Path:
+    """A feature-level report, straight through: what the interrupted and the Dask ones must equal."""
+    out = tmp_path_factory.mktemp("quick") / "paper"
+    r = run_vservo("report", "--out", out, *QUICK)
     assert r.returncode == 0, r.stderr
     return out
 
@@ -170,17 +186,82 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     assert all(r["true_error_mm"] for r in read(whole_report / "table2.csv") if r["row"] != "desired")
 
 
-def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report):
-    """Rows that ask for the same scenario share one run (48 distinct of the 59 rows and figures);
-    the run whose estimate left the joint ranges is listed as unreachable, not converged."""
+def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
+    """Rows that ask for the same scenario through the same pipeline share one run: 57 distinct of
+    the 59 rows and figures when the tables go through the images (23 of them) and the sensitivity
+    sweep does not, 48 when everything is feature-level. The run whose estimate left the joint
+    ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 48 and len({(r["scenario"], r["set"]) for r in runs}) == 48
+    assert len(runs) == 57 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 57
+    assert sum(r["pipeline"] == "images" for r in runs) == 23
+    assert len(read(quick_report / "runs.csv")) == 48
     full = {
         r["camera_error"]: r["status"]
         for r in read(whole_report / "sensitivity.csv")
         if r["task"] == "paper-table2-full"
     }
     assert full["-0.3"] == "unreachable"
+    md = (whole_report / "report.md").read_text()
+    assert "not converged, so left out: paper-table2-full at -30 % (unreachable)" in md
+
+
+def test_the_reports_tables_go_through_the_image_pipeline(whole_report, quick_report):
+    """The tables' .meta.json say how their rows were measured (images by default, features on
+    request); the sensitivity table is feature-level either way; the reading says which. The
+    image-level rows are not the feature-level ones (the tracker is in them) but agree with them
+    within the tracker's effect: 15 mm, 1° on every axis."""
+    meta = {
+        n: json.loads((whole_report / f"{n}.meta.json").read_text())
+        for n in ("table1", "table2", "sensitivity")
+    }
+    assert [meta[n]["parameters"]["pipeline"] for n in meta] == ["images", "images", "features"]
+    quick = json.loads((quick_report / "table1.meta.json").read_text())
+    assert quick["parameters"]["pipeline"] == "features"
+    md = (whole_report / "report.md").read_text()
+    assert "goes through the image pipeline" in md and "model-based tracker of section 3.1" in md
+    assert "goes through the image pipeline" not in (quick_report / "report.md").read_text()
+    axes = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+    images = {(r["block"], r["row"]): r for r in read(whole_report / "table2.csv")}
+    features = {(r["block"], r["row"]): r for r in read(quick_report / "table2.csv")}
+    differ = 0
+    for key, r in images.items():
+        d = [abs(float(r[a]) - float(features[key][a])) for a in axes]
+        assert max(d[:3]) < 15 and max(d[3:]) < 1, (key, d)
+        differ += max(d) > 1e-6
+    assert differ >= 10
+
+
+def test_the_monte_carlo_band_places_the_papers_rows(whole_report):
+    """Each row's band holds its draws' 1-99 % percentiles and the paper's percentile among them,
+    computed from band/results.csv; a paper value outside it is bold in the table and counted in the
+    reading; the band's runs are feature-level, two per row (the test's --band-samples)."""
+    import numpy as np
+
+    axes = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+    runs = read(whole_report / "band" / "results.csv")
+    assert len(runs) == 2 * 21 and {r["sample"] for r in runs} == {"0", "1"}
+    meta = json.loads((whole_report / "band" / "results.meta.json").read_text())
+    assert meta["parameters"]["pipeline"] == "features" and meta["parameters"]["samples"] == 2
+    draws = np.array([[float(r[a]) for a in axes] for r in runs if r["block"] == "paper-table2-trans"
+                      and r["row"] == "actual" and r["status"] == "converged"])  # fmt: skip
+    assert draws.shape == (2, 6)
+    lo, hi = np.percentile(draws, 1, axis=0), np.percentile(draws, 99, axis=0)
+    paper = [291.7, 48.8, -1.0, 0.0, 0.3, 1.9]
+    md = (whole_report / "report.md").read_text()
+    section = md.split("## Monte Carlo band", 1)[1].split("\n## ", 1)[0]
+    row = next(
+        line
+        for line in section.split("### paper-table2-trans", 1)[1].splitlines()
+        if line.startswith("| actual |")
+    )
+    cells = [c.strip() for c in row.strip("|").split("|")][1:7]
+    for i, cell in enumerate(cells):
+        pct = 100 * (np.sum(draws[:, i] < paper[i]) + 0.5 * np.sum(draws[:, i] == paper[i])) / 2
+        text = f"{lo[i]:.1f} … {hi[i]:.1f} ({pct:.0f} %)"
+        outside = not lo[i] <= paper[i] <= hi[i]
+        assert cell == (f"**{text}**" if outside else text), (i, cell, text)
+    assert (whole_report / "plots" / "band-paper-table2-trans.png").stat().st_size > 10_000
+    assert "Monte Carlo band (feature level, 2 rough calibrations a row):" in md
 
 
 def tables(folder: Path) -> dict[str, str]:
@@ -193,43 +274,33 @@ def tables(folder: Path) -> dict[str, str]:
     return out
 
 
-def test_an_interrupted_report_leaves_the_last_one_and_resumes(whole_report, tmp_path):
+def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp_path):
     """`vservo report` interrupted half-way (Ctrl-C twice to its process group, two workers) exits
     130 within 5 s with one line and leaves the previous report whole; run again it makes only the
     missing runs, and its tables equal those of a report that ran straight through."""
     from tests.test_interrupts import assert_interrupted, interrupt
 
     out = tmp_path / "paper"
-    shutil.copytree(whole_report, out)
+    shutil.copytree(quick_report, out)
     (out / "report.md").write_text("the previous report\n")
     store = tmp_path / ".paper.partial" / "runs.csv"
-    args = ["report", "--out", out, "--workers", "2", "--tolerance-samples", "0"]
+    args = ["report", "--out", out, *QUICK]
     assert_interrupted(interrupt(args, lambda: store.exists() and len(read(store)) >= 5, True, 0.0))
     kept = len(read(store))
     assert 5 <= kept < 48 and (out / "report.md").read_text() == "the previous report\n"
     assert not list(tmp_path.rglob("*.tmp"))
-    again = run_vservo("report", "--out", out, "--workers", "2", "--tolerance-samples", "0", "--json")
+    again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 48 - kept
-    assert tables(out) == tables(whole_report) and not store.parent.exists()
+    assert json.loads(again.stdout)["made"] == 48 - kept + 2 * 21  # the band's runs come after the tables'
+    assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 
-def test_the_report_on_dask_gives_the_same_tables(whole_report, tmp_path):
+def test_the_report_on_dask_gives_the_same_tables(quick_report, tmp_path):
     """`vservo report --executor dask` (a local cluster of 2 workers) writes the same tables."""
     pytest.importorskip("distributed")
-    r = run_vservo(
-        "report",
-        "--out",
-        tmp_path / "paper",
-        "--executor",
-        "dask",
-        "--workers",
-        "2",
-        "--tolerance-samples",
-        "0",
-    )
+    r = run_vservo("report", "--out", tmp_path / "paper", "--executor", "dask", *QUICK)
     assert r.returncode == 0, r.stderr
-    assert tables(tmp_path / "paper") == tables(whole_report)
+    assert tables(tmp_path / "paper") == tables(quick_report)
 
 
 def test_monte_carlo_over_intrinsics_and_rig(tmp_path):

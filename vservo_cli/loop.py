@@ -165,11 +165,12 @@ def centre_head(world: World, servo: Servo, dt: float) -> None:
 
 def learn(world: World, servo: Servo, sc: Scenario) -> Measurement:
     """The learning step of an image to reach: the arm at learn_q, the head centred on it, the view
-    recorded; then the arm and the head back where they were."""
+    recorded (by the run's observer: tracked in a rendered frame at image level); then the arm and
+    the head back where they were."""
     q, pan, tilt = world.arm.q.copy(), world.head.pan, world.head.tilt
     world.place(np.array(sc.task.learn_q, dtype=float), pan, tilt)
     centre_head(world, servo, sc.dt)
-    learnt = world.project(0.0)
+    learnt = world.snapshot(0.0)
     world.place(q, pan, tilt)
     return learnt
 

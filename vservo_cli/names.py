@@ -28,3 +28,7 @@ TARGET_LOST = "target-lost"
 JOINT_LIMIT = "joint-limit"
 MAX_ITERATIONS = "max-iterations"
 SUCCESS = (CONVERGED, DONE)
+
+# How a run measures the dots (the report's runs.csv, its tables' .meta.json)
+IMAGES = "images"  # rendered frames, the real tracker and pose
+FEATURES = "features"  # the dots projected with pixel noise, known correspondence

@@ -8,6 +8,7 @@ rendered ellipse (the two differ under perspective, which is what a blob tracker
 """
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -24,6 +25,7 @@ class RenderOptions:
     supersample: int = 4
     scene: float = 110.0  # grey level of the world behind the target
     texture: float = 0.0  # amplitude of a smooth random texture on the scene
+    texture_seed: int = 0  # the scene's texture: one scene, whatever the frame's noise
     dot: float = 235.0
     backing: float = 20.0  # grey level of the black disc around each dot
     backing_radius: float = 2.6  # in dot radii
@@ -46,13 +48,24 @@ class Rendered:
     visible: np.ndarray  # (N,) facing the camera and wholly inside the image
 
 
+def _cross(a, b) -> np.ndarray:
+    """a × b of two 3-vectors (np.cross's arithmetic, without its overhead on tiny arrays)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@lru_cache(maxsize=4)
+def _unit_circle(n: int) -> tuple[np.ndarray, np.ndarray]:
+    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
+    return np.cos(a)[:, None], np.sin(a)[:, None]
+
+
 def _disc_outline(centre: np.ndarray, normal: np.ndarray, radius: float, n: int) -> np.ndarray:
     """n points (n,3) on a circle of the given centre, normal and radius."""
-    e1 = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 = _cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
     e1 /= np.linalg.norm(e1)
-    e2 = np.cross(normal, e1)
-    a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    return centre + radius * (np.outer(np.cos(a), e1) + np.outer(np.sin(a), e2))
+    e2 = _cross(normal, e1)
+    cos, sin = _unit_circle(n)
+    return centre + radius * (cos * e1 + sin * e2)
 
 
 def _polygon_centroid(p: np.ndarray) -> tuple[np.ndarray, float]:
@@ -64,11 +77,16 @@ def _polygon_centroid(p: np.ndarray) -> tuple[np.ndarray, float]:
     return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area), abs(area)
 
 
-def _texture(shape: tuple[int, int], rng: np.random.Generator) -> np.ndarray:
+@lru_cache(maxsize=4)
+def _texture(shape: tuple[int, int], seed: int) -> np.ndarray:
+    """The scene's smooth texture in -1..1 (read-only: shared by every frame of the scene)."""
     import cv2
 
+    rng = np.random.default_rng(seed)
     coarse = rng.uniform(-1.0, 1.0, (max(shape[0] // 24, 2), max(shape[1] // 24, 2))).astype(np.float32)
-    return cv2.resize(coarse, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
+    texture = cv2.resize(coarse, (shape[1], shape[0]), interpolation=cv2.INTER_CUBIC)
+    texture.flags.writeable = False
+    return texture
 
 
 def _patch(polygons: list[np.ndarray], W: int, H: int, margin: int = 2) -> tuple[int, int, int, int]:
@@ -111,13 +129,15 @@ def render(
         centroids[k], areas[k] = _polygon_centroid(dot)
         inside[k] = bool(np.all((dot >= 0) & (dot <= [W - 1, H - 1])))
 
-    # Supersampled only where the discs are: the rest of the image is the scene's level, which
-    # the area resampling of a block of it gives (it works block by block, so the pixels are the
-    # ones a whole supersampled canvas gives). A textured scene is drawn whole.
-    x0, y0, x1, y1 = _patch([back for back, _ in outlines], W, H) if not options.texture else (0, 0, W, H)
+    # Supersampled only where the discs are: the rest of the image is the scene, which for a
+    # plain scene is the level the area resampling of a block of it gives (it works block by
+    # block, so the pixels are the ones a whole supersampled canvas gives). A texture is smooth
+    # over ~24 px: it is drawn at the image's resolution, and upsampled under the discs only.
+    x0, y0, x1, y1 = _patch([back for back, _ in outlines], W, H)
     canvas = np.full(((y1 - y0) * f, (x1 - x0) * f), options.scene, np.float32)
-    if options.texture:
-        canvas += options.texture * cv2.resize(_texture((H, W), rng), (W * f, H * f))
+    texture = options.texture * _texture((H, W), options.texture_seed) if options.texture else None
+    if texture is not None and x1 > x0 and y1 > y0:
+        canvas += cv2.resize(texture[y0:y1, x0:x1], ((x1 - x0) * f, (y1 - y0) * f))
     shift = np.array([x0 * f, y0 * f], dtype=np.int64) << _SHIFT
 
     def fill(poly: np.ndarray, level: float) -> None:
@@ -133,6 +153,8 @@ def render(
     else:
         block = np.full((f, f), options.scene, np.float32)
         image = np.full((H, W), cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0], np.float32)
+        if texture is not None:
+            image += texture
         if x1 > x0 and y1 > y0:
             image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
     if options.blur > 0:

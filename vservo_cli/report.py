@@ -7,7 +7,7 @@ import numpy as np
 
 from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_bytes
-from vservo_cli.names import CONVERGED, UNREACHABLE
+from vservo_cli.names import CONVERGED, FEATURES, IMAGES, UNREACHABLE
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
@@ -126,6 +126,7 @@ TABLE2 = {
 }
 SENSITIVITY_TASKS = ("paper-table1", "paper-table2-rot", "paper-table2-trans", "paper-table2-full")
 SENSITIVITY_ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
+BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
 
 
 def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> None:
@@ -170,27 +171,33 @@ def _paper_tables() -> dict:
     return yaml.safe_load((builtin_dir(".") / "paper_tables.yaml").read_text(encoding="utf-8"))
 
 
-def _jobs(suite_name: str, plots: Path):
-    """The report's runs, each once: rows that ask for the same scenario (e.g. Table 1's "actual"
-    and the sensitivity's 0 %) share a run. Returns the jobs, and the job of each (scenario, sets)."""
+def _jobs(suite_name: str, plots: Path, pipeline: str):
+    """The report's runs, each once: rows that ask for the same scenario through the same pipeline
+    (e.g. Table 1's "actual" and the suite's run of paper-table1) share a run. The tables' rows and
+    the suite's runs go through ``pipeline``; the sensitivity sweep is feature-level. Returns the
+    jobs, and the job of each (scenario, sets, pipeline)."""
     import dataclasses
     import json
 
     from vservo_cli.scenario import load_scenario, suite
     from vservo_cli.sweep import Job
 
-    entries = [(s, sets, False) for _, s, sets in TABLE1]
-    entries += [(s, sets, False) for s, rows in TABLE2.items() for _, sets in rows]
-    entries += [(s, [f"camera_error={e}"], False) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS]
-    entries += [(s, [], True) for s in suite(suite_name)]
+    entries = [(s, sets, False, pipeline) for _, s, sets in TABLE1]
+    entries += [(s, sets, False, pipeline) for s, rows in TABLE2.items() for _, sets in rows]
+    entries += [(s, [], True, pipeline) for s in suite(suite_name)]
+    entries += [
+        (s, [f"camera_error={e}"], False, FEATURES) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS
+    ]
     unique: dict[str, Job] = {}
     which: dict[tuple, str] = {}
-    for s, sets, figures in entries:
-        identity = json.dumps(load_scenario(s, sets).model_dump(mode="json"), sort_keys=True)
-        job = unique.setdefault(identity, Job(s, {k: _value(v) for k, v in (x.split("=", 1) for x in sets)}))
+    for s, sets, figures, how in entries:
+        scenario = load_scenario(s, sets).model_dump(mode="json")
+        identity = json.dumps([scenario, how], sort_keys=True)
+        params = {k: _value(v) for k, v in (x.split("=", 1) for x in sets)}
+        job = unique.setdefault(identity, Job(s, params, images=how == IMAGES))
         if figures:
             unique[identity] = dataclasses.replace(job, figures=str(plots))
-        which[(s, tuple(sets))] = identity
+        which[(s, tuple(sets), how)] = identity
     return list(unique.values()), {key: unique[identity] for key, identity in which.items()}
 
 
@@ -202,10 +209,14 @@ def build_report(
     executor: str = "local",
     scheduler: str | None = None,
     tolerance_samples: int = 8,
+    band_samples: int = BAND_SAMPLES,
+    pipeline: str = IMAGES,
 ) -> dict:
     """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``,
     with a tolerance study of TOLERANCE_TASKS (``tolerance_samples`` base samples; 0: none) in
-    ``out/tolerance/``.
+    ``out/tolerance/`` and the Monte Carlo band of the tables' rows (``band_samples`` rough
+    calibrations; 0: none) in ``out/band/``. The tables' rows and the suite's runs go through
+    ``pipeline`` (IMAGES: rendered frames, the real tracker and pose; FEATURES: projected dots).
 
     Everything is made in a sibling folder and moved into place only when complete, so that a
     failed or interrupted report leaves the previous one whole; run again, it resumes there (its
@@ -222,25 +233,170 @@ def build_report(
     if out.exists() and any(out.iterdir()) and not (out / "report.md").exists():
         raise VservoError(f"--out {out}: exists and holds no report; give a new or a report's folder")
     staging = out.with_name(f".{out.name}.partial")
-    jobs, job_of = _jobs(suite_name, staging / "plots")
-    store = ResultStore(staging / "runs.csv", ["scenario", "set"], jobs)
-    made = execute(store, workers, executor, scheduler, progress and (lambda job, outcome: progress()))
+    jobs, job_of = _jobs(suite_name, staging / "plots", pipeline)
+    store = ResultStore(staging / "runs.csv", ["scenario", "set", "pipeline"], jobs)
+    tick = progress and (lambda job, outcome: progress())
+    made = execute(store, workers, executor, scheduler, tick)
     write_meta(store.path, [], {"suite": suite_name, "executor": executor, "workers": workers})
     results = {key: store.outcome(job) for key, job in job_of.items()}
     paper = _paper_tables()
-    t1 = _table1(results, paper)
-    t2 = _table2(results, paper)
+    t1 = _table1(results, paper, pipeline)
+    t2 = _table2(results, paper, pipeline)
+    if band_samples:
+        band_jobs = _band_jobs(band_samples)
+        band_store = ResultStore(
+            staging / "band" / "results.csv",
+            ["block", "row", "sample"],
+            [j for js in band_jobs.values() for j in js],
+        )
+        made += execute(band_store, workers, executor, scheduler, tick)
+        write_meta(band_store.path, [], {"samples": band_samples, "seed": 0, "pipeline": FEATURES})
+        _band(t1, t2, {key: [band_store.outcome(j) for j in js] for key, js in band_jobs.items()})
+        _plot_band(t1, t2, staging / "plots")
     sens = _sensitivity(results)
     _plot_sensitivity(sens, staging / "plots" / "sensitivity.png")
-    runs = [(name, load_scenario(name).task.kind, results[(name, ())]) for name in suite(suite_name)]
+    runs = [
+        (name, load_scenario(name).task.kind, results[(name, (), pipeline)]) for name in suite(suite_name)
+    ]
     findings = _findings(t1, t2, sens)
-    _write_tables(staging, t1, t2, sens, {"suite": suite_name})
+    _write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = _tolerance(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
-    md = _markdown(t1, t2, findings, runs, staging, budget)
+    md = _markdown(t1, t2, findings, runs, staging, budget, pipeline)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
     _replace_folder(staging, out)
     return {"runs": len(jobs), "made": made, "findings": findings}
+
+
+def _band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
+    """The Monte Carlo band's runs: for each row of Tables 1-2, ``samples`` rough calibrations drawn
+    from the default tolerances (every source: camera, head, rig, arm, target, latency, plant),
+    replacing the scenario's written and fitted errors; the row's own settings (its calibration
+    error E, measured q, the head fixed) on top. A task's rows share their draws (common random
+    numbers: two rows differ by what the rows say, not by luck). Feature level."""
+    from vservo_cli import tolerance as tol
+    from vservo_cli.scenario import load_scenario, truth
+    from vservo_cli.sweep import Job
+
+    out = {}
+    for name, rows in [("paper-table1", [(label, sets) for label, _, sets in TABLE1]), *TABLE2.items()]:
+        sc = load_scenario(name)
+        world = truth(sc)
+        n_joints, n_dots = world.robot.nq, len(world.target.ids)
+        variables = tol.variables(sc, n_joints, n_dots)
+        z = np.random.default_rng([seed, 12]).standard_normal((samples, len(variables)))
+        for label, sets in rows:
+            own = {k: _value(v) for k, v in (x.split("=", 1) for x in sets)}
+            out[(name, label)] = [
+                Job(name, {**tol.params({v.column: float(x * v.sigma) for v, x in zip(variables, zi, strict=True)},
+                                        n_joints, n_dots), **own},
+                    labels={"block": name, "row": label, "sample": i})
+                for i, zi in enumerate(z)
+            ]  # fmt: skip
+    return out
+
+
+def _band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
+    """Each table row's band: the 1st and 99th percentiles, per axis, of the achieved values over
+    the rough calibrations, and the percentile at which the paper's value falls. Runs that did
+    not converge, or steered on iterations without an inverse-model solution, are counted and
+    left out of the band."""
+    for block, rows in [("paper-table1", t1), *t2.items()]:
+        for r in rows[1:]:
+            runs = outcomes[(block, r["label"])]
+            good = [o for o in runs if o.status in (CONVERGED,) and not o.unreachable_iterations]
+            a = np.array([o.achieved for o in good]).reshape(-1, 6)
+            band = {"n": len(runs), "failed": len(runs) - len(good)}
+            if len(a):
+                band["lo"], band["hi"] = np.percentile(a, 1, axis=0), np.percentile(a, 99, axis=0)
+                band["median"] = np.median(a, axis=0)
+                band["draws"] = a
+                if r["paper"] is not None:
+                    p = np.array(r["paper"])
+                    band["percentile"] = 100 * ((a < p).sum(axis=0) + 0.5 * (a == p).sum(axis=0)) / len(a)
+            r["band"] = band
+
+
+def _outside(r) -> list[int]:
+    """The axes on which the paper's value falls outside the row's 1-99 % band."""
+    b = r.get("band", {})
+    if r["paper"] is None or "lo" not in b:
+        return []
+    p = np.array(r["paper"])
+    return [i for i in range(6) if p[i] < b["lo"][i] or p[i] > b["hi"][i]]
+
+
+def _plot_band(t1, t2, plots: Path) -> None:
+    """Per task, per axis: the draws of each row (dots), ours (black bar) and the paper's (red ×)."""
+    for block, rows in [("paper-table1", t1), *t2.items()]:
+        rows = [r for r in rows[1:] if "draws" in r.get("band", {})]
+        if not rows:
+            continue
+        plt, fig, ax = _figure(2, 3, (14, 7))
+        for i, a in enumerate(ax.flat):
+            for k, r in enumerate(rows):
+                d = r["band"]["draws"][:, i]
+                a.plot(np.full(len(d), k) + np.linspace(-0.15, 0.15, len(d)), d, ".", color="C0", alpha=0.6)
+                a.plot([k - 0.25, k + 0.25], [r["ours"][i]] * 2, "k-", lw=2)
+                if r["paper"] is not None:
+                    a.plot(k, r["paper"][i], "x", color="red", ms=9, mew=2)
+            a.set_xticks(range(len(rows)), [_short(r["label"]) for r in rows], rotation=30, fontsize=7)
+            a.set_title(AXES[i], fontsize=9)
+            a.grid(alpha=0.3)
+        fig.suptitle(
+            f"{block}: rough calibrations drawn from the tolerances (dots, feature level), "
+            "our table's row (bar), the paper's (red ×)",
+            fontsize=10,
+        )
+        _save(plt, fig, plots / f"band-{block}.png")
+
+
+def _short(label: str) -> str:
+    return (
+        label.replace("actual", "").replace("calibration ", "").replace("with measured q", "meas. q").strip()
+        or "actual"
+    )
+
+
+def _band_md(t1, t2) -> list[str]:
+    """The band's section: per task, each row's 1-99 % band per axis and the paper's percentile."""
+    blocks = [("paper-table1", t1), *t2.items()]
+    if not any("band" in r for _, rows in blocks for r in rows):
+        return []
+    n = next(r["band"]["n"] for _, rows in blocks for r in rows if "band" in r)
+    md = [
+        "## Monte Carlo band: where the paper's rows fall among rough calibrations",
+        "",
+        f"For each row, {n} rough calibrations drawn from the default tolerances (every source: camera, "
+        "head, rig, arm, target, latency, plant; `vservo tolerance`'s draws), in place of the scenario's "
+        "written and fitted errors, with the row's own settings on top (its calibration error E, measured "
+        "q, the head fixed); a task's rows share their draws. Feature level (projected dots), unlike the "
+        f"tables above. Each cell: the 1–99 % band of our achieved value, and in brackets the percentile "
+        f"at which the paper's value falls among the draws (with {n} draws the band is about their range, "
+        "and a percentile moves in steps of "
+        f"{100 / n:.0f} %). **Bold**: the paper's value is outside the band. Runs that did not converge or "
+        "steered without an inverse-model solution are counted in the last column and left out of the band.",
+        "",
+    ]
+    for block, rows in blocks:
+        md += [f"### {block}", "", "| | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]
+        for r in rows[1:]:
+            b = r.get("band", {})
+            out = _outside(r)
+            cells = []
+            for i in range(6):
+                if "lo" not in b:
+                    cells.append("—")
+                    continue
+                cell = f"{b['lo'][i]:.1f} … {b['hi'][i]:.1f}"
+                if "percentile" in b:
+                    cell += f" ({b['percentile'][i]:.0f} %)"
+                cells.append(f"**{cell}**" if i in out else cell)
+            md.append(
+                f"| {r['label']} | " + " | ".join(cells) + f" | {b.get('failed', 0)} of {b.get('n', 0)} |"
+            )
+        md += ["", f"![band {block}](plots/band-{block}.png)", ""]
+    return md
 
 
 TOLERANCE_TASKS = ("paper-table1", "paper-table2-trans")
@@ -329,13 +485,13 @@ def _status(o) -> str:
     return o.status
 
 
-def _table1(results, paper) -> list[dict]:
+def _table1(results, paper, pipeline: str) -> list[dict]:
     rows = []
     paper_rows = {r["label"]: r["values"] for r in paper["table1"]["rows"]}
-    first = results[("paper-table1", ())]
+    first = results[("paper-table1", (), pipeline)]
     rows.append({"label": "desired", "ours": _desired(first), "paper": paper_rows["desired"], "status": ""})
     for label, s, sets in TABLE1:
-        o = results[(s, tuple(sets))]
+        o = results[(s, tuple(sets), pipeline)]
         rows.append(_row(label, o, paper_rows.get(label)))
     return rows
 
@@ -347,14 +503,14 @@ def _row(label: str, o, paper) -> dict:
             "true": (o.error_mm, o.error_deg)}  # fmt: skip
 
 
-def _table2(results, paper) -> dict:
+def _table2(results, paper, pipeline: str) -> dict:
     blocks = {}
     for (s, rows), block in zip(TABLE2.items(), paper["table2"]["blocks"], strict=True):
         paper_rows = {r["label"]: r["values"] for r in block["rows"]}
-        first = results[(s, tuple(rows[0][1]))]
+        first = results[(s, tuple(rows[0][1]), pipeline)]
         out = [{"label": "desired", "ours": _desired(first), "paper": block["desired"], "status": ""}]
         for label, sets in rows:
-            out.append(_row(label, results[(s, tuple(sets))], paper_rows.get(label)))
+            out.append(_row(label, results[(s, tuple(sets), pipeline)], paper_rows.get(label)))
         blocks[s] = out
     return blocks
 
@@ -364,7 +520,7 @@ def _sensitivity(results) -> dict:
     for s in SENSITIVITY_TASKS:
         pts = []
         for e in SENSITIVITY_ERRORS:
-            o = results[(s, (f"camera_error={e}",))]
+            o = results[(s, (f"camera_error={e}",), FEATURES)]
             d, a = np.array(_desired(o)), np.array(_achieved(o))
             pts.append(
                 (e, float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:])), _status(o))
@@ -376,9 +532,13 @@ def _sensitivity(results) -> dict:
 def _plot_sensitivity(sens: dict, path: Path) -> None:
     plt, fig, ax = _figure(1, 2, (11, 4))
     for s, pts in sens.items():
-        e = [100 * p[0] for p in pts]
-        ax[0].plot(e, [p[1] for p in pts], "o-", label=s)
-        ax[1].plot(e, [p[2] for p in pts], "o-", label=s)
+        ok = [p for p in pts if p[3] == CONVERGED]
+        failed = [p for p in pts if p[3] != CONVERGED]
+        for a, col in zip(ax, (1, 2), strict=True):
+            a.plot([100 * p[0] for p in ok], [p[col] for p in ok], "o-", label=s)
+            if failed:
+                a.plot([100 * p[0] for p in failed], [p[col] for p in failed], "x", color="red", ms=10, mew=2,
+                       label=f"{s}: not converged")  # fmt: skip
     ax[0].set_ylabel("translation error (mm)")
     ax[1].set_ylabel("rotation error (deg)")
     for a in ax:
@@ -448,16 +608,63 @@ def _findings(t1, t2, sens) -> list[str]:
         for s, pts in sens.items()
         if any(p[3] == CONVERGED for p in pts)
     }
+    failed = [
+        f"{s} at {100 * p[0]:+.0f} % ({p[3]})" for s, pts in sens.items() for p in pts if p[3] != CONVERGED
+    ]
     if worst:
         out.append(
-            "Sensitivity (calibration error -30 % to +40 %): largest translation error "
+            "Sensitivity (calibration error -30 % to +40 %, feature level): largest translation error "
             + ", ".join(f"{s}: {v:.1f} mm" for s, v in worst.items())
+            + (f"; not converged, so left out: {', '.join(failed)}" if failed else "")
             + "."
         )
+    out += _band_findings(t1, t2)
     return out
 
 
-def _disclosures(t1, t2) -> list[str]:
+def _band_findings(t1, t2) -> list[str]:
+    """The reading of the band: per table and axis, how many of the paper's rows fall outside it,
+    and the likely reason, told apart by whether our table's own row (the scenario's written and
+    fitted errors) matches the paper's there."""
+    blocks = [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]
+    banded = [r for _, rows in blocks for r in rows[1:] if "lo" in r.get("band", {}) and r["paper"]]
+    if not banded:
+        return []
+    parts, total = [], 0
+    for name, rows in blocks:
+        rows = [r for r in rows[1:] if "lo" in r.get("band", {}) and r["paper"]]
+        axes = []
+        for i in range(6):
+            out = [r for r in rows if i in _outside(r)]
+            if not out:
+                continue
+            total += len(out)
+            matched = sum(abs(r["ours"][i] - r["paper"][i]) <= (5 if i < 3 else 2) for r in out)
+            lo = min(r["band"]["lo"][i] for r in out)
+            hi = max(r["band"]["hi"][i] for r in out)
+            paper = [r["paper"][i] for r in out]
+            axes.append(
+                f"{AXES[i]} {len(out)}/{len(rows)} (paper {min(paper):.1f} … {max(paper):.1f}, bands "
+                f"{lo:.1f} … {hi:.1f}, our row matches {matched})"
+            )
+        if axes:
+            parts.append(f"{name}: " + ", ".join(axes))
+    cells = 6 * len(banded)
+    text = (
+        f"Monte Carlo band (feature level, {banded[0]['band']['n']} rough calibrations a row): "
+        f"{cells - total} of the paper's {cells} values fall within the 1-99 % band of our achieved values"
+    )
+    if parts:
+        text += (
+            ". Outside it — " + "; ".join(parts) + ". Where our table's row matches the paper's but the band "
+            "does not, the likely reason is that the paper's rig was further off than the default tolerances "
+            'allow, as the scenario\'s written and fitted errors are (see "Fitted"); where neither does, '
+            "an effect this model lacks, or an error larger than any tolerance here"
+        )
+    return [text + "."]
+
+
+def _disclosures(t1, t2, pipeline: str) -> list[str]:
     """What was fitted, what was interpreted, how the rows were measured, and where they differ from
     the paper's: computed from the tables and the scenarios, so that nothing is hidden."""
     from vservo_cli.scenario import load_scenario
@@ -479,9 +686,20 @@ def _disclosures(t1, t2) -> list[str]:
         "start in R_Fm; a calibration error E scales px, py, u0 and v0 together by 1 + E; the scene (the "
         "head 1.3 m from the base, the cylinder of 5 cm radius with three rings of dots, the rig's errors) "
         "is ours, as the paper gives no numbers for it (`_paper-common.yaml` says why each value).",
-        "**Measured how.** Every row is the feature-level closed loop: the dots projected with 0.3 px of "
-        "Gaussian noise and known correspondence. The tracker of section 3.1 is in none of these numbers "
-        "(`vservo replay --images` runs it in the loop); the tolerance study is feature-level too.",
+        "**Measured how.** "
+        + (
+            "Every row of Tables 1-2 and every run's plot goes through the image pipeline: each frame rendered "
+            "with the true camera (the discs of the dots projected, anti-aliased, on a textured scene, with "
+            "grey-level noise), the dots followed by the model-based tracker of section 3.1 believing the "
+            "believed camera, and the pose computed from them; the image to reach is learnt from a rendered "
+            "frame the same way. The tracker starts from the first frame's true dot centroids, as an operator "
+            "clicks them; centring the head before the start uses the projected dots, as the operator does. "
+            if pipeline == IMAGES
+            else "Every row of Tables 1-2 is the feature-level closed loop (`--pipeline features`): the dots "
+            "projected with 0.3 px of Gaussian noise and known correspondence; the tracker is in none of them. "
+        )
+        + "The sensitivity sweep, the Monte Carlo band and the tolerance study are feature-level: the dots "
+        "projected with 0.3 px of Gaussian noise and known correspondence.",
     ]
     apart = []
     for name, rows in [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]:
@@ -519,7 +737,7 @@ def _table_md(rows) -> str:
     return head + body
 
 
-def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str]) -> str:
+def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pipeline: str) -> str:
     md = [
         "# vservo — the paper's experiments, reproduced",
         "",
@@ -537,7 +755,7 @@ def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str]) -> str:
         "",
         "## How these numbers were obtained",
         "",
-        *[f"- {line}" for line in _disclosures(t1, t2)],
+        *[f"- {line}" for line in _disclosures(t1, t2, pipeline)],
         "",
         "## Table 1 — displacement specified as an image to reach (in R_Fm)",
         "",
@@ -550,8 +768,12 @@ def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str]) -> str:
     md += [
         "## Sensitivity to the calibration error",
         "",
+        "Feature level (projected dots). A run that did not converge is drawn as a red × and left out of "
+        "the reading's figures.",
+        "",
         "![sensitivity](plots/sensitivity.png)",
         "",
+        *_band_md(t1, t2),
         *budget,
         "## Runs (Fig. 6, and Fig. 7 for velocity control)",
         "",
@@ -567,7 +789,7 @@ def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str]) -> str:
     return "\n".join(md) + "\n"
 
 
-def _write_tables(out: Path, t1, t2, sens, parameters: dict) -> None:
+def _write_tables(out: Path, t1, t2, sens, parameters: dict, pipeline: str) -> None:
     import csv
     import io
 
@@ -594,8 +816,8 @@ def _write_tables(out: Path, t1, t2, sens, parameters: dict) -> None:
     lines = ["task,camera_error,translation_error_mm,rotation_error_deg,status"]
     lines += [f"{s},{e},{t:.3f},{r:.4f},{st}" for s, pts in sens.items() for e, t, r, st in pts]
     write_text(out / "sensitivity.csv", "\n".join(lines) + "\n")
-    for name in ("table1.csv", "table2.csv", "sensitivity.csv"):
-        write_meta(out / name, [], parameters)
+    for name, how in (("table1.csv", pipeline), ("table2.csv", pipeline), ("sensitivity.csv", FEATURES)):
+        write_meta(out / name, [], {**parameters, "pipeline": how})
 
 
 def markdown_to_html(md: str, folder: Path, title: str = "vservo report") -> str:

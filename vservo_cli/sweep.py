@@ -21,6 +21,7 @@ import yaml
 from vservo_cli import interrupts
 from vservo_cli.errors import VservoError
 from vservo_cli.io.atomic import write_text
+from vservo_cli.names import FEATURES, IMAGES
 
 FLUSH_S = 1.0  # results.csv is rewritten at most this often while runs finish (a kill loses less)
 
@@ -146,11 +147,14 @@ def sample_runs(grid: dict[str, list], samples: int, seed: int) -> list[dict]:
 
 @dataclass(frozen=True)
 class Job:
-    """One run: a scenario and its overrides; ``figures`` a folder for its Fig. 6 (and Fig. 7) plots."""
+    """One run: a scenario and its overrides; ``figures`` a folder for its Fig. 6 (and Fig. 7) plots;
+    ``images``: through the image pipeline (rendered frames, the real tracker and pose), not the
+    projected dots."""
 
     scenario: str
     params: dict
     figures: str | None = None
+    images: bool = False
     labels: dict = field(default_factory=dict)  # columns of its own (a tolerance run's task, sample, draws)
 
     def sets(self) -> list[str]:
@@ -166,6 +170,8 @@ class Job:
             return self.scenario
         if key == "set":
             return json.dumps(self.params, sort_keys=True)
+        if key == "pipeline":
+            return IMAGES if self.images else FEATURES
         return json.dumps(self.params[key])
 
 
@@ -260,7 +266,7 @@ def run_one(job: Job) -> Outcome:
 
     try:
         sc = load_scenario(job.scenario, job.sets())
-        r = run(sc)
+        r = run(sc, images=job.images)
         if job.figures:
             from vservo_cli.report import plot_run
 

@@ -38,6 +38,10 @@ class ProjectedDots:
         sigma = self.noise_px if noise else 0.0
         return rows, uv + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
 
+    def fresh(self) -> "ProjectedDots":
+        """The observer of a separate view: the same one, its noise stream going on."""
+        return self
+
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rows of the dots the camera sees (facing it, within the image) and their projections."""
@@ -56,8 +60,17 @@ class TrackedImages:
         from vservo_cli.tracking import DotTracker
 
         self.tracker = DotTracker(target, tracker_camera)
-        self.options = RenderOptions(noise=2.0 * pixel_noise / 0.3 if pixel_noise else 0.0, texture=20.0)
+        noise = 2.0 * pixel_noise / 0.3 if pixel_noise else 0.0
+        self.options = RenderOptions(noise=noise, texture=20.0, texture_seed=seed)
         self.seed, self.frames, self.image = seed, 0, None
+        self.args = (target, tracker_camera, pixel_noise, seed)
+
+    def fresh(self) -> "TrackedImages":
+        """The observer of a separate view (the image to reach, learnt elsewhere in time): a tracker
+        started afresh on its first frame; the same scene, its frames' noise drawn apart."""
+        other = TrackedImages(*self.args)
+        other.frames = 1_000_000
+        return other
 
     def __call__(self, world: "World", c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         from dataclasses import replace
@@ -119,6 +132,10 @@ class World:
         while len(self.captured) > 1 and self.captured[1].t <= t - self.truth.latency + 1e-9:
             self.captured.popleft()
         return self.captured[0]
+
+    def snapshot(self, t: float) -> Measurement:
+        """One view of now through a fresh observer, no latency: the learning step's."""
+        return self._measurement(t, *self.observer.fresh()(self, self.c_M_o()))
 
     def project(self, t: float, noise: bool = True) -> Measurement:
         """The dots projected (noise-free with ``noise=False``): the operator's view when centring

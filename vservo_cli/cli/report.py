@@ -19,17 +19,27 @@ def report(
     tolerance_samples: int = typer.Option(
         8, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
     ),
+    band_samples: int = typer.Option(
+        16, min=0, help="Rough calibrations per table row for the Monte Carlo band (0: none)."
+    ),
+    pipeline: Literal["images", "features"] = typer.Option(
+        "images",
+        help="How the tables' runs see the dots: rendered images and the real tracker, or projected dots.",
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run the suite and write report.md, a self-contained report.html, the tables as CSV and plots.
 
     Table 1 (image to reach) and Table 2 (displacements in the initial object frame) are laid out as
-    the paper's, its figures beside ours; a sensitivity plot per task, the Fig. 6 plots of the runs,
-    the Fig. 7 trajectory, and a short reading of which findings of the paper hold.
+    the paper's, its figures beside ours, each row run through the image pipeline; beside them, the
+    Monte Carlo band of each row over rough calibrations, a sensitivity plot per task, the Fig. 6
+    plots of the runs, the Fig. 7 trajectory, a tolerance budget, what was fitted and interpreted,
+    and a reading of which findings of the paper hold.
 
     \b
-    Example:
+    Examples:
       vservo report
+      vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --out /tmp/quick
     """
 
     from vservo_cli.report import build_report
@@ -40,7 +50,15 @@ def report(
     ticks = ticker(None, "report")
     try:
         summary = build_report(
-            suite, out, workers, lambda: next(ticks), executor, scheduler, tolerance_samples
+            suite,
+            out,
+            workers,
+            lambda: next(ticks),
+            executor,
+            scheduler,
+            tolerance_samples,
+            band_samples,
+            pipeline,
         )
     except KeyboardInterrupt:
         raise InterruptError(
