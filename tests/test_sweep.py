@@ -152,7 +152,12 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
     rows = read(whole_report / "table2.csv")
     trans = {r["row"]: float(r["tx_mm"]) for r in rows if r["block"] == "paper-table2-trans"}
     assert trans["actual (calibration +40%)"] < trans["actual"] < trans["actual (calibration -20%)"]
-    for name in ("sensitivity.png", "fig6-paper-table2-full.png", "fig7-paper-velocity-rectangle.png"):
+    for name in (
+        "sensitivity.png",
+        "fig6-paper-table2-full.png",
+        "fig6-paper-fig6.png",
+        "fig7-paper-velocity-rectangle.png",
+    ):
         assert (whole_report / "plots" / name).stat().st_size > 10_000
     for name in ("table1", "table2", "sensitivity", "runs"):
         assert (whole_report / f"{name}.meta.json").exists(), name
@@ -187,14 +192,14 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
 
 
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 57 distinct of
-    the 59 rows and figures when the tables go through the images (23 of them) and the sensitivity
-    sweep does not, 48 when everything is feature-level. The run whose estimate left the joint
+    """Rows that ask for the same scenario through the same pipeline share one run: 58 distinct of
+    the 60 rows and figures when the tables and the suite's runs go through the images (24 of them)
+    and the sensitivity sweep does not, 49 when everything is feature-level. The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 57 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 57
-    assert sum(r["pipeline"] == "images" for r in runs) == 23
-    assert len(read(quick_report / "runs.csv")) == 48
+    assert len(runs) == 58 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 58
+    assert sum(r["pipeline"] == "images" for r in runs) == 24
+    assert len(read(quick_report / "runs.csv")) == 49
     full = {
         r["camera_error"]: r["status"]
         for r in read(whole_report / "sensitivity.csv")
@@ -287,11 +292,11 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     args = ["report", "--out", out, *QUICK]
     assert_interrupted(interrupt(args, lambda: store.exists() and len(read(store)) >= 5, True, 0.0))
     kept = len(read(store))
-    assert 5 <= kept < 48 and (out / "report.md").read_text() == "the previous report\n"
+    assert 5 <= kept < 49 and (out / "report.md").read_text() == "the previous report\n"
     assert not list(tmp_path.rglob("*.tmp"))
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 48 - kept + 2 * 21  # the band's runs come after the tables'
+    assert json.loads(again.stdout)["made"] == 49 - kept + 2 * 21  # the band's runs come after the tables'
     assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 

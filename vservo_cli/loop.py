@@ -89,6 +89,8 @@ class LoopResult:
         default_factory=list, repr=False
     )  # the displacement so far, as `achieved`
     reference: list[np.ndarray] = field(default_factory=list, repr=False)  # the goal or of(t), as believed
+    views: list[np.ndarray] = field(default_factory=list, repr=False)  # cc_M_od, eq. (10): the goal as the
+    # current camera is believed to see it, to draw the desired position on the image (Figs. 3-4)
 
     @property
     def iterations(self) -> int:
@@ -223,6 +225,7 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
         result.trajectory.append(m_M_e @ true_e_M_o)
         result.progress.append(judge.achieved(m_M_e @ judge.e_M_o))
         result.reference.append(cmd.reference)
+        result.views.append(cmd.cc_M_od)
         if cmd.done:
             return servo.state.status
         stopped = world.apply(cmd, sc.dt)

@@ -68,26 +68,44 @@ def plot_fig6(result, path: Path, title: str = "") -> None:
 
 
 def plot_fig7(result, path: Path, title: str = "") -> None:
-    """Fig. 7: the target's trajectory in the reference frame (achieved, and the trajectory of(t) the
-    law followed), and its velocities over time."""
-    plt, fig, ax = _figure(1, 2, (11, 4.5))
+    """Fig. 7: the target's position in the reference frame, (a) seen from above (x-y) and (b) in
+    3-D, achieved (the robot's odometry) and the trajectory of(t) the law followed; (c) the velocity
+    sent to the robot and (d) the velocity measured, the odometry's positions differentiated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 8.5), constrained_layout=True)
+    ax = [fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2, projection="3d"),
+          fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]  # fmt: skip
     achieved = 1e3 * np.array([M[:3, 3] for M in result.trajectory])
     reference = 1e3 * np.array([M[:3, 3] for M in result.reference])
     achieved -= achieved[0]
     reference -= reference[0]
-    ax[0].plot(achieved[:, 1], achieved[:, 2], label="achieved (robot odometry)")
-    ax[0].plot(reference[:, 1], reference[:, 2], "--", label="trajectory of(t) (as believed)")
-    ax[0].set_xlabel("y (mm)")
-    ax[0].set_ylabel("z (mm)")
+    for a in ax[:2]:
+        points = [
+            (achieved, "-", "achieved (robot odometry)"),
+            (reference, "--", "trajectory of(t) (as believed)"),
+        ]
+        for p, style, label in points:
+            a.plot(*(p[:, :2].T if a is ax[0] else p.T), style, label=label)
+    ax[0].set(xlabel="x (mm)", ylabel="y (mm)", title="(a) position, x-y view")
     ax[0].axis("equal")
+    ax[1].set(xlabel="x (mm)", ylabel="y (mm)", zlabel="z (mm)", title="(b) position, x-y-z view")
     t, v = np.array(result.series.t), np.array(result.series.twist)
+    progress = np.array(result.progress)  # mm and deg from the start, in the reference frame
+    measured = np.gradient(progress, t, axis=0) if len(t) > 1 else np.zeros_like(progress)
     for i, n in enumerate("xyz"):
-        ax[1].plot(t, 1e3 * v[:, i], label=f"V{n} (mm/s)")
-        ax[1].plot(t, np.degrees(v[:, 3 + i]), "--", label=f"Ω{n} (deg/s)")
-    ax[1].set_xlabel("time (s)")
+        ax[2].plot(t, 1e3 * v[:, i], label=f"V{n} (mm/s)")
+        ax[2].plot(t, np.degrees(v[:, 3 + i]), "--", label=f"Ω{n} (deg/s)")
+        ax[3].plot(t, measured[:, i], label=f"V{n} (mm/s)")
+        ax[3].plot(t, measured[:, 3 + i], "--", label=f"Ω{n} (deg/s, of θu)")
+    ax[2].set(xlabel="time (s)", title="(c) velocity sent to the robot")
+    ax[3].set(xlabel="time (s)", title="(d) velocity measured (odometry)")
     for a in ax:
         a.grid(alpha=0.3)
-        a.legend(fontsize=8)
+        a.legend(fontsize=7)
     fig.suptitle(title or "velocity control", fontsize=11)
     _save(plt, fig, path)
 
@@ -261,7 +279,8 @@ def build_report(
     findings = _findings(t1, t2, sens)
     _write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = _tolerance(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
-    md = _markdown(t1, t2, findings, runs, staging, budget, pipeline)
+    images = _image_figures(staging / "plots")
+    md = _markdown(t1, t2, findings, runs, staging, budget + images, pipeline)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
     _replace_folder(staging, out)
@@ -447,6 +466,36 @@ def _tolerance(folder: Path, samples: int, workers: int, executor: str, schedule
                       f"{rows[(t.name, b.source, 'rotation_deg')]:.2f} | {scale} |")  # fmt: skip
     md += ["", *[f"- {line}." for line in summary["reading"]], ""]
     return md
+
+
+def _image_figures(plots: Path) -> list[str]:
+    """Figs. 3-5 into ``plots``; returns the report's section."""
+    from vservo_cli import figures
+
+    fig34 = figures.plot_fig3_4(plots)
+    shifts = figures.plot_fig5(plots)
+    return [
+        "## The image: Figs. 3-5",
+        "",
+        f"Fig. 3: {figures.FIG3_SCENARIO} through the image pipeline ({fig34['status']} after "
+        f"{fig34['iterations']} iterations): each rendered frame with the dots the tracker measured (green), the "
+        "target frame from their pose, and the desired position the controller computes (eq. (10), red +, "
+        "projected through the believed camera and target), linked to the dots. Fig. 4: the desired position "
+        "in the first frame is where it would stay with the head fixed; with the head's control it moved "
+        f"{fig34['moved_px']:.0f} px in the image by the end. Fig. 5: the desired position of a -500 mm move "
+        "along the optical axis, planned from the pose that a camera believed with the calibration error "
+        "computes (E scales px, py, u0 and v0): it lies "
+        + ", ".join(f"{d:.0f} px" for e, d in shifts if e)
+        + f" (for E = {', '.join(f'{100 * e:+.0f} %' for e, _ in shifts if e)}) from where the believed "
+        "calibration puts it, on average over the dots.",
+        "",
+        "![fig3](plots/fig3.png)",
+        "",
+        "![fig4](plots/fig4.png)",
+        "",
+        "![fig5](plots/fig5.png)",
+        "",
+    ]
 
 
 def _replace_folder(new: Path, old: Path) -> None:

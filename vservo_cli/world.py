@@ -109,6 +109,7 @@ class World:
             truth.plant.gains,
         )
         self.captured: deque[Measurement] = deque()  # frames not yet delivered (the latency)
+        self.delivered: Measurement | None = None  # the last measurement the controller got
         self.head = HeadPlant(*truth.pantilt0)
 
     @property
@@ -131,7 +132,8 @@ class World:
         self.captured.append(self._measurement(t, *self.observer(self, self.c_M_o())))
         while len(self.captured) > 1 and self.captured[1].t <= t - self.truth.latency + 1e-9:
             self.captured.popleft()
-        return self.captured[0]
+        self.delivered = self.captured[0]
+        return self.delivered
 
     def snapshot(self, t: float) -> Measurement:
         """One view of now through a fresh observer, no latency: the learning step's."""
