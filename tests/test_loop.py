@@ -1,5 +1,6 @@
 """The closed loop on the built-in scenarios, against the paper's Tables 1-2 and Figs. 6-7."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -122,20 +123,24 @@ def test_the_head_keeps_the_target_centred_and_without_it_the_target_is_lost():
 
 
 def test_peg_in_hole_aligns_within_the_clearance_then_inserts():
-    """Section 3.3: a 40 mm peg into a 50 mm hole leaves 5 mm: after reaching the learnt image and the
-    50 mm insertion, the peg's axis is within 5 mm and 1° of the hole's, and it went in."""
-    r = achieved("paper-peg-in-hole")
-    final = r.trajectory[-1]
-    sc = load_scenario("paper-peg-in-hole")
-    from vservo_cli.kinematics import fk, load_robot
+    """Section 3.3 as the paper does it: the learnt image of the peg (5 cm radius) over the post
+    (4 cm) is reached by position control, then velocity control slides it 60 mm along its axis.
+    Judged truly: it ends done, went over the post by the 50 mm asked and used less than the 10 mm
+    of clearance; the same run with the peg tilted 10° more (about its rim) would use about
+    60 mm · sin 10° ≈ 10 mm more, and the judge calls it not inserted."""
+    from vservo_cli.loop import insertion
 
-    hole = (
-        fk(load_robot("gantry6"), np.array(sc.task.learn_q)) @ truth(sc).rig.e_M_o
-    )  # the peg over the hole, its z the axis
-    h_M_f = np.linalg.inv(hole) @ final
-    assert np.hypot(*h_M_f[:2, 3]) * 1e3 < 5  # lateral
-    assert np.degrees(np.arccos(np.clip(h_M_f[2, 2], -1, 1))) < 1  # axes aligned
-    assert h_M_f[2, 3] * 1e3 < -40  # inserted along -z by most of the 50 mm
+    sc = load_scenario("paper-peg-in-hole")
+    r = run(sc)
+    judged = insertion(sc, r)
+    assert r.status == "done" and r.velocity_from is not None and r.velocity_from > 50
+    assert judged.inserted and judged.depth_mm >= 50 and judged.worst_mm < 5 and judged.clearance_mm == 10
+    tilt = np.radians(10.0)
+    turn = np.eye(4)
+    turn[:3, :3] = [[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]]
+    tilted = dataclasses.replace(r, trajectory=[M @ turn for M in r.trajectory])
+    worse = insertion(sc, tilted)
+    assert not worse.inserted and worse.worst_mm > 8
 
 
 def test_images_and_feature_level_loops_agree():

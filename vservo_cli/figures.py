@@ -183,3 +183,51 @@ def plot_fig5(folder: Path, scenario: str = FIG3_SCENARIO) -> list[tuple[float, 
     return [
         (e, float(np.mean([np.linalg.norm(d[i] - base[i]) for i in d if i in base]))) for e, d in dots.items()
     ]
+
+
+def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole"):
+    """Section 3.3 (Fig. 8) through the image pipeline, as insertion.png: over the run, how far the
+    peg's rim is over the post, and the radial clearance its wall uses, against the clearance.
+    Returns the run's status and its `loop.Insertion`."""
+    import math
+
+    from vservo_cli.geometry import inverse
+    from vservo_cli.kinematics import fk
+    from vservo_cli.loop import insertion, run
+    from vservo_cli.scenario import build, load_scenario
+
+    sc = load_scenario(scenario)
+    r = run(sc, images=True)
+    judged = insertion(sc, r)
+    true = build(sc).true
+    post = fk(true.robot, np.array(sc.task.learn_q, dtype=float)) @ true.rig.e_M_o
+    p = [inverse(post) @ M for M in r.trajectory]
+    depth = np.array([-1e3 * M[2, 3] for M in p])
+    used = np.array(
+        [
+            1e3 * math.hypot(*M[:2, 3]) + max(d, 0.0) * math.sin(math.acos(min(1.0, abs(M[2, 2]))))
+            for M, d in zip(p, depth, strict=True)
+        ]
+    )
+    t = np.array(r.series.t)
+    plt, fig, ax = _figure(1, 2, (11, 4))
+    ax[0].plot(t, depth)
+    ax[0].axhline(sc.peg.depth_mm, color="k", ls="--", lw=1, label=f"required depth ({sc.peg.depth_mm:g} mm)")
+    ax[0].set(xlabel="time (s)", ylabel="mm", title="peg's rim below the post's top")
+    ax[1].plot(t, used)
+    ax[1].axhline(
+        judged.clearance_mm, color="r", ls="--", lw=1, label=f"clearance ({judged.clearance_mm:g} mm)"
+    )
+    ax[1].set(xlabel="time (s)", ylabel="mm", title="radial clearance used (axis offset + depth · sin tilt)")
+    ax[1].set_ylim(0, max(3 * judged.clearance_mm, 1.0))
+    for a in ax:
+        if r.velocity_from is not None:
+            a.axvline(t[r.velocity_from], color="grey", lw=1, label="insertion starts (velocity control)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle(
+        f"{scenario} through the image pipeline: {'inserted' if judged.inserted else 'not inserted'}",
+        fontsize=10,
+    )
+    _save(plt, fig, Path(folder) / "insertion.png")
+    return r.status, judged

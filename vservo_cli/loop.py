@@ -89,6 +89,7 @@ class LoopResult:
         default_factory=list, repr=False
     )  # the displacement so far, as `achieved`
     reference: list[np.ndarray] = field(default_factory=list, repr=False)  # the goal or of(t), as believed
+    velocity_from: int | None = None  # the first iteration on the velocity law (a peg's insertion)
     views: list[np.ndarray] = field(default_factory=list, repr=False)  # cc_M_od, eq. (10): the goal as the
     # current camera is believed to see it, to draw the desired position on the image (Figs. 3-4)
 
@@ -130,14 +131,20 @@ class Judge:
         return fk(self.robot, q) @ self.e_M_o
 
     def _goal(self, task) -> np.ndarray:
+        """The pose the task ends at. A velocity segment after the goals counts as the displacement
+        it asks for (velocity × duration: exact for a translation or a rotation alone)."""
         image = isinstance(task, ImageTask)
         m_M_o = self.odometry(np.array(task.learn_q, dtype=float)) if image else self.m_M_oi
-        for step in ([] if image else [task]) + list(task.then):
-            dT, dR = np.array(step.translation_mm) / 1e3, rotation(np.radians(step.rotation_deg))
-            if step.frame == OBJECT:
+        steps = [(s.frame, np.array(s.translation_mm), np.array(s.rotation_deg))
+                 for s in ([] if image else [task]) + list(task.then)]  # fmt: skip
+        steps += [(s.frame or task.frame, s.duration_s * np.array(s.velocity_mm_s),
+                   s.duration_s * np.array(s.rotation_deg_s)) for s in getattr(task, "then_velocity", [])]  # fmt: skip
+        for frame, translation_mm, rotation_deg in steps:
+            dT, dR = translation_mm / 1e3, rotation(np.radians(rotation_deg))
+            if frame == OBJECT:
                 m_M_o = m_M_o @ homogeneous(dR, dT)
             else:
-                R = np.eye(3) if step.frame == REFERENCE else self.m_M_ci[:3, :3]
+                R = np.eye(3) if frame == REFERENCE else self.m_M_ci[:3, :3]
                 m_M_o = homogeneous(R @ dR @ R.T @ m_M_o[:3, :3], m_M_o[:3, 3] + R @ dT)
         return m_M_o
 
@@ -154,6 +161,42 @@ class Judge:
         return 1e3 * float(np.linalg.norm(m_M_o[:3, 3] - self.m_M_od[:3, 3])), math.degrees(
             float(np.linalg.norm(thetau(d_M_o[:3, :3])))
         )
+
+
+@dataclass(frozen=True)
+class Insertion:
+    """How a peg-in-hole run went in (section 3.3), measured truly: how deep the peg went over the
+    post, and the most of the radial clearance it used while over it."""
+
+    depth_mm: float
+    required_mm: float  # the depth asked for (scenario peg.depth_mm)
+    worst_mm: float  # the most of the radial clearance used while over the post
+    clearance_mm: float
+    inserted: bool  # the whole depth reached, the clearance never exceeded
+
+
+def insertion(sc: Scenario, result: LoopResult) -> Insertion:
+    """Judge the insertion by the true trajectory from the start of the velocity-controlled phase:
+    the post's axis is the true target's z at the learnt position, its top level with the target's
+    origin there. While the peg's rim (the target's origin) is below the top by d, the peg's axis
+    must stay within the clearance (peg radius − post radius) of the post's axis all along the
+    overlap: its offset at the rim plus d·sin(tilt). A run that never got to insert went 0 mm in."""
+    setup = build(sc)
+    post = fk(setup.true.robot, np.array(sc.task.learn_q, dtype=float)) @ setup.true.rig.e_M_o
+    clearance = sc.peg.peg_radius_mm - sc.peg.post_radius_mm
+    depth, worst = 0.0, 0.0
+    start = len(result.trajectory) if result.velocity_from is None else result.velocity_from
+    for m_M_o in result.trajectory[start:]:
+        p_M_o = inverse(post) @ m_M_o
+        d = -1e3 * p_M_o[2, 3]  # below the post's top, along its axis (the insertion goes along -z)
+        if d <= 0:
+            continue
+        tilt = math.acos(min(1.0, abs(p_M_o[2, 2])))
+        depth = max(depth, d)
+        worst = max(worst, 1e3 * math.hypot(*p_M_o[:2, 3]) + d * math.sin(tilt))
+    return Insertion(
+        depth, sc.peg.depth_mm, worst, clearance, depth >= sc.peg.depth_mm and worst <= clearance
+    )
 
 
 def centre_head(world: World, servo: Servo, dt: float) -> None:
@@ -226,6 +269,8 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
         result.progress.append(judge.achieved(m_M_e @ judge.e_M_o))
         result.reference.append(cmd.reference)
         result.views.append(cmd.cc_M_od)
+        if result.velocity_from is None and servo.state.following:
+            result.velocity_from = k
         if cmd.done:
             return servo.state.status
         stopped = world.apply(cmd, sc.dt)

@@ -474,6 +474,7 @@ def _image_figures(plots: Path) -> list[str]:
 
     fig34 = figures.plot_fig3_4(plots)
     shifts = figures.plot_fig5(plots)
+    status, peg = figures.plot_insertion(plots)
     return [
         "## The image: Figs. 3-5",
         "",
@@ -494,6 +495,19 @@ def _image_figures(plots: Path) -> list[str]:
         "![fig4](plots/fig4.png)",
         "",
         "![fig5](plots/fig5.png)",
+        "",
+        "## Peg-in-hole (section 3.3, Fig. 8)",
+        "",
+        "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
+        "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
+        "control along the target's z, through the image pipeline. The post is where the true target was "
+        "when the image was learnt. Judged truly, by the paper's clearance (10 mm): while over the post, the "
+        "peg's axis offset plus the overlap times the sine of its tilt must stay within it. "
+        f"The run ended {status}; the peg went {peg.depth_mm:.1f} mm over the post (at least "
+        f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm: "
+        f"**{'inserted' if peg.inserted else 'not inserted'}**.",
+        "",
+        "![insertion](plots/insertion.png)",
         "",
     ]
 

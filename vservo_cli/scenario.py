@@ -278,12 +278,24 @@ class DisplacementTask(StepModel):
 
 
 class ImageTask(_Strict):
-    """An image to reach: the pose seen when the arm was at ``learn_q``; then each of ``then``."""
+    """An image to reach: the pose seen when the arm was at ``learn_q``; then each of ``then``; then,
+    velocity-controlled from the last goal, each of ``then_velocity`` (the insertion of section 3.3)."""
 
     kind: Literal["image"]
     frame: Frame = "object"
     learn_q: list[float]
     then: list[StepModel] = []
+    then_velocity: list[SegmentModel] = []
+
+
+class PegModel(_Strict):
+    """Section 3.3's second cylinder: the end effector's cylinder (the peg) slides over a post whose
+    axis is the target's z axis at the learnt position, its top level with the target's origin
+    there (the operator learnt the image with the peg aligned above the post)."""
+
+    peg_radius_mm: float = Field(default=50.0, gt=0)
+    post_radius_mm: float = Field(default=40.0, gt=0)
+    depth_mm: float = Field(default=50.0, gt=0)  # how far the peg must go over the post
 
 
 class VelocityTask(_Strict):
@@ -356,6 +368,7 @@ class Scenario(_Strict):
     # an estimate with no inverse-geometric solution: stop (the paper: servoing fails there), or
     # hold, steering on with the last estimate's Jacobian (the run is then marked in the report)
     on_unreachable: Literal["stop", "hold"] = "stop"
+    peg: PegModel | None = None  # a peg-in-hole task's post (section 3.3), judged by `loop.insertion`
 
 
 def load_yaml(text: str):

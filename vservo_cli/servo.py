@@ -92,6 +92,7 @@ class ServoState:
     goal: int = 0
     segment: int = 0
     segment_time: float = 0.0
+    following: bool = False  # on the velocity law: a velocity task, or the segments after the goals
     recent: deque = field(default_factory=deque)  # (mm, deg) errors of the last iterations
     unreachable_iterations: int = 0
     status: str = OK
@@ -176,7 +177,10 @@ class Servo:
                 return TARGET_LOST
             view, ci_M_oi = learnt, at_learnt.c_M_o
         self.plan, self.first = self._plan(view, ci_M_oi), first
-        self.state = ServoState(first.t - self.period, r.c_M_o, r.c_M_o)  # of(0) = oi, eq. (20)
+        following = isinstance(self.task, VelocityTask)
+        self.state = ServoState(
+            first.t - self.period, r.c_M_o, r.c_M_o, following=following
+        )  # of(0) = oi, (20)
         return OK
 
     def _plan(self, view: Measurement, ci_M_oi: np.ndarray) -> Plan:
@@ -186,6 +190,7 @@ class Servo:
         task = self.task
         if isinstance(task, VelocityTask):
             return Plan([], [], [s for _ in range(task.repeat) for s in task.segments], pt_M_ci, ci_R_m)
+        segments = list(task.then_velocity) if isinstance(task, ImageTask) else []
         ci_goals = [ci_M_oi] if isinstance(task, ImageTask) else []
         steps: list[StepModel] = ([] if isinstance(task, ImageTask) else [task]) + list(task.then)
         ci_M_prev = ci_M_oi
@@ -194,7 +199,7 @@ class Servo:
             ci_goals.append(control.desired_pose(step.frame, ci_M_prev, ci_R_m, dT, dR))  # (11)-(15)
             ci_M_prev = ci_goals[-1]
         goals = [self.m_M_pt @ pt_M_ci @ ci_M_od for ci_M_od in ci_goals]  # eq. (7)
-        return Plan(goals, ci_goals, [], pt_M_ci, ci_R_m)
+        return Plan(goals, ci_goals, segments, pt_M_ci, ci_R_m)
 
     # -----------------------------------------------------------------------------------------
 
@@ -214,7 +219,7 @@ class Servo:
         status, stop = self._joints(m, m_M_oc)
         if stop:
             return self._stop(status)
-        if self.plan.segments:
+        if st.following:
             e, twist, reference = self._velocity_law(m_M_oc, pt_M_cc, dt)
         else:
             e, twist, reference = self._position_law(m_M_oc)
@@ -230,7 +235,7 @@ class Servo:
         e_mm, e_deg = 1e3 * np.linalg.norm(e[:3]), math.degrees(np.linalg.norm(e[3:]))
         if not np.all(np.isfinite(qdot)) or e_mm > DIVERGED_MM:
             return self._stop(DIVERGED)
-        ci_M_od = st.ci_M_of if self.plan.segments else self.plan.ci_goals[st.goal]
+        ci_M_od = st.ci_M_of if st.following else self.plan.ci_goals[st.goal]
         cc_M_od = control.desired_in_current_camera(inverse(pt_M_cc), self.plan.pt_M_ci, ci_M_od)  # (10)
         finished = self._finished(e_mm, e_deg)
         if finished:
@@ -284,7 +289,7 @@ class Servo:
         """Position control: the error, averaged over the last iterations (so judged against the
         noise), under the thresholds reaches the goal, then the next; velocity: the trajectory over."""
         st, c = self.state, self.convergence
-        if self.plan.segments:
+        if st.following:
             return DONE if st.segment >= len(self.plan.segments) and st.segment_time >= 0.5 else None
         st.recent.append((e_mm, e_deg))
         if len(st.recent) > c.iterations:
@@ -293,6 +298,9 @@ class Servo:
         if len(st.recent) == c.iterations and mean_mm < c.translation_mm and mean_deg < c.rotation_deg:
             if st.goal + 1 < len(self.plan.goals):
                 st.goal, st.recent = st.goal + 1, deque()
+                return None
+            if self.plan.segments:  # then velocity control, from the goal reached: of(0) = its pose
+                st.following, st.ci_M_of = True, self.plan.ci_goals[-1]
                 return None
             return CONVERGED
         return None

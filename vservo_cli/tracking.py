@@ -202,14 +202,22 @@ class DotTracker:
         self.c_M_o: np.ndarray | None = None
 
     def start(self, gray: np.ndarray, rows: np.ndarray, uv: np.ndarray) -> None:
-        """Initialise from the first frame's positions of some dots (rows of the target)."""
+        """Initialise from the first frame's positions of some dots (rows of the target). Two clicks
+        that found one blob (a dot seen nearly edge-on beside a neighbour) keep it for the click
+        nearer to it; the other dot is not followed from this frame."""
+        clicked = {}
         for row, p in zip(rows, uv, strict=True):
             dot = start_dot(gray, p, self.options)
             if dot is None:
                 raise VservoError(
                     f"no dot found near ({p[0]:.1f}, {p[1]:.1f}) for dot {self.target.ids[row]}", FAILED
                 )
-            self.dots[int(row)] = dot
+            self.dots[int(row)], clicked[int(row)] = dot, np.asarray(p, float)
+        for a, b in itertools.combinations(sorted(self.dots), 2):
+            if a in self.dots and b in self.dots and np.linalg.norm(self.dots[a].uv - self.dots[b].uv) < 1.0:
+                da = np.linalg.norm(self.dots[a].uv - clicked[a])
+                db = np.linalg.norm(self.dots[b].uv - clicked[b])
+                del self.dots[a if da > db else b]
 
     def step(self, gray: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """Track one frame; returns per target row the pixel, the area and the status."""

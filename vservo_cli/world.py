@@ -67,7 +67,8 @@ class TrackedImages:
 
     def fresh(self) -> "TrackedImages":
         """The observer of a separate view (the image to reach, learnt elsewhere in time): a tracker
-        started afresh on its first frame; the same scene, its frames' noise drawn apart."""
+        started afresh on its frame, as an operator clicks the dots there; the same scene, its
+        frames' noise drawn apart."""
         other = TrackedImages(*self.args)
         other.frames = 1_000_000
         return other
