@@ -32,8 +32,8 @@ def report(
 
     Table 1 (image to reach) and Table 2 (displacements in the initial object frame) are laid out as
     the paper's, its figures beside ours, each row run through the image pipeline; beside them, the
-    Monte Carlo band of each row over rough calibrations, a sensitivity plot per task, the Fig. 6
-    plots of the runs, the Fig. 7 trajectory, a tolerance budget, what was fitted and interpreted,
+    Monte Carlo band of each row over rough calibrations, a sensitivity plot per task, Figs. 3-7,
+    the peg-in-hole judged by its clearance, a tolerance budget, what was fitted and interpreted,
     and a reading of which findings of the paper hold.
 
     \b
