@@ -193,12 +193,12 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
 
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
     """Rows that ask for the same scenario through the same pipeline share one run: 58 distinct of
-    the 60 rows and figures when the tables and the suite's runs go through the images (24 of them)
+    the 60 rows and figures when the tables and the suite's runs go through the images (26 of them)
     and the sensitivity sweep does not, 49 when everything is feature-level. The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
     assert len(runs) == 58 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 58
-    assert sum(r["pipeline"] == "images" for r in runs) == 24
+    assert sum(r["pipeline"] == "images" for r in runs) == 26
     assert len(read(quick_report / "runs.csv")) == 49
     full = {
         r["camera_error"]: r["status"]

@@ -177,10 +177,8 @@ class Servo:
                 return TARGET_LOST
             view, ci_M_oi = learnt, at_learnt.c_M_o
         self.plan, self.first = self._plan(view, ci_M_oi), first
-        following = isinstance(self.task, VelocityTask)
-        self.state = ServoState(
-            first.t - self.period, r.c_M_o, r.c_M_o, following=following
-        )  # of(0) = oi, (20)
+        following = isinstance(self.task, VelocityTask)  # of(0) = oi, eq. (20)
+        self.state = ServoState(first.t - self.period, r.c_M_o, r.c_M_o, following=following)
         return OK
 
     def _plan(self, view: Measurement, ci_M_oi: np.ndarray) -> Plan:

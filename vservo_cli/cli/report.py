@@ -37,7 +37,7 @@ def report(
     and a reading of which findings of the paper hold.
 
     \b
-    Examples:
+    Example:
       vservo report
       vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --out /tmp/quick
     """
