@@ -109,3 +109,31 @@ def test_auto_init_reports_a_symmetric_target_as_ambiguous():
     with pytest.raises(VservoError, match="ambiguous") as e:
         find_correspondence(frames[0].image, PLATE, CAM)
     assert e.value.exit_code == 1
+
+
+def test_two_clicks_on_one_blob_start_one_dot():
+    """At the peg's learnt pose two of the cylinder's dots are seen nearly edge-on beside a
+    neighbour, and a click on each finds the neighbour's blob: the tracker starts that blob once,
+    for the nearer click, so every dot it starts is within 0.5 px of its true centroid (before, two
+    dots sat 20 px from theirs, and the learnt image was 30 mm and 10° off)."""
+    from vservo_cli.loop import centre_head
+    from vservo_cli.render import render
+    from vservo_cli.scenario import build, load_scenario
+    from vservo_cli.servo import Servo
+    from vservo_cli.target import visible
+    from vservo_cli.tracking import DotTracker
+    from vservo_cli.world import EDGE_ON_COS, World
+
+    sc = load_scenario("paper-peg-in-hole")
+    setup = build(sc)
+    world = World(setup.true)
+    world.place(np.array(sc.task.learn_q), 0.0, 0.0)
+    centre_head(world, Servo.from_scenario(sc, setup.believed), sc.dt)
+    shot = render(world.target, world.camera, world.c_M_o(), RenderOptions(texture=20.0))
+    rows = np.flatnonzero(shot.visible & visible(world.target, world.c_M_o(), EDGE_ON_COS))
+    tracker = DotTracker(world.target, setup.believed.camera)
+    tracker.start(shot.image, rows, shot.centroids[rows])
+    started = np.array(sorted(tracker.dots))
+    assert 4 <= len(started) < len(rows)  # some clicks shared a blob
+    error = [np.linalg.norm(tracker.dots[r].uv - shot.centroids[r]) for r in started]
+    assert max(error) < 0.5, dict(zip(started.tolist(), error, strict=True))
