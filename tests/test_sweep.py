@@ -189,6 +189,26 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     assert f"): {verdict} — our worst axis" in md
     assert all(float(r["true_error_mm"]) >= 0 for r in rows if r["row"] != "desired")
     assert all(r["true_error_mm"] for r in read(whole_report / "table2.csv") if r["row"] != "desired")
+    import numpy as np
+
+    rot = {
+        r["row"]: float(r["tx_mm"])
+        for r in read(whole_report / "table2.csv")
+        if r["block"] == "paper-table2-rot"
+    }
+    e = [-0.2, 0.0, 0.2, 0.4]
+    ours = [
+        rot[k]
+        for k in (
+            "actual (calibration -20%)",
+            "actual",
+            "actual (calibration +20%)",
+            "actual (calibration +40%)",
+        )
+    ]
+    slope, paper = np.polyfit(e, ours, 1)[0], np.polyfit(e, [-3.5, -8.8, 0.9, 3.7], 1)[0]
+    holds = np.sign(slope) == np.sign(paper) and abs(slope) >= 0.25 * abs(paper)
+    assert f"the trend {'holds' if holds else 'does not hold'} here." in md
 
 
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):

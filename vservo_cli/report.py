@@ -653,6 +653,7 @@ def _findings(t1, t2, sens) -> list[str]:
             f"correlation of the achieved length with the calibration error is {corr:.3f}, so the bias "
             f"{'follows' if corr < -0.9 else 'does not follow'} the calibration error as in the paper."
         )
+    out += _trend_findings(t2)
     gaps = []
     for rows in t2.values():
         by = {r["label"]: np.array(r["ours"]) for r in rows}
@@ -685,6 +686,42 @@ def _findings(t1, t2, sens) -> list[str]:
     return out
 
 
+CALIBRATION_ROWS = {"actual (calibration -20%)": -0.2, "actual": 0.0, "actual (calibration +20%)": 0.2,
+                    "actual (calibration +40%)": 0.4}  # fmt: skip
+
+
+def _trend_findings(t2) -> list[str]:
+    """Two more of the paper's Table 2 patterns, judged from the numbers: in the rotation block, tx
+    rises with the calibration error (-3.5, -8.8, +0.9, +3.7 mm at -20, 0, +20, +40 %); in the full
+    block, the rows with the head turning (PT) differ from the fixed-head ones."""
+    out = []
+    rot = {r["label"]: r for r in t2["paper-table2-rot"]}
+    pts = [(e, rot[k]["ours"][0], rot[k]["paper"][0]) for k, e in CALIBRATION_ROWS.items() if k in rot]
+    if len(pts) >= 3:
+        e, ours, paper = np.array(pts).T
+        slope, paper_slope = np.polyfit(e, ours, 1)[0], np.polyfit(e, paper, 1)[0]
+        same = np.sign(slope) == np.sign(paper_slope) and abs(slope) >= 0.25 * abs(paper_slope)
+        out.append(
+            "Calibration and the rotation (Table 2, 30° about z): the paper's tx goes "
+            + ", ".join(f"{p:+.1f}" for p in paper)
+            + f" mm at E = {', '.join(f'{100 * x:+.0f} %' for x in e)} (a slope of {paper_slope / 10:+.1f} mm per "
+            f"10 %); ours goes {', '.join(f'{o:+.1f}' for o in ours)} mm ({slope / 10:+.1f} mm per 10 %): "
+            + ("the trend holds here." if same else "the trend does not hold here.")
+        )
+    full = {r["label"]: r for r in t2["paper-table2-full"]}
+    pairs = [(k, f"{k} (PT)") for k in ("actual", "actual (calibration +20%)", "actual (calibration -20%)")]
+    pairs = [(a, b) for a, b in pairs if a in full and b in full]
+    if pairs:
+        ours = max(np.abs(np.array(full[b]["ours"][:3]) - full[a]["ours"][:3]).max() for a, b in pairs)
+        paper = max(np.abs(np.array(full[b]["paper"][:3]) - full[a]["paper"][:3]).max() for a, b in pairs)
+        out.append(
+            f"The head's control (Table 2, full block): with the head turning, the paper's rows move by up to "
+            f"{paper:.1f} mm from the fixed-head ones, ours by up to {ours:.1f} mm (the head believed with "
+            f"one draw of its tolerances), {ours / paper:.2f} of the paper's."
+        )
+    return out
+
+
 def _band_findings(t1, t2) -> list[str]:
     """The reading of the band: per table and axis, how many of the paper's rows fall outside it,
     and the likely reason, told apart by whether our table's own row (the scenario's written and
@@ -706,8 +743,9 @@ def _band_findings(t1, t2) -> list[str]:
             lo = min(r["band"]["lo"][i] for r in out)
             hi = max(r["band"]["hi"][i] for r in out)
             paper = [r["paper"][i] for r in out]
+            which = "" if len(out) == len(rows) else " in " + ", ".join(f"`{r['label']}`" for r in out)
             axes.append(
-                f"{AXES[i]} {len(out)}/{len(rows)} (paper {min(paper):.1f} … {max(paper):.1f}, bands "
+                f"{AXES[i]} {len(out)}/{len(rows)}{which} (paper {min(paper):.1f} … {max(paper):.1f}, bands "
                 f"{lo:.1f} … {hi:.1f}, our row matches {matched})"
             )
         if axes:
