@@ -129,7 +129,7 @@ def whole_report(tmp_path_factory) -> Path:
     return out
 
 
-QUICK = ["--workers", "2", "--tolerance-samples", "0", "--band-samples", "2", "--pipeline", "features"]
+QUICK = ["--workers", "2", "--tolerance-samples", "0", "--band-samples", "0", "--pipeline", "features"]
 
 
 @pytest.fixture(scope="module")
@@ -244,7 +244,8 @@ def test_the_reports_tables_go_through_the_image_pipeline(whole_report, quick_re
     assert quick["parameters"]["pipeline"] == "features"
     md = (whole_report / "report.md").read_text()
     assert "goes through the image pipeline" in md and "model-based tracker of section 3.1" in md
-    assert "goes through the image pipeline" not in (quick_report / "report.md").read_text()
+    quick_md = (quick_report / "report.md").read_text()
+    assert "goes through the image pipeline" not in quick_md and "## Monte Carlo band" not in quick_md
     axes = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
     images = {(r["block"], r["row"]): r for r in read(whole_report / "table2.csv")}
     features = {(r["block"], r["row"]): r for r in read(quick_report / "table2.csv")}
@@ -316,7 +317,7 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     assert not list(tmp_path.rglob("*.tmp"))
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 49 - kept + 2 * 21  # the band's runs come after the tables'
+    assert json.loads(again.stdout)["made"] == 49 - kept
     assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 

@@ -843,8 +843,13 @@ def _markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pipeline:
         "# vservo — the paper's experiments, reproduced",
         "",
         "Marchand, Chaumette, Spindler, Perrier, *Controlling an uninstrumented manipulator by visual servoing*, "
-        "IJRR 21(7), 2002. Our rows come from the closed loop against the kinematic plant (`vservo replay`), the "
-        "achieved displacement measured by the plant's odometry; the paper's figures stand beside them. "
+        "IJRR 21(7), 2002. Our rows come from the closed loop against the kinematic plant "
+        + (
+            "(`vservo replay --images`: rendered frames, the real tracker and pose)"
+            if pipeline == IMAGES
+            else "(`vservo replay`, feature level)"
+        )
+        + ", the achieved displacement measured by the plant's odometry; the paper's figures stand beside them. "
         "Translations in mm, rotations as θu in degrees. Regenerate with `vservo report`. "
         "The controller believes the pan/tilt head with errors (`errors.head` of `_paper-common.yaml`): one "
         "draw from the default head tolerances (numpy seed 2002), written down, not fitted to any row; it is "
