@@ -81,3 +81,19 @@ def test_figs_3_and_4_are_drawn_from_an_image_level_run(tmp_path):
     assert out["status"] == "converged" and out["iterations"] > 50 and out["moved_px"] > 20
     for name in ("fig3.png", "fig4.png"):
         assert (tmp_path / name).stat().st_size > 20_000
+
+
+def test_a_failed_runs_plots_say_so():
+    """The run of paper-table2-full at -30 % stops without an inverse-model solution: its plots'
+    title says FAILED and how; a converged run's title is its name alone."""
+    from vservo_cli.report import run_title
+
+    failed = run(load_scenario("paper-table2-full", ["camera_error=-0.3"]))
+    assert run_title(failed, "full -30 %") == "full -30 % — FAILED: unreachable"
+    held = run(load_scenario("paper-table2-full", ["camera_error=-0.3", "on_unreachable=hold"]))
+    title = run_title(held, "held")
+    assert (
+        held.unreachable_iterations > 0
+        and f"({held.unreachable_iterations} iterations unreachable, held)" in title
+    )
+    assert run_title(run(load_scenario("paper-table2-rot")), "rot") == "rot"

@@ -192,3 +192,30 @@ def test_replay_bad_scenarios(tmp_path, args, needle):
     r = run_vservo("replay", *args, "--out", tmp_path / "o", cwd=tmp_path)
     assert r.returncode == 2, r.stderr
     assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("name", ["paper-table1", "paper-fig6"])
+def test_the_tracker_in_the_loop_measures_what_the_camera_truly_sees(name):
+    """Through the image pipeline (rendered frames, the model-based tracker): in every frame of an
+    image to reach and of a camera-frame move with the head turning, each dot the controller gets
+    is one the camera truly sees, within 0.3 px of the projection of its true centre."""
+    from vservo_cli.world import seen
+
+    worst, frames = [0.0], [0]
+
+    def check(k, t, world):
+        rows, uv = seen(world.camera, world.target, world.c_M_o())
+        true = dict(zip(np.array(world.target.ids)[rows].tolist(), uv, strict=True))
+        m = world.delivered
+        assert set(m.ids.tolist()) <= set(true), (k, sorted(set(m.ids.tolist()) - set(true)))
+        worst[0] = max(
+            [
+                worst[0],
+                *(float(np.linalg.norm(u - true[i])) for i, u in zip(m.ids.tolist(), m.uv, strict=True)),
+            ]
+        )
+        frames[0] += 1
+
+    r = run(load_scenario(name), images=True, recorder=check)
+    assert r.converged and frames[0] == r.iterations > 100
+    assert worst[0] < 0.3, worst[0]

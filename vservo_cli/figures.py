@@ -1,6 +1,6 @@
 """The paper's figures of the image: Figs. 3-4 (a run's frames, the tracked dots, the target frame and
-the desired position as the head turns) and Fig. 5 (where the desired position projects under a
-calibration error).
+the desired position as the head turns), Fig. 5 (where the desired position projects under a
+calibration error), and the peg-in-hole's insertion (section 3.3, Fig. 8) judged by its clearance.
 
 What is drawn is what the controller has: the dots the tracker measured, the pose it computes from
 them and its desired position cc_M_od (eq. (10)) projected through the believed camera and target;
@@ -56,7 +56,7 @@ def _zoom(a, cam: Camera, points: list[np.ndarray], margin: float = 60.0) -> Non
     a.set_ylim(mid[1] + side, mid[1] - side)
 
 
-def _view(a, frame, view, cam: Camera, target: Target, title: str, desired: bool = True, links: bool = True):
+def _view(a, frame, view, cam: Camera, target: Target, title: str, desired: bool = True):
     """One frame: the tracked dots (green), the target frame from their pose, and the desired
     position (red +) with the links from each dot to where it should be (green lines). Returns the
     pixels drawn."""
@@ -72,10 +72,9 @@ def _view(a, frame, view, cam: Camera, target: Target, title: str, desired: bool
     if desired and view is not None:
         want = _draw_dots(a, cam, target, view, "+", "desired position")
         drawn += [np.array(list(want.values())).reshape(-1, 2)]
-        if links:
-            for i, uv in zip(m.ids.tolist(), m.uv, strict=True):
-                if i in want:
-                    a.plot([uv[0], want[i][0]], [uv[1], want[i][1]], "-", color="lime", lw=0.8)
+        for i, uv in zip(m.ids.tolist(), m.uv, strict=True):
+            if i in want:
+                a.plot([uv[0], want[i][0]], [uv[1], want[i][1]], "-", color="lime", lw=0.8)
     return drawn
 
 
@@ -189,26 +188,13 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole"):
     """Section 3.3 (Fig. 8) through the image pipeline, as insertion.png: over the run, how far the
     peg's rim is over the post, and the radial clearance its wall uses, against the clearance.
     Returns the run's status and its `loop.Insertion`."""
-    import math
-
-    from vservo_cli.geometry import inverse
-    from vservo_cli.kinematics import fk
-    from vservo_cli.loop import insertion, run
-    from vservo_cli.scenario import build, load_scenario
+    from vservo_cli.loop import insertion, insertion_profile, run
+    from vservo_cli.scenario import load_scenario
 
     sc = load_scenario(scenario)
     r = run(sc, images=True)
     judged = insertion(sc, r)
-    true = build(sc).true
-    post = fk(true.robot, np.array(sc.task.learn_q, dtype=float)) @ true.rig.e_M_o
-    p = [inverse(post) @ M for M in r.trajectory]
-    depth = np.array([-1e3 * M[2, 3] for M in p])
-    used = np.array(
-        [
-            1e3 * math.hypot(*M[:2, 3]) + max(d, 0.0) * math.sin(math.acos(min(1.0, abs(M[2, 2]))))
-            for M, d in zip(p, depth, strict=True)
-        ]
-    )
+    depth, used = insertion_profile(sc, r)
     t = np.array(r.series.t)
     plt, fig, ax = _figure(1, 2, (11, 4))
     ax[0].plot(t, depth)

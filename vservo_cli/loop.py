@@ -175,27 +175,35 @@ class Insertion:
     inserted: bool  # the whole depth reached, the clearance never exceeded
 
 
-def insertion(sc: Scenario, result: LoopResult) -> Insertion:
-    """Judge the insertion by the true trajectory from the start of the velocity-controlled phase:
-    the post's axis is the true target's z at the learnt position, its top level with the target's
-    origin there. While the peg's rim (the target's origin) is below the top by d, the peg's axis
-    must stay within the clearance (peg radius − post radius) of the post's axis all along the
-    overlap: its offset at the rim plus d·sin(tilt). A run that never got to insert went 0 mm in."""
+def insertion_profile(sc: Scenario, result: LoopResult) -> tuple[np.ndarray, np.ndarray]:
+    """Per iteration, measured truly: how far (mm) the peg's rim (the target's origin) is below the
+    post's top, along the post's axis, and how much of the radial clearance its wall uses there —
+    the axis' offset at the rim plus the overlap times the sine of the tilt. The post's axis is the
+    true target's z at the learnt position, its top level with the target's origin there."""
     setup = build(sc)
     post = fk(setup.true.robot, np.array(sc.task.learn_q, dtype=float)) @ setup.true.rig.e_M_o
-    clearance = sc.peg.peg_radius_mm - sc.peg.post_radius_mm
-    depth, worst = 0.0, 0.0
-    start = len(result.trajectory) if result.velocity_from is None else result.velocity_from
-    for m_M_o in result.trajectory[start:]:
+    depth, used = [], []
+    for m_M_o in result.trajectory:
         p_M_o = inverse(post) @ m_M_o
-        d = -1e3 * p_M_o[2, 3]  # below the post's top, along its axis (the insertion goes along -z)
-        if d <= 0:
-            continue
+        d = -1e3 * p_M_o[2, 3]  # the insertion goes along the post's -z
         tilt = math.acos(min(1.0, abs(p_M_o[2, 2])))
-        depth = max(depth, d)
-        worst = max(worst, 1e3 * math.hypot(*p_M_o[:2, 3]) + d * math.sin(tilt))
+        depth.append(d)
+        used.append(1e3 * math.hypot(*p_M_o[:2, 3]) + max(d, 0.0) * math.sin(tilt))
+    return np.array(depth), np.array(used)
+
+
+def insertion(sc: Scenario, result: LoopResult) -> Insertion:
+    """Judge the insertion (section 3.3) from the start of its velocity-controlled phase: while the
+    peg is over the post, it must use no more than the clearance (peg radius − post radius), and it
+    must go the depth asked. A run that never got to insert went 0 mm in."""
+    clearance = sc.peg.peg_radius_mm - sc.peg.post_radius_mm
+    depth, used = insertion_profile(sc, result)
+    start = len(depth) if result.velocity_from is None else result.velocity_from
+    over = depth[start:] > 0
+    deepest = float(depth[start:][over].max()) if over.any() else 0.0
+    worst = float(used[start:][over].max()) if over.any() else 0.0
     return Insertion(
-        depth, sc.peg.depth_mm, worst, clearance, depth >= sc.peg.depth_mm and worst <= clearance
+        deepest, sc.peg.depth_mm, worst, clearance, deepest >= sc.peg.depth_mm and worst <= clearance
     )
 
 

@@ -148,11 +148,21 @@ BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
 
 
 def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> None:
-    """A run's Fig. 6, and Fig. 7 for velocity control, as fig6SUFFIX.png (fig7SUFFIX.png) in ``folder``."""
+    """A run's Fig. 6, and Fig. 7 for velocity control, as fig6SUFFIX.png (fig7SUFFIX.png) in ``folder``,
+    titled by `run_title`."""
     if result.iterations:
-        plot_fig6(result, Path(folder) / f"fig6{suffix}.png", title or sc.name)
+        title = run_title(result, title or sc.name)
+        plot_fig6(result, Path(folder) / f"fig6{suffix}.png", title)
         if sc.task.kind == "velocity":
-            plot_fig7(result, Path(folder) / f"fig7{suffix}.png", title or sc.name)
+            plot_fig7(result, Path(folder) / f"fig7{suffix}.png", title)
+
+
+def run_title(result, name: str) -> str:
+    """A plot's title: the run's name, and how it ended when it failed or steered on iterations
+    without an inverse-model solution, so that no plot of a failed run passes for a good one."""
+    if result.converged and not result.unreachable_iterations:
+        return name
+    return f"{name} — {'' if result.converged else 'FAILED: '}{_status(result)}"
 
 
 def write_run(result, sc, out: Path, parameters: dict) -> dict:
@@ -359,7 +369,9 @@ def _plot_band(t1, t2, plots: Path) -> None:
                 a.plot([k - 0.25, k + 0.25], [r["ours"][i]] * 2, "k-", lw=2)
                 if r["paper"] is not None:
                     a.plot(k, r["paper"][i], "x", color="red", ms=9, mew=2)
-            a.set_xticks(range(len(rows)), [_short(r["label"]) for r in rows], rotation=30, fontsize=7)
+            labels = [_short(r["label"]) + (f" ({r['band']['failed']} left out)" if r["band"]["failed"] else "")
+                      for r in rows]  # fmt: skip
+            a.set_xticks(range(len(rows)), labels, rotation=30, fontsize=7)
             a.set_title(AXES[i], fontsize=9)
             a.grid(alpha=0.3)
         fig.suptitle(
