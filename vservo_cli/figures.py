@@ -184,15 +184,15 @@ def plot_fig5(folder: Path, scenario: str = FIG3_SCENARIO) -> list[tuple[float, 
     ]
 
 
-def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole"):
-    """Section 3.3 (Fig. 8) through the image pipeline, as insertion.png: over the run, how far the
-    peg's rim is over the post, and the radial clearance its wall uses, against the clearance.
-    Returns the run's status and its `loop.Insertion`."""
+def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bool = True):
+    """Section 3.3 (Fig. 8), through the image pipeline unless ``images`` is false, as insertion.png:
+    over the run, how far the peg's rim is over the post, and the radial clearance its wall uses,
+    against the clearance. Returns the run's status and its `loop.Insertion`."""
     from vservo_cli.loop import insertion, insertion_profile, run
     from vservo_cli.scenario import load_scenario
 
     sc = load_scenario(scenario)
-    r = run(sc, images=True)
+    r = run(sc, images=images)
     judged = insertion(sc, r)
     depth, used = insertion_profile(sc, r)
     t = np.array(r.series.t)
@@ -211,9 +211,7 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole"):
             a.axvline(t[r.velocity_from], color="grey", lw=1, label="insertion starts (velocity control)")
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
-    fig.suptitle(
-        f"{scenario} through the image pipeline: {'inserted' if judged.inserted else 'not inserted'}",
-        fontsize=10,
-    )
+    how = "through the image pipeline" if images else "feature level"
+    fig.suptitle(f"{scenario} {how}: {'inserted' if judged.inserted else 'not inserted'}", fontsize=10)
     _save(plt, fig, Path(folder) / "insertion.png")
     return r.status, judged

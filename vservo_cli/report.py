@@ -289,7 +289,7 @@ def build_report(
     findings = _findings(t1, t2, sens)
     _write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = _tolerance(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
-    images = _image_figures(staging / "plots")
+    images = _image_figures(staging / "plots", pipeline)
     md = _markdown(t1, t2, findings, runs, staging, budget + images, pipeline)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
@@ -480,41 +480,51 @@ def _tolerance(folder: Path, samples: int, workers: int, executor: str, schedule
     return md
 
 
-def _image_figures(plots: Path) -> list[str]:
-    """Figs. 3-5 into ``plots``; returns the report's section."""
+def _image_figures(plots: Path, pipeline: str) -> list[str]:
+    """Figs. 3-5 and the peg-in-hole into ``plots``; returns the report's sections. Figs. 3-4 are
+    images of a run, so a feature-level report leaves them out, and runs the peg feature-level."""
     from vservo_cli import figures
 
-    fig34 = figures.plot_fig3_4(plots)
+    images = pipeline == IMAGES
     shifts = figures.plot_fig5(plots)
-    status, peg = figures.plot_insertion(plots)
+    fig5 = (
+        "Fig. 5: the desired position of a -500 mm move along the optical axis, planned from the pose that a "
+        "camera believed with the calibration error computes (E scales px, py, u0 and v0): it lies "
+        + ", ".join(f"{d:.0f} px" for e, d in shifts if e)
+        + f" (for E = {', '.join(f'{100 * e:+.0f} %' for e, _ in shifts if e)}) from where the believed "
+        "calibration puts it, on average over the dots."
+    )
+    if images:
+        fig34 = figures.plot_fig3_4(plots)
+        text = (
+            f"Fig. 3: {figures.FIG3_SCENARIO} through the image pipeline ({fig34['status']} after "
+            f"{fig34['iterations']} iterations): each rendered frame with the dots the tracker measured (green), "
+            "the target frame from their pose, and the desired position the controller computes (eq. (10), red "
+            "+, projected through the believed camera and target), linked to the dots. Fig. 4: the desired "
+            "position in the first frame is where it would stay with the head fixed; with the head's control it "
+            f"moved {fig34['moved_px']:.0f} px in the image by the end. " + fig5
+        )
+        shown = ["![fig3](plots/fig3.png)", "", "![fig4](plots/fig4.png)", ""]
+    else:
+        text = "Figs. 3-4 show a run's rendered frames: left out of a feature-level report. " + fig5
+        shown = []
+    status, peg = figures.plot_insertion(plots, images=images)
+    how = "through the image pipeline" if images else "feature level"
     return [
         "## The image: Figs. 3-5",
         "",
-        f"Fig. 3: {figures.FIG3_SCENARIO} through the image pipeline ({fig34['status']} after "
-        f"{fig34['iterations']} iterations): each rendered frame with the dots the tracker measured (green), the "
-        "target frame from their pose, and the desired position the controller computes (eq. (10), red +, "
-        "projected through the believed camera and target), linked to the dots. Fig. 4: the desired position "
-        "in the first frame is where it would stay with the head fixed; with the head's control it moved "
-        f"{fig34['moved_px']:.0f} px in the image by the end. Fig. 5: the desired position of a -500 mm move "
-        "along the optical axis, planned from the pose that a camera believed with the calibration error "
-        "computes (E scales px, py, u0 and v0): it lies "
-        + ", ".join(f"{d:.0f} px" for e, d in shifts if e)
-        + f" (for E = {', '.join(f'{100 * e:+.0f} %' for e, _ in shifts if e)}) from where the believed "
-        "calibration puts it, on average over the dots.",
+        text,
         "",
-        "![fig3](plots/fig3.png)",
-        "",
-        "![fig4](plots/fig4.png)",
-        "",
+        *shown,
         "![fig5](plots/fig5.png)",
         "",
         "## Peg-in-hole (section 3.3, Fig. 8)",
         "",
         "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
         "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
-        "control along the target's z, through the image pipeline. The post is where the true target was "
-        "when the image was learnt. Judged truly, by the paper's clearance (10 mm): while over the post, the "
-        "peg's axis offset plus the overlap times the sine of its tilt must stay within it. "
+        f"control along the target's z, {how}. The post is where the true target was when the image was "
+        "learnt. Judged truly, by the paper's clearance (10 mm): while over the post, the peg's axis offset "
+        "plus the overlap times the sine of its tilt must stay within it. "
         f"The run ended {status}; the peg went {peg.depth_mm:.1f} mm over the post (at least "
         f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm: "
         f"**{'inserted' if peg.inserted else 'not inserted'}**.",
