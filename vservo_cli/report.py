@@ -821,8 +821,8 @@ def _disclosures(t1, t2, pipeline: str) -> list[str]:
             else "Every row of Tables 1-2 is the feature-level closed loop (`--pipeline features`): the dots "
             "projected with 0.3 px of Gaussian noise and known correspondence; the tracker is in none of them. "
         )
-        + "The sensitivity sweep, the Monte Carlo band and the tolerance study are feature-level: the dots "
-        "projected with 0.3 px of Gaussian noise and known correspondence.",
+        + "The sensitivity sweep, and the Monte Carlo band and the tolerance study where the report has them, "
+        "are feature-level: the dots projected with 0.3 px of Gaussian noise and known correspondence.",
     ]
     apart = []
     for name, rows in [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]:
