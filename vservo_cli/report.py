@@ -144,6 +144,8 @@ TABLE2 = {
 }
 SENSITIVITY_TASKS = ("paper-table1", "paper-table2-rot", "paper-table2-trans", "paper-table2-full")
 SENSITIVITY_ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
+CALIBRATION_ROWS = {"actual": 0.0, "actual (calibration +20%)": 0.2, "actual (calibration +40%)": 0.4,
+                    "actual (calibration -20%)": -0.2}  # Table 2's rows by their calibration error  # fmt: skip
 BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
 
 
@@ -657,13 +659,7 @@ def _findings(t1, t2, sens) -> list[str]:
             f"end point hardly depends on the calibration, the other half of the paper's claim."
         )
     trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
-    errors = {
-        "actual": 0.0,
-        "actual (calibration +20%)": 0.2,
-        "actual (calibration +40%)": 0.4,
-        "actual (calibration -20%)": -0.2,
-    }
-    pts = [(e, trans[k]) for k, e in errors.items() if k in trans]
+    pts = [(e, trans[k]) for k, e in CALIBRATION_ROWS.items() if k in trans]
     if len(pts) >= 3:
         e, tx = np.array(pts).T
         corr = float(np.corrcoef(e, tx)[0, 1])
@@ -708,17 +704,13 @@ def _findings(t1, t2, sens) -> list[str]:
     return out
 
 
-CALIBRATION_ROWS = {"actual (calibration -20%)": -0.2, "actual": 0.0, "actual (calibration +20%)": 0.2,
-                    "actual (calibration +40%)": 0.4}  # fmt: skip
-
-
 def _trend_findings(t2) -> list[str]:
     """Two more of the paper's Table 2 patterns, judged from the numbers: in the rotation block, tx
     rises with the calibration error (-3.5, -8.8, +0.9, +3.7 mm at -20, 0, +20, +40 %); in the full
     block, the rows with the head turning (PT) differ from the fixed-head ones."""
     out = []
     rot = {r["label"]: r for r in t2["paper-table2-rot"]}
-    pts = [(e, rot[k]["ours"][0], rot[k]["paper"][0]) for k, e in CALIBRATION_ROWS.items() if k in rot]
+    pts = sorted((e, rot[k]["ours"][0], rot[k]["paper"][0]) for k, e in CALIBRATION_ROWS.items() if k in rot)
     if len(pts) >= 3:
         e, ours, paper = np.array(pts).T
         slope, paper_slope = np.polyfit(e, ours, 1)[0], np.polyfit(e, paper, 1)[0]
