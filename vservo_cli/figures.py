@@ -188,13 +188,13 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
     """Section 3.3 (Fig. 8), through the image pipeline unless ``images`` is false, as insertion.png:
     over the run, how far the peg's rim is over the post, and the radial clearance its wall uses,
     against the clearance. Returns the run's status and its `loop.Insertion`."""
-    from vservo_cli.loop import insertion, insertion_profile, run
+    from vservo_cli.loop import insertion, run
     from vservo_cli.scenario import load_scenario
 
     sc = load_scenario(scenario)
     r = run(sc, images=images)
     judged = insertion(sc, r)
-    depth, used = insertion_profile(sc, r)
+    depth, used = judged.profile
     t = np.array(r.series.t)
     plt, fig, ax = _figure(1, 2, (11, 4))
     ax[0].plot(t, depth)

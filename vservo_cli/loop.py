@@ -173,6 +173,7 @@ class Insertion:
     worst_mm: float  # the most of the radial clearance used while over the post
     clearance_mm: float
     inserted: bool  # the whole depth reached, the clearance never exceeded
+    profile: tuple[np.ndarray, np.ndarray] = field(repr=False, default=())  # `insertion_profile`'s
 
 
 def insertion_profile(sc: Scenario, result: LoopResult) -> tuple[np.ndarray, np.ndarray]:
@@ -202,9 +203,8 @@ def insertion(sc: Scenario, result: LoopResult) -> Insertion:
     over = depth[start:] > 0
     deepest = float(depth[start:][over].max()) if over.any() else 0.0
     worst = float(used[start:][over].max()) if over.any() else 0.0
-    return Insertion(
-        deepest, sc.peg.depth_mm, worst, clearance, deepest >= sc.peg.depth_mm and worst <= clearance
-    )
+    inserted = deepest >= sc.peg.depth_mm and worst <= clearance
+    return Insertion(deepest, sc.peg.depth_mm, worst, clearance, inserted, (depth, used))
 
 
 def centre_head(world: World, servo: Servo, dt: float) -> None:

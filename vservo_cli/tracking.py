@@ -193,6 +193,16 @@ def track_dot(gray: np.ndarray, dot: Dot, options: TrackerOptions) -> DotMeasure
     return None
 
 
+def _one_dot_per_blob(found: dict, expected: dict[int, np.ndarray]) -> None:
+    """Two dots found on one blob (within 1 px of each other; ``found`` maps rows to anything with
+    a ``uv``): the blob stays with the dot expected nearer to it, the other row is removed."""
+    for a, b in itertools.combinations(sorted(found), 2):
+        if a in found and b in found and np.linalg.norm(found[a].uv - found[b].uv) < 1.0:
+            da = np.linalg.norm(found[a].uv - expected[a])
+            db = np.linalg.norm(found[b].uv - expected[b])
+            del found[a if da > db else b]
+
+
 class DotTracker:
     """Tracks the dots of a target through a sequence; with a camera, model-based."""
 
@@ -213,11 +223,7 @@ class DotTracker:
                     f"no dot found near ({p[0]:.1f}, {p[1]:.1f}) for dot {self.target.ids[row]}", FAILED
                 )
             self.dots[int(row)], clicked[int(row)] = dot, np.asarray(p, float)
-        for a, b in itertools.combinations(sorted(self.dots), 2):
-            if a in self.dots and b in self.dots and np.linalg.norm(self.dots[a].uv - self.dots[b].uv) < 1.0:
-                da = np.linalg.norm(self.dots[a].uv - clicked[a])
-                db = np.linalg.norm(self.dots[b].uv - clicked[b])
-                del self.dots[a if da > db else b]
+        _one_dot_per_blob(self.dots, clicked)
 
     def step(self, gray: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, list[str]]:
         """Track one frame; returns per target row the pixel, the area and the status."""
@@ -241,13 +247,8 @@ class DotTracker:
         return self._finish_model_based(gray, found, uv, area, status)
 
     def _drop_shared_blobs(self, found: dict[int, DotMeasure]) -> None:
-        """Two dots on one blob: the one that had to move farther loses it."""
-        rows = sorted(found)
-        for a, b in itertools.combinations(rows, 2):
-            if a in found and b in found and np.linalg.norm(found[a].uv - found[b].uv) < 1.0:
-                da = np.linalg.norm(found[a].uv - self.dots[a].uv - self.dots[a].velocity)
-                db = np.linalg.norm(found[b].uv - self.dots[b].uv - self.dots[b].velocity)
-                del found[a if da > db else b]
+        """Two dots on one blob: the one that had to move farther from its prediction loses it."""
+        _one_dot_per_blob(found, {r: self.dots[r].uv + self.dots[r].velocity for r in found})
 
     def _update(self, row: int, m: DotMeasure, status: str) -> None:
         dot = self.dots.get(row)
