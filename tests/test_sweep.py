@@ -176,6 +176,7 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     md = (whole_report / "report.md").read_text()
     assert "**Fitted.**" in md and "-9.2°" in md and "row `actual`" in md and "**Measured how.**" in md
     assert "**Where we differ from the paper**" in md
+    assert "The scenarios of the figures were written from the paper's text, none fitted to a figure" in md
     rows = read(whole_report / "table1.csv")
     desired = next(r for r in rows if r["row"] == "desired")
     worst = max(

@@ -335,7 +335,7 @@ def _band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
     for block, rows in [("paper-table1", t1), *t2.items()]:
         for r in rows[1:]:
             runs = outcomes[(block, r["label"])]
-            good = [o for o in runs if o.status in (CONVERGED,) and not o.unreachable_iterations]
+            good = [o for o in runs if o.status == CONVERGED and not o.unreachable_iterations]
             a = np.array([o.achieved for o in good]).reshape(-1, 6)
             band = {"n": len(runs), "failed": len(runs) - len(good)}
             if len(a):
@@ -525,7 +525,8 @@ def _image_figures(plots: Path, pipeline: str) -> list[str]:
         "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
         "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
         f"control along the target's z, {how}. The post is where the true target was when the image was "
-        "learnt. Judged truly, by the paper's clearance (10 mm): while over the post, the peg's axis offset "
+        "learnt. Judged truly, by the paper's clearance (10 mm), from the start of the velocity-controlled "
+        "insertion (the approach is not judged): while over the post, the peg's axis offset "
         "plus the overlap times the sine of its tilt must stay within it. "
         f"The run ended {status}; the peg went {peg.depth_mm:.1f} mm over the post (at least "
         f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm: "
@@ -800,7 +801,12 @@ def _disclosures(t1, t2, pipeline: str) -> list[str]:
         "**Interpreted.** The paper's θx θy θz are read as θu; Table 1's rows as displacements from the "
         "start in R_Fm; a calibration error E scales px, py, u0 and v0 together by 1 + E; the scene (the "
         "head 1.3 m from the base, the cylinder of 5 cm radius with three rings of dots, the rig's errors) "
-        "is ours, as the paper gives no numbers for it (`_paper-common.yaml` says why each value).",
+        "is ours, as the paper gives no numbers for it (`_paper-common.yaml` says why each value). The "
+        "scenarios of the figures were written from the paper's text, none fitted to a figure: "
+        "`paper-fig6` takes Fig. 6's caption as given; `paper-velocity-rectangle` is a 100 mm square at "
+        "50 mm/s in the reference frame's x-y plane, then 20° about the object's axis, twice (the paper "
+        "gives the plane, not the sizes); `paper-peg-in-hole` takes the paper's radii (5 and 4 cm), "
+        "and the insertion (60 mm at 20 mm/s, 50 mm asked) and the learnt posture are ours.",
         "**Measured how.** "
         + (
             "Every row of Tables 1-2 and every run's plot goes through the image pipeline: each frame rendered "
