@@ -63,6 +63,61 @@ def test_pose_std_matches_python():
     assert not native.pose_std(np.eye(4), flat, 1.0, 8, np.empty(6))
 
 
+@pytest.mark.parametrize("model", ["pinhole", "opencv", "visp"])
+def test_warm_pose_matches_python(model, monkeypatch):
+    """A frame warm-started in one call of the compiled kernel (checks, undistortion, refinement,
+    σ) against estimate_pose on the pure-Python path: warm starts near the pose, far from it (tried
+    again from scratch), with too few, collinear or non-finite points, with and without σ and the
+    robust mode. The same status and pose within 1e-9, σ within 1e-8, and the same iterations
+    where the warm start holds."""
+    from vservo_cli import camera
+    from vservo_cli.camera import Camera, normalized_to_pixel
+
+    dist = {
+        "pinhole": {},
+        "opencv": {"dist": (-0.2, 0.05, 1e-3, -2e-3, 0.01)},
+        "visp": {"kud": -0.2, "kdu": 0.21},
+    }
+    cam = Camera(800.0, 780.0, 320.0, 240.0, 640, 480, **dist[model])
+    rng = np.random.default_rng(7)
+    statuses = set()
+    for k in range(240):
+        o_P, xy, M = scene(rng, [4, 5, 8, 20][k % 4], planar=k % 3 == 0)
+        uv = normalized_to_pixel(cam, xy)
+        if k % 11 == 0:
+            uv[0] += 40.0  # an outlier: the robust mode drops it
+        if k % 13 == 0:
+            o_P, uv = o_P[:3], uv[:3]
+        if k % 17 == 0:
+            uv[:, 1] = 240.0 + 0.5 * uv[:, 0]  # on a line
+        if k % 19 == 0:
+            uv[1, 0] = np.nan
+        far = k % 5 == 0  # a warm start from a pose far off: from scratch
+        previous = M @ from_pose(
+            rng.normal(0, 0.3 if far else 0.005, 3), rng.normal(0, 1.0 if far else 0.01, 3)
+        )
+        for covariance, robust in ((True, False), (False, False), (True, True)):
+            args = (o_P, uv, cam, "dementhon-lm", previous, robust, 2.0, covariance)
+            b = pose.estimate_pose(*args)
+            with monkeypatch.context() as m:
+                m.setattr(pose, "native", None)
+                m.setattr(camera, "native", None)
+                a = pose.estimate_pose(*args)
+            assert (a.status, a.n_points, a.dropped) == (b.status, b.n_points, b.dropped)
+            # from scratch or without a point, refinements may stop an iteration apart (rounding)
+            assert a.iterations == b.iterations or far or a.dropped is not None
+            statuses.add(a.status)
+            if a.c_M_o is None:
+                assert b.c_M_o is None
+                continue
+            np.testing.assert_allclose(b.c_M_o, a.c_M_o, rtol=1e-9, atol=1e-9)
+            assert b.rms_px == pytest.approx(a.rms_px, rel=1e-9, abs=1e-12)
+            assert (a.std is None) == (b.std is None)
+            if a.std is not None:
+                np.testing.assert_allclose(b.std, a.std, rtol=1e-8)
+    assert statuses == {"ok", "too-few-points", "degenerate", "diverged"}
+
+
 @pytest.mark.parametrize("dim", [2, 3])
 def test_degenerate_matches_python(dim):
     rng = np.random.default_rng(dim)

@@ -8,6 +8,7 @@
  *   degenerate   pose._degenerate     whether points fix no pose: not finite, or on a line
  *   measure      tracking.measure     one dot: threshold, regions, grey levels, centroid
  *   undistort    camera.pixel_to_normalized  OpenCV's distortion model inverted
+ *   pose_warm    pose.estimate_pose   a frame warm-started: checks, undistortion, refine_lm, pose_std
  *   ik_gantry6   kinematics.ik_gantry6   closed-form inverse geometric models, eq. (30)
  *   ik_rov_arm6  kinematics.ik_rov_arm6
  *   ik_select    kinematics._select_python  the branches within the joint limits, nearest first
@@ -126,53 +127,77 @@ static void L_omega(const double w[3], double L[9])
 /* ------------------------------------------------------------------------------------------ */
 /* Small dense linear algebra */
 
-/* Solve A x = b (n x n, row-major, A and b overwritten) by LU with partial pivoting, as LAPACK's
- * gesv does; returns 0, or -1 when a pivot is exactly zero (NumPy's LinAlgError). */
-static int solve(double *A, double *b, int n)
+/* LU factorisation with partial pivoting in place, as LAPACK's getrf does (A row-major n x n,
+ * piv the row swapped with each step); -1 when a pivot is exactly zero (NumPy's LinAlgError). */
+static int lu_factor(double *A, int *piv, int n)
 {
     for (int k = 0; k < n; k++) {
         int p = k;
         for (int i = k + 1; i < n; i++)
             if (fabs(A[i * n + k]) > fabs(A[p * n + k]))
                 p = i;
+        piv[k] = p;
         if (A[p * n + k] == 0.0)
             return -1;
-        if (p != k) {
+        if (p != k)
             for (int j = 0; j < n; j++) {
                 double tmp = A[k * n + j];
                 A[k * n + j] = A[p * n + j];
                 A[p * n + j] = tmp;
             }
-            double tmp = b[k];
-            b[k] = b[p];
-            b[p] = tmp;
-        }
         for (int i = k + 1; i < n; i++) {
             double f = A[i * n + k] / A[k * n + k];
             A[i * n + k] = f;
             for (int j = k + 1; j < n; j++)
                 A[i * n + j] -= f * A[k * n + j];
-            b[i] -= f * b[k];
         }
-    }
-    for (int i = n - 1; i >= 0; i--) {
-        double s = b[i];
-        for (int j = i + 1; j < n; j++)
-            s -= A[i * n + j] * b[j];
-        b[i] = s / A[i * n + i];
     }
     return 0;
 }
 
-/* The inverse of a 6x6 matrix (row-major) column by column; -1 when singular. */
+/* Solve LU x = b in place for one right-hand side, after lu_factor: the row swaps first (they
+ * moved L's rows too), then the unit lower and the upper triangles, as LAPACK's getrs does. */
+static void lu_solve(const double *LU, const int *piv, double *b, int n)
+{
+    for (int k = 0; k < n; k++)
+        if (piv[k] != k) {
+            double tmp = b[k];
+            b[k] = b[piv[k]];
+            b[piv[k]] = tmp;
+        }
+    for (int k = 0; k < n; k++)
+        for (int i = k + 1; i < n; i++)
+            b[i] -= LU[i * n + k] * b[k];
+    for (int i = n - 1; i >= 0; i--) {
+        double s = b[i];
+        for (int j = i + 1; j < n; j++)
+            s -= LU[i * n + j] * b[j];
+        b[i] = s / LU[i * n + i];
+    }
+}
+
+/* Solve A x = b (n <= 6; A and b overwritten); -1 when A is singular. */
+static int solve(double *A, double *b, int n)
+{
+    int piv[6];
+    if (lu_factor(A, piv, n) < 0)
+        return -1;
+    lu_solve(A, piv, b, n);
+    return 0;
+}
+
+/* The inverse of a 6x6 matrix (row-major), one factorisation for its six columns; -1 when singular. */
 static int inverse6(const double *A, double *out)
 {
+    double LU[36];
+    int piv[6];
+    memcpy(LU, A, sizeof LU);
+    if (lu_factor(LU, piv, 6) < 0)
+        return -1;
     for (int c = 0; c < 6; c++) {
-        double M[36], e[6] = {0};
-        memcpy(M, A, sizeof M);
+        double e[6] = {0};
         e[c] = 1.0;
-        if (solve(M, e, 6) < 0)
-            return -1;
+        lu_solve(LU, piv, e, 6);
         for (int r = 0; r < 6; r++)
             out[6 * r + c] = e[r];
     }
@@ -235,47 +260,14 @@ static void normal_equations(const double *J, const double *e, int n, double JtJ
     }
 }
 
-static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* Lowe's refinement on plain arrays (pose._lm_iterations): o_P (n,3), xy (n,2), M the start
+ * (4x4); work holds 28 n doubles; out takes the refined c_M_o (4x4) then JᵀJ at it (6x6). */
+static void refine_core(const double *o_P, const double *xy, int n, const double *M, double px, double py,
+                        long max_iterations, double gain_tol, double *work, double *out, double *cost_out,
+                        long *it_out, int *converged_out)
 {
-    /* refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)
-     * out: 16 + 36 doubles, the refined c_M_o (4x4) and JᵀJ at it. */
-    if (nargs != 8) {
-        PyErr_SetString(PyExc_TypeError, "refine_lm takes 8 arguments");
-        return NULL;
-    }
-    Doubles d[4];
-    if (get_doubles(args[0], &d[0], 0, "o_P") < 0)
-        return NULL;
-    if (get_doubles(args[1], &d[1], 0, "xy") < 0) {
-        release(d, 1);
-        return NULL;
-    }
-    if (get_doubles(args[2], &d[2], 0, "c_M_o") < 0) {
-        release(d, 2);
-        return NULL;
-    }
-    if (get_doubles(args[7], &d[3], 1, "out") < 0) {
-        release(d, 3);
-        return NULL;
-    }
-    double px = PyFloat_AsDouble(args[3]), py = PyFloat_AsDouble(args[4]);
-    long max_iterations = PyLong_AsLong(args[5]);
-    double gain_tol = PyFloat_AsDouble(args[6]);
-    int n = (int)(d[0].n / 3);
-    if (PyErr_Occurred() || d[1].n != 2 * n || d[2].n != 16 || d[3].n != 52 || n < 1 || n > 100000) {
-        release(d, 4);
-        if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "refine_lm: o_P (N,3), xy (N,2), c_M_o (4,4), out (52,)");
-        return NULL;
-    }
-    double *work = PyMem_Malloc(sizeof(double) * (size_t)n * 28);
-    if (!work) {
-        release(d, 4);
-        return PyErr_NoMemory();
-    }
     double *c_P = work, *p = c_P + 3 * n, *e = p + 2 * n, *e_new = e + 2 * n, *J = e_new + 2 * n;
     double *c_P_new = J + 12 * n, *p_new = c_P_new + 3 * n;
-    const double *o_P = d[0].data, *xy = d[1].data, *M = d[2].data;
     double s[2] = {px, py};
     double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, t[3] = {M[3], M[7], M[11]};
     double cost = scaled_error(o_P, xy, n, R, t, s, c_P, p, e);
@@ -331,7 +323,6 @@ static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t n
             break;
         }
     }
-    double *out = d[3].data;
     for (int i = 0; i < 3; i++) {
         for (int j = 0; j < 3; j++)
             out[4 * i + j] = R[3 * i + j];
@@ -340,9 +331,93 @@ static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t n
     out[12] = out[13] = out[14] = 0.0;
     out[15] = 1.0;
     normal_equations(J, NULL, n, out + 16, NULL);
+    *cost_out = cost, *it_out = it, *converged_out = converged;
+}
+
+static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)
+     * out: 16 + 36 doubles, the refined c_M_o (4x4) and JᵀJ at it. */
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "refine_lm takes 8 arguments");
+        return NULL;
+    }
+    Doubles d[4];
+    if (get_doubles(args[0], &d[0], 0, "o_P") < 0)
+        return NULL;
+    if (get_doubles(args[1], &d[1], 0, "xy") < 0) {
+        release(d, 1);
+        return NULL;
+    }
+    if (get_doubles(args[2], &d[2], 0, "c_M_o") < 0) {
+        release(d, 2);
+        return NULL;
+    }
+    if (get_doubles(args[7], &d[3], 1, "out") < 0) {
+        release(d, 3);
+        return NULL;
+    }
+    double px = PyFloat_AsDouble(args[3]), py = PyFloat_AsDouble(args[4]);
+    long max_iterations = PyLong_AsLong(args[5]);
+    double gain_tol = PyFloat_AsDouble(args[6]);
+    int n = (int)(d[0].n / 3);
+    if (PyErr_Occurred() || d[1].n != 2 * n || d[2].n != 16 || d[3].n != 52 || n < 1 || n > 100000) {
+        release(d, 4);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "refine_lm: o_P (N,3), xy (N,2), c_M_o (4,4), out (52,)");
+        return NULL;
+    }
+    double *work = PyMem_Malloc(sizeof(double) * (size_t)n * 28);
+    if (!work) {
+        release(d, 4);
+        return PyErr_NoMemory();
+    }
+    double cost;
+    long it;
+    int converged;
+    refine_core(d[0].data, d[1].data, n, d[2].data, px, py, max_iterations, gain_tol, work, d[3].data, &cost,
+                &it, &converged);
     PyMem_Free(work);
     release(d, 4);
     return Py_BuildValue("dlO", cost, it, converged ? Py_True : Py_False);
+}
+
+/* pose._pose_std_python on plain arrays: out (6,) the σ of (t, θu); 0 when there are too few
+ * points or JᵀJ is singular. */
+static int pose_std_core(const double *M, const double *JtJ, double cost, long n, double *out)
+{
+    long dof = 2 * n - 6;
+    double cov[36];
+    if (dof <= 0 || inverse6(JtJ, cov) < 0)
+        return 0;
+    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, w[3], L[9];
+    thetau(R, w);
+    L_omega(w, L);
+    /* G = [[I, -[t]x], [0, L_ω]] (pose._to_pose_parameters) */
+    double G[36] = {0};
+    double tx = M[3], ty = M[7], tz = M[11];
+    double S[9] = {0.0, tz, -ty, -tz, 0.0, tx, ty, -tx, 0.0}; /* -[t]x */
+    for (int i = 0; i < 3; i++) {
+        G[7 * i] = 1.0;
+        for (int j = 0; j < 3; j++) {
+            G[6 * i + 3 + j] = S[3 * i + j];
+            G[6 * (3 + i) + 3 + j] = L[3 * i + j];
+        }
+    }
+    double scale = cost / (double)dof;
+    for (int i = 0; i < 36; i++)
+        cov[i] *= scale;
+    for (int i = 0; i < 6; i++) {
+        double v = 0.0;
+        for (int a = 0; a < 6; a++) {
+            double Gc = 0.0;
+            for (int b = 0; b < 6; b++)
+                Gc += cov[6 * a + b] * G[6 * i + b];
+            v += G[6 * i + a] * Gc;
+        }
+        out[i] = isnan(v) ? v : sqrt(v > 0.0 ? v : 0.0); /* np.clip keeps a NaN */
+    }
+    return 1;
 }
 
 static PyObject *k_pose_std(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -372,42 +447,36 @@ static PyObject *k_pose_std(PyObject *self, PyObject *const *args, Py_ssize_t na
             PyErr_SetString(PyExc_ValueError, "pose_std: c_M_o (4,4), JtJ (6,6), out (6,)");
         return NULL;
     }
-    long dof = 2 * n - 6;
-    double cov[36];
-    if (dof <= 0 || inverse6(d[1].data, cov) < 0) {
-        release(d, 3);
-        Py_RETURN_FALSE;
-    }
-    const double *M = d[0].data;
-    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, w[3], L[9];
-    thetau(R, w);
-    L_omega(w, L);
-    /* G = [[I, -[t]x], [0, L_ω]] (pose._to_pose_parameters) */
-    double G[36] = {0};
-    double tx = M[3], ty = M[7], tz = M[11];
-    double S[9] = {0.0, tz, -ty, -tz, 0.0, tx, ty, -tx, 0.0}; /* -[t]x */
-    for (int i = 0; i < 3; i++) {
-        G[7 * i] = 1.0;
-        for (int j = 0; j < 3; j++) {
-            G[6 * i + 3 + j] = S[3 * i + j];
-            G[6 * (3 + i) + 3 + j] = L[3 * i + j];
-        }
-    }
-    double scale = cost / (double)dof;
-    for (int i = 0; i < 36; i++)
-        cov[i] *= scale;
-    for (int i = 0; i < 6; i++) {
-        double v = 0.0;
-        for (int a = 0; a < 6; a++) {
-            double Gc = 0.0;
-            for (int b = 0; b < 6; b++)
-                Gc += cov[6 * a + b] * G[6 * i + b];
-            v += G[6 * i + a] * Gc;
-        }
-        d[2].data[i] = isnan(v) ? v : sqrt(v > 0.0 ? v : 0.0); /* np.clip keeps a NaN */
-    }
+    int ok = pose_std_core(d[0].data, d[1].data, cost, n, d[2].data);
     release(d, 3);
-    Py_RETURN_TRUE;
+    return PyBool_FromLong(ok);
+}
+
+/* pose._degenerate_python on plain arrays: P (n, dim) fixes no pose (a coordinate not finite, or
+ * the points on a line: the centred Gram matrix's minors negligible). */
+static int degenerate_core(const double *P, Py_ssize_t n, int dim, double tol)
+{
+    for (Py_ssize_t i = 0; i < n * dim; i++)
+        if (!isfinite(P[i]))
+            return 1;
+    double mean[3] = {0}, G[9] = {0};
+    for (Py_ssize_t i = 0; i < n; i++)
+        for (int k = 0; k < dim; k++)
+            mean[k] += P[dim * i + k];
+    for (int k = 0; k < dim; k++)
+        mean[k] /= (double)n;
+    for (Py_ssize_t i = 0; i < n; i++)
+        for (int a = 0; a < dim; a++)
+            for (int b = 0; b < dim; b++)
+                G[3 * a + b] += (P[dim * i + a] - mean[a]) * (P[dim * i + b] - mean[b]);
+    double tr = 0.0, GG = 0.0;
+    for (int a = 0; a < dim; a++) {
+        tr += G[4 * a];
+        for (int b = 0; b < dim; b++)
+            GG += G[3 * a + b] * G[3 * a + b];
+    }
+    double minors = 0.5 * (tr * tr - GG);
+    return !(minors > tol * tol * tr * tr);
 }
 
 static PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -428,31 +497,9 @@ static PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t 
             PyErr_SetString(PyExc_ValueError, "degenerate: P (N, dim), dim 1..3");
         return NULL;
     }
-    Py_ssize_t n = d.n / dim;
-    for (Py_ssize_t i = 0; i < d.n; i++)
-        if (!isfinite(d.data[i])) {
-            PyBuffer_Release(&d.view);
-            Py_RETURN_TRUE;
-        }
-    double mean[3] = {0}, G[9] = {0};
-    for (Py_ssize_t i = 0; i < n; i++)
-        for (int k = 0; k < dim; k++)
-            mean[k] += d.data[dim * i + k];
-    for (int k = 0; k < dim; k++)
-        mean[k] /= (double)n;
-    for (Py_ssize_t i = 0; i < n; i++)
-        for (int a = 0; a < dim; a++)
-            for (int b = 0; b < dim; b++)
-                G[3 * a + b] += (d.data[dim * i + a] - mean[a]) * (d.data[dim * i + b] - mean[b]);
+    int bad = degenerate_core(d.data, d.n / dim, (int)dim, tol);
     PyBuffer_Release(&d.view);
-    double tr = 0.0, GG = 0.0;
-    for (int a = 0; a < dim; a++) {
-        tr += G[4 * a];
-        for (int b = 0; b < dim; b++)
-            GG += G[3 * a + b] * G[3 * a + b];
-    }
-    double minors = 0.5 * (tr * tr - GG);
-    return PyBool_FromLong(!(minors > tol * tol * tr * tr));
+    return PyBool_FromLong(bad);
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -753,43 +800,17 @@ done:
 /* ------------------------------------------------------------------------------------------ */
 /* Undistortion (camera.py) */
 
-static PyObject *k_undistort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* camera.pixel_to_normalized for OpenCV's model on plain arrays: uv (n,2) → x (n,2); k the 12
+ * coefficients k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4, c = u0 v0 px py; work 4 n doubles. All points
+ * iterate together and stop together, as the NumPy version does. */
+static void undistort_core(const double *uv, Py_ssize_t n, const double *k, const double *c, long iterations,
+                           double *x, double *work)
 {
-    /* undistort(uv, dist, intrinsics, iterations, out): camera.pixel_to_normalized for OpenCV's
-     * model. dist: the 12 coefficients k1 k2 p1 p2 k3 k4 k5 k6 s1 s2 s3 s4; intrinsics: u0 v0 px py;
-     * out (N,2). All points iterate together and stop together, as the NumPy version does. */
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "undistort takes 5 arguments");
-        return NULL;
-    }
-    Doubles d[4];
-    static const char *names[4] = {"uv", "dist", "intrinsics", "out"};
-    PyObject *objs[4] = {args[0], args[1], args[2], args[4]};
-    for (int i = 0; i < 4; i++)
-        if (get_doubles(objs[i], &d[i], i == 3, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
-    long iterations = PyLong_AsLong(args[3]);
-    Py_ssize_t n = d[0].n / 2;
-    if (PyErr_Occurred() || d[0].n % 2 || d[1].n != 12 || d[2].n != 4 || d[3].n != d[0].n) {
-        release(d, 4);
-        if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "undistort: uv (N,2), dist (12,), intrinsics (4,), out (N,2)");
-        return NULL;
-    }
-    const double *k = d[1].data, *c = d[2].data, *uv = d[0].data;
     double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4], k4 = k[5], k5 = k[6], k6 = k[7];
     double s1 = k[8], s2 = k[9], s3 = k[10], s4 = k[11];
     int rational = k4 != 0 || k5 != 0 || k6 != 0;
     int tangential = p1 != 0 || p2 != 0 || s1 != 0 || s2 != 0 || s3 != 0 || s4 != 0;
-    double *x = d[3].data;
-    double *xd = PyMem_Malloc(sizeof(double) * 4 * (size_t)(n ? n : 1));
-    if (!xd) {
-        release(d, 4);
-        return PyErr_NoMemory();
-    }
-    double *next = xd + 2 * n;
+    double *xd = work, *next = xd + 2 * n;
     for (Py_ssize_t i = 0; i < n; i++) {
         xd[2 * i] = (uv[2 * i] - c[0]) / c[2];
         xd[2 * i + 1] = (uv[2 * i + 1] - c[1]) / c[3];
@@ -827,9 +848,111 @@ static PyObject *k_undistort(PyObject *self, PyObject *const *args, Py_ssize_t n
         if (!nan && change < 1e-14) /* np.max propagates a NaN, which compares false */
             break;
     }
-    PyMem_Free(xd);
+}
+
+static PyObject *k_undistort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* undistort(uv, dist, intrinsics, iterations, out): camera.pixel_to_normalized for OpenCV's
+     * model. dist: the 12 coefficients; intrinsics: u0 v0 px py; out (N,2). */
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "undistort takes 5 arguments");
+        return NULL;
+    }
+    Doubles d[4];
+    static const char *names[4] = {"uv", "dist", "intrinsics", "out"};
+    PyObject *objs[4] = {args[0], args[1], args[2], args[4]};
+    for (int i = 0; i < 4; i++)
+        if (get_doubles(objs[i], &d[i], i == 3, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    long iterations = PyLong_AsLong(args[3]);
+    Py_ssize_t n = d[0].n / 2;
+    if (PyErr_Occurred() || d[0].n % 2 || d[1].n != 12 || d[2].n != 4 || d[3].n != d[0].n) {
+        release(d, 4);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "undistort: uv (N,2), dist (12,), intrinsics (4,), out (N,2)");
+        return NULL;
+    }
+    double *work = PyMem_Malloc(sizeof(double) * 4 * (size_t)(n ? n : 1));
+    if (!work) {
+        release(d, 4);
+        return PyErr_NoMemory();
+    }
+    undistort_core(d[0].data, n, d[1].data, d[2].data, iterations, d[3].data, work);
+    PyMem_Free(work);
     release(d, 4);
     Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* A tracked frame's pose, warm-started (pose.estimate_pose) */
+
+enum { WARM_OK, WARM_TOO_FEW, WARM_DEGENERATE, WARM_RESTART };
+
+static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out)
+     *   -> (code, cost, iterations, converged, std_ok)
+     * pose.estimate_pose's path for a frame with a previous pose, in one call: the input checks
+     * (_check_input), the pixels undistorted (camera.pixel_to_normalized), Lowe's refinement from
+     * the previous pose (refine_lm) and, when it ends under restart_rms, the σ (pose_std).
+     * camera: model (0 pinhole, 1 OpenCV, 2 ViSP), kdu, u0, v0, px, py, then the 12 OpenCV
+     * coefficients; out: c_M_o (16), JᵀJ (36), σ (6), xy (2N). code: 0 the warm start holds,
+     * 1 too few points, 2 degenerate points, 3 it ended above restart_rms (out has it and xy). */
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "pose_warm takes 8 arguments");
+        return NULL;
+    }
+    Doubles d[5];
+    static const char *names[5] = {"o_P", "uv", "camera", "previous", "out"};
+    PyObject *objs[5] = {args[0], args[1], args[2], args[3], args[7]};
+    for (int i = 0; i < 5; i++)
+        if (get_doubles(objs[i], &d[i], i == 4, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    double rank_tol = PyFloat_AsDouble(args[4]), restart_rms = PyFloat_AsDouble(args[5]);
+    int with_std = PyObject_IsTrue(args[6]);
+    int n = (int)(d[0].n / 3);
+    if (PyErr_Occurred() || with_std < 0 || d[0].n != 3 * n || d[1].n != 2 * n || d[2].n != 18 || d[3].n != 16
+        || d[4].n != 58 + 2 * n || n > 100000) {
+        release(d, 5);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError,
+                            "pose_warm: o_P (N,3), uv (N,2), camera (18,), previous (4,4), out (58 + 2N,)");
+        return NULL;
+    }
+    const double *o_P = d[0].data, *uv = d[1].data, *cam = d[2].data;
+    double *out = d[4].data, *xy = out + 58;
+    double cost = INFINITY;
+    long it = 0;
+    int code, converged = 0, std_ok = 0;
+    if (n < 4) {
+        code = WARM_TOO_FEW;
+    } else if (degenerate_core(o_P, n, 3, rank_tol) || degenerate_core(uv, n, 2, rank_tol)) {
+        code = WARM_DEGENERATE;
+    } else {
+        double *work = PyMem_Malloc(sizeof(double) * (size_t)n * 28);
+        if (!work) {
+            release(d, 5);
+            return PyErr_NoMemory();
+        }
+        int model = (int)cam[0];
+        undistort_core(uv, n, cam + 6, cam + 2, model == 1 ? 20 : 0, xy, work);
+        if (model == 2)
+            for (int i = 0; i < n; i++) {
+                double X = xy[2 * i], Y = xy[2 * i + 1], f = 1.0 + cam[1] * (X * X + Y * Y);
+                xy[2 * i] = X * f, xy[2 * i + 1] = Y * f;
+            }
+        refine_core(o_P, xy, n, d[3].data, cam[4], cam[5], 100, 1e-6, work, out, &cost, &it, &converged);
+        PyMem_Free(work);
+        code = isfinite(cost) && sqrt(cost / n) <= restart_rms ? WARM_OK : WARM_RESTART;
+        if (code == WARM_OK && with_std)
+            std_ok = pose_std_core(out, out + 16, cost, n, out + 52);
+    }
+    release(d, 5);
+    return Py_BuildValue("idlOO", code, cost, it, converged ? Py_True : Py_False, std_ok ? Py_True : Py_False);
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -1056,6 +1179,9 @@ static PyMethodDef methods[] = {
      "measure(win, x0, y0, cx, cy, fg, bg, area, area_ratio, min_fill, at_border)"},
     {"undistort", (PyCFunction)(void (*)(void))k_undistort, METH_FASTCALL,
      "undistort(uv, dist, intrinsics, iterations, out)"},
+    {"pose_warm", (PyCFunction)(void (*)(void))k_pose_warm, METH_FASTCALL,
+     "pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out) -> (code, cost, iterations, "
+     "converged, std_ok)"},
     {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,
      "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"},
     {"ik_rov_arm6", (PyCFunction)(void (*)(void))k_ik_rov_arm6, METH_FASTCALL,

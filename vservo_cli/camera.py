@@ -16,6 +16,7 @@ from vservo_cli.errors import VservoError
 from vservo_cli.kernels import native
 
 _DIST_LENGTHS = (0, 4, 5, 8, 12)
+_MODELS = ("pinhole", "opencv", "visp")
 
 
 @dataclass(frozen=True)
@@ -59,6 +60,22 @@ class Camera:
             raise VservoError(
                 f"image size {self.width} x {self.height}: whole numbers of pixels, 0 if unknown"
             )
+        # The parameters as the compiled kernels take them, built once: a loop asks every frame.
+        # model (0 pinhole, 1 OpenCV, 2 ViSP), kdu, u0, v0, px, py, the 12 OpenCV coefficients.
+        params = np.array(
+            [
+                _MODELS.index(self.model),
+                self.kdu,
+                self.u0,
+                self.v0,
+                self.px,
+                self.py,
+                *self.dist,
+                *(0.0,) * (12 - len(self.dist)),
+            ]
+        )
+        params.flags.writeable = False
+        object.__setattr__(self, "kernel_parameters", params)
 
     @property
     def K(self) -> np.ndarray:
@@ -123,9 +140,8 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     model = cam.model
     if model == "opencv" and native is not None:
         x = np.empty(uv.shape)
-        dist = np.array([*cam.dist, *(0.0,) * (12 - len(cam.dist))])
-        intrinsics = np.array([cam.u0, cam.v0, cam.px, cam.py])
-        native.undistort(np.ascontiguousarray(uv), dist, intrinsics, iterations, x)
+        params = cam.kernel_parameters
+        native.undistort(np.ascontiguousarray(uv), params[6:], params[2:6], iterations, x)
         return x
     xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
     if model == "pinhole":

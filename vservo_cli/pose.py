@@ -6,7 +6,7 @@ the target (object) frame in the camera frame.
 """
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -22,9 +22,9 @@ _RESTART_RMS_PX = 2.0  # a warm start that ends above this is tried again from s
 _DIVERGED_RMS_PX = 10.0  # a fit this bad is not of this target
 
 
-@dataclass(frozen=True)
-class PoseResult:
-    """One frame's pose, or why there is none; ``std`` is σ of (tx, ty, tz, tux, tuy, tuz)."""
+class PoseResult(NamedTuple):
+    """One frame's pose, or why there is none; ``std`` is σ of (tx, ty, tz, tux, tuy, tuz).
+    (A named tuple: immutable, and a quarter of a frozen dataclass's cost to make, every frame.)"""
 
     c_M_o: np.ndarray | None
     status: str
@@ -151,8 +151,7 @@ def _jacobian(c_P: np.ndarray, p: np.ndarray, s: np.ndarray) -> np.ndarray:
     return (J * s[:, None, None]).transpose(0, 2, 1).reshape(-1, 6)
 
 
-@dataclass(frozen=True)
-class Refined:
+class Refined(NamedTuple):
     """A pose after refinement, with what its covariance needs."""
 
     c_M_o: np.ndarray
@@ -347,8 +346,39 @@ def _solve(o_P, xy, uv, cam, method, previous) -> Refined | None:
             return warm
     else:
         warm = None
+    return _from_scratch(o_P, xy, uv, cam, method, previous, warm)
+
+
+def _from_scratch(o_P, xy, uv, cam, method, previous, warm: Refined | None) -> Refined | None:
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):  # bad candidates cost inf
         return _solve_from_scratch(o_P, xy, uv, cam, method, previous, warm)
+
+
+_WARM_STATUS = {1: TOO_FEW_POINTS, 2: DEGENERATE}
+
+
+def _warm_native(o_P, uv, cam, previous, covariance):
+    """`_check_input`, `pixel_to_normalized`, the warm start of `_solve` and `_finish` in one call of
+    the compiled kernel: (the result, or None when the warm start is to be tried again from scratch;
+    xy; that warm start)."""
+    n = len(o_P)
+    out = np.empty(58 + 2 * n)
+    code, cost, iterations, converged, std_ok = native.pose_warm(
+        np.ascontiguousarray(o_P),
+        np.ascontiguousarray(uv),
+        cam.kernel_parameters,
+        np.ascontiguousarray(previous, dtype=float),
+        _RANK_TOL,
+        _RESTART_RMS_PX,
+        covariance,
+        out,
+    )
+    if code in _WARM_STATUS:
+        return _no_pose(_WARM_STATUS[code], n), None, None
+    c_M_o, xy = out[:16].reshape(4, 4), out[58:].reshape(n, 2)
+    if code:  # ended above the restart threshold: from scratch, the warm start one candidate
+        return None, xy, Refined(c_M_o, cost, iterations, out[16:52].reshape(6, 6), converged)
+    return PoseResult(c_M_o, OK, n, math.sqrt(cost / n), iterations, out[52:58] if std_ok else None), xy, None
 
 
 def _solve_from_scratch(o_P, xy, uv, cam, method, previous, warm: Refined | None) -> Refined | None:
@@ -407,27 +437,39 @@ def estimate_pose(
     ``robust_threshold_px`` RMS is tried again without each point in turn, and the point whose
     removal brings it under the threshold best is dropped (at least five points are needed).
     """
-    o_P = np.asarray(o_P, dtype=float).reshape(-1, 3)
-    uv = np.asarray(uv, dtype=float).reshape(-1, 2)
+    o_P, uv = _points(o_P, 3), _points(uv, 2)
     if method not in METHODS:
         raise ValueError(f"unknown pose method {method!r}")
-    bad = _check_input(o_P, uv)
-    if bad:
-        return _no_pose(bad, len(o_P))
-    xy = pixel_to_normalized(cam, uv)
-    refined = _solve(o_P, xy, uv, cam, method, previous)
-    if refined is None:
-        return _no_pose(DIVERGED, len(o_P))
-    result = _finish(o_P, refined, covariance=covariance)
+    if native is not None and method == "dementhon-lm" and previous is not None:
+        result, xy, warm = _warm_native(o_P, uv, cam, previous, covariance)
+        if xy is None:  # too few or degenerate points
+            return result
+        refined = _from_scratch(o_P, xy, uv, cam, method, previous, warm) if result is None else None
+    else:
+        bad = _check_input(o_P, uv)
+        if bad:
+            return _no_pose(bad, len(o_P))
+        xy = pixel_to_normalized(cam, uv)
+        result, refined = None, _solve(o_P, xy, uv, cam, method, previous)
+    if result is None:
+        if refined is None:
+            return _no_pose(DIVERGED, len(o_P))
+        result = _finish(o_P, refined, covariance=covariance)
     if robust and len(o_P) >= 5 and not result.rms_px <= robust_threshold_px:
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-            result = _drop_one(o_P, uv, xy, cam, refined, result, robust_threshold_px)
+            result = _drop_one(o_P, uv, xy, cam, result, robust_threshold_px)
     return result
 
 
-def _drop_one(o_P, uv, xy, cam, refined, result, threshold) -> PoseResult:
+def _points(a, dim: int) -> np.ndarray:
+    """``a`` as float rows of ``dim`` coordinates (reshaped only when it is not already: every frame)."""
+    a = np.asarray(a, dtype=float)
+    return a if a.ndim == 2 and a.shape[1] == dim else a.reshape(-1, dim)
+
+
+def _drop_one(o_P, uv, xy, cam, result, threshold) -> PoseResult:
     """Leave-one-out: the fit without the point whose removal lowers the error most, if under threshold."""
-    start = refined.c_M_o if result.status == OK else None
+    start = result.c_M_o  # None when the fit of all the points diverged
     best, best_k = None, None
     for k in range(len(o_P)):
         keep = np.arange(len(o_P)) != k
