@@ -358,7 +358,7 @@ def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: f
     Q, keep = _select(robot, branches, robot.middle if q_near is None else q_near)
     if not keep:
         return IKSolution([], UNREACHABLE)
-    return IKSolution(list(Q[keep]), SINGULAR if singular else OK, keep)
+    return IKSolution([Q[i] for i in keep], SINGULAR if singular else OK, keep)  # rows: no fancy-index copy
 
 
 def _select(robot: Robot, branches, ref: np.ndarray) -> tuple[np.ndarray, list[int]]:
