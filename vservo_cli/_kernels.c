@@ -897,8 +897,8 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
      * pose.estimate_pose's path for a frame with a previous pose, in one call: the input checks
      * (_check_input), the pixels undistorted (camera.pixel_to_normalized), Lowe's refinement from
      * the previous pose (refine_lm) and, when it ends under restart_rms, the σ (pose_std).
-     * camera: model (0 pinhole, 1 OpenCV, 2 ViSP), kdu, u0, v0, px, py, then the 12 OpenCV
-     * coefficients; out: c_M_o (16), JᵀJ (36), σ (6), xy (2N). code: 0 the warm start holds,
+     * camera: model (0 pinhole, 1 OpenCV, 2 ViSP), kud, kdu, u0, v0, px, py, then the 12 OpenCV
+     * coefficients (camera.Camera.kernel_parameters); out: c_M_o (16), JᵀJ (36), σ (6), xy (2N). code: 0 the warm start holds,
      * 1 too few points, 2 degenerate points, 3 it ended above restart_rms (out has it and xy). */
     if (nargs != 8) {
         PyErr_SetString(PyExc_TypeError, "pose_warm takes 8 arguments");
@@ -915,12 +915,12 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
     double rank_tol = PyFloat_AsDouble(args[4]), restart_rms = PyFloat_AsDouble(args[5]);
     int with_std = PyObject_IsTrue(args[6]);
     int n = (int)(d[0].n / 3);
-    if (PyErr_Occurred() || with_std < 0 || d[0].n != 3 * n || d[1].n != 2 * n || d[2].n != 18 || d[3].n != 16
+    if (PyErr_Occurred() || with_std < 0 || d[0].n != 3 * n || d[1].n != 2 * n || d[2].n != 19 || d[3].n != 16
         || d[4].n != 58 + 2 * n || n > 100000) {
         release(d, 5);
         if (!PyErr_Occurred())
             PyErr_SetString(PyExc_ValueError,
-                            "pose_warm: o_P (N,3), uv (N,2), camera (18,), previous (4,4), out (58 + 2N,)");
+                            "pose_warm: o_P (N,3), uv (N,2), camera (19,), previous (4,4), out (58 + 2N,)");
         return NULL;
     }
     const double *o_P = d[0].data, *uv = d[1].data, *cam = d[2].data;
@@ -939,13 +939,13 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
             return PyErr_NoMemory();
         }
         int model = (int)cam[0];
-        undistort_core(uv, n, cam + 6, cam + 2, model == 1 ? 20 : 0, xy, work);
+        undistort_core(uv, n, cam + 7, cam + 3, model == 1 ? 20 : 0, xy, work);
         if (model == 2)
             for (int i = 0; i < n; i++) {
-                double X = xy[2 * i], Y = xy[2 * i + 1], f = 1.0 + cam[1] * (X * X + Y * Y);
+                double X = xy[2 * i], Y = xy[2 * i + 1], f = 1.0 + cam[2] * (X * X + Y * Y);
                 xy[2 * i] = X * f, xy[2 * i + 1] = Y * f;
             }
-        refine_core(o_P, xy, n, d[3].data, cam[4], cam[5], 100, 1e-6, work, out, &cost, &it, &converged);
+        refine_core(o_P, xy, n, d[3].data, cam[5], cam[6], 100, 1e-6, work, out, &cost, &it, &converged);
         PyMem_Free(work);
         code = isfinite(cost) && sqrt(cost / n) <= restart_rms ? WARM_OK : WARM_RESTART;
         if (code == WARM_OK && with_std)
@@ -953,6 +953,198 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
     }
     release(d, 5);
     return Py_BuildValue("idlOO", code, cost, it, converged ? Py_True : Py_False, std_ok ? Py_True : Py_False);
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* The closed loop's small transforms (geometry.py, kinematics.PanTilt, world.seen) */
+
+static PyObject *k_rotation(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* rotation(x, y, z, out): out (3,3) the rotation of θu = (x, y, z), geometry.rotation */
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "rotation takes 4 arguments (x, y, z, out)");
+        return NULL;
+    }
+    double w[3] = {PyFloat_AsDouble(args[0]), PyFloat_AsDouble(args[1]), PyFloat_AsDouble(args[2])};
+    Doubles d;
+    if (PyErr_Occurred() || get_doubles(args[3], &d, 1, "out") < 0)
+        return NULL;
+    if (d.n != 9) {
+        PyBuffer_Release(&d.view);
+        PyErr_SetString(PyExc_ValueError, "rotation: out (3,3)");
+        return NULL;
+    }
+    rotation(w, d.data);
+    PyBuffer_Release(&d.view);
+    Py_RETURN_NONE;
+}
+
+/* b_M_a of a_M_b (4x4, row-major), using Rᵀ: geometry.inverse */
+static void rigid_inverse(const double *M, double *out)
+{
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 3; j++)
+            out[4 * i + j] = M[4 * j + i];
+        out[4 * i + 3] = -(M[i] * M[3] + M[4 + i] * M[7] + M[8 + i] * M[11]);
+    }
+    out[12] = out[13] = out[14] = 0.0;
+    out[15] = 1.0;
+}
+
+static PyObject *k_inverse(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* inverse(a_M_b, out): out (4,4) = b_M_a */
+    Doubles d[2];
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "inverse takes 2 arguments (a_M_b, out)");
+        return NULL;
+    }
+    if (get_doubles(args[0], &d[0], 0, "a_M_b") < 0)
+        return NULL;
+    if (get_doubles(args[1], &d[1], 1, "out") < 0) {
+        release(d, 1);
+        return NULL;
+    }
+    if (d[0].n != 16 || d[1].n != 16) {
+        release(d, 2);
+        PyErr_SetString(PyExc_ValueError, "inverse: a_M_b (4,4), out (4,4)");
+        return NULL;
+    }
+    rigid_inverse(d[0].data, d[1].data);
+    release(d, 2);
+    Py_RETURN_NONE;
+}
+
+/* C = A B for 4x4 row-major matrices */
+static void matmul4(const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < 4; i++)
+        for (int j = 0; j < 4; j++)
+            C[4 * i + j] = A[4 * i] * B[j] + A[4 * i + 1] * B[4 + j] + A[4 * i + 2] * B[8 + j] + A[4 * i + 3] * B[12 + j];
+}
+
+/* out = R(a · axis) M, R as a 4x4 rotation about the origin */
+static void rotate_then(const double *axis, double a, const double *M, double *out)
+{
+    double w[3] = {a * axis[0], a * axis[1], a * axis[2]}, R[9], H[16] = {0};
+    rotation(w, R);
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            H[4 * i + j] = R[3 * i + j];
+    H[15] = 1.0;
+    matmul4(H, M, out);
+}
+
+static PyObject *k_pantilt(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out): kinematics.PanTilt.pt_M_c,
+     * out (4,4) = R(pan_axis, a) · pan_M_tilt · R(tilt_axis, b) · tilt_M_c */
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "pantilt takes 7 arguments");
+        return NULL;
+    }
+    Doubles d[5];
+    static const char *names[5] = {"pan_axis", "pan_M_tilt", "tilt_axis", "tilt_M_c", "out"};
+    PyObject *objs[5] = {args[0], args[2], args[3], args[5], args[6]};
+    for (int i = 0; i < 5; i++)
+        if (get_doubles(objs[i], &d[i], i == 4, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    double a = PyFloat_AsDouble(args[1]), b = PyFloat_AsDouble(args[4]);
+    if (PyErr_Occurred() || d[0].n != 3 || d[1].n != 16 || d[2].n != 3 || d[3].n != 16 || d[4].n != 16) {
+        release(d, 5);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "pantilt: axes (3,), transforms and out (4,4)");
+        return NULL;
+    }
+    double tilt_c[16], mid[16];
+    rotate_then(d[2].data, b, d[3].data, tilt_c); /* R(tilt) · tilt_M_c */
+    matmul4(d[1].data, tilt_c, mid);              /* pan_M_tilt · … */
+    rotate_then(d[0].data, a, mid, d[4].data);    /* R(pan) · … */
+    release(d, 5);
+    Py_RETURN_NONE;
+}
+
+static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows: world.seen, the rows of
+     * the dots facing the camera (n · (−c_P)/|c_P| > min_cos, in front) whose projection is within
+     * margin of the image's border; out (N,2) takes their pixels, in order; camera as pose_warm's,
+     * size: width, height. */
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "seen takes 8 arguments");
+        return NULL;
+    }
+    Doubles d[6];
+    static const char *names[6] = {"xyz", "normal", "c_M_o", "camera", "size", "out"};
+    PyObject *objs[6] = {args[0], args[1], args[2], args[3], args[4], args[7]};
+    for (int i = 0; i < 6; i++)
+        if (get_doubles(objs[i], &d[i], i == 5, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    double margin = PyFloat_AsDouble(args[5]), min_cos = PyFloat_AsDouble(args[6]);
+    Py_ssize_t n = d[0].n / 3;
+    if (PyErr_Occurred() || d[0].n != 3 * n || d[1].n != 3 * n || d[2].n != 16 || d[3].n != 19 || d[4].n != 2
+        || d[5].n != 2 * n) {
+        release(d, 6);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError,
+                            "seen: xyz and normal (N,3), c_M_o (4,4), camera (19,), size (2,), out (N,2)");
+        return NULL;
+    }
+    const double *M = d[2].data, *cam = d[3].data, *k = cam + 7;
+    double umax = d[4].data[0] - 1 - margin, vmax = d[4].data[1] - 1 - margin;
+    int model = (int)cam[0];
+    PyObject *rows = PyList_New(0);
+    if (!rows) {
+        release(d, 6);
+        return NULL;
+    }
+    double *out = d[5].data;
+    Py_ssize_t kept = 0;
+    for (Py_ssize_t i = 0; i < n; i++) {
+        const double *P = d[0].data + 3 * i, *N = d[1].data + 3 * i;
+        double c[3], cn[3];
+        for (int r = 0; r < 3; r++) {
+            c[r] = P[0] * M[4 * r] + P[1] * M[4 * r + 1] + P[2] * M[4 * r + 2] + M[4 * r + 3];
+            cn[r] = N[0] * M[4 * r] + N[1] * M[4 * r + 1] + N[2] * M[4 * r + 2];
+        }
+        double cosine = (cn[0] * -c[0] + cn[1] * -c[1] + cn[2] * -c[2]) / sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
+        double x = c[0] / c[2], y = c[1] / c[2], xd = x, yd = y;
+        double r2 = x * x + y * y;
+        if (model == 2) { /* ViSP: x (1 + kud r²) */
+            xd = x * (1.0 + cam[1] * r2), yd = y * (1.0 + cam[1] * r2);
+        } else if (model == 1) { /* camera._opencv_terms */
+            double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4], k4 = k[5], k5 = k[6], k6 = k[7];
+            double s1 = k[8], s2 = k[9], s3 = k[10], s4 = k[11];
+            double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+            if (k4 != 0 || k5 != 0 || k6 != 0)
+                radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)));
+            xd = radial * x, yd = radial * y;
+            if (p1 != 0 || p2 != 0 || s1 != 0 || s2 != 0 || s3 != 0 || s4 != 0) {
+                double r4 = r2 * r2;
+                xd += 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4;
+                yd += p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4;
+            }
+        }
+        double u = cam[3] + cam[5] * xd, v = cam[4] + cam[6] * yd;
+        if (!(cosine > min_cos && c[2] > 0 && u >= margin && v >= margin && u <= umax && v <= vmax))
+            continue;
+        PyObject *row = PyLong_FromSsize_t(i);
+        if (!row || PyList_Append(rows, row) < 0) {
+            Py_XDECREF(row);
+            Py_DECREF(rows);
+            release(d, 6);
+            return NULL;
+        }
+        Py_DECREF(row);
+        out[2 * kept] = u, out[2 * kept + 1] = v;
+        kept++;
+    }
+    release(d, 6);
+    return rows;
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -1182,6 +1374,12 @@ static PyMethodDef methods[] = {
     {"pose_warm", (PyCFunction)(void (*)(void))k_pose_warm, METH_FASTCALL,
      "pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out) -> (code, cost, iterations, "
      "converged, std_ok)"},
+    {"rotation", (PyCFunction)(void (*)(void))k_rotation, METH_FASTCALL, "rotation(x, y, z, out)"},
+    {"inverse", (PyCFunction)(void (*)(void))k_inverse, METH_FASTCALL, "inverse(a_M_b, out)"},
+    {"pantilt", (PyCFunction)(void (*)(void))k_pantilt, METH_FASTCALL,
+     "pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out)"},
+    {"seen", (PyCFunction)(void (*)(void))k_seen, METH_FASTCALL,
+     "seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows"},
     {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,
      "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"},
     {"ik_rov_arm6", (PyCFunction)(void (*)(void))k_ik_rov_arm6, METH_FASTCALL,

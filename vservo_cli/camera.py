@@ -61,10 +61,11 @@ class Camera:
                 f"image size {self.width} x {self.height}: whole numbers of pixels, 0 if unknown"
             )
         # The parameters as the compiled kernels take them, built once: a loop asks every frame.
-        # model (0 pinhole, 1 OpenCV, 2 ViSP), kdu, u0, v0, px, py, the 12 OpenCV coefficients.
+        # model (0 pinhole, 1 OpenCV, 2 ViSP), kud, kdu, u0, v0, px, py, the 12 OpenCV coefficients.
         params = np.array(
             [
                 _MODELS.index(self.model),
+                self.kud,
                 self.kdu,
                 self.u0,
                 self.v0,
@@ -141,7 +142,7 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     if model == "opencv" and native is not None:
         x = np.empty(uv.shape)
         params = cam.kernel_parameters
-        native.undistort(np.ascontiguousarray(uv), params[6:], params[2:6], iterations, x)
+        native.undistort(np.ascontiguousarray(uv), params[7:], params[3:7], iterations, x)
         return x
     xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
     if model == "pinhole":

@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 
+from vservo_cli.kernels import native
+
 # Below this angle the closed forms lose digits and their Taylor series take over.
 _SMALL = 1e-4
 
@@ -30,8 +32,17 @@ def _sinc(x: float) -> float:
 
 
 def rotation(thetau: np.ndarray) -> np.ndarray:
-    """Rotation matrix of the vector θu (Rodrigues), exact for every angle including 0."""
-    x, y, z = (float(c) for c in thetau)
+    """Rotation matrix of the vector θu (Rodrigues), exact for every angle including 0; the compiled
+    kernel computes the same lines (a loop asks several times an iteration)."""
+    x, y, z = thetau
+    if native is not None:
+        R = np.empty((3, 3))
+        native.rotation(x, y, z, R)
+        return R
+    return _rotation_python(float(x), float(y), float(z))
+
+
+def _rotation_python(x: float, y: float, z: float) -> np.ndarray:
     theta = math.sqrt(x * x + y * y + z * z)
     a = _sinc(theta)
     b = 0.5 * _sinc(theta / 2) ** 2  # (1 − cos θ) / θ², keeping its digits as θ → 0
@@ -87,6 +98,10 @@ def to_pose(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def inverse(a_M_b: np.ndarray) -> np.ndarray:
     """b_M_a, using Rᵀ rather than a general inverse."""
+    if native is not None:
+        out = np.empty((4, 4))
+        native.inverse(np.ascontiguousarray(a_M_b, dtype=float), out)
+        return out
     R, t = a_M_b[:3, :3], a_M_b[:3, 3]
     return homogeneous(R.T, -R.T @ t)
 

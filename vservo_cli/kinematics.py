@@ -460,6 +460,10 @@ class PanTilt:
     offset: tuple[float, float] = (0.0, 0.0)
     scale: tuple[float, float] = (1.0, 1.0)
 
+    def __post_init__(self) -> None:
+        for name in ("pan_axis", "tilt_axis", "pan_M_tilt", "tilt_M_c"):  # as the compiled kernel takes them
+            object.__setattr__(self, name, np.ascontiguousarray(getattr(self, name), dtype=float))
+
     def angles(self, pan: float, tilt: float) -> tuple[float, float]:
         """The joint angles of the encoders' readings."""
         return self.scale[0] * pan + self.offset[0], self.scale[1] * tilt + self.offset[1]
@@ -471,12 +475,16 @@ class PanTilt:
         if last is not None and last[0] == pan and last[1] == tilt:
             return last[2].copy()
         a, b = self.angles(pan, tilt)
-        M = (
-            homogeneous(rotation(a * self.pan_axis), np.zeros(3))
-            @ self.pan_M_tilt
-            @ homogeneous(rotation(b * self.tilt_axis), np.zeros(3))
-            @ self.tilt_M_c
-        )
+        if native is not None:
+            M = np.empty((4, 4))
+            native.pantilt(self.pan_axis, a, self.pan_M_tilt, self.tilt_axis, b, self.tilt_M_c, M)
+        else:
+            M = (
+                homogeneous(rotation(a * self.pan_axis), np.zeros(3))
+                @ self.pan_M_tilt
+                @ homogeneous(rotation(b * self.tilt_axis), np.zeros(3))
+                @ self.tilt_M_c
+            )
         object.__setattr__(self, "_last", (pan, tilt, M))
         return M.copy()
 

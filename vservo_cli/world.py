@@ -12,6 +12,7 @@ import numpy as np
 
 from vservo_cli.camera import Camera, project
 from vservo_cli.geometry import inverse
+from vservo_cli.kernels import native
 from vservo_cli.kinematics import fk
 from vservo_cli.names import JOINT_LIMIT
 from vservo_cli.plant import ActuatorModel, ArmPlant, HeadPlant
@@ -44,7 +45,18 @@ class ProjectedDots:
 
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of the dots the camera sees (facing it, within the image) and their projections."""
+    """The rows of the dots the camera sees (facing it, within the image) and their projections
+    (by the compiled kernel when there is one: the same tests, computed in one call)."""
+    if native is not None:
+        uv = np.empty((len(target.xyz), 2))
+        size = np.array([cam.width, cam.height], dtype=float)
+        c_M_o = np.ascontiguousarray(c_M_o, dtype=float)
+        xyz, normal = (
+            np.ascontiguousarray(target.xyz, dtype=float),
+            np.ascontiguousarray(target.normal, dtype=float),
+        )
+        rows = native.seen(xyz, normal, c_M_o, cam.kernel_parameters, size, MARGIN_PX, EDGE_ON_COS, uv)
+        return np.array(rows, dtype=np.intp), uv[: len(rows)]
     uv = project(cam, target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3])
     inside = (uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX])
     rows = np.flatnonzero(visible(target, c_M_o, EDGE_ON_COS) & np.all(inside, axis=1))
