@@ -7,7 +7,7 @@
  *   pose_std     pose.pose_std        σ of (t, θu) from the Gauss-Newton normal matrix
  *   degenerate   pose._degenerate     whether points fix no pose: not finite, or on a line
  *   measure      tracking.measure     one dot: threshold, regions, grey levels, centroid
- *   undistort    camera.pixel_to_normalized  OpenCV's distortion model inverted
+ *   normalize    camera.pixel_to_normalized  pixels to normalised coordinates, distortion removed
  *   pose_warm    pose.estimate_pose   a frame warm-started: checks, undistortion, refine_lm, pose_std
  *   ik_gantry6   kinematics.ik_gantry6   closed-form inverse geometric models, eq. (30)
  *   ik_rov_arm6  kinematics.ik_rov_arm6
@@ -850,38 +850,52 @@ static void undistort_core(const double *uv, Py_ssize_t n, const double *k, cons
     }
 }
 
-static PyObject *k_undistort(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+/* camera.pixel_to_normalized on plain arrays, for the three models: camera as
+ * Camera.kernel_parameters (model, kud, kdu, u0, v0, px, py, 12 OpenCV coefficients); work 4 n
+ * doubles; OpenCV's model by `iterations` of undistort_core, ViSP's by its inverse term. */
+static void normalize_core(const double *uv, Py_ssize_t n, const double *cam, long iterations, double *x,
+                           double *work)
 {
-    /* undistort(uv, dist, intrinsics, iterations, out): camera.pixel_to_normalized for OpenCV's
-     * model. dist: the 12 coefficients; intrinsics: u0 v0 px py; out (N,2). */
-    if (nargs != 5) {
-        PyErr_SetString(PyExc_TypeError, "undistort takes 5 arguments");
+    int model = (int)cam[0];
+    undistort_core(uv, n, cam + 7, cam + 3, model == 1 ? iterations : 0, x, work);
+    if (model == 2)
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double X = x[2 * i], Y = x[2 * i + 1], f = 1.0 + cam[2] * (X * X + Y * Y);
+            x[2 * i] = X * f, x[2 * i + 1] = Y * f;
+        }
+}
+
+static PyObject *k_normalize(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* normalize(uv, camera, iterations, out): camera.pixel_to_normalized, out (N,2) */
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "normalize takes 4 arguments (uv, camera, iterations, out)");
         return NULL;
     }
-    Doubles d[4];
-    static const char *names[4] = {"uv", "dist", "intrinsics", "out"};
-    PyObject *objs[4] = {args[0], args[1], args[2], args[4]};
-    for (int i = 0; i < 4; i++)
-        if (get_doubles(objs[i], &d[i], i == 3, names[i]) < 0) {
+    Doubles d[3];
+    static const char *names[3] = {"uv", "camera", "out"};
+    PyObject *objs[3] = {args[0], args[1], args[3]};
+    for (int i = 0; i < 3; i++)
+        if (get_doubles(objs[i], &d[i], i == 2, names[i]) < 0) {
             release(d, i);
             return NULL;
         }
-    long iterations = PyLong_AsLong(args[3]);
+    long iterations = PyLong_AsLong(args[2]);
     Py_ssize_t n = d[0].n / 2;
-    if (PyErr_Occurred() || d[0].n % 2 || d[1].n != 12 || d[2].n != 4 || d[3].n != d[0].n) {
-        release(d, 4);
+    if (PyErr_Occurred() || d[0].n % 2 || d[1].n != 19 || d[2].n != d[0].n) {
+        release(d, 3);
         if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "undistort: uv (N,2), dist (12,), intrinsics (4,), out (N,2)");
+            PyErr_SetString(PyExc_ValueError, "normalize: uv (N,2), camera (19,), out (N,2)");
         return NULL;
     }
     double *work = PyMem_Malloc(sizeof(double) * 4 * (size_t)(n ? n : 1));
     if (!work) {
-        release(d, 4);
+        release(d, 3);
         return PyErr_NoMemory();
     }
-    undistort_core(d[0].data, n, d[1].data, d[2].data, iterations, d[3].data, work);
+    normalize_core(d[0].data, n, d[1].data, iterations, d[2].data, work);
     PyMem_Free(work);
-    release(d, 4);
+    release(d, 3);
     Py_RETURN_NONE;
 }
 
@@ -938,13 +952,7 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
             release(d, 5);
             return PyErr_NoMemory();
         }
-        int model = (int)cam[0];
-        undistort_core(uv, n, cam + 7, cam + 3, model == 1 ? 20 : 0, xy, work);
-        if (model == 2)
-            for (int i = 0; i < n; i++) {
-                double X = xy[2 * i], Y = xy[2 * i + 1], f = 1.0 + cam[2] * (X * X + Y * Y);
-                xy[2 * i] = X * f, xy[2 * i + 1] = Y * f;
-            }
+        normalize_core(uv, n, cam, 20, xy, work);
         refine_core(o_P, xy, n, d[3].data, cam[5], cam[6], 100, 1e-6, work, out, &cost, &it, &converged);
         PyMem_Free(work);
         code = isfinite(cost) && sqrt(cost / n) <= restart_rms ? WARM_OK : WARM_RESTART;
@@ -1145,6 +1153,57 @@ static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     }
     release(d, 6);
     return rows;
+}
+
+static PyObject *k_joint_velocities(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* joint_velocities(J, effector, damping, out): control.joint_velocities, eq. (9),
+     * q̇ = Jᵀ (J Jᵀ + damping · tr(J Jᵀ)/6 · I)⁻¹ V for J (6, nq), nq <= 64; False when singular. */
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "joint_velocities takes 4 arguments (J, effector, damping, out)");
+        return NULL;
+    }
+    Doubles d[3];
+    static const char *names[3] = {"J", "effector", "out"};
+    PyObject *objs[3] = {args[0], args[1], args[3]};
+    for (int i = 0; i < 3; i++)
+        if (get_doubles(objs[i], &d[i], i == 2, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    double damping = PyFloat_AsDouble(args[2]);
+    Py_ssize_t nq = d[2].n;
+    if (PyErr_Occurred() || d[1].n != 6 || nq < 1 || nq > 64 || d[0].n != 6 * nq) {
+        release(d, 3);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "joint_velocities: J (6, nq), effector (6,), out (nq,)");
+        return NULL;
+    }
+    const double *J = d[0].data;
+    double A[36], x[6], trace = 0.0;
+    for (int i = 0; i < 6; i++)
+        for (int j = 0; j < 6; j++) {
+            double v = 0.0;
+            for (Py_ssize_t k = 0; k < nq; k++)
+                v += J[nq * i + k] * J[nq * j + k];
+            A[6 * i + j] = v;
+        }
+    for (int i = 0; i < 6; i++)
+        trace += A[7 * i];
+    double lambda = damping * trace / 6;
+    for (int i = 0; i < 6; i++) {
+        A[7 * i] += lambda;
+        x[i] = d[1].data[i];
+    }
+    int ok = solve(A, x, 6) == 0;
+    for (Py_ssize_t k = 0; k < nq; k++) {
+        double v = 0.0;
+        for (int i = 0; i < 6; i++)
+            v += J[nq * i + k] * x[i];
+        d[2].data[k] = v;
+    }
+    release(d, 3);
+    return PyBool_FromLong(ok);
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -1369,8 +1428,7 @@ static PyMethodDef methods[] = {
     {"degenerate", (PyCFunction)(void (*)(void))k_degenerate, METH_FASTCALL, "degenerate(P, dim, tol) -> bool"},
     {"measure", (PyCFunction)(void (*)(void))k_measure, METH_FASTCALL,
      "measure(win, x0, y0, cx, cy, fg, bg, area, area_ratio, min_fill, at_border)"},
-    {"undistort", (PyCFunction)(void (*)(void))k_undistort, METH_FASTCALL,
-     "undistort(uv, dist, intrinsics, iterations, out)"},
+    {"normalize", (PyCFunction)(void (*)(void))k_normalize, METH_FASTCALL, "normalize(uv, camera, iterations, out)"},
     {"pose_warm", (PyCFunction)(void (*)(void))k_pose_warm, METH_FASTCALL,
      "pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out) -> (code, cost, iterations, "
      "converged, std_ok)"},
@@ -1380,6 +1438,8 @@ static PyMethodDef methods[] = {
      "pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out)"},
     {"seen", (PyCFunction)(void (*)(void))k_seen, METH_FASTCALL,
      "seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows"},
+    {"joint_velocities", (PyCFunction)(void (*)(void))k_joint_velocities, METH_FASTCALL,
+     "joint_velocities(J, effector, damping, out) -> bool"},
     {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,
      "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"},
     {"ik_rov_arm6", (PyCFunction)(void (*)(void))k_ik_rov_arm6, METH_FASTCALL,

@@ -138,12 +138,11 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     ``cv2.undistortPoints`` does; ViSP's by its own inverse term: x = x_d (1 + kdu r_d²).
     """
     uv = np.atleast_2d(np.asarray(uv, dtype=float))
-    model = cam.model
-    if model == "opencv" and native is not None:
+    if native is not None:  # the same lines, compiled
         x = np.empty(uv.shape)
-        params = cam.kernel_parameters
-        native.undistort(np.ascontiguousarray(uv), params[7:], params[3:7], iterations, x)
+        native.normalize(np.ascontiguousarray(uv), cam.kernel_parameters, iterations, x)
         return x
+    model = cam.model
     xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
     if model == "pinhole":
         return xd

@@ -10,18 +10,21 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vservo_cli.geometry import homogeneous, rotation, skew, thetau
+from vservo_cli.kernels import native
 from vservo_cli.names import CAMERA, OBJECT, REFERENCE
 
 
-def position_law(m_M_oc: np.ndarray, m_M_od: np.ndarray, gain: float) -> np.ndarray:
+def position_law(
+    m_M_oc: np.ndarray, m_M_od: np.ndarray, gain: float, e: np.ndarray | None = None
+) -> np.ndarray:
     """Reference-frame twist (V, Ω) of the target, eq. (5).
 
-    The error is P − P_d = (m_T_oc − m_T_od, θu of od_R_oc); rotation and translation are decoupled.
+    The error is P − P_d = (m_T_oc − m_T_od, θu of od_R_oc), `feature_error` (``e`` when the caller
+    has it already); rotation and translation are decoupled.
     """
-    od_R_oc = m_M_od[:3, :3].T @ m_M_oc[:3, :3]
-    v = -gain * (m_M_oc[:3, 3] - m_M_od[:3, 3])
-    w = -gain * m_M_oc[:3, :3] @ thetau(od_R_oc)
-    return np.concatenate([v, w])
+    if e is None:
+        e = feature_error(m_M_oc, m_M_od)
+    return np.concatenate([-gain * e[:3], -gain * m_M_oc[:3, :3] @ e[3:]])
 
 
 def feature_error(m_M_oc: np.ndarray, m_M_od: np.ndarray) -> np.ndarray:
@@ -38,6 +41,13 @@ def effector_twist(m_R_ec: np.ndarray, e_T_o: np.ndarray, object_twist: np.ndarr
 
 def joint_velocities(J: np.ndarray, effector: np.ndarray, damping: float = 1e-6) -> np.ndarray:
     """q̇ = J⁻¹(q) times the effector twist, eq. (9); damped near a singularity instead of exploding."""
+    if native is not None and len(J) == 6:
+        qdot = np.empty(J.shape[1])
+        if not native.joint_velocities(
+            np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(effector, dtype=float), damping, qdot
+        ):
+            raise np.linalg.LinAlgError("Singular matrix")
+        return qdot
     JJt = J @ J.T
     return J.T @ np.linalg.solve(JJt + damping * np.trace(JJt) / len(JJt) * np.eye(len(JJt)), effector)
 
@@ -88,10 +98,12 @@ def velocity_in_reference(
     return np.concatenate([R @ twist[:3], R @ twist[3:]])
 
 
-def velocity_law(m_M_oc: np.ndarray, m_M_of: np.ndarray, gain: float, feedforward: np.ndarray) -> np.ndarray:
+def velocity_law(
+    m_M_oc: np.ndarray, m_M_of: np.ndarray, gain: float, feedforward: np.ndarray, e: np.ndarray | None = None
+) -> np.ndarray:
     """The target's reference-frame twist of eq. (27): −λ (P − P_d(t)) of eq. (17), plus the
     trajectory's own velocity (V, Ω) in F_m, which removes the tracking lag."""
-    return position_law(m_M_oc, m_M_of, gain) + feedforward
+    return position_law(m_M_oc, m_M_of, gain, e) + feedforward
 
 
 # ---------------------------------------------------------------------------------------------

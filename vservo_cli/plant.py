@@ -73,7 +73,8 @@ class HeadPlant:
     rate_limit: float = 1.0
 
     def step(self, rates: np.ndarray, dt: float) -> tuple[float, float]:
-        r = np.clip(rates, -self.rate_limit, self.rate_limit)
-        self.pan = float(np.clip(self.pan + r[0] * dt, -self.limit, self.limit))
-        self.tilt = float(np.clip(self.tilt + r[1] * dt, -self.limit, self.limit))
+        r, lim = self.rate_limit, self.limit
+        pan_rate, tilt_rate = (min(max(float(x), -r), r) for x in rates)
+        self.pan = min(max(self.pan + pan_rate * dt, -lim), lim)
+        self.tilt = min(max(self.tilt + tilt_rate * dt, -lim), lim)
         return self.pan, self.tilt

@@ -230,7 +230,7 @@ class Servo:
         rates = (
             self.head_rates(m, pt_M_cc, self.centring) if self.pantilt_control and len(m.uv) else np.zeros(2)
         )
-        e_mm, e_deg = 1e3 * np.linalg.norm(e[:3]), math.degrees(np.linalg.norm(e[3:]))
+        e_mm, e_deg = 1e3 * math.sqrt(e[:3] @ e[:3]), math.degrees(math.sqrt(e[3:] @ e[3:]))
         if not np.all(np.isfinite(qdot)) or e_mm > DIVERGED_MM:
             return self._stop(DIVERGED)
         ci_M_od = st.ci_M_of if st.following else self.plan.ci_goals[st.goal]
@@ -259,7 +259,7 @@ class Servo:
     def _position_law(self, m_M_oc: np.ndarray):
         m_M_od = self.plan.goals[self.state.goal]
         e = control.feature_error(m_M_oc, m_M_od)
-        return e, control.position_law(m_M_oc, m_M_od, self.gain(float(np.linalg.norm(e)))), m_M_od  # (5)
+        return e, control.position_law(m_M_oc, m_M_od, self.gain(math.sqrt(e @ e)), e), m_M_od  # (5)
 
     def _velocity_law(self, m_M_oc: np.ndarray, pt_M_cc: np.ndarray, dt: float):
         """Eq. (27) along the trajectory of(t), advanced by (21)-(26), its velocity by (28)(29)."""
@@ -277,7 +277,7 @@ class Servo:
         )  # (28)(29)
         e = control.feature_error(m_M_oc, m_M_of)
         ff = twist_f if self.feedforward else np.zeros(6)
-        twist = control.velocity_law(m_M_oc, m_M_of, self.gain(float(np.linalg.norm(e))), ff)  # (27)
+        twist = control.velocity_law(m_M_oc, m_M_of, self.gain(math.sqrt(e @ e)), ff, e)  # (27)
         st.segment_time += dt
         if moving and st.segment_time >= seg.duration_s - 1e-9:
             st.segment, st.segment_time = st.segment + 1, 0.0
@@ -292,7 +292,7 @@ class Servo:
         st.recent.append((e_mm, e_deg))
         if len(st.recent) > c.iterations:
             st.recent.popleft()
-        mean_mm, mean_deg = np.mean(st.recent, axis=0)
+        mean_mm, mean_deg = (sum(r[k] for r in st.recent) / len(st.recent) for k in (0, 1))
         if len(st.recent) == c.iterations and mean_mm < c.translation_mm and mean_deg < c.rotation_deg:
             if st.goal + 1 < len(self.plan.goals):
                 st.goal, st.recent = st.goal + 1, deque()
@@ -317,7 +317,7 @@ class Servo:
         """Pan and tilt rates that centre the dots' centre of gravity, eqs. (32)-(34), through the
         believed head model (pt_M_cc: the camera at the measured angles)."""
         head = self.belief.rig.pantilt
-        X, Y = pixel_to_normalized(self.belief.camera, m.uv.mean(axis=0, keepdims=True))[0]
+        X, Y = pixel_to_normalized(self.belief.camera, m.uv.sum(axis=0) / len(m.uv))[0]  # their mean
         omega = law(X, Y)
         pan_R = homogeneous(rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis), np.zeros(3))
         c_R_tilt = (inverse(pt_M_cc) @ pan_R @ head.pan_M_tilt)[:3, :3]
