@@ -987,6 +987,30 @@ static PyObject *k_rotation(PyObject *self, PyObject *const *args, Py_ssize_t na
     Py_RETURN_NONE;
 }
 
+static PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* thetau(R, out): out (3,) the θu vector of the rotation R (3,3), geometry.thetau */
+    Doubles d[2];
+    if (nargs != 2) {
+        PyErr_SetString(PyExc_TypeError, "thetau takes 2 arguments (R, out)");
+        return NULL;
+    }
+    if (get_doubles(args[0], &d[0], 0, "R") < 0)
+        return NULL;
+    if (get_doubles(args[1], &d[1], 1, "out") < 0) {
+        release(d, 1);
+        return NULL;
+    }
+    if (d[0].n != 9 || d[1].n != 3) {
+        release(d, 2);
+        PyErr_SetString(PyExc_ValueError, "thetau: R (3,3), out (3,)");
+        return NULL;
+    }
+    thetau(d[0].data, d[1].data);
+    release(d, 2);
+    Py_RETURN_NONE;
+}
+
 /* b_M_a of a_M_b (4x4, row-major), using Rᵀ: geometry.inverse */
 static void rigid_inverse(const double *M, double *out)
 {
@@ -1433,6 +1457,7 @@ static PyMethodDef methods[] = {
      "pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out) -> (code, cost, iterations, "
      "converged, std_ok)"},
     {"rotation", (PyCFunction)(void (*)(void))k_rotation, METH_FASTCALL, "rotation(x, y, z, out)"},
+    {"thetau", (PyCFunction)(void (*)(void))k_thetau, METH_FASTCALL, "thetau(R, out)"},
     {"inverse", (PyCFunction)(void (*)(void))k_inverse, METH_FASTCALL, "inverse(a_M_b, out)"},
     {"pantilt", (PyCFunction)(void (*)(void))k_pantilt, METH_FASTCALL,
      "pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out)"},

@@ -49,8 +49,11 @@ class ArmPlant:
         m = self.model
         self.queue.append(np.asarray(qdot, dtype=float))
         cmd = self.queue.popleft()
-        cmd = np.where(np.abs(cmd) < m.dead_band, 0.0, cmd)
-        cmd = np.clip(cmd * self.gains, -m.saturation, m.saturation)
+        if m.dead_band:
+            cmd = np.where(np.abs(cmd) < m.dead_band, 0.0, cmd)
+        cmd = cmd * self.gains
+        if m.saturation < np.inf:
+            cmd = np.clip(cmd, -m.saturation, m.saturation)
         if m.lag > 0:
             self.applied += (1.0 - np.exp(-dt / m.lag)) * (cmd - self.applied)
         else:

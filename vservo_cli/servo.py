@@ -16,7 +16,7 @@ import numpy as np
 
 from vservo_cli import control
 from vservo_cli.camera import pixel_to_normalized
-from vservo_cli.geometry import homogeneous, inverse, rotation
+from vservo_cli.geometry import inverse, rotation
 from vservo_cli.kinematics import fk, jacobian, joints_from_pose
 from vservo_cli.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
 from vservo_cli.pose import PoseResult, estimate_pose
@@ -231,7 +231,7 @@ class Servo:
             self.head_rates(m, pt_M_cc, self.centring) if self.pantilt_control and len(m.uv) else np.zeros(2)
         )
         e_mm, e_deg = 1e3 * math.sqrt(e[:3] @ e[:3]), math.degrees(math.sqrt(e[3:] @ e[3:]))
-        if not np.all(np.isfinite(qdot)) or e_mm > DIVERGED_MM:
+        if not np.isfinite(qdot).all() or e_mm > DIVERGED_MM:
             return self._stop(DIVERGED)
         ci_M_od = st.ci_M_of if st.following else self.plan.ci_goals[st.goal]
         cc_M_od = control.desired_in_current_camera(inverse(pt_M_cc), self.plan.pt_M_ci, ci_M_od)  # (10)
@@ -319,9 +319,9 @@ class Servo:
         head = self.belief.rig.pantilt
         X, Y = pixel_to_normalized(self.belief.camera, m.uv.sum(axis=0) / len(m.uv))[0]  # their mean
         omega = law(X, Y)
-        pan_R = homogeneous(rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis), np.zeros(3))
-        c_R_tilt = (inverse(pt_M_cc) @ pan_R @ head.pan_M_tilt)[:3, :3]
-        rates = control.head_rates(omega, pt_M_cc[:3, :3].T, c_R_tilt, head.pan_axis, head.tilt_axis)
+        c_R_pt = pt_M_cc[:3, :3].T
+        c_R_tilt = c_R_pt @ rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis) @ head.pan_M_tilt[:3, :3]
+        rates = control.head_rates(omega, c_R_pt, c_R_tilt, head.pan_axis, head.tilt_axis)
         return rates / np.array(head.scale)  # the joints' rates as the encoders count them
 
     def centring_rates(self, m: Measurement, tolerance_px: float = 0.2) -> np.ndarray | None:

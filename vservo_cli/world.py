@@ -171,4 +171,4 @@ class World:
         """Send a command for one period; ``joint-limit`` when a joint ran into its stop."""
         self.arm.step(cmd.qdot, dt)
         self.head.step(cmd.head_rates, dt)
-        return JOINT_LIMIT if np.any(self.arm.at_limit) else None
+        return JOINT_LIMIT if self.arm.at_limit.any() else None
