@@ -222,8 +222,8 @@ def fk(robot: Robot, q: np.ndarray) -> np.ndarray:
     """m_M_e: the end-effector frame in the base frame at joint values q."""
     import pinocchio as pin
 
-    pin.framesForwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
-    return robot.data.oMf[robot.frame_id].homogeneous.copy()
+    pin.forwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
+    return pin.updateFramePlacement(robot.model, robot.data, robot.frame_id).homogeneous  # a new array
 
 
 def jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:

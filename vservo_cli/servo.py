@@ -313,11 +313,15 @@ class Servo:
     # -----------------------------------------------------------------------------------------
     # The head, section 2.6
 
-    def head_rates(self, m: Measurement, pt_M_cc: np.ndarray, law: control.CentringLaw) -> np.ndarray:
-        """Pan and tilt rates that centre the dots' centre of gravity, eqs. (32)-(34), through the
-        believed head model (pt_M_cc: the camera at the measured angles)."""
+    def head_rates(
+        self, m: Measurement, pt_M_cc: np.ndarray, law: control.CentringLaw, centre: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Pan and tilt rates that centre the dots' centre of gravity (``centre``, in pixels, when the
+        caller has it), eqs. (32)-(34), through the believed head model (pt_M_cc: the camera at the
+        measured angles)."""
         head = self.belief.rig.pantilt
-        X, Y = pixel_to_normalized(self.belief.camera, m.uv.sum(axis=0) / len(m.uv))[0]  # their mean
+        centre = m.uv.sum(axis=0) / len(m.uv) if centre is None else centre  # their mean
+        X, Y = pixel_to_normalized(self.belief.camera, centre)[0]
         omega = law(X, Y)
         c_R_pt = pt_M_cc[:3, :3].T
         c_R_tilt = c_R_pt @ rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis) @ head.pan_M_tilt[:3, :3]
@@ -328,6 +332,10 @@ class Servo:
         """The rates that bring the target to the image centre with the arm still, as an operator
         centres the head before learning or starting; None once centred (or with nothing seen)."""
         cam = self.belief.camera
-        if not len(m.uv) or np.linalg.norm(m.uv.mean(axis=0) - [cam.u0, cam.v0]) < tolerance_px:
+        if not len(m.uv):
             return None
-        return self.head_rates(m, self.belief.rig.pantilt.pt_M_c(m.pan, m.tilt), self.settling)
+        centre = m.uv.sum(axis=0) / len(m.uv)
+        du, dv = centre[0] - cam.u0, centre[1] - cam.v0
+        if math.sqrt(du * du + dv * dv) < tolerance_px:
+            return None
+        return self.head_rates(m, self.belief.rig.pantilt.pt_M_c(m.pan, m.tilt), self.settling, centre)

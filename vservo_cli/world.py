@@ -110,6 +110,7 @@ class World:
         ``instrumented`` puts the arm's q in every measurement (the paper's "measured q")."""
         self.truth, self.camera, self.target, self.rig = truth, truth.camera, truth.target, truth.rig
         self.robot = truth.robot
+        self.ids = np.array(self.target.ids, dtype=int)
         self.projected = ProjectedDots(truth.pixel_noise, truth.seed)
         self.observer = observer or self.projected
         self.instrumented = instrumented
@@ -158,7 +159,7 @@ class World:
         return self._measurement(t, *self.projected(self, self.c_M_o(), noise))
 
     def _measurement(self, t: float, rows: np.ndarray, uv: np.ndarray) -> Measurement:
-        ids = np.array(self.target.ids, dtype=int)[rows]
+        ids = self.ids[rows]
         q = self.arm.q.copy() if self.instrumented else None
         return Measurement(t, ids, uv, self.head.pan, self.head.tilt, q)
 
