@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.geometry import homogeneous, rotation, skew, thetau
+from vservo_cli.geometry import cross, homogeneous, rotation, thetau
 from vservo_cli.kernels import native
 from vservo_cli.names import CAMERA, OBJECT, REFERENCE
 
@@ -36,7 +36,7 @@ def effector_twist(m_R_ec: np.ndarray, e_T_o: np.ndarray, object_twist: np.ndarr
     """The end effector's twist from the target's, the matrix of eqs. (9) and (27):
     V_e = V_o + m_R_ec [e_T_o]× ec_R_m Ω, Ω unchanged (the target is rigidly held)."""
     V, W = object_twist[:3], object_twist[3:]
-    return np.concatenate([V + m_R_ec @ skew(e_T_o) @ m_R_ec.T @ W, W])
+    return np.concatenate([V + m_R_ec @ cross(e_T_o, m_R_ec.T @ W), W])
 
 
 def joint_velocities(J: np.ndarray, effector: np.ndarray, damping: float = 1e-6) -> np.ndarray:

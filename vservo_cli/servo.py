@@ -129,6 +129,7 @@ class Servo:
         self.settling = control.CentringLaw(gains.pantilt, 0.0)  # the operator's centring, no integrator
         self.m_M_pt, self.o_M_e = inverse(belief.rig.pt_M_m), inverse(belief.rig.e_M_o)  # fixed: once
         self.rows = {d: k for k, d in enumerate(belief.target.ids)}
+        self._seen: tuple[str | None, np.ndarray | None] = (None, None)  # the last ids seen, their o_P
         self.plan: Plan | None = None
         self.state: ServoState | None = None
         self.first: Measurement | None = None
@@ -154,12 +155,16 @@ class Servo:
 
     def pose(self, m: Measurement, previous: np.ndarray | None = None, covariance: bool = True) -> PoseResult:
         """cc_M_oc from the dots seen, with the believed camera and target (section 3.1)."""
-        try:
-            rows = [self.rows[int(i)] for i in m.ids]
-        except KeyError:
-            rows = self.belief.target.index(m.ids)  # raises, naming the dot the target has not
+        ids = np.asarray(m.ids)
+        key = ids.dtype.str + ids.tobytes().hex()
+        if key != self._seen[0]:  # the dots seen change rarely: their model points are kept
+            try:
+                rows = [self.rows[int(i)] for i in ids]
+            except KeyError:
+                rows = self.belief.target.index(ids)  # raises, naming the dot the target has not
+            self._seen = (key, self.belief.target.xyz[rows])
         return estimate_pose(
-            self.belief.target.xyz[rows], m.uv, self.belief.camera, previous=previous, covariance=covariance
+            self._seen[1], m.uv, self.belief.camera, previous=previous, covariance=covariance
         )
 
     def start(self, first: Measurement, learnt: Measurement | None = None) -> str:
