@@ -1098,6 +1098,58 @@ static PyObject *k_pantilt(PyObject *self, PyObject *const *args, Py_ssize_t nar
     Py_RETURN_NONE;
 }
 
+/* camera.project of one point c (camera frame) to pixels (u, v): the model's distortion applied
+ * (camera.distort, OpenCV's terms as camera._opencv_terms), camera as Camera.kernel_parameters. */
+static void project_core(const double c[3], const double *cam, double *u, double *v)
+{
+    const double *k = cam + 7;
+    int model = (int)cam[0];
+    double x = c[0] / c[2], y = c[1] / c[2], xd = x, yd = y;
+    double r2 = x * x + y * y;
+    if (model == 2) { /* ViSP: x (1 + kud r²) */
+        xd = x * (1.0 + cam[1] * r2), yd = y * (1.0 + cam[1] * r2);
+    } else if (model == 1) {
+        double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4], k4 = k[5], k5 = k[6], k6 = k[7];
+        double s1 = k[8], s2 = k[9], s3 = k[10], s4 = k[11];
+        double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
+        if (k4 != 0 || k5 != 0 || k6 != 0)
+            radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)));
+        xd = radial * x, yd = radial * y;
+        if (p1 != 0 || p2 != 0 || s1 != 0 || s2 != 0 || s3 != 0 || s4 != 0) {
+            double r4 = r2 * r2;
+            xd += 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4;
+            yd += p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4;
+        }
+    }
+    *u = cam[3] + cam[5] * xd, *v = cam[4] + cam[6] * yd;
+}
+
+static PyObject *k_project(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* project(c_P, camera, out): camera.project, points (N,3) in the camera frame to pixels (N,2) */
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "project takes 3 arguments (c_P, camera, out)");
+        return NULL;
+    }
+    Doubles d[3];
+    static const char *names[3] = {"c_P", "camera", "out"};
+    for (int i = 0; i < 3; i++)
+        if (get_doubles(args[i], &d[i], i == 2, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    Py_ssize_t n = d[0].n / 3;
+    if (d[0].n != 3 * n || d[1].n != 19 || d[2].n != 2 * n) {
+        release(d, 3);
+        PyErr_SetString(PyExc_ValueError, "project: c_P (N,3), camera (19,), out (N,2)");
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < n; i++)
+        project_core(d[0].data + 3 * i, d[1].data, d[2].data + 2 * i, d[2].data + 2 * i + 1);
+    release(d, 3);
+    Py_RETURN_NONE;
+}
+
 static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows: world.seen, the rows of
@@ -1126,9 +1178,8 @@ static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                             "seen: xyz and normal (N,3), c_M_o (4,4), camera (19,), size (2,), out (N,2)");
         return NULL;
     }
-    const double *M = d[2].data, *cam = d[3].data, *k = cam + 7;
+    const double *M = d[2].data, *cam = d[3].data;
     double umax = d[4].data[0] - 1 - margin, vmax = d[4].data[1] - 1 - margin;
-    int model = (int)cam[0];
     PyObject *rows = PyList_New(0);
     if (!rows) {
         release(d, 6);
@@ -1144,24 +1195,8 @@ static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
             cn[r] = N[0] * M[4 * r] + N[1] * M[4 * r + 1] + N[2] * M[4 * r + 2];
         }
         double cosine = (cn[0] * -c[0] + cn[1] * -c[1] + cn[2] * -c[2]) / sqrt(c[0] * c[0] + c[1] * c[1] + c[2] * c[2]);
-        double x = c[0] / c[2], y = c[1] / c[2], xd = x, yd = y;
-        double r2 = x * x + y * y;
-        if (model == 2) { /* ViSP: x (1 + kud r²) */
-            xd = x * (1.0 + cam[1] * r2), yd = y * (1.0 + cam[1] * r2);
-        } else if (model == 1) { /* camera._opencv_terms */
-            double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4], k4 = k[5], k5 = k[6], k6 = k[7];
-            double s1 = k[8], s2 = k[9], s3 = k[10], s4 = k[11];
-            double radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3));
-            if (k4 != 0 || k5 != 0 || k6 != 0)
-                radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)));
-            xd = radial * x, yd = radial * y;
-            if (p1 != 0 || p2 != 0 || s1 != 0 || s2 != 0 || s3 != 0 || s4 != 0) {
-                double r4 = r2 * r2;
-                xd += 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4;
-                yd += p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4;
-            }
-        }
-        double u = cam[3] + cam[5] * xd, v = cam[4] + cam[6] * yd;
+        double u, v;
+        project_core(c, cam, &u, &v);
         if (!(cosine > min_cos && c[2] > 0 && u >= margin && v >= margin && u <= umax && v <= vmax))
             continue;
         PyObject *row = PyLong_FromSsize_t(i);
@@ -1461,6 +1496,7 @@ static PyMethodDef methods[] = {
     {"inverse", (PyCFunction)(void (*)(void))k_inverse, METH_FASTCALL, "inverse(a_M_b, out)"},
     {"pantilt", (PyCFunction)(void (*)(void))k_pantilt, METH_FASTCALL,
      "pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out)"},
+    {"project", (PyCFunction)(void (*)(void))k_project, METH_FASTCALL, "project(c_P, camera, out)"},
     {"seen", (PyCFunction)(void (*)(void))k_seen, METH_FASTCALL,
      "seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows"},
     {"joint_velocities", (PyCFunction)(void (*)(void))k_joint_velocities, METH_FASTCALL,

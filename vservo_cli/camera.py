@@ -164,6 +164,10 @@ def _undistort_python(cam: Camera, xd: np.ndarray, iterations: int) -> np.ndarra
 def project(cam: Camera, c_P: np.ndarray) -> np.ndarray:
     """Pixels (N,2) of points (N,3) given in the camera frame."""
     c_P = np.atleast_2d(np.asarray(c_P, dtype=float))
+    if native is not None:  # the same lines, compiled
+        uv = np.empty((len(c_P), 2))
+        native.project(np.ascontiguousarray(c_P), cam.kernel_parameters, uv)
+        return uv
     return normalized_to_pixel(cam, c_P[:, :2] / c_P[:, 2:3])
 
 

@@ -160,8 +160,11 @@ def render(
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
     image = options.gain * image + options.offset
-    if options.noise > 0:
-        image = image + rng.normal(0.0, options.noise, image.shape)
+    if options.noise > 0:  # in place: a frame's whole-image passes are most of its cost
+        noisy = rng.normal(0.0, options.noise, image.shape)
+        noisy += image
+        image = noisy
     centres[~inside] = np.nan
     centroids[~inside] = np.nan
-    return Rendered(np.clip(np.round(image), 0, 255).astype(np.uint8), centres, centroids, areas, inside)
+    np.clip(np.rint(image, out=image), 0, 255, out=image)
+    return Rendered(image.astype(np.uint8), centres, centroids, areas, inside)
