@@ -174,7 +174,7 @@ def start_dot(gray: np.ndarray, uv: np.ndarray, options: TrackerOptions) -> Dot 
             return None
         fg, bg = float(np.percentile(patch, 99)), float(np.percentile(patch, 10))
         m = measure(gray, np.asarray(uv, float), half, fg, bg, None, options)
-        if m is not None and np.linalg.norm(m.uv - uv) < half:
+        if m is not None and _distance(m.uv, uv) < half:
             return Dot(m.uv, m.area, m.fg, m.bg)
         half *= 2
     return None
@@ -193,13 +193,19 @@ def track_dot(gray: np.ndarray, dot: Dot, options: TrackerOptions) -> DotMeasure
     return None
 
 
+def _distance(a: np.ndarray, b: np.ndarray) -> float:
+    """|a − b| of two pixels (np.linalg.norm costs ten times more on two numbers, many times a frame)."""
+    dx, dy = float(a[0] - b[0]), float(a[1] - b[1])
+    return math.sqrt(dx * dx + dy * dy)
+
+
 def _one_dot_per_blob(found: dict, expected: dict[int, np.ndarray]) -> None:
     """Two dots found on one blob (within 1 px of each other; ``found`` maps rows to anything with
     a ``uv``): the blob stays with the dot expected nearer to it, the other row is removed."""
     for a, b in itertools.combinations(sorted(found), 2):
-        if a in found and b in found and np.linalg.norm(found[a].uv - found[b].uv) < 1.0:
-            da = np.linalg.norm(found[a].uv - expected[a])
-            db = np.linalg.norm(found[b].uv - expected[b])
+        if a in found and b in found and _distance(found[a].uv, found[b].uv) < 1.0:
+            da = _distance(found[a].uv, expected[a])
+            db = _distance(found[b].uv, expected[b])
             del found[a if da > db else b]
 
 
@@ -298,9 +304,9 @@ class DotTracker:
         size = self._expected_areas(pose)
         for row in range(len(target.ids)):
             m = found.get(row)
-            consistent = m is not None and np.linalg.norm(
-                m.uv - predicted[row]
-            ) <= opts.gate + 0.5 * math.sqrt(m.area)
+            consistent = m is not None and _distance(m.uv, predicted[row]) <= opts.gate + 0.5 * math.sqrt(
+                m.area
+            )
             if consistent and inside[row]:  # seen where the model puts it, however obliquely
                 self._update(row, m, TRACKED if self.dots[row].status in MEASURED else REACQUIRED)
                 uv[row], area[row], status[row] = m.uv, m.area, self.dots[row].status
@@ -341,9 +347,9 @@ class DotTracker:
         m = measure(gray, prediction, half, fg, bg, expected_area, replace(self.options, area_ratio=3.0))
         if m is None or m.area < self.options.min_reacquire_area:
             return None
-        if np.linalg.norm(m.uv - prediction) > self.options.gate + 0.5 * math.sqrt(m.area):
+        if _distance(m.uv, prediction) > self.options.gate + 0.5 * math.sqrt(m.area):
             return None
-        if any(np.linalg.norm(m.uv - other.uv) < 1.0 for other in found.values()):
+        if any(_distance(m.uv, other.uv) < 1.0 for other in found.values()):
             return None  # that blob is another dot's
         return m
 
@@ -418,7 +424,7 @@ def detect_blobs(
             )
             if m is None or m.fg - m.bg < 40 or m.bg > 0.6 * m.fg:
                 continue
-            if all(np.linalg.norm(m.uv - o.uv) > 1.5 for o in found):
+            if all(_distance(m.uv, o.uv) > 1.5 for o in found):
                 found.append(m)
     found.sort(key=lambda m: -(m.fg - m.bg) * math.sqrt(m.area))
     return found[:max_blobs]
