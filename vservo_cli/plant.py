@@ -6,6 +6,7 @@ the "robot odometry" that measures the achieved displacement; the controller nev
 head integrates its rates exactly and reports its angles (it has odometry, as in the paper).
 """
 
+import math
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -52,16 +53,16 @@ class ArmPlant:
         if m.dead_band:
             cmd = np.where(np.abs(cmd) < m.dead_band, 0.0, cmd)
         cmd = cmd * self.gains
-        if m.saturation < np.inf:
-            cmd = np.clip(cmd, -m.saturation, m.saturation)
+        if m.saturation < math.inf:  # np.clip's wrapper costs more than its two ufuncs here
+            cmd = np.minimum(np.maximum(cmd, -m.saturation), m.saturation)
         if m.lag > 0:
-            self.applied += (1.0 - np.exp(-dt / m.lag)) * (cmd - self.applied)
+            self.applied += (1.0 - math.exp(-dt / m.lag)) * (cmd - self.applied)
         else:
             self.applied = cmd
         velocity = self.applied + (m.noise * self.rng.standard_normal(len(self.q)) if m.noise else 0.0)
         q = self.q + velocity * dt
         self.at_limit = (q < self.lower) | (q > self.upper)
-        self.q = np.clip(q, self.lower, self.upper)
+        self.q = np.minimum(np.maximum(q, self.lower), self.upper)
         self.applied[self.at_limit] = 0.0
         return self.q
 
