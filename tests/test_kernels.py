@@ -244,3 +244,111 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
                         np.testing.assert_array_equal(a.uv, b.uv)
                         assert (a.area, a.fg, a.bg, a.fill) == (b.area, b.fg, b.bg, b.fill)
     assert compared > 1000 and found > 300, (compared, found)
+
+
+CAMERAS = {
+    "pinhole": {},
+    "opencv": {"dist": (-0.25, 0.08, 1e-3, -2e-3, 0.02, 0.01, 0.0, 0.0)},
+    "visp": {"kud": -0.2, "kdu": 0.21},
+}
+
+
+@pytest.mark.parametrize("model", sorted(CAMERAS))
+def test_projection_and_normalisation_match_python_bit_for_bit(model, monkeypatch):
+    """camera.project and camera.pixel_to_normalized, compiled and in NumPy, for each model: the same
+    pixels and normalised points exactly, over the image and beyond it."""
+    from vservo_cli import camera
+    from vservo_cli.camera import Camera, pixel_to_normalized, project
+
+    cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, **CAMERAS[model])
+    rng = np.random.default_rng(11)
+    for k in range(100):
+        c_P = rng.uniform([-0.4, -0.3, 0.5], [0.4, 0.3, 2.0], (1 + k % 12, 3))
+        uv = rng.uniform(-50, 690, (1 + k % 12, 2))
+        a, b = project(cam, c_P), pixel_to_normalized(cam, uv)
+        with monkeypatch.context() as m:
+            m.setattr(camera, "native", None)
+            with np.errstate(all="ignore"):
+                np.testing.assert_array_equal(a, project(cam, c_P))
+                np.testing.assert_array_equal(b, pixel_to_normalized(cam, uv))
+
+
+def test_small_transforms_match_python(monkeypatch):
+    """rotation (bit for bit: the same lines), θu (at 0, near π and between), the rigid inverse and
+    the head's pt_M_c, compiled and in NumPy: within 1e-12."""
+    from vservo_cli import geometry
+    from vservo_cli.geometry import inverse, rotation, thetau
+    from vservo_cli.kinematics import PanTilt
+
+    rng = np.random.default_rng(12)
+    head = PanTilt(
+        np.array([0.0, 0.0, 1.0]),
+        np.array([0.02, 1.0, 0.0]) / np.hypot(0.02, 1.0),
+        from_pose(np.array([0.01, 0.0, 0.05]), np.array([0.01, -0.02, 0.0])),
+        from_pose(np.array([0.0, 0.03, 0.02]), np.array([-1.5, 0.02, 0.01])),
+        (0.01, -0.02),
+        (1.01, 0.99),
+    )
+    vectors = [np.zeros(3), np.array([1e-9, 0.0, 0.0]), np.array([0.0, math.pi - 1e-7, 0.0])]
+    vectors += [rng.normal(0, 1.0, 3) for _ in range(200)]
+    for w in vectors:
+        M = from_pose(rng.normal(0, 1.0, 3), w)
+        pan, tilt = rng.uniform(-2.0, 2.0, 2)
+        a = rotation(w), thetau(M[:3, :3]), inverse(M), head.pt_M_c(pan, tilt)
+        with monkeypatch.context() as m:
+            m.setattr(geometry, "native", None)
+            m.setattr(kinematics, "native", None)
+            object.__setattr__(head, "_last", None)  # its cache holds the compiled answer
+            b = rotation(w), thetau(M[:3, :3]), inverse(M), head.pt_M_c(pan, tilt)
+        object.__setattr__(head, "_last", None)
+        np.testing.assert_array_equal(a[0], b[0])
+        for x, y in zip(a[1:], b[1:], strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("model", sorted(CAMERAS))
+def test_seen_dots_match_python(model, monkeypatch):
+    """world.seen: the dots facing the camera and inside the image's margin, compiled and in NumPy,
+    on the cylinder (dots facing away, seen edge-on, off the image): the same rows, pixels within 1e-9."""
+    from vservo_cli import camera, world
+    from vservo_cli.camera import Camera
+    from vservo_cli.target import load_target
+
+    cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, **CAMERAS[model])
+    target = load_target("cylinder")
+    rng = np.random.default_rng(13)
+    counts = set()
+    for _ in range(300):
+        M = from_pose(rng.uniform([-0.25, -0.2, 0.4], [0.25, 0.2, 1.2]), rng.normal(0, 1.5, 3))
+        rows_a, uv_a = world.seen(cam, target, M)
+        with monkeypatch.context() as m:
+            m.setattr(world, "native", None)
+            m.setattr(camera, "native", None)
+            rows_b, uv_b = world.seen(cam, target, M)
+        np.testing.assert_array_equal(rows_a, rows_b)
+        np.testing.assert_allclose(uv_a, uv_b, rtol=0, atol=1e-9)
+        counts.add(len(rows_a))
+    assert 0 in counts and len(counts) > 5  # none seen, and many partial views
+
+
+def test_joint_velocities_match_python(monkeypatch):
+    """Eq. (9)'s damped q̇ for 6, 7 and 4 joints, well conditioned and singular: within 1e-9 (the
+    LU's order of operations is not LAPACK's)."""
+    from vservo_cli import control
+
+    rng = np.random.default_rng(14)
+    for k in range(300):
+        J = rng.normal(0, 1.0, (6, [6, 7, 4][k % 3]))
+        if k % 5 == 0:
+            J[:, 1] = J[:, 0]  # two joints alike: singular, the damping keeps q̇ finite
+        V = rng.normal(0, 0.1, 6)
+        a = control.joint_velocities(J, V)
+        with monkeypatch.context() as m:
+            m.setattr(control, "native", None)
+            b = control.joint_velocities(J, V)
+        # singular (fewer than six joints: J Jᵀ always is), q̇ is as sensitive as the damping makes
+        # it: 1e-9 of its size
+        singular = k % 5 == 0 or J.shape[1] < 6
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max() if singular else 1e-12)
+    with pytest.raises(np.linalg.LinAlgError):  # no joint moves anything: singular on both paths
+        control.joint_velocities(np.zeros((6, 6)), np.ones(6))

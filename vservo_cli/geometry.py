@@ -45,7 +45,8 @@ def rotation(thetau: np.ndarray) -> np.ndarray:
 def _rotation_python(x: float, y: float, z: float) -> np.ndarray:
     theta = math.sqrt(x * x + y * y + z * z)
     a = _sinc(theta)
-    b = 0.5 * _sinc(theta / 2) ** 2  # (1 − cos θ) / θ², keeping its digits as θ → 0
+    h = _sinc(theta / 2)
+    b = 0.5 * (h * h)  # (1 − cos θ) / θ², keeping its digits as θ → 0 (h * h: rounded once, as in C)
     return np.array(
         [
             [1 - b * (y * y + z * z), b * x * y - a * z, b * x * z + a * y],
