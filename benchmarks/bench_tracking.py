@@ -3,8 +3,10 @@
 Run: python benchmarks/bench_tracking.py   (needs Debian's visp-images-data)
 Targets: read + track of the five dots at least as fast as ViSP's C++ vpDot2 here, about 0.24 ms a
 frame; read + model-based track + pose ≤ 0.2 ms a frame (issue 14; 0.8–1.0 before it on the machine
-that set the target). Also the whole `vservo track … --poses` process against `track` then `pose`.
-Measured on the compiled kernels beside the pure-Python ones in the same run.
+that set the target). Also the whole `vservo track … --poses` process against `track` then `pose`,
+and against ViSP's own C++ doing the same (benchmarks/visp/track_pose.cpp: vpDot2 and vpPose), built
+here where Debian's libvisp-dev is installed: ≤ 2× its time (8.7× before issue 14), with the poses
+of the two compared. Measured on the compiled kernels beside the pure-Python ones in the same run.
 """
 
 import subprocess
@@ -77,6 +79,54 @@ def _vservo(how: str) -> None:
 
 
 TARGETS_MS = {"read + track": "≤ 0.24 (ViSP vpDot2)", "read + model-based track + pose": "≤ 0.2"}
+VISP_SOURCE = Path(__file__).resolve().parent / "visp" / "track_pose.cpp"
+
+
+def _visp_program(build_dir: Path) -> Path | None:
+    """track_pose.cpp compiled against Debian's libvisp-dev (its headers live under the multiarch
+    include directory), or None where ViSP or a C++ compiler is missing."""
+    arch = subprocess.run(["gcc", "-print-multiarch"], capture_output=True, text=True).stdout.strip()
+    include = Path("/usr/include") / arch
+    if not (include / "visp3" / "blob" / "vpDot2.h").exists():
+        return None
+    exe = build_dir / "visp_track_pose"
+    cmd = ["g++", "-O2", "-o", str(exe), str(VISP_SOURCE), f"-I{include}"]
+    built = subprocess.run(
+        [*cmd, "-lvisp_vision", "-lvisp_blob", "-lvisp_core"], capture_output=True, text=True
+    )
+    return exe if built.returncode == 0 else None
+
+
+def against_visp() -> dict[str, float] | None:
+    """Seconds of ViSP's whole process on mire-2 (best of three) and of `vservo track --poses`, and
+    how far apart their poses are (mm, degrees: median and worst); None without ViSP."""
+    import numpy as np
+
+    from vservo_cli.io.camera_file import read_camera
+
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = _visp_program(Path(tmp))
+        if exe is None:
+            return None
+        target, cam = load_target("mire2"), read_camera(ROOT / "calib" / "mire2.ros.yaml")
+        model = Path(tmp) / "model.csv"
+        model.write_text(
+            "dot,x,y,z\n"
+            + "".join(f"{i},{x},{y},{z}\n" for i, (x, y, z) in zip(target.ids, target.xyz, strict=True))
+        )
+        n = len(list(open_source(PATTERN).frames))
+        args = [str(exe), PATTERN, "1", str(n), str(ROOT / "calib" / "mire2-init.csv"), str(model)]
+        args += [repr(v) for v in (cam.px, cam.py, cam.u0, cam.v0)] + [f"{tmp}/visp.csv"]
+        visp = best_of(lambda: subprocess.run(args, check=True))
+        track = ["vservo", "-q", "track", PATTERN, "--target", "mire2", "--camera", str(ROOT / "calib" / "mire2.ros.yaml"),
+                 "--init", str(ROOT / "calib" / "mire2-init.csv"), "--out", f"{tmp}/tracks.csv", "--poses", f"{tmp}/poses.csv"]  # fmt: skip
+        ours = best_of(lambda: subprocess.run(track, check=True))
+        a = np.genfromtxt(f"{tmp}/visp.csv", delimiter=",", names=True)
+        b = np.genfromtxt(f"{tmp}/poses.csv", delimiter=",", names=True, dtype=None, encoding=None)
+        dt = np.linalg.norm([a[k] - b[k] for k in ("tx", "ty", "tz")], axis=0) * 1e3
+        dr = np.degrees(np.linalg.norm([a[k] - b[k] for k in ("tux", "tuy", "tuz")], axis=0))
+    return {"frames": n, "visp_s": visp, "vservo_s": ours, "ratio": ours / visp, "mm_median": float(np.median(dt)),
+            "mm_max": float(dt.max()), "deg_median": float(np.median(dr)), "deg_max": float(dr.max())}  # fmt: skip
 
 
 def main() -> None:
@@ -86,13 +136,25 @@ def main() -> None:
     n = here.pop("n")
     python.pop("n")
     rows = [[what, here[what] / n * 1e3, python[what] / n * 1e3, TARGETS_MS.get(what, "")] for what in here]
+    visp = against_visp()
+    if visp is not None:
+        rows.append(["ViSP's C++ (vpDot2 + vpPose), process", visp["visp_s"] / n * 1e3, "", ""])
     report(
         "tracking",
         ["what", "ms_per_frame", "ms_per_frame_python", "target_ms"],
         rows,
         frames=n,
         kernels=kernels(),
+        visp=visp,
     )
+    if visp is None:
+        print("ViSP's C++ not measured: needs Debian's libvisp-dev (apt-get install -y libvisp-dev) and g++")
+    else:
+        print(
+            f"vservo track --poses / ViSP's C++, whole processes: {visp['ratio']:.2f}× (target ≤ 2×); their"
+            f" poses differ by {visp['mm_median']:.2f} mm, {visp['deg_median']:.3f}° (median),"
+            f" {visp['mm_max']:.2f} mm, {visp['deg_max']:.3f}° (worst)"
+        )
 
 
 def _camera():
