@@ -2,12 +2,14 @@
 
 Run: python benchmarks/bench_pose.py [--frames 1000]
 Targets: RMS translation and rotation errors of dementhon-lm within 5 % of the Cramér–Rao bound;
-a warm-started 4-dot pose in ≤ 10 µs in-process (issue 14; ViSP's C++ Lowe takes 15–24 µs), measured
-on the compiled kernels beside the pure-Python ones (the code before them) in the same run.
+a warm-started 4-dot pose in ≤ 10 µs in-process (issue 14; ViSP's C++ Lowe took 15–24 µs then), measured
+on the compiled kernels beside the pure-Python ones in the same run, and beside ViSP's vpPose (Lowe,
+warm) built from benchmarks/visp/pose_speed.cpp where Debian's libvisp-dev is installed.
 """
 
 import argparse
 import math
+import subprocess
 import sys
 from pathlib import Path
 
@@ -15,7 +17,7 @@ import cv2
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import kernels, on_both_paths, report, time_call
+from common import kernels, on_both_paths, report, time_call, visp_program
 
 from vservo_cli.camera import Camera, project
 from vservo_cli.geometry import from_pose, thetau
@@ -75,14 +77,28 @@ def speed() -> dict[str, float]:
     return out
 
 
+def visp_lowe() -> dict[int, float]:
+    """µs of ViSP's warm-started vpPose (Lowe) for 4, 8 and 20 points (benchmarks/visp/pose_speed.cpp),
+    or nothing where ViSP is not installed."""
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as tmp:
+        exe = visp_program("pose_speed.cpp", ["visp_vision", "visp_core"], Path(tmp))
+        if exe is None:
+            return {}
+        return {n: float(subprocess.run([str(exe), str(n)], capture_output=True, text=True, check=True).stdout)
+                for n in (4, 8, 20)}  # fmt: skip
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=1000, help="noisy frames per accuracy row")
     args = ap.parse_args()
     here, python = on_both_paths(__file__, speed)
+    visp = visp_lowe()
     rows = [
         [n, here[f"warm {n}"], python[f"warm {n}"], here[f"scratch {n}"], python[f"scratch {n}"],
-         here[f"cv2 sqpnp {n}"], "≤ 10" if n == 4 else ""]
+         here[f"cv2 sqpnp {n}"], visp.get(n, ""), "≤ 10" if n == 4 else ""]
         for n in (4, 8, 20)
     ]  # fmt: skip
     report(
@@ -94,12 +110,17 @@ def main() -> None:
             "scratch_us",
             "scratch_us_python",
             "cv2_sqpnp_us",
+            "visp_lowe_us",
             "target_warm_us",
         ],
         rows,
         kernels=kernels(),
         target="warm 4-dot pose ≤ 10 µs (issue 14; 230–290 µs before it on the machine that set the target)",
     )
+    if not visp:
+        print(
+            "ViSP's vpPose not measured: needs Debian's libvisp-dev (apt-get install -y libvisp-dev) and g++"
+        )
     print()
     acc = [efficiency(False, args.frames), efficiency(True, args.frames)]
     report(

@@ -16,7 +16,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import kernels, on_both_paths, report
+from common import kernels, on_both_paths, report, visp_program
 
 from vservo_cli.io.sources import open_source
 from vservo_cli.io.tables import read_init
@@ -79,22 +79,6 @@ def _vservo(how: str) -> None:
 
 
 TARGETS_MS = {"read + track": "≤ 0.24 (ViSP vpDot2)", "read + model-based track + pose": "≤ 0.2"}
-VISP_SOURCE = Path(__file__).resolve().parent / "visp" / "track_pose.cpp"
-
-
-def _visp_program(build_dir: Path) -> Path | None:
-    """track_pose.cpp compiled against Debian's libvisp-dev (its headers live under the multiarch
-    include directory), or None where ViSP or a C++ compiler is missing."""
-    arch = subprocess.run(["gcc", "-print-multiarch"], capture_output=True, text=True).stdout.strip()
-    include = Path("/usr/include") / arch
-    if not (include / "visp3" / "blob" / "vpDot2.h").exists():
-        return None
-    exe = build_dir / "visp_track_pose"
-    cmd = ["g++", "-O2", "-o", str(exe), str(VISP_SOURCE), f"-I{include}"]
-    built = subprocess.run(
-        [*cmd, "-lvisp_vision", "-lvisp_blob", "-lvisp_core"], capture_output=True, text=True
-    )
-    return exe if built.returncode == 0 else None
 
 
 def against_visp() -> dict[str, float] | None:
@@ -105,7 +89,7 @@ def against_visp() -> dict[str, float] | None:
     from vservo_cli.io.camera_file import read_camera
 
     with tempfile.TemporaryDirectory() as tmp:
-        exe = _visp_program(Path(tmp))
+        exe = visp_program("track_pose.cpp", ["visp_vision", "visp_blob", "visp_core"], Path(tmp))
         if exe is None:
             return None
         target, cam = load_target("mire2"), read_camera(ROOT / "calib" / "mire2.ros.yaml")

@@ -80,3 +80,22 @@ def kernels() -> str:
     from vservo_cli.kernels import native
 
     return "compiled" if native is not None else "pure Python (the extension is not built)"
+
+
+VISP_SOURCES = Path(__file__).resolve().parent / "visp"
+
+
+def visp_program(source: str, libraries: list[str], build_dir: Path) -> Path | None:
+    """benchmarks/visp/<source> compiled against Debian's libvisp-dev (its headers live under the
+    multiarch include directory), or None where ViSP or a C++ compiler is missing."""
+    try:
+        arch = subprocess.run(["gcc", "-print-multiarch"], capture_output=True, text=True).stdout.strip()
+    except OSError:
+        return None
+    include = Path("/usr/include") / arch
+    if not (include / "visp3" / "core" / "vpConfig.h").exists():
+        return None
+    exe = build_dir / Path(source).stem
+    cmd = ["g++", "-O2", "-o", str(exe), str(VISP_SOURCES / source), f"-I{include}"]
+    built = subprocess.run([*cmd, *(f"-l{lib}" for lib in libraries)], capture_output=True, text=True)
+    return exe if built.returncode == 0 else None
