@@ -61,7 +61,17 @@ def wait_rows(table: Path, rows: int) -> None:
         time.sleep(0.05)
 
 
-SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.1", "--vary", "pixel_noise=0,0.3"]
+# 13 × 3 = 39 runs: long enough on one worker (a few seconds) that a kill after the second write
+# of results.csv (at most once a second) finds runs still to make
+SWEEP = [
+    "sweep",
+    "paper-table2-rot",
+    "--vary",
+    "camera_error=-0.3:0.3:0.05",
+    "--vary",
+    "pixel_noise=0,0.3,0.6",
+]
+SWEEP_RUNS = 39
 
 
 def test_interrupted_sweep_resumes_to_the_same_results(tmp_path):
@@ -69,12 +79,13 @@ def test_interrupted_sweep_resumes_to_the_same_results(tmp_path):
     ones, and the file equals that of a sweep that ran straight through."""
     whole = run_vservo(*SWEEP, "--workers", "2", "--out", tmp_path / "whole")
     assert whole.returncode == 0, whole.stderr
+    assert len(read(tmp_path / "whole" / "results.csv")) == SWEEP_RUNS
     results = tmp_path / "cut" / "results.csv"
     kept = kill_once_written([*SWEEP, "--workers", "1", "--out", tmp_path / "cut"], results, 3)
-    assert 3 <= kept < 10
+    assert 3 <= kept < SWEEP_RUNS
     again = run_vservo(*SWEEP, "--workers", "2", "--out", tmp_path / "cut", "--json")
     assert again.returncode == 0, again.stderr
-    assert f'"made": {10 - kept}' in again.stdout
+    assert f'"made": {SWEEP_RUNS - kept}' in again.stdout
     assert results.read_text() == (tmp_path / "whole" / "results.csv").read_text()
 
 

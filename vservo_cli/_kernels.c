@@ -12,6 +12,11 @@
  *   ik_gantry6   kinematics.ik_gantry6   closed-form inverse geometric models, eq. (30)
  *   ik_rov_arm6  kinematics.ik_rov_arm6
  *   ik_select    kinematics._select_python  the branches within the joint limits, nearest first
+ *   rotation, thetau, inverse   geometry's Rodrigues, θu and rigid inverse
+ *   pantilt      kinematics.PanTilt.pt_M_c   the head's camera at its joint angles
+ *   project      camera.project       camera-frame points to pixels, the model's distortion applied
+ *   seen         world.seen           the dots the camera sees and their pixels (the simulator's)
+ *   joint_velocities  control.joint_velocities  eq. (9)'s damped q̇
  *
  * Arrays come in through the buffer protocol as C-contiguous float64 (the Python side makes sure);
  * results go into float64 buffers the caller allocates, so no NumPy headers are needed to build.
