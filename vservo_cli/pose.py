@@ -360,7 +360,7 @@ _WARM_STATUS = {1: TOO_FEW_POINTS, 2: DEGENERATE}
 def _warm_native(o_P, uv, cam, previous, covariance):
     """`_check_input`, `pixel_to_normalized`, the warm start of `_solve` and `_finish` in one call of
     the compiled kernel: (the result, or None when the warm start is to be tried again from scratch;
-    xy; that warm start)."""
+    that warm start; the kernel's output, xy from its element 58 on, or None after bad input)."""
     n = len(o_P)
     out = np.empty(58 + 2 * n)
     code, cost, iterations, converged, std_ok = native.pose_warm(
@@ -375,10 +375,14 @@ def _warm_native(o_P, uv, cam, previous, covariance):
     )
     if code in _WARM_STATUS:
         return _no_pose(_WARM_STATUS[code], n), None, None
-    c_M_o, xy = out[:16].reshape(4, 4), out[58:].reshape(n, 2)
+    c_M_o = out[:16].reshape(4, 4)
     if code:  # ended above the restart threshold: from scratch, the warm start one candidate
-        return None, xy, Refined(c_M_o, cost, iterations, out[16:52].reshape(6, 6), converged)
-    return PoseResult(c_M_o, OK, n, math.sqrt(cost / n), iterations, out[52:58] if std_ok else None), xy, None
+        return None, Refined(c_M_o, cost, iterations, out[16:52].reshape(6, 6), converged), out
+    return (
+        PoseResult(c_M_o, OK, n, math.sqrt(cost / n), iterations, out[52:58] if std_ok else None),
+        None,
+        out,
+    )
 
 
 def _solve_from_scratch(o_P, xy, uv, cam, method, previous, warm: Refined | None) -> Refined | None:
@@ -437,13 +441,16 @@ def estimate_pose(
     ``robust_threshold_px`` RMS is tried again without each point in turn, and the point whose
     removal brings it under the threshold best is dropped (at least five points are needed).
     """
-    o_P, uv = _points(o_P, 3), _points(uv, 2)
+    o_P, uv = np.asarray(o_P, dtype=float), np.asarray(uv, dtype=float)
+    if o_P.ndim != 2 or o_P.shape[1] != 3 or uv.ndim != 2 or uv.shape[1] != 2:  # reshaped only if not
+        o_P, uv = o_P.reshape(-1, 3), uv.reshape(-1, 2)  # already (N, 3) and (N, 2): every frame
     if method not in METHODS:
         raise ValueError(f"unknown pose method {method!r}")
     if native is not None and method == "dementhon-lm" and previous is not None:
-        result, xy, warm = _warm_native(o_P, uv, cam, previous, covariance)
-        if xy is None:  # too few or degenerate points
+        result, warm, out = _warm_native(o_P, uv, cam, previous, covariance)
+        if out is None:  # too few or degenerate points
             return result
+        xy = out[58:].reshape(-1, 2) if result is None or robust else None  # only where it is needed
         refined = _from_scratch(o_P, xy, uv, cam, method, previous, warm) if result is None else None
     else:
         bad = _check_input(o_P, uv)
@@ -459,12 +466,6 @@ def estimate_pose(
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             result = _drop_one(o_P, uv, xy, cam, result, robust_threshold_px)
     return result
-
-
-def _points(a, dim: int) -> np.ndarray:
-    """``a`` as float rows of ``dim`` coordinates (reshaped only when it is not already: every frame)."""
-    a = np.asarray(a, dtype=float)
-    return a if a.ndim == 2 and a.shape[1] == dim else a.reshape(-1, dim)
 
 
 def _drop_one(o_P, uv, xy, cam, result, threshold) -> PoseResult:
