@@ -352,3 +352,26 @@ def test_joint_velocities_match_python(monkeypatch):
         np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-7 * np.abs(b).max() if singular else 1e-12)
     with pytest.raises(np.linalg.LinAlgError):  # no joint moves anything: singular on both paths
         control.joint_velocities(np.zeros((6, 6)), np.ones(6))
+
+
+def test_head_rates_match_python(monkeypatch):
+    """The head's rates of eqs. (32)-(34) through paper-table2-full's believed head (its offsets and
+    encoder scales), for dots anywhere in the image and the head anywhere in its range, compiled
+    and in NumPy: within 1e-12 rad/s."""
+    from vservo_cli import control, servo
+    from vservo_cli.loop import build
+    from vservo_cli.scenario import load_scenario
+    from vservo_cli.servo import Measurement, Servo
+
+    sc = load_scenario("paper-table2-full")
+    s = Servo.from_scenario(sc, build(sc).believed)
+    rng = np.random.default_rng(15)
+    for _ in range(300):
+        uv = rng.uniform([0, 0], [640, 480], (rng.integers(1, 12), 2))
+        m = Measurement(0.0, np.arange(len(uv)), uv, *rng.uniform(-2.0, 2.0, 2))
+        pt_M_cc = s.belief.rig.pantilt.pt_M_c(m.pan, m.tilt)
+        a = s.head_rates(m, pt_M_cc, control.CentringLaw(0.7, 0.05))
+        with monkeypatch.context() as mp:
+            mp.setattr(servo, "native", None)
+            b = s.head_rates(m, pt_M_cc, control.CentringLaw(0.7, 0.05))
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)

@@ -17,6 +17,7 @@
  *   project      camera.project       camera-frame points to pixels, the model's distortion applied
  *   seen         world.seen           the dots the camera sees and their pixels (the simulator's)
  *   joint_velocities  control.joint_velocities  eq. (9)'s damped q̇
+ *   head_rates   servo.Servo.head_rates  the head's rates from the centring law's, eqs. (32)-(34)
  *
  * Arrays come in through the buffer protocol as C-contiguous float64 (the Python side makes sure);
  * results go into float64 buffers the caller allocates, so no NumPy headers are needed to build.
@@ -1155,6 +1156,54 @@ static PyObject *k_project(PyObject *self, PyObject *const *args, Py_ssize_t nar
     Py_RETURN_NONE;
 }
 
+static PyObject *k_head_rates(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* head_rates(omega, pt_M_cc, a, pan_axis, pan_M_tilt, tilt_axis, pan_scale, tilt_scale, out) -> bool:
+     * servo.Servo.head_rates after the law, eqs. (32)-(34): the pan and tilt rates whose rotation of
+     * the camera has the wanted (ω_x, ω_y), the 2x2 system of control.head_rates by Cramer's rule,
+     * as the encoders count them; False when the two axes are nearly parallel in the image (the
+     * caller's least squares then). a: the pan joint's angle. */
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "head_rates takes 9 arguments");
+        return NULL;
+    }
+    Doubles d[6];
+    static const char *names[6] = {"omega", "pt_M_cc", "pan_axis", "pan_M_tilt", "tilt_axis", "out"};
+    PyObject *objs[6] = {args[0], args[1], args[3], args[4], args[5], args[8]};
+    for (int i = 0; i < 6; i++)
+        if (get_doubles(objs[i], &d[i], i == 5, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    double a = PyFloat_AsDouble(args[2]), s_pan = PyFloat_AsDouble(args[6]), s_tilt = PyFloat_AsDouble(args[7]);
+    if (PyErr_Occurred() || d[0].n != 2 || d[1].n != 16 || d[2].n != 3 || d[3].n != 16 || d[4].n != 3 || d[5].n != 2) {
+        release(d, 6);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "head_rates: omega (2,), transforms (4,4), axes (3,), out (2,)");
+        return NULL;
+    }
+    const double *M = d[1].data, *pan = d[2].data, *T = d[3].data, *tilt = d[4].data;
+    /* the tilt axis in the pan frame, turned by the pan angle: R(a · pan_axis) · pan_R_tilt · tilt_axis */
+    double v[3], w[3], R[9], rot[3] = {a * pan[0], a * pan[1], a * pan[2]};
+    for (int i = 0; i < 3; i++)
+        v[i] = T[4 * i] * tilt[0] + T[4 * i + 1] * tilt[1] + T[4 * i + 2] * tilt[2];
+    rotation(rot, R);
+    for (int i = 0; i < 3; i++)
+        w[i] = R[3 * i] * v[0] + R[3 * i + 1] * v[1] + R[3 * i + 2] * v[2];
+    /* both axes in the camera frame (c_R_pt = pt_R_ccᵀ), their (x, y) rotation rates: the columns */
+    double ca = M[0] * pan[0] + M[4] * pan[1] + M[8] * pan[2], cc = M[1] * pan[0] + M[5] * pan[1] + M[9] * pan[2];
+    double cb = M[0] * w[0] + M[4] * w[1] + M[8] * w[2], cd = M[1] * w[0] + M[5] * w[1] + M[9] * w[2];
+    double det = ca * cd - cb * cc;
+    int ok = fabs(det) > 1e-9 * (ca * ca + cb * cb + cc * cc + cd * cd);
+    if (ok) {
+        double w0 = d[0].data[0], w1 = d[0].data[1];
+        d[5].data[0] = (cd * w0 - cb * w1) / det / s_pan;
+        d[5].data[1] = (ca * w1 - cc * w0) / det / s_tilt;
+    }
+    release(d, 6);
+    return PyBool_FromLong(ok);
+}
+
 static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows: world.seen, the rows of
@@ -1502,6 +1551,8 @@ static PyMethodDef methods[] = {
     {"pantilt", (PyCFunction)(void (*)(void))k_pantilt, METH_FASTCALL,
      "pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out)"},
     {"project", (PyCFunction)(void (*)(void))k_project, METH_FASTCALL, "project(c_P, camera, out)"},
+    {"head_rates", (PyCFunction)(void (*)(void))k_head_rates, METH_FASTCALL,
+     "head_rates(omega, pt_M_cc, a, pan_axis, pan_M_tilt, tilt_axis, pan_scale, tilt_scale, out) -> bool"},
     {"seen", (PyCFunction)(void (*)(void))k_seen, METH_FASTCALL,
      "seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows"},
     {"joint_velocities", (PyCFunction)(void (*)(void))k_joint_velocities, METH_FASTCALL,

@@ -17,6 +17,7 @@ import numpy as np
 from vservo_cli import control
 from vservo_cli.camera import pixel_to_normalized
 from vservo_cli.geometry import inverse, rotation
+from vservo_cli.kernels import native
 from vservo_cli.kinematics import fk, jacobian, joints_from_pose
 from vservo_cli.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
 from vservo_cli.pose import PoseResult, estimate_pose
@@ -328,6 +329,13 @@ class Servo:
         centre = m.uv.sum(axis=0) / len(m.uv) if centre is None else centre  # their mean
         X, Y = pixel_to_normalized(self.belief.camera, centre)[0]
         omega = law(X, Y)
+        if native is not None:  # the same, compiled (a closed loop asks every iteration)
+            rates = np.empty(2)
+            pan = head.angles(m.pan, m.tilt)[0]
+            if native.head_rates(
+                omega, pt_M_cc, pan, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale, rates
+            ):
+                return rates
         c_R_pt = pt_M_cc[:3, :3].T
         c_R_tilt = c_R_pt @ rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis) @ head.pan_M_tilt[:3, :3]
         rates = control.head_rates(omega, c_R_pt, c_R_tilt, head.pan_axis, head.tilt_axis)
