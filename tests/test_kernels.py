@@ -375,3 +375,41 @@ def test_head_rates_match_python(monkeypatch):
             mp.setattr(servo, "native", None)
             b = s.head_rates(m, pt_M_cc, control.CentringLaw(0.7, 0.05))
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "model",
+    [
+        {},
+        {"gain_error": 0.05, "dead_band": 1e-3, "saturation": 0.3, "lag": 0.04, "noise": 1e-3},
+        {"dead_band": 5e-3, "delay_steps": 2, "saturation": 0.1},
+    ],
+)
+def test_arm_plant_matches_python(model, monkeypatch):
+    """The arm's plant over 200 periods of random commands that drive joints into their stops:
+    every actuator imperfection on and off, compiled and in NumPy (the same noise drawn): the same q
+    within 1e-12 and the same joints at their limits."""
+    from vservo_cli import plant
+    from vservo_cli.plant import ActuatorModel, ArmPlant
+
+    lower, upper = np.array([-1.0, -0.5, -2.0, 0.0]), np.array([1.0, 0.5, 2.0, 0.3])
+
+    def trajectory():
+        arm = ArmPlant(np.zeros(4), lower, upper, ActuatorModel(**model), seed=3)
+        rng = np.random.default_rng(4)
+        out = []
+        for _ in range(200):
+            arm.step(rng.normal(0.2, 0.4, 4), 0.04)  # drifting to the upper stops
+            out.append((arm.q.copy(), arm.at_limit.copy()))
+        return out
+
+    a = trajectory()
+    with monkeypatch.context() as m:
+        m.setattr(plant, "native", None)
+        b = trajectory()
+    hits = 0
+    for (qa, la), (qb, lb) in zip(a, b, strict=True):
+        np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(la, lb)
+        hits += la.sum()
+    assert hits > 10  # the stops were reached

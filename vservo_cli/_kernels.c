@@ -16,6 +16,7 @@
  *   pantilt      kinematics.PanTilt.pt_M_c   the head's camera at its joint angles
  *   project      camera.project       camera-frame points to pixels, the model's distortion applied
  *   seen         world.seen           the dots the camera sees and their pixels (the simulator's)
+ *   arm_step     plant.ArmPlant.step  the arm's actuators and integration (the simulator's)
  *   joint_velocities  control.joint_velocities  eq. (9)'s damped q̇
  *   head_rates   servo.Servo.head_rates  the head's rates from the centring law's, eqs. (32)-(34)
  *
@@ -1204,6 +1205,61 @@ static PyObject *k_head_rates(PyObject *self, PyObject *const *args, Py_ssize_t 
     return PyBool_FromLong(ok);
 }
 
+static PyObject *k_arm_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* arm_step(cmd, gains, dead_band, saturation, alpha, noise, dt, q, lower, upper, applied, limit):
+     * plant.ArmPlant.step after its delay line: the dead band, the gains, the saturation, the lag
+     * (alpha = 1 − exp(−dt/lag), or 0 for none), the noise (a velocity per joint, or None), then q
+     * integrated within the limits; q, applied and limit (1 at a joint that ran into its stop) are
+     * updated in place. */
+    if (nargs != 12) {
+        PyErr_SetString(PyExc_TypeError, "arm_step takes 12 arguments");
+        return NULL;
+    }
+    int with_noise = args[5] != Py_None;
+    Doubles d[8];
+    static const char *names[8] = {"cmd", "gains", "q", "lower", "upper", "applied", "limit", "noise"};
+    PyObject *objs[8] = {args[0], args[1], args[7], args[8], args[9], args[10], args[11], args[5]};
+    int count = with_noise ? 8 : 7;
+    for (int i = 0; i < count; i++)
+        if (get_doubles(objs[i], &d[i], i == 2 || i == 5 || i == 6, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    double dead_band = PyFloat_AsDouble(args[2]), saturation = PyFloat_AsDouble(args[3]);
+    double alpha = PyFloat_AsDouble(args[4]), dt = PyFloat_AsDouble(args[6]);
+    Py_ssize_t n = d[0].n;
+    int sizes_ok = 1;
+    for (int i = 1; i < count; i++)
+        sizes_ok &= d[i].n == n;
+    if (PyErr_Occurred() || !sizes_ok) {
+        release(d, count);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "arm_step: every array (nq,)");
+        return NULL;
+    }
+    double *q = d[2].data, *applied = d[5].data, *limit = d[6].data;
+    const double *lo = d[3].data, *up = d[4].data;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        double c = d[0].data[j];
+        if (dead_band != 0.0 && fabs(c) < dead_band)
+            c = 0.0;
+        c = c * d[1].data[j];
+        if (isfinite(saturation)) /* np.maximum, np.minimum: a NaN stays */
+            c = isnan(c) ? c : (c < -saturation ? -saturation : (c > saturation ? saturation : c));
+        applied[j] = alpha > 0.0 ? applied[j] + alpha * (c - applied[j]) : c;
+        double v = with_noise ? applied[j] + d[7].data[j] : applied[j];
+        double next = q[j] + v * dt;
+        int at = next < lo[j] || next > up[j];
+        limit[j] = at;
+        q[j] = isnan(next) ? next : (next < lo[j] ? lo[j] : (next > up[j] ? up[j] : next));
+        if (at)
+            applied[j] = 0.0;
+    }
+    release(d, count);
+    Py_RETURN_NONE;
+}
+
 static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows: world.seen, the rows of
@@ -1553,6 +1609,8 @@ static PyMethodDef methods[] = {
     {"project", (PyCFunction)(void (*)(void))k_project, METH_FASTCALL, "project(c_P, camera, out)"},
     {"head_rates", (PyCFunction)(void (*)(void))k_head_rates, METH_FASTCALL,
      "head_rates(omega, pt_M_cc, a, pan_axis, pan_M_tilt, tilt_axis, pan_scale, tilt_scale, out) -> bool"},
+    {"arm_step", (PyCFunction)(void (*)(void))k_arm_step, METH_FASTCALL,
+     "arm_step(cmd, gains, dead_band, saturation, alpha, noise, dt, q, lower, upper, applied, limit)"},
     {"seen", (PyCFunction)(void (*)(void))k_seen, METH_FASTCALL,
      "seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows"},
     {"joint_velocities", (PyCFunction)(void (*)(void))k_joint_velocities, METH_FASTCALL,

@@ -12,6 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from vservo_cli.kernels import native
+
 
 @dataclass(frozen=True)
 class ActuatorModel:
@@ -38,10 +40,12 @@ class ArmPlant:
 
     def __post_init__(self):
         self.q = np.asarray(self.q, dtype=float).copy()
+        self.lower = np.ascontiguousarray(self.lower, dtype=float)
+        self.upper = np.ascontiguousarray(self.upper, dtype=float)
         self.rng = np.random.default_rng(self.seed)
         drawn = 1.0 + self.model.gain_error * self.rng.standard_normal(len(self.q))  # drawn either way:
         self.gains = drawn if self.gains is None else np.asarray(self.gains, dtype=float)  # same noise
-        self.applied = np.zeros(len(self.q))
+        self.applied = np.zeros(len(self.q))  # (updated in place by the compiled step)
         self.queue = deque([np.zeros(len(self.q))] * self.model.delay_steps)
         self.at_limit = np.zeros(len(self.q), dtype=bool)
 
@@ -50,6 +54,16 @@ class ArmPlant:
         m = self.model
         self.queue.append(np.asarray(qdot, dtype=float))
         cmd = self.queue.popleft()
+        noise = m.noise * self.rng.standard_normal(len(self.q)) if m.noise else None
+        if native is not None:  # the same steps, compiled: a closed loop's every iteration
+            q, limit = self.q.copy(), np.empty(len(self.q))
+            alpha = 1.0 - math.exp(-dt / m.lag) if m.lag > 0 else 0.0
+            native.arm_step(
+                np.ascontiguousarray(cmd), self.gains, m.dead_band, m.saturation, alpha, noise, dt,
+                q, self.lower, self.upper, self.applied, limit,
+            )  # fmt: skip
+            self.q, self.at_limit = q, limit > 0.0
+            return self.q
         if m.dead_band:
             cmd = np.where(np.abs(cmd) < m.dead_band, 0.0, cmd)
         cmd = cmd * self.gains
@@ -59,7 +73,7 @@ class ArmPlant:
             self.applied += (1.0 - math.exp(-dt / m.lag)) * (cmd - self.applied)
         else:
             self.applied = cmd
-        velocity = self.applied + (m.noise * self.rng.standard_normal(len(self.q)) if m.noise else 0.0)
+        velocity = self.applied + (0.0 if noise is None else noise)
         q = self.q + velocity * dt
         self.at_limit = (q < self.lower) | (q > self.upper)
         self.q = np.minimum(np.maximum(q, self.lower), self.upper)
