@@ -413,3 +413,30 @@ def test_arm_plant_matches_python(model, monkeypatch):
         np.testing.assert_array_equal(la, lb)
         hits += la.sum()
     assert hits > 10  # the stops were reached
+
+
+@pytest.mark.parametrize("name", ["gantry6", "rov-arm6"])
+def test_numeric_ik_matches_python(name, monkeypatch):
+    """The numeric inverse model (the one a perturbed arm needs) warm-started near the answer and from
+    the middle of the ranges, with its damped steps compiled and in NumPy: the same status, each
+    one's forward model at the pose asked, and from a warm start the same joints within 1e-9."""
+    robot = kinematics.load_robot(name)
+    rng = np.random.default_rng(16)
+    for k in range(40):
+        q = rng.uniform(robot.lower, robot.upper)
+        m_M_e = kinematics.fk(robot, q)
+        start = (
+            robot.middle
+            if k % 4 == 0
+            else np.clip(q + rng.normal(0, 0.05, robot.nq), robot.lower, robot.upper)
+        )
+        a = kinematics.ik_numeric(robot, m_M_e, start)
+        with monkeypatch.context() as m:
+            m.setattr(kinematics, "native", None)
+            b = kinematics.ik_numeric(robot, m_M_e, start)
+        assert a.status == b.status and len(a.solutions) == len(b.solutions)
+        for x, y in zip(a.solutions, b.solutions, strict=True):
+            for solution in (x, y):
+                np.testing.assert_allclose(kinematics.fk(robot, solution), m_M_e, atol=1e-9)
+            if k % 4:  # from the middle, rounding may lead the two to different branches, both right
+                np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)

@@ -17,7 +17,7 @@
  *   project      camera.project       camera-frame points to pixels, the model's distortion applied
  *   seen         world.seen           the dots the camera sees and their pixels (the simulator's)
  *   arm_step     plant.ArmPlant.step  the arm's actuators and integration (the simulator's)
- *   joint_velocities  control.joint_velocities  eq. (9)'s damped q̇
+ *   damped_least_squares  control.joint_velocities (eq. (9)'s damped q̇), ik_numeric's step
  *   head_rates   servo.Servo.head_rates  the head's rates from the centring law's, eqs. (32)-(34)
  *
  * Arrays come in through the buffer protocol as C-contiguous float64 (the Python side makes sure);
@@ -1324,28 +1324,30 @@ static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return rows;
 }
 
-static PyObject *k_joint_velocities(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_damped_least_squares(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    /* joint_velocities(J, effector, damping, out): control.joint_velocities, eq. (9),
-     * q̇ = Jᵀ (J Jᵀ + damping · tr(J Jᵀ)/6 · I)⁻¹ V for J (6, nq), nq <= 64; False when singular. */
-    if (nargs != 4) {
-        PyErr_SetString(PyExc_TypeError, "joint_velocities takes 4 arguments (J, effector, damping, out)");
+    /* damped_least_squares(J, V, damping, relative, out) -> bool: Jᵀ (J Jᵀ + λ I)⁻¹ V for J (6, nq),
+     * nq <= 64, with λ = damping, or damping · tr(J Jᵀ)/6 when relative: control.joint_velocities
+     * (eq. (9)) and kinematics.ik_numeric's step; False when J Jᵀ + λ I is singular. */
+    if (nargs != 5) {
+        PyErr_SetString(PyExc_TypeError, "damped_least_squares takes 5 arguments (J, V, damping, relative, out)");
         return NULL;
     }
     Doubles d[3];
-    static const char *names[3] = {"J", "effector", "out"};
-    PyObject *objs[3] = {args[0], args[1], args[3]};
+    static const char *names[3] = {"J", "V", "out"};
+    PyObject *objs[3] = {args[0], args[1], args[4]};
     for (int i = 0; i < 3; i++)
         if (get_doubles(objs[i], &d[i], i == 2, names[i]) < 0) {
             release(d, i);
             return NULL;
         }
     double damping = PyFloat_AsDouble(args[2]);
+    int relative = PyObject_IsTrue(args[3]);
     Py_ssize_t nq = d[2].n;
-    if (PyErr_Occurred() || d[1].n != 6 || nq < 1 || nq > 64 || d[0].n != 6 * nq) {
+    if (PyErr_Occurred() || relative < 0 || d[1].n != 6 || nq < 1 || nq > 64 || d[0].n != 6 * nq) {
         release(d, 3);
         if (!PyErr_Occurred())
-            PyErr_SetString(PyExc_ValueError, "joint_velocities: J (6, nq), effector (6,), out (nq,)");
+            PyErr_SetString(PyExc_ValueError, "damped_least_squares: J (6, nq), V (6,), out (nq,)");
         return NULL;
     }
     const double *J = d[0].data;
@@ -1359,7 +1361,7 @@ static PyObject *k_joint_velocities(PyObject *self, PyObject *const *args, Py_ss
         }
     for (int i = 0; i < 6; i++)
         trace += A[7 * i];
-    double lambda = damping * trace / 6;
+    double lambda = relative ? damping * trace / 6 : damping;
     for (int i = 0; i < 6; i++) {
         A[7 * i] += lambda;
         x[i] = d[1].data[i];
@@ -1613,8 +1615,8 @@ static PyMethodDef methods[] = {
      "arm_step(cmd, gains, dead_band, saturation, alpha, noise, dt, q, lower, upper, applied, limit)"},
     {"seen", (PyCFunction)(void (*)(void))k_seen, METH_FASTCALL,
      "seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows"},
-    {"joint_velocities", (PyCFunction)(void (*)(void))k_joint_velocities, METH_FASTCALL,
-     "joint_velocities(J, effector, damping, out) -> bool"},
+    {"damped_least_squares", (PyCFunction)(void (*)(void))k_damped_least_squares, METH_FASTCALL,
+     "damped_least_squares(J, V, damping, relative, out) -> bool"},
     {"ik_gantry6", (PyCFunction)(void (*)(void))k_ik_gantry6, METH_FASTCALL,
      "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"},
     {"ik_rov_arm6", (PyCFunction)(void (*)(void))k_ik_rov_arm6, METH_FASTCALL,

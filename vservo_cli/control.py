@@ -43,8 +43,12 @@ def joint_velocities(J: np.ndarray, effector: np.ndarray, damping: float = 1e-6)
     """q̇ = J⁻¹(q) times the effector twist, eq. (9); damped near a singularity instead of exploding."""
     if native is not None and len(J) == 6:
         qdot = np.empty(J.shape[1])
-        if not native.joint_velocities(
-            np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(effector, dtype=float), damping, qdot
+        if not native.damped_least_squares(
+            np.ascontiguousarray(J, dtype=float),
+            np.ascontiguousarray(effector, dtype=float),
+            damping,
+            True,
+            qdot,
         ):
             raise np.linalg.LinAlgError("Singular matrix")
         return qdot

@@ -407,12 +407,13 @@ def ik_numeric(
     """
     import pinocchio as pin
 
-    rng = np.random.default_rng(seed)
+    rng = None  # made on the first restart: most solves need none, and making one costs 20 µs
     target = pin.SE3(m_M_e)
     stalled = True
     starts = [np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)]
     for attempt in range(restarts + 1):
         if attempt:
+            rng = rng or np.random.default_rng(seed)
             starts.append(rng.uniform(robot.lower, robot.upper))
         q = starts[-1].copy()
         lam = 1e-6
@@ -429,14 +430,24 @@ def ik_numeric(
             else:
                 lam = max(lam / 10, 1e-9)
             err = en
-            dq = J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
-            q_new = np.clip(q + dq, robot.lower, robot.upper)
-            if float(np.linalg.norm(q_new - q)) < 1e-12:
+            dq = _damped_step(J, e, lam)
+            q_new = np.minimum(np.maximum(q + dq, robot.lower), robot.upper)
+            step = q_new - q
+            if math.sqrt(step @ step) < 1e-12:
                 break  # stalled at a limit or a local minimum with the error still there
             q = q_new
         else:
             stalled = False
     return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
+
+
+def _damped_step(J: np.ndarray, e: np.ndarray, lam: float) -> np.ndarray:
+    """Jᵀ (J Jᵀ + λ I)⁻¹ e: the damped least-squares step (compiled where it can be)."""
+    if native is not None and len(J) == 6:
+        dq = np.empty(J.shape[1])
+        if native.damped_least_squares(np.ascontiguousarray(J), np.ascontiguousarray(e), lam, False, dq):
+            return dq
+    return J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
 
 
 def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
