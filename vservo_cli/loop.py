@@ -272,7 +272,7 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
         if cmd.done and servo.state.status not in SUCCESS:  # stopped without a law: nothing to log
             return servo.state.status
         result.series.add(k, t, m, cmd, q)
-        m_M_e = fk(world.robot, q)  # once for both: the truth, and the odometry's reading of it
+        m_M_e = world.arm_pose()  # at q: once for both, the truth and the odometry's reading of it
         result.trajectory.append(m_M_e @ true_e_M_o)
         result.progress.append(judge.achieved(m_M_e @ judge.e_M_o))
         result.reference.append(cmd.reference)

@@ -92,7 +92,8 @@ class HeadPlant:
 
     def step(self, rates: np.ndarray, dt: float) -> tuple[float, float]:
         r, lim = self.rate_limit, self.limit
-        pan_rate, tilt_rate = (min(max(float(x), -r), r) for x in rates)
+        pan_rate, tilt_rate = np.asarray(rates, dtype=float).tolist()
+        pan_rate, tilt_rate = min(max(pan_rate, -r), r), min(max(tilt_rate, -r), r)
         self.pan = min(max(self.pan + pan_rate * dt, -lim), lim)
         self.tilt = min(max(self.tilt + tilt_rate * dt, -lim), lim)
         return self.pan, self.tilt

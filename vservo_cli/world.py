@@ -125,16 +125,25 @@ class World:
         self.captured: deque[Measurement] = deque()  # frames not yet delivered (the latency)
         self.delivered: Measurement | None = None  # the last measurement the controller got
         self.head = HeadPlant(*truth.pantilt0)
+        self._arm_pose: tuple = (None, None)  # q's bytes and m_M_e at it
 
     @property
     def image(self) -> np.ndarray | None:
         """The last rendered frame (None when the dots are projected)."""
         return self.observer.image
 
+    def arm_pose(self) -> np.ndarray:
+        """m_M_e of the arm now, truly (not to be changed: it is kept while q stays the same, as the
+        measurement, the log and the centring of the head ask for it again)."""
+        key = self.arm.q.tobytes()
+        if key != self._arm_pose[0]:
+            self._arm_pose = (key, fk(self.robot, self.arm.q))
+        return self._arm_pose[1]
+
     def c_M_o(self) -> np.ndarray:
         """The target in the camera frame now: cc_M_oc, the truth."""
         pt_M_c = self.rig.pantilt.pt_M_c(self.head.pan, self.head.tilt)
-        return inverse(pt_M_c) @ self.rig.pt_M_m @ fk(self.robot, self.arm.q) @ self.rig.e_M_o
+        return inverse(pt_M_c) @ self.rig.pt_M_m @ self.arm_pose() @ self.rig.e_M_o
 
     def seen_rows(self) -> np.ndarray:
         """The rows of the target's dots the camera truly sees now."""
