@@ -11,6 +11,7 @@ of the simulator: a live arm drives it exactly as `vservo_cli.loop` does.
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -35,8 +36,7 @@ from vservo_cli.scenario import (
 DIVERGED_MM = 5e3  # an error this large means the loop has run away
 
 
-@dataclass(frozen=True)
-class Measurement:
+class Measurement(NamedTuple):
     """One frame as the controller gets it: the ids of the target's dots seen and their pixels (n×2),
     the head's angles (its odometry, rad), the time (s), and q only for an instrumented arm."""
 
@@ -48,8 +48,7 @@ class Measurement:
     q: np.ndarray | None = None
 
 
-@dataclass(frozen=True)
-class Command:
+class Command(NamedTuple):
     """What to send: joint velocities and head rates (SI units), with what they came from — the
     feature error P − P_d (3)/(17), the target's twist (V, Ω) in F_m, the estimated q and the goal
     m_M_od (or the trajectory point m_M_of) as believed, and where the current camera sees it
