@@ -214,3 +214,28 @@ def test_bad_robots(tmp_path, case, needle):
         args = ("gantry6", "hand")
     with pytest.raises(VservoError, match=needle.replace("(", r"\(").replace(")", r"\)")):
         load_robot(*args)
+
+
+def test_a_robot_is_parsed_once_per_version_of_its_file(tmp_path):
+    """Every run of a sweep loads the same URDFs: the file is parsed once while it is unchanged, each
+    load has its own Pinocchio work space (a truth and a belief computing in turn stay apart), the
+    shared limits cannot be written, and an edited file is read again."""
+    import os
+    import shutil
+
+    path = tmp_path / "arm.urdf"
+    shutil.copy(builtin_dir("robots") / "gantry6.urdf", path)
+    a, b = load_robot(path), load_robot(path)
+    assert a.model is b.model and a.data is not b.data
+    q0, q1 = a.middle, a.middle + 0.1
+    expected = fk(a, q0)
+    fk(b, q1)  # b's work space only
+    np.testing.assert_array_equal(a.data.oMf[a.frame_id].homogeneous, expected)
+    with pytest.raises(ValueError):
+        a.lower[0] = 0.0
+    text = path.read_text()
+    assert 'upper="0.65"' in text
+    path.write_text(text.replace('upper="0.65"', 'upper="0.6"', 1))
+    os.utime(path, ns=(1, 1))  # a new version, whatever the clock's resolution
+    c = load_robot(path)
+    assert c.model is not a.model and (a.upper[0], c.upper[0]) == (0.65, 0.6)

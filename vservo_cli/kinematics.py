@@ -68,13 +68,41 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     An arm left with more than 6 joints is refused: a pose does not fix its posture. A ``.xacro``
     is refused with the command that expands it.
     """
-    import pinocchio as pin
-
     path = resolve(name_or_path, "robots", ".urdf")
     if path.suffix == ".xacro" or path.name.endswith(".urdf.xacro"):
         raise VservoError(
             f"{path}: a xacro file; expand it first: xacro {path} > {path.stem.removesuffix('.urdf')}.urdf"
         )
+    try:
+        stat = path.stat()
+    except OSError as e:
+        raise VservoError(f"{path}: cannot read the robot ({str(e).splitlines()[0]})") from None
+    name, model, frame_id, lower, upper, joints, revolute, locked = _parsed_robot(
+        str(path), stat.st_mtime_ns, stat.st_size, ee_frame
+    )
+    if locked:  # said at every load, parsed or not
+        warnings.warn(locked, VservoWarning, stacklevel=2)
+    # its own Data (Pinocchio's work space): a scenario's truth and belief compute apart
+    return Robot(
+        name,
+        model,
+        model.createData(),
+        frame_id,
+        model.frames[frame_id].name,
+        lower,
+        upper,
+        list(joints),
+        revolute,
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None):
+    """One URDF parsed once per version of it (every run of a sweep loads the same robots); its model
+    is copied before anything perturbs it, and its arrays are read-only, as they are shared."""
+    import pinocchio as pin
+
+    path = Path(path_str)
     with _captured_stderr() as log:
         try:
             model = pin.buildModelFromXML(_bounded_continuous(path))
@@ -93,8 +121,10 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     if model.nq == 0:
         raise VservoError(f"{path}: the robot has no joint")
     frame_id = _frame(model, path, ee_frame)
-    model, frame_id = _lock_off_chain(pin, model, frame_id, path)
+    model, frame_id, locked = _lock_off_chain(pin, model, frame_id, path)
     if model.nq > 6:
+        if locked:  # the error is not kept: said at every load that meets it
+            warnings.warn(locked, VservoWarning, stacklevel=3)
         moving = [model.names[i] for i in range(1, model.njoints)]
         raise VservoError(
             f"{path}: {model.nq} joints move {model.frames[frame_id].name} ({', '.join(moving)}); a pose fixes "
@@ -107,17 +137,10 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     revolute = np.array(
         [model.joints[i].shortname().startswith("JointModelR") for i in range(1, model.njoints)]
     )
-    return Robot(
-        model.name or path.stem,
-        model,
-        model.createData(),
-        frame_id,
-        model.frames[frame_id].name,
-        lower,
-        upper,
-        [model.names[i] for i in range(1, model.njoints)],
-        revolute,
-    )
+    for a in (lower, upper, revolute):
+        a.flags.writeable = False
+    joints = tuple(model.names[i] for i in range(1, model.njoints))
+    return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, locked
 
 
 def _bounded_continuous(path: Path) -> str:
@@ -167,21 +190,20 @@ def _frame(model, path: Path, ee_frame: str | None) -> int:
 
 
 def _lock_off_chain(pin, model, frame_id: int, path: Path):
-    """Lock (at their neutral values) the joints that are not between the base and the end effector."""
+    """Lock (at their neutral values) the joints that are not between the base and the end effector;
+    (model, frame, what to warn of or None)."""
     frame = model.frames[frame_id]
     parent = frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
     chain = set(model.supports[parent])
     lock = [j for j in range(1, model.njoints) if j not in chain]
     if not lock:
-        return model, frame_id
-    warnings.warn(
+        return model, frame_id, None
+    said = (
         f"{path}: locked {', '.join(model.names[j] for j in lock)} at the neutral position: not between the base and "
-        f"{frame.name}",
-        VservoWarning,
-        stacklevel=3,
+        f"{frame.name}"
     )
     reduced = pin.buildReducedModel(model, lock, pin.neutral(model))
-    return reduced, reduced.getFrameId(frame.name, frame.type)
+    return reduced, reduced.getFrameId(frame.name, frame.type), said
 
 
 def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> Robot:
