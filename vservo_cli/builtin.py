@@ -1,5 +1,6 @@
 """Where the built-in robots, targets and scenarios are, and how a name or a path finds one."""
 
+import functools
 import os
 import warnings
 from importlib.resources import files
@@ -11,11 +12,16 @@ from vservo_cli.errors import VservoError, VservoWarning
 def builtin_dir(kind: str) -> Path:
     """The folder of built-in ``kind`` (robots, targets, scenarios): ``datasets/`` installed as
     vservo_cli.datasets, or beside the package in a source tree that is imported directly."""
+    return _datasets() / kind
+
+
+@functools.cache
+def _datasets() -> Path:
+    """Found once a process (every run of a sweep resolves its robots and targets)."""
     try:
-        root = Path(str(files("vservo_cli.datasets")))
+        return Path(str(files("vservo_cli.datasets")))
     except ModuleNotFoundError:
-        root = Path(__file__).resolve().parent.parent / "datasets"
-    return root / kind
+        return Path(__file__).resolve().parent.parent / "datasets"
 
 
 def builtin_names(kind: str, suffix: str) -> list[str]:
