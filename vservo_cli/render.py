@@ -71,7 +71,7 @@ def _disc_outline(centre: np.ndarray, normal: np.ndarray, radius: float, n: int)
 def _polygon_centroid(p: np.ndarray) -> tuple[np.ndarray, float]:
     """Area centroid and area of a closed polygon (shoelace formula)."""
     x, y = p[:, 0], p[:, 1]
-    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    xn, yn = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))  # np.roll(·, -1), for less
     cross = x * yn - xn * y
     area = cross.sum() / 2.0
     return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area), abs(area)
