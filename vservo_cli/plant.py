@@ -44,7 +44,9 @@ class ArmPlant:
         self.upper = np.ascontiguousarray(self.upper, dtype=float)
         self.rng = np.random.default_rng(self.seed)
         drawn = 1.0 + self.model.gain_error * self.rng.standard_normal(len(self.q))  # drawn either way:
-        self.gains = drawn if self.gains is None else np.asarray(self.gains, dtype=float)  # same noise
+        self.gains = (
+            drawn if self.gains is None else np.ascontiguousarray(self.gains, dtype=float)
+        )  # same noise
         self.applied = np.zeros(len(self.q))  # (updated in place by the compiled step)
         self.queue = deque([np.zeros(len(self.q))] * self.model.delay_steps)
         self.at_limit = np.zeros(len(self.q), dtype=bool)

@@ -129,7 +129,7 @@ class Servo:
         self.settling = control.CentringLaw(gains.pantilt, 0.0)  # the operator's centring, no integrator
         self.m_M_pt, self.o_M_e = inverse(belief.rig.pt_M_m), inverse(belief.rig.e_M_o)  # fixed: once
         self.rows = {d: k for k, d in enumerate(belief.target.ids)}
-        self._seen: tuple[str | None, np.ndarray | None] = (None, None)  # the last ids seen, their o_P
+        self._seen: tuple = (None, None)  # the last ids seen (dtype, bytes), their model points
         self.plan: Plan | None = None
         self.state: ServoState | None = None
         self.first: Measurement | None = None
@@ -156,7 +156,7 @@ class Servo:
     def pose(self, m: Measurement, previous: np.ndarray | None = None, covariance: bool = True) -> PoseResult:
         """cc_M_oc from the dots seen, with the believed camera and target (section 3.1)."""
         ids = np.asarray(m.ids)
-        key = ids.dtype.str + ids.tobytes().hex()
+        key = (ids.dtype.str, ids.tobytes())
         if key != self._seen[0]:  # the dots seen change rarely: their model points are kept
             try:
                 rows = [self.rows[int(i)] for i in ids]
