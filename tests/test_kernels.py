@@ -440,3 +440,28 @@ def test_numeric_ik_matches_python(name, monkeypatch):
                 np.testing.assert_allclose(kinematics.fk(robot, solution), m_M_e, atol=1e-9)
             if k % 4:  # from the middle, rounding may lead the two to different branches, both right
                 np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
+
+
+def test_posit_matches_python(monkeypatch):
+    """DeMenthon's POSIT from scratch (planar targets: both branches followed; 3D ones), compiled and
+    in NumPy: the same candidate poses within 1e-9, and the pose refined from them the same within
+    1e-7: the refinement stops at a relative gain of 1e-6, so starts 1e-16 apart may stop an
+    iteration apart."""
+    from vservo_cli.camera import Camera
+
+    cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+    rng = np.random.default_rng(17)
+    for k in range(240):
+        o_P, xy, _ = scene(rng, [4, 5, 6, 8, 12, 20][k % 6], planar=k % 3 == 0)
+        uv = xy * 800.0 + [320.0, 240.0]
+        a, ra = pose.dementhon(o_P, xy), pose.estimate_pose(o_P, uv, cam)
+        with monkeypatch.context() as m:
+            m.setattr(pose, "native", None)
+            b, rb = pose.dementhon(o_P, xy), pose.estimate_pose(o_P, uv, cam)
+        assert len(a) == len(b) and ra.status == rb.status
+        for x, y in zip(
+            sorted(a, key=lambda M: tuple(M.ravel())), sorted(b, key=lambda M: tuple(M.ravel())), strict=True
+        ):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
+        if ra.c_M_o is not None:
+            np.testing.assert_allclose(ra.c_M_o, rb.c_M_o, rtol=0, atol=1e-7)

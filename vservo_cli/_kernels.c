@@ -4,6 +4,7 @@
  * follows the Python line by line, so results agree to rounding:
  *
  *   refine_lm    pose.refine_lm       Lowe's Levenberg-Marquardt pose refinement (section 3.1)
+ *   posit        pose._posit          DeMenthon's POSIT iterations (the pose from scratch)
  *   pose_std     pose.pose_std        σ of (t, θu) from the Gauss-Newton normal matrix
  *   degenerate   pose._degenerate     whether points fix no pose: not finite, or on a line
  *   measure      tracking.measure     one dot: threshold, regions, grey levels, centroid
@@ -339,6 +340,188 @@ static void refine_core(const double *o_P, const double *xy, int n, const double
     out[15] = 1.0;
     normal_equations(J, NULL, n, out + 16, NULL);
     *cost_out = cost, *it_out = it, *converged_out = converged;
+}
+
+/* ------------------------------------------------------------------------------------------ */
+/* DeMenthon's POSIT (pose._posit) */
+
+/* pose._cost on plain arrays: the sum of squared errors (px = py = 1), inf when a point is behind */
+static double posit_cost(const double *o_P, const double *xy, int n, const double M[16], double *work)
+{
+    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, t[3] = {M[3], M[7], M[11]};
+    double s[2] = {1.0, 1.0};
+    return scaled_error(o_P, xy, n, R, t, s, work, work + 3 * n, work + 5 * n);
+}
+
+/* pose._posit_pose: c_M_o (row-major 4x4) from the scaled vectors I, J and the image (x0, y0) of
+ * the reference point o_P0 */
+static void posit_pose(const double I[3], const double J[3], double x0, double y0, const double o_P0[3],
+                       double M[16])
+{
+    double nI = sqrt(I[0] * I[0] + I[1] * I[1] + I[2] * I[2]), nJ = sqrt(J[0] * J[0] + J[1] * J[1] + J[2] * J[2]);
+    double i[3] = {I[0] / nI, I[1] / nI, I[2] / nI};
+    double Ji = J[0] * i[0] + J[1] * i[1] + J[2] * i[2];
+    double j[3] = {J[0] - Ji * i[0], J[1] - Ji * i[1], J[2] - Ji * i[2]};
+    double nj = sqrt(j[0] * j[0] + j[1] * j[1] + j[2] * j[2]);
+    for (int k = 0; k < 3; k++)
+        j[k] /= nj;
+    double k3[3] = {i[1] * j[2] - i[2] * j[1], i[2] * j[0] - i[0] * j[2], i[0] * j[1] - i[1] * j[0]};
+    const double *rows[3] = {i, j, k3};
+    double Z0 = 2.0 / (nI + nJ), c[3] = {x0, y0, 1.0};
+    for (int r = 0; r < 3; r++) {
+        for (int k = 0; k < 3; k++)
+            M[4 * r + k] = rows[r][k];
+        M[4 * r + 3] = Z0 * c[r] - (rows[r][0] * o_P0[0] + rows[r][1] * o_P0[1] + rows[r][2] * o_P0[2]);
+    }
+    M[12] = M[13] = M[14] = 0.0;
+    M[15] = 1.0;
+}
+
+/* the principal square root of a + ib (np.sqrt of a complex) */
+static void complex_sqrt(double a, double b, double *re, double *im)
+{
+    double r = hypot(a, b);
+    if (r == 0.0) {
+        *re = 0.0, *im = b;
+    } else if (a >= 0.0) {
+        *re = sqrt(0.5 * (r + a));
+        *im = b / (2.0 * *re);
+    } else {
+        *im = copysign(sqrt(0.5 * (r - a)), b);
+        *re = b / (2.0 * *im);
+    }
+}
+
+/* pose._posit's poses(eps): the poses of the (one or two) solutions (I, J) at eps, those finite
+ * and with I × J ≠ 0; returns how many (≤ 2) went into M (2 x 16) */
+static int posit_poses(const double *o_P, const double *xy, int n, const double *B, const double *normal, int rank,
+                       const double *eps, double *M)
+{
+    int m = n - 1, count = 0;
+    double x0 = xy[0], y0 = xy[1], I0[3] = {0}, J0[3] = {0};
+    for (int r = 0; r < 3; r++)
+        for (int k = 0; k < m; k++) {
+            I0[r] += B[m * r + k] * (xy[2 * (k + 1)] * (1 + eps[k]) - x0);
+            J0[r] += B[m * r + k] * (xy[2 * (k + 1) + 1] * (1 + eps[k]) - y0);
+        }
+    double I[2][3], J[2][3];
+    int solutions = 1;
+    memcpy(I[0], I0, sizeof I0);
+    memcpy(J[0], J0, sizeof J0);
+    if (rank == 2) { /* I = I0 + λn, J = J0 + μn with I·J = 0, |I| = |J|: (λ + iμ)² = |J0|² − |I0|² − 2i I0·J0 */
+        double II = I0[0] * I0[0] + I0[1] * I0[1] + I0[2] * I0[2], JJ = J0[0] * J0[0] + J0[1] * J0[1] + J0[2] * J0[2];
+        double IJ = I0[0] * J0[0] + I0[1] * J0[1] + I0[2] * J0[2], re, im;
+        complex_sqrt(JJ - II, -2.0 * IJ, &re, &im);
+        for (int k = 0; k < 3; k++) {
+            I[0][k] = I0[k] + re * normal[k], J[0][k] = J0[k] + im * normal[k];
+            I[1][k] = I0[k] - re * normal[k], J[1][k] = J0[k] - im * normal[k];
+        }
+        solutions = 2;
+    }
+    for (int s = 0; s < solutions; s++) {
+        int finite = 1;
+        for (int k = 0; k < 3; k++)
+            finite &= isfinite(I[s][k]) && isfinite(J[s][k]);
+        if (!finite)
+            continue;
+        double *a = I[s], *b = J[s];
+        double x[3] = {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
+        if (x[0] == 0.0 && x[1] == 0.0 && x[2] == 0.0)
+            continue;
+        posit_pose(a, b, x0, y0, o_P, M + 16 * count++);
+    }
+    return count;
+}
+
+static PyObject *k_posit(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* posit(o_P, xy, A, B, normal, rank, iterations, out) -> count: pose._posit, the POSIT iteration
+     * from the scaled orthographic pose of each first solution: that pose and the best iterate of
+     * each, into out (4, 4, 4). A = o_P[1:] − o_P[0] (N−1, 3), B its pseudo-inverse of the rank (3, N−1),
+     * normal the plane's (the third right singular vector). */
+    if (nargs != 8) {
+        PyErr_SetString(PyExc_TypeError, "posit takes 8 arguments");
+        return NULL;
+    }
+    Doubles d[6];
+    static const char *names[6] = {"o_P", "xy", "A", "B", "normal", "out"};
+    PyObject *objs[6] = {args[0], args[1], args[2], args[3], args[4], args[7]};
+    for (int i = 0; i < 6; i++)
+        if (get_doubles(objs[i], &d[i], i == 5, names[i]) < 0) {
+            release(d, i);
+            return NULL;
+        }
+    long rank = PyLong_AsLong(args[5]), iterations = PyLong_AsLong(args[6]);
+    int n = (int)(d[0].n / 3);
+    if (PyErr_Occurred() || n < 2 || n > 100000 || d[0].n != 3 * n || d[1].n != 2 * n || d[2].n != 3 * (n - 1)
+        || d[3].n != 3 * (n - 1) || d[4].n != 3 || d[5].n != 64 || (rank != 2 && rank != 3)) {
+        release(d, 6);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError,
+                            "posit: o_P (N,3), xy (N,2), A (N-1,3), B (3,N-1), normal (3,), rank 2 or 3, out (4,4,4)");
+        return NULL;
+    }
+    const double *o_P = d[0].data, *xy = d[1].data, *A = d[2].data, *B = d[3].data, *normal = d[4].data;
+    double *out = d[5].data;
+    double *work = PyMem_Malloc(sizeof(double) * (size_t)n * 10);
+    if (!work) {
+        release(d, 6);
+        return PyErr_NoMemory();
+    }
+    double *cost_work = work, *eps = work + 7 * n, *new_eps = eps + n;
+    int m = n - 1, count = 0;
+    double first[32];
+    for (int k = 0; k < m; k++)
+        eps[k] = 0.0;
+    int starts = posit_poses(o_P, xy, n, B, normal, (int)rank, eps, first);
+    for (int s = 0; s < starts; s++) {
+        double M[16], best[16], scored[32];
+        memcpy(M, first + 16 * s, sizeof M);
+        memcpy(out + 16 * count++, M, sizeof M); /* the scaled orthographic pose itself */
+        memcpy(best, M, sizeof M);
+        double best_cost = posit_cost(o_P, xy, n, M, cost_work);
+        for (int k = 0; k < m; k++)
+            eps[k] = 0.0;
+        for (long it = 0; it < iterations; it++) {
+            double kz[3] = {M[8], M[9], M[10]};
+            double Z0 = M[11] + (kz[0] * o_P[0] + kz[1] * o_P[1] + kz[2] * o_P[2]);
+            if (!(Z0 > 0))
+                break;
+            for (int k = 0; k < m; k++)
+                new_eps[k] = (A[3 * k] * kz[0] + A[3 * k + 1] * kz[1] + A[3 * k + 2] * kz[2]) / Z0;
+            int found = posit_poses(o_P, xy, n, B, normal, (int)rank, new_eps, scored);
+            if (!found)
+                break;
+            int pick = 0; /* min((cost, index, pose)): the first of the least cost */
+            double cost = posit_cost(o_P, xy, n, scored, cost_work);
+            for (int c = 1; c < found; c++) {
+                double other = posit_cost(o_P, xy, n, scored + 16 * c, cost_work);
+                if (other < cost)
+                    cost = other, pick = c;
+            }
+            memcpy(M, scored + 16 * pick, sizeof M);
+            if (cost < best_cost) {
+                memcpy(best, M, sizeof M);
+                best_cost = cost;
+            }
+            double change = 0.0;
+            int nan = 0;
+            for (int k = 0; k < m; k++) {
+                double a = fabs(new_eps[k] - eps[k]);
+                if (isnan(a))
+                    nan = 1;
+                else if (a > change)
+                    change = a;
+                eps[k] = new_eps[k];
+            }
+            if (!nan && change < 1e-9) /* LM finishes the job */
+                break;
+        }
+        memcpy(out + 16 * count++, best, sizeof best);
+    }
+    PyMem_Free(work);
+    release(d, 6);
+    return PyLong_FromLong(count);
 }
 
 static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
@@ -1594,6 +1777,8 @@ static PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t n
 static PyMethodDef methods[] = {
     {"refine_lm", (PyCFunction)(void (*)(void))k_refine_lm, METH_FASTCALL,
      "refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)"},
+    {"posit", (PyCFunction)(void (*)(void))k_posit, METH_FASTCALL,
+     "posit(o_P, xy, A, B, normal, rank, iterations, out) -> count"},
     {"pose_std", (PyCFunction)(void (*)(void))k_pose_std, METH_FASTCALL,
      "pose_std(c_M_o, JtJ, cost, n, out) -> bool"},
     {"degenerate", (PyCFunction)(void (*)(void))k_degenerate, METH_FASTCALL, "degenerate(P, dim, tol) -> bool"},

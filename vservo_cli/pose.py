@@ -75,10 +75,14 @@ def dementhon(o_P: np.ndarray, xy: np.ndarray, iterations: int = 100) -> list[np
 
 def _posit(o_P, xy, A, U, S, Vt, rank: int, iterations: int) -> list[np.ndarray]:
     """POSIT with the pseudo-inverse of A of the given rank (3: general, 2: coplanar, both branches)."""
-    x0, y0 = xy[0]
-    dx, dy = xy[1:, 0], xy[1:, 1]
     B = (Vt[:rank].T / S[:rank]) @ U[:, :rank].T
     normal = Vt[2]
+    if native is not None:  # the same iterations, compiled: a frame from scratch costs ~100 of them
+        out = np.empty((4, 4, 4))
+        contiguous = (np.ascontiguousarray(a, dtype=float) for a in (o_P, xy, A, B, normal))
+        return list(out[: native.posit(*contiguous, rank, iterations, out)])
+    x0, y0 = xy[0]
+    dx, dy = xy[1:, 0], xy[1:, 1]
 
     def solutions(eps: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         I0 = B @ (dx * (1 + eps) - x0)
