@@ -59,6 +59,18 @@ static void release(Doubles *d, int count)
         PyBuffer_Release(&d[i].view);
 }
 
+/* Each of count objects as doubles, writable where bit i of `writable` is set; on failure those
+ * already taken are released and -1 returned, the error set. */
+static int get_all(PyObject *const *objs, Doubles *d, int count, const char *const *names, unsigned writable)
+{
+    for (int i = 0; i < count; i++)
+        if (get_doubles(objs[i], &d[i], (writable >> i) & 1u, names[i]) < 0) {
+            release(d, i);
+            return -1;
+        }
+    return 0;
+}
+
 /* ------------------------------------------------------------------------------------------ */
 /* Geometry (geometry.py) */
 
@@ -446,11 +458,8 @@ static PyObject *k_posit(PyObject *self, PyObject *const *args, Py_ssize_t nargs
     Doubles d[6];
     static const char *names[6] = {"o_P", "xy", "A", "B", "normal", "out"};
     PyObject *objs[6] = {args[0], args[1], args[2], args[3], args[4], args[7]};
-    for (int i = 0; i < 6; i++)
-        if (get_doubles(objs[i], &d[i], i == 5, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 6, names, 0x20u) < 0)
+        return NULL;
     long rank = PyLong_AsLong(args[5]), iterations = PyLong_AsLong(args[6]);
     int n = (int)(d[0].n / 3);
     if (PyErr_Occurred() || n < 2 || n > 100000 || d[0].n != 3 * n || d[1].n != 2 * n || d[2].n != 3 * (n - 1)
@@ -1065,11 +1074,8 @@ static PyObject *k_normalize(PyObject *self, PyObject *const *args, Py_ssize_t n
     Doubles d[3];
     static const char *names[3] = {"uv", "camera", "out"};
     PyObject *objs[3] = {args[0], args[1], args[3]};
-    for (int i = 0; i < 3; i++)
-        if (get_doubles(objs[i], &d[i], i == 2, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 3, names, 0x4u) < 0)
+        return NULL;
     long iterations = PyLong_AsLong(args[2]);
     Py_ssize_t n = d[0].n / 2;
     if (PyErr_Occurred() || d[0].n % 2 || d[1].n != 19 || d[2].n != d[0].n) {
@@ -1111,11 +1117,8 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
     Doubles d[5];
     static const char *names[5] = {"o_P", "uv", "camera", "previous", "out"};
     PyObject *objs[5] = {args[0], args[1], args[2], args[3], args[7]};
-    for (int i = 0; i < 5; i++)
-        if (get_doubles(objs[i], &d[i], i == 4, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 5, names, 0x10u) < 0)
+        return NULL;
     double rank_tol = PyFloat_AsDouble(args[4]), restart_rms = PyFloat_AsDouble(args[5]);
     int with_std = PyObject_IsTrue(args[6]);
     int n = (int)(d[0].n / 3);
@@ -1185,12 +1188,9 @@ static PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t narg
         PyErr_SetString(PyExc_TypeError, "thetau takes 2 arguments (R, out)");
         return NULL;
     }
-    if (get_doubles(args[0], &d[0], 0, "R") < 0)
+    static const char *names[2] = {"R", "out"};
+    if (get_all(args, d, 2, names, 0x2u) < 0)
         return NULL;
-    if (get_doubles(args[1], &d[1], 1, "out") < 0) {
-        release(d, 1);
-        return NULL;
-    }
     if (d[0].n != 9 || d[1].n != 3) {
         release(d, 2);
         PyErr_SetString(PyExc_ValueError, "thetau: R (3,3), out (3,)");
@@ -1221,12 +1221,9 @@ static PyObject *k_inverse(PyObject *self, PyObject *const *args, Py_ssize_t nar
         PyErr_SetString(PyExc_TypeError, "inverse takes 2 arguments (a_M_b, out)");
         return NULL;
     }
-    if (get_doubles(args[0], &d[0], 0, "a_M_b") < 0)
+    static const char *names[2] = {"a_M_b", "out"};
+    if (get_all(args, d, 2, names, 0x2u) < 0)
         return NULL;
-    if (get_doubles(args[1], &d[1], 1, "out") < 0) {
-        release(d, 1);
-        return NULL;
-    }
     if (d[0].n != 16 || d[1].n != 16) {
         release(d, 2);
         PyErr_SetString(PyExc_ValueError, "inverse: a_M_b (4,4), out (4,4)");
@@ -1268,11 +1265,8 @@ static PyObject *k_pantilt(PyObject *self, PyObject *const *args, Py_ssize_t nar
     Doubles d[5];
     static const char *names[5] = {"pan_axis", "pan_M_tilt", "tilt_axis", "tilt_M_c", "out"};
     PyObject *objs[5] = {args[0], args[2], args[3], args[5], args[6]};
-    for (int i = 0; i < 5; i++)
-        if (get_doubles(objs[i], &d[i], i == 4, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 5, names, 0x10u) < 0)
+        return NULL;
     double a = PyFloat_AsDouble(args[1]), b = PyFloat_AsDouble(args[4]);
     if (PyErr_Occurred() || d[0].n != 3 || d[1].n != 16 || d[2].n != 3 || d[3].n != 16 || d[4].n != 16) {
         release(d, 5);
@@ -1323,11 +1317,8 @@ static PyObject *k_project(PyObject *self, PyObject *const *args, Py_ssize_t nar
     }
     Doubles d[3];
     static const char *names[3] = {"c_P", "camera", "out"};
-    for (int i = 0; i < 3; i++)
-        if (get_doubles(args[i], &d[i], i == 2, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(args, d, 3, names, 0x4u) < 0)
+        return NULL;
     Py_ssize_t n = d[0].n / 3;
     if (d[0].n != 3 * n || d[1].n != 19 || d[2].n != 2 * n) {
         release(d, 3);
@@ -1354,11 +1345,8 @@ static PyObject *k_head_rates(PyObject *self, PyObject *const *args, Py_ssize_t 
     Doubles d[6];
     static const char *names[6] = {"omega", "pt_M_cc", "pan_axis", "pan_M_tilt", "tilt_axis", "out"};
     PyObject *objs[6] = {args[0], args[1], args[3], args[4], args[5], args[8]};
-    for (int i = 0; i < 6; i++)
-        if (get_doubles(objs[i], &d[i], i == 5, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 6, names, 0x20u) < 0)
+        return NULL;
     double a = PyFloat_AsDouble(args[2]), s_pan = PyFloat_AsDouble(args[6]), s_tilt = PyFloat_AsDouble(args[7]);
     if (PyErr_Occurred() || d[0].n != 2 || d[1].n != 16 || d[2].n != 3 || d[3].n != 16 || d[4].n != 3 || d[5].n != 2) {
         release(d, 6);
@@ -1404,11 +1392,8 @@ static PyObject *k_arm_step(PyObject *self, PyObject *const *args, Py_ssize_t na
     static const char *names[8] = {"cmd", "gains", "q", "lower", "upper", "applied", "limit", "noise"};
     PyObject *objs[8] = {args[0], args[1], args[7], args[8], args[9], args[10], args[11], args[5]};
     int count = with_noise ? 8 : 7;
-    for (int i = 0; i < count; i++)
-        if (get_doubles(objs[i], &d[i], i == 2 || i == 5 || i == 6, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, count, names, 0x64u) < 0)
+        return NULL;
     double dead_band = PyFloat_AsDouble(args[2]), saturation = PyFloat_AsDouble(args[3]);
     double alpha = PyFloat_AsDouble(args[4]), dt = PyFloat_AsDouble(args[6]);
     Py_ssize_t n = d[0].n;
@@ -1456,11 +1441,8 @@ static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Doubles d[6];
     static const char *names[6] = {"xyz", "normal", "c_M_o", "camera", "size", "out"};
     PyObject *objs[6] = {args[0], args[1], args[2], args[3], args[4], args[7]};
-    for (int i = 0; i < 6; i++)
-        if (get_doubles(objs[i], &d[i], i == 5, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 6, names, 0x20u) < 0)
+        return NULL;
     double margin = PyFloat_AsDouble(args[5]), min_cos = PyFloat_AsDouble(args[6]);
     Py_ssize_t n = d[0].n / 3;
     if (PyErr_Occurred() || d[0].n != 3 * n || d[1].n != 3 * n || d[2].n != 16 || d[3].n != 19 || d[4].n != 2
@@ -1519,11 +1501,8 @@ static PyObject *k_damped_least_squares(PyObject *self, PyObject *const *args, P
     Doubles d[3];
     static const char *names[3] = {"J", "V", "out"};
     PyObject *objs[3] = {args[0], args[1], args[4]};
-    for (int i = 0; i < 3; i++)
-        if (get_doubles(objs[i], &d[i], i == 2, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(objs, d, 3, names, 0x4u) < 0)
+        return NULL;
     double damping = PyFloat_AsDouble(args[2]);
     int relative = PyObject_IsTrue(args[3]);
     Py_ssize_t nq = d[2].n;
@@ -1726,11 +1705,8 @@ static PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t n
     }
     Doubles d[5];
     static const char *names[5] = {"Q", "lower", "upper", "turn", "ref"};
-    for (int i = 0; i < 5; i++)
-        if (get_doubles(args[i], &d[i], i == 0, names[i]) < 0) {
-            release(d, i);
-            return NULL;
-        }
+    if (get_all(args, d, 5, names, 0x1u) < 0)
+        return NULL;
     Py_ssize_t nq = d[1].n;
     if (nq < 1 || d[2].n != nq || d[3].n != nq || d[4].n != nq || d[0].n % nq || d[0].n / nq > 64) {
         release(d, 5);
