@@ -334,7 +334,7 @@ def test_seen_dots_match_python(model, monkeypatch):
 def test_joint_velocities_match_python(monkeypatch):
     """Eq. (9)'s damped q̇ for 6, 7 and 4 joints, well conditioned and singular: within 1e-9 (the
     LU's order of operations is not LAPACK's)."""
-    from vservo_cli import control
+    from vservo_cli import control, geometry
 
     rng = np.random.default_rng(14)
     for k in range(300):
@@ -344,7 +344,7 @@ def test_joint_velocities_match_python(monkeypatch):
         V = rng.normal(0, 0.1, 6)
         a = control.joint_velocities(J, V)
         with monkeypatch.context() as m:
-            m.setattr(control, "native", None)
+            m.setattr(geometry, "native", None)  # geometry.damped_least_squares
             b = control.joint_velocities(J, V)
         # singular (fewer than six joints: J Jᵀ always is), q̇ is as sensitive as the damping makes
         # it (a condition number up to 1e6 times rounding): 1e-7 of its size
@@ -420,6 +420,8 @@ def test_numeric_ik_matches_python(name, monkeypatch):
     """The numeric inverse model (the one a perturbed arm needs) warm-started near the answer and from
     the middle of the ranges, with its damped steps compiled and in NumPy: the same status, each
     one's forward model at the pose asked, and from a warm start the same joints within 1e-9."""
+    from vservo_cli import geometry
+
     robot = kinematics.load_robot(name)
     rng = np.random.default_rng(16)
     for k in range(40):
@@ -432,7 +434,7 @@ def test_numeric_ik_matches_python(name, monkeypatch):
         )
         a = kinematics.ik_numeric(robot, m_M_e, start)
         with monkeypatch.context() as m:
-            m.setattr(kinematics, "native", None)
+            m.setattr(geometry, "native", None)  # its step: geometry.damped_least_squares
             b = kinematics.ik_numeric(robot, m_M_e, start)
         assert a.status == b.status and len(a.solutions) == len(b.solutions)
         for x, y in zip(a.solutions, b.solutions, strict=True):

@@ -18,7 +18,7 @@
  *   project      camera.project       camera-frame points to pixels, the model's distortion applied
  *   seen         world.seen           the dots the camera sees and their pixels (the simulator's)
  *   arm_step     plant.ArmPlant.step  the arm's actuators and integration (the simulator's)
- *   damped_least_squares  control.joint_velocities (eq. (9)'s damped q̇), ik_numeric's step
+ *   damped_least_squares  geometry.damped_least_squares: eq. (9)'s q̇, ik_numeric's step
  *   head_rates   servo.Servo.head_rates  the head's rates from the centring law's, eqs. (32)-(34)
  *
  * Arrays come in through the buffer protocol as C-contiguous float64 (the Python side makes sure);
@@ -1492,8 +1492,8 @@ static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 static PyObject *k_damped_least_squares(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* damped_least_squares(J, V, damping, relative, out) -> bool: Jᵀ (J Jᵀ + λ I)⁻¹ V for J (6, nq),
-     * nq <= 64, with λ = damping, or damping · tr(J Jᵀ)/6 when relative: control.joint_velocities
-     * (eq. (9)) and kinematics.ik_numeric's step; False when J Jᵀ + λ I is singular. */
+     * nq <= 64, with λ = damping, or damping · tr(J Jᵀ)/6 when relative: geometry.damped_least_squares
+     * (eq. (9)'s q̇, kinematics.ik_numeric's step); False when J Jᵀ + λ I is singular. */
     if (nargs != 5) {
         PyErr_SetString(PyExc_TypeError, "damped_least_squares takes 5 arguments (J, V, damping, relative, out)");
         return NULL;

@@ -9,8 +9,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.geometry import cross, homogeneous, rotation, thetau
-from vservo_cli.kernels import native
+from vservo_cli.geometry import cross, damped_least_squares, homogeneous, rotation, thetau
 from vservo_cli.names import CAMERA, OBJECT, REFERENCE
 
 
@@ -41,19 +40,7 @@ def effector_twist(m_R_ec: np.ndarray, e_T_o: np.ndarray, object_twist: np.ndarr
 
 def joint_velocities(J: np.ndarray, effector: np.ndarray, damping: float = 1e-6) -> np.ndarray:
     """q̇ = J⁻¹(q) times the effector twist, eq. (9); damped near a singularity instead of exploding."""
-    if native is not None and len(J) == 6:
-        qdot = np.empty(J.shape[1])
-        if not native.damped_least_squares(
-            np.ascontiguousarray(J, dtype=float),
-            np.ascontiguousarray(effector, dtype=float),
-            damping,
-            True,
-            qdot,
-        ):
-            raise np.linalg.LinAlgError("Singular matrix")
-        return qdot
-    JJt = J @ J.T
-    return J.T @ np.linalg.solve(JJt + damping * np.trace(JJt) / len(JJt) * np.eye(len(JJt)), effector)
+    return damped_least_squares(J, effector, damping, relative=True)
 
 
 # ---------------------------------------------------------------------------------------------

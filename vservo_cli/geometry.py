@@ -111,6 +111,20 @@ def inverse(a_M_b: np.ndarray) -> np.ndarray:
     return homogeneous(R.T, -R.T @ t)
 
 
+def damped_least_squares(J: np.ndarray, v: np.ndarray, damping: float, relative: bool = False) -> np.ndarray:
+    """Jᵀ (J Jᵀ + λ I)⁻¹ v with λ = ``damping``, or damping · tr(J Jᵀ)/rows when ``relative``: a
+    solve that stays finite near a singularity (compiled for six rows; LinAlgError when J Jᵀ + λ I
+    is singular all the same, as NumPy says)."""
+    if native is not None and len(J) == 6:
+        x = np.empty(J.shape[1])
+        J, v = np.ascontiguousarray(J, dtype=float), np.ascontiguousarray(v, dtype=float)
+        if native.damped_least_squares(J, v, damping, relative, x):
+            return x
+    JJt = J @ J.T
+    lam = damping * np.trace(JJt) / len(JJt) if relative else damping
+    return J.T @ np.linalg.solve(JJt + lam * np.eye(len(JJt)), v)
+
+
 def compose(*Ms: np.ndarray) -> np.ndarray:
     """The product a_M_b @ b_M_c @ … of a chain of homogeneous matrices."""
     out = np.eye(4)

@@ -20,7 +20,7 @@ import numpy as np
 
 from vservo_cli.builtin import resolve
 from vservo_cli.errors import VservoError, VservoWarning
-from vservo_cli.geometry import homogeneous, inverse, rotation
+from vservo_cli.geometry import damped_least_squares, homogeneous, inverse, rotation
 from vservo_cli.kernels import native
 from vservo_cli.names import BRANCH_JUMP as BRANCH_JUMP_STATUS
 from vservo_cli.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
@@ -452,7 +452,7 @@ def ik_numeric(
             else:
                 lam = max(lam / 10, 1e-9)
             err = en
-            dq = _damped_step(J, e, lam)
+            dq = damped_least_squares(J, e, lam)
             q_new = np.minimum(np.maximum(q + dq, robot.lower), robot.upper)
             step = q_new - q
             if math.sqrt(step @ step) < 1e-12:
@@ -461,15 +461,6 @@ def ik_numeric(
         else:
             stalled = False
     return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
-
-
-def _damped_step(J: np.ndarray, e: np.ndarray, lam: float) -> np.ndarray:
-    """Jᵀ (J Jᵀ + λ I)⁻¹ e: the damped least-squares step (compiled where it can be)."""
-    if native is not None and len(J) == 6:
-        dq = np.empty(J.shape[1])
-        if native.damped_least_squares(np.ascontiguousarray(J), np.ascontiguousarray(e), lam, False, dq):
-            return dq
-    return J.T @ np.linalg.solve(J @ J.T + lam * np.eye(6), e)
 
 
 def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
