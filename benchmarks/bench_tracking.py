@@ -64,35 +64,41 @@ def measure() -> dict[str, float]:
     }
 
 
+COMMON = ["--target", "mire2", "--camera", str(ROOT / "calib" / "mire2.ros.yaml")]
+
+
+def _track_command(tmp: str, poses: bool) -> list[str]:
+    """`vservo track` on mire-2 into tmp/tracks.csv, and with ``poses`` its poses into tmp/poses.csv."""
+    track = ["vservo", "-q", "track", PATTERN, *COMMON, "--init", str(ROOT / "calib" / "mire2-init.csv"),
+             "--out", f"{tmp}/tracks.csv"]  # fmt: skip
+    return [*track, "--poses", f"{tmp}/poses.csv"] if poses else track
+
+
 def _vservo(how: str) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        common = ["--target", "mire2", "--camera", str(ROOT / "calib" / "mire2.ros.yaml")]
-        track = ["vservo", "-q", "track", PATTERN, *common, "--init", str(ROOT / "calib" / "mire2-init.csv"),
-                 "--out", f"{tmp}/tracks.csv"]  # fmt: skip
         if how == "--poses":
-            subprocess.run([*track, "--poses", f"{tmp}/poses.csv"], check=True)
+            subprocess.run(_track_command(tmp, poses=True), check=True)
         else:
-            subprocess.run(track, check=True)
+            subprocess.run(_track_command(tmp, poses=False), check=True)
             subprocess.run(
-                ["vservo", "-q", "pose", f"{tmp}/tracks.csv", *common, "--out", f"{tmp}/p.csv"], check=True
+                ["vservo", "-q", "pose", f"{tmp}/tracks.csv", *COMMON, "--out", f"{tmp}/p.csv"], check=True
             )
 
 
 TARGETS_MS = {"read + track": "≤ 0.24 (ViSP vpDot2)", "read + model-based track + pose": "≤ 0.2"}
 
 
-def against_visp() -> dict[str, float] | None:
-    """Seconds of ViSP's whole process on mire-2 (best of three) and of `vservo track --poses`, and
-    how far apart their poses are (mm, degrees: median and worst); None without ViSP."""
+def against_visp(vservo_s: float) -> dict[str, float] | None:
+    """Seconds of ViSP's whole process on mire-2 (best of three), their ratio to ``vservo_s`` (the
+    table's `vservo track --poses` process), and how far apart the two's poses are (mm, degrees:
+    median and worst); None without ViSP."""
     import numpy as np
-
-    from vservo_cli.io.camera_file import read_camera
 
     with tempfile.TemporaryDirectory() as tmp:
         exe = visp_program("track_pose.cpp", ["visp_vision", "visp_blob", "visp_core"], Path(tmp))
         if exe is None:
             return None
-        target, cam = load_target("mire2"), read_camera(ROOT / "calib" / "mire2.ros.yaml")
+        target, cam = load_target("mire2"), _camera()
         model = Path(tmp) / "model.csv"
         model.write_text(
             "dot,x,y,z\n"
@@ -102,14 +108,12 @@ def against_visp() -> dict[str, float] | None:
         args = [str(exe), PATTERN, "1", str(n), str(ROOT / "calib" / "mire2-init.csv"), str(model)]
         args += [repr(v) for v in (cam.px, cam.py, cam.u0, cam.v0)] + [f"{tmp}/visp.csv"]
         visp = best_of(lambda: subprocess.run(args, check=True))
-        track = ["vservo", "-q", "track", PATTERN, "--target", "mire2", "--camera", str(ROOT / "calib" / "mire2.ros.yaml"),
-                 "--init", str(ROOT / "calib" / "mire2-init.csv"), "--out", f"{tmp}/tracks.csv", "--poses", f"{tmp}/poses.csv"]  # fmt: skip
-        ours = best_of(lambda: subprocess.run(track, check=True))
+        subprocess.run(_track_command(tmp, poses=True), check=True)  # its poses, to compare
         a = np.genfromtxt(f"{tmp}/visp.csv", delimiter=",", names=True)
         b = np.genfromtxt(f"{tmp}/poses.csv", delimiter=",", names=True, dtype=None, encoding=None)
         dt = np.linalg.norm([a[k] - b[k] for k in ("tx", "ty", "tz")], axis=0) * 1e3
         dr = np.degrees(np.linalg.norm([a[k] - b[k] for k in ("tux", "tuy", "tuz")], axis=0))
-    return {"frames": n, "visp_s": visp, "vservo_s": ours, "ratio": ours / visp, "mm_median": float(np.median(dt)),
+    return {"frames": n, "visp_s": visp, "vservo_s": vservo_s, "ratio": vservo_s / visp, "mm_median": float(np.median(dt)),
             "mm_max": float(dt.max()), "deg_median": float(np.median(dr)), "deg_max": float(dr.max())}  # fmt: skip
 
 
@@ -120,7 +124,7 @@ def main() -> None:
     n = here.pop("n")
     python.pop("n")
     rows = [[what, here[what] / n * 1e3, python[what] / n * 1e3, TARGETS_MS.get(what, "")] for what in here]
-    visp = against_visp()
+    visp = against_visp(here["vservo track --poses (process)"])
     if visp is not None:
         rows.append(["ViSP's C++ (vpDot2 + vpPose), process", visp["visp_s"] / n * 1e3, "", ""])
     report(
