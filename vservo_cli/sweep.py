@@ -7,6 +7,7 @@ import csv
 import io
 import itertools
 import json
+import logging
 import math
 import os
 import re
@@ -487,6 +488,9 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
         for f in as_completed(futures):
             yield from zip(futures[f], f.result(), strict=True)
     except BaseException:
+        # leaving: what distributed logs from here (keys it can no longer gather, workers gone) is of
+        # our own making, not the user's business, and would come before vservo's one line
+        logging.getLogger("distributed").setLevel(logging.CRITICAL + 1)
         if cluster is not None:  # stop now: the process is leaving, and a clean close waits for the runs
             _abandon(cluster)
             raise
