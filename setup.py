@@ -9,6 +9,6 @@ from setuptools import Extension, setup
 flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off"]
 setup(
     ext_modules=[
-        Extension("vservo_cli._kernels", ["vservo_cli/_kernels.c"], extra_compile_args=flags, optional=True)
+        Extension("vservo_cli.kernels._native", ["vservo_cli/kernels/_native.c"], extra_compile_args=flags, optional=True)
     ]
 )

@@ -14,7 +14,7 @@ import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
 from common import report, time_call
 
-from vservo_cli.geometry import L_omega, compose, from_pose, inverse, rotation, thetau, twist_transform
+from vservo_cli.core.geometry import L_omega, compose, from_pose, inverse, rotation, thetau, twist_transform
 
 
 def help_time(runs: int = 10) -> float:

@@ -13,8 +13,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report
 
-from vservo_cli.loop import run
-from vservo_cli.scenario import load_scenario
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import load_scenario
 
 
 def rate(name: str, images: bool, sets: list[str]) -> tuple[int, float]:

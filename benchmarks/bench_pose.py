@@ -19,9 +19,9 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report, time_call, visp_program
 
-from vservo_cli.camera import Camera, project
-from vservo_cli.geometry import from_pose, thetau
-from vservo_cli.pose import cramer_rao, estimate_pose
+from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.geometry import from_pose, thetau
+from vservo_cli.vision.pose import cramer_rao, estimate_pose
 
 CAM = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
 C_M_O = from_pose(np.array([0.03, -0.02, 0.9]), np.array([0.3, -0.4, 0.2]))

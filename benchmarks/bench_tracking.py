@@ -18,12 +18,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report, visp_program
 
+from vservo_cli.core.names import MEASURED
+from vservo_cli.core.target import load_target
 from vservo_cli.io.sources import open_source
 from vservo_cli.io.tables import read_init
-from vservo_cli.names import MEASURED
-from vservo_cli.pose import estimate_poses
-from vservo_cli.target import load_target
-from vservo_cli.tracking import track_sequence
+from vservo_cli.vision.pose import estimate_poses
+from vservo_cli.vision.tracking import track_sequence
 
 ROOT = Path(__file__).resolve().parent.parent
 PATTERN = "/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm"

@@ -5,11 +5,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from vservo_cli.camera import Camera
-from vservo_cli.geometry import from_pose
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.geometry import from_pose
+from vservo_cli.core.target import Target
 from vservo_cli.io.sources import Frame
-from vservo_cli.render import RenderOptions, render
-from vservo_cli.target import Target
+from vservo_cli.sim.render import RenderOptions, render
 
 CAM = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
 

@@ -3,8 +3,8 @@
 import cv2
 import numpy as np
 
-from vservo_cli.camera import Camera
-from vservo_cli.geometry import from_pose
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.geometry import from_pose
 
 TEXTURE_PX_PER_M = 8000.0
 SUPERSAMPLE = 4

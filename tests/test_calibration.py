@@ -8,10 +8,10 @@ import pytest
 
 from tests.conftest import run_vservo
 from tests.synthetic import calibration_views, chessboard_texture, render_plane
-from vservo_cli.calibration import Board, calibrate_intrinsics, detect
-from vservo_cli.camera import Camera
-from vservo_cli.errors import VservoError
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.errors import VservoError
 from vservo_cli.io.camera_file import read_camera
+from vservo_cli.vision.calibration import Board, calibrate_intrinsics, detect
 
 GRID36 = Board("circles", 6, 6, 0.034)
 TRUE_CAM = Camera(800.0, 790.0, 322.0, 236.0, 640, 480)
@@ -51,7 +51,7 @@ def test_grid36_agrees_with_a_direct_opencv_calibration(visp_images):
 def test_grid36_in_visps_own_distortion_model(visp_images):
     """`--distortion visp`: kud is the k1 of OpenCV's calibrateCamera with k1 alone free, called by
     hand; kdu inverts it within 0.05 px over the image; the views reproject below 0.5 px."""
-    from vservo_cli.camera import normalized_to_pixel, pixel_to_normalized
+    from vservo_cli.core.camera import normalized_to_pixel, pixel_to_normalized
 
     images = grid36(visp_images)
     result = calibrate_intrinsics(images, GRID36, "visp")

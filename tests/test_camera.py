@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vservo_cli.camera import (
+from vservo_cli.core.camera import (
     Camera,
     fit_visp_distortion,
     normalized_to_pixel,
@@ -12,7 +12,7 @@ from vservo_cli.camera import (
     project,
     with_error,
 )
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 
 rng = np.random.default_rng(11)
 DISTORTIONS = {

@@ -6,8 +6,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from vservo_cli.camera import Camera
-from vservo_cli.errors import VservoError
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.errors import VservoError
 from vservo_cli.io.camera_file import read_camera, write_camera
 
 CALIB = Path(__file__).resolve().parent.parent / "calib"

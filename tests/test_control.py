@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from vservo_cli import control
-from vservo_cli.geometry import from_pose, homogeneous, inverse, rotation, thetau
+from vservo_cli.control import laws as control
+from vservo_cli.core.geometry import from_pose, homogeneous, inverse, rotation, thetau
 
 rng = np.random.default_rng(9)
 

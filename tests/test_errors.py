@@ -3,10 +3,10 @@
 import numpy as np
 import pytest
 
-from vservo_cli.camera import Camera
-from vservo_cli.loop import run
-from vservo_cli.scenario import believed, load_scenario, truth
-from vservo_cli.world import World
+from vservo_cli.core.camera import Camera
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import believed, load_scenario, truth
+from vservo_cli.sim.world import World
 
 TIGHT = [
     "pixel_noise=0",
@@ -98,7 +98,7 @@ def test_the_believed_half_is_the_truth_composed_with_the_errors():
     offsets = b.target.xyz - 1.01 * t.target.xyz
     assert 0.0005 < offsets.std() < 0.0015 and np.abs(offsets).max() < 0.005
     q = np.array([0.1, -0.1, 0.05, 0.3, 0.6, -0.2])
-    from vservo_cli.kinematics import fk
+    from vservo_cli.robot.model import fk
 
     moved = np.linalg.norm(fk(b.robot, q)[:3, 3] - fk(t.robot, q)[:3, 3])
     assert 0.02 < moved < 0.2 and not b.robot.closed_form and t.robot.closed_form

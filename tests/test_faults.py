@@ -183,7 +183,7 @@ def test_a_corrupt_frame_is_one_warning_of_ours(visp_images, tmp_path):
 
 
 def test_a_failed_write_leaves_no_temporary_file(tmp_path):
-    from vservo_cli.errors import VservoError
+    from vservo_cli.core.errors import VservoError
     from vservo_cli.io.atomic import write_text
 
     (tmp_path / "table.csv").mkdir()  # a folder where the file goes: the rename fails
@@ -221,8 +221,8 @@ def test_rig_calibration_of_a_thousand_poses():
     """1000 poses (the axis-spread check is linear in the poses; before, every pair of pairs):
     fitted exactly, noise-free."""
     from tests.test_kinematics import rig_for_tests
-    from vservo_cli.calibration import calibrate_rig
-    from vservo_cli.kinematics import fk, load_robot
+    from vservo_cli.robot.model import fk, load_robot
+    from vservo_cli.vision.calibration import calibrate_rig
 
     rng = np.random.default_rng(4)
     robot, rig = load_robot("gantry6"), rig_for_tests()

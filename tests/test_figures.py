@@ -3,11 +3,11 @@ draw checked against the geometry, not only that they are drawn."""
 
 import numpy as np
 
-from vservo_cli.camera import project
-from vservo_cli.figures import FIG5_DISPLACEMENT_M, fig5_desired, plot_fig3_4, plot_fig5
-from vservo_cli.geometry import inverse
-from vservo_cli.loop import run
-from vservo_cli.scenario import build, load_scenario
+from vservo_cli.core.camera import project
+from vservo_cli.core.geometry import inverse
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import build, load_scenario
+from vservo_cli.reporting.figures import FIG5_DISPLACEMENT_M, fig5_desired, plot_fig3_4, plot_fig5
 
 
 def test_fig6_reaches_its_camera_frame_displacement():
@@ -56,9 +56,9 @@ def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
     by = {e: (cam, c_M_od) for e, cam, c_M_od in cases}
     c_M_od0 = by[0.0][1]
     setup = build(sc)
-    from vservo_cli.loop import centre_head
-    from vservo_cli.servo import Servo
-    from vservo_cli.world import World
+    from vservo_cli.control.servo import Servo
+    from vservo_cli.experiment.loop import centre_head
+    from vservo_cli.sim.world import World
 
     world = World(setup.true)
     centre_head(world, Servo.from_scenario(sc, setup.believed), sc.dt)
@@ -86,7 +86,7 @@ def test_figs_3_and_4_are_drawn_from_an_image_level_run(tmp_path):
 def test_a_failed_runs_plots_say_so():
     """The run of paper-table2-full at -30 % stops without an inverse-model solution: its plots'
     title says FAILED and how; a converged run's title is its name alone."""
-    from vservo_cli.report import run_title
+    from vservo_cli.reporting.report import run_title
 
     failed = run(load_scenario("paper-table2-full", ["camera_error=-0.3"]))
     assert run_title(failed, "full -30 %") == "full -30 % — FAILED: unreachable"

@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from scipy.spatial.transform import Rotation
 
-from vservo_cli.geometry import (
+from vservo_cli.core.geometry import (
     L_omega,
     L_omega_inv,
     compose,

@@ -7,9 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from vservo_cli import kinematics, pose
-from vservo_cli.geometry import from_pose
+from vservo_cli.core.geometry import from_pose
 from vservo_cli.kernels import native
+from vservo_cli.robot import model as kinematics
+from vservo_cli.vision import pose
 
 pytestmark = pytest.mark.skipif(native is None, reason="the compiled kernels are not built or not selected")
 
@@ -70,8 +71,8 @@ def test_warm_pose_matches_python(model, monkeypatch):
     again from scratch), with too few, collinear or non-finite points, with and without σ and the
     robust mode. The same status and pose within 1e-9, σ within 1e-8, and the same iterations
     where the warm start holds."""
-    from vservo_cli import camera
-    from vservo_cli.camera import Camera, normalized_to_pixel
+    from vservo_cli.core import camera
+    from vservo_cli.core.camera import Camera, normalized_to_pixel
 
     dist = {
         "pinhole": {},
@@ -179,7 +180,7 @@ def test_branch_selection_matches_python(name):
 def test_undistortion_matches_python_bit_for_bit():
     """OpenCV's model inverted for 4, 5, 8 and 12 coefficients (tangential, rational, thin-prism
     terms on and off), over the whole image and beyond it: the same normalised points exactly."""
-    from vservo_cli.camera import Camera, _undistort_python, pixel_to_normalized
+    from vservo_cli.core.camera import Camera, _undistort_python, pixel_to_normalized
 
     rng = np.random.default_rng(5)
     for k in range(200):
@@ -202,9 +203,9 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
     import cv2
 
     from tests.sequences import cylinder_poses, plate_poses, rendered
-    from vservo_cli import tracking
-    from vservo_cli.render import RenderOptions
-    from vservo_cli.target import load_target
+    from vservo_cli.core.target import load_target
+    from vservo_cli.sim.render import RenderOptions
+    from vservo_cli.vision import tracking
 
     images = []
     for name, poses in (("cylinder", cylinder_poses(6)), ("mire2", plate_poses(6))):
@@ -257,8 +258,8 @@ CAMERAS = {
 def test_projection_and_normalisation_match_python_bit_for_bit(model, monkeypatch):
     """camera.project and camera.pixel_to_normalized, compiled and in NumPy, for each model: the same
     pixels and normalised points exactly, over the image and beyond it."""
-    from vservo_cli import camera
-    from vservo_cli.camera import Camera, pixel_to_normalized, project
+    from vservo_cli.core import camera
+    from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 
     cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, **CAMERAS[model])
     rng = np.random.default_rng(11)
@@ -276,9 +277,9 @@ def test_projection_and_normalisation_match_python_bit_for_bit(model, monkeypatc
 def test_small_transforms_match_python(monkeypatch):
     """rotation (bit for bit: the same lines), θu (at 0, near π and between), the rigid inverse and
     the head's pt_M_c, compiled and in NumPy: within 1e-12."""
-    from vservo_cli import geometry
-    from vservo_cli.geometry import inverse, rotation, thetau
-    from vservo_cli.kinematics import PanTilt
+    from vservo_cli.core import geometry
+    from vservo_cli.core.geometry import inverse, rotation, thetau
+    from vservo_cli.robot.model import PanTilt
 
     rng = np.random.default_rng(12)
     head = PanTilt(
@@ -310,9 +311,10 @@ def test_small_transforms_match_python(monkeypatch):
 def test_seen_dots_match_python(model, monkeypatch):
     """world.seen: the dots facing the camera and inside the image's margin, compiled and in NumPy,
     on the cylinder (dots facing away, seen edge-on, off the image): the same rows, pixels within 1e-9."""
-    from vservo_cli import camera, world
-    from vservo_cli.camera import Camera
-    from vservo_cli.target import load_target
+    from vservo_cli.core import camera
+    from vservo_cli.core.camera import Camera
+    from vservo_cli.core.target import load_target
+    from vservo_cli.sim import world
 
     cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, **CAMERAS[model])
     target = load_target("cylinder")
@@ -334,7 +336,8 @@ def test_seen_dots_match_python(model, monkeypatch):
 def test_joint_velocities_match_python(monkeypatch):
     """Eq. (9)'s damped q̇ for 6, 7 and 4 joints, well conditioned and singular: within 1e-9 (the
     LU's order of operations is not LAPACK's)."""
-    from vservo_cli import control, geometry
+    from vservo_cli.control import laws as control
+    from vservo_cli.core import geometry
 
     rng = np.random.default_rng(14)
     for k in range(300):
@@ -358,10 +361,11 @@ def test_head_rates_match_python(monkeypatch):
     """The head's rates of eqs. (32)-(34) through paper-table2-full's believed head (its offsets and
     encoder scales), for dots anywhere in the image and the head anywhere in its range, compiled
     and in NumPy: within 1e-12 rad/s."""
-    from vservo_cli import control, servo
-    from vservo_cli.loop import build
-    from vservo_cli.scenario import load_scenario
-    from vservo_cli.servo import Measurement, Servo
+    from vservo_cli.control import laws as control
+    from vservo_cli.control import servo
+    from vservo_cli.control.servo import Measurement, Servo
+    from vservo_cli.experiment.loop import build
+    from vservo_cli.experiment.scenario import load_scenario
 
     sc = load_scenario("paper-table2-full")
     s = Servo.from_scenario(sc, build(sc).believed)
@@ -389,8 +393,8 @@ def test_arm_plant_matches_python(model, monkeypatch):
     """The arm's plant over 200 periods of random commands that drive joints into their stops:
     every actuator imperfection on and off, compiled and in NumPy (the same noise drawn): the same q
     within 1e-12 and the same joints at their limits."""
-    from vservo_cli import plant
-    from vservo_cli.plant import ActuatorModel, ArmPlant
+    from vservo_cli.sim import plant
+    from vservo_cli.sim.plant import ActuatorModel, ArmPlant
 
     lower, upper = np.array([-1.0, -0.5, -2.0, 0.0]), np.array([1.0, 0.5, 2.0, 0.3])
 
@@ -420,7 +424,7 @@ def test_numeric_ik_matches_python(name, monkeypatch):
     """The numeric inverse model (the one a perturbed arm needs) warm-started near the answer and from
     the middle of the ranges, with its damped steps compiled and in NumPy: the same status, each
     one's forward model at the pose asked, and from a warm start the same joints within 1e-9."""
-    from vservo_cli import geometry
+    from vservo_cli.core import geometry
 
     robot = kinematics.load_robot(name)
     rng = np.random.default_rng(16)
@@ -449,7 +453,7 @@ def test_posit_matches_python(monkeypatch):
     in NumPy: the same candidate poses within 1e-9, and the pose refined from them the same within
     1e-7: the refinement stops at a relative gain of 1e-6, so starts 1e-16 apart may stop an
     iteration apart."""
-    from vservo_cli.camera import Camera
+    from vservo_cli.core.camera import Camera
 
     cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
     rng = np.random.default_rng(17)

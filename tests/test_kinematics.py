@@ -6,11 +6,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from vservo_cli.builtin import builtin_dir
-from vservo_cli.calibration import calibrate_rig
-from vservo_cli.errors import VservoError
-from vservo_cli.geometry import from_pose, inverse
-from vservo_cli.kinematics import (
+from vservo_cli.core.builtin import builtin_dir
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.geometry import from_pose, inverse
+from vservo_cli.robot.model import (
     PanTilt,
     Rig,
     estimate_joints,
@@ -21,6 +20,7 @@ from vservo_cli.kinematics import (
     load_robot,
     m_M_ec,
 )
+from vservo_cli.vision.calibration import calibrate_rig
 
 rng = np.random.default_rng(30)
 

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
-from vservo_cli.camera import project
-from vservo_cli.loop import run
-from vservo_cli.scenario import load_scenario, truth
+from vservo_cli.core.camera import project
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import load_scenario, truth
 
 IDEAL = [
     "pixel_noise=0",
@@ -128,7 +128,7 @@ def test_peg_in_hole_aligns_within_the_clearance_then_inserts():
     Judged truly: it ends done, went over the post by the 50 mm asked and used less than the 10 mm
     of clearance; the same run with the peg tilted 10° more (about its rim) would use about
     60 mm · sin 10° ≈ 10 mm more, and the judge calls it not inserted."""
-    from vservo_cli.loop import insertion
+    from vservo_cli.experiment.loop import insertion
 
     sc = load_scenario("paper-peg-in-hole")
     r = run(sc)
@@ -199,7 +199,7 @@ def test_the_tracker_in_the_loop_measures_what_the_camera_truly_sees(name):
     """Through the image pipeline (rendered frames, the model-based tracker): in every frame of an
     image to reach and of a camera-frame move with the head turning, each dot the controller gets
     is one the camera truly sees, within 0.3 px of the projection of its true centre."""
-    from vservo_cli.world import seen
+    from vservo_cli.sim.world import seen
 
     worst, frames = [0.0], [0]
 

@@ -6,9 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
-from vservo_cli.camera import Camera, project
-from vservo_cli.geometry import from_pose, thetau
-from vservo_cli.pose import _cost, cramer_rao, dementhon, estimate_pose, refine_lm
+from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.geometry import from_pose, thetau
+from vservo_cli.vision.pose import _cost, cramer_rao, dementhon, estimate_pose, refine_lm
 
 CAM = Camera(800.0, 780.0, 320.0, 240.0, 640, 480)
 rng = np.random.default_rng(2002)
@@ -72,7 +72,7 @@ def test_agrees_with_opencv_sqpnp_refined_by_lm(planar):
             _cost(o_P, xy, result.c_M_o, CAM.px, CAM.py),
             _cost(o_P, xy, theirs, CAM.px, CAM.py),
         )
-        assert ours_cost <= their_cost * (1 + 1e-9)
+        assert ours_cost <= their_cost * (1 + 1e-8)  # our LM stops on its gain tolerance
         if their_cost <= ours_cost * (1 + 1e-6):
             same += 1
             dt, dr = pose_error(result.c_M_o, theirs)

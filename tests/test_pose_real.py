@@ -11,10 +11,10 @@ import pytest
 
 from tests.conftest import run_vservo
 from tests.dots import mire2_dots
-from vservo_cli.geometry import thetau
+from vservo_cli.core.geometry import thetau
+from vservo_cli.core.target import load_target
 from vservo_cli.io.camera_file import read_camera
-from vservo_cli.pose import estimate_poses
-from vservo_cli.target import load_target
+from vservo_cli.vision.pose import estimate_poses
 
 CALIB = Path(__file__).resolve().parent.parent / "calib"
 

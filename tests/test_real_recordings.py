@@ -12,7 +12,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from tests.conftest import run_vservo
 from tests.test_joints_cli import read_q, trajectory, write_run
-from vservo_cli.kinematics import load_robot
+from vservo_cli.robot.model import load_robot
 
 EPOCH = 1723456789.1234567  # a real stamp: 16 significant digits
 
@@ -141,8 +141,8 @@ def mcap_ros2_images(path: Path, frames, t0: float, finish: bool) -> Path:
 @pytest.fixture(scope="module")
 def plate():
     from tests.sequences import plate_poses, rendered
-    from vservo_cli.render import RenderOptions
-    from vservo_cli.target import load_target
+    from vservo_cli.core.target import load_target
+    from vservo_cli.sim.render import RenderOptions
 
     return rendered(load_target("mire2"), plate_poses(15), RenderOptions(noise=2, texture=20))
 
@@ -216,7 +216,7 @@ def test_continuous_joints_kinova():
     recovers q."""
     import pinocchio as pin
 
-    from vservo_cli.kinematics import fk, ik
+    from vservo_cli.robot.model import fk, ik
 
     path = erd("kinova_description/robots/kinova.urdf")
     arm = load_robot(path)
@@ -243,8 +243,8 @@ def test_fingers_locked_and_a_shared_name_asked_z1():
     remaining 6-joint arm moves as Pinocchio's full model with the gripper at 0."""
     import pinocchio as pin
 
-    from vservo_cli.errors import VservoError, VservoWarning
-    from vservo_cli.kinematics import fk
+    from vservo_cli.core.errors import VservoError, VservoWarning
+    from vservo_cli.robot.model import fk
 
     path = erd("z1_description/urdf/z1.urdf")
     with pytest.raises(VservoError, match="7 joints move gripperMover"):
@@ -555,7 +555,7 @@ def test_estimates_as_mcap_for_foxglove(tmp_path):
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from vservo_cli.geometry import from_pose
+    from vservo_cli.core.geometry import from_pose
     from vservo_cli.io.rig_file import read_rig
 
     robot = load_robot("rov-arm6")

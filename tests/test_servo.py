@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
-from vservo_cli.camera import project
-from vservo_cli.geometry import inverse, thetau
-from vservo_cli.kinematics import fk
-from vservo_cli.loop import run
-from vservo_cli.render import RenderOptions, render
-from vservo_cli.scenario import load_scenario, truth
-from vservo_cli.servo import Measurement, Servo
-from vservo_cli.target import visible
-from vservo_cli.world import World
+from vservo_cli.control.servo import Measurement, Servo
+from vservo_cli.core.camera import project
+from vservo_cli.core.geometry import inverse, thetau
+from vservo_cli.core.target import visible
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.robot.model import fk
+from vservo_cli.sim.render import RenderOptions, render
+from vservo_cli.sim.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
 SIMULATOR = ("world", "plant", "render", "loop", "sweep", "report", "cli")
@@ -32,7 +32,7 @@ def test_the_controller_imports_nothing_of_the_simulator():
     names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
     assert not [n for n in names if n.split(".")[-1] in SIMULATOR or ".cli" in n], names
     code = (
-        "import sys; from vservo_cli.scenario import load_scenario; from vservo_cli.servo import Servo;"
+        "import sys; from vservo_cli.experiment.scenario import load_scenario; from vservo_cli.control.servo import Servo;"
         "Servo.from_scenario(load_scenario('paper-table2-trans'));"
         "print(' '.join(m for m in sys.modules if m.startswith('vservo_cli.')))"
     )

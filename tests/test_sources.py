@@ -4,7 +4,7 @@ import cv2
 import numpy as np
 import pytest
 
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 from vservo_cli.io.sources import open_source
 
 

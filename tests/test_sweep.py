@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from tests.conftest import run_vservo
-from vservo_cli.errors import VservoError
-from vservo_cli.sweep import grid_runs, parse_vary, sample_runs
+from vservo_cli.core.errors import VservoError
+from vservo_cli.experiment.sweep import grid_runs, parse_vary, sample_runs
 
 
 def test_lists_and_ranges_parse():

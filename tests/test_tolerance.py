@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
-from vservo_cli.scenario import load_scenario
-from vservo_cli.sweep import Outcome
-from vservo_cli.tolerance import Task, Variable, params, sensitivity, variables
+from vservo_cli.experiment.scenario import load_scenario
+from vservo_cli.experiment.sweep import Outcome
+from vservo_cli.experiment.tolerance import Task, Variable, params, sensitivity, variables
 
 
 def analytic_task(samples: int) -> Task:
@@ -152,8 +152,8 @@ def noisy_calibration_run(seed: int, truth_rig, robot, q0):
     """A calibration run's pairs: 30 poses turning about every axis, the measured poses with noise as
     a pose estimator's (seeded): 0.3 mm across the line of sight and 3 mm along it, 0.1° about the
     target's origin; paired as `vservo calibrate rig` pairs them."""
-    from vservo_cli.geometry import from_pose, inverse
-    from vservo_cli.kinematics import fk
+    from vservo_cli.core.geometry import from_pose, inverse
+    from vservo_cli.robot.model import fk
 
     rng = np.random.default_rng(0)
     B = [
@@ -176,9 +176,9 @@ def test_the_rig_covariance_predicts_the_scatter_of_repeated_calibrations():
     is ten times larger along the line of sight (one noise variance per residual kind gave 0.35–1.33
     here); the bootstrap over a run's 30 frames (itself noisy) agrees within 30 % in the median and
     50 % for each."""
-    from vservo_cli.calibration import bootstrap_rig, calibrate_rig
-    from vservo_cli.geometry import inverse, to_pose
-    from vservo_cli.scenario import truth
+    from vservo_cli.core.geometry import inverse, to_pose
+    from vservo_cli.experiment.scenario import truth
+    from vservo_cli.vision.calibration import bootstrap_rig, calibrate_rig
 
     t = truth(load_scenario("rig-calibration"))
     errors, predicted = [], []
@@ -196,8 +196,8 @@ def test_the_rig_covariance_predicts_the_scatter_of_repeated_calibrations():
 
 def test_intrinsics_covariance_matches_opencvs_deviations(visp_images):
     """The covariance `calibrate intrinsics` writes has OpenCV's own σ on its diagonal (ViSP's grid)."""
-    from vservo_cli.calibration import Board, calibrate_intrinsics
     from vservo_cli.io import images
+    from vservo_cli.vision.calibration import Board, calibrate_intrinsics
 
     paths = sorted((visp_images / "calibration").glob("grid36-0*.pgm"))
     r = calibrate_intrinsics(
@@ -211,10 +211,10 @@ def test_intrinsics_covariance_matches_opencvs_deviations(visp_images):
 def test_tolerances_from_a_rig_calibration(tmp_path):
     """`calibrate rig` writes its covariance beside the rig file; `tolerance --tolerances-from - RIG`
     draws the rig's errors from it, correlated, says so, and keeps the scenario's camera tolerances."""
-    from vservo_cli.geometry import to_pose
+    from vservo_cli.core.geometry import to_pose
+    from vservo_cli.experiment.scenario import truth
     from vservo_cli.io.rig_file import write_rig
     from vservo_cli.io.tables import POSE_COLUMNS, write_csv
-    from vservo_cli.scenario import truth
 
     t = truth(load_scenario("rig-calibration"))
     A, _ = noisy_calibration_run(3, t.rig, t.robot, t.q0)

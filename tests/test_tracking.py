@@ -5,11 +5,11 @@ import numpy as np
 import pytest
 
 from tests.sequences import CAM, cylinder_poses, plate_poses, rendered
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.target import load_target
 from vservo_cli.io.sources import Frame
-from vservo_cli.render import RenderOptions
-from vservo_cli.target import load_target
-from vservo_cli.tracking import find_correspondence, track_sequence
+from vservo_cli.sim.render import RenderOptions
+from vservo_cli.vision.tracking import find_correspondence, track_sequence
 
 PLATE, CYLINDER = load_target("mire2"), load_target("cylinder")
 
@@ -116,13 +116,13 @@ def test_two_clicks_on_one_blob_start_one_dot():
     neighbour, and a click on each finds the neighbour's blob: the tracker starts that blob once,
     for the nearer click, so every dot it starts is within 0.5 px of its true centroid (before, two
     dots sat 20 px from theirs, and the learnt image was 30 mm and 10° off)."""
-    from vservo_cli.loop import centre_head
-    from vservo_cli.render import render
-    from vservo_cli.scenario import build, load_scenario
-    from vservo_cli.servo import Servo
-    from vservo_cli.target import visible
-    from vservo_cli.tracking import DotTracker
-    from vservo_cli.world import EDGE_ON_COS, World
+    from vservo_cli.control.servo import Servo
+    from vservo_cli.core.target import visible
+    from vservo_cli.experiment.loop import centre_head
+    from vservo_cli.experiment.scenario import build, load_scenario
+    from vservo_cli.sim.render import render
+    from vservo_cli.sim.world import EDGE_ON_COS, World
+    from vservo_cli.vision.tracking import DotTracker
 
     sc = load_scenario("paper-peg-in-hole")
     setup = build(sc)

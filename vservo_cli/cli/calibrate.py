@@ -6,7 +6,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, refuse_overwriting_inputs
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
@@ -51,10 +51,10 @@ def intrinsics(
       vservo calibrate intrinsics /usr/share/visp-images-data/ViSP-images/calibration/grid36-0*.pgm
       --pattern circles --rows 6 --cols 6 --spacing 0.034 --out camera.yaml
     """
-    from vservo_cli.calibration import Board, calibrate_intrinsics
     from vservo_cli.io import images as image_files
     from vservo_cli.io.atomic import write_meta
     from vservo_cli.io.camera_file import write_camera
+    from vservo_cli.vision.calibration import Board, calibrate_intrinsics
 
     board = Board(pattern, rows, cols, spacing)
     paths = image_files.expand(images)
@@ -186,12 +186,12 @@ def rig(
     """
     import numpy as np
 
-    from vservo_cli.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
     from vservo_cli.io.atomic import write_meta
     from vservo_cli.io.pantilt import arm_joints
     from vservo_cli.io.rig_file import read_rig, write_rig
     from vservo_cli.io.tables import read_pantilt, read_poses
-    from vservo_cli.kinematics import Rig, load_robot
+    from vservo_cli.robot.model import Rig, load_robot
+    from vservo_cli.vision.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
 
     refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
     arm = load_robot(robot, ee_frame)

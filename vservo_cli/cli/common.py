@@ -6,7 +6,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 
 state = {"quiet": False, "debug": False}
 

@@ -5,7 +5,7 @@ from pathlib import Path
 import typer
 
 from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
-from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.core.errors import FAILED, VservoError
 
 
 def joints(
@@ -48,7 +48,7 @@ def joints(
     from vservo_cli.io.pantilt import head_angles
     from vservo_cli.io.rig_file import read_rig
     from vservo_cli.io.tables import read_poses, write_csv
-    from vservo_cli.kinematics import estimate_joints, load_robot
+    from vservo_cli.robot.model import estimate_joints, load_robot
 
     refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
     if mcap is not None:

@@ -8,10 +8,10 @@ import warnings
 
 import typer
 
-from vservo_cli import interrupts
 from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, tolerance, track
 from vservo_cli.cli.common import state
-from vservo_cli.errors import FAILED, INTERRUPTED, USAGE, InterruptError, VservoError, VservoWarning
+from vservo_cli.core import interrupts
+from vservo_cli.core.errors import FAILED, INTERRUPTED, USAGE, InterruptError, VservoError, VservoWarning
 
 app = typer.Typer(
     name="vservo",

@@ -6,8 +6,8 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
-from vservo_cli.errors import FAILED, VservoError
-from vservo_cli.names import MEASURED, OK
+from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.names import MEASURED, OK
 
 STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
 
@@ -41,9 +41,9 @@ def pose(
     Example:
       vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
     """
+    from vservo_cli.core.target import load_target
     from vservo_cli.io.camera_file import read_camera
     from vservo_cli.io.tables import read_tracks
-    from vservo_cli.target import load_target
 
     refuse_overwriting_inputs(out, tracks, camera, target)
     if mcap is not None:
@@ -81,9 +81,9 @@ def write_poses(out: Path, frames, tgt, cam, method: str, robust: bool, inputs, 
     each, and each frame's PoseResult: `vservo pose`'s table, and `vservo track --poses`'."""
     import numpy as np
 
-    from vservo_cli.geometry import to_pose
+    from vservo_cli.core.geometry import to_pose
     from vservo_cli.io.tables import POSE_COLUMNS, write_csv
-    from vservo_cli.pose import estimate_poses
+    from vservo_cli.vision.pose import estimate_poses
 
     used = [np.array([s in MEASURED for s in f.status], dtype=bool) for f in frames]
     points = ((tgt.xyz[tgt.index(f.dots[m])], f.uv[m]) for f, m in zip(frames, used, strict=True))

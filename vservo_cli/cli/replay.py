@@ -5,12 +5,12 @@ from pathlib import Path
 import typer
 
 from vservo_cli.cli.common import emit_json, info
-from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.core.errors import FAILED, VservoError
 
 
 def _list(value: bool) -> None:
     if value:
-        from vservo_cli.scenario import builtin_scenarios
+        from vservo_cli.experiment.scenario import builtin_scenarios
 
         for name, description, suites in builtin_scenarios():
             print(f"{name:28s} {description}" + (f"  [{', '.join(suites)}]" if suites else ""))
@@ -46,9 +46,9 @@ def replay(
     Example:
       vservo replay paper-table2-trans --set camera_error=0.2 --out runs/trans+20
     """
-    from vservo_cli.loop import run
-    from vservo_cli.report import write_run
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.loop import run
+    from vservo_cli.experiment.scenario import load_scenario
+    from vservo_cli.reporting.report import write_run
 
     sc = load_scenario(scenario, set_)
     result = run(sc, images=images)
@@ -70,8 +70,8 @@ def replay(
 
 def _write_mcap(path: Path, sc, series) -> None:
     """The run's joints, believed and true, and the head's angles, at each iteration's time."""
+    from vservo_cli.experiment.scenario import truth
     from vservo_cli.io.recording import write_mcap
-    from vservo_cli.scenario import truth
 
     names = truth(sc).robot.joint_names
 

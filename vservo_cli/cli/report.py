@@ -7,7 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
-from vservo_cli.errors import InterruptError, VservoError
+from vservo_cli.core.errors import InterruptError, VservoError
 
 
 def report(
@@ -42,7 +42,7 @@ def report(
       vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --out /tmp/quick
     """
 
-    from vservo_cli.report import build_report
+    from vservo_cli.reporting.report import build_report
 
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")

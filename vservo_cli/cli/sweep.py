@@ -8,7 +8,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, state
-from vservo_cli.errors import InterruptError, VservoError
+from vservo_cli.core.errors import InterruptError, VservoError
 
 
 def sweep(
@@ -38,8 +38,7 @@ def sweep(
     Example:
       vservo sweep paper-table2-trans --vary camera_error=-0.4:0.4:0.1 --out sweeps/focal
     """
-    from vservo_cli.io.atomic import write_meta
-    from vservo_cli.sweep import (
+    from vservo_cli.experiment.sweep import (
         Job,
         ResultStore,
         check_values,
@@ -49,6 +48,7 @@ def sweep(
         parse_vary,
         sample_runs,
     )
+    from vservo_cli.io.atomic import write_meta
 
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")

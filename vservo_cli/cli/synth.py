@@ -35,8 +35,8 @@ def synth(
     Example:
       vservo synth paper-table2-trans --out data/trans --format mcap
     """
-    from vservo_cli.dataset import synthesize
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.scenario import load_scenario
+    from vservo_cli.experiment.synth import synthesize
 
     sc = load_scenario(scenario, set_)
     ticks = ticker(sc.max_iterations, "synth")

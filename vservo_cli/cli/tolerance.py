@@ -7,7 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
-from vservo_cli.errors import InterruptError, VservoError
+from vservo_cli.core.errors import InterruptError, VservoError
 
 
 def tolerance(
@@ -55,12 +55,12 @@ def tolerance(
     Example:
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
-    from vservo_cli.scenario import suite as suite_names
-    from vservo_cli.tolerance import SOURCES, from_files, make_task, study, write
+    from vservo_cli.experiment.scenario import suite as suite_names
+    from vservo_cli.experiment.tolerance import SOURCES, from_files, make_task, study, write
 
     names = list(scenarios or [])
     if suite:  # a suite's velocity tasks have no final goal to miss: left out, saying so
-        from vservo_cli.scenario import load_scenario
+        from vservo_cli.experiment.scenario import load_scenario
 
         for name in suite_names(suite):
             if load_scenario(name).task.kind == "velocity":

@@ -9,8 +9,8 @@ from pathlib import Path
 import typer
 
 from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
-from vservo_cli.errors import FAILED, VservoError, VservoWarning
-from vservo_cli.names import HIDDEN, LOST, MEASURED, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
+from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
+from vservo_cli.core.names import HIDDEN, LOST, MEASURED, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 
 
 def track(
@@ -60,12 +60,12 @@ def track(
     """
     import cv2
 
+    from vservo_cli.core.target import load_target
     from vservo_cli.io.atomic import write_bytes
     from vservo_cli.io.recording import mcap_output
     from vservo_cli.io.sources import open_source
     from vservo_cli.io.tables import TRACK_COLUMNS, read_init, write_csv
-    from vservo_cli.target import load_target
-    from vservo_cli.tracking import lost_for_good, track_sequence
+    from vservo_cli.vision.tracking import lost_for_good, track_sequence
 
     from_topic = camera is not None and str(camera).startswith("topic:")
     for written in (out, poses, mcap):

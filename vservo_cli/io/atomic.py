@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import vservo_cli
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 
 
 def _umask() -> int:

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from vservo_cli.camera import Camera, fit_visp_distortion
-from vservo_cli.errors import VservoError, VservoWarning
+from vservo_cli.core.camera import Camera, fit_visp_distortion
+from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.io.atomic import write_text
 
 FORMATS = ("ros", "opencv", "visp")

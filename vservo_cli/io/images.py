@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 
 IMAGE_SUFFIXES = {".pgm", ".ppm", ".pbm", ".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"}
 

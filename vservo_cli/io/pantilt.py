@@ -4,7 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 
 
 def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str, str] = ("pan", "tilt")):

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.camera import Camera
-from vservo_cli.errors import VservoError
-from vservo_cli.geometry import thetau
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.geometry import thetau
 
 FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
 

@@ -4,21 +4,21 @@ from pathlib import Path
 
 import yaml
 
-from vservo_cli.errors import VservoError
-from vservo_cli.geometry import to_pose
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.geometry import to_pose
 from vservo_cli.io.atomic import write_text
-from vservo_cli.kinematics import Rig
+from vservo_cli.robot.model import Rig
 
 
 def parse_rig(doc: object, where: str) -> Rig:
     """A rig from its YAML mapping, validated as a scenario's ``rig``; ``where`` names it in errors."""
-    from vservo_cli.scenario import RigModel, rig_of, validate_model
+    from vservo_cli.experiment.scenario import RigModel, rig_of, validate_model
 
     return rig_of(validate_model(RigModel, doc, where))
 
 
 def read_rig(path: Path) -> Rig:
-    from vservo_cli.scenario import load_yaml
+    from vservo_cli.experiment.scenario import load_yaml
 
     path = Path(path)
     try:

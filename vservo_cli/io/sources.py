@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.errors import VservoError, VservoWarning
+from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.io.images import IMAGE_SUFFIXES
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
@@ -529,7 +529,7 @@ def recording_topics(path: Path) -> dict[str, str] | None:
 def read_camera_info(path: Path, topic: str | None = None):
     """The camera of a recording's first sensor_msgs/CameraInfo message (of ``topic``, or of the
     only CameraInfo topic): its K, distortion (plumb_bob or rational_polynomial) and image size."""
-    from vservo_cli.camera import Camera
+    from vservo_cli.core.camera import Camera
 
     path = Path(path)
     topics = recording_topics(path)

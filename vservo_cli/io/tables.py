@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from vservo_cli.errors import VservoError, VservoWarning
+from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 from vservo_cli.io.atomic import write_meta, write_text
-from vservo_cli.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 
 TRACK_COLUMNS = ("frame", "t", "dot", "u", "v", "area", "status")
 POSE_COLUMNS = ("frame", "t", "tx", "ty", "tz", "tux", "tuy", "tuz", "n_points", "rms_px", "status")
@@ -166,7 +166,7 @@ class PoseRow:
 def read_poses(path: Path) -> list[PoseRow]:
     """poses.csv; a frame twice or out of order, or a status that is not a pose's, is exit 2 naming
     the line."""
-    from vservo_cli.geometry import from_pose
+    from vservo_cli.core.geometry import from_pose
 
     rows = read_csv(path, POSE_COLUMNS)
     out = []

@@ -11,10 +11,10 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.camera import Camera, project, with_error
-from vservo_cli.pose import estimate_pose
-from vservo_cli.report import _figure, _save
-from vservo_cli.target import Target, visible
+from vservo_cli.core.camera import Camera, project, with_error
+from vservo_cli.core.target import Target, visible
+from vservo_cli.reporting.report import _figure, _save
+from vservo_cli.vision.pose import estimate_pose
 
 FIG3_SCENARIO = "paper-fig6"  # a camera-frame displacement with the head turning, as in Fig. 3
 FIG5_ERRORS = (-0.4, 0.0, 0.4)
@@ -83,8 +83,8 @@ def plot_fig3_4(folder: Path, scenario: str = FIG3_SCENARIO) -> dict:
     fig3.png and Fig. 4 (the initial position; the desired position without the head's control, as
     the first frame shows it; and with it, moved as the head turned) as fig4.png. Returns the run's
     status, iterations and how far (px) the desired position's centre moved in the image."""
-    from vservo_cli.loop import run
-    from vservo_cli.scenario import build, load_scenario
+    from vservo_cli.experiment.loop import run
+    from vservo_cli.experiment.scenario import build, load_scenario
 
     sc = load_scenario(scenario)
     belief = build(sc).believed
@@ -136,11 +136,11 @@ def fig5_desired(sc, errors=FIG5_ERRORS) -> tuple[np.ndarray, Target, list[tuple
     """The scenario's first frame (rendered, the head centred), the believed target and, per
     calibration error E, the camera believed with E and the desired pose of a -500 mm move along
     its optical axis, planned from the pose that camera computes from the dots."""
-    from vservo_cli.loop import centre_head
-    from vservo_cli.render import RenderOptions, render
-    from vservo_cli.scenario import build
-    from vservo_cli.servo import Servo
-    from vservo_cli.world import World
+    from vservo_cli.control.servo import Servo
+    from vservo_cli.experiment.loop import centre_head
+    from vservo_cli.experiment.scenario import build
+    from vservo_cli.sim.render import RenderOptions, render
+    from vservo_cli.sim.world import World
 
     setup = build(sc)
     world = World(setup.true)
@@ -163,7 +163,7 @@ def plot_fig5(folder: Path, scenario: str = FIG3_SCENARIO) -> list[tuple[float, 
     """Fig. 5 as fig5.png: the desired position of a -500 mm move along the optical axis, drawn on
     the first frame, for each calibration error of FIG5_ERRORS. Returns (E, the desired dots' mean
     distance in px from those of E = 0)."""
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.scenario import load_scenario
 
     image, target, cases = fig5_desired(load_scenario(scenario))
     plt, fig, ax = _figure(1, len(cases), (4.2 * len(cases), 3.6))
@@ -188,8 +188,8 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
     """Section 3.3 (Fig. 8), through the image pipeline unless ``images`` is false, as insertion.png:
     over the run, how far the peg's rim is over the post, and the radial clearance its wall uses,
     against the clearance. Returns the run's status and its `loop.Insertion`."""
-    from vservo_cli.loop import insertion, run
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.loop import insertion, run
+    from vservo_cli.experiment.scenario import load_scenario
 
     sc = load_scenario(scenario)
     r = run(sc, images=images)

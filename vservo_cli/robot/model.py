@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.builtin import resolve
-from vservo_cli.errors import VservoError, VservoWarning
-from vservo_cli.geometry import damped_least_squares, homogeneous, inverse, rotation
+from vservo_cli.core.builtin import resolve
+from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.geometry import damped_least_squares, homogeneous, inverse, rotation
+from vservo_cli.core.names import BRANCH_JUMP as BRANCH_JUMP_STATUS
+from vservo_cli.core.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
 from vservo_cli.kernels import native
-from vservo_cli.names import BRANCH_JUMP as BRANCH_JUMP_STATUS
-from vservo_cli.names import NO_POSE, NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
 
 SINGULAR_SIN = 1e-3  # |sin| of a wrist or elbow angle under which the solution is called singular
 
@@ -595,7 +595,7 @@ def joints_from_pose(
 
 def _joint_std(robot, rig, pan, tilt, cc_M_oc, q, std, h: float = 1e-6) -> np.ndarray | None:
     """σ of q from σ of the pose's (t, θu), by central differences of the inverse model."""
-    from vservo_cli.geometry import from_pose, to_pose
+    from vservo_cli.core.geometry import from_pose, to_pose
 
     t, tu = to_pose(cc_M_oc)
     p = np.concatenate([t, tu])

@@ -8,9 +8,9 @@ import os
 import shutil
 from pathlib import Path
 
-from vservo_cli.errors import FAILED, VservoError
-from vservo_cli.interrupts import deferred
-from vservo_cli.names import OK
+from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.interrupts import deferred
+from vservo_cli.core.names import OK
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
 START_TIME = 1704067200.0  # 2024-01-01T00:00:00Z: recordings start at a real epoch, as a robot's do
@@ -39,7 +39,7 @@ class _Recorder:
     def __call__(self, k: int, t: float, world) -> None:
         import cv2
 
-        from vservo_cli.geometry import to_pose
+        from vservo_cli.core.geometry import to_pose
         from vservo_cli.io.atomic import write_bytes
 
         cc_M_oc, q, pan, tilt = world.c_M_o(), world.arm.q, world.head.pan, world.head.tilt
@@ -77,8 +77,8 @@ def synthesize(
 ) -> tuple[Path, int, str]:
     """Run ``sc`` with images and write its dataset into ``out``; returns the recording's path, the
     number of frames and the run's status. Files already there are never overwritten."""
-    from vservo_cli.loop import run
-    from vservo_cli.scenario import truth
+    from vservo_cli.experiment.loop import run
+    from vservo_cli.experiment.scenario import truth
 
     out = Path(out)
     taken = [n for n in (RECORDINGS[fmt], *TRUTH_FILES) if (out / n).exists()]
@@ -108,7 +108,7 @@ def synthesize(
 
 
 def _write_truth(folder: Path, sc, world_truth, record: _Recorder, parameters: dict) -> None:
-    from vservo_cli.builtin import resolve
+    from vservo_cli.core.builtin import resolve
     from vservo_cli.io.camera_file import write_camera
     from vservo_cli.io.rig_file import write_rig
     from vservo_cli.io.tables import POSE_COLUMNS, write_csv

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from vservo_cli import interrupts
-from vservo_cli.errors import VservoError
+from vservo_cli.core import interrupts
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.names import FEATURES, IMAGES
 from vservo_cli.io.atomic import write_text
-from vservo_cli.names import FEATURES, IMAGES
 
 FLUSH_S = 1.0  # results.csv is rewritten at most this often while runs finish (a kill loses less)
 
@@ -243,7 +243,7 @@ def check_values(scenario: str, grid: dict[str, list]) -> None:
     """Every varied value must make a valid scenario: checked before any run starts, one key at a
     time (each distinct value, or only the smallest and largest of more than 1000 numbers: the
     schema's bounds are intervals). The first that does not is a VservoError naming it."""
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.scenario import load_scenario
 
     for key, values in grid.items():
         distinct = list({json.dumps(v, sort_keys=True): v for v in values}.values())
@@ -262,14 +262,14 @@ def _is_number(v) -> bool:
 
 def run_one(job: Job) -> Outcome:
     """One run; a failure is an outcome with its status, never an exception."""
-    from vservo_cli.loop import run
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.loop import run
+    from vservo_cli.experiment.scenario import load_scenario
 
     try:
         sc = load_scenario(job.scenario, job.sets())
         r = run(sc, images=job.images)
         if job.figures:
-            from vservo_cli.report import plot_run
+            from vservo_cli.reporting.report import plot_run
 
             plot_run(r, sc, Path(job.figures), f"-{sc.name}")
         return Outcome.of(r)

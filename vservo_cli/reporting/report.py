@@ -5,9 +5,9 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.names import CONVERGED, FEATURES, IMAGES, UNREACHABLE
 from vservo_cli.io.atomic import write_bytes
-from vservo_cli.names import CONVERGED, FEATURES, IMAGES, UNREACHABLE
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
@@ -196,7 +196,7 @@ def write_run(result, sc, out: Path, parameters: dict) -> dict:
 def _paper_tables() -> dict:
     import yaml
 
-    from vservo_cli.builtin import builtin_dir
+    from vservo_cli.core.builtin import builtin_dir
 
     return yaml.safe_load((builtin_dir(".") / "paper_tables.yaml").read_text(encoding="utf-8"))
 
@@ -209,8 +209,8 @@ def _jobs(suite_name: str, plots: Path, pipeline: str):
     import dataclasses
     import json
 
-    from vservo_cli.scenario import load_scenario, suite
-    from vservo_cli.sweep import Job
+    from vservo_cli.experiment.scenario import load_scenario, suite
+    from vservo_cli.experiment.sweep import Job
 
     entries = [(s, sets, False, pipeline) for _, s, sets in TABLE1]
     entries += [(s, sets, False, pipeline) for s, rows in TABLE2.items() for _, sets in rows]
@@ -252,9 +252,9 @@ def build_report(
     failed or interrupted report leaves the previous one whole; run again, it resumes there (its
     runs.csv) and makes only the runs that are missing.
     """
+    from vservo_cli.experiment.scenario import load_scenario, suite
+    from vservo_cli.experiment.sweep import ResultStore, execute
     from vservo_cli.io.atomic import write_meta, write_text
-    from vservo_cli.scenario import load_scenario, suite
-    from vservo_cli.sweep import ResultStore, execute
 
     if suite_name != "paper":
         suite(suite_name)  # an unknown suite is an error naming it
@@ -305,9 +305,9 @@ def _band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
     replacing the scenario's written and fitted errors; the row's own settings (its calibration
     error E, measured q, the head fixed) on top. A task's rows share their draws (common random
     numbers: two rows differ by what the rows say, not by luck). Feature level."""
-    from vservo_cli import tolerance as tol
-    from vservo_cli.scenario import load_scenario, truth
-    from vservo_cli.sweep import Job
+    from vservo_cli.experiment import tolerance as tol
+    from vservo_cli.experiment.scenario import load_scenario, truth
+    from vservo_cli.experiment.sweep import Job
 
     out = {}
     for name, rows in [("paper-table1", [(label, sets) for label, _, sets in TABLE1]), *TABLE2.items()]:
@@ -440,7 +440,7 @@ def _tolerance(folder: Path, samples: int, workers: int, executor: str, schedule
     """The tolerance study of TOLERANCE_TASKS into ``folder``; returns the report's section."""
     if not samples:
         return []
-    from vservo_cli import tolerance as tol
+    from vservo_cli.experiment import tolerance as tol
 
     tasks = [tol.make_task(name, [], samples, 0, tol.SOURCES) for name in TOLERANCE_TASKS]
     store, sens, budgets, floors = tol.study(
@@ -485,7 +485,7 @@ def _tolerance(folder: Path, samples: int, workers: int, executor: str, schedule
 def _image_figures(plots: Path, pipeline: str) -> list[str]:
     """Figs. 3-5 and the peg-in-hole into ``plots``; returns the report's sections. Figs. 3-4 are
     images of a run, so a feature-level report leaves them out, and runs the peg feature-level."""
-    from vservo_cli import figures
+    from vservo_cli.reporting import figures
 
     images = pipeline == IMAGES
     shifts = figures.plot_fig5(plots)
@@ -541,7 +541,7 @@ def _replace_folder(new: Path, old: Path) -> None:
     """Put the folder ``new`` where ``old`` is, the old one removed only once the new is in place."""
     import shutil
 
-    from vservo_cli.interrupts import deferred
+    from vservo_cli.core.interrupts import deferred
 
     previous = old.with_name(f".{old.name}.previous")
     shutil.rmtree(previous, ignore_errors=True)
@@ -783,7 +783,7 @@ def _band_findings(t1, t2) -> list[str]:
 def _disclosures(t1, t2, pipeline: str) -> list[str]:
     """What was fitted, what was interpreted, how the rows were measured, and where they differ from
     the paper's: computed from the tables and the scenarios, so that nothing is hidden."""
-    from vservo_cli.scenario import load_scenario
+    from vservo_cli.experiment.scenario import load_scenario
 
     yaw = math.degrees(load_scenario("paper-table2-trans").rig_error.e_M_o.thetau[2])
     trans = {r["label"]: r for r in t2["paper-table2-trans"]}["actual"]

@@ -1,4 +1,4 @@
-"""Which kernels run: the compiled ones (``vservo_cli._kernels``, built by ``pip install .``) or
+"""Which kernels run: the compiled ones (``vservo_cli.kernels._native``, built by ``pip install .``) or
 their pure-Python twins, which stay the reference and the fallback.
 
 ``native`` is the compiled module, or None when it was not built (no C compiler at install time)
@@ -14,7 +14,7 @@ def _load() -> ModuleType | None:
     if os.environ.get("VSERVO_PURE_PYTHON", "") not in ("", "0"):
         return None
     try:
-        from vservo_cli import _kernels
+        from vservo_cli.kernels import _native as _kernels
     except ImportError:
         return None
     return _kernels

@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from vservo_cli.errors import VservoError
+from vservo_cli.core.errors import VservoError
 from vservo_cli.kernels import native
 
 _DIST_LENGTHS = (0, 4, 5, 8, 12)

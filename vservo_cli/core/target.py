@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from vservo_cli.builtin import resolve
-from vservo_cli.errors import VservoError
+from vservo_cli.core.builtin import resolve
+from vservo_cli.core.errors import VservoError
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,7 +122,7 @@ def load_target(name_or_path: str | Path) -> Target:
 def _parsed_target(path: str, mtime_ns: int, size: int) -> Target:
     """One target file parsed once per version of it (a scenario's truth and belief, and every run
     of a sweep, read the same one); its arrays are read-only, as they are shared."""
-    from vservo_cli.scenario import TargetModel, load_yaml, validate_model
+    from vservo_cli.experiment.scenario import TargetModel, load_yaml, validate_model
 
     try:
         doc = load_yaml(Path(path).read_text(encoding="utf-8"))

@@ -12,8 +12,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from vservo_cli.camera import Camera, project
-from vservo_cli.target import Target, visible
+from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.target import Target, visible
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
 

@@ -17,12 +17,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from vservo_cli.camera import Camera, pixel_to_normalized, project
-from vservo_cli.errors import FAILED, VservoError, VservoWarning
+from vservo_cli.core.camera import Camera, pixel_to_normalized, project
+from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
+from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
+from vservo_cli.core.target import Target, symmetries, visible
 from vservo_cli.kernels import native
-from vservo_cli.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
-from vservo_cli.pose import dementhon, estimate_pose, refine_lm
-from vservo_cli.target import Target, symmetries, visible
+from vservo_cli.vision.pose import dementhon, estimate_pose, refine_lm
 
 _KERNEL3 = np.ones((3, 3), np.uint8)
 _KERNEL7 = np.ones((7, 7), np.uint8)

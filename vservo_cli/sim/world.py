@@ -10,15 +10,15 @@ from collections import deque
 
 import numpy as np
 
-from vservo_cli.camera import Camera, project
-from vservo_cli.geometry import inverse
+from vservo_cli.control.servo import Command, Measurement
+from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.geometry import inverse
+from vservo_cli.core.names import JOINT_LIMIT
+from vservo_cli.core.target import Target, visible
+from vservo_cli.experiment.scenario import Truth
 from vservo_cli.kernels import native
-from vservo_cli.kinematics import fk
-from vservo_cli.names import JOINT_LIMIT
-from vservo_cli.plant import ActuatorModel, ArmPlant, HeadPlant
-from vservo_cli.scenario import Truth
-from vservo_cli.servo import Command, Measurement
-from vservo_cli.target import Target, visible
+from vservo_cli.robot.model import fk
+from vservo_cli.sim.plant import ActuatorModel, ArmPlant, HeadPlant
 
 EDGE_ON_COS = 0.25  # a dot seen more nearly edge-on than this is not measured
 MARGIN_PX = 3.0  # nor one this close to the image border
@@ -68,8 +68,8 @@ class TrackedImages:
     (which believes ``tracker_camera``), started from the first frame's dots as an operator clicks."""
 
     def __init__(self, target: Target, tracker_camera: Camera, pixel_noise: float, seed: int):
-        from vservo_cli.render import RenderOptions
-        from vservo_cli.tracking import DotTracker
+        from vservo_cli.sim.render import RenderOptions
+        from vservo_cli.vision.tracking import DotTracker
 
         self.tracker = DotTracker(target, tracker_camera)
         noise = 2.0 * pixel_noise / 0.3 if pixel_noise else 0.0
@@ -88,8 +88,8 @@ class TrackedImages:
     def __call__(self, world: "World", c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         from dataclasses import replace
 
-        from vservo_cli.render import render
-        from vservo_cli.tracking import MEASURED
+        from vservo_cli.sim.render import render
+        from vservo_cli.vision.tracking import MEASURED
 
         shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames))
         self.frames += 1

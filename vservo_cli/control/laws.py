@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.geometry import cross, damped_least_squares, homogeneous, rotation, thetau
-from vservo_cli.names import CAMERA, OBJECT, REFERENCE
+from vservo_cli.core.geometry import cross, damped_least_squares, homogeneous, rotation, thetau
+from vservo_cli.core.names import CAMERA, OBJECT, REFERENCE
 
 
 def position_law(

@@ -17,8 +17,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import yaml
 
-from vservo_cli.errors import VservoError
-from vservo_cli.sweep import Job, Outcome, ResultStore, execute
+from vservo_cli.core.errors import VservoError
+from vservo_cli.experiment.sweep import Job, Outcome, ResultStore, execute
 
 SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")
 OUTPUTS = ("translation_mm", "rotation_deg")
@@ -235,7 +235,7 @@ def make_task(
 ) -> Task:
     from SALib.sample import sobol
 
-    from vservo_cli.scenario import load_scenario, truth
+    from vservo_cli.experiment.scenario import load_scenario, truth
 
     sc = load_scenario(scenario, sets)
     if sc.task.kind == "velocity":
@@ -462,7 +462,7 @@ def write(
 
     from vservo_cli.io.atomic import write_meta, write_text
     from vservo_cli.io.tables import write_csv
-    from vservo_cli.report import markdown_to_html, plot_histograms
+    from vservo_cli.reporting.report import markdown_to_html, plot_histograms
 
     out = Path(out)
     write_meta(store.path, [], parameters)

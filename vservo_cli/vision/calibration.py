@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.camera import Camera
-from vservo_cli.errors import FAILED, VservoError
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.errors import FAILED, VservoError
 
 PATTERNS = ("chessboard", "circles", "acircles")
 DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational", "visp")
@@ -157,7 +157,7 @@ def calibrate_intrinsics(
     if distortion == "visp":  # kud = k1; kdu, ViSP's approximate inverse, fitted over the image
         from dataclasses import replace as with_camera
 
-        from vservo_cli.camera import fit_visp_distortion
+        from vservo_cli.core.camera import fit_visp_distortion
 
         fit = with_camera(fit, camera=fit_visp_distortion(fit.camera)[0])
     return fit
@@ -246,7 +246,7 @@ def _rotation_axis_spread(B: list[np.ndarray]) -> tuple[float, float]:
     """The largest rotation (rad) of the B_i relative to the first, and the largest angle between
     the axes of those relative rotations that turn by more than 5° (rad, folded to [0, π/2]):
     linear in the poses, then one vectorised product of the axes (was every pair of pairs)."""
-    from vservo_cli.geometry import thetau
+    from vservo_cli.core.geometry import thetau
 
     tus = np.array([thetau(B[0][:3, :3].T @ b[:3, :3]) for b in B[1:]]).reshape(-1, 3)
     angles = np.linalg.norm(tus, axis=1)
@@ -259,7 +259,7 @@ def rig_pairs(poses, joints: dict, head: dict | None, robot, pantilt, head_file=
     """The calibration run's pairs (pt_M_c · c_M_o, m_M_e(q)) of section 2.1's loop: every frame that
     has a pose and known joint values; returns them and their frames. ``head`` maps a frame to its
     (pan, tilt) (None: the head at (0, 0)); a frame missing from it is an error naming ``head_file``."""
-    from vservo_cli.kinematics import fk
+    from vservo_cli.robot.model import fk
 
     A, B, frames = [], [], []
     for p in poses:
@@ -286,7 +286,7 @@ def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
     import cv2
     from scipy.optimize import least_squares
 
-    from vservo_cli.geometry import from_pose, inverse, thetau, to_pose
+    from vservo_cli.core.geometry import from_pose, inverse, thetau, to_pose
 
     if len(A) < 3:
         raise VservoError(f"{len(A)} poses: the rig needs at least 3 (better 10 or more)")
@@ -343,7 +343,7 @@ def _rig_covariance(fit, unpack) -> np.ndarray | None:
     weights over ``_hac_lags`` neighbours); then carried from the parameters (t, θu) of pt_M_m and
     e_M_o to Δ = true⁻¹ · believed. (One noise variance per residual kind, the usual σ²(JᵀJ)⁻¹,
     gave σ between 0.4 and 1.7 times the scatter of repeated calibrations on rendered runs.)"""
-    from vservo_cli.geometry import inverse, to_pose
+    from vservo_cli.core.geometry import inverse, to_pose
 
     n, p = fit.fun.size // 6, fit.x.size
     if 6 * n <= p or n < 3:
@@ -384,7 +384,7 @@ def bootstrap_rig(
 ) -> np.ndarray:
     """σ of the rig errors (RIG_PARAMETERS) over ``n`` refits on the frames drawn with replacement:
     an estimate that assumes nothing of the residuals' distribution, to check the covariance by."""
-    from vservo_cli.geometry import inverse, to_pose
+    from vservo_cli.core.geometry import inverse, to_pose
 
     rng = np.random.default_rng(seed)
     draws = []

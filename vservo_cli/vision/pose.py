@@ -10,10 +10,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from vservo_cli.camera import Camera, pixel_to_normalized
-from vservo_cli.geometry import L_omega, cross, homogeneous, rotation, skew, thetau
+from vservo_cli.core.camera import Camera, pixel_to_normalized
+from vservo_cli.core.geometry import L_omega, cross, homogeneous, rotation, skew, thetau
+from vservo_cli.core.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
 from vservo_cli.kernels import native
-from vservo_cli.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
 
 METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
 

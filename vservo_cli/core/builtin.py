@@ -6,7 +6,7 @@ import warnings
 from importlib.resources import files
 from pathlib import Path
 
-from vservo_cli.errors import VservoError, VservoWarning
+from vservo_cli.core.errors import VservoError, VservoWarning
 
 
 def builtin_dir(kind: str) -> Path:
@@ -21,7 +21,7 @@ def _datasets() -> Path:
     try:
         return Path(str(files("vservo_cli.datasets")))
     except ModuleNotFoundError:
-        return Path(__file__).resolve().parent.parent / "datasets"
+        return Path(__file__).resolve().parents[2] / "datasets"
 
 
 def builtin_names(kind: str, suffix: str) -> list[str]:

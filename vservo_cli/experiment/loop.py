@@ -11,12 +11,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.geometry import homogeneous, inverse, rotation, thetau
-from vservo_cli.kinematics import fk
-from vservo_cli.names import MAX_ITERATIONS, OBJECT, OK, REFERENCE, SUCCESS
-from vservo_cli.scenario import ImageTask, Scenario, Setup, VelocityTask, build
-from vservo_cli.servo import Command, Measurement, Servo
-from vservo_cli.world import TrackedImages, World
+from vservo_cli.control.servo import Command, Measurement, Servo
+from vservo_cli.core.geometry import homogeneous, inverse, rotation, thetau
+from vservo_cli.core.names import MAX_ITERATIONS, OBJECT, OK, REFERENCE, SUCCESS
+from vservo_cli.experiment.scenario import ImageTask, Scenario, Setup, VelocityTask, build
+from vservo_cli.robot.model import fk
+from vservo_cli.sim.world import TrackedImages, World
 
 SETTLE_ITERATIONS = 300
 

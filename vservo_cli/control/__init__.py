@@ -1,0 +1,1 @@
+"""THE CONTROLLER: the paper's laws and the servo, which knows only what it believes."""

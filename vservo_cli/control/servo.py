@@ -1,0 +1,353 @@
+"""THE CONTROLLER: what the controller of an uninstrumented arm sees and does (sections 2-3).
+
+A `Servo` knows only what it believes — the camera, rig, head, arm model and target of a `Belief` —
+and the task and gains. Each `Measurement` (the dots seen, the head's odometry, and q only on an
+instrumented arm) gives one `Command`: the target's pose (section 3.1, warm-started), q by the
+inverse geometric model (eqs. (30)(31), the solution nearest the previous), the position law (5) or
+the velocity law (27), the joint velocities (9), and the head's rates (32)-(34). It imports nothing
+of the simulator: a live arm drives it exactly as `vservo_cli.experiment.loop` does.
+"""
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+
+from vservo_cli.control import laws as control
+from vservo_cli.core.camera import pixel_to_normalized
+from vservo_cli.core.geometry import inverse, rotation
+from vservo_cli.core.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
+from vservo_cli.experiment.scenario import (
+    Belief,
+    ConvergenceModel,
+    GainModel,
+    ImageTask,
+    Scenario,
+    StepModel,
+    TaskModel,
+    VelocityTask,
+)
+from vservo_cli.kernels import native
+from vservo_cli.robot.model import fk, jacobian, joints_from_pose
+from vservo_cli.vision.pose import PoseResult, estimate_pose
+
+DIVERGED_MM = 5e3  # an error this large means the loop has run away
+
+
+class Measurement(NamedTuple):
+    """One frame as the controller gets it: the ids of the target's dots seen and their pixels (n×2),
+    the head's angles (its odometry, rad), the time (s), and q only for an instrumented arm."""
+
+    t: float
+    ids: np.ndarray
+    uv: np.ndarray
+    pan: float
+    tilt: float
+    q: np.ndarray | None = None
+
+
+class Command(NamedTuple):
+    """What to send: joint velocities and head rates (SI units), with what they came from — the
+    feature error P − P_d (3)/(17), the target's twist (V, Ω) in F_m, the estimated q and the goal
+    m_M_od (or the trajectory point m_M_of) as believed, and where the current camera sees it
+    (``cc_M_od``, eq. (10): to draw the desired position on the image as the head turns).
+
+    ``status`` is this iteration's: the inverse model's (``ok``, ``singular``; ``unreachable`` or
+    ``not-converged`` when it had no solution and the servo held the last q̂), or why the servo
+    stopped without a law (``target-lost``, ``unreachable``, ``not-converged``, ``diverged``). ``done``: stop sending; ``Servo.state.status`` then says how the servo ended."""
+
+    qdot: np.ndarray
+    head_rates: np.ndarray
+    error: np.ndarray
+    twist: np.ndarray
+    q_hat: np.ndarray | None
+    status: str
+    done: bool
+    reference: np.ndarray | None = None
+    cc_M_od: np.ndarray | None = None  # the goal as the current camera sees it, eq. (10)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """The goals planned from the first view: the desired poses m_M_od in turn (eq. (7)), or the
+    segments of a velocity task; with the initial camera pt_M_ci and ci_R_m they are defined in."""
+
+    goals: list[np.ndarray]  # m_M_od, eq. (7)
+    ci_goals: list[np.ndarray]  # the same in the initial camera frame, ci_M_od
+    segments: list
+    pt_M_ci: np.ndarray
+    ci_R_m: np.ndarray
+
+
+@dataclass
+class ServoState:
+    """What the controller carries from one iteration to the next."""
+
+    t: float  # time of the last measurement
+    c_M_o: np.ndarray  # the last pose: the next one's warm start
+    ci_M_of: np.ndarray  # velocity control: the trajectory's point of(t), eq. (20) at the start
+    q_hat: np.ndarray | None = None
+    goal: int = 0
+    segment: int = 0
+    segment_time: float = 0.0
+    following: bool = False  # on the velocity law: a velocity task, or the segments after the goals
+    recent: deque = field(default_factory=deque)  # (mm, deg) errors of the last iterations
+    unreachable_iterations: int = 0
+    status: str = OK
+
+
+class Servo:
+    """The position-based servo of an uninstrumented arm watched by a pan/tilt camera."""
+
+    def __init__(
+        self,
+        belief: Belief,
+        task: TaskModel,
+        gains: GainModel,
+        convergence: ConvergenceModel,
+        *,
+        period: float,
+        q0: np.ndarray | None = None,
+        pantilt_control: bool = True,
+        feedforward: bool = True,
+        on_unreachable: str = "stop",
+    ):
+        """``period`` is the control period (the trajectory's look-ahead on the first step); ``q0``
+        picks the inverse model's first branch (the operator's choice); ``on_unreachable``: ``stop``
+        when an estimate has no solution, or ``hold`` and steer on with the last one's Jacobian."""
+        self.belief, self.task, self.gains, self.convergence = belief, task, gains, convergence
+        self.period, self.q0 = period, None if q0 is None else np.asarray(q0, dtype=float)
+        self.pantilt_control, self.feedforward, self.on_unreachable = (
+            pantilt_control,
+            feedforward,
+            on_unreachable,
+        )
+        self.gain = control.AdaptiveGain(gains.at_zero, gains.at_infinity, gains.slope_at_zero)
+        self.centring = control.CentringLaw(gains.pantilt, gains.pantilt_mu)
+        self.settling = control.CentringLaw(gains.pantilt, 0.0)  # the operator's centring, no integrator
+        self.m_M_pt, self.o_M_e = inverse(belief.rig.pt_M_m), inverse(belief.rig.e_M_o)  # fixed: once
+        self.rows = {d: k for k, d in enumerate(belief.target.ids)}
+        self._seen: tuple = (None, None)  # the last ids seen (dtype, bytes), their model points
+        self.plan: Plan | None = None
+        self.state: ServoState | None = None
+        self.first: Measurement | None = None
+
+    @classmethod
+    def from_scenario(cls, sc: Scenario, belief: Belief | None = None) -> "Servo":
+        """The controller of a scenario, from its believed half only."""
+        from vservo_cli.experiment.scenario import believed
+
+        return cls(
+            belief or believed(sc),
+            sc.task,
+            sc.gains,
+            sc.convergence,
+            period=sc.dt,
+            q0=np.array(sc.q0, dtype=float),
+            pantilt_control=sc.pantilt_control,
+            feedforward=sc.feedforward,
+            on_unreachable=sc.on_unreachable,
+        )
+
+    # -----------------------------------------------------------------------------------------
+
+    def pose(self, m: Measurement, previous: np.ndarray | None = None, covariance: bool = True) -> PoseResult:
+        """cc_M_oc from the dots seen, with the believed camera and target (section 3.1)."""
+        ids = np.asarray(m.ids)
+        key = (ids.dtype.str, ids.tobytes())
+        if key != self._seen[0]:  # the dots seen change rarely: their model points are kept
+            try:
+                rows = [self.rows[int(i)] for i in ids]
+            except KeyError:
+                rows = self.belief.target.index(ids)  # raises, naming the dot the target has not
+            self._seen = (key, self.belief.target.xyz[rows])
+        return estimate_pose(
+            self._seen[1], m.uv, self.belief.camera, previous=previous, covariance=covariance
+        )
+
+    def start(self, first: Measurement, learnt: Measurement | None = None) -> str:
+        """Plan the goals from the first view (an image to reach from ``learnt``, the view at the
+        learnt position); returns ``ok``, or ``target-lost`` when a view gives no pose."""
+        r = self.pose(first)
+        if r.status != OK:
+            return TARGET_LOST
+        view, ci_M_oi = first, r.c_M_o
+        if isinstance(self.task, ImageTask):
+            if learnt is None:
+                raise ValueError("an image to reach needs the measurement at the learnt position")
+            at_learnt = self.pose(learnt)
+            if at_learnt.status != OK:
+                return TARGET_LOST
+            view, ci_M_oi = learnt, at_learnt.c_M_o
+        self.plan, self.first = self._plan(view, ci_M_oi), first
+        following = isinstance(self.task, VelocityTask)  # of(0) = oi, eq. (20)
+        self.state = ServoState(first.t - self.period, r.c_M_o, r.c_M_o, following=following)
+        return OK
+
+    def _plan(self, view: Measurement, ci_M_oi: np.ndarray) -> Plan:
+        """The desired poses of section 2.3.3: (11)-(15) in the initial camera frame, then eq. (7)."""
+        pt_M_ci = self.belief.rig.pantilt.pt_M_c(view.pan, view.tilt)
+        ci_R_m = (inverse(pt_M_ci) @ self.belief.rig.pt_M_m)[:3, :3]
+        task = self.task
+        if isinstance(task, VelocityTask):
+            return Plan([], [], [s for _ in range(task.repeat) for s in task.segments], pt_M_ci, ci_R_m)
+        segments = list(task.then_velocity) if isinstance(task, ImageTask) else []
+        ci_goals = [ci_M_oi] if isinstance(task, ImageTask) else []
+        steps: list[StepModel] = ([] if isinstance(task, ImageTask) else [task]) + list(task.then)
+        ci_M_prev = ci_M_oi
+        for step in steps:
+            dT, dR = np.array(step.translation_mm) / 1e3, rotation(np.radians(step.rotation_deg))
+            ci_goals.append(control.desired_pose(step.frame, ci_M_prev, ci_R_m, dT, dR))  # (11)-(15)
+            ci_M_prev = ci_goals[-1]
+        goals = [self.m_M_pt @ pt_M_ci @ ci_M_od for ci_M_od in ci_goals]  # eq. (7)
+        return Plan(goals, ci_goals, segments, pt_M_ci, ci_R_m)
+
+    # -----------------------------------------------------------------------------------------
+
+    def step(self, m: Measurement) -> Command:
+        """One iteration: pose, q̂, the law, q̇ by eq. (9) and the head's rates."""
+        st = self.state
+        if st is None:
+            raise RuntimeError("Servo.step before Servo.start")
+        dt, st.t = m.t - st.t, m.t
+        if m is not self.first:  # the first view's pose is the one start() estimated
+            r = self.pose(m, previous=st.c_M_o, covariance=False)
+            if r.status != OK:
+                return self._stop(TARGET_LOST)
+            st.c_M_o = r.c_M_o
+        pt_M_cc = self.belief.rig.pantilt.pt_M_c(m.pan, m.tilt)
+        m_M_oc = self.m_M_pt @ pt_M_cc @ st.c_M_o  # eq. (6) inverted
+        status, stop = self._joints(m, m_M_oc)
+        if stop:
+            return self._stop(status)
+        if st.following:
+            e, twist, reference = self._velocity_law(m_M_oc, pt_M_cc, dt)
+        else:
+            e, twist, reference = self._position_law(m_M_oc)
+        robot = self.belief.robot
+        m_R_ec = fk(robot, st.q_hat)[:3, :3]
+        e_T_o = self.belief.rig.e_M_o[:3, 3]
+        qdot = control.joint_velocities(
+            jacobian(robot, st.q_hat), control.effector_twist(m_R_ec, e_T_o, twist)
+        )  # (9)
+        rates = (
+            self.head_rates(m, pt_M_cc, self.centring) if self.pantilt_control and len(m.uv) else np.zeros(2)
+        )
+        e_mm, e_deg = 1e3 * math.sqrt(e[:3] @ e[:3]), math.degrees(math.sqrt(e[3:] @ e[3:]))
+        if not np.isfinite(qdot).all() or e_mm > DIVERGED_MM:
+            return self._stop(DIVERGED)
+        ci_M_od = st.ci_M_of if st.following else self.plan.ci_goals[st.goal]
+        cc_M_od = control.desired_in_current_camera(inverse(pt_M_cc), self.plan.pt_M_ci, ci_M_od)  # (10)
+        finished = self._finished(e_mm, e_deg)
+        if finished:
+            st.status = finished
+        return Command(qdot, rates, e, twist, st.q_hat.copy(), status, bool(finished), reference, cc_M_od)
+
+    def _joints(self, m: Measurement, m_M_oc: np.ndarray) -> tuple[str, bool]:
+        """q̂ = f⁻¹(m_M_ec), eqs. (30)(31), nearest the previous (or the operator's q0), or the
+        measured q of an instrumented arm when the measurement has it; (status, whether to stop)."""
+        st = self.state
+        if m.q is not None:
+            st.q_hat = np.asarray(m.q, dtype=float).copy()
+            return OK, False
+        result = joints_from_pose(self.belief.robot, m_M_oc @ self.o_M_e, st.q_hat, self.q0)  # (31)
+        if result.q is not None:
+            st.q_hat = result.q
+            return result.status, False
+        # no solution (out of the joint ranges): the paper's servo fails there; hold steers on with
+        # the last q̂'s Jacobian
+        st.unreachable_iterations += 1
+        return result.status, st.q_hat is None or self.on_unreachable != "hold"
+
+    def _position_law(self, m_M_oc: np.ndarray):
+        m_M_od = self.plan.goals[self.state.goal]
+        e = control.feature_error(m_M_oc, m_M_od)
+        return e, control.position_law(m_M_oc, m_M_od, self.gain(math.sqrt(e @ e)), e), m_M_od  # (5)
+
+    def _velocity_law(self, m_M_oc: np.ndarray, pt_M_cc: np.ndarray, dt: float):
+        """Eq. (27) along the trajectory of(t), advanced by (21)-(26), its velocity by (28)(29)."""
+        st, plan = self.state, self.plan
+        segments = plan.segments
+        seg = segments[min(st.segment, len(segments) - 1)]
+        frame = seg.frame or self.task.frame
+        moving = st.segment < len(segments)
+        V = np.array(seg.velocity_mm_s) / 1e3 if moving else np.zeros(3)
+        W = np.radians(seg.rotation_deg_s) if moving else np.zeros(3)
+        st.ci_M_of = control.advance_trajectory(frame, st.ci_M_of, plan.ci_R_m, V, W, dt)  # (21)-(26)
+        m_M_of = self.m_M_pt @ plan.pt_M_ci @ st.ci_M_of  # eq. (18)
+        twist_f = control.velocity_in_reference(
+            frame, np.concatenate([V, W]), (self.m_M_pt @ pt_M_cc)[:3, :3], m_M_of[:3, :3]
+        )  # (28)(29)
+        e = control.feature_error(m_M_oc, m_M_of)
+        ff = twist_f if self.feedforward else np.zeros(6)
+        twist = control.velocity_law(m_M_oc, m_M_of, self.gain(math.sqrt(e @ e)), ff, e)  # (27)
+        st.segment_time += dt
+        if moving and st.segment_time >= seg.duration_s - 1e-9:
+            st.segment, st.segment_time = st.segment + 1, 0.0
+        return e, twist, m_M_of
+
+    def _finished(self, e_mm: float, e_deg: float) -> str | None:
+        """Position control: the error, averaged over the last iterations (so judged against the
+        noise), under the thresholds reaches the goal, then the next; velocity: the trajectory over."""
+        st, c = self.state, self.convergence
+        if st.following:
+            return DONE if st.segment >= len(self.plan.segments) and st.segment_time >= 0.5 else None
+        st.recent.append((e_mm, e_deg))
+        if len(st.recent) > c.iterations:
+            st.recent.popleft()
+        mean_mm, mean_deg = (sum(r[k] for r in st.recent) / len(st.recent) for k in (0, 1))
+        if len(st.recent) == c.iterations and mean_mm < c.translation_mm and mean_deg < c.rotation_deg:
+            if st.goal + 1 < len(self.plan.goals):
+                st.goal, st.recent = st.goal + 1, deque()
+                return None
+            if self.plan.segments:  # then velocity control, from the goal reached: of(0) = its pose
+                st.following, st.ci_M_of = True, self.plan.ci_goals[-1]
+                return None
+            return CONVERGED
+        return None
+
+    def _stop(self, status: str) -> Command:
+        st = self.state
+        st.status = status
+        n = self.belief.robot.nq
+        nan6 = np.full(6, np.nan)
+        return Command(np.zeros(n), np.zeros(2), nan6, nan6, st.q_hat, st.status, True)
+
+    # -----------------------------------------------------------------------------------------
+    # The head, section 2.6
+
+    def head_rates(
+        self, m: Measurement, pt_M_cc: np.ndarray, law: control.CentringLaw, centre: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Pan and tilt rates that centre the dots' centre of gravity (``centre``, in pixels, when the
+        caller has it), eqs. (32)-(34), through the believed head model (pt_M_cc: the camera at the
+        measured angles)."""
+        head = self.belief.rig.pantilt
+        centre = m.uv.sum(axis=0) / len(m.uv) if centre is None else centre  # their mean
+        X, Y = pixel_to_normalized(self.belief.camera, centre)[0]
+        omega = law(X, Y)
+        if native is not None:  # the same, compiled (a closed loop asks every iteration)
+            rates = np.empty(2)
+            pan = head.angles(m.pan, m.tilt)[0]
+            if native.head_rates(
+                omega, pt_M_cc, pan, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale, rates
+            ):
+                return rates
+        c_R_pt = pt_M_cc[:3, :3].T
+        c_R_tilt = c_R_pt @ rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis) @ head.pan_M_tilt[:3, :3]
+        rates = control.head_rates(omega, c_R_pt, c_R_tilt, head.pan_axis, head.tilt_axis)
+        return rates / np.array(head.scale)  # the joints' rates as the encoders count them
+
+    def centring_rates(self, m: Measurement, tolerance_px: float = 0.2) -> np.ndarray | None:
+        """The rates that bring the target to the image centre with the arm still, as an operator
+        centres the head before learning or starting; None once centred (or with nothing seen)."""
+        cam = self.belief.camera
+        if not len(m.uv):
+            return None
+        centre = m.uv.sum(axis=0) / len(m.uv)
+        du, dv = centre[0] - cam.u0, centre[1] - cam.v0
+        if math.sqrt(du * du + dv * dv) < tolerance_px:
+            return None
+        return self.head_rates(m, self.belief.rig.pantilt.pt_M_c(m.pan, m.tilt), self.settling, centre)
