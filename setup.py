@@ -1,4 +1,4 @@
-"""The compiled kernels (vservo_cli/_kernels.c): optional, so that a machine without a C compiler
+"""The compiled kernels (vservo_cli/kernels/_native.c): optional, so that a machine without a C compiler
 installs vservo all the same and runs on the pure-Python kernels."""
 
 import sys

@@ -14,7 +14,7 @@ import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).resolve().parent))
 from common import report, time_call
 
-from vservo_cli.core.geometry import L_omega, compose, from_pose, inverse, rotation, thetau, twist_transform
+from vservo_cli.core.geometry import L_omega, compose, from_pose, inverse, rotation, thetau
 
 
 def help_time(runs: int = 10) -> float:
@@ -44,7 +44,6 @@ def main() -> None:
         ("from_pose(t, θu)", lambda: from_pose(tu, tu)),
         ("inverse(M)", lambda: inverse(M)),
         ("compose(M, M, M)", lambda: compose(M, M, M)),
-        ("twist_transform(M)", lambda: twist_transform(M)),
         ("L_omega(θu)", lambda: L_omega(tu)),
     ]:
         rows.append([name, time_call(fn) * 1e6, "µs", ""])

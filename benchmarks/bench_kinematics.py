@@ -15,7 +15,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report
 
-from vservo_cli.robot.model import fk, ik, ik_numeric, load_robot
+from vservo_cli.robot.ik import ik, ik_numeric
+from vservo_cli.robot.model import fk, load_robot
 
 
 def per_solve(robot, solve, n: int = 2000, seed: int = 1) -> tuple[float, float]:

@@ -23,7 +23,7 @@ from common import report
 
 from vservo_cli.core.geometry import inverse, to_pose
 from vservo_cli.io.rig_file import read_rig
-from vservo_cli.vision.calibration import RIG_PARAMETERS
+from vservo_cli.robot.calibration import RIG_PARAMETERS
 
 
 def calibrate(seed: int, root: Path) -> tuple[np.ndarray, np.ndarray]:

@@ -62,7 +62,7 @@ _CHILD = "_VSERVO_BENCH_PURE_CHILD"
 
 def on_both_paths(script: str, measure: Callable[[], dict[str, float]]) -> tuple[dict, dict]:
     """``measure()`` here, on the compiled kernels, and in a child process on their pure-Python
-    twins (VSERVO_PURE_PYTHON=1: the code as it was before the kernels), both in the same run.
+    references (VSERVO_PURE_PYTHON=1: vservo_cli/kernels/python.py), both in the same run.
     In that child this prints the figures as JSON and exits."""
     if os.environ.get(_CHILD):
         print(json.dumps(measure()))
@@ -77,9 +77,9 @@ def on_both_paths(script: str, measure: Callable[[], dict[str, float]]) -> tuple
 
 def kernels() -> str:
     """Which kernels this process runs, for the tables' headers."""
-    from vservo_cli.kernels import native
+    from vservo_cli import kernels as k
 
-    return "compiled" if native is not None else "pure Python (the extension is not built)"
+    return "compiled" if k.active() == "compiled" else "pure Python (the extension is not built)"
 
 
 VISP_SOURCES = Path(__file__).resolve().parent / "visp"

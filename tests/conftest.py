@@ -26,3 +26,15 @@ def run_vservo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProce
         cwd=cwd,
         timeout=300,
     )
+
+
+@pytest.fixture(params=["compiled", "python"])
+def backend(request) -> str:
+    """Runs a test on each backend of the kernels: the compiled one (skipped where it was not built)
+    and its NumPy reference."""
+    from vservo_cli import kernels
+
+    if request.param not in kernels.available():
+        pytest.skip("the compiled kernels are not built")
+    with kernels.using(request.param):
+        yield request.param

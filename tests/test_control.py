@@ -107,14 +107,28 @@ def test_adaptive_gain_meets_its_three_settings():
     assert control.AdaptiveGain(1.0, 1.0, 5.0)(3.0) == 1.0
 
 
-def test_head_rates_reproduce_the_camera_rotation():
-    """Pan and tilt rates whose combined rotation has the wanted (ω_x, ω_y) in the camera frame."""
-    c_R_pan, c_R_tilt = rotation(rng.normal(size=3)), rotation(rng.normal(size=3))
-    pan_axis, tilt_axis = np.array([0.0, 0, 1]), np.array([0.0, 1, 0])
-    omega = np.array([0.1, -0.2])
-    r = control.head_rates(omega, c_R_pan, c_R_tilt, pan_axis, tilt_axis)
-    w = r[0] * c_R_pan @ pan_axis + r[1] * c_R_tilt @ tilt_axis
-    np.testing.assert_allclose(w[:2], omega, atol=1e-12)
+def test_head_rates_reproduce_the_camera_rotation(backend):
+    """Pan and tilt rates of eqs. (32)-(34) whose combined rotation has the wanted (ω_x, ω_y) in the
+    camera frame, through a head with tilted axes and encoder scales."""
+    from vservo_cli import kernels
+    from vservo_cli.robot.head import PanTilt
+
+    head = PanTilt(
+        np.array([0.0, 0.0, 1.0]), np.array([0.05, 1.0, 0.0]) / np.hypot(0.05, 1.0),
+        from_pose(np.array([0.01, 0.0, 0.05]), np.array([0.01, -0.02, 0.0])),
+        from_pose(np.array([0.0, 0.03, 0.02]), np.array([-1.5, 0.02, 0.01])), (0.0, 0.0), (1.02, 0.98),
+    )  # fmt: skip
+    for _ in range(20):
+        pan, tilt = rng.uniform(-1.5, 1.5, 2)
+        omega = rng.normal(0, 0.2, 2)
+        pt_M_cc = head.pt_M_c(pan, tilt)
+        a = head.angles(pan, tilt)[0]
+        r = kernels.head_rates(omega, pt_M_cc, a, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale)
+        c_R_pt = pt_M_cc[:3, :3].T
+        c_R_tilt = c_R_pt @ rotation(a * head.pan_axis) @ head.pan_M_tilt[:3, :3]
+        joint = r * np.array(head.scale)  # the joints' rates, from the encoders'
+        w = joint[0] * c_R_pt @ head.pan_axis + joint[1] * c_R_tilt @ head.tilt_axis
+        np.testing.assert_allclose(w[:2], omega, atol=1e-12)
 
 
 def test_desired_pose_in_the_current_camera_is_the_reference_frame_goal():

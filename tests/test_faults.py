@@ -221,8 +221,8 @@ def test_rig_calibration_of_a_thousand_poses():
     """1000 poses (the axis-spread check is linear in the poses; before, every pair of pairs):
     fitted exactly, noise-free."""
     from tests.test_kinematics import rig_for_tests
+    from vservo_cli.robot.calibration import calibrate_rig
     from vservo_cli.robot.model import fk, load_robot
-    from vservo_cli.vision.calibration import calibrate_rig
 
     rng = np.random.default_rng(4)
     robot, rig = load_robot("gantry6"), rig_for_tests()

@@ -56,12 +56,12 @@ def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
     by = {e: (cam, c_M_od) for e, cam, c_M_od in cases}
     c_M_od0 = by[0.0][1]
     setup = build(sc)
-    from vservo_cli.control.servo import Servo
     from vservo_cli.experiment.loop import centre_head
+    from vservo_cli.experiment.scenario import servo_of
     from vservo_cli.sim.world import World
 
     world = World(setup.true)
-    centre_head(world, Servo.from_scenario(sc, setup.believed), sc.dt)
+    centre_head(world, servo_of(sc, setup.believed), sc.dt)
     true = world.c_M_o()
     move = np.eye(4)
     move[2, 3] = FIG5_DISPLACEMENT_M
@@ -86,7 +86,7 @@ def test_figs_3_and_4_are_drawn_from_an_image_level_run(tmp_path):
 def test_a_failed_runs_plots_say_so():
     """The run of paper-table2-full at -30 % stops without an inverse-model solution: its plots'
     title says FAILED and how; a converged run's title is its name alone."""
-    from vservo_cli.reporting.report import run_title
+    from vservo_cli.reporting.figures import run_title
 
     failed = run(load_scenario("paper-table2-full", ["camera_error=-0.3"]))
     assert run_title(failed, "full -30 %") == "full -30 % — FAILED: unreachable"

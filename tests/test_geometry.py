@@ -9,7 +9,6 @@ from scipy.spatial.transform import Rotation
 
 from vservo_cli.core.geometry import (
     L_omega,
-    L_omega_inv,
     compose,
     from_pose,
     inverse,
@@ -17,7 +16,6 @@ from vservo_cli.core.geometry import (
     skew,
     thetau,
     to_pose,
-    twist_transform,
 )
 
 rng = np.random.default_rng(7)
@@ -109,32 +107,11 @@ def test_skew_is_cross_product():
     np.testing.assert_allclose(skew(v) @ w, np.cross(v, w), atol=1e-15)
 
 
-def test_twist_transform_matches_pinocchio_action():
-    """The 6x6 twist transform is Pinocchio's SE3 action matrix (linear first)."""
-    for _ in range(50):
-        a_M_b = from_pose(rng.normal(size=3), rng.normal(size=3))
-        np.testing.assert_allclose(twist_transform(a_M_b), pin.SE3(a_M_b).action, atol=1e-12)
-
-
-def test_twist_transform_moves_point_velocities():
-    """A rigid body's point velocity computed in b and mapped to a equals the one computed in a."""
-    a_M_b = from_pose(rng.normal(size=3), rng.normal(size=3))
-    v_b, w_b = rng.normal(size=3), rng.normal(size=3)
-    V_a = twist_transform(a_M_b) @ np.concatenate([v_b, w_b])
-    a_p = rng.normal(size=3)  # a point, in a
-    b_p = (inverse(a_M_b) @ np.append(a_p, 1.0))[:3]
-    np.testing.assert_allclose(
-        a_M_b[:3, :3] @ (v_b + np.cross(w_b, b_p)), V_a[:3] + np.cross(V_a[3:], a_p), atol=1e-12
-    )
-
-
 @pytest.mark.parametrize("theta", [0.0, 1e-9, 1e-5, 1e-4, 0.3, 1.5, 3.0])
-def test_L_omega_inverse_and_fixed_point(theta):
-    """L_ω L_ω⁻¹ = I, and L_ω θu = θu (the property eq. (4) relies on)."""
+def test_L_omega_fixed_point(theta):
+    """L_ω θu = θu (the property eq. (4) relies on)."""
     tu = theta * np.array([0.48, -0.6, 0.64])
-    np.testing.assert_allclose(L_omega(tu) @ L_omega_inv(tu), np.eye(3), atol=1e-12)
     np.testing.assert_allclose(L_omega(tu) @ tu, tu, atol=1e-15)
-    np.testing.assert_allclose(L_omega_inv(tu) @ tu, tu, atol=1e-15)
 
 
 @pytest.mark.parametrize("theta", [1e-6, 0.4, 2.0, 3.0])

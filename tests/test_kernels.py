@@ -1,18 +1,20 @@
-"""The compiled kernels (vservo_cli/_kernels.c) against their pure-Python twins, which stay the
-reference: the same results to rounding on random and edge-case inputs. CI also runs the whole
-suite with VSERVO_PURE_PYTHON=1, so both paths are tested end to end."""
+"""The compiled kernels (vservo_cli/kernels/_native.c) against their NumPy references
+(vservo_cli/kernels/python.py): the same results to rounding on random and edge-case inputs, each
+routine called directly on both, and the library's functions run through `kernels.using`."""
 
 import math
 
 import numpy as np
 import pytest
 
+from vservo_cli import kernels
 from vservo_cli.core.geometry import from_pose
-from vservo_cli.kernels import native
-from vservo_cli.robot import model as kinematics
+from vservo_cli.kernels import python
+from vservo_cli.robot import ik
+from vservo_cli.robot import model as robot_model
 from vservo_cli.vision import pose
 
-pytestmark = pytest.mark.skipif(native is None, reason="the compiled kernels are not built or not selected")
+compiled = pytest.importorskip("vservo_cli.kernels.compiled", reason="the compiled kernels are not built")
 
 
 def scene(rng, n: int, planar: bool):
@@ -37,8 +39,8 @@ def test_refine_lm_matches_python():
         starts.append(from_pose(np.array([0.0, 0.0, -1.0]), np.zeros(3)))  # behind the camera
         for start in starts:
             for iterations in (0, 100):
-                a = pose._refine_lm_python(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
-                b = pose._refine_lm_native(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
+                a = python.refine_lm(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
+                b = compiled.refine_lm(o_P, xy, start, 800.0, 780.0, iterations, 1e-6)
                 assert (a.iterations, a.converged) == (b.iterations, b.converged)
                 assert a.cost == pytest.approx(b.cost, rel=1e-9, abs=1e-18) or a.cost == b.cost == math.inf
                 np.testing.assert_allclose(b.c_M_o, a.c_M_o, rtol=1e-9, atol=1e-9)
@@ -51,27 +53,25 @@ def test_pose_std_matches_python():
     rng = np.random.default_rng(1)
     for k in range(200):
         o_P, xy, M = scene(rng, 4 + k % 6, planar=k % 2 == 0)
-        r = pose._refine_lm_python(o_P, xy, M, 800.0, 800.0, 100, 1e-6)
+        r = python.refine_lm(o_P, xy, M, 800.0, 800.0, 100, 1e-6)
         n = len(o_P) if k % 7 else 3  # 3 points: no degree of freedom left, no σ
-        a = pose._pose_std_python(r.c_M_o, r.JtJ, r.cost, n)
-        out = np.empty(6)
-        ok = native.pose_std(r.c_M_o, r.JtJ, r.cost, n, out)
-        assert ok == (a is not None)
-        if ok:
-            np.testing.assert_allclose(out, a, rtol=1e-8)
+        a = python.pose_std(r.c_M_o, r.JtJ, r.cost, n)
+        b = compiled.pose_std(r.c_M_o, r.JtJ, r.cost, n)
+        assert (a is None) == (b is None)
+        if b is not None:
+            np.testing.assert_allclose(b, a, rtol=1e-8)
     flat = np.zeros((6, 6))  # singular: no σ on either path
-    assert pose._pose_std_python(np.eye(4), flat, 1.0, 8) is None
-    assert not native.pose_std(np.eye(4), flat, 1.0, 8, np.empty(6))
+    assert python.pose_std(np.eye(4), flat, 1.0, 8) is None
+    assert compiled.pose_std(np.eye(4), flat, 1.0, 8) is None
 
 
 @pytest.mark.parametrize("model", ["pinhole", "opencv", "visp"])
-def test_warm_pose_matches_python(model, monkeypatch):
+def test_warm_pose_matches_python(model):
     """A frame warm-started in one call of the compiled kernel (checks, undistortion, refinement,
     σ) against estimate_pose on the pure-Python path: warm starts near the pose, far from it (tried
     again from scratch), with too few, collinear or non-finite points, with and without σ and the
     robust mode. The same status and pose within 1e-9, σ within 1e-8, and the same iterations
     where the warm start holds."""
-    from vservo_cli.core import camera
     from vservo_cli.core.camera import Camera, normalized_to_pixel
 
     dist = {
@@ -100,9 +100,7 @@ def test_warm_pose_matches_python(model, monkeypatch):
         for covariance, robust in ((True, False), (False, False), (True, True)):
             args = (o_P, uv, cam, "dementhon-lm", previous, robust, 2.0, covariance)
             b = pose.estimate_pose(*args)
-            with monkeypatch.context() as m:
-                m.setattr(pose, "native", None)
-                m.setattr(camera, "native", None)
+            with kernels.using("python"):
                 a = pose.estimate_pose(*args)
             assert (a.status, a.n_points, a.dropped) == (b.status, b.n_points, b.dropped)
             # from scratch or without a point, refinements may stop an iteration apart (rounding)
@@ -132,47 +130,45 @@ def test_degenerate_matches_python(dim):
             )
         if k % 10 == 1:
             P[k % len(P), 0] = [np.nan, np.inf, -np.inf][k % 3]
-        assert pose._degenerate(P) == pose._degenerate_python(P)
+        assert compiled.degenerate(P) == python.degenerate(P)
 
 
-@pytest.mark.parametrize(
-    ("name", "python"), [("gantry6", kinematics.ik_gantry6), ("rov-arm6", kinematics.ik_rov_arm6)]
-)
-def test_closed_forms_match_python(name, python):
+@pytest.mark.parametrize(("name", "kernel"), [("gantry6", "ik_gantry6"), ("rov-arm6", "ik_rov_arm6")])
+def test_closed_forms_match_python(name, kernel):
     """Random poses within reach, wrist-singular ones, with and without a joint guess: the same
     branches in the same order, bit for bit, and the same singular flag."""
-    robot = kinematics.load_robot(name)
-    compiled = kinematics._compiled(native.ik_gantry6 if name == "gantry6" else native.ik_rov_arm6)
+    robot = robot_model.load_robot(name)
+    reference, twin = getattr(python, kernel), getattr(compiled, kernel)
     rng = np.random.default_rng(7)
     for k in range(500):
         q = rng.uniform(robot.lower, robot.upper)
         if k % 5 == 0:
             q[4] = 0.0  # the wrist lined up
-        m_M_e = kinematics.fk(robot, q)
+        m_M_e = robot_model.fk(robot, q)
         near = None if k % 2 else q + rng.normal(0, 0.1, robot.nq)
-        a, sa = python(m_M_e, near)
-        b, sb = compiled(m_M_e, near)
+        a, sa = reference(m_M_e, near)
+        b, sb = twin(m_M_e, near)
         assert sa == sb and len(a) == len(b)
         for x, y in zip(a, b, strict=True):
             np.testing.assert_array_equal(x, y)
     far = np.eye(4)
     far[:3, 3] = [5.0, 0.0, 0.0]  # out of reach of rov-arm6: no branch at all
-    assert len(python(far)[0]) == len(compiled(far)[0])
+    assert len(reference(far).Q) == len(twin(far).Q)
 
 
 @pytest.mark.parametrize("name", ["gantry6", "rov-arm6"])
 def test_branch_selection_matches_python(name):
     """Branches beyond the limits by a turn or more, ties in distance: the same rows kept, moved into
     the limits alike, in the same order."""
-    robot = kinematics.load_robot(name)
+    robot = robot_model.load_robot(name)
     rng = np.random.default_rng(3)
     for k in range(300):
         Q = rng.uniform(robot.lower - 4.0, robot.upper + 4.0, (1 + k % 8, robot.nq))
         if k % 4 == 0:
             Q[-1] = Q[0]  # a tie: the stable order keeps the first
         ref = rng.uniform(robot.lower, robot.upper)
-        Qa, keep_a = kinematics._select_python(robot, Q.copy(), ref)
-        Qb, keep_b = kinematics._select(robot, Q.copy(), ref)
+        Qa, keep_a = python.ik_select(Q.copy(), robot.lower, robot.upper, robot.turn, ref)
+        Qb, keep_b = compiled.ik_select(Q.copy(), robot.lower, robot.upper, robot.turn, ref)
         assert keep_a == keep_b
         np.testing.assert_array_equal(Qa[keep_a], Qb[keep_b])
 
@@ -180,7 +176,7 @@ def test_branch_selection_matches_python(name):
 def test_undistortion_matches_python_bit_for_bit():
     """OpenCV's model inverted for 4, 5, 8 and 12 coefficients (tangential, rational, thin-prism
     terms on and off), over the whole image and beyond it: the same normalised points exactly."""
-    from vservo_cli.core.camera import Camera, _undistort_python, pixel_to_normalized
+    from vservo_cli.core.camera import Camera, pixel_to_normalized
 
     rng = np.random.default_rng(5)
     for k in range(200):
@@ -192,7 +188,7 @@ def test_undistortion_matches_python_bit_for_bit():
         uv = rng.uniform(-100, 740, (1 + k % 30, 2))
         xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
         with np.errstate(all="ignore"):  # far outside the image the iteration may diverge: alike
-            expected = _undistort_python(cam, xd, 20)
+            expected = python.undistort(cam, xd, 20)
         np.testing.assert_array_equal(pixel_to_normalized(cam, uv), expected)
 
 
@@ -203,7 +199,7 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
     import cv2
 
     from tests.sequences import cylinder_poses, plate_poses, rendered
-    from vservo_cli.core.target import load_target
+    from vservo_cli.io.target_file import load_target
     from vservo_cli.sim.render import RenderOptions
     from vservo_cli.vision import tracking
 
@@ -234,8 +230,9 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
                     if x1 - x0 < 3 or y1 - y0 < 3:
                         continue
                     at_border = x0 == 0 or y0 == 0 or x1 == W or y1 == H
-                    a = tracking._measure_python(
-                        gray[y0:y1, x0:x1], x0, y0, centre, fg, bg, area, options, at_border
+                    win = gray[y0:y1, x0:x1]
+                    a = python.measure(
+                        win, x0, y0, centre, fg, bg, area, options.area_ratio, options.min_fill, at_border
                     )
                     b = tracking.measure(gray, centre, half, fg, bg, area, options)
                     compared += 1
@@ -255,10 +252,9 @@ CAMERAS = {
 
 
 @pytest.mark.parametrize("model", sorted(CAMERAS))
-def test_projection_and_normalisation_match_python_bit_for_bit(model, monkeypatch):
+def test_projection_and_normalisation_match_python_bit_for_bit(model):
     """camera.project and camera.pixel_to_normalized, compiled and in NumPy, for each model: the same
     pixels and normalised points exactly, over the image and beyond it."""
-    from vservo_cli.core import camera
     from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 
     cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, **CAMERAS[model])
@@ -267,19 +263,16 @@ def test_projection_and_normalisation_match_python_bit_for_bit(model, monkeypatc
         c_P = rng.uniform([-0.4, -0.3, 0.5], [0.4, 0.3, 2.0], (1 + k % 12, 3))
         uv = rng.uniform(-50, 690, (1 + k % 12, 2))
         a, b = project(cam, c_P), pixel_to_normalized(cam, uv)
-        with monkeypatch.context() as m:
-            m.setattr(camera, "native", None)
-            with np.errstate(all="ignore"):
-                np.testing.assert_array_equal(a, project(cam, c_P))
-                np.testing.assert_array_equal(b, pixel_to_normalized(cam, uv))
+        with kernels.using("python"), np.errstate(all="ignore"):
+            np.testing.assert_array_equal(a, project(cam, c_P))
+            np.testing.assert_array_equal(b, pixel_to_normalized(cam, uv))
 
 
-def test_small_transforms_match_python(monkeypatch):
+def test_small_transforms_match_python():
     """rotation (bit for bit: the same lines), θu (at 0, near π and between), the rigid inverse and
     the head's pt_M_c, compiled and in NumPy: within 1e-12."""
-    from vservo_cli.core import geometry
     from vservo_cli.core.geometry import inverse, rotation, thetau
-    from vservo_cli.robot.model import PanTilt
+    from vservo_cli.robot.head import PanTilt
 
     rng = np.random.default_rng(12)
     head = PanTilt(
@@ -296,9 +289,7 @@ def test_small_transforms_match_python(monkeypatch):
         M = from_pose(rng.normal(0, 1.0, 3), w)
         pan, tilt = rng.uniform(-2.0, 2.0, 2)
         a = rotation(w), thetau(M[:3, :3]), inverse(M), head.pt_M_c(pan, tilt)
-        with monkeypatch.context() as m:
-            m.setattr(geometry, "native", None)
-            m.setattr(kinematics, "native", None)
+        with kernels.using("python"):
             object.__setattr__(head, "_last", None)  # its cache holds the compiled answer
             b = rotation(w), thetau(M[:3, :3]), inverse(M), head.pt_M_c(pan, tilt)
         object.__setattr__(head, "_last", None)
@@ -308,12 +299,11 @@ def test_small_transforms_match_python(monkeypatch):
 
 
 @pytest.mark.parametrize("model", sorted(CAMERAS))
-def test_seen_dots_match_python(model, monkeypatch):
+def test_seen_dots_match_python(model):
     """world.seen: the dots facing the camera and inside the image's margin, compiled and in NumPy,
     on the cylinder (dots facing away, seen edge-on, off the image): the same rows, pixels within 1e-9."""
-    from vservo_cli.core import camera
     from vservo_cli.core.camera import Camera
-    from vservo_cli.core.target import load_target
+    from vservo_cli.io.target_file import load_target
     from vservo_cli.sim import world
 
     cam = Camera(800.0, 790.0, 320.0, 240.0, 640, 480, **CAMERAS[model])
@@ -323,9 +313,7 @@ def test_seen_dots_match_python(model, monkeypatch):
     for _ in range(300):
         M = from_pose(rng.uniform([-0.25, -0.2, 0.4], [0.25, 0.2, 1.2]), rng.normal(0, 1.5, 3))
         rows_a, uv_a = world.seen(cam, target, M)
-        with monkeypatch.context() as m:
-            m.setattr(world, "native", None)
-            m.setattr(camera, "native", None)
+        with kernels.using("python"):
             rows_b, uv_b = world.seen(cam, target, M)
         np.testing.assert_array_equal(rows_a, rows_b)
         np.testing.assert_allclose(uv_a, uv_b, rtol=0, atol=1e-9)
@@ -333,11 +321,10 @@ def test_seen_dots_match_python(model, monkeypatch):
     assert 0 in counts and len(counts) > 5  # none seen, and many partial views
 
 
-def test_joint_velocities_match_python(monkeypatch):
+def test_joint_velocities_match_python():
     """Eq. (9)'s damped q̇ for 6, 7 and 4 joints, well conditioned and singular: within 1e-9 (the
     LU's order of operations is not LAPACK's)."""
     from vservo_cli.control import laws as control
-    from vservo_cli.core import geometry
 
     rng = np.random.default_rng(14)
     for k in range(300):
@@ -346,8 +333,7 @@ def test_joint_velocities_match_python(monkeypatch):
             J[:, 1] = J[:, 0]  # two joints alike: singular, the damping keeps q̇ finite
         V = rng.normal(0, 0.1, 6)
         a = control.joint_velocities(J, V)
-        with monkeypatch.context() as m:
-            m.setattr(geometry, "native", None)  # geometry.damped_least_squares
+        with kernels.using("python"):  # geometry.damped_least_squares
             b = control.joint_velocities(J, V)
         # singular (fewer than six joints: J Jᵀ always is), q̇ is as sensitive as the damping makes
         # it (a condition number up to 1e6 times rounding): 1e-7 of its size
@@ -357,26 +343,24 @@ def test_joint_velocities_match_python(monkeypatch):
         control.joint_velocities(np.zeros((6, 6)), np.ones(6))
 
 
-def test_head_rates_match_python(monkeypatch):
+def test_head_rates_match_python():
     """The head's rates of eqs. (32)-(34) through paper-table2-full's believed head (its offsets and
     encoder scales), for dots anywhere in the image and the head anywhere in its range, compiled
     and in NumPy: within 1e-12 rad/s."""
     from vservo_cli.control import laws as control
-    from vservo_cli.control import servo
-    from vservo_cli.control.servo import Measurement, Servo
+    from vservo_cli.control.messages import Measurement
     from vservo_cli.experiment.loop import build
-    from vservo_cli.experiment.scenario import load_scenario
+    from vservo_cli.experiment.scenario import load_scenario, servo_of
 
     sc = load_scenario("paper-table2-full")
-    s = Servo.from_scenario(sc, build(sc).believed)
+    s = servo_of(sc, build(sc).believed)
     rng = np.random.default_rng(15)
     for _ in range(300):
         uv = rng.uniform([0, 0], [640, 480], (rng.integers(1, 12), 2))
         m = Measurement(0.0, np.arange(len(uv)), uv, *rng.uniform(-2.0, 2.0, 2))
         pt_M_cc = s.belief.rig.pantilt.pt_M_c(m.pan, m.tilt)
         a = s.head_rates(m, pt_M_cc, control.CentringLaw(0.7, 0.05))
-        with monkeypatch.context() as mp:
-            mp.setattr(servo, "native", None)
+        with kernels.using("python"):
             b = s.head_rates(m, pt_M_cc, control.CentringLaw(0.7, 0.05))
         np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-12)
 
@@ -389,11 +373,10 @@ def test_head_rates_match_python(monkeypatch):
         {"dead_band": 5e-3, "delay_steps": 2, "saturation": 0.1},
     ],
 )
-def test_arm_plant_matches_python(model, monkeypatch):
+def test_arm_plant_matches_python(model):
     """The arm's plant over 200 periods of random commands that drive joints into their stops:
     every actuator imperfection on and off, compiled and in NumPy (the same noise drawn): the same q
     within 1e-12 and the same joints at their limits."""
-    from vservo_cli.sim import plant
     from vservo_cli.sim.plant import ActuatorModel, ArmPlant
 
     lower, upper = np.array([-1.0, -0.5, -2.0, 0.0]), np.array([1.0, 0.5, 2.0, 0.3])
@@ -408,8 +391,7 @@ def test_arm_plant_matches_python(model, monkeypatch):
         return out
 
     a = trajectory()
-    with monkeypatch.context() as m:
-        m.setattr(plant, "native", None)
+    with kernels.using("python"):
         b = trajectory()
     hits = 0
     for (qa, la), (qb, lb) in zip(a, b, strict=True):
@@ -420,35 +402,32 @@ def test_arm_plant_matches_python(model, monkeypatch):
 
 
 @pytest.mark.parametrize("name", ["gantry6", "rov-arm6"])
-def test_numeric_ik_matches_python(name, monkeypatch):
+def test_numeric_ik_matches_python(name):
     """The numeric inverse model (the one a perturbed arm needs) warm-started near the answer and from
     the middle of the ranges, with its damped steps compiled and in NumPy: the same status, each
     one's forward model at the pose asked, and from a warm start the same joints within 1e-9."""
-    from vservo_cli.core import geometry
-
-    robot = kinematics.load_robot(name)
+    robot = robot_model.load_robot(name)
     rng = np.random.default_rng(16)
     for k in range(40):
         q = rng.uniform(robot.lower, robot.upper)
-        m_M_e = kinematics.fk(robot, q)
+        m_M_e = robot_model.fk(robot, q)
         start = (
             robot.middle
             if k % 4 == 0
             else np.clip(q + rng.normal(0, 0.05, robot.nq), robot.lower, robot.upper)
         )
-        a = kinematics.ik_numeric(robot, m_M_e, start)
-        with monkeypatch.context() as m:
-            m.setattr(geometry, "native", None)  # its step: geometry.damped_least_squares
-            b = kinematics.ik_numeric(robot, m_M_e, start)
+        a = ik.ik_numeric(robot, m_M_e, start)
+        with kernels.using("python"):  # its step: geometry.damped_least_squares
+            b = ik.ik_numeric(robot, m_M_e, start)
         assert a.status == b.status and len(a.solutions) == len(b.solutions)
         for x, y in zip(a.solutions, b.solutions, strict=True):
             for solution in (x, y):
-                np.testing.assert_allclose(kinematics.fk(robot, solution), m_M_e, atol=1e-9)
+                np.testing.assert_allclose(robot_model.fk(robot, solution), m_M_e, atol=1e-9)
             if k % 4:  # from the middle, rounding may lead the two to different branches, both right
                 np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
 
 
-def test_posit_matches_python(monkeypatch):
+def test_posit_matches_python():
     """DeMenthon's POSIT from scratch (planar targets: both branches followed; 3D ones), compiled and
     in NumPy: the same candidate poses within 1e-9, and the pose refined from them the same within
     1e-7: the refinement stops at a relative gain of 1e-6, so starts 1e-16 apart may stop an
@@ -461,8 +440,7 @@ def test_posit_matches_python(monkeypatch):
         o_P, xy, _ = scene(rng, [4, 5, 6, 8, 12, 20][k % 6], planar=k % 3 == 0)
         uv = xy * 800.0 + [320.0, 240.0]
         a, ra = pose.dementhon(o_P, xy), pose.estimate_pose(o_P, uv, cam)
-        with monkeypatch.context() as m:
-            m.setattr(pose, "native", None)
+        with kernels.using("python"):
             b, rb = pose.dementhon(o_P, xy), pose.estimate_pose(o_P, uv, cam)
         assert len(a) == len(b) and ra.status == rb.status
         for x, y in zip(

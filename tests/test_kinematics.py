@@ -9,18 +9,11 @@ import pytest
 from vservo_cli.core.builtin import builtin_dir
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose, inverse
-from vservo_cli.robot.model import (
-    PanTilt,
-    Rig,
-    estimate_joints,
-    fk,
-    ik,
-    ik_numeric,
-    jacobian,
-    load_robot,
-    m_M_ec,
-)
-from vservo_cli.vision.calibration import calibrate_rig
+from vservo_cli.robot.calibration import calibrate_rig
+from vservo_cli.robot.head import PanTilt, Rig, m_M_ec
+from vservo_cli.robot.ik import ik, ik_numeric
+from vservo_cli.robot.joints import estimate_joints
+from vservo_cli.robot.model import fk, jacobian, load_robot
 
 rng = np.random.default_rng(30)
 
@@ -87,7 +80,7 @@ def test_closed_form_finds_every_branch(name, branches):
         assert sol.solutions
         for qq in sol.solutions:
             np.testing.assert_allclose(fk(robot, qq), M, atol=1e-9)
-            assert robot.within_limits(qq)
+            assert np.all(qq >= robot.lower - 1e-9) and np.all(qq <= robot.upper + 1e-9)
         assert min(np.linalg.norm(qq - q) for qq in sol.solutions) < 1e-7
         seen |= set(sol.branches)
     assert seen == set(range(branches))

@@ -8,7 +8,8 @@ import pytest
 
 from vservo_cli.core.camera import Camera, project
 from vservo_cli.core.geometry import from_pose, thetau
-from vservo_cli.vision.pose import _cost, cramer_rao, dementhon, estimate_pose, refine_lm
+from vservo_cli.kernels import reprojection_cost
+from vservo_cli.vision.pose import cramer_rao, dementhon, estimate_pose, refine_lm
 
 CAM = Camera(800.0, 780.0, 320.0, 240.0, 640, 480)
 rng = np.random.default_rng(2002)
@@ -69,8 +70,8 @@ def test_agrees_with_opencv_sqpnp_refined_by_lm(planar):
         theirs = from_pose(tvec.ravel(), rvec.ravel())
         xy = (uv - [CAM.u0, CAM.v0]) / [CAM.px, CAM.py]
         ours_cost, their_cost = (
-            _cost(o_P, xy, result.c_M_o, CAM.px, CAM.py),
-            _cost(o_P, xy, theirs, CAM.px, CAM.py),
+            reprojection_cost(o_P, xy, result.c_M_o, CAM.px, CAM.py),
+            reprojection_cost(o_P, xy, theirs, CAM.px, CAM.py),
         )
         assert ours_cost <= their_cost * (1 + 1e-8)  # our LM stops on its gain tolerance
         if their_cost <= ours_cost * (1 + 1e-6):

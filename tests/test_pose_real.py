@@ -12,8 +12,8 @@ import pytest
 from tests.conftest import run_vservo
 from tests.dots import mire2_dots
 from vservo_cli.core.geometry import thetau
-from vservo_cli.core.target import load_target
 from vservo_cli.io.camera_file import read_camera
+from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import estimate_poses
 
 CALIB = Path(__file__).resolve().parent.parent / "calib"

@@ -141,7 +141,7 @@ def mcap_ros2_images(path: Path, frames, t0: float, finish: bool) -> Path:
 @pytest.fixture(scope="module")
 def plate():
     from tests.sequences import plate_poses, rendered
-    from vservo_cli.core.target import load_target
+    from vservo_cli.io.target_file import load_target
     from vservo_cli.sim.render import RenderOptions
 
     return rendered(load_target("mire2"), plate_poses(15), RenderOptions(noise=2, texture=20))
@@ -216,7 +216,8 @@ def test_continuous_joints_kinova():
     recovers q."""
     import pinocchio as pin
 
-    from vservo_cli.robot.model import fk, ik
+    from vservo_cli.robot.ik import ik
+    from vservo_cli.robot.model import fk
 
     path = erd("kinova_description/robots/kinova.urdf")
     arm = load_robot(path)

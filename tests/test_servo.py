@@ -1,6 +1,5 @@
 """The controller as a component: it sees only its belief and measurements, and any world can drive it."""
 
-import ast
 import re
 import subprocess
 import sys
@@ -10,34 +9,41 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
-from vservo_cli.control.servo import Measurement, Servo
+from vservo_cli.control.messages import Measurement
 from vservo_cli.core.camera import project
 from vservo_cli.core.geometry import inverse, thetau
 from vservo_cli.core.target import visible
 from vservo_cli.experiment.loop import run
-from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.experiment.scenario import load_scenario, servo_of, truth
 from vservo_cli.robot.model import fk
 from vservo_cli.sim.render import RenderOptions, render
 from vservo_cli.sim.world import World
 
 ROOT = Path(__file__).resolve().parent.parent
-SIMULATOR = ("world", "plant", "render", "loop", "sweep", "report", "cli")
 
 
-def test_the_controller_imports_nothing_of_the_simulator():
-    """servo.py names none of the simulator's modules, and building a Servo from a scenario loads
-    none of them either (a leak of truth would show up here, not in a table)."""
-    tree = ast.parse((ROOT / "vservo_cli" / "servo.py").read_text())
-    names = [a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names]
-    names += [n.module or "" for n in ast.walk(tree) if isinstance(n, ast.ImportFrom)]
-    assert not [n for n in names if n.split(".")[-1] in SIMULATOR or ".cli" in n], names
+def test_a_controller_built_by_hand_loads_nothing_of_the_simulator():
+    """A Servo built from the controller's own types (as a live arm's driver builds it) loads no
+    module of the simulator, the experiments or the scenario schema (the static side of this is
+    tests/test_layers.py)."""
     code = (
-        "import sys; from vservo_cli.experiment.scenario import load_scenario; from vservo_cli.control.servo import Servo;"
-        "Servo.from_scenario(load_scenario('paper-table2-trans'));"
-        "print(' '.join(m for m in sys.modules if m.startswith('vservo_cli.')))"
+        "import sys, numpy as np\n"
+        "from vservo_cli.control.params import Belief, Convergence, Gains, Step, DisplacementTask\n"
+        "from vservo_cli.control.servo import Servo\n"
+        "from vservo_cli.core.camera import Camera\n"
+        "from vservo_cli.io.rig_file import read_rig\n"
+        "from vservo_cli.io.target_file import load_target\n"
+        "from vservo_cli.robot.model import load_robot\n"
+        "belief = Belief(Camera(800, 800, 320, 240, 640, 480), read_rig('calib/rig.yaml'), load_robot('gantry6'),"
+        " load_target('cylinder'))\n"
+        "Servo(belief, DisplacementTask(translation_mm=(0, 0, 100)), Gains(), Convergence(), period=0.04)\n"
+        "print(' '.join(m for m in sys.modules if m.startswith('vservo_cli.')))\n"
     )
-    loaded = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
-    assert not [m for m in loaded.split() if m.split(".")[1] in SIMULATOR], loaded
+    loaded = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    ).stdout.split()
+    assert "vservo_cli.control.servo" in loaded
+    assert not [m for m in loaded if m.split(".")[1] in ("sim", "experiment", "reporting", "cli")], loaded
 
 
 def outside_simulator(sc, steps: int = 3000) -> tuple[np.ndarray, np.ndarray]:
@@ -56,7 +62,7 @@ def outside_simulator(sc, steps: int = 3000) -> tuple[np.ndarray, np.ndarray]:
         uv = project(true.camera, true.target.xyz[rows] @ c_M_o[:3, :3].T + c_M_o[:3, 3])
         return Measurement(t, np.array(true.target.ids)[rows], uv, pan, tilt)
 
-    servo = Servo.from_scenario(sc)
+    servo = servo_of(sc)
     start = m_M_o()
     assert servo.start(seen(0.0)) == "ok"
     for k in range(1, steps):
@@ -160,7 +166,7 @@ def test_the_goal_as_the_current_camera_sees_it():
     head at the measured angles: the same pose as eq. (7)'s goal brought into the current camera."""
     sc = load_scenario("paper-table2-full", ["pixel_noise=0"])
     world = World(truth(sc))
-    servo = Servo.from_scenario(sc)
+    servo = servo_of(sc)
     assert servo.start(world.measure(0.0)) == "ok"
     world.head.pan, world.head.tilt = 0.05, -0.03  # the head has turned since the start
     cmd = servo.step(world.measure(sc.dt))

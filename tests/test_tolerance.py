@@ -178,7 +178,7 @@ def test_the_rig_covariance_predicts_the_scatter_of_repeated_calibrations():
     50 % for each."""
     from vservo_cli.core.geometry import inverse, to_pose
     from vservo_cli.experiment.scenario import truth
-    from vservo_cli.vision.calibration import bootstrap_rig, calibrate_rig
+    from vservo_cli.robot.calibration import bootstrap_rig, calibrate_rig
 
     t = truth(load_scenario("rig-calibration"))
     errors, predicted = [], []

@@ -6,8 +6,8 @@ import pytest
 
 from tests.sequences import CAM, cylinder_poses, plate_poses, rendered
 from vservo_cli.core.errors import VservoError
-from vservo_cli.core.target import load_target
 from vservo_cli.io.sources import Frame
+from vservo_cli.io.target_file import load_target
 from vservo_cli.sim.render import RenderOptions
 from vservo_cli.vision.tracking import find_correspondence, track_sequence
 
@@ -116,10 +116,9 @@ def test_two_clicks_on_one_blob_start_one_dot():
     neighbour, and a click on each finds the neighbour's blob: the tracker starts that blob once,
     for the nearer click, so every dot it starts is within 0.5 px of its true centroid (before, two
     dots sat 20 px from theirs, and the learnt image was 30 mm and 10° off)."""
-    from vservo_cli.control.servo import Servo
     from vservo_cli.core.target import visible
     from vservo_cli.experiment.loop import centre_head
-    from vservo_cli.experiment.scenario import build, load_scenario
+    from vservo_cli.experiment.scenario import build, load_scenario, servo_of
     from vservo_cli.sim.render import render
     from vservo_cli.sim.world import EDGE_ON_COS, World
     from vservo_cli.vision.tracking import DotTracker
@@ -128,7 +127,7 @@ def test_two_clicks_on_one_blob_start_one_dot():
     setup = build(sc)
     world = World(setup.true)
     world.place(np.array(sc.task.learn_q), 0.0, 0.0)
-    centre_head(world, Servo.from_scenario(sc, setup.believed), sc.dt)
+    centre_head(world, servo_of(sc, setup.believed), sc.dt)
     shot = render(world.target, world.camera, world.c_M_o(), RenderOptions(texture=20.0))
     rows = np.flatnonzero(shot.visible & visible(world.target, world.c_M_o(), EDGE_ON_COS))
     tracker = DotTracker(world.target, setup.believed.camera)

@@ -9,17 +9,19 @@ manipulator by visual servoing*, IJRR 21(7), 2002.
 _EXPORTS = {
     "open_source": "vservo_cli.io.sources",
     "read_camera": "vservo_cli.io.camera_file",
-    "load_target": "vservo_cli.core.target",
+    "load_target": "vservo_cli.io.target_file",
     "track_sequence": "vservo_cli.vision.tracking",
     "estimate_pose": "vservo_cli.vision.pose",
     "estimate_poses": "vservo_cli.vision.pose",
     "load_robot": "vservo_cli.robot.model",
-    "ik": "vservo_cli.robot.model",
-    "joints_from_pose": "vservo_cli.robot.model",
+    "ik": "vservo_cli.robot.ik",
+    "joints_from_pose": "vservo_cli.robot.joints",
     "Servo": "vservo_cli.control.servo",
-    "Measurement": "vservo_cli.control.servo",
-    "Command": "vservo_cli.control.servo",
+    "Measurement": "vservo_cli.control.messages",
+    "Command": "vservo_cli.control.messages",
     "load_scenario": "vservo_cli.experiment.scenario",
+    "servo_of": "vservo_cli.experiment.scenario",
+    "VservoError": "vservo_cli.core.errors",
     "World": "vservo_cli.sim.world",
     "run": "vservo_cli.experiment.loop",
 }
@@ -27,13 +29,10 @@ __all__ = ["__version__", *_EXPORTS]
 
 
 def __getattr__(name: str):
-    if name == "__version__":  # read on demand: importlib.metadata costs every command ~40 ms
-        from importlib.metadata import PackageNotFoundError, version
+    if name == "__version__":
+        from vservo_cli.core.version import installed_version
 
-        try:
-            return version("vservo")
-        except PackageNotFoundError:  # running from a source tree that was not installed
-            return "0.0.0+unknown"
+        return installed_version()
     if name not in _EXPORTS:
         raise AttributeError(f"module 'vservo_cli' has no attribute {name!r}")
     import importlib

@@ -190,8 +190,9 @@ def rig(
     from vservo_cli.io.pantilt import arm_joints
     from vservo_cli.io.rig_file import read_rig, write_rig
     from vservo_cli.io.tables import read_pantilt, read_poses
-    from vservo_cli.robot.model import Rig, load_robot
-    from vservo_cli.vision.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
+    from vservo_cli.robot.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
+    from vservo_cli.robot.head import Rig
+    from vservo_cli.robot.model import load_robot
 
     refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
     arm = load_robot(robot, ee_frame)

@@ -48,7 +48,8 @@ def joints(
     from vservo_cli.io.pantilt import head_angles
     from vservo_cli.io.rig_file import read_rig
     from vservo_cli.io.tables import read_poses, write_csv
-    from vservo_cli.robot.model import estimate_joints, load_robot
+    from vservo_cli.robot.joints import estimate_joints
+    from vservo_cli.robot.model import load_robot
 
     refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
     if mcap is not None:

@@ -41,9 +41,9 @@ def pose(
     Example:
       vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
     """
-    from vservo_cli.core.target import load_target
     from vservo_cli.io.camera_file import read_camera
     from vservo_cli.io.tables import read_tracks
+    from vservo_cli.io.target_file import load_target
 
     refuse_overwriting_inputs(out, tracks, camera, target)
     if mcap is not None:

@@ -48,7 +48,7 @@ def replay(
     """
     from vservo_cli.experiment.loop import run
     from vservo_cli.experiment.scenario import load_scenario
-    from vservo_cli.reporting.report import write_run
+    from vservo_cli.reporting.run import write_run
 
     sc = load_scenario(scenario, set_)
     result = run(sc, images=images)

@@ -56,7 +56,8 @@ def tolerance(
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
     from vservo_cli.experiment.scenario import suite as suite_names
-    from vservo_cli.experiment.tolerance import SOURCES, from_files, make_task, study, write
+    from vservo_cli.experiment.tolerance import SOURCES, from_files, make_task, study
+    from vservo_cli.reporting.tolerance import write
 
     names = list(scenarios or [])
     if suite:  # a suite's velocity tasks have no final goal to miss: left out, saying so

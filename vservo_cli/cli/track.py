@@ -60,11 +60,11 @@ def track(
     """
     import cv2
 
-    from vservo_cli.core.target import load_target
     from vservo_cli.io.atomic import write_bytes
     from vservo_cli.io.recording import mcap_output
     from vservo_cli.io.sources import open_source
     from vservo_cli.io.tables import TRACK_COLUMNS, read_init, write_csv
+    from vservo_cli.io.target_file import load_target
     from vservo_cli.vision.tracking import lost_for_good, track_sequence
 
     from_topic = camera is not None and str(camera).startswith("topic:")

@@ -126,23 +126,6 @@ class CentringLaw:
         return -self.gain * e - self.mu * self.total
 
 
-def head_rates(
-    camera_omega: np.ndarray,
-    c_R_pan: np.ndarray,
-    c_R_tilt: np.ndarray,
-    pan_axis: np.ndarray,
-    tilt_axis: np.ndarray,
-) -> np.ndarray:
-    """(pan rate, tilt rate) whose rotation of the camera has the wanted (ω_x, ω_y): the 2x2 system
-    solved by Cramer's rule, by least squares when the two axes are nearly parallel in the image."""
-    (a, c), (b, d) = (c_R_pan @ pan_axis)[:2].tolist(), (c_R_tilt @ tilt_axis)[:2].tolist()
-    det = a * d - b * c
-    if abs(det) > 1e-9 * (a * a + b * b + c * c + d * d):
-        w0, w1 = camera_omega[0], camera_omega[1]
-        return np.array([(d * w0 - b * w1) / det, (a * w1 - c * w0) / det])
-    return np.linalg.lstsq(np.array([[a, b], [c, d]]), camera_omega, rcond=None)[0]
-
-
 # ---------------------------------------------------------------------------------------------
 # Gains
 

@@ -11,62 +11,22 @@ of the simulator: a live arm drives it exactly as `vservo_cli.experiment.loop` d
 import math
 from collections import deque
 from dataclasses import dataclass, field
-from typing import NamedTuple
 
 import numpy as np
 
+from vservo_cli import kernels
 from vservo_cli.control import laws as control
+from vservo_cli.control.messages import Command, Measurement
+from vservo_cli.control.params import Belief, Convergence, Gains, ImageTask, Step, Task, VelocityTask
 from vservo_cli.core.camera import pixel_to_normalized
 from vservo_cli.core.geometry import inverse, rotation
 from vservo_cli.core.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
-from vservo_cli.experiment.scenario import (
-    Belief,
-    ConvergenceModel,
-    GainModel,
-    ImageTask,
-    Scenario,
-    StepModel,
-    TaskModel,
-    VelocityTask,
-)
-from vservo_cli.kernels import native
-from vservo_cli.robot.model import fk, jacobian, joints_from_pose
+from vservo_cli.robot.joints import joints_from_pose
+from vservo_cli.robot.model import fk, jacobian
 from vservo_cli.vision.pose import PoseResult, estimate_pose
 
 DIVERGED_MM = 5e3  # an error this large means the loop has run away
 
-
-class Measurement(NamedTuple):
-    """One frame as the controller gets it: the ids of the target's dots seen and their pixels (n×2),
-    the head's angles (its odometry, rad), the time (s), and q only for an instrumented arm."""
-
-    t: float
-    ids: np.ndarray
-    uv: np.ndarray
-    pan: float
-    tilt: float
-    q: np.ndarray | None = None
-
-
-class Command(NamedTuple):
-    """What to send: joint velocities and head rates (SI units), with what they came from — the
-    feature error P − P_d (3)/(17), the target's twist (V, Ω) in F_m, the estimated q and the goal
-    m_M_od (or the trajectory point m_M_of) as believed, and where the current camera sees it
-    (``cc_M_od``, eq. (10): to draw the desired position on the image as the head turns).
-
-    ``status`` is this iteration's: the inverse model's (``ok``, ``singular``; ``unreachable`` or
-    ``not-converged`` when it had no solution and the servo held the last q̂), or why the servo
-    stopped without a law (``target-lost``, ``unreachable``, ``not-converged``, ``diverged``). ``done``: stop sending; ``Servo.state.status`` then says how the servo ended."""
-
-    qdot: np.ndarray
-    head_rates: np.ndarray
-    error: np.ndarray
-    twist: np.ndarray
-    q_hat: np.ndarray | None
-    status: str
-    done: bool
-    reference: np.ndarray | None = None
-    cc_M_od: np.ndarray | None = None  # the goal as the current camera sees it, eq. (10)
 
 
 @dataclass(frozen=True)
@@ -79,6 +39,7 @@ class Plan:
     segments: list
     pt_M_ci: np.ndarray
     ci_R_m: np.ndarray
+
 
 
 @dataclass
@@ -98,15 +59,16 @@ class ServoState:
     status: str = OK
 
 
+
 class Servo:
     """The position-based servo of an uninstrumented arm watched by a pan/tilt camera."""
 
     def __init__(
         self,
         belief: Belief,
-        task: TaskModel,
-        gains: GainModel,
-        convergence: ConvergenceModel,
+        task: Task,
+        gains: Gains,
+        convergence: Convergence,
         *,
         period: float,
         q0: np.ndarray | None = None,
@@ -133,23 +95,6 @@ class Servo:
         self.plan: Plan | None = None
         self.state: ServoState | None = None
         self.first: Measurement | None = None
-
-    @classmethod
-    def from_scenario(cls, sc: Scenario, belief: Belief | None = None) -> "Servo":
-        """The controller of a scenario, from its believed half only."""
-        from vservo_cli.experiment.scenario import believed
-
-        return cls(
-            belief or believed(sc),
-            sc.task,
-            sc.gains,
-            sc.convergence,
-            period=sc.dt,
-            q0=np.array(sc.q0, dtype=float),
-            pantilt_control=sc.pantilt_control,
-            feedforward=sc.feedforward,
-            on_unreachable=sc.on_unreachable,
-        )
 
     # -----------------------------------------------------------------------------------------
 
@@ -195,7 +140,7 @@ class Servo:
             return Plan([], [], [s for _ in range(task.repeat) for s in task.segments], pt_M_ci, ci_R_m)
         segments = list(task.then_velocity) if isinstance(task, ImageTask) else []
         ci_goals = [ci_M_oi] if isinstance(task, ImageTask) else []
-        steps: list[StepModel] = ([] if isinstance(task, ImageTask) else [task]) + list(task.then)
+        steps: list[Step] = ([] if isinstance(task, ImageTask) else [task]) + list(task.then)
         ci_M_prev = ci_M_oi
         for step in steps:
             dT, dR = np.array(step.translation_mm) / 1e3, rotation(np.radians(step.rotation_deg))
@@ -328,17 +273,8 @@ class Servo:
         centre = m.uv.sum(axis=0) / len(m.uv) if centre is None else centre  # their mean
         X, Y = pixel_to_normalized(self.belief.camera, centre)[0]
         omega = law(X, Y)
-        if native is not None:  # the same, compiled (a closed loop asks every iteration)
-            rates = np.empty(2)
-            pan = head.angles(m.pan, m.tilt)[0]
-            if native.head_rates(
-                omega, pt_M_cc, pan, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale, rates
-            ):
-                return rates
-        c_R_pt = pt_M_cc[:3, :3].T
-        c_R_tilt = c_R_pt @ rotation(head.angles(m.pan, m.tilt)[0] * head.pan_axis) @ head.pan_M_tilt[:3, :3]
-        rates = control.head_rates(omega, c_R_pt, c_R_tilt, head.pan_axis, head.tilt_axis)
-        return rates / np.array(head.scale)  # the joints' rates as the encoders count them
+        pan = head.angles(m.pan, m.tilt)[0]
+        return kernels.head_rates(omega, pt_M_cc, pan, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale)
 
     def centring_rates(self, m: Measurement, tolerance_px: float = 0.2) -> np.ndarray | None:
         """The rates that bring the target to the image centre with the arm still, as an operator

@@ -12,8 +12,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from vservo_cli import kernels
 from vservo_cli.core.errors import VservoError
-from vservo_cli.kernels import native
 
 _DIST_LENGTHS = (0, 4, 5, 8, 12)
 _MODELS = ("pinhole", "opencv", "visp")
@@ -97,37 +97,14 @@ class Camera:
         return np.array(self.dist or (0.0,) * 5, dtype=float)
 
 
-def _opencv_terms(cam: Camera, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray | float]:
-    """OpenCV's model split as x_d = radial(x)·x + Δ(x): the (N,1) radial factor and the (N,2)
-    tangential and thin-prism terms Δ (0 when the model has none: the terms that are zero are not
-    computed, a loop's small arrays pay for every numpy call)."""
-    k1, k2, p1, p2, k3, k4, k5, k6, s1, s2, s3, s4 = (*cam.dist, *(0.0,) * (12 - len(cam.dist)))
-    x, y = xy[:, :1], xy[:, 1:]
-    r2 = x * x + y * y
-    radial = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    if k4 or k5 or k6:
-        radial = radial / (1 + r2 * (k4 + r2 * (k5 + r2 * k6)))
-    if not (p1 or p2 or s1 or s2 or s3 or s4):
-        return radial, 0.0
-    r4 = r2 * r2
-    dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x) + s1 * r2 + s2 * r4
-    dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y + s3 * r2 + s4 * r4
-    return radial, np.concatenate([dx, dy], axis=1)
-
-
 def distort(cam: Camera, xy: np.ndarray) -> np.ndarray:
     """Normalised undistorted (N,2) → normalised distorted (N,2)."""
-    if cam.model == "pinhole":
-        return xy
-    if cam.model == "visp":
-        return xy * (1.0 + cam.kud * np.sum(xy**2, axis=1, keepdims=True))
-    radial, delta = _opencv_terms(cam, xy)
-    return radial * xy + delta
+    return kernels.distort(cam, xy)
 
 
 def normalized_to_pixel(cam: Camera, xy: np.ndarray) -> np.ndarray:
     """(N,2) normalised coordinates → (N,2) pixels, distortion applied."""
-    xd = distort(cam, np.atleast_2d(np.asarray(xy, dtype=float)))
+    xd = kernels.distort(cam, np.atleast_2d(np.asarray(xy, dtype=float)))
     return np.stack([cam.u0 + cam.px * xd[:, 0], cam.v0 + cam.py * xd[:, 1]], axis=1)
 
 
@@ -137,38 +114,12 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
     OpenCV's model is inverted by the fixed-point iteration x ← (x_d − Δ(x)) / radial(x), as
     ``cv2.undistortPoints`` does; ViSP's by its own inverse term: x = x_d (1 + kdu r_d²).
     """
-    uv = np.atleast_2d(np.asarray(uv, dtype=float))
-    if native is not None:  # the same lines, compiled
-        x = np.empty(uv.shape)
-        native.normalize(np.ascontiguousarray(uv), cam.kernel_parameters, iterations, x)
-        return x
-    model = cam.model
-    xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
-    if model == "pinhole":
-        return xd
-    if model == "visp":
-        return xd * (1.0 + cam.kdu * np.sum(xd**2, axis=1, keepdims=True))
-    return _undistort_python(cam, xd, iterations)
-
-
-def _undistort_python(cam: Camera, xd: np.ndarray, iterations: int) -> np.ndarray:
-    x = xd
-    for _ in range(iterations):
-        radial, delta = _opencv_terms(cam, x)
-        x, previous = (xd - delta) / radial, x
-        if np.max(np.abs(x - previous)) < 1e-14:  # converged to rounding: more turns change nothing
-            break
-    return x
+    return kernels.normalize(cam, np.atleast_2d(np.asarray(uv, dtype=float)), iterations)
 
 
 def project(cam: Camera, c_P: np.ndarray) -> np.ndarray:
     """Pixels (N,2) of points (N,3) given in the camera frame."""
-    c_P = np.atleast_2d(np.asarray(c_P, dtype=float))
-    if native is not None:  # the same lines, compiled
-        uv = np.empty((len(c_P), 2))
-        native.project(np.ascontiguousarray(c_P), cam.kernel_parameters, uv)
-        return uv
-    return normalized_to_pixel(cam, c_P[:, :2] / c_P[:, 2:3])
+    return kernels.project(cam, np.atleast_2d(np.asarray(c_P, dtype=float)))
 
 
 def with_error(

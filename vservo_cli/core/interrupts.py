@@ -6,6 +6,7 @@ process group, and it is the parent's to decide — it stops the pool, keeps wha
 """
 
 import contextlib
+import multiprocessing
 import signal
 import threading
 
@@ -69,8 +70,6 @@ def deferred():
 def kill_children() -> None:
     """Kill the worker processes this process started (a pool's, a local Dask cluster's workers),
     so that nothing at exit waits for a run in progress."""
-    import multiprocessing
-
     children = multiprocessing.active_children()
     for child in children:
         child.kill()

@@ -6,7 +6,6 @@ here, once, and a misspelt one is a NameError instead of a row that silently mat
 
 # The frames a displacement or a velocity is given in (section 2.3.3)
 OBJECT, CAMERA, REFERENCE = "object", "camera", "reference"
-FRAMES = (OBJECT, CAMERA, REFERENCE)
 
 # A frame's estimate (poses.csv, joints.csv, the servo's iterations)
 OK = "ok"

@@ -1,14 +1,10 @@
 """The target: white dots on the end-effector, their centres, radii and normals in the target frame o."""
 
-import functools
 import itertools
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
-import yaml
 
-from vservo_cli.core.builtin import resolve
 from vservo_cli.core.errors import VservoError
 
 
@@ -31,6 +27,7 @@ class Target:
             raise VservoError(
                 f"dot {e.args[0]} is not in target {self.name!r} (ids {min(self.ids)}..{max(self.ids)})"
             ) from None
+
 
 
 def symmetries(target: Target, tol: float = 1e-6) -> int:
@@ -74,6 +71,7 @@ def symmetries(target: Target, tol: float = 1e-6) -> int:
     return len(found)
 
 
+
 def _spanning_triple(P: np.ndarray, tol: float):
     """Three dots that are not on one line (the first, the farthest from it, the farthest from both)."""
     if len(P) < 3:
@@ -85,6 +83,7 @@ def _spanning_triple(P: np.ndarray, tol: float):
     return 0, b, (c if np.linalg.norm(off[c] - (off[c] @ u) * u) > tol else None)
 
 
+
 def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rotation and translation taking ``src`` onto ``dst`` (least squares, proper rotation)."""
     cs, cd = src.mean(0), dst.mean(0)
@@ -92,6 +91,7 @@ def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
     R = Vt.T @ D @ U.T
     return R, cd - R @ cs
+
 
 
 def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarray:
@@ -105,36 +105,3 @@ def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarr
     c_n = target.normal @ R.T
     cos = np.einsum("ij,ij->i", c_n, -c_P) / np.linalg.norm(c_P, axis=1)
     return (cos > min_cos) & (c_P[:, 2] > 0)
-
-
-def load_target(name_or_path: str | Path) -> Target:
-    """A target file (DESIGN's YAML) or the name of a built-in (``mire2``, ``cylinder``), validated
-    with the scenario's models: a wrong key or value is an error naming it."""
-    path = resolve(name_or_path, "targets", ".yaml")
-    try:
-        stat = path.stat()
-    except OSError as e:
-        raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
-    return _parsed_target(str(path), stat.st_mtime_ns, stat.st_size)
-
-
-@functools.lru_cache(maxsize=32)
-def _parsed_target(path: str, mtime_ns: int, size: int) -> Target:
-    """One target file parsed once per version of it (a scenario's truth and belief, and every run
-    of a sweep, read the same one); its arrays are read-only, as they are shared."""
-    from vservo_cli.experiment.scenario import TargetModel, load_yaml, validate_model
-
-    try:
-        doc = load_yaml(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
-        raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
-    model = validate_model(TargetModel, doc, path)
-    normal = np.array([d.normal for d in model.dots], dtype=float)
-    arrays = (
-        np.array([d.xyz for d in model.dots], dtype=float),
-        np.array([d.radius for d in model.dots], dtype=float),
-        normal / np.linalg.norm(normal, axis=1, keepdims=True),
-    )
-    for a in arrays:
-        a.flags.writeable = False
-    return Target(model.name or Path(path).stem, tuple(d.id for d in model.dots), *arrays)

@@ -11,10 +11,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.control.servo import Command, Measurement, Servo
+from vservo_cli.control.messages import Command, Measurement
+from vservo_cli.control.servo import Servo
 from vservo_cli.core.geometry import homogeneous, inverse, rotation, thetau
 from vservo_cli.core.names import MAX_ITERATIONS, OBJECT, OK, REFERENCE, SUCCESS
-from vservo_cli.experiment.scenario import ImageTask, Scenario, Setup, VelocityTask, build
+from vservo_cli.experiment.scenario import ImageTask, Scenario, Setup, VelocityTask, build, servo_of
 from vservo_cli.robot.model import fk
 from vservo_cli.sim.world import TrackedImages, World
 
@@ -236,7 +237,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     world's truth and rendered image are what `vservo synth` records.
     """
     setup = build(sc)
-    servo = Servo.from_scenario(sc, setup.believed)
+    servo = servo_of(sc, setup.believed)
     observer = None
     if images:
         observer = TrackedImages(setup.true.target, setup.believed.camera, sc.pixel_noise, sc.seed)

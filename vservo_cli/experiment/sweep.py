@@ -13,6 +13,7 @@ import os
 import re
 import time
 from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -22,6 +23,8 @@ import yaml
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.names import FEATURES, IMAGES
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.io.atomic import write_text
 
 FLUSH_S = 1.0  # results.csv is rewritten at most this often while runs finish (a kill loses less)
@@ -148,13 +151,15 @@ def sample_runs(grid: dict[str, list], samples: int, seed: int) -> list[dict]:
 
 @dataclass(frozen=True)
 class Job:
-    """One run: a scenario and its overrides; ``figures`` a folder for its Fig. 6 (and Fig. 7) plots;
+    """One run: a scenario and its overrides; ``figures`` a folder for its plots, drawn by ``plot``
+    (a module-level function, so that the job pickles: ``plot(result, scenario, folder, suffix)``);
     ``images``: through the image pipeline (rendered frames, the real tracker and pose), not the
     projected dots."""
 
     scenario: str
     params: dict
     figures: str | None = None
+    plot: Callable | None = None
     images: bool = False
     labels: dict = field(default_factory=dict)  # columns of its own (a tolerance run's task, sample, draws)
 
@@ -243,8 +248,6 @@ def check_values(scenario: str, grid: dict[str, list]) -> None:
     """Every varied value must make a valid scenario: checked before any run starts, one key at a
     time (each distinct value, or only the smallest and largest of more than 1000 numbers: the
     schema's bounds are intervals). The first that does not is a VservoError naming it."""
-    from vservo_cli.experiment.scenario import load_scenario
-
     for key, values in grid.items():
         distinct = list({json.dumps(v, sort_keys=True): v for v in values}.values())
         if len(distinct) > 1000 and all(_is_number(v) for v in distinct):
@@ -262,16 +265,11 @@ def _is_number(v) -> bool:
 
 def run_one(job: Job) -> Outcome:
     """One run; a failure is an outcome with its status, never an exception."""
-    from vservo_cli.experiment.loop import run
-    from vservo_cli.experiment.scenario import load_scenario
-
     try:
         sc = load_scenario(job.scenario, job.sets())
         r = run(sc, images=job.images)
-        if job.figures:
-            from vservo_cli.reporting.report import plot_run
-
-            plot_run(r, sc, Path(job.figures), f"-{sc.name}")
+        if job.figures and job.plot is not None:
+            job.plot(r, sc, Path(job.figures), f"-{sc.name}")
         return Outcome.of(r)
     except VservoError as e:
         return Outcome(f"error: {e}"[:200])
@@ -428,8 +426,6 @@ def execute(
 
 
 def _local(todo: list[Job], workers: int) -> Iterator[tuple[Job, Outcome]]:
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
     if workers <= 1:
         for j in todo:
             yield j, run_one(j)

@@ -8,9 +8,18 @@ import os
 import shutil
 from pathlib import Path
 
+from vservo_cli.core.builtin import resolve
 from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.geometry import to_pose
 from vservo_cli.core.interrupts import deferred
 from vservo_cli.core.names import OK
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import truth
+from vservo_cli.io.atomic import write_bytes
+from vservo_cli.io.camera_file import write_camera
+from vservo_cli.io.recording import RecordingWriter
+from vservo_cli.io.rig_file import write_rig
+from vservo_cli.io.tables import POSE_COLUMNS, write_csv
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
 START_TIME = 1704067200.0  # 2024-01-01T00:00:00Z: recordings start at a real epoch, as a robot's do
@@ -29,8 +38,6 @@ class _Recorder:
         start_time: float = START_TIME,
         ros2_version: int = 5,
     ):
-        from vservo_cli.io.recording import RecordingWriter
-
         self.path, self.fmt, self.truth, self.on_frame = folder / RECORDINGS[fmt], fmt, world_truth, on_frame
         self.start = start_time
         self.writer = None if fmt == "images" else RecordingWriter(self.path, fmt, ros2_version)
@@ -39,8 +46,6 @@ class _Recorder:
     def __call__(self, k: int, t: float, world) -> None:
         import cv2
 
-        from vservo_cli.core.geometry import to_pose
-        from vservo_cli.io.atomic import write_bytes
 
         cc_M_oc, q, pan, tilt = world.c_M_o(), world.arm.q, world.head.pan, world.head.tilt
         t = self.start + t  # the loop's time from 0; a recording's stamps are epoch times
@@ -77,9 +82,6 @@ def synthesize(
 ) -> tuple[Path, int, str]:
     """Run ``sc`` with images and write its dataset into ``out``; returns the recording's path, the
     number of frames and the run's status. Files already there are never overwritten."""
-    from vservo_cli.experiment.loop import run
-    from vservo_cli.experiment.scenario import truth
-
     out = Path(out)
     taken = [n for n in (RECORDINGS[fmt], *TRUTH_FILES) if (out / n).exists()]
     if taken:
@@ -108,11 +110,6 @@ def synthesize(
 
 
 def _write_truth(folder: Path, sc, world_truth, record: _Recorder, parameters: dict) -> None:
-    from vservo_cli.core.builtin import resolve
-    from vservo_cli.io.camera_file import write_camera
-    from vservo_cli.io.rig_file import write_rig
-    from vservo_cli.io.tables import POSE_COLUMNS, write_csv
-
     write_camera(world_truth.camera, folder / "camera.yaml", "ros", name=sc.name)
     shutil.copyfile(resolve(sc.target, "targets", ".yaml"), folder / "target.yaml")
     write_rig(world_truth.rig, folder / "rig.yaml", f"the true rig of scenario {sc.name}")

@@ -10,8 +10,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-import vservo_cli
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.version import installed_version
 
 
 def _umask() -> int:
@@ -68,7 +68,7 @@ def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **ext
     sha256, parameters, time, and whatever the command adds."""
     path = Path(path)
     meta = {
-        "vservo": vservo_cli.__version__,
+        "vservo": installed_version(),
         "command": sys.argv,
         "inputs": {str(p): sha256(p) for p in inputs},
         "parameters": parameters,

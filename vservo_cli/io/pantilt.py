@@ -5,14 +5,14 @@ from pathlib import Path
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.io.sources import read_joint_states
+from vservo_cli.io.tables import check_head_angles, read_joint_table, read_pantilt
 
 
 def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str, str] = ("pan", "tilt")):
     """A function from a pose row (its ``frame`` and ``t``) to the head's (pan, tilt) then: the CSV's
     row of that frame, or the last JointState message at or before t, the head's ``joints`` found by
     name; (0, 0) without a source."""
-    from vservo_cli.io.tables import check_head_angles, read_pantilt
-
     if pantilt is None:
         if topic is not None:
             raise VservoError("--topic names a JointState topic of the --pantilt recording: give --pantilt")
@@ -23,7 +23,6 @@ def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str
         if missing:
             raise VservoError(f"{pantilt}: no head angles for frame {missing[0]}")
         return lambda r: table[r.frame]
-    from vservo_cli.io.sources import read_joint_states
 
     states = read_joint_states(pantilt, topic, joints)
     if not states:
@@ -38,11 +37,8 @@ def arm_joints(path: Path, topic: str | None, names: list[str], rows) -> dict[in
     """The arm's known joint values per pose row's frame: a CSV ``frame, q0 …`` or, from a
     recording's JointState topic, the joints named as in the URDF, the last message at or before
     each row's time."""
-    from vservo_cli.io.tables import read_joint_table
-
     if Path(path).suffix.lower() == ".csv":
         return read_joint_table(path, len(names))
-    from vservo_cli.io.sources import read_joint_states
 
     states = read_joint_states(path, topic, tuple(names))
     if not states:

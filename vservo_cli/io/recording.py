@@ -9,10 +9,12 @@ import os
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import thetau
+from vservo_cli.io.atomic import FILE_MODE, write_text
 
 FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
 
@@ -44,9 +46,6 @@ def _as_humble(metadata: Path) -> None:
     """A version-9 metadata.yaml (rosbags') rewritten as version 5, Humble's: no
     ros_distro, custom_data or type_description_hash, and each topic's offered QoS an empty text
     (the players' default; a QoS text here would no longer match the storage's own record of it)."""
-    import yaml
-
-    from vservo_cli.io.atomic import write_text
 
     doc = yaml.safe_load(metadata.read_text())
     info = doc["rosbag2_bagfile_information"]
@@ -226,8 +225,6 @@ class RecordingWriter:
 def mcap_output(path: Path):
     """A writer of an MCAP output: written beside and renamed into place whole when the block ends
     without error (replaced if it exists, like the tables); nothing is left otherwise."""
-    from vservo_cli.io.atomic import FILE_MODE
-
     path = Path(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:

@@ -7,19 +7,16 @@ import yaml
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import to_pose
 from vservo_cli.io.atomic import write_text
-from vservo_cli.robot.model import Rig
+from vservo_cli.io.schema import RigModel, load_yaml, rig_of, validate_model
+from vservo_cli.robot.head import Rig
 
 
 def parse_rig(doc: object, where: str) -> Rig:
     """A rig from its YAML mapping, validated as a scenario's ``rig``; ``where`` names it in errors."""
-    from vservo_cli.experiment.scenario import RigModel, rig_of, validate_model
-
     return rig_of(validate_model(RigModel, doc, where))
 
 
 def read_rig(path: Path) -> Rig:
-    from vservo_cli.experiment.scenario import load_yaml
-
     path = Path(path)
     try:
         doc = load_yaml(path.read_text(encoding="utf-8"))

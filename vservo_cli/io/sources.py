@@ -5,15 +5,20 @@ stamp in a recording, frame / fps otherwise), the image as 8-bit grey, or None w
 it cannot be decoded — the run goes on and the frame's dots are lost.
 """
 
+import base64
 import glob as globlib
+import json
 import re
+import struct
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 
+from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.io.images import IMAGE_SUFFIXES
 
@@ -332,8 +337,6 @@ def _mcap_stream(path: Path, topic: str | None, warn: bool = True):
     """(schema, channel, message) of every message (of ``topic``) in the order written, read from
     the start without the summary; a file cut short is read as far as it goes, with a warning
     giving the last good time."""
-    import struct
-
     from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader
 
@@ -410,8 +413,6 @@ def _mcap_source(path: Path, topic: str | None) -> Source:
 def _foxglove_decoder(path: Path, encoding: str, schema):
     """bytes → a Foxglove message: protobuf from the schema the file carries, or JSON."""
     if encoding == "json":
-        import json
-
         return lambda data: json.loads(data)
     try:
         from mcap_protobuf.decoder import DecoderFactory
@@ -437,9 +438,6 @@ class _FoxgloveImage:
 
     @classmethod
     def of(cls, msg, msgtype: str) -> "_FoxgloveImage":
-        import base64
-        from types import SimpleNamespace
-
         get = msg.get if isinstance(msg, dict) else lambda k, d=None: getattr(msg, k, d)
         ts = get("timestamp") or {}
         tget = ts.get if isinstance(ts, dict) else lambda k, d=None: getattr(ts, k, d)
@@ -529,8 +527,6 @@ def recording_topics(path: Path) -> dict[str, str] | None:
 def read_camera_info(path: Path, topic: str | None = None):
     """The camera of a recording's first sensor_msgs/CameraInfo message (of ``topic``, or of the
     only CameraInfo topic): its K, distortion (plumb_bob or rational_polynomial) and image size."""
-    from vservo_cli.core.camera import Camera
-
     path = Path(path)
     topics = recording_topics(path)
     if topics is None:

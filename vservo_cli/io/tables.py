@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 from vservo_cli.io.atomic import write_meta, write_text
 
@@ -166,8 +167,6 @@ class PoseRow:
 def read_poses(path: Path) -> list[PoseRow]:
     """poses.csv; a frame twice or out of order, or a status that is not a pose's, is exit 2 naming
     the line."""
-    from vservo_cli.core.geometry import from_pose
-
     rows = read_csv(path, POSE_COLUMNS)
     out = []
     std_cols = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")

@@ -1,23 +1,148 @@
-"""Which kernels run: the compiled ones (``vservo_cli.kernels._native``, built by ``pip install .``) or
-their pure-Python twins, which stay the reference and the fallback.
+"""The one dispatch point for the compiled routines: ``kernels.NAME(...)`` runs the compiled kernel
+(`compiled.py` over `_native.c`, built by ``pip install .``) or its NumPy reference (`python.py`),
+with one signature; the caller does not know which.
 
-``native`` is the compiled module, or None when it was not built (no C compiler at install time)
-or when the environment variable ``VSERVO_PURE_PYTHON`` is set to anything but ``0`` or empty,
-which the test suite uses to run both paths.
+The compiled ones are used when they were built, unless the environment variable
+``VSERVO_PURE_PYTHON`` is set to anything but ``0`` or empty; ``use("python")`` or
+``use("compiled")`` switches in a running process (the tests run both). Names of `python.py` that
+have no compiled twin (the camera's distortion, the pose's cost and Jacobian, the SE(3) algebra)
+are the same on both.
 """
 
+import contextlib
 import os
-from types import ModuleType
+from collections.abc import Iterator
+
+from vservo_cli.kernels import python
+from vservo_cli.kernels.python import (  # the references; use() below binds the active backend's
+    RANK_TOL,
+    ArmStep,
+    Blob,
+    Branches,
+    L_omega,
+    Refined,
+    Seen,
+    Selected,
+    WarmPose,
+    arm_step,
+    cross,
+    damped_least_squares,
+    degenerate,
+    distort,
+    head_rates,
+    homogeneous,
+    ik_gantry6,
+    ik_rov_arm6,
+    ik_select,
+    into_limits,
+    inverse,
+    measure,
+    normalize,
+    pantilt,
+    pose_jacobian,
+    pose_parameters_map,
+    pose_std,
+    pose_warm,
+    posit,
+    project,
+    refine_lm,
+    reprojection_cost,
+    rotation,
+    seen,
+    sinc,
+    skew,
+    thetau,
+)
+
+COMPILED = (
+    "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
+    "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
+    "rotation", "seen", "thetau",
+)  # fmt: skip
+BACKENDS = ("compiled", "python")
+backend = "python"  # which one runs; read it through `active()`, set it through `use()`
 
 
-def _load() -> ModuleType | None:
-    if os.environ.get("VSERVO_PURE_PYTHON", "") not in ("", "0"):
-        return None
+def available() -> tuple[str, ...]:
+    """The backends this installation has: the compiled one only where the extension was built."""
     try:
-        from vservo_cli.kernels import _native as _kernels
+        from vservo_cli.kernels import compiled  # noqa: F401
     except ImportError:
-        return None
-    return _kernels
+        return ("python",)
+    return BACKENDS
 
 
-native = _load()
+def use(name: str) -> None:
+    """Run every kernel through ``name`` (``compiled`` or ``python``) from now on."""
+    global backend
+    if name not in available():
+        raise ValueError(f"no {name!r} kernels here (have: {', '.join(available())})")
+    if name == "compiled":
+        from vservo_cli.kernels import compiled as module
+    else:
+        module = python
+    globals().update({n: getattr(module, n) for n in COMPILED})
+    backend = name
+
+
+def active() -> str:
+    """The backend the kernels run on now."""
+    return backend
+
+
+@contextlib.contextmanager
+def using(name: str) -> Iterator[None]:
+    """Run the kernels through ``name`` inside a ``with`` block, and through the one before after it."""
+    before = backend
+    use(name)
+    try:
+        yield
+    finally:
+        use(before)
+
+
+use("python" if os.environ.get("VSERVO_PURE_PYTHON", "") not in ("", "0") else available()[0])
+
+__all__ = [
+    "BACKENDS",
+    "RANK_TOL",
+    "ArmStep",
+    "Blob",
+    "Branches",
+    "L_omega",
+    "Refined",
+    "Seen",
+    "Selected",
+    "WarmPose",
+    "active",
+    "arm_step",
+    "available",
+    "cross",
+    "damped_least_squares",
+    "degenerate",
+    "distort",
+    "head_rates",
+    "homogeneous",
+    "ik_gantry6",
+    "ik_rov_arm6",
+    "ik_select",
+    "into_limits",
+    "inverse",
+    "measure",
+    "normalize",
+    "pantilt",
+    "pose_jacobian",
+    "pose_parameters_map",
+    "pose_std",
+    "pose_warm",
+    "posit",
+    "project",
+    "refine_lm",
+    "reprojection_cost",
+    "rotation",
+    "seen",
+    "sinc",
+    "skew",
+    "thetau",
+    "use", "using"
+]

@@ -1,20 +1,210 @@
-"""The paper's figures of the image: Figs. 3-4 (a run's frames, the tracked dots, the target frame and
-the desired position as the head turns), Fig. 5 (where the desired position projects under a
-calibration error), and the peg-in-hole's insertion (section 3.3, Fig. 8) judged by its clearance.
+"""The paper's figures and ours: Figs. 3-5 and 8 (frames of the scene, the desired positions, the
+insertion), Figs. 6-7 of every run, and the statistics' plots (the band, the sensitivity, the tolerance
+study's histograms), drawn with matplotlib; and the report's section that shows them."""
 
-What is drawn is what the controller has: the dots the tracker measured, the pose it computes from
-them and its desired position cc_M_od (eq. (10)) projected through the believed camera and target;
-the image is the world's rendered frame.
-"""
-
+import io
 from pathlib import Path
 
 import numpy as np
 
 from vservo_cli.core.camera import Camera, project, with_error
+from vservo_cli.core.names import CONVERGED, IMAGES
 from vservo_cli.core.target import Target, visible
-from vservo_cli.reporting.report import _figure, _save
+from vservo_cli.experiment.loop import centre_head, insertion, run
+from vservo_cli.experiment.scenario import build, load_scenario, servo_of
+from vservo_cli.io.atomic import write_bytes
+from vservo_cli.reporting.band import short_label
+from vservo_cli.reporting.tables import AXES, status_of
+from vservo_cli.sim.render import RenderOptions, render
+from vservo_cli.sim.world import World
 from vservo_cli.vision.pose import estimate_pose
+
+
+def _figure(rows: int, cols: int, size: tuple[float, float]):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt, *plt.subplots(rows, cols, figsize=size, constrained_layout=True)
+
+
+
+def _save(plt, fig, path: Path) -> None:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
+    plt.close(fig)
+    write_bytes(path, buf.getvalue())
+
+
+
+def plot_fig6(result, path: Path, title: str = "") -> None:
+    """Fig. 6's four panels over time: (a) the error P − P_d, (b) the control law (V, Ω), (c) the
+    translation achieved (mm) and (d) the rotation achieved (deg), with the desired values dashed."""
+    plt, fig, ax = _figure(2, 2, (10, 6.5))
+    series = result.series
+    t, e, v = np.array(series.t), np.array(series.error), np.array(series.twist)
+    labels = ("x", "y", "z")
+    for i in range(3):
+        ax[0, 0].plot(t, 1e3 * e[:, i], label=f"T{labels[i]} (mm)")
+        ax[0, 0].plot(t, np.degrees(e[:, 3 + i]), "--", label=f"θu{labels[i]} (deg)")
+        ax[0, 1].plot(t, 1e3 * v[:, i], label=f"V{labels[i]} (mm/s)")
+        ax[0, 1].plot(t, np.degrees(v[:, 3 + i]), "--", label=f"Ω{labels[i]} (deg/s)")
+    progress = np.array(result.progress)
+    for i in range(3):
+        ax[1, 0].plot(t, progress[:, i], label=labels[i])
+        ax[1, 1].plot(t, progress[:, 3 + i], label=labels[i])
+        if result.desired is not None:
+            ax[1, 0].axhline(result.desired[i], color=f"C{i}", ls=":", lw=1)
+            ax[1, 1].axhline(result.desired[3 + i], color=f"C{i}", ls=":", lw=1)
+    for a, name in zip(
+        ax.ravel(),
+        (
+            "(a) error P − P_d",
+            "(b) control law",
+            "(c) translation achieved (mm)",
+            "(d) rotation achieved (deg)",
+        ),
+        strict=True,
+    ):
+        a.set_title(name, fontsize=10)
+        a.set_xlabel("time (s)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, ncol=2)
+    fig.suptitle(title or "closed loop", fontsize=11)
+    _save(plt, fig, path)
+
+
+
+def plot_fig7(result, path: Path, title: str = "") -> None:
+    """Fig. 7: the target's position in the reference frame, (a) seen from above (x-y) and (b) in
+    3-D, achieved (the robot's odometry) and the trajectory of(t) the law followed; (c) the velocity
+    sent to the robot and (d) the velocity measured, the odometry's positions differentiated."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig = plt.figure(figsize=(12, 8.5), constrained_layout=True)
+    ax = [fig.add_subplot(2, 2, 1), fig.add_subplot(2, 2, 2, projection="3d"),
+          fig.add_subplot(2, 2, 3), fig.add_subplot(2, 2, 4)]  # fmt: skip
+    achieved = 1e3 * np.array([M[:3, 3] for M in result.trajectory])
+    reference = 1e3 * np.array([M[:3, 3] for M in result.reference])
+    achieved -= achieved[0]
+    reference -= reference[0]
+    for a in ax[:2]:
+        points = [
+            (achieved, "-", "achieved (robot odometry)"),
+            (reference, "--", "trajectory of(t) (as believed)"),
+        ]
+        for p, style, label in points:
+            a.plot(*(p[:, :2].T if a is ax[0] else p.T), style, label=label)
+    ax[0].set(xlabel="x (mm)", ylabel="y (mm)", title="(a) position, x-y view")
+    ax[0].axis("equal")
+    ax[1].set(xlabel="x (mm)", ylabel="y (mm)", zlabel="z (mm)", title="(b) position, x-y-z view")
+    t, v = np.array(result.series.t), np.array(result.series.twist)
+    progress = np.array(result.progress)  # mm and deg from the start, in the reference frame
+    measured = np.gradient(progress, t, axis=0) if len(t) > 1 else np.zeros_like(progress)
+    for i, n in enumerate("xyz"):
+        ax[2].plot(t, 1e3 * v[:, i], label=f"V{n} (mm/s)")
+        ax[2].plot(t, np.degrees(v[:, 3 + i]), "--", label=f"Ω{n} (deg/s)")
+        ax[3].plot(t, measured[:, i], label=f"V{n} (mm/s)")
+        ax[3].plot(t, measured[:, 3 + i], "--", label=f"Ω{n} (deg/s, of θu)")
+    ax[2].set(xlabel="time (s)", title="(c) velocity sent to the robot")
+    ax[3].set(xlabel="time (s)", title="(d) velocity measured (odometry)")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7)
+    fig.suptitle(title or "velocity control", fontsize=11)
+    _save(plt, fig, path)
+
+
+
+def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> None:
+    """A run's Fig. 6, and Fig. 7 for velocity control, as fig6SUFFIX.png (fig7SUFFIX.png) in ``folder``,
+    titled by `run_title`."""
+    if result.iterations:
+        title = run_title(result, title or sc.name)
+        plot_fig6(result, Path(folder) / f"fig6{suffix}.png", title)
+        if sc.task.kind == "velocity":
+            plot_fig7(result, Path(folder) / f"fig7{suffix}.png", title)
+
+
+
+def run_title(result, name: str) -> str:
+    """A plot's title: the run's name, and how it ended when it failed or steered on iterations
+    without an inverse-model solution, so that no plot of a failed run passes for a good one."""
+    if result.converged and not result.unreachable_iterations:
+        return name
+    return f"{name} — {'' if result.converged else 'FAILED: '}{status_of(result)}"
+
+
+
+def plot_band(t1, t2, plots: Path) -> None:
+    """Per task, per axis: the draws of each row (dots), ours (black bar) and the paper's (red ×)."""
+    for block, rows in [("paper-table1", t1), *t2.items()]:
+        rows = [r for r in rows[1:] if "draws" in r.get("band", {})]
+        if not rows:
+            continue
+        plt, fig, ax = _figure(2, 3, (14, 7))
+        for i, a in enumerate(ax.flat):
+            for k, r in enumerate(rows):
+                d = r["band"]["draws"][:, i]
+                a.plot(np.full(len(d), k) + np.linspace(-0.15, 0.15, len(d)), d, ".", color="C0", alpha=0.6)
+                a.plot([k - 0.25, k + 0.25], [r["ours"][i]] * 2, "k-", lw=2)
+                if r["paper"] is not None:
+                    a.plot(k, r["paper"][i], "x", color="red", ms=9, mew=2)
+            labels = [short_label(r["label"]) + (f" ({r['band']['failed']} left out)" if r["band"]["failed"] else "")
+                      for r in rows]  # fmt: skip
+            a.set_xticks(range(len(rows)), labels, rotation=30, fontsize=7)
+            a.set_title(AXES[i], fontsize=9)
+            a.grid(alpha=0.3)
+        fig.suptitle(
+            f"{block}: rough calibrations drawn from the tolerances (dots, feature level), "
+            "our table's row (bar), the paper's (red ×)",
+            fontsize=10,
+        )
+        _save(plt, fig, plots / f"band-{block}.png")
+
+
+
+def plot_sensitivity(sens: dict, path: Path) -> None:
+    plt, fig, ax = _figure(1, 2, (11, 4))
+    for s, pts in sens.items():
+        ok = [p for p in pts if p[3] == CONVERGED]
+        failed = [p for p in pts if p[3] != CONVERGED]
+        for a, col in zip(ax, (1, 2), strict=True):
+            a.plot([100 * p[0] for p in ok], [p[col] for p in ok], "o-", label=s)
+            if failed:
+                a.plot([100 * p[0] for p in failed], [p[col] for p in failed], "x", color="red", ms=10, mew=2,
+                       label=f"{s}: not converged")  # fmt: skip
+    ax[0].set_ylabel("translation error (mm)")
+    ax[1].set_ylabel("rotation error (deg)")
+    for a in ax:
+        a.set_xlabel("calibration error of px, py, u0, v0 (%)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("how wrong the calibration may be: achieved minus desired, by task", fontsize=11)
+    _save(plt, fig, path)
+
+
+
+def plot_histograms(errors: dict[str, np.ndarray], target: tuple[float, float], path: Path) -> None:
+    """Per task, the distribution of the true translation and rotation errors, the target dashed."""
+    plt, fig, ax = _figure(1, 2, (11, 4))
+    for name, e in errors.items():
+        finite = e[np.all(np.isfinite(e), axis=1)]
+        for a, col in zip(ax, (0, 1), strict=True):
+            a.hist(finite[:, col], bins=20, alpha=0.5, label=name)
+    for a, limit, label in zip(ax, target, ("translation error (mm)", "rotation error (deg)"), strict=True):
+        a.axvline(limit, color="k", ls="--", lw=1)
+        a.set_xlabel(label)
+        a.set_ylabel("runs")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    fig.suptitle("true error at the end, calibrations drawn from the tolerances", fontsize=11)
+    _save(plt, fig, path)
+
 
 FIG3_SCENARIO = "paper-fig6"  # a camera-frame displacement with the head turning, as in Fig. 3
 FIG5_ERRORS = (-0.4, 0.0, 0.4)
@@ -83,9 +273,6 @@ def plot_fig3_4(folder: Path, scenario: str = FIG3_SCENARIO) -> dict:
     fig3.png and Fig. 4 (the initial position; the desired position without the head's control, as
     the first frame shows it; and with it, moved as the head turned) as fig4.png. Returns the run's
     status, iterations and how far (px) the desired position's centre moved in the image."""
-    from vservo_cli.experiment.loop import run
-    from vservo_cli.experiment.scenario import build, load_scenario
-
     sc = load_scenario(scenario)
     belief = build(sc).believed
     cam, target = belief.camera, belief.target
@@ -136,15 +323,9 @@ def fig5_desired(sc, errors=FIG5_ERRORS) -> tuple[np.ndarray, Target, list[tuple
     """The scenario's first frame (rendered, the head centred), the believed target and, per
     calibration error E, the camera believed with E and the desired pose of a -500 mm move along
     its optical axis, planned from the pose that camera computes from the dots."""
-    from vservo_cli.control.servo import Servo
-    from vservo_cli.experiment.loop import centre_head
-    from vservo_cli.experiment.scenario import build
-    from vservo_cli.sim.render import RenderOptions, render
-    from vservo_cli.sim.world import World
-
     setup = build(sc)
     world = World(setup.true)
-    centre_head(world, Servo.from_scenario(sc, setup.believed), sc.dt)
+    centre_head(world, servo_of(sc, setup.believed), sc.dt)
     image = render(world.target, world.camera, world.c_M_o(), RenderOptions(texture=20.0)).image
     m = world.project(0.0, noise=False)
     target = setup.believed.target
@@ -163,8 +344,6 @@ def plot_fig5(folder: Path, scenario: str = FIG3_SCENARIO) -> list[tuple[float, 
     """Fig. 5 as fig5.png: the desired position of a -500 mm move along the optical axis, drawn on
     the first frame, for each calibration error of FIG5_ERRORS. Returns (E, the desired dots' mean
     distance in px from those of E = 0)."""
-    from vservo_cli.experiment.scenario import load_scenario
-
     image, target, cases = fig5_desired(load_scenario(scenario))
     plt, fig, ax = _figure(1, len(cases), (4.2 * len(cases), 3.6))
     dots = {}
@@ -188,9 +367,6 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
     """Section 3.3 (Fig. 8), through the image pipeline unless ``images`` is false, as insertion.png:
     over the run, how far the peg's rim is over the post, and the radial clearance its wall uses,
     against the clearance. Returns the run's status and its `loop.Insertion`."""
-    from vservo_cli.experiment.loop import insertion, run
-    from vservo_cli.experiment.scenario import load_scenario
-
     sc = load_scenario(scenario)
     r = run(sc, images=images)
     judged = insertion(sc, r)
@@ -215,3 +391,56 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
     fig.suptitle(f"{scenario} {how}: {'inserted' if judged.inserted else 'not inserted'}", fontsize=10)
     _save(plt, fig, Path(folder) / "insertion.png")
     return r.status, judged
+
+
+def figures_section(plots: Path, pipeline: str) -> list[str]:
+    """Figs. 3-5 and the peg-in-hole into ``plots``; returns the report's sections. Figs. 3-4 are
+    images of a run, so a feature-level report leaves them out, and runs the peg feature-level."""
+    images = pipeline == IMAGES
+    shifts = plot_fig5(plots)
+    fig5 = (
+        "Fig. 5: the desired position of a -500 mm move along the optical axis, planned from the pose that a "
+        "camera believed with the calibration error computes (E scales px, py, u0 and v0): it lies "
+        + ", ".join(f"{d:.0f} px" for e, d in shifts if e)
+        + f" (for E = {', '.join(f'{100 * e:+.0f} %' for e, _ in shifts if e)}) from where the believed "
+        "calibration puts it, on average over the dots."
+    )
+    if images:
+        fig34 = plot_fig3_4(plots)
+        text = (
+            f"Fig. 3: {FIG3_SCENARIO} through the image pipeline ({fig34['status']} after "
+            f"{fig34['iterations']} iterations): each rendered frame with the dots the tracker measured (green), "
+            "the target frame from their pose, and the desired position the controller computes (eq. (10), red "
+            "+, projected through the believed camera and target), linked to the dots. Fig. 4: the desired "
+            "position in the first frame is where it would stay with the head fixed; with the head's control it "
+            f"moved {fig34['moved_px']:.0f} px in the image by the end. " + fig5
+        )
+        shown = ["![fig3](plots/fig3.png)", "", "![fig4](plots/fig4.png)", ""]
+    else:
+        text = "Figs. 3-4 show a run's rendered frames: left out of a feature-level report. " + fig5
+        shown = []
+    status, peg = plot_insertion(plots, images=images)
+    how = "through the image pipeline" if images else "feature level"
+    return [
+        "## The image: Figs. 3-5",
+        "",
+        text,
+        "",
+        *shown,
+        "![fig5](plots/fig5.png)",
+        "",
+        "## Peg-in-hole (section 3.3, Fig. 8)",
+        "",
+        "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
+        "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
+        f"control along the target's z, {how}. The post is where the true target was when the image was "
+        "learnt. Judged truly, by the paper's clearance (10 mm), from the start of the velocity-controlled "
+        "insertion (the approach is not judged): while over the post, the peg's axis offset "
+        "plus the overlap times the sine of its tilt must stay within it. "
+        f"The run ended {status}; the peg went {peg.depth_mm:.1f} mm over the post (at least "
+        f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm: "
+        f"**{'inserted' if peg.inserted else 'not inserted'}**.",
+        "",
+        "![insertion](plots/insertion.png)",
+        "",
+    ]

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from vservo_cli.kernels import native
+from vservo_cli import kernels
 
 
 @dataclass(frozen=True)
@@ -57,29 +57,11 @@ class ArmPlant:
         self.queue.append(np.asarray(qdot, dtype=float))
         cmd = self.queue.popleft()
         noise = m.noise * self.rng.standard_normal(len(self.q)) if m.noise else None
-        if native is not None:  # the same steps, compiled: a closed loop's every iteration
-            q, limit = self.q.copy(), np.empty(len(self.q))
-            alpha = 1.0 - math.exp(-dt / m.lag) if m.lag > 0 else 0.0
-            native.arm_step(
-                np.ascontiguousarray(cmd), self.gains, m.dead_band, m.saturation, alpha, noise, dt,
-                q, self.lower, self.upper, self.applied, limit,
-            )  # fmt: skip
-            self.q, self.at_limit = q, limit > 0.0
-            return self.q
-        if m.dead_band:
-            cmd = np.where(np.abs(cmd) < m.dead_band, 0.0, cmd)
-        cmd = cmd * self.gains
-        if m.saturation < math.inf:  # np.clip's wrapper costs more than its two ufuncs here
-            cmd = np.minimum(np.maximum(cmd, -m.saturation), m.saturation)
-        if m.lag > 0:
-            self.applied += (1.0 - math.exp(-dt / m.lag)) * (cmd - self.applied)
-        else:
-            self.applied = cmd
-        velocity = self.applied + (0.0 if noise is None else noise)
-        q = self.q + velocity * dt
-        self.at_limit = (q < self.lower) | (q > self.upper)
-        self.q = np.minimum(np.maximum(q, self.lower), self.upper)
-        self.applied[self.at_limit] = 0.0
+        alpha = 1.0 - math.exp(-dt / m.lag) if m.lag > 0 else 0.0
+        step = kernels.arm_step(
+            cmd, self.gains, m.dead_band, m.saturation, alpha, noise, dt, self.q, self.lower, self.upper, self.applied
+        )
+        self.q, self.applied, self.at_limit = step
         return self.q
 
 

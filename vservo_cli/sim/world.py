@@ -1,24 +1,27 @@
 """THE SIMULATOR: the true camera, rig, head, arm and plant, and how the camera sees the target.
 
-The world holds the truth of a scenario (`scenario.Truth`) and nothing the controller believes.
+The world holds the truth of a scenario (`sim.truth.Truth`) and nothing the controller believes.
 It measures — the dots projected through the true camera with pixel noise (`ProjectedDots`), or
 rendered and followed by the real tracker (`TrackedImages`) — and applies the controller's commands
 to the plant. Only the recorder and the judge read its truth.
 """
 
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 
-from vservo_cli.control.servo import Command, Measurement
-from vservo_cli.core.camera import Camera, project
+from vservo_cli import kernels
+from vservo_cli.control.messages import Command, Measurement
+from vservo_cli.core.camera import Camera
 from vservo_cli.core.geometry import inverse
 from vservo_cli.core.names import JOINT_LIMIT
 from vservo_cli.core.target import Target, visible
-from vservo_cli.experiment.scenario import Truth
-from vservo_cli.kernels import native
 from vservo_cli.robot.model import fk
-from vservo_cli.sim.plant import ActuatorModel, ArmPlant, HeadPlant
+from vservo_cli.sim.plant import ArmPlant, HeadPlant
+from vservo_cli.sim.render import RenderOptions, render
+from vservo_cli.sim.truth import Truth
+from vservo_cli.vision.tracking import MEASURED, DotTracker
 
 EDGE_ON_COS = 0.25  # a dot seen more nearly edge-on than this is not measured
 MARGIN_PX = 3.0  # nor one this close to the image border
@@ -45,22 +48,8 @@ class ProjectedDots:
 
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of the dots the camera sees (facing it, within the image) and their projections
-    (by the compiled kernel when there is one: the same tests, computed in one call)."""
-    if native is not None:
-        uv = np.empty((len(target.xyz), 2))
-        size = np.array([cam.width, cam.height], dtype=float)
-        c_M_o = np.ascontiguousarray(c_M_o, dtype=float)
-        xyz, normal = (
-            np.ascontiguousarray(target.xyz, dtype=float),
-            np.ascontiguousarray(target.normal, dtype=float),
-        )
-        rows = native.seen(xyz, normal, c_M_o, cam.kernel_parameters, size, MARGIN_PX, EDGE_ON_COS, uv)
-        return np.array(rows, dtype=np.intp), uv[: len(rows)]
-    uv = project(cam, target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3])
-    inside = (uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX])
-    rows = np.flatnonzero(visible(target, c_M_o, EDGE_ON_COS) & np.all(inside, axis=1))
-    return rows, uv[rows]
+    """The rows of the dots the camera sees (facing it, within the image) and their projections."""
+    return kernels.seen(cam, target.xyz, target.normal, c_M_o, MARGIN_PX, EDGE_ON_COS)
 
 
 class TrackedImages:
@@ -68,9 +57,6 @@ class TrackedImages:
     (which believes ``tracker_camera``), started from the first frame's dots as an operator clicks."""
 
     def __init__(self, target: Target, tracker_camera: Camera, pixel_noise: float, seed: int):
-        from vservo_cli.sim.render import RenderOptions
-        from vservo_cli.vision.tracking import DotTracker
-
         self.tracker = DotTracker(target, tracker_camera)
         noise = 2.0 * pixel_noise / 0.3 if pixel_noise else 0.0
         self.options = RenderOptions(noise=noise, texture=20.0, texture_seed=seed)
@@ -86,10 +72,6 @@ class TrackedImages:
         return other
 
     def __call__(self, world: "World", c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        from dataclasses import replace
-
-        from vservo_cli.sim.render import render
-        from vservo_cli.vision.tracking import MEASURED
 
         shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames))
         self.frames += 1
@@ -118,9 +100,9 @@ class World:
             truth.q0,
             self.robot.lower,
             self.robot.upper,
-            ActuatorModel(**truth.plant.model_dump(exclude={"gains"})),
+            truth.plant,
             truth.seed,
-            truth.plant.gains,
+            truth.plant_gains,
         )
         self.captured: deque[Measurement] = deque()  # frames not yet delivered (the latency)
         self.delivered: Measurement | None = None  # the last measurement the controller got

@@ -17,15 +17,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from vservo_cli import kernels
 from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 from vservo_cli.core.target import Target, symmetries, visible
-from vservo_cli.kernels import native
 from vservo_cli.vision.pose import dementhon, estimate_pose, refine_lm
-
-_KERNEL3 = np.ones((3, 3), np.uint8)
-_KERNEL7 = np.ones((7, 7), np.uint8)
 
 
 @dataclass(frozen=True)
@@ -120,46 +117,10 @@ def measure(
         return None
     win = gray[y0:y1, x0:x1]
     at_border = x0 == 0 or y0 == 0 or x1 == W or y1 == H
-    if native is not None and win.dtype == np.uint8:
-        found = native.measure(
-            np.ascontiguousarray(win), x0, y0, float(centre[0]), float(centre[1]),
-            float(fg), float(bg), None if area is None else float(area), options.area_ratio, options.min_fill,
-            at_border,
-        )  # fmt: skip
-        return None if found is None else DotMeasure(np.array(found[:2]), *found[2:])
-    return _measure_python(win, x0, y0, centre, fg, bg, area, options, at_border)
-
-
-def _measure_python(win, x0, y0, centre, fg, bg, area, options, at_border) -> DotMeasure | None:
-    import cv2
-
-    level = 0.5 * (fg + bg)
-    _, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
-    x, y, w, h, a = stats[1:].T  # every region but the background, at once
-    ok = a >= 3
-    if area is not None:
-        ok &= (a >= area / options.area_ratio) & (a <= area * options.area_ratio)
-    window_cut = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
-    if not at_border:
-        ok &= ~window_cut  # cut by the window, not by the image: not the whole dot
-    ok &= a >= options.min_fill * w * h
-    if not ok.any():
-        return None
-    d = np.hypot(cents[1:, 0] + x0 - centre[0], cents[1:, 1] + y0 - centre[1])
-    best = 1 + int(np.argmin(np.where(ok, d, np.inf)))
-    region = (labels == best).astype(np.uint8)
-    grown = cv2.dilate(region, _KERNEL3)
-    ring = cv2.dilate(region, _KERNEL7) - grown
-    new_fg = float(cv2.mean(win, mask=region)[0])
-    new_bg = float(np.median(win[ring > 0])) if ring.any() else bg
-    if new_fg - new_bg < 10:
-        return None
-    weights = np.maximum(win.astype(np.float32) - np.float32(new_bg), 0) * grown
-    mo = cv2.moments(weights)
-    if not mo["m00"] > 0:
-        return None
-    uv = np.array([x0 + mo["m10"] / mo["m00"], y0 + mo["m01"] / mo["m00"]])
-    return DotMeasure(uv, float(a[best - 1]), new_fg, new_bg, a[best - 1] / (w[best - 1] * h[best - 1]))
+    found = kernels.measure(
+        win, x0, y0, centre, fg, bg, area, options.area_ratio, options.min_fill, at_border
+    )
+    return None if found is None else DotMeasure(*found)
 
 
 def start_dot(gray: np.ndarray, uv: np.ndarray, options: TrackerOptions) -> Dot | None:

@@ -1,0 +1,106 @@
+"""The package's layers import one way (DESIGN.md, Layout), function-level imports included, and the
+controller never sees what defines the truth."""
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parent.parent / "vservo_cli"
+
+LAYERS = ["core", "kernels", "vision", "robot", "control", "sim", "io", "experiment", "reporting", "cli"]
+# What each layer may import besides itself. The package's root (its lazy exports and the
+# re-exports kept for the flat layout) stands above every layer: only the commands read it.
+ALLOWED = {
+    "core": {"kernels"},
+    "kernels": set(),
+    "vision": {"core", "kernels"},
+    "robot": {"core", "kernels"},
+    "control": {"core", "kernels", "vision", "robot"},
+    "sim": {"core", "kernels", "vision", "robot", "control"},
+    "io": {"core", "robot"},
+    "experiment": {"core", "kernels", "vision", "robot", "control", "sim", "io"},
+    "reporting": {"core", "kernels", "vision", "robot", "control", "sim", "io", "experiment"},
+    "cli": {*LAYERS, "<root>"},
+}
+# The only libraries the library imports inside functions: heavy, and needed by few commands (so that
+# `vservo track` loads no Pinocchio, `vservo pose` no OpenCV). The commands themselves (cli/, and the
+# package's lazy exports) import everything inside their functions, so that `vservo --help` is instant;
+# the kernels' dispatch tries its compiled module there.
+LAZY_LIBRARIES = {
+    "cv2", "pinocchio", "scipy", "rosbags", "mcap", "mcap_protobuf", "mcap_ros2",
+    "dask", "distributed", "matplotlib", "SALib", "markdown_it", "rich",
+}  # fmt: skip
+LAZY_ANYTHING = {"cli", "<root>", "kernels"}
+
+
+def layer_of(module: str) -> str:
+    """'vservo_cli.vision.pose' -> 'vision'; the package itself and its root modules -> '<root>'."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 2 or (len(parts) == 2 and parts[1] in LAYERS) else "<root>"
+
+
+def imports(path: Path, package: Path = PACKAGE) -> list[tuple[str, int, bool]]:
+    """Every module a file of ``package`` imports: (module, line, inside a function)."""
+    module = ".".join(path.relative_to(package.parent).with_suffix("").parts)
+    parent = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    inner = {
+        id(n) for f in ast.walk(tree) if isinstance(f, ast.FunctionDef | ast.AsyncFunctionDef)
+        for n in ast.walk(f) if n is not f
+    }  # fmt: skip
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names = [a.name for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join([*parent.split(".")[: len(parent.split(".")) - node.level + 1], base]).strip(".")
+            names = [f"{base}.{a.name}" if base == "vservo_cli" else base for a in node.names]
+        else:
+            continue
+        found += [(n, node.lineno, id(node) in inner) for n in names]
+    return found
+
+
+def back_arrows(package: Path = PACKAGE) -> list[str]:
+    """Each import that goes against the table, and each function-level import of anything but a
+    heavy optional library."""
+    wrong = []
+    for path in sorted(package.rglob("*.py")):
+        here = layer_of(".".join(path.relative_to(package.parent).with_suffix("").parts))
+        for name, line, inside in imports(path, package):
+            where = f"{path.relative_to(package.parent)}:{line} imports {name}"
+            if inside and here not in LAZY_ANYTHING and name.split(".")[0] not in LAZY_LIBRARIES:
+                wrong.append(f"{where} inside a function")
+            if not name.startswith("vservo_cli"):
+                continue
+            there = layer_of(name)
+            if here != "<root>" and there != here and there not in ALLOWED[here]:
+                wrong.append(f"{where}: {here} may not import {there}")
+    return wrong
+
+
+def test_every_import_goes_down_the_layers():
+    assert back_arrows() == []
+
+
+def test_a_back_arrow_is_caught(tmp_path):
+    """An import of the simulator from the controller, injected into a copy of the package, fails."""
+    import shutil
+
+    copy = tmp_path / "vservo_cli"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("*.so", "__pycache__"))
+    servo = copy / "control" / "servo.py"
+    servo.write_text(servo.read_text() + "\n\ndef _peek():\n    from vservo_cli.sim.world import World\n")
+    where = f"vservo_cli/control/servo.py:{len(servo.read_text().splitlines())} imports vservo_cli.sim.world"
+    assert back_arrows(copy) == [f"{where} inside a function", f"{where}: control may not import sim"]
+
+
+@pytest.mark.parametrize("layer", ["control"])
+def test_the_controller_never_imports_the_truth(layer):
+    """Nothing under control/ imports the simulator, the experiments or the scenario's schema."""
+    for path in (PACKAGE / layer).rglob("*.py"):
+        for name, line, _ in imports(path):
+            assert not name.startswith(("vservo_cli.sim", "vservo_cli.experiment")), f"{path}:{line} {name}"

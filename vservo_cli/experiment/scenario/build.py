@@ -1,0 +1,167 @@
+"""From the validated file to the domain objects, the one place where that happens: the world's
+truth and the controller's belief, apart."""
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from vservo_cli.control import params
+from vservo_cli.control.params import Belief
+from vservo_cli.control.servo import Servo
+from vservo_cli.core.camera import Camera, with_error
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.geometry import rotation
+from vservo_cli.core.target import Target
+from vservo_cli.experiment.scenario.schema import (
+    CameraModel,
+    DisplacementTask,
+    ImageTask,
+    Scenario,
+    SegmentModel,
+    StepModel,
+    TaskModel,
+)
+from vservo_cli.io.schema import rig_of
+from vservo_cli.io.target_file import load_target
+from vservo_cli.robot.head import PanTilt, Rig
+from vservo_cli.robot.model import Robot, load_robot, perturbed
+from vservo_cli.sim.plant import ActuatorModel
+from vservo_cli.sim.truth import Truth
+
+
+def camera_of(model: CameraModel) -> Camera:
+    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height)
+
+
+@dataclass(frozen=True)
+class Setup:
+    """A scenario as domain objects: the world's truth and the controller's belief, apart."""
+
+    true: Truth
+    believed: Belief
+
+
+def believed(sc: Scenario) -> Belief:
+    """The believed half of a scenario: the truth composed with the scenario's errors."""
+    e = sc.errors
+    true_rig = rig_of(sc.rig)
+    pantilt = true_rig.pantilt
+    head = PanTilt(
+        rotation(np.array(e.head.pan_axis)) @ pantilt.pan_axis,
+        rotation(np.array(e.head.tilt_axis)) @ pantilt.tilt_axis,
+        pantilt.pan_M_tilt @ e.head.pan_M_tilt.matrix(),
+        pantilt.tilt_M_c @ e.head.tilt_M_c.matrix(),
+        (e.head.pan_offset, e.head.tilt_offset),
+        (1.0 + e.head.pan_scale, 1.0 + e.head.tilt_scale),
+    )
+    rig = Rig(
+        true_rig.pt_M_m @ sc.rig_error.pt_M_m.matrix() @ e.rig.pt_M_m.matrix(),
+        true_rig.e_M_o @ sc.rig_error.e_M_o.matrix() @ e.rig.e_M_o.matrix(),
+        head,
+    )
+    return Belief(_believed_camera(sc), rig, _believed_robot(sc), _believed_target(sc))
+
+
+def _believed_camera(sc: Scenario) -> Camera:
+    e = sc.errors.camera
+    try:
+        return with_error(
+            camera_of(sc.camera), sc.camera_error, e.model_dump(exclude={"distortion"}), e.distortion
+        )
+    except VservoError as err:
+        raise VservoError(f"{sc.name}: errors.camera: {err}") from None
+
+
+def _believed_robot(sc: Scenario) -> Robot:
+    robot = load_robot(sc.robot, sc.ee_frame)
+    arm = sc.errors.arm
+    for key, values in (("origins", arm.origins), ("offsets", arm.offsets)):
+        if values and len(values) != robot.nq:
+            raise VservoError(
+                f"{sc.name}: errors.arm.{key}: {len(values)} entries; {sc.robot} has {robot.nq} joints"
+            )
+    if not (any(any(o.t) or any(o.thetau) for o in arm.origins) or any(arm.offsets)):
+        return robot
+    origins = [o.matrix() for o in arm.origins] or [np.eye(4)] * robot.nq
+    return perturbed(robot, origins, arm.offsets or [0.0] * robot.nq)
+
+
+def _believed_target(sc: Scenario) -> Target:
+    e, target = sc.errors.target, load_target(sc.target)
+    xyz = target.xyz * (1.0 + e.scale)
+    if e.offsets:
+        if len(e.offsets) != len(target.ids):
+            raise VservoError(
+                f"{sc.name}: errors.target.offsets: {len(e.offsets)} entries; the target has {len(target.ids)} dots"
+            )
+        xyz = xyz + np.array(e.offsets)
+    elif e.dots:
+        xyz = xyz + np.random.default_rng([sc.seed, 7]).normal(0.0, e.dots, xyz.shape)
+    return replace(target, xyz=xyz)
+
+
+def truth(sc: Scenario) -> Truth:
+    """The true half of a scenario, for the world and the judge only."""
+    robot = load_robot(sc.robot, sc.ee_frame)
+    q0 = np.array(sc.q0, dtype=float)
+    if len(q0) != robot.nq:
+        raise VservoError(f"{sc.name}: q0 has {len(q0)} values; {sc.robot} has {robot.nq} joints")
+    if sc.plant.gains is not None and len(sc.plant.gains) != robot.nq:
+        raise VservoError(
+            f"{sc.name}: plant.gains: {len(sc.plant.gains)} values; {sc.robot} has {robot.nq} joints"
+        )
+    plant = ActuatorModel(**sc.plant.model_dump(exclude={"gains"}))
+    gains = None if sc.plant.gains is None else tuple(sc.plant.gains)
+    return Truth(
+        camera_of(sc.camera),
+        rig_of(sc.rig),
+        robot,
+        load_target(sc.target),
+        plant,
+        gains,
+        q0,
+        (float(sc.pantilt0[0]), float(sc.pantilt0[1])),
+        sc.pixel_noise,
+        sc.seed,
+        sc.errors.latency,
+    )
+
+
+def build(sc: Scenario) -> Setup:
+    """The scenario as domain objects: the world's truth and the controller's belief, apart."""
+    return Setup(truth(sc), believed(sc))
+
+
+def _step(s: StepModel) -> params.Step:
+    return params.Step(s.frame, tuple(s.translation_mm), tuple(s.rotation_deg))
+
+
+def _segment(s: SegmentModel) -> params.Segment:
+    return params.Segment(s.duration_s, s.frame, tuple(s.velocity_mm_s), tuple(s.rotation_deg_s))
+
+
+def task_of(task: TaskModel) -> params.Task:
+    """The scenario's task as the controller's own frozen type."""
+    if isinstance(task, DisplacementTask):
+        then = tuple(map(_step, task.then))
+        return params.DisplacementTask(task.frame, tuple(task.translation_mm), tuple(task.rotation_deg), then)
+    if isinstance(task, ImageTask):
+        return params.ImageTask(
+            tuple(task.learn_q), task.frame, tuple(map(_step, task.then)), tuple(map(_segment, task.then_velocity))
+        )
+    return params.VelocityTask(tuple(map(_segment, task.segments)), task.frame, task.repeat)
+
+
+def servo_of(sc: Scenario, belief: Belief | None = None) -> Servo:
+    """The controller of a scenario, from its believed half only (``belief``: one already built)."""
+    return Servo(
+        belief or believed(sc),
+        task_of(sc.task),
+        params.Gains(**sc.gains.model_dump()),
+        params.Convergence(**sc.convergence.model_dump()),
+        period=sc.dt,
+        q0=np.array(sc.q0, dtype=float),
+        pantilt_control=sc.pantilt_control,
+        feedforward=sc.feedforward,
+        on_unreachable=sc.on_unreachable,
+    )

@@ -1,0 +1,289 @@
+"""The scenario file's schema: what a closed-loop run is — robot, rig, camera, target, task, gains,
+noise, plant, the errors the believed half carries and the tolerances of a study.
+
+Pydantic models, strict: unknown keys and wrong types are errors naming the key.
+"""
+
+import math
+from typing import Annotated, Literal
+
+from pydantic import Field, field_validator
+
+from vservo_cli.io.schema import PoseModel, RigModel, Strict, three
+
+Frame = Literal["object", "camera", "reference"]
+
+
+class CameraModel(Strict):
+    px: float = Field(gt=0)
+    py: float = Field(gt=0)
+    u0: float
+    v0: float
+    width: int = Field(gt=0)
+    height: int = Field(gt=0)
+
+
+class RigErrorModel(Strict):
+    """The believed rig is the true one composed with these errors: pt_M_m·Δ, e_M_o·Δ."""
+
+    pt_M_m: PoseModel = PoseModel()
+    e_M_o: PoseModel = PoseModel()
+
+
+def _five(v: list[float]) -> list[float]:
+    if len(v) != 5 or not all(math.isfinite(x) for x in v):
+        raise ValueError(f"expected 5 finite numbers (k1 k2 p1 p2 k3), got {v}")
+    return v
+
+
+class CameraErrors(Strict):
+    """The believed intrinsics: px, py, u0, v0 relative (0.2 = +20 %); distortion added (k1 k2 p1 p2 k3)."""
+
+    px: float = 0.0
+    py: float = 0.0
+    u0: float = 0.0
+    v0: float = 0.0
+    distortion: list[float] = [0.0] * 5
+    _check = field_validator("distortion")(_five)
+
+
+class HeadErrors(Strict):
+    """The believed head model: its two placements (composed on the right), its axes tilted by these
+    θu, the encoders' zeros (rad) and scales (relative)."""
+
+    pan_M_tilt: PoseModel = PoseModel()
+    tilt_M_c: PoseModel = PoseModel()
+    pan_axis: list[float] = [0.0, 0.0, 0.0]
+    tilt_axis: list[float] = [0.0, 0.0, 0.0]
+    pan_offset: float = 0.0
+    tilt_offset: float = 0.0
+    pan_scale: float = 0.0
+    tilt_scale: float = 0.0
+    _check = field_validator("pan_axis", "tilt_axis")(three)
+
+
+class ArmErrors(Strict):
+    """The believed arm model (its URDF): each joint's placement in its parent composed with a pose
+    (link lengths and twists) and its zero moved by an offset (in the joint's unit). Empty lists: none;
+    otherwise one entry per joint."""
+
+    origins: list[PoseModel] = []
+    offsets: list[float] = []
+
+
+class TargetErrors(Strict):
+    """The believed dots: scaled by 1 + scale, then each moved by ``offsets`` (one [x, y, z] per dot,
+    m) or, without them, by a draw of σ = ``dots`` m from the scenario's seed."""
+
+    dots: float = Field(default=0.0, ge=0)
+    scale: float = 0.0
+    offsets: list[list[float]] = []
+    _check = field_validator("offsets")(lambda v: [three(x) for x in v])
+
+
+class ErrorsModel(Strict):
+    """What the controller believes is the truth composed with these (the world keeps the truth)."""
+
+    camera: CameraErrors = CameraErrors()
+    head: HeadErrors = HeadErrors()
+    rig: RigErrorModel = RigErrorModel()
+    arm: ArmErrors = ArmErrors()
+    target: TargetErrors = TargetErrors()
+    latency: float = Field(default=0.0, ge=0)  # s: the image the controller gets is that old
+
+
+def _sigma(v: float) -> float:
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError("a tolerance is a σ: a finite number ≥ 0")
+    return v
+
+
+Sigma = Annotated[float, Field(ge=0, allow_inf_nan=False)]  # a tolerance: a standard deviation
+
+
+def _sigmas(v: list[float]) -> list[float]:
+    return [_sigma(x) for x in v]
+
+
+class PoseTolerance(Strict):
+    t: list[float] = [0.0, 0.0, 0.0]  # σ of each coordinate, m
+    thetau: list[float] = [0.0, 0.0, 0.0]  # σ of each θu component, rad
+    _check = field_validator("t", "thetau")(lambda v: _sigmas(three(v)))
+
+
+# The defaults say where they come from: a rough calibration, as section 2.1 describes one.
+class CameraTolerance(Strict):
+    px: Sigma = 0.10  # a focal length taken from the lens' data sheet: 10 %
+    py: Sigma = 0.10
+    u0: Sigma = 0.03  # the principal point assumed at the image centre: 3 % (about 10 px)
+    v0: Sigma = 0.03
+    distortion: list[float] = [0.05, 0.0, 0.0, 0.0, 0.0]  # an uncalibrated lens: k1 of a few percent
+    _check = field_validator("distortion")(lambda v: _sigmas(_five(v)))
+
+
+class HeadTolerance(Strict):
+    pan_M_tilt: PoseTolerance = PoseTolerance(t=[0.003] * 3, thetau=[0.01] * 3)  # from the head's drawing
+    tilt_M_c: PoseTolerance = PoseTolerance(t=[0.005] * 3, thetau=[0.02] * 3)  # the camera hand-mounted
+    pan_axis: list[float] = [0.005] * 3  # the axes within a third of a degree
+    tilt_axis: list[float] = [0.005] * 3
+    pan_offset: Sigma = 0.005  # the encoders' zeros within a third of a degree
+    tilt_offset: Sigma = 0.005
+    pan_scale: Sigma = 0.002
+    tilt_scale: Sigma = 0.002
+    _check = field_validator("pan_axis", "tilt_axis")(lambda v: _sigmas(three(v)))
+
+
+class RigTolerance(Strict):
+    pt_M_m: PoseTolerance = PoseTolerance(t=[0.03] * 3, thetau=[0.03] * 3)  # hand-measured: cm and degrees
+    e_M_o: PoseTolerance = PoseTolerance(t=[0.01] * 3, thetau=[0.03] * 3)
+
+
+class ArmTolerance(Strict):
+    origins: PoseTolerance = PoseTolerance(
+        t=[0.002] * 3, thetau=[0.003] * 3
+    )  # every joint: the datasheet's mm
+    offsets: Sigma = 0.003  # every joint's zero
+
+
+class TargetTolerance(Strict):
+    dots: Sigma = 0.0005  # each dot placed by hand within half a millimetre
+    scale: Sigma = 0.002  # the print's scale
+
+
+class PlantTolerance(Strict):
+    gain_error: Sigma = 0.05  # σ of each joint's velocity gain (a hydraulic arm's valves)
+
+
+class TolerancesModel(Strict):
+    """The σ of each error for a rough calibration (`vservo tolerance` draws from them); a pose
+    tolerance applies to every joint of the arm."""
+
+    camera: CameraTolerance = CameraTolerance()
+    head: HeadTolerance = HeadTolerance()
+    rig: RigTolerance = RigTolerance()
+    arm: ArmTolerance = ArmTolerance()
+    target: TargetTolerance = TargetTolerance()
+    latency: Sigma = 0.02  # s: a frame's age not accounted for
+    plant: PlantTolerance = PlantTolerance()
+
+
+class SegmentModel(Strict):
+    """A piece of a velocity task: this velocity for this long (in the task's frame, unless given)."""
+
+    duration_s: float = Field(gt=0)
+    frame: Frame | None = None
+    velocity_mm_s: list[float] = [0.0, 0.0, 0.0]
+    rotation_deg_s: list[float] = [0.0, 0.0, 0.0]
+    _check = field_validator("velocity_mm_s", "rotation_deg_s")(three)
+
+
+class StepModel(Strict):
+    """A displacement to make once the previous goal is reached (section 2.3.3)."""
+
+    frame: Frame = "object"
+    translation_mm: list[float] = [0.0, 0.0, 0.0]
+    rotation_deg: list[float] = [0.0, 0.0, 0.0]
+    _check = field_validator("translation_mm", "rotation_deg")(three)
+
+
+class DisplacementTask(StepModel):
+    """(translation_mm, rotation_deg) in ``frame``, eqs. (11)-(15); then each of ``then`` in turn."""
+
+    kind: Literal["displacement"]
+    then: list[StepModel] = []
+
+
+class ImageTask(Strict):
+    """An image to reach: the pose seen when the arm was at ``learn_q``; then each of ``then``; then,
+    velocity-controlled from the last goal, each of ``then_velocity`` (the insertion of section 3.3)."""
+
+    kind: Literal["image"]
+    frame: Frame = "object"
+    learn_q: list[float]
+    then: list[StepModel] = []
+    then_velocity: list[SegmentModel] = []
+
+
+class PegModel(Strict):
+    """Section 3.3's second cylinder: the end effector's cylinder (the peg) slides over a post whose
+    axis is the target's z axis at the learnt position, its top level with the target's origin
+    there (the operator learnt the image with the peg aligned above the post)."""
+
+    peg_radius_mm: float = Field(default=50.0, gt=0)
+    post_radius_mm: float = Field(default=40.0, gt=0)
+    depth_mm: float = Field(default=50.0, gt=0)  # how far the peg must go over the post
+
+
+class VelocityTask(Strict):
+    """Velocity control, section 2.4: ``segments`` followed ``repeat`` times."""
+
+    kind: Literal["velocity"]
+    frame: Frame = "object"
+    segments: list[SegmentModel] = Field(min_length=1)
+    repeat: int = Field(default=1, ge=1)
+
+
+TaskModel = Annotated[DisplacementTask | ImageTask | VelocityTask, Field(discriminator="kind")]
+TASK_KINDS = ("displacement", "image", "velocity")
+
+
+class GainModel(Strict):
+    at_zero: float = Field(default=1.2, gt=0)
+    at_infinity: float = Field(default=0.4, gt=0)
+    slope_at_zero: float = Field(default=8.0, ge=0)
+    pantilt: float = Field(default=1.5, ge=0)
+    pantilt_mu: float = Field(default=0.02, ge=0)
+
+
+class PlantModel(Strict):
+    gain_error: float = Field(
+        default=0.05, ge=0
+    )  # σ of each joint's velocity gain error, drawn with the seed
+    gains: list[float] | None = None  # or each joint's velocity gain itself (1 = exact)
+    dead_band: float = Field(default=1e-4, ge=0)
+    saturation: float = Field(default=0.5, gt=0)
+    lag: float = Field(default=0.04, ge=0)
+    delay_steps: int = Field(default=0, ge=0)
+    noise: float = Field(default=1e-4, ge=0)
+
+
+class ConvergenceModel(Strict):
+    """Converged when the error, averaged over the last ``iterations``, is below both thresholds."""
+
+    translation_mm: float = Field(default=1.0, gt=0)
+    rotation_deg: float = Field(default=0.2, gt=0)
+    iterations: int = Field(default=10, ge=1)
+
+
+class Scenario(Strict):
+    name: str
+    description: str = ""
+    suite: list[str] = []
+    robot: str
+    ee_frame: str | None = None
+    target: str
+    camera: CameraModel
+    camera_error: float = Field(default=0.0, gt=-1.0)
+    rig: RigModel
+    rig_error: RigErrorModel = RigErrorModel()  # the alias of errors.rig (both compose)
+    errors: ErrorsModel = ErrorsModel()
+    tolerances: TolerancesModel = TolerancesModel()
+    q0: list[float]
+    pantilt0: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+    task: TaskModel
+    gains: GainModel = GainModel()
+    plant: PlantModel = PlantModel()
+    pixel_noise: float = Field(default=0.3, ge=0)
+    seed: int = 0
+    dt: float = Field(default=0.04, gt=0)
+    max_iterations: int = Field(default=1000, ge=1)
+    convergence: ConvergenceModel = ConvergenceModel()
+    pantilt_control: bool = True
+    measured_q: bool = False  # use the plant's true q instead of the estimate (the paper's "measured q" rows)
+    feedforward: bool = True  # velocity tasks: the feed-forward term of eq. (27)
+    # an estimate with no inverse-geometric solution: stop (the paper: servoing fails there), or
+    # hold, steering on with the last estimate's Jacobian (the run is then marked in the report)
+    on_unreachable: Literal["stop", "hold"] = "stop"
+    peg: PegModel | None = None  # a peg-in-hole task's post (section 3.3), judged by `loop.insertion`
+
+

@@ -1,0 +1,44 @@
+"""Target files (YAML): a name and its dots (section 3.1's white dots on black), or a built-in name."""
+
+import functools
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from vservo_cli.core.builtin import resolve
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.target import Target
+from vservo_cli.io.schema import TargetModel, load_yaml, validate_model
+
+
+def load_target(name_or_path: str | Path) -> Target:
+    """A target file (DESIGN's YAML) or the name of a built-in (``mire2``, ``cylinder``), validated
+    with the scenario's models: a wrong key or value is an error naming it."""
+    path = resolve(name_or_path, "targets", ".yaml")
+    try:
+        stat = path.stat()
+    except OSError as e:
+        raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
+    return _parsed_target(str(path), stat.st_mtime_ns, stat.st_size)
+
+
+
+@functools.lru_cache(maxsize=32)
+def _parsed_target(path: str, mtime_ns: int, size: int) -> Target:
+    """One target file parsed once per version of it (a scenario's truth and belief, and every run
+    of a sweep, read the same one); its arrays are read-only, as they are shared."""
+    try:
+        doc = load_yaml(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
+    model = validate_model(TargetModel, doc, path)
+    normal = np.array([d.normal for d in model.dots], dtype=float)
+    arrays = (
+        np.array([d.xyz for d in model.dots], dtype=float),
+        np.array([d.radius for d in model.dots], dtype=float),
+        normal / np.linalg.norm(normal, axis=1, keepdims=True),
+    )
+    for a in arrays:
+        a.flags.writeable = False
+    return Target(model.name or Path(path).stem, tuple(d.id for d in model.dots), *arrays)

@@ -1,0 +1,121 @@
+"""The Monte Carlo band of Tables 1-2: each row re-run under rough calibrations drawn from the
+default tolerances, the band of its achieved values and where the paper's value falls in it."""
+
+
+import numpy as np
+
+from vservo_cli.core.names import CONVERGED
+from vservo_cli.experiment import tolerance as tol
+from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.experiment.sweep import Job
+from vservo_cli.reporting.paper import TABLE1, TABLE2, parse_value
+from vservo_cli.reporting.tables import AXES
+
+BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
+
+
+
+def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
+    """The Monte Carlo band's runs: for each row of Tables 1-2, ``samples`` rough calibrations drawn
+    from the default tolerances (every source: camera, head, rig, arm, target, latency, plant),
+    replacing the scenario's written and fitted errors; the row's own settings (its calibration
+    error E, measured q, the head fixed) on top. A task's rows share their draws (common random
+    numbers: two rows differ by what the rows say, not by luck). Feature level."""
+    out = {}
+    for name, rows in [("paper-table1", [(label, sets) for label, _, sets in TABLE1]), *TABLE2.items()]:
+        sc = load_scenario(name)
+        world = truth(sc)
+        n_joints, n_dots = world.robot.nq, len(world.target.ids)
+        variables = tol.variables(sc, n_joints, n_dots)
+        z = np.random.default_rng([seed, 12]).standard_normal((samples, len(variables)))
+        for label, sets in rows:
+            own = {k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)}
+            out[(name, label)] = [
+                Job(name, {**tol.params({v.column: float(x * v.sigma) for v, x in zip(variables, zi, strict=True)},
+                                        n_joints, n_dots), **own},
+                    labels={"block": name, "row": label, "sample": i})
+                for i, zi in enumerate(z)
+            ]  # fmt: skip
+    return out
+
+
+
+def fill_band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
+    """Each table row's band: the 1st and 99th percentiles, per axis, of the achieved values over
+    the rough calibrations, and the percentile at which the paper's value falls. Runs that did
+    not converge, or steered on iterations without an inverse-model solution, are counted and
+    left out of the band."""
+    for block, rows in [("paper-table1", t1), *t2.items()]:
+        for r in rows[1:]:
+            runs = outcomes[(block, r["label"])]
+            good = [o for o in runs if o.status == CONVERGED and not o.unreachable_iterations]
+            a = np.array([o.achieved for o in good]).reshape(-1, 6)
+            band = {"n": len(runs), "failed": len(runs) - len(good)}
+            if len(a):
+                band["lo"], band["hi"] = np.percentile(a, 1, axis=0), np.percentile(a, 99, axis=0)
+                band["median"] = np.median(a, axis=0)
+                band["draws"] = a
+                if r["paper"] is not None:
+                    p = np.array(r["paper"])
+                    band["percentile"] = 100 * ((a < p).sum(axis=0) + 0.5 * (a == p).sum(axis=0)) / len(a)
+            r["band"] = band
+
+
+
+def outside_band(r) -> list[int]:
+    """The axes on which the paper's value falls outside the row's 1-99 % band."""
+    b = r.get("band", {})
+    if r["paper"] is None or "lo" not in b:
+        return []
+    p = np.array(r["paper"])
+    return [i for i in range(6) if p[i] < b["lo"][i] or p[i] > b["hi"][i]]
+
+
+
+def short_label(label: str) -> str:
+    return (
+        label.replace("actual", "").replace("calibration ", "").replace("with measured q", "meas. q").strip()
+        or "actual"
+    )
+
+
+
+def band_section(t1, t2) -> list[str]:
+    """The band's section: per task, each row's 1-99 % band per axis and the paper's percentile."""
+    blocks = [("paper-table1", t1), *t2.items()]
+    if not any("band" in r for _, rows in blocks for r in rows):
+        return []
+    n = next(r["band"]["n"] for _, rows in blocks for r in rows if "band" in r)
+    md = [
+        "## Monte Carlo band: where the paper's rows fall among rough calibrations",
+        "",
+        f"For each row, {n} rough calibrations drawn from the default tolerances (every source: camera, "
+        "head, rig, arm, target, latency, plant; `vservo tolerance`'s draws), in place of the scenario's "
+        "written and fitted errors, with the row's own settings on top (its calibration error E, measured "
+        "q, the head fixed); a task's rows share their draws. Feature level (projected dots), unlike the "
+        f"tables above. Each cell: the 1–99 % band of our achieved value, and in brackets the percentile "
+        f"at which the paper's value falls among the draws (with {n} draws the band is about their range, "
+        "and a percentile moves in steps of "
+        f"{100 / n:.0f} %). **Bold**: the paper's value is outside the band. Runs that did not converge or "
+        "steered without an inverse-model solution are counted in the last column and left out of the band.",
+        "",
+    ]
+    for block, rows in blocks:
+        md += [f"### {block}", "", "| | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]
+        for r in rows[1:]:
+            b = r.get("band", {})
+            out = outside_band(r)
+            cells = []
+            for i in range(6):
+                if "lo" not in b:
+                    cells.append("—")
+                    continue
+                cell = f"{b['lo'][i]:.1f} … {b['hi'][i]:.1f}"
+                if "percentile" in b:
+                    cell += f" ({b['percentile'][i]:.0f} %)"
+                cells.append(f"**{cell}**" if i in out else cell)
+            md.append(
+                f"| {r['label']} | " + " | ".join(cells) + f" | {b.get('failed', 0)} of {b.get('n', 0)} |"
+            )
+        md += ["", f"![band {block}](plots/band-{block}.png)", ""]
+    return md

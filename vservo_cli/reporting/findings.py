@@ -1,0 +1,216 @@
+"""The report's reading in words: which of the paper's findings hold by its own criteria, the
+trends, the band, and what differs from the paper's set-up."""
+
+import math
+
+import numpy as np
+
+from vservo_cli.core.names import CONVERGED, IMAGES
+from vservo_cli.experiment.scenario import load_scenario
+from vservo_cli.reporting.band import outside_band
+from vservo_cli.reporting.paper import CALIBRATION_ROWS
+from vservo_cli.reporting.tables import AXES
+
+
+def paper_findings(t1, t2, sens) -> list[str]:
+    out = []
+    desired = np.array(t1[0]["ours"])
+    rows = [np.array(r["ours"]) for r in t1[1:] if r["status"] == CONVERGED]
+    if rows:
+        worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
+        worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
+        # independence of the calibration: how far the miscalibrated runs land from the calibrated one
+        spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
+        spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
+        true_t = max(r["true"][0] for r in t1[1:] if r["status"] == CONVERGED)
+        true_r = max(r["true"][1] for r in t1[1:] if r["status"] == CONVERGED)
+        holds = worst_t <= 5 and worst_r <= 1
+        out.append(
+            f"Image to reach (Table 1), by the paper's criterion (each axis within 5 mm and 1° of the desired "
+            f"position, whatever the calibration error from -20 % to +40 %): "
+            f"{'holds' if holds else 'does not hold here'} — our worst axis is {worst_t:.1f} mm and "
+            f"{worst_r:.2f}° from the desired position (the arm truly ends up to {true_t:.1f} mm and "
+            f"{true_r:.2f}° from it); the paper's own table reaches 8 mm and 3.7°. Separately, the "
+            f"miscalibrated runs end within {spread_t:.1f} mm and {spread_r:.2f}° of the calibrated one: the "
+            f"end point hardly depends on the calibration, the other half of the paper's claim."
+        )
+    trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
+    pts = [(e, trans[k]) for k, e in CALIBRATION_ROWS.items() if k in trans]
+    if len(pts) >= 3:
+        e, tx = np.array(pts).T
+        corr = float(np.corrcoef(e, tx)[0, 1])
+        ratio = ", ".join(
+            f"{100 * ee:+.0f} %: {t:.1f} mm (300/(1+E) = {300 / (1 + ee):.1f})" for ee, t in pts
+        )
+        out.append(
+            f"Bias and calibration (Table 2, 300 mm along x): the move comes out as {ratio}; the "
+            f"correlation of the achieved length with the calibration error is {corr:.3f}, so the bias "
+            f"{'follows' if corr < -0.9 else 'does not follow'} the calibration error as in the paper."
+        )
+    out += _trend_findings(t2)
+    gaps = []
+    for rows in t2.values():
+        by = {r["label"]: np.array(r["ours"]) for r in rows}
+        if "actual" in by and "actual with measured q" in by:
+            g = by["actual"] - by["actual with measured q"]
+            gaps.append((np.abs(g[:3]).max(), np.abs(g[3:]).max()))
+    if gaps:
+        gt, gr = max(g[0] for g in gaps), max(g[1] for g in gaps)
+        out.append(
+            f"Estimated q as good as measured q (Table 2): over the three displacements the two differ by "
+            f"at most {gt:.1f} mm and {gr:.2f}° — the joints estimated from vision "
+            f"{'do as well as' if gt <= 5 else 'do worse than'} the robot's own odometry."
+        )
+    worst = {
+        s: max(p[1] for p in pts if p[3] == CONVERGED)
+        for s, pts in sens.items()
+        if any(p[3] == CONVERGED for p in pts)
+    }
+    failed = [
+        f"{s} at {100 * p[0]:+.0f} % ({p[3]})" for s, pts in sens.items() for p in pts if p[3] != CONVERGED
+    ]
+    if worst:
+        out.append(
+            "Sensitivity (calibration error -30 % to +40 %, feature level): largest translation error "
+            + ", ".join(f"{s}: {v:.1f} mm" for s, v in worst.items())
+            + (f"; not converged, so left out: {', '.join(failed)}" if failed else "")
+            + "."
+        )
+    out += _band_findings(t1, t2)
+    return out
+
+
+
+def _trend_findings(t2) -> list[str]:
+    """Two more of the paper's Table 2 patterns, judged from the numbers: in the rotation block, tx
+    rises with the calibration error (-3.5, -8.8, +0.9, +3.7 mm at -20, 0, +20, +40 %); in the full
+    block, the rows with the head turning (PT) differ from the fixed-head ones."""
+    out = []
+    rot = {r["label"]: r for r in t2["paper-table2-rot"]}
+    pts = sorted((e, rot[k]["ours"][0], rot[k]["paper"][0]) for k, e in CALIBRATION_ROWS.items() if k in rot)
+    if len(pts) >= 3:
+        e, ours, paper = np.array(pts).T
+        slope, paper_slope = np.polyfit(e, ours, 1)[0], np.polyfit(e, paper, 1)[0]
+        same = np.sign(slope) == np.sign(paper_slope) and abs(slope) >= 0.25 * abs(paper_slope)
+        out.append(
+            "Calibration and the rotation (Table 2, 30° about z): the paper's tx goes "
+            + ", ".join(f"{p:+.1f}" for p in paper)
+            + f" mm at E = {', '.join(f'{100 * x:+.0f} %' for x in e)} (a slope of {paper_slope / 10:+.1f} mm per "
+            f"10 %); ours goes {', '.join(f'{o:+.1f}' for o in ours)} mm ({slope / 10:+.1f} mm per 10 %): "
+            + ("the trend holds here." if same else "the trend does not hold here.")
+        )
+    full = {r["label"]: r for r in t2["paper-table2-full"]}
+    pairs = [(k, f"{k} (PT)") for k in ("actual", "actual (calibration +20%)", "actual (calibration -20%)")]
+    pairs = [(a, b) for a, b in pairs if a in full and b in full]
+    if pairs:
+        ours = max(np.abs(np.array(full[b]["ours"][:3]) - full[a]["ours"][:3]).max() for a, b in pairs)
+        paper = max(np.abs(np.array(full[b]["paper"][:3]) - full[a]["paper"][:3]).max() for a, b in pairs)
+        out.append(
+            f"The head's control (Table 2, full block): with the head turning, the paper's rows move by up to "
+            f"{paper:.1f} mm from the fixed-head ones, ours by up to {ours:.1f} mm (the head believed with "
+            f"one draw of its tolerances), {ours / paper:.2f} of the paper's."
+        )
+    return out
+
+
+
+def _band_findings(t1, t2) -> list[str]:
+    """The reading of the band: per table and axis, how many of the paper's rows fall outside it,
+    and the likely reason, told apart by whether our table's own row (the scenario's written and
+    fitted errors) matches the paper's there."""
+    blocks = [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]
+    banded = [r for _, rows in blocks for r in rows[1:] if "lo" in r.get("band", {}) and r["paper"]]
+    if not banded:
+        return []
+    parts, total = [], 0
+    for name, rows in blocks:
+        rows = [r for r in rows[1:] if "lo" in r.get("band", {}) and r["paper"]]
+        axes = []
+        for i in range(6):
+            out = [r for r in rows if i in outside_band(r)]
+            if not out:
+                continue
+            total += len(out)
+            matched = sum(abs(r["ours"][i] - r["paper"][i]) <= (5 if i < 3 else 2) for r in out)
+            lo = min(r["band"]["lo"][i] for r in out)
+            hi = max(r["band"]["hi"][i] for r in out)
+            paper = [r["paper"][i] for r in out]
+            which = "" if len(out) == len(rows) else " in " + ", ".join(f"`{r['label']}`" for r in out)
+            axes.append(
+                f"{AXES[i]} {len(out)}/{len(rows)}{which} (paper {min(paper):.1f} … {max(paper):.1f}, bands "
+                f"{lo:.1f} … {hi:.1f}, our row matches {matched})"
+            )
+        if axes:
+            parts.append(f"{name}: " + ", ".join(axes))
+    cells = 6 * len(banded)
+    text = (
+        f"Monte Carlo band (feature level, {banded[0]['band']['n']} rough calibrations a row): "
+        f"{cells - total} of the paper's {cells} values fall within the 1-99 % band of our achieved values"
+    )
+    if parts:
+        text += (
+            ". Outside it — " + "; ".join(parts) + ". Where our table's row matches the paper's but the band "
+            "does not, the likely reason is that the paper's rig was further off than the default tolerances "
+            'allow, as the scenario\'s written and fitted errors are (see "Fitted"); where neither does, '
+            "an effect this model lacks, or an error larger than any tolerance here"
+        )
+    return [text + "."]
+
+
+
+def disclosures(t1, t2, pipeline: str) -> list[str]:
+    """What was fitted, what was interpreted, how the rows were measured, and where they differ from
+    the paper's: computed from the tables and the scenarios, so that nothing is hidden."""
+    yaw = math.degrees(load_scenario("paper-table2-trans").rig_error.e_M_o.thetau[2])
+    trans = {r["label"]: r for r in t2["paper-table2-trans"]}["actual"]
+    out = [
+        f"**Fitted.** The error of the believed e_M_o (`rig_error.e_M_o` of `_paper-common.yaml`: a yaw of "
+        f"{yaw:.1f}°, and its translation, moved in the same change from (10, 5, -10) to (4, 17, -10) mm) was "
+        "chosen in the first session so that the 300 mm move along x shows the paper's y of about 49 mm: it "
+        "is fitted on one number, the ty of Table 2's translation block (row `actual`). The other errors of "
+        "the rig were written when the scenarios were made, before their rows were compared with the "
+        "paper's. The achieved displacements are "
+        "measured as in the paper, by the odometry through the believed e_M_o, so that error enters every "
+        f"Table 2 row: there the table reads ty = {trans['ours'][1]:.1f} mm while the arm truly ends "
+        f"{trans['true'][0]:.1f} mm and {trans['true'][1]:.2f}° from its goal (last column). Every other "
+        "number is a prediction of this model, not fitted.",
+        "**Interpreted.** The paper's θx θy θz are read as θu; Table 1's rows as displacements from the "
+        "start in R_Fm; a calibration error E scales px, py, u0 and v0 together by 1 + E; the scene (the "
+        "head 1.3 m from the base, the cylinder of 5 cm radius with three rings of dots, the rig's errors) "
+        "is ours, as the paper gives no numbers for it (`_paper-common.yaml` says why each value). The "
+        "scenarios of the figures were written from the paper's text, none fitted to a figure: "
+        "`paper-fig6` takes Fig. 6's caption as given; `paper-velocity-rectangle` is a 100 mm square at "
+        "50 mm/s in the reference frame's x-y plane, then 20° about the object's axis, twice (the paper "
+        "gives the plane, not the sizes); `paper-peg-in-hole` takes the paper's radii (5 and 4 cm), "
+        "and the insertion (60 mm at 20 mm/s, 50 mm asked) and the learnt posture are ours.",
+        "**Measured how.** "
+        + (
+            "Every row of Tables 1-2 and every run's plot goes through the image pipeline: each frame rendered "
+            "with the true camera (the discs of the dots projected, anti-aliased, on a textured scene, with "
+            "grey-level noise), the dots followed by the model-based tracker of section 3.1 believing the "
+            "believed camera, and the pose computed from them; the image to reach is learnt from a rendered "
+            "frame the same way. The tracker starts from the first frame's true dot centroids, as an operator "
+            "clicks them; centring the head before the start uses the projected dots, as the operator does. "
+            if pipeline == IMAGES
+            else "Every row of Tables 1-2 is the feature-level closed loop (`--pipeline features`): the dots "
+            "projected with 0.3 px of Gaussian noise and known correspondence; the tracker is in none of them. "
+        )
+        + "The sensitivity sweep, and the Monte Carlo band and the tolerance study where the report has them, "
+        "are feature-level: the dots projected with 0.3 px of Gaussian noise and known correspondence.",
+    ]
+    apart = []
+    for name, rows in [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]:
+        for r in rows[1:]:
+            if r["paper"] is None:
+                continue
+            d = np.abs(np.array(r["ours"]) - np.array(r["paper"]))
+            far = [f"{a} {o:.1f} vs {p:.1f}" for a, o, p, x, lim in zip(
+                AXES, r["ours"], r["paper"], d, (5, 5, 5, 2, 2, 2), strict=True) if x > lim]  # fmt: skip
+            if far:
+                apart.append(f"{name} `{r['label']}`: " + ", ".join(far))
+    out.append(
+        "**Where we differ from the paper** by more than 5 mm or 2° on an axis (ours vs the paper's): "
+        + ("; ".join(apart) if apart else "nowhere")
+        + "."
+    )
+    return out

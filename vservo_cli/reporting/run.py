@@ -1,0 +1,31 @@
+"""A run's folder, as `vservo replay` writes it: timeseries.csv, summary.json and its plots."""
+
+import json
+from pathlib import Path
+
+from vservo_cli.io.atomic import write_text
+from vservo_cli.io.tables import write_csv
+from vservo_cli.reporting.figures import plot_run
+from vservo_cli.reporting.tables import AXES
+
+
+def write_run(result, sc, out: Path, parameters: dict) -> dict:
+    """A run's folder: timeseries.csv, summary.json and its plots; returns the summary."""
+
+    out = Path(out)
+    write_csv(out / "timeseries.csv", result.series.columns, result.series.rows(), [], parameters)
+    summary = {
+        "scenario": sc.name,
+        "set": list(parameters.get("set", [])),
+        "desired": None
+        if result.desired is None
+        else dict(zip(AXES, map(float, result.desired), strict=True)),
+        "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "status": result.status,
+        "unreachable_iterations": result.unreachable_iterations,
+    }
+    write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
+    plot_run(result, sc, out, title=f"{sc.name} {' '.join(parameters.get('set', []))}")
+    return summary

@@ -1,0 +1,108 @@
+"""Tables 1-2 and the sensitivity sweep as rows, from the runs' outcomes, and as CSV."""
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from vservo_cli.core.names import FEATURES, UNREACHABLE
+from vservo_cli.io.atomic import write_meta, write_text
+from vservo_cli.reporting.paper import SENSITIVITY_ERRORS, SENSITIVITY_TASKS, TABLE1, TABLE2
+
+AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+
+
+
+def achieved_of(o) -> list[float]:
+    return list(o.achieved or [math.nan] * 6)
+
+
+
+def desired_of(o) -> list[float]:
+    return list(o.desired or [math.nan] * 6)
+
+
+
+def status_of(o) -> str:
+    """The run's status, with the iterations it steered on without an inverse-model solution."""
+    if o.unreachable_iterations and o.status != UNREACHABLE:
+        return f"{o.status} ({o.unreachable_iterations} iterations unreachable, held)"
+    return o.status
+
+
+
+def table1_rows(results, paper, pipeline: str) -> list[dict]:
+    rows = []
+    paper_rows = {r["label"]: r["values"] for r in paper["table1"]["rows"]}
+    first = results[("paper-table1", (), pipeline)]
+    rows.append({"label": "desired", "ours": desired_of(first), "paper": paper_rows["desired"], "status": ""})
+    for label, s, sets in TABLE1:
+        o = results[(s, tuple(sets), pipeline)]
+        rows.append(_row(label, o, paper_rows.get(label)))
+    return rows
+
+
+
+def _row(label: str, o, paper) -> dict:
+    """A table row: our achieved displacement (the odometry's, as the paper measures it), the paper's,
+    the run's status, and how far the arm truly ended from its goal (true arm, true e_M_o)."""
+    return {"label": label, "ours": achieved_of(o), "paper": paper, "status": status_of(o),
+            "true": (o.error_mm, o.error_deg)}  # fmt: skip
+
+
+
+def table2_rows(results, paper, pipeline: str) -> dict:
+    blocks = {}
+    for (s, rows), block in zip(TABLE2.items(), paper["table2"]["blocks"], strict=True):
+        paper_rows = {r["label"]: r["values"] for r in block["rows"]}
+        first = results[(s, tuple(rows[0][1]), pipeline)]
+        out = [{"label": "desired", "ours": desired_of(first), "paper": block["desired"], "status": ""}]
+        for label, sets in rows:
+            out.append(_row(label, results[(s, tuple(sets), pipeline)], paper_rows.get(label)))
+        blocks[s] = out
+    return blocks
+
+
+
+def sensitivity_rows(results) -> dict:
+    sens = {}
+    for s in SENSITIVITY_TASKS:
+        pts = []
+        for e in SENSITIVITY_ERRORS:
+            o = results[(s, (f"camera_error={e}",), FEATURES)]
+            d, a = np.array(desired_of(o)), np.array(achieved_of(o))
+            pts.append(
+                (e, float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:])), status_of(o))
+            )
+        sens[s] = pts
+    return sens
+
+
+
+def write_tables(out: Path, t1, t2, sens, parameters: dict, pipeline: str) -> None:
+
+    def table(rows, block=None):
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow(
+            (["block"] if block else [])
+            + ["row", *AXES, *(f"paper_{a}" for a in AXES), "status", "true_error_mm", "true_error_deg"]
+        )
+        for b, r in rows:
+            paper = r["paper"] or [""] * 6
+            true = [f"{r['true'][0]:.2f}", f"{r['true'][1]:.3f}"] if "true" in r else ["", ""]
+            w.writerow(
+                ([b] if block else [])
+                + [r["label"], *(f"{v:.2f}" for v in r["ours"]), *paper, r["status"], *true]
+            )
+        return buf.getvalue()
+
+    write_text(out / "table1.csv", table([(None, r) for r in t1]))
+    write_text(out / "table2.csv", table([(b, r) for b, rows in t2.items() for r in rows], block=True))
+    lines = ["task,camera_error,translation_error_mm,rotation_error_deg,status"]
+    lines += [f"{s},{e},{t:.3f},{r:.4f},{st}" for s, pts in sens.items() for e, t, r, st in pts]
+    write_text(out / "sensitivity.csv", "\n".join(lines) + "\n")
+    for name, how in (("table1.csv", pipeline), ("table2.csv", pipeline), ("sensitivity.csv", FEATURES)):
+        write_meta(out / name, [], {**parameters, "pipeline": how})

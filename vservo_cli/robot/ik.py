@@ -1,0 +1,99 @@
+"""The inverse geometric model q = f⁻¹(m_M_e), eq. (30): closed-form for the built-in arms, numeric
+(damped least squares on SE(3)) for any other URDF, the branch nearest a reference."""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from vservo_cli import kernels
+from vservo_cli.core.geometry import damped_least_squares
+from vservo_cli.core.names import NOT_CONVERGED, OK, SINGULAR, UNREACHABLE
+from vservo_cli.robot.model import Robot, jacobian
+
+
+@dataclass(frozen=True)
+class IKSolution:
+    """Every solution within the joint limits, nearest first, with the number of its branch in the
+    closed form (the same number means the same shoulder, elbow and wrist configuration), or why
+    there is none."""
+
+    solutions: list[np.ndarray]
+    status: str  # ok, unreachable, singular, not-converged
+    branches: list[int] = field(default_factory=list)
+
+
+
+# The built-in arms whose inverse model has a closed form (every branch), by (robot, frame): the
+# kernels' ik_gantry6 and ik_rov_arm6.
+CLOSED_FORMS = {("gantry6", "flange"): "ik_gantry6", ("rov-arm6", "flange"): "ik_rov_arm6"}
+
+
+def ik(robot: Robot, m_M_e: np.ndarray, q_near: np.ndarray | None = None, tol: float = 1e-10) -> IKSolution:
+    """q = f⁻¹(m_M_e), eq. (30): all solutions within the joint limits, nearest ``q_near`` first."""
+    closed_form = CLOSED_FORMS.get((robot.name, robot.frame_name)) if robot.closed_form else None
+    ref = robot.middle if q_near is None else q_near
+    if closed_form is None:
+        return ik_numeric(robot, m_M_e, ref)
+    branches = getattr(kernels, closed_form)(m_M_e, q_near)
+    Q, keep = kernels.ik_select(branches.Q, robot.lower, robot.upper, robot.turn, np.ascontiguousarray(ref, float))
+    if not keep:
+        return IKSolution([], UNREACHABLE)
+    return IKSolution([Q[i] for i in keep], SINGULAR if branches.singular else OK, keep)  # rows: no fancy-index copy
+
+
+def ik_numeric(
+    robot: Robot,
+    m_M_e: np.ndarray,
+    q0: np.ndarray,
+    tol: float = 1e-10,
+    max_iterations: int = 100,
+    restarts: int = 8,
+    seed: int = 0,
+) -> IKSolution:
+    """Damped least squares on SE(3) with Pinocchio's log6 error, from ``q0`` then from random starts.
+
+    A run that stalls with the error still large means the pose is out of reach from there; when
+    every start stalls the answer is ``unreachable``; when the iteration limit stops a run that was
+    still progressing, ``not-converged``.
+    """
+    import pinocchio as pin
+
+    rng = None  # made on the first restart: most solves need none, and making one costs 20 µs
+    target = pin.SE3(m_M_e)
+    stalled = True
+    starts = [np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)]
+    for attempt in range(restarts + 1):
+        if attempt:
+            rng = rng or np.random.default_rng(seed)
+            starts.append(rng.uniform(robot.lower, robot.upper))
+        q = starts[-1].copy()
+        lam = 1e-6
+        err = None
+        for _ in range(max_iterations):
+            pin.framesForwardKinematics(robot.model, robot.data, q)
+            e = pin.log6(robot.data.oMf[robot.frame_id].actInv(target)).vector
+            en = float(e @ e)
+            if en < tol * tol:
+                return IKSolution([q], OK if _well_conditioned(robot, q) else SINGULAR, [0])
+            J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL)
+            if err is not None and en > err:
+                lam *= 10
+            else:
+                lam = max(lam / 10, 1e-9)
+            err = en
+            dq = damped_least_squares(J, e, lam)
+            q_new = np.minimum(np.maximum(q + dq, robot.lower), robot.upper)
+            step = q_new - q
+            if math.sqrt(step @ step) < 1e-12:
+                break  # stalled at a limit or a local minimum with the error still there
+            q = q_new
+        else:
+            stalled = False
+    return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
+
+
+
+def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
+    s = np.linalg.svd(jacobian(robot, q), compute_uv=False)
+    return bool(s[-1] > 1e-4 * s[0])
