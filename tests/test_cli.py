@@ -1,5 +1,7 @@
 """The command line's global behaviour: version, help, and the error policy."""
 
+import pytest
+
 from tests.conftest import run_vservo
 from vservo_cli import __version__
 
@@ -13,6 +15,7 @@ def test_version_prints_the_package_version():
 COMMANDS = ["calibrate", "track", "pose", "joints", "replay", "sweep", "synth", "report"]
 
 
+@pytest.mark.slow
 def test_help_lists_the_commands_with_an_example():
     """`vservo --help` names every command of the design and shows examples; each command's own
     --help has an example too."""
@@ -24,6 +27,7 @@ def test_help_lists_the_commands_with_an_example():
         assert r.returncode == 0 and "Example:" in r.stdout, c
 
 
+@pytest.mark.slow
 def test_an_error_is_one_line_without_traceback_and_debug_shows_it(tmp_path):
     """A missing input is exit 2 and one stderr line; with --debug the traceback comes too."""
     args = [

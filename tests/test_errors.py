@@ -120,6 +120,7 @@ def test_latency_delivers_old_frames_and_makes_the_arm_overshoot():
     assert overshoot(0.0) < 0.5 and overshoot(0.8) > 10
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "override,needle",
     [

@@ -93,6 +93,7 @@ CASES = {
 }  # fmt: skip
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", list(CASES))
 def test_case(name, tmp_path, visp_images):
     make, code, needle = CASES[name]
@@ -103,6 +104,7 @@ def test_case(name, tmp_path, visp_images):
     assert len(errors) == 1 and needle in errors[0] and "Traceback" not in r.stderr, r.stderr
 
 
+@pytest.mark.slow
 def test_a_run_that_starts_blind_has_its_summary(tmp_path):
     """The target out of view at the start: a summary.json saying target-lost, no iteration."""
     run_vservo("replay", "paper-table1", "--set", "pantilt0=[1.5,0]", "--out", tmp_path / "r")
@@ -110,6 +112,7 @@ def test_a_run_that_starts_blind_has_its_summary(tmp_path):
     assert summary["status"] == "target-lost" and summary["iterations"] == 0
 
 
+@pytest.mark.slow
 def test_a_failed_synth_leaves_nothing(tmp_path):
     assert (
         run_vservo("synth", "paper-table1", "--set", "pantilt0=[1.5,0]", "--out", tmp_path / "s").returncode
@@ -156,6 +159,7 @@ def test_out_naming_an_input_leaves_it_untouched(tmp_path):
     assert (tmp_path / "tracks.csv").read_text() == table
 
 
+@pytest.mark.slow
 def test_a_folder_named_like_a_builtin_does_not_shadow_it(tmp_path):
     (tmp_path / "paper-table2-trans").mkdir()
     r = run_vservo("replay", "paper-table2-trans", "--out", tmp_path / "r", cwd=tmp_path)
@@ -163,11 +167,13 @@ def test_a_folder_named_like_a_builtin_does_not_shadow_it(tmp_path):
     assert "a built-in scenario and a folder here; took the built-in" in r.stderr
 
 
+@pytest.mark.slow
 def test_debug_keeps_the_exit_code(tmp_path):
     r = run_vservo("--debug", "replay", "no-such-scenario", "--out", tmp_path / "r")
     assert r.returncode == 2 and "Traceback" in r.stderr and "vservo: error: no-such-scenario" in r.stderr
 
 
+@pytest.mark.slow
 def test_a_corrupt_frame_is_one_warning_of_ours(visp_images, tmp_path):
     """OpenCV logs its own complaint about an undecodable image: only vservo's warning is shown."""
     for k in range(1, 4):
@@ -192,6 +198,7 @@ def test_a_failed_write_leaves_no_temporary_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
 
 
+@pytest.mark.slow
 def test_sweep_resume_matches_values_by_number(tmp_path):
     """Resumed with the same values written otherwise (1e-05 for 0.00001, 0.1 for 1e-1): nothing rerun."""
     first = run_vservo(
@@ -204,6 +211,7 @@ def test_sweep_resume_matches_values_by_number(tmp_path):
     assert json.loads(first.stdout)["made"] == 2 and json.loads(again.stdout)["made"] == 0
 
 
+@pytest.mark.slow
 def test_sweep_reruns_a_row_cut_short_and_refuses_garbage(tmp_path):
     args = [*SWEEP, "--vary", "camera_error=0,0.1", "--workers", "1", "--out", tmp_path, "--json"]
     assert run_vservo(*args).returncode == 0
@@ -217,6 +225,7 @@ def test_sweep_reruns_a_row_cut_short_and_refuses_garbage(tmp_path):
     assert bad.returncode == 2 and "results.csv: not a results table" in bad.stderr, bad.stderr
 
 
+@pytest.mark.slow
 def test_rig_calibration_of_a_thousand_poses():
     """1000 poses (the axis-spread check is linear in the poses; before, every pair of pairs):
     fitted exactly, noise-free."""

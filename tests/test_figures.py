@@ -2,6 +2,7 @@
 draw checked against the geometry, not only that they are drawn."""
 
 import numpy as np
+import pytest
 
 from vservo_cli.core.camera import project
 from vservo_cli.core.geometry import inverse
@@ -45,6 +46,7 @@ def test_the_desired_position_moves_in_the_image_only_when_the_head_turns():
     assert np.median(np.linalg.norm(seen - want, axis=1)) < 8
 
 
+@pytest.mark.slow
 def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
     """Fig. 5: with the believed camera right (the paper scenarios' camera is believed without
     error), the desired position of a -500 mm move along the optical axis is the true target moved
@@ -74,6 +76,7 @@ def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
     assert (tmp_path / "fig5.png").stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_figs_3_and_4_are_drawn_from_an_image_level_run(tmp_path):
     """Figs. 3-4 come from paper-fig6 run through the renderer and the tracker: it converges, the
     desired position moves as the head turns, and both plots are written."""

@@ -106,6 +106,7 @@ def test_poses_table(tmp_path, data):
     )
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=mutated(b"frame,pan,tilt\n0,0.1,-0.2\n"))
 def test_pantilt_table(tmp_path, data):
@@ -127,6 +128,7 @@ def test_pantilt_table(tmp_path, data):
     )
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data=mutated(SCENARIO))
 def test_scenario_file(tmp_path, data):

@@ -65,6 +65,7 @@ def straight_sweep(tmp_path_factory) -> Path:
     return out / "results.csv"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("seed,twice", [(1, False), (2, True)])
 def test_sweep_interrupted(straight_sweep, tmp_path, twice, seed):
     """At a random moment (one run or more made), single or double: 130, whole rows, then resumed."""
@@ -84,6 +85,7 @@ def test_sweep_interrupted(straight_sweep, tmp_path, twice, seed):
     assert results.read_text() == straight_sweep.read_text()
 
 
+@pytest.mark.slow
 def test_dask_sweep_interrupted(straight_sweep, tmp_path):
     """On a local Dask cluster too: its nannies restart no worker, nothing waits at exit."""
     pytest.importorskip("distributed")
@@ -106,6 +108,7 @@ def straight_tolerance(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("twice", [True])
 def test_tolerance_interrupted(straight_tolerance, tmp_path, twice):
     """`vservo tolerance` interrupted keeps its finished runs and, run again, writes what a straight
@@ -131,6 +134,7 @@ def straight_synth(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("twice", [False, True])
 def test_synth_interrupted(straight_synth, tmp_path, twice):
     """`vservo synth` interrupted mid-run leaves nothing (not even the folder it made); run again it

@@ -126,6 +126,7 @@ def test_joints_from_a_recorded_joint_state_topic(tmp_path):
     assert json.loads(r.stdout)["frames"] == 60
 
 
+@pytest.mark.slow
 def test_calibrate_rig_through_the_cli(tmp_path):
     """From poses, commanded joints and head angles, `vservo calibrate rig` writes the rig it was made
     with (1e-6), keeping the head's model."""
@@ -156,6 +157,7 @@ def test_calibrate_rig_through_the_cli(tmp_path):
     assert "frame 11:" in r.stdout
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "case,needle",
     [

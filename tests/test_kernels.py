@@ -28,6 +28,7 @@ def scene(rng, n: int, planar: bool):
     return o_P, xy, M
 
 
+@pytest.mark.slow
 def test_refine_lm_matches_python():
     """Warm starts near the pose, starts from DeMenthon's candidates, and starts with points behind
     the camera: the same pose within 1e-9, the same cost, iterations and convergence."""
@@ -65,6 +66,7 @@ def test_pose_std_matches_python():
     assert compiled.pose_std(np.eye(4), flat, 1.0, 8) is None
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("model", ["pinhole", "opencv", "visp"])
 def test_warm_pose_matches_python(model):
     """A frame warm-started in one call of the compiled kernel (checks, undistortion, refinement,
@@ -427,6 +429,7 @@ def test_numeric_ik_matches_python(name):
                 np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 def test_posit_matches_python():
     """DeMenthon's POSIT from scratch (planar targets: both branches followed; 3D ones), compiled and
     in NumPy: the same candidate poses within 1e-9, and the pose refined from them the same within

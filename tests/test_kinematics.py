@@ -67,8 +67,9 @@ def test_fk_and_jacobian_match_pinocchio(name):
             np.testing.assert_allclose(J[3:, k], pin.log3(dM[:3, :3]) / 2e-7, atol=1e-6)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name,branches", [("gantry6", 2), ("rov-arm6", 8)])
-def test_closed_form_finds_every_branch(name, branches):
+def test_closed_form_finds_every_branch(backend, name, branches):
     """On 3000 random reachable poses every returned solution maps back onto the pose (fk(ik(M)) = M),
     the q it came from is always among them, and all branches of the closed form do occur."""
     robot = load_robot(name)
@@ -107,7 +108,7 @@ def test_numeric_solver_tells_unreachable(other):
     assert ik(load_robot("rov-arm6"), M).status == "unreachable"
 
 
-def test_branch_continuity_near_a_singularity():
+def test_branch_continuity_near_a_singularity(backend):
     """Along a smooth path that passes near (not through) the wrist singularity of rov-arm6, the
     solution nearest the previous q follows the path with no jump and recovers it exactly."""
     robot = load_robot("rov-arm6")
@@ -137,7 +138,7 @@ def rig_for_tests() -> Rig:
 
 
 @pytest.mark.parametrize("name", ["gantry6", "rov-arm6"])
-def test_joints_from_poses_with_a_moving_head(name):
+def test_joints_from_poses_with_a_moving_head(backend, name):
     """Poses made from a known trajectory (clear of singularities) and a moving head give q back within
     1e-6 rad, eq. (31)."""
     robot, rig = load_robot(name), rig_for_tests()

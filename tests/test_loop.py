@@ -37,7 +37,7 @@ def achieved(name, *sets):
 @pytest.mark.parametrize(
     "name", ["paper-table2-trans", "paper-table2-rot", "paper-table2-full", "paper-table1"]
 )
-def test_perfect_calibration_reaches_the_desired_displacement(name):
+def test_perfect_calibration_reaches_the_desired_displacement(backend, name):
     """No noise, no calibration error, an ideal plant: the achieved displacement is the desired one
     within 0.1 mm and 0.01°."""
     r = achieved(name, *IDEAL)
@@ -122,7 +122,7 @@ def test_the_head_keeps_the_target_centred_and_without_it_the_target_is_lost():
     assert lost.status == "target-lost"
 
 
-def test_peg_in_hole_aligns_within_the_clearance_then_inserts():
+def test_peg_in_hole_aligns_within_the_clearance_then_inserts(backend):
     """Section 3.3 as the paper does it: the learnt image of the peg (5 cm radius) over the post
     (4 cm) is reached by position control, then velocity control slides it 60 mm along its axis.
     Judged truly: it ends done, went over the post by the 50 mm asked and used less than the 10 mm
@@ -143,7 +143,8 @@ def test_peg_in_hole_aligns_within_the_clearance_then_inserts():
     assert not worse.inserted and worse.worst_mm > 8
 
 
-def test_images_and_feature_level_loops_agree():
+@pytest.mark.slow
+def test_images_and_feature_level_loops_agree(backend):
     """With rendered images and the real tracker the 300 mm move lands where the feature-level loop does."""
     features = achieved("paper-table2-trans").achieved
     images = run(load_scenario("paper-table2-trans"), images=True)
@@ -159,6 +160,7 @@ def test_rov_arm_scenario_converges():
     assert np.abs(r.achieved[3:] - r.desired[3:]).max() < 2
 
 
+@pytest.mark.slow
 def test_replay_cli_writes_the_run(tmp_path):
     """`vservo replay` writes timeseries.csv, summary.json and the Fig. 6 plot."""
     r = run_vservo(
@@ -176,6 +178,7 @@ def test_replay_cli_writes_the_run(tmp_path):
     assert summary["unreachable_iterations"] == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args,needle",
     [
@@ -194,6 +197,7 @@ def test_replay_bad_scenarios(tmp_path, args, needle):
     assert needle in r.stderr and len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper-table1", "paper-fig6"])
 def test_the_tracker_in_the_loop_measures_what_the_camera_truly_sees(name):
     """Through the image pipeline (rendered frames, the model-based tracker): in every frame of an

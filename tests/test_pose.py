@@ -44,7 +44,7 @@ def pose_error(A, B) -> tuple[float, float]:
 
 @pytest.mark.parametrize("planar", [False, True], ids=["non-planar", "planar"])
 @pytest.mark.parametrize("n", [4, 6, 12])
-def test_noise_free_pose_is_exact(planar, n):
+def test_noise_free_pose_is_exact(backend, planar, n):
     """From scratch (DeMenthon then LM), 200 random noise-free scenes give the pose within 1e-9."""
     worst = 0.0
     for _ in range(200):
@@ -142,7 +142,7 @@ def test_positive_depth_on_nearly_planar_sets():
         ("behind the camera", "diverged"),
     ],
 )
-def test_degenerate_inputs_are_a_status_not_a_crash(case, status):
+def test_degenerate_inputs_are_a_status_not_a_crash(backend, case, status):
     """Every degenerate input gives its status and no pose."""
     o_P, c_M_o = random_target(6, False), random_pose()
     uv = image(o_P, c_M_o)
@@ -170,7 +170,7 @@ def test_degenerate_inputs_are_a_status_not_a_crash(case, status):
     assert (r.status, r.c_M_o) == (status, None)
 
 
-def test_standard_deviations_match_the_spread_of_noisy_poses():
+def test_standard_deviations_match_the_spread_of_noisy_poses(backend):
     """The reported σ of every parameter is within 20 % of the spread over 400 noisy frames."""
     o_P, c_M_o = random_target(8, False), random_pose()
     params, stds = [], []
@@ -202,7 +202,7 @@ def test_efficiency_at_the_cramer_rao_bound(planar):
     assert rms_r / bound_r == pytest.approx(1.0, abs=0.1)
 
 
-def test_robust_mode_drops_the_one_mis_tracked_dot():
+def test_robust_mode_drops_the_one_mis_tracked_dot(backend):
     """A dot 15 px off drags the plain pose; --robust finds it, says which, and keeps the truth."""
     o_P, c_M_o = random_target(7, False), random_pose()
     uv = image(o_P, c_M_o, noise=0.2)
@@ -215,7 +215,7 @@ def test_robust_mode_drops_the_one_mis_tracked_dot():
     assert clean.dropped is None and clean.n_points == 7
 
 
-def test_warm_start_follows_a_moving_plate_without_flipping():
+def test_warm_start_follows_a_moving_plate_without_flipping(backend):
     """Frame after frame, warm-started poses of a moving plate stay on the true branch of the planar
     ambiguity (its mirror pose lies about a radian away): within 0.1 rad of the truth in every frame."""
     o_P = random_target(5, True)

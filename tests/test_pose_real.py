@@ -31,6 +31,7 @@ def mire2_tracks(visp_images) -> list[np.ndarray]:
     return dots
 
 
+@pytest.mark.slow
 def test_mire2_poses_are_continuous_and_match_opencv(mire2_tracks):
     """From the four corner dots, all 501 poses are found warm-started, with no branch flip (no frame
     turns by more than 0.06 rad), and each equals the nearest of OpenCV's IPPE solutions refined by its
@@ -62,6 +63,7 @@ def write_tracks(path: Path, frames: list[np.ndarray], statuses=None) -> None:
                 w.writerow([k, k / 25, dot, u, v, 100, status])
 
 
+@pytest.mark.slow
 def test_cli_pose_writes_every_frame(mire2_tracks, tmp_path):
     """`vservo pose` on a tracks.csv of the five mire-2 dots writes one ok row per frame, using only
     tracked or reacquired dots, with standard deviations and a sidecar."""
@@ -103,6 +105,7 @@ def test_cli_pose_writes_every_frame(mire2_tracks, tmp_path):
     assert json.loads((tmp_path / "poses.meta.json").read_text())["parameters"]["method"] == "dementhon-lm"
 
 
+@pytest.mark.slow
 def test_cli_pose_reports_frames_without_pose_and_fails_when_none(tmp_path):
     """Frames with three usable dots are too-few-points rows; when no frame has a pose, exit 1."""
     square = np.array([[100.0, 100], [200, 100], [200, 200], [100, 200], [150, 150]])
@@ -122,6 +125,7 @@ def test_cli_pose_reports_frames_without_pose_and_fails_when_none(tmp_path):
         assert [row["status"] for row in csv.DictReader(f)] == ["too-few-points"] * 2
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "case,needle",
     [
@@ -156,6 +160,7 @@ def test_cli_pose_bad_input(tmp_path, case, needle):
     assert not (tmp_path / "p.csv").exists()
 
 
+@pytest.mark.slow
 def test_track_with_poses_writes_what_pose_writes_from_its_tracks(tmp_path):
     """`vservo track … --poses` on mire-2 (model-based, frames 0–80): the poses.csv that `vservo pose`
     makes from the tracks.csv of the same run, byte for byte, in one process."""

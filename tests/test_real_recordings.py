@@ -70,6 +70,7 @@ def joints_cmd(tmp: Path, q0, *extra) -> list:
     ]
 
 
+@pytest.mark.slow
 def test_head_joints_by_name_at_epoch_stamps(tmp_path):
     """A 30 fps JointState of a whole robot (arm and head joints, epoch stamps): without names it is
     refused naming the joints it has; with --pan-joint/--tilt-joint every frame gets its own head
@@ -177,6 +178,7 @@ def tracked(tmp: Path, truth) -> tuple[list[float], float]:
     return [float(r["t"]) for r in rows[::5]], worst
 
 
+@pytest.mark.slow
 def test_mcap_without_summary_and_cut_short(plate, tmp_path):
     """An MCAP whose recorder was killed (no summary) is read whole; one cut in the middle of a
     message is read up to the last whole one, with a warning giving its time; the dots within 0.2 px."""
@@ -283,6 +285,7 @@ def test_a_redundant_arm_is_refused_panda(tmp_path):
     assert "7 joints move panda_hand_tcp (panda_joint1" in r.stderr
 
 
+@pytest.mark.slow
 def test_a_branch_jump_is_a_status_ur5(tmp_path):
     """UR5: a frame whose nearest solution is another posture (the wrist turned over) is not `ok`
     but `branch-jump`; the smooth frames around it are ok."""
@@ -369,6 +372,7 @@ def bag1_with_camera_info(path: Path, frames, K, D, model: str) -> None:
             bag.write(info, ns, store.serialize_ros1(cam, "sensor_msgs/msg/CameraInfo"))
 
 
+@pytest.mark.slow
 def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
     """A ROS 1 bag of rosbags' writer with images and a sensor_msgs/CameraInfo: `--camera
     topic:/cam/camera_info`, and no --camera at all (saying so), track as the camera file does."""
@@ -407,6 +411,7 @@ def test_intrinsics_from_the_recordings_camera_info(plate, tmp_path):
     assert outputs["file"] == outputs["topic"] == outputs["none"]
 
 
+@pytest.mark.slow
 def test_synth_stamps_at_an_epoch_and_offers_qos(tmp_path):
     """`vservo synth` stamps its messages from --start-time (not 0, which ROS 1 players drop), and
     each MCAP channel says the QoS it was offered with, as `ros2 bag record` does."""
@@ -427,6 +432,7 @@ def test_synth_stamps_at_an_epoch_and_offers_qos(tmp_path):
         assert float(next(csv.DictReader(f))["t"]) == 1723456789.5
 
 
+@pytest.mark.slow
 def test_visp_xml_with_several_cameras(tmp_path):
     """A ViSP XML of two cameras (as vpXmlParserCamera writes when cameras are added to a file):
     refused without a name, listing them; each picked by --camera-name gives its own pose."""
@@ -507,6 +513,7 @@ def test_yuv422_images_decode_as_rosbags_image_does(plate):
         assert np.abs(theirs.astype(int) - grey).max() <= 1
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["RawImage", "CompressedImage"])
 def test_foxglove_sdk_images(plate, tmp_path, kind):
     """An MCAP written by the Foxglove SDK (foxglove.RawImage or CompressedImage, protobuf): the
@@ -549,6 +556,7 @@ def test_foxglove_sdk_images(plate, tmp_path, kind):
     assert strip(from_mcap) == strip((tmp_path / "tracks.csv").read_text())
 
 
+@pytest.mark.slow
 def test_estimates_as_mcap_for_foxglove(tmp_path):
     """`vservo joints --mcap`: read back with mcap-ros2-support's decoder, /vservo/joint_states carries
     the URDF's joint names and joints.csv's values, /vservo/target_pose and /tf the poses.csv pose
@@ -618,6 +626,7 @@ def test_estimates_as_mcap_for_foxglove(tmp_path):
     assert seen == {"/vservo/joint_states": 10, "/vservo/target_pose": 10, "/tf": 10}
 
 
+@pytest.mark.slow
 def test_track_overlays_as_mcap(plate, tmp_path):
     """`vservo track --mcap`: one bgr8 overlay a frame, read back with mcap-ros2-support's decoder,
     pixel for pixel the PNG of --overlay."""
@@ -657,6 +666,7 @@ def test_track_overlays_as_mcap(plate, tmp_path):
     np.testing.assert_array_equal(np.frombuffer(images[3].data, np.uint8).reshape(png.shape), png)
 
 
+@pytest.mark.slow
 def test_replay_as_mcap(tmp_path):
     """`vservo replay --mcap`: each iteration's estimated and true joints and head angles, read back
     with mcap-ros2-support's decoder, equal timeseries.csv's."""
@@ -680,6 +690,7 @@ def test_replay_as_mcap(tmp_path):
     np.testing.assert_allclose(got["/vservo/pantilt"], [[float(r["pan"]), float(r["tilt"])] for r in rows])
 
 
+@pytest.mark.slow
 def test_ros2_bags_in_humbles_metadata_version(tmp_path):
     """`vservo synth --format ros2` writes metadata version 5 (Humble's `ros2 bag` reads 5; rosbags
     writes 9): none of the later keys, and rosbags' reader gets every message back; `--ros2-version 9`
@@ -708,6 +719,7 @@ def test_ros2_bags_in_humbles_metadata_version(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_calibrate_rig_from_a_recorded_arm(tmp_path):
     """The instrumented arm's joints of a calibration run from a ROS 2 bag's JointState (rosbags'
     writer), named as in the URDF and in another order, with a gripper joint besides: the rig that
@@ -770,6 +782,7 @@ def test_outputs_take_the_umask(tmp_path):
     assert (tmp_path / "p.meta.json").stat().st_mode & 0o777 == 0o640
 
 
+@pytest.mark.slow
 def test_an_uncalibrated_camera_info_is_not_used_unasked(plate, tmp_path):
     """A recording whose CameraInfo is all zeros (an uncalibrated driver): without --camera the
     tracker stays model-free, saying why; asked for by topic, it is exit 2."""

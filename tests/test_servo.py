@@ -76,7 +76,7 @@ def outside_simulator(sc, steps: int = 3000) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize("head", ["true", "false"])
-def test_an_outside_simulator_reaches_the_move_through_the_api(head):
+def test_an_outside_simulator_reaches_the_move_through_the_api(backend, head):
     """Driven only through Servo, Measurement and Command, noise-free, the 300 mm move along the
     target's x is made within 1 mm and 0.2° in the true object frame, with the head turning or not
     (the rough rig cancels for an object-frame task: the dots are the truth)."""
@@ -116,6 +116,7 @@ class WorldAsRig:
         self.world.head.step(head_rates, dt)
 
 
+@pytest.mark.slow
 def test_the_readme_driver_runs_as_written():
     """The README's driver for a live arm — images, the tracker, servo.step — run with the simulated
     world as the rig, makes the move the offline loop makes (within 5 mm / 1°)."""

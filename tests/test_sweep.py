@@ -74,6 +74,7 @@ SWEEP = [
 SWEEP_RUNS = 39
 
 
+@pytest.mark.slow
 def test_interrupted_sweep_resumes_to_the_same_results(tmp_path):
     """A sweep killed mid-way keeps its finished runs; the same command again runs only the missing
     ones, and the file equals that of a sweep that ran straight through."""
@@ -89,6 +90,7 @@ def test_interrupted_sweep_resumes_to_the_same_results(tmp_path):
     assert results.read_text() == (tmp_path / "whole" / "results.csv").read_text()
 
 
+@pytest.mark.slow
 def test_dask_and_local_executors_give_identical_results(tmp_path):
     """A local Dask cluster of 2 workers and local processes give the same results.csv."""
     pytest.importorskip("distributed")
@@ -99,6 +101,7 @@ def test_dask_and_local_executors_give_identical_results(tmp_path):
     assert (tmp_path / "local" / "results.csv").read_text() == (tmp_path / "dask" / "results.csv").read_text()
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_a_row(tmp_path):
     """A run that cannot start (q0 of the wrong length) is a row with its error; the others are fine."""
     r = run_vservo("sweep", "paper-table2-rot", "--vary", "q0=[0,0,0,0,0.5,0],[0,0,0]", "--out", tmp_path)
@@ -108,6 +111,7 @@ def test_a_failing_run_is_a_row(tmp_path):
     assert "q0 has 3 values; gantry6 has 6 joints" in rows[1]["status"] and rows[1]["converged"] == "False"
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args,needle",
     [
@@ -130,8 +134,13 @@ def test_sweep_bad_input(tmp_path, args, needle):
 
 @pytest.fixture(scope="module")
 def whole_report(tmp_path_factory) -> Path:
-    """The report as the README's main job makes it (the tables through the image pipeline), with
-    few tolerance and band samples."""
+    """The report as the README's main job makes it (the tables through the image pipeline): the one
+    `.ci/run` has just made from this code when VSERVO_REPORT names it (read only), else one made
+    here with few tolerance and band samples."""
+    made = os.environ.get("VSERVO_REPORT")
+    if made:
+        assert (Path(made) / "report.md").is_file(), f"VSERVO_REPORT={made}: no report there"
+        return Path(made)
     out = tmp_path_factory.mktemp("report") / "paper"
     r = run_vservo(
         "report", "--out", out, "--workers", "2", "--tolerance-samples", "2", "--band-samples", "2"
@@ -152,6 +161,7 @@ def quick_report(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
     """`vservo report` writes the two tables with the paper's figures beside ours, the plots, the CSVs
     with their .meta.json and a self-contained HTML page; its reading states the three findings."""
@@ -179,6 +189,7 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
     assert {r["task"] for r in budget} == {"paper-table1", "paper-table2-trans"} and len(budget) == 14
 
 
+@pytest.mark.slow
 def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole_report):
     """The reading names the fitted e_M_o error and the row it was fitted on, says how the rows were
     measured, lists where ours and the paper's differ, and judges Table 1 by the paper's own
@@ -223,6 +234,7 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     assert f"the trend {'holds' if holds else 'does not hold'} here." in md
 
 
+@pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
     """Rows that ask for the same scenario through the same pipeline share one run: 58 distinct of
     the 60 rows and figures when the tables and the suite's runs go through the images (26 of them)
@@ -242,6 +254,7 @@ def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, qui
     assert "not converged, so left out: paper-table2-full at -30 % (unreachable)" in md
 
 
+@pytest.mark.slow
 def test_the_reports_tables_go_through_the_image_pipeline(whole_report, quick_report):
     """The tables' .meta.json say how their rows were measured (images by default, features on
     request); the sensitivity table is feature-level either way; the reading says which. The
@@ -269,20 +282,22 @@ def test_the_reports_tables_go_through_the_image_pipeline(whole_report, quick_re
     assert differ >= 10
 
 
+@pytest.mark.slow
 def test_the_monte_carlo_band_places_the_papers_rows(whole_report):
     """Each row's band holds its draws' 1-99 % percentiles and the paper's percentile among them,
     computed from band/results.csv; a paper value outside it is bold in the table and counted in the
-    reading; the band's runs are feature-level, two per row (the test's --band-samples)."""
+    reading; the band's runs are feature-level, --band-samples of them per row."""
     import numpy as np
 
     axes = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
     runs = read(whole_report / "band" / "results.csv")
-    assert len(runs) == 2 * 21 and {r["sample"] for r in runs} == {"0", "1"}
     meta = json.loads((whole_report / "band" / "results.meta.json").read_text())
-    assert meta["parameters"]["pipeline"] == "features" and meta["parameters"]["samples"] == 2
+    n = meta["parameters"]["samples"]
+    assert len(runs) == n * 21 and {r["sample"] for r in runs} == {str(i) for i in range(n)}
+    assert meta["parameters"]["pipeline"] == "features"
     draws = np.array([[float(r[a]) for a in axes] for r in runs if r["block"] == "paper-table2-trans"
                       and r["row"] == "actual" and r["status"] == "converged"])  # fmt: skip
-    assert draws.shape == (2, 6)
+    assert draws.shape == (n, 6)
     lo, hi = np.percentile(draws, 1, axis=0), np.percentile(draws, 99, axis=0)
     paper = [291.7, 48.8, -1.0, 0.0, 0.3, 1.9]
     md = (whole_report / "report.md").read_text()
@@ -294,12 +309,12 @@ def test_the_monte_carlo_band_places_the_papers_rows(whole_report):
     )
     cells = [c.strip() for c in row.strip("|").split("|")][1:7]
     for i, cell in enumerate(cells):
-        pct = 100 * (np.sum(draws[:, i] < paper[i]) + 0.5 * np.sum(draws[:, i] == paper[i])) / 2
+        pct = 100 * (np.sum(draws[:, i] < paper[i]) + 0.5 * np.sum(draws[:, i] == paper[i])) / n
         text = f"{lo[i]:.1f} … {hi[i]:.1f} ({pct:.0f} %)"
         outside = not lo[i] <= paper[i] <= hi[i]
         assert cell == (f"**{text}**" if outside else text), (i, cell, text)
     assert (whole_report / "plots" / "band-paper-table2-trans.png").stat().st_size > 10_000
-    assert "Monte Carlo band (feature level, 2 rough calibrations a row):" in md
+    assert f"Monte Carlo band (feature level, {n} rough calibrations a row):" in md
 
 
 def tables(folder: Path) -> dict[str, str]:
@@ -312,6 +327,7 @@ def tables(folder: Path) -> dict[str, str]:
     return out
 
 
+@pytest.mark.slow
 def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp_path):
     """`vservo report` interrupted half-way (Ctrl-C twice to its process group, two workers) exits
     130 within 5 s with one line and leaves the previous report whole; run again it makes only the
@@ -333,14 +349,7 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 
-def test_the_report_on_dask_gives_the_same_tables(quick_report, tmp_path):
-    """`vservo report --executor dask` (a local cluster of 2 workers) writes the same tables."""
-    pytest.importorskip("distributed")
-    r = run_vservo("report", "--out", tmp_path / "paper", "--executor", "dask", *QUICK)
-    assert r.returncode == 0, r.stderr
-    assert tables(tmp_path / "paper") == tables(quick_report)
-
-
+@pytest.mark.slow
 def test_monte_carlo_over_intrinsics_and_rig(tmp_path):
     """--samples draws runs within the --vary ranges (a rig coordinate picked by its index), each with
     its own seed; the same draw again finds them all done."""

@@ -14,6 +14,7 @@ def table(path: Path, columns: list[str]) -> np.ndarray:
         return np.array([[float(r[c]) for c in columns] for r in csv.DictReader(f)])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "fmt,source", [("mcap", "recording.mcap"), ("ros1", "recording.bag"), ("images", "images")]
 )
@@ -80,6 +81,7 @@ def test_synth_then_track_pose_joints_recovers_the_truth(tmp_path, fmt, source):
     assert np.degrees(np.abs(q[:, 3:] - q_true[:, 3:]).max()) < 0.5
 
 
+@pytest.mark.slow
 def test_synth_refuses_to_overwrite(tmp_path):
     """A second synth into the same folder is exit 2: a recording is never overwritten."""
     assert (

@@ -1,4 +1,4 @@
-"""`vservo tolerance`: Sobol indices against their closed form, budgets, resumption, Dask."""
+"""`vservo tolerance`: Sobol indices against their closed form, budgets, resumption."""
 
 import csv
 import json
@@ -28,6 +28,7 @@ def analytic_task(samples: int) -> Task:
     return task
 
 
+@pytest.mark.slow
 def test_sobol_indices_match_their_closed_form():
     """Y = x1 + x4 + x2 + x1·x3 with unit normals: Var Y = 4, so camera {x1, x4} has S1 = 1/2 and
     ST = 3/4, rig S1 = ST = 1/4, head S1 = 0 and ST = 1/4 (its only effect is the interaction)."""
@@ -93,6 +94,7 @@ def small_study(tmp_path_factory):
     return out, json.loads(r.stdout)
 
 
+@pytest.mark.slow
 def test_tolerance_writes_results_sensitivity_budget_and_a_reading(small_study):
     """A small study (camera and rig only, 2 base samples) writes every file with its columns: a row
     per run with the drawn errors and the true error; S1/ST per source; a budget per source, and the
@@ -120,19 +122,16 @@ def test_tolerance_writes_results_sensitivity_budget_and_a_reading(small_study):
     assert summary["runs"] == len(rows)
 
 
-def test_tolerance_is_reproducible_resumable_and_the_same_on_dask(small_study, tmp_path):
-    """The same seed gives the same results.csv; run again in the same folder it makes nothing; on a
-    local Dask cluster the tables are the same."""
+@pytest.mark.slow
+def test_tolerance_is_reproducible_and_resumable(small_study):
+    """Run again in the same folder with the same seed, it makes nothing and says the same (Dask's
+    executor, which the study shares with every sweep, is tested once, in test_sweep.py)."""
     out, summary = small_study
     again = run_vservo(*TOLERANCE, "--workers", "2", "--out", out, "--json")
     assert again.returncode == 0 and json.loads(again.stdout) == summary
-    pytest.importorskip("distributed")
-    dask = run_vservo(*TOLERANCE, "--executor", "dask", "--workers", "2", "--out", tmp_path)
-    assert dask.returncode == 0, dask.stderr
-    for name in ("results.csv", "sensitivity.csv", "budget.csv"):
-        assert (tmp_path / name).read_text() == (out / name).read_text(), name
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "args,needle",
     [
@@ -170,6 +169,7 @@ def noisy_calibration_run(seed: int, truth_rig, robot, q0):
     return A, B
 
 
+@pytest.mark.slow
 def test_the_rig_covariance_predicts_the_scatter_of_repeated_calibrations():
     """Over 40 calibration runs that differ only in their noise, the fitted rig's errors scatter as
     the covariance of one fit says, within 30 % for each of the 12 parameters, though a pose's noise
@@ -208,6 +208,7 @@ def test_intrinsics_covariance_matches_opencvs_deviations(visp_images):
     np.testing.assert_allclose(np.sqrt(np.diag(cov)), [r.std[n] for n in names], rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_tolerances_from_a_rig_calibration(tmp_path):
     """`calibrate rig` writes its covariance beside the rig file; `tolerance --tolerances-from - RIG`
     draws the rig's errors from it, correlated, says so, and keeps the scenario's camera tolerances."""

@@ -27,6 +27,7 @@ def read_rows(path: Path) -> list[dict]:
         return list(csv.DictReader(f))
 
 
+@pytest.mark.slow
 def test_mire2_all_five_dots_tracked_in_every_frame(visp_images, tmp_path):
     """ViSP's mire-2, 501 real frames: from the first frame's positions the five dots are tracked in
     every frame, each within 0.5 px of an independent per-frame detection (tests/dots.py)."""
@@ -67,6 +68,7 @@ def write_recording(path: Path, fmt: str, frames) -> Path:
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "fmt,name", [("mcap", "rec.mcap"), ("ros1", "rec.bag"), ("ros2", "rec2"), ("ros2-sqlite3", "rec3")]
 )
@@ -145,6 +147,7 @@ def test_several_image_topics_need_topic(plate_sequence, tmp_path):
     assert np.array_equal(next(src.frames).image, 255 - frames[0].image)
 
 
+@pytest.mark.slow
 def test_corrupt_frame_is_a_warning_and_a_lost_frame(plate_sequence, tmp_path):
     """A broken file in the folder: one warning naming it, its dots lost, the run completes (exit 0)."""
     frames, truth = plate_sequence
@@ -178,6 +181,7 @@ def ros2_bag_with_joint_states_only(path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "case,code,needle",
     [
@@ -223,6 +227,7 @@ def test_track_bad_input(plate_sequence, tmp_path, case, code, needle):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
+@pytest.mark.slow
 def test_visp_cube_dots_coming_into_view_are_picked_up(visp_images, tmp_path):
     """ViSP's cube, 80 real frames, turning: from the first face's twelve dots the model-based tracker
     keeps them all and picks up the bottom face's dots as they come round; at the end every measured
@@ -263,6 +268,7 @@ def test_visp_cube_dots_coming_into_view_are_picked_up(visp_images, tmp_path):
     assert len({d for d in last if 12 <= d < 24}) >= 8  # the bottom face, picked up on the way
 
 
+@pytest.mark.slow
 def test_video_and_glob_sources_track_like_the_folder(plate_sequence, tmp_path):
     """The rendered sequence as an MJPEG video (times from its frame rate) and as a glob gives the
     folder's tracks: the glob exactly, the video within the compression's 0.3 px."""

@@ -20,7 +20,7 @@ def worst_error(results, truth) -> float:
     )
 
 
-def test_clean_centroids_within_a_tenth_of_a_pixel():
+def test_clean_centroids_within_a_tenth_of_a_pixel(backend):
     """On clean anti-aliased images every dot's centroid is within 0.1 px of the rendered ellipse's."""
     frames, truth = rendered(PLATE, plate_poses(40))
     results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
@@ -45,7 +45,7 @@ def test_illumination_change_is_followed():
     assert worst_error(results, truth) < 0.15
 
 
-def test_occluded_dot_is_predicted_then_reacquired_where_it_is():
+def test_occluded_dot_is_predicted_then_reacquired_where_it_is(backend):
     """A dot covered for five frames is `predicted` by the pose of the others, then `reacquired` at its
     true place and `tracked` after."""
     frames, truth = rendered(PLATE, plate_poses(30))
@@ -62,7 +62,8 @@ def test_occluded_dot_is_predicted_then_reacquired_where_it_is():
     assert np.linalg.norm(results[15].uv[1] - truth[15].centroids[1]) < 0.1
 
 
-def test_cylinder_dots_turning_away_are_hidden_and_come_back():
+@pytest.mark.slow
+def test_cylinder_dots_turning_away_are_hidden_and_come_back(backend):
     """The cylinder turning about its axis: no dot is reported measured while it faces away, dots
     coming round are picked up again, within 1 px of the truth (noise σ = 2)."""
     frames, truth = rendered(CYLINDER, cylinder_poses(60), RenderOptions(noise=2, texture=30))
@@ -95,7 +96,8 @@ def test_undecodable_frame_loses_the_dots_for_that_frame_only():
     assert worst_error(results[6:], truth[6:]) < 0.1
 
 
-def test_auto_init_finds_the_asymmetric_cylinder():
+@pytest.mark.slow
+def test_auto_init_finds_the_asymmetric_cylinder(backend):
     """Without clicks the correspondence of the cylinder's dots is found from the first frame alone."""
     frames, truth = rendered(CYLINDER, cylinder_poses(1), RenderOptions(noise=2, texture=30))
     found = find_correspondence(frames[0].image, CYLINDER, CAM)

@@ -8,6 +8,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, state
+from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
 
@@ -91,6 +92,7 @@ def sweep(
             "workers": workers,
         },
     )
+    interrupts.finished()
     summary = {
         "runs": total,
         "made": made,

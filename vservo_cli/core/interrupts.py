@@ -28,6 +28,13 @@ def install() -> None:
         signal.signal(signal.SIGINT, _on_sigint)
 
 
+def finished() -> None:
+    """The work is written: a Ctrl-C from now on interrupts nothing, so that what the command says
+    (its summary, its exit code) is what it did, however late the key is pressed."""
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
 def interrupted() -> bool:
     """Whether Ctrl-C was pressed in this process."""
     return _count[0] > 0
