@@ -14,7 +14,7 @@ LAYERS = ["core", "kernels", "vision", "robot", "control", "sim", "io", "experim
 ALLOWED = {
     "core": {"kernels"},
     "kernels": set(),
-    "vision": {"core", "kernels"},
+    "vision": {"core", "kernels", "io"},  # its pipeline reads recordings and writes tables
     "robot": {"core", "kernels"},
     "control": {"core", "kernels", "vision", "robot"},
     "sim": {"core", "kernels", "vision", "robot", "control"},

@@ -6,7 +6,6 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, refuse_overwriting_inputs
-from vservo_cli.core.errors import VservoError
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
@@ -51,39 +50,15 @@ def intrinsics(
       vservo calibrate intrinsics /usr/share/visp-images-data/ViSP-images/calibration/grid36-0*.pgm
       --pattern circles --rows 6 --cols 6 --spacing 0.034 --out camera.yaml
     """
+    from vservo_cli.experiment.calibrate import calibrate_camera_files
     from vservo_cli.io import images as image_files
-    from vservo_cli.io.atomic import write_meta
-    from vservo_cli.io.camera_file import write_camera
-    from vservo_cli.vision.calibration import Board, calibrate_intrinsics
+    from vservo_cli.vision.calibration import Board
 
     board = Board(pattern, rows, cols, spacing)
-    paths = image_files.expand(images)
-    refuse_overwriting_inputs(out, *paths)
-    _refuse_repeated(paths)
-    views = [(str(p), image_files.read_gray(p)) for p in paths]
-    result = calibrate_intrinsics(views, board, distortion)
-    # a ViSP file holds both of ViSP's models: the one without distortion is a fit of its own
-    without = (
-        calibrate_intrinsics(views, board, "none").camera if fmt == "visp" and distortion != "none" else None
-    )
-    write_camera(result.camera, out, fmt, camera_name, without)
-    summary = _summary(result)
-    write_meta(
-        out,
-        paths,
-        {
-            "pattern": pattern,
-            "rows": rows,
-            "cols": cols,
-            "spacing": spacing,
-            "distortion": distortion,
-            "format": fmt,
-        },
-        calibration=summary,
-        covariance=result.covariance,
-    )
-    if overlay is not None:
-        _write_overlays(overlay, paths, board, result)
+    refuse_overwriting_inputs(out, *image_files.expand(images))
+    parameters = {"pattern": pattern, "rows": rows, "cols": cols, "spacing": spacing, "distortion": distortion,
+                  "format": fmt}  # fmt: skip
+    result, summary = calibrate_camera_files(images, board, distortion, out, fmt, camera_name, overlay, parameters)
     if json_out:
         emit_json(summary)
         return
@@ -97,54 +72,6 @@ def intrinsics(
     for r in result.images:
         print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")
     info(f"wrote {out}")
-
-
-def _refuse_repeated(paths: list[Path]) -> None:
-    """The same view twice weighs it twice and shrinks the σ as if it were new evidence: refused."""
-    from vservo_cli.io.atomic import sha256
-
-    first: dict[str, Path] = {}
-    for p in paths:
-        digest = sha256(p)
-        if digest in first:
-            raise VservoError(f"{p}: the same image as {first[digest]}; give each view once")
-        first[digest] = p
-
-
-def _summary(result) -> dict:
-    cam = result.camera
-    names = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
-    return {
-        "camera": {
-            "px": cam.px,
-            "py": cam.py,
-            "u0": cam.u0,
-            "v0": cam.v0,
-            "width": cam.width,
-            "height": cam.height,
-        },
-        "distortion": dict(zip(names, cam.dist, strict=False)),
-        "std": result.std,
-        "rms_px": result.rms_px,
-        "images": [{"name": r.name, "status": r.status, "rms_px": r.rms_px} for r in result.images],
-    }
-
-
-def _write_overlays(folder: Path, paths: list[Path], board, result) -> None:
-    import cv2
-    import numpy as np
-
-    from vservo_cli.io.atomic import write_bytes
-
-    for path, r in zip(paths, result.images, strict=True):
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-        if image is None:
-            continue
-        if r.points is not None:
-            cv2.drawChessboardCorners(image, board.size, r.points.reshape(-1, 1, 2).astype(np.float32), True)
-        label = f"{r.rms_px:.3f} px RMS" if r.status == "used" else f"rejected: {r.status}"
-        cv2.putText(image, label, (10, 25), cv2.FONT_HERSHEY_SIMPLEX, 0.7, (0, 0, 255), 2, cv2.LINE_AA)
-        write_bytes(folder / (path.stem + ".png"), cv2.imencode(".png", image)[1].tobytes())
 
 
 @app.command("rig")
@@ -184,64 +111,16 @@ def rig(
     Example:
       vservo calibrate rig poses.csv --joints commanded.csv --robot gantry6 --rig calib/rig.yaml --out rig.yaml
     """
-    import numpy as np
-
-    from vservo_cli.io.atomic import write_meta
-    from vservo_cli.io.pantilt import arm_joints
-    from vservo_cli.io.rig_file import read_rig, write_rig
-    from vservo_cli.io.tables import read_pantilt, read_poses
-    from vservo_cli.robot.calibration import RIG_PARAMETERS, bootstrap_rig, calibrate_rig, rig_pairs, rig_std
-    from vservo_cli.robot.head import Rig
-    from vservo_cli.robot.model import load_robot
+    from vservo_cli.experiment.calibrate import calibrate_rig_files
 
     refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
-    arm = load_robot(robot, ee_frame)
-    rough = read_rig(rig_in)
-    head = read_pantilt(pantilt) if pantilt else None
-    measured = read_poses(poses)
-    A, B, frames = rig_pairs(
-        measured,
-        arm_joints(joints, joints_topic, arm.joint_names, measured),
-        head,
-        arm,
-        rough.pantilt,
-        pantilt,
-    )
-    result = calibrate_rig(A, B)
-    write_rig(
-        Rig(result.pt_M_m, result.e_M_o, rough.pantilt),
-        out,
-        f"vservo calibrate rig from {poses} and {joints}, {len(A)} poses;\n"
-        f"residuals: median {np.median(result.residual_mm):.3f} mm, {np.median(result.residual_deg):.4f} deg",
-    )
-    std = rig_std(result.covariance) if result.covariance is not None else {}
-    summary = {
-        "poses": len(A),
-        "residual_mm": dict(zip(map(str, frames), result.residual_mm.tolist(), strict=True)),
-        "residual_deg": dict(zip(map(str, frames), result.residual_deg.tolist(), strict=True)),
-        "std": std,
-    }
-    if bootstrap:
-        summary["bootstrap_std"] = dict(
-            zip(RIG_PARAMETERS, bootstrap_rig(A, B, result, bootstrap).tolist(), strict=True)
-        )
-    covariance = (
-        None
-        if result.covariance is None
-        else {"parameters": list(RIG_PARAMETERS), "matrix": result.covariance.tolist()}
-    )
-    write_meta(
-        out,
-        [p for p in (poses, joints, rig_in, pantilt) if p and Path(p).is_file()],
-        {"robot": robot},
-        calibration=summary,
-        covariance=covariance,
-    )
+    run = calibrate_rig_files(poses, joints, joints_topic, robot, ee_frame, rig_in, pantilt, out, bootstrap)
+    summary = run.summary
     if json_out:
         emit_json(summary)
         return
-    print(f"{len(A)} poses; residual per pose (translation mm, rotation deg):")
-    for f, mm, deg in zip(frames, result.residual_mm, result.residual_deg, strict=True):
+    print(f"{summary['poses']} poses; residual per pose (translation mm, rotation deg):")
+    for f, mm, deg in zip(run.frames, run.residual_mm, run.residual_deg, strict=True):
         print(f"  frame {f}: {mm:.3f} mm  {deg:.4f} deg")
     for name, key in (("σ (covariance)", "std"), ("σ (bootstrap)", "bootstrap_std")):
         if summary.get(key):

@@ -46,8 +46,9 @@ def joints(
       vservo joints poses.csv --robot gantry6 --rig calib/rig.yaml --pantilt pantilt.csv --out joints.csv
     """
     from vservo_cli.io.pantilt import head_angles
+    from vservo_cli.io.recording import write_joints_mcap
     from vservo_cli.io.rig_file import read_rig
-    from vservo_cli.io.tables import read_poses, write_csv
+    from vservo_cli.io.tables import read_poses, write_joints
     from vservo_cli.robot.joints import estimate_joints
     from vservo_cli.robot.model import load_robot
 
@@ -61,35 +62,12 @@ def joints(
     head = head_angles(pantilt, topic, rows_in, (pan_joint, tilt_joint))
     frames = ((r.c_M_o, *head(r), r.std) for r in rows_in)
     results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
-
-    n = arm.nq
-    with_std = any(r.std is not None for r in results)
-    columns = ["frame", "t", *[f"q{i}" for i in range(n)], "branch", "status"]
-    columns += [f"std_q{i}" for i in range(n)] if with_std else []
-    rows = []
-    for p, r in zip(rows_in, results, strict=True):
-        q = r.q if r.q is not None else [None] * n
-        row = [p.frame, p.t, *q, r.branch, r.status]
-        if with_std:
-            row += list(r.std) if r.std is not None else [None] * n
-        rows.append(row)
     inputs = [Path(poses), Path(rig)] + ([Path(pantilt)] if pantilt and Path(pantilt).is_file() else [])
-    write_csv(
-        out,
-        columns,
-        rows,
-        inputs,
-        {
-            "robot": robot,
-            "ee_frame": arm.frame_name,
-            "q0": q0,
-            "topic": topic,
-            "pan_joint": pan_joint,
-            "tilt_joint": tilt_joint,
-        },
-    )
+    params = {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "topic": topic, "pan_joint": pan_joint,
+              "tilt_joint": tilt_joint}  # fmt: skip
+    write_joints(out, rows_in, results, arm.nq, inputs, params)
     if mcap is not None:
-        _write_mcap(mcap, arm, the_rig, rows_in, [head(r) for r in rows_in], results)
+        write_joints_mcap(mcap, arm.joint_names, the_rig.pantilt, rows_in, [head(r) for r in rows_in], results)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if json_out:
         emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names})
@@ -111,20 +89,3 @@ def _parse_q0(text: str, n: int):
     if not np.isfinite(q).all():
         raise VservoError(f"--q0 {text!r}: every joint value must be a finite number")
     return q
-
-
-def _write_mcap(path: Path, arm, rig, poses, heads, results) -> None:
-    """What was estimated, as ROS 2 messages: the joints, the target's pose and the frames' tree."""
-    from vservo_cli.io.recording import write_mcap
-
-    def fill(w):
-        for p, (pan, tilt), r in zip(poses, heads, results, strict=True):
-            tree = [("pantilt_base", "camera", rig.pantilt.pt_M_c(pan, tilt))]
-            if p.c_M_o is not None:
-                w.add_pose("/vservo/target_pose", p.t, p.c_M_o, "camera")
-                tree.append(("camera", "target", p.c_M_o))
-            w.add_transforms("/tf", p.t, tree)
-            if r.q is not None:
-                w.add_joint_state("/vservo/joint_states", p.t, arm.joint_names, r.q)
-
-    write_mcap(path, fill)

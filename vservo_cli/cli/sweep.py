@@ -39,31 +39,12 @@ def sweep(
     Example:
       vservo sweep paper-table2-trans --vary camera_error=-0.4:0.4:0.1 --out sweeps/focal
     """
-    from vservo_cli.experiment.sweep import (
-        Job,
-        ResultStore,
-        check_values,
-        count_runs,
-        execute,
-        grid_runs,
-        parse_vary,
-        sample_runs,
-    )
-    from vservo_cli.io.atomic import write_meta
+    from vservo_cli.experiment.sweep import plan_sweep, run_sweep
 
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
-    if samples is not None and samples < 1:
-        raise VservoError(f"--samples {samples}: at least 1")
-    grid = parse_vary(vary, max_runs)
-    count = samples or count_runs(grid)
-    if count > max_runs:
-        raise VservoError(f"the sweep has {count:.3g} runs, more than --max-runs {max_runs}")
-    check_values(scenario, grid)
-    runs = sample_runs(grid, samples, seed) if samples else grid_runs(grid)
-    jobs = [Job(scenario, p) for p in runs]
-    store = ResultStore(Path(out) / "results.csv", list(runs[0]), jobs)
-    total, already = len(jobs), sum(store.done(j) for j in jobs)
+    store = plan_sweep(scenario, vary, samples, seed, max_runs, out)
+    total, already = len(store.jobs), sum(store.done(j) for j in store.jobs)
     counts = {"done": already, "failed": 0}
     bar = _Bar(total, already)
 
@@ -72,38 +53,22 @@ def sweep(
         counts["failed"] += not outcome.converged
         bar.update(counts)
 
+    parameters = {"scenario": scenario, "vary": vary, "samples": samples, "seed": seed, "executor": executor,
+                  "workers": workers}  # fmt: skip
     try:
-        made = execute(store, workers, executor, scheduler, on_done)
+        summary = run_sweep(store, workers, executor, scheduler, on_done, parameters)
     except KeyboardInterrupt:
-        bar.close()
         raise InterruptError(
             f"{counts['done']} of {total} runs are in {store.path}; the same command again makes the rest"
         ) from None
-    bar.close()
-    write_meta(
-        store.path,
-        [],
-        {
-            "scenario": scenario,
-            "vary": vary,
-            "samples": samples,
-            "seed": seed,
-            "executor": executor,
-            "workers": workers,
-        },
-    )
+    finally:
+        bar.close()
     interrupts.finished()
-    summary = {
-        "runs": total,
-        "made": made,
-        "resumed": already,
-        "not_converged": sum(not o.converged for o in store.rows.values()),
-    }
     if json_out:
         emit_json(summary)
     else:
         info(
-            f"wrote {store.path}: {total} runs ({made} made now, {already} already there), "
+            f"wrote {store.path}: {total} runs ({summary['made']} made now, {already} already there), "
             f"{summary['not_converged']} did not converge"
         )
 

@@ -7,6 +7,7 @@ from typing import Literal
 import typer
 
 from vservo_cli.cli.common import emit_json, info, ticker
+from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
 
@@ -55,35 +56,15 @@ def tolerance(
     Example:
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
-    from vservo_cli.experiment.scenario import suite as suite_names
-    from vservo_cli.experiment.tolerance import SOURCES, from_files, make_task, study
+    from vservo_cli.experiment.tolerance import plan_study, study
     from vservo_cli.reporting.tolerance import write
 
-    names = list(scenarios or [])
-    if suite:  # a suite's velocity tasks have no final goal to miss: left out, saying so
-        from vservo_cli.experiment.scenario import load_scenario
-
-        for name in suite_names(suite):
-            if load_scenario(name).task.kind == "velocity":
-                info(f"{name}: a velocity task, left out of the study")
-            else:
-                names.append(name)
-    if not names:
-        raise VservoError("give SCENARIO... or --suite NAME")
-    unknown = [s for s in only if s not in SOURCES]
-    if unknown:
-        raise VservoError(f"--only {unknown[0]}: not a source ({', '.join(SOURCES)})")
-    if samples < 2:
-        raise VservoError("--samples: at least 2")
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
-    files = [None if str(f) == "-" else f for f in tolerances_from or ()]
-    correlated = from_files(*files) if files else []
-    for c in correlated:
-        info(
-            f"{c.source}: errors drawn from {c.origin} ({c.count} {'images' if c.source == 'camera' else 'poses'})"
-        )
-    tasks = [make_task(n, set_, samples, seed, tuple(only) or SOURCES, correlated) for n in names]
+    plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()))
+    for note in plan.notes:
+        info(note)
+    tasks = plan.tasks
     target = (target_mm, target_deg)
     ticks = ticker(None, "tolerance")
     try:
@@ -96,15 +77,10 @@ def tolerance(
         ) from None
     finally:
         ticks.close()
-    parameters = {
-        "scenarios": names,
-        "set": set_,
-        "samples": samples,
-        "seed": seed,
-        "only": only,
-        "target": target,
-    }
+    parameters = {"scenarios": plan.names, "set": set_, "samples": samples, "seed": seed, "only": only,
+                  "target": target}  # fmt: skip
     summary = write(out, tasks, store, sens, budgets, floors, target, parameters)
+    interrupts.finished()
     if json_out:
         emit_json(summary)
     else:

@@ -25,7 +25,7 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.core.names import FEATURES, IMAGES
 from vservo_cli.experiment.loop import run
 from vservo_cli.experiment.scenario import load_scenario
-from vservo_cli.io.atomic import write_text
+from vservo_cli.io.atomic import write_meta, write_text
 
 FLUSH_S = 1.0  # results.csv is rewritten at most this often while runs finish (a kill loses less)
 
@@ -506,3 +506,33 @@ def _abandon(cluster) -> None:
     for nanny in cluster.workers.values():
         nanny.status = Status.closing
     interrupts.kill_children()
+
+
+def plan_sweep(
+    scenario: str, vary: list[str], samples: int | None, seed: int, max_runs: int, out: Path
+) -> ResultStore:
+    """`vservo sweep`'s runs: the grid of ``vary`` (or ``samples`` random draws in its ranges), every
+    value checked against the scenario and the count against ``max_runs`` before anything runs, laid
+    out in out/results.csv (what it holds already is kept)."""
+    if samples is not None and samples < 1:
+        raise VservoError(f"--samples {samples}: at least 1")
+    grid = parse_vary(vary, max_runs)
+    count = samples or count_runs(grid)
+    if count > max_runs:
+        raise VservoError(f"the sweep has {count:.3g} runs, more than --max-runs {max_runs}")
+    check_values(scenario, grid)
+    runs = sample_runs(grid, samples, seed) if samples else grid_runs(grid)
+    return ResultStore(Path(out) / "results.csv", list(runs[0]), [Job(scenario, p) for p in runs])
+
+
+def run_sweep(store: ResultStore, workers: int, executor: str, scheduler: str | None, on_done, parameters: dict) -> dict:
+    """The runs of ``store`` not made yet, then its .meta.json; returns what was made and how it went."""
+    already = sum(store.done(j) for j in store.jobs)
+    made = execute(store, workers, executor, scheduler, on_done)
+    write_meta(store.path, [], parameters)
+    return {
+        "runs": len(store.jobs),
+        "made": made,
+        "resumed": already,
+        "not_converged": sum(not o.converged for o in store.rows.values()),
+    }

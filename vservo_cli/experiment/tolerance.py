@@ -20,7 +20,7 @@ import numpy as np
 import yaml
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.experiment.scenario import load_scenario, suite, truth
 from vservo_cli.experiment.sweep import Job, Outcome, ResultStore, execute
 from vservo_cli.io.camera_file import read_camera
 
@@ -409,3 +409,42 @@ class _Search:
         if self.lo is None:  # even a perfect calibration of this source leaves the others above
             return Budget(self.task.name, self.source, 0.0, self.p[0.0], False)
         return Budget(self.task.name, self.source, self.lo, self.p[self.lo], True)
+
+
+@dataclass(frozen=True)
+class StudyPlan:
+    """The scenarios a study takes, their tasks, and what was decided on the way, in words."""
+
+    names: list[str]
+    tasks: list[Task]
+    notes: list[str]
+
+
+def plan_study(
+    scenarios: list[str], suite_name: str | None, sets: list[str], samples: int, seed: int, only: tuple[str, ...],
+    tolerance_files: list,
+) -> StudyPlan:  # fmt: skip
+    """`vservo tolerance`'s tasks: the scenarios named and those of a suite (its velocity tasks, which
+    have no goal to miss, left out), each drawn from ``only`` the sources given (all by default),
+    with the camera's and the rig's errors drawn from calibration files where given ("-": none)."""
+    names, notes = list(scenarios), []
+    for name in suite(suite_name) if suite_name else []:
+        if load_scenario(name).task.kind == "velocity":
+            notes.append(f"{name}: a velocity task, left out of the study")
+        else:
+            names.append(name)
+    if not names:
+        raise VservoError("give SCENARIO... or --suite NAME")
+    unknown = [s for s in only if s not in SOURCES]
+    if unknown:
+        raise VservoError(f"--only {unknown[0]}: not a source ({', '.join(SOURCES)})")
+    if samples < 2:
+        raise VservoError("--samples: at least 2")
+    files = [None if str(f) == "-" else f for f in tolerance_files]
+    correlated = from_files(*files) if files else []
+    notes += [
+        f"{c.source}: errors drawn from {c.origin} ({c.count} {'images' if c.source == 'camera' else 'poses'})"
+        for c in correlated
+    ]
+    tasks = [make_task(n, sets, samples, seed, tuple(only) or SOURCES, correlated) for n in names]
+    return StudyPlan(names, tasks, notes)

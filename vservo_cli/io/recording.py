@@ -252,3 +252,20 @@ def _quaternion(R: np.ndarray) -> np.ndarray:
         return np.array([0.0, 0.0, 0.0, 1.0])
     xyz = np.sin(theta / 2) * tu / theta
     return np.append(xyz, np.cos(theta / 2))
+
+
+def write_joints_mcap(path: Path, joint_names: list[str], pantilt, poses, heads, results) -> None:
+    """`vservo joints`' estimates as ROS 2 messages: the joints (the URDF's names), the target's pose
+    and the frames' tree pantilt_base → camera → target."""
+
+    def fill(w):
+        for p, (pan, tilt), r in zip(poses, heads, results, strict=True):
+            tree = [("pantilt_base", "camera", pantilt.pt_M_c(pan, tilt))]
+            if p.c_M_o is not None:
+                w.add_pose("/vservo/target_pose", p.t, p.c_M_o, "camera")
+                tree.append(("camera", "target", p.c_M_o))
+            w.add_transforms("/tf", p.t, tree)
+            if r.q is not None:
+                w.add_joint_state("/vservo/joint_states", p.t, joint_names, r.q)
+
+    write_mcap(path, fill)

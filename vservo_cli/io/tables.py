@@ -225,3 +225,17 @@ def read_joint_table(path: Path, n: int) -> dict[int, np.ndarray]:
             raise VservoError(f"{path}:{k}: frame {frame} a second time")
         out[frame] = np.array([number(r, c, path, k) for c in columns])
     return out
+
+
+def write_joints(out: Path, poses, results, n: int, inputs: list[Path], params: dict) -> None:
+    """joints.csv: frame, t, q0 … q{n-1}, branch, status, then σ of each joint when any frame has them."""
+    with_std = any(r.std is not None for r in results)
+    columns = ["frame", "t", *[f"q{i}" for i in range(n)], "branch", "status"]
+    columns += [f"std_q{i}" for i in range(n)] if with_std else []
+    rows = []
+    for p, r in zip(poses, results, strict=True):
+        row = [p.frame, p.t, *(r.q if r.q is not None else [None] * n), r.branch, r.status]
+        if with_std:
+            row += list(r.std) if r.std is not None else [None] * n
+        rows.append(row)
+    write_csv(out, columns, rows, inputs, params)

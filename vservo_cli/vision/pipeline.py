@@ -1,0 +1,216 @@
+"""From a recording to tracks and poses, files in and files out: what `vservo track` and `vservo pose`
+do between reading their options and printing, with the frames drawn as the paper's Fig. 3."""
+
+import contextlib
+import warnings
+from collections import Counter
+from collections.abc import Callable, Iterable, Iterator
+from dataclasses import dataclass, replace
+from pathlib import Path
+
+import numpy as np
+
+from vservo_cli.core.camera import Camera
+from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.geometry import to_pose
+from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
+from vservo_cli.core.target import Target
+from vservo_cli.io.atomic import write_bytes
+from vservo_cli.io.camera_file import read_camera
+from vservo_cli.io.recording import mcap_output, write_mcap
+from vservo_cli.io.sources import CAMERA_INFO, open_source, read_camera_info, recording_topics
+from vservo_cli.io.tables import POSE_COLUMNS, TRACK_COLUMNS, TrackFrame, read_tracks, write_csv
+from vservo_cli.io.target_file import load_target
+from vservo_cli.vision.pose import PoseResult, estimate_poses
+from vservo_cli.vision.tracking import FrameTracks, lost_for_good, track_sequence
+
+STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
+Progress = Callable[[Iterable, int, str], Iterator]  # wraps a loop (a progress bar), or not
+
+
+def _plain(iterable: Iterable, total: int, label: str) -> Iterator:
+    return iter(iterable)
+
+
+# ---------------------------------------------------------------------------------------------
+# Poses
+
+
+def write_poses(
+    out: Path, frames: list[TrackFrame], tgt: Target, cam: Camera, method: str, robust: bool, inputs, params: dict,
+    progress: Progress = _plain,
+) -> list[PoseResult]:  # fmt: skip
+    """poses.csv of tracked frames from the dots tracked or reacquired in each, and each frame's
+    PoseResult: `vservo pose`'s table, and `vservo track --poses`'."""
+    used = [np.array([s in MEASURED for s in f.status], dtype=bool) for f in frames]
+    points = ((tgt.xyz[tgt.index(f.dots[m])], f.uv[m]) for f, m in zip(frames, used, strict=True))
+    results = list(progress(estimate_poses(points, cam, method, robust), len(frames), "pose"))
+    rows = []
+    for f, m, r in zip(frames, used, results, strict=True):
+        t, tu = to_pose(r.c_M_o) if r.c_M_o is not None else ([None] * 3, [None] * 3)
+        std = r.std if r.std is not None else [None] * 6
+        dropped = int(f.dots[m][r.dropped]) if r.dropped is not None else None
+        rows.append([f.frame, f.t, *t, *tu, r.n_points, r.rms_px, r.status, *std, r.iterations, dropped])
+    write_csv(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], rows, inputs, params)
+    return results
+
+
+def pose_summary(results: list[PoseResult]) -> dict:
+    """The statuses' counts, the median RMS of the frames with a pose (None: no pose) and the dots dropped."""
+    counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
+    ok = [r for r in results if r.status == OK]
+    return {
+        "frames": len(results),
+        "statuses": counts,
+        "median_rms_px": float(np.median([r.rms_px for r in ok])) if ok else None,
+        "dropped": sum(r.dropped is not None for r in results),
+    }
+
+
+def write_pose_mcap(path: Path, frames: list[TrackFrame], results: list[PoseResult]) -> None:
+    """The poses as ROS 2 messages: /vservo/target_pose and /tf camera → target."""
+
+    def fill(w):
+        for f, r in zip(frames, results, strict=True):
+            if r.c_M_o is not None:
+                w.add_pose("/vservo/target_pose", f.t, r.c_M_o, "camera")
+                w.add_transforms("/tf", f.t, [("camera", "target", r.c_M_o)])
+
+    write_mcap(path, fill)
+
+
+def poses_of_tracks(
+    tracks: Path, target: str, camera: Path, camera_name: str | None, method: str, robust: bool, out: Path,
+    mcap: Path | None, progress: Progress = _plain,
+) -> dict:  # fmt: skip
+    """`vservo pose`: poses.csv (and the MCAP) from tracks.csv; returns `pose_summary`'s."""
+    tgt, cam, frames = load_target(target), read_camera(camera, camera_name), read_tracks(tracks)
+    if not frames:
+        raise VservoError(f"{tracks}: no frame in the table")
+    params = {"target": target, "method": method, "robust": robust}
+    results = write_poses(out, frames, tgt, cam, method, robust, [Path(tracks), Path(camera)], params, progress)
+    if mcap is not None:
+        write_pose_mcap(mcap, frames, results)
+    return pose_summary(results)
+
+
+# ---------------------------------------------------------------------------------------------
+# Tracks
+
+
+def recording_camera(source: str, camera: Path | None, name: str | None) -> tuple[Camera | None, str | None]:
+    """--camera FILE, --camera topic:/…/camera_info of the recording, or, without --camera, the
+    recording's only CameraInfo topic (with a line that says so); None when there is none."""
+    if camera is not None and str(camera).startswith("topic:"):
+        return read_camera_info(Path(source), str(camera).removeprefix("topic:")), None
+    if camera is not None:
+        return read_camera(camera, name), None
+    topics = recording_topics(Path(source)) if "%" not in source and Path(source).exists() else None
+    infos = sorted(t for t, ty in (topics or {}).items() if ty == CAMERA_INFO)
+    if len(infos) != 1:
+        return None, None
+    try:
+        cam = read_camera_info(Path(source), infos[0])
+    except VservoError as e:  # asked for nothing: an unusable CameraInfo leaves the tracker model-free
+        warnings.warn(f"not using the recording's camera: {e}", VservoWarning, stacklevel=2)
+        return None, None
+    return cam, f"camera: the recording's {infos[0]} (give --camera to use another)"
+
+
+def as_track_frames(results: list[FrameTracks], ids) -> list[TrackFrame]:
+    """The frames as tracks.csv gives them back to `vservo pose`: the dots followed, a measured dot
+    without a finite pixel counted lost (read_tracks does the same)."""
+    out = []
+    for r in results:
+        keep = [k for k, s in enumerate(r.status) if s != UNTRACKED]
+        if not keep:
+            continue
+        uv = r.uv[keep]
+        status = tuple(
+            LOST if r.status[k] in MEASURED and not np.all(np.isfinite(uv[i])) else r.status[k]
+            for i, k in enumerate(keep)
+        )
+        out.append(TrackFrame(r.frame, r.t, np.array(ids, dtype=int)[keep], uv, status))
+    return out
+
+
+_COLOURS = {
+    TRACKED: (0, 200, 0),
+    REACQUIRED: (0, 200, 255),
+    PREDICTED: (255, 128, 0),
+    LOST: (0, 0, 255),
+    HIDDEN: (128, 128, 128),
+}
+
+
+def drawn(r: FrameTracks, tgt: Target) -> np.ndarray:
+    """A frame in the paper's Fig. 3 look: each dot's id and status, predictions as crosses."""
+    import cv2
+
+    image = np.zeros((8, 8), np.uint8) if r.image is None else r.image
+    canvas = cv2.cvtColor(image, cv2.COLOR_GRAY2BGR)
+    for k, dot_id in enumerate(tgt.ids):
+        s = r.status[k]
+        if s == UNTRACKED or not np.all(np.isfinite(r.uv[k])):
+            continue
+        p = tuple(round(float(c)) for c in r.uv[k])
+        if s in MEASURED:
+            cv2.circle(canvas, p, max(3, int(np.sqrt(r.area[k] / np.pi))), _COLOURS[s], 1, cv2.LINE_AA)
+        else:
+            cv2.drawMarker(canvas, p, _COLOURS[s], cv2.MARKER_CROSS, 8, 1)
+        cv2.putText(canvas, f"{dot_id}", (p[0] + 5, p[1] - 5), cv2.FONT_HERSHEY_SIMPLEX, 0.35, _COLOURS[s], 1, cv2.LINE_AA)
+    return canvas
+
+
+def _tracked(src, tgt, cam, clicks, overlay: Path | None, mcap: Path | None, progress: Progress) -> list[FrameTracks]:
+    """Every frame tracked, drawn into the overlay folder and the MCAP as it comes; the images dropped."""
+    import cv2
+
+    results = []
+    with contextlib.ExitStack() as stack:
+        video = stack.enter_context(mcap_output(mcap)) if mcap is not None else None
+        for r in progress(track_sequence(src.frames, tgt, cam, clicks), src.count or 0, "track"):
+            if overlay is not None or video is not None:
+                canvas = drawn(r, tgt)
+                if overlay is not None:
+                    write_bytes(overlay / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
+                if video is not None:
+                    video.add_image("/vservo/overlay", r.t, canvas)
+            results.append(replace(r, image=None))
+    return results
+
+
+@dataclass(frozen=True)
+class TrackRun:
+    """What `track_recording` made: each status's count, the frames, the last frame with a measured
+    dot, the frame from which tracking was lost for good (None), and the poses' summary (with --poses)."""
+
+    statuses: dict[str, int]
+    frames: int
+    last_frame_with_a_dot: int | None
+    lost_from: int | None
+    poses: dict | None
+
+
+def track_recording(
+    source: str, tgt: Target, cam: Camera | None, clicks, topic: str | None, first: int, last: int | None,
+    out: Path, poses: Path | None, overlay: Path | None, mcap: Path | None, inputs: list[Path], params: dict,
+    progress: Progress = _plain,
+) -> TrackRun:  # fmt: skip
+    """`vservo track`: tracks.csv of a recording (and its overlays, their MCAP and, with ``poses``,
+    poses.csv as `vservo pose` would make it from that tracks.csv); ``inputs`` and ``params`` go to
+    the tables' .meta.json."""
+    results = _tracked(open_source(source, topic, first, last), tgt, cam, clicks, overlay, mcap, progress)
+    rows = [row for r in results for row in r.rows(tgt.ids)]
+    if not rows:
+        raise VservoError(f"{source}: no frame in the selected range")
+    write_csv(out, TRACK_COLUMNS, rows, inputs, params)
+    summary = None
+    if poses is not None:
+        table = as_track_frames(results, tgt.ids)
+        pose_params = {"target": params["target"], "method": "dementhon-lm", "robust": False, "tracks": str(out)}
+        written = write_poses(poses, table, tgt, cam, "dementhon-lm", False, inputs, pose_params, progress)
+        summary = pose_summary(written)
+    seen = [r.frame for r in results if any(s in MEASURED for s in r.status)]
+    counts = dict(sorted(Counter(row[-1] for row in rows).items()))
+    return TrackRun(counts, len(results), max(seen, default=None), lost_for_good(results), summary)
