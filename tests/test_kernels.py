@@ -203,7 +203,7 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
     from tests.sequences import cylinder_poses, plate_poses, rendered
     from vservo_cli.io.target_file import load_target
     from vservo_cli.sim.render import RenderOptions
-    from vservo_cli.vision import tracking
+    from vservo_cli.vision import dots as tracking
 
     images = []
     for name, poses in (("cylinder", cylinder_poses(6)), ("mire2", plate_poses(6))):

@@ -9,7 +9,8 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.io.sources import Frame
 from vservo_cli.io.target_file import load_target
 from vservo_cli.sim.render import RenderOptions
-from vservo_cli.vision.tracking import find_correspondence, track_sequence
+from vservo_cli.vision.autoinit import find_correspondence
+from vservo_cli.vision.tracking import track_sequence
 
 PLATE, CYLINDER = load_target("mire2"), load_target("cylinder")
 

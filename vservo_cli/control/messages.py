@@ -18,7 +18,6 @@ class Measurement(NamedTuple):
     q: np.ndarray | None = None
 
 
-
 class Command(NamedTuple):
     """What to send: joint velocities and head rates (SI units), with what they came from — the
     feature error P − P_d (3)/(17), the target's twist (V, Ω) in F_m, the estimated q and the goal

@@ -28,7 +28,6 @@ from vservo_cli.vision.pose import PoseResult, estimate_pose
 DIVERGED_MM = 5e3  # an error this large means the loop has run away
 
 
-
 @dataclass(frozen=True)
 class Plan:
     """The goals planned from the first view: the desired poses m_M_od in turn (eq. (7)), or the
@@ -39,7 +38,6 @@ class Plan:
     segments: list
     pt_M_ci: np.ndarray
     ci_R_m: np.ndarray
-
 
 
 @dataclass
@@ -57,7 +55,6 @@ class ServoState:
     recent: deque = field(default_factory=deque)  # (mm, deg) errors of the last iterations
     unreachable_iterations: int = 0
     status: str = OK
-
 
 
 class Servo:

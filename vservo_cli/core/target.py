@@ -29,7 +29,6 @@ class Target:
             ) from None
 
 
-
 def symmetries(target: Target, tol: float = 1e-6) -> int:
     """How many rigid motions other than the identity map the dots onto dots of the same radius,
     normals included: a target with any looks the same from several poses, and which dot is which
@@ -71,7 +70,6 @@ def symmetries(target: Target, tol: float = 1e-6) -> int:
     return len(found)
 
 
-
 def _spanning_triple(P: np.ndarray, tol: float):
     """Three dots that are not on one line (the first, the farthest from it, the farthest from both)."""
     if len(P) < 3:
@@ -83,7 +81,6 @@ def _spanning_triple(P: np.ndarray, tol: float):
     return 0, b, (c if np.linalg.norm(off[c] - (off[c] @ u) * u) > tol else None)
 
 
-
 def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rotation and translation taking ``src`` onto ``dst`` (least squares, proper rotation)."""
     cs, cd = src.mean(0), dst.mean(0)
@@ -91,7 +88,6 @@ def _kabsch(src: np.ndarray, dst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     D = np.diag([1.0, 1.0, np.sign(np.linalg.det(Vt.T @ U.T))])
     R = Vt.T @ D @ U.T
     return R, cd - R @ cs
-
 
 
 def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarray:

@@ -27,17 +27,13 @@ from vservo_cli.io.camera_file import read_camera
 SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")
 
 
-
 OUTPUTS = ("translation_mm", "rotation_deg")
-
 
 
 TOP, BOTTOM = 4.0, 1 / 16  # the budget's search range of a tolerance's scale factor
 
 
-
 BISECTIONS = 3
-
 
 
 @dataclass(frozen=True)
@@ -58,7 +54,6 @@ class Correlated:
         return V * np.sqrt(np.clip(w, 0.0, None))
 
 
-
 @dataclass(frozen=True)
 class Variable:
     """One scalar error: its source, the column that names it (a scenario key path) and its σ."""
@@ -68,12 +63,10 @@ class Variable:
     sigma: float
 
 
-
 def _pose(prefix: str, source: str, tol) -> list[Variable]:
     return [Variable(source, f"{prefix}.t.{i}", s) for i, s in enumerate(tol.t)] + [
         Variable(source, f"{prefix}.thetau.{i}", s) for i, s in enumerate(tol.thetau)
     ]
-
 
 
 def variables(sc, n_joints: int, n_dots: int, only: tuple[str, ...] = SOURCES) -> list[Variable]:
@@ -107,7 +100,6 @@ def variables(sc, n_joints: int, n_dots: int, only: tuple[str, ...] = SOURCES) -
     return [v for v in out if v.sigma > 0 and v.source in only]
 
 
-
 def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:
     """The overrides of one run: the drawn errors as the scenario's ``errors`` tree (replacing the
     scenario's own, and its camera_error and rig_error), and each joint's plant gain."""
@@ -135,7 +127,6 @@ def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:
     if any(k.startswith("plant.gains.") for k in values):
         out["plant.gains"] = [1.0 + get(f"plant.gains.{j}") for j in range(n_joints)]
     return out
-
 
 
 def from_files(camera_file, rig_file) -> list[Correlated]:
@@ -172,7 +163,6 @@ def from_files(camera_file, rig_file) -> list[Correlated]:
         poses = int(doc.get("calibration", {}).get("poses", 0))
         out.append(Correlated("rig", [f"errors.rig.{n}" for n in names], cov, poses, str(path)))
     return out
-
 
 
 @dataclass
@@ -242,7 +232,6 @@ class Task:
         return self.made[tag]
 
 
-
 def make_task(
     scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...], correlated=()
 ) -> Task:
@@ -276,14 +265,12 @@ def make_task(
     return task
 
 
-
 def true_errors(outcomes: list[Outcome]) -> np.ndarray:
     """(n, 2): each run's true translation (mm) and rotation (deg) error; a run that never started
     counts as infinitely wrong (it is never silently dropped)."""
     return np.array(
         [[o.error_mm, o.error_deg] if math.isfinite(o.error_mm) else [math.inf, math.inf] for o in outcomes]
     )
-
 
 
 def sensitivity(task: Task, outcomes: list[Outcome], seed: int) -> list[dict]:
@@ -307,11 +294,9 @@ def sensitivity(task: Task, outcomes: list[Outcome], seed: int) -> list[dict]:
     return rows
 
 
-
 def p95(outcomes: list[Outcome]) -> tuple[float, float]:
     Y = true_errors(outcomes)
     return float(np.percentile(Y[:, 0], 95)), float(np.percentile(Y[:, 1], 95))
-
 
 
 @dataclass
@@ -321,7 +306,6 @@ class Budget:
     scale: float  # the tolerance's factor that keeps the 95th percentile within the target (0: none does)
     p95: tuple[float, float]  # at that factor
     meets: bool  # whether any factor in the search range met the target
-
 
 
 def study(
@@ -370,7 +354,6 @@ def study(
             search = searches[(name, source)]
             search.record(k, p95([store.outcome(j) for j in search.task.budget_jobs(source, k)]))
     return store, sens, [s.result() for s in searches.values()], floors
-
 
 
 class _Search:

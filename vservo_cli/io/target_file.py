@@ -23,7 +23,6 @@ def load_target(name_or_path: str | Path) -> Target:
     return _parsed_target(str(path), stat.st_mtime_ns, stat.st_size)
 
 
-
 @functools.lru_cache(maxsize=32)
 def _parsed_target(path: str, mtime_ns: int, size: int) -> Target:
     """One target file parsed once per version of it (a scenario's truth and belief, and every run

@@ -14,7 +14,6 @@ from vservo_cli.reporting.tables import AXES
 BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
 
 
-
 def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
     """The Monte Carlo band's runs: for each row of Tables 1-2, ``samples`` rough calibrations drawn
     from the default tolerances (every source: camera, head, rig, arm, target, latency, plant),
@@ -39,7 +38,6 @@ def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
     return out
 
 
-
 def fill_band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
     """Each table row's band: the 1st and 99th percentiles, per axis, of the achieved values over
     the rough calibrations, and the percentile at which the paper's value falls. Runs that did
@@ -61,7 +59,6 @@ def fill_band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
             r["band"] = band
 
 
-
 def outside_band(r) -> list[int]:
     """The axes on which the paper's value falls outside the row's 1-99 % band."""
     b = r.get("band", {})
@@ -71,13 +68,11 @@ def outside_band(r) -> list[int]:
     return [i for i in range(6) if p[i] < b["lo"][i] or p[i] > b["hi"][i]]
 
 
-
 def short_label(label: str) -> str:
     return (
         label.replace("actual", "").replace("calibration ", "").replace("with measured q", "meas. q").strip()
         or "actual"
     )
-
 
 
 def band_section(t1, t2) -> list[str]:

@@ -29,13 +29,11 @@ def _figure(rows: int, cols: int, size: tuple[float, float]):
     return plt, *plt.subplots(rows, cols, figsize=size, constrained_layout=True)
 
 
-
 def _save(plt, fig, path: Path) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
     write_bytes(path, buf.getvalue())
-
 
 
 def plot_fig6(result, path: Path, title: str = "") -> None:
@@ -73,7 +71,6 @@ def plot_fig6(result, path: Path, title: str = "") -> None:
         a.legend(fontsize=7, ncol=2)
     fig.suptitle(title or "closed loop", fontsize=11)
     _save(plt, fig, path)
-
 
 
 def plot_fig7(result, path: Path, title: str = "") -> None:
@@ -119,7 +116,6 @@ def plot_fig7(result, path: Path, title: str = "") -> None:
     _save(plt, fig, path)
 
 
-
 def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> None:
     """A run's Fig. 6, and Fig. 7 for velocity control, as fig6SUFFIX.png (fig7SUFFIX.png) in ``folder``,
     titled by `run_title`."""
@@ -130,14 +126,12 @@ def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> Non
             plot_fig7(result, Path(folder) / f"fig7{suffix}.png", title)
 
 
-
 def run_title(result, name: str) -> str:
     """A plot's title: the run's name, and how it ended when it failed or steered on iterations
     without an inverse-model solution, so that no plot of a failed run passes for a good one."""
     if result.converged and not result.unreachable_iterations:
         return name
     return f"{name} — {'' if result.converged else 'FAILED: '}{status_of(result)}"
-
 
 
 def plot_band(t1, t2, plots: Path) -> None:
@@ -167,7 +161,6 @@ def plot_band(t1, t2, plots: Path) -> None:
         _save(plt, fig, plots / f"band-{block}.png")
 
 
-
 def plot_sensitivity(sens: dict, path: Path) -> None:
     plt, fig, ax = _figure(1, 2, (11, 4))
     for s, pts in sens.items():
@@ -186,7 +179,6 @@ def plot_sensitivity(sens: dict, path: Path) -> None:
         a.legend(fontsize=8)
     fig.suptitle("how wrong the calibration may be: achieved minus desired, by task", fontsize=11)
     _save(plt, fig, path)
-
 
 
 def plot_histograms(errors: dict[str, np.ndarray], target: tuple[float, float], path: Path) -> None:

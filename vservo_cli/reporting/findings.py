@@ -13,54 +13,68 @@ from vservo_cli.reporting.tables import AXES
 
 
 def paper_findings(t1, t2, sens) -> list[str]:
-    out = []
+    """The report's reading: each of the paper's findings judged by its own criteria, then ours."""
+    out = _table1_finding(t1) + _bias_finding(t2) + _trend_findings(t2) + _measured_q_finding(t2)
+    return out + _sensitivity_finding(sens) + _band_findings(t1, t2)
+
+
+def _table1_finding(t1) -> list[str]:
     desired = np.array(t1[0]["ours"])
     rows = [np.array(r["ours"]) for r in t1[1:] if r["status"] == CONVERGED]
-    if rows:
-        worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
-        worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
-        # independence of the calibration: how far the miscalibrated runs land from the calibrated one
-        spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
-        spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
-        true_t = max(r["true"][0] for r in t1[1:] if r["status"] == CONVERGED)
-        true_r = max(r["true"][1] for r in t1[1:] if r["status"] == CONVERGED)
-        holds = worst_t <= 5 and worst_r <= 1
-        out.append(
-            f"Image to reach (Table 1), by the paper's criterion (each axis within 5 mm and 1° of the desired "
-            f"position, whatever the calibration error from -20 % to +40 %): "
-            f"{'holds' if holds else 'does not hold here'} — our worst axis is {worst_t:.1f} mm and "
-            f"{worst_r:.2f}° from the desired position (the arm truly ends up to {true_t:.1f} mm and "
-            f"{true_r:.2f}° from it); the paper's own table reaches 8 mm and 3.7°. Separately, the "
-            f"miscalibrated runs end within {spread_t:.1f} mm and {spread_r:.2f}° of the calibrated one: the "
-            f"end point hardly depends on the calibration, the other half of the paper's claim."
-        )
+    if not rows:
+        return []
+    worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
+    worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
+    # independence of the calibration: how far the miscalibrated runs land from the calibrated one
+    spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
+    spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
+    true_t = max(r["true"][0] for r in t1[1:] if r["status"] == CONVERGED)
+    true_r = max(r["true"][1] for r in t1[1:] if r["status"] == CONVERGED)
+    holds = worst_t <= 5 and worst_r <= 1
+    return [
+        f"Image to reach (Table 1), by the paper's criterion (each axis within 5 mm and 1° of the desired "
+        f"position, whatever the calibration error from -20 % to +40 %): "
+        f"{'holds' if holds else 'does not hold here'} — our worst axis is {worst_t:.1f} mm and "
+        f"{worst_r:.2f}° from the desired position (the arm truly ends up to {true_t:.1f} mm and "
+        f"{true_r:.2f}° from it); the paper's own table reaches 8 mm and 3.7°. Separately, the "
+        f"miscalibrated runs end within {spread_t:.1f} mm and {spread_r:.2f}° of the calibrated one: the "
+        f"end point hardly depends on the calibration, the other half of the paper's claim."
+    ]
+
+
+def _bias_finding(t2) -> list[str]:
     trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
     pts = [(e, trans[k]) for k, e in CALIBRATION_ROWS.items() if k in trans]
-    if len(pts) >= 3:
-        e, tx = np.array(pts).T
-        corr = float(np.corrcoef(e, tx)[0, 1])
-        ratio = ", ".join(
-            f"{100 * ee:+.0f} %: {t:.1f} mm (300/(1+E) = {300 / (1 + ee):.1f})" for ee, t in pts
-        )
-        out.append(
-            f"Bias and calibration (Table 2, 300 mm along x): the move comes out as {ratio}; the "
-            f"correlation of the achieved length with the calibration error is {corr:.3f}, so the bias "
-            f"{'follows' if corr < -0.9 else 'does not follow'} the calibration error as in the paper."
-        )
-    out += _trend_findings(t2)
+    if len(pts) < 3:
+        return []
+    e, tx = np.array(pts).T
+    corr = float(np.corrcoef(e, tx)[0, 1])
+    ratio = ", ".join(f"{100 * ee:+.0f} %: {t:.1f} mm (300/(1+E) = {300 / (1 + ee):.1f})" for ee, t in pts)
+    return [
+        f"Bias and calibration (Table 2, 300 mm along x): the move comes out as {ratio}; the "
+        f"correlation of the achieved length with the calibration error is {corr:.3f}, so the bias "
+        f"{'follows' if corr < -0.9 else 'does not follow'} the calibration error as in the paper."
+    ]
+
+
+def _measured_q_finding(t2) -> list[str]:
     gaps = []
     for rows in t2.values():
         by = {r["label"]: np.array(r["ours"]) for r in rows}
         if "actual" in by and "actual with measured q" in by:
             g = by["actual"] - by["actual with measured q"]
             gaps.append((np.abs(g[:3]).max(), np.abs(g[3:]).max()))
-    if gaps:
-        gt, gr = max(g[0] for g in gaps), max(g[1] for g in gaps)
-        out.append(
-            f"Estimated q as good as measured q (Table 2): over the three displacements the two differ by "
-            f"at most {gt:.1f} mm and {gr:.2f}° — the joints estimated from vision "
-            f"{'do as well as' if gt <= 5 else 'do worse than'} the robot's own odometry."
-        )
+    if not gaps:
+        return []
+    gt, gr = max(g[0] for g in gaps), max(g[1] for g in gaps)
+    return [
+        f"Estimated q as good as measured q (Table 2): over the three displacements the two differ by "
+        f"at most {gt:.1f} mm and {gr:.2f}° — the joints estimated from vision "
+        f"{'do as well as' if gt <= 5 else 'do worse than'} the robot's own odometry."
+    ]
+
+
+def _sensitivity_finding(sens) -> list[str]:
     worst = {
         s: max(p[1] for p in pts if p[3] == CONVERGED)
         for s, pts in sens.items()
@@ -69,16 +83,14 @@ def paper_findings(t1, t2, sens) -> list[str]:
     failed = [
         f"{s} at {100 * p[0]:+.0f} % ({p[3]})" for s, pts in sens.items() for p in pts if p[3] != CONVERGED
     ]
-    if worst:
-        out.append(
-            "Sensitivity (calibration error -30 % to +40 %, feature level): largest translation error "
-            + ", ".join(f"{s}: {v:.1f} mm" for s, v in worst.items())
-            + (f"; not converged, so left out: {', '.join(failed)}" if failed else "")
-            + "."
-        )
-    out += _band_findings(t1, t2)
-    return out
-
+    if not worst:
+        return []
+    return [
+        "Sensitivity (calibration error -30 % to +40 %, feature level): largest translation error "
+        + ", ".join(f"{s}: {v:.1f} mm" for s, v in worst.items())
+        + (f"; not converged, so left out: {', '.join(failed)}" if failed else "")
+        + "."
+    ]
 
 
 def _trend_findings(t2) -> list[str]:
@@ -111,7 +123,6 @@ def _trend_findings(t2) -> list[str]:
             f"one draw of its tolerances), {ours / paper:.2f} of the paper's."
         )
     return out
-
 
 
 def _band_findings(t1, t2) -> list[str]:
@@ -155,7 +166,6 @@ def _band_findings(t1, t2) -> list[str]:
             "an effect this model lacks, or an error larger than any tolerance here"
         )
     return [text + "."]
-
 
 
 def disclosures(t1, t2, pipeline: str) -> list[str]:

@@ -15,7 +15,6 @@ def _fmt(values) -> str:
     return " | ".join("—" if values is None else f"{v:.1f}" for v in (values or [None] * 6))
 
 
-
 def _table_md(rows) -> str:
     head = (
         "| | " + " | ".join(AXES) + " | paper: " + " | ".join(a.split("_")[0] for a in AXES)
@@ -28,7 +27,6 @@ def _table_md(rows) -> str:
         true = f"{r['true'][0]:.1f}, {r['true'][1]:.2f}" if "true" in r else ""
         body += f"| {r['label']} | {_fmt(r['ours'])} | {paper} | {r['status']} | {true} |\n"
     return head + body
-
 
 
 def report_markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pipeline: str) -> str:
@@ -86,7 +84,6 @@ def report_markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pip
             if kind == "velocity":
                 md.append(f"![{name} trajectory](plots/fig7-{name}.png)")
     return "\n".join(md) + "\n"
-
 
 
 def markdown_to_html(md: str, folder: Path, title: str = "vservo report") -> str:

@@ -11,14 +11,12 @@ from vservo_cli.core.builtin import builtin_dir
 NO_PT = ["pantilt_control=false"]
 
 
-
 TABLE1 = [
     ("actual", "paper-table1", []),
     ("actual (calibration -20%)", "paper-table1", ["camera_error=-0.2"]),
     ("actual (calibration +20%)", "paper-table1", ["camera_error=0.2"]),
     ("actual (calibration +40%)", "paper-table1", ["camera_error=0.4"]),
 ]
-
 
 
 SIMPLE_ROWS = [  # the rows of Table 2's rotation and translation blocks
@@ -28,7 +26,6 @@ SIMPLE_ROWS = [  # the rows of Table 2's rotation and translation blocks
     ("actual (calibration +40%)", [*NO_PT, "camera_error=0.4"]),
     ("actual (calibration -20%)", [*NO_PT, "camera_error=-0.2"]),
 ]
-
 
 
 TABLE2 = {
@@ -46,24 +43,19 @@ TABLE2 = {
 }
 
 
-
 SENSITIVITY_TASKS = ("paper-table1", "paper-table2-rot", "paper-table2-trans", "paper-table2-full")
 
 
-
 SENSITIVITY_ERRORS = (-0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
-
 
 
 CALIBRATION_ROWS = {"actual": 0.0, "actual (calibration +20%)": 0.2, "actual (calibration +40%)": 0.4,
                     "actual (calibration -20%)": -0.2}  # Table 2's rows by their calibration error  # fmt: skip
 
 
-
 def paper_tables() -> dict:
 
     return yaml.safe_load((builtin_dir(".") / "paper_tables.yaml").read_text(encoding="utf-8"))
-
 
 
 def parse_value(text: str):

@@ -53,7 +53,6 @@ def _jobs(suite_name: str, plots: Path, pipeline: str):
     return list(unique.values()), {key: unique[identity] for key, identity in which.items()}
 
 
-
 def build_report(
     suite_name: str,
     out: Path,
@@ -92,16 +91,7 @@ def build_report(
     t1 = table1_rows(results, paper, pipeline)
     t2 = table2_rows(results, paper, pipeline)
     if band_samples:
-        drawn = band_jobs(band_samples)
-        band_store = ResultStore(
-            staging / "band" / "results.csv",
-            ["block", "row", "sample"],
-            [j for js in drawn.values() for j in js],
-        )
-        made += execute(band_store, workers, executor, scheduler, tick)
-        write_meta(band_store.path, [], {"samples": band_samples, "seed": 0, "pipeline": FEATURES})
-        fill_band(t1, t2, {key: [band_store.outcome(j) for j in js] for key, js in drawn.items()})
-        plot_band(t1, t2, staging / "plots")
+        made += _band(t1, t2, band_samples, staging, workers, executor, scheduler, tick)
     sens = sensitivity_rows(results)
     plot_sensitivity(sens, staging / "plots" / "sensitivity.png")
     runs = [
@@ -117,6 +107,19 @@ def build_report(
     _replace_folder(staging, out)
     return {"runs": len(jobs), "made": made, "findings": findings}
 
+
+def _band(t1, t2, samples: int, staging: Path, workers: int, executor: str, scheduler, tick) -> int:
+    """The Monte Carlo band's runs into staging/band/results.csv, the tables' rows given their band
+    and its plots; returns how many runs were made."""
+    drawn = band_jobs(samples)
+    store = ResultStore(
+        staging / "band" / "results.csv", ["block", "row", "sample"], [j for js in drawn.values() for j in js]
+    )
+    made = execute(store, workers, executor, scheduler, tick)
+    write_meta(store.path, [], {"samples": samples, "seed": 0, "pipeline": FEATURES})
+    fill_band(t1, t2, {key: [store.outcome(j) for j in js] for key, js in drawn.items()})
+    plot_band(t1, t2, staging / "plots")
+    return made
 
 
 def _replace_folder(new: Path, old: Path) -> None:

@@ -14,15 +14,12 @@ from vservo_cli.reporting.paper import SENSITIVITY_ERRORS, SENSITIVITY_TASKS, TA
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
 
-
 def achieved_of(o) -> list[float]:
     return list(o.achieved or [math.nan] * 6)
 
 
-
 def desired_of(o) -> list[float]:
     return list(o.desired or [math.nan] * 6)
-
 
 
 def status_of(o) -> str:
@@ -30,7 +27,6 @@ def status_of(o) -> str:
     if o.unreachable_iterations and o.status != UNREACHABLE:
         return f"{o.status} ({o.unreachable_iterations} iterations unreachable, held)"
     return o.status
-
 
 
 def table1_rows(results, paper, pipeline: str) -> list[dict]:
@@ -44,13 +40,11 @@ def table1_rows(results, paper, pipeline: str) -> list[dict]:
     return rows
 
 
-
 def _row(label: str, o, paper) -> dict:
     """A table row: our achieved displacement (the odometry's, as the paper measures it), the paper's,
     the run's status, and how far the arm truly ended from its goal (true arm, true e_M_o)."""
     return {"label": label, "ours": achieved_of(o), "paper": paper, "status": status_of(o),
             "true": (o.error_mm, o.error_deg)}  # fmt: skip
-
 
 
 def table2_rows(results, paper, pipeline: str) -> dict:
@@ -65,7 +59,6 @@ def table2_rows(results, paper, pipeline: str) -> dict:
     return blocks
 
 
-
 def sensitivity_rows(results) -> dict:
     sens = {}
     for s in SENSITIVITY_TASKS:
@@ -78,7 +71,6 @@ def sensitivity_rows(results) -> dict:
             )
         sens[s] = pts
     return sens
-
 
 
 def write_tables(out: Path, t1, t2, sens, parameters: dict, pipeline: str) -> None:

@@ -27,13 +27,11 @@ SUMMARY = {  # what a source's budget means, in words: the entries its scale fac
 }  # fmt: skip
 
 
-
 def _quantity(sigma: float, unit: str) -> str:
     value = {"%": 100 * sigma, "mm": 1e3 * sigma, "deg": math.degrees(sigma), "ms": 1e3 * sigma}.get(
         unit, sigma
     )
     return f"{value:.3g}{' ' + unit if unit and unit != '%' else unit}"
-
 
 
 def in_words(task: Task, b: Budget, target: tuple[float, float]) -> str:
@@ -70,7 +68,6 @@ def in_words(task: Task, b: Budget, target: tuple[float, float]) -> str:
     return f"{b.source}: to reach {goal}, {', '.join(parts)} (×{b.scale:.2g} of its tolerance)"  # fmt: skip
 
 
-
 def write(
     out, tasks: list[Task], store: ResultStore, sens, budgets: list[Budget], floors, target, parameters: dict
 ) -> dict:
@@ -103,11 +100,9 @@ def write(
     }  # fmt: skip
 
 
-
 def _origin(task: Task, source: str) -> str:
     c = task.correlated.get(source)
     return f" (from {c.origin}, correlated)" if c else " (the scenario's tolerances)"
-
 
 
 def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
@@ -126,45 +121,7 @@ def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
         "",
     ]
     for t in tasks:
-        e = errors[t.name]
-        hold = np.percentile(e[:, 0], 95) <= target[0] and np.percentile(e[:, 1], 95) <= target[1]
-        md += [
-            f"## {t.name}",
-            "",
-            f"At the tolerances: median {np.median(e[:, 0]):.1f} mm / {np.median(e[:, 1]):.2f}°, 95th percentile "
-            f"{np.percentile(e[:, 0], 95):.1f} mm / {np.percentile(e[:, 1], 95):.2f}° — the target "
-            f"{target[0]:g} mm / {target[1]:g}° {'holds' if hold else 'does not hold'}. The servo itself stops "
-            f"once its own error, averaged over {t.convergence.iterations} iterations, is within "
-            f"{t.convergence.translation_mm:g} mm / {t.convergence.rotation_deg:g}° (the scenario's convergence). "
-            f"With every calibration perfect the 95th percentile is {floors[t.name][0]:.1f} mm / "
-            f"{floors[t.name][1]:.2f}° (that stopping rule, the pixel noise and the plant): the floor under every "
-            "budget below.",
-            "",
-            "| source | S1 translation | ST translation | S1 rotation | ST rotation | tolerance scale for the target | p95 there (mm, °) |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        rows = {(r["source"], r["output"]): r for r in sens if r["task"] == t.name}
-        ranked = sorted(t.groups, key=lambda s: -rows[(s, "translation_mm")]["ST"])
-        for s in ranked:
-            b = next(b for b in budgets if b.task == t.name and b.source == s)
-            cells = [
-                f"{rows[(s, o)][k]:.2f} ± {rows[(s, o)][k + '_conf']:.2f}"
-                for o in OUTPUTS
-                for k in ("S1", "ST")
-            ]
-            cells = [cells[0], cells[1], cells[2], cells[3]]
-            scale = (f"≥ {TOP:g}" if b.scale >= TOP else f"{b.scale:.2g}") if b.meets else "none"
-            md.append(f"| {s} | {' | '.join(cells)} | {scale} | {b.p95[0]:.1f}, {b.p95[1]:.2f} |")
-        md += [
-            "",
-            *[
-                f"- {in_words(t, b, target)}."
-                for s in ranked
-                for b in budgets
-                if b.task == t.name and b.source == s
-            ],
-            "",
-        ]
+        md += _task_section(t, errors[t.name], sens, budgets, floors[t.name], target)
     md += ["## Tolerances used (σ)", ""]
     for t in tasks:
         md.append(f"- **{t.name}**: " + "; ".join(
@@ -180,12 +137,52 @@ def _markdown(tasks, errors, sens, budgets, floors, target, parameters) -> str:
     return "\n".join(md) + "\n"
 
 
+def _task_section(t: Task, e: np.ndarray, sens, budgets: list[Budget], floor, target) -> list[str]:
+    """A task's section of tolerance.md: its errors at the tolerances, the floor, the indices and budgets."""
+    hold = np.percentile(e[:, 0], 95) <= target[0] and np.percentile(e[:, 1], 95) <= target[1]
+    md = [
+        f"## {t.name}",
+        "",
+        f"At the tolerances: median {np.median(e[:, 0]):.1f} mm / {np.median(e[:, 1]):.2f}°, 95th percentile "
+        f"{np.percentile(e[:, 0], 95):.1f} mm / {np.percentile(e[:, 1], 95):.2f}° — the target "
+        f"{target[0]:g} mm / {target[1]:g}° {'holds' if hold else 'does not hold'}. The servo itself stops "
+        f"once its own error, averaged over {t.convergence.iterations} iterations, is within "
+        f"{t.convergence.translation_mm:g} mm / {t.convergence.rotation_deg:g}° (the scenario's convergence). "
+        f"With every calibration perfect the 95th percentile is {floor[0]:.1f} mm / "
+        f"{floor[1]:.2f}° (that stopping rule, the pixel noise and the plant): the floor under every "
+        "budget below.",
+        "",
+        "| source | S1 translation | ST translation | S1 rotation | ST rotation | tolerance scale for the target | p95 there (mm, °) |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    rows = {(r["source"], r["output"]): r for r in sens if r["task"] == t.name}
+    ranked = sorted(t.groups, key=lambda s: -rows[(s, "translation_mm")]["ST"])
+    for s in ranked:
+        b = next(b for b in budgets if b.task == t.name and b.source == s)
+        cells = [
+            f"{rows[(s, o)][k]:.2f} ± {rows[(s, o)][k + '_conf']:.2f}"
+            for o in OUTPUTS
+            for k in ("S1", "ST")
+        ]
+        scale = (f"≥ {TOP:g}" if b.scale >= TOP else f"{b.scale:.2g}") if b.meets else "none"
+        md.append(f"| {s} | {' | '.join(cells)} | {scale} | {b.p95[0]:.1f}, {b.p95[1]:.2f} |")
+    md += [
+        "",
+        *[
+            f"- {in_words(t, b, target)}."
+            for s in ranked
+            for b in budgets
+            if b.task == t.name and b.source == s
+        ],
+        "",
+    ]
+    return md
+
+
 TOLERANCE_TASKS = ("paper-table1", "paper-table2-trans")
 
 
-
 TOLERANCE_TARGET = (5.0, 1.0)  # the precision the paper reports for an image to reach: 5 mm, 1°
-
 
 
 def tolerance_section(folder: Path, samples: int, workers: int, executor: str, scheduler, progress) -> list[str]:

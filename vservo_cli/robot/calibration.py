@@ -23,11 +23,9 @@ class RigCalibration:
     covariance: np.ndarray | None = None  # 12×12 of the errors Δ of pt_M_m and e_M_o (RIG_PARAMETERS)
 
 
-
 # The rig's uncertainty is written as that of right-composed errors, believed = true · Δ, Δ = (t, θu),
 # as a scenario's errors.rig are: its σ are directly tolerances.rig.
 RIG_PARAMETERS = tuple(f"{x}.{k}.{i}" for x in ("pt_M_m", "e_M_o") for k in ("t", "thetau") for i in range(3))
-
 
 
 def _rotation_axis_spread(B: list[np.ndarray]) -> tuple[float, float]:
@@ -39,7 +37,6 @@ def _rotation_axis_spread(B: list[np.ndarray]) -> tuple[float, float]:
     axes = tus[angles > np.radians(5)] / angles[angles > np.radians(5), None]
     spread = float(np.arccos(np.clip(np.abs(axes @ axes.T), 0.0, 1.0)).max()) if len(axes) > 1 else 0.0
     return float(angles.max(initial=0.0)), spread
-
 
 
 def rig_pairs(poses, joints: dict, head: dict | None, robot, pantilt, head_file=None):
@@ -58,7 +55,6 @@ def rig_pairs(poses, joints: dict, head: dict | None, robot, pantilt, head_file=
         B.append(fk(robot, q))
         frames.append(p.frame)
     return A, B, frames
-
 
 
 def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
@@ -120,7 +116,6 @@ def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
     )
 
 
-
 def _rig_covariance(fit, unpack) -> np.ndarray | None:
     """Covariance of the rig's right-composed errors from the refinement, robust to what the
     residuals are: the sandwich (JᵀJ)⁻¹ S (JᵀJ)⁻¹ with S built from each pose's score g_i = J_iᵀ r_i,
@@ -153,17 +148,14 @@ def _rig_covariance(fit, unpack) -> np.ndarray | None:
     return T @ cov_p @ T.T
 
 
-
 def _hac_lags(n: int) -> int:
     """How many neighbouring frames the covariance lets correlate: Newey and West's rule of thumb."""
     return int(4 * (n / 100) ** (2 / 9))
 
 
-
 def rig_std(covariance: np.ndarray) -> dict[str, float]:
     """σ of each rig error (RIG_PARAMETERS: m and rad) from its covariance."""
     return dict(zip(RIG_PARAMETERS, np.sqrt(np.diag(covariance)).tolist(), strict=True))
-
 
 
 def bootstrap_rig(

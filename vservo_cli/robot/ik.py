@@ -23,7 +23,6 @@ class IKSolution:
     branches: list[int] = field(default_factory=list)
 
 
-
 # The built-in arms whose inverse model has a closed form (every branch), by (robot, frame): the
 # kernels' ik_gantry6 and ik_rov_arm6.
 CLOSED_FORMS = {("gantry6", "flange"): "ik_gantry6", ("rov-arm6", "flange"): "ik_rov_arm6"}
@@ -91,7 +90,6 @@ def ik_numeric(
         else:
             stalled = False
     return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
-
 
 
 def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:

@@ -26,9 +26,7 @@ class JointResult:
     solutions: int = 0  # how many the inverse geometric model had
 
 
-
 BRANCH_JUMP = 1.0  # rad (or m) of one joint between two frames: a change of posture, not a motion
-
 
 
 def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None):
@@ -66,7 +64,6 @@ def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None
         yield JointResult(result.q, status, result.branch, sigma, result.solutions)
 
 
-
 def joints_from_pose(
     robot: Robot, m_M_e: np.ndarray, previous: np.ndarray | None, q0: np.ndarray | None = None
 ) -> JointResult:
@@ -78,7 +75,6 @@ def joints_from_pose(
     return JointResult(
         solution.solutions[0], solution.status, solution.branches[0], None, len(solution.solutions)
     )
-
 
 
 def _joint_std(robot, rig, pan, tilt, cc_M_oc, q, std, h: float = 1e-6) -> np.ndarray | None:

@@ -51,7 +51,6 @@ class Robot:
         return 2 * math.pi * np.asarray(self.revolute, dtype=float)
 
 
-
 def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame.
 
@@ -86,7 +85,6 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
         list(joints),
         revolute,
     )
-
 
 
 @functools.lru_cache(maxsize=32)
@@ -136,7 +134,6 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, locked
 
 
-
 def _bounded_continuous(path: Path) -> str:
     """The URDF's text, each continuous joint made revolute over [-π, π] (Pinocchio would give it
     two coordinates, cos and sin, which the inverse models here do not handle)."""
@@ -161,7 +158,6 @@ def _bounded_continuous(path: Path) -> str:
     return ET.tostring(root, encoding="unicode")
 
 
-
 def _frame(model, path: Path, ee_frame: str | None) -> int:
     """The end effector's frame: the last one, or the one named; a name shared by a joint and a
     link is asked about (NAME:joint or NAME:link)."""
@@ -182,7 +178,6 @@ def _frame(model, path: Path, ee_frame: str | None) -> int:
     return matches[0]
 
 
-
 def _lock_off_chain(pin, model, frame_id: int, path: Path):
     """Lock (at their neutral values) the joints that are not between the base and the end effector;
     (model, frame, what to warn of or None)."""
@@ -198,7 +193,6 @@ def _lock_off_chain(pin, model, frame_id: int, path: Path):
     )
     reduced = pin.buildReducedModel(model, lock, pin.neutral(model))
     return reduced, reduced.getFrameId(frame.name, frame.type), said
-
 
 
 def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> Robot:
@@ -218,7 +212,6 @@ def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> 
     return replace(robot, model=model, data=model.createData(), closed_form=False)
 
 
-
 @contextlib.contextmanager
 def _captured_stderr():
     """Collect what C++ code writes on file descriptor 2 meanwhile; yields a function giving its lines."""
@@ -236,14 +229,12 @@ def _captured_stderr():
             lines.extend(tmp.read().decode("utf-8", "replace").splitlines())
 
 
-
 def fk(robot: Robot, q: np.ndarray) -> np.ndarray:
     """m_M_e: the end-effector frame in the base frame at joint values q."""
     import pinocchio as pin
 
     pin.forwardKinematics(robot.model, robot.data, np.asarray(q, dtype=float))
     return pin.updateFramePlacement(robot.model, robot.data, robot.frame_id).homogeneous  # a new array
-
 
 
 def jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:

@@ -108,16 +108,31 @@ def render(
 
     if not (cam.width > 0 and cam.height > 0):
         raise ValueError("rendering needs the camera's image size")
-    f = options.supersample
-    rng = np.random.default_rng(options.seed)
+    outlines, centres, centroids, areas, inside = _outlines(target, cam, c_M_o, options)
+    image = _scene(outlines, cam.width, cam.height, options)
+    if options.blur > 0:
+        image = cv2.GaussianBlur(image, (0, 0), options.blur)
+    image = options.gain * image + options.offset
+    if options.noise > 0:  # in place: a frame's whole-image passes are most of its cost
+        noisy = np.random.default_rng(options.seed).normal(0.0, options.noise, image.shape)
+        noisy += image
+        image = noisy
+    centres[~inside] = np.nan
+    centroids[~inside] = np.nan
+    np.clip(np.rint(image, out=image), 0, 255, out=image)
+    return Rendered(image.astype(np.uint8), centres, centroids, areas, inside)
+
+
+def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions):
+    """Each dot facing the camera and in front of it: the pixel outlines of its backing and its disc,
+    and its projected centre, the true centroid and area of its image, whether it is all inside."""
     W, H = cam.width, cam.height
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
-    facing = visible(target, c_M_o)
     n = len(target.ids)
     centres, centroids = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
     areas, inside = np.full(n, np.nan), np.zeros(n, dtype=bool)
     outlines = []
-    for k in np.flatnonzero(facing):
+    for k in np.flatnonzero(visible(target, c_M_o)):
         c_centre = R @ target.xyz[k] + t
         c_normal = R @ target.normal[k]
         dot = project(cam, _disc_outline(c_centre, c_normal, target.radius[k], options.vertices))
@@ -128,43 +143,36 @@ def render(
         centres[k] = project(cam, c_centre)[0]
         centroids[k], areas[k] = _polygon_centroid(dot)
         inside[k] = bool(np.all((dot >= 0) & (dot <= [W - 1, H - 1])))
+    return outlines, centres, centroids, areas, inside
 
-    # Supersampled only where the discs are: the rest of the image is the scene, which for a
-    # plain scene is the level the area resampling of a block of it gives (it works block by
-    # block, so the pixels are the ones a whole supersampled canvas gives). A texture is smooth
-    # over ~24 px: it is drawn at the image's resolution, and upsampled under the discs only.
+
+def _scene(outlines: list, W: int, H: int, options: RenderOptions) -> np.ndarray:
+    """The noise-free float image: the backings and discs filled, supersampled, and resampled.
+
+    Supersampled only where the discs are: the rest of the image is the scene, which for a plain
+    scene is the level the area resampling of a block of it gives (it works block by block, so the
+    pixels are the ones a whole supersampled canvas gives). A texture is smooth over ~24 px: it is
+    drawn at the image's resolution, and upsampled under the discs only.
+    """
+    import cv2
+
+    f = options.supersample
     x0, y0, x1, y1 = _patch([back for back, _ in outlines], W, H)
     canvas = np.full(((y1 - y0) * f, (x1 - x0) * f), options.scene, np.float32)
     texture = options.texture * _texture((H, W), options.texture_seed) if options.texture else None
     if texture is not None and x1 > x0 and y1 > y0:
         canvas += cv2.resize(texture[y0:y1, x0:x1], ((x1 - x0) * f, (y1 - y0) * f))
     shift = np.array([x0 * f, y0 * f], dtype=np.int64) << _SHIFT
-
-    def fill(poly: np.ndarray, level: float) -> None:
-        pts = (np.round((f * poly + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int64) - shift).astype(np.int32)
-        cv2.fillPoly(canvas, [pts], float(level), lineType=cv2.LINE_8, shift=_SHIFT)
-
-    for back, _ in outlines:
-        fill(back, options.backing)
-    for _, dot in outlines:
-        fill(dot, options.dot)
+    for level, k in ((options.backing, 0), (options.dot, 1)):
+        for outline in outlines:
+            pts = (np.round((f * outline[k] + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int64) - shift).astype(np.int32)
+            cv2.fillPoly(canvas, [pts], float(level), lineType=cv2.LINE_8, shift=_SHIFT)
     if (x0, y0, x1, y1) == (0, 0, W, H):
-        image = cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
-    else:
-        block = np.full((f, f), options.scene, np.float32)
-        image = np.full((H, W), cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0], np.float32)
-        if texture is not None:
-            image += texture
-        if x1 > x0 and y1 > y0:
-            image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
-    if options.blur > 0:
-        image = cv2.GaussianBlur(image, (0, 0), options.blur)
-    image = options.gain * image + options.offset
-    if options.noise > 0:  # in place: a frame's whole-image passes are most of its cost
-        noisy = rng.normal(0.0, options.noise, image.shape)
-        noisy += image
-        image = noisy
-    centres[~inside] = np.nan
-    centroids[~inside] = np.nan
-    np.clip(np.rint(image, out=image), 0, 255, out=image)
-    return Rendered(image.astype(np.uint8), centres, centroids, areas, inside)
+        return cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
+    block = np.full((f, f), options.scene, np.float32)
+    image = np.full((H, W), cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0], np.float32)
+    if texture is not None:
+        image += texture
+    if x1 > x0 and y1 > y0:
+        image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    return image

@@ -18,13 +18,10 @@ from vservo_cli.core.errors import FAILED, VservoError
 PATTERNS = ("chessboard", "circles", "acircles")
 
 
-
 DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational", "visp")
 
 
-
 MIN_IMAGES = 3
-
 
 
 @dataclass(frozen=True)
@@ -56,7 +53,6 @@ class Board:
         return np.stack([x * self.spacing, i * self.spacing, np.zeros_like(i, dtype=float)], axis=1)
 
 
-
 def detect(gray: np.ndarray, board: Board) -> np.ndarray | None:
     """(N,2) sub-pixel image points of the pattern in ``gray``, or None when it is not found.
 
@@ -83,7 +79,6 @@ def detect(gray: np.ndarray, board: Board) -> np.ndarray | None:
     return None
 
 
-
 @dataclass
 class ImageResult:
     """One calibration image: ``status`` is ``used`` or why it was rejected."""
@@ -92,7 +87,6 @@ class ImageResult:
     status: str
     rms_px: float | None = None
     points: np.ndarray | None = field(default=None, repr=False)
-
 
 
 @dataclass
@@ -104,7 +98,6 @@ class IntrinsicCalibration:
     std: dict[str, float]
     images: list[ImageResult]
     covariance: dict | None = None  # {"parameters": names, "matrix": the free intrinsics' covariance}
-
 
 
 def _flags(cv2, distortion: str) -> int:
@@ -120,7 +113,6 @@ def _flags(cv2, distortion: str) -> int:
         "plumb_bob": 0,
         "rational": cv2.CALIB_RATIONAL_MODEL,
     }[distortion]
-
 
 
 def calibrate_intrinsics(
@@ -173,7 +165,6 @@ def calibrate_intrinsics(
     return fit
 
 
-
 def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> IntrinsicCalibration:
     used = [r for r in results if r.status == "used"]
     if len(used) < MIN_IMAGES:
@@ -204,13 +195,11 @@ def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> 
     )
 
 
-
 def _free_distortion(cv2, flags: int, n: int) -> list[int]:
     """The distortion coefficients the fit estimated (indices into k1 k2 p1 p2 k3 …)."""
     fixed = {0: cv2.CALIB_FIX_K1, 1: cv2.CALIB_FIX_K2, 4: cv2.CALIB_FIX_K3}
     tangential = bool(flags & cv2.CALIB_ZERO_TANGENT_DIST)
     return [i for i in range(n) if not (flags & fixed.get(i, 0)) and not (tangential and i in (2, 3))]
-
 
 
 def _intrinsics_covariance(cv2, used, obj, K, dist, rvecs, tvecs, free: list[int]) -> np.ndarray | None:
