@@ -14,7 +14,10 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import report
 
-from vservo_cli.experiment.sweep import Job, ResultStore, execute, grid_runs, parse_vary
+from vservo_cli.experiment.sweep.executors import execute
+from vservo_cli.experiment.sweep.grid import grid_runs, parse_vary
+from vservo_cli.experiment.sweep.jobs import Job
+from vservo_cli.experiment.sweep.store import ResultStore
 
 GRID = ["camera_error=-0.2:0.2:0.1", "seed=0:19:1"]  # 5 x 20 = 100 runs
 

@@ -15,7 +15,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report
 
-from vservo_cli.experiment.sweep import ResultStore, execute
+from vservo_cli.experiment.sweep.executors import execute
+from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.experiment.tolerance import SOURCES, make_task
 
 SAMPLES = 4  # 4 × (7 sources + 2) = 36 runs

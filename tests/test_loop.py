@@ -128,7 +128,7 @@ def test_peg_in_hole_aligns_within_the_clearance_then_inserts(backend):
     Judged truly: it ends done, went over the post by the 50 mm asked and used less than the 10 mm
     of clearance; the same run with the peg tilted 10° more (about its rim) would use about
     60 mm · sin 10° ≈ 10 mm more, and the judge calls it not inserted."""
-    from vservo_cli.experiment.loop import insertion
+    from vservo_cli.experiment.judge import insertion
 
     sc = load_scenario("paper-peg-in-hole")
     r = run(sc)

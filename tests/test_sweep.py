@@ -14,7 +14,7 @@ import pytest
 
 from tests.conftest import run_vservo
 from vservo_cli.core.errors import VservoError
-from vservo_cli.experiment.sweep import grid_runs, parse_vary, sample_runs
+from vservo_cli.experiment.sweep.grid import grid_runs, parse_vary, sample_runs
 
 
 def test_lists_and_ranges_parse():

@@ -9,7 +9,7 @@ import pytest
 
 from tests.conftest import run_vservo
 from vservo_cli.experiment.scenario import load_scenario
-from vservo_cli.experiment.sweep import Outcome
+from vservo_cli.experiment.sweep.jobs import Outcome
 from vservo_cli.experiment.tolerance import Task, Variable, params, sensitivity, variables
 
 

@@ -21,7 +21,9 @@ import yaml
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment.scenario import load_scenario, suite, truth
-from vservo_cli.experiment.sweep import Job, Outcome, ResultStore, execute
+from vservo_cli.experiment.sweep.executors import execute
+from vservo_cli.experiment.sweep.jobs import Job, Outcome
+from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.io.camera_file import read_camera
 
 SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")

@@ -7,7 +7,7 @@ import numpy as np
 from vservo_cli.core.names import CONVERGED
 from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario, truth
-from vservo_cli.experiment.sweep import Job
+from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.reporting.paper import TABLE1, TABLE2, parse_value
 from vservo_cli.reporting.tables import AXES
 

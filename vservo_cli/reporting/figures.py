@@ -10,7 +10,8 @@ import numpy as np
 from vservo_cli.core.camera import Camera, project, with_error
 from vservo_cli.core.names import CONVERGED, IMAGES
 from vservo_cli.core.target import Target, visible
-from vservo_cli.experiment.loop import centre_head, insertion, run
+from vservo_cli.experiment.judge import insertion
+from vservo_cli.experiment.loop import centre_head, run
 from vservo_cli.experiment.scenario import build, load_scenario, servo_of
 from vservo_cli.io.atomic import write_bytes
 from vservo_cli.reporting.band import short_label

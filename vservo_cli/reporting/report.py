@@ -10,7 +10,9 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.core.interrupts import deferred
 from vservo_cli.core.names import FEATURES, IMAGES
 from vservo_cli.experiment.scenario import load_scenario, suite
-from vservo_cli.experiment.sweep import Job, ResultStore, execute
+from vservo_cli.experiment.sweep.executors import execute
+from vservo_cli.experiment.sweep.jobs import Job
+from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.io.atomic import write_meta, write_text
 from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
 from vservo_cli.reporting.figures import figures_section, plot_band, plot_run, plot_sensitivity

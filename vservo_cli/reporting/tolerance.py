@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from vservo_cli.experiment import tolerance as tol
-from vservo_cli.experiment.sweep import ResultStore
+from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.experiment.tolerance import BISECTIONS, BOTTOM, OUTPUTS, TOP, Budget, Task, true_errors
 from vservo_cli.io.atomic import write_meta, write_text
 from vservo_cli.io.tables import write_csv

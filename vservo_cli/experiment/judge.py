@@ -1,0 +1,133 @@
+"""The judge, the one place where belief and truth meet: the achieved displacement measured as the
+paper did, with the robot's odometry (forward kinematics of the plant's q and the hand-measured
+e_M_o, section 3.2), the true error, and how a peg went over its post (section 3.3)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from vservo_cli.control.messages import Measurement
+from vservo_cli.core.geometry import homogeneous, inverse, rotation, thetau
+from vservo_cli.core.names import OBJECT, REFERENCE
+from vservo_cli.experiment.scenario import ImageTask, Scenario, Setup, VelocityTask, build
+from vservo_cli.robot.model import fk
+
+if TYPE_CHECKING:  # the loop's result, which the loop makes with a judge
+    from vservo_cli.experiment.loop import LoopResult
+
+
+def displacement(frame: str, m_M_a: np.ndarray, m_M_b: np.ndarray, m_M_ci: np.ndarray) -> np.ndarray:
+    """(ΔT mm, ΔR as θu deg) taking pose a to pose b, expressed as the task's ``frame`` defines it
+    (eqs. (11)-(15)): in the initial object frame, the initial camera frame or the reference frame."""
+    if frame == OBJECT:
+        a_M_b = inverse(m_M_a) @ m_M_b
+        dT, dR = a_M_b[:3, 3], a_M_b[:3, :3]
+    else:
+        R = np.eye(3) if frame == REFERENCE else m_M_ci[:3, :3].T
+        dT = R @ (m_M_b[:3, 3] - m_M_a[:3, 3])
+        dR = R @ m_M_b[:3, :3] @ m_M_a[:3, :3].T @ R.T
+    return np.concatenate([1e3 * dT, np.degrees(thetau(dR))])
+
+
+
+class Judge:
+    """The achieved and desired displacements, and the error between them, as measured with
+    ``e_M_o``: the hand-measured (believed) one is the paper's way (section 3.2, the robot's
+    odometry); the true one gives the true error. The plant's q goes through the true arm; the
+    desired pose is the task's displacement made exactly from the start, in the true initial camera
+    frame."""
+
+    def __init__(self, setup: Setup, task, view: Measurement, q_start: np.ndarray, e_M_o: np.ndarray):
+        self.robot, self.e_M_o = setup.true.robot, e_M_o
+        rig = setup.true.rig
+        self.frame = task.frame
+        self.m_M_ci = inverse(rig.pt_M_m) @ rig.pantilt.pt_M_c(view.pan, view.tilt)
+        self.m_M_oi = self.odometry(q_start)
+        self.m_M_od = None if isinstance(task, VelocityTask) else self._goal(task)
+        self.desired = None if self.m_M_od is None else self.achieved(self.m_M_od)
+
+    def odometry(self, q: np.ndarray) -> np.ndarray:
+        return fk(self.robot, q) @ self.e_M_o
+
+    def _goal(self, task) -> np.ndarray:
+        """The pose the task ends at. A velocity segment after the goals counts as the displacement
+        it asks for (velocity × duration: exact for a translation or a rotation alone)."""
+        image = isinstance(task, ImageTask)
+        m_M_o = self.odometry(np.array(task.learn_q, dtype=float)) if image else self.m_M_oi
+        steps = [(s.frame, np.array(s.translation_mm), np.array(s.rotation_deg))
+                 for s in ([] if image else [task]) + list(task.then)]  # fmt: skip
+        steps += [(s.frame or task.frame, s.duration_s * np.array(s.velocity_mm_s),
+                   s.duration_s * np.array(s.rotation_deg_s)) for s in getattr(task, "then_velocity", [])]  # fmt: skip
+        for frame, translation_mm, rotation_deg in steps:
+            dT, dR = translation_mm / 1e3, rotation(np.radians(rotation_deg))
+            if frame == OBJECT:
+                m_M_o = m_M_o @ homogeneous(dR, dT)
+            else:
+                R = np.eye(3) if frame == REFERENCE else self.m_M_ci[:3, :3]
+                m_M_o = homogeneous(R @ dR @ R.T @ m_M_o[:3, :3], m_M_o[:3, 3] + R @ dT)
+        return m_M_o
+
+    def achieved(self, m_M_o: np.ndarray) -> np.ndarray:
+        """The displacement from the start to m_M_o (as the odometry gives it)."""
+        return displacement(self.frame, self.m_M_oi, m_M_o, self.m_M_ci)
+
+    def error(self, q: np.ndarray) -> tuple[float, float]:
+        """How far the target at q is from the goal: (mm, deg of the rotation between them)."""
+        if self.m_M_od is None:
+            return math.nan, math.nan
+        m_M_o = self.odometry(q)
+        d_M_o = inverse(self.m_M_od) @ m_M_o
+        return 1e3 * float(np.linalg.norm(m_M_o[:3, 3] - self.m_M_od[:3, 3])), math.degrees(
+            float(np.linalg.norm(thetau(d_M_o[:3, :3])))
+        )
+
+
+
+@dataclass(frozen=True)
+class Insertion:
+    """How a peg-in-hole run went in (section 3.3), measured truly: how deep the peg went over the
+    post, and the most of the radial clearance it used while over it."""
+
+    depth_mm: float
+    required_mm: float  # the depth asked for (scenario peg.depth_mm)
+    worst_mm: float  # the most of the radial clearance used while over the post
+    clearance_mm: float
+    inserted: bool  # the whole depth reached, the clearance never exceeded
+    profile: tuple[np.ndarray, np.ndarray] = field(repr=False, default=())  # `insertion_profile`'s
+
+
+
+def insertion_profile(sc: Scenario, result: LoopResult) -> tuple[np.ndarray, np.ndarray]:
+    """Per iteration, measured truly: how far (mm) the peg's rim (the target's origin) is below the
+    post's top, along the post's axis, and how much of the radial clearance its wall uses there —
+    the axis' offset at the rim plus the overlap times the sine of the tilt. The post's axis is the
+    true target's z at the learnt position, its top level with the target's origin there."""
+    setup = build(sc)
+    post = fk(setup.true.robot, np.array(sc.task.learn_q, dtype=float)) @ setup.true.rig.e_M_o
+    depth, used = [], []
+    for m_M_o in result.trajectory:
+        p_M_o = inverse(post) @ m_M_o
+        d = -1e3 * p_M_o[2, 3]  # the insertion goes along the post's -z
+        tilt = math.acos(min(1.0, abs(p_M_o[2, 2])))
+        depth.append(d)
+        used.append(1e3 * math.hypot(*p_M_o[:2, 3]) + max(d, 0.0) * math.sin(tilt))
+    return np.array(depth), np.array(used)
+
+
+
+def insertion(sc: Scenario, result: LoopResult) -> Insertion:
+    """Judge the insertion (section 3.3) from the start of its velocity-controlled phase: while the
+    peg is over the post, it must use no more than the clearance (peg radius − post radius), and it
+    must go the depth asked. A run that never got to insert went 0 mm in."""
+    clearance = sc.peg.peg_radius_mm - sc.peg.post_radius_mm
+    depth, used = insertion_profile(sc, result)
+    start = len(depth) if result.velocity_from is None else result.velocity_from
+    over = depth[start:] > 0
+    deepest = float(depth[start:][over].max()) if over.any() else 0.0
+    worst = float(used[start:][over].max()) if over.any() else 0.0
+    inserted = deepest >= sc.peg.depth_mm and worst <= clearance
+    return Insertion(deepest, sc.peg.depth_mm, worst, clearance, inserted, (depth, used))
