@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
-from tests.test_kinematics import OTHER_URDF, rig_for_tests
+from tests.robot.test_kinematics import OTHER_URDF, rig_for_tests
 from vservo_cli.core.geometry import inverse, to_pose
 from vservo_cli.io.recording import RecordingWriter
 from vservo_cli.io.rig_file import read_rig, write_rig

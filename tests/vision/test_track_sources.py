@@ -18,7 +18,7 @@ from vservo_cli.io.sources import decode_image_message, open_source
 from vservo_cli.io.target_file import load_target
 from vservo_cli.sim.render import RenderOptions
 
-CALIB = Path(__file__).resolve().parent.parent / "calib"
+CALIB = Path(__file__).resolve().parents[2] / "calib"
 PLATE = load_target("mire2")
 
 

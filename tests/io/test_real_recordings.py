@@ -10,8 +10,8 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
+from tests.cli.test_joints_cli import read_q, trajectory, write_run
 from tests.conftest import run_vservo
-from tests.test_joints_cli import read_q, trajectory, write_run
 from vservo_cli.robot.model import load_robot
 
 EPOCH = 1723456789.1234567  # a real stamp: 16 significant digits
@@ -276,7 +276,7 @@ def test_a_redundant_arm_is_refused_panda(tmp_path):
         "--robot",
         erd("panda_description/urdf/panda.urdf"),
         "--rig",
-        Path(__file__).parent.parent / "calib" / "rig.yaml",
+        Path(__file__).resolve().parents[2] / "calib" / "rig.yaml",
         "--out",
         tmp_path / "j.csv",
     )
@@ -436,7 +436,7 @@ def test_synth_stamps_at_an_epoch_and_offers_qos(tmp_path):
 def test_visp_xml_with_several_cameras(tmp_path):
     """A ViSP XML of two cameras (as vpXmlParserCamera writes when cameras are added to a file):
     refused without a name, listing them; each picked by --camera-name gives its own pose."""
-    from tests.test_fuzz import TRACKS
+    from tests.cli.test_fuzz import TRACKS
 
     xml = """<?xml version="1.0"?>
 <root>
@@ -761,7 +761,7 @@ def test_outputs_take_the_umask(tmp_path):
     import subprocess
     import sys
 
-    from tests.test_fuzz import TRACKS
+    from tests.cli.test_fuzz import TRACKS
 
     (tmp_path / "tracks.csv").write_bytes(TRACKS)
     cmd = [
@@ -773,7 +773,7 @@ def test_outputs_take_the_umask(tmp_path):
         "--target",
         "mire2",
         "--camera",
-        str(Path(__file__).parent.parent / "calib" / "mire2.ros.yaml"),
+        str(Path(__file__).resolve().parents[2] / "calib" / "mire2.ros.yaml"),
         "--out",
         str(tmp_path / "p.csv"),
     ]

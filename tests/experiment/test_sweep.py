@@ -332,7 +332,7 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     """`vservo report` interrupted half-way (Ctrl-C twice to its process group, two workers) exits
     130 within 5 s with one line and leaves the previous report whole; run again it makes only the
     missing runs, and its tables equal those of a report that ran straight through."""
-    from tests.test_interrupts import assert_interrupted, interrupt
+    from tests.cli.test_interrupts import assert_interrupted, interrupt
 
     out = tmp_path / "paper"
     shutil.copytree(quick_report, out)

@@ -10,7 +10,7 @@ from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError
 from vservo_cli.io.camera_file import read_camera, write_camera
 
-CALIB = Path(__file__).resolve().parent.parent / "calib"
+CALIB = Path(__file__).resolve().parents[2] / "calib"
 OPENCV_CAM = Camera(612.25, 608.5, 318.75, 243.125, 640, 480, dist=(-0.28, 0.09, 0.0012, -0.0008, -0.01))
 RATIONAL_CAM = Camera(
     612.25, 608.5, 318.75, 243.125, 640, 480, dist=(0.3, -0.1, 0.001, -0.002, 0.02, 0.35, -0.08, 0.03)

@@ -2,7 +2,7 @@
 
 | case | outcome |
 |---|---|
-| Ctrl-C, once or twice, to report / sweep / tolerance / synth | exit 130 in < 5 s, one line, resumable (tests/test_interrupts.py, test_sweep.py) |
+| Ctrl-C, once or twice, to report / sweep / tolerance / synth | exit 130 in < 5 s, one line, resumable (tests/cli/test_interrupts.py, tests/experiment/test_sweep.py) |
 | replay, target out of view at the start (`pantilt0`, `camera_error=1e6`) | `target-lost`, summary.json, exit 1 |
 | replay, `pan_axis: [0, 0, 0]` | exit 2 naming the key |
 | synth of a run that records nothing | exit 1, nothing left (not even the folder) |
@@ -38,7 +38,7 @@ import pytest
 
 from tests.conftest import run_vservo
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 MIRE = Path("/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm")
 CAM = ROOT / "calib" / "mire2.ros.yaml"
 RIG = ROOT / "calib" / "rig.yaml"
@@ -229,7 +229,7 @@ def test_sweep_reruns_a_row_cut_short_and_refuses_garbage(tmp_path):
 def test_rig_calibration_of_a_thousand_poses():
     """1000 poses (the axis-spread check is linear in the poses; before, every pair of pairs):
     fitted exactly, noise-free."""
-    from tests.test_kinematics import rig_for_tests
+    from tests.robot.test_kinematics import rig_for_tests
     from vservo_cli.robot.calibration import calibrate_rig
     from vservo_cli.robot.model import fk, load_robot
 

@@ -16,7 +16,7 @@ from vservo_cli.io.camera_file import read_camera
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import estimate_poses
 
-CALIB = Path(__file__).resolve().parent.parent / "calib"
+CALIB = Path(__file__).resolve().parents[2] / "calib"
 
 
 @pytest.fixture(scope="module")

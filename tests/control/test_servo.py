@@ -19,7 +19,7 @@ from vservo_cli.robot.model import fk
 from vservo_cli.sim.render import RenderOptions, render
 from vservo_cli.sim.world import World
 
-ROOT = Path(__file__).resolve().parent.parent
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_a_controller_built_by_hand_loads_nothing_of_the_simulator():
