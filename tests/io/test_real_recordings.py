@@ -797,3 +797,27 @@ def test_an_uncalibrated_camera_info_is_not_used_unasked(plate, tmp_path):
     assert "not using the recording's camera" in r.stderr and "the camera is not calibrated" in r.stderr
     asked = run_vservo(*args, "--camera", "topic:/cam/camera_info")
     assert asked.returncode == 2 and "the camera is not calibrated" in asked.stderr
+
+
+def test_a_recording_is_opened_once_for_its_camera_topics_and_images(plate, tmp_path, monkeypatch):
+    """`vservo track` on a bag with its CameraInfo, no --camera: the topics, the camera and the
+    images all come from one opening of the bag (rosbags' reader opened once), and the tracks are
+    those of the camera file."""
+    from rosbags.highlevel import AnyReader
+
+    from tests.sequences import CAM
+    from vservo_cli.cli.track import track
+
+    frames, truth = plate
+    bag1_with_camera_info(tmp_path / "rec.bag", frames, CAM.K.ravel(), np.array(CAM.opencv_dist()[:5]), "plumb_bob")
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    opened = []
+    real_open = AnyReader.open
+    monkeypatch.setattr(AnyReader, "open", lambda self: (opened.append(self.paths), real_open(self))[1])
+    common = dict(camera_name=None, init=str(init), topic=None, first=0, last=None, poses=None, overlay=None,
+                  mcap=None, json_out=False)  # fmt: skip
+    track(str(tmp_path / "rec.bag"), target="mire2", camera=None, out=tmp_path / "tracks.csv", **common)
+    assert len(opened) == 1
+    rows = list(csv.DictReader((tmp_path / "tracks.csv").open()))
+    assert len(rows) == 5 * len(frames) and {r["status"] for r in rows} == {"tracked"}

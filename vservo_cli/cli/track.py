@@ -55,7 +55,7 @@ def track(
     """
     from vservo_cli.io.tables import read_init
     from vservo_cli.io.target_file import load_target
-    from vservo_cli.vision.pipeline import recording_camera, track_recording
+    from vservo_cli.vision.pipeline import opened, recording_camera, track_recording
 
     from_topic = camera is not None and str(camera).startswith("topic:")
     for written in (out, poses, mcap):
@@ -66,19 +66,20 @@ def track(
     if poses is not None and Path(poses).resolve() == Path(out).resolve():
         raise VservoError(f"{poses}: --poses and --out name the same file")
     tgt = load_target(target)
-    cam, note = recording_camera(source, camera, camera_name)
-    if note:
-        info(note)
-    if poses is not None and cam is None:
-        raise VservoError("--poses needs the camera: give --camera (a file, or topic:/…/camera_info)")
-    clicks = None if init == "auto" else read_init(Path(init))
-    if clicks is not None:
-        tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
-    inputs = [p for p in (camera, Path(init)) if p and not str(p).startswith("topic:") and p.is_file()]
-    params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last}
-    run = track_recording(
-        source, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress
-    )
+    with opened(source) as rec:
+        cam, note = recording_camera(rec, source, camera, camera_name)
+        if note:
+            info(note)
+        if poses is not None and cam is None:
+            raise VservoError("--poses needs the camera: give --camera (a file, or topic:/…/camera_info)")
+        clicks = None if init == "auto" else read_init(Path(init))
+        if clicks is not None:
+            tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
+        inputs = [p for p in (camera, Path(init)) if p and not str(p).startswith("topic:") and p.is_file()]
+        params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last}
+        run = track_recording(
+            source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress
+        )
     _report(run, out, poses, json_out)
     if run.lost_from is not None:
         raise VservoError(f"{source}: tracking lost for good from frame {run.lost_from}", FAILED)

@@ -69,21 +69,15 @@ def open_source(
     if not path.exists():
         raise VservoError(f"{text}: no such file or folder")
     suffix = path.suffix.lower()
+    if _recording_kind(path) is not None:
+        return _closing(Recording(path), topic, first, last)
     if path.is_dir():
-        if (path / "metadata.yaml").exists():
-            return _selected(_bag_source("ros2", path, topic), first, last)
         files = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if not files:
             raise VservoError(f"{text}: folder holds neither images nor a ROS 2 bag (metadata.yaml)")
         return _selected(_files_source("folder", files, text, fps), first, last)
-    if suffix == ".bag":
-        return _selected(_bag_source("ros1", path, topic), first, last)
     if suffix == ".db3":
-        if not (path.parent / "metadata.yaml").exists():
-            raise VservoError(f"{text}: a .db3 needs the metadata.yaml of its ROS 2 bag beside it")
-        return _selected(_bag_source("ros2", path.parent, topic), first, last)
-    if suffix == ".mcap":
-        return _selected(_mcap_source(path, topic), first, last)
+        raise VservoError(f"{text}: a .db3 needs the metadata.yaml of its ROS 2 bag beside it")
     if suffix in VIDEO_SUFFIXES:
         return _selected(_video_source(path, fps), first, last)
     if suffix in IMAGE_SUFFIXES:
@@ -244,44 +238,6 @@ def _pick_topic(path: Path, topics: dict[str, str], wanted: str | None) -> str:
     raise VservoError(f"{path}: several image topics, pick one with --topic: {', '.join(images)}")
 
 
-def _bag_source(kind: str, path: Path, topic: str | None) -> Source:
-    from rosbags.highlevel import AnyReader
-
-    try:
-        reader = AnyReader([path])
-        reader.open()
-    except Exception as e:  # rosbags raises its own errors for every kind of broken bag
-        hint = (
-            "; a bag cut short needs `rosbag reindex` first"
-            if kind == "ros1" and "index" in str(e).lower()
-            else ""
-        )
-        raise VservoError(f"{path}: cannot read the {kind} bag ({e}){hint}") from None
-    topics = {c.topic: _ros2_name(c.msgtype) for c in reader.connections}
-    try:
-        chosen = _pick_topic(path, topics, topic)
-    except VservoError:
-        reader.close()
-        raise
-    connections = [c for c in reader.connections if c.topic == chosen]
-    count = sum(c.msgcount for c in connections)
-
-    def frames() -> Iterator[Frame]:
-        try:
-            for k, (con, t_ns, raw) in enumerate(reader.messages(connections=connections)):
-                yield _message_frame(
-                    k,
-                    t_ns,
-                    lambda con=con, raw=raw: reader.deserialize(raw, con.msgtype),
-                    _ros2_name(con.msgtype),
-                    f"{path} {chosen} message {k}",
-                )
-        finally:
-            reader.close()
-
-    return Source(kind, frames(), count, f"{path} {chosen}")
-
-
 def _ros2_name(msgtype: str) -> str:
     """rosbags names ROS 1 types the ROS 2 way already; keep any other spelling comparable too."""
     return msgtype if "/msg/" in msgtype else msgtype.replace("/", "/msg/", 1)
@@ -307,12 +263,11 @@ class _McapIndex:
     summary: bool
 
 
-def _mcap_index(path: Path) -> _McapIndex:
+def _mcap_index(path: Path, stream) -> _McapIndex:
     from mcap.reader import make_reader
 
     try:
-        with open(path, "rb") as stream:
-            summary = make_reader(stream).get_summary()
+        summary = make_reader(stream).get_summary()
     except Exception:  # a file cut short: its end is not a summary section
         summary = None
     if summary is not None:
@@ -327,87 +282,46 @@ def _mcap_index(path: Path) -> _McapIndex:
                 )
         return _McapIndex(types, encodings, counts if summary.statistics else None, True)
     types, encodings = {}, {}
-    for schema, channel, _ in _mcap_stream(path, None, warn=False):
+    for schema, channel, _ in _mcap_stream(path, stream, None, warn=False):
         types.setdefault(channel.topic, _ros2_name(schema.name) if schema else "?")
         encodings.setdefault(channel.topic, channel.message_encoding)
     return _McapIndex(types, encodings, None, False)
 
 
-def _mcap_stream(path: Path, topic: str | None, warn: bool = True):
+def _mcap_stream(path: Path, stream, topic: str | None, warn: bool = True):
     """(schema, channel, message) of every message (of ``topic``) in the order written, read from
-    the start without the summary; a file cut short is read as far as it goes, with a warning
-    giving the last good time."""
+    the start of the open ``stream`` without the summary; a file cut short is read as far as it
+    goes, with a warning giving the last good time."""
     from mcap.exceptions import McapError
     from mcap.reader import NonSeekingReader
 
     last = None
-    with open(path, "rb") as stream:
-        try:
-            for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
-                last = message.log_time
-                if topic is None or channel.topic == topic:
-                    yield schema, channel, message
-        except (McapError, struct.error, EOFError, ValueError) as e:
-            if warn:
-                when = "before its first message" if last is None else f"after t = {last * 1e-9:.6f} s"
-                warnings.warn(
-                    f"{path}: the recording is cut short {when} ({type(e).__name__}); read as far as it goes",
-                    VservoWarning,
-                    stacklevel=2,
-                )
+    stream.seek(0)
+    try:
+        for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+            last = message.log_time
+            if topic is None or channel.topic == topic:
+                yield schema, channel, message
+    except (McapError, struct.error, EOFError, ValueError) as e:
+        if warn:
+            when = "before its first message" if last is None else f"after t = {last * 1e-9:.6f} s"
+            warnings.warn(
+                f"{path}: the recording is cut short {when} ({type(e).__name__}); read as far as it goes",
+                VservoWarning,
+                stacklevel=2,
+            )
 
 
-def _mcap_records(path: Path, index: _McapIndex, topic: str):
-    """(schema, channel, message) of one topic: through the summary's index when the file has one,
-    else read from the start (as far as it goes)."""
+def _mcap_records(path: Path, stream, index: _McapIndex, topic: str):
+    """(schema, channel, message) of one topic of the open ``stream``: through the summary's index
+    when the file has one, else read from the start (as far as it goes)."""
     if not index.summary:
-        yield from _mcap_stream(path, topic)
+        yield from _mcap_stream(path, stream, topic)
         return
     from mcap.reader import make_reader
 
-    with open(path, "rb") as stream:
-        yield from make_reader(stream).iter_messages(topics=[topic])
-
-
-def _mcap_source(path: Path, topic: str | None) -> Source:
-    from rosbags.typesys import Stores, get_typestore
-
-    try:
-        index = _mcap_index(path)
-    except Exception as e:
-        raise VservoError(f"{path}: cannot read the MCAP file ({e})") from None
-    chosen = _pick_topic(path, index.types, topic)
-    encoding = index.encodings[chosen]
-    msgtype = index.types[chosen]
-    foxglove = msgtype in FOXGLOVE_IMAGES
-    if foxglove and encoding not in ("protobuf", "json"):
-        raise VservoError(f"{path}: topic {chosen} is {msgtype} encoded as {encoding}, not protobuf or JSON")
-    if not foxglove and encoding not in ("cdr", "ros1"):
-        raise VservoError(f"{path}: topic {chosen} is encoded as {encoding}, not ROS (cdr or ros1)")
-    store = get_typestore(Stores.ROS2_HUMBLE if encoding == "cdr" else Stores.ROS1_NOETIC)
-    decoders = {}
-
-    def decode(data: bytes, schema):
-        if foxglove:
-            if "decoder" not in decoders:
-                decoders["decoder"] = _foxglove_decoder(path, encoding, schema)
-            return _FoxgloveImage.of(decoders["decoder"](data), msgtype)
-        if encoding == "cdr":
-            return store.deserialize_cdr(data, msgtype)
-        return store.deserialize_ros1(data, msgtype)
-
-    def frames() -> Iterator[Frame]:
-        for k, (schema, _, message) in enumerate(_mcap_records(path, index, chosen)):
-            yield _message_frame(
-                k,
-                message.log_time,
-                lambda d=message.data, s=schema: decode(d, s),
-                msgtype.replace("foxglove.", "foxglove/"),
-                f"{path} {chosen} message {k}",
-            )
-
-    count = index.counts.get(chosen) if index.counts is not None else None
-    return Source("mcap", frames(), count, f"{path} {chosen}")
+    stream.seek(0)
+    yield from make_reader(stream).iter_messages(topics=[topic])
 
 
 def _foxglove_decoder(path: Path, encoding: str, schema):
@@ -460,6 +374,140 @@ class _FoxgloveImage:
         return cls(SimpleNamespace(stamp=stamp), bytes(data), **fields)
 
 
+class Recording:
+    """One recording (a ROS 1 bag, a ROS 2 bag or an MCAP file), opened once: its topics, its images,
+    its CameraInfo and its JointState messages, read from the one reader. Close it (or use it in a
+    ``with``) when done; `open_source` closes its own once the frames are read."""
+
+    def __init__(self, path: Path):
+        from rosbags.highlevel import AnyReader
+
+        self.path, self.kind = Path(path), _recording_kind(Path(path))
+        self._reader = self._stream = None
+        if self.kind == "mcap":
+            try:
+                self._stream = open(self.path, "rb")  # noqa: SIM115 -- held until close()
+                self._index = _mcap_index(self.path, self._stream)
+            except Exception as e:
+                self.close()
+                raise VservoError(f"{self.path}: cannot read the MCAP file ({e})") from None
+            self.topics = dict(self._index.types)
+            return
+        try:
+            self._reader = AnyReader([self.path.parent if self.path.suffix == ".db3" else self.path])
+            self._reader.open()
+        except Exception as e:  # rosbags raises its own errors for every kind of broken bag
+            raise VservoError(f"{self.path}: cannot read the {self.kind} bag ({e}){_reindex_hint(e)}") from None
+        self.topics = {c.topic: _ros2_name(c.msgtype) for c in self._reader.connections}
+
+    def __enter__(self) -> "Recording":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._reader is not None:
+            self._reader.close()
+        if self._stream is not None:
+            self._stream.close()
+        self._reader = self._stream = None
+
+    def images(self, topic: str | None = None, first: int = 0, last: int | None = None) -> Source:
+        """The frames first..last of the image topic (the only one, or ``topic``)."""
+        chosen = _pick_topic(self.path, self.topics, topic)
+        if self.kind == "mcap":
+            return _selected(self._mcap_images(chosen), first, last)
+        connections = [c for c in self._reader.connections if c.topic == chosen]
+        reader, name = self._reader, f"{self.path} {chosen}"
+
+        def frames() -> Iterator[Frame]:
+            for k, (con, t_ns, raw) in enumerate(reader.messages(connections=connections)):
+                decode = lambda con=con, raw=raw: reader.deserialize(raw, con.msgtype)  # noqa: E731
+                yield _message_frame(k, t_ns, decode, _ros2_name(con.msgtype), f"{name} message {k}")
+
+        return _selected(Source(self.kind, frames(), sum(c.msgcount for c in connections), name), first, last)
+
+    def messages(self, topic: str) -> Iterator[tuple[int, object]]:
+        """(log time in ns, the message deserialised) of one topic, in the order written."""
+        if self.kind == "mcap":
+            from rosbags.typesys import Stores, get_typestore
+
+            cdr = self._index.encodings[topic] == "cdr"
+            store = get_typestore(Stores.ROS2_HUMBLE if cdr else Stores.ROS1_NOETIC)
+            msgtype = self._index.types[topic]
+            for _, _, m in _mcap_records(self.path, self._stream, self._index, topic):
+                yield m.log_time, store.deserialize_cdr(m.data, msgtype) if cdr else store.deserialize_ros1(m.data, msgtype)
+            return
+        connections = [c for c in self._reader.connections if c.topic == topic]
+        for con, t_ns, raw in self._reader.messages(connections=connections):
+            yield t_ns, self._reader.deserialize(raw, con.msgtype)
+
+    def topic_of(self, msgtype: str, topic: str | None, what: str, hint: str) -> str:
+        """The topic of ``msgtype`` asked for, or the only one: exit 2 naming those there are."""
+        have = sorted(t for t, ty in self.topics.items() if ty == msgtype)
+        if topic is None:
+            if len(have) != 1:
+                raise VservoError(f"{self.path}: {len(have)} {what} topics, {hint}: {', '.join(have) or 'none'}")
+            return have[0]
+        if topic not in have:
+            raise VservoError(f"{self.path}: no {what} topic {topic} ({what} topics: {', '.join(have) or 'none'})")
+        return topic
+
+    def _mcap_images(self, chosen: str) -> Source:
+        from rosbags.typesys import Stores, get_typestore
+
+        path, index, stream = self.path, self._index, self._stream
+        encoding = index.encodings[chosen]
+        msgtype = index.types[chosen]
+        foxglove = msgtype in FOXGLOVE_IMAGES
+        if foxglove and encoding not in ("protobuf", "json"):
+            raise VservoError(f"{path}: topic {chosen} is {msgtype} encoded as {encoding}, not protobuf or JSON")
+        if not foxglove and encoding not in ("cdr", "ros1"):
+            raise VservoError(f"{path}: topic {chosen} is encoded as {encoding}, not ROS (cdr or ros1)")
+        store = get_typestore(Stores.ROS2_HUMBLE if encoding == "cdr" else Stores.ROS1_NOETIC)
+        decoders = {}
+
+        def decode(data: bytes, schema):
+            if foxglove:
+                if "decoder" not in decoders:
+                    decoders["decoder"] = _foxglove_decoder(path, encoding, schema)
+                return _FoxgloveImage.of(decoders["decoder"](data), msgtype)
+            if encoding == "cdr":
+                return store.deserialize_cdr(data, msgtype)
+            return store.deserialize_ros1(data, msgtype)
+
+        def frames() -> Iterator[Frame]:
+            for k, (schema, _, message) in enumerate(_mcap_records(path, stream, index, chosen)):
+                yield _message_frame(
+                    k,
+                    message.log_time,
+                    lambda d=message.data, s=schema: decode(d, s),
+                    msgtype.replace("foxglove.", "foxglove/"),
+                    f"{path} {chosen} message {k}",
+                )
+
+        count = index.counts.get(chosen) if index.counts is not None else None
+        return Source("mcap", frames(), count, f"{path} {chosen}")
+
+
+def _closing(recording: Recording, topic: str | None, first: int, last: int | None) -> Source:
+    """The recording's images as a source that closes the recording once its frames are read."""
+    try:
+        src = recording.images(topic, first, last)
+    except VservoError:
+        recording.close()
+        raise
+
+    def frames() -> Iterator[Frame]:
+        try:
+            yield from src.frames
+        finally:
+            recording.close()
+
+    return Source(src.kind, frames(), src.count, src.description)
+
+
 def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("pan", "tilt")):
     """(t, positions of ``names``) of every sensor_msgs/JointState message of a recording's topic.
 
@@ -470,41 +518,23 @@ def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("
     path = Path(path)
     if not path.exists():
         raise VservoError(f"{path}: no such file or folder")
-    reader = _any_reader(path)
-    try:
-        states = sorted({c.topic for c in reader.connections if c.msgtype == "sensor_msgs/msg/JointState"})
-        if topic is None:
-            if len(states) != 1:
-                raise VservoError(
-                    f"{path}: {len(states)} JointState topics, pick one with --topic: "
-                    f"{', '.join(states) or 'none'}"
-                )
-            topic = states[0]
-        elif topic not in states:
-            raise VservoError(
-                f"{path}: no JointState topic {topic} (JointState topics: {', '.join(states) or 'none'})"
-            )
-        out = []
-        for con, t_ns, raw in reader.messages(
-            connections=[c for c in reader.connections if c.topic == topic]
-        ):
-            msg = reader.deserialize(raw, con.msgtype)
-            have = list(msg.name)
-            missing = [n for n in names if n not in have]
-            if missing:
-                raise VservoError(
-                    f"{path}: {topic} has no joint {missing[0]!r} (it has {', '.join(have) or 'none'}); "
-                    "name them with --pan-joint / --tilt-joint"
-                )
-            idx = [have.index(n) for n in names]
-            if max(idx) >= len(msg.position):
-                raise VservoError(
-                    f"{path}: {topic} message names {len(have)} joints but has {len(msg.position)} positions"
-                )
-            out.append((_stamp(msg, t_ns), np.array([msg.position[i] for i in idx])))
-        return out
-    finally:
-        reader.close()
+    with _open_recording(path) as rec:
+        topic = rec.topic_of("sensor_msgs/msg/JointState", topic, "JointState", "pick one with --topic")
+        return [(_stamp(msg, t_ns), _joint_positions(path, topic, msg, names)) for t_ns, msg in rec.messages(topic)]
+
+
+def _joint_positions(path: Path, topic: str, msg, names: tuple[str, ...]) -> np.ndarray:
+    have = list(msg.name)
+    missing = [n for n in names if n not in have]
+    if missing:
+        raise VservoError(
+            f"{path}: {topic} has no joint {missing[0]!r} (it has {', '.join(have) or 'none'}); "
+            "name them with --pan-joint / --tilt-joint"
+        )
+    idx = [have.index(n) for n in names]
+    if max(idx) >= len(msg.position):
+        raise VservoError(f"{path}: {topic} message names {len(have)} joints but has {len(msg.position)} positions")
+    return np.array([msg.position[i] for i in idx])
 
 
 CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
@@ -512,39 +542,29 @@ CAMERA_INFO = "sensor_msgs/msg/CameraInfo"
 
 def recording_topics(path: Path) -> dict[str, str] | None:
     """Topic → message type of a recording (ROS 1 bag, ROS 2 bag, MCAP); None for other sources."""
-    kind = _recording_kind(Path(path))
-    if kind is None:
+    if _recording_kind(Path(path)) is None:
         return None
-    if kind == "mcap":
-        return _mcap_index(Path(path)).types
-    reader = _any_reader(Path(path))
-    try:
-        return {c.topic: _ros2_name(c.msgtype) for c in reader.connections}
-    finally:
-        reader.close()
+    with _open_recording(Path(path)) as rec:
+        return rec.topics
 
 
 def read_camera_info(path: Path, topic: str | None = None):
     """The camera of a recording's first sensor_msgs/CameraInfo message (of ``topic``, or of the
     only CameraInfo topic): its K, distortion (plumb_bob or rational_polynomial) and image size."""
     path = Path(path)
-    topics = recording_topics(path)
-    if topics is None:
+    if _recording_kind(path) is None:
         raise VservoError(
             f"{path}: not a recording (a .bag, a ROS 2 bag or an .mcap) to take camera_info from"
         )
-    infos = sorted(t for t, ty in topics.items() if ty == CAMERA_INFO)
-    if topic is None:
-        if len(infos) != 1:
-            raise VservoError(
-                f"{path}: {len(infos)} CameraInfo topics, name one: {', '.join(infos) or 'none'}"
-            )
-        topic = infos[0]
-    elif topic not in infos:
-        raise VservoError(
-            f"{path}: no CameraInfo topic {topic} (CameraInfo topics: {', '.join(infos) or 'none'})"
-        )
-    msg = next(_decoded(path, topic), None)
+    with _open_recording(path) as rec:
+        return camera_info(rec, topic)
+
+
+def camera_info(rec: Recording, topic: str | None = None) -> Camera:
+    """The camera of the recording's first CameraInfo message (of ``topic``, or of the only topic)."""
+    path = rec.path
+    topic = rec.topic_of(CAMERA_INFO, topic, "CameraInfo", "name one")
+    msg = next((m for _, m in rec.messages(topic)), None)
     if msg is None:
         raise VservoError(f"{path}: {topic} has no message")
     K = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=float).reshape(3, 3)
@@ -561,43 +581,29 @@ def read_camera_info(path: Path, topic: str | None = None):
         raise VservoError(f"{path}: {topic}: {e}") from None
 
 
+def open_recording(path: Path) -> Recording | None:
+    """The recording at ``path`` opened, or None when it names another kind of source."""
+    path = Path(path)
+    return Recording(path) if path.exists() and _recording_kind(path) is not None else None
+
+
+def _open_recording(path: Path) -> Recording:
+    """A recording opened for reading its topics, with rosbags' messages about a broken file said as
+    a recording's (not a bag's: an MCAP and a bag alike)."""
+    try:
+        return Recording(path)
+    except VservoError as e:
+        raise VservoError(str(e).replace(f"cannot read the {_recording_kind(path)} bag", "cannot read the recording")) from None
+
+
 def _recording_kind(path: Path) -> str | None:
     if path.is_dir() and (path / "metadata.yaml").exists():
         return "ros2"
-    return {".bag": "ros1", ".mcap": "mcap", ".db3": "ros2"}.get(path.suffix.lower())
-
-
-def _any_reader(path: Path):
-    from rosbags.highlevel import AnyReader
-
-    try:
-        reader = AnyReader([path.parent if path.suffix == ".db3" else path])
-        reader.open()
-    except Exception as e:  # rosbags raises its own errors for every kind of broken bag
-        raise VservoError(f"{path}: cannot read the recording ({e}){_reindex_hint(e)}") from None
-    return reader
+    if path.suffix.lower() == ".db3" and (path.parent / "metadata.yaml").exists():
+        return "ros2"
+    return {".bag": "ros1", ".mcap": "mcap"}.get(path.suffix.lower())
 
 
 def _reindex_hint(e: Exception) -> str:
     """A ROS 1 bag cut short has no index; rosbags reads only indexed bags."""
     return "; a bag cut short needs `rosbag reindex` first" if "index" in str(e).lower() else ""
-
-
-def _decoded(path: Path, topic: str):
-    """The messages of one topic of a recording, deserialised, in the order written."""
-    if _recording_kind(path) == "mcap":
-        from rosbags.typesys import Stores, get_typestore
-
-        index = _mcap_index(path)
-        cdr = index.encodings[topic] == "cdr"
-        store = get_typestore(Stores.ROS2_HUMBLE if cdr else Stores.ROS1_NOETIC)
-        msgtype = index.types[topic]
-        for _, _, m in _mcap_records(path, index, topic):
-            yield store.deserialize_cdr(m.data, msgtype) if cdr else store.deserialize_ros1(m.data, msgtype)
-        return
-    reader = _any_reader(path)
-    try:
-        for con, _, raw in reader.messages(connections=[c for c in reader.connections if c.topic == topic]):
-            yield reader.deserialize(raw, con.msgtype)
-    finally:
-        reader.close()

@@ -18,7 +18,7 @@ from vservo_cli.core.target import Target
 from vservo_cli.io.atomic import write_bytes
 from vservo_cli.io.camera_file import read_camera
 from vservo_cli.io.recording import mcap_output, write_mcap
-from vservo_cli.io.sources import CAMERA_INFO, open_source, read_camera_info, recording_topics
+from vservo_cli.io.sources import CAMERA_INFO, Recording, camera_info, open_recording, open_source
 from vservo_cli.io.tables import POSE_COLUMNS, TRACK_COLUMNS, TrackFrame, read_tracks, write_csv
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import PoseResult, estimate_poses
@@ -98,19 +98,34 @@ def poses_of_tracks(
 # Tracks
 
 
-def recording_camera(source: str, camera: Path | None, name: str | None) -> tuple[Camera | None, str | None]:
+@contextlib.contextmanager
+def opened(source: str) -> Iterator[Recording | None]:
+    """The source opened once when it is a recording (a bag or an MCAP: its images, CameraInfo and
+    topics all read from the one reader), None for the other kinds; closed after the block."""
+    rec = open_recording(Path(source)) if "%" not in source and not any(c in source for c in "*?[") else None
+    try:
+        yield rec
+    finally:
+        if rec is not None:
+            rec.close()
+
+
+def recording_camera(
+    rec: Recording | None, source: str, camera: Path | None, name: str | None
+) -> tuple[Camera | None, str | None]:
     """--camera FILE, --camera topic:/…/camera_info of the recording, or, without --camera, the
     recording's only CameraInfo topic (with a line that says so); None when there is none."""
     if camera is not None and str(camera).startswith("topic:"):
-        return read_camera_info(Path(source), str(camera).removeprefix("topic:")), None
+        if rec is None:
+            raise VservoError(f"{source}: not a recording (a .bag, a ROS 2 bag or an .mcap) to take camera_info from")
+        return camera_info(rec, str(camera).removeprefix("topic:")), None
     if camera is not None:
         return read_camera(camera, name), None
-    topics = recording_topics(Path(source)) if "%" not in source and Path(source).exists() else None
-    infos = sorted(t for t, ty in (topics or {}).items() if ty == CAMERA_INFO)
+    infos = sorted(t for t, ty in (rec.topics if rec else {}).items() if ty == CAMERA_INFO)
     if len(infos) != 1:
         return None, None
     try:
-        cam = read_camera_info(Path(source), infos[0])
+        cam = camera_info(rec, infos[0])
     except VservoError as e:  # asked for nothing: an unusable CameraInfo leaves the tracker model-free
         warnings.warn(f"not using the recording's camera: {e}", VservoWarning, stacklevel=2)
         return None, None
@@ -193,14 +208,15 @@ class TrackRun:
 
 
 def track_recording(
-    source: str, tgt: Target, cam: Camera | None, clicks, topic: str | None, first: int, last: int | None,
+    source: str, rec: Recording | None, tgt: Target, cam: Camera | None, clicks, topic: str | None, first: int, last: int | None,
     out: Path, poses: Path | None, overlay: Path | None, mcap: Path | None, inputs: list[Path], params: dict,
     progress: Progress = _plain,
 ) -> TrackRun:  # fmt: skip
     """`vservo track`: tracks.csv of a recording (and its overlays, their MCAP and, with ``poses``,
     poses.csv as `vservo pose` would make it from that tracks.csv); ``inputs`` and ``params`` go to
     the tables' .meta.json."""
-    results = _tracked(open_source(source, topic, first, last), tgt, cam, clicks, overlay, mcap, progress)
+    src = rec.images(topic, first, last) if rec is not None else open_source(source, topic, first, last)
+    results = _tracked(src, tgt, cam, clicks, overlay, mcap, progress)
     rows = [row for r in results for row in r.rows(tgt.ids)]
     if not rows:
         raise VservoError(f"{source}: no frame in the selected range")
