@@ -9,7 +9,7 @@ from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario, truth
 from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.reporting.paper import TABLE1, TABLE2, parse_value
-from vservo_cli.reporting.tables import AXES
+from vservo_cli.reporting.tables import AXES, Band
 
 BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
 
@@ -45,27 +45,26 @@ def fill_band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
     left out of the band."""
     for block, rows in [("paper-table1", t1), *t2.items()]:
         for r in rows[1:]:
-            runs = outcomes[(block, r["label"])]
+            runs = outcomes[(block, r.label)]
             good = [o for o in runs if o.status == CONVERGED and not o.unreachable_iterations]
             a = np.array([o.achieved for o in good]).reshape(-1, 6)
-            band = {"n": len(runs), "failed": len(runs) - len(good)}
+            r.band = Band(len(runs), len(runs) - len(good))
             if len(a):
-                band["lo"], band["hi"] = np.percentile(a, 1, axis=0), np.percentile(a, 99, axis=0)
-                band["median"] = np.median(a, axis=0)
-                band["draws"] = a
-                if r["paper"] is not None:
-                    p = np.array(r["paper"])
-                    band["percentile"] = 100 * ((a < p).sum(axis=0) + 0.5 * (a == p).sum(axis=0)) / len(a)
-            r["band"] = band
+                r.band.lo, r.band.hi = np.percentile(a, 1, axis=0), np.percentile(a, 99, axis=0)
+                r.band.median = np.median(a, axis=0)
+                r.band.draws = a
+                if r.paper is not None:
+                    p = np.array(r.paper)
+                    r.band.percentile = 100 * ((a < p).sum(axis=0) + 0.5 * (a == p).sum(axis=0)) / len(a)
 
 
 def outside_band(r) -> list[int]:
     """The axes on which the paper's value falls outside the row's 1-99 % band."""
-    b = r.get("band", {})
-    if r["paper"] is None or "lo" not in b:
+    b = r.band
+    if r.paper is None or b is None or b.lo is None:
         return []
-    p = np.array(r["paper"])
-    return [i for i in range(6) if p[i] < b["lo"][i] or p[i] > b["hi"][i]]
+    p = np.array(r.paper)
+    return [i for i in range(6) if p[i] < b.lo[i] or p[i] > b.hi[i]]
 
 
 def short_label(label: str) -> str:
@@ -78,9 +77,9 @@ def short_label(label: str) -> str:
 def band_section(t1, t2) -> list[str]:
     """The band's section: per task, each row's 1-99 % band per axis and the paper's percentile."""
     blocks = [("paper-table1", t1), *t2.items()]
-    if not any("band" in r for _, rows in blocks for r in rows):
+    if not any(r.band is not None for _, rows in blocks for r in rows):
         return []
-    n = next(r["band"]["n"] for _, rows in blocks for r in rows if "band" in r)
+    n = next(r.band.n for _, rows in blocks for r in rows if r.band is not None)
     md = [
         "## Monte Carlo band: where the paper's rows fall among rough calibrations",
         "",
@@ -98,19 +97,17 @@ def band_section(t1, t2) -> list[str]:
     for block, rows in blocks:
         md += [f"### {block}", "", "| | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]
         for r in rows[1:]:
-            b = r.get("band", {})
+            b = r.band or Band(0, 0)
             out = outside_band(r)
             cells = []
             for i in range(6):
-                if "lo" not in b:
+                if b.lo is None:
                     cells.append("—")
                     continue
-                cell = f"{b['lo'][i]:.1f} … {b['hi'][i]:.1f}"
-                if "percentile" in b:
-                    cell += f" ({b['percentile'][i]:.0f} %)"
+                cell = f"{b.lo[i]:.1f} … {b.hi[i]:.1f}"
+                if b.percentile is not None:
+                    cell += f" ({b.percentile[i]:.0f} %)"
                 cells.append(f"**{cell}**" if i in out else cell)
-            md.append(
-                f"| {r['label']} | " + " | ".join(cells) + f" | {b.get('failed', 0)} of {b.get('n', 0)} |"
-            )
+            md.append(f"| {r.label} | " + " | ".join(cells) + f" | {b.failed} of {b.n} |")
         md += ["", f"![band {block}](plots/band-{block}.png)", ""]
     return md

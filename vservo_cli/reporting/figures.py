@@ -138,18 +138,18 @@ def run_title(result, name: str) -> str:
 def plot_band(t1, t2, plots: Path) -> None:
     """Per task, per axis: the draws of each row (dots), ours (black bar) and the paper's (red ×)."""
     for block, rows in [("paper-table1", t1), *t2.items()]:
-        rows = [r for r in rows[1:] if "draws" in r.get("band", {})]
+        rows = [r for r in rows[1:] if r.band is not None and r.band.draws is not None]
         if not rows:
             continue
         plt, fig, ax = _figure(2, 3, (14, 7))
         for i, a in enumerate(ax.flat):
             for k, r in enumerate(rows):
-                d = r["band"]["draws"][:, i]
+                d = r.band.draws[:, i]
                 a.plot(np.full(len(d), k) + np.linspace(-0.15, 0.15, len(d)), d, ".", color="C0", alpha=0.6)
-                a.plot([k - 0.25, k + 0.25], [r["ours"][i]] * 2, "k-", lw=2)
-                if r["paper"] is not None:
-                    a.plot(k, r["paper"][i], "x", color="red", ms=9, mew=2)
-            labels = [short_label(r["label"]) + (f" ({r['band']['failed']} left out)" if r["band"]["failed"] else "")
+                a.plot([k - 0.25, k + 0.25], [r.ours[i]] * 2, "k-", lw=2)
+                if r.paper is not None:
+                    a.plot(k, r.paper[i], "x", color="red", ms=9, mew=2)
+            labels = [short_label(r.label) + (f" ({r.band.failed} left out)" if r.band.failed else "")
                       for r in rows]  # fmt: skip
             a.set_xticks(range(len(rows)), labels, rotation=30, fontsize=7)
             a.set_title(AXES[i], fontsize=9)
@@ -165,12 +165,12 @@ def plot_band(t1, t2, plots: Path) -> None:
 def plot_sensitivity(sens: dict, path: Path) -> None:
     plt, fig, ax = _figure(1, 2, (11, 4))
     for s, pts in sens.items():
-        ok = [p for p in pts if p[3] == CONVERGED]
-        failed = [p for p in pts if p[3] != CONVERGED]
-        for a, col in zip(ax, (1, 2), strict=True):
-            a.plot([100 * p[0] for p in ok], [p[col] for p in ok], "o-", label=s)
+        ok = [p for p in pts if p.status == CONVERGED]
+        failed = [p for p in pts if p.status != CONVERGED]
+        for a, col in zip(ax, ("translation_mm", "rotation_deg"), strict=True):
+            a.plot([100 * p.error for p in ok], [getattr(p, col) for p in ok], "o-", label=s)
             if failed:
-                a.plot([100 * p[0] for p in failed], [p[col] for p in failed], "x", color="red", ms=10, mew=2,
+                a.plot([100 * p.error for p in failed], [getattr(p, col) for p in failed], "x", color="red", ms=10, mew=2,
                        label=f"{s}: not converged")  # fmt: skip
     ax[0].set_ylabel("translation error (mm)")
     ax[1].set_ylabel("rotation error (deg)")

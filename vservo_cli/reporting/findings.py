@@ -19,8 +19,8 @@ def paper_findings(t1, t2, sens) -> list[str]:
 
 
 def _table1_finding(t1) -> list[str]:
-    desired = np.array(t1[0]["ours"])
-    rows = [np.array(r["ours"]) for r in t1[1:] if r["status"] == CONVERGED]
+    desired = np.array(t1[0].ours)
+    rows = [np.array(r.ours) for r in t1[1:] if r.status == CONVERGED]
     if not rows:
         return []
     worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
@@ -28,8 +28,8 @@ def _table1_finding(t1) -> list[str]:
     # independence of the calibration: how far the miscalibrated runs land from the calibrated one
     spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
     spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
-    true_t = max(r["true"][0] for r in t1[1:] if r["status"] == CONVERGED)
-    true_r = max(r["true"][1] for r in t1[1:] if r["status"] == CONVERGED)
+    true_t = max(r.true[0] for r in t1[1:] if r.status == CONVERGED)
+    true_r = max(r.true[1] for r in t1[1:] if r.status == CONVERGED)
     holds = worst_t <= 5 and worst_r <= 1
     return [
         f"Image to reach (Table 1), by the paper's criterion (each axis within 5 mm and 1° of the desired "
@@ -43,7 +43,7 @@ def _table1_finding(t1) -> list[str]:
 
 
 def _bias_finding(t2) -> list[str]:
-    trans = {r["label"]: r["ours"][0] for r in t2["paper-table2-trans"]}
+    trans = {r.label: r.ours[0] for r in t2["paper-table2-trans"]}
     pts = [(e, trans[k]) for k, e in CALIBRATION_ROWS.items() if k in trans]
     if len(pts) < 3:
         return []
@@ -60,7 +60,7 @@ def _bias_finding(t2) -> list[str]:
 def _measured_q_finding(t2) -> list[str]:
     gaps = []
     for rows in t2.values():
-        by = {r["label"]: np.array(r["ours"]) for r in rows}
+        by = {r.label: np.array(r.ours) for r in rows}
         if "actual" in by and "actual with measured q" in by:
             g = by["actual"] - by["actual with measured q"]
             gaps.append((np.abs(g[:3]).max(), np.abs(g[3:]).max()))
@@ -76,12 +76,12 @@ def _measured_q_finding(t2) -> list[str]:
 
 def _sensitivity_finding(sens) -> list[str]:
     worst = {
-        s: max(p[1] for p in pts if p[3] == CONVERGED)
+        s: max(p.translation_mm for p in pts if p.status == CONVERGED)
         for s, pts in sens.items()
-        if any(p[3] == CONVERGED for p in pts)
+        if any(p.status == CONVERGED for p in pts)
     }
     failed = [
-        f"{s} at {100 * p[0]:+.0f} % ({p[3]})" for s, pts in sens.items() for p in pts if p[3] != CONVERGED
+        f"{s} at {100 * p.error:+.0f} % ({p.status})" for s, pts in sens.items() for p in pts if p.status != CONVERGED
     ]
     if not worst:
         return []
@@ -98,8 +98,8 @@ def _trend_findings(t2) -> list[str]:
     rises with the calibration error (-3.5, -8.8, +0.9, +3.7 mm at -20, 0, +20, +40 %); in the full
     block, the rows with the head turning (PT) differ from the fixed-head ones."""
     out = []
-    rot = {r["label"]: r for r in t2["paper-table2-rot"]}
-    pts = sorted((e, rot[k]["ours"][0], rot[k]["paper"][0]) for k, e in CALIBRATION_ROWS.items() if k in rot)
+    rot = {r.label: r for r in t2["paper-table2-rot"]}
+    pts = sorted((e, rot[k].ours[0], rot[k].paper[0]) for k, e in CALIBRATION_ROWS.items() if k in rot)
     if len(pts) >= 3:
         e, ours, paper = np.array(pts).T
         slope, paper_slope = np.polyfit(e, ours, 1)[0], np.polyfit(e, paper, 1)[0]
@@ -111,12 +111,12 @@ def _trend_findings(t2) -> list[str]:
             f"10 %); ours goes {', '.join(f'{o:+.1f}' for o in ours)} mm ({slope / 10:+.1f} mm per 10 %): "
             + ("the trend holds here." if same else "the trend does not hold here.")
         )
-    full = {r["label"]: r for r in t2["paper-table2-full"]}
+    full = {r.label: r for r in t2["paper-table2-full"]}
     pairs = [(k, f"{k} (PT)") for k in ("actual", "actual (calibration +20%)", "actual (calibration -20%)")]
     pairs = [(a, b) for a, b in pairs if a in full and b in full]
     if pairs:
-        ours = max(np.abs(np.array(full[b]["ours"][:3]) - full[a]["ours"][:3]).max() for a, b in pairs)
-        paper = max(np.abs(np.array(full[b]["paper"][:3]) - full[a]["paper"][:3]).max() for a, b in pairs)
+        ours = max(np.abs(np.array(full[b].ours[:3]) - full[a].ours[:3]).max() for a, b in pairs)
+        paper = max(np.abs(np.array(full[b].paper[:3]) - full[a].paper[:3]).max() for a, b in pairs)
         out.append(
             f"The head's control (Table 2, full block): with the head turning, the paper's rows move by up to "
             f"{paper:.1f} mm from the fixed-head ones, ours by up to {ours:.1f} mm (the head believed with "
@@ -125,28 +125,33 @@ def _trend_findings(t2) -> list[str]:
     return out
 
 
+def _banded(r) -> bool:
+    """A row with a band to place the paper's value in."""
+    return r.band is not None and r.band.lo is not None and bool(r.paper)
+
+
 def _band_findings(t1, t2) -> list[str]:
     """The reading of the band: per table and axis, how many of the paper's rows fall outside it,
     and the likely reason, told apart by whether our table's own row (the scenario's written and
     fitted errors) matches the paper's there."""
     blocks = [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]
-    banded = [r for _, rows in blocks for r in rows[1:] if "lo" in r.get("band", {}) and r["paper"]]
+    banded = [r for _, rows in blocks for r in rows[1:] if _banded(r)]
     if not banded:
         return []
     parts, total = [], 0
     for name, rows in blocks:
-        rows = [r for r in rows[1:] if "lo" in r.get("band", {}) and r["paper"]]
+        rows = [r for r in rows[1:] if _banded(r)]
         axes = []
         for i in range(6):
             out = [r for r in rows if i in outside_band(r)]
             if not out:
                 continue
             total += len(out)
-            matched = sum(abs(r["ours"][i] - r["paper"][i]) <= (5 if i < 3 else 2) for r in out)
-            lo = min(r["band"]["lo"][i] for r in out)
-            hi = max(r["band"]["hi"][i] for r in out)
-            paper = [r["paper"][i] for r in out]
-            which = "" if len(out) == len(rows) else " in " + ", ".join(f"`{r['label']}`" for r in out)
+            matched = sum(abs(r.ours[i] - r.paper[i]) <= (5 if i < 3 else 2) for r in out)
+            lo = min(r.band.lo[i] for r in out)
+            hi = max(r.band.hi[i] for r in out)
+            paper = [r.paper[i] for r in out]
+            which = "" if len(out) == len(rows) else " in " + ", ".join(f"`{r.label}`" for r in out)
             axes.append(
                 f"{AXES[i]} {len(out)}/{len(rows)}{which} (paper {min(paper):.1f} … {max(paper):.1f}, bands "
                 f"{lo:.1f} … {hi:.1f}, our row matches {matched})"
@@ -155,7 +160,7 @@ def _band_findings(t1, t2) -> list[str]:
             parts.append(f"{name}: " + ", ".join(axes))
     cells = 6 * len(banded)
     text = (
-        f"Monte Carlo band (feature level, {banded[0]['band']['n']} rough calibrations a row): "
+        f"Monte Carlo band (feature level, {banded[0].band.n} rough calibrations a row): "
         f"{cells - total} of the paper's {cells} values fall within the 1-99 % band of our achieved values"
     )
     if parts:
@@ -172,7 +177,7 @@ def disclosures(t1, t2, pipeline: str) -> list[str]:
     """What was fitted, what was interpreted, how the rows were measured, and where they differ from
     the paper's: computed from the tables and the scenarios, so that nothing is hidden."""
     yaw = math.degrees(load_scenario("paper-table2-trans").rig_error.e_M_o.thetau[2])
-    trans = {r["label"]: r for r in t2["paper-table2-trans"]}["actual"]
+    trans = {r.label: r for r in t2["paper-table2-trans"]}["actual"]
     out = [
         f"**Fitted.** The error of the believed e_M_o (`rig_error.e_M_o` of `_paper-common.yaml`: a yaw of "
         f"{yaw:.1f}°, and its translation, moved in the same change from (10, 5, -10) to (4, 17, -10) mm) was "
@@ -181,8 +186,8 @@ def disclosures(t1, t2, pipeline: str) -> list[str]:
         "the rig were written when the scenarios were made, before their rows were compared with the "
         "paper's. The achieved displacements are "
         "measured as in the paper, by the odometry through the believed e_M_o, so that error enters every "
-        f"Table 2 row: there the table reads ty = {trans['ours'][1]:.1f} mm while the arm truly ends "
-        f"{trans['true'][0]:.1f} mm and {trans['true'][1]:.2f}° from its goal (last column). Every other "
+        f"Table 2 row: there the table reads ty = {trans.ours[1]:.1f} mm while the arm truly ends "
+        f"{trans.true[0]:.1f} mm and {trans.true[1]:.2f}° from its goal (last column). Every other "
         "number is a prediction of this model, not fitted.",
         "**Interpreted.** The paper's θx θy θz are read as θu; Table 1's rows as displacements from the "
         "start in R_Fm; a calibration error E scales px, py, u0 and v0 together by 1 + E; the scene (the "
@@ -211,13 +216,13 @@ def disclosures(t1, t2, pipeline: str) -> list[str]:
     apart = []
     for name, rows in [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]:
         for r in rows[1:]:
-            if r["paper"] is None:
+            if r.paper is None:
                 continue
-            d = np.abs(np.array(r["ours"]) - np.array(r["paper"]))
+            d = np.abs(np.array(r.ours) - np.array(r.paper))
             far = [f"{a} {o:.1f} vs {p:.1f}" for a, o, p, x, lim in zip(
-                AXES, r["ours"], r["paper"], d, (5, 5, 5, 2, 2, 2), strict=True) if x > lim]  # fmt: skip
+                AXES, r.ours, r.paper, d, (5, 5, 5, 2, 2, 2), strict=True) if x > lim]  # fmt: skip
             if far:
-                apart.append(f"{name} `{r['label']}`: " + ", ".join(far))
+                apart.append(f"{name} `{r.label}`: " + ", ".join(far))
     out.append(
         "**Where we differ from the paper** by more than 5 mm or 2° on an axis (ours vs the paper's): "
         + ("; ".join(apart) if apart else "nowhere")

@@ -23,9 +23,9 @@ def _table_md(rows) -> str:
     head += "|---" * 15 + "|\n"
     body = ""
     for r in rows:
-        paper = " | ".join("—" for _ in AXES) if r["paper"] is None else _fmt(r["paper"])
-        true = f"{r['true'][0]:.1f}, {r['true'][1]:.2f}" if "true" in r else ""
-        body += f"| {r['label']} | {_fmt(r['ours'])} | {paper} | {r['status']} | {true} |\n"
+        paper = " | ".join("—" for _ in AXES) if r.paper is None else _fmt(r.paper)
+        true = f"{r.true[0]:.1f}, {r.true[1]:.2f}" if r.true is not None else ""
+        body += f"| {r.label} | {_fmt(r.ours)} | {paper} | {r.status} | {true} |\n"
     return head + body
 
 

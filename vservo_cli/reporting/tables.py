@@ -3,7 +3,9 @@
 import csv
 import io
 import math
+from dataclasses import dataclass
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -12,6 +14,45 @@ from vservo_cli.io.atomic import write_meta, write_text
 from vservo_cli.reporting.paper import SENSITIVITY_ERRORS, SENSITIVITY_TASKS, TABLE1, TABLE2
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+
+
+@dataclass
+class Band:
+    """A row's Monte Carlo band: its draws (rough calibrations), how many failed and were left out,
+    and over the others, per axis, the 1st and 99th percentiles, the median, the achieved values
+    themselves and the percentile at which the paper's value falls (None without a paper value)."""
+
+    n: int
+    failed: int
+    lo: np.ndarray | None = None
+    hi: np.ndarray | None = None
+    median: np.ndarray | None = None
+    draws: np.ndarray | None = None
+    percentile: np.ndarray | None = None
+
+
+@dataclass
+class TableRow:
+    """A row of Table 1 or 2: our achieved displacement (the odometry's, as the paper measures it,
+    tx_mm … rz_deg), the paper's (None where it has none), the run's status, how far the arm truly
+    ended from its goal (true arm, true e_M_o: mm, deg; None for the desired row) and its band."""
+
+    label: str
+    ours: list[float]
+    paper: list[float] | None
+    status: str
+    true: tuple[float, float] | None = None
+    band: Band | None = None
+
+
+class SensitivityPoint(NamedTuple):
+    """One run of the sensitivity sweep: the calibration error and how far the run ended from its
+    goal as the odometry reads it (translation mm, rotation deg), with its status."""
+
+    error: float
+    translation_mm: float
+    rotation_deg: float
+    status: str
 
 
 def achieved_of(o) -> list[float]:
@@ -29,46 +70,42 @@ def status_of(o) -> str:
     return o.status
 
 
-def table1_rows(results, paper, pipeline: str) -> list[dict]:
+def table1_rows(results, paper, pipeline: str) -> list[TableRow]:
     rows = []
     paper_rows = {r["label"]: r["values"] for r in paper["table1"]["rows"]}
     first = results[("paper-table1", (), pipeline)]
-    rows.append({"label": "desired", "ours": desired_of(first), "paper": paper_rows["desired"], "status": ""})
+    rows.append(TableRow("desired", desired_of(first), paper_rows["desired"], ""))
     for label, s, sets in TABLE1:
         o = results[(s, tuple(sets), pipeline)]
         rows.append(_row(label, o, paper_rows.get(label)))
     return rows
 
 
-def _row(label: str, o, paper) -> dict:
-    """A table row: our achieved displacement (the odometry's, as the paper measures it), the paper's,
-    the run's status, and how far the arm truly ended from its goal (true arm, true e_M_o)."""
-    return {"label": label, "ours": achieved_of(o), "paper": paper, "status": status_of(o),
-            "true": (o.error_mm, o.error_deg)}  # fmt: skip
+def _row(label: str, o, paper) -> TableRow:
+    return TableRow(label, achieved_of(o), paper, status_of(o), (o.error_mm, o.error_deg))
 
 
-def table2_rows(results, paper, pipeline: str) -> dict:
+def table2_rows(results, paper, pipeline: str) -> dict[str, list[TableRow]]:
     blocks = {}
     for (s, rows), block in zip(TABLE2.items(), paper["table2"]["blocks"], strict=True):
         paper_rows = {r["label"]: r["values"] for r in block["rows"]}
         first = results[(s, tuple(rows[0][1]), pipeline)]
-        out = [{"label": "desired", "ours": desired_of(first), "paper": block["desired"], "status": ""}]
+        out = [TableRow("desired", desired_of(first), block["desired"], "")]
         for label, sets in rows:
             out.append(_row(label, results[(s, tuple(sets), pipeline)], paper_rows.get(label)))
         blocks[s] = out
     return blocks
 
 
-def sensitivity_rows(results) -> dict:
+def sensitivity_rows(results) -> dict[str, list[SensitivityPoint]]:
     sens = {}
     for s in SENSITIVITY_TASKS:
         pts = []
         for e in SENSITIVITY_ERRORS:
             o = results[(s, (f"camera_error={e}",), FEATURES)]
             d, a = np.array(desired_of(o)), np.array(achieved_of(o))
-            pts.append(
-                (e, float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:])), status_of(o))
-            )
+            t, r = float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:]))
+            pts.append(SensitivityPoint(e, t, r, status_of(o)))
         sens[s] = pts
     return sens
 
@@ -83,11 +120,11 @@ def write_tables(out: Path, t1, t2, sens, parameters: dict, pipeline: str) -> No
             + ["row", *AXES, *(f"paper_{a}" for a in AXES), "status", "true_error_mm", "true_error_deg"]
         )
         for b, r in rows:
-            paper = r["paper"] or [""] * 6
-            true = [f"{r['true'][0]:.2f}", f"{r['true'][1]:.3f}"] if "true" in r else ["", ""]
+            paper = r.paper or [""] * 6
+            true = [f"{r.true[0]:.2f}", f"{r.true[1]:.3f}"] if r.true is not None else ["", ""]
             w.writerow(
                 ([b] if block else [])
-                + [r["label"], *(f"{v:.2f}" for v in r["ours"]), *paper, r["status"], *true]
+                + [r.label, *(f"{v:.2f}" for v in r.ours), *paper, r.status, *true]
             )
         return buf.getvalue()
 
