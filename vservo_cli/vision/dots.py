@@ -38,13 +38,7 @@ class Dot:
     status: str = TRACKED
 
 
-@dataclass(frozen=True)
-class DotMeasure:
-    uv: np.ndarray
-    area: float
-    fg: float
-    bg: float
-    fill: float
+DotMeasure = kernels.Blob  # a dot measured in its window: centroid, area, grey levels, fill
 
 
 def measure(
@@ -69,10 +63,7 @@ def measure(
         return None
     win = gray[y0:y1, x0:x1]
     at_border = x0 == 0 or y0 == 0 or x1 == W or y1 == H
-    found = kernels.measure(
-        win, x0, y0, centre, fg, bg, area, options.area_ratio, options.min_fill, at_border
-    )
-    return None if found is None else DotMeasure(*found)
+    return kernels.measure(win, x0, y0, centre, fg, bg, area, options.area_ratio, options.min_fill, at_border)
 
 
 def start_dot(gray: np.ndarray, uv: np.ndarray, options: TrackerOptions) -> Dot | None:
