@@ -188,13 +188,25 @@ def test_a_corrupt_frame_is_one_warning_of_ours(visp_images, tmp_path):
     )
 
 
-def test_a_failed_write_leaves_no_temporary_file(tmp_path):
+def test_a_failed_write_leaves_no_temporary_file(tmp_path, monkeypatch):
+    """A folder where the file goes is refused before anything is written; a rename that fails (the
+    disk, the file system) leaves no temporary file."""
+    import os
+
     from vservo_cli.core.errors import VservoError
     from vservo_cli.io.atomic import write_text
 
-    (tmp_path / "table.csv").mkdir()  # a folder where the file goes: the rename fails
-    with pytest.raises(VservoError, match="cannot write"):
+    (tmp_path / "table.csv").mkdir()
+    with pytest.raises(VservoError, match="cannot write, it is a folder"):
         write_text(tmp_path / "table.csv", "x\n")
+    assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
+
+    def no_rename(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", no_rename)
+    with pytest.raises(VservoError, match="cannot write .No space left on device"):
+        write_text(tmp_path / "other.csv", "x\n")
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
 
 

@@ -5,7 +5,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_overwriting_inputs
+from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, refuse_overwriting_inputs
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
@@ -54,6 +54,7 @@ def intrinsics(
     from vservo_cli.io import images as image_files
     from vservo_cli.vision.calibration import Board
 
+    refuse_folder_outputs(overlay)
     board = Board(pattern, rows, cols, spacing)
     refuse_overwriting_inputs(out, *image_files.expand(images))
     parameters = {"pattern": pattern, "rows": rows, "cols": cols, "spacing": spacing, "distortion": distortion,

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import check_output
 
 state = {"quiet": False, "debug": False}
 
@@ -47,9 +48,17 @@ def ticker(total: int | None, label: str):
     return progress(itertools.repeat(None), total, label)
 
 
+def refuse_folder_outputs(*folders: Path | None) -> None:
+    """Output folders that exist must be folders (not a device, a FIFO or a file): exit 2 before any work."""
+    for folder in folders:
+        if folder is not None:
+            check_output(Path(folder), folder=True)
+
+
 def refuse_overwriting_inputs(out: Path, *inputs) -> None:
-    """``--out`` (or its .meta.json) must not be one of the inputs, or the input would be replaced
-    by the output: exit 2 naming it, before any work."""
+    """``--out`` (or its .meta.json) must be a regular file or not yet exist, and must not be one of
+    the inputs, or the input would be replaced by the output: exit 2 naming it, before any work."""
+    check_output(Path(out))
     target = Path(out).resolve()
     sidecar = target.with_name(target.stem + ".meta.json")
     for given in inputs:

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info
+from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, refuse_overwriting_inputs
 from vservo_cli.core.errors import FAILED, VservoError
 
 
@@ -50,6 +50,9 @@ def replay(
     from vservo_cli.experiment.scenario import load_scenario
     from vservo_cli.reporting.run import write_run
 
+    refuse_folder_outputs(out)
+    if mcap is not None:
+        refuse_overwriting_inputs(mcap, scenario)  # the scenario file is not to become MCAP bytes
     sc = load_scenario(scenario, set_)
     result = run(sc, images=images)
     summary = write_run(result, sc, out, {"scenario": scenario, "set": set_, "images": images})

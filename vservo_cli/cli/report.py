@@ -6,7 +6,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, ticker
+from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, ticker
 from vservo_cli.core.errors import InterruptError, VservoError
 
 
@@ -44,6 +44,7 @@ def report(
 
     from vservo_cli.reporting.report import build_report
 
+    refuse_folder_outputs(out)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     out = Path(out or Path("reports") / suite)

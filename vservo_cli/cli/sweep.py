@@ -7,7 +7,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, state
+from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, state
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
@@ -41,6 +41,7 @@ def sweep(
     """
     from vservo_cli.experiment.sweep import plan_sweep, run_sweep
 
+    refuse_folder_outputs(out)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     store = plan_sweep(scenario, vary, samples, seed, max_runs, out)

@@ -5,7 +5,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, ticker
+from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, ticker
 
 
 def synth(
@@ -38,6 +38,7 @@ def synth(
     from vservo_cli.experiment.scenario import load_scenario
     from vservo_cli.experiment.synth import synthesize
 
+    refuse_folder_outputs(out)
     sc = load_scenario(scenario, set_)
     ticks = ticker(sc.max_iterations, "synth")
     try:

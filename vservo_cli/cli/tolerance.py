@@ -6,7 +6,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, ticker
+from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, ticker
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
@@ -59,6 +59,7 @@ def tolerance(
     from vservo_cli.experiment.tolerance import plan_study, study
     from vservo_cli.reporting.tolerance import write
 
+    refuse_folder_outputs(out)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()))

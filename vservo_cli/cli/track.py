@@ -4,7 +4,7 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
+from vservo_cli.cli.common import emit_json, info, progress, refuse_folder_outputs, refuse_overwriting_inputs
 from vservo_cli.core.errors import FAILED, VservoError
 
 
@@ -57,6 +57,9 @@ def track(
     from vservo_cli.io.target_file import load_target
     from vservo_cli.vision.pipeline import opened, recording_camera, track_recording
 
+    refuse_folder_outputs(overlay)
+    if overlay is not None and Path(overlay).resolve() == _frames_folder(source):
+        raise VservoError(f"--overlay {overlay}: that folder holds the source's frames; draw them elsewhere")
     from_topic = camera is not None and str(camera).startswith("topic:")
     for written in (out, poses, mcap):
         if written is not None:
@@ -85,6 +88,15 @@ def track(
         raise VservoError(f"{source}: tracking lost for good from frame {run.lost_from}", FAILED)
     if run.poses is not None and run.poses["median_rms_px"] is None:
         raise VservoError(f"{source}: no frame gave a pose ({', '.join(run.poses['statuses'])})", FAILED)
+
+
+def _frames_folder(source: str) -> Path | None:
+    """The folder the source's image files are in: a folder of images itself, a pattern's or a glob's
+    folder (None for a video or a recording, whose frames are not files)."""
+    path = Path(source)
+    if "%" in source or any(c in source for c in "*?["):
+        return path.parent.resolve()
+    return path.resolve() if path.is_dir() and not (path / "metadata.yaml").exists() else None
 
 
 def _report(run, out: Path, poses: Path | None, json_out: bool) -> None:

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import check_output
 from vservo_cli.core.version import installed_version
 
 
@@ -27,6 +28,7 @@ def write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename, so no half file is left,
     whatever stops it (an error, Ctrl-C): the temporary file is removed."""
     path = Path(path)
+    check_output(path)
     blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
     if blocking is not None:
         raise VservoError(f"{path}: cannot write, {blocking} is a file and not a folder")

@@ -12,6 +12,7 @@ import yaml
 
 from vservo_cli.core.camera import Camera, fit_visp_distortion
 from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.files import read_text
 from vservo_cli.io.atomic import write_text
 
 FORMATS = ("ros", "opencv", "visp")
@@ -26,7 +27,7 @@ def read_camera(path: Path, name: str | None = None) -> Camera:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path, "camera file")
     except FileNotFoundError:
         raise VservoError(f"{path}: camera file not found") from None
     except (OSError, UnicodeDecodeError) as e:

@@ -13,6 +13,7 @@ import yaml
 
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import check_output
 from vservo_cli.core.geometry import thetau
 from vservo_cli.io.atomic import FILE_MODE, write_text
 
@@ -226,6 +227,7 @@ def mcap_output(path: Path):
     """A writer of an MCAP output: written beside and renamed into place whole when the block ends
     without error (replaced if it exists, like the tables); nothing is left otherwise."""
     path = Path(path)
+    check_output(path)
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         with RecordingWriter(tmp, "mcap") as writer:

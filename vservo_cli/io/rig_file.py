@@ -5,6 +5,7 @@ from pathlib import Path
 import yaml
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import read_text
 from vservo_cli.core.geometry import to_pose
 from vservo_cli.io.atomic import write_text
 from vservo_cli.io.schema import RigModel, load_yaml, rig_of, validate_model
@@ -19,7 +20,7 @@ def parse_rig(doc: object, where: str) -> Rig:
 def read_rig(path: Path) -> Rig:
     path = Path(path)
     try:
-        doc = load_yaml(path.read_text(encoding="utf-8"))
+        doc = load_yaml(read_text(path, "rig file"))
     except FileNotFoundError:
         raise VservoError(f"{path}: rig file not found") from None
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.files import check_input
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 from vservo_cli.io.atomic import write_meta, write_text
@@ -47,6 +48,7 @@ def read_csv(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
     """Rows of a CSV as dicts; a missing file or column is exit 2 naming it."""
     path = Path(path)
     try:
+        check_input(path, "table")
         with open(path, newline="", encoding="utf-8") as f:
             reader = csv.DictReader(f)
             missing = [c for c in required if c not in (reader.fieldnames or [])]

@@ -8,6 +8,7 @@ import yaml
 
 from vservo_cli.core.builtin import resolve
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import check_input, read_text
 from vservo_cli.core.target import Target
 from vservo_cli.io.schema import TargetModel, load_yaml, validate_model
 
@@ -17,7 +18,7 @@ def load_target(name_or_path: str | Path) -> Target:
     with the scenario's models: a wrong key or value is an error naming it."""
     path = resolve(name_or_path, "targets", ".yaml")
     try:
-        stat = path.stat()
+        stat = check_input(path, "target file")
     except OSError as e:
         raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
     return _parsed_target(str(path), stat.st_mtime_ns, stat.st_size)
@@ -28,7 +29,7 @@ def _parsed_target(path: str, mtime_ns: int, size: int) -> Target:
     """One target file parsed once per version of it (a scenario's truth and belief, and every run
     of a sweep, read the same one); its arrays are read-only, as they are shared."""
     try:
-        doc = load_yaml(Path(path).read_text(encoding="utf-8"))
+        doc = load_yaml(read_text(Path(path), "target file"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
     model = validate_model(TargetModel, doc, path)

@@ -20,6 +20,7 @@ import numpy as np
 
 from vservo_cli.core.builtin import resolve
 from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.files import read_text
 
 
 @dataclass
@@ -138,7 +139,7 @@ def _bounded_continuous(path: Path) -> str:
     """The URDF's text, each continuous joint made revolute over [-π, π] (Pinocchio would give it
     two coordinates, cos and sin, which the inverse models here do not handle)."""
     try:
-        text = path.read_text(encoding="utf-8")
+        text = read_text(path, "URDF")
     except (OSError, UnicodeDecodeError) as e:
         raise VservoError(f"{path}: cannot read ({e})") from None
     if 'type="continuous"' not in text and "type='continuous'" not in text:

@@ -8,6 +8,7 @@ import yaml
 
 from vservo_cli.core.builtin import builtin_dir, resolve
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import read_text
 from vservo_cli.experiment.scenario.schema import TASK_KINDS, Scenario
 from vservo_cli.io.schema import load_yaml, validate_model
 
@@ -24,7 +25,7 @@ def _read(name_or_path: str | Path, seen: tuple = ()) -> dict:
     if path in seen:
         raise VservoError(f"{path}: 'extends' goes round in a circle")
     try:
-        doc = load_yaml(path.read_text(encoding="utf-8"))
+        doc = load_yaml(read_text(path, "scenario"))
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read scenario ({str(e).splitlines()[0]})") from None
     if not isinstance(doc, dict):

@@ -1,0 +1,88 @@
+"""Outputs only to regular files and folders, and inputs only from regular files (issue 26): a
+device, a FIFO or an input named as an output is exit 2 with one line, and nothing is touched."""
+
+import os
+import stat
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import run_vservo
+
+ROOT = Path(__file__).resolve().parents[2]
+MIRE2 = "/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm"
+
+
+def one_line_exit_2(r, needle: str) -> None:
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.fixture
+def tracks(tmp_path) -> Path:
+    path = tmp_path / "tracks.csv"
+    path.write_text("frame,t,dot,u,v,area,status\n" + "".join(
+        f"0,0.0,{k},{u},{v},20,tracked\n" for k, (u, v) in enumerate([(100, 100), (200, 100), (200, 200), (100, 200), (150, 150)])
+    ))  # fmt: skip
+    return path
+
+
+@pytest.mark.parametrize("device", ["/dev/null", "/dev/full"])
+@pytest.mark.parametrize("option", ["--out", "--mcap"])
+def test_a_device_as_an_output_is_refused_and_left_a_device(tracks, tmp_path, device, option):
+    """`vservo pose --out /dev/null` (or --mcap): exit 2 before any work; the device stays a device
+    and no .meta.json appears beside it."""
+    outs = {"--out": device, "--mcap": device}
+    args = ["--out", outs["--out"] if option == "--out" else tmp_path / "poses.csv"]
+    if option == "--mcap":
+        args += ["--mcap", device]
+    r = run_vservo("pose", tracks, "--target", "mire2", "--camera", ROOT / "calib" / "mire2.ros.yaml", *args)
+    one_line_exit_2(r, "a character device; vservo writes only regular files")
+    assert stat.S_ISCHR(os.stat(device).st_mode) and not Path(device + ".meta.json").exists()
+
+
+def test_a_device_as_an_output_folder_is_refused(tmp_path):
+    r = run_vservo("replay", "paper-table2-trans", "--set", "max_iterations=3", "--out", "/dev/null")
+    one_line_exit_2(r, "/dev/null: a character device, not a folder")
+    assert stat.S_ISCHR(os.stat("/dev/null").st_mode)
+
+
+def test_replay_refuses_its_scenario_as_the_mcap(tmp_path):
+    """`replay s.yaml --mcap s.yaml` would write MCAP bytes over the scenario: exit 2, the file as it was."""
+    scenario = tmp_path / "s.yaml"
+    scenario.write_text("extends: paper-table2-trans\nmax_iterations: 3\n")
+    before = scenario.read_bytes()
+    r = run_vservo("replay", scenario, "--out", tmp_path / "r", "--mcap", scenario)
+    one_line_exit_2(r, "that is the input")
+    assert scenario.read_bytes() == before and not (tmp_path / "r").exists()
+
+
+def test_overlays_into_the_source_folder_are_refused(tmp_path, visp_images):
+    """--overlay naming the folder the frames are read from would add frames to the source."""
+    frames = tmp_path / "imgs"
+    frames.mkdir()
+    for k in range(1, 4):
+        (frames / f"image.{k:04d}.pgm").write_bytes((visp_images / f"mire-2/image.{k:04d}.pgm").read_bytes())
+    r = run_vservo("track", frames, "--target", "mire2", "--out", tmp_path / "t.csv", "--overlay", frames)
+    one_line_exit_2(r, "holds the source's frames")
+    assert sorted(p.name for p in frames.iterdir()) == [f"image.{k:04d}.pgm" for k in range(1, 4)]
+
+
+@pytest.mark.parametrize("what", ["camera", "target"])
+def test_a_fifo_or_a_device_as_an_input_is_refused_at_once(tracks, tmp_path, what):
+    """A FIFO or /dev/zero where a camera or target file is read would block or read for ever."""
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    for bad, kind in ((fifo, "a FIFO"), ("/dev/zero", "a character device")):
+        camera = bad if what == "camera" else ROOT / "calib" / "mire2.ros.yaml"
+        target = bad if what == "target" else "mire2"
+        r = run_vservo("pose", tracks, "--target", target, "--camera", camera, "--out", tmp_path / "p.csv")
+        one_line_exit_2(r, f"{bad}: {kind}, not a file")
+
+
+def test_an_input_over_its_size_limit_is_refused(tracks, tmp_path):
+    camera = tmp_path / "big.yaml"
+    camera.write_text("#" * (2 << 20))
+    r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "p.csv")
+    one_line_exit_2(r, "a camera file is at most 1 MB")

@@ -1,0 +1,53 @@
+"""The files vservo reads and writes are regular files (folders where a folder is asked for): a
+device, a FIFO or a socket is refused by name before a read can hang on it or a write replace it,
+and an input file of a kind that is small by nature is read only up to its size limit."""
+
+import os
+import stat
+from pathlib import Path
+
+from vservo_cli.core.errors import VservoError
+
+MB = 1 << 20
+LIMITS = {"camera file": MB, "rig file": MB, "target file": MB, "scenario": MB, "URDF": 16 * MB}
+
+_KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
+          (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
+
+
+def _kind(mode: int) -> str:
+    return next((name for test, name in _KINDS if test(mode)), "not a regular file")
+
+
+def check_input(path: Path, what: str) -> os.stat_result:
+    """The input's stat; FileNotFoundError for a missing one (its reader says which file it wanted),
+    exit 2 for anything but a regular file, or a file over the limit of its kind (LIMITS)."""
+    st = os.stat(path)
+    if not stat.S_ISREG(st.st_mode):
+        raise VservoError(f"{path}: {_kind(st.st_mode)}, not a file; a {what} is read from a regular file")
+    limit = LIMITS.get(what)
+    if limit is not None and st.st_size > limit:
+        raise VservoError(f"{path}: {st.st_size} bytes; a {what} is at most {limit // MB} MB")
+    return st
+
+
+def read_text(path: Path, what: str) -> str:
+    """The UTF-8 text of an input file, checked as `check_input` does."""
+    check_input(path, what)
+    with open(path, encoding="utf-8") as f:
+        return f.read()
+
+
+def check_output(path: Path, folder: bool = False) -> None:
+    """An output (a file, or a ``folder``) may replace a regular file (fill a folder), never a device,
+    a FIFO or a socket: exit 2 before any work."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return  # not there yet: it will be made
+    if folder and not stat.S_ISDIR(st.st_mode):
+        raise VservoError(f"{path}: {_kind(st.st_mode) if not stat.S_ISREG(st.st_mode) else 'a file'}, not a folder")
+    if not folder and not (stat.S_ISREG(st.st_mode) or stat.S_ISDIR(st.st_mode)):
+        raise VservoError(f"{path}: cannot write, it is {_kind(st.st_mode)}; vservo writes only regular files")
+    if not folder and stat.S_ISDIR(st.st_mode):
+        raise VservoError(f"{path}: cannot write, it is a folder, not a file")
