@@ -205,7 +205,7 @@ def test_a_failed_write_leaves_no_temporary_file(tmp_path, monkeypatch):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(os, "replace", no_rename)
-    with pytest.raises(VservoError, match="cannot write .No space left on device"):
+    with pytest.raises(VservoError, match=r"cannot write \(No space left on device"):
         write_text(tmp_path / "other.csv", "x\n")
     assert [p.name for p in tmp_path.iterdir()] == ["table.csv"]
 
