@@ -86,3 +86,52 @@ def test_an_input_over_its_size_limit_is_refused(tracks, tmp_path):
     camera.write_text("#" * (2 << 20))
     r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "p.csv")
     one_line_exit_2(r, "a camera file is at most 1 MB")
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["tolerance", "paper-table1", "--target-mm", "-1"], "--target-mm -1.0: a target is a positive, finite error"),
+        (["tolerance", "paper-table1", "--target-mm", "0"], "--target-mm 0.0: a target is a positive"),
+        (["tolerance", "paper-table1", "--target-mm", "nan"], "--target-mm nan: a target is a positive"),
+        (["tolerance", "paper-table1", "--target-deg", "inf"], "--target-deg inf: a target is a positive"),
+        (["tolerance", "paper-table1", "--seed", "-1"], "--seed': Input should be greater than or equal to 0"),
+        (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--seed", "-5"], "--seed': Input should be greater than or equal to 0"),
+        (["replay", "paper-table2-trans", "--set", "seed=-1"], "seed: Input should be greater than or equal to 0"),
+        (["replay", "paper-table2-trans", "--set", "dt=.inf"], "dt: Input should be a finite number"),
+        (["replay", "paper-table2-trans", "--set", "pixel_noise=.inf"], "pixel_noise: Input should be a finite number"),
+        (["replay", "paper-table2-trans", "--set", "q0=[0,0,.nan,0,0,0]"], "q0.2: Input should be a finite number"),
+    ],
+)
+def test_nonsense_values_are_refused_where_they_enter(tmp_path, args, needle):
+    """Values validated where they enter (issue 26, 11): exit 2 naming the option or key, no run made."""
+    r = run_vservo(*args, "--out", tmp_path / "out")
+    assert r.returncode == 2 and needle in r.stderr, r.stderr
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize(
+    "times,needle",
+    [
+        (["inf", "0.04"], "t = inf is not a finite time"),
+        (["nan", "0.04"], "t = nan is not a finite time"),
+        (["0.08", "0.04"], "frame 1 at t = 0.04 comes before the previous frame (0.08)"),
+    ],
+)
+def test_tracks_with_times_not_finite_or_going_back_are_refused(tmp_path, times, needle):
+    tracks = tmp_path / "tracks.csv"
+    rows = [f"{f},{t},{k},{100 + 50 * k},{100 + 20 * (k % 2)},20,tracked\n" for f, t in enumerate(times) for k in range(5)]
+    tracks.write_text("frame,t,dot,u,v,area,status\n" + "".join(rows))
+    r = run_vservo("pose", tracks, "--target", "mire2", "--camera", ROOT / "calib" / "mire2.ros.yaml",
+                   "--out", tmp_path / "poses.csv")  # fmt: skip
+    one_line_exit_2(r, needle)
+
+
+def test_a_negative_focal_length_is_called_one(tmp_path):
+    camera = tmp_path / "cam.yaml"
+    text = (ROOT / "calib" / "camera.ros.yaml").read_text()
+    camera.write_text(text.replace("data: [", "data: [-", 1))
+    tracks = tmp_path / "tracks.csv"
+    tracks.write_text("frame,t,dot,u,v,area,status\n0,0,0,1,1,20,tracked\n")
+    r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "poses.csv")
+    one_line_exit_2(r, "both must be positive")

@@ -18,7 +18,7 @@ def sweep(
     samples: int | None = typer.Option(
         None, help="Draw this many random runs within the --vary ranges instead."
     ),
-    seed: int = typer.Option(0, help="Seed of the --samples draws."),
+    seed: int = typer.Option(0, min=0, help="Seed of the --samples draws."),
     max_runs: int = typer.Option(100_000, min=1, help="Refuse a sweep of more runs than this."),
     workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),

@@ -1,5 +1,6 @@
 """`vservo tolerance`: which calibration to improve, and by how much, to reach a precision."""
 
+import math
 import os
 from pathlib import Path
 from typing import Literal
@@ -17,7 +18,7 @@ def tolerance(
     ),
     suite: str | None = typer.Option(None, help="Every scenario of a built-in suite instead (e.g. paper)."),
     samples: int = typer.Option(16, help="Saltelli base samples per task (runs: samples × (sources + 2))."),
-    seed: int = typer.Option(0, help="Seed of the draws."),
+    seed: int = typer.Option(0, min=0, help="Seed of the draws."),
     only: list[str] = typer.Option(
         [], help="Draw only these sources (repeat): camera, head, rig, arm, target, latency, plant."
     ),
@@ -66,6 +67,9 @@ def tolerance(
     for note in plan.notes:
         info(note)
     tasks = plan.tasks
+    for name, value in (("--target-mm", target_mm), ("--target-deg", target_deg)):
+        if not (math.isfinite(value) and value > 0):
+            raise VservoError(f"{name} {value}: a target is a positive, finite error")
     target = (target_mm, target_deg)
     ticks = ticker(None, "tolerance")
     try:

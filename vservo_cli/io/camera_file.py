@@ -67,6 +67,8 @@ def _one_line(e: BaseException) -> str:
 
 def _from_K(K: np.ndarray, dist: np.ndarray, width: float, height: float) -> Camera:
     K = np.asarray(K, dtype=float).reshape(3, 3)
+    if not (K[0, 0] > 0 and K[1, 1] > 0):
+        raise ValueError(f"focal lengths px = {K[0, 0]:g}, py = {K[1, 1]:g}: both must be positive")
     if abs(K[0, 1]) > 1e-9 * K[0, 0]:
         raise ValueError("camera matrix has a skew term, which vservo's pinhole model does not carry")
     d = tuple(float(x) for x in np.asarray(dist, dtype=float).ravel())

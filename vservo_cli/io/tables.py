@@ -92,7 +92,7 @@ def read_tracks(path: Path) -> list[TrackFrame]:
     """
     rows = read_csv(path, TRACK_COLUMNS)
     frames: dict[int, list] = {}
-    last = None
+    last, previous_t = None, -math.inf
     for line, row in enumerate(rows, start=2):
         f = number(row, "frame", path, line, int)
         if f != last:
@@ -113,7 +113,16 @@ def read_tracks(path: Path) -> list[TrackFrame]:
                 stacklevel=2,
             )
             status = LOST
-        frames[f].append((number(row, "t", path, line), dot, u, v, status))
+        t = number(row, "t", path, line)
+        if not math.isfinite(t):
+            raise VservoError(f"{path}:{line}: t = {t} is not a finite time")
+        if frames[f] and t != frames[f][0][0]:
+            raise VservoError(f"{path}:{line}: frame {f} has two times, {frames[f][0][0]} and {t}")
+        if not frames[f]:
+            if t < previous_t:
+                raise VservoError(f"{path}:{line}: frame {f} at t = {t} comes before the previous frame ({previous_t})")
+            previous_t = t
+        frames[f].append((t, dot, u, v, status))
     out = []
     for f, items in frames.items():
         out.append(

@@ -268,14 +268,14 @@ class Scenario(Strict):
     rig_error: RigErrorModel = RigErrorModel()  # the alias of errors.rig (both compose)
     errors: ErrorsModel = ErrorsModel()
     tolerances: TolerancesModel = TolerancesModel()
-    q0: list[float]
+    q0: list[Annotated[float, Field(allow_inf_nan=False)]]
     pantilt0: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
     task: TaskModel
     gains: GainModel = GainModel()
     plant: PlantModel = PlantModel()
-    pixel_noise: float = Field(default=0.3, ge=0)
-    seed: int = 0
-    dt: float = Field(default=0.04, gt=0)
+    pixel_noise: float = Field(default=0.3, ge=0, allow_inf_nan=False)
+    seed: int = Field(default=0, ge=0)  # numpy's generators take no negative seed
+    dt: float = Field(default=0.04, gt=0, allow_inf_nan=False)
     max_iterations: int = Field(default=1000, ge=1)
     convergence: ConvergenceModel = ConvergenceModel()
     pantilt_control: bool = True
