@@ -153,3 +153,47 @@ def test_synth_interrupted(straight_synth, tmp_path, twice):
     for name in ("truth_poses.csv", "truth_joints.csv", "pantilt.csv", "camera.yaml", "rig.yaml"):
         assert (out / name).read_text() == (straight / name).read_text(), name
     assert (out / "recording.bag").stat().st_size == (straight / "recording.bag").stat().st_size
+
+
+def _children(pid: int) -> set[int]:
+    """The processes ``pid`` started, and theirs (from /proc: Linux)."""
+    out, todo = set(), [pid]
+    while todo:
+        p = todo.pop()
+        for task in Path(f"/proc/{p}/task").glob("*"):
+            kids = (task / "children").read_text().split() if (task / "children").exists() else []
+            new = {int(k) for k in kids} - out
+            out |= new
+            todo += list(new)
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, IndexError):
+        return False
+    return state != "Z"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
+def test_workers_die_with_their_parent(tmp_path, how):
+    """A local sweep's parent killed (SIGKILL: it can clean nothing up) or terminated (SIGTERM, as a
+    service manager stops it: handled like Ctrl-C): no worker runs on under pid 1."""
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "vservo_cli", *SWEEP, "--workers", "2", "--out", str(out)]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(_children(proc.pid)) < 2:
+        time.sleep(0.05)
+    workers = _children(proc.pid)
+    assert len(workers) >= 2, "the sweep started no workers"
+    proc.send_signal(how)
+    _, stderr = proc.communicate(timeout=10)
+    gone = time.time() + 5
+    while time.time() < gone and any(_alive(w) for w in workers):
+        time.sleep(0.05)
+    assert not [w for w in workers if _alive(w)], "workers outlived their parent"
+    if how == signal.SIGTERM:
+        assert proc.returncode == 130 and stderr.startswith("vservo: interrupted"), stderr

@@ -6,7 +6,9 @@ process group, and it is the parent's to decide — it stops the pool, keeps wha
 """
 
 import contextlib
+import ctypes
 import multiprocessing
+import os
 import signal
 import threading
 
@@ -21,11 +23,13 @@ def _on_sigint(signum, frame) -> None:
 
 
 def install() -> None:
-    """The first SIGINT raises KeyboardInterrupt; the next ones are swallowed so the clean-up
-    (terminating workers, removing temporary files) runs to its end."""
+    """The first SIGINT (or SIGTERM, as a service manager or `kill` sends it: handled alike) raises
+    KeyboardInterrupt; the next ones are swallowed so the clean-up (terminating workers, removing
+    temporary files) runs to its end."""
     if threading.current_thread() is threading.main_thread():
         _count[0] = 0
         signal.signal(signal.SIGINT, _on_sigint)
+        signal.signal(signal.SIGTERM, _on_sigint)
 
 
 def finished() -> None:
@@ -41,9 +45,28 @@ def interrupted() -> bool:
 
 
 def worker_init() -> None:
-    """In a worker process: Ctrl-C is the parent's business; then let signals through again."""
+    """In a worker process: Ctrl-C is the parent's business, and the worker dies with its parent
+    (killed, it can clean nothing up: its workers would run on under pid 1); then let signals
+    through again."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # the parent's handler, inherited: a worker just ends
+    _die_with_parent()
     signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent() -> None:
+    """Linux's parent-death signal: SIGKILL when the parent goes; elsewhere nothing to ask for."""
+    parent = os.getppid()
+    try:
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent went before the signal was asked for
+        os._exit(1)
 
 
 @contextlib.contextmanager
