@@ -197,3 +197,25 @@ def test_workers_die_with_their_parent(tmp_path, how):
     assert not [w for w in workers if _alive(w)], "workers outlived their parent"
     if how == signal.SIGTERM:
         assert proc.returncode == 130 and stderr.startswith("vservo: interrupted"), stderr
+
+
+@pytest.mark.slow
+def test_a_second_sweep_on_the_same_folder_is_refused_at_once(tmp_path):
+    """Two sweeps on one --out would make every run twice: the second is exit 2 naming the first's pid."""
+    out = tmp_path / "sweep"
+    long = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.3:0.3:0.002", "--workers", "1", "--out", str(out)]
+    cmd = [sys.executable, "-m", "vservo_cli", *long]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.time() + 120
+        while time.time() < deadline and not (tmp_path / ".sweep.lock").exists():
+            time.sleep(0.05)
+        started = time.time()
+        second = run_vservo(*long)
+        assert second.returncode == 2 and time.time() - started < 10, second.stderr
+        assert f"in use by another vservo (pid {first.pid})" in second.stderr, second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1
+    finally:
+        first.send_signal(signal.SIGINT)
+        first.communicate(timeout=30)
+    assert not (tmp_path / ".sweep.lock").exists()

@@ -103,12 +103,24 @@ def test_dask_and_local_executors_give_identical_results(tmp_path):
 
 @pytest.mark.slow
 def test_a_failing_run_is_a_row(tmp_path):
-    """A run that cannot start (q0 of the wrong length) is a row with its error; the others are fine."""
-    r = run_vservo("sweep", "paper-table2-rot", "--vary", "q0=[0,0,0,0,0.5,0],[0,0,0]", "--out", tmp_path)
+    """A run that fails (the head turned away: the target is never seen) is a row with its status;
+    the others are fine."""
+    r = run_vservo("sweep", "paper-table2-rot", "--vary", "pantilt0=[0,0],[1.5,0]", "--out", tmp_path)
     assert r.returncode == 0, r.stderr
     rows = read(tmp_path / "results.csv")
     assert rows[0]["status"] == "converged"
-    assert "q0 has 3 values; gantry6 has 6 joints" in rows[1]["status"] and rows[1]["converged"] == "False"
+    assert rows[1]["status"] == "target-lost" and rows[1]["converged"] == "False"
+
+
+def test_a_value_a_run_would_refuse_is_refused_before_any_run(tmp_path):
+    """q0 of the wrong length is refused as replay refuses it (exit 2 naming it), before any run;
+    the same value written twice (0.1, 1e-1) is one run."""
+    r = run_vservo("sweep", "paper-table2-rot", "--vary", "q0=[0,0,0,0,0.5,0],[0,0,0]", "--out", tmp_path / "a")
+    assert r.returncode == 2 and "--vary q0=[0, 0, 0]: paper-table2-rot: q0 has 3 values; gantry6 has 6 joints" in r.stderr
+    assert not (tmp_path / "a" / "results.csv").exists()
+    r = run_vservo("sweep", "paper-table2-rot", "--vary", "camera_error=0.1,0.1,1e-1", "--out", tmp_path / "b", "--json")
+    assert r.returncode == 0 and json.loads(r.stdout)["runs"] == 1, r.stderr
+    assert len(read(tmp_path / "b" / "results.csv")) == 1
 
 
 @pytest.mark.slow

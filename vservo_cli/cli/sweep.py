@@ -19,7 +19,9 @@ def sweep(
         None, help="Draw this many random runs within the --vary ranges instead."
     ),
     seed: int = typer.Option(0, min=0, help="Seed of the --samples draws."),
-    max_runs: int = typer.Option(100_000, min=1, help="Refuse a sweep of more runs than this."),
+    max_runs: int = typer.Option(
+        100_000, min=1, max=10_000_000, help="Refuse a sweep of more runs than this (at most ten million)."
+    ),
     workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),

@@ -24,6 +24,7 @@ from vservo_cli.experiment.scenario import load_scenario, suite, truth
 from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.sweep.store import ResultStore
+from vservo_cli.io.atomic import locked
 from vservo_cli.io.camera_file import read_camera
 
 SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")
@@ -321,7 +322,13 @@ def study(
 ) -> tuple[ResultStore, list[dict], list[Budget], dict[str, tuple[float, float]]]:
     """Run the Sobol designs, then the budgets' bisection rounds, every round in parallel, all in
     one resumable results table; returns it, the sensitivity rows, the budgets and each task's
-    floor (the 95th percentiles with every calibration perfect: noise, plant, stopping rule)."""
+    floor (the 95th percentiles with every calibration perfect: noise, plant, stopping rule). The
+    table's folder is held meanwhile: a second study there is exit 2 at once."""
+    with locked(Path(store_path).parent):
+        return _study(tasks, store_path, target, workers, executor, scheduler, progress)
+
+
+def _study(tasks, store_path, target, workers, executor, scheduler, progress):
     jobs = [j for t in tasks for j in t.sobol_jobs()]
     columns = list(dict.fromkeys(k for j in jobs for k in j.labels if k not in ("task", "sample")))
     store = ResultStore(store_path, ["task", "sample"], jobs, columns)

@@ -1,6 +1,7 @@
 """Atomic writes and the JSON sidecar every written table carries."""
 
 import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -78,3 +79,27 @@ def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **ext
         **extra,
     }
     write_text(path.with_name(path.stem + ".meta.json"), json.dumps(meta, indent=2, default=str) + "\n")
+
+
+@contextlib.contextmanager
+def locked(folder: Path):
+    """``folder`` held by this process for the block: a second vservo on it is exit 2 at once, naming
+    the holder's pid (an advisory lock, .NAME.lock beside the folder, gone with the block)."""
+    folder = Path(folder)
+    lock = folder.with_name(f".{folder.name}.lock")
+    lock.parent.mkdir(parents=True, exist_ok=True)
+    fd = os.open(lock, os.O_RDWR | os.O_CREAT, FILE_MODE)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.pread(fd, 32, 0).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise VservoError(f"{folder}: in use by another vservo (pid {holder}); wait for it, or give another --out") from None
+    try:
+        os.ftruncate(fd, 0)
+        os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(lock)
+        os.close(fd)

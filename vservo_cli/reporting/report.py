@@ -13,7 +13,7 @@ from vservo_cli.experiment.scenario import load_scenario, suite
 from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.experiment.sweep.store import ResultStore
-from vservo_cli.io.atomic import write_meta, write_text
+from vservo_cli.io.atomic import locked, write_meta, write_text
 from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
 from vservo_cli.reporting.figures import figures_section, plot_band, plot_run, plot_sensitivity
 from vservo_cli.reporting.findings import paper_findings
@@ -82,6 +82,11 @@ def build_report(
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not (out / "report.md").exists():
         raise VservoError(f"--out {out}: exists and holds no report; give a new or a report's folder")
+    with locked(out):  # a second report on this folder would make every run again, and race the move
+        return _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline)
+
+
+def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline):
     staging = out.with_name(f".{out.name}.partial")
     jobs, job_of = _jobs(suite_name, staging / "plots", pipeline)
     store = ResultStore(staging / "runs.csv", ["scenario", "set", "pipeline"], jobs)

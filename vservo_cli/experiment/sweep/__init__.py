@@ -8,7 +8,7 @@ from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.grid import check_values, count_runs, grid_runs, parse_vary, sample_runs
 from vservo_cli.experiment.sweep.jobs import AXES, Job, Outcome, run_one
 from vservo_cli.experiment.sweep.store import ResultStore
-from vservo_cli.io.atomic import write_meta
+from vservo_cli.io.atomic import locked, write_meta
 
 __all__ = ["AXES", "Job", "Outcome", "ResultStore", "execute", "parse_vary", "plan_sweep", "run_one", "run_sweep"]
 
@@ -33,8 +33,9 @@ def plan_sweep(
 def run_sweep(store: ResultStore, workers: int, executor: str, scheduler: str | None, on_done, parameters: dict) -> dict:
     """The runs of ``store`` not made yet, then its .meta.json; returns what was made and how it went."""
     already = sum(store.done(j) for j in store.jobs)
-    made = execute(store, workers, executor, scheduler, on_done)
-    write_meta(store.path, [], parameters)
+    with locked(store.path.parent):  # a second sweep on this folder would make every run again
+        made = execute(store, workers, executor, scheduler, on_done)
+        write_meta(store.path, [], parameters)
     return {
         "runs": len(store.jobs),
         "made": made,

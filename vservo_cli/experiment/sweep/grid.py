@@ -10,7 +10,7 @@ import numpy as np
 import yaml
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.experiment.scenario import load_scenario
+from vservo_cli.experiment.scenario import build, load_scenario
 
 NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 
@@ -104,7 +104,8 @@ def parse_vary(items: list[str], max_runs: int = MAX_RUNS) -> dict[str, list]:
             raise VservoError(f"--vary {item!r}: expected key=v1,v2,... or key=start:stop:step")
         if key.strip() in grid:
             raise VservoError(f"--vary {key.strip()}: given twice")
-        grid[key.strip()] = parse_values(values, key.strip(), max_runs)
+        values = parse_values(values, key.strip(), max_runs)
+        grid[key.strip()] = list({json.dumps(v, sort_keys=True): v for v in values}.values())  # 0.1 = 1e-1: once
     return grid
 
 
@@ -150,7 +151,7 @@ def check_values(scenario: str, grid: dict[str, list]) -> None:
             distinct = [min(distinct), max(distinct)]
         for v in distinct:
             try:
-                load_scenario(scenario, [f"{key}={json.dumps(v)}"])
+                build(load_scenario(scenario, [f"{key}={json.dumps(v)}"]))  # as a run would: q0 against the arm
             except VservoError as e:
                 raise VservoError(f"--vary {key}={json.dumps(v)}: {e}") from None
 
