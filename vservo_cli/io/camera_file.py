@@ -14,6 +14,7 @@ from vservo_cli.core.camera import Camera, fit_visp_distortion
 from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.core.files import read_text
 from vservo_cli.io.atomic import write_text
+from vservo_cli.io.schema import load_yaml
 
 FORMATS = ("ros", "opencv", "visp")
 _ROS_MODELS = {5: "plumb_bob", 8: "rational_polynomial"}
@@ -43,7 +44,7 @@ def read_camera(path: Path, name: str | None = None) -> Camera:
             raise ValueError(f"XML root <{root.tag}> is neither <opencv_storage> nor ViSP's <root><camera>")
         if head.startswith("%YAML") or "!!opencv-matrix" in text:
             return _read_opencv(text, ".yaml")
-        return _read_ros(yaml.safe_load(text))
+        return _read_ros(load_yaml(text))
     except VservoError as e:
         raise VservoError(f"{path}: {e}") from None
     except (

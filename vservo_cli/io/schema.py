@@ -67,6 +67,9 @@ class DotModel(Strict):
     _check_normal = field_validator("normal")(nonzero_axis)
 
 
+MAX_DOTS = 10_000  # a target's dots; the auto initialisation's hypotheses grow as their fourth power
+
+
 class TargetModel(Strict):
     """A target file: ``name`` and its ``dots`` (section 3.1's white dots on black)."""
 
@@ -77,17 +80,68 @@ class TargetModel(Strict):
     @classmethod
     def _enough_distinct(cls, dots: list[DotModel]) -> list[DotModel]:
         ids = [d.id for d in dots]
+        seen: set[int] = set()
         for i in ids:
-            if ids.count(i) > 1:
+            if i in seen:
                 raise ValueError(f"dot id {i} appears twice")
+            seen.add(i)
         if len(ids) < 4:
             raise ValueError(f"{len(ids)} dots; a pose needs a target of at least 4")
+        if len(ids) > MAX_DOTS:
+            raise ValueError(f"{len(ids)} dots; a target has at most {MAX_DOTS}")
         return dots
 
 
+MAX_YAML_NODES = 100_000  # values in a document once its aliases are expanded (a file is at most 1 MB)
+MAX_YAML_DEPTH = 100  # nesting: a camera, rig, target or scenario needs five or so
+
+
+class _BoundedLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing what no vservo file holds and a hostile one may: a document
+    that its aliases expand beyond MAX_YAML_NODES values (the "billion laughs"), nesting deeper
+    than MAX_YAML_DEPTH (which would exhaust Python's stack), and a key given twice in a mapping."""
+
+    def __init__(self, text: str):
+        super().__init__(text)
+        self._sizes: dict[int, int] = {}
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        self._depth += 1
+        if self._depth > MAX_YAML_DEPTH:
+            raise yaml.YAMLError(f"nested more than {MAX_YAML_DEPTH} levels deep")
+        try:
+            node = super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+        if id(node) not in self._sizes:
+            children = node.value if isinstance(node, yaml.SequenceNode) else (
+                [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode) else []
+            )  # fmt: skip
+            self._sizes[id(node)] = 1 + sum(self._sizes.get(id(c), 1) for c in children)
+            if self._sizes[id(node)] > MAX_YAML_NODES:
+                raise yaml.YAMLError(f"more than {MAX_YAML_NODES} values once its aliases are expanded")
+        return node
+
+    def construct_mapping(self, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            if isinstance(key, str | int | float | bool) and key in seen:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"key {key!r} given twice", key_node.start_mark
+                )
+            seen.add(key) if isinstance(key, str | int | float | bool) else None
+        return super().construct_mapping(node, deep)
+
+
 def load_yaml(text: str):
-    """YAML with libyaml's C loader where PyYAML has it (several times faster than the Python one)."""
-    return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
+    """A vservo YAML file (scenario, target, rig, ROS camera file), bounded: see `_BoundedLoader`."""
+    loader = _BoundedLoader(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
 
 
 def validate_model(model: type[BaseModel], doc: object, where: str, tags: tuple[str, ...] = ()):

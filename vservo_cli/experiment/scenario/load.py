@@ -2,6 +2,8 @@
 path, overridden key by key), then ``--set key.path=value`` overrides (the value read as YAML: 0.2,
 true, [1, 2]), validated; and the built-in suites."""
 
+import copy
+import functools
 from pathlib import Path
 
 import yaml
@@ -20,12 +22,20 @@ def _merge(base: dict, over: dict) -> dict:
     return out
 
 
+@functools.lru_cache(maxsize=64)
+def _parsed(path: str, mtime_ns: int, size: int):
+    """A scenario file's YAML, parsed once per version of it (every run of a sweep reads its
+    scenario and the bases it extends)."""
+    return load_yaml(read_text(Path(path), "scenario"))
+
+
 def _read(name_or_path: str | Path, seen: tuple = ()) -> dict:
     path = resolve(name_or_path, "scenarios", ".yaml")
     if path in seen:
         raise VservoError(f"{path}: 'extends' goes round in a circle")
     try:
-        doc = load_yaml(read_text(path, "scenario"))
+        st = path.stat()
+        doc = copy.deepcopy(_parsed(str(path), st.st_mtime_ns, st.st_size))  # apply_set changes it
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read scenario ({str(e).splitlines()[0]})") from None
     if not isinstance(doc, dict):
