@@ -135,3 +135,27 @@ def test_a_negative_focal_length_is_called_one(tmp_path):
     tracks.write_text("frame,t,dot,u,v,area,status\n0,0,0,1,1,20,tracked\n")
     r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "poses.csv")
     one_line_exit_2(r, "both must be positive")
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [
+        (["replay", "paper-table2-trans", "--set", "errors.head.pan_offset=1e308"], "errors.head.pan_offset: Input should be less than or equal to 6.28"),
+        (["replay", "paper-table2-trans", "--set", "gains.at_zero=1e308"], "gains.at_zero: Input should be less than or equal to 1000"),
+        (["sweep", "paper-table2-trans", "--vary", "camera_error=0:1e308:1e-308"], "inf values, more than --max-runs"),
+        (["synth", "paper-table2-trans", "--start-time", "1e308"], "'--start-time': Input should be less than or equal to 4000000000"),
+        (["report", "--tolerance-samples", "-1"], "'--tolerance-samples': Input should be greater than or equal to 0"),
+        (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--executor", "dask", "--scheduler", "garbage"],
+         "--scheduler garbage: cannot reach the Dask scheduler"),
+        (["calibrate", "intrinsics", ROOT / "calib" / "rig.yaml", "--pattern", "circles", "--rows", "6", "--cols", "6",
+          "--spacing", "inf"], "--spacing must be a positive, finite length"),
+    ],
+)
+def test_values_that_were_internal_errors_are_refused_and_leave_nothing(tmp_path, args, needle):
+    """Each was an internal error (exit 1) or left a file (issue 26, 5): now exit 2, one line, no output."""
+    if "dask" in args:
+        pytest.importorskip("distributed")
+    out = tmp_path / "out"
+    r = run_vservo(*args, "--out", out)
+    one_line_exit_2(r, needle)
+    assert not out.exists() and [p.name for p in tmp_path.iterdir()] == []

@@ -17,7 +17,7 @@ def report(
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     tolerance_samples: int = typer.Option(
-        8, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
+        8, min=0, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
     ),
     band_samples: int = typer.Option(
         16, min=0, help="Rough calibrations per table row for the Monte Carlo band (0: none)."

@@ -7,6 +7,7 @@ OpenCV's convention: circles in a row are 2·spacing apart and rows spacing apar
 shifted by spacing.
 """
 
+import math
 from dataclasses import dataclass, field
 from dataclasses import replace as with_camera
 
@@ -38,8 +39,8 @@ class Board:
             raise VservoError(f"unknown pattern {self.pattern!r} (use one of {', '.join(PATTERNS)})")
         if self.rows < 2 or self.cols < 2:
             raise VservoError(f"a {self.rows}x{self.cols} pattern is too small: rows and cols must be ≥ 2")
-        if not self.spacing > 0:
-            raise VservoError(f"--spacing must be positive, got {self.spacing}")
+        if not (self.spacing > 0 and math.isfinite(self.spacing)):
+            raise VservoError(f"--spacing must be a positive, finite length, got {self.spacing}")
 
     @property
     def size(self) -> tuple[int, int]:

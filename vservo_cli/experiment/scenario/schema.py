@@ -55,10 +55,10 @@ class HeadErrors(Strict):
     tilt_M_c: PoseModel = PoseModel()
     pan_axis: list[float] = [0.0, 0.0, 0.0]
     tilt_axis: list[float] = [0.0, 0.0, 0.0]
-    pan_offset: float = 0.0
-    tilt_offset: float = 0.0
-    pan_scale: float = 0.0
-    tilt_scale: float = 0.0
+    pan_offset: float = Field(default=0.0, ge=-2 * math.pi, le=2 * math.pi)  # an encoder's zero: within a turn
+    tilt_offset: float = Field(default=0.0, ge=-2 * math.pi, le=2 * math.pi)
+    pan_scale: float = Field(default=0.0, gt=-1.0, le=1.0)  # relative: the encoder counts (1 + scale) per rad
+    tilt_scale: float = Field(default=0.0, gt=-1.0, le=1.0)
     _check = field_validator("pan_axis", "tilt_axis")(three)
 
 
@@ -228,11 +228,13 @@ TASK_KINDS = ("displacement", "image", "velocity")
 
 
 class GainModel(Strict):
-    at_zero: float = Field(default=1.2, gt=0)
-    at_infinity: float = Field(default=0.4, gt=0)
-    slope_at_zero: float = Field(default=8.0, ge=0)
-    pantilt: float = Field(default=1.5, ge=0)
-    pantilt_mu: float = Field(default=0.02, ge=0)
+    """The laws' gains (1/s): beyond 1000 a 25 Hz loop is no longer a sampled version of the law."""
+
+    at_zero: float = Field(default=1.2, gt=0, le=1e3)
+    at_infinity: float = Field(default=0.4, gt=0, le=1e3)
+    slope_at_zero: float = Field(default=8.0, ge=0, le=1e6)
+    pantilt: float = Field(default=1.5, ge=0, le=1e3)
+    pantilt_mu: float = Field(default=0.02, ge=0, le=1e3)
 
 
 class PlantModel(Strict):

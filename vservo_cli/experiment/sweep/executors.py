@@ -31,7 +31,8 @@ def execute(
                 on_done(job, outcome)
     finally:  # interrupted or not, the workers are stopped and what finished is on disk
         results.close()
-        store.flush()
+        if store.rows:  # nothing finished (the executor never started): no table of a header alone
+            store.flush()
     return len(todo)
 
 
@@ -87,7 +88,7 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
                     n_workers=max(workers, 1), threads_per_worker=1, processes=True, dashboard_address=None
                 )
             client = Client(cluster)
-    except (OSError, TimeoutError) as e:
+    except (OSError, TimeoutError, ValueError) as e:  # ValueError: not an address at all
         raise VservoError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") from None
     try:
         # a few runs per task: the scheduler's round trip costs about as much as a short run

@@ -71,7 +71,10 @@ def _range(text: str, key: str, max_runs: int) -> list[float]:
         raise VservoError(f"--vary {key}={text}: a range's bounds and step must be finite numbers")
     if step == 0 or (stop - start) / step < -1e-9:
         raise VservoError(f"--vary {key}={text}: the range is empty")
-    n = math.floor((stop - start) / step + 1e-9) + 1
+    span = (stop - start) / step
+    if not span < max_runs:  # also an infinite span, as from 0:1e308:1e-308
+        raise VservoError(f"--vary {key}={text}: {span:.3g} values, more than --max-runs {max_runs}")
+    n = math.floor(span + 1e-9) + 1
     if n > max_runs:
         raise VservoError(f"--vary {key}={text}: {n:.3g} values, more than --max-runs {max_runs}")
     return [round(start + i * step, 12) for i in range(n)]
