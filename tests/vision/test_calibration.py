@@ -163,7 +163,7 @@ def test_cli_writes_a_camera_file_and_a_json_summary(visp_images, tmp_path):
         (["missing.pgm"], 2, "missing.pgm: no such file or folder"),
         (["--pattern", "hexagons"], 2, "hexagons"),
         (["--rows", "1"], 2, "1x6 pattern is too small"),
-        (["--spacing", "0"], 2, "--spacing must be positive"),
+        (["--spacing", "0"], 2, "--spacing must be a positive, finite length"),
         (["blank.png"], 1, "blank.png: circles 6x6 not found"),
     ],
 )
