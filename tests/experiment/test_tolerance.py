@@ -201,7 +201,7 @@ def test_intrinsics_covariance_matches_opencvs_deviations(visp_images):
 
     paths = sorted((visp_images / "calibration").glob("grid36-0*.pgm"))
     r = calibrate_intrinsics(
-        [(str(p), images.read_gray(p)) for p in paths], Board("circles", 6, 6, 0.034), "radial"
+        [(str(p), images.read_image(p)[0]) for p in paths], Board("circles", 6, 6, 0.034), "radial"
     )
     names, cov = r.covariance["parameters"], np.array(r.covariance["matrix"])
     assert names == ["px", "py", "u0", "v0", "k1", "k2"]

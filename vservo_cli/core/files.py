@@ -9,7 +9,8 @@ from pathlib import Path
 from vservo_cli.core.errors import VservoError
 
 MB = 1 << 20
-LIMITS = {"camera file": MB, "rig file": MB, "target file": MB, "scenario": MB, "URDF": 16 * MB}
+LIMITS = {"camera file": MB, "rig file": MB, "target file": MB, "scenario": MB, "URDF": 16 * MB,
+          "calibration sidecar": 16 * MB}  # fmt: skip
 
 _KINDS = ((stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
           (stat.S_ISFIFO, "a FIFO"), (stat.S_ISSOCK, "a socket"))  # fmt: skip
@@ -24,7 +25,8 @@ def check_input(path: Path, what: str) -> os.stat_result:
     exit 2 for anything but a regular file, or a file over the limit of its kind (LIMITS)."""
     st = os.stat(path)
     if not stat.S_ISREG(st.st_mode):
-        raise VservoError(f"{path}: {_kind(st.st_mode)}, not a file; a {what} is read from a regular file")
+        article = "an" if what[0] in "aeiou" else "a"
+        raise VservoError(f"{path}: {_kind(st.st_mode)}, not a file; {article} {what} is read from a regular file")
     limit = LIMITS.get(what)
     if limit is not None and st.st_size > limit:
         raise VservoError(f"{path}: {st.st_size} bytes; a {what} is at most {limit // MB} MB")

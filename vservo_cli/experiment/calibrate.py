@@ -30,7 +30,7 @@ def calibrate_camera_files(
     calibration and its summary."""
     paths = image_files.expand(images)
     _refuse_repeated(paths)
-    views = [(str(p), image_files.read_gray(p)) for p in paths]
+    views = [(str(p), image_files.read_image(p)[0]) for p in paths]
     result = calibrate_intrinsics(views, board, distortion)
     without = (
         calibrate_intrinsics(views, board, "none").camera if fmt == "visp" and distortion != "none" else None
@@ -76,7 +76,7 @@ def _write_overlays(folder: Path, paths: list[Path], board, result) -> None:
     import cv2
 
     for path, r in zip(paths, result.images, strict=True):
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+        image, _ = image_files.read_image(path, color=True)
         if image is None:
             continue
         if r.points is not None:

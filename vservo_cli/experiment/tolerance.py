@@ -20,6 +20,7 @@ import numpy as np
 import yaml
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import read_text
 from vservo_cli.experiment.scenario import load_scenario, suite, truth
 from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
@@ -132,38 +133,55 @@ def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:
     return out
 
 
+def _field(doc: dict, key: str, kind: type):
+    """``doc["calibration"][key]`` when it is of ``kind``, else its empty value (a count of 0)."""
+    calibration = doc.get("calibration")
+    value = calibration.get(key) if isinstance(calibration, dict) else None
+    return value if isinstance(value, kind) and not isinstance(value, bool) else kind()
+
+
 def from_files(camera_file, rig_file) -> list[Correlated]:
     """The camera's and the rig's errors as their calibrations estimated them: the covariances that
     `vservo calibrate intrinsics` and `vservo calibrate rig` write into the files' .meta.json."""
 
-    def meta(path: Path, what: str) -> dict:
+    def meta(path: Path, what: str) -> tuple[dict, list[str], np.ndarray]:
+        """The sidecar, its covariance's parameter names and its square matrix."""
         sidecar = path.with_name(path.stem + ".meta.json")
         try:
-            doc = json.loads(sidecar.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as e:
-            raise VservoError(f"{sidecar}: cannot read the calibration's sidecar ({e})") from None
-        if not isinstance(doc.get("covariance"), dict):
+            doc = json.loads(read_text(sidecar, "calibration sidecar"))
+        except (OSError, ValueError, RecursionError) as e:
+            reason = "nested too deeply" if isinstance(e, RecursionError) else e
+            raise VservoError(f"{sidecar}: cannot read the calibration's sidecar ({reason})") from None
+        cov = doc.get("covariance") if isinstance(doc, dict) else None
+        if not isinstance(cov, dict):
             raise VservoError(f"{sidecar}: no covariance: make {path} with `vservo calibrate {what}`")
-        return doc
+        names = cov.get("parameters")
+        try:
+            matrix = np.array(cov.get("matrix"), dtype=float)
+        except (TypeError, ValueError):
+            matrix = np.empty(0)
+        if not (isinstance(names, list) and all(isinstance(n, str) for n in names)
+                and matrix.shape == (len(names), len(names)) and np.isfinite(matrix).all()):  # fmt: skip
+            raise VservoError(f"{sidecar}: the covariance is not a finite square matrix over named parameters")
+        return doc, names, matrix
 
     out = []
     if camera_file is not None:
         path = Path(camera_file)
-        doc, cam = meta(path, "intrinsics"), read_camera(path)
-        names, cov = doc["covariance"]["parameters"], np.array(doc["covariance"]["matrix"], dtype=float)
+        (doc, names, cov), cam = meta(path, "intrinsics"), read_camera(path)
         columns = {k: f"errors.camera.{k}" for k in ("px", "py", "u0", "v0")}
         columns |= {k: f"errors.camera.distortion.{i}" for i, k in enumerate(("k1", "k2", "p1", "p2", "k3"))}
         keep = [i for i, n in enumerate(names) if n in columns]
         relative = ("px", "py", "u0", "v0")  # their errors are relative
         scale = np.array([1 / getattr(cam, names[i]) if names[i] in relative else 1.0 for i in keep])
-        used = sum(r.get("status") == "used" for r in doc.get("calibration", {}).get("images", []))
+        images = _field(doc, "images", list)
+        used = sum(isinstance(r, dict) and r.get("status") == "used" for r in images)
         cov = cov[np.ix_(keep, keep)] * np.outer(scale, scale)
         out.append(Correlated("camera", [columns[names[i]] for i in keep], cov, used, str(path)))
     if rig_file is not None:
         path = Path(rig_file)
-        doc = meta(path, "rig")
-        names, cov = doc["covariance"]["parameters"], np.array(doc["covariance"]["matrix"], dtype=float)
-        poses = int(doc.get("calibration", {}).get("poses", 0))
+        doc, names, cov = meta(path, "rig")
+        poses = _field(doc, "poses", int)
         out.append(Correlated("rig", [f"errors.rig.{n}" for n in names], cov, poses, str(path)))
     return out
 

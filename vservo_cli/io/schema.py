@@ -59,7 +59,7 @@ class RigModel(Strict):
 
 
 class DotModel(Strict):
-    id: StrictInt
+    id: StrictInt = Field(ge=0, le=2**31 - 1)  # ids index int32 arrays and tables' columns
     xyz: list[float]
     radius: float = Field(default=0.005, gt=0)
     normal: list[float] = [0.0, 0.0, 1.0]

@@ -20,7 +20,7 @@ import numpy as np
 
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError, VservoWarning
-from vservo_cli.io.images import IMAGE_SUFFIXES
+from vservo_cli.io.images import IMAGE_SUFFIXES, claimed_size, read_image, too_large_claim
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
 FOXGLOVE_IMAGES = ("foxglove.RawImage", "foxglove.CompressedImage")  # Foxglove SDK's schemas (MCAP)
@@ -110,7 +110,7 @@ def _selected(src: Source, first: int, last: int | None) -> Source:
 def _pattern_files(pattern: str) -> list[Path]:
     """The files of a printf pattern, in the order of their numbers (gaps skipped)."""
     m = re.search(r"%0?(\d*)d", pattern)
-    if m is None:
+    if m is None or pattern.replace("%%", "").count("%") != 1:
         raise VservoError(f"{pattern}: a pattern needs one %d field, such as image.%04d.pgm")
     head, tail = pattern[: m.start()], pattern[m.end() :]
     regex = re.compile(re.escape(Path(head).name) + r"(\d+)" + re.escape(tail) + "$")
@@ -125,12 +125,10 @@ def _pattern_files(pattern: str) -> list[Path]:
 
 
 def _files_source(kind: str, files: list[Path], description: str, fps: float) -> Source:
-    import cv2
-
     def frames() -> Iterator[Frame]:
         for k, p in enumerate(files):
-            image = cv2.imread(str(p), cv2.IMREAD_GRAYSCALE)
-            yield Frame(k, k / fps, image, str(p), None if image is not None else "cannot decode the image")
+            image, trouble = read_image(p)
+            yield Frame(k, k / fps, image, str(p), trouble)
 
     return Source(kind, frames(), len(files), description)
 
@@ -171,7 +169,13 @@ def decode_image_message(msg, msgtype: str) -> np.ndarray:
     }
 
     if msgtype.endswith("CompressedImage"):
-        image = cv2.imdecode(np.frombuffer(bytes(msg.data), np.uint8), cv2.IMREAD_GRAYSCALE)
+        data = bytes(msg.data)
+        if (too_large := too_large_claim(claimed_size(data[:256]))) is not None:
+            raise ValueError(too_large)
+        try:
+            image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_GRAYSCALE)
+        except cv2.error as e:
+            raise ValueError(f"OpenCV refuses the {msg.format or 'compressed'} data ({e.err.strip()})") from None
         if image is None:
             raise ValueError(f"cannot decode the {msg.format or 'compressed'} data")
         return image
@@ -243,6 +247,20 @@ def _ros2_name(msgtype: str) -> str:
     return msgtype if "/msg/" in msgtype else msgtype.replace("/", "/msg/", 1)
 
 
+def _until_damaged(path: Path, records: Iterator, what: str) -> Iterator:
+    """The records of a recording as far as they can be read: a damaged chunk or index (a bit
+    flipped, a compressed block broken) ends the stream with a warning naming where, and what was
+    read before it is kept, as for a file cut short."""
+    k = 0
+    try:
+        for k, record in enumerate(records, 1):  # noqa: B007 -- k counts what was read
+            yield record
+    except Exception as e:  # every reader (rosbags, mcap, zstd, lz4, sqlite) has its own errors
+        reason = str(e).splitlines()[0] if str(e) else type(e).__name__
+        warnings.warn(f"{path}: damaged after {k} {what}{'s' * (k != 1)} ({reason}); what was read before it is kept",
+                      VservoWarning, stacklevel=2)  # fmt: skip
+
+
 def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str) -> Frame:
     try:
         msg = decode()
@@ -298,7 +316,7 @@ def _mcap_stream(path: Path, stream, topic: str | None, warn: bool = True):
     last = None
     stream.seek(0)
     try:
-        for schema, channel, message in NonSeekingReader(stream).iter_messages(log_time_order=False):
+        for schema, channel, message in NonSeekingReader(stream, validate_crcs=True).iter_messages(log_time_order=False):
             last = message.log_time
             if topic is None or channel.topic == topic:
                 yield schema, channel, message
@@ -321,7 +339,7 @@ def _mcap_records(path: Path, stream, index: _McapIndex, topic: str):
     from mcap.reader import make_reader
 
     stream.seek(0)
-    yield from make_reader(stream).iter_messages(topics=[topic])
+    yield from make_reader(stream, validate_crcs=True).iter_messages(topics=[topic])  # damage is found, not read as pixels
 
 
 def _foxglove_decoder(path: Path, encoding: str, schema):
@@ -422,7 +440,8 @@ class Recording:
         reader, name = self._reader, f"{self.path} {chosen}"
 
         def frames() -> Iterator[Frame]:
-            for k, (con, t_ns, raw) in enumerate(reader.messages(connections=connections)):
+            messages = _until_damaged(self.path, reader.messages(connections=connections), "message")
+            for k, (con, t_ns, raw) in enumerate(messages):
                 decode = lambda con=con, raw=raw: reader.deserialize(raw, con.msgtype)  # noqa: E731
                 yield _message_frame(k, t_ns, decode, _ros2_name(con.msgtype), f"{name} message {k}")
 
@@ -436,11 +455,13 @@ class Recording:
             cdr = self._index.encodings[topic] == "cdr"
             store = get_typestore(Stores.ROS2_HUMBLE if cdr else Stores.ROS1_NOETIC)
             msgtype = self._index.types[topic]
-            for _, _, m in _mcap_records(self.path, self._stream, self._index, topic):
+            records = _mcap_records(self.path, self._stream, self._index, topic)
+            for _, _, m in _until_damaged(self.path, records, f"{topic} message"):
                 yield m.log_time, store.deserialize_cdr(m.data, msgtype) if cdr else store.deserialize_ros1(m.data, msgtype)
             return
         connections = [c for c in self._reader.connections if c.topic == topic]
-        for con, t_ns, raw in self._reader.messages(connections=connections):
+        for con, t_ns, raw in _until_damaged(self.path, self._reader.messages(connections=connections),
+                                             f"{topic} message"):  # fmt: skip
             yield t_ns, self._reader.deserialize(raw, con.msgtype)
 
     def topic_of(self, msgtype: str, topic: str | None, what: str, hint: str) -> str:
@@ -478,7 +499,8 @@ class Recording:
             return store.deserialize_ros1(data, msgtype)
 
         def frames() -> Iterator[Frame]:
-            for k, (schema, _, message) in enumerate(_mcap_records(path, stream, index, chosen)):
+            records = _until_damaged(path, _mcap_records(path, stream, index, chosen), "message")
+            for k, (schema, _, message) in enumerate(records):
                 yield _message_frame(
                     k,
                     message.log_time,

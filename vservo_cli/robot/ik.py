@@ -75,7 +75,7 @@ def ik_numeric(
             en = float(e @ e)
             if en < tol * tol:
                 return IKSolution([q], OK if _well_conditioned(robot, q) else SINGULAR, [0])
-            J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL)
+            J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL).reshape(6, -1)
             if err is not None and en > err:
                 lam *= 10
             else:

@@ -242,6 +242,7 @@ def jacobian(robot: Robot, q: np.ndarray) -> np.ndarray:
     """6 x n: q̇ → (v of the end-effector origin, ω), both with the base frame's axes."""
     import pinocchio as pin
 
-    return pin.computeFrameJacobian(  # a new array
+    J = pin.computeFrameJacobian(  # a new array
         robot.model, robot.data, np.asarray(q, dtype=float), robot.frame_id, pin.LOCAL_WORLD_ALIGNED
     )
+    return J.reshape(6, robot.nq)  # eigenpy gives a one-joint arm's 6 x 1 as a vector
