@@ -170,3 +170,22 @@ def test_a_damaged_mcap_keeps_the_frames_before_the_damage(plate, given, tmp_pat
     assert 0 < kept < len(plate[0]) and {int(row["frame"]) for row in rows} == set(range(kept))
     assert rows == [row for row in table(tmp_path / "good.csv") if int(row["frame"]) < kept]
 
+
+
+def test_ffmpegs_own_stderr_is_folded_into_the_one_line(tmp_path):
+    """A video with no index: ffmpeg writes "moov atom not found" to the process's stderr itself;
+    it reaches the user inside vservo's line, not as a line of its own."""
+    (tmp_path / "cut.mp4").write_bytes(b"\x00\x00\x00\x18ftypmp42" + bytes(range(256)) * 12)
+    r = run_vservo("track", tmp_path / "cut.mp4", "--target", "mire2", "--out", tmp_path / "t.csv")
+    one_line_exit_2(r, "cut.mp4: cannot open the video (moov atom not found)")
+
+
+def test_a_multi_line_library_message_is_one_line(plate, tmp_path):
+    """rosbags quotes the YAML parser's message over several lines; the user gets one."""
+    bag = tmp_path / "rec"
+    with RecordingWriter(bag, "ros2") as w:
+        w.add_image("/camera/image_raw", 100.0, plate[0][0].image)
+    (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: [1, 2\n  storage: x\n")
+    r = run_vservo("track", bag, "--target", "mire2", "--out", tmp_path / "t.csv")
+    one_line_exit_2(r, "cannot read the ros2 bag (Could not load YAML")
+    assert "line 2, column 12" in r.stderr

@@ -177,16 +177,21 @@ def _alive(pid: int) -> bool:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("how", [signal.SIGKILL, signal.SIGTERM])
-def test_workers_die_with_their_parent(tmp_path, how):
-    """A local sweep's parent killed (SIGKILL: it can clean nothing up) or terminated (SIGTERM, as a
-    service manager stops it: handled like Ctrl-C): no worker runs on under pid 1."""
+@pytest.mark.parametrize(
+    "executor,how", [("local", signal.SIGKILL), ("local", signal.SIGTERM), ("dask", signal.SIGKILL)]
+)
+def test_workers_die_with_their_parent(tmp_path, executor, how):
+    """A sweep's parent killed (SIGKILL: it can clean nothing up) or terminated (SIGTERM, as a
+    service manager stops it: handled like Ctrl-C): no worker runs on under pid 1, and nothing but
+    vservo's own lines on stderr (no "leaked semaphore" from the resource tracker left behind)."""
+    if executor == "dask":
+        pytest.importorskip("distributed")
     out = tmp_path / "sweep"
-    cmd = [sys.executable, "-m", "vservo_cli", *SWEEP, "--workers", "2", "--out", str(out)]
+    cmd = [sys.executable, "-m", "vservo_cli", *SWEEP, "--executor", executor, "--workers", "2", "--out", str(out)]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     deadline = time.time() + 120
-    while time.time() < deadline and len(_children(proc.pid)) < 2:
-        time.sleep(0.05)
+    while time.time() < deadline and not (len(_children(proc.pid)) >= 2 and (out / "results.csv").exists()):
+        time.sleep(0.05)  # the workers up and running (one killed while it starts may print its own end)
     workers = _children(proc.pid)
     assert len(workers) >= 2, "the sweep started no workers"
     proc.send_signal(how)
@@ -195,6 +200,7 @@ def test_workers_die_with_their_parent(tmp_path, how):
     while time.time() < gone and any(_alive(w) for w in workers):
         time.sleep(0.05)
     assert not [w for w in workers if _alive(w)], "workers outlived their parent"
+    assert all(line.startswith("vservo") or not line.strip() for line in stderr.splitlines()), stderr
     if how == signal.SIGTERM:
         assert proc.returncode == 130 and stderr.startswith("vservo: interrupted"), stderr
 
@@ -219,3 +225,18 @@ def test_a_second_sweep_on_the_same_folder_is_refused_at_once(tmp_path):
         first.send_signal(signal.SIGINT)
         first.communicate(timeout=30)
     assert not (tmp_path / ".sweep.lock").exists()
+
+
+@pytest.mark.slow
+def test_track_overlay_interrupted_says_what_it_kept(tmp_path, visp_images):
+    """Ctrl-C while `track --overlay` draws: exit 130, one line giving the overlay frames kept (as
+    many as are in the folder, each whole) and saying no table was written."""
+    overlay = tmp_path / "ov"
+    args = ["track", visp_images / "mire-2" / "image.%04d.pgm", "--target", "mire2",
+            "--init", Path(__file__).resolve().parents[2] / "calib" / "mire2-init.csv",
+            "--out", tmp_path / "t.csv", "--overlay", overlay]  # fmt: skip
+    r = interrupt(args, lambda: len(list(overlay.glob("frame_*.png"))) >= 20, False, 0.2)
+    assert_interrupted(r)
+    drawn = sorted(overlay.glob("frame_*.png"))
+    assert f"; {len(drawn)} overlay frames kept in {overlay}; no tracks written" in r.stderr, r.stderr
+    assert len(drawn) >= 20 and not (tmp_path / "t.csv").exists() and not leftovers(tmp_path)

@@ -5,12 +5,19 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, refuse_overwriting_inputs
+from vservo_cli.cli.common import (
+    all_or_nothing,
+    emit_json,
+    info,
+    refuse_folder_outputs,
+    refuse_overwriting_inputs,
+)
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
 
 @app.command("intrinsics")
+@all_or_nothing
 def intrinsics(
     images: list[Path] = typer.Argument(
         ..., metavar="IMAGES...", help="Images of the pattern (files or folders)."
@@ -76,6 +83,7 @@ def intrinsics(
 
 
 @app.command("rig")
+@all_or_nothing
 def rig(
     poses: Path = typer.Argument(..., metavar="POSES.csv", help="Measured target poses (`vservo pose`)."),
     joints: Path = typer.Option(

@@ -1,5 +1,6 @@
 """What every command shares: the global flags and how it talks to the user."""
 
+import functools
 import itertools
 import json
 import sys
@@ -10,6 +11,19 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.core.files import check_output
 
 state = {"quiet": False, "debug": False}
+
+
+def all_or_nothing(command):
+    """A command whose outputs are written whole or not at all (see `io.atomic.all_or_nothing`)."""
+
+    @functools.wraps(command)
+    def run(*args, **kwargs):
+        from vservo_cli.io.atomic import all_or_nothing
+
+        with all_or_nothing():
+            return command(*args, **kwargs)
+
+    return run
 
 
 def info(message: str) -> None:

@@ -4,10 +4,11 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
+from vservo_cli.cli.common import all_or_nothing, emit_json, info, progress, refuse_overwriting_inputs
 from vservo_cli.core.errors import FAILED, VservoError
 
 
+@all_or_nothing
 def joints(
     poses: Path = typer.Argument(..., metavar="POSES.csv", help="poses.csv from `vservo pose`."),
     robot: str = typer.Option(..., help="URDF file, or a built-in robot (gantry6, rov-arm6)."),

@@ -57,7 +57,8 @@ def _global(
 
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     if not state["quiet"]:
-        print(f"vservo: warning: {message}", file=sys.stderr)
+        text = " ".join(line.strip() for line in str(message).splitlines() if line.strip())
+        print(f"vservo: warning: {text}", file=sys.stderr)
 
 
 def _quiet_libraries() -> None:
@@ -65,6 +66,9 @@ def _quiet_libraries() -> None:
     warnings.showwarning = _show_warning
     if "--debug" not in sys.argv[1:]:
         os.environ.setdefault("OPENCV_LOG_LEVEL", "SILENT")  # read when cv2 is first imported
+        # multiprocessing's resource tracker outlives a parent killed with SIGKILL, and cleans up
+        # the pool's semaphores as it should; its warning that it did is not the user's business
+        os.environ.setdefault("PYTHONWARNINGS", "ignore:resource_tracker:UserWarning")
         warnings.simplefilter("ignore")
         warnings.simplefilter("default", VservoWarning)
 
@@ -73,6 +77,7 @@ def _fail(message: str, code: int) -> None:
     """One line on stderr and the exit code; with --debug the traceback first, same code."""
     if state["debug"]:
         traceback.print_exc()
+    message = " ".join(line.strip() for line in message.splitlines() if line.strip())  # one line, always
     print(f"vservo: {message}", file=sys.stderr)
     if code == INTERRUPTED:  # a second Ctrl-C must not kill the exit itself (the shell would see -2)
         signal.signal(signal.SIGINT, signal.SIG_IGN)

@@ -5,10 +5,11 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress, refuse_overwriting_inputs
+from vservo_cli.cli.common import all_or_nothing, emit_json, info, progress, refuse_overwriting_inputs
 from vservo_cli.core.errors import FAILED, VservoError
 
 
+@all_or_nothing
 def pose(
     tracks: Path = typer.Argument(
         ..., metavar="TRACKS.csv", help="tracks.csv (frame, t, dot, u, v, area, status)."

@@ -4,7 +4,13 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, refuse_overwriting_inputs
+from vservo_cli.cli.common import (
+    all_or_nothing,
+    emit_json,
+    info,
+    refuse_folder_outputs,
+    refuse_overwriting_inputs,
+)
 from vservo_cli.core.errors import FAILED, VservoError
 
 
@@ -17,6 +23,7 @@ def _list(value: bool) -> None:
         raise typer.Exit()
 
 
+@all_or_nothing
 def replay(
     scenario: str = typer.Argument(
         ..., metavar="SCENARIO", help="Scenario file, or a built-in name (--list)."

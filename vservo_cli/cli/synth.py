@@ -5,9 +5,10 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, ticker
+from vservo_cli.cli.common import all_or_nothing, emit_json, info, refuse_folder_outputs, ticker
 
 
+@all_or_nothing
 def synth(
     scenario: str = typer.Argument(..., metavar="SCENARIO", help="Scenario file, or a built-in name."),
     set_: list[str] = typer.Option([], "--set", help="Override a field: key.path=value (repeatable)."),

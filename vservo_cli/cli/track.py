@@ -4,10 +4,18 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, progress, refuse_folder_outputs, refuse_overwriting_inputs
-from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.cli.common import (
+    all_or_nothing,
+    emit_json,
+    info,
+    progress,
+    refuse_folder_outputs,
+    refuse_overwriting_inputs,
+)
+from vservo_cli.core.errors import FAILED, InterruptError, VservoError
 
 
+@all_or_nothing
 def track(
     source: str = typer.Argument(
         ...,
@@ -80,14 +88,25 @@ def track(
             tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
         inputs = [p for p in (camera, Path(init)) if p and not str(p).startswith("topic:") and p.is_file()]
         params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last}
-        run = track_recording(
-            source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress
-        )
+        try:
+            run = track_recording(
+                source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress
+            )
+        except KeyboardInterrupt:
+            raise InterruptError(_kept(overlay)) from None
     _report(run, out, poses, json_out)
     if run.lost_from is not None:
         raise VservoError(f"{source}: tracking lost for good from frame {run.lost_from}", FAILED)
     if run.poses is not None and run.poses["median_rms_px"] is None:
         raise VservoError(f"{source}: no frame gave a pose ({', '.join(run.poses['statuses'])})", FAILED)
+
+
+def _kept(overlay: Path | None) -> str:
+    """What an interrupted `track` leaves: the overlay frames drawn so far, and no table."""
+    from vservo_cli.io.atomic import made_in
+
+    drawn = f"{made_in(overlay)} overlay frames kept in {overlay}; " if overlay is not None else ""
+    return f"{drawn}no tracks written (a table is written whole, at the end): run again to track"
 
 
 def _frames_folder(source: str) -> Path | None:

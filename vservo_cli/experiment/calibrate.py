@@ -35,11 +35,11 @@ def calibrate_camera_files(
     without = (
         calibrate_intrinsics(views, board, "none").camera if fmt == "visp" and distortion != "none" else None
     )
+    if overlay is not None:  # first: an overlay that cannot be written leaves no camera file
+        _write_overlays(overlay, paths, board, result)
     write_camera(result.camera, out, fmt, camera_name, without)
     summary = _summary(result)
     write_meta(out, paths, parameters, calibration=summary, covariance=result.covariance)
-    if overlay is not None:
-        _write_overlays(overlay, paths, board, result)
     return result, summary
 
 

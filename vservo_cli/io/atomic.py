@@ -11,7 +11,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from vservo_cli.core.errors import VservoError
+from vservo_cli.core.errors import FAILED, InterruptError, VservoError
 from vservo_cli.core.files import check_output
 from vservo_cli.core.version import installed_version
 
@@ -25,6 +25,60 @@ def _umask() -> int:
 FILE_MODE = 0o666 & ~_umask()  # what open() would give: mkstemp's 0600 is for secrets
 
 
+_journals: list[list[Path]] = []  # what each open `all_or_nothing` block has made, innermost last
+
+
+def made(path: Path) -> None:
+    """Note a file or a folder just made, for the enclosing `all_or_nothing` to remove on failure."""
+    if _journals:
+        _journals[-1].append(Path(path))
+
+
+def made_in(folder: Path) -> int:
+    """How many files the enclosing `all_or_nothing` block has made in ``folder``."""
+    folder = Path(folder).resolve()
+    return sum(p.parent.resolve() == folder and not p.is_dir() for p in (_journals[-1] if _journals else []))
+
+
+def make_folder(folder: Path) -> None:
+    """``folder`` and its missing parents made, each one noted (`made`)."""
+    if folder.is_dir():
+        return
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
+    folder.mkdir(parents=True, exist_ok=True)
+    for p in reversed(missing):
+        made(p)
+
+
+@contextlib.contextmanager
+def all_or_nothing():
+    """A command's outputs written whole or not at all: when the block fails (an error, a full
+    disk), every file and folder it made is removed again. An interrupt keeps them (what finished
+    is kept and said), and so does a verdict on work that was written (exit 1: "no frame gave a
+    pose"). A file it replaced holds its new, complete content (each write is atomic)."""
+    journal: list[Path] = []
+    _journals.append(journal)
+    try:
+        yield
+    except InterruptError:
+        raise
+    except VservoError as e:
+        if e.exit_code != FAILED:
+            _remove(journal)
+        raise
+    except Exception:
+        _remove(journal)
+        raise
+    finally:
+        _journals.pop()
+
+
+def _remove(journal: list[Path]) -> None:
+    for p in reversed(journal):
+        with contextlib.suppress(OSError):
+            p.rmdir() if p.is_dir() and not p.is_symlink() else p.unlink()
+
+
 def write_bytes(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` through a temporary file and a rename, so no half file is left,
     whatever stops it (an error, Ctrl-C): the temporary file is removed."""
@@ -33,9 +87,9 @@ def write_bytes(path: Path, data: bytes) -> None:
     blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
     if blocking is not None:
         raise VservoError(f"{path}: cannot write, {blocking} is a file and not a folder")
-    tmp = None
+    tmp, new = None, not path.exists()
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(path.parent)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             os.fchmod(f.fileno(), FILE_MODE)
@@ -44,6 +98,8 @@ def write_bytes(path: Path, data: bytes) -> None:
             os.fsync(f.fileno())
         os.replace(tmp, path)
         tmp = None
+        if new:
+            made(path)
     except OSError as e:
         raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
     finally:

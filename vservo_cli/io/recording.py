@@ -15,7 +15,7 @@ from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.files import check_output
 from vservo_cli.core.geometry import thetau
-from vservo_cli.io.atomic import FILE_MODE, write_text
+from vservo_cli.io.atomic import FILE_MODE, made, make_folder, write_text
 
 FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
 
@@ -77,7 +77,7 @@ class RecordingWriter:
         self._channels: dict[str, object] = {}
         if self.path.exists():
             raise VservoError(f"{self.path}: already exists; a recording is never overwritten")
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        make_folder(self.path.parent)
         if fmt == "mcap":
             from mcap.writer import Writer
 
@@ -228,12 +228,14 @@ def mcap_output(path: Path):
     without error (replaced if it exists, like the tables); nothing is left otherwise."""
     path = Path(path)
     check_output(path)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp, new = path.with_name(f".{path.name}.{os.getpid()}.tmp"), not path.exists()
     try:
         with RecordingWriter(tmp, "mcap") as writer:
             yield writer
         os.chmod(tmp, FILE_MODE)
         os.replace(tmp, path)
+        if new:
+            made(path)
     except OSError as e:
         raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
     finally:

@@ -20,6 +20,7 @@ import numpy as np
 
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.io.captured import NativeStderr
 from vservo_cli.io.images import IMAGE_SUFFIXES, claimed_size, read_image, too_large_claim
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
@@ -136,9 +137,12 @@ def _files_source(kind: str, files: list[Path], description: str, fps: float) ->
 def _video_source(path: Path, fps: float) -> Source:
     import cv2
 
-    cap = cv2.VideoCapture(str(path))
+    decoder = NativeStderr()
+    with decoder:
+        cap = cv2.VideoCapture(str(path))
     if not cap.isOpened():
-        raise VservoError(f"{path}: cannot open the video")
+        decoder.close()
+        raise VservoError(f"{path}: cannot open the video ({'; '.join(decoder.lines) or 'no decoder reads it'})")
     rate = cap.get(cv2.CAP_PROP_FPS) or fps
     count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) or None
 
@@ -146,13 +150,18 @@ def _video_source(path: Path, fps: float) -> Source:
         k = 0
         try:
             while True:
-                ok, image = cap.read()
+                with decoder:
+                    ok, image = cap.read()
                 if not ok:
                     return
                 yield Frame(k, k / rate, cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), f"{path} frame {k}")
                 k += 1
         finally:
             cap.release()
+            decoder.close()
+            if decoder.lines:
+                warnings.warn(f"{path}: the video decoder said {len(decoder.lines)} times what went wrong, "
+                              f"first: {decoder.lines[0]}", VservoWarning, stacklevel=2)  # fmt: skip
 
     return Source("video", frames(), count, str(path))
 

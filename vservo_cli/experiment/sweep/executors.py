@@ -85,8 +85,9 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
         else:
             with interrupts.workers_started():  # its worker processes never see the terminal's Ctrl-C
                 cluster = LocalCluster(
-                    n_workers=max(workers, 1), threads_per_worker=1, processes=True, dashboard_address=None
-                )
+                    n_workers=max(workers, 1), threads_per_worker=1, processes=True, dashboard_address=None,
+                    preload=["vservo_cli.experiment.sweep.dask_worker"],
+                )  # fmt: skip
             client = Client(cluster)
     except (OSError, TimeoutError, ValueError) as e:  # ValueError: not an address at all
         raise VservoError(f"--scheduler {scheduler}: cannot reach the Dask scheduler ({e})") from None
@@ -106,9 +107,10 @@ def _dask(todo: list[Job], workers: int, scheduler: str | None) -> Iterator[tupl
             raise
         client.close(timeout=2)
         raise
-    client.close(timeout=2)
-    if cluster is not None:
-        cluster.close(timeout=5)
+    with interrupts.deferred():  # every run is in: a Ctrl-C now must not leave the cluster half closed
+        client.close(timeout=2)
+        if cluster is not None:
+            cluster.close(timeout=5)
 
 
 
