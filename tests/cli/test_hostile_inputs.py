@@ -4,9 +4,11 @@ file and the limit or the fault, a per-frame status, or a warning that says what
 import csv
 import json
 import struct
+import subprocess
 import zlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 from mcap.reader import make_reader
 
@@ -189,3 +191,42 @@ def test_a_multi_line_library_message_is_one_line(plate, tmp_path):
     r = run_vservo("track", bag, "--target", "mire2", "--out", tmp_path / "t.csv")
     one_line_exit_2(r, "cannot read the ros2 bag (Could not load YAML")
     assert "line 2, column 12" in r.stderr
+
+
+@pytest.mark.parametrize("fmt", ["ros1", "mcap"])
+def test_a_start_time_past_2038_is_refused_before_the_run(tmp_path, fmt):
+    """ROS stamps hold signed 32-bit seconds: a run ending past 2^31 - 1 s was a struct.error."""
+    r = run_vservo("synth", "paper-table2-trans", "--format", fmt, "--start-time", "2147483600",
+                   "--out", tmp_path / "data")  # fmt: skip
+    one_line_exit_2(r, "past the 2147483647 s a ROS stamp's signed 32-bit seconds hold")
+    assert not (tmp_path / "data").exists()
+
+
+def test_an_empty_image_message_is_named(tmp_path):
+    with RecordingWriter(tmp_path / "z.mcap", "mcap") as w:
+        w.add_image("/camera/image_raw", 100.0, np.zeros((0, 0), np.uint8))
+    r = run_vservo("track", tmp_path / "z.mcap", "--target", "mire2", "--out", tmp_path / "t.csv")
+    one_line_exit_2(r, "the first frame cannot be decoded (cannot decode: an empty 0x0 image)")
+
+
+@pytest.fixture
+def read_only(tmp_path) -> Path:
+    """A read-only filesystem of its own (needs the right to mount: root)."""
+    mount = tmp_path / "ro"
+    mount.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", mount], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    yield mount
+    subprocess.run(["umount", mount], check=True)
+
+
+@pytest.mark.parametrize(
+    "args,needle",
+    [(["synth", "paper-table2-trans", "--set", "max_iterations=5"], "Read-only file system"),
+     (["report"], "cannot write there (Read-only file system)"),
+     (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1"], "cannot write there (Read-only file system)")],
+    ids=["synth", "report", "sweep"],
+)  # fmt: skip
+def test_a_read_only_output_is_one_line(read_only, args, needle):
+    r = run_vservo(*args, "--out", read_only / "out")
+    one_line_exit_2(r, f"{read_only / 'out'}: {needle}")

@@ -143,7 +143,7 @@ def test_a_negative_focal_length_is_called_one(tmp_path):
         (["replay", "paper-table2-trans", "--set", "errors.head.pan_offset=1e308"], "errors.head.pan_offset: Input should be less than or equal to 6.28"),
         (["replay", "paper-table2-trans", "--set", "gains.at_zero=1e308"], "gains.at_zero: Input should be less than or equal to 1000"),
         (["sweep", "paper-table2-trans", "--vary", "camera_error=0:1e308:1e-308"], "inf values, more than --max-runs"),
-        (["synth", "paper-table2-trans", "--start-time", "1e308"], "'--start-time': Input should be less than or equal to 4000000000"),
+        (["synth", "paper-table2-trans", "--start-time", "1e308"], "'--start-time': Input should be less than or equal to 2147483647"),
         (["report", "--tolerance-samples", "-1"], "'--tolerance-samples': Input should be greater than or equal to 0"),
         (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--executor", "dask", "--scheduler", "garbage"],
          "--scheduler garbage: cannot reach the Dask scheduler"),

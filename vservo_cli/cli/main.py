@@ -109,6 +109,9 @@ def main() -> None:
         _fail(f"error: {e}", e.exit_code)
     except KeyboardInterrupt:  # outside a command's own handling
         _fail("interrupted", INTERRUPTED)
+    except OSError as e:  # the system refused (a read-only disk, a permission): the user's to fix
+        where = f"{e.filename}: " if e.filename else ""
+        _fail(f"error: {where}{e.strerror or e}", USAGE)
     except Exception as e:
         first = str(e).splitlines()[0] if str(e) else ""
         _fail(f"internal error: {type(e).__name__}: {first} (run with --debug for the traceback)", FAILED)

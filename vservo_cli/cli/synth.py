@@ -17,8 +17,8 @@ def synth(
         "mcap", "--format", help="mcap, ros1, ros2 or images."
     ),
     start_time: float = typer.Option(
-        1704067200.0, min=0, max=4e9, help="Epoch time (s) of the first frame's stamp (default 2024-01-01T00:00:00Z; "
-        "at most 4e9, which ROS 1's 32-bit seconds still hold)."
+        1704067200.0, min=0, max=2**31 - 1, help="Epoch time (s) of the first frame's stamp (default "
+        "2024-01-01T00:00:00Z; the run must end by 2038-01-19, 2^31 - 1 s, as ROS stamps' signed 32-bit seconds hold)."
     ),
     ros2_version: int = typer.Option(
         5, help="ROS 2 bag metadata version: 5 (as Humble's rosbag2 writes) or 9 (as Jazzy's)."

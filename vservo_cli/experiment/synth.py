@@ -23,6 +23,7 @@ from vservo_cli.io.tables import POSE_COLUMNS, write_csv
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
 START_TIME = 1704067200.0  # 2024-01-01T00:00:00Z: recordings start at a real epoch, as a robot's do
+MAX_STAMP = 2**31 - 1  # s: builtin_interfaces/Time's and ROS 1's seconds are signed 32-bit
 TRUTH_FILES = ("camera.yaml", "target.yaml", "rig.yaml", "pantilt.csv", "truth_poses.csv", "truth_joints.csv")
 
 
@@ -83,6 +84,10 @@ def synthesize(
     """Run ``sc`` with images and write its dataset into ``out``; returns the recording's path, the
     number of frames and the run's status. Files already there are never overwritten."""
     out = Path(out)
+    end = start_time + sc.max_iterations * sc.dt
+    if end > MAX_STAMP:
+        raise VservoError(f"--start-time {start_time:.0f}: the run would end at {end:.0f} s, past the "
+                          f"{MAX_STAMP} s a ROS stamp's signed 32-bit seconds hold (2038-01-19)")  # fmt: skip
     taken = [n for n in (RECORDINGS[fmt], *TRUTH_FILES) if (out / n).exists()]
     if taken:
         raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")

@@ -143,8 +143,11 @@ def locked(folder: Path):
     the holder's pid (an advisory lock, .NAME.lock beside the folder, gone with the block)."""
     folder = Path(folder)
     lock = folder.with_name(f".{folder.name}.lock")
-    lock.parent.mkdir(parents=True, exist_ok=True)
-    fd = os.open(lock, os.O_RDWR | os.O_CREAT, FILE_MODE)
+    try:
+        lock.parent.mkdir(parents=True, exist_ok=True)
+        fd = os.open(lock, os.O_RDWR | os.O_CREAT, FILE_MODE)
+    except OSError as e:
+        raise VservoError(f"{folder}: cannot write there ({e.strerror or e})") from None
     try:
         fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:

@@ -273,7 +273,10 @@ def _until_damaged(path: Path, records: Iterator, what: str) -> Iterator:
 def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str) -> Frame:
     try:
         msg = decode()
-        return Frame(k, _stamp(msg, t_ns), decode_image_message(msg, msgtype), name)
+        image = decode_image_message(msg, msgtype)
+        if image.size == 0:
+            raise ValueError(f"an empty {image.shape[1] if image.ndim > 1 else 0}x{image.shape[0]} image")
+        return Frame(k, _stamp(msg, t_ns), image, name)
     except Exception as e:  # a corrupt message is one lost frame, not a failed run
         return Frame(k, t_ns * 1e-9, None, name, f"cannot decode: {e}")
 
