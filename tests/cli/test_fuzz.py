@@ -178,3 +178,29 @@ def test_camera_file(tmp_path_factory, suffix):
         )
 
     check()
+
+
+MIRE2_FRAME = Path("/usr/share/visp-images-data/ViSP-images/mire-2/image.0001.pgm")
+
+
+@pytest.mark.parametrize("suffix", [".pgm", ".png"])
+def test_image_file(tmp_path_factory, visp_images, suffix):
+    """Bytes near one of ViSP's frames (its PGM, or the same as a PNG), headers included: a frame
+    that decodes, a lost frame, or one line — never OpenCV's assertion."""
+    import cv2
+
+    frame = cv2.imread(str(MIRE2_FRAME), cv2.IMREAD_GRAYSCALE)
+    valid = MIRE2_FRAME.read_bytes()[:4096] if suffix == ".pgm" else cv2.imencode(".png", frame[:64, :64])[1].tobytes()
+
+    claims = st.tuples(st.integers(0, 10**6), st.integers(0, 10**6)).map(
+        lambda wh: f"P5\n{wh[0]} {wh[1]}\n255\n".encode() + bytes(256)
+    )  # a header claiming any size over a few bytes of pixels
+
+    @FUZZ
+    @given(data=st.one_of(mutated(valid), claims))
+    def check(data):
+        folder = tmp_path_factory.mktemp("image")
+        (folder / f"frame{suffix}").write_bytes(data)
+        assert_clean(*run("track", folder / f"frame{suffix}", "--target", "mire2", "--out", folder / "t.csv"))
+
+    check()
