@@ -1,5 +1,7 @@
 """Every error the paper names, modelled: what each does to the servo, and what it cannot do."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -118,6 +120,31 @@ def test_latency_delivers_old_frames_and_makes_the_arm_overshoot():
         return max(p[0] for p in r.progress) - r.achieved[0]
 
     assert overshoot(0.0) < 0.5 and overshoot(0.8) > 10
+
+
+def test_latency_acts_in_continuous_time():
+    """The image is the scene at t − latency, the arm and head interpolated between plant steps:
+    stamps fall between frames, and on Table 2's move the true path departs from the latency-free
+    one by more the older the image, over 0–80 ms (1 ms and 39 ms no longer give the same run)."""
+    sc = load_scenario("paper-table2-trans", ["pixel_noise=0", "errors.latency=0.013"])
+    world = World(truth(sc))
+    np.testing.assert_allclose([world.measure(k * sc.dt).t for k in range(3)], [0.0, 0.027, 0.067])
+
+    def path(latency):
+        r = run(load_scenario("paper-table2-trans", ["pixel_noise=0", f"errors.latency={latency}"]))
+        assert r.converged
+        return np.array([M[:3, 3] for M in r.trajectory])
+
+    free = path(0.0)
+
+    def departure(latency):
+        T = path(latency)
+        n = min(len(T), len(free))
+        return float(np.sqrt(np.mean(np.sum((T[:n] - free[:n]) ** 2, axis=1))))
+
+    latencies = [0.001, 0.005, 0.01, 0.02, 0.039, 0.06, 0.08]
+    rms = [departure(L) for L in latencies]
+    assert rms[0] > 0 and all(b > a for a, b in itertools.pairwise(rms)), rms
 
 
 @pytest.mark.slow

@@ -8,8 +8,10 @@ import pytest
 
 from tests.conftest import run_vservo
 from vservo_cli.core.camera import project
+from vservo_cli.core.geometry import homogeneous
 from vservo_cli.experiment.loop import run
 from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.robot.model import fk
 
 IDEAL = [
     "pixel_noise=0",
@@ -123,24 +125,48 @@ def test_the_head_keeps_the_target_centred_and_without_it_the_target_is_lost():
 
 
 def test_peg_in_hole_aligns_within_the_clearance_then_inserts(backend):
-    """Section 3.3 as the paper does it: the learnt image of the peg (5 cm radius) over the post
-    (4 cm) is reached by position control, then velocity control slides it 60 mm along its axis.
-    Judged truly: it ends done, went over the post by the 50 mm asked and used less than the 10 mm
-    of clearance; the same run with the peg tilted 10° more (about its rim) would use about
-    60 mm · sin 10° ≈ 10 mm more, and the judge calls it not inserted."""
+    """Section 3.3 as the paper does it: the learnt image of the peg (5 cm radius) held 20 mm above
+    the post (4 cm) is reached by position control, then velocity control slides it 70 mm along its
+    axis. Judged truly at every iteration: the approach stays above the post's top, the run ends
+    done, the peg went over the post by the 50 mm asked, used less than the 10 mm of clearance and
+    never cut the post; the same run with the peg tilted 15° more (about its rim) would use about
+    51 mm · sin 15° ≈ 13 mm more, and the judge calls it a collision."""
     from vservo_cli.experiment.judge import insertion
 
     sc = load_scenario("paper-peg-in-hole")
     r = run(sc)
     judged = insertion(sc, r)
     assert r.status == "done" and r.velocity_from is not None and r.velocity_from > 50
+    assert judged.profile[0][: r.velocity_from].max() < 0  # the approach: the rim above the post's top
     assert judged.inserted and judged.depth_mm >= 50 and judged.worst_mm < 5 and judged.clearance_mm == 10
-    tilt = np.radians(10.0)
+    assert judged.collided_at is None and judged.status == "inserted"
+    tilt = np.radians(15.0)
     turn = np.eye(4)
     turn[:3, :3] = [[1, 0, 0], [0, np.cos(tilt), -np.sin(tilt)], [0, np.sin(tilt), np.cos(tilt)]]
     tilted = dataclasses.replace(r, trajectory=[M @ turn for M in r.trajectory])
     worse = insertion(sc, tilted)
-    assert not worse.inserted and worse.worst_mm > 8
+    assert not worse.inserted and worse.worst_mm > 12 and worse.status == "collided"
+
+
+def test_a_path_through_the_post_is_a_collision():
+    """A peg brought in sideways 15 mm below the post's top: beside the post (axis 122 mm off) it is
+    clear; the iteration its wall reaches the post (offset under 50 + 40 mm) is `collided`, although
+    it ends centred over the post, deep enough."""
+    from vservo_cli.experiment.judge import insertion
+    from vservo_cli.experiment.scenario import build
+
+    sc = load_scenario("paper-peg-in-hole")
+    setup = build(sc)
+    learnt = fk(setup.true.robot, np.array(sc.task.learn_q)) @ setup.true.rig.e_M_o
+    below = (sc.peg.above_mm + 15.0) / 1e3  # along the post's -z from the learnt pose
+    offsets_mm = np.linspace(122.0, 2.0, 25)
+    path = [learnt @ homogeneous(np.eye(3), np.array([x / 1e3, 0.0, -below])) for x in offsets_mm]
+    path += [learnt @ homogeneous(np.eye(3), np.array([0.0, 0.0, -(sc.peg.above_mm + 55.0) / 1e3]))]
+    r = dataclasses.replace(run(load_scenario("paper-peg-in-hole", ["max_iterations=1"])), trajectory=path)
+    judged = insertion(sc, r)
+    first_cut = int(np.argmax(offsets_mm < 90.0))
+    assert judged.status == "collided" and judged.collided_at == first_cut and not judged.inserted
+    assert judged.depth_mm == pytest.approx(55.0)
 
 
 @pytest.mark.slow

@@ -368,7 +368,7 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
     plt, fig, ax = _figure(1, 2, (11, 4))
     ax[0].plot(t, depth)
     ax[0].axhline(sc.peg.depth_mm, color="k", ls="--", lw=1, label=f"required depth ({sc.peg.depth_mm:g} mm)")
-    ax[0].set(xlabel="time (s)", ylabel="mm", title="peg's rim below the post's top")
+    ax[0].set(xlabel="time (s)", ylabel="mm", title="peg's rim below the post's top (< 0: above it)")
     ax[1].plot(t, used)
     ax[1].axhline(
         judged.clearance_mm, color="r", ls="--", lw=1, label=f"clearance ({judged.clearance_mm:g} mm)"
@@ -378,10 +378,12 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
     for a in ax:
         if r.velocity_from is not None:
             a.axvline(t[r.velocity_from], color="grey", lw=1, label="insertion starts (velocity control)")
+        if judged.collided_at is not None:
+            a.axvline(t[judged.collided_at], color="r", lw=1.5, label="the wall cuts the post")
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     how = "through the image pipeline" if images else "feature level"
-    fig.suptitle(f"{scenario} {how}: {'inserted' if judged.inserted else 'not inserted'}", fontsize=10)
+    fig.suptitle(f"{scenario} {how}: {judged.status}", fontsize=10)
     _save(plt, fig, Path(folder) / "insertion.png")
     return r.status, judged
 
@@ -413,6 +415,7 @@ def figures_section(plots: Path, pipeline: str) -> list[str]:
         text = "Figs. 3-4 show a run's rendered frames: left out of a feature-level report. " + fig5
         shown = []
     status, peg = plot_insertion(plots, images=images)
+    sc_peg = load_scenario("paper-peg-in-hole").peg
     how = "through the image pipeline" if images else "feature level"
     return [
         "## The image: Figs. 3-5",
@@ -426,13 +429,15 @@ def figures_section(plots: Path, pipeline: str) -> list[str]:
         "",
         "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
         "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
-        f"control along the target's z, {how}. The post is where the true target was when the image was "
-        "learnt. Judged truly, by the paper's clearance (10 mm), from the start of the velocity-controlled "
-        "insertion (the approach is not judged): while over the post, the peg's axis offset "
-        "plus the overlap times the sine of its tilt must stay within it. "
+        f"control along the target's z, {how}. The image was learnt with the peg held {sc_peg.above_mm:g} mm above "
+        "the post's top, the post's axis the true target's z there. Judged truly, by the paper's clearance "
+        f"({peg.clearance_mm:g} mm), at every iteration, the approach included: whenever the peg's rim is below "
+        "the post's top and it is not wholly beside the post, its axis offset plus the overlap times the sine "
+        "of its tilt must stay within the clearance, or its wall cuts the post (a collision). "
         f"The run ended {status}; the peg went {peg.depth_mm:.1f} mm over the post (at least "
-        f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm: "
-        f"**{'inserted' if peg.inserted else 'not inserted'}**.",
+        f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm"
+        + (f"; its wall cut the post at iteration {peg.collided_at}" if peg.collided_at is not None else "")
+        + f": **{peg.status}**.",
         "",
         "![insertion](plots/insertion.png)",
         "",

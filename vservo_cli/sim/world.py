@@ -104,7 +104,7 @@ class World:
             truth.seed,
             truth.plant_gains,
         )
-        self.captured: deque[Measurement] = deque()  # frames not yet delivered (the latency)
+        self.states: deque[tuple[float, np.ndarray, float, float]] = deque()  # (t, q, pan, tilt) kept for the latency
         self.delivered: Measurement | None = None  # the last measurement the controller got
         self.head = HeadPlant(*truth.pantilt0)
         self._arm_pose: tuple = (None, None)  # q's bytes and m_M_e at it
@@ -124,20 +124,35 @@ class World:
 
     def c_M_o(self) -> np.ndarray:
         """The target in the camera frame now: cc_M_oc, the truth."""
-        pt_M_c = self.rig.pantilt.pt_M_c(self.head.pan, self.head.tilt)
-        return inverse(pt_M_c) @ self.rig.pt_M_m @ self.arm_pose() @ self.rig.e_M_o
+        return self._c_M_o(self.arm_pose(), self.head.pan, self.head.tilt)
+
+    def _c_M_o(self, m_M_e: np.ndarray, pan: float, tilt: float) -> np.ndarray:
+        pt_M_c = self.rig.pantilt.pt_M_c(pan, tilt)
+        return inverse(pt_M_c) @ self.rig.pt_M_m @ m_M_e @ self.rig.e_M_o
 
     def seen_rows(self) -> np.ndarray:
         """The rows of the target's dots the camera truly sees now."""
         return seen(self.camera, self.target, self.c_M_o())[0]
 
     def measure(self, t: float) -> Measurement:
-        """What the controller gets at time t: the dots through the observer and the head's
-        odometry, captured ``latency`` earlier (at the start, the first frame)."""
-        self.captured.append(self._measurement(t, *self.observer(self, self.c_M_o())))
-        while len(self.captured) > 1 and self.captured[1].t <= t - self.truth.latency + 1e-9:
-            self.captured.popleft()
-        self.delivered = self.captured[0]
+        """What the controller gets at time t: the scene as it was at t − latency, in continuous
+        time — the arm's q and the head's angles interpolated between the plant's steps, which
+        integrate constant rates over each period — seen through the observer, with the head's
+        odometry of that instant and that instant as its stamp (before the start: the first state)."""
+        q, pan, tilt = self.arm.q.copy(), self.head.pan, self.head.tilt
+        self.states.append((t, q, pan, tilt))
+        at = max(t - self.truth.latency, self.states[0][0])
+        while len(self.states) > 1 and self.states[1][0] <= at:
+            self.states.popleft()
+        if len(self.states) > 1 and at > self.states[0][0]:  # between two steps
+            (t0, q0, pan0, tilt0), (t1, q1, pan1, tilt1) = self.states[0], self.states[1]
+            w = (at - t0) / (t1 - t0)
+            q, pan, tilt = q0 + w * (q1 - q0), pan0 + w * (pan1 - pan0), tilt0 + w * (tilt1 - tilt0)
+        elif at < t:  # exactly at an earlier step
+            _, q, pan, tilt = self.states[0]
+        m_M_e = self.arm_pose() if at == t else fk(self.robot, q)
+        rows, uv = self.observer(self, self._c_M_o(m_M_e, pan, tilt))
+        self.delivered = Measurement(at, self.ids[rows], uv, pan, tilt, q.copy() if self.instrumented else None)
         return self.delivered
 
     def snapshot(self, t: float) -> Measurement:

@@ -206,12 +206,14 @@ class ImageTask(Strict):
 
 class PegModel(Strict):
     """Section 3.3's second cylinder: the end effector's cylinder (the peg) slides over a post whose
-    axis is the target's z axis at the learnt position, its top level with the target's origin
-    there (the operator learnt the image with the peg aligned above the post)."""
+    axis is the target's z axis at the learnt position, its top ``above_mm`` below the target's
+    origin there (the operator learnt the image with the peg aligned and held above the post, so
+    that the approach stays clear of it)."""
 
     peg_radius_mm: float = Field(default=50.0, gt=0)
     post_radius_mm: float = Field(default=40.0, gt=0)
     depth_mm: float = Field(default=50.0, gt=0)  # how far the peg must go over the post
+    above_mm: float = Field(default=0.0, ge=0)  # the learnt rim's height over the post's top
 
 
 class VelocityTask(Strict):
