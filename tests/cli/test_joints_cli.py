@@ -154,7 +154,13 @@ def test_calibrate_rig_through_the_cli(tmp_path):
     fitted = read_rig(tmp_path / "fitted.yaml")
     np.testing.assert_allclose(fitted.pt_M_m, truth.pt_M_m, atol=1e-6)
     np.testing.assert_allclose(fitted.e_M_o, truth.e_M_o, atol=1e-6)
-    assert "frame 11:" in r.stdout
+    lines = r.stdout.splitlines()  # a summary, not a line a pose (those with --verbose)
+    assert lines[0].startswith("12 poses; residual median ") and "worst frame" in lines[0]
+    assert len(lines) <= 3 and "frame 11:" not in r.stdout
+    verbose = run_vservo("calibrate", "rig", tmp_path / "poses.csv", "--joints", tmp_path / "commanded.csv",
+                         "--robot", "gantry6", "--rig", tmp_path / "rig.yaml", "--pantilt", tmp_path / "pantilt.csv",
+                         "--out", tmp_path / "again.yaml", "--verbose")  # fmt: skip
+    assert sum(line.startswith("  frame ") for line in verbose.stdout.splitlines()) == 12
 
 
 @pytest.mark.slow

@@ -196,6 +196,7 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
         assert (whole_report / f"{name}.meta.json").exists(), name
     html = (whole_report / "report.html").read_text()
     assert html.count("data:image/png;base64,") >= 8 and "<table>" in html and "<em>Controlling" in html
+    assert 'href="tolerance/tolerance.html"' in html and 'href="tolerance/tolerance.md"' not in html
     assert "## Tolerance budget" in md and (whole_report / "tolerance" / "budget.csv").exists()
     budget = read(whole_report / "tolerance" / "budget.csv")
     assert {r["task"] for r in budget} == {"paper-table1", "paper-table2-trans"} and len(budget) == 14
@@ -349,6 +350,8 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     out = tmp_path / "paper"
     shutil.copytree(quick_report, out)
     (out / "report.md").write_text("the previous report\n")
+    meta = json.loads((out / "runs.meta.json").read_text())
+    (out / "runs.meta.json").write_text(json.dumps({**meta, "content": "of other code"}))  # none reused
     store = tmp_path / ".paper.partial" / "runs.csv"
     args = ["report", "--out", out, *QUICK]
     assert_interrupted(interrupt(args, lambda: store.exists() and len(read(store)) >= 5, True, 0.0))
@@ -359,6 +362,28 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     assert again.returncode == 0, again.stderr
     assert json.loads(again.stdout)["made"] == 49 - kept
     assert tables(out) == tables(quick_report) and not store.parent.exists()
+
+
+def test_a_second_report_of_the_same_content_makes_no_run_and_the_same_files(quick_report, tmp_path):
+    """Runs are cached by their content (the code, the data, the report's parameters): the same
+    report again makes none and writes the same bytes — no time, no path of the machine in its
+    sidecars, so a clone stays clean; other parameters make them all again."""
+    out = tmp_path / "paper"
+    shutil.copytree(quick_report, out)
+    again = run_vservo("report", "--out", out, *QUICK, "--json")
+    assert again.returncode == 0, again.stderr
+    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 49
+    for path in sorted(quick_report.rglob("*")):
+        copy = out / path.relative_to(quick_report)
+        if path.suffix in (".csv", ".md"):
+            assert copy.read_bytes() == path.read_bytes(), path
+        elif path.suffix == ".json":  # the same but for the command line, whose --out differs
+            assert {**json.loads(copy.read_text()), "command": 0} == {**json.loads(path.read_text()), "command": 0}
+    meta = json.loads((out / "runs.meta.json").read_text())
+    assert "time" not in meta and meta["command"][0] == "vservo" and len(meta["content"]) == 64
+    fewer = ["--workers", "2", "--tolerance-samples", "0", "--band-samples", "1", "--pipeline", "features"]
+    other = run_vservo("report", "--out", out, *fewer, "--json")
+    assert other.returncode == 0 and json.loads(other.stdout)["reused"] == 0, other.stderr
 
 
 @pytest.mark.slow

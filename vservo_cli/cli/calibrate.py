@@ -104,6 +104,7 @@ def rig(
     bootstrap: int = typer.Option(
         0, help="Also refit on this many resamplings of the frames (σ to compare)."
     ),
+    verbose: bool = typer.Option(False, "--verbose", "-v", help="Print each pose's residual too."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Calibrate pt_M_m and e_M_o from a calibration run (robot-world / hand-eye).
@@ -113,13 +114,16 @@ def rig(
     --tolerances-from` draws from; their σ are printed in mm and degrees.
 
     Each frame pairs a measured pose cc_M_oc with known joint values and head angles:
-    pt_M_c · c_M_o = pt_M_m · m_M_e(q) · e_M_o. Prints each pose's residual; refuses fewer than 3
-    poses or poses that do not turn about two different axes.
+    pt_M_c · c_M_o = pt_M_m · m_M_e(q) · e_M_o. Prints the residuals' median, 95th percentile and
+    worst pose (each pose's with --verbose); refuses fewer than 3 poses or poses that do not turn
+    about two different axes.
 
     \b
     Example:
       vservo calibrate rig poses.csv --joints commanded.csv --robot gantry6 --rig calib/rig.yaml --out rig.yaml
     """
+    import numpy as np
+
     from vservo_cli.experiment.calibrate import calibrate_rig_files
 
     refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
@@ -128,9 +132,14 @@ def rig(
     if json_out:
         emit_json(summary)
         return
-    print(f"{summary['poses']} poses; residual per pose (translation mm, rotation deg):")
-    for f, mm, deg in zip(run.frames, run.residual_mm, run.residual_deg, strict=True):
-        print(f"  frame {f}: {mm:.3f} mm  {deg:.4f} deg")
+    mm, deg = run.residual_mm, run.residual_deg
+    worst = int(np.argmax(mm))
+    print(f"{summary['poses']} poses; residual median {np.median(mm):.3f} mm / {np.median(deg):.4f} deg, "
+          f"95th percentile {np.percentile(mm, 95):.3f} mm / {np.percentile(deg, 95):.4f} deg, "
+          f"worst frame {run.frames[worst]} ({mm[worst]:.3f} mm / {deg[worst]:.4f} deg)")  # fmt: skip
+    if verbose:
+        for f, a, b in zip(run.frames, mm, deg, strict=True):
+            print(f"  frame {f}: {a:.3f} mm  {b:.4f} deg")
     for name, key in (("σ (covariance)", "std"), ("σ (bootstrap)", "bootstrap_std")):
         if summary.get(key):
             print(f"{name}: " + "  ".join(_sigma_text(x, summary[key]) for x in ("pt_M_m", "e_M_o")))

@@ -72,6 +72,6 @@ def report(
     else:
         for f in summary["findings"]:
             info(f"- {f}")
-        info(
-            f"wrote {out / 'report.md'} and {out / 'report.html'} ({summary['runs']} runs, {summary['made']} made now)"
-        )
+        reused = f", {summary['reused']} reused from the report it replaces" if summary["reused"] else ""
+        info(f"wrote {out / 'report.md'} and {out / 'report.html'}: {summary['runs']} runs in all "
+             f"(tables, suite, band and tolerance study), {summary['made']} made now{reused}")  # fmt: skip

@@ -1,6 +1,7 @@
 """Atomic writes and the JSON sidecar every written table carries."""
 
 import contextlib
+import contextvars
 import fcntl
 import hashlib
 import json
@@ -122,16 +123,32 @@ def sha256(path: Path) -> str:
     return h.hexdigest()
 
 
+_reproducible: contextvars.ContextVar[bool] = contextvars.ContextVar("reproducible", default=False)
+
+
+@contextlib.contextmanager
+def reproducible_sidecars():
+    """Sidecars written in the block leave out the time and name the command `vservo ARGS` (not the
+    path it was started from): the same work written twice gives the same files, as a folder kept
+    under version control (the report) needs."""
+    token = _reproducible.set(True)
+    try:
+        yield
+    finally:
+        _reproducible.reset(token)
+
+
 def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **extra: Any) -> None:
     """The sidecar ``<name>.meta.json`` of a written file: version, command line, inputs and their
     sha256, parameters, time, and whatever the command adds."""
     path = Path(path)
+    same = _reproducible.get()
     meta = {
         "vservo": installed_version(),
-        "command": sys.argv,
+        "command": ["vservo", *sys.argv[1:]] if same else sys.argv,
         "inputs": {str(p): sha256(p) for p in inputs},
         "parameters": parameters,
-        "time": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+        **({} if same else {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}),
         **extra,
     }
     write_text(path.with_name(path.stem + ".meta.json"), json.dumps(meta, indent=2, default=str) + "\n")

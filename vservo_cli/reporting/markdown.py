@@ -97,6 +97,12 @@ def markdown_to_html(md: str, folder: Path, title: str = "vservo report") -> str
         return f'src="data:image/png;base64,{data}"'
 
     body = re.sub(r'src="([^"]+\.png)"', inline, body)
+
+    def page(m: re.Match) -> str:  # a page read in a browser links the pages beside it, not their Markdown
+        html_page = m.group(1) + ".html"
+        return f'href="{html_page}"' if (Path(folder) / html.unescape(html_page)).exists() else m.group(0)
+
+    body = re.sub(r'href="([^":]+)\.md"', page, body)
     style = (
         "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
         "table{border-collapse:collapse;font-size:13px;margin:1em 0}td,th{border:1px solid #ccc;"

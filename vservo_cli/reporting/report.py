@@ -2,6 +2,7 @@
 Carlo band, the tolerance study and the findings, made in a sibling folder and moved into place whole."""
 
 import dataclasses
+import hashlib
 import json
 import shutil
 from pathlib import Path
@@ -13,7 +14,7 @@ from vservo_cli.experiment.scenario import load_scenario, suite
 from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.experiment.sweep.store import ResultStore
-from vservo_cli.io.atomic import locked, write_meta, write_text
+from vservo_cli.io.atomic import locked, reproducible_sidecars, write_meta, write_text
 from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
 from vservo_cli.reporting.figures import figures_section, plot_band, plot_run, plot_sensitivity
 from vservo_cli.reporting.findings import paper_findings
@@ -82,23 +83,72 @@ def build_report(
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not (out / "report.md").exists():
         raise VservoError(f"--out {out}: exists and holds no report; give a new or a report's folder")
-    with locked(out):  # a second report on this folder would make every run again, and race the move
+    # a second report on this folder would make every run again, and race the move; the folder is
+    # kept under version control, so its sidecars are the same whenever the same report is made
+    with locked(out), reproducible_sidecars():
         return _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline)
+
+
+RESULTS = ("runs.csv", "band/results.csv", "tolerance/results.csv")  # the report's runs, one row each
+CONTENT = ".content"  # the content digest of the runs a staging folder holds
+
+
+def content_digest(parameters: dict) -> str:
+    """What the report's runs are made of: vservo's code, its data (scenarios, targets, robots, the
+    paper's tables) and the report's parameters. A report of the same content reuses the runs of
+    the one it replaces; any change to these makes them all again."""
+    from vservo_cli import datasets
+
+    h = hashlib.sha256(json.dumps(parameters, sort_keys=True).encode())
+    for root in (Path(__file__).parents[1], Path(datasets.__file__).parent):
+        for path in sorted(root.rglob("*")):
+            if path.suffix in (".py", ".c", ".yaml", ".urdf", ".csv") and "__pycache__" not in path.parts:
+                h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+def _prepare(staging: Path, out: Path, content: str) -> None:
+    """The staging folder to build in: one left by an interrupted report of the same content
+    (resumed), else a copy of the report in ``out`` when it was made of the same content (its runs
+    reused), else an empty one."""
+    marker = staging / CONTENT
+    if marker.exists() and marker.read_text() == content:
+        return
+    shutil.rmtree(staging, ignore_errors=True)
+    meta = out / "runs.meta.json"
+    try:
+        same = json.loads(meta.read_text()).get("content") == content
+    except (OSError, ValueError, AttributeError):
+        same = False
+    if same:
+        shutil.copytree(out, staging)
+    staging.mkdir(parents=True, exist_ok=True)
+    marker.write_text(content)
+
+
+def _rows(folder: Path) -> int:
+    """How many runs the result tables in ``folder`` hold."""
+    return sum(max(len((folder / f).read_text().splitlines()) - 1, 0) for f in RESULTS if (folder / f).exists())
 
 
 def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline):
     staging = out.with_name(f".{out.name}.partial")
+    parameters = {"suite": suite_name, "tolerance_samples": tolerance_samples, "band_samples": band_samples,
+                  "pipeline": pipeline}  # fmt: skip
+    content = content_digest(parameters)
+    _prepare(staging, out, content)
+    reused = _rows(staging)
     jobs, job_of = _jobs(suite_name, staging / "plots", pipeline)
     store = ResultStore(staging / "runs.csv", ["scenario", "set", "pipeline"], jobs)
     tick = progress and (lambda job, outcome: progress())
-    made = execute(store, workers, executor, scheduler, tick)
-    write_meta(store.path, [], {"suite": suite_name, "executor": executor, "workers": workers})
+    execute(store, workers, executor, scheduler, tick)
+    write_meta(store.path, [], parameters, content=content)
     results = {key: store.outcome(job) for key, job in job_of.items()}
     paper = paper_tables()
     t1 = table1_rows(results, paper, pipeline)
     t2 = table2_rows(results, paper, pipeline)
     if band_samples:
-        made += _band(t1, t2, band_samples, staging, workers, executor, scheduler, tick)
+        _band(t1, t2, band_samples, staging, workers, executor, scheduler, tick)
     sens = sensitivity_rows(results)
     plot_sensitivity(sens, staging / "plots" / "sensitivity.png")
     runs = [
@@ -111,22 +161,23 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     md = report_markdown(t1, t2, findings, runs, staging, budget + images, pipeline)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
+    runs = _rows(staging)
+    (staging / CONTENT).unlink()
     _replace_folder(staging, out)
-    return {"runs": len(jobs), "made": made, "findings": findings}
+    return {"runs": runs, "made": runs - reused, "reused": reused, "findings": findings}
 
 
-def _band(t1, t2, samples: int, staging: Path, workers: int, executor: str, scheduler, tick) -> int:
+def _band(t1, t2, samples: int, staging: Path, workers: int, executor: str, scheduler, tick) -> None:
     """The Monte Carlo band's runs into staging/band/results.csv, the tables' rows given their band
-    and its plots; returns how many runs were made."""
+    and its plots."""
     drawn = band_jobs(samples)
     store = ResultStore(
         staging / "band" / "results.csv", ["block", "row", "sample"], [j for js in drawn.values() for j in js]
     )
-    made = execute(store, workers, executor, scheduler, tick)
+    execute(store, workers, executor, scheduler, tick)
     write_meta(store.path, [], {"samples": samples, "seed": 0, "pipeline": FEATURES})
     fill_band(t1, t2, {key: [store.outcome(j) for j in js] for key, js in drawn.items()})
     plot_band(t1, t2, staging / "plots")
-    return made
 
 
 def _replace_folder(new: Path, old: Path) -> None:
