@@ -7,6 +7,7 @@ import json
 import shutil
 from pathlib import Path
 
+from vservo_cli.core.builtin import builtin_dir
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.interrupts import deferred
 from vservo_cli.core.names import FEATURES, IMAGES
@@ -97,10 +98,8 @@ def content_digest(parameters: dict) -> str:
     """What the report's runs are made of: vservo's code, its data (scenarios, targets, robots, the
     paper's tables) and the report's parameters. A report of the same content reuses the runs of
     the one it replaces; any change to these makes them all again."""
-    from vservo_cli import datasets
-
     h = hashlib.sha256(json.dumps(parameters, sort_keys=True).encode())
-    for root in (Path(__file__).parents[1], Path(datasets.__file__).parent):
+    for root in (Path(__file__).parents[1], builtin_dir(".")):
         for path in sorted(root.rglob("*")):
             if path.suffix in (".py", ".c", ".yaml", ".urdf", ".csv") and "__pycache__" not in path.parts:
                 h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
