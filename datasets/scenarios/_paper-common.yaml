@@ -3,7 +3,8 @@
 # x axis points at the camera, so a move along it changes the depth, where a wrong focal length
 # scales the estimate (Table 2). The rig believed by the controller is off by a few cm and degrees;
 # the hand-measured e_M_o is also what the odometry measures the achieved displacements with, as in
-# the paper, where its 9 degrees of yaw put about 49 mm of y on the 300 mm move along x.
+# the paper. The paper gives none of these numbers: the scene, the rig and its errors are ours,
+# written before their rows were compared with the paper's, but for the one value in `fitted:`.
 robot: gantry6
 target: cylinder
 camera: {px: 1000.0, py: 1000.0, u0: 320.0, v0: 240.0, width: 640, height: 480}
@@ -20,7 +21,17 @@ rig:
     tilt_M_c: {t: [0.0, 0.0, 0.0], thetau: [-1.2091995761561452, -1.2091995761561452, 1.2091995761561452]}
 rig_error:
   pt_M_m: {t: [0.03, -0.02, 0.02], thetau: [0.02, -0.015, 0.03]}
-  e_M_o: {t: [0.004, 0.017, -0.01], thetau: [0.015, 0.02, -0.16]}
+  # the yaw (thetau.2) is fitted, below; the rest as first written
+  e_M_o: {t: [0.01, 0.005, -0.01], thetau: [0.015, 0.02, -0.16]}
+fitted:
+  - key: rig_error.e_M_o.thetau.2
+    value: -0.16
+    before: -0.01
+    fitted_on: ["table2 paper-table2-trans actual ty_mm"]
+    why: >-
+      the odometry reads the achieved move through the believed e_M_o, and a yaw of the believed
+      e_M_o turns the 300 mm move along x into y: 9.2 degrees give the paper's y of about 49 mm
+    commit: 0979681
 # The head's model is believed with errors too, as on a real rig, so that the rows with the head
 # turning (PT) differ from the fixed-head ones: one draw (numpy seed 2002) from the default head
 # tolerances (scenario.HeadTolerance), written down here. Not fitted to any row of the paper.

@@ -209,7 +209,9 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     criterion (each axis within 5 mm / 1° of the desired position), computed from the table; every
     row carries the arm's true final error."""
     md = (whole_report / "report.md").read_text()
-    assert "**Fitted.**" in md and "-9.2°" in md and "row `actual`" in md and "**Measured how.**" in md
+    assert "**Fitted**, as the paper scenarios declare it" in md and "`rig_error.e_M_o.thetau.2` = -0.16" in md
+    assert "fitted on `table2 paper-table2-trans actual ty_mm`" in md and "those rows are not predictions" in md
+    assert "**Measured how.**" in md and "the first session" not in md
     assert "**Where we differ from the paper**" in md
     assert "The scenarios of the figures were written from the paper's text, none fitted to a figure" in md
     rows = read(whole_report / "table1.csv")
@@ -249,14 +251,15 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 58 distinct of
-    the 60 rows and figures when the tables and the suite's runs go through the images (26 of them)
-    and the sensitivity sweep does not, 49 when everything is feature-level. The run whose estimate left the joint
+    """Rows that ask for the same scenario through the same pipeline share one run: 93 distinct when
+    the tables and the suite's runs go through the images (26 of them) and the sensitivity sweep and
+    the fits' runs (each row with and without the fitted value) do not, 70 when everything is
+    feature-level. The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 58 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 58
+    assert len(runs) == 93 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 93
     assert sum(r["pipeline"] == "images" for r in runs) == 26
-    assert len(read(quick_report / "runs.csv")) == 49
+    assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
         for r in read(whole_report / "sensitivity.csv")
@@ -356,11 +359,11 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     args = ["report", "--out", out, *QUICK]
     assert_interrupted(interrupt(args, lambda: store.exists() and len(read(store)) >= 5, True, 0.0))
     kept = len(read(store))
-    assert 5 <= kept < 49 and (out / "report.md").read_text() == "the previous report\n"
+    assert 5 <= kept < 70 and (out / "report.md").read_text() == "the previous report\n"
     assert not list(tmp_path.rglob("*.tmp"))
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 49 - kept
+    assert json.loads(again.stdout)["made"] == 70 - kept
     assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 
@@ -372,7 +375,7 @@ def test_a_second_report_of_the_same_content_makes_no_run_and_the_same_files(qui
     shutil.copytree(quick_report, out)
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 49
+    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 70
     for path in sorted(quick_report.rglob("*")):
         copy = out / path.relative_to(quick_report)
         if path.suffix in (".csv", ".md"):

@@ -1,12 +1,10 @@
 """The report's reading in words: which of the paper's findings hold by its own criteria, the
 trends, the band, and what differs from the paper's set-up."""
 
-import math
 
 import numpy as np
 
 from vservo_cli.core.names import CONVERGED, IMAGES
-from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.reporting.band import outside_band
 from vservo_cli.reporting.paper import CALIBRATION_ROWS
 from vservo_cli.reporting.tables import AXES
@@ -173,22 +171,16 @@ def _band_findings(t1, t2) -> list[str]:
     return [text + "."]
 
 
-def disclosures(t1, t2, pipeline: str) -> list[str]:
-    """What was fitted, what was interpreted, how the rows were measured, and where they differ from
-    the paper's: computed from the tables and the scenarios, so that nothing is hidden."""
-    yaw = math.degrees(load_scenario("paper-table2-trans").rig_error.e_M_o.thetau[2])
+def disclosures(t1, t2, pipeline: str, fitted: str) -> list[str]:
+    """What was fitted (``fitted``: `fits.fitted_paragraph`), what was interpreted, how the rows were
+    measured, and where they differ from the paper's: computed from the tables and the scenarios, so
+    that nothing is hidden."""
     trans = {r.label: r for r in t2["paper-table2-trans"]}["actual"]
     out = [
-        f"**Fitted.** The error of the believed e_M_o (`rig_error.e_M_o` of `_paper-common.yaml`: a yaw of "
-        f"{yaw:.1f}°, and its translation, moved in the same change from (10, 5, -10) to (4, 17, -10) mm) was "
-        "chosen in the first session so that the 300 mm move along x shows the paper's y of about 49 mm: it "
-        "is fitted on one number, the ty of Table 2's translation block (row `actual`). The other errors of "
-        "the rig were written when the scenarios were made, before their rows were compared with the "
-        "paper's. The achieved displacements are "
-        "measured as in the paper, by the odometry through the believed e_M_o, so that error enters every "
-        f"Table 2 row: there the table reads ty = {trans.ours[1]:.1f} mm while the arm truly ends "
-        f"{trans.true[0]:.1f} mm and {trans.true[1]:.2f}° from its goal (last column). Every other "
-        "number is a prediction of this model, not fitted.",
+        fitted
+        + " The achieved displacements are measured as in the paper, by the odometry through the believed "
+        f"e_M_o, so its errors enter every row: Table 2's translation block reads ty = {trans.ours[1]:.1f} mm "
+        f"while the arm truly ends {trans.true[0]:.1f} mm and {trans.true[1]:.2f}° from its goal (last column).",
         "**Interpreted.** The paper's θx θy θz are read as θu; Table 1's rows as displacements from the "
         "start in R_Fm; a calibration error E scales px, py, u0 and v0 together by 1 + E; the scene (the "
         "head 1.3 m from the base, the cylinder of 5 cm radius with three rings of dots, the rig's errors) "

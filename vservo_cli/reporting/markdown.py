@@ -29,7 +29,7 @@ def _table_md(rows) -> str:
     return head + body
 
 
-def report_markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pipeline: str) -> str:
+def report_markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pipeline: str, fitted: str) -> str:
     md = [
         "# vservo — the paper's experiments, reproduced",
         "",
@@ -52,7 +52,7 @@ def report_markdown(t1, t2, findings, runs, folder: Path, budget: list[str], pip
         "",
         "## How these numbers were obtained",
         "",
-        *[f"- {line}" for line in disclosures(t1, t2, pipeline)],
+        *[f"- {line}" for line in disclosures(t1, t2, pipeline, fitted)],
         "",
         "## Table 1 — displacement specified as an image to reach (in R_Fm)",
         "",

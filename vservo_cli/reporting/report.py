@@ -19,6 +19,7 @@ from vservo_cli.io.atomic import locked, reproducible_sidecars, write_meta, writ
 from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
 from vservo_cli.reporting.figures import figures_section, plot_band, plot_run, plot_sensitivity
 from vservo_cli.reporting.findings import paper_findings
+from vservo_cli.reporting.fits import fit_runs, fits, fitted_paragraph, moved_rows
 from vservo_cli.reporting.markdown import markdown_to_html, report_markdown
 from vservo_cli.reporting.paper import (
     SENSITIVITY_ERRORS,
@@ -44,6 +45,7 @@ def _jobs(suite_name: str, plots: Path, pipeline: str):
     entries += [
         (s, [f"camera_error={e}"], False, FEATURES) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS
     ]
+    entries += [(s, sets, False, how) for s, sets, how in fit_runs()]
     unique: dict[str, Job] = {}
     which: dict[tuple, str] = {}
     for s, sets, figures, how in entries:
@@ -157,7 +159,8 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
     images = figures_section(staging / "plots", pipeline)
-    md = report_markdown(t1, t2, findings, runs, staging, budget + images, pipeline)
+    fitted = fitted_paragraph(fits(), moved_rows(results))
+    md = report_markdown(t1, t2, findings, runs, staging, budget + images, pipeline, fitted)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
     runs = _rows(staging)

@@ -5,7 +5,7 @@ Pydantic models, strict: unknown keys and wrong types are errors naming the key.
 """
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
@@ -259,6 +259,18 @@ class ConvergenceModel(Strict):
     iterations: int = Field(default=10, ge=1)
 
 
+class Fit(Strict):
+    """A value chosen so that some of the paper's numbers come out, declared where it lives: the
+    report names it, the rows it was fitted on, and every row it moves (judged as not predictions)."""
+
+    key: str  # the value's path, as --set writes it: rig_error.e_M_o.thetau.2
+    value: Any  # what the scenario holds there
+    before: Any  # what it held before the fit
+    fitted_on: list[str] = Field(min_length=1)  # the paper's numbers it was chosen for: "table2 paper-table2-trans actual ty_mm"
+    why: str
+    commit: str  # the commit that made the change, where its history is told
+
+
 class Scenario(Strict):
     name: str
     description: str = ""
@@ -289,5 +301,6 @@ class Scenario(Strict):
     # hold, steering on with the last estimate's Jacobian (the run is then marked in the report)
     on_unreachable: Literal["stop", "hold"] = "stop"
     peg: PegModel | None = None  # a peg-in-hole task's post (section 3.3), judged by `loop.insertion`
+    fitted: list[Fit] = []  # what was fitted to the paper's numbers (the report's "Fitted")
 
 
