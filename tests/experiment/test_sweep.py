@@ -222,9 +222,13 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
         if r["row"] != "desired"
         for a in ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
     )
-    verdict = "holds" if worst <= 1 else "does not hold here"
-    assert "by the paper's criterion (each axis within 5 mm and 1° of the desired position" in md
-    assert f"): {verdict} — our worst axis" in md
+    read = "holds" if worst <= 1 else "does not hold"
+    done = [r for r in rows if r["row"] != "desired" and r["status"] == "converged"]
+    true_mm, true_deg = max(float(r["true_error_mm"]) for r in done), max(float(r["true_error_deg"]) for r in done)
+    truly = "holds" if true_mm <= 5 and true_deg <= 1 else "does not hold"
+    assert f"on the true error (the true arm and e_M_o) it **{truly}** — the arm truly ends up to {true_mm:.2f} mm" in md
+    assert f"as the paper measured it, each axis of the odometry's reading, it {read} (" in md
+    assert "stopping rule (3 mm / 1° of believed error" in md or abs(5 - true_mm) >= 3 and abs(1 - true_deg) >= 1
     assert all(float(r["true_error_mm"]) >= 0 for r in rows if r["row"] != "desired")
     assert all(r["true_error_mm"] for r in read(whole_report / "table2.csv") if r["row"] != "desired")
     import numpy as np
@@ -247,6 +251,35 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     slope, paper = np.polyfit(e, ours, 1)[0], np.polyfit(e, [-3.5, -8.8, 0.9, 3.7], 1)[0]
     holds = np.sign(slope) == np.sign(paper) and abs(slope) >= 0.25 * abs(paper)
     assert f"the trend {'holds' if holds else 'does not hold'} here." in md
+
+
+@pytest.mark.slow
+def test_the_sensitivity_is_read_on_the_true_error(whole_report):
+    """sensitivity.csv and its plot carry the true error (true arm, true e_M_o) beside what the
+    odometry reads: at E = 0 the 300 mm move truly ends a few mm from its goal, where the odometry,
+    through the fitted e_M_o, reads tens of mm."""
+    rows = {(r["task"], float(r["camera_error"])): r for r in read(whole_report / "sensitivity.csv")}
+    trans = rows[("paper-table2-trans", 0.0)]
+    assert float(trans["true_error_mm"]) < 10 < 40 < float(trans["read_error_mm"])
+    runs = {(r["scenario"], r["set"], r["pipeline"]): r for r in read(whole_report / "runs.csv")}
+    run = runs[("paper-table2-trans", '{"camera_error": 0.0}', "features")]
+    assert float(trans["true_error_mm"]) == pytest.approx(float(run["error_mm"]), abs=1e-3)
+    md = (whole_report / "report.md").read_text()
+    assert "Sensitivity (calibration error -30 % to +40 %, feature level): the arm truly ends at most" in md
+
+
+@pytest.mark.slow
+def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report):
+    """The second verdict: of the band's draws of Table 1's rows, how many truly end within 5 mm and
+    1° of the goal, with the exact 95 % binomial interval (a run that never started meets nothing)."""
+    from scipy.stats import binomtest
+
+    draws = [r for r in read(whole_report / "band" / "results.csv") if r["block"] == "paper-table1"]
+    met = sum(float(r["error_mm"] or "nan") <= 5 and float(r["error_deg"] or "nan") <= 1 for r in draws)
+    ci = binomtest(met, len(draws)).proportion_ci(0.95, method="exact")
+    md = (whole_report / "report.md").read_text()
+    assert f"{met} of {len(draws)} meet 5 mm / 1° on the true error, {100 * met / len(draws):.0f} % " in md
+    assert f"(95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %)" in md
 
 
 @pytest.mark.slow

@@ -49,6 +49,7 @@ def fill_band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
             good = [o for o in runs if o.status == CONVERGED and not o.unreachable_iterations]
             a = np.array([o.achieved for o in good]).reshape(-1, 6)
             r.band = Band(len(runs), len(runs) - len(good))
+            r.band.true = np.array([(o.error_mm, o.error_deg) for o in runs], dtype=float).reshape(-1, 2)
             if len(a):
                 r.band.lo, r.band.hi = np.percentile(a, 1, axis=0), np.percentile(a, 99, axis=0)
                 r.band.median = np.median(a, axis=0)

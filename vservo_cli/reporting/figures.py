@@ -163,22 +163,29 @@ def plot_band(t1, t2, plots: Path) -> None:
 
 
 def plot_sensitivity(sens: dict, path: Path) -> None:
+    """Per task, how far the arm truly ends from its goal against the calibration error (solid), and
+    beside it, dashed, what the odometry reads through the believed e_M_o (the paper's measure,
+    which carries that e_M_o's own error)."""
     plt, fig, ax = _figure(1, 2, (11, 4))
     for s, pts in sens.items():
         ok = [p for p in pts if p.status == CONVERGED]
         failed = [p for p in pts if p.status != CONVERGED]
-        for a, col in zip(ax, ("translation_mm", "rotation_deg"), strict=True):
-            a.plot([100 * p.error for p in ok], [getattr(p, col) for p in ok], "o-", label=s)
+        for a, true, read in zip(ax, ("true_mm", "true_deg"), ("read_mm", "read_deg"), strict=True):
+            (line,) = a.plot([100 * p.error for p in ok], [getattr(p, true) for p in ok], "o-", label=f"{s} (true)")
+            a.plot([100 * p.error for p in ok], [getattr(p, read) for p in ok], "--", color=line.get_color(),
+                   alpha=0.6, lw=1, label=f"{s} (odometry reads)")  # fmt: skip
             if failed:
-                a.plot([100 * p.error for p in failed], [getattr(p, col) for p in failed], "x", color="red", ms=10, mew=2,
+                a.plot([100 * p.error for p in failed], [getattr(p, true) for p in failed], "x", color="red", ms=10, mew=2,
                        label=f"{s}: not converged")  # fmt: skip
     ax[0].set_ylabel("translation error (mm)")
     ax[1].set_ylabel("rotation error (deg)")
     for a in ax:
         a.set_xlabel("calibration error of px, py, u0, v0 (%)")
+        a.set_yscale("symlog", linthresh=1.0)
         a.grid(alpha=0.3)
-        a.legend(fontsize=8)
-    fig.suptitle("how wrong the calibration may be: achieved minus desired, by task", fontsize=11)
+        a.legend(fontsize=7)
+    fig.suptitle("how wrong the calibration may be: the arm's true distance from its goal (solid) and what the "
+                 "odometry reads (dashed)", fontsize=10)  # fmt: skip
     _save(plt, fig, path)
 
 

@@ -3,8 +3,10 @@ trends, the band, and what differs from the paper's set-up."""
 
 
 import numpy as np
+from scipy.stats import binomtest
 
 from vservo_cli.core.names import CONVERGED, IMAGES
+from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.reporting.band import outside_band
 from vservo_cli.reporting.paper import CALIBRATION_ROWS
 from vservo_cli.reporting.tables import AXES
@@ -16,28 +18,56 @@ def paper_findings(t1, t2, sens) -> list[str]:
     return out + _sensitivity_finding(sens) + _band_findings(t1, t2)
 
 
+CRITERION = (5.0, 1.0)  # the paper's precision for an image to reach: 5 mm, 1°
+
+
 def _table1_finding(t1) -> list[str]:
+    """Table 1 judged by the paper's criterion as the paper measured it (the odometry, each axis
+    within 5 mm / 1° of the desired position) and on the true error, with the stopping rule beside
+    the verdict; then over the Monte Carlo band's rough calibrations, the fraction that meet it."""
     desired = np.array(t1[0].ours)
-    rows = [np.array(r.ours) for r in t1[1:] if r.status == CONVERGED]
-    if not rows:
+    done = [r for r in t1[1:] if r.status == CONVERGED]
+    if not done:
         return []
+    rows = [np.array(r.ours) for r in done]
     worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
     worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
     # independence of the calibration: how far the miscalibrated runs land from the calibrated one
     spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
     spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
-    true_t = max(r.true[0] for r in t1[1:] if r.status == CONVERGED)
-    true_r = max(r.true[1] for r in t1[1:] if r.status == CONVERGED)
-    holds = worst_t <= 5 and worst_r <= 1
-    return [
-        f"Image to reach (Table 1), by the paper's criterion (each axis within 5 mm and 1° of the desired "
-        f"position, whatever the calibration error from -20 % to +40 %): "
-        f"{'holds' if holds else 'does not hold here'} — our worst axis is {worst_t:.1f} mm and "
-        f"{worst_r:.2f}° from the desired position (the arm truly ends up to {true_t:.1f} mm and "
-        f"{true_r:.2f}° from it); the paper's own table reaches 8 mm and 3.7°. Separately, the "
-        f"miscalibrated runs end within {spread_t:.1f} mm and {spread_r:.2f}° of the calibrated one: the "
-        f"end point hardly depends on the calibration, the other half of the paper's claim."
+    true_t, true_r = max(r.true[0] for r in done), max(r.true[1] for r in done)
+    stop = load_scenario("paper-table1").convergence
+    read = "holds" if worst_t <= CRITERION[0] and worst_r <= CRITERION[1] else "does not hold"
+    truly = "holds" if true_t <= CRITERION[0] and true_r <= CRITERION[1] else "does not hold"
+    margin = min(CRITERION[0] - true_t, CRITERION[1] - true_r)
+    rides = (
+        f" The true error is nearer the criterion than the servo's stopping rule ({stop.translation_mm:g} mm / "
+        f"{stop.rotation_deg:g}° of believed error, averaged over {stop.iterations} iterations): the verdict "
+        "rides on where the run stopped."
+        if abs(CRITERION[0] - true_t) < stop.translation_mm or abs(CRITERION[1] - true_r) < stop.rotation_deg
+        else ""
+    )
+    out = [
+        f"Image to reach (Table 1), by the paper's criterion (within 5 mm and 1° of the desired position, "
+        f"whatever the calibration error from -20 % to +40 %): on the true error (the true arm and e_M_o) it "
+        f"**{truly}** — the arm truly ends up to {true_t:.2f} mm and {true_r:.2f}° from its goal"
+        f"{' (a margin of ' + f'{margin:.2f}' + ')' if margin >= 0 else ''}; as the paper measured it, each "
+        f"axis of the odometry's reading, it {read} ({worst_t:.1f} mm, {worst_r:.2f}°); the paper's own "
+        f"table reaches 8 mm and 3.7°.{rides} The miscalibrated runs end within {spread_t:.1f} mm and "
+        f"{spread_r:.2f}° of the calibrated one: the end point hardly depends on the calibration, the other "
+        "half of the paper's claim."
     ]
+    banded = [r.band.true for r in t1[1:] if r.band is not None and r.band.true is not None]
+    if banded:
+        e = np.concatenate(banded)
+        met = int(np.sum((e[:, 0] <= CRITERION[0]) & (e[:, 1] <= CRITERION[1])))  # NaN: never started, not met
+        ci = binomtest(met, len(e)).proportion_ci(0.95, method="exact")
+        out.append(
+            f"Image to reach over rough calibrations (the Monte Carlo band's draws of Table 1's rows, every "
+            f"tolerance drawn): {met} of {len(e)} meet 5 mm / 1° on the true error, "
+            f"{100 * met / len(e):.0f} % (95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %)."
+        )
+    return out
 
 
 def _bias_finding(t2) -> list[str]:
@@ -73,19 +103,18 @@ def _measured_q_finding(t2) -> list[str]:
 
 
 def _sensitivity_finding(sens) -> list[str]:
-    worst = {
-        s: max(p.translation_mm for p in pts if p.status == CONVERGED)
-        for s, pts in sens.items()
-        if any(p.status == CONVERGED for p in pts)
-    }
+    ok = {s: [p for p in pts if p.status == CONVERGED] for s, pts in sens.items()}
+    worst = {s: max(pts, key=lambda p: p.true_mm) for s, pts in ok.items() if pts}
     failed = [
         f"{s} at {100 * p.error:+.0f} % ({p.status})" for s, pts in sens.items() for p in pts if p.status != CONVERGED
     ]
     if not worst:
         return []
     return [
-        "Sensitivity (calibration error -30 % to +40 %, feature level): largest translation error "
-        + ", ".join(f"{s}: {v:.1f} mm" for s, v in worst.items())
+        "Sensitivity (calibration error -30 % to +40 %, feature level): the arm truly ends at most "
+        + ", ".join(f"{s}: {p.true_mm:.1f} mm / {p.true_deg:.2f}° (at {100 * p.error:+.0f} %)" for s, p in worst.items())
+        + " from its goal; the odometry, reading through the believed e_M_o, says up to "
+        + ", ".join(f"{s}: {max(q.read_mm for q in ok[s]):.1f} mm" for s in worst)
         + (f"; not converged, so left out: {', '.join(failed)}" if failed else "")
         + "."
     ]

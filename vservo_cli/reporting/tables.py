@@ -29,6 +29,7 @@ class Band:
     median: np.ndarray | None = None
     draws: np.ndarray | None = None
     percentile: np.ndarray | None = None
+    true: np.ndarray | None = None  # every draw's true final error (mm, deg; NaN: the run never started)
 
 
 @dataclass
@@ -46,12 +47,15 @@ class TableRow:
 
 
 class SensitivityPoint(NamedTuple):
-    """One run of the sensitivity sweep: the calibration error and how far the run ended from its
-    goal as the odometry reads it (translation mm, rotation deg), with its status."""
+    """One run of the sensitivity sweep: the calibration error, how far the arm truly ended from its
+    goal (true arm, true e_M_o: mm, deg), how far the odometry reads it (achieved minus desired
+    through the believed e_M_o, as the paper measures: mm, deg), and the run's status."""
 
     error: float
-    translation_mm: float
-    rotation_deg: float
+    true_mm: float
+    true_deg: float
+    read_mm: float
+    read_deg: float
     status: str
 
 
@@ -105,7 +109,7 @@ def sensitivity_rows(results) -> dict[str, list[SensitivityPoint]]:
             o = results[(s, (f"camera_error={e}",), FEATURES)]
             d, a = np.array(desired_of(o)), np.array(achieved_of(o))
             t, r = float(np.linalg.norm(a[:3] - d[:3])), float(np.linalg.norm(a[3:] - d[3:]))
-            pts.append(SensitivityPoint(e, t, r, status_of(o)))
+            pts.append(SensitivityPoint(e, float(o.error_mm), float(o.error_deg), t, r, status_of(o)))
         sens[s] = pts
     return sens
 
@@ -130,8 +134,9 @@ def write_tables(out: Path, t1, t2, sens, parameters: dict, pipeline: str) -> No
 
     write_text(out / "table1.csv", table([(None, r) for r in t1]))
     write_text(out / "table2.csv", table([(b, r) for b, rows in t2.items() for r in rows], block=True))
-    lines = ["task,camera_error,translation_error_mm,rotation_error_deg,status"]
-    lines += [f"{s},{e},{t:.3f},{r:.4f},{st}" for s, pts in sens.items() for e, t, r, st in pts]
+    lines = ["task,camera_error,true_error_mm,true_error_deg,read_error_mm,read_error_deg,status"]
+    lines += [f"{s},{p.error},{p.true_mm:.3f},{p.true_deg:.4f},{p.read_mm:.3f},{p.read_deg:.4f},{p.status}"
+              for s, pts in sens.items() for p in pts]  # fmt: skip
     write_text(out / "sensitivity.csv", "\n".join(lines) + "\n")
     for name, how in (("table1.csv", pipeline), ("table2.csv", pipeline), ("sensitivity.csv", FEATURES)):
         write_meta(out / name, [], {**parameters, "pipeline": how})
