@@ -222,13 +222,13 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
         if r["row"] != "desired"
         for a in ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
     )
-    read = "holds" if worst <= 1 else "does not hold"
+    odometry = "holds" if worst <= 1 else "does not hold"
     done = [r for r in rows if r["row"] != "desired" and r["status"] == "converged"]
     true_mm, true_deg = max(float(r["true_error_mm"]) for r in done), max(float(r["true_error_deg"]) for r in done)
     truly = "holds" if true_mm <= 5 and true_deg <= 1 else "does not hold"
     assert f"on the true error (the true arm and e_M_o) it **{truly}** — the arm truly ends up to {true_mm:.2f} mm" in md
-    assert f"as the paper measured it, each axis of the odometry's reading, it {read} (" in md
-    assert "stopping rule (3 mm / 1° of believed error" in md or abs(5 - true_mm) >= 3 and abs(1 - true_deg) >= 1
+    assert f"as the paper measured it, each axis of the odometry's reading, it {odometry} (" in md
+    assert "stopping rule (3 mm / 1° of believed error" in md or (abs(5 - true_mm) >= 3 and abs(1 - true_deg) >= 1)
     assert all(float(r["true_error_mm"]) >= 0 for r in rows if r["row"] != "desired")
     assert all(r["true_error_mm"] for r in read(whole_report / "table2.csv") if r["row"] != "desired")
     import numpy as np
