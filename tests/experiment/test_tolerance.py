@@ -10,6 +10,7 @@ import pytest
 from tests.conftest import run_vservo
 from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.jobs import Outcome
+from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.tolerance import Task, Variable, params, sensitivity, variables
 
 
@@ -257,3 +258,18 @@ def test_tolerances_from_a_rig_calibration(tmp_path):
     drawn = np.array([float(x["errors.rig.pt_M_m.t.0"]) for x in rows])
     assert np.abs(drawn).max() < 6 * std["pt_M_m.t.0"] and np.abs(drawn).max() > 0
     assert max(abs(float(x["errors.camera.px"])) for x in rows) > 0.01  # the scenario's 10 % tolerance
+
+
+def test_focal_length_and_aspect_ratio_are_drawn_apart():
+    """px = f(1 + ε_f), py = px(1 + ε_a) with σ_a ≪ σ_f: the drawn py follows px to the aspect's
+    tolerance, where px and py used to be drawn independently at 10 % each; `tolerances.camera.py`
+    still draws py's error on its own."""
+    task = tol.make_task("paper-table2-trans", [], 64, 0, tol.SOURCES)
+    cams = [j.params["errors"]["camera"] for j in task.sobol_jobs()]
+    px, py = np.array([c["px"] for c in cams]), np.array([c["py"] for c in cams])
+    aspect = (1 + py) / (1 + px) - 1
+    assert np.std(px) > 0.05 and np.std(aspect) < 0.003 and np.abs(aspect).max() > 0
+    apart = tol.make_task("paper-table2-trans", ["tolerances.camera.py=0.1"], 64, 0, tol.SOURCES)
+    cams = [j.params["errors"]["camera"] for j in apart.sobol_jobs()]
+    aspect = (1 + np.array([c["py"] for c in cams])) / (1 + np.array([c["px"] for c in cams])) - 1
+    assert np.std(aspect) > 0.05

@@ -76,7 +76,11 @@ def _pose(prefix: str, source: str, tol) -> list[Variable]:
 def variables(sc, n_joints: int, n_dots: int, only: tuple[str, ...] = SOURCES) -> list[Variable]:
     """Every error drawn for ``sc`` (those with σ > 0, of the sources in ``only``)."""
     t = sc.tolerances
-    out = [Variable("camera", f"errors.camera.{k}", getattr(t.camera, k)) for k in ("px", "py", "u0", "v0")]
+    cam = t.camera
+    out = [Variable("camera", "errors.camera.px", cam.px)]  # the focal length's ε_f
+    out += [Variable("camera", "errors.camera.aspect", cam.aspect)] if cam.py is None else []
+    out += [Variable("camera", "errors.camera.py", cam.py)] if cam.py is not None else []
+    out += [Variable("camera", f"errors.camera.{k}", getattr(cam, k)) for k in ("u0", "v0")]
     out += [Variable("camera", f"errors.camera.distortion.{i}", s) for i, s in enumerate(t.camera.distortion)]
     out += _pose("errors.head.pan_M_tilt", "head", t.head.pan_M_tilt)
     out += _pose("errors.head.tilt_M_c", "head", t.head.tilt_M_c)
@@ -114,8 +118,10 @@ def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:
     def get(key: str) -> float:
         return values.get(key, 0.0)
 
+    px = get("errors.camera.px")  # py follows it through the aspect ratio unless drawn on its own
+    py = get("errors.camera.py") if "errors.camera.py" in values else (1 + px) * (1 + get("errors.camera.aspect")) - 1
     errors = {
-        "camera": {**{k: get(f"errors.camera.{k}") for k in ("px", "py", "u0", "v0")},
+        "camera": {"px": px, "py": py, **{k: get(f"errors.camera.{k}") for k in ("u0", "v0")},
                    "distortion": [get(f"errors.camera.distortion.{i}") for i in range(5)]},
         "head": {"pan_M_tilt": pose("errors.head.pan_M_tilt"), "tilt_M_c": pose("errors.head.tilt_M_c"),
                  **{a: [get(f"errors.head.{a}.{i}") for i in range(3)] for a in ("pan_axis", "tilt_axis")},

@@ -11,7 +11,7 @@ from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.reporting.paper import TABLE1, TABLE2, parse_value
 from vservo_cli.reporting.tables import AXES, Band
 
-BAND_SAMPLES = 16  # rough calibrations per row of the Monte Carlo band
+BAND_SAMPLES = 64  # rough calibrations per row of the Monte Carlo band: its 1-99 % band more than the range
 
 
 def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
@@ -39,33 +39,38 @@ def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
 
 
 def fill_band(t1, t2, outcomes: dict[tuple[str, str], list]) -> None:
-    """Each table row's band: the 1st and 99th percentiles, per axis, of the achieved values over
-    the rough calibrations, and the percentile at which the paper's value falls. Runs that did
-    not converge, or steered on iterations without an inverse-model solution, are counted and
-    left out of the band."""
+    """Each table row's band: the 1st and 99th percentiles, per axis, over the rough calibrations,
+    and the percentile at which the paper's value falls. Table 1's desired position is learnt
+    through each draw's rig, so it moves with the draws: its band is on achieved − desired. Runs that
+    did not converge, or steered on iterations without an inverse-model solution, are counted and
+    left out of the band (their true errors kept)."""
     for block, rows in [("paper-table1", t1), *t2.items()]:
+        relative = block == "paper-table1"
+        ours0 = np.array(rows[0].ours) if relative else np.zeros(6)
+        paper0 = np.array(rows[0].paper) if relative and rows[0].paper is not None else np.zeros(6)
         for r in rows[1:]:
             runs = outcomes[(block, r.label)]
             good = [o for o in runs if o.status == CONVERGED and not o.unreachable_iterations]
-            a = np.array([o.achieved for o in good]).reshape(-1, 6)
-            r.band = Band(len(runs), len(runs) - len(good))
+            a = np.array([np.subtract(o.achieved, o.desired) if relative else o.achieved for o in good]).reshape(-1, 6)
+            r.band = Band(len(runs), len(runs) - len(good), relative=relative)
             r.band.true = np.array([(o.error_mm, o.error_deg) for o in runs], dtype=float).reshape(-1, 2)
+            r.band.ours = np.array(r.ours) - ours0
+            r.band.paper = None if r.paper is None else np.array(r.paper) - paper0
             if len(a):
                 r.band.lo, r.band.hi = np.percentile(a, 1, axis=0), np.percentile(a, 99, axis=0)
                 r.band.median = np.median(a, axis=0)
                 r.band.draws = a
-                if r.paper is not None:
-                    p = np.array(r.paper)
+                if r.band.paper is not None:
+                    p = r.band.paper
                     r.band.percentile = 100 * ((a < p).sum(axis=0) + 0.5 * (a == p).sum(axis=0)) / len(a)
 
 
 def outside_band(r) -> list[int]:
     """The axes on which the paper's value falls outside the row's 1-99 % band."""
     b = r.band
-    if r.paper is None or b is None or b.lo is None:
+    if b is None or b.paper is None or b.lo is None:
         return []
-    p = np.array(r.paper)
-    return [i for i in range(6) if p[i] < b.lo[i] or p[i] > b.hi[i]]
+    return [i for i in range(6) if b.paper[i] < b.lo[i] or b.paper[i] > b.hi[i]]
 
 
 def short_label(label: str) -> str:
@@ -96,7 +101,10 @@ def band_section(t1, t2) -> list[str]:
         "",
     ]
     for block, rows in blocks:
-        md += [f"### {block}", "", "| | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]
+        relative = any(r.band is not None and r.band.relative for r in rows)
+        terms = (" — achieved − desired: the desired position is learnt through each draw's rig, so it moves "
+                 "with the draws; the paper's rows taken from its own desired row") if relative else ""  # fmt: skip
+        md += [f"### {block}{terms}", "", "| | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]
         for r in rows[1:]:
             b = r.band or Band(0, 0)
             out = outside_band(r)

@@ -146,16 +146,17 @@ def plot_band(t1, t2, plots: Path) -> None:
             for k, r in enumerate(rows):
                 d = r.band.draws[:, i]
                 a.plot(np.full(len(d), k) + np.linspace(-0.15, 0.15, len(d)), d, ".", color="C0", alpha=0.6)
-                a.plot([k - 0.25, k + 0.25], [r.ours[i]] * 2, "k-", lw=2)
-                if r.paper is not None:
-                    a.plot(k, r.paper[i], "x", color="red", ms=9, mew=2)
+                a.plot([k - 0.25, k + 0.25], [r.band.ours[i]] * 2, "k-", lw=2)
+                if r.band.paper is not None:
+                    a.plot(k, r.band.paper[i], "x", color="red", ms=9, mew=2)
             labels = [short_label(r.label) + (f" ({r.band.failed} left out)" if r.band.failed else "")
                       for r in rows]  # fmt: skip
             a.set_xticks(range(len(rows)), labels, rotation=30, fontsize=7)
             a.set_title(AXES[i], fontsize=9)
             a.grid(alpha=0.3)
+        terms = ": achieved − desired" if rows[0].band.relative else ""
         fig.suptitle(
-            f"{block}: rough calibrations drawn from the tolerances (dots, feature level), "
+            f"{block}{terms}: rough calibrations drawn from the tolerances (dots, feature level), "
             "our table's row (bar), the paper's (red ×)",
             fontsize=10,
         )

@@ -174,10 +174,10 @@ def _band_findings(t1, t2) -> list[str]:
             if not out:
                 continue
             total += len(out)
-            matched = sum(abs(r.ours[i] - r.paper[i]) <= (5 if i < 3 else 2) for r in out)
+            matched = sum(abs(r.band.ours[i] - r.band.paper[i]) <= (5 if i < 3 else 2) for r in out)
             lo = min(r.band.lo[i] for r in out)
             hi = max(r.band.hi[i] for r in out)
-            paper = [r.paper[i] for r in out]
+            paper = [r.band.paper[i] for r in out]
             which = "" if len(out) == len(rows) else " in " + ", ".join(f"`{r.label}`" for r in out)
             axes.append(
                 f"{AXES[i]} {len(out)}/{len(rows)}{which} (paper {min(paper):.1f} … {max(paper):.1f}, bands "

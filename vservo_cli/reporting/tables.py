@@ -19,8 +19,10 @@ AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 @dataclass
 class Band:
     """A row's Monte Carlo band: its draws (rough calibrations), how many failed and were left out,
-    and over the others, per axis, the 1st and 99th percentiles, the median, the achieved values
-    themselves and the percentile at which the paper's value falls (None without a paper value)."""
+    and over the others, per axis, the 1st and 99th percentiles, the median, the values themselves
+    and the percentile at which the paper's value falls (None without a paper value). Where the
+    desired position moves with the draws (Table 1's image to reach), the band is on achieved −
+    desired, and our row and the paper's are taken relative to their own desired rows."""
 
     n: int
     failed: int
@@ -30,6 +32,9 @@ class Band:
     draws: np.ndarray | None = None
     percentile: np.ndarray | None = None
     true: np.ndarray | None = None  # every draw's true final error (mm, deg; NaN: the run never started)
+    ours: np.ndarray | None = None  # our table's row, in the band's terms
+    paper: np.ndarray | None = None  # the paper's row, in the band's terms (None: the paper has none)
+    relative: bool = False  # the band's terms: achieved − desired (Table 1), else the achieved values
 
 
 @dataclass

@@ -15,7 +15,8 @@ from vservo_cli.reporting.figures import plot_histograms
 from vservo_cli.reporting.markdown import markdown_to_html
 
 SUMMARY = {  # what a source's budget means, in words: the entries its scale factor applies to
-    "camera": [("px, py", "errors.camera.px", "%"), ("u0, v0", "errors.camera.u0", "%"), ("k1", "errors.camera.distortion.0", "")],
+    "camera": [("the focal length", "errors.camera.px", "%"), ("the aspect ratio", "errors.camera.aspect", "%"),
+               ("u0, v0", "errors.camera.u0", "%"), ("k1", "errors.camera.distortion.0", "")],
     "head": [("the camera's mounting", "errors.head.tilt_M_c.thetau.0", "deg"), ("the encoders' zeros", "errors.head.pan_offset", "deg")],
     "rig": [("pt_M_m", "errors.rig.pt_M_m.t.0", "mm"), ("pt_M_m", "errors.rig.pt_M_m.thetau.0", "deg"),
             ("e_M_o", "errors.rig.e_M_o.t.0", "mm"), ("e_M_o", "errors.rig.e_M_o.thetau.0", "deg")],

@@ -113,8 +113,13 @@ class PoseTolerance(Strict):
 
 # The defaults say where they come from: a rough calibration, as section 2.1 describes one.
 class CameraTolerance(Strict):
-    px: Sigma = 0.10  # a focal length taken from the lens' data sheet: 10 %
-    py: Sigma = 0.10
+    """The focal length and the aspect ratio are drawn apart, as a calibration's errors are:
+    px = f(1 + ε_f) with ε_f of σ ``px``, py = px(1 + ε_a) with ε_a of σ ``aspect``. ``py`` draws
+    py's error on its own instead (an aspect error of its size, which no calibration makes)."""
+
+    px: Sigma = 0.10  # the focal length from the lens' data sheet: 10 % (ViSP/OpenCV calibrate it to ~0.1 %)
+    aspect: Sigma = 0.001  # the sensor's pixels are square to 0.1 % (a calibration finds px/py to ~0.05 %)
+    py: Sigma | None = None  # σ of py's own error, drawn apart from px's (none by default)
     u0: Sigma = 0.03  # the principal point assumed at the image centre: 3 % (about 10 px)
     v0: Sigma = 0.03
     distortion: list[float] = [0.05, 0.0, 0.0, 0.0, 0.0]  # an uncalibrated lens: k1 of a few percent
