@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
+from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.jobs import Outcome
-from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.tolerance import Task, Variable, params, sensitivity, variables
 
 
