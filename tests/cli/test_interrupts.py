@@ -98,7 +98,8 @@ def test_dask_sweep_interrupted(straight_sweep, tmp_path):
     assert results.read_text() == straight_sweep.read_text()
 
 
-TOLERANCE = ["tolerance", "paper-table2-trans", "--samples", "2", "--only", "camera", "--only", "rig"]
+TOLERANCE = ["tolerance", "paper-table2-trans", "--samples", "2", "--max-samples", "2", "--budget-runs", "20",
+             "--only", "camera", "--only", "rig"]
 
 
 @pytest.fixture(scope="module")

@@ -84,6 +84,10 @@ TOLERANCE = [
     "rig",
     "--seed",
     "5",
+    "--max-samples",
+    "2",
+    "--budget-runs",
+    "20",
 ]
 
 
@@ -110,13 +114,14 @@ def test_tolerance_writes_results_sensitivity_budget_and_a_reading(small_study):
         (s, o) for s in ("camera", "rig") for o in ("translation_mm", "rotation_deg")
     }
     budget = {r["source"]: r for r in read(out / "budget.csv")}
-    assert set(budget) == {"camera", "rig"} and list(next(iter(budget.values())))[2:] == [
+    assert set(budget) == {"camera", "rig"} and list(next(iter(budget.values())))[2:5] == [
         "tolerance_scale",
         "p95_translation_mm",
         "p95_rotation_deg",
     ]
     md = (out / "tolerance.md").read_text()
-    assert "## paper-table2-trans" in md and "px, py within" in md and "does not hold" in md
+    assert "## paper-table2-trans" in md and "The floor, every calibration perfect: p95" in md
+    assert "- Ranking by ST (translation mm): " in md and " ± " in md
     assert (out / "plots" / "errors.png").stat().st_size > 10_000 and "data:image/png" in (
         out / "tolerance.html"
     ).read_text()
@@ -250,7 +255,8 @@ def test_tolerances_from_a_rig_calibration(tmp_path):
     meta = json.loads((tmp_path / "rig.meta.json").read_text())
     assert len(meta["covariance"]["matrix"]) == 12 and 0.1e-3 < std["pt_M_m.t.0"] < 1e-3
     out = tmp_path / "tol"
-    args = ["paper-table2-trans", "--samples", "2", "--only", "camera", "--only", "rig"]
+    args = ["paper-table2-trans", "--samples", "2", "--max-samples", "2", "--budget-runs", "20", "--only", "camera",
+            "--only", "rig"]
     r = run_vservo("tolerance", *args, "--tolerances-from", "-", tmp_path / "rig.yaml", "--out", out)
     assert r.returncode == 0, r.stderr
     assert "rig: errors drawn from" in r.stderr and "(from " in (out / "tolerance.md").read_text()
@@ -273,3 +279,59 @@ def test_focal_length_and_aspect_ratio_are_drawn_apart():
     cams = [j.params["errors"]["camera"] for j in apart.sobol_jobs()]
     aspect = (1 + np.array([c["py"] for c in cams])) / (1 + np.array([c["px"] for c in cams])) - 1
     assert np.std(aspect) > 0.05
+
+
+def test_a_rank_is_stated_only_where_the_intervals_part():
+    from vservo_cli.reporting.tolerance import ranking
+
+    def row(source, st, conf):
+        return {"task": "t", "output": "translation_mm", "source": source, "ST": st, "ST_conf": conf}
+
+    sens = [row("camera", 0.8, 0.1), row("rig", 0.3, 0.1), row("head", 0.25, 0.1), row("arm", 0.01, 0.01)]
+    assert ranking(sens, "t", "translation_mm", 64) == (
+        "camera 0.80 ± 0.10 > (rig 0.30 ± 0.10, head 0.25 ± 0.10: cannot be told apart at 64 samples) > arm 0.01 ± 0.01"
+    )
+    wide = [row("camera", 1.07, 5.32), row("rig", 0.70, 6.33)]
+    assert "cannot be told apart at 8 samples" in ranking(wide, "t", "translation_mm", 8)
+
+
+def test_the_p95_interval_brackets_the_percentile():
+    """200 runs: the order statistics around the 190th give the p95's 95 % interval (distribution-
+    free); over many samples of a known law it holds the true p95 about 95 % of the time."""
+    rng = np.random.default_rng(3)
+    true_p95 = 1.6448536269514722  # of the standard normal
+    hits = 0
+    for _ in range(400):
+        y = rng.standard_normal(200)
+        out = [Outcome("converged", True, 1, error_mm=float(v + 10), error_deg=0.1) for v in y]
+        (lo, hi), _ = tol.p95_interval(out)
+        hits += lo <= true_p95 + 10 <= hi
+    assert 0.92 <= hits / 400 <= 0.99
+
+
+def test_the_design_grows_until_the_intervals_are_narrow_or_its_cap(tmp_path):
+    """Doubling the Saltelli design keeps the runs made (Sobol's sequence extends); the study stops
+    growing at its cap and says the base samples reached."""
+    task = tol.make_task("paper-table2-trans", [], 4, 0, ("camera", "rig"), budget_runs=20)
+    first = [j.labels for j in task.sobol_jobs()]
+    task.grow(8)
+    assert [j.labels for j in task.sobol_jobs()][: len(first)] == first and len(task.sobol_jobs()) == 2 * len(first)
+    tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20)]
+    _, sens, budgets, _ = tol.study(tasks, tmp_path / "results.csv", (5.0, 1.0), 2, max_samples=8)
+    widest = max(r["ST_conf"] for r in sens)
+    assert tasks[0].samples == 8 or widest <= tol.HALF_WIDTH
+    assert all(len(b.interval) == 2 and b.interval[0][0] <= b.p95[0] <= b.interval[0][1] for b in budgets)
+
+
+def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_is_left(tmp_path):
+    """Every calibration perfect and still above the target: no source is searched, and the reading
+    is one sentence naming what no calibration holds (noise, plant, the stopping rule)."""
+    from vservo_cli.reporting.tolerance import reading
+
+    tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20)]
+    _, _, budgets, floors = tol.study(tasks, tmp_path / "results.csv", (0.01, 0.001), 2)
+    assert floors["paper-table2-trans"][0][0] > 0.01
+    assert {b.why for b in budgets} == {"floor"} and not any(b.meets for b in budgets)
+    (words,) = reading(tasks[0], budgets, (0.01, 0.001))
+    assert "no calibration's budget reaches 0.01 mm / 0.001°" in words
+    assert "the pixel noise (0.3 px)" in words and "stopping rule" in words

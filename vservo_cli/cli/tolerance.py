@@ -17,7 +17,11 @@ def tolerance(
         None, metavar="SCENARIO...", help="Scenario files or built-in names."
     ),
     suite: str | None = typer.Option(None, help="Every scenario of a built-in suite instead (e.g. paper)."),
-    samples: int = typer.Option(16, help="Saltelli base samples per task (runs: samples × (sources + 2))."),
+    samples: int = typer.Option(16, help="Saltelli base samples per task to start from (runs: samples × (sources + 2))."),
+    max_samples: int = typer.Option(
+        1024, min=2, help="Double the samples while an ST's 95 % interval is wider than ±0.1, up to this."
+    ),
+    budget_runs: int = typer.Option(200, min=20, help="Runs behind each budget's 95th percentile."),
     seed: int = typer.Option(0, min=0, help="Seed of the draws."),
     only: list[str] = typer.Option(
         [], help="Draw only these sources (repeat): camera, head, rig, arm, target, latency, plant."
@@ -49,7 +53,10 @@ def tolerance(
     Writes results.csv (a row per run: task, sample, the drawn errors, the outcome and its true
     error), sensitivity.csv (Sobol's S1 and ST per source), budget.csv (the scale of each source's
     tolerance that keeps the 95th-percentile error within --target-mm / --target-deg, the others at
-    theirs) and tolerance.md / tolerance.html with the histograms and a reading in words. The
+    theirs, each p95 from --budget-runs runs with its 95 % interval; the floor, every calibration
+    perfect, first) and tolerance.md / tolerance.html with the histograms and a reading in words. The
+    design grows from --samples while an ST is known only within more than ±0.1, up to --max-samples
+    (the base samples each task reached are said; a rank is stated only where the intervals part). The
     tolerances are the scenario's `tolerances` (see `--set tolerances.…`). Interrupted, the same
     command again makes only the missing runs.
 
@@ -63,7 +70,8 @@ def tolerance(
     refuse_folder_outputs(out)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
-    plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()))
+    plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()),
+                      budget_runs)  # fmt: skip
     for note in plan.notes:
         info(note)
     tasks = plan.tasks
@@ -74,7 +82,7 @@ def tolerance(
     ticks = ticker(None, "tolerance")
     try:
         store, sens, budgets, floors = study(
-            tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks)
+            tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks), max_samples
         )
     except KeyboardInterrupt:
         raise InterruptError(
@@ -82,8 +90,8 @@ def tolerance(
         ) from None
     finally:
         ticks.close()
-    parameters = {"scenarios": plan.names, "set": set_, "samples": samples, "seed": seed, "only": only,
-                  "target": target}  # fmt: skip
+    parameters = {"scenarios": plan.names, "set": set_, "samples": samples, "max_samples": max_samples,
+                  "budget_runs": budget_runs, "seed": seed, "only": only, "target": target}  # fmt: skip
     summary = write(out, tasks, store, sens, budgets, floors, target, parameters)
     interrupts.finished()
     if json_out:

@@ -40,6 +40,11 @@ TOP, BOTTOM = 4.0, 1 / 16  # the budget's search range of a tolerance's scale fa
 BISECTIONS = 3
 
 
+HALF_WIDTH = 0.1  # the design grows until every ST's 95 % interval is this narrow, or to its cap
+BUDGET_RUNS = 200  # the runs behind each budget's 95th percentile
+NEGLIGIBLE = 0.05  # a source whose ST interval stays below this is not searched for a budget
+
+
 @dataclass(frozen=True)
 class Correlated:
     """A source's errors drawn together from a calibration's covariance: the columns they set, their
@@ -207,6 +212,19 @@ class Task:
     convergence: object = None  # the scenario's convergence thresholds
     correlated: dict = field(default_factory=dict)  # source → Correlated, drawn by its factor
     made: dict = field(default_factory=dict, repr=False)  # the jobs made so far, by design and scale
+    samples: int = 0  # the Saltelli design's base samples
+    seed: int = 0
+
+    def grow(self, samples: int) -> None:
+        """The design with ``samples`` base samples: Sobol's sequence extends, so the rows made so
+        far stay the first ones (and their runs are kept)."""
+        from SALib.sample import sobol
+
+        with warnings.catch_warnings():  # SALib warns when N is not a power of 2; the user chose N
+            warnings.simplefilter("ignore")
+            self.sobol = sobol.sample(self.problem(), samples, calc_second_order=False, seed=self.seed)
+        self.samples = samples
+        self.made.pop("sobol", None)
 
     def sigma(self, column: str) -> float | None:
         """The σ of one error column, from the tolerances or from a calibration's covariance."""
@@ -260,10 +278,9 @@ class Task:
 
 
 def make_task(
-    scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...], correlated=()
-) -> Task:
-    from SALib.sample import sobol
-
+    scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...], correlated=(),
+    budget_runs: int = BUDGET_RUNS,
+) -> Task:  # fmt: skip
 
     sc = load_scenario(scenario, sets)
     if sc.task.kind == "velocity":
@@ -284,11 +301,10 @@ def make_task(
             f"{scenario}: a Sobol analysis needs errors from two sources or more (--only, tolerances)"
         )
     empty = np.zeros((0, len(vs)))
-    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, empty, empty, sc.convergence, correlated)
-    with warnings.catch_warnings():  # SALib warns when N is not a power of 2; the user chose N
-        warnings.simplefilter("ignore")
-        task.sobol = sobol.sample(task.problem(), samples, calc_second_order=False, seed=seed)
-    task.normals = np.random.default_rng([seed, 11]).standard_normal((samples, len(vs)))
+    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, empty, empty, sc.convergence, correlated,
+                seed=seed)  # fmt: skip
+    task.grow(samples)
+    task.normals = np.random.default_rng([seed, 11]).standard_normal((budget_runs, len(vs)))
     return task
 
 
@@ -326,6 +342,18 @@ def p95(outcomes: list[Outcome]) -> tuple[float, float]:
     return float(np.percentile(Y[:, 0], 95)), float(np.percentile(Y[:, 1], 95))
 
 
+def p95_interval(outcomes: list[Outcome]) -> tuple[tuple[float, float], tuple[float, float]]:
+    """The 95 % interval of each 95th percentile, distribution-free: the order statistics between
+    which the true percentile lies with 95 % probability (the binomial count of runs below it)."""
+    from scipy.stats import binom
+
+    Y = np.sort(true_errors(outcomes), axis=0)
+    n = len(Y)
+    lo, hi = int(binom.ppf(0.025, n, 0.95)), int(binom.ppf(0.975, n, 0.95)) + 1
+    lo, hi = max(lo - 1, 0), min(hi - 1, n - 1)  # 1-based order statistics → rows
+    return (float(Y[lo, 0]), float(Y[hi, 0])), (float(Y[lo, 1]), float(Y[hi, 1]))
+
+
 @dataclass
 class Budget:
     task: str
@@ -333,6 +361,8 @@ class Budget:
     scale: float  # the tolerance's factor that keeps the 95th percentile within the target (0: none does)
     p95: tuple[float, float]  # at that factor
     meets: bool  # whether any factor in the search range met the target
+    interval: tuple[tuple[float, float], tuple[float, float]] = ((math.nan,) * 2,) * 2  # the p95s' 95 % intervals
+    why: str = ""  # not searched: "floor" (every source perfect misses), "negligible" (ST interval below NEGLIGIBLE)
 
 
 def study(
@@ -343,16 +373,21 @@ def study(
     executor: str = "local",
     scheduler: str | None = None,
     progress=None,
-) -> tuple[ResultStore, list[dict], list[Budget], dict[str, tuple[float, float]]]:
-    """Run the Sobol designs, then the budgets' bisection rounds, every round in parallel, all in
-    one resumable results table; returns it, the sensitivity rows, the budgets and each task's
-    floor (the 95th percentiles with every calibration perfect: noise, plant, stopping rule). The
-    table's folder is held meanwhile: a second study there is exit 2 at once."""
+    max_samples: int | None = None,
+) -> tuple[ResultStore, list[dict], list[Budget], dict]:
+    """Run the Sobol designs, doubling each task's base samples until every ST's 95 % interval is
+    within ±HALF_WIDTH or ``max_samples`` (default: the samples asked, no growth) is reached; then
+    the budgets, each from BUDGET_RUNS runs: the floor (every source perfect) and the tolerances
+    first, then a bisection for each source that matters — none when the floor itself misses the
+    target, and none for a source whose ST interval stays below NEGLIGIBLE. Every round runs in
+    parallel, all in one resumable results table; returns it, the sensitivity rows, the budgets
+    and each task's floor (the 95th percentiles with every calibration perfect, and their
+    intervals: what the noise, the plant and the stopping rule leave). The table's folder is held meanwhile: a second study there is exit 2 at once."""
     with locked(Path(store_path).parent):
-        return _study(tasks, store_path, target, workers, executor, scheduler, progress)
+        return _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples)
 
 
-def _study(tasks, store_path, target, workers, executor, scheduler, progress):
+def _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples):
     jobs = [j for t in tasks for j in t.sobol_jobs()]
     columns = list(dict.fromkeys(k for j in jobs for k in j.labels if k not in ("task", "sample")))
     store = ResultStore(store_path, ["task", "sample"], jobs, columns)
@@ -361,32 +396,53 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress):
         store.extend(new)
         execute(store, workers, executor, scheduler, progress and (lambda job, outcome: progress()))
 
+    def outcomes(js: list[Job]) -> list[Outcome]:
+        return [store.outcome(j) for j in js]
+
     run([])
-    sens = [row for t in tasks for row in sensitivity(t, [store.outcome(j) for j in t.sobol_jobs()], seed=1)]
-    searches = {(t.name, s): _Search(t, s, target) for t in tasks for s in t.groups}
+    cap = {t.name: max(max_samples or 0, t.samples) for t in tasks}
+    while True:
+        sens = {t.name: sensitivity(t, outcomes(t.sobol_jobs()), seed=1) for t in tasks}
+        wide = [t for t in tasks
+                if t.samples < cap[t.name] and max(r["ST_conf"] for r in sens[t.name]) > HALF_WIDTH]  # fmt: skip
+        if not wide:
+            break
+        for t in wide:
+            t.grow(min(2 * t.samples, cap[t.name]))
+        run([j for t in wide for j in t.sobol_jobs()])
     run([j for t in tasks for k in (1.0, 0.0) for j in t.budget_jobs(None, k)])
-    floors = {}
+    floors, fixed, searches = {}, [], {}
     for t in tasks:
-        at_tolerance = p95([store.outcome(j) for j in t.budget_jobs(None, 1.0)])
-        floors[t.name] = p95([store.outcome(j) for j in t.budget_jobs(None, 0.0)])  # every source perfect
-        for s in t.groups:
-            searches[(t.name, s)].record(1.0, at_tolerance)
+        at_tolerance = outcomes(t.budget_jobs(None, 1.0))
+        perfect = outcomes(t.budget_jobs(None, 0.0))
+        floors[t.name] = (p95(perfect), p95_interval(perfect))
+        floor_meets = floors[t.name][0][0] <= target[0] and floors[t.name][0][1] <= target[1]
+        for source in t.groups:
+            upper = max(r["ST"] + r["ST_conf"] for r in sens[t.name] if r["source"] == source)
+            if not floor_meets:
+                fixed.append(Budget(t.name, source, 0.0, *floors[t.name][:1], False, floors[t.name][1], "floor"))
+            elif upper < NEGLIGIBLE:
+                p = p95(at_tolerance)
+                meets = p[0] <= target[0] and p[1] <= target[1]
+                fixed.append(Budget(t.name, source, 1.0 if meets else 0.0, p, meets, p95_interval(at_tolerance),
+                                    "negligible"))  # fmt: skip
+            else:
+                searches[(t.name, source)] = _Search(t, source, target)
+                searches[(t.name, source)].record(1.0, p95(at_tolerance))
     for _ in range(BISECTIONS + 2):
         pending = {key: s.next_scale() for key, s in searches.items()}
         pending = {key: k for key, k in pending.items() if k is not None}
         if not pending:
             break
-        run(
-            [
-                j
-                for (name, source), k in pending.items()
-                for j in searches[(name, source)].task.budget_jobs(source, k)
-            ]
-        )
+        run([j for (name, source), k in pending.items() for j in searches[(name, source)].task.budget_jobs(source, k)])
         for (name, source), k in pending.items():
             search = searches[(name, source)]
-            search.record(k, p95([store.outcome(j) for j in search.task.budget_jobs(source, k)]))
-    return store, sens, [s.result() for s in searches.values()], floors
+            search.record(k, p95(outcomes(search.task.budget_jobs(source, k))))
+    budgets = fixed + [s.result(p95_interval(outcomes(s.task.budget_jobs(s.source, s.chosen()))))
+                       for s in searches.values()]  # fmt: skip
+    order = {(t.name, g): i for i, t in enumerate(tasks) for g in [*t.groups]}
+    budgets.sort(key=lambda b: (order[(b.task, b.source)]))
+    return store, [row for t in tasks for row in sens[t.name]], budgets, floors
 
 
 class _Search:
@@ -421,10 +477,13 @@ class _Search:
             return None
         return math.sqrt(self.lo * self.hi)
 
-    def result(self) -> Budget:
-        if self.lo is None:  # even a perfect calibration of this source leaves the others above
-            return Budget(self.task.name, self.source, 0.0, self.p[0.0], False)
-        return Budget(self.task.name, self.source, self.lo, self.p[self.lo], True)
+    def chosen(self) -> float:
+        """The factor the budget reports: the largest that meets the target, else a perfect one."""
+        return 0.0 if self.lo is None else self.lo
+
+    def result(self, interval) -> Budget:
+        k = self.chosen()  # lo None: even a perfect calibration of this source leaves the others above
+        return Budget(self.task.name, self.source, k, self.p[k], self.lo is not None, interval)
 
 
 @dataclass(frozen=True)
@@ -438,7 +497,7 @@ class StudyPlan:
 
 def plan_study(
     scenarios: list[str], suite_name: str | None, sets: list[str], samples: int, seed: int, only: tuple[str, ...],
-    tolerance_files: list,
+    tolerance_files: list, budget_runs: int = BUDGET_RUNS,
 ) -> StudyPlan:  # fmt: skip
     """`vservo tolerance`'s tasks: the scenarios named and those of a suite (its velocity tasks, which
     have no goal to miss, left out), each drawn from ``only`` the sources given (all by default),
@@ -462,5 +521,5 @@ def plan_study(
         f"{c.source}: errors drawn from {c.origin} ({c.count} {'images' if c.source == 'camera' else 'poses'})"
         for c in correlated
     ]
-    tasks = [make_task(n, sets, samples, seed, tuple(only) or SOURCES, correlated) for n in names]
+    tasks = [make_task(n, sets, samples, seed, tuple(only) or SOURCES, correlated, budget_runs) for n in names]
     return StudyPlan(names, tasks, notes)
