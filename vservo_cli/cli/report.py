@@ -20,7 +20,7 @@ def report(
         8, min=0, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
     ),
     band_samples: int = typer.Option(
-        16, min=0, help="Rough calibrations per table row for the Monte Carlo band (0: none)."
+        64, min=0, help="Rough calibrations per table row for the Monte Carlo band (0: none)."
     ),
     pipeline: Literal["images", "features"] = typer.Option(
         "images",

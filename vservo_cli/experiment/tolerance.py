@@ -246,12 +246,15 @@ class Task:
             "dists": ["norm"] * len(self.variables),
         }
 
-    def job(self, sample: str, values: np.ndarray) -> Job:
+    def job(self, sample: str, values: np.ndarray, seed: int | None = None) -> Job:
+        """One run with these errors; ``seed`` its own noise (the scenario's when None)."""
         drawn = {v.column: float(x) for v, x in zip(self.variables, values, strict=True)}
         for c in self.correlated.values():  # its variables are unit normals z: the errors are L z
             z = np.array([drawn.pop(f"{c.source}:z{i}") for i in range(len(c.columns))])
             drawn.update(zip(c.columns, map(float, c.factor @ z), strict=True))
         p = {**self.overrides, **params(drawn, self.n_joints, self.n_dots)}
+        if seed is not None:
+            p["seed"] = seed
         return Job(self.scenario, p, labels={"task": self.name, "sample": sample, **drawn})
 
     @functools.cached_property
@@ -271,8 +274,8 @@ class Task:
         if tag not in self.made:
             k = np.array([scale if source in (None, v.source) else 1.0 for v in self.variables])
             sigma = np.array([v.sigma for v in self.variables])
-            self.made[tag] = [
-                self.job(f"budget-{tag}-{i}", z * sigma * k) for i, z in enumerate(self.normals)
+            self.made[tag] = [  # run i draws its own pixel noise, the same at every scale
+                self.job(f"budget-{tag}-{i}", z * sigma * k, seed=self.seed + i) for i, z in enumerate(self.normals)
             ]
         return self.made[tag]
 
@@ -377,12 +380,13 @@ def study(
 ) -> tuple[ResultStore, list[dict], list[Budget], dict]:
     """Run the Sobol designs, doubling each task's base samples until every ST's 95 % interval is
     within ±HALF_WIDTH or ``max_samples`` (default: the samples asked, no growth) is reached; then
-    the budgets, each from BUDGET_RUNS runs: the floor (every source perfect) and the tolerances
+    the budgets, each from the task's budget runs (each its own pixel noise): the floor (every source perfect) and the tolerances
     first, then a bisection for each source that matters — none when the floor itself misses the
     target, and none for a source whose ST interval stays below NEGLIGIBLE. Every round runs in
     parallel, all in one resumable results table; returns it, the sensitivity rows, the budgets
     and each task's floor (the 95th percentiles with every calibration perfect, and their
-    intervals: what the noise, the plant and the stopping rule leave). The table's folder is held meanwhile: a second study there is exit 2 at once."""
+    intervals: what the noise, the plant and the stopping rule leave). The table's folder is held
+    meanwhile: a second study there is exit 2 at once."""
     with locked(Path(store_path).parent):
         return _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples)
 
