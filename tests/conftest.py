@@ -1,5 +1,6 @@
 """Shared fixtures: the public ViSP image set, and a way to run the real `vservo` command."""
 
+import contextlib
 import subprocess
 import sys
 from pathlib import Path
@@ -38,3 +39,16 @@ def backend(request) -> str:
         pytest.skip("the compiled kernels are not built")
     with kernels.using(request.param):
         yield request.param
+
+
+@contextlib.contextmanager
+def tmpfs(folder: Path, options: str):
+    """A filesystem of its own at ``folder`` (a tmpfs mounted with ``options``, e.g. ``size=2m`` or
+    ``ro,size=1m``), unmounted after; the test is skipped where mounting needs rights it lacks."""
+    folder.mkdir()
+    if subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", folder], capture_output=True).returncode:
+        pytest.skip("cannot mount a tmpfs here (needs root)")
+    try:
+        yield folder
+    finally:
+        subprocess.run(["umount", folder], check=True)

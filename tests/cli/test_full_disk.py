@@ -1,12 +1,11 @@
 """A full disk (a 2 MB tmpfs filled to its last 150 kB): each command that writes there fails with one
 line naming the file and the cause, and leaves nothing it made — no folder, no frame, no camera file."""
 
-import subprocess
 from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_vservo
+from tests.conftest import run_vservo, tmpfs
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -14,15 +13,9 @@ ROOT = Path(__file__).resolve().parents[2]
 @pytest.fixture
 def disk(tmp_path) -> Path:
     """A folder on a nearly full filesystem of its own (needs the right to mount: root)."""
-    mount = tmp_path / "disk"
-    mount.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", mount], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
-    try:
+    with tmpfs(tmp_path / "disk", "size=2m") as mount:
         (mount / "filler").write_bytes(bytes(2 * 1024 * 1024 - 150 * 1024))
         yield mount
-    finally:
-        subprocess.run(["umount", mount], check=True)
 
 
 def made_nothing(disk: Path, *elsewhere: Path) -> None:

@@ -4,7 +4,6 @@ file and the limit or the fault, a per-frame status, or a warning that says what
 import csv
 import json
 import struct
-import subprocess
 import zlib
 from pathlib import Path
 
@@ -12,7 +11,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from tests.conftest import run_vservo
+from tests.conftest import run_vservo, tmpfs
 from tests.sequences import CAM, plate_poses, rendered, write_images
 from vservo_cli.io.camera_file import write_camera
 from vservo_cli.io.images import claimed_size
@@ -212,12 +211,8 @@ def test_an_empty_image_message_is_named(tmp_path):
 @pytest.fixture
 def read_only(tmp_path) -> Path:
     """A read-only filesystem of its own (needs the right to mount: root)."""
-    mount = tmp_path / "ro"
-    mount.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", "ro,size=1m", "tmpfs", mount], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
-    yield mount
-    subprocess.run(["umount", mount], check=True)
+    with tmpfs(tmp_path / "ro", "ro,size=1m") as mount:
+        yield mount
 
 
 @pytest.mark.parametrize(
