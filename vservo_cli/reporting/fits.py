@@ -94,7 +94,7 @@ def fitted_paragraph(declared: list, moved: dict[str, list[Row]]) -> str:
     for fit in declared:
         rows_moved = moved.get(fit.key, [])
         parts.append(
-            f"`{fit.key}` = {fit.value} (was {fit.before}; commit {fit.commit}), fitted on "
+            f"`{fit.key}` = {fit.value} (was {fit.before}{f'; commit {fit.commit}' if fit.commit else ''}), fitted on "
             + ", ".join(f"`{x}`" for x in fit.fitted_on)
             + f": {fit.why}. Run feature-level with the value before it, it moves {len(rows_moved)} of the "
             f"{len(rows())} rows of Tables 1-2 by more than {MOVED_MM:g} mm or {MOVED_DEG:g}° on an axis"

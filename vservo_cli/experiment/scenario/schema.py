@@ -273,7 +273,7 @@ class Fit(Strict):
     before: Any  # what it held before the fit
     fitted_on: list[str] = Field(min_length=1)  # the paper's numbers it was chosen for: "table2 paper-table2-trans actual ty_mm"
     why: str
-    commit: str  # the commit that made the change, where its history is told
+    commit: str | None = None  # the commit that made the change, where its history is told
 
 
 class Scenario(Strict):
