@@ -366,6 +366,29 @@ def test_the_monte_carlo_band_places_the_papers_rows(whole_report):
     assert f"Monte Carlo band (feature level, {n} rough calibrations a row):" in md
 
 
+@pytest.mark.slow
+def test_table1s_band_is_on_achieved_minus_desired(whole_report):
+    """Table 1's desired position is learnt through each draw's rig and moves with the draws: its
+    band is of achieved − desired, the paper's value taken from its own desired row."""
+    import numpy as np
+
+    axes = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+    runs = [r for r in read(whole_report / "band" / "results.csv")
+            if r["block"] == "paper-table1" and r["row"] == "actual" and r["status"] == "converged"]  # fmt: skip
+    d = np.array([[float(r[a]) - float(r[f"desired_{a}"]) for a in axes] for r in runs])
+    lo, hi = np.percentile(d, 1, axis=0), np.percentile(d, 99, axis=0)
+    paper = np.array([150.0, 47.0, -100.0, 29.3, 6.1, 33.2]) - np.array([154.0, 44.0, -98.0, 29.3, 6.9, 33.6])
+    md = (whole_report / "report.md").read_text()
+    section = md.split("### paper-table1 — achieved − desired", 1)[1]
+    row = next(line for line in section.splitlines() if line.startswith("| actual |"))
+    cells = [c.strip().strip("*") for c in row.strip("|").split("|")][1:7]
+    for i, cell in enumerate(cells):
+        assert cell.startswith(f"{lo[i]:.1f} … {hi[i]:.1f} ("), (i, cell)
+    n = len(runs)
+    pct = 100 * (np.sum(d[:, 0] < paper[0]) + 0.5 * np.sum(d[:, 0] == paper[0])) / n
+    assert cells[0].endswith(f"({pct:.0f} %)")
+
+
 def tables(folder: Path) -> dict[str, str]:
     """The report's tables, and its text without the tolerance study (made only by the first)."""
     out = {n: (folder / n).read_text() for n in ("report.md", "table1.csv", "table2.csv", "sensitivity.csv")}
