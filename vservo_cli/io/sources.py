@@ -19,8 +19,8 @@ from types import SimpleNamespace
 import numpy as np
 
 from vservo_cli.core.camera import Camera
+from vservo_cli.core.captured import NativeStderr
 from vservo_cli.core.errors import VservoError, VservoWarning
-from vservo_cli.io.captured import NativeStderr
 from vservo_cli.io.images import IMAGE_SUFFIXES, claimed_size, read_image, too_large_claim
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}

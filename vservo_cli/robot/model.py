@@ -5,12 +5,8 @@ and its Jacobian.
 the end-effector twist (v of its origin, ω) with base-frame axes, which eq. (9) inverts.
 """
 
-import contextlib
 import functools
 import math
-import os
-import sys
-import tempfile
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
@@ -19,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from vservo_cli.core.builtin import resolve
+from vservo_cli.core.captured import NativeStderr
 from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.core.files import read_text
 
@@ -95,14 +92,18 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     import pinocchio as pin
 
     path = Path(path_str)
-    with _captured_stderr() as log:
-        try:
-            model = pin.buildModelFromXML(_bounded_continuous(path))
-        except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
-            model, failure = None, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    text = _bounded_continuous(path)
+    log = NativeStderr()  # urdfdom writes its reasons to the process's stderr from C++
+    try:
+        with log:
+            model = pin.buildModelFromXML(text)
+    except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
+        model, failure = None, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
+    finally:
+        log.close()
     if model is None:
-        # urdfdom writes its reason on stderr from C++: give its first line instead of Pinocchio's summary
-        reasons = [line.split("Error:", 1)[1].strip() for line in log() if "Error:" in line]
+        # urdfdom's first reason instead of Pinocchio's summary
+        reasons = [line.split("Error:", 1)[1].strip() for line in log.lines if "Error:" in line]
         raise VservoError(
             f"{path}: not a URDF that Pinocchio can load ({reasons[0] if reasons else failure})"
         )
@@ -211,23 +212,6 @@ def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> 
         joint.calc(data, q)
         model.jointPlacements[i] = model.jointPlacements[i] * pin.SE3(o_M) * data.M
     return replace(robot, model=model, data=model.createData(), closed_form=False)
-
-
-@contextlib.contextmanager
-def _captured_stderr():
-    """Collect what C++ code writes on file descriptor 2 meanwhile; yields a function giving its lines."""
-    sys.stderr.flush()
-    saved = os.dup(2)
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), 2)
-        lines: list[str] = []
-        try:
-            yield lambda: lines
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            lines.extend(tmp.read().decode("utf-8", "replace").splitlines())
 
 
 def fk(robot: Robot, q: np.ndarray) -> np.ndarray:

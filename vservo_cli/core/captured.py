@@ -1,5 +1,6 @@
-"""What C libraries (ffmpeg inside OpenCV, libpng) write straight to the process's stderr, caught so
-that it reaches the user folded into vservo's one line instead of as lines of their own."""
+"""What C and C++ libraries (ffmpeg inside OpenCV, urdfdom inside Pinocchio) write straight to the
+process's stderr, caught so that it reaches the user folded into vservo's one line instead of as
+lines of their own."""
 
 import os
 import re
