@@ -3,6 +3,7 @@ example-robot-data's URDFs, read back with the numbers checked."""
 
 import csv
 import subprocess
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -264,6 +265,37 @@ def test_fingers_locked_and_a_shared_name_asked_z1():
         i for i, f in enumerate(full.frames) if f.name == "gripperStator" and str(f.type).endswith("BODY")
     )
     np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
+
+
+def test_a_joint_and_a_link_of_one_name_so100():
+    """SO-ARM100's `gripper` names a joint and a link, which made Pinocchio's model reduction fail
+    ("Several frames match the filter") for `wrist` and for the documented `gripper:link`. Now each
+    loads; the link moves as Pinocchio's full model has it (the gripper joint at 0), `gripper:joint`
+    is the joint's frame, and `gripper` alone is asked about."""
+    import pinocchio as pin
+
+    from vservo_cli.core.errors import VservoError, VservoWarning
+    from vservo_cli.robot.model import fk
+
+    path = erd("so_arm_description/urdf/so100.urdf")
+    full = pin.buildModelFromUrdf(str(path))
+    data = full.createData()
+    with pytest.raises(VservoError, match="names both a joint and a link; give gripper:joint or gripper:link"):
+        load_robot(path, "gripper")
+    for ee, kind, nq in (("gripper:link", "BODY", 5), ("gripper:joint", "JOINT", 6), ("wrist", "BODY", 4)):
+        with warnings.catch_warnings(record=True) as said:
+            warnings.simplefilter("always", VservoWarning)
+            arm = load_robot(path, ee)
+        assert arm.nq == nq and (nq == 6) == (not said), [str(w.message) for w in said]  # the rest locked, said
+        name = ee.split(":")[0]
+        frame = next(i for i, f in enumerate(full.frames) if f.name == name and str(f.type).endswith(kind))
+        rng = np.random.default_rng(2)
+        for _ in range(5):
+            q = rng.uniform(arm.lower, arm.upper)
+            whole = np.zeros(full.nq)
+            whole[[full.joints[full.getJointId(j)].idx_q for j in arm.joint_names]] = q
+            pin.framesForwardKinematics(full, data, whole)
+            np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
 
 
 def test_a_redundant_arm_is_refused_panda(tmp_path):

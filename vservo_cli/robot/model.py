@@ -92,7 +92,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     import pinocchio as pin
 
     path = Path(path_str)
-    text = _bounded_continuous(path)
+    text = _prepared_urdf(path)
     log = NativeStderr()  # urdfdom writes its reasons to the process's stderr from C++
     try:
         with log:
@@ -136,27 +136,38 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, locked
 
 
-def _bounded_continuous(path: Path) -> str:
-    """The URDF's text, each continuous joint made revolute over [-π, π] (Pinocchio would give it
-    two coordinates, cos and sin, which the inverse models here do not handle)."""
+def _prepared_urdf(path: Path) -> str:
+    """The URDF's text as the inverse models need it: each continuous joint made revolute over
+    [-π, π] (Pinocchio would give it two coordinates, cos and sin, which they do not handle), and
+    a link that shares its name with a joint renamed NAME:link (Pinocchio's reduction of the model
+    looks joints up by name alone, and fails on such a pair)."""
     try:
         text = read_text(path, "URDF")
     except (OSError, UnicodeDecodeError) as e:
         raise VservoError(f"{path}: cannot read ({e})") from None
-    if 'type="continuous"' not in text and "type='continuous'" not in text:
-        return text
     try:
         root = ET.fromstring(text)
     except ET.ParseError:
         return text  # Pinocchio names the fault
+    joints = {j.get("name") for j in root.iter("joint")}
+    shared = {link.get("name") for link in root.iter("link")} & joints
+    continuous = [j for j in root.iter("joint") if j.get("type") == "continuous"]
+    if not shared and not continuous:
+        return text
+    for joint in continuous:
+        joint.set("type", "revolute")
+        limit = joint.find("limit")
+        if limit is None:
+            limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
+        limit.set("lower", repr(-math.pi))
+        limit.set("upper", repr(math.pi))
+    for link in root.iter("link"):
+        if link.get("name") in shared:
+            link.set("name", f"{link.get('name')}:link")
     for joint in root.iter("joint"):
-        if joint.get("type") == "continuous":
-            joint.set("type", "revolute")
-            limit = joint.find("limit")
-            if limit is None:
-                limit = ET.SubElement(joint, "limit", effort="0", velocity="0")
-            limit.set("lower", repr(-math.pi))
-            limit.set("upper", repr(math.pi))
+        for end in (joint.find("parent"), joint.find("child")):
+            if end is not None and end.get("link") in shared:
+                end.set("link", f"{end.get('link')}:link")
     return ET.tostring(root, encoding="unicode")
 
 
@@ -166,7 +177,10 @@ def _frame(model, path: Path, ee_frame: str | None) -> int:
     if ee_frame is None:
         return len(model.frames) - 1
     name, _, kind = ee_frame.partition(":")
-    matches = [i for i, f in enumerate(model.frames) if f.name == name]
+    renamed = [i for i, f in enumerate(model.frames) if f.name == f"{name}:link"]  # by _prepared_urdf
+    if kind == "link" and renamed:
+        return renamed[0]
+    matches = [i for i, f in enumerate(model.frames) if f.name == name] + ([] if kind else renamed)
     if kind:
         wanted = {"joint": ("JOINT", "FIXED_JOINT"), "link": ("BODY",)}.get(kind)
         if wanted is None:
