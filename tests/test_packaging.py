@@ -4,6 +4,8 @@ install a vservo that cannot import itself."""
 import tomllib
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -13,3 +15,31 @@ def test_every_package_of_the_tree_is_declared():
         ".".join(p.parent.relative_to(ROOT).parts) for p in (ROOT / "vservo_cli").rglob("__init__.py")
     }
     assert found | {"vservo_cli.datasets"} == declared
+
+
+@pytest.mark.slow
+def test_type_checkers_see_the_public_api(tmp_path, monkeypatch):
+    """The lazy exports are real names to mypy (TYPE_CHECKING imports): a wrong argument to
+    `track_sequence` and a name the package lacks are caught; the README's driver for a real arm
+    type-checks as written (its `rig` is the user's)."""
+    from mypy import api
+
+    monkeypatch.setenv("MYPYPATH", str(ROOT))  # an editable install's finder is not one mypy reads
+    misuse = tmp_path / "misuse.py"
+    misuse.write_text(
+        "import vservo_cli as vs\n\n"
+        "src = vs.open_source('frames/')\n"
+        "tracks = list(vs.track_sequence(src, vs.load_target('mire2'), 42))\n"
+        "error: type[Exception] = vs.VservoError\n"
+        "vs.no_such_name\n"
+    )
+    flags = ["--follow-imports=silent", "--ignore-missing-imports", "--cache-dir", str(tmp_path / "cache")]
+    out, _, code = api.run([*flags, str(misuse)])
+    assert code == 1 and 'Argument 3 to "track_sequence" has incompatible type "int"' in out, out
+    assert 'Module has no attribute "no_such_name"' in out and "VservoError" not in out, out
+    readme = (ROOT / "README.md").read_text()
+    driver = next(b for b in readme.split("```python\n")[1:] if "rig.grab()" in b).split("```", 1)[0]
+    script = tmp_path / "driver.py"
+    script.write_text("from typing import Any\n\nrig: Any = None\nsend: Any = None\n" + driver)
+    out, _, code = api.run([*flags, str(script)])
+    assert code == 0, out

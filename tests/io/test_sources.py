@@ -44,3 +44,12 @@ def test_folder_ignores_other_files_and_refuses_an_empty_one(numbered, tmp_path_
     with pytest.raises(VservoError, match="holds neither images nor a ROS 2 bag") as e:
         open_source(empty)
     assert e.value.exit_code == 2 and str(empty) in str(e.value)
+
+
+def test_a_source_is_iterable_once_and_says_so_on_a_second_pass(visp_images):
+    """`for frame in open_source(...)` reads the frames; their stream is spent after one pass, and a
+    second one is refused by name instead of giving nothing."""
+    src = open_source(str(visp_images / "mire-2" / "image.%04d.pgm"), last=4)
+    assert [f.index for f in src] == [0, 1, 2, 3, 4]
+    with pytest.raises(VservoError, match="its frames were read already; open the source again"):
+        iter(src)

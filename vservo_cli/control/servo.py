@@ -109,6 +109,12 @@ class Servo:
             self._seen[1], m.uv, self.belief.camera, previous=previous, covariance=covariance
         )
 
+    @property
+    def status(self) -> str:
+        """How the servo stands: ``not-started`` before `start`, ``ok`` while it runs, then how it
+        ended (``converged``, ``done``, or why it stopped)."""
+        return self.state.status if self.state is not None else "not-started"
+
     def start(self, first: Measurement, learnt: Measurement | None = None) -> str:
         """Plan the goals from the first view (an image to reach from ``learnt``, the view at the
         learnt position); returns ``ok``, or ``target-lost`` when a view gives no pose."""

@@ -12,7 +12,7 @@ import re
 import struct
 import warnings
 from collections.abc import Iterator
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -42,12 +42,20 @@ class Frame:
 
 @dataclass
 class Source:
-    """An opened source: its kind, the frames it will give, and how many when that is known."""
+    """An opened source: its kind, the frames it will give, and how many when that is known.
+    Iterating it gives the frames, once: they are read as they come, from a file or a stream."""
 
     kind: str
     frames: Iterator[Frame]
     count: int | None
     description: str
+    _read: bool = field(default=False, init=False, repr=False)
+
+    def __iter__(self) -> Iterator[Frame]:
+        if self._read:
+            raise VservoError(f"{self.description}: its frames were read already; open the source again")
+        self._read = True
+        return self.frames
 
 
 def open_source(
