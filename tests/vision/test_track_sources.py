@@ -327,3 +327,24 @@ def test_overlay_draws_every_frame_with_its_dots(plate_sequence, tmp_path):
     ring = image[int(v) - 15 : int(v) + 16, int(u) - 15 : int(u) + 16]
     green = (ring[:, :, 1] > 150) & (ring[:, :, 0] < 80) & (ring[:, :, 2] < 80)
     assert green.sum() > 10
+
+
+def test_the_sidecar_names_the_recording_and_its_camera_info(plate_sequence, tmp_path):
+    """tracks.meta.json carries the recording's sha256 among its inputs and the CameraInfo topic the
+    camera was read from, so that a table says which recording and which calibration made it."""
+    import hashlib
+    import json
+
+    frames, truth = plate_sequence
+    path = tmp_path / "rec.mcap"
+    with RecordingWriter(path, "mcap") as w:
+        for f in frames[:4]:
+            w.add_image("/camera/image_raw", 100.0 + f.t, f.image)
+            w.add_camera_info("/camera/camera_info", 100.0 + f.t, CAM)
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    r = run_vservo("track", path, "--target", "mire2", "--init", init, "--out", tmp_path / "t.csv")
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((tmp_path / "t.meta.json").read_text())
+    assert meta["inputs"][str(path)] == hashlib.sha256(path.read_bytes()).hexdigest()
+    assert meta["parameters"]["camera_info_topic"] == "/camera/camera_info"

@@ -78,16 +78,19 @@ def track(
         raise VservoError(f"{poses}: --poses and --out name the same file")
     tgt = load_target(target)
     with opened(source) as rec:
-        cam, note = recording_camera(rec, source, camera, camera_name)
-        if note:
-            info(note)
+        chosen = recording_camera(rec, source, camera, camera_name)
+        cam = chosen.camera
+        if chosen.note:
+            info(chosen.note)
         if poses is not None and cam is None:
             raise VservoError("--poses needs the camera: give --camera (a file, or topic:/…/camera_info)")
         clicks = None if init == "auto" else read_init(Path(init))
         if clicks is not None:
             tgt.index(clicks[0])  # an unknown dot is bad input, found before any image is read
         inputs = [p for p in (camera, Path(init)) if p and not str(p).startswith("topic:") and p.is_file()]
-        params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last}
+        inputs += _recording_files(rec.path) if rec is not None else []  # its sha256 in the sidecar
+        params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last,
+                  "camera_info_topic": chosen.topic}  # fmt: skip
         try:
             run = track_recording(
                 source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress
@@ -99,6 +102,11 @@ def track(
         raise VservoError(f"{source}: tracking lost for good from frame {run.lost_from}", FAILED)
     if run.poses is not None and run.poses["median_rms_px"] is None:
         raise VservoError(f"{source}: no frame gave a pose ({', '.join(run.poses['statuses'])})", FAILED)
+
+
+def _recording_files(path: Path) -> list[Path]:
+    """The files of a recording: the file itself, or a ROS 2 bag folder's files in name order."""
+    return sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
 
 
 def _kept(overlay: Path | None) -> str:

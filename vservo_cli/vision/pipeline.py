@@ -110,26 +110,35 @@ def opened(source: str) -> Iterator[Recording | None]:
             rec.close()
 
 
-def recording_camera(
-    rec: Recording | None, source: str, camera: Path | None, name: str | None
-) -> tuple[Camera | None, str | None]:
+@dataclass(frozen=True)
+class CameraChoice:
+    """The camera a command uses: the model, the CameraInfo topic it came from (None: a file, or
+    none), and a line saying so when it was not asked for by name."""
+
+    camera: Camera | None
+    topic: str | None = None
+    note: str | None = None
+
+
+def recording_camera(rec: Recording | None, source: str, camera: Path | None, name: str | None) -> CameraChoice:
     """--camera FILE, --camera topic:/…/camera_info of the recording, or, without --camera, the
-    recording's only CameraInfo topic (with a line that says so); None when there is none."""
+    recording's only CameraInfo topic (with a line that says so); no camera when there is none."""
     if camera is not None and str(camera).startswith("topic:"):
         if rec is None:
             raise VservoError(f"{source}: not a recording (a .bag, a ROS 2 bag or an .mcap) to take camera_info from")
-        return camera_info(rec, str(camera).removeprefix("topic:")), None
+        topic = str(camera).removeprefix("topic:")
+        return CameraChoice(camera_info(rec, topic), topic)
     if camera is not None:
-        return read_camera(camera, name), None
+        return CameraChoice(read_camera(camera, name))
     infos = sorted(t for t, ty in (rec.topics if rec else {}).items() if ty == CAMERA_INFO)
     if len(infos) != 1:
-        return None, None
+        return CameraChoice(None)
     try:
         cam = camera_info(rec, infos[0])
     except VservoError as e:  # asked for nothing: an unusable CameraInfo leaves the tracker model-free
         warnings.warn(f"not using the recording's camera: {e}", VservoWarning, stacklevel=2)
-        return None, None
-    return cam, f"camera: the recording's {infos[0]} (give --camera to use another)"
+        return CameraChoice(None)
+    return CameraChoice(cam, infos[0], f"camera: the recording's {infos[0]} (give --camera to use another)")
 
 
 def as_track_frames(results: list[FrameTracks], ids) -> list[TrackFrame]:
