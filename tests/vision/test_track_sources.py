@@ -348,3 +348,38 @@ def test_the_sidecar_names_the_recording_and_its_camera_info(plate_sequence, tmp
     meta = json.loads((tmp_path / "t.meta.json").read_text())
     assert meta["inputs"][str(path)] == hashlib.sha256(path.read_bytes()).hexdigest()
     assert meta["parameters"]["camera_info_topic"] == "/camera/camera_info"
+
+
+def test_16_bit_images_holding_8_bits_are_named_and_scaled_on_request(plate_sequence, tmp_path):
+    """A 16UC1 topic (rosbags' writer) whose values are 0-255: read as cv_bridge reads it (÷256) it
+    is black, and the warning names the topic and --image-scale; with --image-scale 1 the tracks
+    are those of the same frames as mono8."""
+    frames, truth = plate_sequence
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    bag = tmp_path / "wide"
+    with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as w:
+        c = w.add_connection("/camera/image_raw", "sensor_msgs/msg/Image", typestore=store)
+        for f in frames[:5]:
+            ns = round((100 + f.t) * 1e9)
+            stamp = T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9)
+            h, wd = f.image.shape
+            msg = T["sensor_msgs/msg/Image"](header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="camera"),
+                                             height=h, width=wd, encoding="16UC1", is_bigendian=0, step=2 * wd,
+                                             data=f.image.astype("<u2").view(np.uint8).ravel())  # fmt: skip
+            w.write(c, ns, store.serialize_cdr(msg, "sensor_msgs/msg/Image"))
+    folder = write_images(tmp_path / "images", frames[:5])
+    write_camera(CAM, tmp_path / "cam.yaml")
+    init = tmp_path / "init.csv"
+    init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
+    given = ["--target", "mire2", "--camera", tmp_path / "cam.yaml", "--init", init]
+    black = run_vservo("track", bag, *given, "--out", tmp_path / "black.csv")
+    warned = [line for line in black.stderr.splitlines() if "16-bit images whose values all fit in 8 bits" in line]
+    assert len(warned) == 1 and "/camera/image_raw" in warned[0] and "--image-scale 1" in warned[0], black.stderr
+    scaled = run_vservo("track", bag, *given, "--image-scale", "1", "--out", tmp_path / "scaled.csv")
+    plain = run_vservo("track", folder, *given, "--out", tmp_path / "plain.csv")
+    assert scaled.returncode == 0 and plain.returncode == 0, scaled.stderr
+    assert "16-bit" not in scaled.stderr
+    cols = ("frame", "dot", "u", "v", "status")
+    a, b = read_rows(tmp_path / "scaled.csv"), read_rows(tmp_path / "plain.csv")
+    assert [tuple(x[k] for k in cols) for x in a] == [tuple(x[k] for k in cols) for x in b]

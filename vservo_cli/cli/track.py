@@ -41,6 +41,10 @@ def track(
         help="Also poses.csv, as `vservo pose` makes from tracks.csv (same columns and statuses), in this "
         "run (needs the camera).",
     ),
+    image_scale: float | None = typer.Option(
+        None, min=0, help="A recording's 16-bit images: times this to 8 bits (default: ÷256, as cv_bridge does; "
+        "1 for a camera whose 16-bit values hold 8 bits)."
+    ),
     overlay: Path | None = typer.Option(None, help="Folder for each frame with the dots drawn."),
     mcap: Path | None = typer.Option(
         None, help="Also an MCAP of those overlays (/vservo/overlay, bgr8 images) for Foxglove / rviz."
@@ -78,6 +82,8 @@ def track(
         raise VservoError(f"{poses}: --poses and --out name the same file")
     tgt = load_target(target)
     with opened(source) as rec:
+        if rec is not None:
+            rec.image_scale = image_scale
         chosen = recording_camera(rec, source, camera, camera_name)
         cam = chosen.camera
         if chosen.note:
@@ -90,7 +96,7 @@ def track(
         inputs = [p for p in (camera, Path(init)) if p and not str(p).startswith("topic:") and p.is_file()]
         inputs += _recording_files(rec.path) if rec is not None else []  # its sha256 in the sidecar
         params = {"source": source, "target": target, "init": init, "topic": topic, "first": first, "last": last,
-                  "camera_info_topic": chosen.topic}  # fmt: skip
+                  "camera_info_topic": chosen.topic, "image_scale": image_scale}  # fmt: skip
         try:
             run = track_recording(
                 source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress

@@ -174,8 +174,14 @@ def _video_source(path: Path, fps: float) -> Source:
     return Source("video", frames(), count, str(path))
 
 
-def decode_image_message(msg, msgtype: str) -> np.ndarray:
-    """8-bit grey pixels of a sensor_msgs/Image or CompressedImage (ValueError when undecodable)."""
+class NarrowWideImage(UserWarning):
+    """A 16-bit image whose values all fit in 8 bits: shifted as cv_bridge does, it is black."""
+
+
+def decode_image_message(msg, msgtype: str, scale: float | None = None) -> np.ndarray:
+    """8-bit grey pixels of a sensor_msgs/Image or CompressedImage (ValueError when undecodable). A
+    16-bit image becomes 8 bits as cv_bridge does (÷256), or times ``scale`` (clipped to 0–255);
+    one whose values all fit in 8 bits, shifted, warns (`NarrowWideImage`)."""
     import cv2
 
     yuv422 = {  # ROS's names of the two byte orders
@@ -216,7 +222,12 @@ def decode_image_message(msg, msgtype: str) -> np.ndarray:
     rows = data[: msg.step * msg.height].reshape(msg.height, msg.step)[:, :row]
     pixels = np.ascontiguousarray(rows).view(dtype).reshape(msg.height, msg.width, n)
     if wide:
-        return (pixels[:, :, 0] >> 8).astype(np.uint8)  # cv_bridge's mono16 → mono8 scaling
+        values = pixels[:, :, 0]
+        if scale is not None:
+            return np.clip(values * scale, 0, 255).astype(np.uint8)
+        if values.size and values.max() < 256:
+            warnings.warn(f"{msg.encoding} image of values 0-{values.max()}", NarrowWideImage, stacklevel=2)
+        return (values >> 8).astype(np.uint8)  # cv_bridge's mono16 → mono8 scaling
     if n == 1:
         if enc.startswith("bayer_"):
             code = {
@@ -278,10 +289,17 @@ def _until_damaged(path: Path, records: Iterator, what: str) -> Iterator:
                       VservoWarning, stacklevel=2)  # fmt: skip
 
 
-def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str) -> Frame:
+def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str, scale: float | None = None,
+                   topic: str = "") -> Frame:  # fmt: skip
     try:
         msg = decode()
-        image = decode_image_message(msg, msgtype)
+        with warnings.catch_warnings(record=True) as narrow:
+            warnings.simplefilter("always", NarrowWideImage)
+            image = decode_image_message(msg, msgtype, scale)
+        if narrow:  # once a topic (the message is the same for each of its frames)
+            warnings.warn(f"{topic}: 16-bit images whose values all fit in 8 bits ({narrow[0].message}): read as "
+                          "cv_bridge reads them (÷256) they are black; give --image-scale 1 to take their values as "
+                          "they are", VservoWarning, stacklevel=2)  # fmt: skip
         if image.size == 0:
             raise ValueError(f"an empty {image.shape[1] if image.ndim > 1 else 0}x{image.shape[0]} image")
         return Frame(k, _stamp(msg, t_ns), image, name)
@@ -421,6 +439,7 @@ class Recording:
         from rosbags.highlevel import AnyReader
 
         self.path, self.kind = Path(path), _recording_kind(Path(path))
+        self.image_scale: float | None = None  # 16-bit images: times this to 8 bits (None: cv_bridge's ÷256)
         self._reader = self._stream = None
         if self.kind == "mcap":
             try:
@@ -457,13 +476,13 @@ class Recording:
         if self.kind == "mcap":
             return _selected(self._mcap_images(chosen), first, last)
         connections = [c for c in self._reader.connections if c.topic == chosen]
-        reader, name = self._reader, f"{self.path} {chosen}"
+        reader, name, scale = self._reader, f"{self.path} {chosen}", self.image_scale
 
         def frames() -> Iterator[Frame]:
             messages = _until_damaged(self.path, reader.messages(connections=connections), "message")
             for k, (con, t_ns, raw) in enumerate(messages):
                 decode = lambda con=con, raw=raw: reader.deserialize(raw, con.msgtype)  # noqa: E731
-                yield _message_frame(k, t_ns, decode, _ros2_name(con.msgtype), f"{name} message {k}")
+                yield _message_frame(k, t_ns, decode, _ros2_name(con.msgtype), f"{name} message {k}", scale, name)
 
         return _selected(Source(self.kind, frames(), sum(c.msgcount for c in connections), name), first, last)
 
@@ -527,6 +546,8 @@ class Recording:
                     lambda d=message.data, s=schema: decode(d, s),
                     msgtype.replace("foxglove.", "foxglove/"),
                     f"{path} {chosen} message {k}",
+                    self.image_scale,
+                    f"{path} {chosen}",
                 )
 
         count = index.counts.get(chosen) if index.counts is not None else None
