@@ -298,6 +298,39 @@ def test_a_joint_and_a_link_of_one_name_so100():
             np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
 
 
+def test_mimic_joints_follow_their_leader_ur5(tmp_path):
+    """A UR5 whose elbow mimics shoulder_lift (×−1): Pinocchio's mimic support gives 5 coordinates,
+    the elbow none; the forward model equals the 6-joint one with the elbow at −shoulder_lift, and
+    the inverse model recovers the 5 values — no solution breaks the constraint."""
+    import re
+
+    import pinocchio as pin
+
+    from vservo_cli.robot.ik import ik
+    from vservo_cli.robot.model import fk
+
+    text = erd("ur_description/urdf/ur5_robot.urdf").read_text()
+    mimic = re.sub(r'(<joint name="elbow_joint" type="revolute">)',
+                   r'\1<mimic joint="shoulder_lift_joint" multiplier="-1" offset="0"/>', text)  # fmt: skip
+    assert mimic != text
+    path = tmp_path / "ur5_mimic.urdf"
+    path.write_text(mimic)
+    arm = load_robot(path)
+    assert arm.nq == 5 and "elbow_joint" not in arm.joint_names
+    full = pin.buildModelFromXML(text)
+    data = full.createData()
+    frame = full.getFrameId(arm.frame_name)
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        q = rng.uniform(0.5 * arm.lower, 0.5 * arm.upper)
+        whole = np.array([q[0], q[1], -q[1], q[2], q[3], q[4]])
+        pin.framesForwardKinematics(full, data, whole)
+        np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
+        solution = ik(arm, data.oMf[frame].homogeneous, q + 0.05)
+        assert solution.status == "ok"
+        np.testing.assert_allclose(fk(arm, solution.solutions[0]), data.oMf[frame].homogeneous, atol=1e-8)
+
+
 def test_a_redundant_arm_is_refused_panda(tmp_path):
     """Franka's Panda: its fingers are locked, and the 7 joints left are refused by name (a pose
     cannot fix them), exit 2 from `vservo joints`."""

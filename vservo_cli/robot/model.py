@@ -52,8 +52,10 @@ class Robot:
 def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame.
 
-    Continuous joints become revolute over [-π, π]. Joints that do not move the end effector (a
-    gripper's fingers, mimic joints on a branch) are locked at their neutral values, saying which.
+    Continuous joints become revolute over [-π, π]. A mimic joint follows its leader (Pinocchio's
+    mimic support: it has no coordinate of q). Joints that do not move the end effector (a gripper's
+    fingers) are locked at their neutral values, saying which. A link that shares its name with a
+    joint is ``NAME:link``.
     An arm left with more than 6 joints is refused: a pose does not fix its posture. A ``.xacro``
     is refused with the command that expands it.
     """
@@ -96,7 +98,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     log = NativeStderr()  # urdfdom writes its reasons to the process's stderr from C++
     try:
         with log:
-            model = pin.buildModelFromXML(text)
+            model = pin.buildModelFromXML(text, True)  # mimic joints follow their leader: no coordinate
     except Exception as e:  # Pinocchio raises ValueError or RuntimeError with a multi-line message
         model, failure = None, str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
     finally:
@@ -118,7 +120,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     if model.nq > 6:
         if locked:  # the error is not kept: said at every load that meets it
             warnings.warn(locked, VservoWarning, stacklevel=3)
-        moving = [model.names[i] for i in range(1, model.njoints)]
+        moving = [model.names[i] for i in _moving(model)]
         raise VservoError(
             f"{path}: {model.nq} joints move {model.frames[frame_id].name} ({', '.join(moving)}); a pose fixes "
             "6, the rest would drift unseen along the null space: vservo solves arms of 6 joints or fewer"
@@ -127,12 +129,10 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     # URDFs without limits give ±1.8e308: keep the solver in a sensible range
     lower = np.where(np.isfinite(lower) & (lower > -1e6), lower, -math.pi)
     upper = np.where(np.isfinite(upper) & (upper < 1e6), upper, math.pi)
-    revolute = np.array(
-        [model.joints[i].shortname().startswith("JointModelR") for i in range(1, model.njoints)]
-    )
+    revolute = np.array([model.joints[i].shortname().startswith("JointModelR") for i in _moving(model)])
     for a in (lower, upper, revolute):
         a.flags.writeable = False
-    joints = tuple(model.names[i] for i in range(1, model.njoints))
+    joints = tuple(model.names[i] for i in _moving(model))
     return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, locked
 
 
@@ -211,6 +211,11 @@ def _lock_off_chain(pin, model, frame_id: int, path: Path):
     return reduced, reduced.getFrameId(frame.name, frame.type), said
 
 
+def _moving(model) -> list[int]:
+    """The joints that have a coordinate of q, in its order (a mimic joint follows its leader's)."""
+    return [i for i in range(1, model.njoints) if model.joints[i].nq]
+
+
 def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> Robot:
     """The same arm with each joint's placement in its parent composed with ``origins[i]`` and its
     zero moved by ``offsets[i]`` (fk_b(q) moves joint i as the original would at q_i + offset):
@@ -218,7 +223,7 @@ def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> 
     import pinocchio as pin
 
     model = robot.model.copy()
-    for i, (o_M, offset) in enumerate(zip(origins, offsets, strict=True), start=1):
+    for i, o_M, offset in zip(_moving(model), origins, offsets, strict=True):
         joint = model.joints[i]
         q = pin.neutral(model)
         q[joint.idx_q] = offset
