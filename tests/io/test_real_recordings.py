@@ -350,6 +350,37 @@ def test_a_redundant_arm_is_refused_panda(tmp_path):
     assert "7 joints move panda_hand_tcp (panda_joint1" in r.stderr
 
 
+def test_a_locked_joint_makes_the_panda_a_six_joint_arm(tmp_path):
+    """`vservo joints --lock panda_joint3=0.3`: the Panda solved as a 6-joint arm; its joints.csv has
+    six q and gives back the values the poses were made with (the arm's forward model with joint 3
+    held there), the end effector and the locks named in the summary and the sidecar."""
+    import json
+
+    from tests.cli.test_joints_cli import write_run
+
+    path = erd("panda_description/urdf/panda.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        arm = load_robot(path, lock={"panda_joint3": 0.3})
+    assert arm.nq == 6 and "panda_joint3" not in arm.joint_names
+    rng = np.random.default_rng(3)
+    qs = [np.clip(np.array([0.1, -0.4, -1.8, 0.2, 1.6, 0.4]) + 0.05 * rng.standard_normal(6), arm.lower, arm.upper)
+          for _ in range(8)]  # fmt: skip
+    write_run(tmp_path, arm, qs, [(0.0, 0.0)] * len(qs))
+    r = run_vservo("joints", tmp_path / "poses.csv", "--robot", path, "--lock", "panda_joint3=0.3", "--rig",
+                   tmp_path / "rig.yaml", "--q0", ",".join(map(str, qs[0])), "--out", tmp_path / "j.csv")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "the end effector panda_hand_tcp; joints panda_joint1, panda_joint2, panda_joint4" in r.stderr
+    rows = list(csv.DictReader((tmp_path / "j.csv").read_text().splitlines()))
+    got = np.array([[float(x[f"q{i}"]) for i in range(6)] for x in rows])
+    assert all(x["status"] == "ok" for x in rows) and np.abs(got - np.array(qs)).max() < 1e-6
+    meta = json.loads((tmp_path / "j.meta.json").read_text())
+    assert meta["parameters"]["lock"] == {"panda_joint3": 0.3} and meta["parameters"]["ee_frame"] == "panda_hand_tcp"
+    bad = run_vservo("joints", tmp_path / "poses.csv", "--robot", path, "--lock", "panda_joint9=0", "--rig",
+                     tmp_path / "rig.yaml", "--out", tmp_path / "k.csv")  # fmt: skip
+    assert bad.returncode == 2 and "--lock panda_joint9: no such joint" in bad.stderr
+
+
 @pytest.mark.slow
 def test_a_branch_jump_is_a_status_ur5(tmp_path):
     """UR5: a frame whose nearest solution is another posture (the wrist turned over) is not `ok`

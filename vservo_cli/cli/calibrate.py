@@ -9,6 +9,7 @@ from vservo_cli.cli.common import (
     all_or_nothing,
     emit_json,
     info,
+    parse_locks,
     refuse_folder_outputs,
     refuse_overwriting_inputs,
 )
@@ -96,6 +97,9 @@ def rig(
     ee_frame: str | None = typer.Option(
         None, help="End-effector frame of the URDF (default: its last frame)."
     ),
+    lock: list[str] = typer.Option(
+        [], metavar="JOINT=VALUE", help="Hold a joint at a value (repeat), as `vservo joints --lock`."
+    ),
     rig_in: Path = typer.Option(..., "--rig", help="Rough rig file: its pan/tilt head model is kept."),
     pantilt: Path | None = typer.Option(
         None, help="Head angles: CSV 'frame, pan, tilt' (rad); default (0, 0)."
@@ -127,7 +131,8 @@ def rig(
     from vservo_cli.experiment.calibrate import calibrate_rig_files
 
     refuse_overwriting_inputs(out, poses, joints, rig_in, pantilt, robot)
-    run = calibrate_rig_files(poses, joints, joints_topic, robot, ee_frame, rig_in, pantilt, out, bootstrap)
+    run = calibrate_rig_files(poses, joints, joints_topic, robot, ee_frame, rig_in, pantilt, out, bootstrap,
+                              parse_locks(lock))  # fmt: skip
     summary = run.summary
     if json_out:
         emit_json(summary)

@@ -26,6 +26,23 @@ def all_or_nothing(command):
     return run
 
 
+def parse_locks(items: list[str]) -> dict[str, float]:
+    """--lock JOINT=VALUE options as {joint: value (rad or m)}; exit 2 naming a malformed one."""
+    import math
+
+    out = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            number = math.nan
+        if not sep or not name or not math.isfinite(number):
+            raise VservoError(f"--lock {item}: give JOINT=VALUE, the value a finite number (rad or m)")
+        out[name] = number
+    return out
+
+
 def info(message: str) -> None:
     """A human-facing line on stderr, silenced by --quiet."""
     if not state["quiet"]:

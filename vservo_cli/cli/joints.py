@@ -4,7 +4,14 @@ from pathlib import Path
 
 import typer
 
-from vservo_cli.cli.common import all_or_nothing, emit_json, info, progress, refuse_overwriting_inputs
+from vservo_cli.cli.common import (
+    all_or_nothing,
+    emit_json,
+    info,
+    parse_locks,
+    progress,
+    refuse_overwriting_inputs,
+)
 from vservo_cli.core.errors import FAILED, VservoError
 
 
@@ -26,6 +33,9 @@ def joints(
     tilt_joint: str = typer.Option("tilt", help="The tilt joint's name in the --pantilt JointState."),
     q0: str | None = typer.Option(
         None, help="Joint values 'q0,q1,...' near the first frame's solution (the branch)."
+    ),
+    lock: list[str] = typer.Option(
+        [], metavar="JOINT=VALUE", help="Hold a joint at a value (repeat): a 7-joint arm solved as a 6-joint one."
     ),
     out: Path = typer.Option(..., help="joints.csv to write."),
     mcap: Path | None = typer.Option(
@@ -56,7 +66,8 @@ def joints(
     refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
     if mcap is not None:
         refuse_overwriting_inputs(mcap, poses, rig, pantilt, robot)
-    arm = load_robot(robot, ee_frame)
+    held = parse_locks(lock)
+    arm = load_robot(robot, ee_frame, held)
     the_rig = read_rig(rig)
     start = _parse_q0(q0, arm.nq) if q0 else None
     rows_in = read_poses(poses)
@@ -64,16 +75,17 @@ def joints(
     frames = ((r.c_M_o, *head(r), r.std) for r in rows_in)
     results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
     inputs = [Path(poses), Path(rig)] + ([Path(pantilt)] if pantilt and Path(pantilt).is_file() else [])
-    params = {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "topic": topic, "pan_joint": pan_joint,
-              "tilt_joint": tilt_joint}  # fmt: skip
+    params = {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "lock": held, "topic": topic,
+              "pan_joint": pan_joint, "tilt_joint": tilt_joint}  # fmt: skip
     write_joints(out, rows_in, results, arm.nq, inputs, params)
     if mcap is not None:
         write_joints_mcap(mcap, arm.joint_names, the_rig.pantilt, rows_in, [head(r) for r in rows_in], results)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if json_out:
-        emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names})
+        emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names, "ee_frame": arm.frame_name})
     else:
-        info(f"wrote {out}: " + ", ".join(f"{k} {s}" for s, k in counts.items()))
+        info(f"wrote {out}: " + ", ".join(f"{k} {s}" for s, k in counts.items())
+             + f" (the end effector {arm.frame_name}; joints {', '.join(arm.joint_names)})")  # fmt: skip
     if not any(r.q is not None for r in results):
         raise VservoError(f"{poses}: no frame gave joint values ({', '.join(counts)})", FAILED)
 

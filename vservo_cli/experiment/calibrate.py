@@ -98,12 +98,13 @@ class RigRun:
 
 def calibrate_rig_files(
     poses: Path, joints: Path, joints_topic: str | None, robot: str, ee_frame: str | None, rig_in: Path,
-    pantilt: Path | None, out: Path, bootstrap: int,
+    pantilt: Path | None, out: Path, bootstrap: int, lock: dict[str, float] | None = None,
 ) -> RigRun:  # fmt: skip
     """pt_M_m and e_M_o from measured poses at known joint values (a CSV or a recording's JointState)
     and head angles, written to the rig file ``out`` with the rough rig's head model, its σ (and
-    ``bootstrap`` resamplings' σ) and covariance in its .meta.json."""
-    arm = load_robot(robot, ee_frame)
+    ``bootstrap`` resamplings' σ) and covariance in its .meta.json; ``lock`` holds joints as
+    `load_robot` does."""
+    arm = load_robot(robot, ee_frame, lock)
     rough = read_rig(rig_in)
     head = read_pantilt(pantilt) if pantilt else None
     measured = read_poses(poses)

@@ -49,13 +49,14 @@ class Robot:
         return 2 * math.pi * np.asarray(self.revolute, dtype=float)
 
 
-def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
+def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict[str, float] | None = None) -> Robot:
     """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame.
 
     Continuous joints become revolute over [-π, π]. A mimic joint follows its leader (Pinocchio's
     mimic support: it has no coordinate of q). Joints that do not move the end effector (a gripper's
-    fingers) are locked at their neutral values, saying which. A link that shares its name with a
-    joint is ``NAME:link``.
+    fingers) are locked at their neutral values, saying which; ``lock`` holds more joints at the
+    values given (a 7-joint arm solved as a 6-joint one). A link that shares its name with a joint is
+    ``NAME:link``.
     An arm left with more than 6 joints is refused: a pose does not fix its posture. A ``.xacro``
     is refused with the command that expands it.
     """
@@ -69,7 +70,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
     except OSError as e:
         raise VservoError(f"{path}: cannot read the robot ({str(e).splitlines()[0]})") from None
     name, model, frame_id, lower, upper, joints, revolute, locked = _parsed_robot(
-        str(path), stat.st_mtime_ns, stat.st_size, ee_frame
+        str(path), stat.st_mtime_ns, stat.st_size, ee_frame, tuple(sorted((lock or {}).items()))
     )
     if locked:  # said at every load, parsed or not
         warnings.warn(locked, VservoWarning, stacklevel=2)
@@ -88,7 +89,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None) -> Robot:
 
 
 @functools.lru_cache(maxsize=32)
-def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None):
+def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None, lock: tuple = ()):
     """One URDF parsed once per version of it (every run of a sweep loads the same robots); its model
     is copied before anything perturbs it, and its arrays are read-only, as they are shared."""
     import pinocchio as pin
@@ -116,14 +117,15 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None)
     if model.nq == 0:
         raise VservoError(f"{path}: the robot has no joint")
     frame_id = _frame(model, path, ee_frame)
-    model, frame_id, locked = _lock_off_chain(pin, model, frame_id, path)
+    model, frame_id, locked = _lock_off_chain(pin, model, frame_id, path, dict(lock))
     if model.nq > 6:
         if locked:  # the error is not kept: said at every load that meets it
             warnings.warn(locked, VservoWarning, stacklevel=3)
         moving = [model.names[i] for i in _moving(model)]
         raise VservoError(
             f"{path}: {model.nq} joints move {model.frames[frame_id].name} ({', '.join(moving)}); a pose fixes "
-            "6, the rest would drift unseen along the null space: vservo solves arms of 6 joints or fewer"
+            "6, the rest would drift unseen along the null space: vservo solves arms of 6 joints or fewer "
+            "(hold one with --lock JOINT=VALUE, or lock: in a scenario)"
         )
     lower, upper = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
     # URDFs without limits give ±1.8e308: keep the solver in a sensible range
@@ -194,20 +196,31 @@ def _frame(model, path: Path, ee_frame: str | None) -> int:
     return matches[0]
 
 
-def _lock_off_chain(pin, model, frame_id: int, path: Path):
-    """Lock (at their neutral values) the joints that are not between the base and the end effector;
-    (model, frame, what to warn of or None)."""
+def _lock_off_chain(pin, model, frame_id: int, path: Path, held: dict[str, float]):
+    """Lock the joints that are not between the base and the end effector (at their neutral
+    values), and the ``held`` ones at the values given; (model, frame, what to warn of or None)."""
     frame = model.frames[frame_id]
     parent = frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
     chain = set(model.supports[parent])
-    lock = [j for j in range(1, model.njoints) if j not in chain]
+    unknown = [n for n in held if not model.existJointName(n)]
+    if unknown:
+        names = ", ".join(model.names[i] for i in _moving(model))
+        raise VservoError(f"--lock {unknown[0]}: no such joint in {path} (joints: {names})")
+    q = pin.neutral(model)
+    for name, value in held.items():
+        joint = model.joints[model.getJointId(name)]
+        if joint.nq != 1:
+            raise VservoError(f"--lock {name}: a joint of one coordinate is held, not a {joint.shortname()}")
+        q[joint.idx_q] = value
+    lock = [j for j in range(1, model.njoints) if j not in chain or model.names[j] in held]
     if not lock:
         return model, frame_id, None
+    off = [model.names[j] for j in lock if model.names[j] not in held]
     said = (
-        f"{path}: locked {', '.join(model.names[j] for j in lock)} at the neutral position: not between the base and "
-        f"{frame.name}"
-    )
-    reduced = pin.buildReducedModel(model, lock, pin.neutral(model))
+        f"{path}: locked {', '.join(off)} at the neutral position: not between the base and {frame.name}"
+        if off else None
+    )  # fmt: skip
+    reduced = pin.buildReducedModel(model, lock, q)
     return reduced, reduced.getFrameId(frame.name, frame.type), said
 
 

@@ -73,7 +73,7 @@ def _believed_camera(sc: Scenario) -> Camera:
 
 
 def _believed_robot(sc: Scenario) -> Robot:
-    robot = load_robot(sc.robot, sc.ee_frame)
+    robot = load_robot(sc.robot, sc.ee_frame, sc.lock)
     arm = sc.errors.arm
     for key, values in (("origins", arm.origins), ("offsets", arm.offsets)):
         if values and len(values) != robot.nq:
@@ -102,7 +102,7 @@ def _believed_target(sc: Scenario) -> Target:
 
 def truth(sc: Scenario) -> Truth:
     """The true half of a scenario, for the world and the judge only."""
-    robot = load_robot(sc.robot, sc.ee_frame)
+    robot = load_robot(sc.robot, sc.ee_frame, sc.lock)
     q0 = np.array(sc.q0, dtype=float)
     if len(q0) != robot.nq:
         raise VservoError(f"{sc.name}: q0 has {len(q0)} values; {sc.robot} has {robot.nq} joints")

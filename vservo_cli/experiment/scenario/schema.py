@@ -282,6 +282,7 @@ class Scenario(Strict):
     suite: list[str] = []
     robot: str
     ee_frame: str | None = None
+    lock: dict[str, Annotated[float, Field(allow_inf_nan=False)]] = {}  # joints held at a value (rad or m)
     target: str
     camera: CameraModel
     camera_error: float = Field(default=0.0, gt=-1.0)
