@@ -241,6 +241,26 @@ def test_continuous_joints_kinova():
         np.testing.assert_allclose(solution.solutions[0], q, atol=1e-8)
 
 
+def test_a_continuous_joint_turns_on_past_pi_kinova(tmp_path):
+    """Kinova's joint 1 is continuous: going 3.0 → 3.5 rad it crosses +π, where it used to give a
+    branch-jump and then rows with the wrist flipped. Now every row is `ok`, joint 1 unwrapped from
+    the previous frame's value (3.0 … 3.5, not −2.8), every joint as the poses were made."""
+    from tests.cli.test_joints_cli import write_run
+
+    path = erd("kinova_description/robots/kinova.urdf")
+    arm = load_robot(path)
+    assert list(arm.continuous) == [True, False, False, True, False, True]
+    qs = [np.array([a, 2.9, 1.2, 1.45, 1.0, 0.3]) for a in np.linspace(3.0, 3.5, 11)]
+    write_run(tmp_path, arm, qs, [(0.0, 0.0)] * len(qs))
+    r = run_vservo("joints", tmp_path / "poses.csv", "--robot", path, "--rig", tmp_path / "rig.yaml",
+                   "--q0", ",".join(map(str, qs[0])), "--out", tmp_path / "j.csv")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader((tmp_path / "j.csv").read_text().splitlines()))
+    got = np.array([[float(x[f"q{i}"]) for i in range(6)] for x in rows])
+    assert [x["status"] for x in rows] == ["ok"] * len(qs)
+    np.testing.assert_allclose(got, np.array(qs), atol=1e-6)
+
+
 def test_fingers_locked_and_a_shared_name_asked_z1():
     """Unitree's Z1: its last frame is on the gripper (7 joints: refused); `gripperStator` names a
     joint and a link (asked which); as a link, the gripper joint is locked, saying so, and the

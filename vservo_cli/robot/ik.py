@@ -61,11 +61,14 @@ def ik_numeric(
     rng = None  # made on the first restart: most solves need none, and making one costs 20 µs
     target = pin.SE3(m_M_e)
     stalled = True
-    starts = [np.clip(np.asarray(q0, dtype=float), robot.lower, robot.upper)]
+    turning = robot.continuous if len(robot.continuous) else np.zeros(robot.nq, dtype=bool)
+    lower, upper = np.where(turning, -np.inf, robot.lower), np.where(turning, np.inf, robot.upper)
+    ref = np.asarray(q0, dtype=float)
+    starts = [np.clip(ref, lower, upper)]
     for attempt in range(restarts + 1):
         if attempt:
             rng = rng or np.random.default_rng(seed)
-            starts.append(rng.uniform(robot.lower, robot.upper))
+            starts.append(rng.uniform(robot.lower, robot.upper))  # a continuous joint's over one turn
         q = starts[-1].copy()
         lam = 1e-6
         err = None
@@ -74,6 +77,7 @@ def ik_numeric(
             e = pin.log6(robot.data.oMf[robot.frame_id].actInv(target)).vector
             en = float(e @ e)
             if en < tol * tol:
+                q = np.where(turning, ref + np.remainder(q - ref + math.pi, 2 * math.pi) - math.pi, q)  # nearest turn
                 return IKSolution([q], OK if _well_conditioned(robot, q) else SINGULAR, [0])
             J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL).reshape(6, -1)
             if err is not None and en > err:
@@ -82,7 +86,7 @@ def ik_numeric(
                 lam = max(lam / 10, 1e-9)
             err = en
             dq = damped_least_squares(J, e, lam)
-            q_new = np.minimum(np.maximum(q + dq, robot.lower), robot.upper)
+            q_new = np.minimum(np.maximum(q + dq, lower), upper)
             step = q_new - q
             if math.sqrt(step @ step) < 1e-12:
                 break  # stalled at a limit or a local minimum with the error still there

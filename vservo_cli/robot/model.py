@@ -33,6 +33,7 @@ class Robot:
     upper: np.ndarray
     joint_names: list[str] = field(default_factory=list)
     revolute: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    continuous: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # no limits: it turns on
     closed_form: bool = True  # the URDF as written: a built-in's closed form holds (not when perturbed)
 
     @property
@@ -52,7 +53,8 @@ class Robot:
 def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict[str, float] | None = None) -> Robot:
     """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame.
 
-    Continuous joints become revolute over [-π, π]. A mimic joint follows its leader (Pinocchio's
+    Continuous joints are revolute over [-π, π] to Pinocchio and turn on past them for the
+    solvers (`continuous`; ik unwraps them to the nearest turn). A mimic joint follows its leader (Pinocchio's
     mimic support: it has no coordinate of q). Joints that do not move the end effector (a gripper's
     fingers) are locked at their neutral values, saying which; ``lock`` holds more joints at the
     values given (a 7-joint arm solved as a 6-joint one). A link that shares its name with a joint is
@@ -69,7 +71,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict
         stat = path.stat()
     except OSError as e:
         raise VservoError(f"{path}: cannot read the robot ({str(e).splitlines()[0]})") from None
-    name, model, frame_id, lower, upper, joints, revolute, locked = _parsed_robot(
+    name, model, frame_id, lower, upper, joints, revolute, continuous, locked = _parsed_robot(
         str(path), stat.st_mtime_ns, stat.st_size, ee_frame, tuple(sorted((lock or {}).items()))
     )
     if locked:  # said at every load, parsed or not
@@ -85,6 +87,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict
         upper,
         list(joints),
         revolute,
+        continuous,
     )
 
 
@@ -95,7 +98,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
     import pinocchio as pin
 
     path = Path(path_str)
-    text = _prepared_urdf(path)
+    text, turning = _prepared_urdf(path)
     log = NativeStderr()  # urdfdom writes its reasons to the process's stderr from C++
     try:
         with log:
@@ -135,12 +138,15 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
     for a in (lower, upper, revolute):
         a.flags.writeable = False
     joints = tuple(model.names[i] for i in _moving(model))
-    return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, locked
+    continuous = np.array([n in turning for n in joints], dtype=bool)
+    continuous.flags.writeable = False
+    return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, continuous, locked
 
 
-def _prepared_urdf(path: Path) -> str:
-    """The URDF's text as the inverse models need it: each continuous joint made revolute over
-    [-π, π] (Pinocchio would give it two coordinates, cos and sin, which they do not handle), and
+def _prepared_urdf(path: Path) -> tuple[str, set[str]]:
+    """The URDF's text as the inverse models need it, and its continuous joints' names: each made
+    revolute over [-π, π] for Pinocchio (which would give it two coordinates, cos and sin; the
+    solvers let it turn on past them, `Robot.continuous`), and
     a link that shares its name with a joint renamed NAME:link (Pinocchio's reduction of the model
     looks joints up by name alone, and fails on such a pair)."""
     try:
@@ -150,12 +156,13 @@ def _prepared_urdf(path: Path) -> str:
     try:
         root = ET.fromstring(text)
     except ET.ParseError:
-        return text  # Pinocchio names the fault
+        return text, set()  # Pinocchio names the fault
     joints = {j.get("name") for j in root.iter("joint")}
     shared = {link.get("name") for link in root.iter("link")} & joints
     continuous = [j for j in root.iter("joint") if j.get("type") == "continuous"]
+    turning = {j.get("name") for j in continuous}
     if not shared and not continuous:
-        return text
+        return text, turning
     for joint in continuous:
         joint.set("type", "revolute")
         limit = joint.find("limit")
@@ -170,7 +177,7 @@ def _prepared_urdf(path: Path) -> str:
         for end in (joint.find("parent"), joint.find("child")):
             if end is not None and end.get("link") in shared:
                 end.set("link", f"{end.get('link')}:link")
-    return ET.tostring(root, encoding="unicode")
+    return ET.tostring(root, encoding="unicode"), turning
 
 
 def _frame(model, path: Path, ee_frame: str | None) -> int:
