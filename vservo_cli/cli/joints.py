@@ -1,5 +1,6 @@
 """`vservo joints`: the arm's joint values from the target's poses, through the inverse geometric model."""
 
+import warnings
 from pathlib import Path
 
 import typer
@@ -12,7 +13,7 @@ from vservo_cli.cli.common import (
     progress,
     refuse_overwriting_inputs,
 )
-from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
 
 
 @all_or_nothing
@@ -34,6 +35,11 @@ def joints(
     q0: str | None = typer.Option(
         None, help="Joint values 'q0,q1,...' near the first frame's solution (the branch)."
     ),
+    max_skew: float = typer.Option(
+        0.005, min=0, help="A --pantilt recording: the head's angles are interpolated at each image's stamp "
+        "from the JointState messages around it; a frame whose nearest message is further than this (s) is "
+        "no-head (the head may have moved meanwhile, which would go into the pose)."
+    ),
     lock: list[str] = typer.Option(
         [], metavar="JOINT=VALUE", help="Hold a joint at a value (repeat): a 7-joint arm solved as a 6-joint one."
     ),
@@ -48,7 +54,7 @@ def joints(
     """Estimate q in every frame: q = f⁻¹(m_M_ec) with m_M_ec from eq. (31).
 
     Writes joints.csv (frame, t, q0 … q{n-1}, branch, status, then σ of each joint when poses.csv has
-    standard deviations). Status ok, no-pose, unreachable, singular, not-converged or branch-jump
+    standard deviations). Status ok, no-pose, no-head, unreachable, singular, not-converged or branch-jump
     (q more than 1 rad from the previous frame's in a joint: another posture of the arm, give
     --q0); no solution in any frame is exit 1.
 
@@ -71,16 +77,20 @@ def joints(
     the_rig = read_rig(rig)
     start = _parse_q0(q0, arm.nq) if q0 else None
     rows_in = read_poses(poses)
-    head = head_angles(pantilt, topic, rows_in, (pan_joint, tilt_joint))
-    frames = ((r.c_M_o, *head(r), r.std) for r in rows_in)
+    head = head_angles(pantilt, topic, rows_in, (pan_joint, tilt_joint), max_skew)
+    angles = [head(r) for r in rows_in]
+    frames = ((r.c_M_o, *(a or (None, None)), r.std) for r, a in zip(rows_in, angles, strict=True))
     results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
     inputs = [Path(poses), Path(rig)] + ([Path(pantilt)] if pantilt and Path(pantilt).is_file() else [])
     params = {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "lock": held, "topic": topic,
-              "pan_joint": pan_joint, "tilt_joint": tilt_joint}  # fmt: skip
+              "pan_joint": pan_joint, "tilt_joint": tilt_joint, "max_skew": max_skew}  # fmt: skip
     write_joints(out, rows_in, results, arm.nq, inputs, params)
     if mcap is not None:
-        write_joints_mcap(mcap, arm.joint_names, the_rig.pantilt, rows_in, [head(r) for r in rows_in], results)
+        write_joints_mcap(mcap, arm.joint_names, the_rig.pantilt, rows_in, [a or (0.0, 0.0) for a in angles], results)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
+    if counts.get("no-head"):
+        warnings.warn(f"{pantilt}: {counts['no-head']} frames had no head reading within --max-skew {max_skew:g} s "
+                      "of their stamp (no-head)", VservoWarning, stacklevel=1)  # fmt: skip
     if json_out:
         emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names, "ee_frame": arm.frame_name})
     else:

@@ -12,6 +12,7 @@ OK = "ok"
 TOO_FEW_POINTS, DEGENERATE, DIVERGED = "too-few-points", "degenerate", "diverged"
 NO_POSE, UNREACHABLE, SINGULAR, NOT_CONVERGED = "no-pose", "unreachable", "singular", "not-converged"
 POSE_STATUSES = (OK, TOO_FEW_POINTS, DEGENERATE, DIVERGED)
+NO_HEAD = "no-head"  # joints.csv: no head reading within --max-skew of the frame's stamp
 BRANCH_JUMP = "branch-jump"  # joints.csv: the frame's q is another posture than the previous frame's
 
 # A dot in a frame (tracks.csv)

@@ -8,11 +8,16 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.io.sources import read_joint_states
 from vservo_cli.io.tables import check_head_angles, read_joint_table, read_pantilt
 
+MAX_SKEW_S = 0.005  # a head reading further than this from an image's stamp is not taken for it
 
-def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str, str] = ("pan", "tilt")):
+
+def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str, str] = ("pan", "tilt"),
+                max_skew: float = MAX_SKEW_S):  # fmt: skip
     """A function from a pose row (its ``frame`` and ``t``) to the head's (pan, tilt) then: the CSV's
-    row of that frame, or the last JointState message at or before t, the head's ``joints`` found by
-    name; (0, 0) without a source."""
+    row of that frame, or, from a recording, the angles at the row's stamp interpolated linearly
+    between the JointState messages around it (the head's ``joints`` found by name) — None when the
+    nearest message is more than ``max_skew`` away (the head moved meanwhile: taking the last one
+    puts its motion into the pose); (0, 0) without a source."""
     if pantilt is None:
         if topic is not None:
             raise VservoError("--topic names a JointState topic of the --pantilt recording: give --pantilt")
@@ -29,8 +34,15 @@ def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str
         raise VservoError(f"{pantilt}: the JointState topic has no message")
     for t, angles in states:
         check_head_angles(*angles[:2], f"{pantilt}: the JointState at t = {t!r}")
-    latest = _latest(states)
-    return lambda r: tuple(float(x) for x in latest(r.t))
+    times = np.array([t for t, _ in states])
+    values = np.array([np.asarray(a[:2], dtype=float) for _, a in states])
+
+    def at(r):
+        if np.min(np.abs(times - r.t)) > max_skew:
+            return None
+        return tuple(float(np.interp(r.t, times, values[:, j])) for j in range(2))
+
+    return at
 
 
 def arm_joints(path: Path, topic: str | None, names: list[str], rows) -> dict[int, np.ndarray]:

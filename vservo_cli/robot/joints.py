@@ -9,7 +9,7 @@ import numpy as np
 from vservo_cli.core.errors import VservoWarning
 from vservo_cli.core.geometry import from_pose, to_pose
 from vservo_cli.core.names import BRANCH_JUMP as BRANCH_JUMP_STATUS
-from vservo_cli.core.names import NO_POSE, OK
+from vservo_cli.core.names import NO_HEAD, NO_POSE, OK
 from vservo_cli.robot.head import Rig, m_M_ec
 from vservo_cli.robot.ik import ik
 from vservo_cli.robot.model import Robot
@@ -32,7 +32,8 @@ BRANCH_JUMP = 1.0  # rad (or m) of one joint between two frames: a change of pos
 def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None):
     """q from each frame's pose and head angles: eq. (31) then eq. (30).
 
-    ``frames`` yields (cc_M_oc or None, pan, tilt, σ of (t, θu) or None). The first frame takes the
+    ``frames`` yields (cc_M_oc or None, pan, tilt (both None: no head reading then), σ of (t, θu) or
+    None). The first frame takes the
     solution nearest ``q0`` (the operator's choice) or, without it, nearest the middle of the joint
     ranges, with a warning when there are several; later frames the one nearest the previous q. A
     solution more than BRANCH_JUMP from the previous frame's in some joint is ``branch-jump``: the
@@ -42,6 +43,9 @@ def estimate_joints(robot: Robot, rig: Rig, frames, q0: np.ndarray | None = None
     for k, (cc_M_oc, pan, tilt, std) in enumerate(frames):
         if cc_M_oc is None:
             yield JointResult(None, NO_POSE)
+            continue
+        if pan is None:  # no head reading near the image's stamp
+            yield JointResult(None, NO_HEAD)
             continue
         result = joints_from_pose(robot, m_M_ec(rig, pan, tilt, cc_M_oc), previous, q0)
         if result.q is None:
