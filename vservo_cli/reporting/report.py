@@ -101,8 +101,11 @@ def content_digest(parameters: dict) -> str:
     paper's tables) and the report's parameters. A report of the same content reuses the runs of
     the one it replaces; any change to these makes them all again."""
     h = hashlib.sha256(json.dumps(parameters, sort_keys=True).encode())
-    for root in (Path(__file__).parents[1], builtin_dir(".")):
+    data = builtin_dir(".").resolve()  # installed, it lies inside the package: hashed once, as data
+    for root in (Path(__file__).resolve().parents[1], data):
         for path in sorted(root.rglob("*")):
+            if root != data and data in path.parents:
+                continue
             if path.suffix in (".py", ".c", ".yaml", ".urdf", ".csv") and "__pycache__" not in path.parts:
                 h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
     return h.hexdigest()
