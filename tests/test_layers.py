@@ -4,8 +4,6 @@ controller never sees what defines the truth."""
 import ast
 from pathlib import Path
 
-import pytest
-
 PACKAGE = Path(__file__).resolve().parent.parent / "vservo_cli"
 
 LAYERS = ["core", "kernels", "vision", "robot", "control", "sim", "io", "experiment", "reporting", "cli"]
@@ -98,9 +96,9 @@ def test_a_back_arrow_is_caught(tmp_path):
     assert back_arrows(copy) == [f"{where} inside a function", f"{where}: control may not import sim"]
 
 
-@pytest.mark.parametrize("layer", ["control"])
-def test_the_controller_never_imports_the_truth(layer):
-    """Nothing under control/ imports the simulator, the experiments or the scenario's schema."""
-    for path in (PACKAGE / layer).rglob("*.py"):
+def test_the_controller_never_imports_the_truth():
+    """Nothing under control/, nor the controller's flat-layout façade vservo_cli/servo.py, imports
+    the simulator, the experiments or the commands, at any depth of a function."""
+    for path in [*(PACKAGE / "control").rglob("*.py"), PACKAGE / "servo.py"]:
         for name, line, _ in imports(path):
-            assert not name.startswith(("vservo_cli.sim", "vservo_cli.experiment")), f"{path}:{line} {name}"
+            assert not name.startswith(("vservo_cli.sim", "vservo_cli.experiment", "vservo_cli.cli")), f"{path}:{line} {name}"

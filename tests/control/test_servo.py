@@ -176,19 +176,3 @@ def test_the_goal_as_the_current_camera_sees_it():
     np.testing.assert_allclose(cmd.cc_M_od, cc_M_pt @ rig.pt_M_m @ cmd.reference, atol=1e-12)
 
 
-
-def test_designs_api_builds_the_servo_from_a_scenario():
-    """DESIGN.md's `Servo.from_scenario(sc)` (vservo_cli.servo) is the servo `servo_of` builds: the
-    same belief, the same plan and the same first command from the same views."""
-    from vservo_cli.experiment.scenario import build, load_scenario, servo_of
-    from vservo_cli.servo import Servo
-    from vservo_cli.sim.world import World
-
-    sc = load_scenario("paper-table2-trans", ["pixel_noise=0"])
-    a, b = Servo.from_scenario(sc), servo_of(sc)
-    np.testing.assert_array_equal(a.belief.rig.e_M_o, b.belief.rig.e_M_o)
-    world = World(build(sc).true)
-    first = world.measure(0.0)
-    assert a.start(first) == b.start(first) == "ok"
-    np.testing.assert_array_equal(a.plan.goals[0], b.plan.goals[0])
-    np.testing.assert_array_equal(a.step(first).qdot, b.step(first).qdot)
