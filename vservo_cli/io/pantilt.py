@@ -38,7 +38,9 @@ def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str
     values = np.array([np.asarray(a[:2], dtype=float) for _, a in states])
 
     def at(r):
-        if np.min(np.abs(times - r.t)) > max_skew:
+        k = int(np.searchsorted(times, r.t))  # the messages around the stamp: k - 1 and k
+        nearest = min(abs(times[i] - r.t) for i in (k - 1, k) if 0 <= i < len(times))
+        if nearest > max_skew:
             return None
         return tuple(float(np.interp(r.t, times, values[:, j])) for j in range(2))
 
