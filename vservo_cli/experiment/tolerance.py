@@ -380,8 +380,8 @@ def study(
 ) -> tuple[ResultStore, list[dict], list[Budget], dict]:
     """Run the Sobol designs, doubling each task's base samples until every ST's 95 % interval is
     within ±HALF_WIDTH or ``max_samples`` (default: the samples asked, no growth) is reached; then
-    the budgets, each from the task's budget runs (each its own pixel noise): the floor (every source perfect) and the tolerances
-    first, then a bisection for each source that matters — none when the floor itself misses the
+    the budgets, each from the task's budget runs (each its own pixel noise): the floor (every
+    source perfect) and the tolerances first, then a bisection for each source that matters — none when the floor itself misses the
     target, and none for a source whose ST interval stays below NEGLIGIBLE. Every round runs in
     parallel, all in one resumable results table; returns it, the sensitivity rows, the budgets
     and each task's floor (the 95th percentiles with every calibration perfect, and their
@@ -405,34 +405,34 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
 
     run([])
     cap = {t.name: max(max_samples or 0, t.samples) for t in tasks}
-    while True:
-        sens = {t.name: sensitivity(t, outcomes(t.sobol_jobs()), seed=1) for t in tasks}
-        wide = [t for t in tasks
-                if t.samples < cap[t.name] and max(r["ST_conf"] for r in sens[t.name]) > HALF_WIDTH]  # fmt: skip
-        if not wide:
-            break
+    sens = {t.name: sensitivity(t, outcomes(t.sobol_jobs()), seed=1) for t in tasks}
+    while wide := [t for t in tasks
+                   if t.samples < cap[t.name] and max(r["ST_conf"] for r in sens[t.name]) > HALF_WIDTH]:  # fmt: skip
         for t in wide:
             t.grow(min(2 * t.samples, cap[t.name]))
         run([j for t in wide for j in t.sobol_jobs()])
+        sens.update({t.name: sensitivity(t, outcomes(t.sobol_jobs()), seed=1) for t in wide})
     run([j for t in tasks for k in (1.0, 0.0) for j in t.budget_jobs(None, k)])
-    floors, fixed, searches = {}, [], {}
+    floors: dict = {}
+    decided: dict[tuple[str, str], Budget | _Search] = {}  # in the tasks' and their sources' order
     for t in tasks:
         at_tolerance = outcomes(t.budget_jobs(None, 1.0))
         perfect = outcomes(t.budget_jobs(None, 0.0))
         floors[t.name] = (p95(perfect), p95_interval(perfect))
-        floor_meets = floors[t.name][0][0] <= target[0] and floors[t.name][0][1] <= target[1]
         for source in t.groups:
             upper = max(r["ST"] + r["ST_conf"] for r in sens[t.name] if r["source"] == source)
-            if not floor_meets:
-                fixed.append(Budget(t.name, source, 0.0, *floors[t.name][:1], False, floors[t.name][1], "floor"))
+            if not within(floors[t.name][0], target):
+                decided[(t.name, source)] = Budget(t.name, source, 0.0, floors[t.name][0], False, floors[t.name][1],
+                                                   "floor")  # fmt: skip
             elif upper < NEGLIGIBLE:
                 p = p95(at_tolerance)
-                meets = p[0] <= target[0] and p[1] <= target[1]
-                fixed.append(Budget(t.name, source, 1.0 if meets else 0.0, p, meets, p95_interval(at_tolerance),
-                                    "negligible"))  # fmt: skip
+                meets = within(p, target)
+                decided[(t.name, source)] = Budget(t.name, source, 1.0 if meets else 0.0, p, meets,
+                                                   p95_interval(at_tolerance), "negligible")  # fmt: skip
             else:
-                searches[(t.name, source)] = _Search(t, source, target)
-                searches[(t.name, source)].record(1.0, p95(at_tolerance))
+                decided[(t.name, source)] = _Search(t, source, target)
+                decided[(t.name, source)].record(1.0, p95(at_tolerance))
+    searches = {key: d for key, d in decided.items() if isinstance(d, _Search)}
     for _ in range(BISECTIONS + 2):
         pending = {key: s.next_scale() for key, s in searches.items()}
         pending = {key: k for key, k in pending.items() if k is not None}
@@ -442,11 +442,14 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
         for (name, source), k in pending.items():
             search = searches[(name, source)]
             search.record(k, p95(outcomes(search.task.budget_jobs(source, k))))
-    budgets = fixed + [s.result(p95_interval(outcomes(s.task.budget_jobs(s.source, s.chosen()))))
-                       for s in searches.values()]  # fmt: skip
-    order = {(t.name, g): i for i, t in enumerate(tasks) for g in [*t.groups]}
-    budgets.sort(key=lambda b: (order[(b.task, b.source)]))
+    budgets = [d if isinstance(d, Budget) else d.result(p95_interval(outcomes(d.task.budget_jobs(d.source, d.chosen()))))
+               for d in decided.values()]  # fmt: skip
     return store, [row for t in tasks for row in sens[t.name]], budgets, floors
+
+
+def within(p: tuple[float, float], target: tuple[float, float]) -> bool:
+    """Both 95th percentiles within the target."""
+    return p[0] <= target[0] and p[1] <= target[1]
 
 
 class _Search:
@@ -464,7 +467,7 @@ class _Search:
 
     def record(self, scale: float, p: tuple[float, float]) -> None:
         self.p[scale] = p
-        if p[0] <= self.target[0] and p[1] <= self.target[1]:
+        if within(p, self.target):
             self.lo = scale if self.lo is None else max(self.lo, scale)
         else:
             self.hi = scale if self.hi is None else min(self.hi, scale)

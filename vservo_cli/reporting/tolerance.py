@@ -45,6 +45,13 @@ def _quantity(sigma: float, unit: str) -> str:
     return f"{value:.3g}{' ' + unit if unit and unit != '%' else unit}"
 
 
+def scale_cell(b: Budget) -> str:
+    """A budget's factor as a table cell: the factor, ``≥ TOP``, ``none``, or why none was searched."""
+    if b.why:
+        return {"floor": "none (the floor misses)", "negligible": "not searched"}[b.why]
+    return (f"≥ {TOP:g}" if b.scale >= TOP else f"{b.scale:.2g}") if b.meets else "none"
+
+
 def _p95_text(b: Budget) -> str:
     (tl, th), (rl, rh) = b.interval
     return f"p95 {b.p95[0]:.1f} mm ({tl:.1f}–{th:.1f}) / {b.p95[1]:.2f}° ({rl:.2f}–{rh:.2f})"
@@ -206,8 +213,8 @@ def _task_section(t: Task, e: np.ndarray, sens, budgets: list[Budget], floor, ta
     """A task's section of tolerance.md: the floor first, its errors at the tolerances, the indices
     with their intervals and the ranking they support, and the budgets."""
     (fp, (ft, fr)) = floor
-    floor_meets = fp[0] <= target[0] and fp[1] <= target[1]
-    hold = np.percentile(e[:, 0], 95) <= target[0] and np.percentile(e[:, 1], 95) <= target[1]
+    floor_meets = tol.within(fp, target)
+    hold = tol.within((np.percentile(e[:, 0], 95), np.percentile(e[:, 1], 95)), target)
     md = [
         f"## {t.name}",
         "",
@@ -236,10 +243,7 @@ def _task_section(t: Task, e: np.ndarray, sens, budgets: list[Budget], floor, ta
             for o in OUTPUTS
             for k in ("S1", "ST")
         ]
-        scale = {"floor": "none (the floor misses)", "negligible": "not searched"}.get(
-            b.why, (f"≥ {TOP:g}" if b.scale >= TOP else f"{b.scale:.2g}") if b.meets else "none"
-        )
-        md.append(f"| {s} | {' | '.join(cells)} | {scale} | {b.p95[0]:.1f}, {b.p95[1]:.2f} |")
+        md.append(f"| {s} | {' | '.join(cells)} | {scale_cell(b)} | {b.p95[0]:.1f}, {b.p95[1]:.2f} |")
     md += ["", *[f"- {line}." for line in reading(t, budgets, target)], ""]
     return md
 
@@ -305,11 +309,8 @@ def tolerance_section(folder: Path, samples: int, workers: int, executor: str, s
             (b for b in budgets if b.task == t.name),
             key=lambda b: -rows[(t.name, b.source, "translation_mm")]["ST"],
         ):
-            scale = {"floor": "none (the floor misses)", "negligible": "not searched"}.get(
-                b.why, (f"≥ {tol.TOP:g}" if b.scale >= tol.TOP else f"{b.scale:.2g}") if b.meets else "none"
-            )
             st = [rows[(t.name, b.source, o)] for o in OUTPUTS]
             md.append(f"| {t.name} | {p[0]:.1f}, {p[1]:.2f} | {b.source} | {st[0]['ST']:.2f} ± {st[0]['ST_conf']:.2f} | "
-                      f"{st[1]['ST']:.2f} ± {st[1]['ST_conf']:.2f} | {scale} |")
+                      f"{st[1]['ST']:.2f} ± {st[1]['ST_conf']:.2f} | {scale_cell(b)} |")
     md += ["", *[f"- {line}." for line in summary["reading"]], ""]
     return md
