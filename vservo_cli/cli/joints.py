@@ -14,6 +14,7 @@ from vservo_cli.cli.common import (
     refuse_overwriting_inputs,
 )
 from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
+from vservo_cli.core.names import NO_HEAD
 
 
 @all_or_nothing
@@ -88,8 +89,8 @@ def joints(
     if mcap is not None:
         write_joints_mcap(mcap, arm.joint_names, the_rig.pantilt, rows_in, [a or (0.0, 0.0) for a in angles], results)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
-    if counts.get("no-head"):
-        warnings.warn(f"{pantilt}: {counts['no-head']} frames had no head reading within --max-skew {max_skew:g} s "
+    if counts.get(NO_HEAD):
+        warnings.warn(f"{pantilt}: {counts[NO_HEAD]} frames had no head reading within --max-skew {max_skew:g} s "
                       "of their stamp (no-head)", VservoWarning, stacklevel=1)  # fmt: skip
     if json_out:
         emit_json({"frames": len(results), "statuses": counts, "joints": arm.joint_names, "ee_frame": arm.frame_name})

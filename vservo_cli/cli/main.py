@@ -55,10 +55,14 @@ def _global(
     state["debug"], state["quiet"] = debug, quiet
 
 
+def _one_line(text: str) -> str:
+    """A message folded into one line (a library's may span several)."""
+    return " ".join(line.strip() for line in text.splitlines() if line.strip())
+
+
 def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
     if not state["quiet"]:
-        text = " ".join(line.strip() for line in str(message).splitlines() if line.strip())
-        print(f"vservo: warning: {text}", file=sys.stderr)
+        print(f"vservo: warning: {_one_line(str(message))}", file=sys.stderr)
 
 
 def _quiet_libraries() -> None:
@@ -77,8 +81,7 @@ def _fail(message: str, code: int) -> None:
     """One line on stderr and the exit code; with --debug the traceback first, same code."""
     if state["debug"]:
         traceback.print_exc()
-    message = " ".join(line.strip() for line in message.splitlines() if line.strip())  # one line, always
-    print(f"vservo: {message}", file=sys.stderr)
+    print(f"vservo: {_one_line(message)}", file=sys.stderr)
     if code == INTERRUPTED:  # a second Ctrl-C must not kill the exit itself (the shell would see -2)
         signal.signal(signal.SIGINT, signal.SIG_IGN)
         interrupts.kill_children()  # no worker left for the exit to wait for

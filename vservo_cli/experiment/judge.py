@@ -97,6 +97,7 @@ class Insertion:
     required_mm: float  # the depth asked for (scenario peg.depth_mm)
     worst_mm: float  # the most of the radial clearance used while around the post
     clearance_mm: float
+    above_mm: float  # how far above the post's top the image was learnt (scenario peg.above_mm)
     collided_at: int | None  # the first iteration whose peg wall cuts the post
     inserted: bool  # the whole depth reached, and no collision
     profile: tuple[np.ndarray, np.ndarray] = field(repr=False, default=())  # `insertion_profile`'s depth, used
@@ -139,4 +140,4 @@ def insertion(sc: Scenario, result: LoopResult) -> Insertion:
     deepest = float(depth[around].max()) if around.any() else 0.0
     worst = float(used[around].max()) if around.any() else 0.0
     inserted = collided_at is None and deepest >= sc.peg.depth_mm
-    return Insertion(deepest, sc.peg.depth_mm, worst, clearance, collided_at, inserted, (depth, used))
+    return Insertion(deepest, sc.peg.depth_mm, worst, clearance, sc.peg.above_mm, collided_at, inserted, (depth, used))

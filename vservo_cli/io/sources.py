@@ -174,14 +174,10 @@ def _video_source(path: Path, fps: float) -> Source:
     return Source("video", frames(), count, str(path))
 
 
-class NarrowWideImage(UserWarning):
-    """A 16-bit image whose values all fit in 8 bits: shifted as cv_bridge does, it is black."""
-
-
-def decode_image_message(msg, msgtype: str, scale: float | None = None) -> np.ndarray:
+def decode_image_message(msg, msgtype: str, scale: float | None = None, source: str = "") -> np.ndarray:
     """8-bit grey pixels of a sensor_msgs/Image or CompressedImage (ValueError when undecodable). A
     16-bit image becomes 8 bits as cv_bridge does (÷256), or times ``scale`` (clipped to 0–255);
-    one whose values all fit in 8 bits, shifted, warns (`NarrowWideImage`)."""
+    one whose values all fit in 8 bits, so shifted black, warns once naming ``source`` (its topic)."""
     import cv2
 
     yuv422 = {  # ROS's names of the two byte orders
@@ -225,8 +221,10 @@ def decode_image_message(msg, msgtype: str, scale: float | None = None) -> np.nd
         values = pixels[:, :, 0]
         if scale is not None:
             return np.clip(values * scale, 0, 255).astype(np.uint8)
-        if values.size and values.max() < 256:
-            warnings.warn(f"{msg.encoding} image of values 0-{values.max()}", NarrowWideImage, stacklevel=2)
+        if values.size and values.max() < 256:  # the same words for each frame of a topic: said once
+            warnings.warn(f"{source}: 16-bit images whose values all fit in 8 bits ({msg.encoding}): read as "
+                          "cv_bridge reads them (÷256) they are black; give --image-scale 1 to take their values as "
+                          "they are", VservoWarning, stacklevel=2)  # fmt: skip
         return (values >> 8).astype(np.uint8)  # cv_bridge's mono16 → mono8 scaling
     if n == 1:
         if enc.startswith("bayer_"):
@@ -293,13 +291,7 @@ def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str, scale: fl
                    topic: str = "") -> Frame:  # fmt: skip
     try:
         msg = decode()
-        with warnings.catch_warnings(record=True) as narrow:
-            warnings.simplefilter("always", NarrowWideImage)
-            image = decode_image_message(msg, msgtype, scale)
-        if narrow:  # once a topic (the message is the same for each of its frames)
-            warnings.warn(f"{topic}: 16-bit images whose values all fit in 8 bits ({narrow[0].message}): read as "
-                          "cv_bridge reads them (÷256) they are black; give --image-scale 1 to take their values as "
-                          "they are", VservoWarning, stacklevel=2)  # fmt: skip
+        image = decode_image_message(msg, msgtype, scale, topic)
         if image.size == 0:
             raise ValueError(f"an empty {image.shape[1] if image.ndim > 1 else 0}x{image.shape[0]} image")
         return Frame(k, _stamp(msg, t_ns), image, name)

@@ -423,7 +423,6 @@ def figures_section(plots: Path, pipeline: str) -> list[str]:
         text = "Figs. 3-4 show a run's rendered frames: left out of a feature-level report. " + fig5
         shown = []
     status, peg = plot_insertion(plots, images=images)
-    sc_peg = load_scenario("paper-peg-in-hole").peg
     how = "through the image pipeline" if images else "feature level"
     return [
         "## The image: Figs. 3-5",
@@ -437,7 +436,7 @@ def figures_section(plots: Path, pipeline: str) -> list[str]:
         "",
         "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
         "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
-        f"control along the target's z, {how}. The image was learnt with the peg held {sc_peg.above_mm:g} mm above "
+        f"control along the target's z, {how}. The image was learnt with the peg held {peg.above_mm:g} mm above "
         "the post's top, the post's axis the true target's z there. Judged truly, by the paper's clearance "
         f"({peg.clearance_mm:g} mm), at every iteration, the approach included: whenever the peg's rim is below "
         "the post's top and it is not wholly beside the post, its axis offset plus the overlap times the sine "

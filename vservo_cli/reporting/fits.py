@@ -73,9 +73,9 @@ def moved_rows(results: dict) -> dict[str, list[Row]]:
 
 def _named(moved: list[Row]) -> str:
     """The rows, a block whose rows all moved named once."""
-    out = []
-    for table, block in dict.fromkeys((r.table, r.block) for r in rows()):
-        all_rows = [r for r in rows() if (r.table, r.block) == (table, block)]
+    out, every = [], rows()
+    for table, block in dict.fromkeys((r.table, r.block) for r in every):
+        all_rows = [r for r in every if (r.table, r.block) == (table, block)]
         hit = [r for r in all_rows if r in moved]
         where = "Table 1" if table == "Table 1" else f"Table 2 {block}"
         if hit and len(hit) == len(all_rows):

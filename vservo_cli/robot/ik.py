@@ -61,7 +61,7 @@ def ik_numeric(
     rng = None  # made on the first restart: most solves need none, and making one costs 20 µs
     target = pin.SE3(m_M_e)
     stalled = True
-    turning = robot.continuous if len(robot.continuous) else np.zeros(robot.nq, dtype=bool)
+    turning = robot.continuous
     lower, upper = np.where(turning, -np.inf, robot.lower), np.where(turning, np.inf, robot.upper)
     ref = np.asarray(q0, dtype=float)
     starts = [np.clip(ref, lower, upper)]

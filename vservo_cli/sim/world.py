@@ -151,8 +151,7 @@ class World:
         elif at < t:  # exactly at an earlier step
             _, q, pan, tilt = self.states[0]
         m_M_e = self.arm_pose() if at == t else fk(self.robot, q)
-        rows, uv = self.observer(self, self._c_M_o(m_M_e, pan, tilt))
-        self.delivered = Measurement(at, self.ids[rows], uv, pan, tilt, q.copy() if self.instrumented else None)
+        self.delivered = self._measurement(at, *self.observer(self, self._c_M_o(m_M_e, pan, tilt)), q, pan, tilt)
         return self.delivered
 
     def snapshot(self, t: float) -> Measurement:
@@ -164,10 +163,13 @@ class World:
         the head and learning an image, whatever the observer."""
         return self._measurement(t, *self.projected(self, self.c_M_o(), noise))
 
-    def _measurement(self, t: float, rows: np.ndarray, uv: np.ndarray) -> Measurement:
-        ids = self.ids[rows]
-        q = self.arm.q.copy() if self.instrumented else None
-        return Measurement(t, ids, uv, self.head.pan, self.head.tilt, q)
+    def _measurement(self, t: float, rows: np.ndarray, uv: np.ndarray, q: np.ndarray | None = None,
+                     pan: float | None = None, tilt: float | None = None) -> Measurement:  # fmt: skip
+        """The dots seen, with the head's odometry and (instrumented) the arm's q of the instant
+        they were seen: now unless given."""
+        q = self.arm.q if q is None else q
+        pan, tilt = (self.head.pan, self.head.tilt) if pan is None else (pan, tilt)
+        return Measurement(t, self.ids[rows], uv, pan, tilt, q.copy() if self.instrumented else None)
 
     def place(self, q: np.ndarray, pan: float, tilt: float) -> None:
         """Put the arm and the head somewhere at once (the learning step happens elsewhere in time)."""
