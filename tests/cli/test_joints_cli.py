@@ -2,6 +2,8 @@
 
 import csv
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -161,6 +163,12 @@ def test_calibrate_rig_through_the_cli(tmp_path):
                          "--robot", "gantry6", "--rig", tmp_path / "rig.yaml", "--pantilt", tmp_path / "pantilt.csv",
                          "--out", tmp_path / "again.yaml", "--verbose")  # fmt: skip
     assert sum(line.startswith("  frame ") for line in verbose.stdout.splitlines()) == 12
+    # a reader that stops early (| head) is not the calibration failing: its files are kept
+    piped = subprocess.run(f"{sys.executable} -m vservo_cli calibrate rig {tmp_path / 'poses.csv'} --joints "
+                           f"{tmp_path / 'commanded.csv'} --robot gantry6 --rig {tmp_path / 'rig.yaml'} --pantilt "
+                           f"{tmp_path / 'pantilt.csv'} --out {tmp_path / 'piped.yaml'} --verbose | head -c 1",
+                           shell=True, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert piped.stdout and (tmp_path / "piped.yaml").exists() and (tmp_path / "piped.meta.json").exists()
 
 
 @pytest.mark.slow

@@ -56,12 +56,14 @@ def all_or_nothing():
     """A command's outputs written whole or not at all: when the block fails (an error, a full
     disk), every file and folder it made is removed again. An interrupt keeps them (what finished
     is kept and said), and so does a verdict on work that was written (exit 1: "no frame gave a
-    pose"). A file it replaced holds its new, complete content (each write is atomic)."""
+    pose"), and so does a reader that stopped reading what the command prints (`| head`): the
+    outputs are not at fault. A file it replaced holds its new, complete content (each write is
+    atomic)."""
     journal: list[Path] = []
     _journals.append(journal)
     try:
         yield
-    except InterruptError:
+    except (InterruptError, BrokenPipeError):
         raise
     except VservoError as e:
         if e.exit_code != FAILED:
