@@ -219,7 +219,8 @@ def disclosures(t1, t2, pipeline: str, fitted: str) -> list[str]:
         "50 mm/s in the reference frame's x-y plane, then 20° about the object's axis, twice (the paper "
         "gives the plane, not the sizes); `paper-peg-in-hole` takes the paper's radii (5 and 4 cm), "
         "and the insertion (70 mm at 20 mm/s, 50 mm of it over the post) and the learnt posture (20 mm above "
-        "the post's top) are ours.",
+        "the post's top, chosen so that the approach from q0 stays above the post, not to match a number of the "
+        "paper, which gives none) are ours.",
         "**Measured how.** "
         + (
             "Every row of Tables 1-2 and every run's plot goes through the image pipeline: each frame rendered "
