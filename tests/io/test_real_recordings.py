@@ -261,8 +261,38 @@ def test_a_continuous_joint_turns_on_past_pi_kinova(tmp_path):
     np.testing.assert_allclose(got, np.array(qs), atol=1e-6)
 
 
+def test_the_end_effector_by_rule_kinova_and_ur5(tmp_path):
+    """Without --ee-frame the end effector is the link that ends the arm's chain: Kinova's
+    j2s6s200_end_effector (its last frame is a finger tip, 248 mm and 180° away, whose rows all read
+    `ok` before), found with the joints the poses were made with and named in the summary; a UR5 has
+    two such links (ee_link, tool0): exit 2 listing them; built-ins keep their flange."""
+    from vservo_cli.robot.model import end_effectors, fk
+
+    kinova = erd("kinova_description/robots/kinova.urdf")
+    assert end_effectors(kinova.read_text()) == ["j2s6s200_end_effector"]
+    assert [load_robot(name).frame_name for name in ("gantry6", "rov-arm6")] == ["flange", "flange"]
+    arm = load_robot(kinova)
+    assert arm.frame_name == "j2s6s200_end_effector"
+    tip = load_robot(kinova, "j2s6s200_link_finger_tip_2")
+    q = np.array([0.4, 2.9, 1.2, 1.45, 1.0, 0.3])
+    assert np.linalg.norm(fk(arm, q)[:3, 3] - fk(tip, q)[:3, 3]) > 0.05  # the tip is not the end effector
+    qs = [q + 0.02 * k for k in range(5)]
+    write_run(tmp_path, arm, qs, [(0.0, 0.0)] * len(qs))
+    r = run_vservo("joints", tmp_path / "poses.csv", "--robot", kinova, "--rig", tmp_path / "rig.yaml",
+                   "--q0", ",".join(map(str, q)), "--out", tmp_path / "j.csv")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "the end effector j2s6s200_end_effector" in r.stderr
+    rows, got = read_q(tmp_path / "j.csv", 6)
+    assert [x["status"] for x in rows] == ["ok"] * 5 and np.abs(got - np.array(qs)).max() < 1e-6
+    ur5 = run_vservo("joints", tmp_path / "poses.csv", "--robot", erd("ur_description/urdf/ur5_robot.urdf"),
+                     "--rig", tmp_path / "rig.yaml", "--out", tmp_path / "u.csv")  # fmt: skip
+    assert ur5.returncode == 2 and ur5.stderr.count("\n") == 1, ur5.stderr
+    assert "which link is the end effector? ee_link, tool0 each end the arm" in ur5.stderr
+    assert not (tmp_path / "u.csv").exists()
+
+
 def test_fingers_locked_and_a_shared_name_asked_z1():
-    """Unitree's Z1: its last frame is on the gripper (7 joints: refused); `gripperStator` names a
+    """Unitree's Z1: the link that ends its arm is the gripper's (7 joints: refused); `gripperStator` names a
     joint and a link (asked which); as a link, the gripper joint is locked, saying so, and the
     remaining 6-joint arm moves as Pinocchio's full model with the gripper at 0."""
     import pinocchio as pin
@@ -335,7 +365,7 @@ def test_mimic_joints_follow_their_leader_ur5(tmp_path):
     assert mimic != text
     path = tmp_path / "ur5_mimic.urdf"
     path.write_text(mimic)
-    arm = load_robot(path)
+    arm = load_robot(path, "tool0")
     assert arm.nq == 5 and "elbow_joint" not in arm.joint_names
     full = pin.buildModelFromXML(text)
     data = full.createData()
@@ -405,7 +435,7 @@ def test_a_locked_joint_makes_the_panda_a_six_joint_arm(tmp_path):
 def test_a_branch_jump_is_a_status_ur5(tmp_path):
     """UR5: a frame whose nearest solution is another posture (the wrist turned over) is not `ok`
     but `branch-jump`; the smooth frames around it are ok."""
-    arm = load_robot(erd("ur_description/urdf/ur5_robot.urdf"))
+    arm = load_robot(erd("ur_description/urdf/ur5_robot.urdf"), "tool0")
     q_a = np.array([0.2, -1.2, 1.4, -0.6, 1.2, 0.3])
     q_b = q_a + np.array([0.0, 0.0, 0.0, 0.0, 0.0, 2.5])
     qs = [q_a, q_a + 0.01, q_b, q_b + 0.01]
@@ -415,6 +445,8 @@ def test_a_branch_jump_is_a_status_ur5(tmp_path):
         tmp_path / "poses.csv",
         "--robot",
         erd("ur_description/urdf/ur5_robot.urdf"),
+        "--ee-frame",
+        "tool0",
         "--rig",
         tmp_path / "rig.yaml",
         "--q0",
@@ -840,6 +872,8 @@ def test_calibrate_rig_from_a_recorded_arm(tmp_path):
     """The instrumented arm's joints of a calibration run from a ROS 2 bag's JointState (rosbags'
     writer), named as in the URDF and in another order, with a gripper joint besides: the rig that
     made the poses comes back within 1e-6, as from the CSV."""
+    import json
+
     from vservo_cli.io.rig_file import read_rig
 
     robot = load_robot("gantry6")
@@ -866,6 +900,8 @@ def test_calibrate_rig_from_a_recorded_arm(tmp_path):
         tmp_path / "fitted.yaml",
     )
     assert r.returncode == 0, r.stderr
+    assert "(the end effector flange)" in r.stderr
+    assert json.loads((tmp_path / "fitted.meta.json").read_text())["parameters"]["ee_frame"] == "flange"
     fitted = read_rig(tmp_path / "fitted.yaml")
     np.testing.assert_allclose(fitted.pt_M_m, truth.pt_M_m, atol=1e-6)
     np.testing.assert_allclose(fitted.e_M_o, truth.e_M_o, atol=1e-6)

@@ -95,7 +95,7 @@ def rig(
     joints_topic: str | None = typer.Option(None, help="The JointState topic of a --joints recording."),
     robot: str = typer.Option(..., help="URDF file, or a built-in robot (gantry6, rov-arm6)."),
     ee_frame: str | None = typer.Option(
-        None, help="End-effector frame of the URDF (default: its last frame)."
+        None, help="End-effector frame of the URDF (default: the one link that ends the arm's chain, fingers aside)."
     ),
     lock: list[str] = typer.Option(
         [], metavar="JOINT=VALUE", help="Hold a joint at a value (repeat), as `vservo joints --lock`."
@@ -148,7 +148,7 @@ def rig(
     for name, key in (("σ (covariance)", "std"), ("σ (bootstrap)", "bootstrap_std")):
         if summary.get(key):
             print(f"{name}: " + "  ".join(_sigma_text(x, summary[key]) for x in ("pt_M_m", "e_M_o")))
-    info(f"wrote {out}")
+    info(f"wrote {out} (the end effector {summary['ee_frame']})")
 
 
 def _sigma_text(x: str, std: dict[str, float]) -> str:

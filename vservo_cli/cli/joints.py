@@ -22,7 +22,7 @@ def joints(
     poses: Path = typer.Argument(..., metavar="POSES.csv", help="poses.csv from `vservo pose`."),
     robot: str = typer.Option(..., help="URDF file, or a built-in robot (gantry6, rov-arm6)."),
     ee_frame: str | None = typer.Option(
-        None, help="End-effector frame of the URDF (default: its last frame)."
+        None, help="End-effector frame of the URDF (default: the one link that ends the arm's chain, fingers aside)."
     ),
     rig: Path = typer.Option(..., help="Rig file: pt_M_m, e_M_o and the pan/tilt head."),
     pantilt: Path | None = typer.Option(

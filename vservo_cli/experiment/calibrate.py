@@ -118,6 +118,7 @@ def calibrate_rig_files(
     write_rig(Rig(result.pt_M_m, result.e_M_o, rough.pantilt), out, note)
     summary = {
         "poses": len(A),
+        "ee_frame": arm.frame_name,
         "residual_mm": dict(zip(map(str, frames), result.residual_mm.tolist(), strict=True)),
         "residual_deg": dict(zip(map(str, frames), result.residual_deg.tolist(), strict=True)),
         "std": rig_std(result.covariance) if result.covariance is not None else {},
@@ -126,5 +127,5 @@ def calibrate_rig_files(
         summary["bootstrap_std"] = dict(zip(RIG_PARAMETERS, bootstrap_rig(A, B, result, bootstrap).tolist(), strict=True))
     covariance = None if result.covariance is None else {"parameters": list(RIG_PARAMETERS), "matrix": result.covariance.tolist()}
     inputs = [p for p in (poses, joints, rig_in, pantilt) if p and Path(p).is_file()]
-    write_meta(out, inputs, {"robot": robot}, calibration=summary, covariance=covariance)
+    write_meta(out, inputs, {"robot": robot, "ee_frame": arm.frame_name, "lock": lock or {}}, calibration=summary, covariance=covariance)
     return RigRun(frames, result.residual_mm, result.residual_deg, summary)

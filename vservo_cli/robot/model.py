@@ -7,6 +7,7 @@ the end-effector twist (v of its origin, ω) with base-frame axes, which eq. (9)
 
 import functools
 import math
+import re
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
@@ -51,7 +52,8 @@ class Robot:
 
 
 def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict[str, float] | None = None) -> Robot:
-    """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector defaults to the last frame.
+    """A URDF file, or a built-in robot (gantry6, rov-arm6); the end effector is ``ee_frame``, or
+    the frame that ends the arm's chain (`end_effectors`), refused when that is not unique.
 
     Continuous joints are revolute over [-π, π] to Pinocchio and turn on past them for the
     solvers (`continuous`; ik unwraps them to the nearest turn). A mimic joint follows its leader (Pinocchio's
@@ -119,7 +121,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
         )
     if model.nq == 0:
         raise VservoError(f"{path}: the robot has no joint")
-    frame_id = _frame(model, path, ee_frame)
+    frame_id = _frame(model, path, ee_frame, text)
     model, frame_id, locked = _lock_off_chain(pin, model, frame_id, path, dict(lock))
     if model.nq > 6:
         if locked:  # the error is not kept: said at every load that meets it
@@ -180,11 +182,70 @@ def _prepared_urdf(path: Path) -> tuple[str, set[str]]:
     return ET.tostring(root, encoding="unicode"), turning
 
 
-def _frame(model, path: Path, ee_frame: str | None) -> int:
-    """The end effector's frame: the last one, or the one named; a name shared by a joint and a
-    link is asked about (NAME:joint or NAME:link)."""
+FINGER = re.compile(r"finger|jaw|knuckle|thumb|claw", re.IGNORECASE)
+
+
+def end_effectors(text: str) -> list[str]:
+    """The links that may end the arm, by rule: the arm's chain is the joints that move every leaf
+    link moved at all (what a gripper's fingers hang from); a candidate is moved by that chain
+    alone (not by a finger's joint, mimic or not), has no child that is, and is no finger hung
+    from the chain by fixed joints (a name with finger, jaw, knuckle, thumb or claw on its way)."""
+    root = ET.fromstring(text)
+    up = {j.find("child").get("link"): j for j in root.findall("joint") if j.find("child") is not None}
+    below: dict[str, list[str]] = {}
+    for child, joint in up.items():
+        below.setdefault(joint.find("parent").get("link"), []).append(child)
+    links = [link.get("name") for link in root.findall("link")]
+
+    def moved_by(link: str) -> frozenset[str]:
+        joints = set()
+        while link in up:
+            joint = up[link]
+            if joint.get("type") != "fixed":
+                joints.add(joint.get("name"))
+            link = joint.find("parent").get("link")
+        return frozenset(joints)
+
+    def names_on_arm(link: str, arm: set[str]) -> list[str]:
+        """The links and joints from ``link`` up to where the arm's last joint moves it."""
+        names = [link]
+        while link in up and (parent := up[link].find("parent").get("link")) in arm:
+            names += [up[link].get("name"), parent]
+            link = parent
+        return names
+
+    moving_leaves = [moved_by(link) for link in links if link not in below and moved_by(link)]
+    if not moving_leaves:
+        return []
+    chain = frozenset.intersection(*moving_leaves)
+    if not chain:  # limbs apart (two arms, legs): no one chain
+        return []
+    arm = {link for link in links if moved_by(link) == chain}
+    return [
+        link for link in links
+        if link in arm and not any(c in arm for c in below.get(link, []))
+        and not any(FINGER.search(n) for n in names_on_arm(link, arm))
+    ]  # fmt: skip
+
+
+def _frame(model, path: Path, ee_frame: str | None, text: str) -> int:
+    """The end effector's frame: the one named, or the one `end_effectors` finds alone; a name
+    shared by a joint and a link is asked about (NAME:joint or NAME:link)."""
     if ee_frame is None:
-        return len(model.frames) - 1
+        try:
+            found = end_effectors(text)
+        except (ET.ParseError, AttributeError):  # a joint without parent or child: Pinocchio took it
+            found = []
+        bodies = [i for i, f in enumerate(model.frames) if f.name in found and "BODY" in str(f.type)]
+        if len(bodies) == 1:
+            return bodies[0]
+        if not bodies:
+            names = ", ".join(dict.fromkeys(f.name for f in model.frames[1:] if "BODY" in str(f.type)))
+            raise VservoError(f"{path}: no link ends the arm alone; name it with --ee-frame (links: {names})")
+        raise VservoError(
+            f"{path}: which link is the end effector? {', '.join(model.frames[i].name for i in bodies)} "
+            "each end the arm; name one with --ee-frame"
+        )
     name, _, kind = ee_frame.partition(":")
     renamed = [i for i, f in enumerate(model.frames) if f.name == f"{name}:link"]  # by _prepared_urdf
     if kind == "link" and renamed:
