@@ -38,7 +38,7 @@ def rendered(
     frames, truth = [], []
     for k, M in enumerate(poses):
         r = render(target, cam, M, RenderOptions(**{**options.__dict__, "seed": options.seed + k}))
-        frames.append(Frame(k, k / 25, r.image, f"frame {k}"))
+        frames.append(Frame(k, k * 40_000_000, r.image, f"frame {k}"))
         truth.append(r)
     return frames, truth
 

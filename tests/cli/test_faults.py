@@ -28,6 +28,7 @@
 | `--init auto` on a symmetric target | exit 1: "symmetric" |
 """
 
+import csv
 import json
 import math
 import shutil
@@ -128,8 +129,8 @@ def test_a_dot_without_coordinates_is_dropped_and_named(tmp_path):
     r = run_vservo(*pose_cmd(tmp_path, table))
     assert r.returncode == 0, r.stderr
     assert "tracks.csv:9: dot 2 of frame 1 has no finite u, v; dropped" in r.stderr
-    rows = (tmp_path / "poses.csv").read_text().splitlines()[1:]
-    assert [int(row.split(",")[8]) for row in rows] == [5, 4]
+    rows = csv.DictReader((tmp_path / "poses.csv").read_text().splitlines())
+    assert [int(row["n_points"]) for row in rows] == [5, 4]
 
 
 def test_head_angles_in_degrees_are_refused(tmp_path):

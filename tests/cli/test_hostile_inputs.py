@@ -152,7 +152,7 @@ def test_a_damaged_mcap_keeps_the_frames_before_the_damage(plate, given, tmp_pat
     path = tmp_path / "rec.mcap"
     with RecordingWriter(path, "mcap") as w:
         for f in plate[0]:
-            w.add_image("/camera/image_raw", 100.0 + f.t, f.image)
+            w.add_image("/camera/image_raw", 10**11 + f.stamp_ns, f.image)
     with open(path, "rb") as f:
         chunks = make_reader(f).get_summary().chunk_indexes
     assert len(chunks) >= 3
@@ -185,7 +185,7 @@ def test_a_multi_line_library_message_is_one_line(plate, tmp_path):
     """rosbags quotes the YAML parser's message over several lines; the user gets one."""
     bag = tmp_path / "rec"
     with RecordingWriter(bag, "ros2") as w:
-        w.add_image("/camera/image_raw", 100.0, plate[0][0].image)
+        w.add_image("/camera/image_raw", 10**11, plate[0][0].image)
     (bag / "metadata.yaml").write_text("rosbag2_bagfile_information:\n  version: [1, 2\n  storage: x\n")
     r = run_vservo("track", bag, "--target", "mire2", "--out", tmp_path / "t.csv")
     one_line_exit_2(r, "cannot read the ros2 bag (Could not load YAML")
@@ -203,7 +203,7 @@ def test_a_start_time_past_2038_is_refused_before_the_run(tmp_path, fmt):
 
 def test_an_empty_image_message_is_named(tmp_path):
     with RecordingWriter(tmp_path / "z.mcap", "mcap") as w:
-        w.add_image("/camera/image_raw", 100.0, np.zeros((0, 0), np.uint8))
+        w.add_image("/camera/image_raw", 10**11, np.zeros((0, 0), np.uint8))
     r = run_vservo("track", tmp_path / "z.mcap", "--target", "mire2", "--out", tmp_path / "t.csv")
     one_line_exit_2(r, "the first frame cannot be decoded (cannot decode: an empty 0x0 image)")
 

@@ -41,6 +41,7 @@ def write_run(folder: Path, robot, qs, heads, std=1e-4):
                 [
                     k,
                     k / 25,
+                    k * 40_000_000,
                     *(repr(float(x)) for x in t),
                     *(repr(float(x)) for x in tu),
                     8,
@@ -104,7 +105,7 @@ def test_joints_from_a_recorded_joint_state_topic(tmp_path):
     write_run(tmp_path, robot, qs, heads)
     with RecordingWriter(tmp_path / "rec.mcap", "mcap") as w:
         for k, (pan, tilt) in enumerate(heads):
-            w.add_joint_state("/pantilt/joint_states", k / 25, ["tilt", "pan"], [tilt, pan])
+            w.add_joint_state("/pantilt/joint_states", k * 40_000_000, ["tilt", "pan"], [tilt, pan])
     r = run_vservo(
         "joints",
         tmp_path / "poses.csv",

@@ -231,6 +231,7 @@ def test_tolerances_from_a_rig_calibration(tmp_path):
         [
             k,
             0.04 * k,
+            k * 40_000_000,
             *to_pose(np.linalg.inv(t.rig.pantilt.pt_M_c(0, 0)) @ a)[0],
             *to_pose(np.linalg.inv(t.rig.pantilt.pt_M_c(0, 0)) @ a)[1],
             23,

@@ -15,8 +15,9 @@ def recording(path, lag: float):
     with RecordingWriter(path, "mcap") as w:
         for k in range(10):
             t = 100.0 + 0.04 * k
-            w.add_image("/camera/image_raw", t, np.zeros((8, 8), np.uint8))
-            w.add_joint_state("/pantilt/joint_states", t + lag, ["pan", "tilt"], [0.5 * (t + lag - 100), -0.1])
+            w.add_image("/camera/image_raw", round(t * 1e9), np.zeros((8, 8), np.uint8))
+            w.add_joint_state("/pantilt/joint_states", round((t + lag) * 1e9), ["pan", "tilt"],
+                              [0.5 * (t + lag - 100), -0.1])  # fmt: skip
     return path
 
 

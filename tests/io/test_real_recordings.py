@@ -16,16 +16,17 @@ from tests.conftest import run_vservo
 from vservo_cli.robot.model import load_robot
 
 EPOCH = 1723456789.1234567  # a real stamp: 16 significant digits
+EPOCH_NS = 1723456789_123456789  # one a float of seconds cannot hold to the nanosecond
 
 
-def ros2_joint_states(path: Path, stamps, names: list[str], positions) -> Path:
-    """A ROS 2 bag (rosbags' writer) with one sensor_msgs/JointState per stamp."""
+def ros2_joint_states(path: Path, stamps: list[int], names: list[str], positions) -> Path:
+    """A ROS 2 bag (rosbags' writer) with one sensor_msgs/JointState per stamp (ns)."""
     store = get_typestore(Stores.ROS2_HUMBLE)
     T = store.types
     with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
         c = w.add_connection("/joint_states", "sensor_msgs/msg/JointState", typestore=store)
         for t, p in zip(stamps, positions, strict=True):
-            sec, ns = int(t), round((t - int(t)) * 1e9)
+            sec, ns = divmod(t, 10**9)
             msg = T["sensor_msgs/msg/JointState"](
                 header=T["std_msgs/msg/Header"](
                     stamp=T["builtin_interfaces/msg/Time"](sec=sec, nanosec=ns), frame_id=""
@@ -39,13 +40,13 @@ def ros2_joint_states(path: Path, stamps, names: list[str], positions) -> Path:
     return path
 
 
-def shift_times(poses: Path, t0: float, fps: float) -> list[float]:
-    """Re-stamp poses.csv at ``t0 + k / fps`` (written exactly); returns the stamps."""
+def shift_times(poses: Path, t0_ns: int, fps: float) -> list[int]:
+    """Re-stamp poses.csv at ``t0_ns + k / fps`` (ns, written exactly); returns the stamps."""
     with open(poses) as f:
         rows = list(csv.DictReader(f))
-    stamps = [t0 + k / fps for k in range(len(rows))]
+    stamps = [t0_ns + round(k * 1e9 / fps) for k in range(len(rows))]
     for row, t in zip(rows, stamps, strict=True):
-        row["t"] = repr(t)
+        row["t"], row["stamp_ns"] = repr(t / 1e9), t
     with open(poses, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
@@ -79,7 +80,7 @@ def test_head_joints_by_name_at_epoch_stamps(tmp_path):
     robot = load_robot("rov-arm6")
     qs, heads = trajectory(robot, n=30, centre=np.array([0.3, -0.3, 1.2, 0.4, 0.8, 0.0]))
     write_run(tmp_path, robot, qs, heads)
-    stamps = shift_times(tmp_path / "poses.csv", EPOCH, 30.0)
+    stamps = shift_times(tmp_path / "poses.csv", EPOCH_NS, 30.0)
     names = ["shoulder_pan", "shoulder_lift", "ptu_pan", "ptu_tilt"]
     ros2_joint_states(tmp_path / "js", stamps, names, [[0.5, -0.5, pan, tilt] for pan, tilt in heads])
 
@@ -91,7 +92,7 @@ def test_head_joints_by_name_at_epoch_stamps(tmp_path):
     assert r.returncode == 0, r.stderr
     rows, q = read_q(tmp_path / "joints.csv", 6)
     np.testing.assert_allclose(q, np.array(qs), atol=1e-6)
-    assert [float(r["t"]) for r in rows] == stamps
+    assert [int(r["stamp_ns"]) for r in rows] == stamps and [float(r["t"]) for r in rows] == [t / 1e9 for t in stamps]
 
 
 def test_the_public_api_is_exported_and_costs_nothing_to_import():
@@ -700,7 +701,7 @@ def test_foxglove_sdk_images(plate, tmp_path, kind):
     times, worst = tracked(tmp_path, truth)
     assert times == pytest.approx([EPOCH + f.t for f in frames], abs=1e-6) and worst < 0.2
     r = track(tmp_path, write_images(tmp_path / "images", frames), truth)
-    strip = lambda text: [line.split(",", 2)[2] for line in text.splitlines()]  # noqa: E731 - all but frame, t
+    strip = lambda text: [line.split(",", 3)[3] for line in text.splitlines()]  # noqa: E731 - all but the time
     assert strip(from_mcap) == strip((tmp_path / "tracks.csv").read_text())
 
 
@@ -739,14 +740,16 @@ def test_estimates_as_mcap_for_foxglove(tmp_path):
     with open(tmp_path / "poses.csv") as f:
         poses = list(csv.DictReader(f))
     rig = read_rig(tmp_path / "rig.yaml")
-    seen = {"/vservo/joint_states": 0, "/vservo/target_pose": 0, "/tf": 0}
+    seen = {"/vservo/joint_states": 0, "/vservo/target_pose": 0, "/tf": 0, "/tf_static": 0}
     with open(tmp_path / "est.mcap", "rb") as f:
         for _, channel, message, msg in make_reader(
             f, decoder_factories=[DecoderFactory()]
         ).iter_decoded_messages():
             k = seen[channel.topic]
             seen[channel.topic] += 1
-            assert message.log_time == round(float(poses[k]["t"]) * 1e9)
+            assert message.log_time == int(poses[k]["stamp_ns"])
+            if channel.topic == "/tf_static":
+                continue
             if channel.topic == "/vservo/joint_states":
                 assert list(msg.name) == robot.joint_names
                 np.testing.assert_allclose(msg.position, q[k], atol=1e-12)
@@ -771,7 +774,98 @@ def test_estimates_as_mcap_for_foxglove(tmp_path):
                 )
                 tr = target.transform.translation
                 np.testing.assert_allclose([tr.x, tr.y, tr.z], expected[:3, 3], atol=1e-12)
-    assert seen == {"/vservo/joint_states": 10, "/vservo/target_pose": 10, "/tf": 10}
+    assert seen == {"/vservo/joint_states": 10, "/vservo/target_pose": 10, "/tf": 10, "/tf_static": 1}
+
+
+def ros2_images(path: Path, frames, stamps_ns: list[int], frame_id: str) -> Path:
+    """A ROS 2 bag (rosbags' writer) of mono8 images with these header stamps and frame_id."""
+    store = get_typestore(Stores.ROS2_HUMBLE)
+    T = store.types
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as w:
+        c = w.add_connection("/camera/image_raw", "sensor_msgs/msg/Image", typestore=store)
+        for f, ns in zip(frames, stamps_ns, strict=True):
+            h, width = f.image.shape
+            msg = T["sensor_msgs/msg/Image"](
+                header=T["std_msgs/msg/Header"](
+                    stamp=T["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9), frame_id=frame_id
+                ),
+                height=h, width=width, encoding="mono8", is_bigendian=0, step=width, data=f.image.ravel(),
+            )  # fmt: skip
+            w.write(c, ns + 3_000, store.serialize_cdr(msg, "sensor_msgs/msg/Image"))  # logged a little later
+    return path
+
+
+def decoded(path: Path) -> dict[str, list]:
+    """An MCAP's messages by topic, (log_time, message) decoded by mcap-ros2-support."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    out: dict[str, list] = {}
+    with open(path, "rb") as f:
+        for _, channel, message, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            out.setdefault(channel.topic, []).append((message.log_time, msg))
+    return out
+
+
+@pytest.mark.slow
+def test_exact_stamps_and_the_sources_frame_through_every_export(plate, tmp_path):
+    """Images of a rosbags-written bag stamped 1723456789.123456789 s on (a float of seconds keeps
+    only ~0.2 µs there) in frame camera_optical: tracks, poses and joints carry each image's stamp
+    exactly in stamp_ns; `pose --mcap` and `joints --mcap` headers and log times equal the images'
+    stamps to the nanosecond and name camera_optical; /tf_static carries pt_M_m from the head's base
+    to the URDF's base link and e_M_o from its end effector; --camera-frame and --base-frame rename."""
+    from tests.sequences import CAM
+    from vservo_cli.io.camera_file import write_camera
+    from vservo_cli.io.rig_file import read_rig
+
+    frames, truth = plate
+    stamps = [1723456789_123456789 + 33_333_333 * k for k in range(len(frames))]
+    assert any(round((s / 1e9) * 1e9) != s for s in stamps)  # what float seconds lose
+    bag = ros2_images(tmp_path / "bag", frames, stamps, "camera_optical")
+    write_camera(CAM, tmp_path / "cam.yaml")
+    (tmp_path / "init.csv").write_text(
+        "dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids))
+    )
+    r = run_vservo("track", bag, "--target", "mire2", "--camera", tmp_path / "cam.yaml", "--init",
+                   tmp_path / "init.csv", "--out", tmp_path / "tracks.csv")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    tracks = list(csv.DictReader((tmp_path / "tracks.csv").read_text().splitlines()))
+    assert [int(row["stamp_ns"]) for row in tracks[::5]] == stamps
+    r = run_vservo("pose", tmp_path / "tracks.csv", "--target", "mire2", "--camera", tmp_path / "cam.yaml",
+                   "--out", tmp_path / "poses.csv", "--mcap", tmp_path / "poses.mcap")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    poses = list(csv.DictReader((tmp_path / "poses.csv").read_text().splitlines()))
+    assert [int(row["stamp_ns"]) for row in poses] == stamps
+    got = decoded(tmp_path / "poses.mcap")["/vservo/target_pose"]
+    assert [t for t, _ in got] == stamps
+    assert [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in got] == stamps
+    assert {m.header.frame_id for _, m in got} == {"camera_optical"}
+
+    rig = read_rig(Path(__file__).resolve().parents[2] / "calib" / "rig.yaml")
+    for extra, camera, base in (((), "camera_optical", "pantilt_base"),
+                                (("--camera-frame", "cam", "--base-frame", "ptu"), "cam", "ptu")):  # fmt: skip
+        r = run_vservo("joints", tmp_path / "poses.csv", "--robot", "gantry6", "--rig",
+                       Path(__file__).resolve().parents[2] / "calib" / "rig.yaml", "--out", tmp_path / "joints.csv",
+                       "--mcap", tmp_path / "joints.mcap", *extra)  # fmt: skip
+        assert r.returncode in (0, 1), r.stderr  # the plate's poses need not be the arm's
+        joints = list(csv.DictReader((tmp_path / "joints.csv").read_text().splitlines()))
+        assert [int(row["stamp_ns"]) for row in joints] == stamps
+        out = decoded(tmp_path / "joints.mcap")
+        assert [t for t, _ in out["/tf"]] == stamps and [t for t, _ in out["/vservo/target_pose"]] == stamps
+        for _, m in out["/tf"]:
+            (head, target) = m.transforms
+            assert (head.header.frame_id, head.child_frame_id, target.header.frame_id, target.child_frame_id) == (
+                base, camera, camera, "target")
+            assert head.header.stamp.sec * 10**9 + head.header.stamp.nanosec in stamps
+        [(t, static)] = out["/tf_static"]
+        arm_base, on_arm = static.transforms
+        assert t == stamps[0]
+        assert (arm_base.header.frame_id, arm_base.child_frame_id) == (base, "base_link")
+        assert (on_arm.header.frame_id, on_arm.child_frame_id) == ("flange", "target_on_arm")
+        tr = arm_base.transform.translation
+        np.testing.assert_allclose([tr.x, tr.y, tr.z], rig.pt_M_m[:3, 3], atol=1e-12)
+        tr = on_arm.transform.translation
+        np.testing.assert_allclose([tr.x, tr.y, tr.z], rig.e_M_o[:3, 3], atol=1e-12)
 
 
 @pytest.mark.slow
@@ -817,25 +911,23 @@ def test_track_overlays_as_mcap(plate, tmp_path):
 @pytest.mark.slow
 def test_replay_as_mcap(tmp_path):
     """`vservo replay --mcap`: each iteration's estimated and true joints and head angles, read back
-    with mcap-ros2-support's decoder, equal timeseries.csv's."""
-    from mcap.reader import make_reader
-    from mcap_ros2.decoder import DecoderFactory
+    with mcap-ros2-support's decoder, equal timeseries.csv's, stamped from the epoch synth's
+    recordings start at (2024-01-01), not from 0."""
+    from vservo_cli.experiment.synth import START_TIME
 
     r = run_vservo("replay", "paper-table2-trans", "--out", tmp_path / "run", "--mcap", tmp_path / "run.mcap")
     assert r.returncode == 0, r.stderr
     with open(tmp_path / "run" / "timeseries.csv") as f:
         rows = list(csv.DictReader(f))
-    got: dict[str, list] = {}
-    with open(tmp_path / "run.mcap", "rb") as f:
-        for _, channel, _, msg in make_reader(
-            f, decoder_factories=[DecoderFactory()]
-        ).iter_decoded_messages():
-            got.setdefault(channel.topic, []).append(list(msg.position))
+    got = decoded(tmp_path / "run.mcap")
     columns = {"/vservo/joint_states": "qhat", "/truth/joint_states": "q"}
     for topic, prefix in columns.items():
         expected = [[float(row[f"{prefix}{i}"]) for i in range(6)] for row in rows]
-        np.testing.assert_allclose(got[topic], expected, atol=1e-12)
-    np.testing.assert_allclose(got["/vservo/pantilt"], [[float(r["pan"]), float(r["tilt"])] for r in rows])
+        np.testing.assert_allclose([list(m.position) for _, m in got[topic]], expected, atol=1e-12)
+    head = got["/vservo/pantilt"]
+    np.testing.assert_allclose([list(m.position) for _, m in head], [[float(r["pan"]), float(r["tilt"])] for r in rows])
+    assert [t for t, _ in head] == [1704067200 * 10**9 + round(float(r["t"]) * 1e9) for r in rows]
+    assert START_TIME == 1704067200.0 and head[0][1].header.stamp.sec == 1704067200 + round(float(rows[0]["t"]))
 
 
 @pytest.mark.slow
@@ -858,7 +950,7 @@ def test_ros2_bags_in_humbles_metadata_version(tmp_path):
     from vservo_cli.io.recording import RecordingWriter
 
     with RecordingWriter(tmp_path / "nine", "ros2", ros2_version=9) as w:
-        w.add_joint_state("/js", 1.0, ["pan", "tilt"], [0.0, 0.0])
+        w.add_joint_state("/js", 10**9, ["pan", "tilt"], [0.0, 0.0])
     assert (
         yaml.safe_load((tmp_path / "nine" / "metadata.yaml").read_text())["rosbag2_bagfile_information"][
             "version"
@@ -881,7 +973,7 @@ def test_calibrate_rig_from_a_recorded_arm(tmp_path):
     qs = [rng.uniform(robot.lower * 0.6, robot.upper * 0.6) for _ in range(12)]
     heads = [(rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2)) for _ in range(12)]
     truth = write_run(tmp_path, robot, qs, heads)
-    stamps = shift_times(tmp_path / "poses.csv", EPOCH, 2.0)
+    stamps = shift_times(tmp_path / "poses.csv", EPOCH_NS, 2.0)
     names = [*reversed(robot.joint_names), "gripper"]
     ros2_joint_states(tmp_path / "js", stamps, names, [[*reversed(q), 0.01] for q in qs])
     r = run_vservo(

@@ -87,9 +87,10 @@ def test_cli_pose_writes_every_frame(mire2_tracks, tmp_path):
     assert json.loads(r.stdout)["statuses"] == {"ok": 501}
     with open(tmp_path / "poses.csv") as f:
         rows = list(csv.DictReader(f))
-    assert len(rows) == 501 and list(rows[0])[:11] == [
+    assert len(rows) == 501 and list(rows[0])[:12] == [
         "frame",
         "t",
+        "stamp_ns",
         "tx",
         "ty",
         "tz",

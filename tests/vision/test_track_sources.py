@@ -63,8 +63,8 @@ def plate_sequence():
 def write_recording(path: Path, fmt: str, frames) -> Path:
     with RecordingWriter(path, fmt) as w:
         for f in frames:
-            w.add_image("/camera/image_raw", 100.0 + f.t, f.image)
-            w.add_joint_state("/pantilt/joint_states", 100.0 + f.t, ["pan", "tilt"], [0.0, 0.0])
+            w.add_image("/camera/image_raw", 10**11 + f.stamp_ns, f.image)
+            w.add_joint_state("/pantilt/joint_states", 10**11 + f.stamp_ns, ["pan", "tilt"], [0.0, 0.0])
     return path
 
 
@@ -139,8 +139,8 @@ def test_several_image_topics_need_topic(plate_sequence, tmp_path):
     frames, _ = plate_sequence
     with RecordingWriter(tmp_path / "two.mcap", "mcap") as w:
         for f in frames[:3]:
-            w.add_image("/left/image_raw", f.t, f.image)
-            w.add_image("/right/image_raw", f.t, 255 - f.image)
+            w.add_image("/left/image_raw", f.stamp_ns, f.image)
+            w.add_image("/right/image_raw", f.stamp_ns, 255 - f.image)
     r = run_vservo("track", tmp_path / "two.mcap", "--target", "mire2", "--out", tmp_path / "t.csv")
     assert r.returncode == 2 and "/left/image_raw, /right/image_raw" in r.stderr
     src = open_source(tmp_path / "two.mcap", topic="/right/image_raw")
@@ -339,8 +339,8 @@ def test_the_sidecar_names_the_recording_and_its_camera_info(plate_sequence, tmp
     path = tmp_path / "rec.mcap"
     with RecordingWriter(path, "mcap") as w:
         for f in frames[:4]:
-            w.add_image("/camera/image_raw", 100.0 + f.t, f.image)
-            w.add_camera_info("/camera/camera_info", 100.0 + f.t, CAM)
+            w.add_image("/camera/image_raw", 10**11 + f.stamp_ns, f.image)
+            w.add_camera_info("/camera/camera_info", 10**11 + f.stamp_ns, CAM)
     init = tmp_path / "init.csv"
     init.write_text("dot,u,v\n" + "".join(f"{k},{u},{v}\n" for k, (u, v) in enumerate(truth[0].centroids)))
     r = run_vservo("track", path, "--target", "mire2", "--init", init, "--out", tmp_path / "t.csv")

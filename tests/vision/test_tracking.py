@@ -40,7 +40,7 @@ def test_noisy_blurred_textured_centroids_within_a_fifth_of_a_pixel():
 def test_illumination_change_is_followed():
     """The image darkening by half over the sequence loses no dot (thresholds adapt frame to frame)."""
     frames, truth = rendered(PLATE, plate_poses(30))
-    frames = [Frame(f.index, f.t, (f.image * (1 - f.index / 60)).astype(np.uint8), f.name) for f in frames]
+    frames = [Frame(f.index, f.stamp_ns, (f.image * (1 - f.index / 60)).astype(np.uint8), f.name) for f in frames]
     results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
     assert {s for r in results for s in r.status} == {"tracked"}
     assert worst_error(results, truth) < 0.15
@@ -53,7 +53,7 @@ def test_occluded_dot_is_predicted_then_reacquired_where_it_is(backend):
     for k in range(10, 15):
         image = frames[k].image.copy()
         cv2.circle(image, tuple(int(c) for c in truth[k].centroids[1]), 12, 20, -1)
-        frames[k] = Frame(k, frames[k].t, image, frames[k].name)
+        frames[k] = Frame(k, frames[k].stamp_ns, image, frames[k].name)
     results = list(track_sequence(frames, PLATE, CAM, (np.array(PLATE.ids), truth[0].centroids)))
     assert [r.status[1] for r in results[8:18]] == ["tracked"] * 2 + ["predicted"] * 5 + ["reacquired"] + [
         "tracked"
@@ -88,7 +88,7 @@ def test_undecodable_frame_loses_the_dots_for_that_frame_only():
     """A frame that cannot be decoded is a warning naming it and has every dot lost; the next frame
     reacquires them all."""
     frames, truth = rendered(PLATE, plate_poses(12))
-    frames[5] = Frame(5, frames[5].t, None, "frame 5", "cannot decode the image")
+    frames[5] = Frame(5, frames[5].stamp_ns, None, "frame 5", "cannot decode the image")
     with pytest.warns(UserWarning, match="frame 5: cannot decode the image; its dots are lost"):
         results = list(track_sequence(frames, PLATE, None, (np.array(PLATE.ids), truth[0].centroids)))
     assert set(results[5].status) == {"lost"}

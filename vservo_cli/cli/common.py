@@ -12,6 +12,11 @@ from vservo_cli.core.files import check_output
 
 state = {"quiet": False, "debug": False}
 
+# The TF frame names of the MCAP exports (typer reads these as option defaults)
+CAMERA_FRAME_HELP = "The camera's TF frame in the MCAP (default: the source images' frame_id, else camera)."
+BASE_FRAME_HELP = "The pan/tilt head's base TF frame in the MCAP: the root of its tree."
+TARGET_FRAME_HELP = "The target's TF frame in the MCAP."
+
 
 def all_or_nothing(command):
     """A command whose outputs are written whole or not at all (see `io.atomic.all_or_nothing`)."""

@@ -6,6 +6,9 @@ from pathlib import Path
 import typer
 
 from vservo_cli.cli.common import (
+    BASE_FRAME_HELP,
+    CAMERA_FRAME_HELP,
+    TARGET_FRAME_HELP,
     all_or_nothing,
     emit_json,
     info,
@@ -47,14 +50,18 @@ def joints(
     out: Path = typer.Option(..., help="joints.csv to write."),
     mcap: Path | None = typer.Option(
         None,
-        help="Also an MCAP for Foxglove / rviz: /vservo/joint_states (the URDF's joint names), "
-        "/vservo/target_pose and /tf pantilt_base → camera → target.",
+        help="Also an MCAP for Foxglove / rviz, at the images' stamps: /vservo/joint_states (the URDF's joint "
+        "names), /vservo/target_pose, /tf pantilt_base → camera → target, and /tf_static pantilt_base → the "
+        "URDF's base link (pt_M_m) and its end effector → target_on_arm (e_M_o).",
     ),
+    camera_frame: str | None = typer.Option(None, help=CAMERA_FRAME_HELP),
+    base_frame: str = typer.Option("pantilt_base", help=BASE_FRAME_HELP),
+    target_frame: str = typer.Option("target", help=TARGET_FRAME_HELP),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Estimate q in every frame: q = f⁻¹(m_M_ec) with m_M_ec from eq. (31).
 
-    Writes joints.csv (frame, t, q0 … q{n-1}, branch, status, then σ of each joint when poses.csv has
+    Writes joints.csv (frame, t, stamp_ns, q0 … q{n-1}, branch, status, then σ of each joint when poses.csv has
     standard deviations). Status ok, no-pose, no-head, unreachable, singular, not-converged or branch-jump
     (q more than 1 rad from the previous frame's in a joint: another posture of the arm, give
     --q0); no solution in any frame is exit 1.
@@ -64,7 +71,7 @@ def joints(
       vservo joints poses.csv --robot gantry6 --rig calib/rig.yaml --pantilt pantilt.csv --out joints.csv
     """
     from vservo_cli.io.pantilt import head_angles
-    from vservo_cli.io.recording import write_joints_mcap
+    from vservo_cli.io.recording import TfFrames, recorded_frame, write_joints_mcap
     from vservo_cli.io.rig_file import read_rig
     from vservo_cli.io.tables import read_poses, write_joints
     from vservo_cli.robot.joints import estimate_joints
@@ -86,8 +93,11 @@ def joints(
     params = {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "lock": held, "topic": topic,
               "pan_joint": pan_joint, "tilt_joint": tilt_joint, "max_skew": max_skew}  # fmt: skip
     write_joints(out, rows_in, results, arm.nq, inputs, params)
-    if mcap is not None:
-        write_joints_mcap(mcap, arm.joint_names, the_rig.pantilt, rows_in, [a or (0.0, 0.0) for a in angles], results)
+    if mcap is not None and rows_in:
+        tf = TfFrames(recorded_frame(poses, camera_frame), base_frame, target_frame)
+        links = (arm.base_link, arm.frame_name.removesuffix(":link"))  # the URDF's names, as Foxglove's
+        write_joints_mcap(mcap, arm.joint_names, links, the_rig, rows_in, [a or (0.0, 0.0) for a in angles],
+                          results, tf)  # fmt: skip
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if counts.get(NO_HEAD):
         warnings.warn(f"{pantilt}: {counts[NO_HEAD]} frames had no head reading within --max-skew {max_skew:g} s "

@@ -5,14 +5,22 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import all_or_nothing, emit_json, info, progress, refuse_overwriting_inputs
+from vservo_cli.cli.common import (
+    CAMERA_FRAME_HELP,
+    TARGET_FRAME_HELP,
+    all_or_nothing,
+    emit_json,
+    info,
+    progress,
+    refuse_overwriting_inputs,
+)
 from vservo_cli.core.errors import FAILED, VservoError
 
 
 @all_or_nothing
 def pose(
     tracks: Path = typer.Argument(
-        ..., metavar="TRACKS.csv", help="tracks.csv (frame, t, dot, u, v, area, status)."
+        ..., metavar="TRACKS.csv", help="tracks.csv (frame, t, stamp_ns, dot, u, v, area, status)."
     ),
     target: str = typer.Option(..., help="Target file, or a built-in name (mire2, cylinder)."),
     camera: Path = typer.Option(..., help="Camera file (ROS, OpenCV or ViSP)."),
@@ -25,13 +33,16 @@ def pose(
     out: Path = typer.Option(..., help="poses.csv to write."),
     mcap: Path | None = typer.Option(
         None,
-        help="Also an MCAP for Foxglove / rviz: /vservo/target_pose (PoseStamped) and /tf camera → target.",
+        help="Also an MCAP for Foxglove / rviz, at the images' stamps: /vservo/target_pose (PoseStamped) and "
+        "/tf camera → target.",
     ),
+    camera_frame: str | None = typer.Option(None, help=CAMERA_FRAME_HELP),
+    target_frame: str = typer.Option("target", help=TARGET_FRAME_HELP),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Compute cc_M_oc in every frame from the dots tracked or reacquired.
 
-    Writes poses.csv (frame, t, tx, ty, tz, tux, tuy, tuz, n_points, rms_px, status, the standard
+    Writes poses.csv (frame, t, stamp_ns, tx, ty, tz, tux, tuy, tuz, n_points, rms_px, status, the standard
     deviations, iterations, dropped_dot) and its .meta.json. A frame without a pose has a status
     (too-few-points, degenerate, diverged); no pose in any frame is exit 1.
 
@@ -39,12 +50,14 @@ def pose(
     Example:
       vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
     """
+    from vservo_cli.io.recording import TfFrames
     from vservo_cli.vision.pipeline import poses_of_tracks
 
     refuse_overwriting_inputs(out, tracks, camera, target)
     if mcap is not None:
         refuse_overwriting_inputs(mcap, tracks, camera, target)
-    summary = poses_of_tracks(tracks, target, camera, camera_name, method, robust, out, mcap, progress)
+    tf = TfFrames(camera=camera_frame, target=target_frame)
+    summary = poses_of_tracks(tracks, target, camera, camera_name, method, robust, out, mcap, progress, tf)
     if json_out:
         emit_json(summary)
     else:

@@ -79,8 +79,10 @@ def replay(
 
 
 def _write_mcap(path: Path, sc, series) -> None:
-    """The run's joints, believed and true, and the head's angles, at each iteration's time."""
+    """The run's joints, believed and true, and the head's angles, at each iteration's time from the
+    epoch `vservo synth` starts its recordings at."""
     from vservo_cli.experiment.scenario import truth
+    from vservo_cli.experiment.synth import epoch_ns
     from vservo_cli.io.recording import write_mcap
 
     names = truth(sc).robot.joint_names
@@ -89,9 +91,10 @@ def _write_mcap(path: Path, sc, series) -> None:
         for t, q, q_hat, pan, tilt in zip(
             series.t, series.q, series.q_hat, series.pan, series.tilt, strict=True
         ):
+            ns = epoch_ns(t=t)
             if q_hat is not None:
-                w.add_joint_state("/vservo/joint_states", t, names, q_hat)
-            w.add_joint_state("/truth/joint_states", t, names, q)
-            w.add_joint_state("/vservo/pantilt", t, ["pan", "tilt"], [pan, tilt])
+                w.add_joint_state("/vservo/joint_states", ns, names, q_hat)
+            w.add_joint_state("/truth/joint_states", ns, names, q)
+            w.add_joint_state("/vservo/pantilt", ns, ["pan", "tilt"], [pan, tilt])
 
     write_mcap(path, fill)

@@ -5,6 +5,7 @@ from pathlib import Path
 import typer
 
 from vservo_cli.cli.common import (
+    CAMERA_FRAME_HELP,
     all_or_nothing,
     emit_json,
     info,
@@ -47,11 +48,18 @@ def track(
     ),
     overlay: Path | None = typer.Option(None, help="Folder for each frame with the dots drawn."),
     mcap: Path | None = typer.Option(
-        None, help="Also an MCAP of those overlays (/vservo/overlay, bgr8 images) for Foxglove / rviz."
+        None, help="Also an MCAP of those overlays (/vservo/overlay, bgr8 images, at the images' stamps) for "
+        "Foxglove / rviz."
+    ),
+    camera_frame: str | None = typer.Option(
+        None, help=CAMERA_FRAME_HELP + " Kept in the sidecar for `vservo pose` and `vservo joints`."
     ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
-    """Track the target's dots and write tracks.csv (frame, t, dot, u, v, area, status).
+    """Track the target's dots and write tracks.csv (frame, t, stamp_ns, dot, u, v, area, status).
+
+    t is the image's stamp in seconds (a recording's header stamp, else frame / fps); stamp_ns the
+    same stamp in integer nanoseconds, exactly as the source has it, which the exports carry.
 
     Statuses: tracked, predicted, reacquired, lost, hidden (the last three kinds need --camera).
     A frame that cannot be decoded is a warning and a frame of lost dots. Without --camera, --init
@@ -99,7 +107,8 @@ def track(
                   "camera_info_topic": chosen.topic, "image_scale": image_scale}  # fmt: skip
         try:
             run = track_recording(
-                source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress
+                source, rec, tgt, cam, clicks, topic, first, last, out, poses, overlay, mcap, inputs, params, progress,
+                camera_frame,
             )
         except KeyboardInterrupt:
             raise InterruptError(_kept(overlay)) from None

@@ -19,11 +19,18 @@ from vservo_cli.io.atomic import write_bytes
 from vservo_cli.io.camera_file import write_camera
 from vservo_cli.io.recording import RecordingWriter
 from vservo_cli.io.rig_file import write_rig
-from vservo_cli.io.tables import POSE_COLUMNS, write_csv
+from vservo_cli.io.tables import POSE_COLUMNS, STAMP, write_csv
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
 START_TIME = 1704067200.0  # 2024-01-01T00:00:00Z: recordings start at a real epoch, as a robot's do
 MAX_STAMP = 2**31 - 1  # s: builtin_interfaces/Time's and ROS 1's seconds are signed 32-bit
+
+
+def epoch_ns(start_time: float = START_TIME, t: float = 0.0) -> int:
+    """The stamp in nanoseconds of a run's time ``t`` (s from 0) started at ``start_time`` (epoch s)."""
+    return round(start_time * 1e9) + round(t * 1e9)
+
+
 TRUTH_FILES = ("camera.yaml", "target.yaml", "rig.yaml", "pantilt.csv", "truth_poses.csv", "truth_joints.csv")
 
 
@@ -40,7 +47,7 @@ class _Recorder:
         ros2_version: int = 5,
     ):
         self.path, self.fmt, self.truth, self.on_frame = folder / RECORDINGS[fmt], fmt, world_truth, on_frame
-        self.start = start_time
+        self.start_ns = epoch_ns(start_time)
         self.writer = None if fmt == "images" else RecordingWriter(self.path, fmt, ros2_version)
         self.poses, self.joints, self.heads = [], [], []
 
@@ -49,19 +56,19 @@ class _Recorder:
 
 
         cc_M_oc, q, pan, tilt = world.c_M_o(), world.arm.q, world.head.pan, world.head.tilt
-        t = self.start + t  # the loop's time from 0; a recording's stamps are epoch times
+        ns = self.start_ns + round(t * 1e9)  # the loop's time from 0; a recording's stamps are epoch times
         if self.writer is None:
             write_bytes(self.path / f"image.{k:04d}.png", cv2.imencode(".png", world.image)[1].tobytes())
         else:
             w = self.writer
-            w.add_image("/camera/image_raw", t, world.image)
-            w.add_camera_info("/camera/camera_info", t, self.truth.camera)
-            w.add_joint_state("/pantilt/joint_states", t, ["pan", "tilt"], [pan, tilt])
-            w.add_pose("/truth/target_pose", t, cc_M_oc, "camera")
-            w.add_joint_state("/truth/joint_states", t, self.truth.robot.joint_names, q)
+            w.add_image("/camera/image_raw", ns, world.image)
+            w.add_camera_info("/camera/camera_info", ns, self.truth.camera)
+            w.add_joint_state("/pantilt/joint_states", ns, ["pan", "tilt"], [pan, tilt])
+            w.add_pose("/truth/target_pose", ns, cc_M_oc, "camera")
+            w.add_joint_state("/truth/joint_states", ns, self.truth.robot.joint_names, q)
         tr, tu = to_pose(cc_M_oc)
-        self.poses.append([k, t, *tr, *tu, len(world.seen_rows()), 0.0, OK])
-        self.joints.append([k, t, *q, 0, OK])
+        self.poses.append([k, ns / 1e9, ns, *tr, *tu, len(world.seen_rows()), 0.0, OK])
+        self.joints.append([k, ns / 1e9, ns, *q, 0, OK])
         self.heads.append([k, pan, tilt])
         if self.on_frame:
             self.on_frame()
@@ -121,5 +128,5 @@ def _write_truth(folder: Path, sc, world_truth, record: _Recorder, parameters: d
     n = world_truth.robot.nq
     write_csv(folder / "pantilt.csv", ["frame", "pan", "tilt"], record.heads, [], parameters)
     write_csv(folder / "truth_poses.csv", POSE_COLUMNS, record.poses, [], parameters)
-    columns = ["frame", "t", *(f"q{i}" for i in range(n)), "branch", "status"]
+    columns = ["frame", "t", STAMP, *(f"q{i}" for i in range(n)), "branch", "status"]
     write_csv(folder / "truth_joints.csv", columns, record.joints, [], parameters)

@@ -5,7 +5,9 @@ with rosbags' writers or the mcap library, so that any ROS tool reads them back.
 """
 
 import contextlib
+import json
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -39,6 +41,9 @@ QOS_RELIABLE_VOLATILE = """- history: 1
   avoid_ros_namespace_conventions: false
 """
 
+
+# /tf_static is latched: a player offers it transient-local, so a late subscriber still gets it
+QOS_RELIABLE_LATCHED = QOS_RELIABLE_VOLATILE.replace("durability: 2", "durability: 1")
 
 ROS2_VERSIONS = (5, 9)  # 5: as Humble's rosbag2 writes; 9: as Jazzy's and rosbags write
 
@@ -111,15 +116,15 @@ class RecordingWriter:
         if self.fmt.startswith("ros2") and self.ros2_version == 5:
             _as_humble(self.path / "metadata.yaml")
 
-    def _write(self, topic: str, msgtype: str, t: float, msg) -> None:
-        ns = round(t * 1e9)
+    def _write(self, topic: str, msgtype: str, ns: int, msg) -> None:
         if self.fmt == "mcap":
             if topic not in self._channels:
                 schema = self._writer.register_schema(
                     msgtype, "ros2msg", self.store.generate_msgdef(msgtype, ros_version=2)[0].encode()
                 )
+                qos = QOS_RELIABLE_LATCHED if topic == "/tf_static" else QOS_RELIABLE_VOLATILE
                 self._channels[topic] = self._writer.register_channel(
-                    topic, "cdr", schema, metadata={"offered_qos_profiles": QOS_RELIABLE_VOLATILE}
+                    topic, "cdr", schema, metadata={"offered_qos_profiles": qos}
                 )
             self._writer.add_message(
                 self._channels[topic], ns, bytes(self.store.serialize_cdr(msg, msgtype)), ns
@@ -134,21 +139,21 @@ class RecordingWriter:
         )
         self._writer.write(self._channels[topic], ns, bytes(data))
 
-    def _header(self, t: float, frame_id: str):
+    def _header(self, ns: int, frame_id: str):
         types = self.store.types
-        sec = int(np.floor(t))
-        stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=round((t - sec) * 1e9))
+        sec, nanosec = divmod(int(ns), 1_000_000_000)  # exact: a float's seconds lose the nanoseconds
+        stamp = types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
         if self.fmt == "ros1":
             return types["std_msgs/msg/Header"](seq=0, stamp=stamp, frame_id=frame_id)
         return types["std_msgs/msg/Header"](stamp=stamp, frame_id=frame_id)
 
-    def add_image(self, topic: str, t: float, image: np.ndarray, frame_id: str = "camera") -> None:
+    def add_image(self, topic: str, ns: int, image: np.ndarray, frame_id: str = "camera") -> None:
         """A sensor_msgs/Image: mono8, or bgr8 for a colour image (H, W, 3)."""
         Image = self.store.types["sensor_msgs/msg/Image"]
         h, w = image.shape[:2]
         colour = image.ndim == 3
         msg = Image(
-            header=self._header(t, frame_id),
+            header=self._header(ns, frame_id),
             height=h,
             width=w,
             encoding="bgr8" if colour else "mono8",
@@ -156,9 +161,9 @@ class RecordingWriter:
             step=3 * w if colour else w,
             data=np.ascontiguousarray(image, dtype=np.uint8).ravel(),
         )
-        self._write(topic, "sensor_msgs/msg/Image", t, msg)
+        self._write(topic, "sensor_msgs/msg/Image", ns, msg)
 
-    def add_camera_info(self, topic: str, t: float, cam: Camera, frame_id: str = "camera") -> None:
+    def add_camera_info(self, topic: str, ns: int, cam: Camera, frame_id: str = "camera") -> None:
         """sensor_msgs/CameraInfo with the plumb_bob coefficients (ViSP's kud as k1)."""
         types = self.store.types
         d = list(cam.opencv_dist())
@@ -167,7 +172,7 @@ class RecordingWriter:
         )
         P = np.hstack([cam.K, np.zeros((3, 1))]).ravel()
         fields = {
-            "header": self._header(t, frame_id),
+            "header": self._header(ns, frame_id),
             "height": cam.height,
             "width": cam.width,
             "distortion_model": "rational_polynomial" if len(d) == 8 else "plumb_bob",
@@ -179,21 +184,21 @@ class RecordingWriter:
             fields.update(D=np.array(d[:8]), K=cam.K.ravel(), R=np.eye(3).ravel(), P=P)
         else:
             fields.update(d=np.array(d[:8]), k=cam.K.ravel(), r=np.eye(3).ravel(), p=P)
-        self._write(topic, "sensor_msgs/msg/CameraInfo", t, types["sensor_msgs/msg/CameraInfo"](**fields))
+        self._write(topic, "sensor_msgs/msg/CameraInfo", ns, types["sensor_msgs/msg/CameraInfo"](**fields))
 
-    def add_joint_state(self, topic: str, t: float, names: list[str], positions: np.ndarray) -> None:
+    def add_joint_state(self, topic: str, ns: int, names: list[str], positions: np.ndarray) -> None:
         """sensor_msgs/JointState with positions only."""
         JointState = self.store.types["sensor_msgs/msg/JointState"]
         msg = JointState(
-            header=self._header(t, ""),
+            header=self._header(ns, ""),
             name=list(names),
             position=np.asarray(positions, dtype=float),
             velocity=np.zeros(0),
             effort=np.zeros(0),
         )
-        self._write(topic, "sensor_msgs/msg/JointState", t, msg)
+        self._write(topic, "sensor_msgs/msg/JointState", ns, msg)
 
-    def add_pose(self, topic: str, t: float, a_M_b: np.ndarray, frame_id: str) -> None:
+    def add_pose(self, topic: str, ns: int, a_M_b: np.ndarray, frame_id: str) -> None:
         """geometry_msgs/PoseStamped of a homogeneous matrix."""
         types = self.store.types
         q = _quaternion(a_M_b[:3, :3])
@@ -201,10 +206,10 @@ class RecordingWriter:
             position=types["geometry_msgs/msg/Point"](x=a_M_b[0, 3], y=a_M_b[1, 3], z=a_M_b[2, 3]),
             orientation=types["geometry_msgs/msg/Quaternion"](x=q[0], y=q[1], z=q[2], w=q[3]),
         )
-        msg = types["geometry_msgs/msg/PoseStamped"](header=self._header(t, frame_id), pose=pose)
-        self._write(topic, "geometry_msgs/msg/PoseStamped", t, msg)
+        msg = types["geometry_msgs/msg/PoseStamped"](header=self._header(ns, frame_id), pose=pose)
+        self._write(topic, "geometry_msgs/msg/PoseStamped", ns, msg)
 
-    def add_transforms(self, topic: str, t: float, transforms: list[tuple[str, str, np.ndarray]]) -> None:
+    def add_transforms(self, topic: str, ns: int, transforms: list[tuple[str, str, np.ndarray]]) -> None:
         """tf2_msgs/TFMessage: each (parent, child, parent_M_child) as a TransformStamped."""
         types = self.store.types
         stamped = []
@@ -216,10 +221,10 @@ class RecordingWriter:
             )
             stamped.append(
                 types["geometry_msgs/msg/TransformStamped"](
-                    header=self._header(t, parent), child_frame_id=child, transform=transform
+                    header=self._header(ns, parent), child_frame_id=child, transform=transform
                 )
             )
-        self._write(topic, "tf2_msgs/msg/TFMessage", t, types["tf2_msgs/msg/TFMessage"](transforms=stamped))
+        self._write(topic, "tf2_msgs/msg/TFMessage", ns, types["tf2_msgs/msg/TFMessage"](transforms=stamped))
 
 
 @contextlib.contextmanager
@@ -258,18 +263,51 @@ def _quaternion(R: np.ndarray) -> np.ndarray:
     return np.append(xyz, np.cos(theta / 2))
 
 
-def write_joints_mcap(path: Path, joint_names: list[str], pantilt, poses, heads, results) -> None:
-    """`vservo joints`' estimates as ROS 2 messages: the joints (the URDF's names), the target's pose
-    and the frames' tree pantilt_base → camera → target."""
+@dataclass(frozen=True)
+class TfFrames:
+    """The frame names of an export's TF tree: the camera's, the pan/tilt head's base and the target's."""
+
+    camera: str = "camera"
+    base: str = "pantilt_base"
+    target: str = "target"
+
+    @property
+    def target_on_arm(self) -> str:
+        """Where the arm's estimated joints and e_M_o put the target (on ``target`` when all agree)."""
+        return f"{self.target}_on_arm"
+
+
+def recorded_frame(table: Path, asked: str | None) -> str:
+    """The camera's frame name: the one asked for, else the source's frame_id kept in the table's
+    sidecar (by `vservo track`, carried on by `vservo pose`), else ``camera``."""
+    if asked:
+        return asked
+    try:
+        meta = json.loads(Path(table).with_name(Path(table).stem + ".meta.json").read_text())
+        return str(meta["parameters"]["frame_id"] or TfFrames.camera)
+    except (OSError, ValueError, KeyError, TypeError):  # no sidecar, or one from before frame_id
+        return TfFrames.camera
+
+
+def write_joints_mcap(
+    path: Path, joint_names: list[str], links: tuple[str, str], rig, poses, heads, results, tf: TfFrames
+) -> None:
+    """`vservo joints`' estimates as ROS 2 messages, each at its image's stamp: the joints (the URDF's
+    names), the target's pose, the tree base → camera → target on /tf, and on /tf_static the arm's
+    base link in the head's base (pt_M_m) and the target on the end-effector link (e_M_o), so that
+    the joints pose the URDF where it stands. ``links`` is (base link, end-effector link)."""
+    base_link, ee_link = links
 
     def fill(w):
+        w.add_transforms("/tf_static", poses[0].stamp_ns, [(tf.base, base_link, rig.pt_M_m),
+                                                           (ee_link, tf.target_on_arm, rig.e_M_o)])  # fmt: skip
         for p, (pan, tilt), r in zip(poses, heads, results, strict=True):
-            tree = [("pantilt_base", "camera", pantilt.pt_M_c(pan, tilt))]
+            tree = [(tf.base, tf.camera, rig.pantilt.pt_M_c(pan, tilt))]
             if p.c_M_o is not None:
-                w.add_pose("/vservo/target_pose", p.t, p.c_M_o, "camera")
-                tree.append(("camera", "target", p.c_M_o))
-            w.add_transforms("/tf", p.t, tree)
+                w.add_pose("/vservo/target_pose", p.stamp_ns, p.c_M_o, tf.camera)
+                tree.append((tf.camera, tf.target, p.c_M_o))
+            w.add_transforms("/tf", p.stamp_ns, tree)
             if r.q is not None:
-                w.add_joint_state("/vservo/joint_states", p.t, joint_names, r.q)
+                w.add_joint_state("/vservo/joint_states", p.stamp_ns, joint_names, r.q)
 
     write_mcap(path, fill)

@@ -1,8 +1,9 @@
 """Image sources: a folder, a printf pattern, a glob, a video, a ROS 1 bag, a ROS 2 bag, an MCAP file.
 
-Every source yields `Frame`s: the 0-based position in the source as read, the time (the message
-stamp in a recording, frame / fps otherwise), the image as 8-bit grey, or None with the reason when
-it cannot be decoded — the run goes on and the frame's dots are lost.
+Every source yields `Frame`s: the 0-based position in the source as read, the time in integer
+nanoseconds (the message's header stamp in a recording, exactly; frame / fps otherwise), the image as
+8-bit grey, or None with the reason when it cannot be decoded — the run goes on and the frame's dots
+are lost — and the camera's frame_id when the message names one.
 """
 
 import base64
@@ -34,10 +35,16 @@ class Frame:
     """One image of a source; ``image`` is None when it could not be decoded (``error`` says why)."""
 
     index: int
-    t: float
+    stamp_ns: int
     image: np.ndarray | None
     name: str
     error: str | None = None
+    frame_id: str = ""  # the message header's, in a recording
+
+    @property
+    def t(self) -> float:
+        """The stamp in seconds."""
+        return self.stamp_ns / 1e9
 
 
 @dataclass
@@ -137,7 +144,7 @@ def _files_source(kind: str, files: list[Path], description: str, fps: float) ->
     def frames() -> Iterator[Frame]:
         for k, p in enumerate(files):
             image, trouble = read_image(p)
-            yield Frame(k, k / fps, image, str(p), trouble)
+            yield Frame(k, round(k * 1e9 / fps), image, str(p), trouble)
 
     return Source(kind, frames(), len(files), description)
 
@@ -162,7 +169,7 @@ def _video_source(path: Path, fps: float) -> Source:
                     ok, image = cap.read()
                 if not ok:
                     return
-                yield Frame(k, k / rate, cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), f"{path} frame {k}")
+                yield Frame(k, round(k * 1e9 / rate), cv2.cvtColor(image, cv2.COLOR_BGR2GRAY), f"{path} frame {k}")
                 k += 1
         finally:
             cap.release()
@@ -245,11 +252,12 @@ def decode_image_message(msg, msgtype: str, scale: float | None = None, source: 
     return cv2.cvtColor(pixels, code)
 
 
-def _stamp(msg, fallback_ns: int) -> float:
+def _stamp_ns(msg, fallback_ns: int) -> int:
+    """The header's stamp in nanoseconds, exactly (sec · 10⁹ + nanosec), or the log time without one."""
     stamp = getattr(getattr(msg, "header", None), "stamp", None)
     if stamp is not None and (stamp.sec or stamp.nanosec):
-        return stamp.sec + stamp.nanosec * 1e-9
-    return fallback_ns * 1e-9
+        return int(stamp.sec) * 1_000_000_000 + int(stamp.nanosec)
+    return int(fallback_ns)
 
 
 def _pick_topic(path: Path, topics: dict[str, str], wanted: str | None) -> str:
@@ -294,9 +302,10 @@ def _message_frame(k: int, t_ns: int, decode, msgtype: str, name: str, scale: fl
         image = decode_image_message(msg, msgtype, scale, topic)
         if image.size == 0:
             raise ValueError(f"an empty {image.shape[1] if image.ndim > 1 else 0}x{image.shape[0]} image")
-        return Frame(k, _stamp(msg, t_ns), image, name)
+        frame_id = str(getattr(getattr(msg, "header", None), "frame_id", "") or "")
+        return Frame(k, _stamp_ns(msg, t_ns), image, name, frame_id=frame_id)
     except Exception as e:  # a corrupt message is one lost frame, not a failed run
-        return Frame(k, t_ns * 1e-9, None, name, f"cannot decode: {e}")
+        return Frame(k, int(t_ns), None, name, f"cannot decode: {e}")
 
 
 @dataclass
@@ -419,7 +428,7 @@ class _FoxgloveImage:
                 "step": int(get("step") or 0),
             }
         )
-        return cls(SimpleNamespace(stamp=stamp), bytes(data), **fields)
+        return cls(SimpleNamespace(stamp=stamp, frame_id=get("frame_id") or ""), bytes(data), **fields)
 
 
 class Recording:
@@ -575,7 +584,7 @@ def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("
         raise VservoError(f"{path}: no such file or folder")
     with _open_recording(path) as rec:
         topic = rec.topic_of("sensor_msgs/msg/JointState", topic, "JointState", "pick one with --topic")
-        return [(_stamp(msg, t_ns), _joint_positions(path, topic, msg, names)) for t_ns, msg in rec.messages(topic)]
+        return [(_stamp_ns(msg, t_ns) / 1e9, _joint_positions(path, topic, msg, names)) for t_ns, msg in rec.messages(topic)]
 
 
 def _joint_positions(path: Path, topic: str, msg, names: tuple[str, ...]) -> np.ndarray:

@@ -17,8 +17,14 @@ from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 from vservo_cli.io.atomic import write_meta, write_text
 
-TRACK_COLUMNS = ("frame", "t", "dot", "u", "v", "area", "status")
-POSE_COLUMNS = ("frame", "t", "tx", "ty", "tz", "tux", "tuy", "tuz", "n_points", "rms_px", "status")
+TRACK_COLUMNS = ("frame", "t", "stamp_ns", "dot", "u", "v", "area", "status")
+POSE_VALUES = ("tx", "ty", "tz", "tux", "tuy", "tuz")
+POSE_COLUMNS = ("frame", "t", "stamp_ns", *POSE_VALUES, "n_points", "rms_px", "status")
+STAMP = "stamp_ns"  # the source's stamp, exact; a table without it (older vservo) has t alone
+
+
+def _required(columns: Sequence[str]) -> tuple[str, ...]:
+    return tuple(c for c in columns if c != STAMP)
 
 
 def _cell(value: Any) -> str:
@@ -61,6 +67,13 @@ def read_csv(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
         raise VservoError(f"{path}: cannot read table ({e})") from None
 
 
+def stamp_ns(row: dict[str, str], t: float, path: Path, line: int) -> int:
+    """The row's stamp_ns, or t in nanoseconds in a table without it."""
+    if (row.get(STAMP) or "").strip() == "":
+        return round(t * 1e9)
+    return number(row, STAMP, path, line, int)
+
+
 def number(row: dict[str, str], key: str, path: Path, line: int, kind=float):
     """A cell as a number (empty: NaN for floats); anything else is exit 2 naming file, line and column."""
     text = (row.get(key) or "").strip()
@@ -77,10 +90,14 @@ class TrackFrame:
     """One frame of tracks.csv: its dots, their pixels and statuses."""
 
     frame: int
-    t: float
+    stamp_ns: int
     dots: np.ndarray
     uv: np.ndarray
     status: tuple[str, ...]
+
+    @property
+    def t(self) -> float:
+        return self.stamp_ns / 1e9
 
 
 def read_tracks(path: Path) -> list[TrackFrame]:
@@ -90,9 +107,9 @@ def read_tracks(path: Path) -> list[TrackFrame]:
     together or that comes after a later one, a dot twice in a frame. A dot without finite u, v is
     dropped from its frame (its status becomes ``lost``) with a warning naming the line.
     """
-    rows = read_csv(path, TRACK_COLUMNS)
+    rows = read_csv(path, _required(TRACK_COLUMNS))
     frames: dict[int, list] = {}
-    last, previous_t = None, -math.inf
+    last, previous = None, -math.inf
     for line, row in enumerate(rows, start=2):
         f = number(row, "frame", path, line, int)
         if f != last:
@@ -116,13 +133,14 @@ def read_tracks(path: Path) -> list[TrackFrame]:
         t = number(row, "t", path, line)
         if not math.isfinite(t):
             raise VservoError(f"{path}:{line}: t = {t} is not a finite time")
-        if frames[f] and t != frames[f][0][0]:
-            raise VservoError(f"{path}:{line}: frame {f} has two times, {frames[f][0][0]} and {t}")
+        ns = stamp_ns(row, t, path, line)
+        if frames[f] and ns != frames[f][0][0]:
+            raise VservoError(f"{path}:{line}: frame {f} has two times, {frames[f][0][0] / 1e9} and {ns / 1e9}")
         if not frames[f]:
-            if t < previous_t:
-                raise VservoError(f"{path}:{line}: frame {f} at t = {t} comes before the previous frame ({previous_t})")
-            previous_t = t
-        frames[f].append((t, dot, u, v, status))
+            if ns < previous:
+                raise VservoError(f"{path}:{line}: frame {f} at t = {t} comes before the previous frame ({previous / 1e9})")
+            previous = ns
+        frames[f].append((ns, dot, u, v, status))
     out = []
     for f, items in frames.items():
         out.append(
@@ -170,22 +188,26 @@ class PoseRow:
     """One frame of poses.csv: cc_M_oc (None without a pose) and σ of (t, θu) when the table has them."""
 
     frame: int
-    t: float
+    stamp_ns: int
     c_M_o: np.ndarray | None
     std: np.ndarray | None
+
+    @property
+    def t(self) -> float:
+        return self.stamp_ns / 1e9
 
 
 def read_poses(path: Path) -> list[PoseRow]:
     """poses.csv; a frame twice or out of order, or a status that is not a pose's, is exit 2 naming
     the line."""
-    rows = read_csv(path, POSE_COLUMNS)
+    rows = read_csv(path, _required(POSE_COLUMNS))
     out = []
     std_cols = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
     seen: dict[int, list] = {}
     for line, row in enumerate(rows, start=2):
         frame, t = number(row, "frame", path, line, int), number(row, "t", path, line)
         _check_next_frame(path, line, frame, out[-1].frame if out else None, seen)
-        values = [number(row, k, path, line) for k in POSE_COLUMNS[2:8]]
+        values = [number(row, k, path, line) for k in POSE_VALUES]
         ok = _known(row, "status", POSE_STATUSES, path, line) == OK and np.all(np.isfinite(values))
         std = (
             np.array([number(row, k, path, line) for k in std_cols])
@@ -195,7 +217,7 @@ def read_poses(path: Path) -> list[PoseRow]:
         if std is not None and not np.all(np.isfinite(std)):
             std = None
         out.append(
-            PoseRow(frame, t, from_pose(np.array(values[:3]), np.array(values[3:])) if ok else None, std)
+            PoseRow(frame, stamp_ns(row, t, path, line), from_pose(np.array(values[:3]), np.array(values[3:])) if ok else None, std)
         )
     return out
 
@@ -239,13 +261,14 @@ def read_joint_table(path: Path, n: int) -> dict[int, np.ndarray]:
 
 
 def write_joints(out: Path, poses, results, n: int, inputs: list[Path], params: dict) -> None:
-    """joints.csv: frame, t, q0 … q{n-1}, branch, status, then σ of each joint when any frame has them."""
+    """joints.csv: frame, t, stamp_ns, q0 … q{n-1}, branch, status, then σ of each joint when any frame
+    has them."""
     with_std = any(r.std is not None for r in results)
-    columns = ["frame", "t", *[f"q{i}" for i in range(n)], "branch", "status"]
+    columns = ["frame", "t", STAMP, *[f"q{i}" for i in range(n)], "branch", "status"]
     columns += [f"std_q{i}" for i in range(n)] if with_std else []
     rows = []
     for p, r in zip(poses, results, strict=True):
-        row = [p.frame, p.t, *(r.q if r.q is not None else [None] * n), r.branch, r.status]
+        row = [p.frame, p.t, p.stamp_ns, *(r.q if r.q is not None else [None] * n), r.branch, r.status]
         if with_std:
             row += list(r.std) if r.std is not None else [None] * n
         rows.append(row)

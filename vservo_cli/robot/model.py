@@ -46,6 +46,13 @@ class Robot:
         return 0.5 * (self.lower + self.upper)
 
     @functools.cached_property
+    def base_link(self) -> str:
+        """The URDF's root link: the first body on the universe (F_m, which fk's poses are in)."""
+        return next(
+            f.name for f in self.model.frames if "BODY" in str(f.type) and _parent_joint(f) == 0
+        ).removesuffix(":link")
+
+    @functools.cached_property
     def turn(self) -> np.ndarray:
         """2π for a revolute joint, 0 for a prismatic one (float64, contiguous)."""
         return 2 * math.pi * np.asarray(self.revolute, dtype=float)
@@ -268,8 +275,7 @@ def _lock_off_chain(pin, model, frame_id: int, path: Path, held: dict[str, float
     """Lock the joints that are not between the base and the end effector (at their neutral
     values), and the ``held`` ones at the values given; (model, frame, what to warn of or None)."""
     frame = model.frames[frame_id]
-    parent = frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
-    chain = set(model.supports[parent])
+    chain = set(model.supports[_parent_joint(frame)])
     unknown = [n for n in held if not model.existJointName(n)]
     if unknown:
         names = ", ".join(model.names[i] for i in _moving(model))
@@ -290,6 +296,11 @@ def _lock_off_chain(pin, model, frame_id: int, path: Path, held: dict[str, float
     )  # fmt: skip
     reduced = pin.buildReducedModel(model, lock, q)
     return reduced, reduced.getFrameId(frame.name, frame.type), said
+
+
+def _parent_joint(frame) -> int:
+    """A frame's joint (Pinocchio 3 names it parentJoint, 2 parent)."""
+    return frame.parentJoint if hasattr(frame, "parentJoint") else frame.parent
 
 
 def _moving(model) -> list[int]:

@@ -17,7 +17,7 @@ from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUI
 from vservo_cli.core.target import Target
 from vservo_cli.io.atomic import write_bytes
 from vservo_cli.io.camera_file import read_camera
-from vservo_cli.io.recording import mcap_output, write_mcap
+from vservo_cli.io.recording import TfFrames, mcap_output, recorded_frame, write_mcap
 from vservo_cli.io.sources import CAMERA_INFO, Recording, camera_info, open_recording, open_source
 from vservo_cli.io.tables import POSE_COLUMNS, TRACK_COLUMNS, TrackFrame, read_tracks, write_csv
 from vservo_cli.io.target_file import load_target
@@ -50,7 +50,7 @@ def write_poses(
         t, tu = to_pose(r.c_M_o) if r.c_M_o is not None else ([None] * 3, [None] * 3)
         std = r.std if r.std is not None else [None] * 6
         dropped = int(f.dots[m][r.dropped]) if r.dropped is not None else None
-        rows.append([f.frame, f.t, *t, *tu, r.n_points, r.rms_px, r.status, *std, r.iterations, dropped])
+        rows.append([f.frame, f.t, f.stamp_ns, *t, *tu, r.n_points, r.rms_px, r.status, *std, r.iterations, dropped])
     write_csv(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], rows, inputs, params)
     return results
 
@@ -67,30 +67,32 @@ def pose_summary(results: list[PoseResult]) -> dict:
     }
 
 
-def write_pose_mcap(path: Path, frames: list[TrackFrame], results: list[PoseResult]) -> None:
-    """The poses as ROS 2 messages: /vservo/target_pose and /tf camera → target."""
+def write_pose_mcap(path: Path, frames: list[TrackFrame], results: list[PoseResult], tf: TfFrames) -> None:
+    """The poses as ROS 2 messages at their images' stamps: /vservo/target_pose and /tf camera → target."""
 
     def fill(w):
         for f, r in zip(frames, results, strict=True):
             if r.c_M_o is not None:
-                w.add_pose("/vservo/target_pose", f.t, r.c_M_o, "camera")
-                w.add_transforms("/tf", f.t, [("camera", "target", r.c_M_o)])
+                w.add_pose("/vservo/target_pose", f.stamp_ns, r.c_M_o, tf.camera)
+                w.add_transforms("/tf", f.stamp_ns, [(tf.camera, tf.target, r.c_M_o)])
 
     write_mcap(path, fill)
 
 
 def poses_of_tracks(
     tracks: Path, target: str, camera: Path, camera_name: str | None, method: str, robust: bool, out: Path,
-    mcap: Path | None, progress: Progress = _plain,
+    mcap: Path | None, progress: Progress = _plain, tf: TfFrames | None = None,
 ) -> dict:  # fmt: skip
-    """`vservo pose`: poses.csv (and the MCAP) from tracks.csv; returns `pose_summary`'s."""
+    """`vservo pose`: poses.csv (and the MCAP) from tracks.csv; returns `pose_summary`'s. The camera's
+    frame is ``tf.camera`` when given, else the source's as tracks.csv's sidecar keeps it."""
     tgt, cam, frames = load_target(target), read_camera(camera, camera_name), read_tracks(tracks)
     if not frames:
         raise VservoError(f"{tracks}: no frame in the table")
-    params = {"target": target, "method": method, "robust": robust}
+    tf = TfFrames(camera=recorded_frame(tracks, tf.camera if tf else None), target=tf.target if tf else "target")
+    params = {"target": target, "method": method, "robust": robust, "frame_id": tf.camera}
     results = write_poses(out, frames, tgt, cam, method, robust, [Path(tracks), Path(camera)], params, progress)
     if mcap is not None:
-        write_pose_mcap(mcap, frames, results)
+        write_pose_mcap(mcap, frames, results, tf)
     return pose_summary(results)
 
 
@@ -154,7 +156,7 @@ def as_track_frames(results: list[FrameTracks], ids) -> list[TrackFrame]:
             LOST if r.status[k] in MEASURED and not np.all(np.isfinite(uv[i])) else r.status[k]
             for i, k in enumerate(keep)
         )
-        out.append(TrackFrame(r.frame, r.t, np.array(ids, dtype=int)[keep], uv, status))
+        out.append(TrackFrame(r.frame, r.stamp_ns, np.array(ids, dtype=int)[keep], uv, status))
     return out
 
 
@@ -186,8 +188,10 @@ def drawn(r: FrameTracks, tgt: Target) -> np.ndarray:
     return canvas
 
 
-def _tracked(src, tgt, cam, clicks, overlay: Path | None, mcap: Path | None, progress: Progress) -> list[FrameTracks]:
-    """Every frame tracked, drawn into the overlay folder and the MCAP as it comes; the images dropped."""
+def _tracked(src, tgt, cam, clicks, overlay: Path | None, mcap: Path | None, progress: Progress,
+             camera_frame: str | None) -> list[FrameTracks]:  # fmt: skip
+    """Every frame tracked, drawn into the overlay folder and the MCAP (at its stamp, in its camera's
+    frame) as it comes; the images dropped."""
     import cv2
 
     results = []
@@ -199,7 +203,7 @@ def _tracked(src, tgt, cam, clicks, overlay: Path | None, mcap: Path | None, pro
                 if overlay is not None:
                     write_bytes(overlay / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
                 if video is not None:
-                    video.add_image("/vservo/overlay", r.t, canvas)
+                    video.add_image("/vservo/overlay", r.stamp_ns, canvas, camera_frame or r.frame_id or "camera")
             results.append(replace(r, image=None))
     return results
 
@@ -219,21 +223,24 @@ class TrackRun:
 def track_recording(
     source: str, rec: Recording | None, tgt: Target, cam: Camera | None, clicks, topic: str | None, first: int, last: int | None,
     out: Path, poses: Path | None, overlay: Path | None, mcap: Path | None, inputs: list[Path], params: dict,
-    progress: Progress = _plain,
+    progress: Progress = _plain, camera_frame: str | None = None,
 ) -> TrackRun:  # fmt: skip
     """`vservo track`: tracks.csv of a recording (and its overlays, their MCAP and, with ``poses``,
     poses.csv as `vservo pose` would make it from that tracks.csv); ``inputs`` and ``params`` go to
-    the tables' .meta.json."""
+    the tables' .meta.json, with the camera's frame (``camera_frame``, else the source's frame_id)."""
     src = rec.images(topic, first, last) if rec is not None else open_source(source, topic, first, last)
-    results = _tracked(src, tgt, cam, clicks, overlay, mcap, progress)
+    results = _tracked(src, tgt, cam, clicks, overlay, mcap, progress, camera_frame)
     rows = [row for r in results for row in r.rows(tgt.ids)]
     if not rows:
         raise VservoError(f"{source}: no frame in the selected range")
+    frame_id = camera_frame or next((r.frame_id for r in results if r.frame_id), TfFrames.camera)
+    params = {**params, "frame_id": frame_id}
     write_csv(out, TRACK_COLUMNS, rows, inputs, params)
     summary = None
     if poses is not None:
         table = as_track_frames(results, tgt.ids)
-        pose_params = {"target": params["target"], "method": "dementhon-lm", "robust": False, "tracks": str(out)}
+        pose_params = {"target": params["target"], "method": "dementhon-lm", "robust": False, "tracks": str(out),
+                       "frame_id": frame_id}  # fmt: skip
         written = write_poses(poses, table, tgt, cam, "dementhon-lm", False, inputs, pose_params, progress)
         summary = pose_summary(written)
     seen = [r.frame for r in results if any(s in MEASURED for s in r.status)]

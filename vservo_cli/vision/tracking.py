@@ -31,17 +31,22 @@ class FrameTracks:
     """One frame's result: per target dot (target order), its pixel (NaN when unknown), area, status."""
 
     frame: int
-    t: float
+    stamp_ns: int
     uv: np.ndarray
     area: np.ndarray
     status: tuple[str, ...]
     c_M_o: np.ndarray | None = None
     image: np.ndarray | None = field(default=None, repr=False)  # the frame tracked (None: undecodable)
+    frame_id: str = ""  # the camera's, as the source's message names it
+
+    @property
+    def t(self) -> float:
+        return self.stamp_ns / 1e9
 
     def rows(self, ids) -> list[list]:
         """tracks.csv's rows of this frame (dots followed only)."""
         return [
-            [self.frame, self.t, dot, self.uv[k, 0], self.uv[k, 1], self.area[k], s]
+            [self.frame, self.t, self.stamp_ns, dot, self.uv[k, 0], self.uv[k, 1], self.area[k], s]
             for k, (dot, s) in enumerate(zip(ids, self.status, strict=True))
             if s != UNTRACKED
         ]
@@ -257,4 +262,4 @@ def track_sequence(
         uv_f, area, status = tracker.step(f.image)
         if cam is None:
             status = [s if row in tracker.dots else UNTRACKED for row, s in enumerate(status)]
-        yield FrameTracks(f.index, f.t, uv_f, area, tuple(status), tracker.c_M_o, f.image)
+        yield FrameTracks(f.index, f.stamp_ns, uv_f, area, tuple(status), tracker.c_M_o, f.image, f.frame_id)
