@@ -113,14 +113,25 @@ def render(
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
     image = options.gain * image + options.offset
-    if options.noise > 0:  # in place: a frame's whole-image passes are most of its cost
-        noisy = np.random.default_rng(options.seed).normal(0.0, options.noise, image.shape)
-        noisy += image
-        image = noisy
     centres[~inside] = np.nan
     centroids[~inside] = np.nan
+    if options.noise > 0:
+        return Rendered(_with_noise(image, options.noise, options.seed), centres, centroids, areas, inside)
     np.clip(np.rint(image, out=image), 0, 255, out=image)
     return Rendered(image.astype(np.uint8), centres, centroids, areas, inside)
+
+
+def _with_noise(image: np.ndarray, sigma: float, seed: int) -> np.ndarray:
+    """The 8-bit image of ``image`` plus Gaussian noise of σ ``sigma`` grey levels, independent per
+    pixel: OpenCV's normal generator (seeded from ``seed`` through NumPy's SeedSequence, as its seed
+    is a C int) draws float32 normals, and one pass adds them, rounds half to even and saturates to
+    0..255 — a third of the cost of NumPy's float64 draw and passes, which were most of a frame's."""
+    import cv2
+
+    noise = np.empty(image.shape, np.float32)
+    cv2.setRNGSeed(int(np.random.SeedSequence(seed).generate_state(1)[0] >> 1))  # this thread's generator
+    cv2.randn(noise, 0.0, float(sigma))
+    return cv2.add(image, noise, dtype=cv2.CV_8U)
 
 
 def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions):
