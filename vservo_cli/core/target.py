@@ -1,4 +1,5 @@
-"""The target: white dots on the end-effector, their centres, radii and normals in the target frame o."""
+"""The target: white dots on the end-effector, their centres, radii and normals in the target frame o,
+and printed fiducials (AprilTag, ArUco), each of whose four corners is a point of the target."""
 
 import itertools
 from dataclasses import dataclass
@@ -7,16 +8,67 @@ import numpy as np
 
 from vservo_cli.core.errors import VservoError
 
+# A tag's corners in its own frame, in the order OpenCV's ArucoDetector gives them (top-left,
+# top-right, bottom-right, bottom-left as printed), per unit of side: OpenCV's ArUco frame, the origin
+# at the black square's centre, x right and y up as printed, z out of the face. ViSP's
+# (vpDetectorAprilTag's) tag frame is this one turned by π about z.
+TAG_CORNERS = np.array([[-0.5, 0.5, 0.0], [0.5, 0.5, 0.0], [0.5, -0.5, 0.0], [-0.5, -0.5, 0.0]])
+
+
+# The families OpenCV's cv2.aruco detects, by its dictionaries' names less DICT_
+TAG_FAMILIES = (
+    *(f"APRILTAG_{f}" for f in ("16H5", "25H9", "36H10", "36H11")),
+    *(f"{n}X{n}_{m}" for n in (4, 5, 6, 7) for m in (50, 100, 250, 1000)),
+    "ARUCO_ORIGINAL",
+    "ARUCO_MIP_36H12",
+)
+
+
+def family_name(text: str) -> str:
+    """A family as `TAG_FAMILIES` names it, from any usual spelling (36h11, tag36h11,
+    DICT_APRILTAG_36h11, 4x4_50, aruco_original); an unknown one is a ValueError listing them."""
+    name = text.strip().upper().removeprefix("DICT_").removeprefix("APRILTAG_").removeprefix("TAG")
+    name = f"APRILTAG_{name}" if f"APRILTAG_{name}" in TAG_FAMILIES else name
+    if name not in TAG_FAMILIES:
+        raise ValueError(f"unknown tag family {text!r} (one of {', '.join(TAG_FAMILIES)})")
+    return name
+
+
+def corner_id(tag: int, k: int) -> int:
+    """The feature id of corner ``k`` (0..3, `TAG_CORNERS`' order) of tag ``tag`` in the tables."""
+    return 4 * tag + k
+
+
+@dataclass(frozen=True)
+class Tag:
+    """A printed tag: its id in ``family`` (OpenCV's dictionary name), the black square's side (m)
+    and its pose in the target frame."""
+
+    id: int
+    family: str
+    size: float
+    o_M_t: np.ndarray
+
+    def corners(self) -> np.ndarray:
+        """The four corners in the target frame (4,3), `TAG_CORNERS`' order."""
+        return (self.size * TAG_CORNERS) @ self.o_M_t[:3, :3].T + self.o_M_t[:3, 3]
+
 
 @dataclass(frozen=True, eq=False)
 class Target:
-    """Dots ``ids`` with centres ``xyz`` (N,3, m), ``radius`` (N, m) and unit ``normal`` (N,3)."""
+    """Points ``ids`` with centres ``xyz`` (N,3, m), ``radius`` (N, m) and unit ``normal`` (N,3): the
+    dots, then each tag's corners (radius 0, the tag's face normal; ids by `corner_id`)."""
 
     name: str
     ids: tuple[int, ...]
     xyz: np.ndarray
     radius: np.ndarray
     normal: np.ndarray
+    tags: tuple[Tag, ...] = ()
+
+    @property
+    def has_dots(self) -> bool:
+        return len(self.ids) > 4 * len(self.tags)
 
     def index(self, dot_ids) -> np.ndarray:
         """Rows of the dots with these ids; an id not in the target is a VservoError naming it."""

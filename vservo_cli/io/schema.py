@@ -5,10 +5,19 @@ import math
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, StrictInt, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StrictInt,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose
+from vservo_cli.core.target import family_name
 from vservo_cli.robot.head import PanTilt, Rig
 
 
@@ -70,26 +79,55 @@ class DotModel(Strict):
 MAX_DOTS = 10_000  # a target's dots; the auto initialisation's hypotheses grow as their fourth power
 
 
+class TagModel(Strict):
+    """A printed tag: ``id`` in ``family``, the black square's ``size`` (m), its ``pose`` in the target."""
+
+    id: StrictInt = Field(ge=0, le=2**29 - 1)  # its corners' feature ids, 4·id + k, stay int32
+    family: str
+    size: float = Field(gt=0)
+    pose: PoseModel = PoseModel()
+
+    _family = field_validator("family")(family_name)
+
+
 class TargetModel(Strict):
-    """A target file: ``name`` and its ``dots`` (section 3.1's white dots on black)."""
+    """A target file: ``name``, its ``dots`` (section 3.1's white dots on black) and its ``tags``."""
 
     name: str | None = None
-    dots: list[DotModel]
+    dots: list[DotModel] = []
+    tags: list[TagModel] = []
 
     @field_validator("dots")
     @classmethod
-    def _enough_distinct(cls, dots: list[DotModel]) -> list[DotModel]:
-        ids = [d.id for d in dots]
+    def _distinct(cls, dots: list[DotModel]) -> list[DotModel]:
         seen: set[int] = set()
-        for i in ids:
-            if i in seen:
-                raise ValueError(f"dot id {i} appears twice")
-            seen.add(i)
-        if len(ids) < 4:
-            raise ValueError(f"{len(ids)} dots; a pose needs a target of at least 4")
-        if len(ids) > MAX_DOTS:
-            raise ValueError(f"{len(ids)} dots; a target has at most {MAX_DOTS}")
+        for d in dots:
+            if d.id in seen:
+                raise ValueError(f"dot id {d.id} appears twice")
+            seen.add(d.id)
+        if len(dots) > MAX_DOTS:
+            raise ValueError(f"{len(dots)} dots; a target has at most {MAX_DOTS}")
         return dots
+
+    @field_validator("tags")
+    @classmethod
+    def _distinct_tags(cls, tags: list[TagModel]) -> list[TagModel]:
+        seen: set[int] = set()
+        for t in tags:
+            if t.id in seen:
+                raise ValueError(f"tag id {t.id} appears twice (a detection could not tell them apart)")
+            seen.add(t.id)
+        return tags
+
+    @model_validator(mode="after")
+    def _points(self) -> "TargetModel":
+        corners = {4 * t.id + k: t.id for t in self.tags for k in range(4)}
+        clash = next((d.id for d in self.dots if d.id in corners), None)
+        if clash is not None:
+            raise ValueError(f"dot id {clash} is a corner of tag {corners[clash]} (tag t's corners are 4t … 4t+3)")
+        if len(self.dots) + 4 * len(self.tags) < 4:
+            raise ValueError(f"{len(self.dots)} dots and no tag; a pose needs a target of at least 4 points")
+        return self
 
 
 MAX_YAML_NODES = 100_000  # values in a document once its aliases are expanded (a file is at most 1 MB)

@@ -1,4 +1,5 @@
-"""Target files (YAML): a name and its dots (section 3.1's white dots on black), or a built-in name."""
+"""Target files (YAML): a name, its dots (section 3.1's white dots on black) and its printed tags, or
+a built-in name."""
 
 import functools
 from pathlib import Path
@@ -9,7 +10,7 @@ import yaml
 from vservo_cli.core.builtin import resolve
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.files import check_input, read_text
-from vservo_cli.core.target import Target
+from vservo_cli.core.target import Tag, Target, corner_id
 from vservo_cli.io.schema import TargetModel, load_yaml, validate_model
 
 
@@ -33,12 +34,16 @@ def _parsed_target(path: str, mtime_ns: int, size: int) -> Target:
     except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
         raise VservoError(f"{path}: cannot read target file ({str(e).splitlines()[0]})") from None
     model = validate_model(TargetModel, doc, path)
-    normal = np.array([d.normal for d in model.dots], dtype=float)
+    tags = tuple(Tag(t.id, t.family, t.size, t.pose.matrix()) for t in model.tags)
+    dots = np.array([d.xyz for d in model.dots], dtype=float).reshape(-1, 3)
+    normal = np.array([d.normal for d in model.dots], dtype=float).reshape(-1, 3)
+    faces = [np.tile(t.o_M_t[:3, 2], (4, 1)) for t in tags]  # a corner's normal: its tag's face
     arrays = (
-        np.array([d.xyz for d in model.dots], dtype=float),
-        np.array([d.radius for d in model.dots], dtype=float),
-        normal / np.linalg.norm(normal, axis=1, keepdims=True),
+        np.vstack([dots, *(t.corners() for t in tags)]),
+        np.concatenate([[d.radius for d in model.dots], np.zeros(4 * len(tags))]),
+        np.vstack([normal / np.linalg.norm(normal, axis=1, keepdims=True), *faces]),
     )
     for a in arrays:
         a.flags.writeable = False
-    return Target(model.name or Path(path).stem, tuple(d.id for d in model.dots), *arrays)
+    ids = tuple(d.id for d in model.dots) + tuple(corner_id(t.id, k) for t in tags for k in range(4))
+    return Target(model.name or Path(path).stem, ids, *arrays, tags=tags)

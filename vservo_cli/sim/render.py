@@ -13,6 +13,7 @@ from functools import lru_cache
 import numpy as np
 
 from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.errors import VservoError
 from vservo_cli.core.target import Target, visible
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
@@ -108,6 +109,9 @@ def render(
 
     if not (cam.width > 0 and cam.height > 0):
         raise ValueError("rendering needs the camera's image size")
+    if target.tags:
+        raise VservoError(f"target {target.name!r} has tags: the renderer draws dots only (tags are followed "
+                          "in recorded images, and at feature level)")  # fmt: skip
     outlines, centres, centroids, areas, inside = _outlines(target, cam, c_M_o, options)
     image = _scene(outlines, cam.width, cam.height, options)
     if options.blur > 0:

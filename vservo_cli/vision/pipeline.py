@@ -22,6 +22,7 @@ from vservo_cli.io.sources import CAMERA_INFO, Recording, camera_info, open_reco
 from vservo_cli.io.tables import POSE_COLUMNS, TRACK_COLUMNS, TrackFrame, read_tracks, write_csv
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import PoseResult, estimate_poses
+from vservo_cli.vision.tags import track_tags
 from vservo_cli.vision.tracking import FrameTracks, lost_for_good, track_sequence
 
 STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
@@ -197,7 +198,8 @@ def _tracked(src, tgt, cam, clicks, overlay: Path | None, mcap: Path | None, pro
     results = []
     with contextlib.ExitStack() as stack:
         video = stack.enter_context(mcap_output(mcap)) if mcap is not None else None
-        for r in progress(track_sequence(src.frames, tgt, cam, clicks), src.count or 0, "track"):
+        followed = track_tags(src.frames, tgt) if tgt.tags else track_sequence(src.frames, tgt, cam, clicks)
+        for r in progress(followed, src.count or 0, "track"):
             if overlay is not None or video is not None:
                 canvas = drawn(r, tgt)
                 if overlay is not None:

@@ -1,0 +1,171 @@
+"""Printed tags against ViSP's real test image `AprilTag/AprilTag.pgm` (visp-images-data), which
+ships the AprilTag library's corners and vpDetectorAprilTag's poses of its 12 tags beside it."""
+
+import csv
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.conftest import run_vservo
+from vservo_cli.core.errors import VservoWarning
+from vservo_cli.core.geometry import from_pose
+from vservo_cli.io.camera_file import read_camera
+from vservo_cli.io.target_file import load_target
+from vservo_cli.vision.pose import estimate_pose
+from vservo_cli.vision.tags import detect_tags, track_tags
+
+IDS = list(range(8, 20))
+SIZE = 0.053  # the black square's side, m
+# ViSP's test camera for this image (tutorial-apriltag-detector's), no distortion
+CAMERA = """image_width: 640
+image_height: 480
+camera_name: visp-apriltag
+camera_matrix: {rows: 3, cols: 3, data: [615.1674805, 0, 312.1889954, 0, 615.1675415, 243.4373779, 0, 0, 1]}
+distortion_model: plumb_bob
+distortion_coefficients: {rows: 1, cols: 5, data: [0, 0, 0, 0, 0]}
+"""
+
+
+def tag_target(path: Path, ids, family: str = "36h11") -> Path:
+    path.write_text(f"name: {path.stem}\ntags:\n" + "".join(f"  - {{id: {i}, family: {family}, size: {SIZE}}}\n" for i in ids))
+    return path
+
+
+def truth(visp_images: Path, name: str) -> dict[int, np.ndarray]:
+    """A ground-truth file of the AprilTag folder: {id: its rows of numbers}."""
+    out: dict[int, list] = {}
+    for line in (visp_images / "AprilTag" / name).read_text().splitlines():
+        if line.startswith("36h11_id:"):
+            tag = out.setdefault(int(line.rsplit("_", 1)[1]), [])
+        elif line.strip():
+            tag.append([float(x) for x in line.split()])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def truth_corners(visp_images: Path) -> dict[int, np.ndarray]:
+    """The AprilTag library's corners in vservo's convention and OpenCV's order: the file's rows are
+    (v, u) with pixel centres at +0.5 (the library's), in the other sense from OpenCV's and two
+    corners on (its first is at ViSP's (−s/2, −s/2), OpenCV's at ViSP's (+s/2, −s/2))."""
+    return {k: np.roll((c[:, ::-1] - 0.5)[::-1], 2, axis=0) for k, c in truth(visp_images, "ground_truth_detection.txt").items()}
+
+
+def angle(R: np.ndarray) -> float:
+    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+
+
+def visp_pose(row: np.ndarray) -> np.ndarray:
+    """vpDetectorAprilTag's pose of a tag (t, θu of c_M_visp) as c_M_t in vservo's tag frame, which
+    is ViSP's turned by π about z."""
+    return from_pose(row[:3], row[3:]) @ np.diag([-1.0, -1.0, 1.0, 1.0])
+
+
+def test_the_twelve_tags_of_visps_image(visp_images, tmp_path):
+    """All 12 tags found with their ids; every corner within 0.5 px of the AprilTag library's
+    (0.25 px here); each tag's pose from its corners (DeMenthon + Lowe's LM, the pipeline's) within
+    5 mm and 0.005 rad of vpDetectorAprilTag's (its tag frame turned by π about z: vservo's)."""
+    import cv2
+
+    image = cv2.imread(str(visp_images / "AprilTag" / "AprilTag.pgm"), cv2.IMREAD_GRAYSCALE)
+    target = load_target(tag_target(tmp_path / "visp-tags.yaml", IDS))
+    found = detect_tags(image, target)
+    assert sorted(found.corners) == IDS and found.unknown == 0 and found.repeated == ()
+    corners = truth_corners(visp_images)
+    worst = max(np.abs(found.corners[i] - corners[i]).max() for i in IDS)
+    assert worst < 0.5
+    (tmp_path / "cam.yaml").write_text(CAMERA)
+    cam = read_camera(tmp_path / "cam.yaml")
+    poses = truth(visp_images, "ground_truth_pose.txt")
+    for k, i in enumerate(IDS):
+        r = estimate_pose(target.xyz[4 * k : 4 * k + 4], found.corners[i], cam)
+        expected = visp_pose(poses[i][0])
+        assert r.status == "ok"
+        assert np.linalg.norm(r.c_M_o[:3, 3] - expected[:3, 3]) < 0.005
+        assert angle(r.c_M_o[:3, :3].T @ expected[:3, :3]) < 0.005, i
+
+
+def test_track_and_pose_one_tag_through_the_commands(visp_images, tmp_path):
+    """`vservo track --poses` with a target of tag 18 alone (the one seen nearly frontally) on the
+    image: its four corners tracked, the 11 other tags counted as ignored in one warning, and
+    poses.csv within 5 mm / 0.005 rad of vpDetectorAprilTag's pose."""
+    (tmp_path / "cam.yaml").write_text(CAMERA)
+    r = run_vservo("track", visp_images / "AprilTag" / "AprilTag.pgm", "--target", tag_target(tmp_path / "t18.yaml", [18]),
+                   "--camera", tmp_path / "cam.yaml", "--out", tmp_path / "tracks.csv", "--poses", tmp_path / "poses.csv")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    assert "11 detections of tags not in target 't18' ignored" in r.stderr
+    rows = list(csv.DictReader((tmp_path / "tracks.csv").read_text().splitlines()))
+    assert [(int(x["dot"]), x["status"]) for x in rows] == [(72 + k, "tracked") for k in range(4)]
+    uv = np.array([[float(x["u"]), float(x["v"])] for x in rows])
+    assert np.abs(uv - truth_corners(visp_images)[18]).max() < 0.5
+    [pose] = list(csv.DictReader((tmp_path / "poses.csv").read_text().splitlines()))
+    got = from_pose(np.array([float(pose[c]) for c in ("tx", "ty", "tz")]),
+                    np.array([float(pose[c]) for c in ("tux", "tuy", "tuz")]))  # fmt: skip
+    expected = visp_pose(truth(visp_images, "ground_truth_pose.txt")[18][0])
+    assert np.linalg.norm(got[:3, 3] - expected[:3, 3]) < 0.005 and angle(got[:3, :3].T @ expected[:3, :3]) < 0.005
+
+
+def test_a_moving_tag_is_followed_and_a_twice_printed_one_left_out(visp_images, tmp_path):
+    """Frames of the image shifted by whole pixels (so each corner's truth is the first frame's
+    plus the shift): every frame's corners follow the shift within 0.02 px, the later frames found
+    in the region the previous one predicts; an image where tag 19 is printed twice leaves tag 19
+    out (lost, with a warning) and keeps the others."""
+    import cv2
+
+    from vservo_cli.io.sources import Frame
+
+    image = cv2.imread(str(visp_images / "AprilTag" / "AprilTag.pgm"), cv2.IMREAD_GRAYSCALE)
+    target = load_target(tag_target(tmp_path / "t.yaml", [9, 12, 19]))
+    shifts = [(0, 0), (3, 1), (7, -2), (12, -4)]
+    frames = [Frame(k, k * 40_000_000, np.roll(image, (dy, dx), axis=(0, 1)), f"frame {k}") for k, (dx, dy) in enumerate(shifts)]
+    twice = image.copy()
+    twice[320:430, 420:570] = image[185:295, 105:255]  # tag 19 and its white margin, printed again below
+    with warnings.catch_warnings(record=True) as said:
+        warnings.simplefilter("always", VservoWarning)
+        tracks = list(track_tags(frames, target))
+        assert not [w for w in said if "twice" in str(w.message)]
+        said.clear()
+        [alone] = track_tags([Frame(0, 0, twice, "twice")], target)  # a first frame: the whole image searched
+    first = tracks[0].uv
+    for r, (dx, dy) in zip(tracks, shifts, strict=True):
+        assert r.status == ("tracked",) * 12
+        assert np.abs(r.uv - (first + np.array([dx, dy]))).max() < 0.02
+    assert alone.status == ("tracked",) * 8 + ("lost",) * 4
+    assert [str(w.message) for w in said] == [
+        "9 detections of tags not in target 't' ignored",
+        "tag 19 of target 't' seen twice in a frame: left out there (two prints of one id cannot be told apart)",
+    ]
+
+
+@pytest.mark.parametrize(
+    ("tags", "message"),
+    [
+        ("  - {id: 1, family: 36h12, size: 0.05}\n", "unknown tag family '36h12' (one of APRILTAG_16H5"),
+        ("  - {id: 1, family: 36h11, size: 0.05}\n  - {id: 1, family: 4x4_50, size: 0.05}\n", "tag id 1 appears twice"),
+        ("  - {id: 1, family: 36h11, size: 0}\n", "size"),
+    ],
+)
+def test_a_wrong_tag_is_named(tmp_path, tags, message):
+    (tmp_path / "t.yaml").write_text("name: t\ntags:\n" + tags)
+    r = run_vservo("track", tmp_path / "x.png", "--target", tmp_path / "t.yaml", "--out", tmp_path / "o.csv")
+    assert r.returncode == 2 and message in r.stderr and r.stderr.count("\n") == 1, r.stderr
+
+
+def test_a_dot_on_a_tags_corner_id_is_refused(tmp_path):
+    """Tag t's corners are features 4t … 4t+3 of the tables: a dot with one of those ids is refused."""
+    (tmp_path / "t.yaml").write_text(
+        "name: t\ndots:\n  - {id: 9, xyz: [0, 0, 0]}\ntags:\n  - {id: 2, family: 36h11, size: 0.05}\n"
+    )
+    r = run_vservo("pose", tmp_path / "tracks.csv", "--target", tmp_path / "t.yaml", "--camera", "x", "--out", tmp_path / "p.csv")
+    assert r.returncode == 2 and "dot id 9 is a corner of tag 2" in r.stderr, r.stderr
+
+
+def test_a_tag_placed_in_the_target():
+    """A tag's corners in the target frame are its pose applied to ±size/2 in its own frame."""
+    from vservo_cli.core.target import TAG_CORNERS, Tag
+
+    o_M_t = from_pose(np.array([0.1, -0.02, 0.3]), np.array([0.2, -0.4, 1.1]))
+    tag = Tag(3, "APRILTAG_36H11", 0.04, o_M_t)
+    expected = (o_M_t @ np.c_[0.04 * TAG_CORNERS, np.ones(4)].T).T[:, :3]
+    np.testing.assert_allclose(tag.corners(), expected, atol=1e-15)
+    assert np.allclose(np.linalg.norm(tag.corners() - tag.corners()[[1, 2, 3, 0]], axis=1), 0.04)
