@@ -284,14 +284,14 @@ def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report)
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 93 distinct when
-    the tables and the suite's runs go through the images (26 of them) and the sensitivity sweep and
-    the fits' runs (each row with and without the fitted value) do not, 70 when everything is
-    feature-level. The run whose estimate left the joint
+    """Rows that ask for the same scenario through the same pipeline share one run: 97 distinct when
+    the tables, the suite's runs and the four tag variants go through the images (30 of them) and the
+    sensitivity sweep and the fits' runs (each row with and without the fitted value) do not, 70 when
+    everything is feature-level (no tag variant then). The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 93 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 93
-    assert sum(r["pipeline"] == "images" for r in runs) == 26
+    assert len(runs) == 97 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 97
+    assert sum(r["pipeline"] == "images" for r in runs) == 30
     assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
@@ -475,3 +475,47 @@ def test_monte_carlo_over_intrinsics_and_rig(tmp_path):
     assert len({x["seed"] for x in rows}) == 6 and all(x["status"] == "converged" for x in rows)
     again = run_vservo(*args, "--json")
     assert '"made": 0' in again.stdout
+
+
+@pytest.mark.slow
+def test_the_report_sets_tags_beside_dots(whole_report):
+    """The report's "Dots and tags" section: each table task's calibrated row with the dots and with
+    the tag cylinder, through the image pipeline, each row's true error and verdict on 5 mm / 1° as
+    runs.csv has the run (the verdict computed, `no` where it misses), and its missed frames."""
+    md = (whole_report / "report.md").read_text()
+    section = md.split("## Dots and tags", 1)[1].split("\n## ", 1)[0]
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in section.splitlines() if line.startswith("| paper-")]
+    assert [(r[0], r[1]) for r in rows] == [
+        (task, target)
+        for task in ("paper-table1", "paper-table2-rot", "paper-table2-trans", "paper-table2-full")
+        for target in ("dots", "tags")
+    ]
+    runs = {(r["scenario"], r["set"], r["pipeline"]): r for r in read(whole_report / "runs.csv")}
+    for task, target, status, iterations, error, within, missed in rows:
+        scenario = task if target == "dots" else f"{task}-tags"
+        sets = "{}" if task == "paper-table1" else '{"pantilt_control": false}'
+        run = runs[(scenario, sets, "images")]
+        assert (status, iterations, missed) == (run["status"], run["iterations"], run["missed_frames"])
+        mm, deg = float(run["error_mm"]), float(run["error_deg"])
+        assert error == f"{mm:.2f}, {deg:.3f}"
+        assert within == ("yes" if mm <= 5 and deg <= 1 else "no")
+
+
+def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
+    """A results.csv written before the missed_frames column is read (that count unknown, an empty
+    cell) and written back with the column."""
+    from vservo_cli.experiment.sweep.jobs import OUTCOME, Job, Outcome
+    from vservo_cli.experiment.sweep.store import ResultStore
+
+    job = Job("paper-table2-trans", {"camera_error": 0.2})
+    old = [c for c in OUTCOME if c != "missed_frames"]
+    cells = Outcome("converged", True, 12, (1.0,) * 6, (2.0,) * 6, 0, 0.5, 0.1, None).cells()
+    (tmp_path / "results.csv").write_text(
+        ",".join(["scenario", "camera_error", *old]) + "\n"
+        + ",".join(["paper-table2-trans", "0.2", *(cells[c] for c in old)]) + "\n"
+    )
+    store = ResultStore(tmp_path / "results.csv", ["scenario", "camera_error"], [job])
+    assert store.done(job) and store.outcome(job).missed_frames is None and store.outcome(job).iterations == 12
+    store.flush()
+    header, row = (tmp_path / "results.csv").read_text().splitlines()
+    assert header.endswith(",missed_frames") and row.endswith(",")

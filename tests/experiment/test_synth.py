@@ -82,6 +82,31 @@ def test_synth_then_track_pose_joints_recovers_the_truth(tmp_path, fmt, source):
 
 
 @pytest.mark.slow
+@pytest.mark.parametrize("fmt,source", [("mcap", "recording.mcap"), ("ros2", "recording")])
+def test_a_tagged_target_recorded_then_tracked_and_posed(tmp_path, fmt, source):
+    """`paper-table2-rot-tags` recorded (rendered tags) as an MCAP and a ROS 2 bag: `vservo track`
+    finds the tags in every frame with no --init, and `vservo pose` gives the truth written beside
+    the recording within 3 mm / 0.5°."""
+    r = run_vservo("synth", "paper-table2-rot-tags", "--set", "max_iterations=30", "--out", tmp_path, "--format", fmt)
+    assert r.returncode == 0, r.stderr
+    for args in (
+        ["track", tmp_path / source, "--topic", "/camera/image_raw", "--target", tmp_path / "target.yaml",
+         "--camera", tmp_path / "camera.yaml", "--out", tmp_path / "tracks.csv"],
+        ["pose", tmp_path / "tracks.csv", "--target", tmp_path / "target.yaml", "--camera", tmp_path / "camera.yaml",
+         "--out", tmp_path / "poses.csv"],
+    ):  # fmt: skip
+        r = run_vservo(*args)
+        assert r.returncode == 0, r.stderr
+    with open(tmp_path / "poses.csv") as f:
+        assert {row["status"] for row in csv.DictReader(f)} == {"ok"}
+    pose_cols = ["tx", "ty", "tz", "tux", "tuy", "tuz"]
+    poses, truth = table(tmp_path / "poses.csv", pose_cols), table(tmp_path / "truth_poses.csv", pose_cols)
+    assert len(poses) == len(truth) == 30
+    assert np.abs(poses[:, :3] - truth[:, :3]).max() < 0.003
+    assert np.degrees(np.abs(poses[:, 3:] - truth[:, 3:]).max()) < 0.5
+
+
+@pytest.mark.slow
 def test_synth_refuses_to_overwrite(tmp_path):
     """A second synth into the same folder is exit 2: a recording is never overwritten."""
     assert (

@@ -33,6 +33,15 @@ def tag_target(path: Path, ids, family: str = "36h11") -> Path:
     return path
 
 
+def tag_target_text(name: str, tags: str) -> Path:
+    """A target file of ``tags`` (YAML list items) in a fresh temporary folder."""
+    import tempfile
+
+    path = Path(tempfile.mkdtemp()) / f"{name}.yaml"
+    path.write_text(f"name: {name}\ntags:\n{tags}")
+    return path
+
+
 def truth(visp_images: Path, name: str) -> dict[int, np.ndarray]:
     """A ground-truth file of the AprilTag folder: {id: its rows of numbers}."""
     out: dict[int, list] = {}
@@ -169,3 +178,64 @@ def test_a_tag_placed_in_the_target():
     expected = (o_M_t @ np.c_[0.04 * TAG_CORNERS, np.ones(4)].T).T[:, :3]
     np.testing.assert_allclose(tag.corners(), expected, atol=1e-15)
     assert np.allclose(np.linalg.norm(tag.corners() - tag.corners()[[1, 2, 3, 0]], axis=1), 0.04)
+
+
+def rendered_plate(poses, noise: float = 0.0):
+    """The tag plate rendered at each of ``poses`` (c_M_o), with its corners' truth."""
+    from vservo_cli.core.camera import Camera
+    from vservo_cli.sim.render import RenderOptions, render
+
+    cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+    target = load_target("tag-plate")
+    return cam, target, [render(target, cam, c_M_o, RenderOptions(noise=noise, seed=k)) for k, c_M_o in enumerate(poses)]
+
+
+def facing(t, thetau) -> np.ndarray:
+    return from_pose(np.asarray(t, dtype=float), np.asarray(thetau, dtype=float)) @ np.diag([1.0, -1.0, -1.0, 1.0])
+
+
+def test_rendered_tags_are_found_where_they_were_drawn_and_posed_at_the_bound():
+    """Rendered tag plates (20 poses): every corner found within 0.05 px RMS of its projection; with
+    0.3 px Gaussian noise added to those corners, the pose's RMS errors are within 1.1 × the
+    Cramér–Rao bound of 0.3 px corner noise (the detector adds 0.03 px of its own)."""
+    from vservo_cli.vision.pose import cramer_rao
+
+    rng = np.random.default_rng(1)
+    poses = [facing([*rng.uniform(-0.05, 0.05, 2), rng.uniform(0.4, 0.7)], rng.uniform(-0.3, 0.3, 3)) for _ in range(20)]
+    cam, target, frames = rendered_plate(poses)
+    errors, ratios = [], []
+    for c_M_o, r in zip(poses, frames, strict=True):
+        found = detect_tags(r.image, target)
+        assert sorted(found.corners) == [0, 1, 2, 3]
+        uv = np.vstack([found.corners[k] for k in range(4)])
+        errors.append(uv - r.centres)
+        bound = cramer_rao(target.xyz, c_M_o, cam, 0.3)
+        err_t, err_r = [], []
+        for _ in range(40):
+            p = estimate_pose(target.xyz, uv + rng.normal(0, 0.3, uv.shape), cam).c_M_o
+            err_t.append(np.sum((p[:3, 3] - c_M_o[:3, 3]) ** 2))
+            err_r.append(angle(p[:3, :3] @ c_M_o[:3, :3].T) ** 2)
+        ratios.append([np.mean(err_t) / np.trace(bound[:3, :3]), np.mean(err_r) / np.trace(bound[3:, 3:])])
+    assert np.sqrt(np.mean(np.square(errors))) < 0.05
+    assert np.all(np.sqrt(np.mean(ratios, axis=0)) < 1.1), np.sqrt(np.mean(ratios, axis=0))
+
+
+def test_one_tag_seen_nearly_frontally_never_flips():
+    """A single 80 mm tag nearly facing the camera at 0.6 m (tilted by up to 7°), where a flat
+    square's pose has two solutions twice the tilt apart: through 60 noisy rendered frames each
+    pose, warm-started from the previous one, stays within 2° of the truth (never on the other)."""
+    from vservo_cli.core.camera import Camera
+    from vservo_cli.io.sources import Frame
+    from vservo_cli.sim.render import RenderOptions, render
+    from vservo_cli.vision.pose import estimate_poses
+
+    cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+    one = load_target(tag_target_text("one", "  - {id: 2, family: 36h11, size: 0.08}\n"))
+    poses = [facing([0.0, 0.0, 0.6], [0.1 * np.sin(0.3 * k), 0.08 * np.cos(0.2 * k), 0.05 * k]) for k in range(60)]
+    frames = [Frame(k, k * 40_000_000, render(one, cam, c_M_o, RenderOptions(noise=3.0, seed=k)).image, f"frame {k}")
+              for k, c_M_o in enumerate(poses)]  # fmt: skip
+    tracks = list(track_tags(frames, one))
+    assert all(r.status == ("tracked",) * 4 for r in tracks)
+    results = list(estimate_poses(((one.xyz, r.uv) for r in tracks), cam))
+    off = [np.degrees(angle(p.c_M_o[:3, :3].T @ c_M_o[:3, :3])) for p, c_M_o in zip(results, poses, strict=True)]
+    assert max(off) < 2, off

@@ -85,6 +85,7 @@ class LoopResult:
     achieved: np.ndarray | None = None
     unreachable_iterations: int = 0
     true_error: tuple[float, float] = (math.nan, math.nan)  # (mm, deg) from the goal, measured truly
+    missed_frames: int = 0  # frames whose tracker measured fewer features than were in view (images)
     trajectory: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_o over time
     progress: list[np.ndarray] = field(
         default_factory=list, repr=False
@@ -151,6 +152,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.achieved = judge.achieved(judge.odometry(world.arm.q))
     result.desired = judge.desired
     result.true_error = Judge(setup, sc.task, view, setup.true.q0, setup.true.rig.e_M_o).error(world.arm.q)
+    result.missed_frames = observer.missed if observer is not None else 0
     return result
 
 

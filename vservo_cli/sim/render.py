@@ -1,10 +1,11 @@
-"""Synthetic images of a dot target seen by a camera: each dot the projection of a disc.
+"""Synthetic images of a target seen by a camera: each dot the projection of a disc, each tag its print.
 
 The disc's boundary is projected through the full camera model (distortion included) and filled on a
 supersampled canvas, which anti-aliases the ellipse. Each dot sits on a black backing disc, as on the
 paper's target; the scene around may carry a smooth texture. Blur, illumination change and noise
 come after. The truth comes with the image: the projected disc centres and the centroid of each
-rendered ellipse (the two differ under perspective, which is what a blob tracker measures).
+rendered ellipse (the two differ under perspective, which is what a blob tracker measures). A tag's
+print is traced pixel by pixel onto its plane; its truth is its four corners' projections.
 """
 
 from dataclasses import dataclass
@@ -12,9 +13,8 @@ from functools import lru_cache
 
 import numpy as np
 
-from vservo_cli.core.camera import Camera, project
-from vservo_cli.core.errors import VservoError
-from vservo_cli.core.target import Target, visible
+from vservo_cli.core.camera import Camera, pixel_to_normalized, project
+from vservo_cli.core.target import Tag, Target, visible
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
 
@@ -109,11 +109,15 @@ def render(
 
     if not (cam.width > 0 and cam.height > 0):
         raise ValueError("rendering needs the camera's image size")
-    if target.tags:
-        raise VservoError(f"target {target.name!r} has tags: the renderer draws dots only (tags are followed "
-                          "in recorded images, and at feature level)")  # fmt: skip
     outlines, centres, centroids, areas, inside = _outlines(target, cam, c_M_o, options)
     image = _scene(outlines, cam.width, cam.height, options)
+    for k, tag in enumerate(target.tags):
+        rows = slice(len(target.ids) - 4 * (len(target.tags) - k), len(target.ids) - 4 * (len(target.tags) - k - 1))
+        corners = _draw_tag(image, tag, cam, c_M_o, options)
+        if corners is not None:
+            centres[rows] = centroids[rows] = corners
+            areas[rows] = 0.0
+            inside[rows] = True
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
     image = options.gain * image + options.offset
@@ -138,6 +142,72 @@ def _with_noise(image: np.ndarray, sigma: float, seed: int) -> np.ndarray:
     return cv2.add(image, noise, dtype=cv2.CV_8U)
 
 
+@lru_cache(maxsize=64)
+def _print(family: str, tag_id: int) -> np.ndarray:
+    """A tag as printed, one element a cell: its black square (OpenCV's bit pattern) in a white
+    margin of one cell; row 0 at the top, as printed."""
+    import cv2
+
+    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, f"DICT_{family}"))
+    cells = dictionary.markerSize + 2
+    square = cv2.aruco.generateImageMarker(dictionary, tag_id, cells, borderBits=1)
+    printed = np.pad(square, 1, constant_values=255)
+    printed.flags.writeable = False
+    return printed
+
+
+def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, options: RenderOptions):
+    """Draw ``tag`` into ``image`` (float, in place) when it faces the camera and lies wholly in the
+    image with its margin: on a canvas of ``supersample``² sub-pixels, each sub-pixel takes the
+    level of the print where its ray meets the tag's plane — a homography under a pinhole, the rays
+    undistorted first otherwise — or the scene's where it misses; the canvas is then averaged down
+    (anti-aliasing). Its four corners' pixels, or None when it is not drawn."""
+    import cv2
+
+    printed = _print(tag.family, tag.id)
+    cells = printed.shape[0]
+    cell = tag.size / (cells - 2)
+    half = tag.size / 2 + cell  # the printed square's half side, margin included
+    c_M_t = c_M_o @ tag.o_M_t
+    R, t = c_M_t[:3, :3], c_M_t[:3, 3]
+    margin = np.array([[-1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, -1.0, 0.0]]) * half
+    c_margin = margin @ R.T + t
+    if R[:, 2] @ -t <= 0 or np.any(c_margin[:, 2] <= 0):  # facing away, or behind the camera
+        return None
+    outline = project(cam, c_margin)
+    if np.any(outline < 0) or np.any(outline > [cam.width - 1, cam.height - 1]):
+        return None
+    f = options.supersample
+    x0, y0 = np.floor(outline.min(axis=0)).astype(int)
+    x1, y1 = np.ceil(outline.max(axis=0)).astype(int) + 1
+    size = ((x1 - x0) * f, (y1 - y0) * f)
+    # sub-pixel (j, i) of the canvas is at pixel (x0 + (j − (f−1)/2)/f, y0 + …); normalised, then on
+    # the tag's plane (the inverse of [r1 r2 t]), then in the print's cells (OpenCV's pixel centres)
+    to_pixel = np.array([[1 / f, 0, x0 - (f - 1) / (2 * f)], [0, 1 / f, y0 - (f - 1) / (2 * f)], [0, 0, 1]])
+    to_normalised = np.array([[1 / cam.px, 0, -cam.u0 / cam.px], [0, 1 / cam.py, -cam.v0 / cam.py], [0, 0, 1]])
+    to_plane = np.linalg.inv(np.column_stack([R[:, 0], R[:, 1], t]))
+    to_cell = np.array([[1 / cell, 0, half / cell - 0.5], [0, -1 / cell, half / cell - 0.5], [0, 0, 1]])
+    MISS = 128  # neither 0 nor 255: a sub-pixel whose ray misses the print
+    if cam.model == "pinhole":
+        lookup = to_cell @ to_plane @ to_normalised @ to_pixel
+        sampled = cv2.warpPerspective(printed, lookup, size, flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
+                                      borderMode=cv2.BORDER_CONSTANT, borderValue=MISS)  # fmt: skip
+    else:
+        js, is_ = np.meshgrid(np.arange(size[0], dtype=float), np.arange(size[1], dtype=float))
+        uv = np.stack([js.ravel(), is_.ravel(), np.ones(js.size)]) .T @ to_pixel[:2].T
+        xy = pixel_to_normalized(cam, uv)
+        cells_at = cv2.perspectiveTransform(xy[None].astype(np.float64), to_cell @ to_plane)[0].astype(np.float32)
+        maps = cells_at.reshape(size[1], size[0], 2)
+        sampled = cv2.remap(printed, maps[..., 0], maps[..., 1], cv2.INTER_NEAREST,
+                            borderMode=cv2.BORDER_CONSTANT, borderValue=MISS)  # fmt: skip
+    patch = image[y0:y1, x0:x1]
+    canvas = cv2.resize(patch, size, interpolation=cv2.INTER_NEAREST)  # the scene under each sub-pixel
+    canvas[sampled == 0] = options.backing
+    canvas[sampled == 255] = options.dot
+    image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
+    return project(cam, tag.corners() @ c_M_o[:3, :3].T + c_M_o[:3, 3])
+
+
 def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions):
     """Each dot facing the camera and in front of it: the pixel outlines of its backing and its disc,
     and its projected centre, the true centroid and area of its image, whether it is all inside."""
@@ -147,7 +217,7 @@ def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOpt
     centres, centroids = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
     areas, inside = np.full(n, np.nan), np.zeros(n, dtype=bool)
     outlines = []
-    for k in np.flatnonzero(visible(target, c_M_o)):
+    for k in np.flatnonzero(visible(target, c_M_o)[: n - 4 * len(target.tags)]):  # the dots; tags after
         c_centre = R @ target.xyz[k] + t
         c_normal = R @ target.normal[k]
         dot = project(cam, _disc_outline(c_centre, c_normal, target.radius[k], options.vertices))

@@ -21,6 +21,7 @@ from vservo_cli.robot.model import fk
 from vservo_cli.sim.plant import ArmPlant, HeadPlant
 from vservo_cli.sim.render import RenderOptions, render
 from vservo_cli.sim.truth import Truth
+from vservo_cli.vision.tags import TagTracker
 from vservo_cli.vision.tracking import MEASURED, DotTracker
 
 EDGE_ON_COS = 0.25  # a dot seen more nearly edge-on than this is not measured
@@ -57,10 +58,11 @@ class TrackedImages:
     (which believes ``tracker_camera``), started from the first frame's dots as an operator clicks."""
 
     def __init__(self, target: Target, tracker_camera: Camera, pixel_noise: float, seed: int):
-        self.tracker = DotTracker(target, tracker_camera)
+        self.tracker = TagTracker(target) if target.tags else DotTracker(target, tracker_camera)
         noise = 2.0 * pixel_noise / 0.3 if pixel_noise else 0.0
         self.options = RenderOptions(noise=noise, texture=20.0, texture_seed=seed)
         self.seed, self.frames, self.image = seed, 0, None
+        self.missed = 0  # frames where the tracker measured fewer features than the camera saw
         self.args = (target, tracker_camera, pixel_noise, seed)
 
     def fresh(self) -> "TrackedImages":
@@ -76,11 +78,13 @@ class TrackedImages:
         shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames))
         self.frames += 1
         self.image = shot.image
-        if not self.tracker.dots:
+        if not world.target.tags and not self.tracker.dots:
             rows = np.flatnonzero(shot.visible & visible(world.target, c_M_o, EDGE_ON_COS))
             self.tracker.start(shot.image, rows, shot.centroids[rows])
         uv, _, status = self.tracker.step(shot.image)
         rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
+        in_view = shot.visible & visible(world.target, c_M_o, EDGE_ON_COS)
+        self.missed += bool(np.any(in_view & ~np.isin(np.arange(len(in_view)), rows)))
         return rows, uv[rows]
 
 

@@ -17,10 +17,13 @@ from vservo_cli.core.names import LOST, TRACKED
 from vservo_cli.core.target import Target
 from vservo_cli.vision.tracking import FrameTracks
 
-REACH = 2.5  # px each side of a side's first guess where its edge is looked for
-STEP = 0.125  # px between the samples across an edge
+REACH = 2.5  # px each side of a side's first guess where its edge is looked for, at most
+CELL_REACH = 0.8  # of a cell: the search stays within the black border and the white margin
+MIN_REACH = 1.0  # px: a tag smaller than that is not refined any better by looking closer
+STEPS = 41  # samples across an edge
 SAMPLES = 16  # points along each side where its edge is located
 PASSES = 2  # fits of the four lines, each from the last one's corners
+MOVE_MAX = REACH  # px a corner may move from the detector's: no further than its edges were looked for
 MARGIN = 0.5  # the previous frame's tags' box widened by this fraction of its size each side
 
 
@@ -49,30 +52,47 @@ def detect_tags(image: np.ndarray, target: Target, roi: tuple[int, int, int, int
     wanted = {t.id for t in target.tags}
     found: dict[int, list[np.ndarray]] = {}
     unknown = 0
+    cells = {}
     for family in dict.fromkeys(t.family for t in target.tags):
-        corners, ids, _ = _detector(family).detectMarkers(window)
+        detector = _detector(family)
+        corners, ids, _ = detector.detectMarkers(window)
         for quad, tag_id in zip(corners, [] if ids is None else ids.ravel(), strict=True):
             if int(tag_id) not in wanted:
                 unknown += 1
                 continue
             found.setdefault(int(tag_id), []).append(np.asarray(quad, dtype=float).reshape(4, 2) + np.array([x0, y0]))
+            cells[int(tag_id)] = detector.getDictionary().markerSize + 2
     repeated = tuple(sorted(i for i, quads in found.items() if len(quads) > 1))
     single = [i for i, quads in found.items() if len(quads) == 1]
-    refined = refine_corners(image, np.array([found[i][0] for i in single])) if single else []
-    return Detection(dict(zip(single, refined, strict=True)), unknown, repeated)
+    if not single:
+        return Detection({}, unknown, repeated)
+    first = np.array([found[i][0] for i in single])
+    refined = refine_corners(image, first, np.array([cells[i] for i in single]))
+    moved = np.abs(refined - first).max(axis=(1, 2))
+    # a fit that went further than the detector's own error is off on another edge (a tag seen
+    # nearly edge-on, its cells a pixel wide): the tag is left out of that frame
+    return Detection({i: q for i, q, m in zip(single, refined, moved, strict=True) if m <= MOVE_MAX}, unknown, repeated)
 
 
-def refine_corners(image: np.ndarray, quads: np.ndarray) -> np.ndarray:
+def refine_corners(image: np.ndarray, quads: np.ndarray, cells: np.ndarray) -> np.ndarray:
     """The corners of tags' black squares (T,4,2) to sub-pixel: each side's edge located along its
     normal at the half-way grey level at `SAMPLES` points, a line fitted through them (weighted by
     the edge's contrast), each corner the intersection of its two sides' lines; `PASSES` times, all
-    tags' sides sampled at once."""
+    tags' sides sampled at once. The levels either side are read within the black border and the
+    white margin, each one cell wide: a tag's search reaches `CELL_REACH` of its cell (``cells``
+    across its black square), at most `REACH` px."""
     import cv2
 
-    grey = image if image.dtype == np.float32 else image.astype(np.float32)
-    steps = np.arange(-REACH, REACH + 1e-9, STEP)
+    unit = np.linspace(-1.0, 1.0, STEPS)
     at = np.linspace(0.12, 0.88, SAMPLES)  # along each side, clear of the corners
     quads = np.asarray(quads, dtype=float)
+    side = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2).mean(axis=1)
+    reach = np.clip(CELL_REACH * side / np.asarray(cells, dtype=float), MIN_REACH, REACH)  # (T,)
+    # the part of the image the samples can reach, in float: sampled with the crop's origin
+    origin = np.maximum(np.floor(quads.reshape(-1, 2).min(axis=0) - 2 * REACH), 0).astype(int)
+    end = np.minimum(np.ceil(quads.reshape(-1, 2).max(axis=0) + 2 * REACH) + 1, image.shape[1::-1]).astype(int)
+    grey = image[origin[1] : end[1], origin[0] : end[0]].astype(np.float32)
+    quads = quads - origin
     for _ in range(PASSES):
         a, b = quads, np.roll(quads, -1, axis=1)  # (T,4,2): side k from corner k to k+1
         along = (b - a) / np.linalg.norm(b - a, axis=2, keepdims=True)
@@ -80,16 +100,18 @@ def refine_corners(image: np.ndarray, quads: np.ndarray) -> np.ndarray:
         outwards = np.einsum("tkj,tkj->tk", normal, (a + b) / 2 - quads.mean(axis=1, keepdims=True)) > 0
         normal = np.where(outwards[..., None], normal, -normal)  # from the black square to the white border
         base = a[:, :, None, :] + at[:, None] * (b - a)[:, :, None, :]  # (T,4,M,2)
-        points = base[:, :, :, None, :] + steps[:, None] * normal[:, :, None, None, :]  # (T,4,M,S,2)
-        flat = points.reshape(-1, len(steps), 2).astype(np.float32)
+        steps = unit * reach[:, None]  # (T,S): across each tag's edges
+        points = base[:, :, :, None, :] + steps[:, None, None, :, None] * normal[:, :, None, None, :]  # (T,4,M,S,2)
+        flat = points.reshape(-1, STEPS, 2).astype(np.float32)
         profile = cv2.remap(grey, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         dark, light = profile[:, :4].mean(axis=1), profile[:, -4:].mean(axis=1)
         half = (dark + light) / 2
         above = profile >= half[:, None]
-        first = np.clip(np.argmax(above, axis=1), 1, len(steps) - 1)  # the first sample past half-way
+        first = np.clip(np.argmax(above, axis=1), 1, STEPS - 1)  # the first sample past half-way
         rows = np.arange(len(first))
         lo, hi = profile[rows, first - 1], profile[rows, first]
-        offset = steps[first - 1] + STEP * (half - lo) / np.where(hi > lo, hi - lo, 1)
+        step = np.repeat(steps, 4 * SAMPLES, axis=0)  # each profile's own samples
+        offset = step[rows, first - 1] + (step[:, 1] - step[:, 0]) * (half - lo) / np.where(hi > lo, hi - lo, 1)
         contrast = (light - dark).reshape(base.shape[:3])
         weight = np.where(contrast > 0.3 * np.median(contrast, axis=2, keepdims=True), contrast, 0.0)
         edge = base + offset.reshape(base.shape[:3])[..., None] * normal[:, :, None, :]
@@ -98,7 +120,7 @@ def refine_corners(image: np.ndarray, quads: np.ndarray) -> np.ndarray:
         n0, c0 = np.roll(n, 1, axis=1), np.roll(c, 1, axis=1)
         det = n0[..., 0] * n[..., 1] - n0[..., 1] * n[..., 0]
         quads = np.stack([(c0 * n[..., 1] - c * n0[..., 1]) / det, (n0[..., 0] * c - n[..., 0] * c0) / det], axis=2)
-    return quads
+    return quads + origin
 
 
 def _lines(points: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -113,38 +135,56 @@ def _lines(points: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarr
     return n, np.einsum("tkj,tkj->tk", n, centre)
 
 
+class TagTracker:
+    """Follows a target's tags frame to frame: `step` gives each feature's pixel, area and status,
+    `tracked` where its tag was found, `lost` otherwise; it counts the detections of ids not in the
+    target and keeps the ids seen twice in a frame (left out there)."""
+
+    def __init__(self, target: Target):
+        self.target = target
+        self.order = {tag.id: k for k, tag in enumerate(target.tags)}
+        self.first = len(target.ids) - 4 * len(target.tags)  # the dots' rows come first
+        self.unknown, self.repeated, self.roi = 0, set(), None
+
+    def step(self, image: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        n = len(self.target.ids)
+        uv, area, status = np.full((n, 2), np.nan), np.zeros(n), [LOST] * n
+        if image is None:
+            return uv, area, status
+        found = detect_tags(image, self.target, self.roi)
+        if self.roi is not None and len(found.corners) < len(self.order):
+            found = detect_tags(image, self.target)  # a tag missing: the whole image
+        self.unknown += found.unknown
+        self.repeated |= set(found.repeated)
+        for tag_id, quad in found.corners.items():
+            rows = slice(self.first + 4 * self.order[tag_id], self.first + 4 * self.order[tag_id] + 4)
+            uv[rows] = quad
+            (ax, ay), (bx, by) = quad[2] - quad[0], quad[3] - quad[1]
+            area[rows] = 0.5 * abs(ax * by - ay * bx)  # half the diagonals' cross product
+            status[rows] = [TRACKED] * 4
+        self.roi = _around(found.corners.values(), image.shape) if found.corners else None
+        return uv, area, status
+
+    def warn(self) -> None:
+        """What was left out, in one warning each."""
+        name = self.target.name
+        if self.unknown:
+            warnings.warn(f"{self.unknown} detections of tags not in target {name!r} ignored", VservoWarning,
+                          stacklevel=3)  # fmt: skip
+        if self.repeated:
+            warnings.warn(f"tag {', '.join(map(str, sorted(self.repeated)))} of target {name!r} seen twice in a "
+                          "frame: left out there (two prints of one id cannot be told apart)", VservoWarning,
+                          stacklevel=3)  # fmt: skip
+
+
 def track_tags(frames: Iterable, target: Target) -> Iterator[FrameTracks]:
-    """Each frame's tag corners, in the target's feature order: `tracked` where its tag was found,
-    `lost` otherwise (an undecodable frame loses them all). Detections of ids not in the target
-    are ignored and counted, an id seen twice in a frame is left out; each is said in one warning
-    at the end."""
-    order = {tag.id: k for k, tag in enumerate(target.tags)}
-    unknown, repeated, roi = 0, set(), None
+    """Each frame's tag corners, in the target's feature order (`TagTracker`); an undecodable frame
+    loses them all. What was left out is said at the end."""
+    tracker = TagTracker(target)
     for f in frames:
-        uv = np.full((len(target.ids), 2), np.nan)
-        area = np.zeros(len(target.ids))
-        status = [LOST] * len(target.ids)
-        if f.image is not None:
-            found = detect_tags(f.image, target, roi)
-            if roi is not None and len(found.corners) < len(order):
-                found = detect_tags(f.image, target)  # a tag missing: the whole image
-            unknown, repeated = unknown + found.unknown, repeated | set(found.repeated)
-            first = len(target.ids) - 4 * len(order)  # the dots come first
-            for tag_id, quad in found.corners.items():
-                rows = slice(first + 4 * order[tag_id], first + 4 * order[tag_id] + 4)
-                uv[rows] = quad
-                (ax, ay), (bx, by) = quad[2] - quad[0], quad[3] - quad[1]
-                area[rows] = 0.5 * abs(ax * by - ay * bx)  # half the diagonals' cross product
-                status[rows] = [TRACKED] * 4
-            roi = _around(found.corners.values(), f.image.shape) if found.corners else None
+        uv, area, status = tracker.step(f.image)
         yield FrameTracks(f.index, f.stamp_ns, uv, area, tuple(status), None, f.image, f.frame_id)
-    if unknown:
-        warnings.warn(f"{unknown} detections of tags not in target {target.name!r} ignored", VservoWarning,
-                      stacklevel=2)  # fmt: skip
-    if repeated:
-        warnings.warn(f"tag {', '.join(map(str, sorted(repeated)))} of target {target.name!r} seen twice in a "
-                      "frame: left out there (two prints of one id cannot be told apart)", VservoWarning,
-                      stacklevel=2)  # fmt: skip
+    tracker.warn()
 
 
 def _around(quads: Iterable[np.ndarray], shape: tuple[int, ...]) -> tuple[int, int, int, int]:

@@ -17,8 +17,9 @@ AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
 OUTCOME = (
     *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations",
-    "error_mm", "error_deg",
+    "error_mm", "error_deg", "missed_frames",
 )  # fmt: skip
+SINCE_LATER = ("missed_frames",)  # columns a results table of an older vservo lacks: read as unknown
 
 
 
@@ -68,6 +69,7 @@ class Outcome:
     unreachable_iterations: int = 0
     error_mm: float = math.nan  # the true distance from the goal (true arm, true e_M_o)
     error_deg: float = math.nan
+    missed_frames: int | None = None  # frames whose tracker measured fewer features than were in view
 
     @classmethod
     def of(cls, r) -> "Outcome":
@@ -80,6 +82,7 @@ class Outcome:
             None if r.desired is None else tuple(map(float, r.desired)),
             r.unreachable_iterations,
             *map(float, r.true_error),
+            r.missed_frames,
         )
 
     def cells(self) -> dict[str, str]:
@@ -94,6 +97,7 @@ class Outcome:
             "unreachable_iterations": str(self.unreachable_iterations),
             "error_mm": _cell(self.error_mm),
             "error_deg": _cell(self.error_deg),
+            "missed_frames": "" if self.missed_frames is None else str(self.missed_frames),
         }
 
     @classmethod
@@ -115,6 +119,7 @@ class Outcome:
             int(row.get("unreachable_iterations") or 0),
             float(row.get("error_mm") or "nan"),
             float(row.get("error_deg") or "nan"),
+            int(row["missed_frames"]) if row.get("missed_frames") else None,
         )
 
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment.sweep.grid import _is_number
-from vservo_cli.experiment.sweep.jobs import OUTCOME, Job, Outcome
+from vservo_cli.experiment.sweep.jobs import OUTCOME, SINCE_LATER, Job, Outcome
 from vservo_cli.io.atomic import write_text
 
 FLUSH_S = 1.0  # results.csv is rewritten at most this often while runs finish (a kill loses less)
@@ -58,10 +58,9 @@ class ResultStore:
             raise VservoError(
                 f"{self.path}: made by a sweep over {header[: len(self.keys)]}, not {self.keys}; use another --out"
             )
-        if not set(OUTCOME) <= set(header):
-            raise VservoError(
-                f"{self.path}: not a results table (no {', '.join(sorted(set(OUTCOME) - set(header)))} column)"
-            )
+        missing = set(OUTCOME) - set(SINCE_LATER) - set(header)
+        if missing:
+            raise VservoError(f"{self.path}: not a results table (no {', '.join(sorted(missing))} column)")
         for r in rows:
             if None in r or None in r.values():  # too many or too few cells
                 continue

@@ -1,0 +1,51 @@
+"""The report's comparison of the paper's dots with printed tags: each table task's calibrated row
+run again with the tag cylinder (`paper-*-tags`) through the image pipeline, beside the dots' run."""
+
+import math
+
+from vservo_cli.core.names import IMAGES
+from vservo_cli.reporting.findings import CRITERION
+from vservo_cli.reporting.paper import TABLE1, TABLE2
+
+# each table task's "actual" row: its scenario, the sets of that row, and its tag variant
+TAG_ROWS = [
+    ("paper-table1", TABLE1[0][2], "paper-table1-tags"),
+    *((task, rows[0][1], f"{task}-tags") for task, rows in TABLE2.items()),
+]
+
+
+def tag_runs() -> list[tuple[str, list[str], str]]:
+    """The runs the section needs beyond the tables': each tag variant, through the image pipeline."""
+    return [(tags, sets, IMAGES) for _, sets, tags in TAG_ROWS]
+
+
+def tags_section(results: dict) -> list[str]:
+    """The section's lines: per task, the dots' and the tags' run with their true error, the verdict
+    on the paper's 5 mm / 1° and the frames in which the tracker measured fewer features than the
+    camera saw. Single runs, one noise draw each: no ranking is stated."""
+    lines = [
+        "## Dots and tags",
+        "",
+        "Each table task's calibrated row again with `tag-cylinder` for the dots: the paper's cylinder as an "
+        "octagonal prism with an AprilTag (36h11, 30 mm) on each face (`paper-*-tags`). Both go through the "
+        "image pipeline — rendered frames, the dot tracker or the tag detector, the same pose (DeMenthon + "
+        "Lowe's LM) and control. The error is the true one (the true arm and e_M_o), judged on the paper's "
+        f"{CRITERION[0]:g} mm / {CRITERION[1]:g}°; a frame is counted when its tracker measured fewer features "
+        "than were in view. One run each, one noise draw: a difference between two rows is not a ranking. The "
+        "time a frame takes is measured in `benchmarks/bench_tags.py`, not here.",
+        "",
+        "| task | target | status | iterations | true error (mm, °) | within 5 mm / 1° | frames with a feature missed |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for task, sets, tags in TAG_ROWS:
+        for target, outcome in (("dots", results[(task, tuple(sets), IMAGES)]), ("tags", results[(tags, tuple(sets), IMAGES)])):
+            error = (outcome.error_mm, outcome.error_deg)
+            known = all(math.isfinite(e) for e in error)
+            within = "—" if not known else "yes" if error[0] <= CRITERION[0] and error[1] <= CRITERION[1] else "no"
+            missed = "—" if outcome.missed_frames is None else str(outcome.missed_frames)
+            lines.append(
+                f"| {task} | {target} | {outcome.status} | {outcome.iterations} | "
+                + (f"{error[0]:.2f}, {error[1]:.3f}" if known else "—")
+                + f" | {within} | {missed} |"
+            )
+    return [*lines, ""]
