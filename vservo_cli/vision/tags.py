@@ -28,11 +28,17 @@ MARGIN = 0.5  # the previous frame's tags' box widened by this fraction of its s
 
 
 @functools.lru_cache(maxsize=16)
-def _detector(family: str):
+def _detector(family: str, near: bool = False):
+    """OpenCV's detector of ``family``; ``near``: for the region where the tags were, thresholded
+    at two window sizes (3 and 13 px) instead of three (3, 13, 23: the largest is for tags far
+    bigger than a region's), which halves its time; the whole image keeps OpenCV's defaults."""
     import cv2
 
     dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, f"DICT_{family}"))
-    return cv2.aruco.ArucoDetector(dictionary, cv2.aruco.DetectorParameters())
+    parameters = cv2.aruco.DetectorParameters()
+    if near:
+        parameters.adaptiveThreshWinSizeMax = 13
+    return cv2.aruco.ArucoDetector(dictionary, parameters)
 
 
 @dataclass(frozen=True)
@@ -54,7 +60,7 @@ def detect_tags(image: np.ndarray, target: Target, roi: tuple[int, int, int, int
     unknown = 0
     cells = {}
     for family in dict.fromkeys(t.family for t in target.tags):
-        detector = _detector(family)
+        detector = _detector(family, near=roi is not None)
         corners, ids, _ = detector.detectMarkers(window)
         for quad, tag_id in zip(corners, [] if ids is None else ids.ravel(), strict=True):
             if int(tag_id) not in wanted:
