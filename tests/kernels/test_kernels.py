@@ -452,3 +452,24 @@ def test_posit_matches_python():
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
         if ra.c_M_o is not None:
             np.testing.assert_allclose(ra.c_M_o, rb.c_M_o, rtol=0, atol=1e-7)
+
+
+def test_tag_corner_fits_match_python(visp_images):
+    """The edge fits of the 12 tags of ViSP's AprilTag.pgm from OpenCV's corners, at several
+    reaches and with corners jittered by up to 2 px (some samples then beyond the image's border,
+    replicated): the same corners within 1e-9 px."""
+    import cv2
+
+    image = cv2.imread(str(visp_images / "AprilTag" / "AprilTag.pgm"), cv2.IMREAD_GRAYSCALE)
+    dictionary = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36H11)
+    corners, _, _ = cv2.aruco.ArucoDetector(dictionary).detectMarkers(image)
+    quads = np.array([np.asarray(c, dtype=float).reshape(4, 2) for c in corners])
+    rng = np.random.default_rng(3)
+    for reach in (1.0, 1.7, 2.5):
+        for jitter in (0.0, 2.0):
+            q = quads + rng.uniform(-jitter, jitter, quads.shape)
+            r = np.full(len(q), reach)
+            np.testing.assert_allclose(compiled.refine_quads(image, q, r), python.refine_quads(image, q, r), atol=1e-9)
+    corner = np.array([[[-3.0, -2.0], [20.0, -1.0], [21.0, 18.0], [-2.0, 19.0]]])  # over the image's corner
+    np.testing.assert_allclose(compiled.refine_quads(image, corner, np.array([2.5])),
+                               python.refine_quads(image, corner, np.array([2.5])), atol=1e-9)  # fmt: skip

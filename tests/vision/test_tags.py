@@ -239,3 +239,31 @@ def test_one_tag_seen_nearly_frontally_never_flips():
     results = list(estimate_poses(((one.xyz, r.uv) for r in tracks), cam))
     off = [np.degrees(angle(p.c_M_o[:3, :3].T @ c_M_o[:3, :3])) for p, c_M_o in zip(results, poses, strict=True)]
     assert max(off) < 2, off
+
+
+def test_a_single_tags_two_poses_are_flagged_where_nothing_chose(tmp_path):
+    """A 30 mm tag at 1.3 m turned 6° from square-on fits its mirror pose within 0.1 px: the first
+    frame of `vservo pose` is named in a warning (no earlier pose chose), the later ones are not
+    (each warm-started from the one before); an 80 mm tag at 0.6 m turned 23° is not flagged."""
+    import cv2
+
+    from vservo_cli.core.camera import Camera
+    from vservo_cli.io.camera_file import write_camera
+    from vservo_cli.sim.render import RenderOptions, render
+
+    cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+    write_camera(cam, tmp_path / "cam.yaml")
+    for size, z, tilt, flagged in ((0.03, 1.3, 0.1, True), (0.08, 0.6, 0.4, False)):
+        target = tag_target(tmp_path / f"t{size}.yaml", [2]).read_text().replace(f"size: {SIZE}", f"size: {size}")
+        (tmp_path / f"t{size}.yaml").write_text(target)
+        one = load_target(tmp_path / f"t{size}.yaml")
+        folder = tmp_path / f"frames{size}"
+        folder.mkdir()
+        for k in range(3):
+            c_M_o = facing([0.0, 0.0, z], [tilt, 0.02 * k, 0.3])
+            cv2.imwrite(str(folder / f"f{k}.png"), render(one, cam, c_M_o, RenderOptions(noise=2.0, seed=k)).image)
+        r = run_vservo("track", folder, "--target", tmp_path / f"t{size}.yaml", "--camera", tmp_path / "cam.yaml",
+                       "--out", tmp_path / "tracks.csv", "--poses", tmp_path / "poses.csv")  # fmt: skip
+        assert r.returncode == 0, r.stderr
+        said = "frame 0: one tag's two poses fit alike and no earlier frame chose between them" in r.stderr
+        assert said == flagged, r.stderr

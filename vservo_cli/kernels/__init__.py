@@ -46,6 +46,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     posit,
     project,
     refine_lm,
+    refine_quads,
     reprojection_cost,
     rotation,
     seen,
@@ -57,7 +58,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
 COMPILED = (
     "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
     "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
-    "rotation", "seen", "thetau",
+    "refine_quads", "rotation", "seen", "thetau",
 )  # fmt: skip
 BACKENDS = ("compiled", "python")
 backend = "python"  # which one runs; read it through `active()`, set it through `use()`
@@ -138,6 +139,7 @@ __all__ = [
     "posit",
     "project",
     "refine_lm",
+    "refine_quads",
     "reprojection_cost",
     "rotation",
     "seen",

@@ -20,6 +20,7 @@
  *   arm_step     plant.ArmPlant.step  the arm's actuators and integration (the simulator's)
  *   damped_least_squares  geometry.damped_least_squares: eq. (9)'s q̇, ik_numeric's step
  *   head_rates   servo.Servo.head_rates  the head's rates from the centring law's, eqs. (32)-(34)
+ *   refine_quads tags.refine_corners  tags' corners fitted to their edges to sub-pixel
  *
  * Arrays come in through the buffer protocol as C-contiguous float64 (the Python side makes sure);
  * results go into float64 buffers the caller allocates, so no NumPy headers are needed to build.
@@ -1750,6 +1751,137 @@ static PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t n
 
 /* ------------------------------------------------------------------------------------------ */
 
+/* ------------------------------------------------------------------------------------------ */
+/* Tag corners (python.refine_quads) */
+
+#define EDGE_STEPS 41
+#define EDGE_SAMPLES 16
+#define EDGE_PASSES 2
+
+/* the grey level at (x, y), bilinear, the border replicated */
+static double bilinear(const unsigned char *im, Py_ssize_t h, Py_ssize_t w, double x, double y)
+{
+    double fx = floor(x), fy = floor(y), ax = x - fx, ay = y - fy;
+    Py_ssize_t ix = (Py_ssize_t)fx, iy = (Py_ssize_t)fy;
+    Py_ssize_t x0 = ix < 0 ? 0 : ix > w - 1 ? w - 1 : ix, x1 = ix + 1 < 0 ? 0 : ix + 1 > w - 1 ? w - 1 : ix + 1;
+    Py_ssize_t y0 = iy < 0 ? 0 : iy > h - 1 ? h - 1 : iy, y1 = iy + 1 < 0 ? 0 : iy + 1 > h - 1 ? h - 1 : iy + 1;
+    double top = im[y0 * w + x0] * (1 - ax) + im[y0 * w + x1] * ax;
+    double bottom = im[y1 * w + x0] * (1 - ax) + im[y1 * w + x1] * ax;
+    return top * (1 - ay) + bottom * ay;
+}
+
+static double median16(const double *v)
+{
+    double s[EDGE_SAMPLES];
+    memcpy(s, v, sizeof s);
+    for (int i = 1; i < EDGE_SAMPLES; i++) /* insertion sort: sixteen values */
+        for (int j = i; j > 0 && s[j - 1] > s[j]; j--) {
+            double t = s[j];
+            s[j] = s[j - 1];
+            s[j - 1] = t;
+        }
+    return 0.5 * (s[EDGE_SAMPLES / 2 - 1] + s[EDGE_SAMPLES / 2]);
+}
+
+/* one tag's four corners q[8] refined in place, its search reaching `reach` px */
+static void refine_quad(const unsigned char *im, Py_ssize_t h, Py_ssize_t w, double q[8], double reach)
+{
+    double unit[EDGE_STEPS], at[EDGE_SAMPLES], profile[EDGE_STEPS];
+    for (int s = 0; s < EDGE_STEPS; s++)
+        unit[s] = -1.0 + 2.0 * s / (EDGE_STEPS - 1);
+    for (int m = 0; m < EDGE_SAMPLES; m++)
+        at[m] = 0.12 + (0.88 - 0.12) * m / (EDGE_SAMPLES - 1);
+    double step = reach * (unit[1] - unit[0]);
+    for (int pass = 0; pass < EDGE_PASSES; pass++) {
+        double cx = 0.25 * (q[0] + q[2] + q[4] + q[6]), cy = 0.25 * (q[1] + q[3] + q[5] + q[7]);
+        double n[4][2], c[4];
+        for (int k = 0; k < 4; k++) {
+            const double *a = q + 2 * k, *b = q + 2 * ((k + 1) % 4);
+            double dx = b[0] - a[0], dy = b[1] - a[1], len = sqrt(dx * dx + dy * dy);
+            double nx = -dy / len, ny = dx / len;
+            if (nx * ((a[0] + b[0]) / 2 - cx) + ny * ((a[1] + b[1]) / 2 - cy) <= 0)
+                nx = -nx, ny = -ny; /* outwards: from the black square to the white margin */
+            double ex[EDGE_SAMPLES], ey[EDGE_SAMPLES], contrast[EDGE_SAMPLES];
+            for (int m = 0; m < EDGE_SAMPLES; m++) {
+                double bx = a[0] + at[m] * dx, by = a[1] + at[m] * dy;
+                for (int s = 0; s < EDGE_STEPS; s++)
+                    profile[s] = bilinear(im, h, w, bx + unit[s] * reach * nx, by + unit[s] * reach * ny);
+                double dark = (profile[0] + profile[1] + profile[2] + profile[3]) / 4;
+                double light = (profile[EDGE_STEPS - 4] + profile[EDGE_STEPS - 3] + profile[EDGE_STEPS - 2] +
+                                profile[EDGE_STEPS - 1]) / 4;
+                double half = (dark + light) / 2;
+                int first = 0;
+                while (first < EDGE_STEPS && !(profile[first] >= half))
+                    first++;
+                if (first == EDGE_STEPS)
+                    first = 0; /* none past half-way: as NumPy's argmax of all-False */
+                first = first < 1 ? 1 : first;
+                double lo = profile[first - 1], hi = profile[first];
+                double offset = unit[first - 1] * reach + step * (half - lo) / (hi > lo ? hi - lo : 1.0);
+                ex[m] = bx + offset * nx, ey[m] = by + offset * ny, contrast[m] = light - dark;
+            }
+            double cut = 0.3 * median16(contrast), wsum = 0, wt[EDGE_SAMPLES];
+            for (int m = 0; m < EDGE_SAMPLES; m++)
+                wt[m] = contrast[m] > cut ? contrast[m] : 0.0, wsum += wt[m];
+            wsum = wsum > 1e-12 ? wsum : 1e-12;
+            double mx = 0, my = 0;
+            for (int m = 0; m < EDGE_SAMPLES; m++)
+                wt[m] /= wsum, mx += wt[m] * ex[m], my += wt[m] * ey[m];
+            double sxx = 0, syy = 0, sxy = 0;
+            for (int m = 0; m < EDGE_SAMPLES; m++) {
+                double u = ex[m] - mx, v = ey[m] - my;
+                sxx += wt[m] * u * u, syy += wt[m] * v * v, sxy += wt[m] * u * v;
+            }
+            double angle = 0.5 * atan2(2 * sxy, sxx - syy); /* the direction of largest spread */
+            n[k][0] = -sin(angle), n[k][1] = cos(angle);
+            c[k] = n[k][0] * mx + n[k][1] * my;
+        }
+        for (int k = 0; k < 4; k++) { /* corner k: where side k-1 meets side k */
+            const double *n0 = n[(k + 3) % 4], *n1 = n[k];
+            double c0 = c[(k + 3) % 4], c1 = c[k];
+            double det = n0[0] * n1[1] - n0[1] * n1[0];
+            q[2 * k] = (c0 * n1[1] - c1 * n0[1]) / det;
+            q[2 * k + 1] = (n0[0] * c1 - n1[0] * c0) / det;
+        }
+    }
+}
+
+static PyObject *k_refine_quads(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* refine_quads(image, reach, out): python.refine_quads, the quads (T,4,2) refined in out */
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "refine_quads takes 3 arguments (image, reach, out)");
+        return NULL;
+    }
+    Py_buffer view;
+    if (PyObject_GetBuffer(args[0], &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return NULL;
+    if (view.itemsize != 1 || view.ndim != 2 || !view.format || strcmp(view.format, "B") != 0) {
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_TypeError, "refine_quads: the image must be a C-contiguous uint8 array");
+        return NULL;
+    }
+    Doubles d[2];
+    static const char *names[2] = {"reach", "out"};
+    PyObject *objs[2] = {args[1], args[2]};
+    if (get_all(objs, d, 2, names, 0x2u) < 0) {
+        PyBuffer_Release(&view);
+        return NULL;
+    }
+    Py_ssize_t tags = d[0].n, h = view.shape[0], w = view.shape[1];
+    if (d[1].n != 8 * tags || h < 1 || w < 1) {
+        release(d, 2);
+        PyBuffer_Release(&view);
+        PyErr_SetString(PyExc_ValueError, "refine_quads: reach (T,), out (T,4,2), a non-empty image");
+        return NULL;
+    }
+    for (Py_ssize_t t = 0; t < tags; t++)
+        refine_quad((const unsigned char *)view.buf, h, w, d[1].data + 8 * t, d[0].data[t]);
+    release(d, 2);
+    PyBuffer_Release(&view);
+    Py_RETURN_NONE;
+}
+
 static PyMethodDef methods[] = {
     {"refine_lm", (PyCFunction)(void (*)(void))k_refine_lm, METH_FASTCALL,
      "refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)"},
@@ -1784,6 +1916,7 @@ static PyMethodDef methods[] = {
      "ik_rov_arm6(m_M_e, q4_near, out) -> (branches, singular)"},
     {"ik_select", (PyCFunction)(void (*)(void))k_ik_select, METH_FASTCALL,
      "ik_select(Q, lower, upper, turn, ref) -> rows kept, nearest first"},
+    {"refine_quads", (PyCFunction)(void (*)(void))k_refine_quads, METH_FASTCALL, "refine_quads(image, reach, out)"},
     {NULL, NULL, 0, NULL},
 };
 

@@ -170,3 +170,11 @@ __all__ = [
     "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
     "rotation", "seen", "thetau",
 ]  # fmt: skip
+
+
+def refine_quads(image: np.ndarray, quads: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    if image.dtype != np.uint8:
+        return python.refine_quads(image, quads, reach)
+    out = np.array(quads, dtype=float)  # refined in place, C-contiguous
+    _native.refine_quads(np.ascontiguousarray(image), np.ascontiguousarray(reach, dtype=float), out)
+    return out

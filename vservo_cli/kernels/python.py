@@ -644,3 +644,68 @@ def ik_select(Q: np.ndarray, lower: np.ndarray, upper: np.ndarray, turn: np.ndar
     keep = np.flatnonzero(np.all((Q >= lower - 1e-9) & (Q <= upper + 1e-9), axis=1))
     keep = keep[np.argsort(np.linalg.norm(Q[keep] - ref, axis=1), kind="stable")]
     return Selected(Q, keep.tolist())
+
+
+# ---------------------------------------------------------------------------------------------
+# Tag corners (vision.tags)
+
+EDGE_STEPS = 41  # samples across an edge, over [-reach, reach]
+EDGE_SAMPLES = 16  # points along each side where its edge is located
+EDGE_PASSES = 2  # fits of the four lines, each from the last one's corners
+
+
+def _bilinear(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Grey levels at (x, y), bilinear, the border replicated (the C twin's arithmetic)."""
+    h, w = image.shape
+    fx, fy = np.floor(x), np.floor(y)
+    ax, ay = x - fx, y - fy
+    x0, y0 = np.clip(fx.astype(np.intp), 0, w - 1), np.clip(fy.astype(np.intp), 0, h - 1)
+    x1, y1 = np.clip(fx.astype(np.intp) + 1, 0, w - 1), np.clip(fy.astype(np.intp) + 1, 0, h - 1)
+    top = image[y0, x0] * (1 - ax) + image[y0, x1] * ax
+    bottom = image[y1, x0] * (1 - ax) + image[y1, x1] * ax
+    return top * (1 - ay) + bottom * ay
+
+
+def refine_quads(image: np.ndarray, quads: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """Tags' corners (T,4,2) to sub-pixel: each side's edge located along its normal at the
+    half-way grey level between its ends' (the black border, the white margin) at `EDGE_SAMPLES`
+    points, the search ``reach`` px each way (T,); a line fitted through them, weighted by the
+    edge's contrast (a sample under 0.3 of its side's median contrast left out); each corner the
+    intersection of its two sides' lines; `EDGE_PASSES` times."""
+    grey = np.asarray(image, dtype=float)
+    unit = np.linspace(-1.0, 1.0, EDGE_STEPS)
+    at = np.linspace(0.12, 0.88, EDGE_SAMPLES)  # along each side, clear of the corners
+    quads = np.array(quads, dtype=float)
+    nxt, prv = [1, 2, 3, 0], [3, 0, 1, 2]
+    for _ in range(EDGE_PASSES):
+        a, b = quads, quads[:, nxt]  # side k from corner k to k+1
+        along = (b - a) / np.linalg.norm(b - a, axis=2, keepdims=True)
+        normal = np.stack([-along[..., 1], along[..., 0]], axis=2)
+        outwards = np.sum(normal * ((a + b) / 2 - quads.mean(axis=1, keepdims=True)), axis=2) > 0
+        normal = np.where(outwards[..., None], normal, -normal)  # from the black square to the white margin
+        base = a[:, :, None, :] + at[:, None] * (b - a)[:, :, None, :]  # (T,4,M,2)
+        steps = unit * reach[:, None]  # (T,S)
+        points = base[:, :, :, None, :] + steps[:, None, None, :, None] * normal[:, :, None, None, :]
+        profile = _bilinear(grey, points[..., 0], points[..., 1])  # (T,4,M,S)
+        dark, light = profile[..., :4].mean(axis=3), profile[..., -4:].mean(axis=3)
+        half = (dark + light) / 2
+        first = np.clip(np.argmax(profile >= half[..., None], axis=3), 1, EDGE_STEPS - 1)  # first past half-way
+        lo = np.take_along_axis(profile, first[..., None] - 1, axis=3)[..., 0]
+        hi = np.take_along_axis(profile, first[..., None], axis=3)[..., 0]
+        step = (reach * (unit[1] - unit[0]))[:, None, None]
+        offset = (unit[first - 1] * reach[:, None, None]) + step * (half - lo) / np.where(hi > lo, hi - lo, 1)
+        contrast = light - dark
+        weight = np.where(contrast > 0.3 * np.median(contrast, axis=2, keepdims=True), contrast, 0.0)
+        edge = base + offset[..., None] * normal[:, :, None, :]
+        w = weight / np.maximum(weight.sum(axis=2, keepdims=True), 1e-12)
+        centre = np.sum(w[..., None] * edge, axis=2)
+        d = edge - centre[:, :, None, :]
+        sxx, syy = np.sum(w * d[..., 0] ** 2, axis=2), np.sum(w * d[..., 1] ** 2, axis=2)
+        sxy = np.sum(w * d[..., 0] * d[..., 1], axis=2)
+        angle = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # the direction of largest spread
+        n = np.stack([-np.sin(angle), np.cos(angle)], axis=2)
+        c = np.sum(n * centre, axis=2)
+        n0, c0 = n[:, prv], c[:, prv]  # corner k is where side k-1 meets side k
+        det = n0[..., 0] * n[..., 1] - n0[..., 1] * n[..., 0]
+        quads = np.stack([(c0 * n[..., 1] - c * n0[..., 1]) / det, (n0[..., 0] * c - n[..., 0] * c0) / det], axis=2)
+    return quads

@@ -22,7 +22,7 @@ from vservo_cli.io.sources import CAMERA_INFO, Recording, camera_info, open_reco
 from vservo_cli.io.tables import POSE_COLUMNS, TRACK_COLUMNS, TrackFrame, read_tracks, write_csv
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import PoseResult, estimate_poses
-from vservo_cli.vision.tags import track_tags
+from vservo_cli.vision.tags import ambiguous, track_tags
 from vservo_cli.vision.tracking import FrameTracks, lost_for_good, track_sequence
 
 STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
@@ -46,6 +46,8 @@ def write_poses(
     used = [np.array([s in MEASURED for s in f.status], dtype=bool) for f in frames]
     points = ((tgt.xyz[tgt.index(f.dots[m])], f.uv[m]) for f, m in zip(frames, used, strict=True))
     results = list(progress(estimate_poses(points, cam, method, robust), len(frames), "pose"))
+    if tgt.tags:
+        _flag_ambiguous(frames, used, results, tgt, cam)
     rows = []
     for f, m, r in zip(frames, used, results, strict=True):
         t, tu = to_pose(r.c_M_o) if r.c_M_o is not None else ([None] * 3, [None] * 3)
@@ -54,6 +56,21 @@ def write_poses(
         rows.append([f.frame, f.t, f.stamp_ns, *t, *tu, r.n_points, r.rms_px, r.status, *std, r.iterations, dropped])
     write_csv(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], rows, inputs, params)
     return results
+
+
+def _flag_ambiguous(frames: list[TrackFrame], used, results: list[PoseResult], tgt: Target, cam: Camera) -> None:
+    """A warning naming the frames posed from one tag alone with no previous pose to choose between
+    its two (`tags.ambiguous`): the better fit was taken, which the image alone does not support."""
+    doubtful, previous = [], False
+    for f, m, r in zip(frames, used, results, strict=True):
+        if r.status == OK and not previous and ambiguous(tgt.xyz[tgt.index(f.dots[m])], f.uv[m], cam):
+            doubtful.append(f.frame)
+        previous = previous or r.status == OK
+    if doubtful:
+        shown = ", ".join(map(str, doubtful[:10])) + (" …" if len(doubtful) > 10 else "")
+        warnings.warn(f"frame {shown}: one tag's two poses fit alike and no earlier frame chose between them "
+                      "(the better fit was taken; a tag seen less squarely, or a second tag, settles it)",
+                      VservoWarning, stacklevel=2)  # fmt: skip
 
 
 def pose_summary(results: list[PoseResult]) -> dict:

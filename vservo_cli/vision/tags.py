@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vservo_cli import kernels
+from vservo_cli.core.camera import pixel_to_normalized
 from vservo_cli.core.errors import VservoWarning
 from vservo_cli.core.names import LOST, TRACKED
 from vservo_cli.core.target import Target
@@ -20,11 +22,10 @@ from vservo_cli.vision.tracking import FrameTracks
 REACH = 2.5  # px each side of a side's first guess where its edge is looked for, at most
 CELL_REACH = 0.8  # of a cell: the search stays within the black border and the white margin
 MIN_REACH = 1.0  # px: a tag smaller than that is not refined any better by looking closer
-STEPS = 41  # samples across an edge
-SAMPLES = 16  # points along each side where its edge is located
-PASSES = 2  # fits of the four lines, each from the last one's corners
+AMBIGUOUS = 2.0  # a tag's second pose fitting within this factor of the first's error: not told apart
+SETTLED_PX = 0.1  # px: a second pose fitting better than this is not told apart either
 MOVE_MAX = REACH  # px a corner may move from the detector's: no further than its edges were looked for
-MARGIN = 0.5  # the previous frame's tags' box widened by this fraction of its size each side
+MARGIN = 0.25  # the previous frame's tags' box widened by this fraction of its size each side
 
 
 @functools.lru_cache(maxsize=16)
@@ -81,64 +82,18 @@ def detect_tags(image: np.ndarray, target: Target, roi: tuple[int, int, int, int
 
 
 def refine_corners(image: np.ndarray, quads: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """The corners of tags' black squares (T,4,2) to sub-pixel: each side's edge located along its
-    normal at the half-way grey level at `SAMPLES` points, a line fitted through them (weighted by
-    the edge's contrast), each corner the intersection of its two sides' lines; `PASSES` times, all
-    tags' sides sampled at once. The levels either side are read within the black border and the
-    white margin, each one cell wide: a tag's search reaches `CELL_REACH` of its cell (``cells``
-    across its black square), at most `REACH` px."""
-    import cv2
-
-    unit = np.linspace(-1.0, 1.0, STEPS)
-    at = np.linspace(0.12, 0.88, SAMPLES)  # along each side, clear of the corners
+    """The corners of tags' black squares (T,4,2) to sub-pixel (`kernels.refine_quads`: each side
+    fitted as a line through its edge, the corners the lines' intersections). The levels either side
+    are read within the black border and the white margin, each one cell wide: a tag's search
+    reaches `CELL_REACH` of its cell (``cells`` across its black square), at most `REACH` px; the
+    part of the image it can reach is handed over, not the whole image."""
     quads = np.asarray(quads, dtype=float)
-    side = np.linalg.norm(quads - np.roll(quads, -1, axis=1), axis=2).mean(axis=1)
-    reach = np.clip(CELL_REACH * side / np.asarray(cells, dtype=float), MIN_REACH, REACH)  # (T,)
-    # the part of the image the samples can reach, in float: sampled with the crop's origin
+    side = np.linalg.norm(quads - quads[:, [1, 2, 3, 0]], axis=2).mean(axis=1)
+    reach = np.clip(CELL_REACH * side / np.asarray(cells, dtype=float), MIN_REACH, REACH)
     origin = np.maximum(np.floor(quads.reshape(-1, 2).min(axis=0) - 2 * REACH), 0).astype(int)
     end = np.minimum(np.ceil(quads.reshape(-1, 2).max(axis=0) + 2 * REACH) + 1, image.shape[1::-1]).astype(int)
-    grey = image[origin[1] : end[1], origin[0] : end[0]].astype(np.float32)
-    quads = quads - origin
-    for _ in range(PASSES):
-        a, b = quads, np.roll(quads, -1, axis=1)  # (T,4,2): side k from corner k to k+1
-        along = (b - a) / np.linalg.norm(b - a, axis=2, keepdims=True)
-        normal = np.stack([-along[..., 1], along[..., 0]], axis=2)
-        outwards = np.einsum("tkj,tkj->tk", normal, (a + b) / 2 - quads.mean(axis=1, keepdims=True)) > 0
-        normal = np.where(outwards[..., None], normal, -normal)  # from the black square to the white border
-        base = a[:, :, None, :] + at[:, None] * (b - a)[:, :, None, :]  # (T,4,M,2)
-        steps = unit * reach[:, None]  # (T,S): across each tag's edges
-        points = base[:, :, :, None, :] + steps[:, None, None, :, None] * normal[:, :, None, None, :]  # (T,4,M,S,2)
-        flat = points.reshape(-1, STEPS, 2).astype(np.float32)
-        profile = cv2.remap(grey, flat[..., 0], flat[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        dark, light = profile[:, :4].mean(axis=1), profile[:, -4:].mean(axis=1)
-        half = (dark + light) / 2
-        above = profile >= half[:, None]
-        first = np.clip(np.argmax(above, axis=1), 1, STEPS - 1)  # the first sample past half-way
-        rows = np.arange(len(first))
-        lo, hi = profile[rows, first - 1], profile[rows, first]
-        step = np.repeat(steps, 4 * SAMPLES, axis=0)  # each profile's own samples
-        offset = step[rows, first - 1] + (step[:, 1] - step[:, 0]) * (half - lo) / np.where(hi > lo, hi - lo, 1)
-        contrast = (light - dark).reshape(base.shape[:3])
-        weight = np.where(contrast > 0.3 * np.median(contrast, axis=2, keepdims=True), contrast, 0.0)
-        edge = base + offset.reshape(base.shape[:3])[..., None] * normal[:, :, None, :]
-        n, c = _lines(edge, weight)
-        # corner k is where side k-1 (from corner k-1) meets side k
-        n0, c0 = np.roll(n, 1, axis=1), np.roll(c, 1, axis=1)
-        det = n0[..., 0] * n[..., 1] - n0[..., 1] * n[..., 0]
-        quads = np.stack([(c0 * n[..., 1] - c * n0[..., 1]) / det, (n0[..., 0] * c - n[..., 0] * c0) / det], axis=2)
-    return quads + origin
-
-
-def _lines(points: np.ndarray, weight: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Each side's weighted total-least-squares line n · p = c through its points (T,4,M,2)."""
-    w = weight / np.maximum(weight.sum(axis=2, keepdims=True), 1e-12)
-    centre = np.einsum("tkm,tkmj->tkj", w, points)
-    d = points - centre[:, :, None, :]
-    sxx, syy = np.einsum("tkm,tkm->tk", w, d[..., 0] ** 2), np.einsum("tkm,tkm->tk", w, d[..., 1] ** 2)
-    sxy = np.einsum("tkm,tkm->tk", w, d[..., 0] * d[..., 1])
-    angle = 0.5 * np.arctan2(2 * sxy, sxx - syy)  # the direction of largest spread
-    n = np.stack([-np.sin(angle), np.cos(angle)], axis=2)
-    return n, np.einsum("tkj,tkj->tk", n, centre)
+    crop = np.ascontiguousarray(image[origin[1] : end[1], origin[0] : end[0]])
+    return kernels.refine_quads(crop, quads - origin, reach) + origin
 
 
 class TagTracker:
@@ -181,6 +136,21 @@ class TagTracker:
             warnings.warn(f"tag {', '.join(map(str, sorted(self.repeated)))} of target {name!r} seen twice in a "
                           "frame: left out there (two prints of one id cannot be told apart)", VservoWarning,
                           stacklevel=3)  # fmt: skip
+
+
+def ambiguous(o_P: np.ndarray, uv: np.ndarray, cam) -> bool:
+    """Whether one tag's four corners fit its two poses alike: a flat square has two, mirror images
+    about the line of sight (IPPE gives both), and when the second's reprojection error is within
+    `AMBIGUOUS` times the first's, or under `SETTLED_PX` (what the corners' own error hides), the
+    image alone does not say which holds — a previous frame's pose must."""
+    import cv2
+
+    if len(o_P) != 4:
+        return False
+    xy = pixel_to_normalized(cam, uv)
+    n, _, _, errors = cv2.solvePnPGeneric(o_P, xy, np.eye(3), None, flags=cv2.SOLVEPNP_IPPE)
+    first, second = np.ravel(errors) * (cam.px + cam.py) / 2  # normalised → pixels
+    return n == 2 and second < max(AMBIGUOUS * first, SETTLED_PX)
 
 
 def track_tags(frames: Iterable, target: Target) -> Iterator[FrameTracks]:
