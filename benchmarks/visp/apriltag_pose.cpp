@@ -10,8 +10,6 @@
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
-#include <fstream>
-#include <string>
 #include <vector>
 
 #include <visp3/core/vpCameraParameters.h>
@@ -19,26 +17,7 @@
 #include <visp3/core/vpPoseVector.h>
 #include <visp3/detection/vpDetectorAprilTag.h>
 
-// A binary PGM (P5, 8 bits) into I, as track_pose.cpp reads one.
-static bool read_pgm(const char *path, vpImage<unsigned char> &I)
-{
-    std::ifstream in(path, std::ios::binary);
-    std::string magic;
-    int w = 0, h = 0, maxval = 0;
-    in >> magic;
-    for (int *v : {&w, &h, &maxval}) {
-        in >> std::ws;
-        while (in.peek() == '#')
-            in.ignore(1 << 20, '\n'), in >> std::ws;
-        in >> *v;
-    }
-    in.get();
-    if (!in || magic != "P5" || maxval != 255 || w <= 0 || h <= 0)
-        return false;
-    I.resize((unsigned)h, (unsigned)w);
-    in.read(reinterpret_cast<char *>(I.bitmap), (std::streamsize)w * h);
-    return (bool)in;
-}
+#include "read_pgm.h"
 
 int main(int argc, char **argv)
 {

@@ -19,26 +19,7 @@
 #include <visp3/core/vpImage.h>
 #include <visp3/vision/vpPose.h>
 
-// A binary PGM (P5, 8 bits) into I: vpImageIo's header pulls in OpenCV's, which this needs not.
-static bool read_pgm(const char *path, vpImage<unsigned char> &I)
-{
-    std::ifstream in(path, std::ios::binary);
-    std::string magic;
-    int w = 0, h = 0, maxval = 0;
-    in >> magic;
-    for (int *v : {&w, &h, &maxval}) {
-        in >> std::ws;
-        while (in.peek() == '#')
-            in.ignore(1 << 20, '\n'), in >> std::ws;
-        in >> *v;
-    }
-    in.get(); // the one whitespace before the pixels
-    if (!in || magic != "P5" || maxval != 255 || w <= 0 || h <= 0)
-        return false;
-    I.resize((unsigned)h, (unsigned)w);
-    in.read(reinterpret_cast<char *>(I.bitmap), (std::streamsize)w * h);
-    return (bool)in;
-}
+#include "read_pgm.h"
 
 static std::map<int, std::vector<double>> read_rows(const char *path)
 {
