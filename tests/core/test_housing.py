@@ -1,0 +1,83 @@
+"""Refraction at a flat or a dome port against a vector Snell ray trace written here."""
+
+import numpy as np
+import pytest
+
+from vservo_cli.core.camera import Camera, normalized_to_pixel, pixel_to_normalized
+from vservo_cli.core.housing import Housing, normalized, rays
+
+CAM = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+FLAT = Housing("flat", distance=0.02, thickness=0.01, normal=(np.sin(0.08), 0.0, np.cos(0.08)))  # tilted 4.6°
+DOME = Housing("dome", radius=0.05, thickness=0.008, offset=(0.002, -0.001, 0.003))
+
+
+def snell(d, n, n1, n2):
+    """Refraction written from the law itself: the tangential part scales by n1/n2, the normal part
+    takes what is left of a unit vector (n along the way)."""
+    tangential = d - (d @ n) * n
+    t = tangential * n1 / n2
+    return t + np.sqrt(1 - t @ t) * n
+
+
+def trace(housing: Housing, pixel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One pixel's ray through the port, surface by surface."""
+    x, y = pixel_to_normalized(CAM, pixel[None])[0]
+    d = np.array([x, y, 1.0]) / np.linalg.norm([x, y, 1.0])
+    if housing.kind == "flat":
+        n = np.asarray(housing.normal)
+        p = d * housing.distance / (d @ n)
+        d = snell(d, n, 1.0, housing.glass_index)
+        p = p + d * (housing.distance + housing.thickness - p @ n) / (d @ n)
+        return p, snell(d, n, housing.glass_index, housing.medium_index)
+    c = -np.asarray(housing.offset)
+    p = np.zeros(3)
+    for radius, n1, n2 in ((housing.radius, 1.0, housing.glass_index),
+                           (housing.radius + housing.thickness, housing.glass_index, housing.medium_index)):  # fmt: skip
+        q = p - c
+        lam = -(q @ d) + np.sqrt((q @ d) ** 2 - (q @ q - radius**2))
+        p = p + lam * d
+        d = snell(d, (p - c) / radius, n1, n2)
+    return p, d
+
+
+@pytest.mark.parametrize("housing", [FLAT, DOME], ids=["flat", "dome"])
+def test_a_point_projects_to_the_pixel_whose_ray_reaches_it(housing):
+    """Over the whole image (a 9 × 7 grid to the corners), each pixel's ray traced here to points
+    0.3 to 3 m along it: the library's projection of each point is that pixel within 1e-6 px, and
+    its backward rays are the traced ones."""
+    us, vs = np.meshgrid(np.linspace(0, 639, 9), np.linspace(0, 479, 7))
+    worst = 0.0
+    for pixel in np.c_[us.ravel(), vs.ravel()]:
+        origin, direction = trace(housing, pixel)
+        points = origin + np.outer([0.3, 1.0, 3.0], direction)
+        got = normalized_to_pixel(CAM, normalized(housing, points))
+        worst = max(worst, np.abs(got - pixel).max())
+        o, d = rays(housing, pixel_to_normalized(CAM, pixel[None]))
+        np.testing.assert_allclose(o[0], origin, atol=1e-12)
+        np.testing.assert_allclose(d[0], direction, atol=1e-12)
+    assert worst < 1e-6
+
+
+def test_a_centred_dome_is_a_pinhole():
+    """A dome whose centre is the camera's: every ray meets both spheres square on, and bends not."""
+    rng = np.random.default_rng(0)
+    c_P = np.c_[rng.uniform(-1, 1, (200, 2)), rng.uniform(0.5, 3, 200)]
+    centred = Housing("dome", radius=0.05, thickness=0.008, offset=(0.0, 0.0, 0.0))
+    got = normalized_to_pixel(CAM, normalized(centred, c_P))
+    np.testing.assert_allclose(got, normalized_to_pixel(CAM, c_P[:, :2] / c_P[:, 2:]), atol=1e-9)
+
+
+def test_a_thin_flat_port_multiplies_the_focal_length_by_the_index():
+    """A flat port of no thickness at the camera centre: near the image centre a point's offset from
+    the principal point is the pinhole's times the water's index (sin θ_air = n sin θ_water ≈ n θ)."""
+    thin = Housing("flat", distance=1e-9, thickness=1e-9, medium_index=1.34)
+    c_P = np.array([[1e-4, -2e-4, 1.0], [3e-4, 1e-4, 2.0]])
+    pinhole = c_P[:, :2] / c_P[:, 2:]
+    np.testing.assert_allclose(normalized(thin, c_P) / pinhole, 1.34, rtol=1e-4)
+
+
+def test_no_housing_and_points_behind_the_port():
+    """No housing is the pinhole; a point between the camera and a flat port's outer surface has no ray."""
+    c_P = np.array([[0.1, 0.2, 1.0], [0.0, 0.0, 0.025]])
+    np.testing.assert_allclose(normalized(Housing(), c_P), c_P[:, :2] / c_P[:, 2:])
+    assert np.isnan(normalized(Housing("flat"), c_P)[1]).all()
