@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from vservo_cli import kernels
+from vservo_cli.core import housing as port
 from vservo_cli.core.errors import VservoError
 
 _DIST_LENGTHS = (0, 4, 5, 8, 12)
@@ -21,7 +22,8 @@ _MODELS = ("pinhole", "opencv", "visp")
 
 @dataclass(frozen=True)
 class Camera:
-    """Intrinsics in pixels; ``width``/``height`` are 0 when unknown."""
+    """Intrinsics in pixels; ``width``/``height`` are 0 when unknown; ``housing`` the port it looks
+    through under water (None: in air), which `project` refracts through."""
 
     px: float
     py: float
@@ -32,6 +34,7 @@ class Camera:
     dist: tuple[float, ...] = ()
     kud: float = 0.0
     kdu: float = 0.0
+    housing: port.Housing | None = None
 
     def __post_init__(self) -> None:
         for name in ("px", "py", "u0", "v0", "kud", "kdu"):
@@ -118,8 +121,11 @@ def pixel_to_normalized(cam: Camera, uv: np.ndarray, iterations: int = 20) -> np
 
 
 def project(cam: Camera, c_P: np.ndarray) -> np.ndarray:
-    """Pixels (N,2) of points (N,3) given in the camera frame."""
-    return kernels.project(cam, np.atleast_2d(np.asarray(c_P, dtype=float)))
+    """Pixels (N,2) of points (N,3) given in the camera frame (through its housing, if it has one)."""
+    c_P = np.atleast_2d(np.asarray(c_P, dtype=float))
+    if cam.housing is not None:
+        return normalized_to_pixel(cam, port.normalized(cam.housing, c_P))
+    return kernels.project(cam, c_P)
 
 
 def with_error(

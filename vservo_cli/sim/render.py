@@ -14,6 +14,7 @@ from functools import lru_cache
 import numpy as np
 
 from vservo_cli.core.camera import Camera, pixel_to_normalized, project
+from vservo_cli.core.housing import Housing, rays
 from vservo_cli.core.target import Tag, Target, visible
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
@@ -188,15 +189,17 @@ def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, optio
     to_plane = np.linalg.inv(np.column_stack([R[:, 0], R[:, 1], t]))
     to_cell = np.array([[1 / cell, 0, half / cell - 0.5], [0, -1 / cell, half / cell - 0.5], [0, 0, 1]])
     MISS = 128  # neither 0 nor 255: a sub-pixel whose ray misses the print
-    if cam.model == "pinhole":
+    if cam.model == "pinhole" and cam.housing is None:
         lookup = to_cell @ to_plane @ to_normalised @ to_pixel
         sampled = cv2.warpPerspective(printed, lookup, size, flags=cv2.INTER_NEAREST | cv2.WARP_INVERSE_MAP,
                                       borderMode=cv2.BORDER_CONSTANT, borderValue=MISS)  # fmt: skip
-    else:
+    else:  # each ray from where it leaves the port (the camera centre in air) to the tag's plane
         js, is_ = np.meshgrid(np.arange(size[0], dtype=float), np.arange(size[1], dtype=float))
-        uv = np.stack([js.ravel(), is_.ravel(), np.ones(js.size)]) .T @ to_pixel[:2].T
-        xy = pixel_to_normalized(cam, uv)
-        cells_at = cv2.perspectiveTransform(xy[None].astype(np.float64), to_cell @ to_plane)[0].astype(np.float32)
+        uv = np.stack([js.ravel(), is_.ravel(), np.ones(js.size)]).T @ to_pixel[:2].T
+        origin, direction = rays(cam.housing or Housing(), pixel_to_normalized(cam, uv))
+        depth = ((t - origin) @ R[:, 2]) / (direction @ R[:, 2])
+        on_tag = (origin + depth[:, None] * direction - t) @ R[:, :2]  # (x, y) on the tag's plane
+        cells_at = (np.c_[on_tag, np.ones(len(on_tag))] @ to_cell[:2].T).astype(np.float32)
         maps = cells_at.reshape(size[1], size[0], 2)
         sampled = cv2.remap(printed, maps[..., 0], maps[..., 1], cv2.INTER_NEAREST,
                             borderMode=cv2.BORDER_CONSTANT, borderValue=MISS)  # fmt: skip

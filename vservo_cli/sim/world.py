@@ -13,7 +13,7 @@ import numpy as np
 
 from vservo_cli import kernels
 from vservo_cli.control.messages import Command, Measurement
-from vservo_cli.core.camera import Camera
+from vservo_cli.core.camera import Camera, project
 from vservo_cli.core.geometry import inverse
 from vservo_cli.core.names import JOINT_LIMIT
 from vservo_cli.core.target import Target, visible
@@ -49,8 +49,16 @@ class ProjectedDots:
 
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The rows of the dots the camera sees (facing it, within the image) and their projections."""
-    return kernels.seen(cam, target.xyz, target.normal, c_M_o, MARGIN_PX, EDGE_ON_COS)
+    """The rows of the dots the camera sees (facing it, within the image) and their projections,
+    refracted through the camera's housing when it has one."""
+    if cam.housing is None:
+        return kernels.seen(cam, target.xyz, target.normal, c_M_o, MARGIN_PX, EDGE_ON_COS)
+    c_P = target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3]
+    uv = project(cam, c_P)
+    facing = np.einsum("ij,ij->i", target.normal @ c_M_o[:3, :3].T, -c_P) / np.linalg.norm(c_P, axis=1) > EDGE_ON_COS
+    inside = np.all((uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX]), axis=1)
+    rows = np.flatnonzero(facing & (c_P[:, 2] > 0) & inside)  # NaN (no ray) is not inside
+    return rows, uv[rows]
 
 
 class TrackedImages:

@@ -11,6 +11,7 @@ from vservo_cli.control.servo import Servo
 from vservo_cli.core.camera import Camera, with_error
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import rotation
+from vservo_cli.core.housing import Housing
 from vservo_cli.core.target import Target
 from vservo_cli.experiment.scenario.schema import (
     CameraModel,
@@ -30,7 +31,10 @@ from vservo_cli.sim.truth import Truth
 
 
 def camera_of(model: CameraModel) -> Camera:
-    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height)
+    """The scenario's camera as it is: behind its housing when the scenario gives one."""
+    h = model.housing
+    housing = None if h.kind == "none" else Housing(**{**h.model_dump(), "normal": tuple(h.normal), "offset": tuple(h.offset)})
+    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height, housing=housing)
 
 
 @dataclass(frozen=True)
@@ -63,11 +67,14 @@ def believed(sc: Scenario) -> Belief:
 
 
 def _believed_camera(sc: Scenario) -> Camera:
+    """The camera as the controller knows it: its calibration in air (no housing, however deep it
+    works), with the scenario's calibration errors."""
     e = sc.errors.camera
     try:
         return with_error(
-            camera_of(sc.camera), sc.camera_error, e.model_dump(exclude={"distortion"}), e.distortion
-        )
+            replace(camera_of(sc.camera), housing=None), sc.camera_error, e.model_dump(exclude={"distortion"}),
+            e.distortion,
+        )  # fmt: skip
     except VservoError as err:
         raise VservoError(f"{sc.name}: errors.camera: {err}") from None
 

@@ -1,0 +1,43 @@
+"""The world behind a port: the controller believing the camera's in-air calibration under water."""
+
+import numpy as np
+import pytest
+
+from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.housing import Housing, normalized
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import load_scenario
+
+FLAT = ["camera.housing.kind=flat", "camera.housing.distance=0.005", "camera.housing.thickness=0.005"]
+
+
+def test_a_camera_with_a_housing_projects_through_it():
+    """Camera.project through a housing is the in-air pixel of `housing.normalized`'s ray."""
+    port = Housing("flat", distance=0.02, thickness=0.01)
+    cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480, housing=port)
+    c_P = np.array([[0.1, -0.05, 1.0], [-0.2, 0.1, 2.0]])
+    xy = normalized(port, c_P)
+    np.testing.assert_allclose(project(cam, c_P), np.c_[320 + 800 * xy[:, 0], 240 + 800 * xy[:, 1]], atol=1e-9)
+
+
+@pytest.mark.slow
+def test_the_in_air_calibration_behind_a_flat_port_is_a_focal_error():
+    """The paper's 300 mm move (Table 2) behind a thin flat port, the controller believing the in-air
+    pinhole: the water's index scales the true focal length by n, so the belief is a calibration
+    error E = 1/n − 1 = −25 %, and the arm moves as it does in air with that error (within 3 %),
+    about 300/(1 + E) = 400 mm, not 300 — the paper's Table 2 bias, under water."""
+    port = run(load_scenario("paper-table2-trans", FLAT))
+    n = 1.333
+    in_air = run(load_scenario("paper-table2-trans", [f"camera_error={1 / n - 1}"]))
+    assert port.converged and in_air.converged
+    assert port.achieved[0] == pytest.approx(in_air.achieved[0], rel=0.03)
+    assert port.achieved[0] == pytest.approx(300 * n, rel=0.05)
+
+
+@pytest.mark.slow
+def test_the_image_pipeline_sees_through_the_port_too():
+    """Rendered behind the flat port (each dot's outline refracted point by point) and followed by
+    the real tracker, the 300 mm move comes out as the projected dots give it (within 2 %)."""
+    features = run(load_scenario("paper-table2-trans", FLAT))
+    images = run(load_scenario("paper-table2-trans", FLAT), images=True)
+    assert images.converged and images.achieved[0] == pytest.approx(features.achieved[0], rel=0.02)
