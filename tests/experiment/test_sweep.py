@@ -284,14 +284,14 @@ def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report)
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 97 distinct when
-    the tables, the suite's runs and the four tag variants go through the images (30 of them) and the
-    sensitivity sweep and the fits' runs (each row with and without the fitted value) do not, 70 when
-    everything is feature-level (no tag variant then). The run whose estimate left the joint
+    """Rows that ask for the same scenario through the same pipeline share one run: 101 distinct when
+    the tables, the suite's runs, the four tag variants and the four underwater runs go through the
+    images (34 of them) and the sensitivity sweep and the fits' runs (each row with and without the
+    fitted value) do not, 70 when everything is feature-level (no variant then). The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 97 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 97
-    assert sum(r["pipeline"] == "images" for r in runs) == 30
+    assert len(runs) == 101 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 101
+    assert sum(r["pipeline"] == "images" for r in runs) == 34
     assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
@@ -519,3 +519,25 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
     store.flush()
     header, row = (tmp_path / "results.csv").read_text().splitlines()
     assert header.endswith(",missed_frames") and row.endswith(",")
+
+
+@pytest.mark.slow
+def test_the_report_answers_the_underwater_question(whole_report):
+    """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port,
+    each verdict on 5 mm / 1° computed from runs.csv's true error ("does not hold" where it misses),
+    and the 300 mm move's bias beside 300/(1 + E) with E = 1/n − 1."""
+    md = (whole_report / "report.md").read_text()
+    section = md.split("## Under water", 1)[1].split("\n## ", 1)[0]
+    runs = {(r["scenario"], r["set"]): r for r in read(whole_report / "runs.csv") if r["pipeline"] == "images"}
+    for task, prefix, sets in (("paper-table1", "underwater-table1", "{}"),
+                               ("paper-table2-trans", "underwater-table2-trans", '{"pantilt_control": false}')):  # fmt: skip
+        for port in ("flat", "dome"):
+            run = runs[(f"{prefix}-{port}", sets)]
+            mm, deg = float(run["error_mm"]), float(run["error_deg"])
+            verdict = "holds" if mm <= 5 and deg <= 1 else "does not hold"
+            assert f"`{task}` behind the {port} port: 5 mm / 1° {verdict} ({mm:.1f} mm, {deg:.2f}°)" in section
+    flat = runs[("underwater-table2-trans-flat", '{"pantilt_control": false}')]
+    e = 1 / 1.34 - 1
+    assert (f"comes out as {float(flat['tx_mm']):.1f} mm by the odometry; the in-air belief is a calibration "
+            f"error E = 1/n − 1 = {100 * e:+.1f} %, and 300/(1+E) = {300 / (1 + e):.1f} mm") in section  # fmt: skip
+    assert "does not hold" in section  # the Cartesian move behind the flat port misses by the index

@@ -32,6 +32,7 @@ from vservo_cli.reporting.paper import (
 from vservo_cli.reporting.tables import sensitivity_rows, table1_rows, table2_rows, write_tables
 from vservo_cli.reporting.tags import tag_runs, tags_section
 from vservo_cli.reporting.tolerance import tolerance_section
+from vservo_cli.reporting.underwater import underwater_runs, underwater_section
 
 
 def _jobs(suite_name: str, plots: Path, pipeline: str):
@@ -47,7 +48,8 @@ def _jobs(suite_name: str, plots: Path, pipeline: str):
         (s, [f"camera_error={e}"], False, FEATURES) for s in SENSITIVITY_TASKS for e in SENSITIVITY_ERRORS
     ]
     entries += [(s, sets, False, how) for s, sets, how in fit_runs()]
-    entries += [(s, sets, False, how) for s, sets, how in tag_runs()] if pipeline == IMAGES else []
+    if pipeline == IMAGES:
+        entries += [(s, sets, False, how) for s, sets, how in [*tag_runs(), *underwater_runs()]]
     unique: dict[str, Job] = {}
     which: dict[tuple, str] = {}
     for s, sets, figures, how in entries:
@@ -164,7 +166,7 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
     images = figures_section(staging / "plots", pipeline)
-    tags = tags_section(results) if pipeline == IMAGES else []
+    tags = [*tags_section(results), *underwater_section(results)] if pipeline == IMAGES else []
     fitted = fitted_paragraph(fits(), moved_rows(results))
     md = report_markdown(t1, t2, findings, runs, staging, budget + tags + images, pipeline, fitted)
     write_text(staging / "report.md", md)

@@ -1,11 +1,10 @@
 """The report's comparison of the paper's dots with printed tags: each table task's calibrated row
 run again with the tag cylinder (`paper-*-tags`) through the image pipeline, beside the dots' run."""
 
-import math
-
 from vservo_cli.core.names import IMAGES
 from vservo_cli.reporting.findings import CRITERION
 from vservo_cli.reporting.paper import TABLE1, TABLE2
+from vservo_cli.reporting.variants import HEADER, outcome_row
 
 # each table task's "actual" row: its scenario, the sets of that row, and its tag variant
 TAG_ROWS = [
@@ -20,9 +19,8 @@ def tag_runs() -> list[tuple[str, list[str], str]]:
 
 
 def tags_section(results: dict) -> list[str]:
-    """The section's lines: per task, the dots' and the tags' run with their true error, the verdict
-    on the paper's 5 mm / 1° and the frames in which the tracker measured fewer features than the
-    camera saw. Single runs, one noise draw each: no ranking is stated."""
+    """The section's lines: per task, the dots' and the tags' run (`variants.outcome_row`). Single
+    runs, one noise draw each: no ranking is stated."""
     lines = [
         "## Dots and tags",
         "",
@@ -34,18 +32,9 @@ def tags_section(results: dict) -> list[str]:
         "than were in view. One run each, one noise draw: a difference between two rows is not a ranking. The "
         "time a frame takes is measured in `benchmarks/bench_tags.py`, not here.",
         "",
-        "| task | target | status | iterations | true error (mm, °) | within 5 mm / 1° | frames with a feature missed |",
-        "|---|---|---|---|---|---|---|",
+        *HEADER,
     ]
     for task, sets, tags in TAG_ROWS:
-        for target, outcome in (("dots", results[(task, tuple(sets), IMAGES)]), ("tags", results[(tags, tuple(sets), IMAGES)])):
-            error = (outcome.error_mm, outcome.error_deg)
-            known = all(math.isfinite(e) for e in error)
-            within = "—" if not known else "yes" if error[0] <= CRITERION[0] and error[1] <= CRITERION[1] else "no"
-            missed = "—" if outcome.missed_frames is None else str(outcome.missed_frames)
-            lines.append(
-                f"| {task} | {target} | {outcome.status} | {outcome.iterations} | "
-                + (f"{error[0]:.2f}, {error[1]:.3f}" if known else "—")
-                + f" | {within} | {missed} |"
-            )
+        lines.append(outcome_row(task, "dots", results[(task, tuple(sets), IMAGES)]))
+        lines.append(outcome_row(task, "tags", results[(tags, tuple(sets), IMAGES)]))
     return [*lines, ""]
