@@ -72,6 +72,19 @@ static int get_all(PyObject *const *objs, Doubles *d, int count, const char *con
     return 0;
 }
 
+/* a C-contiguous 2-D uint8 image: 0, or -1 with TypeError naming ``what`` */
+static int get_image(PyObject *obj, Py_buffer *view, const char *what)
+{
+    if (PyObject_GetBuffer(obj, view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+        return -1;
+    if (view->itemsize != 1 || view->ndim != 2 || !view->format || strcmp(view->format, "B") != 0) {
+        PyBuffer_Release(view);
+        PyErr_Format(PyExc_TypeError, "%s must be a C-contiguous uint8 image", what);
+        return -1;
+    }
+    return 0;
+}
+
 /* ------------------------------------------------------------------------------------------ */
 /* Geometry (geometry.py) */
 
@@ -834,13 +847,8 @@ static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nar
         return NULL;
     }
     Py_buffer view;
-    if (PyObject_GetBuffer(args[0], &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+    if (get_image(args[0], &view, "measure: the window") < 0)
         return NULL;
-    if (view.itemsize != 1 || view.ndim != 2 || !view.format || strcmp(view.format, "B") != 0) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_TypeError, "measure: the window must be a C-contiguous uint8 image");
-        return NULL;
-    }
     long x0 = PyLong_AsLong(args[1]), y0 = PyLong_AsLong(args[2]);
     double cx = PyFloat_AsDouble(args[3]), cy = PyFloat_AsDouble(args[4]);
     double fg = PyFloat_AsDouble(args[5]), bg = PyFloat_AsDouble(args[6]);
@@ -1854,13 +1862,8 @@ static PyObject *k_refine_quads(PyObject *self, PyObject *const *args, Py_ssize_
         return NULL;
     }
     Py_buffer view;
-    if (PyObject_GetBuffer(args[0], &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) < 0)
+    if (get_image(args[0], &view, "refine_quads: the image") < 0)
         return NULL;
-    if (view.itemsize != 1 || view.ndim != 2 || !view.format || strcmp(view.format, "B") != 0) {
-        PyBuffer_Release(&view);
-        PyErr_SetString(PyExc_TypeError, "refine_quads: the image must be a C-contiguous uint8 array");
-        return NULL;
-    }
     Doubles d[2];
     static const char *names[2] = {"reach", "out"};
     PyObject *objs[2] = {args[1], args[2]};
