@@ -267,3 +267,20 @@ def test_a_single_tags_two_poses_are_flagged_where_nothing_chose(tmp_path):
         assert r.returncode == 0, r.stderr
         said = "frame 0: one tag's two poses fit alike and no earlier frame chose between them" in r.stderr
         assert said == flagged, r.stderr
+
+
+def test_a_tag_is_its_family_and_its_id(tmp_path):
+    """A rendered ArUco 4x4_50 tag 3, looked for by a target whose tag 3 is an AprilTag 36h11 (and
+    whose 4x4_50 tag is 7): not taken for it, but counted as a tag not in the target; the target
+    that has it finds it."""
+    from vservo_cli.core.camera import Camera
+    from vservo_cli.sim.render import RenderOptions, render
+
+    cam = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)
+    printed = load_target(tag_target_text("aruco", "  - {id: 3, family: 4x4_50, size: 0.06}\n"))
+    image = render(printed, cam, facing([0.0, 0.0, 0.5], [0.2, 0.1, 0.3]), RenderOptions(noise=2.0)).image
+    other = load_target(tag_target_text("mixed", "  - {id: 3, family: 36h11, size: 0.06}\n"
+                                                 "  - {id: 7, family: 4x4_50, size: 0.06}\n"))  # fmt: skip
+    found = detect_tags(image, other)
+    assert found.corners == {} and found.unknown == 1
+    assert list(detect_tags(image, printed).corners) == [3]

@@ -56,11 +56,11 @@ def detect_tags(image: np.ndarray, target: Target, roi: tuple[int, int, int, int
     """The target's tags in ``image`` (8-bit grey), searched in ``roi`` (x0, y0, x1, y1) or everywhere."""
     x0, y0 = (0, 0) if roi is None else roi[:2]
     window = image if roi is None else image[roi[1] : roi[3], roi[0] : roi[2]]
-    wanted = {t.id for t in target.tags}
     found: dict[int, list[np.ndarray]] = {}
     unknown = 0
     cells = {}
     for family in dict.fromkeys(t.family for t in target.tags):
+        wanted = {t.id for t in target.tags if t.family == family}  # an id of another family is not the tag
         detector = _detector(family, near=roi is not None)
         corners, ids, _ = detector.detectMarkers(window)
         for quad, tag_id in zip(corners, [] if ids is None else ids.ravel(), strict=True):
