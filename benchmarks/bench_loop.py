@@ -3,7 +3,8 @@
 Run: python benchmarks/bench_loop.py
 Targets (issue 14): ≥ 5,000 feature-level iterations per second on one core, set-up included
 (800–1300 before it on the machine that set the target), and ≥ 150 image-level frames per second
-(30 before). Measured on the compiled kernels beside the pure-Python ones in the same run.
+(30 before); behind a flat or a dome port (issue 27), ≥ 30 image-level frames per second. Measured
+on the compiled kernels beside the pure-Python ones in the same run.
 """
 
 import sys
@@ -29,6 +30,8 @@ RUNS = [
     ("paper-table2-full", False, ["max_iterations=400"]),
     ("rov-arm6-reach", False, ["max_iterations=400"]),
     ("paper-table2-trans", True, ["max_iterations=60"]),
+    ("underwater-table2-trans-flat", True, ["max_iterations=60"]),
+    ("underwater-table2-trans-dome", True, ["max_iterations=60"]),
 ]
 
 
@@ -43,7 +46,8 @@ def main() -> None:
     for name, images, _ in RUNS:
         (n, per_s), (_, per_s_python) = here[f"{name} {images}"], python[f"{name} {images}"]
         loop = "images (render + track)" if images else "features"
-        rows.append([name, loop, n, per_s, per_s_python, "≥ 150" if images else "≥ 5000"])
+        target = ("≥ 30" if name.startswith("underwater") else "≥ 150") if images else "≥ 5000"
+        rows.append([name, loop, n, per_s, per_s_python, target])
     report(
         "loop",
         ["scenario", "loop", "iterations", "per_second", "per_second_python", "target"],

@@ -108,7 +108,7 @@ def _flat_directions(housing: Housing, c_P: np.ndarray) -> np.ndarray:
             df += length / (index * cos**3)
         lo, hi = np.where(f < 0, s, lo), np.where(f >= 0, s, hi)
         step = s - f / df
-        s_new = np.where((step > lo) & (step < hi), step, 0.5 * (lo + hi))
+        s_new = np.where((step >= lo) & (step <= hi), step, 0.5 * (lo + hi))  # Newton within the bracket
         if np.all(np.abs(s_new - s) <= 4e-16):
             s = s_new
             break
