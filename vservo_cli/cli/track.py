@@ -89,7 +89,7 @@ def track(
     if poses is not None and Path(poses).resolve() == Path(out).resolve():
         raise VservoError(f"{poses}: --poses and --out name the same file")
     tgt = load_target(target)
-    if tgt.tags and tgt.has_dots:
+    if tgt.tags and tgt.n_dots:
         raise VservoError(f"{target}: dots and tags; vservo track follows one kind at a time (give a target of either)")
     if tgt.tags and init != "auto":
         raise VservoError(f"--init {init}: a target of tags needs none, each tag carries its id")

@@ -39,7 +39,7 @@ def corner_id(tag: int, k: int) -> int:
     return 4 * tag + k
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Tag:
     """A printed tag: its id in ``family`` (OpenCV's dictionary name), the black square's side (m)
     and its pose in the target frame."""
@@ -67,8 +67,13 @@ class Target:
     tags: tuple[Tag, ...] = ()
 
     @property
-    def has_dots(self) -> bool:
-        return len(self.ids) > 4 * len(self.tags)
+    def n_dots(self) -> int:
+        """How many of the points are dots: the rows before the first tag's corners."""
+        return len(self.ids) - 4 * len(self.tags)
+
+    def tag_rows(self, k: int) -> slice:
+        """The rows of the ``k``-th tag's four corners."""
+        return slice(self.n_dots + 4 * k, self.n_dots + 4 * k + 4)
 
     def index(self, dot_ids) -> np.ndarray:
         """Rows of the dots with these ids; an id not in the target is a VservoError naming it."""

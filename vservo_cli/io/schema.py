@@ -17,7 +17,7 @@ from pydantic import (
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose
-from vservo_cli.core.target import family_name
+from vservo_cli.core.target import corner_id, family_name
 from vservo_cli.robot.head import PanTilt, Rig
 
 
@@ -90,6 +90,15 @@ class TagModel(Strict):
     _family = field_validator("family")(family_name)
 
 
+def _once(ids: list[int], message: str) -> None:
+    """A ValueError of ``message`` (its {} the id) for the first id that comes twice."""
+    seen: set[int] = set()
+    for i in ids:
+        if i in seen:
+            raise ValueError(message.format(i))
+        seen.add(i)
+
+
 class TargetModel(Strict):
     """A target file: ``name``, its ``dots`` (section 3.1's white dots on black) and its ``tags``."""
 
@@ -100,11 +109,7 @@ class TargetModel(Strict):
     @field_validator("dots")
     @classmethod
     def _distinct(cls, dots: list[DotModel]) -> list[DotModel]:
-        seen: set[int] = set()
-        for d in dots:
-            if d.id in seen:
-                raise ValueError(f"dot id {d.id} appears twice")
-            seen.add(d.id)
+        _once([d.id for d in dots], "dot id {} appears twice")
         if len(dots) > MAX_DOTS:
             raise ValueError(f"{len(dots)} dots; a target has at most {MAX_DOTS}")
         return dots
@@ -112,16 +117,12 @@ class TargetModel(Strict):
     @field_validator("tags")
     @classmethod
     def _distinct_tags(cls, tags: list[TagModel]) -> list[TagModel]:
-        seen: set[int] = set()
-        for t in tags:
-            if t.id in seen:
-                raise ValueError(f"tag id {t.id} appears twice (a detection could not tell them apart)")
-            seen.add(t.id)
+        _once([t.id for t in tags], "tag id {} appears twice (a detection could not tell them apart)")
         return tags
 
     @model_validator(mode="after")
     def _points(self) -> "TargetModel":
-        corners = {4 * t.id + k: t.id for t in self.tags for k in range(4)}
+        corners = {corner_id(t.id, k): t.id for t in self.tags for k in range(4)}
         clash = next((d.id for d in self.dots if d.id in corners), None)
         if clash is not None:
             raise ValueError(f"dot id {clash} is a corner of tag {corners[clash]} (tag t's corners are 4t … 4t+3)")

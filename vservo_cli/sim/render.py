@@ -113,7 +113,7 @@ def render(
     outlines, centres, centroids, areas, inside = _outlines(target, cam, c_M_o, options)
     image = _scene(outlines, cam.width, cam.height, options)
     for k, tag in enumerate(target.tags):
-        rows = slice(len(target.ids) - 4 * (len(target.tags) - k), len(target.ids) - 4 * (len(target.tags) - k - 1))
+        rows = target.tag_rows(k)
         corners = _draw_tag(image, tag, cam, c_M_o, options)
         if corners is not None:
             centres[rows] = centroids[rows] = corners
@@ -220,7 +220,7 @@ def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOpt
     centres, centroids = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
     areas, inside = np.full(n, np.nan), np.zeros(n, dtype=bool)
     outlines = []
-    for k in np.flatnonzero(visible(target, c_M_o)[: n - 4 * len(target.tags)]):  # the dots; tags after
+    for k in np.flatnonzero(visible(target, c_M_o)[: target.n_dots]):  # the dots; tags after
         c_centre = R @ target.xyz[k] + t
         c_normal = R @ target.normal[k]
         dot = project(cam, _disc_outline(c_centre, c_normal, target.radius[k], options.vertices))

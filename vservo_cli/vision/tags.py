@@ -104,7 +104,6 @@ class TagTracker:
     def __init__(self, target: Target):
         self.target = target
         self.order = {tag.id: k for k, tag in enumerate(target.tags)}
-        self.first = len(target.ids) - 4 * len(target.tags)  # the dots' rows come first
         self.unknown, self.repeated, self.roi = 0, set(), None
 
     def step(self, image: np.ndarray | None) -> tuple[np.ndarray, np.ndarray, list[str]]:
@@ -118,7 +117,7 @@ class TagTracker:
         self.unknown += found.unknown
         self.repeated |= set(found.repeated)
         for tag_id, quad in found.corners.items():
-            rows = slice(self.first + 4 * self.order[tag_id], self.first + 4 * self.order[tag_id] + 4)
+            rows = self.target.tag_rows(self.order[tag_id])
             uv[rows] = quad
             (ax, ay), (bx, by) = quad[2] - quad[0], quad[3] - quad[1]
             area[rows] = 0.5 * abs(ax * by - ay * bx)  # half the diagonals' cross product
