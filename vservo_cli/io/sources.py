@@ -22,6 +22,7 @@ import numpy as np
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.captured import NativeStderr
 from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.core.stamps import Stamped
 from vservo_cli.io.images import IMAGE_SUFFIXES, claimed_size, read_image, too_large_claim
 
 VIDEO_SUFFIXES = {".mp4", ".avi", ".mkv", ".mov", ".webm", ".mpg", ".mpeg", ".m4v", ".ogv"}
@@ -31,7 +32,7 @@ DEFAULT_FPS = 25.0
 
 
 @dataclass(frozen=True)
-class Frame:
+class Frame(Stamped):
     """One image of a source; ``image`` is None when it could not be decoded (``error`` says why)."""
 
     index: int
@@ -40,11 +41,6 @@ class Frame:
     name: str
     error: str | None = None
     frame_id: str = ""  # the message header's, in a recording
-
-    @property
-    def t(self) -> float:
-        """The stamp in seconds."""
-        return self.stamp_ns / 1e9
 
 
 @dataclass

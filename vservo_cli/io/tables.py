@@ -15,6 +15,7 @@ from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.core.files import check_input
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
+from vservo_cli.core.stamps import Stamped
 from vservo_cli.io.atomic import write_meta, write_text
 
 TRACK_COLUMNS = ("frame", "t", "stamp_ns", "dot", "u", "v", "area", "status")
@@ -86,7 +87,7 @@ def number(row: dict[str, str], key: str, path: Path, line: int, kind=float):
 
 
 @dataclass(frozen=True)
-class TrackFrame:
+class TrackFrame(Stamped):
     """One frame of tracks.csv: its dots, their pixels and statuses."""
 
     frame: int
@@ -94,10 +95,6 @@ class TrackFrame:
     dots: np.ndarray
     uv: np.ndarray
     status: tuple[str, ...]
-
-    @property
-    def t(self) -> float:
-        return self.stamp_ns / 1e9
 
 
 def read_tracks(path: Path) -> list[TrackFrame]:
@@ -184,17 +181,13 @@ def read_init(path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class PoseRow:
+class PoseRow(Stamped):
     """One frame of poses.csv: cc_M_oc (None without a pose) and σ of (t, θu) when the table has them."""
 
     frame: int
     stamp_ns: int
     c_M_o: np.ndarray | None
     std: np.ndarray | None
-
-    @property
-    def t(self) -> float:
-        return self.stamp_ns / 1e9
 
 
 def read_poses(path: Path) -> list[PoseRow]:

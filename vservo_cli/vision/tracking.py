@@ -20,6 +20,7 @@ import numpy as np
 from vservo_cli.core.camera import Camera, project
 from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
+from vservo_cli.core.stamps import Stamped
 from vservo_cli.core.target import Target, visible
 from vservo_cli.vision.autoinit import find_correspondence
 from vservo_cli.vision.dots import Dot, DotMeasure, TrackerOptions, distance, measure, start_dot, track_dot
@@ -27,7 +28,7 @@ from vservo_cli.vision.pose import estimate_pose
 
 
 @dataclass(frozen=True)
-class FrameTracks:
+class FrameTracks(Stamped):
     """One frame's result: per target dot (target order), its pixel (NaN when unknown), area, status."""
 
     frame: int
@@ -38,10 +39,6 @@ class FrameTracks:
     c_M_o: np.ndarray | None = None
     image: np.ndarray | None = field(default=None, repr=False)  # the frame tracked (None: undecodable)
     frame_id: str = ""  # the camera's, as the source's message names it
-
-    @property
-    def t(self) -> float:
-        return self.stamp_ns / 1e9
 
     def rows(self, ids) -> list[list]:
         """tracks.csv's rows of this frame (dots followed only)."""
