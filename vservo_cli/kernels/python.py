@@ -184,10 +184,15 @@ class Seen(NamedTuple):
 def seen(cam, xyz: np.ndarray, normal: np.ndarray, c_M_o: np.ndarray, margin: float, min_cos: float) -> Seen:
     """The dots (centres ``xyz``, normals ``normal`` in the target frame) that face the camera by more
     than ``min_cos``, lie in front of it and project at least ``margin`` pixels inside the image."""
-    R, t = c_M_o[:3, :3], c_M_o[:3, 3]
-    c_P = xyz @ R.T + t
-    uv = project(cam, c_P)
-    cos = np.einsum("ij,ij->i", normal @ R.T, -c_P) / np.linalg.norm(c_P, axis=1)
+    c_P = xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3]
+    return seen_of(cam, c_P, normal @ c_M_o[:3, :3].T, project(cam, c_P), margin, min_cos)
+
+
+def seen_of(cam, c_P: np.ndarray, c_normal: np.ndarray, uv: np.ndarray, margin: float, min_cos: float) -> Seen:
+    """`seen`'s rule on points already in the camera frame and their pixels, however projected (a
+    housing's refraction): facing the camera by more than ``min_cos``, in front of it, ``margin``
+    pixels inside the image (a NaN pixel, which no ray reaches, is not)."""
+    cos = np.einsum("ij,ij->i", c_normal, -c_P) / np.linalg.norm(c_P, axis=1)
     inside = (uv >= margin) & (uv <= [cam.width - 1 - margin, cam.height - 1 - margin])
     rows = np.flatnonzero((cos > min_cos) & (c_P[:, 2] > 0) & np.all(inside, axis=1))
     return Seen(rows, uv[rows])

@@ -54,11 +54,7 @@ def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np
     if cam.housing is None:
         return kernels.seen(cam, target.xyz, target.normal, c_M_o, MARGIN_PX, EDGE_ON_COS)
     c_P = target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3]
-    uv = project(cam, c_P)
-    facing = np.einsum("ij,ij->i", target.normal @ c_M_o[:3, :3].T, -c_P) / np.linalg.norm(c_P, axis=1) > EDGE_ON_COS
-    inside = np.all((uv >= MARGIN_PX) & (uv <= [cam.width - 1 - MARGIN_PX, cam.height - 1 - MARGIN_PX]), axis=1)
-    rows = np.flatnonzero(facing & (c_P[:, 2] > 0) & inside)  # NaN (no ray) is not inside
-    return rows, uv[rows]
+    return kernels.seen_of(cam, c_P, target.normal @ c_M_o[:3, :3].T, project(cam, c_P), MARGIN_PX, EDGE_ON_COS)
 
 
 class TrackedImages:
