@@ -17,7 +17,7 @@ from vservo_cli.cli.common import (
     refuse_overwriting_inputs,
 )
 from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
-from vservo_cli.core.names import NO_HEAD
+from vservo_cli.core.names import BASE_FRAME, NO_HEAD, TARGET_FRAME
 
 
 @all_or_nothing
@@ -55,8 +55,8 @@ def joints(
         "URDF's base link (pt_M_m) and its end effector → target_on_arm (e_M_o).",
     ),
     camera_frame: str | None = typer.Option(None, help=CAMERA_FRAME_HELP),
-    base_frame: str = typer.Option("pantilt_base", help=BASE_FRAME_HELP),
-    target_frame: str = typer.Option("target", help=TARGET_FRAME_HELP),
+    base_frame: str = typer.Option(BASE_FRAME, help=BASE_FRAME_HELP),
+    target_frame: str = typer.Option(TARGET_FRAME, help=TARGET_FRAME_HELP),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Estimate q in every frame: q = f⁻¹(m_M_ec) with m_M_ec from eq. (31).

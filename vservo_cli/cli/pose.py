@@ -15,6 +15,7 @@ from vservo_cli.cli.common import (
     refuse_overwriting_inputs,
 )
 from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.names import TARGET_FRAME
 
 
 @all_or_nothing
@@ -37,7 +38,7 @@ def pose(
         "/tf camera → target.",
     ),
     camera_frame: str | None = typer.Option(None, help=CAMERA_FRAME_HELP),
-    target_frame: str = typer.Option("target", help=TARGET_FRAME_HELP),
+    target_frame: str = typer.Option(TARGET_FRAME, help=TARGET_FRAME_HELP),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Compute cc_M_oc in every frame from the dots tracked or reacquired.
@@ -50,14 +51,13 @@ def pose(
     Example:
       vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
     """
-    from vservo_cli.io.recording import TfFrames
     from vservo_cli.vision.pipeline import poses_of_tracks
 
     refuse_overwriting_inputs(out, tracks, camera, target)
     if mcap is not None:
         refuse_overwriting_inputs(mcap, tracks, camera, target)
-    tf = TfFrames(camera=camera_frame, target=target_frame)
-    summary = poses_of_tracks(tracks, target, camera, camera_name, method, robust, out, mcap, progress, tf)
+    summary = poses_of_tracks(tracks, target, camera, camera_name, method, robust, out, mcap, progress,
+                              camera_frame, target_frame)  # fmt: skip
     if json_out:
         emit_json(summary)
     else:

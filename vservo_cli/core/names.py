@@ -12,6 +12,8 @@ OK = "ok"
 TOO_FEW_POINTS, DEGENERATE, DIVERGED = "too-few-points", "degenerate", "diverged"
 NO_POSE, UNREACHABLE, SINGULAR, NOT_CONVERGED = "no-pose", "unreachable", "singular", "not-converged"
 POSE_STATUSES = (OK, TOO_FEW_POINTS, DEGENERATE, DIVERGED)
+# The TF frames of the MCAP exports, unless named otherwise (or the source names its camera's)
+CAMERA_FRAME, BASE_FRAME, TARGET_FRAME = "camera", "pantilt_base", "target"
 NO_HEAD = "no-head"  # joints.csv: no head reading within --max-skew of the frame's stamp
 BRANCH_JUMP = "branch-jump"  # joints.csv: the frame's q is another posture than the previous frame's
 

@@ -17,6 +17,7 @@ from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.files import check_output
 from vservo_cli.core.geometry import thetau
+from vservo_cli.core.names import BASE_FRAME, CAMERA_FRAME, TARGET_FRAME
 from vservo_cli.io.atomic import FILE_MODE, made, make_folder, write_text
 
 FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
@@ -267,9 +268,9 @@ def _quaternion(R: np.ndarray) -> np.ndarray:
 class TfFrames:
     """The frame names of an export's TF tree: the camera's, the pan/tilt head's base and the target's."""
 
-    camera: str = "camera"
-    base: str = "pantilt_base"
-    target: str = "target"
+    camera: str = CAMERA_FRAME
+    base: str = BASE_FRAME
+    target: str = TARGET_FRAME
 
     @property
     def target_on_arm(self) -> str:

@@ -13,7 +13,18 @@ import numpy as np
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.core.geometry import to_pose
-from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
+from vservo_cli.core.names import (
+    CAMERA_FRAME,
+    HIDDEN,
+    LOST,
+    MEASURED,
+    OK,
+    PREDICTED,
+    REACQUIRED,
+    TARGET_FRAME,
+    TRACKED,
+    UNTRACKED,
+)
 from vservo_cli.core.target import Target
 from vservo_cli.io.atomic import write_bytes
 from vservo_cli.io.camera_file import read_camera
@@ -99,14 +110,15 @@ def write_pose_mcap(path: Path, frames: list[TrackFrame], results: list[PoseResu
 
 def poses_of_tracks(
     tracks: Path, target: str, camera: Path, camera_name: str | None, method: str, robust: bool, out: Path,
-    mcap: Path | None, progress: Progress = _plain, tf: TfFrames | None = None,
+    mcap: Path | None, progress: Progress = _plain, camera_frame: str | None = None,
+    target_frame: str = TARGET_FRAME,
 ) -> dict:  # fmt: skip
     """`vservo pose`: poses.csv (and the MCAP) from tracks.csv; returns `pose_summary`'s. The camera's
-    frame is ``tf.camera`` when given, else the source's as tracks.csv's sidecar keeps it."""
+    frame is ``camera_frame`` when given, else the source's as tracks.csv's sidecar keeps it."""
     tgt, cam, frames = load_target(target), read_camera(camera, camera_name), read_tracks(tracks)
     if not frames:
         raise VservoError(f"{tracks}: no frame in the table")
-    tf = TfFrames(camera=recorded_frame(tracks, tf.camera if tf else None), target=tf.target if tf else "target")
+    tf = TfFrames(camera=recorded_frame(tracks, camera_frame), target=target_frame)
     params = {"target": target, "method": method, "robust": robust, "frame_id": tf.camera}
     results = write_poses(out, frames, tgt, cam, method, robust, [Path(tracks), Path(camera)], params, progress)
     if mcap is not None:
@@ -222,7 +234,7 @@ def _tracked(src, tgt, cam, clicks, overlay: Path | None, mcap: Path | None, pro
                 if overlay is not None:
                     write_bytes(overlay / f"frame_{r.frame:06d}.png", cv2.imencode(".png", canvas)[1].tobytes())
                 if video is not None:
-                    video.add_image("/vservo/overlay", r.stamp_ns, canvas, camera_frame or r.frame_id or "camera")
+                    video.add_image("/vservo/overlay", r.stamp_ns, canvas, camera_frame or r.frame_id or CAMERA_FRAME)
             results.append(replace(r, image=None))
     return results
 
