@@ -27,7 +27,7 @@ ALLOWED = {
 # the kernels' dispatch tries its compiled module there.
 LAZY_LIBRARIES = {
     "cv2", "pinocchio", "scipy", "rosbags", "mcap", "mcap_protobuf", "mcap_ros2",
-    "dask", "distributed", "matplotlib", "SALib", "markdown_it", "rich",
+    "dask", "distributed", "matplotlib", "SALib", "markdown_it", "rich", "pyarrow",
 }  # fmt: skip
 LAZY_ANYTHING = {"cli", "<root>", "kernels"}
 

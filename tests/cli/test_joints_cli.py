@@ -14,9 +14,8 @@ from tests.robot.test_kinematics import OTHER_URDF, rig_for_tests
 from vservo_cli.core.geometry import inverse, to_pose
 from vservo_cli.io.recording import RecordingWriter
 from vservo_cli.io.rig_file import read_rig, write_rig
-from vservo_cli.io.tables import POSE_COLUMNS
+from vservo_cli.io.tables import POSE_COLUMNS, STD_COLUMNS
 from vservo_cli.robot.model import fk, load_robot
-from vservo_cli.vision.pipeline import STD_COLUMNS
 
 POSE_HEADER = [*POSE_COLUMNS, *STD_COLUMNS]
 

@@ -3,6 +3,7 @@
 routine called directly on both, and the library's functions run through `kernels.using`."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -197,11 +198,14 @@ def test_undistortion_matches_python_bit_for_bit():
 def test_dot_measurement_matches_python_bit_for_bit(visp_images):
     """Windows on rendered cylinder and plate images (noise, blur, texture) and on ViSP's real mire-2,
     centred near dots, between them, cut by the image border, with and without a previous area: the
-    same blob, grey levels and centroid as the OpenCV-based measurement, exactly."""
+    compiled labelling gives the same blob, grey levels and centroid as the OpenCV-based measurement,
+    exactly; following the border of the blob under the centre gives them too wherever that blob is
+    the one the labelling chooses (a window centred off every dot may choose another)."""
     import cv2
 
     from tests.sequences import cylinder_poses, plate_poses, rendered
     from vservo_cli.io.target_file import load_target
+    from vservo_cli.kernels import compiled
     from vservo_cli.sim.render import RenderOptions
     from vservo_cli.vision import dots as tracking
 
@@ -214,7 +218,7 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
         gray = cv2.imread(str(visp_images / f"mire-2/image.{k:04d}.pgm"), cv2.IMREAD_GRAYSCALE)
         images.append((gray, np.array([b.uv for b in tracking.detect_blobs(gray)])))
     rng = np.random.default_rng(9)
-    options, compared, found = tracking.TrackerOptions(), 0, 0
+    options, compared, found, same, other = tracking.TrackerOptions(), 0, 0, 0, []
     for gray, centres in images:
         H, W = gray.shape
         points = [c for c in centres if np.all(np.isfinite(c))]
@@ -236,14 +240,50 @@ def test_dot_measurement_matches_python_bit_for_bit(visp_images):
                     a = python.measure(
                         win, x0, y0, centre, fg, bg, area, options.area_ratio, options.min_fill, at_border
                     )
-                    b = tracking.measure(gray, centre, half, fg, bg, area, options)
+                    args = (win, x0, y0, centre, fg, bg, area, options.area_ratio, options.min_fill, at_border)
+                    b = compiled.measure(*args, trace=False)
                     compared += 1
                     assert (a is None) == (b is None)
                     if a is not None:
                         found += 1
                         np.testing.assert_array_equal(a.uv, b.uv)
                         assert (a.area, a.fg, a.bg, a.fill) == (b.area, b.fg, b.bg, b.fill)
+                    traced = tracking.measure(gray, centre, half, fg, bg, area, options)
+                    if a is not None and traced is not None and np.array_equal(a.uv, traced.uv):
+                        assert (a.area, a.fg, a.bg, a.fill) == (traced.area, traced.fg, traced.bg, traced.fill)
+                        same += 1
+                    elif (a is None) != (traced is None) or a is not None:
+                        other.append((a, traced))
     assert compared > 1000 and found > 300, (compared, found)
+    assert same >= 0.97 * found and len(other) <= 0.01 * compared, (same, found, len(other), compared)
+
+
+@pytest.mark.parametrize("sequence,target,frames", [("mire-2", "mire2", 501), ("cube", "visp-cube", 80)])
+def test_tracks_by_border_following_are_the_labelling_s(visp_images, monkeypatch, sequence, target, frames):
+    """ViSP's mire-2 and cube through the model-based tracker: every dot's status and pixel the
+    same whether each dot is found by following its border or by labelling its window (within
+    0.01 px: they agree exactly here)."""
+    from functools import partial
+
+    from vservo_cli import kernels
+    from vservo_cli.io.camera_file import read_camera
+    from vservo_cli.io.sources import open_source
+    from vservo_cli.io.tables import read_init
+    from vservo_cli.io.target_file import load_target
+    from vservo_cli.kernels import compiled
+    from vservo_cli.vision.tracking import track_sequence
+
+    calib = Path(__file__).resolve().parents[2] / "calib"
+    images = list(open_source(str(visp_images / sequence / "image.%04d.pgm")).frames)
+    args = (load_target(target), read_camera(calib / f"{target}.ros.yaml"), read_init(calib / f"{target}-init.csv"))
+    traced = list(track_sequence(images, *args))
+    monkeypatch.setattr(kernels, "measure", partial(compiled.measure, trace=False))
+    labelled = list(track_sequence(images, *args))
+    assert len(traced) == len(labelled) == frames
+    for a, b in zip(traced, labelled, strict=True):
+        assert a.status == b.status
+        np.testing.assert_allclose(a.uv, b.uv, rtol=0, atol=0.01)
+    assert sum(s == "tracked" for a in traced for s in a.status) > 4 * frames
 
 
 CAMERAS = {

@@ -1,6 +1,7 @@
 """The target: white dots on the end-effector, their centres, radii and normals in the target frame o,
 and printed fiducials (AprilTag, ArUco), each of whose four corners is a point of the target."""
 
+import functools
 import itertools
 from dataclasses import dataclass
 
@@ -75,11 +76,15 @@ class Target:
         """The rows of the ``k``-th tag's four corners."""
         return slice(self.n_dots + 4 * k, self.n_dots + 4 * k + 4)
 
+    @functools.cached_property
+    def _rows(self) -> dict[int, int]:
+        return {d: k for k, d in enumerate(self.ids)}
+
     def index(self, dot_ids) -> np.ndarray:
         """Rows of the dots with these ids; an id not in the target is a VservoError naming it."""
-        lookup = {d: k for k, d in enumerate(self.ids)}
+        ids = dot_ids.tolist() if isinstance(dot_ids, np.ndarray) else dot_ids
         try:
-            return np.array([lookup[int(d)] for d in dot_ids], dtype=int)
+            return np.array([self._rows[int(d)] for d in ids], dtype=int)
         except KeyError as e:
             raise VservoError(
                 f"dot {e.args[0]} is not in target {self.name!r} (ids {min(self.ids)}..{max(self.ids)})"

@@ -1,7 +1,6 @@
 """Result tables: CSV with a header row, written atomically with a ``.meta.json`` sidecar."""
 
 import csv
-import io
 import math
 import warnings
 from collections.abc import Iterable, Sequence
@@ -16,11 +15,13 @@ from vservo_cli.core.files import check_input
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.names import DOT_STATUSES, LOST, MEASURED, OK, POSE_STATUSES
 from vservo_cli.core.stamps import Stamped
-from vservo_cli.io.atomic import write_meta, write_text
+from vservo_cli.io.atomic import write_bytes, write_meta
+from vservo_cli.io.columns import FLOAT, INT, TEXT, csv_bytes, read_typed
 
 TRACK_COLUMNS = ("frame", "t", "stamp_ns", "dot", "u", "v", "area", "status")
 POSE_VALUES = ("tx", "ty", "tz", "tux", "tuy", "tuz")
 POSE_COLUMNS = ("frame", "t", "stamp_ns", *POSE_VALUES, "n_points", "rms_px", "status")
+STD_COLUMNS = tuple(f"std_{k}" for k in POSE_VALUES)  # σ of each pose value, where a table has them
 STAMP = "stamp_ns"  # the source's stamp, exact; a table without it (older vservo) has t alone
 
 
@@ -28,42 +29,45 @@ def _required(columns: Sequence[str]) -> tuple[str, ...]:
     return tuple(c for c in columns if c != STAMP)
 
 
-def _cell(value: Any) -> str:
-    """A cell's text; a float as the shortest text that reads back as the same float (an epoch
-    stamp keeps its microseconds: 1723456789.1234567, not 1723456789.12)."""
-    if value is None:
-        return ""
-    if isinstance(value, float | np.floating):
-        return "" if math.isnan(value) else repr(float(value))
-    return str(value)
-
-
 def write_csv(
     path: Path, columns: Sequence[str], rows: Iterable[Sequence[Any]], inputs: list[Path], parameters: dict
 ) -> None:
-    """Write the table and its sidecar; None and NaN become empty cells."""
-    buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
-    w.writerow(columns)
-    for row in rows:
-        w.writerow([_cell(v) for v in row])
-    write_text(path, buf.getvalue())
+    """Write the table of rows and its sidecar; None and NaN become empty cells."""
+    rows = list(rows)
+    cells = list(zip(*rows, strict=True)) if rows else [()] * len(columns)
+    write_columns(path, columns, cells, inputs, parameters)
+
+
+def write_columns(path: Path, names: Sequence[str], columns: Sequence[Any], inputs: list[Path], parameters: dict) -> None:
+    """Write the table of columns (NumPy arrays or sequences, one a name) and its sidecar."""
+    write_bytes(path, csv_bytes(names, columns))
     write_meta(path, inputs, parameters)
 
 
-def read_csv(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
-    """Rows of a CSV as dicts; a missing file or column is exit 2 naming it."""
+def _header(path: Path, required: Sequence[str]) -> list[str]:
+    """A CSV's column names; a missing file or column is exit 2 naming it."""
     path = Path(path)
     try:
         check_input(path, "table")
         with open(path, newline="", encoding="utf-8") as f:
-            reader = csv.DictReader(f)
-            missing = [c for c in required if c not in (reader.fieldnames or [])]
-            if missing:
-                raise VservoError(f"{path}: missing column {missing[0]!r} (needs {', '.join(required)})")
-            return list(reader)
+            names = next(csv.reader(f), [])
     except FileNotFoundError:
         raise VservoError(f"{path}: no such file") from None
+    except (OSError, UnicodeDecodeError, csv.Error) as e:
+        raise VservoError(f"{path}: cannot read table ({e})") from None
+    missing = [c for c in required if c not in names]
+    if missing:
+        raise VservoError(f"{path}: missing column {missing[0]!r} (needs {', '.join(required)})")
+    return names
+
+
+def read_csv(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
+    """Rows of a CSV as dicts, cell by cell; a missing file or column is exit 2 naming it."""
+    path = Path(path)
+    _header(path, required)
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            return list(csv.DictReader(f))
     except (OSError, UnicodeDecodeError, csv.Error) as e:
         raise VservoError(f"{path}: cannot read table ({e})") from None
 
@@ -71,6 +75,8 @@ def read_csv(path: Path, required: Sequence[str]) -> list[dict[str, str]]:
 def stamp_ns(row: dict[str, str], t: float, path: Path, line: int) -> int:
     """The row's stamp_ns, or t in nanoseconds in a table without it."""
     if (row.get(STAMP) or "").strip() == "":
+        if not math.isfinite(t):
+            raise VservoError(f"{path}:{line}: t = {t} is not a finite time")
         return round(t * 1e9)
     return number(row, STAMP, path, line, int)
 
@@ -104,6 +110,56 @@ def read_tracks(path: Path) -> list[TrackFrame]:
     together or that comes after a later one, a dot twice in a frame. A dot without finite u, v is
     dropped from its frame (its status becomes ``lost``) with a warning naming the line.
     """
+    names = _header(path, _required(TRACK_COLUMNS))
+    fast = _tracks_of_columns(path, STAMP in names)
+    return fast if fast is not None else _tracks_by_row(path)
+
+
+def _stamps(cols: dict, with_stamp: bool) -> np.ndarray | None:
+    """stamp_ns, or t in nanoseconds in a table without it; None where t is not a finite time."""
+    t = cols["t"]
+    if not np.all(np.isfinite(t)) or np.any(np.abs(t) >= 9e9):
+        return None
+    return cols[STAMP] if with_stamp else np.rint(t * 1e9).astype(np.int64)
+
+
+def _tracks_of_columns(path: Path, with_stamp: bool) -> list[TrackFrame] | None:
+    """`read_tracks` by columns, for a table that passes every check; None otherwise (the row
+    reader then names the first fault, or warns)."""
+    types = {"frame": INT, "t": FLOAT, "dot": INT, "u": FLOAT, "v": FLOAT, "status": TEXT}
+    cols = read_typed(path, types | ({STAMP: INT} if with_stamp else {}))
+    if cols is None or (ns := _stamps(cols, with_stamp)) is None:
+        return None
+    f, dot, status = cols["frame"], cols["dot"], cols["status"]
+    uv = np.column_stack([cols["u"], cols["v"]])
+    if not set(status) <= set(DOT_STATUSES):
+        return None
+    measured = np.isin(np.array(status, dtype=object), list(MEASURED))
+    starts, group = _groups(f)
+    if starts is None or np.any(measured & ~np.all(np.isfinite(uv), axis=1)):
+        return None
+    order = np.lexsort((dot, group))
+    if np.any((np.diff(group[order]) == 0) & (np.diff(dot[order]) == 0)):
+        return None  # a dot twice in a frame
+    if np.any(ns != ns[starts][group]) or np.any(np.diff(ns[starts]) < 0):
+        return None  # two times in a frame, or a frame before the previous one
+    ends = [*starts[1:].tolist(), len(f)] if len(f) else []
+    return [
+        TrackFrame(int(f[a]), int(ns[a]), dot[a:b], uv[a:b], tuple(status[a:b]))
+        for a, b in zip(starts.tolist(), ends, strict=True)
+    ]
+
+
+def _groups(frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:
+    """Where each frame's rows start, and each row's frame index; None when frames are not each
+    together, once, in increasing order."""
+    starts = np.flatnonzero(np.r_[True, frame[1:] != frame[:-1]]) if len(frame) else np.zeros(0, dtype=int)
+    group = np.repeat(np.arange(len(starts)), np.diff(np.r_[starts, len(frame)]))
+    return (starts if np.all(np.diff(frame[starts]) > 0) else None), group
+
+
+def _tracks_by_row(path: Path) -> list[TrackFrame]:
+    """`read_tracks` cell by cell: the reference, and the reader that names a fault."""
     rows = read_csv(path, _required(TRACK_COLUMNS))
     frames: dict[int, list] = {}
     last, previous = None, -math.inf
@@ -193,9 +249,38 @@ class PoseRow(Stamped):
 def read_poses(path: Path) -> list[PoseRow]:
     """poses.csv; a frame twice or out of order, or a status that is not a pose's, is exit 2 naming
     the line."""
+    names = _header(path, _required(POSE_COLUMNS))
+    fast = _poses_of_columns(path, STAMP in names, all(k in names for k in STD_COLUMNS))
+    return fast if fast is not None else _poses_by_row(path)
+
+
+def _poses_of_columns(path: Path, with_stamp: bool, with_std: bool) -> list[PoseRow] | None:
+    """`read_poses` by columns, for a table that passes every check; None otherwise."""
+    floats = (*POSE_VALUES, *(STD_COLUMNS if with_std else ()))
+    types = {"frame": INT, "t": FLOAT, "status": TEXT} | dict.fromkeys(floats, FLOAT)
+    cols = read_typed(path, types | ({STAMP: INT} if with_stamp else {}))
+    if cols is None or (ns := _stamps(cols, with_stamp)) is None:
+        return None
+    frame, status = cols["frame"], cols["status"]
+    if not set(status) <= set(POSE_STATUSES) or np.any(np.diff(frame) <= 0):
+        return None
+    values = np.column_stack([cols[k] for k in POSE_VALUES])
+    ok = (np.array(status, dtype=object) == OK) & np.all(np.isfinite(values), axis=1)
+    std = np.column_stack([cols[k] for k in STD_COLUMNS]) if with_std else None
+    has_std = np.all(np.isfinite(std), axis=1) if with_std else np.zeros(len(frame), dtype=bool)
+    return [
+        PoseRow(
+            int(frame[k]), int(ns[k]), from_pose(values[k, :3], values[k, 3:]) if ok[k] else None,
+            std[k] if has_std[k] else None,
+        )
+        for k in range(len(frame))
+    ]  # fmt: skip
+
+
+def _poses_by_row(path: Path) -> list[PoseRow]:
+    """`read_poses` cell by cell: the reference, and the reader that names a fault."""
     rows = read_csv(path, _required(POSE_COLUMNS))
     out = []
-    std_cols = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
     seen: dict[int, list] = {}
     for line, row in enumerate(rows, start=2):
         frame, t = number(row, "frame", path, line, int), number(row, "t", path, line)
@@ -203,8 +288,8 @@ def read_poses(path: Path) -> list[PoseRow]:
         values = [number(row, k, path, line) for k in POSE_VALUES]
         ok = _known(row, "status", POSE_STATUSES, path, line) == OK and np.all(np.isfinite(values))
         std = (
-            np.array([number(row, k, path, line) for k in std_cols])
-            if all(k in row for k in std_cols)
+            np.array([number(row, k, path, line) for k in STD_COLUMNS])
+            if all(k in row for k in STD_COLUMNS)
             else None
         )
         if std is not None and not np.all(np.isfinite(std)):

@@ -61,13 +61,16 @@ def seen(cam, xyz: np.ndarray, normal: np.ndarray, c_M_o: np.ndarray, margin: fl
 
 def measure(
     win: np.ndarray, x0: int, y0: int, centre: np.ndarray, fg: float, bg: float, area: float | None,
-    area_ratio: float, min_fill: float, at_border: bool,
+    area_ratio: float, min_fill: float, at_border: bool, trace: bool = True,
 ) -> Blob | None:  # fmt: skip
+    """python.measure; with ``trace``, the dot under the centre is found by following its border,
+    the window's other pixels never visited (python.measure's labelling where that dot does not
+    pass its tests, or there is none); without, python.measure's arithmetic bit for bit."""
     if win.dtype != np.uint8:
         return python.measure(win, x0, y0, centre, fg, bg, area, area_ratio, min_fill, at_border)
     found = _native.measure(
         np.ascontiguousarray(win), x0, y0, float(centre[0]), float(centre[1]), float(fg), float(bg),
-        None if area is None else float(area), area_ratio, min_fill, at_border,
+        None if area is None else float(area), area_ratio, min_fill, at_border, trace,
     )  # fmt: skip
     return None if found is None else Blob(np.array(found[:2]), *found[2:])
 

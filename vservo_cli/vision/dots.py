@@ -50,11 +50,15 @@ def measure(
     area: float | None,
     options: TrackerOptions,
 ) -> DotMeasure | None:
-    """The blob nearest ``centre`` in a window of half-width ``half``, or None.
+    """The blob under ``centre`` in a window of half-width ``half``, or the nearest one where that
+    one fails the tests (area, fill, cut by the window) or there is none; None without any.
 
     The threshold lies half-way between the dot's level ``fg`` and its surround's ``bg``; the
     centroid weighs each pixel of the region (grown by one pixel) by how far it rises above ``bg``,
-    which keeps the anti-aliased rim in the measure.
+    which keeps the anti-aliased rim in the measure. The compiled kernel finds the blob under the
+    centre by following its border, the window's other pixels unvisited; the NumPy one labels the
+    window and takes the nearest (the same blob but where a window centred off every dot holds
+    several).
     """
     H, W = gray.shape
     x0, y0 = max(int(centre[0] - half), 0), max(int(centre[1] - half), 0)

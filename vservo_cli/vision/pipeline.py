@@ -30,13 +30,20 @@ from vservo_cli.io.atomic import write_bytes
 from vservo_cli.io.camera_file import read_camera
 from vservo_cli.io.recording import TfFrames, mcap_output, recorded_frame, write_mcap
 from vservo_cli.io.sources import CAMERA_INFO, Recording, camera_info, open_recording, open_source
-from vservo_cli.io.tables import POSE_COLUMNS, TRACK_COLUMNS, TrackFrame, read_tracks, write_csv
+from vservo_cli.io.tables import (
+    POSE_COLUMNS,
+    STD_COLUMNS,
+    TRACK_COLUMNS,
+    TrackFrame,
+    read_tracks,
+    write_columns,
+    write_csv,
+)
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import PoseResult, estimate_poses
 from vservo_cli.vision.tags import ambiguous, track_tags
 from vservo_cli.vision.tracking import FrameTracks, lost_for_good, track_sequence
 
-STD_COLUMNS = ("std_tx", "std_ty", "std_tz", "std_tux", "std_tuy", "std_tuz")
 Progress = Callable[[Iterable, int, str], Iterator]  # wraps a loop (a progress bar), or not
 
 
@@ -54,19 +61,42 @@ def write_poses(
 ) -> list[PoseResult]:  # fmt: skip
     """poses.csv of tracked frames from the dots tracked or reacquired in each, and each frame's
     PoseResult: `vservo pose`'s table, and `vservo track --poses`'."""
-    used = [np.array([s in MEASURED for s in f.status], dtype=bool) for f in frames]
-    points = ((tgt.xyz[tgt.index(f.dots[m])], f.uv[m]) for f, m in zip(frames, used, strict=True))
+    used, points = _measured_points(frames, tgt)
     results = list(progress(estimate_poses(points, cam, method, robust), len(frames), "pose"))
     if tgt.tags:
         _flag_ambiguous(frames, used, results, tgt, cam)
-    rows = []
-    for f, m, r in zip(frames, used, results, strict=True):
-        t, tu = to_pose(r.c_M_o) if r.c_M_o is not None else ([None] * 3, [None] * 3)
-        std = r.std if r.std is not None else [None] * 6
-        dropped = int(f.dots[m][r.dropped]) if r.dropped is not None else None
-        rows.append([f.frame, f.t, f.stamp_ns, *t, *tu, r.n_points, r.rms_px, r.status, *std, r.iterations, dropped])
-    write_csv(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], rows, inputs, params)
+    n = len(frames)
+    pose, std = np.full((n, 6), np.nan), np.full((n, 6), np.nan)
+    for k, r in enumerate(results):
+        if r.c_M_o is not None:
+            pose[k, :3], pose[k, 3:] = to_pose(r.c_M_o)
+        if r.std is not None:
+            std[k] = r.std
+    stamps = np.array([f.stamp_ns for f in frames], dtype=np.int64)
+    whole = np.array([(f.frame, r.n_points, r.iterations) for f, r in zip(frames, results, strict=True)], dtype=np.int64)
+    whole = whole.reshape(-1, 3)
+    columns = [
+        whole[:, 0], stamps / 1e9, stamps, *pose.T, whole[:, 1], np.array([r.rms_px for r in results], dtype=float),
+        [r.status for r in results], *std.T, whole[:, 2],
+        [int(f.dots[m][r.dropped]) if r.dropped is not None else None for f, m, r in zip(frames, used, results, strict=True)],
+    ]  # fmt: skip
+    write_columns(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], columns, inputs, params)
     return results
+
+
+def _measured_points(frames: list[TrackFrame], tgt: Target) -> tuple[list[np.ndarray], list[tuple[np.ndarray, np.ndarray]]]:
+    """Each frame's mask of its dots tracked or reacquired, and those dots' model points and pixels,
+    looked up for all the frames at once (a frame's arrays are views into two)."""
+    if not frames:
+        return [], []
+    ends = np.cumsum([len(f.dots) for f in frames])
+    measured = np.fromiter((s in MEASURED for f in frames for s in f.status), dtype=bool, count=ends[-1])
+    cuts = ends[:-1]
+    rows = tgt.index(np.concatenate([f.dots for f in frames]))[measured]
+    uv = np.concatenate([f.uv for f in frames])[measured]
+    used = np.split(measured, cuts)
+    kept = np.cumsum([m.sum() for m in used])[:-1]
+    return used, list(zip(np.split(tgt.xyz[rows], kept), np.split(uv, kept), strict=True))
 
 
 def _flag_ambiguous(frames: list[TrackFrame], used, results: list[PoseResult], tgt: Target, cam: Camera) -> None:
