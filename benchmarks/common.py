@@ -1,5 +1,6 @@
 """The benchmark convention: each script prints a table and writes JSON to benchmarks/results/."""
 
+import compileall
 import json
 import os
 import platform
@@ -12,6 +13,12 @@ from pathlib import Path
 import numpy as np
 
 RESULTS = Path(__file__).resolve().parent / "results"
+
+# Processes are timed as a user's installation runs them: `pip install` compiles the package's
+# byte code, so the children may cache it (an environment's PYTHONDONTWRITEBYTECODE, set on some
+# machines, would have every start compile vservo's sources again: 50 ms of each command here).
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+compileall.compile_dir(Path(__file__).resolve().parent.parent / "vservo_cli", quiet=1)
 
 
 def time_call(fn: Callable[[], object], repeat: int = 7, min_time: float = 0.05) -> float:

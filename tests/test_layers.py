@@ -28,6 +28,7 @@ ALLOWED = {
 LAZY_LIBRARIES = {
     "cv2", "pinocchio", "scipy", "rosbags", "mcap", "mcap_protobuf", "mcap_ros2",
     "dask", "distributed", "matplotlib", "SALib", "markdown_it", "rich", "pyarrow",
+    "ctypes",
 }  # fmt: skip
 LAZY_ANYTHING = {"cli", "<root>", "kernels"}
 

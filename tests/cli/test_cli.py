@@ -1,5 +1,9 @@
 """The command line's global behaviour: version, help, and the error policy."""
 
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 
 from tests.conftest import run_vservo
@@ -12,7 +16,51 @@ def test_version_prints_the_package_version():
     assert r.returncode == 0 and r.stdout.strip() == f"vservo {__version__}"
 
 
-COMMANDS = ["calibrate", "track", "pose", "joints", "replay", "sweep", "synth", "report"]
+COMMANDS = ["calibrate", "track", "pose", "joints", "replay", "sweep", "synth", "report", "tolerance"]
+
+
+def test_the_listing_is_of_the_commands_that_run():
+    """`vservo --help` lists from a table without importing a command; each listed name, run,
+    is its module's command with its own options."""
+    from vservo_cli.cli import main
+
+    assert list(main.COMMANDS) == COMMANDS
+    assert all(len(line) <= 45 for line in main.COMMANDS.values())  # click cuts longer ones
+    r = run_vservo("pose", "--help")
+    assert r.returncode == 0 and "--method" in r.stdout and "vservo pose" in r.stdout.replace("vservo_cli", "vservo")
+
+
+def modules_after(*argv: str) -> set[str]:
+    """The modules a `vservo ARGV` process has imported when it ends."""
+    code = (
+        "import atexit, sys\n"
+        "atexit.register(lambda: sys.__stderr__.write('MODULES ' + ' '.join(sorted(sys.modules)) + '\\n'))\n"
+        f"sys.argv = ['vservo', *{list(argv)!r}]\n"
+        "from vservo_cli.cli.main import main\n"
+        "main()\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    line = next(x for x in r.stderr.splitlines() if x.startswith("MODULES "))
+    return set(line.split()[1:])
+
+
+def test_a_command_imports_what_it_uses(tmp_path, visp_images):
+    """`vservo --help` imports no command and no NumPy; `vservo track … --poses` no other command,
+    no scenario machinery, no Pinocchio, SciPy, matplotlib or pandas (measured: benchmarks/README.md)."""
+    listing = modules_after("--help")
+    assert not {m for m in listing if m.startswith("vservo_cli.cli.") and m != "vservo_cli.cli.main"} - {
+        "vservo_cli.cli.common"
+    }
+    assert "numpy" not in listing
+    calib = Path(__file__).resolve().parents[2] / "calib"
+    used = modules_after(
+        "-q", "track", str(visp_images / "mire-2/image.%04d.pgm"), "--target", "mire2", "--camera",
+        str(calib / "mire2.ros.yaml"), "--init", str(calib / "mire2-init.csv"), "--last", "20",
+        "--out", str(tmp_path / "t.csv"), "--poses", str(tmp_path / "p.csv"),
+    )  # fmt: skip
+    assert "vservo_cli.cli.track" in used and "pyarrow" in used
+    heavy = {"pinocchio", "scipy", "matplotlib", "pandas", "SALib", "vservo_cli.cli.pose"}
+    assert not heavy & used and not {m for m in used if m.startswith(("vservo_cli.experiment", "vservo_cli.sim"))}
 
 
 @pytest.mark.slow

@@ -1,5 +1,6 @@
 """The `vservo` command: global options, the error policy, and the subcommands."""
 
+import importlib
 import os
 import signal
 import sys
@@ -8,7 +9,6 @@ import warnings
 
 import typer
 
-from vservo_cli.cli import calibrate, joints, pose, replay, report, sweep, synth, tolerance, track
 from vservo_cli.cli.common import state
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import FAILED, INTERRUPTED, USAGE, InterruptError, VservoError, VservoWarning
@@ -25,15 +25,36 @@ app = typer.Typer(
     rich_markup_mode=None,
     context_settings={"help_option_names": ["-h", "--help"]},
 )
-app.add_typer(calibrate.app, name="calibrate")
-app.command("track")(track.track)
-app.command("pose")(pose.pose)
-app.command("joints")(joints.joints)
-app.command("replay")(replay.replay)
-app.command("sweep")(sweep.sweep)
-app.command("synth")(synth.synth)
-app.command("report")(report.report)
-app.command("tolerance")(tolerance.tolerance)
+COMMANDS = {  # each command's line in `vservo --help` (45 characters at most, or click cuts it)
+    "calibrate": "Camera and rig from images of a pattern.",
+    "track": "Follow the target through a recording.",
+    "pose": "The target's pose in every tracked frame.",
+    "joints": "The arm's joints from the poses (its IGM).",
+    "replay": "A scenario in closed loop, with plots.",
+    "sweep": "A scenario over a grid of errors.",
+    "synth": "A scenario rendered into a recording.",
+    "report": "The paper's suite: report.md and .html.",
+    "tolerance": "How rough may the calibration be?",
+}
+
+
+def _listed() -> None:
+    """A command as `vservo --help` lists it (a command run is registered with its module)."""
+
+
+def _register(argv: list[str]) -> None:
+    """The subcommand named in ``argv`` alone, from its module: a command imports what it uses, and
+    typer builds its options alone; without one (`vservo --help`), every command's line."""
+    named = next((a for a in argv if not a.startswith("-")), None)
+    if named not in COMMANDS:
+        for name, line in COMMANDS.items():
+            app.command(name, help=line)(_listed)
+        return
+    module = importlib.import_module(f"vservo_cli.cli.{named}")
+    if named == "calibrate":  # a group of its own
+        app.add_typer(module.app, name=named)
+    else:
+        app.command(named)(getattr(module, named))
 
 
 def _version(value: bool) -> None:
@@ -96,6 +117,7 @@ def main() -> None:
     """
     _quiet_libraries()
     interrupts.install()
+    _register(sys.argv[1:])
     try:
         code = app(standalone_mode=False)
     except typer.Abort:

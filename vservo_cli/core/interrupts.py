@@ -6,10 +6,9 @@ process group, and it is the parent's to decide — it stops the pool, keeps wha
 """
 
 import contextlib
-import ctypes
-import multiprocessing
 import os
 import signal
+import sys
 import threading
 
 _count = [0]
@@ -59,6 +58,8 @@ _PR_SET_PDEATHSIG = 1
 
 def _die_with_parent() -> None:
     """Linux's parent-death signal: SIGKILL when the parent goes; elsewhere nothing to ask for."""
+    import ctypes  # in a worker only
+
     parent = os.getppid()
     try:
         libc = ctypes.CDLL(None, use_errno=True)
@@ -100,7 +101,8 @@ def deferred():
 def kill_children() -> None:
     """Kill the worker processes this process started (a pool's, a local Dask cluster's workers),
     so that nothing at exit waits for a run in progress."""
-    children = multiprocessing.active_children()
+    mp = sys.modules.get("multiprocessing")  # never imported: no child of it to kill
+    children = mp.active_children() if mp else []
     for child in children:
         child.kill()
     for child in children:

@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 FLOAT, INT, TEXT = "float64", "int64", "string"  # a column's type, by its Arrow name
-_QUOTED = re.compile(r'[,"\r\n]')  # a text cell holding one of these is written quoted
+_QUOTED = re.compile(rb'[,"\r\n]')  # a text cell holding one of these is written quoted
 
 
 def _validity(valid: np.ndarray):
@@ -75,17 +75,13 @@ def csv_bytes(names: Sequence[str], columns: Sequence[Any]) -> bytes:
     import pyarrow.csv as pacsv
 
     arrays = [column(c) for c in columns]
-    quoted = any(a.type == pa.string() and any(_QUOTED.search(s) for s in _text_values(a)) for a in arrays)
+    quoted = any(a.type == pa.string() and _QUOTED.search(memoryview(a.buffers()[2] or b"")) for a in arrays)
     header = io.StringIO()
     csv.writer(header, lineterminator="\n").writerow(names)
     out = pa.BufferOutputStream()
     table = pa.Table.from_arrays(arrays, names=list(names))
     pacsv.write_csv(table, out, pacsv.WriteOptions(include_header=False, quoting_style="needed" if quoted else "none"))
     return header.getvalue().encode("utf-8") + out.getvalue().to_pybytes()
-
-
-def _text_values(a) -> list[str]:
-    return [s for s in a.to_pylist() if s is not None]
 
 
 def _float_values(a) -> np.ndarray:

@@ -24,6 +24,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     Seen,
     Selected,
     WarmPose,
+    WarmRun,
     arm_step,
     cross,
     damped_least_squares,
@@ -54,12 +55,13 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     sinc,
     skew,
     thetau,
+    warm_run,
 )
 
 COMPILED = (
     "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
     "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
-    "refine_quads", "rotation", "seen", "thetau",
+    "refine_quads", "rotation", "seen", "thetau", "warm_run",
 )  # fmt: skip
 BACKENDS = ("compiled", "python")
 backend = "python"  # which one runs; read it through `active()`, set it through `use()`
@@ -116,6 +118,7 @@ __all__ = [
     "Seen",
     "Selected",
     "WarmPose",
+    "WarmRun",
     "active",
     "arm_step",
     "available",
@@ -148,5 +151,6 @@ __all__ = [
     "sinc",
     "skew",
     "thetau",
-    "use", "using"
+    "use", "using",
+    "warm_run",
 ]

@@ -1302,6 +1302,26 @@ static PyObject *k_normalize(PyObject *self, PyObject *const *args, Py_ssize_t n
 /* A tracked frame's pose, warm-started (pose.estimate_pose) */
 
 enum { WARM_OK, WARM_TOO_FEW, WARM_DEGENERATE, WARM_RESTART };
+enum { WARM_RUN_SIZE = 25 }; /* a frame of warm_run's out: c_M_o (16), σ (6), cost, iterations, code */
+
+/* pose_warm's work on one frame: the input checks, the pixels undistorted into out + 58, Lowe's
+ * refinement from `previous` into out (c_M_o 16, JᵀJ 36) and, when it ends under restart_rms, the
+ * σ into out + 52; work holds 28 n doubles (unused for fewer than four points) */
+static int warm_core(const double *o_P, const double *uv, int n, const double *cam, const double *previous,
+                     double rank_tol, double restart_rms, int with_std, double *out, double *work, double *cost,
+                     long *it, int *converged, int *std_ok)
+{
+    if (n < 4)
+        return WARM_TOO_FEW;
+    if (degenerate_core(o_P, n, 3, rank_tol) || degenerate_core(uv, n, 2, rank_tol))
+        return WARM_DEGENERATE;
+    normalize_core(uv, n, cam, 20, out + 58, work);
+    refine_core(o_P, out + 58, n, previous, cam[5], cam[6], 100, 1e-6, work, out, cost, it, converged);
+    int code = isfinite(*cost) && sqrt(*cost / n) <= restart_rms ? WARM_OK : WARM_RESTART;
+    if (code == WARM_OK && with_std)
+        *std_ok = pose_std_core(out, out + 16, *cost, n, out + 52);
+    return code;
+}
 
 static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
@@ -1334,29 +1354,88 @@ static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t n
         return NULL;
     }
     const double *o_P = d[0].data, *uv = d[1].data, *cam = d[2].data;
-    double *out = d[4].data, *xy = out + 58;
+    double *out = d[4].data;
     double cost = INFINITY;
     long it = 0;
-    int code, converged = 0, std_ok = 0;
-    if (n < 4) {
-        code = WARM_TOO_FEW;
-    } else if (degenerate_core(o_P, n, 3, rank_tol) || degenerate_core(uv, n, 2, rank_tol)) {
-        code = WARM_DEGENERATE;
-    } else {
-        double *work = PyMem_Malloc(sizeof(double) * (size_t)n * 28);
-        if (!work) {
-            release(d, 5);
-            return PyErr_NoMemory();
-        }
-        normalize_core(uv, n, cam, 20, xy, work);
-        refine_core(o_P, xy, n, d[3].data, cam[5], cam[6], 100, 1e-6, work, out, &cost, &it, &converged);
-        PyMem_Free(work);
-        code = isfinite(cost) && sqrt(cost / n) <= restart_rms ? WARM_OK : WARM_RESTART;
-        if (code == WARM_OK && with_std)
-            std_ok = pose_std_core(out, out + 16, cost, n, out + 52);
+    int converged = 0, std_ok = 0;
+    double *work = n >= 4 ? PyMem_Malloc(sizeof(double) * (size_t)n * 28) : NULL;
+    if (n >= 4 && !work) {
+        release(d, 5);
+        return PyErr_NoMemory();
     }
+    int code = warm_core(o_P, uv, n, cam, d[3].data, rank_tol, restart_rms, with_std, out, work, &cost, &it,
+                         &converged, &std_ok);
+    PyMem_Free(work);
     release(d, 5);
     return Py_BuildValue("idlOO", code, cost, it, converged ? Py_True : Py_False, std_ok ? Py_True : Py_False);
+}
+
+static PyObject *k_warm_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* warm_run(o_P, uv, ends, camera, previous, rank_tol, restart_rms, with_std, out) -> done
+     * pose_warm over consecutive frames (frame k's points are rows ends[k-1] to ends[k] of o_P and
+     * uv), each from the last pose that held, stopping before a frame whose warm start ends above
+     * restart_rms (code 3: from scratch, in Python). out: WARM_RUN_SIZE a frame: c_M_o (16), σ (6,
+     * NaN where none), cost, iterations, code. */
+    if (nargs != 9) {
+        PyErr_SetString(PyExc_TypeError, "warm_run takes 9 arguments");
+        return NULL;
+    }
+    Doubles d[6];
+    static const char *names[6] = {"o_P", "uv", "ends", "camera", "previous", "out"};
+    PyObject *objs[6] = {args[0], args[1], args[2], args[3], args[4], args[8]};
+    if (get_all(objs, d, 6, names, 0x20u) < 0)
+        return NULL;
+    double rank_tol = PyFloat_AsDouble(args[5]), restart_rms = PyFloat_AsDouble(args[6]);
+    int with_std = PyObject_IsTrue(args[7]);
+    Py_ssize_t m = d[0].n / 3, frames = d[2].n;
+    int bad = PyErr_Occurred() || with_std < 0 || d[0].n != 3 * m || d[1].n != 2 * m || d[3].n != 19
+              || d[4].n != 16 || d[5].n != WARM_RUN_SIZE * frames;
+    long widest = 0;
+    for (Py_ssize_t k = 0, start = 0; !bad && k < frames; k++) {
+        double end = d[2].data[k];
+        bad = !(end >= start && end <= m && end == floor(end));
+        widest = end - start > widest ? (long)(end - start) : widest;
+        start = (Py_ssize_t)end;
+    }
+    if (bad || widest > 100000) {
+        release(d, 6);
+        if (!PyErr_Occurred())
+            PyErr_SetString(PyExc_ValueError, "warm_run: o_P (M,3), uv (M,2), ends (F,) rising to M, camera (19,), "
+                                              "previous (4,4), out (F, WARM_RUN_SIZE)");
+        return NULL;
+    }
+    double *work = PyMem_Malloc(sizeof(double) * ((size_t)widest * 30 + 58));
+    if (!work) {
+        release(d, 6);
+        return PyErr_NoMemory();
+    }
+    double *warm = work + (size_t)widest * 28, previous[16];
+    memcpy(previous, d[4].data, sizeof previous);
+    Py_ssize_t done = 0, start = 0;
+    for (; done < frames; done++) {
+        Py_ssize_t end = (Py_ssize_t)d[2].data[done];
+        double *o = d[5].data + WARM_RUN_SIZE * done, cost = INFINITY;
+        long it = 0;
+        int converged = 0, std_ok = 0;
+        int code = warm_core(d[0].data + 3 * start, d[1].data + 2 * start, (int)(end - start), d[3].data, previous,
+                             rank_tol, restart_rms, with_std, warm, work, &cost, &it, &converged, &std_ok);
+        if (code == WARM_RESTART)
+            break;
+        start = end;
+        for (int i = 0; i < 22; i++)
+            o[i] = NAN;
+        if (code == WARM_OK) {
+            memcpy(o, warm, 16 * sizeof(double));
+            memcpy(previous, warm, 16 * sizeof(double));
+            if (std_ok)
+                memcpy(o + 16, warm + 52, 6 * sizeof(double));
+        }
+        o[22] = cost, o[23] = (double)it, o[24] = code;
+    }
+    PyMem_Free(work);
+    release(d, 6);
+    return PyLong_FromSsize_t(done);
 }
 
 /* ------------------------------------------------------------------------------------------ */
@@ -2090,6 +2169,8 @@ static PyMethodDef methods[] = {
     {"measure", (PyCFunction)(void (*)(void))k_measure, METH_FASTCALL,
      "measure(win, x0, y0, cx, cy, fg, bg, area, area_ratio, min_fill, at_border, trace)"},
     {"normalize", (PyCFunction)(void (*)(void))k_normalize, METH_FASTCALL, "normalize(uv, camera, iterations, out)"},
+    {"warm_run", (PyCFunction)(void (*)(void))k_warm_run, METH_FASTCALL,
+     "warm_run(o_P, uv, ends, camera, previous, rank_tol, restart_rms, with_std, out) -> done"},
     {"pose_warm", (PyCFunction)(void (*)(void))k_pose_warm, METH_FASTCALL,
      "pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out) -> (code, cost, iterations, "
      "converged, std_ok)"},

@@ -6,7 +6,7 @@ axes), the reference answers."""
 import numpy as np
 
 from vservo_cli.kernels import _native, python
-from vservo_cli.kernels.python import ArmStep, Blob, Branches, Refined, Seen, Selected, WarmPose
+from vservo_cli.kernels.python import ArmStep, Blob, Branches, Refined, Seen, Selected, WarmPose, WarmRun
 
 
 def _c(a) -> np.ndarray:
@@ -116,6 +116,23 @@ def pose_warm(
     return WarmPose(code, refined, out[52:58] if std_ok else None, out[58:].reshape(-1, 2))
 
 
+WARM_RUN_SIZE = 25  # a frame of _native.warm_run's output: c_M_o (16), σ (6), cost, iterations, code
+
+
+def warm_run(
+    o_P: np.ndarray, uv: np.ndarray, ends: np.ndarray, cam, previous: np.ndarray, rank_tol: float,
+    restart_rms: float, with_std: bool,
+) -> WarmRun:  # fmt: skip
+    out = np.empty((len(ends), WARM_RUN_SIZE))
+    done = _native.warm_run(
+        _c(o_P), _c(uv), _c(ends), cam.kernel_parameters, _c(previous), rank_tol, restart_rms, with_std, out,
+    )  # fmt: skip
+    out = out[:done]
+    return WarmRun(
+        done, out[:, 24].astype(int), out[:, :16].reshape(-1, 4, 4), out[:, 16:22], out[:, 22], out[:, 23].astype(int)
+    )
+
+
 def pantilt(
     pan_axis: np.ndarray, a: float, pan_M_tilt: np.ndarray, tilt_axis: np.ndarray, b: float, tilt_M_c: np.ndarray
 ) -> np.ndarray:
@@ -171,7 +188,7 @@ def ik_select(Q: np.ndarray, lower: np.ndarray, upper: np.ndarray, turn: np.ndar
 __all__ = [
     "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
     "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
-    "rotation", "seen", "thetau",
+    "rotation", "seen", "thetau", "warm_run",
 ]  # fmt: skip
 
 

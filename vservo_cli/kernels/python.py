@@ -482,6 +482,41 @@ def pose_warm(
     return WarmPose(0, r, pose_std(r.c_M_o, r.JtJ, r.cost, n) if with_std else None, xy)
 
 
+class WarmRun(NamedTuple):
+    """`pose_warm` over consecutive frames: how many were ``done`` (a run stops before a frame whose
+    warm start ends above the restart threshold) and, for each of them, its ``code`` (0, 1 or 2),
+    pose (NaN without one), σ (NaN without one), cost and iterations."""
+
+    done: int
+    code: np.ndarray
+    c_M_o: np.ndarray
+    std: np.ndarray
+    cost: np.ndarray
+    iterations: np.ndarray
+
+
+def warm_run(
+    o_P: np.ndarray, uv: np.ndarray, ends: np.ndarray, cam, previous: np.ndarray, rank_tol: float,
+    restart_rms: float, with_std: bool,
+) -> WarmRun:  # fmt: skip
+    """`pose_warm` on frame after frame (frame k's points are rows ``ends[k-1]:ends[k]``), each from
+    the last pose that held, until a frame's warm start ends above ``restart_rms``."""
+    frames = len(ends)
+    code, iterations = np.zeros(frames, dtype=int), np.zeros(frames, dtype=int)
+    c_M_o, std, cost = np.full((frames, 4, 4), np.nan), np.full((frames, 6), np.nan), np.full(frames, np.inf)
+    start = 0
+    for k, end in enumerate(ends):
+        w = pose_warm(o_P[start:end], uv[start:end], cam, previous, rank_tol, restart_rms, with_std)
+        if w.code == 3:
+            return WarmRun(k, code[:k], c_M_o[:k], std[:k], cost[:k], iterations[:k])
+        start, code[k] = end, w.code
+        if w.code == 0:
+            c_M_o[k], cost[k], iterations[k] = w.refined.c_M_o, w.refined.cost, w.refined.iterations
+            std[k] = w.std if w.std is not None else np.nan
+            previous = w.refined.c_M_o
+    return WarmRun(frames, code, c_M_o, std, cost, iterations)
+
+
 # ---------------------------------------------------------------------------------------------
 # The head (section 2.6) and the arm's plant
 

@@ -40,7 +40,7 @@ from vservo_cli.io.tables import (
     write_csv,
 )
 from vservo_cli.io.target_file import load_target
-from vservo_cli.vision.pose import PoseResult, estimate_poses
+from vservo_cli.vision.pose import PoseResult, estimate_pose_run
 from vservo_cli.vision.tags import ambiguous, track_tags
 from vservo_cli.vision.tracking import FrameTracks, lost_for_good, track_sequence
 
@@ -61,10 +61,11 @@ def write_poses(
 ) -> list[PoseResult]:  # fmt: skip
     """poses.csv of tracked frames from the dots tracked or reacquired in each, and each frame's
     PoseResult: `vservo pose`'s table, and `vservo track --poses`'."""
-    used, points = _measured_points(frames, tgt)
-    results = list(progress(estimate_poses(points, cam, method, robust), len(frames), "pose"))
+    dots, o_P, uv, ends = _measured_points(frames, tgt)
+    results = list(progress(estimate_pose_run(o_P, uv, ends, cam, method, robust), len(frames), "pose"))
+    starts = np.r_[0, ends[:-1]].astype(np.int64)
     if tgt.tags:
-        _flag_ambiguous(frames, used, results, tgt, cam)
+        _flag_ambiguous(frames, o_P, uv, starts, ends, results, cam)
     n = len(frames)
     pose, std = np.full((n, 6), np.nan), np.full((n, 6), np.nan)
     for k, r in enumerate(results):
@@ -75,36 +76,33 @@ def write_poses(
     stamps = np.array([f.stamp_ns for f in frames], dtype=np.int64)
     whole = np.array([(f.frame, r.n_points, r.iterations) for f, r in zip(frames, results, strict=True)], dtype=np.int64)
     whole = whole.reshape(-1, 3)
+    dropped = [None if r.dropped is None else int(dots[a + r.dropped]) for a, r in zip(starts, results, strict=True)]
     columns = [
         whole[:, 0], stamps / 1e9, stamps, *pose.T, whole[:, 1], np.array([r.rms_px for r in results], dtype=float),
-        [r.status for r in results], *std.T, whole[:, 2],
-        [int(f.dots[m][r.dropped]) if r.dropped is not None else None for f, m, r in zip(frames, used, results, strict=True)],
+        [r.status for r in results], *std.T, whole[:, 2], dropped,
     ]  # fmt: skip
     write_columns(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], columns, inputs, params)
     return results
 
 
-def _measured_points(frames: list[TrackFrame], tgt: Target) -> tuple[list[np.ndarray], list[tuple[np.ndarray, np.ndarray]]]:
-    """Each frame's mask of its dots tracked or reacquired, and those dots' model points and pixels,
-    looked up for all the frames at once (a frame's arrays are views into two)."""
+def _measured_points(frames: list[TrackFrame], tgt: Target) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The dots tracked or reacquired in each frame, for all the frames at once: their ids, model
+    points and pixels, frame k's in rows ends[k-1]:ends[k]."""
     if not frames:
-        return [], []
-    ends = np.cumsum([len(f.dots) for f in frames])
-    measured = np.fromiter((s in MEASURED for f in frames for s in f.status), dtype=bool, count=ends[-1])
-    cuts = ends[:-1]
-    rows = tgt.index(np.concatenate([f.dots for f in frames]))[measured]
-    uv = np.concatenate([f.uv for f in frames])[measured]
-    used = np.split(measured, cuts)
-    kept = np.cumsum([m.sum() for m in used])[:-1]
-    return used, list(zip(np.split(tgt.xyz[rows], kept), np.split(uv, kept), strict=True))
+        return np.zeros(0, dtype=int), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
+    counts = np.array([len(f.dots) for f in frames])
+    measured = np.fromiter((s in MEASURED for f in frames for s in f.status), dtype=bool, count=counts.sum())
+    dots = np.concatenate([f.dots for f in frames])[measured]
+    ends = np.cumsum(np.bincount(np.repeat(np.arange(len(frames)), counts), weights=measured, minlength=len(frames)))
+    return dots, tgt.xyz[tgt.index(dots)], np.concatenate([f.uv for f in frames])[measured], ends.astype(np.int64)
 
 
-def _flag_ambiguous(frames: list[TrackFrame], used, results: list[PoseResult], tgt: Target, cam: Camera) -> None:
+def _flag_ambiguous(frames: list[TrackFrame], o_P, uv, starts, ends, results: list[PoseResult], cam: Camera) -> None:
     """A warning naming the frames posed from one tag alone with no previous pose to choose between
     its two (`tags.ambiguous`): the better fit was taken, which the image alone does not support."""
     doubtful, previous = [], False
-    for f, m, r in zip(frames, used, results, strict=True):
-        if r.status == OK and not previous and ambiguous(tgt.xyz[tgt.index(f.dots[m])], f.uv[m], cam):
+    for f, a, b, r in zip(frames, starts, ends, results, strict=True):
+        if r.status == OK and not previous and ambiguous(o_P[a:b], uv[a:b], cam):
             doubtful.append(f.frame)
         previous = previous or r.status == OK
     if doubtful:

@@ -6,6 +6,7 @@ the target (object) frame in the camera frame.
 """
 
 import math
+from collections.abc import Iterator
 from typing import NamedTuple
 
 import numpy as np
@@ -272,3 +273,36 @@ def estimate_poses(frames, cam: Camera, method: str = "dementhon-lm", robust: bo
         if result.status == OK:
             previous = result.c_M_o
         yield result
+
+
+def estimate_pose_run(
+    o_P: np.ndarray, uv: np.ndarray, ends: np.ndarray, cam: Camera, method: str = "dementhon-lm", robust: bool = False
+) -> Iterator[PoseResult]:
+    """`estimate_poses` of frames given as rows of two arrays (frame k's are ``ends[k-1]:ends[k]``),
+    the same results: the warm-started frames of dementhon-lm in runs of one kernel call (the
+    sequence's loop compiled), a frame that needs more (the first, one whose warm start fails, the
+    robust mode's) through `estimate_pose`."""
+    o_P, uv = np.asarray(o_P, dtype=float).reshape(-1, 3), np.asarray(uv, dtype=float).reshape(-1, 2)
+    ends = np.asarray(ends, dtype=np.int64)
+    starts = np.r_[0, ends[:-1]] if len(ends) else ends
+    previous, k = None, 0
+    while k < len(ends):
+        if previous is not None and method == "dementhon-lm" and not robust:
+            a = starts[k]
+            run = kernels.warm_run(o_P[a:], uv[a:], ends[k:] - a, cam, previous, _RANK_TOL, _RESTART_RMS_PX, True)
+            for j in range(run.done):
+                n = int(ends[k + j] - starts[k + j])
+                if run.code[j]:
+                    yield _no_pose(_WARM_STATUS[int(run.code[j])], n)
+                else:
+                    std = run.std[j] if np.isfinite(run.std[j, 0]) else None
+                    yield PoseResult(run.c_M_o[j], OK, n, math.sqrt(run.cost[j] / n), int(run.iterations[j]), std)
+                    previous = run.c_M_o[j]
+            k += run.done
+        if k == len(ends):
+            break
+        result = estimate_pose(o_P[starts[k] : ends[k]], uv[starts[k] : ends[k]], cam, method, previous, robust)
+        if result.status == OK:
+            previous = result.c_M_o
+        yield result
+        k += 1
