@@ -21,7 +21,7 @@ from common import report
 from vservo_cli.core.camera import Camera, project
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.io.camera_file import write_camera
-from vservo_cli.io.tables import TRACK_COLUMNS, read_tracks, write_csv
+from vservo_cli.io.tables import TRACK_COLUMNS, read_track_table, write_csv
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pipeline import write_poses
 
@@ -58,13 +58,13 @@ def main() -> None:
     command = [sys.executable, "-m", "vservo_cli", "--quiet", "pose", str(tracks), "--target", "mire2",
                "--camera", str(camera), "--out", str(poses)]  # fmt: skip
     whole = min(seconds(lambda: subprocess.run(command, check=True)) for _ in range(2))
-    frames = []
-    read = seconds(lambda: frames.extend(read_tracks(tracks)))
+    tables = []
+    read = seconds(lambda: tables.append(read_track_table(tracks)))
     target = load_target("mire2")
-    posing = seconds(lambda: write_poses(poses, frames, target, CAM, "dementhon-lm", False, [], {}))
+    posing = seconds(lambda: write_poses(poses, tables[0], target, CAM, "dementhon-lm", False, [], {}))
     rows = [
         ["vservo pose, whole process", n, 1e6 * whole / n, "≤ 25"],
-        ["read_tracks (in process)", n, 1e6 * read / n, "—"],
+        ["read_track_table (in process)", n, 1e6 * read / n, "—"],
         ["poses and poses.csv (in process)", n, 1e6 * posing / n, "—"],
     ]
     report("commands", ["figure", "frames", "us_per_frame", "target_us"], rows)

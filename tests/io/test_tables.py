@@ -47,8 +47,10 @@ def test_tracks_by_columns_are_the_rows_reader_s(tmp_path, with_stamp):
         columns.remove("stamp_ns")
         rows = [[r[0], r[1], *r[3:]] for r in rows]
     write_csv(tmp_path / "tracks.csv", columns, rows, [], {})
-    fast = tables._tracks_of_columns(tmp_path / "tracks.csv", with_stamp)
-    assert fast is not None and len(fast) == 300
+    table = tables._tracks_of_columns(tmp_path / "tracks.csv", with_stamp)
+    assert table is not None and len(table) == 300
+    fast = table.frames()
+    same_tracks(tables.Tracks.of(fast).frames(), fast)
     same_tracks(fast, tables._tracks_by_row(tmp_path / "tracks.csv"))
     assert fast[0].stamp_ns == rows[0][2] if with_stamp else fast[0].stamp_ns == round(rows[0][1] * 1e9)
 

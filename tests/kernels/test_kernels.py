@@ -338,6 +338,12 @@ def test_small_transforms_match_python():
         np.testing.assert_array_equal(a[0], b[0])
         for x, y in zip(a[1:], b[1:], strict=True):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+    stack = np.stack([from_pose(np.zeros(3), w)[:3, :3] for w in vectors])  # θu of each, at once
+    many = thetau(stack)
+    assert many.shape == (len(vectors), 3)
+    np.testing.assert_array_equal(many, [thetau(R) for R in stack])
+    with kernels.using("python"):
+        np.testing.assert_allclose(thetau(stack), many, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("model", sorted(CAMERAS))

@@ -228,3 +228,33 @@ def test_warm_start_follows_a_moving_plate_without_flipping(backend):
         dt, dr = pose_error(r.c_M_o, c_M_o)
         assert dr < 0.1 and dt < 0.02, k
         previous = r.c_M_o
+
+
+def test_a_sequence_in_runs_is_the_frame_by_frame_sequence(backend):
+    """`estimate_pose_run` (the warm-started frames in runs of one kernel call) gives
+    `estimate_poses`' results exactly, through frames with too few dots, degenerate ones, a jump
+    that defeats the warm start and a start without a pose."""
+    from vservo_cli.vision.pose import estimate_pose_run, estimate_poses
+
+    o_P, c_M_o, frames = random_target(6, False), from_pose(np.array([0.01, 0.0, 0.9]), np.array([0.2, 0.1, 0.0])), []
+    for k in range(120):
+        c_M_o = from_pose(np.array([0.001, 0.0, 0.002]), np.array([0.003, -0.002, 0.01])) @ c_M_o
+        uv = image(o_P, c_M_o, noise=0.2)
+        keep = np.arange(6) if k % 17 else np.arange(3)  # too few dots
+        if k == 40:
+            uv = uv + np.array([60.0, -45.0])  # the warm start ends far: from scratch
+        if k == 70:
+            uv[:] = uv[0]  # every dot on one pixel: degenerate
+        frames.append((o_P[keep], uv[keep]))
+    frames.insert(0, (o_P[:2], image(o_P, c_M_o)[:2]))  # no first pose
+    ends = np.cumsum([len(p) for p, _ in frames])
+    run = list(estimate_pose_run(np.concatenate([p for p, _ in frames]), np.concatenate([u for _, u in frames]), ends, CAM))
+    one = list(estimate_poses(frames, CAM))
+    assert [r.status for r in run] == [r.status for r in one]
+    assert {r.status for r in run} == {"ok", "too-few-points", "degenerate"}
+    for a, b in zip(run, one, strict=True):
+        assert (a.n_points, a.iterations, a.rms_px == b.rms_px or math.isnan(b.rms_px)) == (b.n_points, b.iterations, True)
+        for x, y in ((a.c_M_o, b.c_M_o), (a.std, b.std)):
+            assert (x is None) == (y is None)
+            if x is not None:
+                np.testing.assert_array_equal(x, y)

@@ -1,6 +1,7 @@
 """What every command shares: the global flags and how it talks to the user."""
 
 import functools
+import gc
 import itertools
 import json
 import sys
@@ -29,6 +30,13 @@ def all_or_nothing(command):
             return command(*args, **kwargs)
 
     return run
+
+
+def loaded() -> None:
+    """A command's modules are imported: their objects (a hundred thousand, the libraries') leave
+    the garbage collector's scans, which the many small objects of a long table would otherwise
+    repeat at each of its full collections (a tenth of `vservo pose`'s time on 40 000 frames)."""
+    gc.freeze()
 
 
 def parse_locks(items: list[str]) -> dict[str, float]:

@@ -12,6 +12,7 @@ from vservo_cli.cli.common import (
     all_or_nothing,
     emit_json,
     info,
+    loaded,
     parse_locks,
     progress,
     refuse_overwriting_inputs,
@@ -76,6 +77,8 @@ def joints(
     from vservo_cli.io.tables import read_poses, write_joints
     from vservo_cli.robot.joints import estimate_joints
     from vservo_cli.robot.model import load_robot
+
+    loaded()
 
     refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
     if mcap is not None:

@@ -11,6 +11,7 @@ from vservo_cli.cli.common import (
     all_or_nothing,
     emit_json,
     info,
+    loaded,
     progress,
     refuse_overwriting_inputs,
 )
@@ -52,6 +53,8 @@ def pose(
       vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
     """
     from vservo_cli.vision.pipeline import poses_of_tracks
+
+    loaded()
 
     refuse_overwriting_inputs(out, tracks, camera, target)
     if mcap is not None:

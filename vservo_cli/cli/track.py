@@ -9,6 +9,7 @@ from vservo_cli.cli.common import (
     all_or_nothing,
     emit_json,
     info,
+    loaded,
     progress,
     refuse_folder_outputs,
     refuse_overwriting_inputs,
@@ -76,6 +77,8 @@ def track(
     from vservo_cli.io.tables import read_init
     from vservo_cli.io.target_file import load_target
     from vservo_cli.vision.pipeline import opened, recording_camera, track_recording
+
+    loaded()
 
     refuse_folder_outputs(overlay)
     if overlay is not None and Path(overlay).resolve() == _frames_folder(source):

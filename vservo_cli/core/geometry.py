@@ -23,7 +23,8 @@ def rotation(thetau: np.ndarray) -> np.ndarray:
 
 
 def thetau(R: np.ndarray) -> np.ndarray:
-    """The θu vector of a rotation matrix, θ in [0, π], exact near 0 and near π."""
+    """The θu vector of a rotation matrix, θ in [0, π], exact near 0 and near π (of each of a stack
+    (k,3,3): (k,3))."""
     return kernels.thetau(R)
 
 
@@ -33,8 +34,8 @@ def from_pose(t: np.ndarray, thetau_: np.ndarray) -> np.ndarray:
 
 
 def to_pose(M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(t, θu) of a homogeneous matrix: the inverse of `from_pose`."""
-    return M[:3, 3].copy(), kernels.thetau(M[:3, :3])
+    """(t, θu) of a homogeneous matrix, or of each of a stack (k,4,4): the inverse of `from_pose`."""
+    return M[..., :3, 3].copy(), kernels.thetau(M[..., :3, :3])
 
 
 def inverse(a_M_b: np.ndarray) -> np.ndarray:

@@ -103,8 +103,47 @@ class TrackFrame(Stamped):
     status: tuple[str, ...]
 
 
+@dataclass(frozen=True)
+class Tracks:
+    """tracks.csv by columns: the frames in file order, frame k's dots in rows starts[k]:starts[k+1]."""
+
+    frame: np.ndarray
+    stamp_ns: np.ndarray
+    starts: np.ndarray
+    dot: np.ndarray
+    uv: np.ndarray
+    status: list[str]
+
+    def __len__(self) -> int:
+        return len(self.frame)
+
+    def frames(self) -> list[TrackFrame]:
+        """The table as a frame each."""
+        bounds = self.starts.tolist()
+        return [
+            TrackFrame(int(f), int(ns), self.dot[a:b], self.uv[a:b], tuple(self.status[a:b]))
+            for f, ns, a, b in zip(self.frame.tolist(), self.stamp_ns.tolist(), bounds[:-1], bounds[1:], strict=True)
+        ]
+
+    @classmethod
+    def of(cls, frames: list[TrackFrame]) -> "Tracks":
+        """The frames as one table."""
+        starts = np.r_[0, np.cumsum([len(f.dots) for f in frames])].astype(np.int64)
+        return cls(
+            np.array([f.frame for f in frames], dtype=np.int64), np.array([f.stamp_ns for f in frames], dtype=np.int64),
+            starts, np.concatenate([f.dots for f in frames]).astype(int) if frames else np.zeros(0, dtype=int),
+            np.concatenate([f.uv for f in frames]).reshape(-1, 2) if frames else np.zeros((0, 2)),
+            [s for f in frames for s in f.status],
+        )  # fmt: skip
+
+
 def read_tracks(path: Path) -> list[TrackFrame]:
-    """tracks.csv grouped by frame, in file order.
+    """tracks.csv grouped by frame, in file order (`read_track_table`, a frame each)."""
+    return read_track_table(path).frames()
+
+
+def read_track_table(path: Path) -> Tracks:
+    """tracks.csv by columns.
 
     Refused (exit 2 naming the line): a status that is not a dot's, a frame whose rows are not
     together or that comes after a later one, a dot twice in a frame. A dot without finite u, v is
@@ -112,7 +151,7 @@ def read_tracks(path: Path) -> list[TrackFrame]:
     """
     names = _header(path, _required(TRACK_COLUMNS))
     fast = _tracks_of_columns(path, STAMP in names)
-    return fast if fast is not None else _tracks_by_row(path)
+    return fast if fast is not None else Tracks.of(_tracks_by_row(path))
 
 
 def _stamps(cols: dict, with_stamp: bool) -> np.ndarray | None:
@@ -123,8 +162,8 @@ def _stamps(cols: dict, with_stamp: bool) -> np.ndarray | None:
     return cols[STAMP] if with_stamp else np.rint(t * 1e9).astype(np.int64)
 
 
-def _tracks_of_columns(path: Path, with_stamp: bool) -> list[TrackFrame] | None:
-    """`read_tracks` by columns, for a table that passes every check; None otherwise (the row
+def _tracks_of_columns(path: Path, with_stamp: bool) -> Tracks | None:
+    """`read_track_table` by columns, for a table that passes every check; None otherwise (the row
     reader then names the first fault, or warns)."""
     types = {"frame": INT, "t": FLOAT, "dot": INT, "u": FLOAT, "v": FLOAT, "status": TEXT}
     cols = read_typed(path, types | ({STAMP: INT} if with_stamp else {}))
@@ -134,7 +173,7 @@ def _tracks_of_columns(path: Path, with_stamp: bool) -> list[TrackFrame] | None:
     uv = np.column_stack([cols["u"], cols["v"]])
     if not set(status) <= set(DOT_STATUSES):
         return None
-    measured = np.isin(np.array(status, dtype=object), list(MEASURED))
+    measured = np.fromiter((s in MEASURED for s in status), dtype=bool, count=len(status))
     starts, group = _groups(f)
     if starts is None or np.any(measured & ~np.all(np.isfinite(uv), axis=1)):
         return None
@@ -143,11 +182,7 @@ def _tracks_of_columns(path: Path, with_stamp: bool) -> list[TrackFrame] | None:
         return None  # a dot twice in a frame
     if np.any(ns != ns[starts][group]) or np.any(np.diff(ns[starts]) < 0):
         return None  # two times in a frame, or a frame before the previous one
-    ends = [*starts[1:].tolist(), len(f)] if len(f) else []
-    return [
-        TrackFrame(int(f[a]), int(ns[a]), dot[a:b], uv[a:b], tuple(status[a:b]))
-        for a, b in zip(starts.tolist(), ends, strict=True)
-    ]
+    return Tracks(f[starts], ns[starts], np.r_[starts, len(f)].astype(np.int64), dot, uv, status)
 
 
 def _groups(frame: np.ndarray) -> tuple[np.ndarray | None, np.ndarray]:

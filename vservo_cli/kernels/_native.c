@@ -1464,7 +1464,7 @@ static PyObject *k_rotation(PyObject *self, PyObject *const *args, Py_ssize_t na
 
 static PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
-    /* thetau(R, out): out (3,) the θu vector of the rotation R (3,3), geometry.thetau */
+    /* thetau(R, out): out (k,3) the θu vectors of the rotations R (k,3,3), geometry.thetau */
     Doubles d[2];
     if (nargs != 2) {
         PyErr_SetString(PyExc_TypeError, "thetau takes 2 arguments (R, out)");
@@ -1473,12 +1473,13 @@ static PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t narg
     static const char *names[2] = {"R", "out"};
     if (get_all(args, d, 2, names, 0x2u) < 0)
         return NULL;
-    if (d[0].n != 9 || d[1].n != 3) {
+    if (d[0].n % 9 || d[1].n != d[0].n / 3) {
         release(d, 2);
-        PyErr_SetString(PyExc_ValueError, "thetau: R (3,3), out (3,)");
+        PyErr_SetString(PyExc_ValueError, "thetau: R (k,3,3), out (k,3)");
         return NULL;
     }
-    thetau(d[0].data, d[1].data);
+    for (Py_ssize_t k = 0; k < d[0].n / 9; k++)
+        thetau(d[0].data + 9 * k, d[1].data + 3 * k);
     release(d, 2);
     Py_RETURN_NONE;
 }

@@ -21,7 +21,7 @@ def rotation(thetau: np.ndarray) -> np.ndarray:
 
 
 def thetau(R: np.ndarray) -> np.ndarray:
-    out = np.empty(3)
+    out = np.empty(R.shape[:-1])
     _native.thetau(_c(R), out)
     return out
 

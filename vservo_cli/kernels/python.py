@@ -80,11 +80,14 @@ def rotation(thetau: np.ndarray) -> np.ndarray:
 
 
 def thetau(R: np.ndarray) -> np.ndarray:
-    """The θu vector of a rotation matrix, θ in [0, π], exact near 0 and near π.
+    """The θu vector of a rotation matrix, θ in [0, π], exact near 0 and near π; of each of a stack
+    of them (k,3,3) → (k,3).
 
     sin θ·u comes from the skew part of R and cos θ from its trace; near π, where sin θ vanishes,
     the axis comes from the symmetric part (1 − cos θ) u uᵀ instead.
     """
+    if R.ndim == 3:
+        return np.array([thetau(r) for r in R]).reshape(-1, 3)
     s = 0.5 * np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
     c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
     sin_theta = math.sqrt(s @ s)

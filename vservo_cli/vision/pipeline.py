@@ -35,7 +35,8 @@ from vservo_cli.io.tables import (
     STD_COLUMNS,
     TRACK_COLUMNS,
     TrackFrame,
-    read_tracks,
+    Tracks,
+    read_track_table,
     write_columns,
     write_csv,
 )
@@ -56,54 +57,52 @@ def _plain(iterable: Iterable, total: int, label: str) -> Iterator:
 
 
 def write_poses(
-    out: Path, frames: list[TrackFrame], tgt: Target, cam: Camera, method: str, robust: bool, inputs, params: dict,
+    out: Path, tracks: Tracks, tgt: Target, cam: Camera, method: str, robust: bool, inputs, params: dict,
     progress: Progress = _plain,
 ) -> list[PoseResult]:  # fmt: skip
     """poses.csv of tracked frames from the dots tracked or reacquired in each, and each frame's
     PoseResult: `vservo pose`'s table, and `vservo track --poses`'."""
-    dots, o_P, uv, ends = _measured_points(frames, tgt)
-    results = list(progress(estimate_pose_run(o_P, uv, ends, cam, method, robust), len(frames), "pose"))
+    dots, o_P, uv, ends = _measured_points(tracks, tgt)
+    results = list(progress(estimate_pose_run(o_P, uv, ends, cam, method, robust), len(tracks), "pose"))
     starts = np.r_[0, ends[:-1]].astype(np.int64)
     if tgt.tags:
-        _flag_ambiguous(frames, o_P, uv, starts, ends, results, cam)
-    n = len(frames)
+        _flag_ambiguous(tracks.frame, o_P, uv, starts, ends, results, cam)
+    n = len(tracks)
     pose, std = np.full((n, 6), np.nan), np.full((n, 6), np.nan)
+    posed = [k for k, r in enumerate(results) if r.c_M_o is not None]
+    if posed:
+        pose[posed, :3], pose[posed, 3:] = to_pose(np.stack([results[k].c_M_o for k in posed]))
     for k, r in enumerate(results):
-        if r.c_M_o is not None:
-            pose[k, :3], pose[k, 3:] = to_pose(r.c_M_o)
         if r.std is not None:
             std[k] = r.std
-    stamps = np.array([f.stamp_ns for f in frames], dtype=np.int64)
-    whole = np.array([(f.frame, r.n_points, r.iterations) for f, r in zip(frames, results, strict=True)], dtype=np.int64)
-    whole = whole.reshape(-1, 3)
+    counts = np.array([(r.n_points, r.iterations) for r in results], dtype=np.int64).reshape(-1, 2)
     dropped = [None if r.dropped is None else int(dots[a + r.dropped]) for a, r in zip(starts, results, strict=True)]
     columns = [
-        whole[:, 0], stamps / 1e9, stamps, *pose.T, whole[:, 1], np.array([r.rms_px for r in results], dtype=float),
-        [r.status for r in results], *std.T, whole[:, 2], dropped,
+        tracks.frame, tracks.stamp_ns / 1e9, tracks.stamp_ns, *pose.T, counts[:, 0],
+        np.array([r.rms_px for r in results], dtype=float), [r.status for r in results], *std.T, counts[:, 1], dropped,
     ]  # fmt: skip
     write_columns(out, [*POSE_COLUMNS, *STD_COLUMNS, "iterations", "dropped_dot"], columns, inputs, params)
     return results
 
 
-def _measured_points(frames: list[TrackFrame], tgt: Target) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def _measured_points(tracks: Tracks, tgt: Target) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The dots tracked or reacquired in each frame, for all the frames at once: their ids, model
     points and pixels, frame k's in rows ends[k-1]:ends[k]."""
-    if not frames:
-        return np.zeros(0, dtype=int), np.zeros((0, 3)), np.zeros((0, 2)), np.zeros(0, dtype=np.int64)
-    counts = np.array([len(f.dots) for f in frames])
-    measured = np.fromiter((s in MEASURED for f in frames for s in f.status), dtype=bool, count=counts.sum())
-    dots = np.concatenate([f.dots for f in frames])[measured]
-    ends = np.cumsum(np.bincount(np.repeat(np.arange(len(frames)), counts), weights=measured, minlength=len(frames)))
-    return dots, tgt.xyz[tgt.index(dots)], np.concatenate([f.uv for f in frames])[measured], ends.astype(np.int64)
+    measured = np.fromiter((s in MEASURED for s in tracks.status), dtype=bool, count=len(tracks.status))
+    counts = np.diff(tracks.starts)
+    frame_of_row = np.repeat(np.arange(len(tracks)), counts)
+    ends = np.cumsum(np.bincount(frame_of_row, weights=measured, minlength=len(tracks))).astype(np.int64)
+    dots = tracks.dot[measured]
+    return dots, tgt.xyz[tgt.index(dots)].reshape(-1, 3), tracks.uv[measured], ends
 
 
-def _flag_ambiguous(frames: list[TrackFrame], o_P, uv, starts, ends, results: list[PoseResult], cam: Camera) -> None:
+def _flag_ambiguous(frames: np.ndarray, o_P, uv, starts, ends, results: list[PoseResult], cam: Camera) -> None:
     """A warning naming the frames posed from one tag alone with no previous pose to choose between
     its two (`tags.ambiguous`): the better fit was taken, which the image alone does not support."""
     doubtful, previous = [], False
-    for f, a, b, r in zip(frames, starts, ends, results, strict=True):
+    for f, a, b, r in zip(frames.tolist(), starts, ends, results, strict=True):
         if r.status == OK and not previous and ambiguous(o_P[a:b], uv[a:b], cam):
-            doubtful.append(f.frame)
+            doubtful.append(f)
         previous = previous or r.status == OK
     if doubtful:
         shown = ", ".join(map(str, doubtful[:10])) + (" …" if len(doubtful) > 10 else "")
@@ -124,14 +123,14 @@ def pose_summary(results: list[PoseResult]) -> dict:
     }
 
 
-def write_pose_mcap(path: Path, frames: list[TrackFrame], results: list[PoseResult], tf: TfFrames) -> None:
+def write_pose_mcap(path: Path, stamps_ns: np.ndarray, results: list[PoseResult], tf: TfFrames) -> None:
     """The poses as ROS 2 messages at their images' stamps: /vservo/target_pose and /tf camera → target."""
 
     def fill(w):
-        for f, r in zip(frames, results, strict=True):
+        for ns, r in zip(stamps_ns.tolist(), results, strict=True):
             if r.c_M_o is not None:
-                w.add_pose("/vservo/target_pose", f.stamp_ns, r.c_M_o, tf.camera)
-                w.add_transforms("/tf", f.stamp_ns, [(tf.camera, tf.target, r.c_M_o)])
+                w.add_pose("/vservo/target_pose", ns, r.c_M_o, tf.camera)
+                w.add_transforms("/tf", ns, [(tf.camera, tf.target, r.c_M_o)])
 
     write_mcap(path, fill)
 
@@ -143,14 +142,14 @@ def poses_of_tracks(
 ) -> dict:  # fmt: skip
     """`vservo pose`: poses.csv (and the MCAP) from tracks.csv; returns `pose_summary`'s. The camera's
     frame is ``camera_frame`` when given, else the source's as tracks.csv's sidecar keeps it."""
-    tgt, cam, frames = load_target(target), read_camera(camera, camera_name), read_tracks(tracks)
-    if not frames:
+    tgt, cam, table = load_target(target), read_camera(camera, camera_name), read_track_table(tracks)
+    if not len(table):
         raise VservoError(f"{tracks}: no frame in the table")
     tf = TfFrames(camera=recorded_frame(tracks, camera_frame), target=target_frame)
     params = {"target": target, "method": method, "robust": robust, "frame_id": tf.camera}
-    results = write_poses(out, frames, tgt, cam, method, robust, [Path(tracks), Path(camera)], params, progress)
+    results = write_poses(out, table, tgt, cam, method, robust, [Path(tracks), Path(camera)], params, progress)
     if mcap is not None:
-        write_pose_mcap(mcap, frames, results, tf)
+        write_pose_mcap(mcap, table.stamp_ns, results, tf)
     return pose_summary(results)
 
 
@@ -297,7 +296,7 @@ def track_recording(
     write_csv(out, TRACK_COLUMNS, rows, inputs, params)
     summary = None
     if poses is not None:
-        table = as_track_frames(results, tgt.ids)
+        table = Tracks.of(as_track_frames(results, tgt.ids))
         pose_params = {"target": params["target"], "method": "dementhon-lm", "robust": False, "tracks": str(out),
                        "frame_id": frame_id}  # fmt: skip
         written = write_poses(poses, table, tgt, cam, "dementhon-lm", False, inputs, pose_params, progress)
