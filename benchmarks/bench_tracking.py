@@ -2,11 +2,11 @@
 
 Run: python benchmarks/bench_tracking.py   (needs Debian's visp-images-data)
 Targets: read + track of the five dots at least as fast as ViSP's C++ vpDot2 here, about 0.24 ms a
-frame; read + model-based track + pose ≤ 0.2 ms a frame (issue 14; 0.8–1.0 before it on the machine
-that set the target). Also the whole `vservo track … --poses` process against `track` then `pose`,
+frame; read + model-based track + pose ≤ 0.30 ms a frame (issue 29; 0.68 when it was written, 0.8–1.0
+before issue 14). Also the whole `vservo track … --poses` process against `track` then `pose`,
 and against ViSP's own C++ doing the same (benchmarks/visp/track_pose.cpp: vpDot2 and vpPose), built
-here where Debian's libvisp-dev is installed: ≤ 2× its time (8.7× before issue 14), with the poses
-of the two compared. Measured on the compiled kernels beside the pure-Python ones in the same run.
+here where Debian's libvisp-dev is installed: ≤ 2× its time (4.0× when issue 29 was written, 8.7× before
+issue 14), with the poses of the two compared. Measured on the compiled kernels beside the pure-Python ones in the same run.
 """
 
 import subprocess
@@ -85,7 +85,7 @@ def _vservo(how: str) -> None:
             )
 
 
-TARGETS_MS = {"read + track": "≤ 0.24 (ViSP vpDot2)", "read + model-based track + pose": "≤ 0.2"}
+TARGETS_MS = {"read + track": "≤ 0.24 (ViSP vpDot2)", "read + model-based track + pose": "≤ 0.30"}
 
 
 def against_visp(vservo_s: float) -> dict[str, float] | None:

@@ -4,7 +4,6 @@ import importlib
 import os
 import signal
 import sys
-import traceback
 import warnings
 
 import typer
@@ -101,6 +100,8 @@ def _quiet_libraries() -> None:
 def _fail(message: str, code: int) -> None:
     """One line on stderr and the exit code; with --debug the traceback first, same code."""
     if state["debug"]:
+        import traceback
+
         traceback.print_exc()
     print(f"vservo: {_one_line(message)}", file=sys.stderr)
     if code == INTERRUPTED:  # a second Ctrl-C must not kill the exit itself (the shell would see -2)
