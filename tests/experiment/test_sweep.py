@@ -284,14 +284,14 @@ def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report)
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 101 distinct when
-    the tables, the suite's runs, the four tag variants and the four underwater runs go through the
-    images (34 of them) and the sensitivity sweep and the fits' runs (each row with and without the
+    """Rows that ask for the same scenario through the same pipeline share one run: 105 distinct when
+    the tables, the suite's runs, the four tag variants and the eight underwater runs go through the
+    images (38 of them) and the sensitivity sweep and the fits' runs (each row with and without the
     fitted value) do not, 70 when everything is feature-level (no variant then). The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 101 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 101
-    assert sum(r["pipeline"] == "images" for r in runs) == 34
+    assert len(runs) == 105 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 105
+    assert sum(r["pipeline"] == "images" for r in runs) == 38
     assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
@@ -491,51 +491,63 @@ def test_the_report_sets_tags_beside_dots(whole_report):
         for target in ("dots", "tags")
     ]
     runs = {(r["scenario"], r["set"], r["pipeline"]): r for r in read(whole_report / "runs.csv")}
-    for task, target, status, iterations, error, within, missed in rows:
+    for task, target, status, iterations, error, within, missed, mistaken in rows:
         scenario = task if target == "dots" else f"{task}-tags"
         sets = "{}" if task == "paper-table1" else '{"pantilt_control": false}'
         run = runs[(scenario, sets, "images")]
-        assert (status, iterations, missed) == (run["status"], run["iterations"], run["missed_frames"])
+        assert (status, iterations, missed, mistaken) == (
+            run["status"], run["iterations"], run["missed_frames"], run["mistaken_features"]
+        )
         mm, deg = float(run["error_mm"]), float(run["error_deg"])
         assert error == f"{mm:.2f}, {deg:.3f}"
         assert within == ("yes" if mm <= 5 and deg <= 1 else "no")
 
 
 def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
-    """A results.csv written before the missed_frames column is read (that count unknown, an empty
-    cell) and written back with the column."""
+    """A results.csv written before the missed_frames and mistaken_features columns is read (those
+    counts unknown, empty cells) and written back with the columns."""
     from vservo_cli.experiment.sweep.jobs import OUTCOME, Job, Outcome
     from vservo_cli.experiment.sweep.store import ResultStore
 
     job = Job("paper-table2-trans", {"camera_error": 0.2})
-    old = [c for c in OUTCOME if c != "missed_frames"]
+    old = [c for c in OUTCOME if c not in ("missed_frames", "mistaken_features")]
     cells = Outcome("converged", True, 12, (1.0,) * 6, (2.0,) * 6, 0, 0.5, 0.1, None).cells()
     (tmp_path / "results.csv").write_text(
         ",".join(["scenario", "camera_error", *old]) + "\n"
         + ",".join(["paper-table2-trans", "0.2", *(cells[c] for c in old)]) + "\n"
     )
     store = ResultStore(tmp_path / "results.csv", ["scenario", "camera_error"], [job])
-    assert store.done(job) and store.outcome(job).missed_frames is None and store.outcome(job).iterations == 12
+    outcome = store.outcome(job)
+    assert store.done(job) and outcome.missed_frames is None is outcome.mistaken_features and outcome.iterations == 12
     store.flush()
     header, row = (tmp_path / "results.csv").read_text().splitlines()
-    assert header.endswith(",missed_frames") and row.endswith(",")
+    assert header.endswith(",missed_frames,mistaken_features") and row.endswith(",,")
 
 
 @pytest.mark.slow
 def test_the_report_answers_the_underwater_question(whole_report):
-    """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port,
-    each verdict on 5 mm / 1° computed from runs.csv's true error ("does not hold" where it misses),
-    and the 300 mm move's bias beside 300/(1 + E) with E = 1/n − 1."""
+    """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port in
+    clear and turbid water, each verdict on 5 mm / 1° computed from runs.csv's true error ("does not
+    hold" where it misses), the tracker's missed and mistaken features per water (none missed in clear
+    water), and the 300 mm move's bias beside 300/(1 + E) with E = 1/n − 1."""
     md = (whole_report / "report.md").read_text()
     section = md.split("## Under water", 1)[1].split("\n## ", 1)[0]
     runs = {(r["scenario"], r["set"]): r for r in read(whole_report / "runs.csv") if r["pipeline"] == "images"}
+    counts = {"clear": [0, 0], "turbid": [0, 0]}
     for task, prefix, sets in (("paper-table1", "underwater-table1", "{}"),
                                ("paper-table2-trans", "underwater-table2-trans", '{"pantilt_control": false}')):  # fmt: skip
         for port in ("flat", "dome"):
-            run = runs[(f"{prefix}-{port}", sets)]
-            mm, deg = float(run["error_mm"]), float(run["error_deg"])
-            verdict = "holds" if mm <= 5 and deg <= 1 else "does not hold"
-            assert f"`{task}` behind the {port} port: 5 mm / 1° {verdict} ({mm:.1f} mm, {deg:.2f}°)" in section
+            for water in ("clear", "turbid"):
+                run = runs[(f"{prefix}-{port}" + ("" if water == "clear" else "-turbid"), sets)]
+                mm, deg = float(run["error_mm"]), float(run["error_deg"])
+                verdict = "holds" if mm <= 5 and deg <= 1 else "does not hold"
+                assert (f"`{task}` behind the {port} port in {water} water: 5 mm / 1° {verdict} "
+                        f"({mm:.1f} mm, {deg:.2f}°)") in section  # fmt: skip
+                counts[water][0] += int(run["missed_frames"])
+                counts[water][1] += int(run["mistaken_features"])
+    for water, (missed, mistaken) in counts.items():
+        assert f"In {water} water the tracker missed a feature in view in {missed} frames and measured {mistaken} " in section
+    assert counts["clear"][0] == 0  # the tracker loses no dot in clear water
     flat = runs[("underwater-table2-trans-flat", '{"pantilt_control": false}')]
     e = 1 / 1.34 - 1
     assert (f"comes out as {float(flat['tx_mm']):.1f} mm by the odometry; the in-air belief is a calibration "

@@ -114,11 +114,11 @@ def test_auto_init_reports_a_symmetric_target_as_ambiguous():
     assert e.value.exit_code == 1
 
 
-def test_two_clicks_on_one_blob_start_one_dot():
+def test_edge_on_dots_clicked_beside_a_neighbour_start_on_their_own_blobs():
     """At the peg's learnt pose two of the cylinder's dots are seen nearly edge-on beside a
-    neighbour, and a click on each finds the neighbour's blob: the tracker starts that blob once,
-    for the nearer click, so every dot it starts is within 0.5 px of its true centroid (before, two
-    dots sat 20 px from theirs, and the learnt image was 30 mm and 10° off)."""
+    neighbour: each click starts its own dot, within 0.5 px of its true centroid (with a blob's fill
+    taken against its bounding box, those thin oblique ellipses failed it, the clicks found the
+    neighbour's blob, and the learnt image was 30 mm and 10° off)."""
     from vservo_cli.core.target import visible
     from vservo_cli.experiment.loop import centre_head
     from vservo_cli.experiment.scenario import build, load_scenario, servo_of
@@ -136,6 +136,23 @@ def test_two_clicks_on_one_blob_start_one_dot():
     tracker = DotTracker(world.target, setup.believed.camera)
     tracker.start(shot.image, rows, shot.centroids[rows])
     started = np.array(sorted(tracker.dots))
-    assert 4 <= len(started) < len(rows)  # some clicks shared a blob
+    np.testing.assert_array_equal(started, rows)
     error = [np.linalg.norm(tracker.dots[r].uv - shot.centroids[r]) for r in started]
     assert max(error) < 0.5, dict(zip(started.tolist(), error, strict=True))
+
+
+def test_two_clicks_on_one_blob_start_one_dot():
+    """Two clicks that find one blob (the second 3 px from the first dot's centroid, for another
+    dot): the blob is started once, for the click nearer to it."""
+    from vservo_cli.core.geometry import from_pose
+    from vservo_cli.sim.render import render
+    from vservo_cli.vision.tracking import DotTracker
+
+    target = load_target("mire2")
+    shot = render(target, CAM, from_pose(np.array([0.0, 0.0, 0.8]), np.array([0.1, 0.0, 0.0])), RenderOptions())
+    k = int(np.argmax(shot.areas))
+    other = (k + 1) % len(target.ids)
+    tracker = DotTracker(target, CAM)
+    tracker.start(shot.image, np.array([k, other]), np.array([shot.centroids[k], shot.centroids[k] + [3.0, 0.0]]))
+    assert sorted(tracker.dots) == [k]
+    assert np.linalg.norm(tracker.dots[k].uv - shot.centroids[k]) < 0.1

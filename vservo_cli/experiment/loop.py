@@ -86,6 +86,7 @@ class LoopResult:
     unreachable_iterations: int = 0
     true_error: tuple[float, float] = (math.nan, math.nan)  # (mm, deg) from the goal, measured truly
     missed_frames: int = 0  # frames whose tracker measured fewer features than were in view (images)
+    mistaken: int = 0  # features measured more than MISTAKEN_PX from their true image (images)
     trajectory: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_o over time
     progress: list[np.ndarray] = field(
         default_factory=list, repr=False
@@ -135,7 +136,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     servo = servo_of(sc, setup.believed)
     observer = None
     if images:
-        observer = TrackedImages(setup.true.target, setup.believed.camera, sc.pixel_noise, sc.seed)
+        observer = TrackedImages(setup.true.target, setup.believed.camera, sc.pixel_noise, sc.seed, setup.true.water)
     world = World(setup.true, observer, instrumented=sc.measured_q)
     result = LoopResult(TimeSeries(setup.true.robot.nq))
     if sc.pantilt_control:  # the run starts with the target centred
@@ -153,6 +154,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.desired = judge.desired
     result.true_error = Judge(setup, sc.task, view, setup.true.q0, setup.true.rig.e_M_o).error(world.arm.q)
     result.missed_frames = observer.missed if observer is not None else 0
+    result.mistaken = observer.mistaken if observer is not None else 0
     return result
 
 

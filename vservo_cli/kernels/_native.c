@@ -832,12 +832,21 @@ static void dilate_square(const unsigned char *in, int w, int bx0, int by0, int 
 }
 
 typedef struct {
-    long area, sx, sy;
+    long area, sx, sy, sxx, syy, sxy;
     int left, top, right, bottom;
 } Region;
 
+/* python.ellipse_fill: the region's area over that of the ellipse of its second moments */
+static double ellipse_fill(const Region *g)
+{
+    double a = (double)g->area, mx = g->sx / a, my = g->sy / a;
+    double cxy = g->sxy / a - mx * my;
+    double det = (g->sxx / a - mx * mx) * (g->syy / a - my * my) - cxy * cxy;
+    return det > 0 ? a / (4 * M_PI * sqrt(det)) : INFINITY;
+}
+
 /* the tests of tracking.measure on a candidate region: large enough, of the expected area, not cut
- * by the window (unless the window is cut by the image), filling enough of its box */
+ * by the window (unless the window is cut by the image), an ellipse (`ellipse_fill`) */
 static int acceptable(const Region *g, int w, int h, int has_area, double area, double area_ratio,
                       double min_fill, int at_border)
 {
@@ -848,7 +857,7 @@ static int acceptable(const Region *g, int w, int h, int has_area, double area, 
     int cut = g->left == 0 || g->top == 0 || g->left + rw == w || g->top + rh == h;
     if (!at_border)
         ok &= !cut; /* cut by the window, not by the image: not the whole dot */
-    return ok && a >= min_fill * rw * rh;
+    return ok && ellipse_fill(g) >= min_fill;
 }
 
 static const int STEP_X[8] = {1, 1, 0, -1, -1, -1, 0, 1}, STEP_Y[8] = {0, 1, 1, 1, 0, -1, -1, -1};
@@ -902,12 +911,16 @@ static int trace_region(const unsigned char *img, int w, int h, int above, int s
 #undef ON
     if (sx < rowmin[sy] || sx > rowmax[sy])
         return 0;
-    g->area = g->sx = g->sy = 0, g->left = w, g->right = -1;
+    g->area = g->sx = g->sy = g->sxx = g->syy = g->sxy = 0, g->left = w, g->right = -1;
     for (int r = g->top; r <= g->bottom; r++) {
-        long xl = rowmin[r], xr = rowmax[r];
-        g->area += xr - xl + 1;
-        g->sx += xr * (xr + 1) / 2 - (xl - 1) * xl / 2;
-        g->sy += r * (xr - xl + 1);
+        long xl = rowmin[r], xr = rowmax[r], len = xr - xl + 1;
+        long sum_x = xr * (xr + 1) / 2 - (xl - 1) * xl / 2;
+        g->area += len;
+        g->sx += sum_x;
+        g->sy += (long)r * len;
+        g->sxx += xr * (xr + 1) * (2 * xr + 1) / 6 - (xl - 1) * xl * (2 * xl - 1) / 6;
+        g->syy += (long)r * r * len;
+        g->sxy += (long)r * sum_x;
         if (xl < g->left) g->left = (int)xl;
         if (xr > g->right) g->right = (int)xr;
     }
@@ -937,6 +950,7 @@ static int nearest_region(const unsigned char *img, int w, int h, int above, dou
                 continue;
             Region *g = &r[l];
             g->area++, g->sx += x, g->sy += y;
+            g->sxx += (long)x * x, g->syy += (long)y * y, g->sxy += (long)x * y;
             if (x < g->left) g->left = x;
             if (x > g->right) g->right = x;
             if (y < g->top) g->top = y;
@@ -1029,16 +1043,19 @@ static int spans_whole(const unsigned char *win, int w, const Region *g, const i
     return 1;
 }
 
-/* A traced region with a hole or a notch as a mask: its pixels within its spans, its area their
- * count (`region` zero elsewhere); returns 1 */
+/* A traced region with a hole or a notch as a mask: its pixels within its spans, its area and
+ * moments theirs (`region` zero elsewhere); returns 1 */
 static int mask_of_spans(const unsigned char *win, int w, int n, Region *g, const int *rowmin, const int *rowmax,
                          int above, unsigned char *region)
 {
     memset(region, 0, (size_t)n);
-    g->area = 0;
+    g->area = g->sx = g->sy = g->sxx = g->syy = g->sxy = 0;
     for (int y = g->top; y <= g->bottom; y++)
         for (int x = rowmin[y]; x <= rowmax[y]; x++)
-            g->area += region[y * w + x] = win[y * w + x] > above;
+            if ((region[y * w + x] = win[y * w + x] > above)) {
+                g->area++, g->sx += x, g->sy += y;
+                g->sxx += (long)x * x, g->syy += (long)y * y, g->sxy += (long)x * y;
+            }
     return 1;
 }
 
@@ -1191,9 +1208,7 @@ static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nar
         goto done;
     }
     double m00 = m[0], m10 = m[1], m01 = m[2];
-    long rw = g.right - g.left + 1, rh = g.bottom - g.top + 1;
-    result = Py_BuildValue("dddddd", x0 + m10 / m00, y0 + m01 / m00, (double)g.area, new_fg, new_bg,
-                           (double)g.area / (double)(rw * rh));
+    result = Py_BuildValue("dddddd", x0 + m10 / m00, y0 + m01 / m00, (double)g.area, new_fg, new_bg, ellipse_fill(&g));
 done:
     PyBuffer_Release(&view);
     return result;

@@ -231,7 +231,7 @@ def measure(
     import cv2
 
     level = 0.5 * (fg + bg)
-    _, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
+    n, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
     x, y, w, h, a = stats[1:].T  # every region but the background, at once
     ok = a >= 3
     if area is not None:
@@ -239,7 +239,8 @@ def measure(
     window_cut = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
     if not at_border:
         ok &= ~window_cut  # cut by the window, not by the image: not the whole dot
-    ok &= a >= min_fill * w * h
+    fills = _ellipse_fill(labels, n)
+    ok &= fills >= min_fill
     if not ok.any():
         return None
     d = np.hypot(cents[1:, 0] + x0 - centre[0], cents[1:, 1] + y0 - centre[1])
@@ -256,7 +257,26 @@ def measure(
     if not mo["m00"] > 0:
         return None
     uv = np.array([x0 + mo["m10"] / mo["m00"], y0 + mo["m01"] / mo["m00"]])
-    return Blob(uv, float(a[best - 1]), new_fg, new_bg, a[best - 1] / (w[best - 1] * h[best - 1]))
+    return Blob(uv, float(a[best - 1]), new_fg, new_bg, float(fills[best - 1]))
+
+
+def ellipse_fill(a: float, sx: float, sy: float, sxx: float, syy: float, sxy: float) -> float:
+    """A region's area over that of the ellipse of its second moments (4π √det Σ): 1 for a filled
+    ellipse at any orientation, less for a region that is not one (a ring, two blobs, an L); a
+    region of no spread (a row of pixels) counts as filled. From the sums over its pixels of 1, x, y,
+    x², y², xy."""
+    mx, my = sx / a, sy / a
+    cxy = sxy / a - mx * my
+    det = (sxx / a - mx * mx) * (syy / a - my * my) - cxy * cxy
+    return a / (4 * math.pi * math.sqrt(det)) if det > 0 else math.inf
+
+
+def _ellipse_fill(labels: np.ndarray, n: int) -> np.ndarray:
+    """`ellipse_fill` of each labelled region 1 … n − 1 (the sums exact: integers under 2⁵³)."""
+    y, x = np.indices(labels.shape)
+    lab = labels.ravel()
+    sums = [np.bincount(lab, weights=v.ravel(), minlength=n)[1:] for v in (np.ones_like(x), x, y, x * x, y * y, x * y)]
+    return np.array([ellipse_fill(*map(float, col)) for col in zip(*sums, strict=True)]).reshape(-1)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -166,7 +166,7 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
     images = figures_section(staging / "plots", pipeline)
-    tags = [*tags_section(results), *underwater_section(results)] if pipeline == IMAGES else []
+    tags = [*tags_section(results), *underwater_section(results, staging / "plots")] if pipeline == IMAGES else []
     fitted = fitted_paragraph(fits(), moved_rows(results))
     md = report_markdown(t1, t2, findings, runs, staging, budget + tags + images, pipeline, fitted)
     write_text(staging / "report.md", md)

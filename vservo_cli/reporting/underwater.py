@@ -2,30 +2,87 @@
 water, behind a flat and a dome port, the controller keeping the camera's in-air calibration."""
 
 import math
+from dataclasses import replace
+from pathlib import Path
 
-from vservo_cli.core.names import IMAGES
-from vservo_cli.experiment.scenario import load_scenario
+import numpy as np
+
+from vservo_cli.core.names import IMAGES, MEASURED
+from vservo_cli.core.target import visible
+from vservo_cli.experiment.loop import centre_head
+from vservo_cli.experiment.scenario import build, load_scenario, servo_of
+from vservo_cli.experiment.scenario.build import water_of
+from vservo_cli.reporting.figures import _figure, _panel, _save
 from vservo_cli.reporting.findings import CRITERION
 from vservo_cli.reporting.paper import TABLE1, TABLE2
 from vservo_cli.reporting.variants import HEADER, outcome_row
+from vservo_cli.sim.render import RenderOptions, render
+from vservo_cli.sim.water import PRESETS
+from vservo_cli.sim.world import EDGE_ON_COS, MISTAKEN_PX, World
+from vservo_cli.vision.tracking import DotTracker
 
-# each task's calibrated row in air, and its runs behind each port (`underwater-*`)
+# each task's calibrated row in air, and its runs behind each port in each water (`underwater-*`)
 PORTS = ("flat", "dome")
+WATERS = ("clear", "turbid")
 UNDERWATER_ROWS = [
     ("paper-table1", TABLE1[0][2], "underwater-table1"),
     ("paper-table2-trans", TABLE2["paper-table2-trans"][0][1], "underwater-table2-trans"),
 ]
 
 
+def _scenario(prefix: str, port: str, water: str) -> str:
+    return f"{prefix}-{port}" + ("" if water == "clear" else f"-{water}")
+
+
 def underwater_runs() -> list[tuple[str, list[str], str]]:
-    """The runs the section needs beyond the tables': each task behind each port, through the images."""
-    return [(f"{prefix}-{port}", sets, IMAGES) for _, sets, prefix in UNDERWATER_ROWS for port in PORTS]
+    """The runs the section needs beyond the tables': each task behind each port in each water,
+    through the images."""
+    return [
+        (_scenario(prefix, port, water), sets, IMAGES)
+        for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for water in WATERS
+    ]  # fmt: skip
 
 
-def underwater_section(results: dict) -> list[str]:
-    """The section's lines: the runs in air and behind each port, whether 5 mm / 1° holds on the
-    true error, and the 300 mm move's bias against 300 / (1 + E) with the in-air belief's E behind the
-    flat port (1/n − 1: the water's index scales the true focal length by n). One run each."""
+def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str, tuple[int, int]]:
+    """A frame of the underwater task (its first pose, the head centred, behind its port) in air and
+    in each water preset, with the dots the tracker measured there (green +, started from the true
+    centroids as an operator clicks) and those it did not (red ×): ``path``. Returns each condition's
+    (dots measured within 2 px of their true centroid, dots in view)."""
+    sc = load_scenario(scenario)
+    setup = build(sc)
+    world = World(setup.true)
+    centre_head(world, servo_of(sc, setup.believed), sc.dt)
+    c_M_o, target, cam = world.c_M_o(), world.target, world.camera
+    conditions = [("in air", None), *((name, replace(PRESETS[name], seed=sc.seed)) for name in PRESETS)]
+    plt, fig, ax = _figure(1, len(conditions), (3.6 * len(conditions), 3.2))
+    counts = {}
+    for a, (label, water) in zip(ax, conditions, strict=True):
+        shot = render(target, cam, c_M_o, RenderOptions(noise=2.0, texture=20.0, water=water, frame=10, seed=sc.seed))
+        rows = np.flatnonzero(shot.visible & visible(target, c_M_o, EDGE_ON_COS))
+        tracker = DotTracker(target, setup.believed.camera)
+        tracker.start(shot.image, rows, shot.centroids[rows])
+        uv, _, status = tracker.step(shot.image)
+        good = [r for r in rows if status[r] in MEASURED and np.hypot(*(uv[r] - shot.centroids[r])) <= MISTAKEN_PX]
+        bad = [r for r in rows if r not in good]
+        counts[label] = (len(good), len(rows))
+        _panel(a, shot.image, cam, f"{label}: {len(good)} of {len(rows)} dots")
+        a.plot(*uv[good].T, "+", color="lime", ms=7, mew=1.2)
+        if bad:
+            a.plot(*shot.centroids[bad].T, "x", color="red", ms=7, mew=1.2)
+        a.set_xlim(0, cam.width)
+        a.set_ylim(cam.height, 0)
+    fig.suptitle(f"{scenario}: the first frame in air and in each water preset", fontsize=10)
+    _save(plt, fig, path)
+    return counts
+
+
+def underwater_section(results: dict, plots: Path) -> list[str]:
+    """The section's lines: the runs in air and behind each port in clear and turbid water, whether
+    5 mm / 1° holds on the true error, what the tracker missed and mistook, and the 300 mm move's
+    bias against 300 / (1 + E) with the in-air belief's E behind the flat port (1/n − 1: the water's
+    index scales the true focal length by n), and the picture of each water (water.png in ``plots``).
+    One run each."""
+    clear, turbid = load_scenario("underwater-table1-flat").water, load_scenario("underwater-table1-flat-turbid").water
     lines = [
         "## Under water",
         "",
@@ -33,22 +90,35 @@ def underwater_section(results: dict) -> list[str]:
         "Here the true camera looks through a port into sea water (n = 1.34) — a flat one (glass 10 mm thick, "
         "20 mm from the camera centre) or a 50 mm dome whose centre the camera centre misses by a few "
         "millimetres — while the controller keeps the camera's in-air calibration (`underwater-*`). Each ray is "
-        "refracted exactly at both surfaces of the port (`core/housing.py`); the image is clear water's: "
-        "attenuation, backscatter and marine snow are not modelled yet, nor a belief that knows the housing. "
-        "Through the image pipeline; one run each.",
+        "refracted exactly at both surfaces of the port (`core/housing.py`); the water attenuates the light "
+        "with range, adds its veil, blurs and carries marine snow (`sim/water.py`): "
+        f"{_water(clear)} (clear), {_water(turbid)} (turbid). "
+        "A belief that knows the housing is not modelled yet. Through the image pipeline; one run each.",
         "",
         *HEADER,
     ]
-    verdicts = []
+    verdicts, tracker = [], []
     for task, sets, prefix in UNDERWATER_ROWS:
         lines.append(outcome_row(task, "in air", results[(task, tuple(sets), IMAGES)]))
         for port in PORTS:
-            outcome = results[(f"{prefix}-{port}", tuple(sets), IMAGES)]
-            lines.append(outcome_row(task, f"{port} port", outcome))
-            ok = outcome.error_mm <= CRITERION[0] and outcome.error_deg <= CRITERION[1]
-            verdicts.append(f"`{task}` behind the {port} port: 5 mm / 1° {'holds' if ok else 'does not hold'} "
-                            f"({outcome.error_mm:.1f} mm, {outcome.error_deg:.2f}°)")  # fmt: skip
+            for water in WATERS:
+                outcome = results[(_scenario(prefix, port, water), tuple(sets), IMAGES)]
+                lines.append(outcome_row(task, f"{port} port, {water}", outcome))
+                ok = outcome.error_mm <= CRITERION[0] and outcome.error_deg <= CRITERION[1]
+                verdicts.append(f"`{task}` behind the {port} port in {water} water: 5 mm / 1° "
+                                f"{'holds' if ok else 'does not hold'} ({outcome.error_mm:.1f} mm, "
+                                f"{outcome.error_deg:.2f}°)")  # fmt: skip
+                tracker.append((water, outcome))
     lines += ["", "- " + "; ".join(verdicts) + "."]
+    for water in WATERS:
+        missed = [o.missed_frames for w, o in tracker if w == water and o.missed_frames is not None]
+        mistaken = [o.mistaken_features for w, o in tracker if w == water and o.mistaken_features is not None]
+        if missed and mistaken:
+            lines.append(
+                f"- In {water} water the tracker missed a feature in view in {sum(missed)} frames and measured "
+                f"{sum(mistaken)} features more than 2 px from where they were, over the {len(missed)} runs "
+                f"(per run: {', '.join(map(str, missed))} frames; {', '.join(map(str, mistaken))} features)."
+            )
     flat = results[("underwater-table2-trans-flat", tuple(UNDERWATER_ROWS[1][1]), IMAGES)]
     n = load_scenario("underwater-table2-trans-flat").camera.housing.medium_index
     e = 1 / n - 1
@@ -58,4 +128,20 @@ def underwater_section(results: dict) -> list[str]:
             f"the in-air belief is a calibration error E = 1/n − 1 = {100 * e:+.1f} %, and 300/(1+E) = "
             f"{300 / (1 + e):.1f} mm: the paper's Table 2 bias, with the water's index for the error."
         )
+    counts = plot_water(plots / "water.png")
+    lines += [
+        "",
+        "water.png: the flat port's first frame in air and in each preset, the dots the tracker measured (green +) "
+        "and those it missed or measured more than 2 px off (red ×): "
+        + "; ".join(f"{label} {good} of {n}" for label, (good, n) in counts.items()) + ".",
+        "",
+        "![water](plots/water.png)",
+    ]
     return [*lines, ""]
+
+
+def _water(model) -> str:
+    """A scenario's water in a few words, its preset's values with the scenario's changes."""
+    w = water_of(model, 0)
+    return (f"attenuation {w.attenuation:g}/m, a veil of {w.backscatter:g} grey levels, blur {w.blur:g} px a metre, "
+            f"{w.snow} snow particles a frame, the lamp's light {100 * w.lighting:.0f} % lower at the corners")  # fmt: skip

@@ -3,7 +3,8 @@
 The disc's boundary is projected through the full camera model (distortion included) and filled on a
 supersampled canvas, which anti-aliases the ellipse. Each dot sits on a black backing disc, as on the
 paper's target; the scene around may carry a smooth texture. Blur, illumination change and noise
-come after. The truth comes with the image: the projected disc centres and the centroid of each
+come after, and under water the medium's attenuation, veil, forward blur, lamp and marine snow
+before them (`sim/water.py`). The truth comes with the image: the projected disc centres and the centroid of each
 rendered ellipse (the two differ under perspective, which is what a blob tracker measures). A tag's
 print is traced pixel by pixel onto its plane; its truth is its four corners' projections.
 """
@@ -16,6 +17,7 @@ import numpy as np
 from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 from vservo_cli.core.housing import Housing, rays
 from vservo_cli.core.target import Tag, Target, visible
+from vservo_cli.sim.water import Water, through_water
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
 
@@ -37,6 +39,8 @@ class RenderOptions:
     offset: float = 0.0
     vertices: int = 96
     seed: int = 0
+    water: Water | None = None  # under water: the medium between the scene and the port
+    frame: int = 0  # the frame's number in its sequence (the marine snow drifts with it)
 
 
 @dataclass(frozen=True)
@@ -112,13 +116,18 @@ def render(
         raise ValueError("rendering needs the camera's image size")
     outlines, centres, centroids, areas, inside = _outlines(target, cam, c_M_o, options)
     image = _scene(outlines, cam.width, cam.height, options)
+    near = [back for back, _ in outlines]  # the target's own pixels: its backings, its tags' prints
     for k, tag in enumerate(target.tags):
         rows = target.tag_rows(k)
-        corners = _draw_tag(image, tag, cam, c_M_o, options)
-        if corners is not None:
-            centres[rows] = centroids[rows] = corners
+        drawn = _draw_tag(image, tag, cam, c_M_o, options)
+        if drawn is not None:
+            centres[rows] = centroids[rows] = drawn[0]
             areas[rows] = 0.0
             inside[rows] = True
+            near.append(drawn[1])
+    if options.water is not None:
+        image = through_water(image, options.water, float(np.linalg.norm(c_M_o[:3, 3])), _coverage(near, image.shape),
+                              options.frame)  # fmt: skip
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
     image = options.gain * image + options.offset
@@ -162,7 +171,7 @@ def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, optio
     image with its margin: on a canvas of ``supersample``² sub-pixels, each sub-pixel takes the
     level of the print where its ray meets the tag's plane — a homography under a pinhole, the rays
     undistorted first otherwise — or the scene's where it misses; the canvas is then averaged down
-    (anti-aliasing). Its four corners' pixels, or None when it is not drawn."""
+    (anti-aliasing). Its four corners' pixels and its print's outline, or None when it is not drawn."""
     import cv2
 
     printed = _print(tag.family, tag.id)
@@ -208,7 +217,17 @@ def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, optio
     canvas[sampled == 0] = options.backing
     canvas[sampled == 255] = options.dot
     image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
-    return project(cam, tag.corners() @ c_M_o[:3, :3].T + c_M_o[:3, 3])
+    return project(cam, tag.corners() @ c_M_o[:3, :3].T + c_M_o[:3, 3]), outline
+
+
+def _coverage(polygons: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:
+    """How much of each pixel the polygons cover, 0 to 1 (anti-aliased edges)."""
+    import cv2
+
+    mask = np.zeros(shape, np.uint8)
+    for p in polygons:
+        cv2.fillPoly(mask, [np.round(p * (1 << _SHIFT)).astype(np.int32)], 255, lineType=cv2.LINE_AA, shift=_SHIFT)
+    return mask.astype(np.float32) / 255
 
 
 def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions):

@@ -9,6 +9,7 @@ from vservo_cli.core.target import Target
 from vservo_cli.robot.head import Rig
 from vservo_cli.robot.model import Robot
 from vservo_cli.sim.plant import ActuatorModel
+from vservo_cli.sim.water import Water
 
 
 @dataclass(frozen=True)
@@ -26,3 +27,4 @@ class Truth:
     pixel_noise: float
     seed: int
     latency: float = 0.0  # s: the age of the image the controller gets
+    water: Water | None = None  # under water: the medium's effect on the rendered image

@@ -21,11 +21,13 @@ from vservo_cli.robot.model import fk
 from vservo_cli.sim.plant import ArmPlant, HeadPlant
 from vservo_cli.sim.render import RenderOptions, render
 from vservo_cli.sim.truth import Truth
+from vservo_cli.sim.water import Water
 from vservo_cli.vision.tags import TagTracker
 from vservo_cli.vision.tracking import MEASURED, DotTracker
 
 EDGE_ON_COS = 0.25  # a dot seen more nearly edge-on than this is not measured
 MARGIN_PX = 3.0  # nor one this close to the image border
+MISTAKEN_PX = 2.0  # a feature measured farther than this from its true image is another thing's
 
 
 class ProjectedDots:
@@ -61,13 +63,14 @@ class TrackedImages:
     """Each frame rendered with the true camera and followed by the real, model-based tracker
     (which believes ``tracker_camera``), started from the first frame's dots as an operator clicks."""
 
-    def __init__(self, target: Target, tracker_camera: Camera, pixel_noise: float, seed: int):
+    def __init__(self, target: Target, tracker_camera: Camera, pixel_noise: float, seed: int, water: Water | None = None):
         self.tracker = TagTracker(target) if target.tags else DotTracker(target, tracker_camera)
         noise = 2.0 * pixel_noise / 0.3 if pixel_noise else 0.0
-        self.options = RenderOptions(noise=noise, texture=20.0, texture_seed=seed)
+        self.options = RenderOptions(noise=noise, texture=20.0, texture_seed=seed, water=water)
         self.seed, self.frames, self.image = seed, 0, None
         self.missed = 0  # frames where the tracker measured fewer features than the camera saw
-        self.args = (target, tracker_camera, pixel_noise, seed)
+        self.mistaken = 0  # features measured farther than MISTAKEN_PX from where they truly are
+        self.args = (target, tracker_camera, pixel_noise, seed, water)
 
     def fresh(self) -> "TrackedImages":
         """The observer of a separate view (the image to reach, learnt elsewhere in time): a tracker
@@ -79,7 +82,7 @@ class TrackedImages:
 
     def __call__(self, world: "World", c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
-        shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames))
+        shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames, frame=self.frames))
         self.frames += 1
         self.image = shot.image
         if not world.target.tags and not self.tracker.dots:
@@ -89,6 +92,8 @@ class TrackedImages:
         rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
         in_view = shot.visible & visible(world.target, c_M_o, EDGE_ON_COS)
         self.missed += bool(np.any(in_view & ~np.isin(np.arange(len(in_view)), rows)))
+        off = np.hypot(*(uv[rows] - shot.centroids[rows]).T)
+        self.mistaken += int(np.sum(~(off <= MISTAKEN_PX)))  # NaN: measured where no dot is seen
         return rows, uv[rows]
 
 

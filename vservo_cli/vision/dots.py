@@ -19,7 +19,7 @@ class TrackerOptions:
     growth: float = 2.0  # the window grows by this factor when the check fails
     growth_steps: int = 2
     area_ratio: float = 2.5  # accepted change of area from one frame to the next (× or ÷)
-    min_fill: float = 0.55  # region area over its bounding box: a dot is an ellipse (π/4)
+    min_fill: float = 0.7  # region area over its moments' ellipse's: a dot, at any angle, is an ellipse (1)
     gate: float = 4.0  # a measured dot farther than this from the model's prediction is refused
     min_facing: float = 0.25  # cosine under which a dot seen edge-on counts as hidden
     margin: float = 3.0  # a dot this close to the border counts as leaving the image
@@ -122,7 +122,7 @@ def detect_blobs(
         n, _, stats, cents = cv2.connectedComponentsWithStats((gray > level).astype(np.uint8), connectivity=8)
         for k in range(1, n):
             x, y, w, h, a = stats[k]
-            if a < 6 or a > 0.05 * gray.size or a / (w * h) < options.min_fill:
+            if a < 6 or a > 0.05 * gray.size:  # the measure tests the shape
                 continue
             half = 0.5 * max(w, h) + 3
             patch = gray[max(y - 3, 0) : y + h + 3, max(x - 3, 0) : x + w + 3]

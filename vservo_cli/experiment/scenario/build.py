@@ -21,6 +21,7 @@ from vservo_cli.experiment.scenario.schema import (
     SegmentModel,
     StepModel,
     TaskModel,
+    WaterModel,
 )
 from vservo_cli.io.schema import rig_of
 from vservo_cli.io.target_file import load_target
@@ -28,6 +29,7 @@ from vservo_cli.robot.head import PanTilt, Rig
 from vservo_cli.robot.model import Robot, load_robot, perturbed
 from vservo_cli.sim.plant import ActuatorModel
 from vservo_cli.sim.truth import Truth
+from vservo_cli.sim.water import PRESETS, Water
 
 
 def camera_of(model: CameraModel) -> Camera:
@@ -35,6 +37,14 @@ def camera_of(model: CameraModel) -> Camera:
     h = model.housing
     housing = None if h.kind == "none" else Housing(**{**h.model_dump(), "normal": tuple(h.normal), "offset": tuple(h.offset)})
     return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height, housing=housing)
+
+
+def water_of(model: WaterModel, seed: int) -> Water | None:
+    """The scenario's water: its preset with the values it gives, None in air."""
+    given = model.model_dump(exclude={"preset"}, exclude_none=True)
+    if model.preset == "none" and not given:
+        return None
+    return replace(PRESETS[model.preset] if model.preset != "none" else Water(), **given, seed=seed)
 
 
 @dataclass(frozen=True)
@@ -131,6 +141,7 @@ def truth(sc: Scenario) -> Truth:
         sc.pixel_noise,
         sc.seed,
         sc.errors.latency,
+        water_of(sc.water, sc.seed),
     )
 
 

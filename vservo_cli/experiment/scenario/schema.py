@@ -29,6 +29,19 @@ class HousingModel(Strict):
     _check_offset = field_validator("offset")(three)
 
 
+class WaterModel(Strict):
+    """DESIGN's ``water:`` block (the truth's): a preset of `sim.water`, any of its values changed;
+    attenuation 1/m, backscatter a grey level, blur px of σ a metre of range, snow particles a frame,
+    lighting the lamp's fall-off at the image's corners."""
+
+    preset: Literal["none", "clear", "coastal", "turbid"] = "none"
+    attenuation: float | None = Field(default=None, ge=0, le=20, allow_inf_nan=False)
+    backscatter: float | None = Field(default=None, ge=0, le=255, allow_inf_nan=False)
+    blur: float | None = Field(default=None, ge=0, le=20, allow_inf_nan=False)
+    snow: int | None = Field(default=None, ge=0, le=5000)
+    lighting: float | None = Field(default=None, ge=0, le=1, allow_inf_nan=False)
+
+
 class CameraModel(Strict):
     px: float = Field(gt=0)
     py: float = Field(gt=0)
@@ -312,6 +325,7 @@ class Scenario(Strict):
     gains: GainModel = GainModel()
     plant: PlantModel = PlantModel()
     pixel_noise: float = Field(default=0.3, ge=0, allow_inf_nan=False)
+    water: WaterModel = WaterModel()  # under water, what the medium does to the image (the truth's)
     seed: int = Field(default=0, ge=0)  # numpy's generators take no negative seed
     dt: float = Field(default=0.04, gt=0, allow_inf_nan=False)
     max_iterations: int = Field(default=1000, ge=1)

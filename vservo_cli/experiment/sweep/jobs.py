@@ -17,9 +17,9 @@ AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
 
 OUTCOME = (
     *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations",
-    "error_mm", "error_deg", "missed_frames",
+    "error_mm", "error_deg", "missed_frames", "mistaken_features",
 )  # fmt: skip
-SINCE_LATER = ("missed_frames",)  # columns a results table of an older vservo lacks: read as unknown
+SINCE_LATER = ("missed_frames", "mistaken_features")  # columns an older vservo's results lack: read as unknown
 
 
 
@@ -70,6 +70,7 @@ class Outcome:
     error_mm: float = math.nan  # the true distance from the goal (true arm, true e_M_o)
     error_deg: float = math.nan
     missed_frames: int | None = None  # frames whose tracker measured fewer features than were in view
+    mistaken_features: int | None = None  # features measured more than 2 px from their true image
 
     @classmethod
     def of(cls, r) -> "Outcome":
@@ -83,6 +84,7 @@ class Outcome:
             r.unreachable_iterations,
             *map(float, r.true_error),
             r.missed_frames,
+            r.mistaken,
         )
 
     def cells(self) -> dict[str, str]:
@@ -98,6 +100,7 @@ class Outcome:
             "error_mm": _cell(self.error_mm),
             "error_deg": _cell(self.error_deg),
             "missed_frames": "" if self.missed_frames is None else str(self.missed_frames),
+            "mistaken_features": "" if self.mistaken_features is None else str(self.mistaken_features),
         }
 
     @classmethod
@@ -120,6 +123,7 @@ class Outcome:
             float(row.get("error_mm") or "nan"),
             float(row.get("error_deg") or "nan"),
             int(row["missed_frames"]) if row.get("missed_frames") else None,
+            int(row["mistaken_features"]) if row.get("mistaken_features") else None,
         )
 
 
