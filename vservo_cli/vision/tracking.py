@@ -169,7 +169,7 @@ class DotTracker:
             consistent = m is not None and distance(m.uv, predicted[row]) <= opts.gate + 0.5 * math.sqrt(
                 m.area
             )
-            if consistent and inside[row]:  # seen where the model puts it, however obliquely
+            if consistent and inside[row] and facing[row]:  # where the model puts it, not edge-on
                 self._update(row, m, TRACKED if self.dots[row].status in MEASURED else REACQUIRED)
                 uv[row], area[row], status[row] = m.uv, m.area, self.dots[row].status
                 continue
