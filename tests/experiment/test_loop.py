@@ -228,16 +228,18 @@ def test_replay_bad_scenarios(tmp_path, args, needle):
 def test_the_tracker_in_the_loop_measures_what_the_camera_truly_sees(name):
     """Through the image pipeline (rendered frames, the model-based tracker): in every frame of an
     image to reach and of a camera-frame move with the head turning, each dot the controller gets
-    is one the camera truly sees (not edge-on: the tracker judges that by its estimated pose, so to
-    within 0.01 of the cosine's threshold), within 0.3 px of the projection of its true centre."""
+    is one the camera truly sees, however obliquely but not edge-on (the tracker judges that by its
+    estimated pose: to 0.01 of its cosine's floor), within 0.3 px of the projection of its true centre."""
     from vservo_cli import kernels
-    from vservo_cli.sim.world import EDGE_ON_COS, MARGIN_PX
+    from vservo_cli.sim.world import MARGIN_PX
+    from vservo_cli.vision.dots import TrackerOptions
 
     worst, frames = [0.0], [0]
 
     def check(k, t, world):
         T = world.target
-        rows, uv = kernels.seen(world.camera, T.xyz, T.normal, world.c_M_o(), MARGIN_PX, EDGE_ON_COS - 0.01)
+        floor = TrackerOptions().min_measured_facing - 0.01
+        rows, uv = kernels.seen(world.camera, T.xyz, T.normal, world.c_M_o(), MARGIN_PX, floor)
         true = dict(zip(np.array(world.target.ids)[rows].tolist(), uv, strict=True))
         m = world.delivered
         assert set(m.ids.tolist()) <= set(true), (k, sorted(set(m.ids.tolist()) - set(true)))

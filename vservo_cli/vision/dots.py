@@ -22,6 +22,7 @@ class TrackerOptions:
     min_fill: float = 0.7  # region area over its moments' ellipse's: a dot, at any angle, is an ellipse (1)
     gate: float = 4.0  # a measured dot farther than this from the model's prediction is refused
     min_facing: float = 0.25  # cosine under which a dot seen edge-on counts as hidden
+    min_measured_facing: float = 0.15  # nor is a dot measured there used (its centroid drifts off its centre)
     margin: float = 3.0  # a dot this close to the border counts as leaving the image
     min_reacquire_area: float = 10.0  # smaller blobs are too uncertain to be taken for a dot coming back
 

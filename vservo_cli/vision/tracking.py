@@ -158,6 +158,7 @@ class DotTracker:
             return self._finish_image_only(found, uv, area, status)
         predicted = project(cam, target.xyz @ pose[:3, :3].T + pose[:3, 3])
         facing = visible(target, pose, opts.min_facing)
+        measurable = visible(target, pose, opts.min_measured_facing)
         inside = np.all(
             (predicted >= opts.margin)
             & (predicted <= [cam.width - 1 - opts.margin, cam.height - 1 - opts.margin]),
@@ -169,7 +170,7 @@ class DotTracker:
             consistent = m is not None and distance(m.uv, predicted[row]) <= opts.gate + 0.5 * math.sqrt(
                 m.area
             )
-            if consistent and inside[row] and facing[row]:  # where the model puts it, not edge-on
+            if consistent and inside[row] and measurable[row]:  # where the model puts it, if not edge-on
                 self._update(row, m, TRACKED if self.dots[row].status in MEASURED else REACQUIRED)
                 uv[row], area[row], status[row] = m.uv, m.area, self.dots[row].status
                 continue
