@@ -284,14 +284,14 @@ def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report)
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 105 distinct when
-    the tables, the suite's runs, the four tag variants and the eight underwater runs go through the
-    images (38 of them) and the sensitivity sweep and the fits' runs (each row with and without the
+    """Rows that ask for the same scenario through the same pipeline share one run: 113 distinct when
+    the tables, the suite's runs, the four tag variants and the sixteen underwater runs go through the
+    images (46 of them) and the sensitivity sweep and the fits' runs (each row with and without the
     fitted value) do not, 70 when everything is feature-level (no variant then). The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 105 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 105
-    assert sum(r["pipeline"] == "images" for r in runs) == 38
+    assert len(runs) == 113 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 113
+    assert sum(r["pipeline"] == "images" for r in runs) == 46
     assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
@@ -527,7 +527,8 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
 @pytest.mark.slow
 def test_the_report_answers_the_underwater_question(whole_report):
     """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port in
-    clear and turbid water, each verdict on 5 mm / 1° computed from runs.csv's true error ("does not
+    clear and turbid water with the in-air belief, and in clear water believing the housing and an
+    underwater calibration, each verdict on 5 mm / 1° computed from runs.csv's true error ("does not
     hold" where it misses), the tracker's missed and mistaken features per water (none missed in clear
     water), and the 300 mm move's bias beside 300/(1 + E) with E = 1/n − 1."""
     md = (whole_report / "report.md").read_text()
@@ -537,11 +538,12 @@ def test_the_report_answers_the_underwater_question(whole_report):
     for task, prefix, sets in (("paper-table1", "underwater-table1", "{}"),
                                ("paper-table2-trans", "underwater-table2-trans", '{"pantilt_control": false}')):  # fmt: skip
         for port in ("flat", "dome"):
-            for water in ("clear", "turbid"):
-                run = runs[(f"{prefix}-{port}" + ("" if water == "clear" else "-turbid"), sets)]
+            for water, belief in (("clear", "in-air"), ("turbid", "in-air"), ("clear", "refractive"), ("clear", "in-water")):
+                name = f"{prefix}-{port}" + ("" if water == "clear" else "-turbid") + ("" if belief == "in-air" else f"-{belief}")
+                run = runs[(name, sets)]
                 mm, deg = float(run["error_mm"]), float(run["error_deg"])
                 verdict = "holds" if mm <= 5 and deg <= 1 else "does not hold"
-                assert (f"`{task}` behind the {port} port in {water} water: 5 mm / 1° {verdict} "
+                assert (f"`{task}` behind the {port} port in {water} water, {belief} belief: 5 mm / 1° {verdict} "
                         f"({mm:.1f} mm, {deg:.2f}°)") in section  # fmt: skip
                 counts[water][0] += int(run["missed_frames"])
                 counts[water][1] += int(run["mistaken_features"])

@@ -23,6 +23,9 @@ from vservo_cli.vision.tracking import DotTracker
 
 # each task's calibrated row in air, and its runs behind each port in each water (`underwater-*`)
 PORTS = ("flat", "dome")
+# (water, what the controller believes of the housing): its in-air calibration in clear and turbid
+# water; in clear water, the housing itself and a calibration under water too
+CONDITIONS = (("clear", "in-air"), ("turbid", "in-air"), ("clear", "refractive"), ("clear", "in-water"))
 WATERS = ("clear", "turbid")
 UNDERWATER_ROWS = [
     ("paper-table1", TABLE1[0][2], "underwater-table1"),
@@ -30,16 +33,16 @@ UNDERWATER_ROWS = [
 ]
 
 
-def _scenario(prefix: str, port: str, water: str) -> str:
-    return f"{prefix}-{port}" + ("" if water == "clear" else f"-{water}")
+def _scenario(prefix: str, port: str, water: str, belief: str = "in-air") -> str:
+    return f"{prefix}-{port}" + ("" if water == "clear" else f"-{water}") + ("" if belief == "in-air" else f"-{belief}")
 
 
 def underwater_runs() -> list[tuple[str, list[str], str]]:
-    """The runs the section needs beyond the tables': each task behind each port in each water,
+    """The runs the section needs beyond the tables': each task behind each port in each condition,
     through the images."""
     return [
-        (_scenario(prefix, port, water), sets, IMAGES)
-        for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for water in WATERS
+        (_scenario(prefix, port, *condition), sets, IMAGES)
+        for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for condition in CONDITIONS
     ]  # fmt: skip
 
 
@@ -89,11 +92,13 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         "The paper leaves it open (section 3.4): \"the method has not been tested in underwater condition\". "
         "Here the true camera looks through a port into sea water (n = 1.34) — a flat one (glass 10 mm thick, "
         "20 mm from the camera centre) or a 50 mm dome whose centre the camera centre misses by a few "
-        "millimetres — while the controller keeps the camera's in-air calibration (`underwater-*`). Each ray is "
-        "refracted exactly at both surfaces of the port (`core/housing.py`); the water attenuates the light "
-        "with range, adds its veil, blurs and carries marine snow (`sim/water.py`): "
-        f"{_water(clear)} (clear), {_water(turbid)} (turbid). "
-        "A belief that knows the housing is not modelled yet. Through the image pipeline; one run each.",
+        "millimetres (`underwater-*`). Each ray is refracted exactly at both surfaces of the port "
+        "(`core/housing.py`); the water attenuates the light with range, adds its veil, blurs and carries "
+        f"marine snow (`sim/water.py`): {_water(clear)} (clear), {_water(turbid)} (turbid). The controller "
+        "believes the camera's in-air calibration (`believed_camera: in-air`), or the housing itself, its "
+        "poses computed through the port (`refractive`), or the pinhole a calibration under water finds "
+        "(`in-water`: Lavest 2000's; here fitted to noise-free views of a board through the port). Through the "
+        "image pipeline; one run each.",
         "",
         *HEADER,
     ]
@@ -101,11 +106,11 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
     for task, sets, prefix in UNDERWATER_ROWS:
         lines.append(outcome_row(task, "in air", results[(task, tuple(sets), IMAGES)]))
         for port in PORTS:
-            for water in WATERS:
-                outcome = results[(_scenario(prefix, port, water), tuple(sets), IMAGES)]
-                lines.append(outcome_row(task, f"{port} port, {water}", outcome))
+            for water, belief in CONDITIONS:
+                outcome = results[(_scenario(prefix, port, water, belief), tuple(sets), IMAGES)]
+                lines.append(outcome_row(task, f"{port} port, {water}, {belief}", outcome))
                 ok = outcome.error_mm <= CRITERION[0] and outcome.error_deg <= CRITERION[1]
-                verdicts.append(f"`{task}` behind the {port} port in {water} water: 5 mm / 1° "
+                verdicts.append(f"`{task}` behind the {port} port in {water} water, {belief} belief: 5 mm / 1° "
                                 f"{'holds' if ok else 'does not hold'} ({outcome.error_mm:.1f} mm, "
                                 f"{outcome.error_deg:.2f}°)")  # fmt: skip
                 tracker.append((water, outcome))

@@ -7,14 +7,16 @@ OpenCV's convention: circles in a row are 2·spacing apart and rows spacing apar
 shifted by spacing.
 """
 
+import functools
 import math
 from dataclasses import dataclass, field
 from dataclasses import replace as with_camera
 
 import numpy as np
 
-from vservo_cli.core.camera import Camera, fit_visp_distortion
+from vservo_cli.core.camera import Camera, fit_visp_distortion, project
 from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.geometry import from_pose
 
 PATTERNS = ("chessboard", "circles", "acircles")
 
@@ -223,3 +225,33 @@ def _intrinsics_covariance(cv2, used, obj, K, dist, rvecs, tvecs, free: list[int
         return sigma2 * np.linalg.inv(J.T @ J)[:k, :k]
     except np.linalg.LinAlgError:
         return None
+
+
+@functools.lru_cache(maxsize=16)
+def underwater_pinhole(cam: Camera, views: int = 20, seed: int = 0) -> Camera:
+    """The pinhole (OpenCV's k1 k2 p1 p2 k3) that a calibration finds from views of a board under
+    water through ``cam``'s housing, noise-free: Lavest et al. 2000's in-water calibration, whose
+    focal length absorbs most of the index and distortion part of the rest — a pinhole all the same,
+    wrong where a ray's bending is not radial about the image's centre. The board: 11 x 8 points
+    40 mm apart, seen from 0.6 to 1.4 m, tilted up to 35° and spread over the image."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    grid = np.stack(np.meshgrid(np.arange(11), np.arange(8)), axis=-1).reshape(-1, 2) * 0.04
+    obj = np.c_[grid - grid.mean(axis=0), np.zeros(len(grid))]
+    objects, images = [], []
+    while len(objects) < views:
+        z = rng.uniform(0.6, 1.4)
+        xy = rng.uniform(-0.3, 0.3, 2) * z
+        M = from_pose(np.array([*xy, z]), rng.uniform(-0.6, 0.6, 3) * np.array([1.0, 1.0, 0.5]))
+        uv = project(cam, obj @ M[:3, :3].T + M[:3, 3])
+        if np.all(np.isfinite(uv)) and np.all((uv >= 0) & (uv <= [cam.width - 1, cam.height - 1])):
+            objects.append(obj.astype(np.float32))
+            images.append(uv.astype(np.float32))
+    pinhole = with_camera(cam, housing=None)
+    _, K, dist, _, _ = cv2.calibrateCamera(
+        objects, images, (cam.width, cam.height), pinhole.K.copy(), np.zeros(5), flags=cv2.CALIB_USE_INTRINSIC_GUESS
+    )
+    d = dist.ravel()
+    return with_camera(pinhole, px=float(K[0, 0]), py=float(K[1, 1]), u0=float(K[0, 2]), v0=float(K[1, 2]),
+                       dist=(*map(float, d[:5]), 0.0, 0.0, 0.0))  # fmt: skip

@@ -7,12 +7,13 @@ the target (object) frame in the camera frame.
 
 import math
 from collections.abc import Iterator
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 
 from vservo_cli import kernels
-from vservo_cli.core.camera import Camera, pixel_to_normalized
+from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 from vservo_cli.core.geometry import homogeneous
 from vservo_cli.core.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
 from vservo_cli.kernels import Refined, pose_jacobian, pose_parameters_map, reprojection_cost
@@ -223,6 +224,8 @@ def estimate_pose(
         o_P, uv = o_P.reshape(-1, 3), uv.reshape(-1, 2)  # already (N, 3) and (N, 2): every frame
     if method not in METHODS:
         raise ValueError(f"unknown pose method {method!r}")
+    if cam.housing is not None:
+        return refracted_pose(o_P, uv, cam, previous, covariance)
     if method == "dementhon-lm" and previous is not None:
         result, warm, xy = _warm(o_P, uv, cam, previous, covariance)
         if xy is None:  # too few or degenerate points
@@ -242,6 +245,86 @@ def estimate_pose(
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             result = _drop_one(o_P, uv, xy, cam, result, robust_threshold_px)
     return result
+
+
+def refracted_pose(
+    o_P: np.ndarray, uv: np.ndarray, cam: Camera, previous: np.ndarray | None = None, covariance: bool = True,
+    max_iterations: int = 50,
+) -> PoseResult:  # fmt: skip
+    """The pose through the camera's housing (`core.housing`): Lowe's Levenberg-Marquardt on the
+    refracted reprojection error, each point projected through both surfaces of the port, its
+    Jacobian by central differences on `refine_lm`'s update from the left; σ as `pose_std` gives
+    it. Started from ``previous``, else from the pose a pinhole finds with the port's paraxial focal
+    length (a flat port's lens times the medium's index, a dome's the lens's: its centre's rays
+    cross it unbent)."""
+    bad = _check_input(o_P, uv)
+    if bad:
+        return _no_pose(bad, len(o_P))
+    if previous is None:
+        h = cam.housing
+        n = h.medium_index if h.kind == "flat" else 1.0
+        start = estimate_pose(o_P, uv, replace(cam, housing=None, px=cam.px * n, py=cam.py * n), covariance=False)
+        if start.c_M_o is None:
+            return start
+        previous = start.c_M_o
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        return _finish(o_P, _refracted_lm(o_P, uv, cam, previous, max_iterations), covariance=covariance)
+
+
+_STEP = 1e-7  # of the central differences: m and rad (the pose's scale; errors of a few pixels' 1e-7)
+
+
+def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarray, max_iterations: int) -> Refined:
+    n = len(o_P)
+
+    def errors(poses: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """The scaled errors (2N) at each pose, the points of all projected in one call."""
+        c_P = np.concatenate([o_P @ R.T + t for R, t in poses])
+        e = (project(cam, c_P) - np.tile(uv, (len(poses), 1))).reshape(len(poses), 2 * n)
+        return np.where(np.isfinite(e), e, 1e6)  # a point with no ray (past the critical angle): far
+
+    def error(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        return errors([(R, t)])[0]
+
+    def jacobian(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+        poses = []
+        for sign in (1.0, -1.0):
+            for k in range(6):
+                d = np.zeros(6)
+                d[k] = sign * _STEP
+                dR = kernels.rotation(d[3:])
+                poses.append((dR @ R, dR @ t + d[:3]))
+        e = errors(poses)
+        return ((e[:6] - e[6:]) / (2 * _STEP)).T
+
+    R, t = c_M_o[:3, :3], c_M_o[:3, 3]
+    e = error(R, t)
+    cost, mu, it, converged = float(e @ e), 1e-9, 0, False
+    J = jacobian(R, t)
+    while it < max_iterations:
+        it += 1
+        JtJ, g = J.T @ J, J.T @ e
+        new_cost = math.inf
+        while mu <= 1e12:
+            step = np.linalg.solve(JtJ + mu * np.diag(np.diag(JtJ) + 1e-12), -g)
+            dR = kernels.rotation(step[3:])
+            R_new, t_new = dR @ R, dR @ t + step[:3]
+            e_new = error(R_new, t_new)
+            new_cost = float(e_new @ e_new)
+            if new_cost <= cost:
+                break
+            mu *= 10.0
+        if not new_cost <= cost:
+            converged = True
+            break
+        done = cost - new_cost <= 1e-10 * cost or new_cost <= 1e-24 * n
+        R, t, e, cost = R_new, t_new, e_new, new_cost
+        J = jacobian(R, t)
+        mu = max(mu / 10.0, 1e-12)
+        if done:
+            converged = True
+            break
+    return Refined(homogeneous(R, t), cost, it, J.T @ J, converged)
 
 
 def _drop_one(o_P, uv, xy, cam, result, threshold) -> PoseResult:
@@ -287,7 +370,7 @@ def estimate_pose_run(
     starts = np.r_[0, ends[:-1]] if len(ends) else ends
     previous, k = None, 0
     while k < len(ends):
-        if previous is not None and method == "dementhon-lm" and not robust:
+        if previous is not None and method == "dementhon-lm" and not robust and cam.housing is None:
             a = starts[k]
             run = kernels.warm_run(o_P[a:], uv[a:], ends[k:] - a, cam, previous, _RANK_TOL, _RESTART_RMS_PX, True)
             for j in range(run.done):

@@ -30,6 +30,7 @@ from vservo_cli.robot.model import Robot, load_robot, perturbed
 from vservo_cli.sim.plant import ActuatorModel
 from vservo_cli.sim.truth import Truth
 from vservo_cli.sim.water import PRESETS, Water
+from vservo_cli.vision.calibration import underwater_pinhole
 
 
 def camera_of(model: CameraModel) -> Camera:
@@ -77,14 +78,16 @@ def believed(sc: Scenario) -> Belief:
 
 
 def _believed_camera(sc: Scenario) -> Camera:
-    """The camera as the controller knows it: its calibration in air (no housing, however deep it
-    works), with the scenario's calibration errors."""
-    e = sc.errors.camera
+    """The camera as the controller knows it, with the scenario's calibration errors: under water
+    (`believed_camera`) its calibration in air (no housing, however deep it works), the housing
+    itself (refractive), or the pinhole a calibration under water finds (in-water)."""
+    e, true = sc.errors.camera, camera_of(sc.camera)
+    if sc.believed_camera == "refractive" or (sc.believed_camera == "in-water" and true.housing is not None):
+        base = true if sc.believed_camera == "refractive" else underwater_pinhole(true)
+    else:
+        base = replace(true, housing=None)
     try:
-        return with_error(
-            replace(camera_of(sc.camera), housing=None), sc.camera_error, e.model_dump(exclude={"distortion"}),
-            e.distortion,
-        )  # fmt: skip
+        return with_error(base, sc.camera_error, e.model_dump(exclude={"distortion"}), e.distortion)
     except VservoError as err:
         raise VservoError(f"{sc.name}: errors.camera: {err}") from None
 

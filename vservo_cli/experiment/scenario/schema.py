@@ -326,6 +326,9 @@ class Scenario(Strict):
     plant: PlantModel = PlantModel()
     pixel_noise: float = Field(default=0.3, ge=0, allow_inf_nan=False)
     water: WaterModel = WaterModel()  # under water, what the medium does to the image (the truth's)
+    # what the controller believes of a housing: none (its calibration in air), the housing itself,
+    # or the pinhole a calibration under water finds (`vision.calibration.underwater_pinhole`)
+    believed_camera: Literal["in-air", "refractive", "in-water"] = "in-air"
     seed: int = Field(default=0, ge=0)  # numpy's generators take no negative seed
     dt: float = Field(default=0.04, gt=0, allow_inf_nan=False)
     max_iterations: int = Field(default=1000, ge=1)
