@@ -41,3 +41,35 @@ def test_the_image_pipeline_sees_through_the_port_too():
     features = run(load_scenario("paper-table2-trans", FLAT))
     images = run(load_scenario("paper-table2-trans", FLAT), images=True)
     assert images.converged and images.achieved[0] == pytest.approx(features.achieved[0], rel=0.02)
+
+
+def test_the_believed_housing_and_the_water_are_tolerance_sources():
+    """Where the controller believes the housing (refractive), `vservo tolerance` draws its errors:
+    the flat port's distance and tilt, the dome's centre, the water's index — each group its own
+    source; with the in-air belief (nothing believed of a housing) none."""
+    from vservo_cli.experiment import tolerance as tol
+
+    flat = tol.make_task("underwater-table2-trans-flat-refractive", [], 8, 0, tol.SOURCES)
+    columns = {v.column: (v.source, v.sigma) for v in flat.variables}
+    assert columns["errors.housing.distance"] == ("housing", 0.003)
+    assert columns["errors.housing.normal.0"] == columns["errors.housing.normal.1"] == ("housing", 0.01)
+    assert columns["errors.housing.medium_index"] == ("water", 0.003)
+    assert {"housing", "water"} <= set(flat.groups)
+    dome = tol.make_task("underwater-table2-trans-dome-refractive", [], 8, 0, tol.SOURCES)
+    assert {v.column for v in dome.variables if v.source == "housing"} == {f"errors.housing.offset.{i}" for i in range(3)}
+    in_air = tol.make_task("underwater-table2-trans-flat", [], 8, 0, tol.SOURCES)
+    assert not {"housing", "water"} & set(in_air.groups)
+
+
+def test_a_housing_error_is_the_believed_housing_s_alone():
+    """errors.housing: the believed port 4 mm farther, tilted by 0.02 rad about x, in water of index
+    +0.01; the world's housing untouched."""
+    from vservo_cli.experiment.scenario import build
+
+    sets = ["errors.housing.distance=0.004", "errors.housing.normal=[0.02,0,0]", "errors.housing.medium_index=0.01"]
+    setup = build(load_scenario("underwater-table2-trans-flat-refractive", sets))
+    true, believed = setup.true.camera.housing, setup.believed.camera.housing
+    assert believed.distance == pytest.approx(true.distance + 0.004) and true.distance == 0.02
+    assert believed.medium_index == pytest.approx(true.medium_index + 0.01)
+    tilt = np.degrees(np.arccos(np.clip(np.dot(believed.normal, true.normal), -1, 1)))
+    assert tilt == pytest.approx(np.degrees(0.02), rel=1e-6)

@@ -24,7 +24,8 @@ def tolerance(
     budget_runs: int = typer.Option(200, min=20, help="Runs behind each budget's 95th percentile."),
     seed: int = typer.Option(0, min=0, help="Seed of the draws."),
     only: list[str] = typer.Option(
-        [], help="Draw only these sources (repeat): camera, head, rig, arm, target, latency, plant."
+        [], help="Draw only these sources (repeat): camera, head, rig, arm, target, latency, plant, and under "
+        "water (a refractive belief) housing, water."
     ),
     set_: list[str] = typer.Option(
         [], "--set", help="Override a field of every scenario, e.g. tolerances.camera.px=0.02."

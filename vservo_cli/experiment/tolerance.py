@@ -1,6 +1,7 @@
 """How rough may the calibration be? Error draws from the tolerances, Sobol sensitivity, budgets.
 
-Each run draws every error of a source — camera, head, rig, arm, target, latency, plant — from the
+Each run draws every error of a source — camera, head, rig, arm, target, latency, plant, and under
+water the believed housing and the water's index — from the
 scenario's ``tolerances`` (each number the σ of a normal error; latency half-normal; each joint's
 velocity gain 1 + N(0, σ)) and runs the task in closed loop; its outcome is the true error at the
 end (true arm, true e_M_o). Over a Saltelli design grouped by source, Sobol's first-order and total
@@ -28,7 +29,7 @@ from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.io.atomic import locked
 from vservo_cli.io.camera_file import read_camera
 
-SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant")
+SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant", "housing", "water")
 
 
 OUTPUTS = ("translation_mm", "rotation_deg")
@@ -110,7 +111,22 @@ def variables(sc, n_joints: int, n_dots: int, only: tuple[str, ...] = SOURCES) -
     out.append(Variable("target", "errors.target.scale", t.target.scale))
     out.append(Variable("latency", "errors.latency", t.latency))
     out += [Variable("plant", f"plant.gains.{j}", t.plant.gain_error) for j in range(n_joints)]
+    out += _housing(sc)
     return [v for v in out if v.sigma > 0 and v.source in only]
+
+
+def _housing(sc) -> list[Variable]:
+    """The believed housing's errors, where the controller believes one (a refractive belief): the
+    port's distance and tilt (flat) or the dome's centre (dome), and the water's index."""
+    kind, t = sc.camera.housing.kind, sc.tolerances.housing
+    if kind == "none" or sc.believed_camera != "refractive":
+        return []
+    if kind == "flat":
+        out = [Variable("housing", "errors.housing.distance", t.distance)]
+        out += [Variable("housing", f"errors.housing.normal.{i}", t.normal) for i in range(2)]
+    else:
+        out = [Variable("housing", f"errors.housing.offset.{i}", t.offset) for i in range(3)]
+    return [*out, Variable("water", "errors.housing.medium_index", t.medium_index)]
 
 
 def params(values: dict[str, float], n_joints: int, n_dots: int) -> dict:

@@ -35,6 +35,9 @@ SUMMARY = {  # what a source's budget means, in words: the entries its scale fac
     "target": [("each dot", "errors.target.offsets.0.0", "mm"), ("the print's scale", "errors.target.scale", "%")],
     "latency": [("the latency", "errors.latency", "ms")],
     "plant": [("each joint's velocity gain", "plant.gains.0", "%")],
+    "housing": [("the port's distance", "errors.housing.distance", "mm"), ("its tilt", "errors.housing.normal.0", "deg"),
+                ("the dome's centre", "errors.housing.offset.0", "mm")],
+    "water": [("the water's index", "errors.housing.medium_index", "")],
 }
 
 

@@ -124,7 +124,8 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
                 f"{sum(mistaken)} features more than 2 px from where they were, over the {len(missed)} runs "
                 f"(per run: {', '.join(map(str, missed))} frames; {', '.join(map(str, mistaken))} features)."
             )
-    flat = results[("underwater-table2-trans-flat", tuple(UNDERWATER_ROWS[1][1]), IMAGES)]
+    sets = tuple(UNDERWATER_ROWS[1][1])
+    flat = results[("underwater-table2-trans-flat", sets, IMAGES)]
     n = load_scenario("underwater-table2-trans-flat").camera.housing.medium_index
     e = 1 / n - 1
     if flat.achieved is not None and math.isfinite(flat.achieved[0]):
@@ -132,6 +133,14 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
             f"- The 300 mm move behind the flat port comes out as {flat.achieved[0]:.1f} mm by the odometry; "
             f"the in-air belief is a calibration error E = 1/n − 1 = {100 * e:+.1f} %, and 300/(1+E) = "
             f"{300 / (1 + e):.1f} mm: the paper's Table 2 bias, with the water's index for the error."
+        )
+        others = {b: results[(_scenario("underwater-table2-trans", "flat", "clear", b), sets, IMAGES)] for b in ("refractive", "in-water")}
+        lines.append(
+            "- The same move believing the housing comes out as "
+            + " and ".join(f"{o.achieved[0]:.1f} mm ({b}; true error {o.error_mm:.1f} mm)" for b, o in others.items()
+                           if o.achieved is not None)  # fmt: skip
+            + f", against {flat.error_mm:.1f} mm of true error with the in-air belief: what the paper leaves open, "
+            "the specific calibration and pose computation it foresaw (Lavest 2000) answer."
         )
     counts = plot_water(plots / "water.png")
     lines += [

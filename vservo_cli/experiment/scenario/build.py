@@ -82,14 +82,25 @@ def _believed_camera(sc: Scenario) -> Camera:
     (`believed_camera`) its calibration in air (no housing, however deep it works), the housing
     itself (refractive), or the pinhole a calibration under water finds (in-water)."""
     e, true = sc.errors.camera, camera_of(sc.camera)
-    if sc.believed_camera == "refractive" or (sc.believed_camera == "in-water" and true.housing is not None):
-        base = true if sc.believed_camera == "refractive" else underwater_pinhole(true)
+    if sc.believed_camera == "refractive" and true.housing is not None:
+        base = replace(true, housing=_believed_housing(true.housing, sc.errors.housing))
+    elif sc.believed_camera == "in-water" and true.housing is not None:
+        base = underwater_pinhole(true)
     else:
         base = replace(true, housing=None)
     try:
         return with_error(base, sc.camera_error, e.model_dump(exclude={"distortion"}), e.distortion)
     except VservoError as err:
         raise VservoError(f"{sc.name}: errors.camera: {err}") from None
+
+
+def _believed_housing(h: Housing, e) -> Housing:
+    """The housing as the controller believes it: the true one with the scenario's errors."""
+    normal = rotation(np.array(e.normal)) @ np.array(h.normal)
+    return replace(
+        h, distance=h.distance + e.distance, normal=tuple(normal), medium_index=h.medium_index + e.medium_index,
+        offset=tuple(np.array(h.offset) + e.offset),
+    )  # fmt: skip
 
 
 def _believed_robot(sc: Scenario) -> Robot:

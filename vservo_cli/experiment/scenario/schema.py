@@ -110,6 +110,18 @@ class TargetErrors(Strict):
     _check = field_validator("offsets")(lambda v: [three(x) for x in v])
 
 
+class HousingErrors(Strict):
+    """The believed housing (a refractive belief's): the flat port's distance (m) and its normal
+    turned by this θu (rad), the dome's centre moved (m), the medium's index off by this much
+    (temperature and salinity move it in the third decimal)."""
+
+    distance: float = 0.0
+    normal: list[float] = [0.0, 0.0, 0.0]
+    offset: list[float] = [0.0, 0.0, 0.0]
+    medium_index: float = Field(default=0.0, ge=-0.3, le=0.3)
+    _check = field_validator("normal", "offset")(three)
+
+
 class ErrorsModel(Strict):
     """What the controller believes is the truth composed with these (the world keeps the truth)."""
 
@@ -119,6 +131,7 @@ class ErrorsModel(Strict):
     arm: ArmErrors = ArmErrors()
     target: TargetErrors = TargetErrors()
     latency: float = Field(default=0.0, ge=0)  # s: the image the controller gets is that old
+    housing: HousingErrors = HousingErrors()
 
 
 def _sigma(v: float) -> float:
@@ -184,6 +197,16 @@ class TargetTolerance(Strict):
     scale: Sigma = 0.002  # the print's scale
 
 
+class HousingTolerance(Strict):
+    """A housing measured by hand: the port's distance to a few millimetres, its tilt to half a
+    degree, the dome's centre to a millimetre; the water's index from a table, to its third decimal."""
+
+    distance: Sigma = 0.003
+    normal: Sigma = 0.01  # rad, about each of the camera's x and y
+    offset: Sigma = 0.001
+    medium_index: Sigma = 0.003
+
+
 class PlantTolerance(Strict):
     gain_error: Sigma = 0.05  # σ of each joint's velocity gain (a hydraulic arm's valves)
 
@@ -199,6 +222,7 @@ class TolerancesModel(Strict):
     target: TargetTolerance = TargetTolerance()
     latency: Sigma = 0.02  # s: a frame's age not accounted for
     plant: PlantTolerance = PlantTolerance()
+    housing: HousingTolerance = HousingTolerance()  # drawn where the controller believes the housing
 
 
 class SegmentModel(Strict):
