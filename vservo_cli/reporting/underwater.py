@@ -135,12 +135,12 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
             f"{300 / (1 + e):.1f} mm: the paper's Table 2 bias, with the water's index for the error."
         )
         others = {b: results[(_scenario("underwater-table2-trans", "flat", "clear", b), sets, IMAGES)] for b in ("refractive", "in-water")}
+        moved = [f"{o.achieved[0]:.1f} mm ({b}; true error {o.error_mm:.1f} mm)" for b, o in others.items() if o.achieved]
+        removed = all(o.error_mm <= CRITERION[0] for o in others.values())
         lines.append(
-            "- The same move believing the housing comes out as "
-            + " and ".join(f"{o.achieved[0]:.1f} mm ({b}; true error {o.error_mm:.1f} mm)" for b, o in others.items()
-                           if o.achieved is not None)  # fmt: skip
-            + f", against {flat.error_mm:.1f} mm of true error with the in-air belief: what the paper leaves open, "
-            "the specific calibration and pose computation it foresaw (Lavest 2000) answer."
+            f"- The same move believing the housing comes out as {' and '.join(moved)}, against {flat.error_mm:.1f} mm "
+            "of true error with the in-air belief: the specific calibration and pose computation the paper foresaw "
+            f"(section 3.4, [Lavest 00]) {'remove' if removed else 'do not remove'} the index's bias."
         )
     counts = plot_water(plots / "water.png")
     lines += [
