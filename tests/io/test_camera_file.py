@@ -8,6 +8,7 @@ import pytest
 
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.housing import Housing
 from vservo_cli.io.camera_file import read_camera, write_camera
 
 CALIB = Path(__file__).resolve().parents[2] / "calib"
@@ -128,3 +129,65 @@ def test_write_is_atomic_and_leaves_no_temporary(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["c.yaml"]
     assert read_camera(tmp_path / "c.yaml").px == VISP_CAM.px
     np.testing.assert_equal(read_camera(tmp_path / "c.yaml").K, VISP_CAM.K)
+
+
+HOUSED = [
+    Camera(800.0, 790.0, 319.5, 239.5, 640, 480, dist=(0.1, -0.02, 0.0, 0.0, 0.0),
+           housing=Housing("flat", 1.34, distance=0.025, thickness=0.008, normal=(0.02, 0.0, 1.0))),
+    Camera(800.0, 790.0, 319.5, 239.5, 640, 480, housing=Housing("dome", 1.333, radius=0.06, offset=(0.001, -0.002, 0.003))),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize("name,fmt", [("c.yaml", "ros"), ("c.yml", "opencv"), ("c.xml", "opencv")])
+@pytest.mark.parametrize("cam", HOUSED, ids=["flat", "dome"])
+def test_a_housing_block_goes_through_ros_and_opencv_files(tmp_path, cam, name, fmt):
+    """A camera behind a port written as ROS YAML or OpenCV YAML/XML (a `housing:` block, which ROS's
+    and OpenCV's own readers skip) reads back with the same housing and intrinsics: its pixels the
+    same to 1e-12 px."""
+    from vservo_cli.core.camera import project
+
+    write_camera(cam, tmp_path / name, fmt)
+    back = read_camera(tmp_path / name)
+    assert back.housing == cam.housing
+    P = np.array([[0.1, -0.05, 1.0], [-0.3, 0.2, 1.5]])
+    np.testing.assert_allclose(project(back, P), project(cam, P), rtol=0, atol=1e-12)
+
+
+def test_a_housing_is_never_dropped_silently(tmp_path):
+    """ViSP's XML has no place for a housing: writing one there is refused, naming the formats that
+    hold it; a housing block with a key it does not have is refused, naming the key."""
+    with pytest.raises(VservoError, match="ViSP's camera XML has no place for a housing"):
+        write_camera(HOUSED[0], tmp_path / "c.xml", "visp")
+    assert not (tmp_path / "c.xml").exists()
+    write_camera(HOUSED[0], tmp_path / "c.yaml", "ros")
+    (tmp_path / "c.yaml").write_text((tmp_path / "c.yaml").read_text() + "  depth: 30\n")
+    with pytest.raises(VservoError, match="housing: depth: unknown key"):
+        read_camera(tmp_path / "c.yaml")
+
+
+def test_vservo_pose_through_a_camera_file_s_housing(tmp_path):
+    """`vservo pose` with a camera file behind a flat port computes each pose through the port:
+    the dots' exact refracted pixels give the true pose (1e-6 m), which the same file without its
+    housing misses by centimetres."""
+    from tests.conftest import run_vservo
+    from vservo_cli.core.camera import project
+    from vservo_cli.core.geometry import from_pose
+    from vservo_cli.io.tables import TRACK_COLUMNS, read_poses, write_csv
+    from vservo_cli.io.target_file import load_target
+
+    target, cam = load_target("mire2"), HOUSED[0]
+    rows = []
+    truths = [from_pose(np.array([0.02 * k, -0.01, 0.9 + 0.02 * k]), np.array([0.1, 0.05 * k, 0.0])) for k in range(5)]
+    for k, M in enumerate(truths):
+        uv = project(cam, target.xyz @ M[:3, :3].T + M[:3, 3])
+        rows += [[k, k / 25, k * 40_000_000, d, u, v, 300.0, "tracked"] for d, (u, v) in zip(target.ids, uv, strict=True)]
+    write_csv(tmp_path / "tracks.csv", TRACK_COLUMNS, rows, [], {})
+    write_camera(cam, tmp_path / "cam.yaml", "ros")
+    write_camera(Camera(cam.px, cam.py, cam.u0, cam.v0, 640, 480, dist=cam.dist), tmp_path / "air.yaml", "ros")
+    for camera, out in (("cam.yaml", "p.csv"), ("air.yaml", "air.csv")):
+        r = run_vservo("-q", "pose", tmp_path / "tracks.csv", "--target", "mire2", "--camera", tmp_path / camera,
+                       "--out", tmp_path / out)  # fmt: skip
+        assert r.returncode == 0, r.stderr
+    through = [np.linalg.norm(p.c_M_o[:3, 3] - M[:3, 3]) for p, M in zip(read_poses(tmp_path / "p.csv"), truths, strict=True)]
+    air = [np.linalg.norm(p.c_M_o[:3, 3] - M[:3, 3]) for p, M in zip(read_poses(tmp_path / "air.csv"), truths, strict=True)]
+    assert max(through) < 1e-6 and min(air) > 0.01

@@ -5,6 +5,7 @@ The format is detected from the content on reading; on writing it is chosen by t
 
 import warnings
 import xml.etree.ElementTree as ET
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +14,9 @@ import yaml
 from vservo_cli.core.camera import Camera, fit_visp_distortion
 from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.core.files import read_text
+from vservo_cli.core.housing import Housing
 from vservo_cli.io.atomic import write_text
-from vservo_cli.io.schema import load_yaml
+from vservo_cli.io.schema import HousingModel, housing_of, load_yaml, validate_model
 
 FORMATS = ("ros", "opencv", "visp")
 _ROS_MODELS = {5: "plumb_bob", 8: "rational_polynomial"}
@@ -85,12 +87,27 @@ def _read_ros(doc: object) -> Camera:
     if model not in ("plumb_bob", "rational_polynomial"):
         raise ValueError(f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial)")
     dist = (doc.get("distortion_coefficients") or {}).get("data") or []
-    return _from_K(
+    cam = _from_K(
         np.array(doc["camera_matrix"]["data"]),
         np.array(dist),
         doc.get("image_width", 0),
         doc.get("image_height", 0),
     )
+    return _with_housing(cam, doc.get("housing"))
+
+
+def _with_housing(cam: Camera, block: object) -> Camera:
+    """The camera behind the housing a file's ``housing:`` block describes (DESIGN's, a scenario's)."""
+    if block is None:
+        return cam
+    return replace(cam, housing=housing_of(validate_model(HousingModel, block, "housing")))
+
+
+def _housing_fields(h: Housing) -> dict:
+    """A housing as its block's keys and values (the flat port's or the dome's, and the medium's)."""
+    keys = ["kind", "medium_index", "glass_index", "thickness"]
+    keys += ["distance", "normal"] if h.kind == "flat" else ["radius", "offset"]
+    return {k: [float(x) for x in getattr(h, k)] if k in ("normal", "offset") else getattr(h, k) for k in keys}
 
 
 def _read_opencv(text: str, suffix: str) -> Camera:
@@ -114,7 +131,27 @@ def _read_opencv(text: str, suffix: str) -> Camera:
         raise ValueError(_one_line(e).split("error: ")[-1]) from None
     if K is None or dist is None:
         raise ValueError("camera_matrix or distortion_coefficients is not a matrix")
-    return _from_K(K, dist, w, h)
+    return _with_housing(_from_K(K, dist, w, h), _opencv_housing(fs.getNode("housing")))
+
+
+def _opencv_housing(node) -> dict | None:
+    """A FileStorage ``housing`` map as the block's keys and values (None where there is none)."""
+    if node.empty():
+        return None
+    if not node.isMap():
+        raise ValueError("housing is not a map")
+    out = {}
+    for key in node.keys():  # noqa: SIM118 (a cv2.FileNode: its keys are a method, not a mapping)
+        child = node.getNode(key)
+        if child.isString():
+            out[key] = child.string()
+        elif child.isSeq():
+            out[key] = [child.at(i).real() for i in range(child.size())]
+        elif child.isReal() or child.isInt():
+            out[key] = child.real()
+        else:
+            out[key] = child.mat().ravel().tolist() if child.mat() is not None else None
+    return out
 
 
 def _fmt_flag(cv2, suffix: str) -> int:
@@ -203,12 +240,13 @@ def _ros_text(cam: Camera, name: str) -> str:
 
     K = cam.K.ravel().tolist()
     P = np.hstack([cam.K, np.zeros((3, 1))]).ravel().tolist()
+    housing = "" if cam.housing is None else yaml.safe_dump({"housing": _housing_fields(cam.housing)}, sort_keys=False)
     return (
         f"image_width: {cam.width}\nimage_height: {cam.height}\ncamera_name: {name}\n"
         f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {_ROS_MODELS[len(d)]}\n"
         f"distortion_coefficients:\n{mat(1, len(d), d)}"
         f"rectification_matrix:\n{mat(3, 3, np.eye(3).ravel().tolist())}"
-        f"projection_matrix:\n{mat(3, 4, P)}"
+        f"projection_matrix:\n{mat(3, 4, P)}{housing}"
     )
 
 
@@ -222,10 +260,17 @@ def _opencv_text(cam: Camera, suffix: str) -> str:
     fs.write("image_height", int(cam.height))
     fs.write("camera_matrix", cam.K)
     fs.write("distortion_coefficients", np.array(_dist_for_ros_opencv(cam)).reshape(-1, 1))
+    if cam.housing is not None:
+        fs.startWriteStruct("housing", cv2.FILE_NODE_MAP)
+        for key, value in _housing_fields(cam.housing).items():
+            fs.write(key, np.array(value).reshape(1, -1) if isinstance(value, list) else value)
+        fs.endWriteStruct()
     return fs.releaseAndGetString()
 
 
 def _visp_text(cam: Camera, name: str, without: Camera | None = None) -> str:
+    if cam.housing is not None:
+        raise VservoError("ViSP's camera XML has no place for a housing: write --format ros or opencv")
     if cam.model == "opencv":
         cam, err = fit_visp_distortion(cam)
         warnings.warn(

@@ -2,6 +2,7 @@
 and the file formats that the scenario and the files of `io` both use (poses, the rig, the target)."""
 
 import math
+from typing import Literal
 
 import numpy as np
 import yaml
@@ -17,6 +18,7 @@ from pydantic import (
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose
+from vservo_cli.core.housing import Housing
 from vservo_cli.core.target import corner_id, family_name
 from vservo_cli.robot.head import PanTilt, Rig
 
@@ -49,6 +51,21 @@ class PoseModel(Strict):
 
     def matrix(self) -> np.ndarray:
         return from_pose(np.array(self.t, dtype=float), np.array(self.thetau, dtype=float))
+
+
+class HousingModel(Strict):
+    """DESIGN's ``housing:`` block (under water): the port, the glass and the medium; m, indices."""
+
+    kind: Literal["none", "flat", "dome"] = "none"
+    medium_index: float = Field(default=1.333, ge=1.0, le=2.0)
+    glass_index: float = Field(default=1.49, ge=1.0, le=3.0)
+    thickness: float = Field(default=0.01, ge=0.0)
+    distance: float = Field(default=0.02, ge=0.0)
+    normal: list[float] = [0.0, 0.0, 1.0]
+    radius: float = Field(default=0.05, gt=0.0)
+    offset: list[float] = [0.0, 0.0, 0.0]
+    _check = field_validator("normal")(nonzero_axis)
+    _check_offset = field_validator("offset")(three)
 
 
 class HeadModel(Strict):
@@ -195,6 +212,13 @@ def validate_model(model: type[BaseModel], doc: object, where: str, tags: tuple[
         words = {"extra_forbidden": "unknown key", "missing": "missing key"}
         msg = words.get(err["type"]) or err["msg"].removeprefix("Value error, ")
         raise VservoError(f"{where}: {key}: {msg}" if key else f"{where}: {msg}") from None
+
+
+def housing_of(model: HousingModel) -> Housing | None:
+    """The housing a ``housing:`` block describes, None for ``kind: none``."""
+    if model.kind == "none":
+        return None
+    return Housing(**{**model.model_dump(), "normal": tuple(model.normal), "offset": tuple(model.offset)})
 
 
 def rig_of(model: RigModel) -> Rig:

@@ -23,7 +23,7 @@ from vservo_cli.experiment.scenario.schema import (
     TaskModel,
     WaterModel,
 )
-from vservo_cli.io.schema import rig_of
+from vservo_cli.io.schema import housing_of, rig_of
 from vservo_cli.io.target_file import load_target
 from vservo_cli.robot.head import PanTilt, Rig
 from vservo_cli.robot.model import Robot, load_robot, perturbed
@@ -35,9 +35,7 @@ from vservo_cli.vision.calibration import underwater_pinhole
 
 def camera_of(model: CameraModel) -> Camera:
     """The scenario's camera as it is: behind its housing when the scenario gives one."""
-    h = model.housing
-    housing = None if h.kind == "none" else Housing(**{**h.model_dump(), "normal": tuple(h.normal), "offset": tuple(h.offset)})
-    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height, housing=housing)
+    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height, housing=housing_of(model.housing))
 
 
 def water_of(model: WaterModel, seed: int) -> Water | None:

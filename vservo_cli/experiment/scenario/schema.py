@@ -9,24 +9,9 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field, field_validator
 
-from vservo_cli.io.schema import PoseModel, RigModel, Strict, nonzero_axis, three
+from vservo_cli.io.schema import HousingModel, PoseModel, RigModel, Strict, three
 
 Frame = Literal["object", "camera", "reference"]
-
-
-class HousingModel(Strict):
-    """DESIGN's ``housing:`` block (under water): the port, the glass and the medium; m, indices."""
-
-    kind: Literal["none", "flat", "dome"] = "none"
-    medium_index: float = Field(default=1.333, ge=1.0, le=2.0)
-    glass_index: float = Field(default=1.49, ge=1.0, le=3.0)
-    thickness: float = Field(default=0.01, ge=0.0)
-    distance: float = Field(default=0.02, ge=0.0)
-    normal: list[float] = [0.0, 0.0, 1.0]
-    radius: float = Field(default=0.05, gt=0.0)
-    offset: list[float] = [0.0, 0.0, 0.0]
-    _check = field_validator("normal")(nonzero_axis)
-    _check_offset = field_validator("offset")(three)
 
 
 class WaterModel(Strict):
