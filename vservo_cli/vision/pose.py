@@ -373,14 +373,19 @@ def estimate_pose_run(
         if previous is not None and method == "dementhon-lm" and not robust and cam.housing is None:
             a = starts[k]
             run = kernels.warm_run(o_P[a:], uv[a:], ends[k:] - a, cam, previous, _RANK_TOL, _RESTART_RMS_PX, True)
-            for j in range(run.done):
-                n = int(ends[k + j] - starts[k + j])
-                if run.code[j]:
-                    yield _no_pose(_WARM_STATUS[int(run.code[j])], n)
+            counts = (ends[k : k + run.done] - starts[k : k + run.done]).tolist()
+            with np.errstate(divide="ignore", invalid="ignore"):  # the frames without a pose: no RMS
+                rms = np.sqrt(run.cost / np.maximum(counts, 1)).tolist()
+            has_std = np.isfinite(run.std[:, 0]).tolist()
+            poses, stds = list(run.c_M_o), list(run.std)  # a view a frame, made at once
+            for n, code, M, e, it, s, has in zip(
+                counts, run.code.tolist(), poses, rms, run.iterations.tolist(), stds, has_std, strict=True
+            ):  # fmt: skip
+                if code:
+                    yield _no_pose(_WARM_STATUS[code], n)
                 else:
-                    std = run.std[j] if np.isfinite(run.std[j, 0]) else None
-                    yield PoseResult(run.c_M_o[j], OK, n, math.sqrt(run.cost[j] / n), int(run.iterations[j]), std)
-                    previous = run.c_M_o[j]
+                    yield PoseResult(M, OK, n, e, it, s if has else None)
+                    previous = M
             k += run.done
         if k == len(ends):
             break
