@@ -231,7 +231,7 @@ def measure(
     import cv2
 
     level = 0.5 * (fg + bg)
-    n, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
+    _, labels, stats, cents = cv2.connectedComponentsWithStats((win > level).astype(np.uint8), connectivity=8)
     x, y, w, h, a = stats[1:].T  # every region but the background, at once
     ok = a >= 3
     if area is not None:
@@ -239,7 +239,9 @@ def measure(
     window_cut = (x == 0) | (y == 0) | (x + w == win.shape[1]) | (y + h == win.shape[0])
     if not at_border:
         ok &= ~window_cut  # cut by the window, not by the image: not the whole dot
-    fills = _ellipse_fill(labels, n)
+    fills = np.full(len(ok), np.nan)
+    for k in np.flatnonzero(ok):  # the shape test last, on the few regions left
+        fills[k] = _ellipse_fill(labels == k + 1)
     ok &= fills >= min_fill
     if not ok.any():
         return None
@@ -271,12 +273,13 @@ def ellipse_fill(a: float, sx: float, sy: float, sxx: float, syy: float, sxy: fl
     return a / (4 * math.pi * math.sqrt(det)) if det > 0 else math.inf
 
 
-def _ellipse_fill(labels: np.ndarray, n: int) -> np.ndarray:
-    """`ellipse_fill` of each labelled region 1 … n − 1 (the sums exact: integers under 2⁵³)."""
-    y, x = np.indices(labels.shape)
-    lab = labels.ravel()
-    sums = [np.bincount(lab, weights=v.ravel(), minlength=n)[1:] for v in (np.ones_like(x), x, y, x * x, y * y, x * y)]
-    return np.array([ellipse_fill(*map(float, col)) for col in zip(*sums, strict=True)]).reshape(-1)
+def _ellipse_fill(region: np.ndarray) -> float:
+    """`ellipse_fill` of a region's mask, from OpenCV's moments of it (integer sums, exact in
+    double under 2⁵³)."""
+    import cv2
+
+    m = cv2.moments(region.astype(np.uint8), binaryImage=True)
+    return ellipse_fill(m["m00"], m["m10"], m["m01"], m["m20"], m["m02"], m["m11"])
 
 
 # ---------------------------------------------------------------------------------------------
