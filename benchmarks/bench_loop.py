@@ -3,7 +3,8 @@
 Run: python benchmarks/bench_loop.py
 Targets (issue 14): ≥ 5,000 feature-level iterations per second on one core, set-up included
 (800–1300 before it on the machine that set the target), and ≥ 150 image-level frames per second
-(30 before); behind a flat or a dome port (issue 27), ≥ 30 image-level frames per second. Measured
+(30 before); behind a flat or a dome port (issue 27), ≥ 30 image-level frames per second, in clear
+and turbid water, the in-air belief and the refractive one (each pose through the port). Measured
 on the compiled kernels beside the pure-Python ones in the same run.
 """
 
@@ -32,6 +33,9 @@ RUNS = [
     ("paper-table2-trans", True, ["max_iterations=60"]),
     ("underwater-table2-trans-flat", True, ["max_iterations=60"]),
     ("underwater-table2-trans-dome", True, ["max_iterations=60"]),
+    ("underwater-table2-trans-flat-turbid", True, ["max_iterations=60"]),
+    ("underwater-table2-trans-flat-refractive", True, ["max_iterations=60"]),
+    ("underwater-table2-trans-dome-refractive", True, ["max_iterations=60"]),
 ]
 
 

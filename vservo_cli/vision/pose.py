@@ -253,7 +253,7 @@ def refracted_pose(
 ) -> PoseResult:  # fmt: skip
     """The pose through the camera's housing (`core.housing`): Lowe's Levenberg-Marquardt on the
     refracted reprojection error, each point projected through both surfaces of the port, its
-    Jacobian by central differences on `refine_lm`'s update from the left; σ as `pose_std` gives
+    Jacobian by forward differences on `refine_lm`'s update from the left; σ as `pose_std` gives
     it. Started from ``previous``, else from the pose a pinhole finds with the port's paraxial focal
     length (a flat port's lens times the medium's index, a dome's the lens's: its centre's rays
     cross it unbent)."""
@@ -271,7 +271,7 @@ def refracted_pose(
         return _finish(o_P, _refracted_lm(o_P, uv, cam, previous, max_iterations), covariance=covariance)
 
 
-_STEP = 1e-7  # of the central differences: m and rad (the pose's scale; errors of a few pixels' 1e-7)
+_STEP = 1e-8  # of the forward differences: m and rad (the derivatives to about 1e-7 of themselves)
 
 
 def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarray, max_iterations: int) -> Refined:
@@ -286,21 +286,19 @@ def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarra
     def error(R: np.ndarray, t: np.ndarray) -> np.ndarray:
         return errors([(R, t)])[0]
 
-    def jacobian(R: np.ndarray, t: np.ndarray) -> np.ndarray:
+    def jacobian(R: np.ndarray, t: np.ndarray, e: np.ndarray) -> np.ndarray:
         poses = []
-        for sign in (1.0, -1.0):
-            for k in range(6):
-                d = np.zeros(6)
-                d[k] = sign * _STEP
-                dR = kernels.rotation(d[3:])
-                poses.append((dR @ R, dR @ t + d[:3]))
-        e = errors(poses)
-        return ((e[:6] - e[6:]) / (2 * _STEP)).T
+        for k in range(6):
+            d = np.zeros(6)
+            d[k] = _STEP
+            dR = kernels.rotation(d[3:])
+            poses.append((dR @ R, dR @ t + d[:3]))
+        return ((errors(poses) - e) / _STEP).T
 
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
     e = error(R, t)
     cost, mu, it, converged = float(e @ e), 1e-9, 0, False
-    J = jacobian(R, t)
+    J = jacobian(R, t, e)
     while it < max_iterations:
         it += 1
         JtJ, g = J.T @ J, J.T @ e
@@ -319,7 +317,7 @@ def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarra
             break
         done = cost - new_cost <= 1e-10 * cost or new_cost <= 1e-24 * n
         R, t, e, cost = R_new, t_new, e_new, new_cost
-        J = jacobian(R, t)
+        J = jacobian(R, t, e)
         mu = max(mu / 10.0, 1e-12)
         if done:
             converged = True
