@@ -403,17 +403,30 @@ def refine_lm(
 
 def _lm_iterations(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refined:
     s = np.array([px, py])
+
+    def residual(R, t):
+        c_P, p, e = scaled_error(o_P, xy, R, t, s)
+        return _sum_of_squares(c_P, e), e.T.ravel(), (c_P, p)
+
+    return lm_on_pose(residual, lambda R, t, e, at: pose_jacobian(*at, s), c_M_o, len(o_P), max_iterations, gain_tol)
+
+
+def lm_on_pose(residual, jacobian, c_M_o: np.ndarray, n: int, max_iterations: int, gain_tol: float) -> Refined:
+    """Levenberg-Marquardt on a pose, updated on SE(3) from the left (R ← exp([δω]×) R,
+    t ← exp([δω]×) t + δv): ``residual(R, t)`` gives (the cost, the errors, what the Jacobian needs of
+    that pose) and ``jacobian(R, t, errors, that)`` their derivatives by (δv, δω) (2n x 6). Stops when
+    the cost stops decreasing (a relative gain under ``gain_tol``), reaches the rounding floor, or the
+    step vanishes."""
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
-    c_P, p, e = scaled_error(o_P, xy, R, t, s)
-    cost = _sum_of_squares(c_P, e)
-    J = pose_jacobian(c_P, p, s)
+    cost, e, at = residual(R, t)
+    J = jacobian(R, t, e, at)
     mu = 1e-9  # Gauss-Newton unless a step fails: damping only slows this well-modelled problem
     converged = False
     it = 0
     while it < max_iterations and math.isfinite(cost):
         it += 1
         JtJ = J.T @ J
-        g = J.T @ e.T.ravel()
+        g = J.T @ e
         new_cost = math.inf
         while mu <= 1e12:
             try:
@@ -423,8 +436,7 @@ def _lm_iterations(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refined:
                 continue
             dR = rotation(step[3:])
             R_new, t_new = dR @ R, dR @ t + step[:3]
-            c_P, p, e_new = scaled_error(o_P, xy, R_new, t_new, s)
-            new_cost = _sum_of_squares(c_P, e_new)
+            new_cost, e_new, at_new = residual(R_new, t_new)
             if new_cost <= cost:
                 break
             mu *= 10.0
@@ -433,11 +445,11 @@ def _lm_iterations(o_P, xy, c_M_o, px, py, max_iterations, gain_tol) -> Refined:
             break
         done = (
             cost - new_cost <= gain_tol * cost
-            or new_cost <= 1e-24 * len(o_P)
+            or new_cost <= 1e-24 * n
             or step @ step <= 1e-30 * (1.0 + t @ t)
         )
-        R, t, e, cost = R_new, t_new, e_new, new_cost
-        J = pose_jacobian(c_P, p, s)
+        R, t, e, cost, at = R_new, t_new, e_new, new_cost, at_new
+        J = jacobian(R, t, e, at)
         mu = max(mu / 10.0, 1e-12)
         if done:
             converged = True

@@ -16,7 +16,7 @@ from vservo_cli import kernels
 from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 from vservo_cli.core.geometry import homogeneous
 from vservo_cli.core.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
-from vservo_cli.kernels import Refined, pose_jacobian, pose_parameters_map, reprojection_cost
+from vservo_cli.kernels import Refined, lm_on_pose, pose_jacobian, pose_parameters_map, reprojection_cost
 
 METHODS = ("dementhon-lm", "dementhon", "lm", "opencv-iterative", "opencv-sqpnp")
 
@@ -278,15 +278,16 @@ def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarra
     n = len(o_P)
 
     def errors(poses: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-        """The scaled errors (2N) at each pose, the points of all projected in one call."""
+        """The errors (2N) at each pose, the points of all projected in one call."""
         c_P = np.concatenate([o_P @ R.T + t for R, t in poses])
         e = (project(cam, c_P) - np.tile(uv, (len(poses), 1))).reshape(len(poses), 2 * n)
         return np.where(np.isfinite(e), e, 1e6)  # a point with no ray (past the critical angle): far
 
-    def error(R: np.ndarray, t: np.ndarray) -> np.ndarray:
-        return errors([(R, t)])[0]
+    def residual(R: np.ndarray, t: np.ndarray):
+        e = errors([(R, t)])[0]
+        return float(e @ e), e, None
 
-    def jacobian(R: np.ndarray, t: np.ndarray, e: np.ndarray) -> np.ndarray:
+    def jacobian(R: np.ndarray, t: np.ndarray, e: np.ndarray, _) -> np.ndarray:
         poses = []
         for k in range(6):
             d = np.zeros(6)
@@ -295,34 +296,7 @@ def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarra
             poses.append((dR @ R, dR @ t + d[:3]))
         return ((errors(poses) - e) / _STEP).T
 
-    R, t = c_M_o[:3, :3], c_M_o[:3, 3]
-    e = error(R, t)
-    cost, mu, it, converged = float(e @ e), 1e-9, 0, False
-    J = jacobian(R, t, e)
-    while it < max_iterations:
-        it += 1
-        JtJ, g = J.T @ J, J.T @ e
-        new_cost = math.inf
-        while mu <= 1e12:
-            step = np.linalg.solve(JtJ + mu * np.diag(np.diag(JtJ) + 1e-12), -g)
-            dR = kernels.rotation(step[3:])
-            R_new, t_new = dR @ R, dR @ t + step[:3]
-            e_new = error(R_new, t_new)
-            new_cost = float(e_new @ e_new)
-            if new_cost <= cost:
-                break
-            mu *= 10.0
-        if not new_cost <= cost:
-            converged = True
-            break
-        done = cost - new_cost <= 1e-10 * cost or new_cost <= 1e-24 * n
-        R, t, e, cost = R_new, t_new, e_new, new_cost
-        J = jacobian(R, t, e)
-        mu = max(mu / 10.0, 1e-12)
-        if done:
-            converged = True
-            break
-    return Refined(homogeneous(R, t), cost, it, J.T @ J, converged)
+    return lm_on_pose(residual, jacobian, c_M_o, n, max_iterations, 1e-10)
 
 
 def _drop_one(o_P, uv, xy, cam, result, threshold) -> PoseResult:
