@@ -519,3 +519,30 @@ def test_tag_corner_fits_match_python(visp_images):
     corner = np.array([[[-3.0, -2.0], [20.0, -1.0], [21.0, 18.0], [-2.0, 19.0]]])  # over the image's corner
     np.testing.assert_allclose(compiled.refine_quads(image, corner, np.array([2.5])),
                                python.refine_quads(image, corner, np.array([2.5])), atol=1e-9)  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "port",
+    [
+        {"kind": "flat", "distance": 0.02, "thickness": 0.01, "normal": (0.02, -0.01, 1.0)},
+        {"kind": "flat", "distance": 0.0, "thickness": 0.003},
+        {"kind": "dome", "radius": 0.05, "offset": (0.002, 0.0, 0.003)},
+        {"kind": "dome", "radius": 0.05},
+    ],
+    ids=["flat-tilted", "flat-thin", "dome", "dome-centred"],
+)
+def test_refraction_through_a_port_matches_python(port):
+    """housing.normalized, compiled and in NumPy, over points seen across a wide image and behind
+    and at the port: the same rays to 1e-13 of their size (rays 40 wide at the most oblique), NaN alike."""
+    from vservo_cli.core.housing import Housing, normalized
+
+    housing = Housing(medium_index=1.34, **port)
+    rng = np.random.default_rng(21)
+    c_P = np.c_[rng.uniform(-0.8, 0.8, (300, 2)), rng.uniform(0.3, 3.0, 300)]
+    c_P[:5, 2] = [0.0, 0.01, 0.02, 0.025, 0.031]  # at and inside a flat port
+    with kernels.using("compiled"):
+        a = normalized(housing, c_P)
+    with kernels.using("python"):
+        b = normalized(housing, c_P)
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=1e-13, atol=1e-14)

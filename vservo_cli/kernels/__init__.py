@@ -32,6 +32,8 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     distort,
     head_rates,
     homogeneous,
+    housing_normalized,
+    housing_rays,
     ik_gantry6,
     ik_rov_arm6,
     ik_select,
@@ -49,6 +51,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     project,
     refine_lm,
     refine_quads,
+    refract,
     reprojection_cost,
     rotation,
     seen,
@@ -62,7 +65,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
 COMPILED = (
     "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
     "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
-    "refine_quads", "rotation", "seen", "thetau", "warm_run",
+    "refine_quads", "rotation", "seen", "thetau", "warm_run", "housing_normalized",
 )  # fmt: skip
 BACKENDS = ("compiled", "python")
 backend = "python"  # which one runs; read it through `active()`, set it through `use()`
@@ -129,6 +132,8 @@ __all__ = [
     "distort",
     "head_rates",
     "homogeneous",
+    "housing_normalized",
+    "housing_rays",
     "ik_gantry6",
     "ik_rov_arm6",
     "ik_select",
@@ -146,6 +151,7 @@ __all__ = [
     "project",
     "refine_lm",
     "refine_quads",
+    "refract",
     "reprojection_cost",
     "rotation",
     "seen",
@@ -153,6 +159,7 @@ __all__ = [
     "sinc",
     "skew",
     "thetau",
-    "use", "using",
+    "use",
+    "using",
     "warm_run",
 ]

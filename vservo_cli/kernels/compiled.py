@@ -133,6 +133,15 @@ def warm_run(
     )
 
 
+def housing_normalized(housing, c_P: np.ndarray) -> np.ndarray:
+    if housing.kind == "none":
+        return python.housing_normalized(housing, c_P)
+    c_P = _c(c_P).reshape(-1, 3)
+    out = np.empty((len(c_P), 2))
+    _native.housing_normalized(housing.kernel_parameters, c_P, out)
+    return out
+
+
 def pantilt(
     pan_axis: np.ndarray, a: float, pan_M_tilt: np.ndarray, tilt_axis: np.ndarray, b: float, tilt_M_c: np.ndarray
 ) -> np.ndarray:
@@ -186,9 +195,27 @@ def ik_select(Q: np.ndarray, lower: np.ndarray, upper: np.ndarray, turn: np.ndar
 
 
 __all__ = [
-    "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
-    "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
-    "rotation", "seen", "thetau", "warm_run",
+    "arm_step",
+    "damped_least_squares",
+    "degenerate",
+    "head_rates",
+    "housing_normalized",
+    "ik_gantry6",
+    "ik_rov_arm6",
+    "ik_select",
+    "inverse",
+    "measure",
+    "normalize",
+    "pantilt",
+    "pose_std",
+    "pose_warm",
+    "posit",
+    "project",
+    "refine_lm",
+    "rotation",
+    "seen",
+    "thetau",
+    "warm_run",
 ]  # fmt: skip
 
 
