@@ -51,12 +51,6 @@ class Housing:
                          self.radius, *self.offset])  # fmt: skip
 
 
-def refract(d: np.ndarray, n: np.ndarray, n1: float, n2: float) -> np.ndarray:
-    """Unit directions d (N,3) refracted from index n1 into n2 at surfaces of unit normals n (N,3)
-    pointing along the ray's way (d·n > 0): the vector form of Snell's law."""
-    return kernels.refract(d, n, n1, n2)
-
-
 def rays(housing: Housing, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rays in the medium of normalised coordinates xy (N,2): where each leaves the port's outer
     surface (N,3) and its unit direction (N,3). A pinhole's rays from the centre with no housing."""

@@ -13,7 +13,7 @@ blurs by σ = ``blur`` pixels a metre of range (one σ, the target's), and marin
 Grey levels are 8-bit; ranges in metres.
 """
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
@@ -42,11 +42,6 @@ PRESETS = {
     "coastal": Water(attenuation=0.5, backscatter=55.0, blur=0.6, snow=15, lighting=0.35),
     "turbid": Water(attenuation=1.2, backscatter=90.0, blur=1.2, snow=60, lighting=0.5),
 }
-
-
-def preset(name: str, **changes) -> Water:
-    """A preset's water, with some of its values changed."""
-    return replace(PRESETS[name], **changes)
 
 
 def through_water(image: np.ndarray, water: Water, target_range: float, near: np.ndarray, frame: int) -> np.ndarray:
