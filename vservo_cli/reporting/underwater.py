@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.core.names import IMAGES, MEASURED
+from vservo_cli.core.names import IMAGES
 from vservo_cli.core.target import visible
 from vservo_cli.experiment.loop import centre_head
 from vservo_cli.experiment.scenario import build, load_scenario, servo_of
@@ -16,10 +16,8 @@ from vservo_cli.reporting.figures import _figure, _panel, _save
 from vservo_cli.reporting.findings import CRITERION
 from vservo_cli.reporting.paper import TABLE1, TABLE2
 from vservo_cli.reporting.variants import HEADER, outcome_row
-from vservo_cli.sim.render import RenderOptions, render
 from vservo_cli.sim.water import PRESETS
-from vservo_cli.sim.world import EDGE_ON_COS, MISTAKEN_PX, World
-from vservo_cli.vision.tracking import DotTracker
+from vservo_cli.sim.world import EDGE_ON_COS, MISTAKEN_PX, TrackedImages, World
 
 # each task's calibrated row in air, and its runs behind each port in each water (`underwater-*`)
 PORTS = ("flat", "dome")
@@ -47,10 +45,10 @@ def underwater_runs() -> list[tuple[str, list[str], str]]:
 
 
 def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str, tuple[int, int]]:
-    """A frame of the underwater task (its first pose, the head centred, behind its port) in air and
-    in each water preset, with the dots the tracker measured there (green +, started from the true
-    centroids as an operator clicks) and those it did not (red ×): ``path``. Returns each condition's
-    (dots measured within 2 px of their true centroid, dots in view)."""
+    """The first frame of the underwater task (the head centred, behind its port) in air and in each
+    water preset, as the loop's own observer renders and tracks it (`sim.world.TrackedImages`), with
+    the dots it measured within 2 px of their true image (green +) and the others in view (red ×):
+    ``path``. Returns each condition's (dots measured so, dots in view)."""
     sc = load_scenario(scenario)
     setup = build(sc)
     world = World(setup.true)
@@ -60,16 +58,16 @@ def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str
     plt, fig, ax = _figure(1, len(conditions), (3.6 * len(conditions), 3.2))
     counts = {}
     for a, (label, water) in zip(ax, conditions, strict=True):
-        shot = render(target, cam, c_M_o, RenderOptions(noise=2.0, texture=20.0, water=water, frame=10, seed=sc.seed))
-        rows = np.flatnonzero(shot.visible & visible(target, c_M_o, EDGE_ON_COS))
-        tracker = DotTracker(target, setup.believed.camera)
-        tracker.start(shot.image, rows, shot.centroids[rows])
-        uv, _, status = tracker.step(shot.image)
-        good = [r for r in rows if status[r] in MEASURED and np.hypot(*(uv[r] - shot.centroids[r])) <= MISTAKEN_PX]
-        bad = [r for r in rows if r not in good]
-        counts[label] = (len(good), len(rows))
-        _panel(a, shot.image, cam, f"{label}: {len(good)} of {len(rows)} dots")
-        a.plot(*uv[good].T, "+", color="lime", ms=7, mew=1.2)
+        observer = TrackedImages(target, setup.believed.camera, sc.pixel_noise, sc.seed, water)
+        rows, uv = observer(world, c_M_o)
+        shot = observer.shot
+        in_view = np.flatnonzero(shot.visible & visible(target, c_M_o, EDGE_ON_COS))
+        good = {int(r): u for r, u in zip(rows, uv, strict=True) if np.hypot(*(u - shot.centroids[r])) <= MISTAKEN_PX}
+        bad = [r for r in in_view if r not in good]
+        counts[label] = (len(good), len(in_view))
+        _panel(a, shot.image, cam, f"{label}: {len(good)} of {len(in_view)} dots")
+        if good:
+            a.plot(*np.array(list(good.values())).T, "+", color="lime", ms=7, mew=1.2)
         if bad:
             a.plot(*shot.centroids[bad].T, "x", color="red", ms=7, mew=1.2)
         a.set_xlim(0, cam.width)

@@ -67,10 +67,14 @@ class TrackedImages:
         self.tracker = TagTracker(target) if target.tags else DotTracker(target, tracker_camera)
         noise = 2.0 * pixel_noise / 0.3 if pixel_noise else 0.0
         self.options = RenderOptions(noise=noise, texture=20.0, texture_seed=seed, water=water)
-        self.seed, self.frames, self.image = seed, 0, None
+        self.seed, self.frames, self.shot = seed, 0, None  # the last frame rendered, with its truth
         self.missed = 0  # frames where the tracker measured fewer features than the camera saw
         self.mistaken = 0  # features measured farther than MISTAKEN_PX from where they truly are
         self.args = (target, tracker_camera, pixel_noise, seed, water)
+
+    @property
+    def image(self) -> np.ndarray | None:
+        return None if self.shot is None else self.shot.image
 
     def fresh(self) -> "TrackedImages":
         """The observer of a separate view (the image to reach, learnt elsewhere in time): a tracker
@@ -84,13 +88,12 @@ class TrackedImages:
 
         shot = render(world.target, world.camera, c_M_o, replace(self.options, seed=self.seed + self.frames, frame=self.frames))
         self.frames += 1
-        self.image = shot.image
+        self.shot = shot
+        in_view = shot.visible & visible(world.target, c_M_o, EDGE_ON_COS)
         if not world.target.tags and not self.tracker.dots:
-            rows = np.flatnonzero(shot.visible & visible(world.target, c_M_o, EDGE_ON_COS))
-            self.tracker.start(shot.image, rows, shot.centroids[rows])
+            self.tracker.start(shot.image, np.flatnonzero(in_view), shot.centroids[in_view])
         uv, _, status = self.tracker.step(shot.image)
         rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
-        in_view = shot.visible & visible(world.target, c_M_o, EDGE_ON_COS)
         self.missed += bool(np.any(in_view & ~np.isin(np.arange(len(in_view)), rows)))
         off = np.hypot(*(uv[rows] - shot.centroids[rows]).T)
         self.mistaken += int(np.sum(~(off <= MISTAKEN_PX)))  # NaN: measured where no dot is seen
