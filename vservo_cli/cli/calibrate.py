@@ -13,6 +13,7 @@ from vservo_cli.cli.common import (
     refuse_folder_outputs,
     refuse_overwriting_inputs,
 )
+from vservo_cli.core.errors import VservoError
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
@@ -46,27 +47,59 @@ def intrinsics(
     camera_name: str = typer.Option(
         "camera", help="The camera's name in the file (ROS camera_name, ViSP <name>)."
     ),
+    housing: Literal["flat", "dome"] | None = typer.Option(
+        None, help="Under water: calibrate the port the images were taken through — flat (its distance d0 "
+        "and normal) or dome (the camera centre's offset from its centre); needs --in-air.",
+    ),
+    in_air: Path | None = typer.Option(
+        None, "--in-air", metavar="CAMERA", help="With --housing: the camera's in-air calibration, whose "
+        "intrinsics are kept (a housing block of the same kind in it is the fit's start and its fixed parts).",
+    ),
+    medium_index: float | None = typer.Option(None, min=1.0, max=2.0, help="With --housing: the water's index (default 1.333)."),
+    glass_index: float | None = typer.Option(None, min=1.0, max=3.0, help="With --housing: the port glass's index (default 1.49)."),
+    thickness: float | None = typer.Option(None, min=0.0, max=0.2, help="With --housing: the port's glass thickness, m (default 0.01)."),
+    radius: float | None = typer.Option(None, min=0.001, max=1.0, help="With --housing dome: the dome's inner radius, m (default 0.05)."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
-    """Calibrate px, py, u0, v0 and distortion from views of a planar pattern.
+    """Calibrate px, py, u0, v0 and distortion from views of a planar pattern; or, under water with
+    --housing, the port in front of a camera calibrated in air.
 
-    Prints the intrinsics with their standard deviations, the RMS reprojection error overall and per
-    image, and which images were rejected and why. Fewer than 3 usable images is exit 1.
+    Prints the intrinsics (or the housing) with their standard deviations, the RMS reprojection
+    error overall and per image, and which images were rejected and why. Fewer than 3 usable images
+    is exit 1. With --housing the intrinsics and distortion of --in-air are kept (--distortion does
+    not apply) and the housing is written into the camera file's housing block (ros or opencv), its
+    covariance into the .meta.json.
 
     \b
     Example:
       vservo calibrate intrinsics /usr/share/visp-images-data/ViSP-images/calibration/grid36-0*.pgm
       --pattern circles --rows 6 --cols 6 --spacing 0.034 --out camera.yaml
+    Under water (a set `vservo synth calibration` made):
+      vservo calibrate intrinsics tank/images --pattern chessboard --rows 24 --cols 32 --spacing 0.0025
+      --housing flat --in-air tank/camera_in_air.yaml --out camera_flat.yaml
     """
-    from vservo_cli.experiment.calibrate import calibrate_camera_files
+    from vservo_cli.experiment.calibrate import calibrate_camera_files, calibrate_housing_files
     from vservo_cli.io import images as image_files
     from vservo_cli.vision.calibration import Board
 
+    if (housing is None) != (in_air is None):
+        raise VservoError("--housing and --in-air go together: the port is calibrated in front of an in-air calibration")
     refuse_folder_outputs(overlay)
     board = Board(pattern, rows, cols, spacing)
-    refuse_overwriting_inputs(out, *image_files.expand(images))
+    refuse_overwriting_inputs(out, *image_files.expand(images), in_air)
     parameters = {"pattern": pattern, "rows": rows, "cols": cols, "spacing": spacing, "distortion": distortion,
                   "format": fmt}  # fmt: skip
+    if housing is not None:
+        fixed = {"medium_index": medium_index, "glass_index": glass_index, "thickness": thickness, "radius": radius}
+        parameters |= {"housing": housing, "in_air": str(in_air), **fixed}
+        result, summary = calibrate_housing_files(images, board, in_air, housing, fixed, out, fmt, camera_name,
+                                                  overlay, parameters)  # fmt: skip
+        if json_out:
+            emit_json(summary)
+        else:
+            _print_housing(result)
+            info(f"wrote {out}")
+        return
     result, summary = calibrate_camera_files(images, board, distortion, out, fmt, camera_name, overlay, parameters)
     if json_out:
         emit_json(summary)
@@ -81,6 +114,23 @@ def intrinsics(
     for r in result.images:
         print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")
     info(f"wrote {out}")
+
+
+def _print_housing(result) -> None:
+    import numpy as np
+
+    h, s = result.fit.housing, result.fit.std
+    if h.kind == "flat":
+        tilt = np.degrees(np.arccos(np.clip(h.normal[2], -1.0, 1.0)))
+        print(f"flat port: d0 = {1e3 * h.distance:.2f} ± {1e3 * s['distance']:.2f} mm, normal "
+              f"({h.normal[0]:.4f}, {h.normal[1]:.4f}, {h.normal[2]:.4f}) ± {result.fit.tilt_std_deg:.3f}°, "
+              f"{tilt:.2f}° from the optical axis")  # fmt: skip
+    else:
+        offset = "  ".join(f"{1e3 * x:.2f} ± {1e3 * s[f'offset.{a}']:.2f}" for x, a in zip(h.offset, "xyz", strict=True))
+        print(f"dome port (radius {1e3 * h.radius:.1f} mm): the camera centre off its centre by {offset} mm")
+    print(f"RMS reprojection error: {result.rms_px:.3f} px")
+    for r in result.images:
+        print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")
 
 
 @app.command("rig")

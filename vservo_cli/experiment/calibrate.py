@@ -2,15 +2,16 @@
 (`vservo calibrate intrinsics`) and the rig from measured poses at known joints (`vservo calibrate
 rig`), each written with its covariance in the file's .meta.json."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.housing import Housing
 from vservo_cli.io import images as image_files
 from vservo_cli.io.atomic import sha256, write_bytes, write_meta
-from vservo_cli.io.camera_file import write_camera
+from vservo_cli.io.camera_file import read_camera, write_camera
 from vservo_cli.io.pantilt import arm_joints
 from vservo_cli.io.rig_file import read_rig, write_rig
 from vservo_cli.io.tables import read_pantilt, read_poses
@@ -18,6 +19,7 @@ from vservo_cli.robot.calibration import RIG_PARAMETERS, bootstrap_rig, calibrat
 from vservo_cli.robot.head import Rig
 from vservo_cli.robot.model import load_robot
 from vservo_cli.vision.calibration import Board, IntrinsicCalibration, calibrate_intrinsics
+from vservo_cli.vision.housing_calibration import HousingCalibration, HousingFit, calibrate_housing
 
 
 def calibrate_camera_files(
@@ -43,6 +45,44 @@ def calibrate_camera_files(
     return result, summary
 
 
+def calibrate_housing_files(
+    images: list[Path], board: Board, in_air: Path, kind: str, fixed: dict[str, float], out: Path, fmt: str,
+    camera_name: str, overlay: Path | None, parameters: dict,
+) -> tuple[HousingCalibration, dict]:  # fmt: skip
+    """The housing (``kind`` flat or dome) from underwater images of the pattern, the intrinsics of
+    the in-air camera file ``in_air``; its nominal housing, where the file's ``housing:`` block is of
+    that kind, or the defaults, with ``fixed`` (medium_index, glass_index, thickness, radius) over it,
+    is where the fit starts and what it holds fixed. Written to ``out`` as `calibrate_camera_files`
+    writes, the housing's covariance in the .meta.json."""
+    if fmt == "visp":
+        raise VservoError("ViSP's camera XML has no place for a housing: write --format ros or opencv")
+    paths = image_files.expand(images)
+    _refuse_repeated(paths)
+    camera = read_camera(in_air)
+    nominal = camera.housing if camera.housing is not None and camera.housing.kind == kind else Housing(kind)
+    start = replace(nominal, **{k: v for k, v in fixed.items() if v is not None})
+    views = [(str(p), image_files.read_image(p)[0]) for p in paths]
+    result = calibrate_housing(views, board, replace(camera, housing=None), start)
+    if overlay is not None:
+        _write_overlays(overlay, paths, board, result)
+    write_camera(result.camera, out, fmt, camera_name)
+    summary = _summary(result) | {"housing": _housing_summary(result.fit)}
+    write_meta(out, [*paths, Path(in_air)], parameters, calibration=summary, covariance=result.covariance)
+    return result, summary
+
+
+def _housing_summary(fit: HousingFit) -> dict:
+    """The calibrated housing's block and, for a flat port, its normal's tilt from the optical axis and that tilt's σ."""
+    h = fit.housing
+    block = {"kind": h.kind, "medium_index": h.medium_index, "glass_index": h.glass_index, "thickness": h.thickness}
+    block |= {"distance": h.distance, "normal": list(h.normal)} if h.kind == "flat" else {"radius": h.radius, "offset": list(h.offset)}
+    out = dict(block)
+    if h.kind == "flat":
+        out["tilt_deg"] = float(np.degrees(np.arccos(np.clip(h.normal[2], -1.0, 1.0))))
+        out["tilt_std_deg"] = fit.tilt_std_deg
+    return out
+
+
 def _refuse_repeated(paths: list[Path]) -> None:
     """The same view twice weighs it twice and shrinks the σ as if it were new evidence: refused."""
     first: dict[str, Path] = {}
@@ -53,7 +93,7 @@ def _refuse_repeated(paths: list[Path]) -> None:
         first[digest] = p
 
 
-def _summary(result: IntrinsicCalibration) -> dict:
+def _summary(result: IntrinsicCalibration | HousingCalibration) -> dict:
     cam = result.camera
     names = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
     return {

@@ -1,25 +1,30 @@
 """Recorded datasets with their truth (`vservo synth`): a scenario run with rendered images, written
 as an MCAP file, a ROS 1 or ROS 2 bag or an image folder, beside the files needed to process it and
-the ground truth. Everything is written into a hidden sibling folder and moved into place when the
-run is over, so that an interrupted or failed synth leaves nothing behind.
+the ground truth; and calibration sets, views of a chessboard in air or through a housing. Everything
+is written into a hidden sibling folder and moved into place when the run is over, so that an
+interrupted or failed synth leaves nothing behind.
 """
 
 import os
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 from vservo_cli.core.builtin import resolve
+from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import FAILED, VservoError
 from vservo_cli.core.geometry import to_pose
 from vservo_cli.core.interrupts import deferred
 from vservo_cli.core.names import OK
 from vservo_cli.experiment.loop import run
 from vservo_cli.experiment.scenario import truth
-from vservo_cli.io.atomic import write_bytes
+from vservo_cli.io.atomic import write_bytes, write_text
 from vservo_cli.io.camera_file import write_camera
 from vservo_cli.io.recording import RecordingWriter
 from vservo_cli.io.rig_file import write_rig
 from vservo_cli.io.tables import POSE_COLUMNS, STAMP, write_csv
+from vservo_cli.sim.render import RenderOptions, render_board
+from vservo_cli.vision.calibration import CALIBRATION_BOARD, Board, board_views
 
 RECORDINGS = {"mcap": "recording.mcap", "ros1": "recording.bag", "ros2": "recording", "images": "images"}
 START_TIME = 1704067200.0  # 2024-01-01T00:00:00Z: recordings start at a real epoch, as a robot's do
@@ -130,3 +135,49 @@ def _write_truth(folder: Path, sc, world_truth, record: _Recorder, parameters: d
     write_csv(folder / "truth_poses.csv", POSE_COLUMNS, record.poses, [], parameters)
     columns = ["frame", "t", STAMP, *(f"q{i}" for i in range(n)), "branch", "status"]
     write_csv(folder / "truth_joints.csv", columns, record.joints, [], parameters)
+
+
+CALIBRATION_FILES = ("images", "camera.yaml", "camera_in_air.yaml", "board.yaml", "truth_poses.csv")
+
+
+def synthesize_calibration(
+    cam: Camera, out: Path, views: int, noise: float, seed: int, parameters: dict, on_view=None
+) -> Board:
+    """A calibration set through ``cam`` (behind its housing, if any) into ``out``: ``views`` rendered
+    views of `CALIBRATION_BOARD` (`board_views`) with Gaussian noise of σ ``noise`` grey levels,
+    images/view-NN.png; camera.yaml (the truth, housing included), camera_in_air.yaml (its intrinsics
+    alone, what `vservo calibrate intrinsics --in-air` takes), board.yaml (the pattern) and
+    truth_poses.csv (each view's c_M_b, poses.csv's columns, views 1 s apart). All or nothing, as
+    `synthesize`; returns the board."""
+    import cv2
+
+    out = Path(out)
+    taken = [n for n in CALIBRATION_FILES if (out / n).exists()]
+    if taken:
+        raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")
+    board = CALIBRATION_BOARD
+    poses = board_views(cam, board, views, seed)
+    staging = out / f".synth-{os.getpid()}.partial"
+    fresh = not out.exists()
+    rows = []
+    try:
+        for k, c_M_b in enumerate(poses):
+            image = render_board(board, cam, c_M_b, RenderOptions(noise=noise, seed=seed * 1000 + k))
+            write_bytes(staging / "images" / f"view-{k:02d}.png", cv2.imencode(".png", image)[1].tobytes())
+            t, tu = to_pose(c_M_b)
+            rows.append([k, float(k), k * 10**9, *t, *tu, len(board.object_points()), 0.0, OK])
+            if on_view:
+                on_view()
+        write_camera(cam, staging / "camera.yaml", "ros", name="camera")
+        write_camera(replace(cam, housing=None), staging / "camera_in_air.yaml", "ros", name="camera")
+        write_text(staging / "board.yaml", f"# vservo calibrate intrinsics' --pattern, --rows, --cols and --spacing (m)\n"
+                   f"pattern: {board.pattern}\nrows: {board.rows}\ncols: {board.cols}\nspacing: {board.spacing}\n")  # fmt: skip
+        write_csv(staging / "truth_poses.csv", POSE_COLUMNS, rows, [], parameters)
+        with deferred():
+            for path in staging.iterdir():
+                os.replace(path, out / path.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        if fresh and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+    return board

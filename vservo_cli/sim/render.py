@@ -18,6 +18,7 @@ from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 from vservo_cli.core.housing import Housing, rays
 from vservo_cli.core.target import Tag, Target, visible
 from vservo_cli.sim.water import Water, through_water
+from vservo_cli.vision.calibration import Board
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
 
@@ -283,3 +284,44 @@ def _scene(outlines: list, W: int, H: int, options: RenderOptions) -> np.ndarray
     if x1 > x0 and y1 > y0:
         image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
     return image
+
+
+def render_board(
+    board: Board, cam: Camera, c_M_b: np.ndarray, options: RenderOptions = RenderOptions()
+) -> np.ndarray:
+    """The camera's 8-bit image of a chessboard at pose c_M_b, traced pixel by pixel: each of a
+    pixel's ``supersample``² sub-pixels takes black or white by the parity of the square its ray
+    (through the housing, if any) meets on the board's plane — the inner corners are
+    `Board.object_points`, a white margin of one square around the squares — or the scene's grey
+    level where it misses; the mean of the sub-pixels anti-aliases the edges, then ``options``'
+    blur and noise."""
+    import cv2
+
+    if board.pattern != "chessboard":
+        raise ValueError(f"only a chessboard is rendered, not {board.pattern}")
+    f, W, H = options.supersample, cam.width, cam.height
+    image = np.empty((H, W), np.float32)
+    for top in range(0, H, _BAND):  # a band of rows at a time: a whole image's sub-pixel rays are 0.1 GB a coordinate
+        rows = min(_BAND, H - top)
+        js, is_ = np.meshgrid((np.arange(W * f) - (f - 1) / 2) / f, top + (np.arange(rows * f) - (f - 1) / 2) / f)
+        canvas = _board_levels(board, cam, c_M_b, np.c_[js.ravel(), is_.ravel()], options).reshape(rows * f, W * f)
+        image[top : top + rows] = cv2.resize(canvas.astype(np.float32), (W, rows), interpolation=cv2.INTER_AREA)
+    if options.blur > 0:
+        image = cv2.GaussianBlur(image, (0, 0), options.blur)
+    if options.noise > 0:
+        return _with_noise(image, options.noise, options.seed)
+    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+
+
+_BAND = 60
+
+
+def _board_levels(board: Board, cam: Camera, c_M_b: np.ndarray, uv: np.ndarray, options: RenderOptions) -> np.ndarray:
+    """The grey level the ray of each pixel position uv (N,2) meets: a square's, the margin's or the scene's."""
+    origin, direction = rays(cam.housing or Housing(), pixel_to_normalized(cam, uv))
+    R, t = c_M_b[:3, :3], c_M_b[:3, 3]
+    depth = ((t - origin) @ R[:, 2]) / (direction @ R[:, 2])
+    x, y = np.floor((origin + depth[:, None] * direction - t) @ R[:, :2] / board.spacing).T  # the square
+    on_board = (depth > 0) & (x >= -2) & (x <= board.cols) & (y >= -2) & (y <= board.rows)
+    dark = (x >= -1) & (x < board.cols) & (y >= -1) & (y < board.rows) & ((x + y) % 2 == 0)
+    return np.where(on_board, np.where(dark, options.backing, options.dot), options.scene)

@@ -8,9 +8,12 @@ shifted by spacing.
 """
 
 import functools
+import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from dataclasses import replace as with_camera
+from typing import TypeVar
 
 import numpy as np
 
@@ -25,6 +28,8 @@ DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational", "visp")
 
 
 MIN_IMAGES = 3
+
+T = TypeVar("T")
 
 
 @dataclass(frozen=True)
@@ -59,18 +64,23 @@ class Board:
 def detect(gray: np.ndarray, board: Board) -> np.ndarray | None:
     """(N,2) sub-pixel image points of the pattern in ``gray``, or None when it is not found.
 
-    Circle grids are tried as dark on light, then as light on dark.
+    A chessboard is tried with OpenCV's classic detector (its corners refined by ``cornerSubPix``),
+    then with the sector-based one; circle grids as dark on light, then as light on dark.
     """
     import cv2
 
     if board.pattern == "chessboard":
         flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
         found, corners = cv2.findChessboardCorners(gray, board.size, flags=flags)
-        if not found:
-            return None
+        if not found:  # the sector-based detector finds boards the classic one misses, steeply tilted ones
+            sb = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+            found, corners = cv2.findChessboardCornersSB(gray, board.size, flags=sb)
+            if not found:
+                return None
         corners = corners.reshape(-1, 2).astype(np.float32)
         # A refinement window that stays inside one square, whatever the pattern's size in the image.
-        step = np.min(np.linalg.norm(np.diff(corners.reshape(board.rows, board.cols, 2), axis=1), axis=2))
+        grid = corners.reshape(board.rows, board.cols, 2)
+        step = min(np.min(np.linalg.norm(np.diff(grid, axis=a), axis=2)) for a in (0, 1))
         half = int(np.clip(step / 2 - 1, 2, 11))
         criteria = (cv2.TERM_CRITERIA_EPS | cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
         return cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), criteria).reshape(-1, 2)
@@ -124,15 +134,24 @@ def calibrate_intrinsics(
     distortion: str = "plumb_bob",
     outlier_factor: float = 3.0,
 ) -> IntrinsicCalibration:
-    """Calibrate from (name, grey image or None if unreadable) pairs.
-
-    Images that cannot be read, lack the pattern or differ in size are rejected with the reason; so
-    is, after a first fit, an image whose RMS error exceeds both 1 px and ``outlier_factor`` times
-    the median, and the fit is made again without it. Fewer than three usable images is exit 1.
-    """
+    """Calibrate from (name, grey image or None if unreadable) pairs, rejecting images as
+    `detect_views` and `reject_outliers` do."""
     import cv2
 
     flags = _flags(cv2, distortion)
+    results, size = detect_views(images, board)
+    obj = board.object_points().astype(np.float32)
+    fit = reject_outliers(results, lambda used: _fit(cv2, results, used, obj, size, flags), outlier_factor)
+    if distortion == "visp":  # kud = k1; kdu, ViSP's approximate inverse, fitted over the image
+        fit = with_camera(fit, camera=fit_visp_distortion(fit.camera)[0])
+    return fit
+
+
+def detect_views(
+    images: list[tuple[str, np.ndarray | None]], board: Board
+) -> tuple[list[ImageResult], tuple[int, int] | None]:
+    """Each image's pattern points, or why it has none: unreadable, the pattern not found, or a size
+    other than the first usable image's (which is returned, width and height)."""
     results: list[ImageResult] = []
     size: tuple[int, int] | None = None
     for name, gray in images:
@@ -151,24 +170,25 @@ def calibrate_intrinsics(
             continue
         size = size or (w, h)
         results.append(ImageResult(name, "used", points=points))
+    return results, size
 
-    obj = board.object_points().astype(np.float32)
-    fit = _fit(cv2, results, obj, size, flags)
+
+def reject_outliers(results: list[ImageResult], fit: Callable[[list[ImageResult]], T], outlier_factor: float) -> T:
+    """``fit`` of the images in use (which sets each one's ``rms_px``); then an image whose RMS error
+    exceeds both 1 px and ``outlier_factor`` times the median is rejected with the reason, and the fit
+    made again without it. Fewer than three usable images is exit 1."""
+    result = fit(_usable(results))
     errors = [r.rms_px for r in results if r.status == "used"]
     limit = max(1.0, outlier_factor * float(np.median(errors)))
     outliers = [r for r in results if r.status == "used" and r.rms_px > limit]
     if outliers and len(errors) - len(outliers) >= MIN_IMAGES:
         for r in outliers:
             r.status = f"outlier: {r.rms_px:.2f} px RMS, over {limit:.2f} px"
-        fit = _fit(cv2, results, obj, size, flags)
-    if distortion == "visp":  # kud = k1; kdu, ViSP's approximate inverse, fitted over the image
+        result = fit(_usable(results))
+    return result
 
 
-        fit = with_camera(fit, camera=fit_visp_distortion(fit.camera)[0])
-    return fit
-
-
-def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> IntrinsicCalibration:
+def _usable(results: list[ImageResult]) -> list[ImageResult]:
     used = [r for r in results if r.status == "used"]
     if len(used) < MIN_IMAGES:
         reasons = "; ".join(f"{r.name}: {r.status}" for r in results if r.status != "used")
@@ -177,6 +197,10 @@ def _fit(cv2, results: list[ImageResult], obj: np.ndarray, size, flags: int) -> 
             + (f" ({reasons})" if reasons else ""),
             FAILED,
         )
+    return used
+
+
+def _fit(cv2, results: list[ImageResult], used: list[ImageResult], obj: np.ndarray, size, flags: int) -> IntrinsicCalibration:
     rms, K, dist, rvecs, tvecs, std, _, _ = cv2.calibrateCameraExtended(
         [obj] * len(used), [r.points.astype(np.float32) for r in used], size, None, None, flags=flags
     )
@@ -227,31 +251,66 @@ def _intrinsics_covariance(cv2, used, obj, K, dist, rvecs, tvecs, free: list[int
         return None
 
 
+# The board of a synthetic calibration set: 24 x 32 inner corners 2.5 mm apart (78 x 58 mm), dense and
+# small enough to fill the image close to the port, where a housing's refraction shows most: a flat
+# port's distance d0 is seen only in how the rays' bending grows with their angle, and a larger board
+# held farther off shows it less (σ of d0 0.35 mm here, 0.75 mm with 4 mm squares, 20 views, 0.3 px).
+CALIBRATION_BOARD = Board("chessboard", 24, 32, 0.0025)
+
+
+def board_views(
+    cam: Camera, board: Board, views: int = 20, seed: int = 0, fill: tuple[float, float] = (0.85, 1.0),
+    tilt: float = math.radians(60),
+) -> list[np.ndarray]:  # fmt: skip
+    """Poses c_M_b of ``board`` for a calibration set through ``cam`` (and its housing): each view
+    tilted by up to ``tilt`` about an axis in the image plane and turned up to ±0.5 rad about the
+    optical axis, at the distance where its diagonal (margin included) spans a ``fill`` fraction of the image's
+    (paraxially: a flat port's focal length is the lens's times the medium's index), shifted within
+    what is left; a view is kept when the whole board, a margin of one square around its outer
+    squares, lands in the image (the pattern's detectors need to see its border)."""
+    rng = np.random.default_rng(seed)
+    b_P = board.object_points()
+    s, w, h_ = board.spacing, board.cols + 1, board.rows + 1  # the margin's corners: (-2s, -2s) to (w s, h s)
+    edge = np.linspace(0.0, 1.0, 16)[:, None]
+    corners = np.array([[-2.0, -2.0], [w, -2.0], [w, h_], [-2.0, h_], [-2.0, -2.0]]) * s
+    outline = np.concatenate([a + edge * (b - a) for a, b in itertools.pairwise(corners)])
+    outline = np.c_[outline, np.zeros(len(outline))]
+    centre = from_pose(-b_P.mean(axis=0), np.zeros(3))
+    diagonal = float(np.linalg.norm(np.ptp(outline, axis=0)))
+    h = cam.housing
+    f = cam.px * (h.medium_index if h is not None and h.kind == "flat" else 1.0)
+    size = np.array([cam.width, cam.height], dtype=float)
+    out: list[np.ndarray] = []
+    for _ in range(1000 * views):
+        if len(out) == views:
+            return out
+        a, angle, k = rng.uniform(0, 2 * math.pi), tilt * math.sqrt(rng.uniform()), rng.uniform(*fill)
+        z = f * diagonal / (k * float(np.hypot(*size)))
+        xy = rng.uniform(-1, 1, 2) * (1 - k) * size / (2 * f) * z
+        c_M_b = from_pose(np.array([*xy, z]), np.array([math.cos(a) * angle, math.sin(a) * angle,
+                                                         rng.uniform(-0.5, 0.5)])) @ centre  # fmt: skip
+        uv = project(cam, outline @ c_M_b[:3, :3].T + c_M_b[:3, 3])
+        if np.all(np.isfinite(uv)) and np.all((uv >= 0) & (uv <= size - 1)):
+            out.append(c_M_b)
+    raise VservoError(f"no {views} views of a {board.rows}x{board.cols} board fit a {cam.width}x{cam.height} image")
+
+
 @functools.lru_cache(maxsize=16)
 def underwater_pinhole(cam: Camera, views: int = 20, seed: int = 0) -> Camera:
     """The pinhole (OpenCV's k1 k2 p1 p2 k3) that a calibration finds from views of a board under
     water through ``cam``'s housing, noise-free: Lavest et al. 2000's in-water calibration, whose
     focal length absorbs most of the index and distortion part of the rest — a pinhole all the same,
-    wrong where a ray's bending is not radial about the image's centre. The board: 11 x 8 points
-    40 mm apart, seen from 0.6 to 1.4 m, tilted up to 35° and spread over the image."""
+    wrong where a ray's bending is not radial about the image's centre. The views: `board_views` of
+    `CALIBRATION_BOARD`, the set `vservo synth calibration` renders."""
     import cv2
 
-    rng = np.random.default_rng(seed)
-    grid = np.stack(np.meshgrid(np.arange(11), np.arange(8)), axis=-1).reshape(-1, 2) * 0.04
-    obj = np.c_[grid - grid.mean(axis=0), np.zeros(len(grid))]
-    objects, images = [], []
-    while len(objects) < views:
-        z = rng.uniform(0.6, 1.4)
-        xy = rng.uniform(-0.3, 0.3, 2) * z
-        M = from_pose(np.array([*xy, z]), rng.uniform(-0.6, 0.6, 3) * np.array([1.0, 1.0, 0.5]))
-        uv = project(cam, obj @ M[:3, :3].T + M[:3, 3])
-        if np.all(np.isfinite(uv)) and np.all((uv >= 0) & (uv <= [cam.width - 1, cam.height - 1])):
-            objects.append(obj.astype(np.float32))
-            images.append(uv.astype(np.float32))
+    b_P = CALIBRATION_BOARD.object_points()
+    images = [project(cam, b_P @ M[:3, :3].T + M[:3, 3]).astype(np.float32) for M in board_views(cam, CALIBRATION_BOARD, views, seed)]
     pinhole = with_camera(cam, housing=None)
     _, K, dist, _, _ = cv2.calibrateCamera(
-        objects, images, (cam.width, cam.height), pinhole.K.copy(), np.zeros(5), flags=cv2.CALIB_USE_INTRINSIC_GUESS
-    )
+        [b_P.astype(np.float32)] * views, images, (cam.width, cam.height), pinhole.K.copy(), np.zeros(5),
+        flags=cv2.CALIB_USE_INTRINSIC_GUESS,
+    )  # fmt: skip
     d = dist.ravel()
     return with_camera(pinhole, px=float(K[0, 0]), py=float(K[1, 1]), u0=float(K[0, 2]), v0=float(K[1, 2]),
                        dist=(*map(float, d[:5]), 0.0, 0.0, 0.0))  # fmt: skip
