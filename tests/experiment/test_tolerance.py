@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from tests.conftest import run_vservo
+from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.jobs import Outcome
@@ -336,3 +337,38 @@ def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_is_left(tm
     (words,) = reading(tasks[0], budgets, (0.01, 0.001))
     assert "no calibration's budget reaches 0.01 mm / 0.001°" in words
     assert "the pixel noise (0.3 px)" in words and "stopping rule" in words
+
+
+def test_tolerances_from_a_housing_calibration(tmp_path):
+    """A camera file `calibrate intrinsics --housing flat` wrote: its housing covariance becomes the
+    `housing` source's correlated errors — the distance's as it is, the normal's components turned into
+    the θu that rotates the believed normal — for a refractive belief only, and a dome scenario refuses
+    a flat port's file. Drawn through the factor and applied as the scenario applies them, the believed
+    normals' (x, y) scatter with the file's covariance (200 000 draws, within 2 %)."""
+    from vservo_cli.core.geometry import rotation
+    from vservo_cli.experiment.tolerance import from_files, make_task
+
+    normal = np.array([0.03, -0.02, 1.0]) / np.linalg.norm([0.03, -0.02, 1.0])
+    (tmp_path / "cam.yaml").write_text(
+        "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1000, 0, 320, 0, 1000, 240, 0, 0, 1]}\n"
+        f"housing: {{kind: flat, medium_index: 1.34, distance: 0.02, normal: {normal.tolist()}}}\n"
+    )
+    C = np.array([[1.2e-7, 2e-9, -1e-9], [2e-9, 4e-8, 1e-8], [-1e-9, 1e-8, 3e-8]])
+    names = ["housing.distance", "housing.normal.x", "housing.normal.y"]
+    meta = {"covariance": {"parameters": names, "matrix": C.tolist()},
+            "calibration": {"images": [{"status": "used"}] * 20}}  # fmt: skip
+    (tmp_path / "cam.meta.json").write_text(json.dumps(meta))
+    (c,) = from_files(tmp_path / "cam.yaml", None)
+    assert c.source == "housing" and c.count == 20
+    assert c.columns == ["errors.housing.distance", "errors.housing.normal.0", "errors.housing.normal.1"]
+    z = np.random.default_rng(3).standard_normal((200_000, 3))
+    e = z @ c.factor.T
+    turned = np.array([rotation(np.array([a, b, 0.0])) @ normal for a, b in e[:, 1:]]) - normal
+    drawn = np.cov(np.c_[e[:, 0], turned[:, :2]].T)
+    assert np.allclose(drawn, C, rtol=0.02, atol=0.02 * np.sqrt(np.outer(np.diag(C), np.diag(C))))
+    task = make_task("underwater-table2-trans-flat", ["believed_camera=refractive"], 4, 0, ("camera", "housing", "rig"), [c])
+    assert [v.column for v in task.variables if v.source == "housing"] == [f"housing:z{i}" for i in range(3)]
+    in_air = make_task("underwater-table2-trans-flat", [], 4, 0, ("camera", "housing", "rig"), [c])
+    assert "housing" not in in_air.correlated
+    with pytest.raises(VservoError, match=r"behind a dome port; .* calibrated a flat one"):
+        make_task("underwater-table2-trans-dome", ["believed_camera=refractive"], 4, 0, ("camera", "housing", "rig"), [c])

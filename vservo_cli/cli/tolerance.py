@@ -35,7 +35,8 @@ def tolerance(
         "--tolerances-from",
         metavar="CAMERA_FILE RIG_FILE",
         help="Draw the camera's and the rig's errors from these calibrations' covariances (their .meta.json; "
-        "- for one keeps the scenario's tolerances).",
+        "- for one keeps the scenario's tolerances); a camera file `calibrate intrinsics --housing` wrote gives "
+        "the believed housing's errors (a refractive belief's).",
     ),
     target_mm: float = typer.Option(
         5.0, help="Precision to reach: the 95th percentile of the translation error (mm)."

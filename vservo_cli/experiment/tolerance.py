@@ -203,14 +203,37 @@ def from_files(camera_file, rig_file) -> list[Correlated]:
         scale = np.array([1 / getattr(cam, names[i]) if names[i] in relative else 1.0 for i in keep])
         images = _field(doc, "images", list)
         used = sum(isinstance(r, dict) and r.get("status") == "used" for r in images)
-        cov = cov[np.ix_(keep, keep)] * np.outer(scale, scale)
-        out.append(Correlated("camera", [columns[names[i]] for i in keep], cov, used, str(path)))
+        if keep:
+            intrinsics = cov[np.ix_(keep, keep)] * np.outer(scale, scale)
+            out.append(Correlated("camera", [columns[names[i]] for i in keep], intrinsics, used, str(path)))
+        housing = [i for i, n in enumerate(names) if n.startswith("housing.")]
+        if housing and cam.housing is not None:
+            A, housing_columns = _housing_errors(cam.housing, [names[i] for i in housing])
+            out.append(Correlated("housing", housing_columns, A @ cov[np.ix_(housing, housing)] @ A.T, used, str(path)))
     if rig_file is not None:
         path = Path(rig_file)
         doc, names, cov = meta(path, "rig")
         poses = _field(doc, "poses", int)
         out.append(Correlated("rig", [f"errors.rig.{n}" for n in names], cov, poses, str(path)))
     return out
+
+
+def _housing_errors(h, names: list[str]) -> tuple[np.ndarray, list[str]]:
+    """The linear map from a housing calibration's parameters (`vision.housing_calibration.FREE`,
+    named housing.*) to the scenario's errors.housing columns, and those columns: the distance and
+    the dome's offset as they are; the flat port's normal components (x, y; z follows on the unit
+    sphere) to the θu that turns the normal by as much, θu = n × δn, of which the two components a
+    tolerance study varies."""
+    if h.kind == "flat" and names == ["housing.distance", "housing.normal.x", "housing.normal.y"]:
+        n = np.array(h.normal)
+        dn = np.array([[1.0, 0.0], [0.0, 1.0], [-n[0] / n[2], -n[1] / n[2]]])  # δn per δnx, δny
+        A = np.zeros((3, 3))
+        A[0, 0] = 1.0
+        A[1:, 1:] = np.cross(n, dn.T).T[:2]  # column j: n × (δn of the j-th component)
+        return A, ["errors.housing.distance", "errors.housing.normal.0", "errors.housing.normal.1"]
+    if h.kind == "dome" and names == [f"housing.offset.{a}" for a in "xyz"]:
+        return np.eye(3), [f"errors.housing.offset.{i}" for i in range(3)]
+    raise VservoError(f"a {h.kind} housing's covariance over {', '.join(names)}: not one `vservo calibrate intrinsics --housing` writes")
 
 
 @dataclass
@@ -308,7 +331,12 @@ def make_task(
         )
     world = truth(sc)
     n_joints, n_dots = world.robot.nq, len(world.target.ids)
-    correlated = {c.source: c for c in correlated if c.source in only}
+    correlated = {c.source: c for c in correlated if c.source in only and (c.source != "housing" or _housing(sc))}
+    if "housing" in correlated:
+        kind = "flat" if "errors.housing.distance" in correlated["housing"].columns else "dome"
+        if kind != sc.camera.housing.kind:
+            raise VservoError(f"{scenario}: its camera is behind a {sc.camera.housing.kind} port; "
+                              f"{correlated['housing'].origin} calibrated a {kind} one")  # fmt: skip
     vs = [v for v in variables(sc, n_joints, n_dots, only) if v.source not in correlated]
     vs += [
         Variable(c.source, f"{c.source}:z{i}", 1.0)
@@ -541,7 +569,7 @@ def plan_study(
     files = [None if str(f) == "-" else f for f in tolerance_files]
     correlated = from_files(*files) if files else []
     notes += [
-        f"{c.source}: errors drawn from {c.origin} ({c.count} {'images' if c.source == 'camera' else 'poses'})"
+        f"{c.source}: errors drawn from {c.origin} ({c.count} {'poses' if c.source == 'rig' else 'images'})"
         for c in correlated
     ]
     tasks = [make_task(n, sets, samples, seed, tuple(only) or SOURCES, correlated, budget_runs) for n in names]
