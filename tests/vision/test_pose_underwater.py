@@ -79,10 +79,9 @@ def test_behind_the_port_the_pose_is_as_good_as_in_air(port):
 def test_the_underwater_pinhole_is_lavest_s():
     """Behind a flat port the calibrated focal length is the lens's times about the index (within
     3 %) and its radial distortion pincushion (k1 > 0); behind a centred dome, the lens's own (0.5 %)
-    without distortion to speak of. On poses it was not fitted on (0.7-1.4 m away, the board's views
-    0.2 m), the pinhole's own pose of the port's pixels reprojects them within 0.5 px (0.007-0.05
-    here) yet lies up to 2 cm from the true pose (12 mm and 0.63° here, the tilted port's): what
-    believing a pinhole costs."""
+    without distortion to speak of. On poses it was not fitted on, the pinhole's own pose of the
+    port's pixels reprojects them within 0.5 px (0.001-0.015 here) yet lies up to 2 cm from the true
+    pose (11 mm and 0.47° here, the tilted port's): what believing a pinhole costs."""
     flat = underwater_pinhole(replace(AIR, housing=HOUSINGS["flat"]))
     assert flat.housing is None and flat.px == pytest.approx(1.34 * AIR.px, rel=0.03) and flat.dist[0] > 0
     dome = underwater_pinhole(replace(AIR, housing=Housing("dome", 1.34, radius=0.05)))

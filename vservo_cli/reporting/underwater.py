@@ -77,6 +77,48 @@ def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str
     return counts
 
 
+def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float, float]]:
+    """What believing a pinhole costs across the image: a plane filling the image ``depth`` metres in
+    front of the camera, each of its points on a pixel's ray through the true port (`core.housing`),
+    posed by the in-air calibration and by the pinhole calibrated under water (`underwater_pinhole`)
+    as `estimate_pose` poses it (the pose absorbs what a rigid motion can), behind the underwater
+    scenarios' flat and dome ports; each pixel's remaining error as a map: ``path``. Returns each
+    panel's largest remaining error (px) and how far its pose lies from the true one (mm, deg)."""
+    from vservo_cli.core.camera import pixel_to_normalized, project
+    from vservo_cli.core.geometry import thetau
+    from vservo_cli.core.housing import rays
+    from vservo_cli.vision.calibration import underwater_pinhole
+    from vservo_cli.vision.pose import estimate_pose
+
+    panels, found = [], {}
+    for port in PORTS:
+        cam = build(load_scenario(f"underwater-table1-{port}")).true.camera
+        u, v = np.meshgrid(np.linspace(0, cam.width - 1, 33), np.linspace(0, cam.height - 1, 25))
+        uv = np.c_[u.ravel(), v.ravel()]
+        origin, direction = rays(cam.housing, pixel_to_normalized(cam, uv))
+        c_P = origin + ((depth - origin[:, 2]) / direction[:, 2])[:, None] * direction  # the plane, posed at I
+        for label, belief in (("in-air", replace(cam, housing=None)), ("in-water", underwater_pinhole(cam))):
+            c_M_o = estimate_pose(c_P, uv, belief).c_M_o
+            error = np.hypot(*(project(belief, c_P @ c_M_o[:3, :3].T + c_M_o[:3, 3]) - uv).T).reshape(u.shape)
+            title = f"{port} port, {label} pinhole"
+            panels.append((title, u, v, error))
+            found[title] = (float(error.max()), 1e3 * float(np.linalg.norm(c_M_o[:3, 3])),
+                            float(np.degrees(np.linalg.norm(thetau(c_M_o[:3, :3])))))  # fmt: skip
+    plt, fig, ax = _figure(1, len(panels), (3.4 * len(panels), 3.0))
+    for a, (title, u, v, error) in zip(ax, panels, strict=True):
+        shown = a.contourf(u, v, error, levels=12, cmap="viridis")
+        fig.colorbar(shown, ax=a, shrink=0.8, label="px")
+        a.set_ylim(v.max(), 0)
+        a.set_aspect("equal")
+        a.set_title(f"{title}: ≤ {error.max():.2g} px", fontsize=9)
+        a.set_xticks([])
+        a.set_yticks([])
+    fig.suptitle(f"A pinhole's reprojection error after its best pose of a plane {depth:.2f} m away, through each port",
+                 fontsize=10)  # fmt: skip
+    _save(plt, fig, path)
+    return found
+
+
 def underwater_section(results: dict, plots: Path) -> list[str]:
     """The section's lines: the runs in air and behind each port in clear and turbid water, whether
     5 mm / 1° holds on the true error, what the tracker missed and mistook, and the 300 mm move's
@@ -148,6 +190,18 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         + "; ".join(f"{label} {good} of {n}" for label, (good, n) in counts.items()) + ".",
         "",
         "![water](plots/water.png)",
+    ]
+    sc = load_scenario("underwater-table1-flat")
+    depth = float(World(build(sc).true).c_M_o()[2, 3])
+    found = plot_pinhole_error(plots / "pinhole.png", depth)
+    lines += [
+        "",
+        f"pinhole.png: a plane filling the image {depth:.2f} m away (the task's range), seen through each port and "
+        "posed by each belief's pinhole; the map is what the pose cannot absorb. "
+        + "; ".join(f"{k}: up to {px:.2g} px, the pose {mm:.1f} mm and {deg:.2f}° off" for k, (px, mm, deg) in found.items())
+        + ". The in-water pinhole is fitted on views of a board at the tasks' range.",
+        "",
+        "![pinhole](plots/pinhole.png)",
     ]
     return [*lines, ""]
 

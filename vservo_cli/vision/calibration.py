@@ -295,17 +295,24 @@ def board_views(
     raise VservoError(f"no {views} views of a {board.rows}x{board.cols} board fit a {cam.width}x{cam.height} image")
 
 
+# The board a pinhole is calibrated under water on: 8 x 11 inner corners 40 mm apart, which fills the
+# image at the tasks' range (about 1 m), where a pinhole fitted to a port's rays is least wrong.
+WORKING_RANGE_BOARD = Board("chessboard", 8, 11, 0.04)
+
+
 @functools.lru_cache(maxsize=16)
 def underwater_pinhole(cam: Camera, views: int = 20, seed: int = 0) -> Camera:
     """The pinhole (OpenCV's k1 k2 p1 p2 k3) that a calibration finds from views of a board under
     water through ``cam``'s housing, noise-free: Lavest et al. 2000's in-water calibration, whose
     focal length absorbs most of the index and distortion part of the rest — a pinhole all the same,
-    wrong where a ray's bending is not radial about the image's centre. The views: `board_views` of
-    `CALIBRATION_BOARD`, the set `vservo synth calibration` renders."""
+    wrong where a ray's bending is not radial about the image's centre, and at ranges other than the
+    calibration's (a port's rays do not meet in one point). The views: `board_views` of
+    `WORKING_RANGE_BOARD`."""
     import cv2
 
-    b_P = CALIBRATION_BOARD.object_points()
-    images = [project(cam, b_P @ M[:3, :3].T + M[:3, 3]).astype(np.float32) for M in board_views(cam, CALIBRATION_BOARD, views, seed)]
+    b_P = WORKING_RANGE_BOARD.object_points()
+    images = [project(cam, b_P @ M[:3, :3].T + M[:3, 3]).astype(np.float32)
+              for M in board_views(cam, WORKING_RANGE_BOARD, views, seed)]  # fmt: skip
     pinhole = with_camera(cam, housing=None)
     _, K, dist, _, _ = cv2.calibrateCamera(
         [b_P.astype(np.float32)] * views, images, (cam.width, cam.height), pinhole.K.copy(), np.zeros(5),
