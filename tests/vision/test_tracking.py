@@ -63,6 +63,24 @@ def test_occluded_dot_is_predicted_then_reacquired_where_it_is(backend):
     assert np.linalg.norm(results[15].uv[1] - truth[15].centroids[1]) < 0.1
 
 
+def test_a_dot_merged_with_a_snow_particle_is_predicted_not_measured(backend):
+    """A bright particle stuck to a dot's side for five frames (its blob half again as large, its
+    centroid pulled 2-3 px off): the dot is `predicted` by the pose of the others, within 1 px, and
+    not `tracked` where the merged blob's centroid lies; once the particle has gone, `reacquired`."""
+    frames, truth = rendered(PLATE, plate_poses(30))
+    for k in range(10, 15):
+        image = frames[k].image.copy()
+        r = np.sqrt(truth[k].areas[1] / np.pi)
+        centre = truth[k].centroids[1] + [1.5 * r, 0.0]
+        cv2.circle(image, tuple(int(c) for c in centre), int(0.75 * r), 235, -1)
+        frames[k] = Frame(k, frames[k].stamp_ns, image, frames[k].name)
+    results = list(track_sequence(frames, PLATE, CAM, (np.array(PLATE.ids), truth[0].centroids)))
+    assert [r.status[1] for r in results[9:17]] == ["tracked"] + ["predicted"] * 5 + ["reacquired", "tracked"]
+    for r, t in zip(results[10:15], truth[10:15], strict=True):
+        assert np.linalg.norm(r.uv[1] - t.centroids[1]) < 1.0
+    assert {s for r in results for s in (*r.status[:1], *r.status[2:])} == {"tracked"}
+
+
 @pytest.mark.slow
 def test_cylinder_dots_turning_away_are_hidden_and_come_back(backend):
     """The cylinder turning about its axis: no dot is reported measured while it faces away, dots

@@ -137,6 +137,13 @@ class DotTracker:
 
     def _finish_model_based(self, gray, found, uv, area, status):
         opts, target, cam = self.options, self.target, self.cam
+        swollen: set[int] = set()
+        if self.c_M_o is not None:  # at the last pose's areas: a swollen blob is kept out of this pose too
+            prior = self._expected_areas(self.c_M_o)
+            limit = self._swelling_limit(found, prior)
+            swollen = {r for r, m in found.items() if m.area > limit * prior[r]}
+            for r in swollen:
+                del found[r]
         rows = np.array(sorted(found), dtype=int)
         pose = None
         if len(rows) >= 4:
@@ -165,6 +172,7 @@ class DotTracker:
             axis=1,
         )
         size = self._expected_areas(pose)
+        limit = self._swelling_limit(found, size)
         for row in range(len(target.ids)):
             m = found.get(row)
             consistent = m is not None and distance(m.uv, predicted[row]) <= opts.gate + 0.5 * math.sqrt(
@@ -180,8 +188,8 @@ class DotTracker:
                 self.dots.pop(row, None)
                 continue
             # not measured, or not where the model puts it: look for the dot at its prediction
-            m = self._reacquire(gray, predicted[row], size[row], found)
-            if m is not None:
+            m = None if row in swollen else self._reacquire(gray, predicted[row], size[row], found)
+            if m is not None and m.area <= limit * size[row]:
                 self._update(row, m, REACQUIRED)
                 uv[row], area[row], status[row] = m.uv, m.area, REACQUIRED
             else:
@@ -190,6 +198,14 @@ class DotTracker:
                 self.dots[row] = Dot(predicted[row], size[row], fg, bg, np.zeros(2), PREDICTED)
                 uv[row], status[row] = predicted[row], PREDICTED
         return uv, area, status
+
+    def _swelling_limit(self, found: dict[int, DotMeasure], size: np.ndarray) -> float:
+        """The largest measured area over the model's expected one that is a dot alone: ``max_swelling``
+        times that ratio's median over the dots found (four or more; no limit otherwise). A larger blob
+        is a dot merged with one beside it (marine snow drifting by), its centroid pulled off. The median
+        cancels what every dot shares: the believed camera's scale (in air, under water) and the blur."""
+        ratio = [m.area / size[r] for r, m in found.items() if size[r] > 0]
+        return self.options.max_swelling * float(np.median(ratio)) if len(ratio) >= 4 else math.inf
 
     def _levels(self) -> tuple[float, float]:
         measured = [d for d in self.dots.values() if d.status in MEASURED]
