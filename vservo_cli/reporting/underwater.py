@@ -7,6 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
+from vservo_cli.core.camera import pixel_to_normalized, project
+from vservo_cli.core.geometry import thetau
+from vservo_cli.core.housing import rays
 from vservo_cli.core.names import IMAGES
 from vservo_cli.core.target import visible
 from vservo_cli.experiment.loop import centre_head
@@ -18,6 +21,8 @@ from vservo_cli.reporting.paper import TABLE1, TABLE2
 from vservo_cli.reporting.variants import HEADER, outcome_row
 from vservo_cli.sim.water import PRESETS
 from vservo_cli.sim.world import EDGE_ON_COS, MISTAKEN_PX, TrackedImages, World
+from vservo_cli.vision.calibration import underwater_pinhole
+from vservo_cli.vision.pose import estimate_pose
 
 # each task's calibrated row in air, and its runs behind each port in each water (`underwater-*`)
 PORTS = ("flat", "dome")
@@ -84,12 +89,6 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
     as `estimate_pose` poses it (the pose absorbs what a rigid motion can), behind the underwater
     scenarios' flat and dome ports; each pixel's remaining error as a map: ``path``. Returns each
     panel's largest remaining error (px) and how far its pose lies from the true one (mm, deg)."""
-    from vservo_cli.core.camera import pixel_to_normalized, project
-    from vservo_cli.core.geometry import thetau
-    from vservo_cli.core.housing import rays
-    from vservo_cli.vision.calibration import underwater_pinhole
-    from vservo_cli.vision.pose import estimate_pose
-
     panels, found = [], {}
     for port in PORTS:
         cam = build(load_scenario(f"underwater-table1-{port}")).true.camera
