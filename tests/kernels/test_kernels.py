@@ -533,7 +533,8 @@ def test_tag_corner_fits_match_python(visp_images):
 )
 def test_refraction_through_a_port_matches_python(port):
     """housing.normalized, compiled and in NumPy, over points seen across a wide image and behind
-    and at the port: the same rays to 1e-13 of their size (rays 40 wide at the most oblique), NaN alike."""
+    and at the port: the same rays to 1e-13 of their size (rays 40 wide at the most oblique), NaN alike;
+    and housing.rays, the rays of pixels out to 56° off the axis, the same to 1e-13."""
     from vservo_cli.core.housing import Housing, normalized
 
     housing = Housing(medium_index=1.34, **port)
@@ -546,3 +547,12 @@ def test_refraction_through_a_port_matches_python(port):
         b = normalized(housing, c_P)
     np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=1e-13, atol=1e-14)
+    from vservo_cli.core.housing import rays
+
+    xy = np.c_[rng.uniform(-1.5, 1.5, (300, 2))]
+    with kernels.using("compiled"):
+        a = np.hstack(rays(housing, xy))
+    with kernels.using("python"):
+        b = np.hstack(rays(housing, xy))
+    np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+    np.testing.assert_allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=1e-13, atol=1e-15)

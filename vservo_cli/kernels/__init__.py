@@ -64,7 +64,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
 COMPILED = (
     "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
     "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
-    "refine_quads", "rotation", "seen", "thetau", "warm_run", "housing_normalized",
+    "refine_quads", "rotation", "seen", "thetau", "warm_run", "housing_normalized", "housing_rays",
 )  # fmt: skip
 BACKENDS = ("compiled", "python")
 backend = "python"  # which one runs; read it through `active()`, set it through `use()`

@@ -1617,6 +1617,32 @@ static PyObject *k_housing_normalized(PyObject *self, PyObject *const *args, Py_
     Py_RETURN_NONE;
 }
 
+static PyObject *k_housing_rays(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* housing_rays(housing, xy, origin, direction): for each normalised point xy (N,2), where its
+     * ray leaves the port (origin, N,3) and its unit direction in the medium (direction, N,3),
+     * housing.rays */
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "housing_rays takes 4 arguments");
+        return NULL;
+    }
+    Doubles d[4];
+    static const char *names[4] = {"housing", "xy", "origin", "direction"};
+    if (get_all(args, d, 4, names, 0xCu) < 0)
+        return NULL;
+    Py_ssize_t n = d[1].n / 2;
+    if (d[0].n != HOUSING_SIZE || d[1].n != 2 * n || d[2].n != 3 * n || d[3].n != 3 * n ||
+        (d[0].data[0] != 1.0 && d[0].data[0] != 2.0)) {
+        release(d, 4);
+        PyErr_SetString(PyExc_ValueError, "housing_rays: housing (12,) of a flat or dome port, xy (N,2), origin and direction (N,3)");
+        return NULL;
+    }
+    for (Py_ssize_t i = 0; i < n; i++)
+        housing_ray(d[0].data, d[1].data[2 * i], d[1].data[2 * i + 1], d[2].data + 3 * i, d[3].data + 3 * i);
+    release(d, 4);
+    Py_RETURN_NONE;
+}
+
 /* ------------------------------------------------------------------------------------------ */
 /* The closed loop's small transforms (geometry.py, kinematics.PanTilt, world.seen) */
 
@@ -2351,6 +2377,7 @@ static PyMethodDef methods[] = {
     {"normalize", (PyCFunction)(void (*)(void))k_normalize, METH_FASTCALL, "normalize(uv, camera, iterations, out)"},
     {"housing_normalized", (PyCFunction)(void (*)(void))k_housing_normalized, METH_FASTCALL,
      "housing_normalized(housing, c_P, out)"},
+    {"housing_rays", (PyCFunction)(void (*)(void))k_housing_rays, METH_FASTCALL, "housing_rays(housing, xy, origin, direction)"},
     {"warm_run", (PyCFunction)(void (*)(void))k_warm_run, METH_FASTCALL,
      "warm_run(o_P, uv, ends, camera, previous, rank_tol, restart_rms, with_std, out) -> done"},
     {"pose_warm", (PyCFunction)(void (*)(void))k_pose_warm, METH_FASTCALL,

@@ -142,6 +142,15 @@ def housing_normalized(housing, c_P: np.ndarray) -> np.ndarray:
     return out
 
 
+def housing_rays(housing, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    if housing.kind == "none":
+        return python.housing_rays(housing, xy)
+    xy = _c(xy).reshape(-1, 2)
+    origin, direction = np.empty((len(xy), 3)), np.empty((len(xy), 3))
+    _native.housing_rays(housing.kernel_parameters, xy, origin, direction)
+    return origin, direction
+
+
 def pantilt(
     pan_axis: np.ndarray, a: float, pan_M_tilt: np.ndarray, tilt_axis: np.ndarray, b: float, tilt_M_c: np.ndarray
 ) -> np.ndarray:
@@ -200,6 +209,7 @@ __all__ = [
     "degenerate",
     "head_rates",
     "housing_normalized",
+    "housing_rays",
     "ik_gantry6",
     "ik_rov_arm6",
     "ik_select",
