@@ -25,7 +25,8 @@ class TrackerOptions:
     min_measured_facing: float = 0.15  # nor is a dot measured there used (its centroid drifts off its centre)
     margin: float = 3.0  # a dot this close to the border counts as leaving the image
     min_reacquire_area: float = 10.0  # smaller blobs are too uncertain to be taken for a dot coming back
-    max_swelling: float = 1.3  # a dot's area over the model's, beyond the dots' median ratio, that is not the dot alone
+    max_swelling: float = 1.3  # a dot's area over the model's, beyond its own usual ratio, that is not the dot alone
+    swelling_frames: int = 8  # frames running a dot's blob may be refused as swollen before it is the dot's own
 
 
 @dataclass

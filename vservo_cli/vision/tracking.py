@@ -6,7 +6,8 @@ nearest the prediction, checks it against the previous one (area, shape) and mea
 from the grey-level moments. A failed check grows the window. With a camera the tracker is
 model-based: the pose from the tracked dots predicts every model dot; dots facing away or leaving the
 image are ``hidden``, lost dots get ``predicted`` positions, and a blob found near a prediction is
-verified and ``reacquired``.
+verified and ``reacquired``; a blob grown beyond the dot's usual size for the model (a dot merged with
+marine snow) is not taken for the dot: it is ``predicted`` until the blob is its own again.
 """
 
 import itertools
@@ -78,6 +79,8 @@ class DotTracker:
         self.target, self.cam, self.options = target, cam, options
         self.dots: dict[int, Dot] = {}  # target row → state, for the dots being followed
         self.c_M_o: np.ndarray | None = None
+        self.swelling: dict[int, float] = {}  # target row → its area over the model's, smoothed (`_swollen`)
+        self.refused: dict[int, int] = {}  # target row → how many blobs in a row `_swollen` refused
 
     def start(self, gray: np.ndarray, rows: np.ndarray, uv: np.ndarray) -> None:
         """Initialise from the first frame's positions of some dots (rows of the target). Two clicks
@@ -140,8 +143,7 @@ class DotTracker:
         swollen: set[int] = set()
         if self.c_M_o is not None:  # at the last pose's areas: a swollen blob is kept out of this pose too
             prior = self._expected_areas(self.c_M_o)
-            limit = self._swelling_limit(found, prior)
-            swollen = {r for r, m in found.items() if m.area > limit * prior[r]}
+            swollen = {r for r, m in found.items() if self._swollen(r, m.area, prior[r])}
             for r in swollen:
                 del found[r]
         rows = np.array(sorted(found), dtype=int)
@@ -172,7 +174,6 @@ class DotTracker:
             axis=1,
         )
         size = self._expected_areas(pose)
-        limit = self._swelling_limit(found, size)
         for row in range(len(target.ids)):
             m = found.get(row)
             consistent = m is not None and distance(m.uv, predicted[row]) <= opts.gate + 0.5 * math.sqrt(
@@ -180,17 +181,21 @@ class DotTracker:
             )
             if consistent and inside[row] and measurable[row]:  # where the model puts it, if not edge-on
                 self._update(row, m, TRACKED if self.dots[row].status in MEASURED else REACQUIRED)
+                self._follow_swelling(row, m.area, size[row])
                 uv[row], area[row], status[row] = m.uv, m.area, self.dots[row].status
                 continue
             if not (facing[row] and inside[row]):
                 status[row] = HIDDEN
                 uv[row] = predicted[row] if facing[row] else np.nan
                 self.dots.pop(row, None)
+                self.swelling.pop(row, None)
+                self.refused.pop(row, None)
                 continue
             # not measured, or not where the model puts it: look for the dot at its prediction
             m = None if row in swollen else self._reacquire(gray, predicted[row], size[row], found)
-            if m is not None and m.area <= limit * size[row]:
+            if m is not None and not self._swollen(row, m.area, size[row]):
                 self._update(row, m, REACQUIRED)
+                self._follow_swelling(row, m.area, size[row])
                 uv[row], area[row], status[row] = m.uv, m.area, REACQUIRED
             else:
                 dot = self.dots.get(row)
@@ -199,13 +204,28 @@ class DotTracker:
                 uv[row], status[row] = predicted[row], PREDICTED
         return uv, area, status
 
-    def _swelling_limit(self, found: dict[int, DotMeasure], size: np.ndarray) -> float:
-        """The largest measured area over the model's expected one that is a dot alone: ``max_swelling``
-        times that ratio's median over the dots found (four or more; no limit otherwise). A larger blob
-        is a dot merged with one beside it (marine snow drifting by), its centroid pulled off. The median
-        cancels what every dot shares: the believed camera's scale (in air, under water) and the blur."""
-        ratio = [m.area / size[r] for r, m in found.items() if size[r] > 0]
-        return self.options.max_swelling * float(np.median(ratio)) if len(ratio) >= 4 else math.inf
+    def _swollen(self, row: int, area: float, expected: float) -> bool:
+        """Whether a blob of ``area`` is more than the dot ``row`` alone: its area over the model's
+        expected one grown past ``max_swelling`` times that dot's own smoothed ratio — a dot merged with
+        a blob beside it (marine snow drifting by), its centroid pulled off. Each dot's own ratio holds
+        what the model gets wrong of it (a believed camera's scale under water, the blur, its angle);
+        refused more than ``swelling_frames`` times running, the dot itself has changed: its ratio starts
+        again from the blob."""
+        ratio = self.swelling.get(row)
+        if ratio is None or expected <= 0 or area <= self.options.max_swelling * ratio * expected:
+            return False
+        self.refused[row] = self.refused.get(row, 0) + 1
+        if self.refused[row] > self.options.swelling_frames:  # no particle stays that long: the dot has changed
+            del self.swelling[row], self.refused[row]
+            return False
+        return True
+
+    def _follow_swelling(self, row: int, area: float, expected: float) -> None:
+        """The dot's ratio of measured to expected area, smoothed over the frames it was measured in."""
+        self.refused.pop(row, None)
+        if expected > 0:
+            ratio = self.swelling.get(row)
+            self.swelling[row] = area / expected if ratio is None else ratio + 0.2 * (area / expected - ratio)
 
     def _levels(self) -> tuple[float, float]:
         measured = [d for d in self.dots.values() if d.status in MEASURED]
