@@ -1,6 +1,7 @@
 """Sweeps: grids, resumption after a kill, Dask against local processes, failures as rows; the report."""
 
 import csv
+import itertools
 import json
 import os
 import shutil
@@ -527,7 +528,7 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
 @pytest.mark.slow
 def test_the_report_answers_the_underwater_question(whole_report):
     """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port in
-    clear and turbid water with the in-air belief, and in clear water believing the housing and an
+    clear and turbid water, the controller believing the in-air calibration, the housing and an
     underwater calibration, each verdict on 5 mm / 1° computed from runs.csv's true error ("does not
     hold" where it misses), the tracker's missed and mistaken features per water (none missed in clear
     water), and the 300 mm move's bias beside 300/(1 + E) with E = 1/n − 1."""
@@ -538,7 +539,7 @@ def test_the_report_answers_the_underwater_question(whole_report):
     for task, prefix, sets in (("paper-table1", "underwater-table1", "{}"),
                                ("paper-table2-trans", "underwater-table2-trans", '{"pantilt_control": false}')):  # fmt: skip
         for port in ("flat", "dome"):
-            for water, belief in (("clear", "in-air"), ("turbid", "in-air"), ("clear", "refractive"), ("clear", "in-water")):
+            for water, belief in itertools.product(("clear", "turbid"), ("in-air", "refractive", "in-water")):
                 name = f"{prefix}-{port}" + ("" if water == "clear" else "-turbid") + ("" if belief == "in-air" else f"-{belief}")
                 run = runs[(name, sets)]
                 mm, deg = float(run["error_mm"]), float(run["error_deg"])

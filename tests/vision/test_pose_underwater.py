@@ -54,6 +54,23 @@ def test_a_pose_through_the_port_is_exact_on_exact_pixels(port):
 
 
 @pytest.mark.parametrize("port", sorted(HOUSINGS))
+def test_a_robust_pose_through_the_port_drops_the_wrong_point(port):
+    """One of the plate's five points 15 px from its image (a snow particle taken for a dot): the
+    robust pose through the port drops that point and is exact on the others, from scratch and warm;
+    the pose of all of them is off or diverged."""
+    cam = replace(AIR, housing=HOUSINGS[port])
+    o_P = TARGET.xyz
+    for M in poses(5, 8):
+        uv = project(cam, o_P @ M[:3, :3].T + M[:3, 3])
+        uv[2] += [15.0, -4.0]
+        for previous in (None, M @ from_pose(np.full(3, 0.002), np.full(3, 0.01))):
+            r = estimate_pose(o_P, uv, cam, previous=previous, robust=True)
+            assert r.status == "ok" and r.dropped == 2 and np.abs(r.c_M_o - M).max() < 1e-8
+        plain = estimate_pose(o_P, uv, cam)
+        assert plain.status != "ok" or np.abs(plain.c_M_o - M).max() > 1e-3
+
+
+@pytest.mark.parametrize("port", sorted(HOUSINGS))
 def test_behind_the_port_the_pose_is_as_good_as_in_air(port):
     """Rendered frames (noise σ = 3 grey levels, the dots measured as the tracker does) of 40 poses:
     the 95th percentiles of the translation and rotation errors of the pose through the port within

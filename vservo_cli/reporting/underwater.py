@@ -26,9 +26,9 @@ from vservo_cli.vision.pose import estimate_pose
 
 # each task's calibrated row in air, and its runs behind each port in each water (`underwater-*`)
 PORTS = ("flat", "dome")
-# (water, what the controller believes of the housing): its in-air calibration in clear and turbid
-# water; in clear water, the housing itself and a calibration under water too
-CONDITIONS = (("clear", "in-air"), ("turbid", "in-air"), ("clear", "refractive"), ("clear", "in-water"))
+# (water, what the controller believes of the housing): its in-air calibration, the housing itself and a
+# calibration under water, in clear and in turbid water
+CONDITIONS = tuple((water, belief) for water in ("clear", "turbid") for belief in ("in-air", "refractive", "in-water"))
 WATERS = ("clear", "turbid")
 UNDERWATER_ROWS = [
     ("paper-table1", TABLE1[0][2], "underwater-table1"),

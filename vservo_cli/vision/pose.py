@@ -225,7 +225,11 @@ def estimate_pose(
     if method not in METHODS:
         raise ValueError(f"unknown pose method {method!r}")
     if cam.housing is not None:
-        return refracted_pose(o_P, uv, cam, previous, covariance)
+        result = refracted_pose(o_P, uv, cam, previous, covariance)
+        if robust and len(o_P) >= 5 and not result.rms_px <= robust_threshold_px:
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+                result = _drop_one(o_P, uv, None, cam, result, robust_threshold_px)
+        return result
     if method == "dementhon-lm" and previous is not None:
         result, warm, xy = _warm(o_P, uv, cam, previous, covariance)
         if xy is None:  # too few or degenerate points
@@ -254,21 +258,25 @@ def refracted_pose(
     """The pose through the camera's housing (`core.housing`): Lowe's Levenberg-Marquardt on the
     refracted reprojection error, each point projected through both surfaces of the port, its
     Jacobian by forward differences on `refine_lm`'s update from the left; σ as `pose_std` gives
-    it. Started from ``previous``, else from the pose a pinhole finds with the port's paraxial focal
-    length (a flat port's lens times the medium's index, a dome's the lens's: its centre's rays
-    cross it unbent)."""
+    it. Started from ``previous``, else from `_paraxial_pose`."""
     bad = _check_input(o_P, uv)
     if bad:
         return _no_pose(bad, len(o_P))
     if previous is None:
-        h = cam.housing
-        n = h.medium_index if h.kind == "flat" else 1.0
-        start = estimate_pose(o_P, uv, replace(cam, housing=None, px=cam.px * n, py=cam.py * n), covariance=False)
+        start = _paraxial_pose(o_P, uv, cam)
         if start.c_M_o is None:
             return start
         previous = start.c_M_o
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         return _finish(o_P, _refracted_lm(o_P, uv, cam, previous, max_iterations), covariance=covariance)
+
+
+def _paraxial_pose(o_P: np.ndarray, uv: np.ndarray, cam: Camera) -> PoseResult:
+    """The pose a pinhole finds with the port's paraxial focal length: a flat port's lens times the
+    medium's index, a dome's the lens's (its centre's rays cross it unbent)."""
+    h = cam.housing
+    n = h.medium_index if h.kind == "flat" else 1.0
+    return estimate_pose(o_P, uv, replace(cam, housing=None, px=cam.px * n, py=cam.py * n), covariance=False)
 
 
 _STEP = 1e-8  # of the forward differences: m and rad (the derivatives to about 1e-7 of themselves)
@@ -300,16 +308,21 @@ def _refracted_lm(o_P: np.ndarray, uv: np.ndarray, cam: Camera, c_M_o: np.ndarra
 
 
 def _drop_one(o_P, uv, xy, cam, result, threshold) -> PoseResult:
-    """Leave-one-out: the fit without the point whose removal lowers the error most, if under threshold."""
+    """Leave-one-out: the fit without the point whose removal lowers the error most, if under
+    threshold; through the housing (``xy`` None there) each fit is the refracted one."""
     start = result.c_M_o  # None when the fit of all the points diverged
     best, best_k = None, None
     for k in range(len(o_P)):
         keep = np.arange(len(o_P)) != k
         if _check_input(o_P[keep], uv[keep]):
             continue
-        inits = [start] if start is not None else dementhon(o_P[keep], xy[keep])
-        for M in inits:
-            r = refine_lm(o_P[keep], xy[keep], M, cam.px, cam.py)
+        if cam.housing is not None:
+            inits = [start, _paraxial_pose(o_P[keep], uv[keep], cam).c_M_o]  # the first may sit on the outlier's side
+            fits = [_refracted_lm(o_P[keep], uv[keep], cam, M, 50) for M in inits if M is not None]
+        else:
+            inits = [start] if start is not None else dementhon(o_P[keep], xy[keep])
+            fits = [refine_lm(o_P[keep], xy[keep], M, cam.px, cam.py) for M in inits]
+        for r in fits:
             if best is None or r.cost < best.cost:
                 best, best_k = r, k
     if best is None:
