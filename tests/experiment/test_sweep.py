@@ -285,14 +285,14 @@ def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report)
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 113 distinct when
-    the tables, the suite's runs, the four tag variants and the sixteen underwater runs go through the
-    images (46 of them) and the sensitivity sweep and the fits' runs (each row with and without the
+    """Rows that ask for the same scenario through the same pipeline share one run: 121 distinct when
+    the tables, the suite's runs, the four tag variants and the twenty-four underwater runs go through
+    the images (54 of them) and the sensitivity sweep and the fits' runs (each row with and without the
     fitted value) do not, 70 when everything is feature-level (no variant then). The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 113 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 113
-    assert sum(r["pipeline"] == "images" for r in runs) == 46
+    assert len(runs) == 121 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 121
+    assert sum(r["pipeline"] == "images" for r in runs) == 54
     assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
