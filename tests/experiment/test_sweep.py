@@ -285,14 +285,14 @@ def test_table1_is_judged_over_rough_calibrations_with_an_interval(whole_report)
 
 @pytest.mark.slow
 def test_the_report_runs_each_scenario_once_and_marks_failures(whole_report, quick_report):
-    """Rows that ask for the same scenario through the same pipeline share one run: 121 distinct when
-    the tables, the suite's runs, the four tag variants and the twenty-four underwater runs go through
-    the images (54 of them) and the sensitivity sweep and the fits' runs (each row with and without the
+    """Rows that ask for the same scenario through the same pipeline share one run: 217 distinct when
+    the tables, the suite's runs, the four tag variants and the twenty-four underwater conditions'
+    five runs each go through the images (150 of them) and the sensitivity sweep and the fits' runs (each row with and without the
     fitted value) do not, 70 when everything is feature-level (no variant then). The run whose estimate left the joint
     ranges is listed as unreachable, not converged, and left out of the reading's figure."""
     runs = read(whole_report / "runs.csv")
-    assert len(runs) == 121 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 121
-    assert sum(r["pipeline"] == "images" for r in runs) == 54
+    assert len(runs) == 217 and len({(r["scenario"], r["set"], r["pipeline"]) for r in runs}) == 217
+    assert sum(r["pipeline"] == "images" for r in runs) == 150
     assert len(read(quick_report / "runs.csv")) == 70
     full = {
         r["camera_error"]: r["status"]
@@ -529,28 +529,39 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
 def test_the_report_answers_the_underwater_question(whole_report):
     """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port in
     clear and turbid water, the controller believing the in-air calibration, the housing and an
-    underwater calibration, each verdict on 5 mm / 1° computed from runs.csv's true error ("does not
-    hold" where it misses), the tracker's missed and mistaken features per water (none missed in clear
-    water), and the 300 mm move's bias beside 300/(1 + E) with E = 1/n − 1."""
+    underwater calibration, each condition run with its own seed and seeds 2-5; each verdict counts
+    from runs.csv's true errors the runs within 5 mm / 1° ("does not hold in any" where none is),
+    with the exact 95 % interval and the worst run; the tracker's missed and mistaken features per
+    water over the 60 runs (none missed in clear water), and the 300 mm move's bias beside
+    300/(1 + E) with E = 1/n − 1."""
+    from scipy.stats import binomtest
+
     md = (whole_report / "report.md").read_text()
     section = md.split("## Under water", 1)[1].split("\n## ", 1)[0]
     runs = {(r["scenario"], r["set"]): r for r in read(whole_report / "runs.csv") if r["pipeline"] == "images"}
-    counts = {"clear": [0, 0], "turbid": [0, 0]}
-    for task, prefix, sets in (("paper-table1", "underwater-table1", "{}"),
-                               ("paper-table2-trans", "underwater-table2-trans", '{"pantilt_control": false}')):  # fmt: skip
+    counts = {"clear": [0, 0, 0], "turbid": [0, 0, 0]}
+    for task, prefix, base in (("paper-table1", "underwater-table1", {}),
+                               ("paper-table2-trans", "underwater-table2-trans", {"pantilt_control": False})):  # fmt: skip
         for port in ("flat", "dome"):
             for water, belief in itertools.product(("clear", "turbid"), ("in-air", "refractive", "in-water")):
                 name = f"{prefix}-{port}" + ("" if water == "clear" else "-turbid") + ("" if belief == "in-air" else f"-{belief}")
-                run = runs[(name, sets)]
-                mm, deg = float(run["error_mm"]), float(run["error_deg"])
-                verdict = "holds" if mm <= 5 and deg <= 1 else "does not hold"
-                assert (f"`{task}` behind the {port} port in {water} water, {belief} belief: 5 mm / 1° {verdict} "
-                        f"({mm:.1f} mm, {deg:.2f}°)") in section  # fmt: skip
-                counts[water][0] += int(run["missed_frames"])
-                counts[water][1] += int(run["mistaken_features"])
-    for water, (missed, mistaken) in counts.items():
-        assert f"In {water} water the tracker missed a feature in view in {missed} frames and measured {mistaken} " in section
-    assert counts["clear"][0] == 0  # the tracker loses no dot in clear water
+                seeded = [json.dumps(base)] + [json.dumps({**base, "seed": k}) for k in (2, 3, 4, 5)]
+                errors = [(float(runs[(name, s)]["error_mm"]), float(runs[(name, s)]["error_deg"])) for s in seeded]
+                met = sum(mm <= 5 and deg <= 1 for mm, deg in errors)
+                ci = binomtest(met, 5).proportion_ci(0.95, method="exact")
+                worst = max(errors, key=lambda e: e[0] / 5 + e[1] / 1)
+                word = "holds in all" if met == 5 else "does not hold in any of" if met == 0 else f"holds in {met} of"
+                assert (f"`{task}` behind the {port} port in {water} water, {belief} belief: 5 mm / 1° {word} 5 runs "
+                        f"(95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %; the worst {worst[0]:.1f} mm, "
+                        f"{worst[1]:.2f}°)") in section  # fmt: skip
+                for s in seeded:
+                    counts[water][0] += int(runs[(name, s)]["missed_frames"])
+                    counts[water][1] += int(runs[(name, s)]["mistaken_features"])
+                    counts[water][2] += 1
+    for water, (missed, mistaken, n) in counts.items():
+        assert (f"In {water} water the tracker missed a feature in view in {missed} frames and measured {mistaken} "
+                f"features more than 2 px from where they were, over the {n} runs") in section  # fmt: skip
+    assert counts["clear"][0] == 0 and counts["clear"][2] == 60  # the tracker loses no dot in clear water
     flat = runs[("underwater-table2-trans-flat", '{"pantilt_control": false}')]
     e = 1 / 1.34 - 1
     assert (f"comes out as {float(flat['tx_mm']):.1f} mm by the odometry; the in-air belief is a calibration "

@@ -30,6 +30,9 @@ PORTS = ("flat", "dome")
 # calibration under water, in clear and in turbid water
 CONDITIONS = tuple((water, belief) for water in ("clear", "turbid") for belief in ("in-air", "refractive", "in-water"))
 WATERS = ("clear", "turbid")
+# each condition is run with the scenario's own seed and these (the image noise and the marine snow
+# drawn anew): its verdict is a count of runs with its interval, not one run's word
+SEEDS = (2, 3, 4, 5)
 UNDERWATER_ROWS = [
     ("paper-table1", TABLE1[0][2], "underwater-table1"),
     ("paper-table2-trans", TABLE2["paper-table2-trans"][0][1], "underwater-table2-trans"),
@@ -40,12 +43,17 @@ def _scenario(prefix: str, port: str, water: str, belief: str = "in-air") -> str
     return f"{prefix}-{port}" + ("" if water == "clear" else f"-{water}") + ("" if belief == "in-air" else f"-{belief}")
 
 
+def _seeded(sets: list[str]) -> list[list[str]]:
+    """A condition's runs: the scenario's own seed (its table row), then each of `SEEDS`."""
+    return [sets, *([*sets, f"seed={seed}"] for seed in SEEDS)]
+
+
 def underwater_runs() -> list[tuple[str, list[str], str]]:
     """The runs the section needs beyond the tables': each task behind each port in each condition,
-    through the images."""
+    through the images, with each seed."""
     return [
-        (_scenario(prefix, port, *condition), sets, IMAGES)
-        for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for condition in CONDITIONS
+        (_scenario(prefix, port, *condition), seeded, IMAGES)
+        for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for condition in CONDITIONS for seeded in _seeded(sets)
     ]  # fmt: skip
 
 
@@ -119,11 +127,11 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
 
 
 def underwater_section(results: dict, plots: Path) -> list[str]:
-    """The section's lines: the runs in air and behind each port in clear and turbid water, whether
-    5 mm / 1° holds on the true error, what the tracker missed and mistook, and the 300 mm move's
-    bias against 300 / (1 + E) with the in-air belief's E behind the flat port (1/n − 1: the water's
-    index scales the true focal length by n), and the picture of each water (water.png in ``plots``).
-    One run each."""
+    """The section's lines: the runs in air and behind each port in clear and turbid water, in how
+    many of each condition's runs (`SEEDS`) 5 mm / 1° holds on the true error, what the tracker
+    missed and mistook, and the 300 mm move's bias against 300 / (1 + E) with the in-air belief's E
+    behind the flat port (1/n − 1: the water's index scales the true focal length by n), and the
+    pictures of each water (water.png in ``plots``) and of a pinhole's error (pinhole.png)."""
     clear, turbid = load_scenario("underwater-table1-flat").water, load_scenario("underwater-table1-flat-turbid").water
     lines = [
         "## Under water",
@@ -137,7 +145,7 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         "believes the camera's in-air calibration (`believed_camera: in-air`), or the housing itself, its "
         "poses computed through the port (`refractive`), or the pinhole a calibration under water finds "
         "(`in-water`: Lavest 2000's; here fitted to noise-free views of a board through the port). Through the "
-        "image pipeline; one run each.",
+        "image pipeline; five runs a condition.",
         "",
         *HEADER,
     ]
@@ -146,22 +154,27 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         lines.append(outcome_row(task, "in air", results[(task, tuple(sets), IMAGES)]))
         for port in PORTS:
             for water, belief in CONDITIONS:
-                outcome = results[(_scenario(prefix, port, water, belief), tuple(sets), IMAGES)]
-                lines.append(outcome_row(task, f"{port} port, {water}, {belief}", outcome))
-                ok = outcome.error_mm <= CRITERION[0] and outcome.error_deg <= CRITERION[1]
-                verdicts.append(f"`{task}` behind the {port} port in {water} water, {belief} belief: 5 mm / 1° "
-                                f"{'holds' if ok else 'does not hold'} ({outcome.error_mm:.1f} mm, "
-                                f"{outcome.error_deg:.2f}°)")  # fmt: skip
-                tracker.append((water, outcome))
-    lines += ["", "- " + "; ".join(verdicts) + "."]
+                runs = [results[(_scenario(prefix, port, water, belief), tuple(s), IMAGES)] for s in _seeded(sets)]
+                lines.append(outcome_row(task, f"{port} port, {water}, {belief}", runs[0]))
+                verdicts.append(f"`{task}` behind the {port} port in {water} water, {belief} belief: {_verdict(runs)}")
+                tracker += [(water, outcome) for outcome in runs]
+    lines += [
+        "",
+        f"Each condition's row is the scenario's own seed; its verdict counts that run and {len(SEEDS)} more, the "
+        "image noise and the marine snow drawn anew (seeds " + ", ".join(map(str, SEEDS)) + "), with the 95 % "
+        "interval (Clopper-Pearson) of the fraction of such runs that end within 5 mm / 1° on the true error, "
+        "and the worst of them.",
+        "",
+        "- " + "; ".join(verdicts) + ".",
+    ]
     for water in WATERS:
         missed = [o.missed_frames for w, o in tracker if w == water and o.missed_frames is not None]
         mistaken = [o.mistaken_features for w, o in tracker if w == water and o.mistaken_features is not None]
         if missed and mistaken:
             lines.append(
                 f"- In {water} water the tracker missed a feature in view in {sum(missed)} frames and measured "
-                f"{sum(mistaken)} features more than 2 px from where they were, over the {len(missed)} runs "
-                f"(per run: {', '.join(map(str, missed))} frames; {', '.join(map(str, mistaken))} features)."
+                f"{sum(mistaken)} features more than 2 px from where they were, over the {len(missed)} runs (at most "
+                f"{max(missed)} frames and {max(mistaken)} features in a run)."
             )
     sets = tuple(UNDERWATER_ROWS[1][1])
     flat = results[("underwater-table2-trans-flat", sets, IMAGES)]
@@ -203,6 +216,19 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         "![pinhole](plots/pinhole.png)",
     ]
     return [*lines, ""]
+
+
+def _verdict(runs: list) -> str:
+    """How many of a condition's runs end within 5 mm / 1° on the true error, the 95 % interval of
+    that fraction and the worst run."""
+    from scipy.stats import binomtest
+
+    met = sum(o.error_mm <= CRITERION[0] and o.error_deg <= CRITERION[1] for o in runs)  # NaN: not met
+    ci = binomtest(met, len(runs)).proportion_ci(0.95, method="exact")
+    worst = max(runs, key=lambda o: (not math.isfinite(o.error_mm), o.error_mm / CRITERION[0] + o.error_deg / CRITERION[1]))
+    word = "holds in all" if met == len(runs) else "does not hold in any of" if met == 0 else f"holds in {met} of"
+    return (f"5 mm / 1° {word} {len(runs)} runs (95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %; the worst "
+            f"{worst.error_mm:.1f} mm, {worst.error_deg:.2f}°)")  # fmt: skip
 
 
 def _water(model) -> str:
