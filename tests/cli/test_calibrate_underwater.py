@@ -113,3 +113,19 @@ def test_a_calibration_set_never_overwrites_one(tmp_path):
     r = run_vservo("synth", "calibration", "--views", "3", "--out", tmp_path)
     assert r.returncode == 2 and f"{tmp_path / 'images'}: already exists" in r.stderr
     assert sorted(p.name for p in tmp_path.rglob("*")) == ["images", "mine.png"]
+
+
+@pytest.mark.slow
+def test_an_in_air_file_without_the_image_size_takes_the_images(tank, tmp_path):
+    """An OpenCV in-air file with the camera matrix alone: the calibrated camera is 640 x 480, as the
+    images are, its matrix the file's."""
+    import cv2
+
+    fs = cv2.FileStorage(str(tmp_path / "air.yaml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("camera_matrix", np.array([[1000.0, 0, 320], [0, 1000, 240], [0, 0, 1]]))
+    fs.release()
+    r = run_vservo("calibrate", "intrinsics", *sorted((tank / "set" / "images").iterdir())[:4], *BOARD, "--housing",
+                   "flat", "--in-air", tmp_path / "air.yaml", "--out", tmp_path / "c.yaml")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    cam = read_camera(tmp_path / "c.yaml")
+    assert (cam.width, cam.height) == (640, 480) and cam.px == 1000.0 and cam.housing.kind == "flat"

@@ -144,7 +144,7 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         f"marine snow (`sim/water.py`): {_water(clear)} (clear), {_water(turbid)} (turbid). The controller "
         "believes the camera's in-air calibration (`believed_camera: in-air`), or the housing itself, its "
         "poses computed through the port (`refractive`), or the pinhole a calibration under water finds "
-        "(`in-water`: Lavest 2000's; here fitted to noise-free views of a board through the port). Through the "
+        "(`in-water`: Lavest 2000's; here fitted to noise-free views of a board at the tasks' range through the port). Through the "
         "image pipeline; five runs a condition.",
         "",
         *HEADER,

@@ -169,6 +169,8 @@ def calibrate_housing(
     results, size = detect_views(images, board)
     if in_air.width and size is not None and size != (in_air.width, in_air.height):
         raise VservoError(f"the images are {size[0]}x{size[1]}, the in-air camera's {in_air.width}x{in_air.height}")
+    if not in_air.width and size is not None:  # a camera file without its image size: the images'
+        in_air = replace(in_air, width=size[0], height=size[1])
     b_P = board.object_points()
 
     def fit(used: list[ImageResult]) -> HousingFit:
