@@ -97,7 +97,7 @@ def fit_housing(b_P: np.ndarray, views: list[np.ndarray], in_air: Camera, start:
         solution = least_squares(pixels, x0, jac=jacobian, method="lm", xtol=1e-12, ftol=1e-12)
         J = jacobian(solution.x)
     e = solution.fun.reshape(V, N, 2)
-    dof = J.size // J.shape[1] - J.shape[1]
+    dof = J.shape[0] - J.shape[1]  # residuals less parameters
     sigma2 = float(solution.fun @ solution.fun) / dof
     try:
         covariance = sigma2 * np.linalg.inv(J.T @ J)[:k, :k]
@@ -115,6 +115,7 @@ def fit_housing(b_P: np.ndarray, views: list[np.ndarray], in_air: Camera, start:
 
 
 def _difference(f, x: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """f's derivative at x along ``direction``, by central differences."""
     return (f(x + _STEP * direction) - f(x - _STEP * direction)) / (2 * _STEP)
 
 

@@ -72,6 +72,9 @@ def _one_dot_per_blob(found: dict, expected: dict[int, np.ndarray]) -> None:
             del found[a if da > db else b]
 
 
+_SWELLING_SMOOTHING = 0.2  # each measured frame's weight in a dot's smoothed area ratio
+
+
 class DotTracker:
     """Tracks the dots of a target through a sequence; with a camera, model-based."""
 
@@ -205,12 +208,12 @@ class DotTracker:
         return uv, area, status
 
     def _swollen(self, row: int, area: float, expected: float) -> bool:
-        """Whether a blob of ``area`` is more than the dot ``row`` alone: its area over the model's
-        expected one grown past ``max_swelling`` times that dot's own smoothed ratio — a dot merged with
-        a blob beside it (marine snow drifting by), its centroid pulled off. Each dot's own ratio holds
-        what the model gets wrong of it (a believed camera's scale under water, the blur, its angle);
-        refused more than ``swelling_frames`` times running, the dot itself has changed: its ratio starts
-        again from the blob."""
+        """Whether a blob of ``area`` is more than the dot ``row`` alone (a refusal, counted): its area
+        over the model's expected one grown past ``max_swelling`` times that dot's own smoothed ratio —
+        a dot merged with a blob beside it (marine snow drifting by), its centroid pulled off. Each
+        dot's own ratio holds what the model gets wrong of it (a believed camera's scale under water,
+        the blur, its angle); refused more than ``swelling_frames`` times running, the dot itself has
+        changed: its ratio starts again from the blob."""
         ratio = self.swelling.get(row)
         if ratio is None or expected <= 0 or area <= self.options.max_swelling * ratio * expected:
             return False
@@ -225,7 +228,8 @@ class DotTracker:
         self.refused.pop(row, None)
         if expected > 0:
             ratio = self.swelling.get(row)
-            self.swelling[row] = area / expected if ratio is None else ratio + 0.2 * (area / expected - ratio)
+            q = area / expected
+            self.swelling[row] = q if ratio is None else ratio + _SWELLING_SMOOTHING * (q - ratio)
 
     def _levels(self) -> tuple[float, float]:
         measured = [d for d in self.dots.values() if d.status in MEASURED]
