@@ -129,3 +129,23 @@ def test_an_in_air_file_without_the_image_size_takes_the_images(tank, tmp_path):
     assert r.returncode == 0, r.stderr
     cam = read_camera(tmp_path / "c.yaml")
     assert (cam.width, cam.height) == (640, 480) and cam.px == 1000.0 and cam.housing.kind == "flat"
+
+
+@pytest.mark.slow
+def test_a_fit_no_port_explains_is_exit_1_and_a_dome_for_a_flat_port_is_warned(tank, tmp_path):
+    """The flat port's images with an in-air focal length of 700 px for 1000: no flat port explains
+    them (4 px RMS, over 2): exit 1 saying what to check, no file. Calibrated as a dome they fit
+    (0.1 px) with the camera centre 48 mm from the centre of a 50 mm dome: written, with a warning
+    that asks whether the port is flat."""
+    (tmp_path / "air700.yaml").write_text(
+        "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [700, 0, 320, 0, 700, 240, 0, 0, 1]}\n"
+    )
+    images = sorted((tank / "set" / "images").iterdir())[:6]
+    r = run_vservo("calibrate", "intrinsics", *images, *BOARD, "--housing", "flat", "--in-air", tmp_path / "air700.yaml",
+                   "--medium-index", "1.34", "--out", tmp_path / "c.yaml")  # fmt: skip
+    assert r.returncode == 1 and "px RMS, over 2: no port of this kind explains these views" in r.stderr
+    assert "Traceback" not in r.stderr and not (tmp_path / "c.yaml").exists()
+    r = run_vservo("calibrate", "intrinsics", *images, *BOARD, "--housing", "dome", "--in-air",
+                   tank / "set" / "camera_in_air.yaml", "--medium-index", "1.34", "--out", tmp_path / "d.yaml")  # fmt: skip
+    assert r.returncode == 0 and "mm dome: is the port flat?" in r.stderr
+    assert np.linalg.norm(read_camera(tmp_path / "d.yaml").housing.offset) > 0.0125

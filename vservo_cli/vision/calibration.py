@@ -73,8 +73,8 @@ def detect(gray: np.ndarray, board: Board) -> np.ndarray | None:
         flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
         found, corners = cv2.findChessboardCorners(gray, board.size, flags=flags)
         if not found:  # the sector-based detector finds boards the classic one misses, steeply tilted ones
-            sb = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-            found, corners = cv2.findChessboardCornersSB(gray, board.size, flags=sb)
+            # (its exhaustive and accuracy modes also lock on a part of a larger board: not asked for)
+            found, corners = cv2.findChessboardCornersSB(gray, board.size, flags=cv2.CALIB_CB_NORMALIZE_IMAGE)
             if not found:
                 return None
         corners = corners.reshape(-1, 2).astype(np.float32)

@@ -12,12 +12,13 @@ the housing's parameters is σ² (JᵀJ)⁻¹ over all residuals, the views' pos
 The in-air intrinsics are taken as exact: their own uncertainty is not propagated.
 """
 
+import warnings
 from dataclasses import dataclass, replace
 
 import numpy as np
 
 from vservo_cli.core.camera import Camera, pixel_to_normalized, project
-from vservo_cli.core.errors import FAILED, VservoError
+from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.housing import Housing, rays
 from vservo_cli.vision.calibration import Board, ImageResult, detect_views, reject_outliers
@@ -26,6 +27,7 @@ from vservo_cli.vision.calibration import Board, ImageResult, detect_views, reje
 FREE = {"flat": ("distance", "normal.x", "normal.y"), "dome": ("offset.x", "offset.y", "offset.z")}
 _STEP = 1e-6  # of the central differences: m and rad
 _NO_RAY = 1e3  # px: the residual of a point the port cannot image (past the critical angle)
+MAX_RMS_PX = 2.0  # a fit that leaves more is of the wrong pattern, camera or port, not a calibration
 
 
 @dataclass(frozen=True)
@@ -181,4 +183,13 @@ def calibrate_housing(
         return result
 
     result = reject_outliers(results, fit, outlier_factor)
-    return HousingCalibration(replace(in_air, housing=result.housing), result, results)
+    if not result.rms_px <= MAX_RMS_PX:
+        raise VservoError(
+            f"the housing's fit leaves {result.rms_px:.2f} px RMS, over {MAX_RMS_PX:g}: no port of this kind explains "
+            "these views; check the pattern's --rows, --cols and --spacing, the in-air camera and --housing", FAILED,
+        )  # fmt: skip
+    h = result.housing
+    if h.kind == "dome" and np.linalg.norm(h.offset) > 0.25 * h.radius:  # a fit that fits, of the wrong port
+        warnings.warn(f"the camera centre comes out {1e3 * np.linalg.norm(h.offset):.0f} mm from the centre of a "
+                      f"{1e3 * h.radius:.0f} mm dome: is the port flat?", VservoWarning, stacklevel=2)  # fmt: skip
+    return HousingCalibration(replace(in_air, housing=h), result, results)
