@@ -117,14 +117,12 @@ def intrinsics(
 
 
 def _print_housing(result) -> None:
-    import numpy as np
-
-    h, s = result.fit.housing, result.fit.std
+    fit = result.fit
+    h, s = fit.housing, fit.std
     if h.kind == "flat":
-        tilt = np.degrees(np.arccos(np.clip(h.normal[2], -1.0, 1.0)))
         print(f"flat port: d0 = {1e3 * h.distance:.2f} ± {1e3 * s['distance']:.2f} mm, normal "
-              f"({h.normal[0]:.4f}, {h.normal[1]:.4f}, {h.normal[2]:.4f}) ± {result.fit.tilt_std_deg:.3f}°, "
-              f"{tilt:.2f}° from the optical axis")  # fmt: skip
+              f"({h.normal[0]:.4f}, {h.normal[1]:.4f}, {h.normal[2]:.4f}) ± {fit.tilt_std_deg:.3f}°, "
+              f"{fit.tilt_deg:.2f}° from the optical axis")  # fmt: skip
     else:
         offset = "  ".join(f"{1e3 * x:.2f} ± {1e3 * s[f'offset.{a}']:.2f}" for x, a in zip(h.offset, "xyz", strict=True))
         print(f"dome port (radius {1e3 * h.radius:.1f} mm): the camera centre off its centre by {offset} mm")

@@ -11,7 +11,7 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.core.housing import Housing
 from vservo_cli.io import images as image_files
 from vservo_cli.io.atomic import sha256, write_bytes, write_meta
-from vservo_cli.io.camera_file import read_camera, write_camera
+from vservo_cli.io.camera_file import housing_block, read_camera, refuse_housing_in, write_camera
 from vservo_cli.io.pantilt import arm_joints
 from vservo_cli.io.rig_file import read_rig, write_rig
 from vservo_cli.io.tables import read_pantilt, read_poses
@@ -54,8 +54,7 @@ def calibrate_housing_files(
     that kind, or the defaults, with ``fixed`` (medium_index, glass_index, thickness, radius) over it,
     is where the fit starts and what it holds fixed. Written to ``out`` as `calibrate_camera_files`
     writes, the housing's covariance in the .meta.json."""
-    if fmt == "visp":
-        raise VservoError("ViSP's camera XML has no place for a housing: write --format ros or opencv")
+    refuse_housing_in(fmt)  # before any image is read
     paths = image_files.expand(images)
     _refuse_repeated(paths)
     camera = read_camera(in_air)
@@ -73,13 +72,9 @@ def calibrate_housing_files(
 
 def _housing_summary(fit: HousingFit) -> dict:
     """The calibrated housing's block and, for a flat port, its normal's tilt from the optical axis and that tilt's σ."""
-    h = fit.housing
-    block = {"kind": h.kind, "medium_index": h.medium_index, "glass_index": h.glass_index, "thickness": h.thickness}
-    block |= {"distance": h.distance, "normal": list(h.normal)} if h.kind == "flat" else {"radius": h.radius, "offset": list(h.offset)}
-    out = dict(block)
-    if h.kind == "flat":
-        out["tilt_deg"] = float(np.degrees(np.arccos(np.clip(h.normal[2], -1.0, 1.0))))
-        out["tilt_std_deg"] = fit.tilt_std_deg
+    out = housing_block(fit.housing)
+    if fit.housing.kind == "flat":
+        out |= {"tilt_deg": fit.tilt_deg, "tilt_std_deg": fit.tilt_std_deg}
     return out
 
 

@@ -5,8 +5,10 @@ is written into a hidden sibling folder and moved into place when the run is ove
 interrupted or failed synth leaves nothing behind.
 """
 
+import contextlib
 import os
 import shutil
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -84,6 +86,27 @@ class _Recorder:
             self.writer = None
 
 
+@contextlib.contextmanager
+def _staged(out: Path, names: tuple[str, ...]) -> Iterator[Path]:
+    """A hidden folder in ``out`` to write a dataset's files into (``names``: refused if any is there
+    already), moved into place when the block completes — all of them, never half — and removed
+    whatever happens, with ``out`` itself when synth made it and it is left empty."""
+    taken = [n for n in names if (out / n).exists()]
+    if taken:
+        raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")
+    staging = out / f".synth-{os.getpid()}.partial"
+    fresh = not out.exists()
+    try:
+        yield staging
+        with deferred():
+            for path in staging.iterdir():
+                os.replace(path, out / path.name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+        if fresh and out.is_dir() and not any(out.iterdir()):
+            out.rmdir()
+
+
 def synthesize(
     sc,
     out: Path,
@@ -100,29 +123,19 @@ def synthesize(
     if end > MAX_STAMP:
         raise VservoError(f"--start-time {start_time:.0f}: the run would end at {end:.0f} s, past the "
                           f"{MAX_STAMP} s a ROS stamp's signed 32-bit seconds hold (2038-01-19)")  # fmt: skip
-    taken = [n for n in (RECORDINGS[fmt], *TRUTH_FILES) if (out / n).exists()]
-    if taken:
-        raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")
-    staging = out / f".synth-{os.getpid()}.partial"
-    fresh = not out.exists()  # a folder synth made is removed again if the run fails
-    world_truth = truth(sc)
     record = None
-    try:
-        record = _Recorder(staging, fmt, world_truth, on_frame, start_time, ros2_version)
-        result = run(sc, images=True, recorder=record)
-        record.close()
-        if not record.poses:
-            raise VservoError(f"{sc.name}: the run recorded nothing ({result.status})", FAILED)
-        _write_truth(staging, sc, world_truth, record, parameters)
-        with deferred():  # all complete: into place, never half of it
-            for path in staging.iterdir():
-                os.replace(path, out / path.name)
-    finally:
-        if record is not None:
+    with _staged(out, (RECORDINGS[fmt], *TRUTH_FILES)) as staging:
+        world_truth = truth(sc)
+        try:
+            record = _Recorder(staging, fmt, world_truth, on_frame, start_time, ros2_version)
+            result = run(sc, images=True, recorder=record)
             record.close()
-        shutil.rmtree(staging, ignore_errors=True)
-        if fresh and out.is_dir() and not any(out.iterdir()):
-            out.rmdir()
+            if not record.poses:
+                raise VservoError(f"{sc.name}: the run recorded nothing ({result.status})", FAILED)
+            _write_truth(staging, sc, world_truth, record, parameters)
+        finally:
+            if record is not None:
+                record.close()
     return out / RECORDINGS[fmt], len(record.poses), result.status
 
 
@@ -151,21 +164,13 @@ def synthesize_calibration(
     `synthesize`; returns the board."""
     import cv2
 
-    out = Path(out)
-    taken = [n for n in CALIBRATION_FILES if (out / n).exists()]
-    if taken:
-        raise VservoError(f"{out / taken[0]}: already exists; synth never overwrites a dataset")
-    board = CALIBRATION_BOARD
-    poses = board_views(cam, board, views, seed)
-    staging = out / f".synth-{os.getpid()}.partial"
-    fresh = not out.exists()
-    rows = []
-    try:
-        for k, c_M_b in enumerate(poses):
+    board, rows = CALIBRATION_BOARD, []
+    with _staged(Path(out), CALIBRATION_FILES) as staging:
+        for k, c_M_b in enumerate(board_views(cam, board, views, seed)):
             image = render_board(board, cam, c_M_b, RenderOptions(noise=noise, seed=seed * 1000 + k))
             write_bytes(staging / "images" / f"view-{k:02d}.png", cv2.imencode(".png", image)[1].tobytes())
             t, tu = to_pose(c_M_b)
-            rows.append([k, float(k), k * 10**9, *t, *tu, len(board.object_points()), 0.0, OK])
+            rows.append([k, float(k), k * 10**9, *t, *tu, board.rows * board.cols, 0.0, OK])
             if on_view:
                 on_view()
         write_camera(cam, staging / "camera.yaml", "ros", name="camera")
@@ -173,11 +178,4 @@ def synthesize_calibration(
         write_text(staging / "board.yaml", f"# vservo calibrate intrinsics' --pattern, --rows, --cols and --spacing (m)\n"
                    f"pattern: {board.pattern}\nrows: {board.rows}\ncols: {board.cols}\nspacing: {board.spacing}\n")  # fmt: skip
         write_csv(staging / "truth_poses.csv", POSE_COLUMNS, rows, [], parameters)
-        with deferred():
-            for path in staging.iterdir():
-                os.replace(path, out / path.name)
-    finally:
-        shutil.rmtree(staging, ignore_errors=True)
-        if fresh and out.is_dir() and not any(out.iterdir()):
-            out.rmdir()
     return board

@@ -28,6 +28,7 @@ from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.io.atomic import locked
 from vservo_cli.io.camera_file import read_camera
+from vservo_cli.vision.housing_calibration import FREE
 
 SOURCES = ("camera", "head", "rig", "arm", "target", "latency", "plant", "housing", "water")
 
@@ -224,16 +225,16 @@ def _housing_errors(h, names: list[str]) -> tuple[np.ndarray, list[str]]:
     the dome's offset as they are; the flat port's normal components (x, y; z follows on the unit
     sphere) to the θu that turns the normal by as much, θu = n × δn, of which the two components a
     tolerance study varies."""
-    if h.kind == "flat" and names == ["housing.distance", "housing.normal.x", "housing.normal.y"]:
+    if names != [f"housing.{p}" for p in FREE.get(h.kind, ())]:
+        raise VservoError(f"a {h.kind} housing's covariance over {', '.join(names)}: not one `vservo calibrate intrinsics --housing` writes")
+    if h.kind == "flat":
         n = np.array(h.normal)
         dn = np.array([[1.0, 0.0], [0.0, 1.0], [-n[0] / n[2], -n[1] / n[2]]])  # δn per δnx, δny
         A = np.zeros((3, 3))
         A[0, 0] = 1.0
         A[1:, 1:] = np.cross(n, dn.T).T[:2]  # column j: n × (δn of the j-th component)
         return A, ["errors.housing.distance", "errors.housing.normal.0", "errors.housing.normal.1"]
-    if h.kind == "dome" and names == [f"housing.offset.{a}" for a in "xyz"]:
-        return np.eye(3), [f"errors.housing.offset.{i}" for i in range(3)]
-    raise VservoError(f"a {h.kind} housing's covariance over {', '.join(names)}: not one `vservo calibrate intrinsics --housing` writes")
+    return np.eye(3), [f"errors.housing.offset.{i}" for i in range(3)]
 
 
 @dataclass

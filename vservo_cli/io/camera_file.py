@@ -103,8 +103,8 @@ def _with_housing(cam: Camera, block: object) -> Camera:
     return replace(cam, housing=housing_of(validate_model(HousingModel, block, "housing")))
 
 
-def _housing_fields(h: Housing) -> dict:
-    """A housing as its block's keys and values (the flat port's or the dome's, and the medium's)."""
+def housing_block(h: Housing) -> dict:
+    """A housing as its ``housing:`` block's keys and values (the flat port's or the dome's, and the medium's)."""
     keys = ["kind", "medium_index", "glass_index", "thickness"]
     keys += ["distance", "normal"] if h.kind == "flat" else ["radius", "offset"]
     return {k: [float(x) for x in getattr(h, k)] if k in ("normal", "offset") else getattr(h, k) for k in keys}
@@ -240,7 +240,7 @@ def _ros_text(cam: Camera, name: str) -> str:
 
     K = cam.K.ravel().tolist()
     P = np.hstack([cam.K, np.zeros((3, 1))]).ravel().tolist()
-    housing = "" if cam.housing is None else yaml.safe_dump({"housing": _housing_fields(cam.housing)}, sort_keys=False)
+    housing = "" if cam.housing is None else yaml.safe_dump({"housing": housing_block(cam.housing)}, sort_keys=False)
     return (
         f"image_width: {cam.width}\nimage_height: {cam.height}\ncamera_name: {name}\n"
         f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {_ROS_MODELS[len(d)]}\n"
@@ -262,15 +262,21 @@ def _opencv_text(cam: Camera, suffix: str) -> str:
     fs.write("distortion_coefficients", np.array(_dist_for_ros_opencv(cam)).reshape(-1, 1))
     if cam.housing is not None:
         fs.startWriteStruct("housing", cv2.FILE_NODE_MAP)
-        for key, value in _housing_fields(cam.housing).items():
+        for key, value in housing_block(cam.housing).items():
             fs.write(key, np.array(value).reshape(1, -1) if isinstance(value, list) else value)
         fs.endWriteStruct()
     return fs.releaseAndGetString()
 
 
+def refuse_housing_in(fmt: str) -> None:
+    """A camera with a housing cannot be written in ``fmt`` when it is ViSP's: exit 2 saying which can."""
+    if fmt == "visp":
+        raise VservoError("ViSP's camera XML has no place for a housing: write --format ros or opencv")
+
+
 def _visp_text(cam: Camera, name: str, without: Camera | None = None) -> str:
     if cam.housing is not None:
-        raise VservoError("ViSP's camera XML has no place for a housing: write --format ros or opencv")
+        refuse_housing_in(fmt="visp")
     if cam.model == "opencv":
         cam, err = fit_visp_distortion(cam)
         warnings.warn(

@@ -47,6 +47,11 @@ class HousingFit:
         return dict(zip(FREE[self.housing.kind], np.sqrt(np.diag(self.covariance)).tolist(), strict=True))
 
     @property
+    def tilt_deg(self) -> float:
+        """A flat port's normal: its angle from the optical axis (°)."""
+        return float(np.degrees(np.arccos(np.clip(self.housing.normal[2], -1.0, 1.0))))
+
+    @property
     def tilt_std_deg(self) -> float:
         """A flat port's normal: the RMS angle between the true and the estimated normal, 1σ (°)."""
         return float(np.degrees(np.sqrt(np.trace(self.covariance[1:, 1:]))))
