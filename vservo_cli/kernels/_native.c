@@ -836,7 +836,7 @@ typedef struct {
     int left, top, right, bottom;
 } Region;
 
-/* python.ellipse_fill: the region's area over that of the ellipse of its second moments */
+/* python._ellipse_fill: the region's area over that of the ellipse of its second moments */
 static double ellipse_fill(const Region *g)
 {
     double a = (double)g->area, mx = g->sx / a, my = g->sy / a;

@@ -262,24 +262,18 @@ def measure(
     return Blob(uv, float(a[best - 1]), new_fg, new_bg, float(fills[best - 1]))
 
 
-def ellipse_fill(a: float, sx: float, sy: float, sxx: float, syy: float, sxy: float) -> float:
+def _ellipse_fill(region: np.ndarray) -> float:
     """A region's area over that of the ellipse of its second moments (4π √det Σ): 1 for a filled
     ellipse at any orientation, less for a region that is not one (a ring, two blobs, an L); a
-    region of no spread (a row of pixels) counts as filled. From the sums over its pixels of 1, x, y,
-    x², y², xy."""
-    mx, my = sx / a, sy / a
-    cxy = sxy / a - mx * my
-    det = (sxx / a - mx * mx) * (syy / a - my * my) - cxy * cxy
-    return a / (4 * math.pi * math.sqrt(det)) if det > 0 else math.inf
-
-
-def _ellipse_fill(region: np.ndarray) -> float:
-    """`ellipse_fill` of a region's mask, from OpenCV's moments of it (integer sums, exact in
-    double under 2⁵³)."""
+    region of no spread (a row of pixels) counts as filled. Its mask's moments by OpenCV (integer
+    sums, exact in double under 2⁵³)."""
     import cv2
 
     m = cv2.moments(region.astype(np.uint8), binaryImage=True)
-    return ellipse_fill(m["m00"], m["m10"], m["m01"], m["m20"], m["m02"], m["m11"])
+    a, mx, my = m["m00"], m["m10"] / m["m00"], m["m01"] / m["m00"]
+    cxy = m["m11"] / a - mx * my
+    det = (m["m20"] / a - mx * mx) * (m["m02"] / a - my * my) - cxy * cxy
+    return a / (4 * math.pi * math.sqrt(det)) if det > 0 else math.inf
 
 
 # ---------------------------------------------------------------------------------------------

@@ -13,7 +13,7 @@ from vservo_cli.core.housing import rays
 from vservo_cli.core.names import IMAGES
 from vservo_cli.core.target import visible
 from vservo_cli.experiment.loop import centre_head
-from vservo_cli.experiment.scenario import build, load_scenario, servo_of
+from vservo_cli.experiment.scenario import build, camera_of, load_scenario, servo_of
 from vservo_cli.experiment.scenario.build import water_of
 from vservo_cli.reporting.figures import _figure, _panel, _save
 from vservo_cli.reporting.findings import CRITERION
@@ -99,7 +99,7 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
     panel's largest remaining error (px) and how far its pose lies from the true one (mm, deg)."""
     panels, found = [], {}
     for port in PORTS:
-        cam = build(load_scenario(f"underwater-table1-{port}")).true.camera
+        cam = camera_of(load_scenario(f"underwater-table1-{port}").camera)
         u, v = np.meshgrid(np.linspace(0, cam.width - 1, 33), np.linspace(0, cam.height - 1, 25))
         uv = np.c_[u.ravel(), v.ravel()]
         origin, direction = rays(cam.housing, pixel_to_normalized(cam, uv))

@@ -111,8 +111,6 @@ def render(
     target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOptions = RenderOptions()
 ) -> Rendered:
     """The camera's image of the target at pose c_M_o, and where each dot truly is."""
-    import cv2
-
     if not (cam.width > 0 and cam.height > 0):
         raise ValueError("rendering needs the camera's image size")
     outlines, centres, centroids, areas, inside = _outlines(target, cam, c_M_o, options)
@@ -129,15 +127,22 @@ def render(
     if options.water is not None:
         image = through_water(image, options.water, float(np.linalg.norm(c_M_o[:3, 3])), _coverage(near, image.shape),
                               options.frame)  # fmt: skip
+    centres[~inside] = np.nan
+    centroids[~inside] = np.nan
+    return Rendered(_as_shot(image, options), centres, centroids, areas, inside)
+
+
+def _as_shot(image: np.ndarray, options: RenderOptions) -> np.ndarray:
+    """The camera's 8-bit image of a rendered scene: ``options``' blur, illumination change and noise."""
+    import cv2
+
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
     image = options.gain * image + options.offset
-    centres[~inside] = np.nan
-    centroids[~inside] = np.nan
     if options.noise > 0:
-        return Rendered(_with_noise(image, options.noise, options.seed), centres, centroids, areas, inside)
+        return _with_noise(image, options.noise, options.seed)
     np.clip(np.rint(image, out=image), 0, 255, out=image)
-    return Rendered(image.astype(np.uint8), centres, centroids, areas, inside)
+    return image.astype(np.uint8)
 
 
 def _with_noise(image: np.ndarray, sigma: float, seed: int) -> np.ndarray:
@@ -206,9 +211,7 @@ def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, optio
     else:  # each ray from where it leaves the port (the camera centre in air) to the tag's plane
         js, is_ = np.meshgrid(np.arange(size[0], dtype=float), np.arange(size[1], dtype=float))
         uv = np.stack([js.ravel(), is_.ravel(), np.ones(js.size)]).T @ to_pixel[:2].T
-        origin, direction = rays(cam.housing or Housing(), pixel_to_normalized(cam, uv))
-        depth = ((t - origin) @ R[:, 2]) / (direction @ R[:, 2])
-        on_tag = (origin + depth[:, None] * direction - t) @ R[:, :2]  # (x, y) on the tag's plane
+        on_tag, _ = _on_plane(cam, uv, c_M_t)
         cells_at = (np.c_[on_tag, np.ones(len(on_tag))] @ to_cell[:2].T).astype(np.float32)
         maps = cells_at.reshape(size[1], size[0], 2)
         sampled = cv2.remap(printed, maps[..., 0], maps[..., 1], cv2.INTER_NEAREST,
@@ -294,7 +297,7 @@ def render_board(
     (through the housing, if any) meets on the board's plane — the inner corners are
     `Board.object_points`, a white margin of one square around the squares — or the scene's grey
     level where it misses; the mean of the sub-pixels anti-aliases the edges, then ``options``'
-    blur and noise."""
+    blur, illumination change and noise."""
     import cv2
 
     if board.pattern != "chessboard":
@@ -306,11 +309,7 @@ def render_board(
         js, is_ = np.meshgrid((np.arange(W * f) - (f - 1) / 2) / f, top + (np.arange(rows * f) - (f - 1) / 2) / f)
         canvas = _board_levels(board, cam, c_M_b, np.c_[js.ravel(), is_.ravel()], options).reshape(rows * f, W * f)
         image[top : top + rows] = cv2.resize(canvas.astype(np.float32), (W, rows), interpolation=cv2.INTER_AREA)
-    if options.blur > 0:
-        image = cv2.GaussianBlur(image, (0, 0), options.blur)
-    if options.noise > 0:
-        return _with_noise(image, options.noise, options.seed)
-    return np.clip(np.rint(image), 0, 255).astype(np.uint8)
+    return _as_shot(image, options)
 
 
 _BAND = 60
@@ -318,10 +317,18 @@ _BAND = 60
 
 def _board_levels(board: Board, cam: Camera, c_M_b: np.ndarray, uv: np.ndarray, options: RenderOptions) -> np.ndarray:
     """The grey level the ray of each pixel position uv (N,2) meets: a square's, the margin's or the scene's."""
-    origin, direction = rays(cam.housing or Housing(), pixel_to_normalized(cam, uv))
-    R, t = c_M_b[:3, :3], c_M_b[:3, 3]
-    depth = ((t - origin) @ R[:, 2]) / (direction @ R[:, 2])
-    x, y = np.floor((origin + depth[:, None] * direction - t) @ R[:, :2] / board.spacing).T  # the square
-    on_board = (depth > 0) & (x >= -2) & (x <= board.cols) & (y >= -2) & (y <= board.rows)
+    on_board, depth = _on_plane(cam, uv, c_M_b)
+    x, y = np.floor(on_board / board.spacing).T  # the square
+    printed = (depth > 0) & (x >= -2) & (x <= board.cols) & (y >= -2) & (y <= board.rows)
     dark = (x >= -1) & (x < board.cols) & (y >= -1) & (y < board.rows) & ((x + y) % 2 == 0)
-    return np.where(on_board, np.where(dark, options.backing, options.dot), options.scene)
+    return np.where(printed, np.where(dark, options.backing, options.dot), options.scene)
+
+
+def _on_plane(cam: Camera, uv: np.ndarray, c_M_p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the rays of pixel positions uv (N,2) — from where each leaves the port (the camera centre
+    in air), distortion undone — meet the plane z = 0 of the frame c_M_p: (x, y) in that frame (N,2),
+    and how far along the ray (N; negative behind the camera)."""
+    origin, direction = rays(cam.housing or Housing(), pixel_to_normalized(cam, uv))
+    R, t = c_M_p[:3, :3], c_M_p[:3, 3]
+    depth = ((t - origin) @ R[:, 2]) / (direction @ R[:, 2])
+    return (origin + depth[:, None] * direction - t) @ R[:, :2], depth
