@@ -1,6 +1,6 @@
 extends: _paper-common
 name: paper-peg-in-hole
-description: "Section 3.3: reach the learnt image of the peg aligned over the post, then slide it 60 mm over the post under velocity control"
+description: "Section 3.3: reach the learnt image of the peg aligned over the post, then slide it 70 mm down its axis under velocity control, 50 mm of them over the post"
 suite: [paper]
 task:
   kind: image
