@@ -1,6 +1,5 @@
 """`vservo tolerance`: which calibration to improve, and by how much, to reach a precision."""
 
-import math
 import os
 from pathlib import Path
 from typing import Literal
@@ -66,21 +65,18 @@ def tolerance(
     Example:
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
-    from vservo_cli.experiment.tolerance import plan_study, study
+    from vservo_cli.experiment.tolerance import check_target, plan_study, study
     from vservo_cli.reporting.tolerance import write
 
     refuse_folder_outputs(out)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
+    target = check_target(target_mm, target_deg)
     plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()),
                       budget_runs)  # fmt: skip
     for note in plan.notes:
         info(note)
     tasks = plan.tasks
-    for name, value in (("--target-mm", target_mm), ("--target-deg", target_deg)):
-        if not (math.isfinite(value) and value > 0):
-            raise VservoError(f"{name} {value}: a target is a positive, finite error")
-    target = (target_mm, target_deg)
     ticks = ticker(None, "tolerance")
     try:
         store, sens, budgets, floors = study(
