@@ -20,10 +20,10 @@ from common import report
 
 from vservo_cli.core.camera import Camera, project
 from vservo_cli.core.geometry import from_pose
+from vservo_cli.experiment.pipeline import write_poses
 from vservo_cli.io.camera_file import write_camera
 from vservo_cli.io.tables import TRACK_COLUMNS, read_track_table, write_csv
 from vservo_cli.io.target_file import load_target
-from vservo_cli.vision.pipeline import write_poses
 
 CAM = Camera(820.0, 820.0, 192.0, 144.0, 384, 288)
 

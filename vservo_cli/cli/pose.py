@@ -52,7 +52,7 @@ def pose(
     Example:
       vservo pose tracks.csv --target mire2 --camera calib/camera.ros.yaml --out poses.csv
     """
-    from vservo_cli.vision.pipeline import poses_of_tracks
+    from vservo_cli.experiment.pipeline import poses_of_tracks
 
     loaded()
 

@@ -74,9 +74,9 @@ def track(
       vservo track /usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm --target mire2
       --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv --poses poses.csv
     """
+    from vservo_cli.experiment.pipeline import opened, recording_camera, track_recording
     from vservo_cli.io.tables import read_init
     from vservo_cli.io.target_file import load_target
-    from vservo_cli.vision.pipeline import opened, recording_camera, track_recording
 
     loaded()
 
