@@ -12,7 +12,7 @@ LAYERS = ["core", "kernels", "vision", "robot", "control", "sim", "io", "experim
 ALLOWED = {
     "core": {"kernels"},
     "kernels": set(),
-    "vision": {"core", "kernels", "io"},  # its pipeline reads recordings and writes tables
+    "vision": {"core", "kernels"},
     "robot": {"core", "kernels"},
     "control": {"core", "kernels", "vision", "robot"},
     "sim": {"core", "kernels", "vision", "robot", "control"},
@@ -39,6 +39,12 @@ def layer_of(module: str) -> str:
     return parts[1] if len(parts) > 2 or (len(parts) == 2 and parts[1] in LAYERS) else "<root>"
 
 
+def _is_module(name: str, package: Path) -> bool:
+    """Whether ``name`` (dotted) is a module or a package of ``package``'s tree."""
+    where = package.parent.joinpath(*name.split("."))
+    return name.startswith(package.name + ".") and (where.with_suffix(".py").is_file() or where.is_dir())
+
+
 def imports(path: Path, package: Path = PACKAGE) -> list[tuple[str, int, bool]]:
     """Every module a file of ``package`` imports: (module, line, inside a function)."""
     module = ".".join(path.relative_to(package.parent).with_suffix("").parts)
@@ -56,7 +62,7 @@ def imports(path: Path, package: Path = PACKAGE) -> list[tuple[str, int, bool]]:
             base = node.module or ""
             if node.level:
                 base = ".".join([*parent.split(".")[: len(parent.split(".")) - node.level + 1], base]).strip(".")
-            names = [f"{base}.{a.name}" if base == "vservo_cli" else base for a in node.names]
+            names = [f"{base}.{a.name}" if _is_module(f"{base}.{a.name}", package) else base for a in node.names]
         else:
             continue
         found += [(n, node.lineno, id(node) in inner) for n in names]
@@ -81,6 +87,54 @@ def back_arrows(package: Path = PACKAGE) -> list[str]:
     return wrong
 
 
+def module_of(path: Path, package: Path = PACKAGE) -> str:
+    """'…/vservo_cli/vision/pose.py' -> 'vservo_cli.vision.pose'; a package's __init__ -> the package."""
+    parts = path.relative_to(package.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def cycles(package: Path = PACKAGE) -> list[list[str]]:
+    """Every cycle of imports between the package's modules, a layer's own included (function-level
+    imports too): each strongly connected component of more than one module, sorted (Tarjan's
+    algorithm). An import of ``a.b.c`` is an arrow to that module, not to the packages around it, and
+    a module's import from its own package (a compiled module beside it) is no arrow."""
+    graph: dict[str, set[str]] = {}
+    for path in sorted(package.rglob("*.py")):
+        here = module_of(path, package)
+        graph[here] = {
+            n for n, _, _ in imports(path, package)
+            if n.startswith(package.name + ".") and not f"{here}.".startswith(f"{n}.")  # not itself, nor its package
+        }  # fmt: skip
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found = []
+
+    def visit(v: str) -> None:
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        for w in graph.get(v, ()):
+            if w not in index:
+                visit(w)
+                low[v] = min(low[v], low[w])
+            elif w in stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            component = []
+            while True:
+                w = stack.pop()
+                component.append(w)
+                if w == v:
+                    break
+            if len(component) > 1:
+                found.append(sorted(component))
+
+    for v in sorted(graph):
+        if v not in index:
+            visit(v)
+    return sorted(found)
+
+
 def test_every_import_goes_down_the_layers():
     assert back_arrows() == []
 
@@ -95,6 +149,24 @@ def test_a_back_arrow_is_caught(tmp_path):
     servo.write_text(servo.read_text() + "\n\ndef _peek():\n    from vservo_cli.sim.world import World\n")
     where = f"vservo_cli/control/servo.py:{len(servo.read_text().splitlines())} imports vservo_cli.sim.world"
     assert back_arrows(copy) == [f"{where} inside a function", f"{where}: control may not import sim"]
+
+
+def test_no_module_imports_itself_through_others():
+    """No cycle of imports, not even inside one layer: each module can be read, and tested, knowing
+    only what lies below it."""
+    assert cycles() == []
+
+
+def test_a_cycle_inside_a_layer_is_caught(tmp_path):
+    """The judge importing the loop that imports it, injected into a copy of the package, is a cycle."""
+    import shutil
+
+    copy = tmp_path / "vservo_cli"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("*.so", "__pycache__"))
+    judge = copy / "experiment" / "judge.py"
+    judge.write_text(judge.read_text() + "\n\nfrom vservo_cli.experiment.loop import LoopResult\n")
+    assert back_arrows(copy) == []
+    assert cycles(copy) == [["vservo_cli.experiment.judge", "vservo_cli.experiment.loop"]]
 
 
 def test_the_controller_never_imports_the_truth():

@@ -131,7 +131,7 @@ def test_peg_in_hole_aligns_within_the_clearance_then_inserts(backend):
     done, the peg went over the post by the 50 mm asked, used less than the 10 mm of clearance and
     never cut the post; the same run with the peg tilted 15° more (about its rim) would use about
     51 mm · sin 15° ≈ 13 mm more, and the judge calls it a collision."""
-    from vservo_cli.experiment.judge import insertion
+    from vservo_cli.experiment.peg import insertion
 
     sc = load_scenario("paper-peg-in-hole")
     r = run(sc)
@@ -152,7 +152,7 @@ def test_a_path_through_the_post_is_a_collision():
     """A peg brought in sideways 15 mm below the post's top: beside the post (axis 122 mm off) it is
     clear; the iteration its wall reaches the post (offset under 50 + 40 mm) is `collided`, although
     it ends centred over the post, deep enough."""
-    from vservo_cli.experiment.judge import insertion
+    from vservo_cli.experiment.peg import insertion
     from vservo_cli.experiment.scenario import build
 
     sc = load_scenario("paper-peg-in-hole")

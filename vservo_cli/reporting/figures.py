@@ -10,8 +10,8 @@ import numpy as np
 from vservo_cli.core.camera import Camera, project, with_error
 from vservo_cli.core.names import CONVERGED, IMAGES
 from vservo_cli.core.target import Target, visible
-from vservo_cli.experiment.judge import insertion
 from vservo_cli.experiment.loop import centre_head, run
+from vservo_cli.experiment.peg import insertion
 from vservo_cli.experiment.scenario import build, load_scenario, servo_of
 from vservo_cli.io.atomic import write_bytes
 from vservo_cli.reporting.band import short_label
@@ -367,7 +367,7 @@ def plot_fig5(folder: Path, scenario: str = FIG3_SCENARIO) -> list[tuple[float, 
 def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bool = True):
     """Section 3.3 (Fig. 8), through the image pipeline unless ``images`` is false, as insertion.png:
     over the run, how far the peg's rim is over the post, and the radial clearance its wall uses,
-    against the clearance. Returns the run's status and its `loop.Insertion`."""
+    against the clearance. Returns the run's status and its `peg.Insertion`."""
     sc = load_scenario(scenario)
     r = run(sc, images=images)
     judged = insertion(sc, r)
