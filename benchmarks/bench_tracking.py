@@ -19,7 +19,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report, visp_program
 
 from vservo_cli.core.names import MEASURED
-from vservo_cli.io.sources import open_source
+from vservo_cli.io.recording import open_source
 from vservo_cli.io.tables import read_init
 from vservo_cli.io.target_file import load_target
 from vservo_cli.vision.pose import estimate_poses

@@ -8,7 +8,7 @@ import numpy as np
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.target import Target
-from vservo_cli.io.sources import Frame
+from vservo_cli.io.recording import Frame
 from vservo_cli.sim.render import RenderOptions, render
 
 CAM = Camera(800.0, 800.0, 320.0, 240.0, 640, 480)

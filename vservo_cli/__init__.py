@@ -16,7 +16,7 @@ if TYPE_CHECKING:  # what type checkers see: the real names, which run time impo
     from vservo_cli.experiment.scenario import load_scenario as load_scenario
     from vservo_cli.experiment.scenario import servo_of as servo_of
     from vservo_cli.io.camera_file import read_camera as read_camera
-    from vservo_cli.io.sources import open_source as open_source
+    from vservo_cli.io.recording import open_source as open_source
     from vservo_cli.io.target_file import load_target as load_target
     from vservo_cli.robot.ik import ik as ik
     from vservo_cli.robot.joints import joints_from_pose as joints_from_pose
@@ -29,7 +29,7 @@ if TYPE_CHECKING:  # what type checkers see: the real names, which run time impo
 # The public API, imported on first use (PEP 562) so that `vservo --help` does not load numpy,
 # OpenCV and Pinocchio.
 _EXPORTS = {
-    "open_source": "vservo_cli.io.sources",
+    "open_source": "vservo_cli.io.recording",
     "read_camera": "vservo_cli.io.camera_file",
     "load_target": "vservo_cli.io.target_file",
     "track_sequence": "vservo_cli.vision.tracking",

@@ -636,7 +636,7 @@ def test_yuv422_images_decode_as_rosbags_image_does(plate):
     rosbags-image's conversion to mono8."""
     from rosbags.image import message_to_cvimage
 
-    from vservo_cli.io.sources import decode_image_message
+    from vservo_cli.io.recording import decode_image_message
 
     frames, _ = plate
     grey = frames[0].image

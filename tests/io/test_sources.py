@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.io.sources import open_source
+from vservo_cli.io.recording import open_source
 
 
 @pytest.fixture

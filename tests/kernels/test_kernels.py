@@ -267,7 +267,7 @@ def test_tracks_by_border_following_are_the_labelling_s(visp_images, monkeypatch
 
     from vservo_cli import kernels
     from vservo_cli.io.camera_file import read_camera
-    from vservo_cli.io.sources import open_source
+    from vservo_cli.io.recording import open_source
     from vservo_cli.io.tables import read_init
     from vservo_cli.io.target_file import load_target
     from vservo_cli.kernels import compiled

@@ -121,7 +121,7 @@ def test_a_moving_tag_is_followed_and_a_twice_printed_one_left_out(visp_images, 
     out (lost, with a warning) and keeps the others."""
     import cv2
 
-    from vservo_cli.io.sources import Frame
+    from vservo_cli.io.recording import Frame
 
     image = cv2.imread(str(visp_images / "AprilTag" / "AprilTag.pgm"), cv2.IMREAD_GRAYSCALE)
     target = load_target(tag_target(tmp_path / "t.yaml", [9, 12, 19]))
@@ -225,7 +225,7 @@ def test_one_tag_seen_nearly_frontally_never_flips():
     square's pose has two solutions twice the tilt apart: through 60 noisy rendered frames each
     pose, warm-started from the previous one, stays within 2° of the truth (never on the other)."""
     from vservo_cli.core.camera import Camera
-    from vservo_cli.io.sources import Frame
+    from vservo_cli.io.recording import Frame
     from vservo_cli.sim.render import RenderOptions, render
     from vservo_cli.vision.pose import estimate_poses
 

@@ -13,8 +13,7 @@ from tests.conftest import run_vservo
 from tests.dots import mire2_dots
 from tests.sequences import CAM, plate_poses, rendered, write_images
 from vservo_cli.io.camera_file import write_camera
-from vservo_cli.io.recording import RecordingWriter
-from vservo_cli.io.sources import decode_image_message, open_source
+from vservo_cli.io.recording import RecordingWriter, decode_image_message, open_source
 from vservo_cli.io.target_file import load_target
 from vservo_cli.sim.render import RenderOptions
 

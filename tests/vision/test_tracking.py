@@ -6,7 +6,7 @@ import pytest
 
 from tests.sequences import CAM, cylinder_poses, plate_poses, rendered
 from vservo_cli.core.errors import VservoError
-from vservo_cli.io.sources import Frame
+from vservo_cli.io.recording import Frame
 from vservo_cli.io.target_file import load_target
 from vservo_cli.sim.render import RenderOptions
 from vservo_cli.vision.autoinit import find_correspondence

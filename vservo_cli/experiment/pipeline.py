@@ -28,8 +28,17 @@ from vservo_cli.core.names import (
 from vservo_cli.core.target import Target
 from vservo_cli.io.atomic import write_bytes
 from vservo_cli.io.camera_file import read_camera
-from vservo_cli.io.recording import TfFrames, mcap_output, recorded_frame, write_mcap
-from vservo_cli.io.sources import CAMERA_INFO, Recording, camera_info, open_recording, open_source
+from vservo_cli.io.recording import (
+    CAMERA_INFO,
+    Recording,
+    TfFrames,
+    camera_info,
+    mcap_output,
+    open_recording,
+    open_source,
+    recorded_frame,
+    write_mcap,
+)
 from vservo_cli.io.tables import (
     POSE_COLUMNS,
     STD_COLUMNS,

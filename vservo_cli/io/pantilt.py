@@ -5,7 +5,7 @@ from pathlib import Path
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.io.sources import read_joint_states
+from vservo_cli.io.recording import read_joint_states
 from vservo_cli.io.tables import check_head_angles, read_joint_table, read_pantilt
 
 MAX_SKEW_S = 0.005  # a head reading further than this from an image's stamp is not taken for it
