@@ -8,7 +8,8 @@ from vservo_cli.core.camera import project
 from vservo_cli.core.geometry import inverse
 from vservo_cli.experiment.loop import run
 from vservo_cli.experiment.scenario import build, load_scenario
-from vservo_cli.reporting.figures import FIG5_DISPLACEMENT_M, fig5_desired, plot_fig3_4, plot_fig5
+from vservo_cli.reporting.figures import plot_fig3_4, plot_fig5
+from vservo_cli.reporting.scenes import FIG5_DISPLACEMENT_M, fig3_run, fig5_desired, fig5_shifts
 
 
 def test_fig6_reaches_its_camera_frame_displacement():
@@ -54,7 +55,7 @@ def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
     times too far (within 5 %: the principal point, scaled too, turns the line of sight), and the
     desired position moves by tens of pixels."""
     sc = load_scenario("paper-fig6")
-    _, _, cases = fig5_desired(sc)
+    image, target, cases = fig5_desired(sc)
     by = {e: (cam, c_M_od) for e, cam, c_M_od in cases}
     c_M_od0 = by[0.0][1]
     setup = build(sc)
@@ -71,7 +72,8 @@ def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
     for e in (-0.4, 0.4):
         z = by[e][1][2, 3] - FIG5_DISPLACEMENT_M  # the pose before the move
         assert abs(z / true[2, 3] - (1 + e)) < 0.05 * (1 + e), (e, z, true[2, 3])
-    shifts = dict(plot_fig5(tmp_path))
+    plot_fig5(image, target, cases, tmp_path)
+    shifts = dict(fig5_shifts(target, cases))
     assert shifts[0.0] == 0.0 and shifts[-0.4] > 30 and shifts[0.4] > 30
     assert (tmp_path / "fig5.png").stat().st_size > 20_000
 
@@ -80,8 +82,9 @@ def test_fig5_a_wrong_focal_scales_the_planned_depth(tmp_path):
 def test_figs_3_and_4_are_drawn_from_an_image_level_run(tmp_path):
     """Figs. 3-4 come from paper-fig6 run through the renderer and the tracker: it converges, the
     desired position moves as the head turns, and both plots are written."""
-    out = plot_fig3_4(tmp_path)
-    assert out["status"] == "converged" and out["iterations"] > 50 and out["moved_px"] > 20
+    out = fig3_run()
+    plot_fig3_4(out, tmp_path)
+    assert out.status == "converged" and out.iterations > 50 and out.moved_px > 20
     for name in ("fig3.png", "fig4.png"):
         assert (tmp_path / name).stat().st_size > 20_000
 

@@ -1,46 +1,23 @@
-"""The paper's figures and ours: Figs. 3-5 and 8 (frames of the scene, the desired positions, the
-insertion), Figs. 6-7 of every run, and the statistics' plots (the band, the sensitivity, the tolerance
-study's histograms), drawn with matplotlib; and the report's section that shows them."""
+"""The report's plots, drawn with matplotlib from what was computed elsewhere: Figs. 6-7 of every run,
+the statistics' plots (the band, the sensitivity, the tolerance study's histograms), and the frames,
+desired positions and insertion of Figs. 3-5 and 8 (computed in `scenes`)."""
 
-import io
 from pathlib import Path
 
 import numpy as np
 
-from vservo_cli.core.camera import Camera, project, with_error
-from vservo_cli.core.names import CONVERGED, IMAGES
-from vservo_cli.core.target import Target, visible
-from vservo_cli.experiment.loop import centre_head, run
-from vservo_cli.experiment.peg import insertion
-from vservo_cli.experiment.scenario import build, load_scenario, servo_of
-from vservo_cli.io.atomic import write_bytes
+from vservo_cli.core.camera import Camera, project
+from vservo_cli.core.names import CONVERGED
 from vservo_cli.reporting.band import short_label
+from vservo_cli.reporting.canvas import figure, panel, save
+from vservo_cli.reporting.scenes import Fig3Run, View, desired_dots
 from vservo_cli.reporting.tables import AXES, status_of
-from vservo_cli.sim.render import RenderOptions, render
-from vservo_cli.sim.world import World
-from vservo_cli.vision.pose import estimate_pose
-
-
-def _figure(rows: int, cols: int, size: tuple[float, float]):
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt, *plt.subplots(rows, cols, figsize=size, constrained_layout=True)
-
-
-def _save(plt, fig, path: Path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
-    plt.close(fig)
-    write_bytes(path, buf.getvalue())
 
 
 def plot_fig6(result, path: Path, title: str = "") -> None:
     """Fig. 6's four panels over time: (a) the error P − P_d, (b) the control law (V, Ω), (c) the
     translation achieved (mm) and (d) the rotation achieved (deg), with the desired values dashed."""
-    plt, fig, ax = _figure(2, 2, (10, 6.5))
+    plt, fig, ax = figure(2, 2, (10, 6.5))
     series = result.series
     t, e, v = np.array(series.t), np.array(series.error), np.array(series.twist)
     labels = ("x", "y", "z")
@@ -71,7 +48,7 @@ def plot_fig6(result, path: Path, title: str = "") -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=7, ncol=2)
     fig.suptitle(title or "closed loop", fontsize=11)
-    _save(plt, fig, path)
+    save(plt, fig, path)
 
 
 def plot_fig7(result, path: Path, title: str = "") -> None:
@@ -114,7 +91,7 @@ def plot_fig7(result, path: Path, title: str = "") -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
     fig.suptitle(title or "velocity control", fontsize=11)
-    _save(plt, fig, path)
+    save(plt, fig, path)
 
 
 def plot_run(result, sc, folder: Path, suffix: str = "", title: str = "") -> None:
@@ -141,7 +118,7 @@ def plot_band(t1, t2, plots: Path) -> None:
         rows = [r for r in rows[1:] if r.band is not None and r.band.draws is not None]
         if not rows:
             continue
-        plt, fig, ax = _figure(2, 3, (14, 7))
+        plt, fig, ax = figure(2, 3, (14, 7))
         for i, a in enumerate(ax.flat):
             for k, r in enumerate(rows):
                 d = r.band.draws[:, i]
@@ -160,14 +137,14 @@ def plot_band(t1, t2, plots: Path) -> None:
             "our table's row (bar), the paper's (red ×)",
             fontsize=10,
         )
-        _save(plt, fig, plots / f"band-{block}.png")
+        save(plt, fig, plots / f"band-{block}.png")
 
 
 def plot_sensitivity(sens: dict, path: Path) -> None:
     """Per task, how far the arm truly ends from its goal against the calibration error (solid), and
     beside it, dashed, what the odometry reads through the believed e_M_o (the paper's measure,
     which carries that e_M_o's own error)."""
-    plt, fig, ax = _figure(1, 2, (11, 4))
+    plt, fig, ax = figure(1, 2, (11, 4))
     for s, pts in sens.items():
         ok = [p for p in pts if p.status == CONVERGED]
         failed = [p for p in pts if p.status != CONVERGED]
@@ -187,12 +164,12 @@ def plot_sensitivity(sens: dict, path: Path) -> None:
         a.legend(fontsize=7)
     fig.suptitle("how wrong the calibration may be: the arm's true distance from its goal (solid) and what the "
                  "odometry reads (dashed)", fontsize=10)  # fmt: skip
-    _save(plt, fig, path)
+    save(plt, fig, path)
 
 
 def plot_histograms(errors: dict[str, np.ndarray], target: tuple[float, float], path: Path) -> None:
     """Per task, the distribution of the true translation and rotation errors, the target dashed."""
-    plt, fig, ax = _figure(1, 2, (11, 4))
+    plt, fig, ax = figure(1, 2, (11, 4))
     for name, e in errors.items():
         finite = e[np.all(np.isfinite(e), axis=1)]
         for a, col in zip(ax, (0, 1), strict=True):
@@ -204,20 +181,14 @@ def plot_histograms(errors: dict[str, np.ndarray], target: tuple[float, float], 
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     fig.suptitle("true error at the end, calibrations drawn from the tolerances", fontsize=11)
-    _save(plt, fig, path)
+    save(plt, fig, path)
 
 
-FIG3_SCENARIO = "paper-fig6"  # a camera-frame displacement with the head turning, as in Fig. 3
-FIG5_ERRORS = (-0.4, 0.0, 0.4)
-FIG5_DISPLACEMENT_M = -0.5  # along the optical axis: the paper's -500 mm
-
-
-def _draw_dots(a, cam: Camera, target: Target, c_M_o: np.ndarray, style: str, label: str):
-    """The target's dots that face the camera, projected at pose c_M_o; returns them by id."""
-    rows = np.flatnonzero(visible(target, c_M_o))
-    uv = project(cam, target.xyz[rows] @ c_M_o[:3, :3].T + c_M_o[:3, 3])
+def _draw_dots(a, dots: dict[int, np.ndarray], style: str, label: str) -> np.ndarray:
+    """Dots by id (`scenes.desired_dots`) in red; returns their pixels."""
+    uv = np.array(list(dots.values())).reshape(-1, 2)
     a.plot(uv[:, 0], uv[:, 1], style, color="red", ms=7, mew=1.5, label=label)
-    return dict(zip(np.array(target.ids)[rows].tolist(), uv, strict=True))
+    return uv
 
 
 def _draw_frame(a, cam: Camera, c_M_o: np.ndarray, length: float = 0.04) -> None:
@@ -225,14 +196,6 @@ def _draw_frame(a, cam: Camera, c_M_o: np.ndarray, length: float = 0.04) -> None
     ends = project(cam, c_M_o[:3, 3] + np.vstack([np.zeros(3), length * c_M_o[:3, :3].T]))
     for i, colour in enumerate(("red", "lime", "deepskyblue")):
         a.plot(*np.array([ends[0], ends[1 + i]]).T, "-", color=colour, lw=2)
-
-
-def _panel(a, image: np.ndarray, cam: Camera, title: str) -> None:
-    a.imshow(image, cmap="gray", vmin=0, vmax=255)
-    a.plot([0, cam.width, cam.width, 0, 0], [0, 0, cam.height, cam.height, 0], "k-", lw=0.8)
-    a.set_title(title, fontsize=9)
-    a.set_xticks([])
-    a.set_yticks([])
 
 
 def _zoom(a, cam: Camera, points: list[np.ndarray], margin: float = 60.0) -> None:
@@ -247,133 +210,70 @@ def _zoom(a, cam: Camera, points: list[np.ndarray], margin: float = 60.0) -> Non
     a.set_ylim(mid[1] + side, mid[1] - side)
 
 
-def _view(a, frame, view, cam: Camera, target: Target, title: str, desired: bool = True):
+def _view(a, shown: View, cam: Camera, title: str) -> list[np.ndarray]:
     """One frame: the tracked dots (green), the target frame from their pose, and the desired
     position (red +) with the links from each dot to where it should be (green lines). Returns the
     pixels drawn."""
-    image, m = frame
-    _panel(a, image, cam, title)
-    ids = np.array(target.ids)
-    rows = [int(np.flatnonzero(ids == i)[0]) for i in m.ids]
-    a.plot(m.uv[:, 0], m.uv[:, 1], "o", color="lime", ms=7, fillstyle="none", mew=1.5, label="tracked dots")
-    pose = estimate_pose(target.xyz[rows], m.uv, cam)
-    if pose.c_M_o is not None:
-        _draw_frame(a, cam, pose.c_M_o)
-    drawn = [m.uv]
-    if desired and view is not None:
-        want = _draw_dots(a, cam, target, view, "+", "desired position")
-        drawn += [np.array(list(want.values())).reshape(-1, 2)]
-        for i, uv in zip(m.ids.tolist(), m.uv, strict=True):
-            if i in want:
-                a.plot([uv[0], want[i][0]], [uv[1], want[i][1]], "-", color="lime", lw=0.8)
+    panel(a, shown.image, cam, title)
+    a.plot(shown.uv[:, 0], shown.uv[:, 1], "o", color="lime", ms=7, fillstyle="none", mew=1.5, label="tracked dots")
+    if shown.c_M_o is not None:
+        _draw_frame(a, cam, shown.c_M_o)
+    drawn = [shown.uv]
+    if shown.desired is not None:
+        drawn += [_draw_dots(a, shown.desired, "+", "desired position")]
+        for i, uv in zip(shown.ids, shown.uv, strict=True):
+            if i in shown.desired:
+                a.plot([uv[0], shown.desired[i][0]], [uv[1], shown.desired[i][1]], "-", color="lime", lw=0.8)
     return drawn
 
 
-def plot_fig3_4(folder: Path, scenario: str = FIG3_SCENARIO) -> dict:
-    """Run ``scenario`` through the image pipeline and draw Fig. 3 (four frames of the run) as
-    fig3.png and Fig. 4 (the initial position; the desired position without the head's control, as
-    the first frame shows it; and with it, moved as the head turned) as fig4.png. Returns the run's
-    status, iterations and how far (px) the desired position's centre moved in the image."""
-    sc = load_scenario(scenario)
-    belief = build(sc).believed
-    cam, target = belief.camera, belief.target
-    frames = {}
-    r = run(
-        sc, images=True, recorder=lambda k, t, world: frames.__setitem__(k, (world.image, world.delivered))
-    )
-    n = len(r.views)
-    if n == 0:
-        return {"status": r.status, "iterations": 0, "moved_px": float("nan")}
-    picks = sorted({0, n // 3, 2 * n // 3, n - 1})
-    plt, fig, ax = _figure(1, len(picks), (4.2 * len(picks), 4.2))
+def plot_fig3_4(r: Fig3Run, folder: Path) -> None:
+    """Fig. 3 (four frames of the run) as fig3.png and Fig. 4 (the initial position; the desired
+    position without the head's control, as the first frame shows it; and with it, moved as the head
+    turned) as fig4.png."""
+    cam = r.camera
+    plt, fig, ax = figure(1, len(r.shown), (4.2 * len(r.shown), 4.2))
     drawn = []
-    for a, k in zip(ax, picks, strict=True):
-        drawn += _view(a, frames[k], r.views[k], cam, target, f"iteration {k} (t = {r.series.t[k]:.1f} s)")
+    for a, (title, shown) in zip(ax, r.shown, strict=True):
+        drawn += _view(a, shown, cam, title)
     for a in ax:
         _zoom(a, cam, drawn)
     ax[0].legend(fontsize=7, loc="lower left")
-    fig.suptitle(f"Fig. 3 — {scenario}: tracking, and the manipulator and the head controlled", fontsize=10)
-    _save(plt, fig, Path(folder) / "fig3.png")
+    fig.suptitle(f"Fig. 3 — {r.scenario}: tracking, and the manipulator and the head controlled", fontsize=10)
+    save(plt, fig, Path(folder) / "fig3.png")
 
-    plt, fig, ax = _figure(1, 3, (12.6, 3.8))
-    _view(ax[0], frames[0], None, cam, target, "(a) initial position", desired=False)
-    _view(ax[1], frames[0], r.views[0], cam, target, "(b) desired position, no pan/tilt control")
-    _view(
-        ax[2],
-        frames[n - 1],
-        r.views[n - 1],
-        cam,
-        target,
-        f"(c) desired position with pan/tilt control (it. {n - 1})",
-    )
+    plt, fig, ax = figure(1, 3, (12.6, 3.8))
+    titles = ("(a) initial position", "(b) desired position, no pan/tilt control",
+              f"(c) desired position with pan/tilt control (it. {r.last})")  # fmt: skip
+    for a, shown, title in zip(ax, r.initial, titles, strict=True):
+        _view(a, shown, cam, title)
     ax[1].legend(fontsize=7, loc="lower left")
     fig.suptitle("Fig. 4 — the head's control moves the desired position in the image", fontsize=10)
-    _save(plt, fig, Path(folder) / "fig4.png")
-
-    def centre(view) -> np.ndarray:
-        return project(cam, view[:3, 3])[0]
-
-    return {
-        "status": r.status,
-        "iterations": n,
-        "moved_px": float(np.linalg.norm(centre(r.views[-1]) - centre(r.views[0]))),
-    }
+    save(plt, fig, Path(folder) / "fig4.png")
 
 
-def fig5_desired(sc, errors=FIG5_ERRORS) -> tuple[np.ndarray, Target, list[tuple[float, Camera, np.ndarray]]]:
-    """The scenario's first frame (rendered, the head centred), the believed target and, per
-    calibration error E, the camera believed with E and the desired pose of a -500 mm move along
-    its optical axis, planned from the pose that camera computes from the dots."""
-    setup = build(sc)
-    world = World(setup.true)
-    centre_head(world, servo_of(sc, setup.believed), sc.dt)
-    image = render(world.target, world.camera, world.c_M_o(), RenderOptions(texture=20.0)).image
-    m = world.project(0.0, noise=False)
-    target = setup.believed.target
-    rows = [int(np.flatnonzero(np.array(target.ids) == i)[0]) for i in m.ids]
-    out = []
-    for e in errors:
-        cam = with_error(setup.believed.camera, e)
-        c_M_o = estimate_pose(target.xyz[rows], m.uv, cam).c_M_o
-        move = np.eye(4)
-        move[2, 3] = FIG5_DISPLACEMENT_M
-        out.append((e, cam, move @ c_M_o))
-    return image, target, out
-
-
-def plot_fig5(folder: Path, scenario: str = FIG3_SCENARIO) -> list[tuple[float, float]]:
+def plot_fig5(image: np.ndarray, target, cases, folder: Path) -> None:
     """Fig. 5 as fig5.png: the desired position of a -500 mm move along the optical axis, drawn on
-    the first frame, for each calibration error of FIG5_ERRORS. Returns (E, the desired dots' mean
-    distance in px from those of E = 0)."""
-    image, target, cases = fig5_desired(load_scenario(scenario))
-    plt, fig, ax = _figure(1, len(cases), (4.2 * len(cases), 3.6))
-    dots = {}
+    the first frame, for each case of `scenes.fig5_desired`."""
+    plt, fig, ax = figure(1, len(cases), (4.2 * len(cases), 3.6))
     for a, (e, cam, c_M_od) in zip(ax, cases, strict=True):
-        _panel(a, image, cam, f"calibration {100 * e:+.0f} %")
-        dots[e] = _draw_dots(a, cam, target, c_M_od, "+", "desired position")
+        panel(a, image, cam, f"calibration {100 * e:+.0f} %")
+        _draw_dots(a, desired_dots(cam, target, c_M_od), "+", "desired position")
         a.set_xlim(-0.25 * cam.width, 1.25 * cam.width)
         a.set_ylim(1.25 * cam.height, -0.25 * cam.height)
     ax[0].legend(fontsize=7, loc="lower left")
     fig.suptitle(
         "Fig. 5 — calibration errors move the desired position (-500 mm along the optical axis)", fontsize=10
     )
-    _save(plt, fig, Path(folder) / "fig5.png")
-    base = dots[0.0]
-    return [
-        (e, float(np.mean([np.linalg.norm(d[i] - base[i]) for i in d if i in base]))) for e, d in dots.items()
-    ]
+    save(plt, fig, Path(folder) / "fig5.png")
 
 
-def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bool = True):
-    """Section 3.3 (Fig. 8), through the image pipeline unless ``images`` is false, as insertion.png:
-    over the run, how far the peg's rim is over the post, and the radial clearance its wall uses,
-    against the clearance. Returns the run's status and its `peg.Insertion`."""
-    sc = load_scenario(scenario)
-    r = run(sc, images=images)
-    judged = insertion(sc, r)
+def plot_insertion(sc, r, judged, folder: Path, images: bool) -> None:
+    """Section 3.3 (Fig. 8) as insertion.png: over the run, how far the peg's rim is over the post,
+    and the radial clearance its wall uses, against the clearance."""
     depth, used = judged.profile
     t = np.array(r.series.t)
-    plt, fig, ax = _figure(1, 2, (11, 4))
+    plt, fig, ax = figure(1, 2, (11, 4))
     ax[0].plot(t, depth)
     ax[0].axhline(sc.peg.depth_mm, color="k", ls="--", lw=1, label=f"required depth ({sc.peg.depth_mm:g} mm)")
     ax[0].set(xlabel="time (s)", ylabel="mm", title="peg's rim below the post's top (< 0: above it)")
@@ -391,61 +291,5 @@ def plot_insertion(folder: Path, scenario: str = "paper-peg-in-hole", images: bo
         a.grid(alpha=0.3)
         a.legend(fontsize=8)
     how = "through the image pipeline" if images else "feature level"
-    fig.suptitle(f"{scenario} {how}: {judged.status}", fontsize=10)
-    _save(plt, fig, Path(folder) / "insertion.png")
-    return r.status, judged
-
-
-def figures_section(plots: Path, pipeline: str) -> list[str]:
-    """Figs. 3-5 and the peg-in-hole into ``plots``; returns the report's sections. Figs. 3-4 are
-    images of a run, so a feature-level report leaves them out, and runs the peg feature-level."""
-    images = pipeline == IMAGES
-    shifts = plot_fig5(plots)
-    fig5 = (
-        "Fig. 5: the desired position of a -500 mm move along the optical axis, planned from the pose that a "
-        "camera believed with the calibration error computes (E scales px, py, u0 and v0): it lies "
-        + ", ".join(f"{d:.0f} px" for e, d in shifts if e)
-        + f" (for E = {', '.join(f'{100 * e:+.0f} %' for e, _ in shifts if e)}) from where the believed "
-        "calibration puts it, on average over the dots."
-    )
-    if images:
-        fig34 = plot_fig3_4(plots)
-        text = (
-            f"Fig. 3: {FIG3_SCENARIO} through the image pipeline ({fig34['status']} after "
-            f"{fig34['iterations']} iterations): each rendered frame with the dots the tracker measured (green), "
-            "the target frame from their pose, and the desired position the controller computes (eq. (10), red "
-            "+, projected through the believed camera and target), linked to the dots. Fig. 4: the desired "
-            "position in the first frame is where it would stay with the head fixed; with the head's control it "
-            f"moved {fig34['moved_px']:.0f} px in the image by the end. " + fig5
-        )
-        shown = ["![fig3](plots/fig3.png)", "", "![fig4](plots/fig4.png)", ""]
-    else:
-        text = "Figs. 3-4 show a run's rendered frames: left out of a feature-level report. " + fig5
-        shown = []
-    status, peg = plot_insertion(plots, images=images)
-    how = "through the image pipeline" if images else "feature level"
-    return [
-        "## The image: Figs. 3-5",
-        "",
-        text,
-        "",
-        *shown,
-        "![fig5](plots/fig5.png)",
-        "",
-        "## Peg-in-hole (section 3.3, Fig. 8)",
-        "",
-        "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
-        "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
-        f"control along the target's z, {how}. The image was learnt with the peg held {peg.above_mm:g} mm above "
-        "the post's top, the post's axis the true target's z there. Judged truly, by the paper's clearance "
-        f"({peg.clearance_mm:g} mm), at every iteration, the approach included: whenever the peg's rim is below "
-        "the post's top and it is not wholly beside the post, its axis offset plus the overlap times the sine "
-        "of its tilt must stay within the clearance, or its wall cuts the post (a collision). "
-        f"The run ended {status}; the peg went {peg.depth_mm:.1f} mm over the post (at least "
-        f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm"
-        + (f"; its wall cut the post at iteration {peg.collided_at}" if peg.collided_at is not None else "")
-        + f": **{peg.status}**.",
-        "",
-        "![insertion](plots/insertion.png)",
-        "",
-    ]
+    fig.suptitle(f"{sc.name} {how}: {judged.status}", fontsize=10)
+    save(plt, fig, Path(folder) / "insertion.png")

@@ -17,7 +17,7 @@ from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.io.atomic import locked, reproducible_sidecars, write_meta, write_text
 from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
-from vservo_cli.reporting.figures import figures_section, plot_band, plot_run, plot_sensitivity
+from vservo_cli.reporting.figures import plot_band, plot_run, plot_sensitivity
 from vservo_cli.reporting.findings import paper_findings
 from vservo_cli.reporting.fits import fit_runs, fits, fitted_paragraph, moved_rows
 from vservo_cli.reporting.markdown import markdown_to_html, report_markdown
@@ -29,6 +29,7 @@ from vservo_cli.reporting.paper import (
     paper_tables,
     parse_value,
 )
+from vservo_cli.reporting.paper_figures import figures_section
 from vservo_cli.reporting.tables import sensitivity_rows, table1_rows, table2_rows, write_tables
 from vservo_cli.reporting.tags import tag_runs, tags_section
 from vservo_cli.reporting.tolerance import tolerance_section

@@ -15,7 +15,7 @@ from vservo_cli.core.target import visible
 from vservo_cli.experiment.loop import centre_head
 from vservo_cli.experiment.scenario import build, camera_of, load_scenario, servo_of
 from vservo_cli.experiment.scenario.build import water_of
-from vservo_cli.reporting.figures import _figure, _panel, _save
+from vservo_cli.reporting.canvas import figure, panel, save
 from vservo_cli.reporting.findings import CRITERION
 from vservo_cli.reporting.paper import TABLE1, TABLE2
 from vservo_cli.reporting.variants import HEADER, outcome_row
@@ -68,7 +68,7 @@ def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str
     centre_head(world, servo_of(sc, setup.believed), sc.dt)
     c_M_o, target, cam = world.c_M_o(), world.target, world.camera
     conditions = [("in air", None), *((name, replace(PRESETS[name], seed=sc.seed)) for name in PRESETS)]
-    plt, fig, ax = _figure(1, len(conditions), (3.6 * len(conditions), 3.2))
+    plt, fig, ax = figure(1, len(conditions), (3.6 * len(conditions), 3.2))
     counts = {}
     for a, (label, water) in zip(ax, conditions, strict=True):
         observer = TrackedImages(target, setup.believed.camera, sc.pixel_noise, sc.seed, water)
@@ -78,7 +78,7 @@ def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str
         good = {int(r): u for r, u in zip(rows, uv, strict=True) if np.hypot(*(u - shot.centroids[r])) <= MISTAKEN_PX}
         bad = [r for r in in_view if r not in good]
         counts[label] = (len(good), len(in_view))
-        _panel(a, shot.image, cam, f"{label}: {len(good)} of {len(in_view)} dots")
+        panel(a, shot.image, cam, f"{label}: {len(good)} of {len(in_view)} dots")
         if good:
             a.plot(*np.array(list(good.values())).T, "+", color="lime", ms=7, mew=1.2)
         if bad:
@@ -86,7 +86,7 @@ def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str
         a.set_xlim(0, cam.width)
         a.set_ylim(cam.height, 0)
     fig.suptitle(f"{scenario}: the first frame in air and in each water preset", fontsize=10)
-    _save(plt, fig, path)
+    save(plt, fig, path)
     return counts
 
 
@@ -111,7 +111,7 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
             panels.append((title, u, v, error))
             found[title] = (float(error.max()), 1e3 * float(np.linalg.norm(c_M_o[:3, 3])),
                             float(np.degrees(np.linalg.norm(thetau(c_M_o[:3, :3])))))  # fmt: skip
-    plt, fig, ax = _figure(1, len(panels), (3.4 * len(panels), 3.0))
+    plt, fig, ax = figure(1, len(panels), (3.4 * len(panels), 3.0))
     for a, (title, u, v, error) in zip(ax, panels, strict=True):
         shown = a.contourf(u, v, error, levels=12, cmap="viridis")
         fig.colorbar(shown, ax=a, shrink=0.8, label="px")
@@ -122,7 +122,7 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
         a.set_yticks([])
     fig.suptitle(f"A pinhole's reprojection error after its best pose of a plane {depth:.2f} m away, through each port",
                  fontsize=10)  # fmt: skip
-    _save(plt, fig, path)
+    save(plt, fig, path)
     return found
 
 
