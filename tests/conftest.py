@@ -1,8 +1,5 @@
-"""Shared fixtures: the public ViSP image set, and a way to run the real `vservo` command."""
+"""Shared fixtures: the public ViSP image set and the kernels' backends (shared helpers: helpers.py)."""
 
-import contextlib
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -18,17 +15,6 @@ def visp_images() -> Path:
     return VISP_IMAGES
 
 
-def run_vservo(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    """Run the installed command line as a user would, capturing its output."""
-    return subprocess.run(
-        [sys.executable, "-m", "vservo_cli", *map(str, args)],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=300,
-    )
-
-
 @pytest.fixture(params=["compiled", "python"])
 def backend(request) -> str:
     """Runs a test on each backend of the kernels: the compiled one (skipped where it was not built)
@@ -41,14 +27,3 @@ def backend(request) -> str:
         yield request.param
 
 
-@contextlib.contextmanager
-def tmpfs(folder: Path, options: str):
-    """A filesystem of its own at ``folder`` (a tmpfs mounted with ``options``, e.g. ``size=2m`` or
-    ``ro,size=1m``), unmounted after; the test is skipped where mounting needs rights it lacks."""
-    folder.mkdir()
-    if subprocess.run(["mount", "-t", "tmpfs", "-o", options, "tmpfs", folder], capture_output=True).returncode:
-        pytest.skip("cannot mount a tmpfs here (needs root)")
-    try:
-        yield folder
-    finally:
-        subprocess.run(["umount", folder], check=True)

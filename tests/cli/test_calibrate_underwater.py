@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from vservo_cli.io.camera_file import read_camera
 from vservo_cli.io.tables import read_poses
 from vservo_cli.vision.calibration import CALIBRATION_BOARD, board_views

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from vservo_cli import __version__
 
 

@@ -37,7 +37,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 
 ROOT = Path(__file__).resolve().parents[2]
 MIRE = Path("/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm")
@@ -242,7 +242,7 @@ def test_sweep_reruns_a_row_cut_short_and_refuses_garbage(tmp_path):
 def test_rig_calibration_of_a_thousand_poses():
     """1000 poses (the axis-spread check is linear in the poses; before, every pair of pairs):
     fitted exactly, noise-free."""
-    from tests.robot.test_kinematics import rig_for_tests
+    from tests.arms import rig_for_tests
     from vservo_cli.robot.calibration import calibrate_rig
     from vservo_cli.robot.model import fk, load_robot
 

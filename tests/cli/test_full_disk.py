@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_vservo, tmpfs
+from tests.helpers import run_vservo, tmpfs
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -16,10 +16,10 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.helpers import TRACKS
 from vservo_cli.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[2]
-TRACKS = b"frame,t,dot,u,v,area,status\n0,0.0,0,100.5,80.25,30,tracked\n0,0.0,1,200,80,30,tracked\n"
 POSES = b"frame,t,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n0,0.0,0.01,0.02,0.8,0.1,0.2,0.3,5,0.1,ok\n"
 SCENARIO = (ROOT / "datasets" / "scenarios" / "paper-table2-trans.yaml").read_bytes()
 TARGET = (ROOT / "datasets" / "targets" / "mire2.yaml").read_bytes()

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
-from tests.conftest import run_vservo, tmpfs
+from tests.helpers import run_vservo, tmpfs
 from tests.sequences import CAM, plate_poses, rendered, write_images
 from vservo_cli.io.camera_file import write_camera
 from vservo_cli.io.images import claimed_size

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 
 ROOT = Path(__file__).resolve().parents[2]
 MIRE2 = "/usr/share/visp-images-data/ViSP-images/mire-2/image.%04d.pgm"

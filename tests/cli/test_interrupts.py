@@ -1,7 +1,6 @@
 """Ctrl-C, as a terminal sends it (SIGINT to the whole process group, once or twice): exit 130 within
 5 s with one line, no partial file, and the same command again finishes to what a straight run gives."""
 
-import os
 import random
 import signal
 import subprocess
@@ -11,42 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_vservo
-
-
-def interrupt(args: list, ready, twice: bool, delay: float) -> subprocess.CompletedProcess:
-    """Start `vservo ARGS` in its own process group, wait until ``ready()`` and ``delay`` more
-    seconds, send SIGINT to the group (twice 50 ms apart if ``twice``); the process must be gone
-    within 5 s."""
-    cmd = [sys.executable, "-m", "vservo_cli", *map(str, args)]
-    proc = subprocess.Popen(
-        cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True
-    )
-    deadline = time.time() + 120
-    while time.time() < deadline and not ready() and proc.poll() is None:
-        time.sleep(0.02)
-    time.sleep(delay)
-    sent = time.time()
-    with_group = proc.poll() is None
-    if with_group:
-        os.killpg(proc.pid, signal.SIGINT)
-        if twice:
-            time.sleep(0.05)
-            os.killpg(proc.pid, signal.SIGINT)
-    try:
-        out, err = proc.communicate(timeout=5)
-    except subprocess.TimeoutExpired:
-        os.killpg(proc.pid, signal.SIGKILL)
-        proc.communicate()
-        pytest.fail(f"vservo {args[0]} still running 5 s after Ctrl-C")
-    assert time.time() - sent < 5
-    return subprocess.CompletedProcess(cmd, proc.returncode, out, err)
-
-
-def assert_interrupted(r: subprocess.CompletedProcess) -> None:
-    """Exit 130 and one line on stderr saying what was kept: no traceback of the parent or a worker."""
-    assert r.returncode == 130, r.stderr
-    assert r.stderr.startswith("vservo: interrupted") and r.stderr.count("\n") == 1, r.stderr
+from tests.helpers import assert_interrupted, interrupt, run_vservo
 
 
 def leftovers(folder: Path) -> list[str]:
@@ -143,10 +107,10 @@ def test_synth_interrupted(straight_synth, tmp_path, twice):
     args, straight = SYNTH, straight_synth
     out = tmp_path / "cut"
 
-    def started() -> bool:  # the recording is being written
-        return any(out.glob(".synth-*.partial/recording.bag"))
+    def writing() -> bool:  # the recording holds its first frames and is still growing
+        return any(p.stat().st_size > 1_000_000 for p in out.glob(".synth-*.partial/recording.bag"))
 
-    r = interrupt([*args, "--out", out], started, twice, random.Random(3).uniform(0.2, 1.0))
+    r = interrupt([*args, "--out", out], writing, twice, 0.0)
     assert_interrupted(r)
     assert not out.exists() and not leftovers(tmp_path)
     again = run_vservo(*args, "--out", out)

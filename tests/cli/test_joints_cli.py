@@ -1,72 +1,17 @@
 """`vservo joints` and `vservo calibrate rig` run as a user runs them, on files written here."""
 
-import csv
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
-from tests.robot.test_kinematics import OTHER_URDF, rig_for_tests
-from vservo_cli.core.geometry import inverse, to_pose
+from tests.arms import OTHER_URDF, read_q, trajectory, write_run
+from tests.helpers import run_vservo
 from vservo_cli.io.recording import RecordingWriter
-from vservo_cli.io.rig_file import read_rig, write_rig
-from vservo_cli.io.tables import POSE_COLUMNS, STD_COLUMNS
-from vservo_cli.robot.model import fk, load_robot
-
-POSE_HEADER = [*POSE_COLUMNS, *STD_COLUMNS]
-
-
-def write_run(folder: Path, robot, qs, heads, std=1e-4):
-    """poses.csv, pantilt.csv, commanded.csv and rig.yaml of a run along ``qs`` with the head at ``heads``."""
-    rig = rig_for_tests()
-    write_rig(rig, folder / "rig.yaml")
-    with (
-        open(folder / "poses.csv", "w", newline="") as f,
-        open(folder / "pantilt.csv", "w", newline="") as g,
-        open(folder / "commanded.csv", "w", newline="") as h,
-    ):
-        pw, gw, hw = csv.writer(f), csv.writer(g), csv.writer(h)
-        pw.writerow(POSE_HEADER)
-        gw.writerow(["frame", "pan", "tilt"])
-        hw.writerow(["frame", *[f"q{i}" for i in range(robot.nq)]])
-        for k, (q, (pan, tilt)) in enumerate(zip(qs, heads, strict=True)):
-            cc_M_oc = inverse(rig.pantilt.pt_M_c(pan, tilt)) @ rig.pt_M_m @ fk(robot, q) @ rig.e_M_o
-            t, tu = to_pose(cc_M_oc)
-            pw.writerow(
-                [
-                    k,
-                    k / 25,
-                    k * 40_000_000,
-                    *(repr(float(x)) for x in t),
-                    *(repr(float(x)) for x in tu),
-                    8,
-                    0.1,
-                    "ok",
-                    *[std] * 6,
-                ]
-            )
-            gw.writerow([k, repr(float(pan)), repr(float(tilt))])
-            hw.writerow([k, *(repr(float(x)) for x in q)])
-    return rig
-
-
-def trajectory(robot, n=60, centre=None):
-    """A smooth joint path and head motion; ``centre`` keeps it clear of the arm's singularities."""
-    centre = 0.5 * (robot.lower + robot.upper) if centre is None else centre
-    span = 0.12 * (robot.upper - robot.lower)
-    qs = [centre + span * np.sin(np.arange(1, robot.nq + 1) * 0.04 * k + 0.3) for k in range(n)]
-    heads = [(0.15 * np.sin(0.05 * k), 0.1 * np.cos(0.04 * k)) for k in range(n)]
-    return qs, heads
-
-
-def read_q(path: Path, n: int):
-    with open(path) as f:
-        rows = list(csv.DictReader(f))
-    return rows, np.array([[float(r[f"q{i}"]) for i in range(n)] for r in rows])
+from vservo_cli.io.rig_file import read_rig
+from vservo_cli.robot.model import load_robot
 
 
 def test_joints_recover_an_unseen_robot_with_a_moving_head(tmp_path):

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from vservo_cli.control.messages import Measurement
 from vservo_cli.core.camera import project
 from vservo_cli.core.geometry import inverse, thetau

@@ -162,7 +162,7 @@ def test_latency_acts_in_continuous_time():
 )
 def test_bad_errors_name_their_key(tmp_path, override, needle):
     """A wrong error or tolerance is exit 2, one line naming the key."""
-    from tests.conftest import run_vservo
+    from tests.helpers import run_vservo
 
     r = run_vservo("replay", "paper-table2-trans", "--set", override, "--out", tmp_path)
     assert r.returncode == 2 and needle in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from vservo_cli.core.camera import project
 from vservo_cli.core.geometry import homogeneous
 from vservo_cli.experiment.loop import run

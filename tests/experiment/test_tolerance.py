@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario

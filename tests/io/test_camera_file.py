@@ -169,7 +169,7 @@ def test_vservo_pose_through_a_camera_file_s_housing(tmp_path):
     """`vservo pose` with a camera file behind a flat port computes each pose through the port:
     the dots' exact refracted pixels give the true pose (1e-6 m), which the same file without its
     housing misses by centimetres."""
-    from tests.conftest import run_vservo
+    from tests.helpers import run_vservo
     from vservo_cli.core.camera import project
     from vservo_cli.core.geometry import from_pose
     from vservo_cli.io.tables import TRACK_COLUMNS, read_poses, write_csv

@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUGHS = "".join(

@@ -6,38 +6,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
+from tests.arms import OTHER_URDF, rig_for_tests
 from vservo_cli.core.builtin import builtin_dir
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose, inverse
 from vservo_cli.robot.calibration import calibrate_rig
-from vservo_cli.robot.head import PanTilt, Rig, m_M_ec
+from vservo_cli.robot.head import m_M_ec
 from vservo_cli.robot.ik import ik, ik_numeric
 from vservo_cli.robot.joints import estimate_joints
 from vservo_cli.robot.model import fk, jacobian, load_robot
 
 rng = np.random.default_rng(30)
-
-# A 6-dof arm of another structure than the built-ins: an offset shoulder, a non-spherical wrist.
-OTHER_URDF = """<?xml version="1.0"?>
-<robot name="offset6">
-  <link name="l0"/><link name="l1"/><link name="l2"/><link name="l3"/><link name="l4"/><link name="l5"/><link name="l6"/>
-  <link name="tool"/>
-  <joint name="a" type="revolute"><parent link="l0"/><child link="l1"/><origin xyz="0 0 0.3"/><axis xyz="0 0 1"/>
-    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="b" type="revolute"><parent link="l1"/><child link="l2"/><origin xyz="0.05 0.1 0"/><axis xyz="0 1 0"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-  <joint name="c" type="prismatic"><parent link="l2"/><child link="l3"/><origin xyz="0.4 0 0"/><axis xyz="1 0 0"/>
-    <limit lower="0" upper="0.3" effort="1" velocity="1"/></joint>
-  <joint name="d" type="revolute"><parent link="l3"/><child link="l4"/><origin xyz="0.1 0 0.03"/><axis xyz="1 0 0"/>
-    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="e" type="revolute"><parent link="l4"/><child link="l5"/><origin xyz="0.08 0 0"/><axis xyz="0 0 1"/>
-    <limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
-  <joint name="f" type="revolute"><parent link="l5"/><child link="l6"/><origin xyz="0.06 0.02 0"/><axis xyz="0 1 0"/>
-    <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
-  <joint name="t" type="fixed"><parent link="l6"/><child link="tool"/><origin xyz="0.05 0 0" rpy="0.3 0 0"/></joint>
-</robot>
-"""
-
 
 @pytest.fixture(scope="module")
 def other(tmp_path_factory):
@@ -121,20 +100,6 @@ def test_branch_continuity_near_a_singularity(backend):
             assert np.linalg.norm(best - previous) < 0.05
         np.testing.assert_allclose(best, q, atol=1e-6)
         previous = best
-
-
-def rig_for_tests() -> Rig:
-    head = PanTilt(
-        np.array([0.0, 0, 1]),
-        np.array([1.0, 0, 0]),
-        from_pose(np.array([0, 0, 0.08]), np.zeros(3)),
-        from_pose(np.array([0.0, 0.03, 0.05]), np.array([-np.pi / 2, 0, 0])),
-    )
-    return Rig(
-        from_pose(np.array([0.1, 1.4, 0.2]), np.array([0.05, -0.02, 1.5])),
-        from_pose(np.array([0.01, -0.02, 0.09]), np.array([0.1, 0.2, -0.3])),
-        head,
-    )
 
 
 @pytest.mark.parametrize("name", ["gantry6", "rov-arm6"])

@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from tests.synthetic import calibration_views, chessboard_texture, render_plane
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError

@@ -114,9 +114,7 @@ def test_planar_posit_keeps_both_branches_and_the_residual_chooses():
 
 
 def test_positive_depth_on_nearly_planar_sets():
-    """Nearly planar targets (1 mm of relief) always give a pose in front of the camera, whatever
-    OpenCV's ITERATIVE without a guess returns on them."""
-    behind = 0
+    """Nearly planar targets (1 mm of relief) always give a pose in front of the camera."""
     for _ in range(200):
         o_P = random_target(5, True)
         o_P[:, 2] = rng.uniform(-0.001, 0.001, 5)
@@ -125,9 +123,6 @@ def test_positive_depth_on_nearly_planar_sets():
         r = estimate_pose(o_P, uv, CAM)
         assert r.status == "ok"
         assert (o_P @ r.c_M_o[:3, :3].T + r.c_M_o[:3, 3])[:, 2].min() > 0
-        _, _, tvec = cv2.solvePnP(o_P, uv, CAM.K, None, flags=cv2.SOLVEPNP_ITERATIVE)
-        behind += tvec[2, 0] < 0
-    assert behind >= 0  # how often OpenCV does it is its business; ours never does
 
 
 @pytest.mark.parametrize(

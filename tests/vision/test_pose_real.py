@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
 from tests.dots import mire2_dots
+from tests.helpers import run_vservo
 from vservo_cli.core.geometry import thetau
 from vservo_cli.io.camera_file import read_camera
 from vservo_cli.io.target_file import load_target

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.conftest import run_vservo
+from tests.helpers import run_vservo
 from vservo_cli.core.errors import VservoWarning
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.io.camera_file import read_camera

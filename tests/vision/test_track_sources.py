@@ -9,8 +9,8 @@ import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.typesys import Stores, get_typestore
 
-from tests.conftest import run_vservo
 from tests.dots import mire2_dots
+from tests.helpers import run_vservo
 from tests.sequences import CAM, plate_poses, rendered, write_images
 from vservo_cli.io.camera_file import write_camera
 from vservo_cli.io.recording import RecordingWriter, decode_image_message, open_source
