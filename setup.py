@@ -1,14 +1,24 @@
-"""The compiled kernels (vservo_cli/kernels/_native.c): optional, so that a machine without a C compiler
-installs vservo all the same and runs on the pure-Python kernels."""
+"""The compiled kernels (vservo_cli/kernels/native/: one C file a section of kernels/python.py, over
+one argument helper): optional, so that a machine without a C compiler installs vservo all the same
+and runs on the pure-Python kernels."""
 
 import sys
+from glob import glob
 
 from setuptools import Extension, setup
 
+NATIVE = "vservo_cli/kernels/native"
 # Contracting a·b + c into one fused multiply-add would round differently from the Python kernels.
-flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off"]
+# The files' shared functions stay inside the module: only PyInit__native is exported.
+flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off", "-fvisibility=hidden"]
 setup(
     ext_modules=[
-        Extension("vservo_cli.kernels._native", ["vservo_cli/kernels/_native.c"], extra_compile_args=flags, optional=True)
+        Extension(
+            "vservo_cli.kernels._native",
+            sorted(glob(f"{NATIVE}/*.c")),
+            depends=sorted(glob(f"{NATIVE}/*.h")),
+            extra_compile_args=flags,
+            optional=True,
+        )
     ]
 )
