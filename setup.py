@@ -1,6 +1,7 @@
 """The compiled kernels (vservo_cli/kernels/native/: one C file a section of kernels/python.py, over
 one argument helper): optional, so that a machine without a C compiler installs vservo all the same
-and runs on the pure-Python kernels."""
+and runs on the pure-Python kernels. Built against Python's limited API of 3.11, so that one abi3
+wheel serves every CPython from 3.11 on."""
 
 import sys
 from glob import glob
@@ -18,7 +19,12 @@ setup(
             sorted(glob(f"{NATIVE}/*.c")),
             depends=sorted(glob(f"{NATIVE}/*.h")),
             extra_compile_args=flags,
+            define_macros=[("Py_LIMITED_API", "0x030B0000")],
+            py_limited_api=True,
             optional=True,
         )
-    ]
+    ],
+    # the C sources and headers (`depends`) go into the sdist, not beside the built module
+    exclude_package_data={"vservo_cli.kernels": ["native/*"]},
+    options={"bdist_wheel": {"py_limited_api": "cp311"}},
 )

@@ -29,7 +29,8 @@
  *   housing.c   housing_normalized    python.housing_normalized  in-air rays to points behind a port
  *               housing_rays          python.housing_rays  rays out through a port
  *
- * args.c takes every wrapper's arguments (args.h); kernels.h is what the files share.
+ * args.c takes every wrapper's arguments (args.h); kernels.h is what the files share. The module is
+ * built against Python's limited API (3.11, abi3): one binary for every later CPython.
  */
 #include "kernels.h"
 
