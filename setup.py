@@ -24,7 +24,5 @@ setup(
             optional=True,
         )
     ],
-    # the C sources and headers (`depends`) go into the sdist, not beside the built module
-    exclude_package_data={"vservo_cli.kernels": ["native/*"]},
     options={"bdist_wheel": {"py_limited_api": "cp311"}},
 )
