@@ -1,4 +1,5 @@
-"""`vservo tolerance`: Sobol indices against their closed form, budgets, resumption."""
+"""`vservo tolerance`: Sobol indices against their closed form, every draw its own noise, the noise a
+source, the floor decomposed, inverse sensitivities against a known answer, yield, allocation, resumption."""
 
 import csv
 import json
@@ -25,7 +26,7 @@ def analytic_task(samples: int) -> Task:
         Variable("head", "x3", 1.0),
         Variable("camera", "x4", 1.0),
     ]
-    task = Task("f", "f", [], vs, 0, 0, np.zeros((0, 4)), np.zeros((0, 4)))
+    task = Task("f", "f", [], vs, 0, 0, np.zeros((0, 4)), 0)
     task.sobol = sobol.sample(task.problem(), samples, calc_second_order=False, seed=3)
     return task
 
@@ -103,26 +104,30 @@ def small_study(tmp_path_factory):
 @pytest.mark.slow
 def test_tolerance_writes_results_sensitivity_budget_and_a_reading(small_study):
     """A small study (camera and rig only, 2 base samples) writes every file with its columns: a row
-    per run with the drawn errors and the true error; S1/ST per source; a budget per source, and the
-    reading names the camera: on this task a wrong focal length is what moves the 300 mm move."""
+    per run with the drawn errors, its seed and the true error; S1/ST per source, the noise one of
+    them, with percentile intervals; budget.csv's floors and yield; the yield curve; the decision in
+    words."""
     out, summary = small_study
     rows = read(out / "results.csv")
-    assert list(rows[0])[:3] == ["task", "sample", "errors.camera.px"] and "error_mm" in rows[0]
-    assert len([r for r in rows if r["sample"].startswith("sobol-")]) == 2 * (2 + 2)
+    assert list(rows[0])[:3] == ["task", "sample", "errors.camera.px"] and "error_mm" in rows[0] and "seed" in rows[0]
+    assert len([r for r in rows if r["sample"].startswith("sobol-")]) == 2 * (3 + 2)  # camera, rig, noise
     assert all(math.isfinite(float(r["error_mm"])) for r in rows)
     sens = read(out / "sensitivity.csv")
     assert {(r["source"], r["output"]) for r in sens} == {
-        (s, o) for s in ("camera", "rig") for o in ("translation_mm", "rotation_deg")
+        (s, o) for s in ("camera", "rig", "noise") for o in ("translation_mm", "rotation_deg")
     }
-    budget = {r["source"]: r for r in read(out / "budget.csv")}
-    assert set(budget) == {"camera", "rig"} and list(next(iter(budget.values())))[2:5] == [
-        "tolerance_scale",
-        "p95_translation_mm",
-        "p95_rotation_deg",
-    ]
+    assert all(float(r["ST_lo"]) <= float(r["ST_hi"]) for r in sens)
+    budget = read(out / "budget.csv")
+    assert list(budget[0])[:7] == ["task", "kind", "source", "setting", "tolerance_scale", "p95_translation_mm",
+                                   "p95_rotation_deg"]  # fmt: skip
+    kinds = [r["kind"] for r in budget]
+    assert kinds[:5] == ["floor", "floor-no-noise", "floor-ideal-plant", "floor-strict-stop", "yield"]
+    at = next(r for r in budget if r["kind"] == "yield")
+    assert float(at["yield_lo"]) <= float(at["yield"]) <= float(at["yield_hi"]) and at["runs"] == "20"
     md = (out / "tolerance.md").read_text()
-    assert "## paper-table2-trans" in md and "The floor, every calibration perfect: p95" in md
-    assert "- Ranking by ST (translation mm): " in md and " ± " in md
+    assert "## paper-table2-trans" in md and "with every calibration perfect (the floor) the p95" in md
+    assert "- Ranking by ST (translation mm): " in md and "What limits it: " in md
+    assert (out / "plots" / "yield-paper-table2-trans.png").stat().st_size > 10_000
     assert (out / "plots" / "errors.png").stat().st_size > 10_000 and "data:image/png" in (
         out / "tolerance.html"
     ).read_text()
@@ -143,7 +148,11 @@ def test_tolerance_is_reproducible_and_resumable(small_study):
     "args,needle",
     [
         (["paper-table1", "--only", "lens"], "--only lens: not a source"),
-        (["paper-table1", "--only", "camera"], "needs errors from two sources or more"),
+        (["paper-table1", "--only", "camera", "--set", "tolerances.camera.px=0", "--set", "tolerances.camera.aspect=0",
+          "--set", "tolerances.camera.u0=0", "--set", "tolerances.camera.v0=0", "--set",
+          "tolerances.camera.distortion=[0,0,0,0,0]"], "no error to draw"),
+        (["paper-table1", "--yield", "1.5"], "--yield 1.5: a fraction"),
+        (["paper-table1", "--cost", "lens=2"], "--cost lens=2: not a source"),
         ([], "give SCENARIO... or --suite NAME"),
         (["paper-velocity-rectangle"], "a velocity task has no goal to miss"),
         (["paper-table1", "--set", "tolerances.rig.e_M_o.t=[0,0]"], "expected 3 numbers"),
@@ -284,17 +293,80 @@ def test_focal_length_and_aspect_ratio_are_drawn_apart():
 
 
 def test_a_rank_is_stated_only_where_the_intervals_part():
+    """Every pair compared: a source whose interval meets any of an earlier tier's joins it."""
     from vservo_cli.reporting.tolerance import ranking
 
-    def row(source, st, conf):
-        return {"task": "t", "output": "translation_mm", "source": source, "ST": st, "ST_conf": conf}
+    def row(source, st, lo, hi):
+        return {"task": "t", "output": "translation_mm", "source": source, "ST": st, "ST_lo": lo, "ST_hi": hi}
 
-    sens = [row("camera", 0.8, 0.1), row("rig", 0.3, 0.1), row("head", 0.25, 0.1), row("arm", 0.01, 0.01)]
+    sens = [row("camera", 0.8, 0.7, 0.9), row("rig", 0.3, 0.2, 0.4), row("head", 0.25, 0.15, 0.35), row("arm", 0.01, 0.0, 0.02)]
     assert ranking(sens, "t", "translation_mm", 64) == (
-        "camera 0.80 ± 0.10 > (rig 0.30 ± 0.10, head 0.25 ± 0.10: cannot be told apart at 64 samples) > arm 0.01 ± 0.01"
+        "camera 0.80 (0.70–0.90) > (rig 0.30 (0.20–0.40), head 0.25 (0.15–0.35): cannot be told apart at 64 samples)"
+        " > arm 0.01 (0.00–0.02)"
     )
-    wide = [row("camera", 1.07, 5.32), row("rig", 0.70, 6.33)]
-    assert "cannot be told apart at 8 samples" in ranking(wide, "t", "translation_mm", 8)
+    # head's wide interval reaches camera's: camera and rig, which part, are in one tier with it
+    chained = [row("camera", 0.8, 0.7, 0.9), row("rig", 0.5, 0.45, 0.6), row("head", 0.3, 0.0, 0.75)]
+    assert ranking(chained, "t", "translation_mm", 8).count(">") == 0
+
+
+def test_every_draw_has_its_own_noise():
+    """The Sobol design's A and B rows draw different noise, an AB row carries its A row's but for the
+    noise's own AB row; the Monte Carlo draws differ from one another, and the floor's draw i and the
+    tolerances' draw i share their noise (common random numbers)."""
+    task = tol.make_task("paper-table2-trans", [], 4, 0, ("camera", "rig"), budget_runs=20)
+    seeds = [j.params["seed"] for j in task.sobol_jobs()]
+    d = len(task.groups)  # camera, rig, noise: rows A, AB_camera, AB_rig, AB_noise, B per base sample
+    for n in range(4):
+        a, ab_camera, ab_rig, ab_noise, b = seeds[n * (d + 2) : (n + 1) * (d + 2)]
+        assert a == ab_camera == ab_rig != ab_noise == b
+    floor = [j.params["seed"] for j in task.draws("floor", {})]
+    tolerances = [j.params["seed"] for j in task.draws("tolerances", dict.fromkeys(task.calibrations, 1.0))]
+    assert floor == tolerances and len(set(floor)) == 20 and not set(floor) & set(seeds)
+
+
+def test_two_runs_of_the_band_differ_in_their_noise():
+    """The Monte Carlo band: each draw its own seed, shared by the rows of a task."""
+    from vservo_cli.reporting.band import band_jobs
+
+    jobs = band_jobs(8)
+    rows = [js for (block, _), js in jobs.items() if block == "paper-table2-trans"]
+    seeds = [j.params["seed"] for j in rows[0]]
+    assert len(set(seeds)) == 8 and all([j.params["seed"] for j in js] == seeds for js in rows)
+
+
+def test_the_yield_carries_its_exact_interval():
+    from scipy.stats import binomtest
+
+    out = [Outcome("converged", True, 1, error_mm=float(k % 10), error_deg=0.1) for k in range(200)]
+    y = tol.yield_of(out, (5.0, 1.0))
+    ci = binomtest(120, 200).proportion_ci(0.95, method="exact")
+    assert (y.met, y.runs, y.value) == (120, 200, 0.6) and (y.lo, y.hi) == pytest.approx((ci.low, ci.high))
+
+
+def test_the_search_reads_the_crossing_of_a_power_law():
+    """A p95 that grows as the scale squared reaches the target at k = √(1/4) when it is 4 at k = 1:
+    the search brackets, bisects and reads k* = 0.5 off in log-log; the interval's ends likewise."""
+    from vservo_cli.experiment.tolerance.budget import Search
+
+    search = Search((1.0, 1.0))
+    while (k := search.next_scale()) is not None:
+        search.record(k, (4 * k**2, 0.0), ((3.6 * k**2, 4.4 * k**2), (0.0, 0.0)))
+    assert search.crossing(0) == pytest.approx(0.5) and search.crossing(2) == pytest.approx(math.sqrt(1 / 4.4))
+    assert search.crossing(1) == pytest.approx(math.sqrt(1 / 3.6))
+
+
+def test_the_allocation_shares_the_budget_by_cost():
+    """(k/k*)² = cost / Σ cost: equal costs halve two sources' squares; a source held at TOP gives
+    its share to the others."""
+    from vservo_cli.experiment.tolerance.budget import TOP, allocate
+
+    equal = allocate({"camera": 0.2, "rig": 1.0}, {})
+    assert equal == pytest.approx({"camera": 0.2 / math.sqrt(2), "rig": 1 / math.sqrt(2)})
+    costly = allocate({"camera": 0.2, "rig": 1.0}, {"rig": 3.0})
+    assert costly == pytest.approx({"camera": 0.2 * 0.5, "rig": math.sqrt(0.75)})
+    loose = allocate({"camera": 0.2, "rig": 10.0, "head": math.inf}, {})
+    assert loose["head"] == TOP and loose["rig"] == TOP
+    assert loose["camera"] == pytest.approx(0.2 * math.sqrt(1 - (TOP / 10) ** 2))
 
 
 def test_the_p95_interval_brackets_the_percentile():
@@ -313,30 +385,80 @@ def test_the_p95_interval_brackets_the_percentile():
 
 def test_the_design_grows_until_the_intervals_are_narrow_or_its_cap(tmp_path):
     """Doubling the Saltelli design keeps the runs made (Sobol's sequence extends); the study stops
-    growing at its cap and says the base samples reached."""
+    growing at its cap."""
     task = tol.make_task("paper-table2-trans", [], 4, 0, ("camera", "rig"), budget_runs=20)
     first = [j.labels for j in task.sobol_jobs()]
     task.grow(8)
     assert [j.labels for j in task.sobol_jobs()][: len(first)] == first and len(task.sobol_jobs()) == 2 * len(first)
     tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20)]
-    _, sens, budgets, _ = tol.study(tasks, tmp_path / "results.csv", (5.0, 1.0), 2, max_samples=8)
-    widest = max(r["ST_conf"] for r in sens)
+    found = tol.study(tasks, tmp_path / "results.csv", (5.0, 1.0), 2, max_samples=8)
+    widest = max(r["ST_conf"] for r in found.sensitivity)
     assert tasks[0].samples == 8 or widest <= tol.HALF_WIDTH
-    assert all(len(b.interval) == 2 and b.interval[0][0] <= b.p95[0] <= b.interval[0][1] for b in budgets)
+    assert all(r.interval[0][0] <= r.p95[0] <= r.interval[0][1] for r in found.rows if r.runs)
 
 
-def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_is_left(tmp_path):
+def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_limits_it(tmp_path):
     """Every calibration perfect and still above the target: no source is searched, and the reading
-    is one sentence naming what no calibration holds (noise, plant, the stopping rule)."""
+    says so, with the floor decomposed: without pixel noise, with an ideal plant, with a tight stop."""
     from vservo_cli.reporting.tolerance import reading
 
     tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20)]
-    _, _, budgets, floors = tol.study(tasks, tmp_path / "results.csv", (0.01, 0.001), 2)
-    assert floors["paper-table2-trans"][0][0] > 0.01
-    assert {b.why for b in budgets} == {"floor"} and not any(b.meets for b in budgets)
-    (words,) = reading(tasks[0], budgets, (0.01, 0.001))
-    assert "no calibration's budget reaches 0.01 mm / 0.001°" in words
-    assert "the pixel noise (0.3 px)" in words and "stopping rule" in words
+    found = tol.study(tasks, tmp_path / "results.csv", (0.01, 0.001), 2)
+    assert found.of("paper-table2-trans", "floor").p95[0] > 0.01 and not found.floor_meets["paper-table2-trans"]
+    assert not [r for r in found.rows if r.kind in ("source", "allocation")]
+    words = reading(tasks[0], found)
+    assert "0.01 mm / 0.001° **does not hold**; no calibration can reach it" in words[0]
+    assert "without pixel noise: p95" in words[1] and "with a stopping rule ten times tighter: p95" in words[1]
+
+
+@pytest.mark.slow
+def test_the_inverse_sensitivity_finds_the_focal_length_s_known_tolerance(tmp_path):
+    """paper-table2-trans, camera only (the focal length), no noise, an ideal plant, a tight stop: the
+    300 mm move's bias is about 300·E/(1+E), so the focal length's σ at which the p95 reaches 5 mm is
+    about 5 / (300 · 1.96) ≈ 0.85 %; the inverse sensitivity finds it within 10 %."""
+    sets = ["pixel_noise=0", "plant.dead_band=0", "plant.lag=0", "plant.delay_steps=0", "plant.noise=0",
+            "plant.gain_error=0", "convergence.translation_mm=0.3", "convergence.rotation_deg=0.1",
+            "tolerances.camera.aspect=0", "tolerances.camera.u0=0", "tolerances.camera.v0=0",
+            "tolerances.camera.distortion=[0,0,0,0,0]"]  # fmt: skip
+    tasks = [tol.make_task("paper-table2-trans", sets, 2, 0, ("camera",))]
+    found = tol.study(tasks, tmp_path / "results.csv", (5.0, 10.0), 2)
+    source = found.of("paper-table2-trans", "source", "camera")
+    sigma = source.scale * tasks[0].sigma("errors.camera.px")
+    print("the focal length's σ at the target", sigma, source)
+    assert sigma == pytest.approx(5 / (300 * 1.96), rel=0.1), (sigma, source)
+    lo, hi = source.scale_interval
+    assert lo <= source.scale <= hi
+
+
+@pytest.mark.slow
+def test_the_noise_is_measured_as_a_source(tmp_path):
+    """With every tolerance all but zero, the noise is what varies the outcome: its ST ≥ 0.9; on
+    paper-table2-trans's translation with the focal length at its tolerance, ≤ 0.1 — each printed
+    with its interval."""
+    quiet = ["tolerances.camera.px=1e-6", "tolerances.camera.aspect=0", "tolerances.camera.u0=0",
+             "tolerances.camera.v0=0", "tolerances.camera.distortion=[0,0,0,0,0]"]  # fmt: skip
+    task = tol.make_task("paper-table2-trans", quiet, 32, 0, ("camera",), budget_runs=20)
+    rows = tol.sensitivity(task, _made(task, tmp_path / "quiet"), seed=1)
+    noise = next(r for r in rows if r["source"] == "noise" and r["output"] == "translation_mm")
+    print("noise alone", noise)
+    assert noise["ST"] >= 0.9
+    focal = ["tolerances.camera.aspect=0", "tolerances.camera.u0=0", "tolerances.camera.v0=0",
+             "tolerances.camera.distortion=[0,0,0,0,0]"]  # fmt: skip
+    task = tol.make_task("paper-table2-trans", focal, 32, 0, ("camera",), budget_runs=20)
+    rows = tol.sensitivity(task, _made(task, tmp_path / "focal"), seed=1)
+    noise = next(r for r in rows if r["source"] == "noise" and r["output"] == "translation_mm")
+    print("beside the focal length", noise)
+    assert noise["ST"] <= 0.1
+
+
+def _made(task, folder):
+    """The Saltelli design's outcomes of ``task``, run on two workers."""
+    from vservo_cli.experiment.sweep.executors import execute
+    from vservo_cli.experiment.sweep.store import ResultStore
+
+    store = ResultStore(folder / "results.csv", ["task", "sample"], task.sobol_jobs())
+    execute(store, 2, "local", None, None)
+    return [store.outcome(j) for j in task.sobol_jobs()]
 
 
 def test_tolerances_from_a_housing_calibration(tmp_path):

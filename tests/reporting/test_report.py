@@ -39,7 +39,13 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
     assert 'href="tolerance/tolerance.html"' in html and 'href="tolerance/tolerance.md"' not in html
     assert "## Tolerance budget" in md and (whole_report / "tolerance" / "budget.csv").exists()
     budget = read_csv(whole_report / "tolerance" / "budget.csv")
-    assert {r["task"] for r in budget} == {"paper-table1", "paper-table2-trans"} and len(budget) == 14
+    assert {r["task"] for r in budget} == {"paper-table1", "paper-table2-trans"}
+    for task in ("paper-table1", "paper-table2-trans"):
+        kinds = [r["kind"] for r in budget if r["task"] == task]
+        assert kinds[:5] == ["floor", "floor-no-noise", "floor-ideal-plant", "floor-strict-stop", "yield"]
+        floor = next(r for r in budget if r["task"] == task and r["kind"] == "floor")
+        meets = float(floor["p95_translation_mm"]) <= 5 and float(floor["p95_rotation_deg"]) <= 1
+        assert ("source" in kinds) == meets and f"### {task}" in md
 
 
 @pytest.mark.slow

@@ -41,6 +41,12 @@ def tolerance(
         5.0, help="Precision to reach: the 95th percentile of the translation error (mm)."
     ),
     target_deg: float = typer.Option(1.0, help="... and of the rotation error (deg)."),
+    yield_target: float = typer.Option(
+        0.95, "--yield", help="The allocation's yield: the fraction of rough systems within the target it must reach."
+    ),
+    cost: list[str] = typer.Option(
+        [], help="Relative cost of halving a source's σ, SOURCE=C (repeat; default 1 each), e.g. --cost rig=3."
+    ),
     workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
@@ -51,13 +57,16 @@ def tolerance(
 ) -> None:
     """Draw the calibration errors from the tolerances, run each task, and say which calibration matters.
 
-    Writes results.csv (a row per run: task, sample, the drawn errors, the outcome and its true
-    error), sensitivity.csv (Sobol's S1 and ST per source), budget.csv (the scale of each source's
-    tolerance that keeps the 95th-percentile error within --target-mm / --target-deg, the others at
-    theirs, each p95 from --budget-runs runs with its 95 % interval; the floor, every calibration
-    perfect, first) and tolerance.md / tolerance.html with the histograms and a reading in words. The
-    design grows from --samples while an ST is known only within more than ±0.1, up to --max-samples
-    (the base samples each task reached are said; a rank is stated only where the intervals part). The
+    Writes results.csv (a row per run: task, sample, the drawn errors and seed, the outcome and its
+    true error), sensitivity.csv (Sobol's S1 and ST per source, the noise one of them, each with its
+    95 % percentile-bootstrap interval), budget.csv (the floor with every calibration perfect, and
+    with the pixel noise, the plant's imperfections or the stopping rule's looseness removed in turn;
+    the yield at the tolerances; each source's inverse sensitivity — the scale of its tolerance at
+    which, alone, the 95th percentile reaches --target-mm / --target-deg; an allocation of scales
+    meeting --yield at the least --cost, confirmed by fresh runs; each p95 with its 95 % interval, each
+    yield with its exact one), and tolerance.md / tolerance.html with the plots and the decision in
+    words. Each run draws its own noise. The design grows from --samples while an ST is known only
+    within more than ±0.1, up to --max-samples (a rank is stated only where the intervals part). The
     tolerances are the scenario's `tolerances` (see `--set tolerances.…`). Interrupted, the same
     command again makes only the missing runs.
 
@@ -65,13 +74,14 @@ def tolerance(
     Example:
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
-    from vservo_cli.experiment.tolerance import check_target, plan_study, study
+    from vservo_cli.experiment.tolerance import check_target, parse_costs, plan_study, study
     from vservo_cli.reporting.tolerance import write
 
     refuse_folder_outputs(out)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     target = check_target(target_mm, target_deg)
+    costs = parse_costs(cost, yield_target)
     plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()),
                       budget_runs)  # fmt: skip
     for note in plan.notes:
@@ -79,9 +89,8 @@ def tolerance(
     tasks = plan.tasks
     ticks = ticker(None, "tolerance")
     try:
-        store, sens, budgets, floors = study(
-            tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks), max_samples
-        )
+        found = study(tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks),
+                      max_samples, yield_target, costs)  # fmt: skip
     except KeyboardInterrupt:
         raise InterruptError(
             f"the finished runs are in {Path(out) / 'results.csv'}; the same command again makes the rest"
@@ -89,8 +98,9 @@ def tolerance(
     finally:
         ticks.close()
     parameters = {"scenarios": plan.names, "set": set_, "samples": samples, "max_samples": max_samples,
-                  "budget_runs": budget_runs, "seed": seed, "only": only, "target": target}  # fmt: skip
-    summary = write(out, tasks, store, sens, budgets, floors, target, parameters)
+                  "budget_runs": budget_runs, "seed": seed, "only": only, "target": target, "yield": yield_target,
+                  "cost": costs}  # fmt: skip
+    summary = write(out, tasks, found, parameters)
     interrupts.finished()
     if json_out:
         emit_json(summary)

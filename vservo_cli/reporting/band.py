@@ -2,6 +2,8 @@
 default tolerances, the band of its achieved values and where the paper's value falls in it."""
 
 
+import zlib
+
 import numpy as np
 
 from vservo_cli.core.names import CONVERGED
@@ -18,22 +20,25 @@ def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
     """The Monte Carlo band's runs: for each row of Tables 1-2, ``samples`` rough calibrations drawn
     from the default tolerances (every source: camera, head, rig, arm, target, latency, plant),
     replacing the scenario's written and fitted errors; the row's own settings (its calibration
-    error E, measured q, the head fixed) on top. A task's rows share their draws (common random
-    numbers: two rows differ by what the rows say, not by luck). Feature level."""
+    error E, measured q, the head fixed) on top. Each draw has its own noise (its own seed); a task's
+    rows share their draws, errors and noise alike (common random numbers: two rows differ by what
+    the rows say, not by luck). Feature level."""
     out = {}
     for name, rows in [("paper-table1", [(label, sets) for label, _, sets in TABLE1]), *TABLE2.items()]:
         sc = load_scenario(name)
         world = truth(sc)
         n_joints, n_dots = world.robot.nq, len(world.target.ids)
         variables = tol.variables(sc, n_joints, n_dots)
-        z = np.random.default_rng([seed, 12]).standard_normal((samples, len(variables)))
+        rng = np.random.default_rng([seed, 12])
+        z = rng.standard_normal((samples, len(variables)))
+        seeds = [tol.seed_of(u) for u in np.random.default_rng([seed, 13, zlib.crc32(name.encode())]).random(samples)]
         for label, sets in rows:
             own = {k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)}
             out[(name, label)] = [
                 Job(name, {**tol.params({v.column: float(x * v.sigma) for v, x in zip(variables, zi, strict=True)},
-                                        n_joints, n_dots), **own},
+                                        n_joints, n_dots), **own, "seed": s},
                     labels={"block": name, "row": label, "sample": i})
-                for i, zi in enumerate(z)
+                for i, (zi, s) in enumerate(zip(z, seeds, strict=True))
             ]  # fmt: skip
     return out
 

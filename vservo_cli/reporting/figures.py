@@ -293,3 +293,20 @@ def plot_insertion(sc, r, judged, folder: Path, images: bool) -> None:
     how = "through the image pipeline" if images else "feature level"
     fig.suptitle(f"{sc.name} {how}: {judged.status}", fontsize=10)
     save(plt, fig, Path(folder) / "insertion.png")
+
+
+def plot_yield(curves: dict[str, np.ndarray], target: tuple[float, float], title: str, path: Path) -> None:
+    """The distribution (CDF) of the true translation and rotation errors of each set of runs, the
+    target marked: where a curve crosses the target's line is the fraction of runs within it."""
+    plt, fig, ax = figure(1, 2, (11, 4))
+    for name, e in curves.items():
+        for a, col in zip(ax, (0, 1), strict=True):
+            x = np.sort(e[:, col])
+            a.step(x, np.arange(1, len(x) + 1) / len(x), where="post", label=f"{name} ({len(x)} runs)")
+    for a, limit, label in zip(ax, target, ("translation error (mm)", "rotation error (deg)"), strict=True):
+        a.axvline(limit, color="k", ls="--", lw=1, label=f"target {limit:g}")
+        a.set(xlabel=label, ylabel="fraction of runs within", ylim=(0, 1.02))
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8, loc="lower right")
+    fig.suptitle(title, fontsize=11)
+    save(plt, fig, path)

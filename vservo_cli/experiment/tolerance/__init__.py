@@ -1,13 +1,16 @@
-"""How rough may the calibration be? Error draws from the tolerances, Sobol sensitivity, budgets.
+"""How rough may the calibration be? Error draws from the tolerances, Sobol sensitivity, the floor,
+budgets, yield and an allocation.
 
 Each run draws every error of a source — camera, head, rig, arm, target, latency, plant, and under
-water the believed housing and the water's index — from the
-scenario's ``tolerances`` (each number the σ of a normal error; latency half-normal; each joint's
-velocity gain 1 + N(0, σ)) and runs the task in closed loop; its outcome is the true error at the
-end (true arm, true e_M_o). Over a Saltelli design grouped by source, Sobol's first-order and total
-indices say which calibration matters; a bisection on each source's scale factor, the others at
-their tolerances and common random numbers throughout, gives the tolerance that keeps the
-95th-percentile error within the target.
+water the believed housing and the water's index — from the scenario's ``tolerances`` (each number
+the σ of a normal error; latency half-normal; each joint's velocity gain 1 + N(0, σ)) and its own
+noise, and runs the task in closed loop; its outcome is the true error at the end (true arm, true
+e_M_o). Over a Saltelli design grouped by source (the noise one of them), Sobol's first-order and
+total indices say which matters. The floor (every calibration perfect) says what no calibration can
+mend, decomposed by removing the pixel noise, the plant's imperfections or the stopping rule's
+looseness in turn; each source's inverse sensitivity is the scale of its tolerance at which, alone,
+the 95th percentile reaches the target; an allocation of scales meets a yield target at the least
+cost, confirmed by fresh runs.
 """
 
 import math
@@ -15,24 +18,28 @@ from dataclasses import dataclass
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment.scenario import load_scenario, suite
-from vservo_cli.experiment.tolerance.budget import BISECTIONS, BOTTOM, NEGLIGIBLE, TOP, Budget
-from vservo_cli.experiment.tolerance.design import BUDGET_RUNS, Task, make_task
+from vservo_cli.experiment.tolerance.budget import BISECTIONS, BOTTOM, NEGLIGIBLE, TOP, Row, allocate
+from vservo_cli.experiment.tolerance.design import BUDGET_RUNS, NOISE, Task, make_task, seed_of
 from vservo_cli.experiment.tolerance.errors import SOURCES, Correlated, Variable, params, variables
 from vservo_cli.experiment.tolerance.priors import from_files
 from vservo_cli.experiment.tolerance.statistics import (
     OUTPUTS,
+    Yield,
     p95,
     p95_interval,
     sensitivity,
     true_errors,
     within,
+    yield_of,
 )
-from vservo_cli.experiment.tolerance.study import HALF_WIDTH, study
+from vservo_cli.experiment.tolerance.study import CONFIRMATION_RUNS, HALF_WIDTH, Study, floors, study
 
 __all__ = [
-    "BISECTIONS", "BOTTOM", "BUDGET_RUNS", "HALF_WIDTH", "NEGLIGIBLE", "OUTPUTS", "SOURCES", "TOP", "Budget",
-    "Correlated", "StudyPlan", "Task", "Variable", "check_target", "from_files", "make_task", "p95",
-    "p95_interval", "params", "plan_study", "sensitivity", "study", "true_errors", "variables", "within",
+    "BISECTIONS", "BOTTOM", "BUDGET_RUNS", "CONFIRMATION_RUNS", "HALF_WIDTH", "NEGLIGIBLE", "NOISE",
+    "OUTPUTS", "SOURCES", "TOP", "Correlated", "Row", "Study", "StudyPlan", "Task", "Variable", "Yield",
+    "allocate", "check_target", "floors", "from_files", "make_task", "p95", "p95_interval", "params",
+    "parse_costs", "plan_study", "seed_of", "sensitivity", "study", "true_errors", "variables", "within",
+    "yield_of",
 ]  # fmt: skip
 
 
@@ -42,6 +49,25 @@ def check_target(target_mm: float, target_deg: float) -> tuple[float, float]:
         if not (math.isfinite(value) and value > 0):
             raise VservoError(f"{name} {value}: a target is a positive, finite error")
     return target_mm, target_deg
+
+
+def parse_costs(texts: list[str], yield_target: float) -> dict[str, float]:
+    """``--cost SOURCE=C`` (the relative cost of halving a source's σ) as a dict, and ``--yield``,
+    refused before any planning: a known source, a positive finite cost, a yield in (0, 1)."""
+    if not (0 < yield_target < 1):
+        raise VservoError(f"--yield {yield_target}: a fraction of the systems, between 0 and 1")
+    costs = {}
+    for text in texts:
+        source, _, value = text.partition("=")
+        if source not in SOURCES:
+            raise VservoError(f"--cost {text}: not a source ({', '.join(SOURCES)})")
+        try:
+            costs[source] = float(value)
+        except ValueError:
+            costs[source] = math.nan
+        if not (math.isfinite(costs[source]) and costs[source] > 0):
+            raise VservoError(f"--cost {text}: a cost is a positive number, SOURCE=C")
+    return costs
 
 
 @dataclass(frozen=True)

@@ -1,65 +1,125 @@
-"""The budget search: for each source that matters, the largest scale factor of its tolerance that
-keeps both 95th percentiles within the target, the others at their tolerances."""
+"""The budget: each source's inverse sensitivity — the scale of its tolerance at which, alone (the
+others perfect), the 95th percentile reaches the target — and an allocation of scales over the
+sources that meets a yield target at the least cost, as optical tolerancing tools do for a lens."""
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from vservo_cli.experiment.tolerance.design import Task
-from vservo_cli.experiment.tolerance.statistics import within
+from vservo_cli.experiment.tolerance.statistics import Yield
 
-TOP, BOTTOM = 4.0, 1 / 16  # the budget's search range of a tolerance's scale factor
+TOP, BOTTOM = 4.0, 1 / 16  # the search range of a tolerance's scale factor
+BISECTIONS = 2  # bisections in log scale once the crossing is bracketed
+NEGLIGIBLE = 0.05  # a source whose ST interval stays below this is searched at TOP only
 
-
-BISECTIONS = 3
-NEGLIGIBLE = 0.05  # a source whose ST interval stays below this is not searched for a budget
 
 @dataclass
-class Budget:
+class Row:
+    """One row of budget.csv: what was run (``kind``: a floor, a source's inverse sensitivity, the
+    yield at the tolerances, the allocation), at which scale of the tolerances, and what came out —
+    each 95th percentile with its distribution-free interval, and the yield where one is asked."""
+
     task: str
-    source: str
-    scale: float  # the tolerance's factor that keeps the 95th percentile within the target (0: none does)
-    p95: tuple[float, float]  # at that factor
-    meets: bool  # whether any factor in the search range met the target
-    interval: tuple[tuple[float, float], tuple[float, float]] = ((math.nan,) * 2,) * 2  # the p95s' 95 % intervals
-    why: str = ""  # not searched: "floor" (every source perfect misses), "negligible" (ST interval below NEGLIGIBLE)
+    kind: str
+    source: str = ""
+    setting: str = ""  # the compensators' values, key=value joined by ;
+    scale: float | None = None  # the tolerances' factor (a source's, or every source's)
+    p95: tuple[float, float] = (math.nan, math.nan)
+    interval: tuple[tuple[float, float], tuple[float, float]] = ((math.nan,) * 2,) * 2
+    yield_: Yield | None = None
+    scale_interval: tuple[float | None, float | None] = (None, None)  # a source's: where the p95's interval crosses
+    runs: int = 0
+    note: str = ""  # why not searched, or how the search ended
+
+
+def ratio(p: tuple[float, float], target: tuple[float, float]) -> float:
+    """How far a pair of errors is from the target, the binding one: max(mm / mm target, deg / deg
+    target); 1 is on the target."""
+    return max(p[0] / target[0], p[1] / target[1])
 
 
 class Search:
-    """Bisection in log scale for the largest factor of one source's tolerance that keeps both
-    95th percentiles within the target, the other sources at their tolerances: from 1 upwards to
-    ``TOP`` when the tolerances already meet it; else downwards, once a perfect calibration of this
-    source (factor 0) is known to meet it at all."""
+    """The inverse sensitivity of one source: its scale k where the p95 with that source alone
+    (the others perfect) reaches the target. From k = 1 upwards to TOP, or downwards to BOTTOM,
+    by factors of 2 until the crossing is bracketed, then BISECTIONS in log scale, then further out
+    until the crossings of the p95's interval's ends are bracketed too; each is read off in log-log
+    between its bracketing points (the p95 of a source alone grows as a power of its scale)."""
 
-    def __init__(self, task: Task, source: str, target: tuple[float, float]):
-        self.task, self.source, self.target = task, source, target
-        self.p: dict[float, tuple[float, float]] = {}
-        self.lo: float | None = None  # the largest factor known to meet the target
-        self.hi: float | None = None  # the smallest known not to
-        self.steps = 0
+    def __init__(self, target: tuple[float, float]):
+        self.target = target
+        self.points: dict[float, tuple[float, float, float]] = {}  # k -> ratio of p95, of its lo, of its hi
+        self.bisections = 0
 
-    def record(self, scale: float, p: tuple[float, float]) -> None:
-        self.p[scale] = p
-        if within(p, self.target):
-            self.lo = scale if self.lo is None else max(self.lo, scale)
-        else:
-            self.hi = scale if self.hi is None else min(self.hi, scale)
-        self.steps += scale not in (0.0, BOTTOM, 1.0, TOP)
+    def record(self, k: float, p95: tuple[float, float], interval) -> None:
+        (tl, th), (rl, rh) = interval
+        self.points[k] = (ratio(p95, self.target), ratio((tl, rl), self.target), ratio((th, rh), self.target))
 
     def next_scale(self) -> float | None:
-        if self.lo is None:
-            return None if 0.0 in self.p else 0.0
-        if self.hi is None:
-            return None if TOP in self.p else TOP
-        if self.lo == 0.0:  # only perfection met it so far: does the bottom of the range?
-            return None if BOTTOM in self.p else BOTTOM
-        if self.steps >= BISECTIONS:
-            return None
-        return math.sqrt(self.lo * self.hi)
+        """The next scale to run, None once the search is over."""
+        if not self.points:
+            return 1.0
+        meets = sorted(k for k, r in self.points.items() if r[0] <= 1)
+        misses = sorted(k for k, r in self.points.items() if r[0] > 1)
+        if not misses:
+            return None if meets[-1] >= TOP else min(2 * meets[-1], TOP)
+        if not meets:
+            return None if misses[0] <= BOTTOM else max(misses[0] / 2, BOTTOM)
+        above = [k for k in misses if k > meets[-1]]
+        if above and self.bisections < BISECTIONS:
+            self.bisections += 1
+            return math.sqrt(meets[-1] * above[0])
+        ks = sorted(self.points)  # then far enough each way that the interval's ends are bracketed too
+        if self.crossing(2) is None and ks[0] > BOTTOM:
+            return max(ks[0] / 2, BOTTOM)
+        if self.crossing(1) is None and ks[-1] < TOP:
+            return min(ks[-1] * 2, TOP)
+        return None
 
-    def chosen(self) -> float:
-        """The factor the budget reports: the largest that meets the target, else a perfect one."""
-        return 0.0 if self.lo is None else self.lo
+    def crossing(self, which: int) -> float | None:
+        """The scale where ratio ``which`` (0 the p95, 1 its interval's low end, 2 its high end)
+        crosses 1, in log-log between the evaluated points that bracket it; TOP or more: math.inf;
+        below BOTTOM: 0.0; None where the points do not bracket it."""
+        ks = sorted(self.points)
+        r = [self.points[k][which] for k in ks]
+        if all(x <= 1 for x in r):
+            return math.inf if ks[-1] >= TOP else None
+        if r[0] > 1:
+            return 0.0 if ks[0] <= BOTTOM else None
+        for (k0, r0), (k1, r1) in zip(zip(ks, r, strict=True), zip(ks[1:], r[1:], strict=True), strict=False):
+            if r0 <= 1 < r1:
+                if r0 <= 0:
+                    return k1
+                slope = (math.log(r1) - math.log(r0)) / (math.log(k1) - math.log(k0))
+                return k0 * math.exp(-math.log(r0) / slope) if slope > 0 else k0
+        return None
 
-    def result(self, interval) -> Budget:
-        k = self.chosen()  # lo None: even a perfect calibration of this source leaves the others above
-        return Budget(self.task.name, self.source, k, self.p[k], self.lo is not None, interval)
+
+@dataclass
+class Allocation:
+    """Scales of the sources' tolerances meeting the target together: each source's share of what
+    the floor leaves, (k/k*)² = its cost over the costs' sum, minimises Σ cost · log2(1/k) (the cost
+    of halving a σ, `--cost`) under Σ (k/k*)² ≤ margin, where k* is its inverse sensitivity: the
+    errors of independent sources add in quadrature. Sources that reach the target even at TOP are
+    held at TOP and leave their share to the others."""
+
+    scales: dict[str, float]
+    margin: float = 1.0
+    confirmations: list[Yield] = field(default_factory=list)
+
+
+def allocate(inverse: dict[str, float], cost: dict[str, float], margin: float = 1.0) -> dict[str, float]:
+    """The scales of `Allocation` for the inverse sensitivities ``inverse`` (math.inf: never
+    reaches the target) and costs ``cost``."""
+    free = {s: k for s, k in inverse.items() if math.isfinite(k) and k > 0}
+    scales = {s: TOP for s in inverse if s not in free}
+    while free:
+        total = sum(cost.get(s, 1.0) for s in free)
+        trial = {s: k * math.sqrt(margin * cost.get(s, 1.0) / total) for s, k in free.items()}
+        capped = {s for s, k in trial.items() if k >= TOP}
+        if not capped:
+            scales |= trial
+            break
+        for s in capped:  # held at TOP, it takes (TOP/k*)² of the margin
+            scales[s] = TOP
+            margin -= (TOP / free.pop(s)) ** 2
+        margin = max(margin, 0.0)
+    return scales

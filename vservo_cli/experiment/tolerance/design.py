@@ -1,8 +1,17 @@
 """A task's study design: its variables, the Saltelli design grouped by source (Sobol's sequence, grown
-by doubling), and the budget's draws (common random numbers), each as a run of the sweep."""
+by doubling), and the Monte Carlo draws of the floors, budgets and yields, each as a run of the sweep.
+
+Every run draws its own noise. The noise (the pixel noise's and the plant's draws, set by the run's
+seed) is an input of the design like the calibrations: the source ``noise``, one uniform variable
+u ∈ [0, 1) whose value is the run's seed, carried through Saltelli's A, B and AB rows, so its share
+is an index beside the others' and theirs are averaged over noise draws. A Monte Carlo draw i has
+its own seed too, shared by the rows that scale the same draw (common random numbers: two rows of
+a draw differ by what they scale, not by luck); two draws never share one.
+"""
 
 import functools
 import warnings
+import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,12 +22,18 @@ from vservo_cli.experiment.scenario import load_scenario, truth
 from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.experiment.tolerance.errors import SOURCES, Variable, housing_variables, params, variables
 
-BUDGET_RUNS = 200  # the runs behind each budget's 95th percentile
+BUDGET_RUNS = 200  # the runs behind each Monte Carlo figure (a floor, a budget's point, a yield)
+NOISE = Variable("noise", "noise", 1.0)  # u ∈ [0, 1): the run's seed, whence its pixel and plant noise
+
+
+def seed_of(u: float) -> int:
+    """The run's seed of a noise draw u ∈ [0, 1)."""
+    return int(u * 2**32) % 2**32
 
 
 @dataclass
 class Task:
-    """A scenario's study: its variables, Sobol design and budget draws (common random numbers)."""
+    """A scenario's study: its variables (the noise last), Sobol design and Monte Carlo draws."""
 
     name: str
     scenario: str
@@ -27,7 +42,7 @@ class Task:
     n_joints: int
     n_dots: int
     sobol: np.ndarray  # rows of the Saltelli design, in σ units
-    normals: np.ndarray  # the budget's standard normal draws, one row per run
+    runs: int  # the runs behind each Monte Carlo figure
     convergence: object = None  # the scenario's convergence thresholds
     correlated: dict = field(default_factory=dict)  # source → Correlated, drawn by its factor
     made: dict = field(default_factory=dict, repr=False)  # the jobs made so far, by design and scale
@@ -54,27 +69,33 @@ class Task:
 
     @property
     def groups(self) -> list[str]:
-        return [s for s in SOURCES if any(v.source == s for v in self.variables)]
+        """The design's sources, the noise included."""
+        return [s for s in (*SOURCES, NOISE.source) if any(v.source == s for v in self.variables)]
+
+    @property
+    def calibrations(self) -> list[str]:
+        """The sources a team can calibrate: every source but the noise."""
+        return [s for s in self.groups if s != NOISE.source]
 
     def problem(self) -> dict:
         return {
             "num_vars": len(self.variables),
             "names": [v.column for v in self.variables],
             "groups": [v.source for v in self.variables],
-            "bounds": [[0.0, v.sigma] for v in self.variables],
-            "dists": ["norm"] * len(self.variables),
+            "bounds": [[0.0, 1.0] if v is NOISE else [0.0, v.sigma] for v in self.variables],
+            "dists": ["unif" if v is NOISE else "norm" for v in self.variables],
         }
 
-    def job(self, sample: str, values: np.ndarray, seed: int | None = None) -> Job:
-        """One run with these errors; ``seed`` its own noise (the scenario's when None)."""
+    def job(self, sample: str, values: np.ndarray, extra: dict | None = None) -> Job:
+        """One run with these errors and noise (``values`` in the variables' order, the noise's u
+        last) and the ``extra`` overrides (an ideal plant, no pixel noise, a setting)."""
         drawn = {v.column: float(x) for v, x in zip(self.variables, values, strict=True)}
+        seed = seed_of(drawn.pop(NOISE.column))
         for c in self.correlated.values():  # its variables are unit normals z: the errors are L z
             z = np.array([drawn.pop(f"{c.source}:z{i}") for i in range(len(c.columns))])
             drawn.update(zip(c.columns, map(float, c.factor @ z), strict=True))
-        p = {**self.overrides, **params(drawn, self.n_joints, self.n_dots)}
-        if seed is not None:
-            p["seed"] = seed
-        return Job(self.scenario, p, labels={"task": self.name, "sample": sample, **drawn})
+        p = {**self.overrides, **params(drawn, self.n_joints, self.n_dots), **(extra or {}), "seed": seed}
+        return Job(self.scenario, p, labels={"task": self.name, "sample": sample, **drawn, "seed": seed})
 
     @functools.cached_property
     def overrides(self) -> dict:
@@ -87,16 +108,26 @@ class Task:
             self.made["sobol"] = [self.job(f"sobol-{i}", row) for i, row in enumerate(self.sobol)]
         return self.made["sobol"]
 
-    def budget_jobs(self, source: str | None, scale: float) -> list[Job]:
-        """The budget's runs with ``source``'s errors scaled (None: every source's), made once."""
-        tag = f"{source or 'all'}x{scale:.6g}"
+    def draws(self, tag: str, scales: dict[str, float], extra: dict | None = None, runs: int | None = None,
+              first: int = 0) -> list[Job]:  # fmt: skip
+        """The Monte Carlo runs ``tag``: draws ``first`` … ``first + runs − 1`` (``runs`` by default
+        the task's), each draw's errors with each source's scaled by ``scales`` (a source not named is
+        perfect), its own noise, and the ``extra`` overrides. Made once: the study reads them often."""
+        n = self.runs if runs is None else runs
         if tag not in self.made:
-            k = np.array([scale if source in (None, v.source) else 1.0 for v in self.variables])
-            sigma = np.array([v.sigma for v in self.variables])
-            self.made[tag] = [  # run i draws its own pixel noise, the same at every scale
-                self.job(f"budget-{tag}-{i}", z * sigma * k, seed=self.seed + i) for i, z in enumerate(self.normals)
+            k = np.array([scales.get(v.source, 0.0) for v in self.variables[:-1]])
+            sigma = np.array([v.sigma for v in self.variables[:-1]])
+            self.made[tag] = [
+                self.job(f"{tag}-{i}", np.append(z * sigma * k, u), extra)
+                for i, (z, u) in ((i, self.draw(i)) for i in range(first, first + n))
             ]
         return self.made[tag]
+
+    def draw(self, i: int) -> tuple[np.ndarray, float]:
+        """Monte Carlo draw i: its standard normal errors and its noise u, always the same, from
+        (the study's seed, the task, i)."""
+        rng = np.random.default_rng(np.random.SeedSequence([self.seed, zlib.crc32(self.name.encode()), i]))
+        return rng.standard_normal(len(self.variables) - 1), float(rng.random())
 
 
 def make_task(
@@ -123,13 +154,10 @@ def make_task(
         for c in correlated.values()
         for i in range(len(c.columns))
     ]
-    if len({v.source for v in vs}) < 2:
-        raise VservoError(
-            f"{scenario}: a Sobol analysis needs errors from two sources or more (--only, tolerances)"
-        )
-    empty = np.zeros((0, len(vs)))
-    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, empty, empty, sc.convergence, correlated,
-                seed=seed)  # fmt: skip
+    if not vs:
+        raise VservoError(f"{scenario}: no error to draw: every tolerance of the sources asked is zero (--only, tolerances)")
+    vs.append(NOISE)
+    task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, np.zeros((0, len(vs))), budget_runs,
+                sc.convergence, correlated, seed=seed)  # fmt: skip
     task.grow(samples)
-    task.normals = np.random.default_rng([seed, 11]).standard_normal((budget_runs, len(vs)))
     return task

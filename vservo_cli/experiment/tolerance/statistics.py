@@ -1,8 +1,10 @@
-"""The statistics of a study's runs: each run's true error, Sobol's indices per source, the 95th
-percentile with its distribution-free interval."""
+"""The statistics of a study's runs: each run's true error, Sobol's indices per source with their
+percentile-bootstrap intervals, the 95th percentile with its distribution-free interval, and the
+yield (the fraction of runs within the target) with its exact interval."""
 
 import math
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -10,6 +12,7 @@ from vservo_cli.experiment.sweep.jobs import Outcome
 from vservo_cli.experiment.tolerance.design import Task
 
 OUTPUTS = ("translation_mm", "rotation_deg")
+RESAMPLES = 1000  # the bootstrap's resamples behind each index's interval
 
 def true_errors(outcomes: list[Outcome]) -> np.ndarray:
     """(n, 2): each run's true translation (mm) and rotation (deg) error; a run that never started
@@ -20,8 +23,9 @@ def true_errors(outcomes: list[Outcome]) -> np.ndarray:
 
 
 def sensitivity(task: Task, outcomes: list[Outcome], seed: int) -> list[dict]:
-    """Sobol's S1 and ST with their confidence intervals (a bootstrap seeded by ``seed`` ≥ 1: SALib
-    leaves 0 unseeded), per source and output."""
+    """Sobol's S1 and ST per source and output, each with its 95 % percentile-bootstrap interval
+    (``_lo``, ``_hi``; ``_conf`` its half-width) from RESAMPLES resamples seeded by ``seed`` ≥ 1
+    (SALib leaves 0 unseeded)."""
     from SALib.analyze import sobol
 
     Y = true_errors(outcomes)
@@ -32,11 +36,15 @@ def sensitivity(task: Task, outcomes: list[Outcome], seed: int) -> list[dict]:
         y = np.where(finite, Y[:, j], worst)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            S = sobol.analyze(task.problem(), y, calc_second_order=False, seed=seed)
+            S = sobol.analyze(task.problem(), y, calc_second_order=False, seed=seed, num_resamples=RESAMPLES,
+                              keep_resamples=True)  # fmt: skip
         for g, name in enumerate(dict.fromkeys(task.problem()["groups"])):  # SALib's order of the groups
-            rows.append({"task": task.name, "source": name, "output": output,
-                         "S1": float(S["S1"][g]), "S1_conf": float(S["S1_conf"][g]),
-                         "ST": float(S["ST"][g]), "ST_conf": float(S["ST_conf"][g])})  # fmt: skip
+            row = {"task": task.name, "source": name, "output": output}
+            for k in ("S1", "ST"):
+                draws = S[f"{k}_conf_all"][:, g]
+                lo, hi = np.nanpercentile(draws, [2.5, 97.5]) if np.isfinite(draws).any() else (math.nan, math.nan)
+                row |= {k: float(S[k][g]), f"{k}_conf": float((hi - lo) / 2), f"{k}_lo": float(lo), f"{k}_hi": float(hi)}
+            rows.append(row)
     return rows
 
 
@@ -60,3 +68,24 @@ def p95_interval(outcomes: list[Outcome]) -> tuple[tuple[float, float], tuple[fl
 def within(p: tuple[float, float], target: tuple[float, float]) -> bool:
     """Both 95th percentiles within the target."""
     return p[0] <= target[0] and p[1] <= target[1]
+
+
+@dataclass(frozen=True)
+class Yield:
+    """The fraction of runs within the target (both errors), with its exact 95 % interval
+    (Clopper-Pearson) and the counts it comes from."""
+
+    value: float
+    lo: float
+    hi: float
+    met: int
+    runs: int
+
+
+def yield_of(outcomes: list[Outcome], target: tuple[float, float]) -> Yield:
+    from scipy.stats import binomtest
+
+    Y = true_errors(outcomes)
+    met = int(np.sum((Y[:, 0] <= target[0]) & (Y[:, 1] <= target[1])))
+    ci = binomtest(met, len(Y)).proportion_ci(0.95, method="exact")
+    return Yield(met / len(Y), float(ci.low), float(ci.high), met, len(Y))

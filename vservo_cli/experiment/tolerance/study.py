@@ -1,17 +1,51 @@
-"""The study's rounds: the Sobol designs grown until their indices are known well enough, then the
-floor, the tolerances and the budget searches, every round in parallel into one resumable table."""
+"""The study's rounds, every round in parallel into one resumable table: the Sobol designs grown until
+their indices are known well enough; the floor (every calibration perfect) with each cause that is
+no calibration's removed in turn, and the tolerances, from draws of their own; each source's inverse
+sensitivity; an allocation, confirmed by fresh runs."""
 
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.sweep.store import ResultStore
-from vservo_cli.experiment.tolerance.budget import BISECTIONS, NEGLIGIBLE, Budget, Search
+from vservo_cli.experiment.tolerance.budget import NEGLIGIBLE, TOP, Row, Search, allocate, ratio
 from vservo_cli.experiment.tolerance.design import Task
-from vservo_cli.experiment.tolerance.statistics import p95, p95_interval, sensitivity, within
+from vservo_cli.experiment.tolerance.statistics import p95, p95_interval, sensitivity, yield_of
 from vservo_cli.io.atomic import locked
 
 HALF_WIDTH = 0.1  # the design grows until every ST's 95 % interval is this narrow, or to its cap
+CONFIRMATION_RUNS = 400  # the fresh runs that confirm an allocation
+CONFIRMATIONS = 3  # tries, each tightening every scale by SHRINK, before an allocation is said not met
+SHRINK = 0.8
+FRESH = 1_000_000  # the confirmations' draws start here: none is a draw of the search
+
+
+def floors(task: Task) -> dict[str, dict]:
+    """The floor and the floor with each cause that is no calibration's removed in turn: the pixel
+    noise, the plant's imperfections (gain error, dead band, lag, delay, noise), and the stopping
+    rule made ten times tighter; the overrides of each."""
+    c = task.convergence
+    ideal = {"plant.dead_band": 0.0, "plant.lag": 0.0, "plant.delay_steps": 0, "plant.noise": 0.0, "plant.gain_error": 0.0}
+    strict = {"convergence.translation_mm": c.translation_mm / 10, "convergence.rotation_deg": c.rotation_deg / 10}
+    return {"floor": {}, "floor-no-noise": {"pixel_noise": 0.0}, "floor-ideal-plant": ideal, "floor-strict-stop": strict}
+
+
+@dataclass
+class Study:
+    """What a study found: its runs, the indices, budget.csv's rows, and per task whether the floor
+    met the target."""
+
+    store: ResultStore
+    sensitivity: list[dict]
+    rows: list[Row]
+    target: tuple[float, float]
+    yield_target: float
+    floor_meets: dict[str, bool] = field(default_factory=dict)
+
+    def of(self, task: str, kind: str, source: str = "") -> Row | None:
+        return next((r for r in self.rows if r.task == task and r.kind == kind and r.source == source), None)
 
 
 def study(
@@ -23,21 +57,22 @@ def study(
     scheduler: str | None = None,
     progress=None,
     max_samples: int | None = None,
-) -> tuple[ResultStore, list[dict], list[Budget], dict]:
+    yield_target: float = 0.95,
+    cost: dict[str, float] | None = None,
+) -> Study:
     """Run the Sobol designs, doubling each task's base samples until every ST's 95 % interval is
     within ±HALF_WIDTH or ``max_samples`` (default: the samples asked, no growth) is reached; then
-    the budgets, each from the task's budget runs (each its own pixel noise): the floor (every
-    source perfect) and the tolerances first, then a bisection for each source that matters — none when the floor itself misses the
-    target, and none for a source whose ST interval stays below NEGLIGIBLE. Every round runs in
-    parallel, all in one resumable results table; returns it, the sensitivity rows, the budgets
-    and each task's floor (the 95th percentiles with every calibration perfect, and their
-    intervals: what the noise, the plant and the stopping rule leave). The table's folder is held
+    per task, each from draws of its own (each run its own noise): the floors, the tolerances and
+    their yield; where the floor meets the target, each source's inverse sensitivity and an
+    allocation meeting ``yield_target`` at the least ``cost`` (relative cost of halving a source's
+    σ; 1 by default), confirmed by CONFIRMATION_RUNS fresh runs. The table's folder is held
     meanwhile: a second study there is exit 2 at once."""
     with locked(Path(store_path).parent):
-        return _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples)
+        return _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples, yield_target,
+                      cost or {})  # fmt: skip
 
 
-def _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples):
+def _study(tasks, store_path, target, workers, executor, scheduler, progress, max_samples, yield_target, cost):
     jobs = [j for t in tasks for j in t.sobol_jobs()]
     columns = list(dict.fromkeys(k for j in jobs for k in j.labels if k not in ("task", "sample")))
     store = ResultStore(store_path, ["task", "sample"], jobs, columns)
@@ -49,6 +84,10 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
     def outcomes(js: list[Job]) -> list[Outcome]:
         return [store.outcome(j) for j in js]
 
+    def row(t: Task, kind: str, js: list[Job], **kw) -> Row:
+        o = outcomes(js)
+        return Row(t.name, kind, p95=p95(o), interval=p95_interval(o), runs=len(o), **kw)
+
     run([])
     cap = {t.name: max(max_samples or 0, t.samples) for t in tasks}
     sens = {t.name: sensitivity(t, outcomes(t.sobol_jobs()), seed=1) for t in tasks}
@@ -58,36 +97,70 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
             t.grow(min(2 * t.samples, cap[t.name]))
         run([j for t in wide for j in t.sobol_jobs()])
         sens.update({t.name: sensitivity(t, outcomes(t.sobol_jobs()), seed=1) for t in wide})
-    run([j for t in tasks for k in (1.0, 0.0) for j in t.budget_jobs(None, k)])
-    floors: dict = {}
-    decided: dict[tuple[str, str], Budget | Search] = {}  # in the tasks' and their sources' order
+
+    at_tolerances = {t.name: t.draws("tolerances", dict.fromkeys(t.calibrations, 1.0)) for t in tasks}
+    floor_jobs = {(t.name, kind): t.draws(kind, {}, extra) for t in tasks for kind, extra in floors(t).items()}
+    run([*(j for js in at_tolerances.values() for j in js), *(j for js in floor_jobs.values() for j in js)])
+    result = Study(store, [r for t in tasks for r in sens[t.name]], [], target, yield_target)
     for t in tasks:
-        at_tolerance = outcomes(t.budget_jobs(None, 1.0))
-        perfect = outcomes(t.budget_jobs(None, 0.0))
-        floors[t.name] = (p95(perfect), p95_interval(perfect))
-        for source in t.groups:
-            upper = max(r["ST"] + r["ST_conf"] for r in sens[t.name] if r["source"] == source)
-            if not within(floors[t.name][0], target):
-                decided[(t.name, source)] = Budget(t.name, source, 0.0, floors[t.name][0], False, floors[t.name][1],
-                                                   "floor")  # fmt: skip
-            elif upper < NEGLIGIBLE:
-                p = p95(at_tolerance)
-                meets = within(p, target)
-                decided[(t.name, source)] = Budget(t.name, source, 1.0 if meets else 0.0, p, meets,
-                                                   p95_interval(at_tolerance), "negligible")  # fmt: skip
-            else:
-                decided[(t.name, source)] = Search(t, source, target)
-                decided[(t.name, source)].record(1.0, p95(at_tolerance))
-    searches = {key: d for key, d in decided.items() if isinstance(d, Search)}
-    for _ in range(BISECTIONS + 2):
-        pending = {key: s.next_scale() for key, s in searches.items()}
-        pending = {key: k for key, k in pending.items() if k is not None}
-        if not pending:
-            break
-        run([j for (name, source), k in pending.items() for j in searches[(name, source)].task.budget_jobs(source, k)])
-        for (name, source), k in pending.items():
-            search = searches[(name, source)]
-            search.record(k, p95(outcomes(search.task.budget_jobs(source, k))))
-    budgets = [d if isinstance(d, Budget) else d.result(p95_interval(outcomes(d.task.budget_jobs(d.source, d.chosen()))))
-               for d in decided.values()]  # fmt: skip
-    return store, [row for t in tasks for row in sens[t.name]], budgets, floors
+        result.rows += [row(t, kind, floor_jobs[(t.name, kind)], scale=0.0) for kind in floors(t)]
+        tol = at_tolerances[t.name]
+        result.rows.append(row(t, "yield", tol, source="all", scale=1.0, yield_=yield_of(outcomes(tol), target)))
+        result.floor_meets[t.name] = ratio(result.of(t.name, "floor").p95, target) <= 1
+
+    searches = {}
+    for t in (t for t in tasks if result.floor_meets[t.name]):
+        for s in t.calibrations:
+            upper = max(r["ST_hi"] for r in sens[t.name] if r["source"] == s)
+            searches[(t.name, s)] = (t, Search(target), upper < NEGLIGIBLE)
+    while pending := {key: k for key, (t, search, small) in searches.items()
+                      if (k := (TOP if small and not search.points else None if small else search.next_scale()))
+                      is not None}:  # fmt: skip
+        run([j for (name, s), k in pending.items() for j in searches[(name, s)][0].draws(f"source-{s}-x{k:.6g}", {s: k})])
+        for (name, s), k in pending.items():
+            t, search, _ = searches[(name, s)]
+            o = outcomes(t.draws(f"source-{s}-x{k:.6g}", {s: k}))
+            search.record(k, p95(o), p95_interval(o))
+    for (name, s), (t, search, small) in searches.items():
+        k = search.crossing(0)
+        at = _nearest(search.points, k)
+        o = outcomes(t.draws(f"source-{s}-x{at:.6g}", {s: at}))
+        note = "negligible: within the target at the top of the range, not searched further" if small else ""
+        result.rows.append(Row(name, "source", s, scale=k, p95=p95(o), interval=p95_interval(o), runs=len(o),
+                               scale_interval=(search.crossing(2), search.crossing(1)), note=note))  # fmt: skip
+
+    for t in (t for t in tasks if result.floor_meets[t.name]):
+        inverse = {r.source: r.scale if r.scale is not None else 0.0 for r in result.rows
+                   if r.task == t.name and r.kind == "source"}  # fmt: skip
+        if any(k == 0.0 for k in inverse.values()):
+            result.rows.append(Row(t.name, "allocation", note="a source misses the target even below "
+                                   "its smallest scale searched: no allocation"))  # fmt: skip
+            continue
+        result.rows += _confirmed(t, inverse, cost, target, yield_target, run, outcomes)
+    return result
+
+
+def _nearest(points, k: float | None) -> float:
+    """The evaluated scale nearest the crossing ``k`` (in log scale), whose runs a row shows."""
+    want = 1.0 if k is None else TOP if k == math.inf else max(k, 1e-9)
+    return min(points, key=lambda x: abs(math.log(x / want)))
+
+
+def _confirmed(t: Task, inverse, cost, target, yield_target, run, outcomes) -> list[Row]:
+    """The allocation of ``inverse``, each try confirmed by CONFIRMATION_RUNS fresh runs, every
+    scale tightened by SHRINK while the yield's interval's low end misses ``yield_target``: a row a
+    source with its scale, and the confirmation's."""
+    margin = 1.0
+    for attempt in range(CONFIRMATIONS):
+        scales = allocate(inverse, cost, margin)
+        js = t.draws(f"allocation-{attempt}", scales, runs=CONFIRMATION_RUNS, first=FRESH + attempt * CONFIRMATION_RUNS)
+        run(js)
+        o = outcomes(js)
+        y = yield_of(o, target)
+        if y.lo >= yield_target or attempt == CONFIRMATIONS - 1:
+            note = "met" if y.lo >= yield_target else f"does not hold after {CONFIRMATIONS} tries"
+            return [*(Row(t.name, "allocation", s, scale=k) for s, k in scales.items()),
+                    Row(t.name, "allocation", "all", p95=p95(o), interval=p95_interval(o), yield_=y, runs=len(o),
+                        note=note)]  # fmt: skip
+        margin *= SHRINK**2
+    raise AssertionError("unreachable")
