@@ -19,13 +19,14 @@ from vservo_cli.control import laws as control
 from vservo_cli.control.messages import Command, Measurement
 from vservo_cli.control.params import Belief, Convergence, Gains, ImageTask, Step, Task, VelocityTask
 from vservo_cli.core.camera import pixel_to_normalized
-from vservo_cli.core.geometry import inverse, rotation
+from vservo_cli.core.geometry import inverse, rotation, thetau
 from vservo_cli.core.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
 from vservo_cli.robot.joints import joints_from_pose
 from vservo_cli.robot.model import fk, jacobian
 from vservo_cli.vision.pose import PoseResult, estimate_pose
 
 DIVERGED_MM = 5e3  # an error this large means the loop has run away
+SLOW = 3.0  # the final-pose filter acts once the mean believed error is within this many stopping thresholds
 
 
 @dataclass(frozen=True)
@@ -53,12 +54,22 @@ class ServoState:
     segment_time: float = 0.0
     following: bool = False  # on the velocity law: a velocity task, or the segments after the goals
     recent: deque = field(default_factory=deque)  # (mm, deg) errors of the last iterations
+    poses: deque = field(default_factory=deque)  # the last estimated m_M_oc, for the final-pose filter
     unreachable_iterations: int = 0
     status: str = OK
 
 
 class Servo:
-    """The position-based servo of an uninstrumented arm watched by a pan/tilt camera."""
+    """The position-based servo of an uninstrumented arm watched by a pan/tilt camera.
+
+    The final-pose filter (``filter_frames`` N > 1; 1, the default, is the paper's servo): once the
+    arm moves slowly — the believed error, averaged over the stopping rule's window, within SLOW
+    times its thresholds — the position law (5) is fed the mean of the last N estimated poses
+    m_M_oc (translations averaged, rotations averaged about the latest as θu) instead of the last
+    one. Near the goal the arm's motion is then driven by a pose whose noise is about √N times
+    smaller, so it comes to rest nearer the goal; the price is a lag of about N/2 frames, so more
+    iterations. It sees only the servo's own estimates; it restarts at each new goal.
+    """
 
     def __init__(
         self,
@@ -72,10 +83,15 @@ class Servo:
         pantilt_control: bool = True,
         feedforward: bool = True,
         on_unreachable: str = "stop",
+        filter_frames: int = 1,
     ):
         """``period`` is the control period (the trajectory's look-ahead on the first step); ``q0``
         picks the inverse model's first branch (the operator's choice); ``on_unreachable``: ``stop``
-        when an estimate has no solution, or ``hold`` and steer on with the last one's Jacobian."""
+        when an estimate has no solution, or ``hold`` and steer on with the last one's Jacobian;
+        ``filter_frames``: the final-pose filter's window (1: off)."""
+        if filter_frames < 1:
+            raise ValueError("filter_frames: at least 1")
+        self.filter_frames = int(filter_frames)
         self.belief, self.task, self.gains, self.convergence = belief, task, gains, convergence
         self.period, self.q0 = period, None if q0 is None else np.asarray(q0, dtype=float)
         self.pantilt_control, self.feedforward, self.on_unreachable = (
@@ -173,7 +189,7 @@ class Servo:
         if st.following:
             e, twist, reference = self._velocity_law(m_M_oc, pt_M_cc, dt)
         else:
-            e, twist, reference = self._position_law(m_M_oc)
+            e, twist, reference = self._position_law(self._filtered(m_M_oc))
         robot = self.belief.robot
         m_R_ec = fk(robot, st.q_hat)[:3, :3]
         e_T_o = self.belief.rig.e_M_o[:3, 3]
@@ -208,6 +224,27 @@ class Servo:
         # the last q̂'s Jacobian
         st.unreachable_iterations += 1
         return result.status, st.q_hat is None or self.on_unreachable != "hold"
+
+    def _filtered(self, m_M_oc: np.ndarray) -> np.ndarray:
+        """The pose the position law is fed: the last estimate, or once the arm moves slowly the mean
+        of the last ``filter_frames`` estimates (see the class)."""
+        st, c, n = self.state, self.convergence, self.filter_frames
+        if n == 1:
+            return m_M_oc
+        st.poses.append(m_M_oc)
+        if len(st.poses) > n:
+            st.poses.popleft()
+        slow = len(st.recent) == c.iterations and all(
+            sum(r[k] for r in st.recent) / len(st.recent) < SLOW * limit
+            for k, limit in ((0, c.translation_mm), (1, c.rotation_deg))
+        )
+        if not slow or len(st.poses) < 2:
+            return m_M_oc
+        R = m_M_oc[:3, :3]
+        mean = np.eye(4)
+        mean[:3, :3] = R @ rotation(np.mean([thetau(R.T @ M[:3, :3]) for M in st.poses], axis=0))
+        mean[:3, 3] = np.mean([M[:3, 3] for M in st.poses], axis=0)
+        return mean
 
     def _position_law(self, m_M_oc: np.ndarray):
         m_M_od = self.plan.goals[self.state.goal]
@@ -248,7 +285,7 @@ class Servo:
         mean_mm, mean_deg = (sum(r[k] for r in st.recent) / len(st.recent) for k in (0, 1))
         if len(st.recent) == c.iterations and mean_mm < c.translation_mm and mean_deg < c.rotation_deg:
             if st.goal + 1 < len(self.plan.goals):
-                st.goal, st.recent = st.goal + 1, deque()
+                st.goal, st.recent, st.poses = st.goal + 1, deque(), deque()
                 return None
             if self.plan.segments:  # then velocity control, from the goal reached: of(0) = its pose
                 st.following, st.ci_M_of = True, self.plan.ci_goals[-1]

@@ -194,4 +194,5 @@ def servo_of(sc: Scenario, belief: Belief | None = None) -> Servo:
         pantilt_control=sc.pantilt_control,
         feedforward=sc.feedforward,
         on_unreachable=sc.on_unreachable,
+        filter_frames=sc.servo.filter_frames,
     )

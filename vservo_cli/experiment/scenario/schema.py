@@ -7,7 +7,7 @@ Pydantic models, strict: unknown keys and wrong types are errors naming the key.
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import Field, field_validator
+from pydantic import Field, field_validator, model_validator
 
 from vservo_cli.io.schema import HousingModel, PoseModel, RigModel, Strict, three
 
@@ -302,6 +302,12 @@ class ConvergenceModel(Strict):
     iterations: int = Field(default=10, ge=1)
 
 
+class ServoModel(Strict):
+    """The controller's own settings beyond the paper's: the final-pose filter's window (1: off)."""
+
+    filter_frames: int = Field(default=1, ge=1)
+
+
 class Fit(Strict):
     """A value chosen so that some of the paper's numbers come out, declared where it lives: the
     report names it, the rows it was fitted on, and every row it moves (judged as not predictions)."""
@@ -350,5 +356,32 @@ class Scenario(Strict):
     on_unreachable: Literal["stop", "hold"] = "stop"
     peg: PegModel | None = None  # a peg-in-hole task's post (section 3.3), judged by `loop.insertion`
     fitted: list[Fit] = []  # what was fitted to the paper's numbers (the report's "Fitted")
+    servo: ServoModel = ServoModel()
+    # what a team may adjust besides its calibration, for `vservo tolerance` to search: KEY: [lo, hi]
+    # with keys as --set writes them (convergence.translation_mm, servo.filter_frames, gains.at_zero)
+    compensators: dict[str, Annotated[list[Annotated[float, Field(allow_inf_nan=False)]], Field(min_length=2, max_length=2)]] = {}
+
+    @model_validator(mode="after")
+    def _compensators_name_numbers(self):
+        for key, (lo, hi) in self.compensators.items():
+            value = compensated(self, key)
+            if lo > hi:
+                raise ValueError(f"compensators.{key}: [{lo:g}, {hi:g}] is not a range (lo above hi)")
+            if isinstance(value, int) and not (float(lo).is_integer() and float(hi).is_integer()):
+                raise ValueError(f"compensators.{key}: an integer setting takes integer bounds")
+        return self
+
+
+def compensated(sc, key: str) -> float:
+    """The scenario's value of the compensator ``key`` (a dotted path to a number); a ValueError
+    naming the key when it names no number."""
+    node = sc
+    for part in key.split("."):
+        node = getattr(node, part, None) if not isinstance(node, dict) else node.get(part)
+        if node is None:
+            raise ValueError(f"compensators.{key}: no such setting")
+    if isinstance(node, bool) or not isinstance(node, int | float):
+        raise ValueError(f"compensators.{key}: not a number")
+    return node
 
 

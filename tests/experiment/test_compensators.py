@@ -1,0 +1,62 @@
+"""What a team may adjust besides its calibration: the servo's final-pose filter, and the ranges of
+the settings `vservo tolerance` may search, checked where they are declared."""
+
+from collections import deque
+
+import numpy as np
+import pytest
+
+from vservo_cli.control.servo import ServoState
+from vservo_cli.core.errors import VservoError
+from vservo_cli.core.geometry import from_pose, thetau
+from vservo_cli.experiment.scenario import load_scenario, servo_of
+
+
+def test_the_final_pose_filter_averages_the_last_poses_once_the_arm_moves_slowly():
+    """Off until the believed error's mean is within SLOW times the thresholds; then the law is fed
+    the mean of the last N poses: translations averaged, rotations averaged about the latest."""
+    sc = load_scenario("paper-table2-trans", ["servo.filter_frames=4"])
+    servo = servo_of(sc)
+    servo.state = ServoState(0.0, np.eye(4), np.eye(4))
+    poses = [from_pose(np.array([0.01 * k, 0.0, 1.0]), np.array([0.0, 0.0, 0.01 * k])) for k in range(4)]
+    assert servo._filtered(poses[0]) is poses[0]  # moving: the raw pose
+    servo.state.recent = deque([(0.1, 0.01)] * sc.convergence.iterations)
+    for M in poses[1:-1]:
+        servo._filtered(M)
+    mean = servo._filtered(poses[-1])
+    np.testing.assert_allclose(mean[:3, 3], [0.015, 0.0, 1.0], atol=1e-12)
+    np.testing.assert_allclose(thetau(mean[:3, :3]), [0.0, 0.0, 0.015], atol=1e-12)
+
+
+def test_without_the_filter_the_law_sees_the_last_pose():
+    servo = servo_of(load_scenario("paper-table2-trans"))
+    servo.state = ServoState(0.0, np.eye(4), np.eye(4), recent=deque([(0.0, 0.0)] * 10))
+    M = from_pose(np.array([0.1, 0.2, 1.0]), np.array([0.1, 0.0, 0.0]))
+    assert servo.filter_frames == 1 and servo._filtered(M) is M
+
+
+@pytest.mark.parametrize(
+    "compensators,needle",
+    [
+        ("{convergence.translationmm: [0.3, 3.0]}", "compensators.convergence.translationmm: no such setting"),
+        ("{convergence.translation_mm: [3, 0.3]}", "is not a range (lo above hi)"),
+        ("{servo.filter_frames: [1.5, 3]}", "an integer setting takes integer bounds"),
+        ("{pantilt_control: [0, 1]}", "compensators.pantilt_control: not a number"),
+        ("{convergence.iterations: [5]}", "compensators.convergence.iterations"),
+    ],
+)
+def test_a_compensator_must_name_a_number_and_a_range(compensators, needle):
+    with pytest.raises(VservoError, match=needle.replace("(", r"\(").replace(")", r"\)")):
+        load_scenario("paper-table1", [f"compensators={compensators}"])
+
+
+def test_the_paper_tasks_declare_their_compensators():
+    """The tolerance study's two tasks carry the ranges it searches, each holding today's setting."""
+    from vservo_cli.experiment.scenario.schema import compensated
+
+    for name in ("paper-table1", "paper-table2-trans"):
+        sc = load_scenario(name)
+        assert set(sc.compensators) == {"convergence.translation_mm", "convergence.rotation_deg",
+                                        "convergence.iterations", "servo.filter_frames"}  # fmt: skip
+        for key, (lo, hi) in sc.compensators.items():
+            assert lo <= compensated(sc, key) <= hi, key
