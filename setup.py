@@ -10,14 +10,13 @@ from setuptools import Extension, setup
 
 NATIVE = "vservo_cli/kernels/native"
 # Contracting a·b + c into one fused multiply-add would round differently from the Python kernels.
-# The files' shared functions stay inside the module: only PyInit__native is exported.
-flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off", "-fvisibility=hidden"]
+flags = [] if sys.platform == "win32" else ["-O2", "-ffp-contract=off"]
 setup(
     ext_modules=[
         Extension(
             "vservo_cli.kernels._native",
-            sorted(glob(f"{NATIVE}/*.c")),
-            depends=sorted(glob(f"{NATIVE}/*.h")),
+            [f"{NATIVE}/module.c"],  # one translation unit: it includes the other files (kernels.h says why)
+            depends=sorted(set(glob(f"{NATIVE}/*.[ch]")) - {f"{NATIVE}/module.c"}),
             extra_compile_args=flags,
             define_macros=[("Py_LIMITED_API", "0x030B0000")],
             py_limited_api=True,

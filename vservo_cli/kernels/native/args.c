@@ -3,7 +3,7 @@
 
 #include <string.h>
 
-int call_begin(Call *c, const char *kernel, PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected)
+static int call_begin(Call *c, const char *kernel, PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected)
 {
     c->kernel = kernel, c->args = args, c->count = 0, c->work = NULL;
     if (nargs != expected) {
@@ -41,18 +41,18 @@ static int doubles(Call *c, int i, const char *what, Doubles *d, int writable)
     return 1;
 }
 
-int arg_doubles(Call *c, int i, const char *what, Doubles *d) { return doubles(c, i, what, d, 0); }
+static int arg_doubles(Call *c, int i, const char *what, Doubles *d) { return doubles(c, i, what, d, 0); }
 
-int arg_doubles_out(Call *c, int i, const char *what, Doubles *d) { return doubles(c, i, what, d, 1); }
+static int arg_doubles_out(Call *c, int i, const char *what, Doubles *d) { return doubles(c, i, what, d, 1); }
 
-int arg_optional_doubles(Call *c, int i, const char *what, Doubles *d, int *given)
+static int arg_optional_doubles(Call *c, int i, const char *what, Doubles *d, int *given)
 {
     *given = c->args[i] != Py_None;
     d->data = NULL, d->n = 0;
     return !*given || doubles(c, i, what, d, 0);
 }
 
-int arg_image(Call *c, int i, const char *what, Image *im)
+static int arg_image(Call *c, int i, const char *what, Image *im)
 {
     Py_buffer *view = take(c, i, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT);
     if (!view)
@@ -65,58 +65,61 @@ int arg_image(Call *c, int i, const char *what, Image *im)
     return 1;
 }
 
-int arg_double(Call *c, int i, double *x)
+static int arg_double(Call *c, int i, double *x)
 {
     *x = PyFloat_AsDouble(c->args[i]);
     return !(*x == -1.0 && PyErr_Occurred());
 }
 
-int arg_long(Call *c, int i, long *x)
+static int arg_long(Call *c, int i, long *x)
 {
     *x = PyLong_AsLong(c->args[i]);
     return !(*x == -1 && PyErr_Occurred());
 }
 
-int arg_bool(Call *c, int i, int *x)
+static int arg_bool(Call *c, int i, int *x)
 {
     *x = PyObject_IsTrue(c->args[i]);
     return *x >= 0;
 }
 
-int arg_optional_double(Call *c, int i, double *x, int *given)
+static int arg_optional_double(Call *c, int i, double *x, int *given)
 {
     *given = c->args[i] != Py_None;
     *x = 0.0;
     return !*given || arg_double(c, i, x);
 }
 
-int arg_sizes(Call *c, int ok, const char *shapes)
+static int arg_sizes(Call *c, int ok, const char *shapes)
 {
     if (!ok)
         PyErr_Format(PyExc_ValueError, "%s: %s", c->kernel, shapes);
     return ok;
 }
 
-void *call_work(Call *c, size_t bytes)
+static void *call_work(Call *c, size_t bytes)
 {
-    PyMem_Free(c->work); /* one allocation a call: a second replaces the first */
+    if (c->work) /* one allocation a call: a second replaces the first */
+        PyMem_Free(c->work);
     c->work = PyMem_Malloc(bytes);
     if (!c->work)
         PyErr_NoMemory();
     return c->work;
 }
 
-PyObject *call_end(Call *c, PyObject *result)
+static PyObject *call_end(Call *c, PyObject *result)
 {
     for (int i = 0; i < c->count; i++)
         PyBuffer_Release(&c->held[i]);
     c->count = 0;
-    PyMem_Free(c->work);
-    c->work = NULL;
+    if (c->work) {
+        PyMem_Free(c->work);
+        c->work = NULL;
+    }
     return result;
 }
 
-PyObject *index_list(const Py_ssize_t *indices, Py_ssize_t count)
+static PyObject *index_list(const Py_ssize_t *indices, Py_ssize_t count)
 {
     PyObject *list = PyList_New(count);
     if (!list)

@@ -2,8 +2,8 @@
  * converted, the sizes checked, work memory taken; and one way out, call_end, which gives back
  * every buffer and the work memory whatever happened before it.
  *
- * Every function below returns 1 on success and 0 with the Python error set, so that a wrapper's
- * arguments read as one chain that stops at the first failure:
+ * call_begin and the arg_ functions return 1 on success and 0 with the Python error set, so that a
+ * wrapper's arguments read as one chain that stops at the first failure:
  *
  *     Call c;
  *     Doubles M, out;
@@ -44,32 +44,32 @@ typedef struct {
 } Image;
 
 /* A TypeError unless there are `expected` arguments; the call then holds nothing. */
-int call_begin(Call *c, const char *kernel, PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected);
+static int call_begin(Call *c, const char *kernel, PyObject *const *args, Py_ssize_t nargs, Py_ssize_t expected);
 
 /* Argument i as a float64 array, read-only or written (`what` names it in a TypeError). */
-int arg_doubles(Call *c, int i, const char *what, Doubles *d);
-int arg_doubles_out(Call *c, int i, const char *what, Doubles *d);
+static int arg_doubles(Call *c, int i, const char *what, Doubles *d);
+static int arg_doubles_out(Call *c, int i, const char *what, Doubles *d);
 /* Argument i as float64 (read-only) or None: *given says which. */
-int arg_optional_doubles(Call *c, int i, const char *what, Doubles *d, int *given);
+static int arg_optional_doubles(Call *c, int i, const char *what, Doubles *d, int *given);
 /* Argument i as a C-contiguous 2-D uint8 image. */
-int arg_image(Call *c, int i, const char *what, Image *im);
+static int arg_image(Call *c, int i, const char *what, Image *im);
 
-int arg_double(Call *c, int i, double *x);
-int arg_long(Call *c, int i, long *x);
-int arg_bool(Call *c, int i, int *x);
+static int arg_double(Call *c, int i, double *x);
+static int arg_long(Call *c, int i, long *x);
+static int arg_bool(Call *c, int i, int *x);
 /* Argument i as a float or None: *given says which, *x is 0 for None. */
-int arg_optional_double(Call *c, int i, double *x, int *given);
+static int arg_optional_double(Call *c, int i, double *x, int *given);
 
 /* A ValueError "kernel: shapes" unless ok. */
-int arg_sizes(Call *c, int ok, const char *shapes);
+static int arg_sizes(Call *c, int ok, const char *shapes);
 
 /* bytes of work memory, given back by call_end (NULL with MemoryError set when there is none). */
-void *call_work(Call *c, size_t bytes);
+static void *call_work(Call *c, size_t bytes);
 
 /* Every buffer and the work memory given back; returns result (NULL after an error). */
-PyObject *call_end(Call *c, PyObject *result);
+static PyObject *call_end(Call *c, PyObject *result);
 
 /* A new list of the count indices (NULL with the error set). */
-PyObject *index_list(const Py_ssize_t *indices, Py_ssize_t count);
+static PyObject *index_list(const Py_ssize_t *indices, Py_ssize_t count);
 
 #endif

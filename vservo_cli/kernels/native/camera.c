@@ -58,7 +58,7 @@ static void undistort_core(const double *uv, Py_ssize_t n, const double *k, cons
 /* python.normalize on plain arrays, for the three models: camera as
  * Camera.kernel_parameters (model, kud, kdu, u0, v0, px, py, 12 OpenCV coefficients); work 4 n
  * doubles; OpenCV's model by `iterations` of undistort_core, ViSP's by its inverse term. */
-void normalize_core(const double *uv, Py_ssize_t n, const double *cam, long iterations, double *x,
+static void normalize_core(const double *uv, Py_ssize_t n, const double *cam, long iterations, double *x,
                            double *work)
 {
     int model = (int)cam[0];
@@ -72,7 +72,7 @@ void normalize_core(const double *uv, Py_ssize_t n, const double *cam, long iter
 
 /* python.project of one point c (camera frame) to pixels (u, v): the model's distortion applied
  * (python.distort, OpenCV's terms as python._opencv_terms), camera as Camera.kernel_parameters. */
-void project_core(const double c[3], const double *cam, double *u, double *v)
+static void project_core(const double c[3], const double *cam, double *u, double *v)
 {
     const double *k = cam + 7;
     int model = (int)cam[0];
@@ -127,7 +127,7 @@ static Py_ssize_t seen_core(const double *xyz, const double *normal, Py_ssize_t 
 /* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
-PyObject *k_normalize(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_normalize(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* normalize(uv, camera, iterations, out): out (N,2) the normalised coordinates of the pixels uv */
     Call c;
@@ -146,7 +146,7 @@ PyObject *k_normalize(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_project(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_project(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* project(c_P, camera, out): points (N,3) in the camera frame to pixels (N,2) */
     Call c;
@@ -161,7 +161,7 @@ PyObject *k_project(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_seen(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* seen(xyz, normal, c_M_o, camera, size, margin, min_cos, out) -> rows: the rows of the dots the
      * camera sees, their pixels into out (N,2), in order */

@@ -479,7 +479,7 @@ static int measure_core(const unsigned char *win, int w, int h, long x0, long y0
 /* ------------------------------------------------------------------------------------------ */
 /* The wrapper */
 
-PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_measure(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* measure(win, x0, y0, cx, cy, fg, bg, area or None, area_ratio, min_fill, at_border, trace)
      * -> None or (u, v, area, fg, bg, fill); win a C-contiguous uint8 copy of the image's pixels from

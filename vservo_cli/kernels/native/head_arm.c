@@ -91,7 +91,7 @@ static void arm_step_core(const double *cmd, const double *gains, Py_ssize_t n, 
 /* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
-PyObject *k_pantilt(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_pantilt(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* pantilt(pan_axis, a, pan_M_tilt, tilt_axis, b, tilt_M_c, out): out (4,4) = pt_M_c */
     Call c;
@@ -108,7 +108,7 @@ PyObject *k_pantilt(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_head_rates(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_head_rates(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* head_rates(omega, pt_M_cc, a, pan_axis, pan_M_tilt, tilt_axis, pan_scale, tilt_scale, out) -> bool:
      * out (2,) the rates; False when the two axes are nearly parallel in the image */
@@ -127,7 +127,7 @@ PyObject *k_head_rates(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, PyBool_FromLong(ok));
 }
 
-PyObject *k_arm_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_arm_step(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* arm_step(cmd, gains, dead_band, saturation, alpha, noise or None, dt, q, lower, upper, applied,
      * limit): q, applied and limit (nq,) updated in place */

@@ -151,7 +151,7 @@ static void housing_normalized_core(const double *h, const double *c_P, Py_ssize
 /* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
-PyObject *k_housing_normalized(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_housing_normalized(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* housing_normalized(housing, c_P, out): out (N,2) the normalised coordinates of the in-air rays
      * reaching the points c_P (N,3) */
@@ -168,7 +168,7 @@ PyObject *k_housing_normalized(PyObject *self, PyObject *const *args, Py_ssize_t
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_housing_rays(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_housing_rays(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* housing_rays(housing, xy, origin, direction): for each normalised point xy (N,2), where its ray
      * leaves the port (origin, N,3) and its unit direction in the medium (direction, N,3) */

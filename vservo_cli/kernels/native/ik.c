@@ -176,17 +176,17 @@ static PyObject *closed_form(int (*core)(const double *, int, double, double *, 
     return call_end(&c, Py_BuildValue("iO", count, singular ? Py_True : Py_False));
 }
 
-PyObject *k_ik_gantry6(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_ik_gantry6(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     return closed_form(ik_gantry6_core, "ik_gantry6", args, nargs);
 }
 
-PyObject *k_ik_rov_arm6(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_ik_rov_arm6(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     return closed_form(ik_rov_arm6_core, "ik_rov_arm6", args, nargs);
 }
 
-PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* ik_select(Q, lower, upper, turn, ref) -> [rows kept, nearest ref first]; Q (k, nq) moved into
      * the limits in place */

@@ -29,10 +29,21 @@
  *   housing.c   housing_normalized    python.housing_normalized  in-air rays to points behind a port
  *               housing_rays          python.housing_rays  rays out through a port
  *
- * args.c takes every wrapper's arguments (args.h); kernels.h is what the files share. The module is
- * built against Python's limited API (3.11, abi3): one binary for every later CPython.
+ * args.c takes every wrapper's arguments (args.h); kernels.h is what the files share. The files are
+ * one translation unit, this one (kernels.h says why), built against Python's limited API (3.11,
+ * abi3): one binary for every later CPython.
  */
 #include "kernels.h"
+
+#include "args.c"
+#include "se3.c"
+#include "camera.c"
+#include "dots.c"
+#include "pose.c"
+#include "head_arm.c"
+#include "ik.c"
+#include "tags.c"
+#include "housing.c"
 
 #define FASTCALL(name, doc) {#name, (PyCFunction)(void (*)(void))k_##name, METH_FASTCALL, doc}
 

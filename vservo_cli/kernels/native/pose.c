@@ -431,7 +431,7 @@ static int ends_rise(const double *ends, Py_ssize_t frames, Py_ssize_t m, long *
 /* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
-PyObject *k_posit(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_posit(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* posit(o_P, xy, A, B, normal, rank, iterations, out) -> count: the starts and POSIT's best
      * iterate from each into out (4, 4, 4) */
@@ -455,7 +455,7 @@ PyObject *k_posit(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, PyLong_FromLong(count));
 }
 
-PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* refine_lm(o_P, xy, c_M_o, px, py, max_iterations, gain_tol, out) -> (cost, iterations, converged)
      * out: 16 + 36 doubles, the refined c_M_o (4x4) and JᵀJ at it */
@@ -482,7 +482,7 @@ PyObject *k_refine_lm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_BuildValue("dlO", cost, it, converged ? Py_True : Py_False));
 }
 
-PyObject *k_pose_std(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_pose_std(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* pose_std(c_M_o, JtJ, cost, n, out) -> bool: out (6,) the σ of (t, θu); False when there are
      * too few points or JᵀJ is singular */
@@ -499,7 +499,7 @@ PyObject *k_pose_std(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, PyBool_FromLong(ok));
 }
 
-PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* degenerate(P, dim, tol) -> bool, P (N, dim) */
     Call c;
@@ -513,7 +513,7 @@ PyObject *k_degenerate(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, PyBool_FromLong(bad));
 }
 
-PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* pose_warm(o_P, uv, camera, previous, rank_tol, restart_rms, with_std, out)
      *   -> (code, cost, iterations, converged, std_ok)
@@ -546,7 +546,7 @@ PyObject *k_pose_warm(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                                       std_ok ? Py_True : Py_False));
 }
 
-PyObject *k_warm_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_warm_run(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* warm_run(o_P, uv, ends, camera, previous, rank_tol, restart_rms, with_std, out) -> done;
      * out (F, WARM_RUN_SIZE) */

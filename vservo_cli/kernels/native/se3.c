@@ -9,7 +9,7 @@
 static double sinc(double x) { return fabs(x) > 1e-8 ? sin(x) / x : 1.0 - x * x / 6.0; }
 
 /* python.rotation: Rodrigues, row-major 3x3 */
-void rotation(const double w[3], double R[9])
+static void rotation(const double w[3], double R[9])
 {
     double x = w[0], y = w[1], z = w[2];
     double theta = sqrt(x * x + y * y + z * z);
@@ -28,7 +28,7 @@ void rotation(const double w[3], double R[9])
 }
 
 /* python.thetau */
-void thetau(const double R[9], double out[3])
+static void thetau(const double R[9], double out[3])
 {
     double s[3] = {0.5 * (R[7] - R[5]), 0.5 * (R[2] - R[6]), 0.5 * (R[3] - R[1])};
     double c = 0.5 * (R[0] + R[4] + R[8] - 1.0);
@@ -58,7 +58,7 @@ void thetau(const double R[9], double out[3])
 }
 
 /* python.L_omega, eq. (4) */
-void L_omega(const double w[3], double L[9])
+static void L_omega(const double w[3], double L[9])
 {
     double theta = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
     double W[9] = {0.0, -w[2], w[1], w[2], 0.0, -w[0], -w[1], w[0], 0.0};
@@ -126,7 +126,7 @@ static void lu_solve(const double *LU, const int *piv, double *b, int n)
 }
 
 /* Solve A x = b (n <= 6; A and b overwritten); -1 when A is singular. */
-int solve(double *A, double *b, int n)
+static int solve(double *A, double *b, int n)
 {
     int piv[6];
     if (lu_factor(A, piv, n) < 0)
@@ -136,7 +136,7 @@ int solve(double *A, double *b, int n)
 }
 
 /* The inverse of a 6x6 matrix (row-major), one factorisation for its six columns; -1 when singular. */
-int inverse6(const double *A, double *out)
+static int inverse6(const double *A, double *out)
 {
     double LU[36];
     int piv[6];
@@ -198,7 +198,7 @@ static int damped_least_squares_core(const double *J, const double *V, Py_ssize_
 /* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
-PyObject *k_rotation(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_rotation(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* rotation(x, y, z, out): out (3,3) the rotation of θu = (x, y, z) */
     Call c;
@@ -211,7 +211,7 @@ PyObject *k_rotation(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* thetau(R, out): out (k,3) the θu vectors of the rotations R (k,3,3) */
     Call c;
@@ -224,7 +224,7 @@ PyObject *k_thetau(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_inverse(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_inverse(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* inverse(a_M_b, out): out (4,4) = b_M_a */
     Call c;
@@ -236,7 +236,7 @@ PyObject *k_inverse(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     return call_end(&c, Py_NewRef(Py_None));
 }
 
-PyObject *k_damped_least_squares(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_damped_least_squares(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* damped_least_squares(J, V, damping, relative, out) -> bool: J (6, nq), nq <= 64; False when
      * J Jᵀ + λ I is singular */

@@ -100,7 +100,7 @@ static void refine_quad(const unsigned char *im, Py_ssize_t h, Py_ssize_t w, dou
 /* ------------------------------------------------------------------------------------------ */
 /* The wrapper */
 
-PyObject *k_refine_quads(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+static PyObject *k_refine_quads(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* refine_quads(image, reach, out): the quads (T,4,2) refined in out */
     Call c;
