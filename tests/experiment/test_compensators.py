@@ -60,3 +60,41 @@ def test_the_paper_tasks_declare_their_compensators():
                                         "convergence.iterations", "servo.filter_frames"}  # fmt: skip
         for key, (lo, hi) in sc.compensators.items():
             assert lo <= compensated(sc, key) <= hi, key
+
+
+def test_a_compensator_range_on_the_command_line_is_checked_before_planning():
+    from vservo_cli.experiment.tolerance import parse_compensate
+
+    assert parse_compensate(["servo.filter_frames=1:30", "convergence.translation_mm=0.3:3"]) == {
+        "servo.filter_frames": (1.0, 30.0), "convergence.translation_mm": (0.3, 3.0)}  # fmt: skip
+    for bad in ("servo.filter_frames=30:1", "servo.filter_frames", "=1:2", "gains.at_zero=a:b"):
+        with pytest.raises(VservoError, match="expected KEY=LO:HI"):
+            parse_compensate([bad])
+
+
+def test_the_values_a_compensator_is_tried_at():
+    from vservo_cli.experiment.tolerance.study import candidates
+
+    assert candidates(0.3, 3.0, 3.0) == pytest.approx([0.3, 0.9486833, 3.0])
+    assert candidates(1, 30, 1) == [1.0, 5.0, 30.0] and candidates(0.0, 2.0, 0.5) == [0.0, 0.5, 1.0, 2.0]
+
+
+@pytest.mark.slow
+def test_where_the_floor_misses_the_compensators_are_searched_and_the_answer_said(tmp_path):
+    """paper-table2-trans's floor misses 5 mm / 1° at feature level: the study searches its declared
+    compensators one at a time (each point its own runs), writes the compensated-floor row with the
+    setting it found, and says in words whether any setting meets the target, with the lowest floor."""
+    from vservo_cli.experiment import tolerance as tol
+    from vservo_cli.reporting.tolerance import reading
+
+    tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20,
+                           compensate={"convergence.iterations": (5.0, 20.0)})]  # fmt: skip
+    found = tol.study(tasks, tmp_path / "results.csv", (5.0, 1.0), 2)
+    row = found.of("paper-table2-trans", "compensated-floor")
+    assert row is not None and row.runs == 20 and "convergence.iterations=" in row.setting
+    assert set(tasks[0].compensators) >= {"convergence.translation_mm", "servo.filter_frames", "convergence.iterations"}
+    words = " ".join(reading(tasks[0], found))
+    if found.floor_meets["paper-table2-trans"]:
+        assert f"the setting {row.setting} brings the floor within 5 mm / 1°" in words
+    else:
+        assert f"no setting brings the floor within 5 mm / 1°: the lowest, p95 {row.p95[0]:.1f} mm" in words

@@ -44,6 +44,11 @@ def tolerance(
     yield_target: float = typer.Option(
         0.95, "--yield", help="The allocation's yield: the fraction of rough systems within the target it must reach."
     ),
+    compensate: list[str] = typer.Option(
+        [], help="What may be adjusted besides the calibration, searched where the floor misses: KEY=LO:HI "
+        "(repeat), keys as --set writes them, e.g. --compensate servo.filter_frames=1:30; adds to the "
+        "scenario's `compensators:`."
+    ),
     cost: list[str] = typer.Option(
         [], help="Relative cost of halving a source's σ, SOURCE=C (repeat; default 1 each), e.g. --cost rig=3."
     ),
@@ -74,7 +79,7 @@ def tolerance(
     Example:
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
-    from vservo_cli.experiment.tolerance import check_target, parse_costs, plan_study, study
+    from vservo_cli.experiment.tolerance import check_target, parse_compensate, parse_costs, plan_study, study
     from vservo_cli.reporting.tolerance import write
 
     refuse_folder_outputs(out)
@@ -82,8 +87,9 @@ def tolerance(
         raise VservoError("--scheduler goes with --executor dask")
     target = check_target(target_mm, target_deg)
     costs = parse_costs(cost, yield_target)
+    ranges = parse_compensate(compensate)
     plan = plan_study(list(scenarios or []), suite, set_, samples, seed, tuple(only), list(tolerances_from or ()),
-                      budget_runs)  # fmt: skip
+                      budget_runs, ranges)  # fmt: skip
     for note in plan.notes:
         info(note)
     tasks = plan.tasks
@@ -99,7 +105,7 @@ def tolerance(
         ticks.close()
     parameters = {"scenarios": plan.names, "set": set_, "samples": samples, "max_samples": max_samples,
                   "budget_runs": budget_runs, "seed": seed, "only": only, "target": target, "yield": yield_target,
-                  "cost": costs}  # fmt: skip
+                  "cost": costs, "compensate": compensate}  # fmt: skip
     summary = write(out, tasks, found, parameters)
     interrupts.finished()
     if json_out:

@@ -107,6 +107,19 @@ def reading(t: Task, s: Study) -> list[str]:
                   if lower else f"no one cause (none removed takes the floor below its interval at {floor.runs} runs)"))  # fmt: skip
     y = s.of(t.name, "yield", "all")
     out.append(f"at today's tolerances {_yield(y.yield_)} of rough systems are within {goal} ({_p95(y)})")
+    compensated = s.of(t.name, "compensated-floor")
+    if compensated is not None:
+        searched = ", ".join(f"{k} {lo:g}–{hi:g}" for k, (lo, hi, _) in t.compensators.items())
+        if s.floor_meets[t.name]:
+            under = next(r for r in s.rows if r.task == t.name and r.kind == "yield" and r.setting)
+            out.append(f"with the compensators searched ({searched}), the setting {compensated.setting} brings the "
+                       f"floor within {goal}: {_p95(compensated)} ({compensated.note}); the budgets below hold "
+                       f"under it, and at today's tolerances under it {_yield(under.yield_)} are within {goal}")  # fmt: skip
+        else:
+            out.append(f"with the compensators searched ({searched}), no setting brings the floor within {goal}: "
+                       f"the lowest, {_p95(compensated)}, with {compensated.setting}")  # fmt: skip
+    elif not meets:
+        out.append("no compensator is declared (a scenario's `compensators:`, or --compensate KEY=LO:HI) to search")
     sources = [r for r in s.rows if r.task == t.name and r.kind == "source"]
     for r in sources:
         lo, hi = r.scale_interval

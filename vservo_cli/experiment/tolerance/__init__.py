@@ -38,7 +38,7 @@ __all__ = [
     "BISECTIONS", "BOTTOM", "BUDGET_RUNS", "CONFIRMATION_RUNS", "HALF_WIDTH", "NEGLIGIBLE", "NOISE",
     "OUTPUTS", "SOURCES", "TOP", "Correlated", "Row", "Study", "StudyPlan", "Task", "Variable", "Yield",
     "allocate", "check_target", "floors", "from_files", "make_task", "p95", "p95_interval", "params",
-    "parse_costs", "plan_study", "seed_of", "sensitivity", "study", "true_errors", "variables", "within",
+    "parse_compensate", "parse_costs", "plan_study", "seed_of", "sensitivity", "study", "true_errors", "variables", "within",
     "yield_of",
 ]  # fmt: skip
 
@@ -70,6 +70,23 @@ def parse_costs(texts: list[str], yield_target: float) -> dict[str, float]:
     return costs
 
 
+def parse_compensate(texts: list[str]) -> dict[str, tuple[float, float]]:
+    """``--compensate KEY=LO:HI`` as a dict of ranges, refused before any planning unless each is a
+    range of finite numbers (whether KEY names a setting is checked against each scenario)."""
+    out = {}
+    for text in texts:
+        key, _, span = text.partition("=")
+        lo, _, hi = span.partition(":")
+        try:
+            bounds = (float(lo), float(hi))
+        except ValueError:
+            bounds = (math.nan, math.nan)
+        if not key or not all(math.isfinite(b) for b in bounds) or bounds[0] > bounds[1]:
+            raise VservoError(f"--compensate {text}: expected KEY=LO:HI with LO ≤ HI, e.g. servo.filter_frames=1:30")
+        out[key] = bounds
+    return out
+
+
 @dataclass(frozen=True)
 class StudyPlan:
     """The scenarios a study takes, their tasks, and what was decided on the way, in words."""
@@ -81,7 +98,7 @@ class StudyPlan:
 
 def plan_study(
     scenarios: list[str], suite_name: str | None, sets: list[str], samples: int, seed: int, only: tuple[str, ...],
-    tolerance_files: list, budget_runs: int = BUDGET_RUNS,
+    tolerance_files: list, budget_runs: int = BUDGET_RUNS, compensate: dict | None = None,
 ) -> StudyPlan:  # fmt: skip
     """`vservo tolerance`'s tasks: the scenarios named and those of a suite (its velocity tasks, which
     have no goal to miss, left out), each drawn from ``only`` the sources given (all by default),
@@ -106,6 +123,6 @@ def plan_study(
         for c in correlated
     ]
     tasks = [
-        make_task(n, sets, samples, seed, tuple(only) or SOURCES, correlated, budget_runs) for n in names
+        make_task(n, sets, samples, seed, tuple(only) or SOURCES, correlated, budget_runs, compensate) for n in names
     ]
     return StudyPlan(names, tasks, notes)

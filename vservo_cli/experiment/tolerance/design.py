@@ -19,11 +19,17 @@ import yaml
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.experiment.scenario.schema import compensated
 from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.experiment.tolerance.errors import SOURCES, Variable, housing_variables, params, variables
 
 BUDGET_RUNS = 200  # the runs behind each Monte Carlo figure (a floor, a budget's point, a yield)
 NOISE = Variable("noise", "noise", 1.0)  # u ∈ [0, 1): the run's seed, whence its pixel and plant noise
+
+
+def setting_text(setting: dict) -> str:
+    """Compensators' values as budget.csv writes them: key=value joined by ;."""
+    return ";".join(f"{k}={v:g}" for k, v in setting.items())
 
 
 def seed_of(u: float) -> int:
@@ -48,6 +54,12 @@ class Task:
     made: dict = field(default_factory=dict, repr=False)  # the jobs made so far, by design and scale
     samples: int = 0  # the Saltelli design's base samples
     seed: int = 0
+    compensators: dict = field(default_factory=dict)  # key -> (lo, hi, today's value): what may be adjusted
+    setting: dict = field(default_factory=dict)  # the compensators' values the Monte Carlo runs carry
+
+    @property
+    def setting_text(self) -> str:
+        return setting_text(self.setting)
 
     def grow(self, samples: int) -> None:
         """The design with ``samples`` base samples: Sobol's sequence extends, so the rows made so
@@ -112,8 +124,11 @@ class Task:
               first: int = 0) -> list[Job]:  # fmt: skip
         """The Monte Carlo runs ``tag``: draws ``first`` … ``first + runs − 1`` (``runs`` by default
         the task's), each draw's errors with each source's scaled by ``scales`` (a source not named is
-        perfect), its own noise, and the ``extra`` overrides. Made once: the study reads them often."""
+        perfect), its own noise, the task's compensated setting and the ``extra`` overrides. Made once:
+        the study reads them often."""
         n = self.runs if runs is None else runs
+        extra = {**self.setting, **(extra or {})}
+        tag = f"{tag}@{self.setting_text}" if self.setting else tag
         if tag not in self.made:
             k = np.array([scales.get(v.source, 0.0) for v in self.variables[:-1]])
             sigma = np.array([v.sigma for v in self.variables[:-1]])
@@ -132,8 +147,10 @@ class Task:
 
 def make_task(
     scenario: str, sets: list[str], samples: int, seed: int, only: tuple[str, ...], correlated=(),
-    budget_runs: int = BUDGET_RUNS,
+    budget_runs: int = BUDGET_RUNS, compensate: dict | None = None,
 ) -> Task:  # fmt: skip
+    """A scenario's study (its velocity tasks refused); ``compensate`` (key → (lo, hi)) adds to or
+    replaces the scenario's own compensators."""
 
     sc = load_scenario(scenario, sets)
     if sc.task.kind == "velocity":
@@ -160,4 +177,9 @@ def make_task(
     task = Task(sc.name, scenario, list(sets), vs, n_joints, n_dots, np.zeros((0, len(vs))), budget_runs,
                 sc.convergence, correlated, seed=seed)  # fmt: skip
     task.grow(samples)
+    ranges = {**sc.compensators, **(compensate or {})}
+    try:
+        task.compensators = {k: (float(lo), float(hi), compensated(sc, k)) for k, (lo, hi) in ranges.items()}
+    except ValueError as e:
+        raise VservoError(f"--compensate {e}".replace("compensators.", "")) from None
     return task

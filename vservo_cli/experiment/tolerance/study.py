@@ -11,7 +11,7 @@ from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.experiment.tolerance.budget import NEGLIGIBLE, TOP, Row, Search, allocate, ratio
-from vservo_cli.experiment.tolerance.design import Task
+from vservo_cli.experiment.tolerance.design import Task, setting_text
 from vservo_cli.experiment.tolerance.statistics import p95, p95_interval, sensitivity, yield_of
 from vservo_cli.io.atomic import locked
 
@@ -108,6 +108,17 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
         result.rows.append(row(t, "yield", tol, source="all", scale=1.0, yield_=yield_of(outcomes(tol), target)))
         result.floor_meets[t.name] = ratio(result.of(t.name, "floor").p95, target) <= 1
 
+    for t in (t for t in tasks if not result.floor_meets[t.name] and t.compensators):
+        setting, found = _compensate(t, target, run, outcomes)
+        result.rows.append(found)
+        if ratio(found.p95, target) <= 1:  # the rest of the study under that setting
+            t.setting = setting
+            result.floor_meets[t.name] = True
+            tol = t.draws("tolerances", dict.fromkeys(t.calibrations, 1.0))
+            run(tol)
+            result.rows.append(row(t, "yield", tol, source="all", setting=t.setting_text, scale=1.0,
+                                   yield_=yield_of(outcomes(tol), target)))  # fmt: skip
+
     searches = {}
     for t in (t for t in tasks if result.floor_meets[t.name]):
         for s in t.calibrations:
@@ -126,7 +137,7 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
         at = _nearest(search.points, k)
         o = outcomes(t.draws(f"source-{s}-x{at:.6g}", {s: at}))
         note = "negligible: within the target at the top of the range, not searched further" if small else ""
-        result.rows.append(Row(name, "source", s, scale=k, p95=p95(o), interval=p95_interval(o), runs=len(o),
+        result.rows.append(Row(name, "source", s, t.setting_text, k, p95(o), p95_interval(o), runs=len(o),
                                scale_interval=(search.crossing(2), search.crossing(1)), note=note))  # fmt: skip
 
     for t in (t for t in tasks if result.floor_meets[t.name]):
@@ -138,6 +149,44 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
             continue
         result.rows += _confirmed(t, inverse, cost, target, yield_target, run, outcomes)
     return result
+
+
+def candidates(lo: float, hi: float, today: float) -> list[float]:
+    """The values a compensator is tried at: its range's ends, their geometric mean (arithmetic
+    where the range reaches 0), today's value; whole numbers for a whole-numbered setting."""
+    mid = math.sqrt(lo * hi) if lo > 0 else (lo + hi) / 2
+    values = [lo, mid, hi] + ([today] if lo <= today <= hi else [])
+    if isinstance(today, int):
+        values = [float(round(v)) for v in values]
+    return sorted(set(values))
+
+
+def _compensate(t: Task, target, run, outcomes) -> tuple[dict, Row]:
+    """The compensators' setting that brings the floor (every calibration perfect) within the target
+    at the least cost in iterations, searched one compensator at a time from today's setting over
+    `candidates` (each point its own runs: t.runs, each its own noise); where none meets the target,
+    the one with the lowest floor. Returns it and its compensated-floor row."""
+
+    def jobs(setting: dict) -> list[Job]:
+        return t.draws(f"compensated-floor@{setting_text(setting)}", {}, setting)
+
+    def cost(setting: dict) -> tuple[bool, float]:
+        o = outcomes(jobs(setting))
+        r = ratio(p95(o), target)
+        return (r > 1, sum(x.iterations for x in o) / len(o) if r <= 1 else r)
+
+    setting = {k: today for k, (_, _, today) in t.compensators.items()}
+    for key, (lo, hi, today) in t.compensators.items():
+        trials = [{**setting, key: int(v) if isinstance(today, int) else v} for v in candidates(lo, hi, today)]
+        run([j for s in trials for j in jobs(s)])
+        setting = min(trials, key=cost)
+    o = outcomes(jobs(setting))
+    meets = ratio(p95(o), target) <= 1
+    note = (f"mean iterations {sum(x.iterations for x in o) / len(o):.0f}; "
+            + ("the least in iterations of those searched that meet the target" if meets else
+               "no setting searched meets the target: the lowest floor reached"))  # fmt: skip
+    return setting, Row(t.name, "compensated-floor", "", setting_text(setting), 0.0, p95(o), p95_interval(o),
+                        runs=len(o), note=note)  # fmt: skip
 
 
 def _nearest(points, k: float | None) -> float:
@@ -159,8 +208,8 @@ def _confirmed(t: Task, inverse, cost, target, yield_target, run, outcomes) -> l
         y = yield_of(o, target)
         if y.lo >= yield_target or attempt == CONFIRMATIONS - 1:
             note = "met" if y.lo >= yield_target else f"does not hold after {CONFIRMATIONS} tries"
-            return [*(Row(t.name, "allocation", s, scale=k) for s, k in scales.items()),
-                    Row(t.name, "allocation", "all", p95=p95(o), interval=p95_interval(o), yield_=y, runs=len(o),
+            return [*(Row(t.name, "allocation", s, t.setting_text, k) for s, k in scales.items()),
+                    Row(t.name, "allocation", "all", t.setting_text, None, p95(o), p95_interval(o), y, runs=len(o),
                         note=note)]  # fmt: skip
         margin *= SHRINK**2
     raise AssertionError("unreachable")
