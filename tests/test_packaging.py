@@ -20,8 +20,8 @@ def test_every_package_of_the_tree_is_declared():
 @pytest.mark.slow
 def test_type_checkers_see_the_public_api(tmp_path, monkeypatch):
     """The lazy exports are real names to mypy (TYPE_CHECKING imports): a wrong argument to
-    `track_sequence` and a name the package lacks are caught; the README's driver for a real arm
-    type-checks as written (its `rig` is the user's)."""
+    `track_sequence` and a name the package lacks are caught; the docs' driver for a real arm
+    (docs/python-api.md) type-checks as written (its `rig` is the user's)."""
     from mypy import api
 
     monkeypatch.setenv("MYPYPATH", str(ROOT))  # an editable install's finder is not one mypy reads
@@ -37,8 +37,8 @@ def test_type_checkers_see_the_public_api(tmp_path, monkeypatch):
     out, _, code = api.run([*flags, str(misuse)])
     assert code == 1 and 'Argument 3 to "track_sequence" has incompatible type "int"' in out, out
     assert 'Module has no attribute "no_such_name"' in out and "VservoError" not in out, out
-    readme = (ROOT / "README.md").read_text()
-    driver = next(b for b in readme.split("```python\n")[1:] if "rig.grab()" in b).split("```", 1)[0]
+    page = (ROOT / "docs" / "python-api.md").read_text()
+    driver = next(b for b in page.split("```python\n")[1:] if "rig.grab()" in b).split("```", 1)[0]
     script = tmp_path / "driver.py"
     script.write_text("from typing import Any\n\nrig: Any = None\nsend: Any = None\n" + driver)
     out, _, code = api.run([*flags, str(script)])

@@ -117,17 +117,16 @@ class WorldAsRig:
 
 
 @pytest.mark.slow
-def test_the_readme_driver_runs_as_written():
-    """The README's driver for a live arm — images, the tracker, servo.step — run with the simulated
-    world as the rig, makes the move the offline loop makes (within 5 mm / 1°)."""
-    readme = (ROOT / "README.md").read_text()
-    section = readme.split("## Python API", 1)[1]
-    code = re.search(r"```python\n(.*?)```", section, re.S).group(1)
+def test_the_docs_driver_runs_as_written():
+    """The docs' driver for a live arm (docs/python-api.md) — images, the tracker, servo.step — run
+    with the simulated world as the rig, makes the move the offline loop makes (within 5 mm / 1°)."""
+    page = (ROOT / "docs" / "python-api.md").read_text()
+    code = next(b for b in re.findall(r"```python\n(.*?)```", page, re.S) if "rig.grab()" in b)
     sc = load_scenario("paper-table2-trans", ["pixel_noise=0"])
     rig = WorldAsRig(sc)
     start = fk(rig.world.robot, rig.world.arm.q)
     namespace = {"rig": rig, "print": lambda *a: None}
-    exec(compile(code, "README.md", "exec"), namespace)
+    exec(compile(code, "docs/python-api.md", "exec"), namespace)
     assert namespace["servo"].state.status == "converged"
     believed_e_M_o = namespace["servo"].belief.rig.e_M_o  # the offline loop's judge measures with it
     oi_M_o = inverse(start @ believed_e_M_o) @ fk(rig.world.robot, rig.world.arm.q) @ believed_e_M_o
