@@ -1,5 +1,5 @@
-"""The package's layers import one way (DESIGN.md, Layout), function-level imports included, and the
-controller never sees what defines the truth."""
+"""The package's layers import one way (docs/architecture.md, Layers), function-level imports included,
+and the controller never sees what defines the truth."""
 
 import ast
 from pathlib import Path
