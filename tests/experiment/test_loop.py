@@ -188,7 +188,8 @@ def test_rov_arm_scenario_converges():
 
 @pytest.mark.slow
 def test_replay_cli_writes_the_run(tmp_path):
-    """`vservo replay` writes timeseries.csv, summary.json and the Fig. 6 plot."""
+    """`vservo replay` writes timeseries.csv, summary.json (the odometry's reading and, beside it, the
+    true final error the run's judge computes) and the Fig. 6 plot."""
     r = run_vservo(
         "replay", "paper-table2-rot", "--set", "camera_error=0.2", "--out", tmp_path / "run", "--json"
     )
@@ -202,6 +203,10 @@ def test_replay_cli_writes_the_run(tmp_path):
     assert header[:8] == ["k", "t", "e0", "e1", "e2", "e3", "e4", "e5"]
     assert header[-3 - 6 :] == [*(f"qhat{i}" for i in range(6)), "pan", "tilt", "status"]
     assert summary["unreachable_iterations"] == 0
+    judged = run(load_scenario("paper-table2-rot", ["camera_error=0.2"])).true_error
+    assert (summary["true_error"]["error_mm"], summary["true_error"]["error_deg"]) == pytest.approx(judged, rel=1e-12)
+    assert f"true error {judged[0]:.2f} mm" in run_vservo("replay", "paper-table2-rot", "--set", "camera_error=0.2",
+                                                          "--out", tmp_path / "again").stderr  # fmt: skip
 
 
 @pytest.mark.slow

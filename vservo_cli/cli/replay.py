@@ -46,7 +46,8 @@ def replay(
     """Run SCENARIO in closed loop and write timeseries.csv, summary.json and the Fig. 6 (or Fig. 7) plots.
 
     summary.json holds the desired and achieved displacement (tx_mm … rz_deg, in the task's frame,
-    achieved as the plant's odometry measures it), converged, iterations and status. A run that
+    achieved as the plant's odometry measures it), the true final error (true_error: error_mm,
+    error_deg, from the true arm and e_M_o), converged, iterations and status. A run that
     does not converge (target lost, unreachable, diverged, joint limit, iteration limit) is exit 1.
 
     \b
@@ -72,7 +73,10 @@ def replay(
         info(f"{summary['scenario']}: {summary['status']} after {summary['iterations']} iterations")
         if d:
             info("desired  " + "  ".join(f"{k}={d[k]:8.1f}" for k in d))
-        info("achieved " + "  ".join(f"{k}={a[k]:8.1f}" for k in a))
+        info("achieved " + "  ".join(f"{k}={a[k]:8.1f}" for k in a) + "   (as the odometry reads it)")
+        e = summary["true_error"]
+        if e["error_mm"] is not None:
+            info(f"true error {e['error_mm']:.2f} mm, {e['error_deg']:.3f}° from the goal (the true arm and e_M_o)")
         info(f"wrote {out}")
     if not summary["converged"]:
         raise VservoError(f"{scenario}: the loop ended with status {summary['status']}", FAILED)

@@ -1,6 +1,7 @@
 """A run's folder, as `vservo replay` writes it: timeseries.csv, summary.json and its plots."""
 
 import json
+import math
 from pathlib import Path
 
 from vservo_cli.io.atomic import write_text
@@ -9,8 +10,15 @@ from vservo_cli.reporting.figures import plot_run
 from vservo_cli.reporting.tables import AXES
 
 
+def _number(x: float) -> float | None:
+    """A JSON number, None where there is none (a run that never started)."""
+    return float(x) if math.isfinite(x) else None
+
+
 def write_run(result, sc, out: Path, parameters: dict) -> dict:
-    """A run's folder: timeseries.csv, summary.json and its plots; returns the summary."""
+    """A run's folder: timeseries.csv, summary.json and its plots; returns the summary. Beside the
+    achieved displacement as the odometry reads it (through the believed e_M_o), the arm's true final
+    error from its goal (the true arm, the true e_M_o)."""
 
     out = Path(out)
     write_csv(out / "timeseries.csv", result.series.columns, result.series.rows(), [], parameters)
@@ -20,7 +28,8 @@ def write_run(result, sc, out: Path, parameters: dict) -> dict:
         "desired": None
         if result.desired is None
         else dict(zip(AXES, map(float, result.desired), strict=True)),
-        "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),
+        "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),  # as the odometry reads it
+        "true_error": {"error_mm": _number(result.true_error[0]), "error_deg": _number(result.true_error[1])},
         "converged": result.converged,
         "iterations": result.iterations,
         "status": result.status,
