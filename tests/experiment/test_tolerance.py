@@ -126,7 +126,8 @@ def test_tolerance_writes_results_sensitivity_budget_and_a_reading(small_study):
     assert float(at["yield_lo"]) <= float(at["yield"]) <= float(at["yield_hi"]) and at["runs"] == "20"
     md = (out / "tolerance.md").read_text()
     assert "## paper-table2-trans" in md and "with every calibration perfect (the floor) the p95" in md
-    assert "- Ranking by ST (translation mm): " in md and "What limits it: " in md
+    assert "- Ranking by ST (translation mm): " in md and "what limits the floor: " in md
+    assert "| floor without pixel noise |" in md and "| floor with a stopping rule ten times tighter |" in md
     assert (out / "plots" / "yield-paper-table2-trans.png").stat().st_size > 10_000
     assert (out / "plots" / "errors.png").stat().st_size > 10_000 and "data:image/png" in (
         out / "tolerance.html"
@@ -408,7 +409,8 @@ def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_limits_it(
     assert not [r for r in found.rows if r.kind in ("source", "allocation")]
     words = reading(tasks[0], found)
     assert "0.01 mm / 0.001° **does not hold**; no calibration can reach it" in words[0]
-    assert "without pixel noise: p95" in words[1] and "with a stopping rule ten times tighter: p95" in words[1]
+    assert words[1].startswith("what limits the floor: ")
+    assert [r.kind for r in found.rows][:4] == ["floor", "floor-no-noise", "floor-ideal-plant", "floor-strict-stop"]
 
 
 @pytest.mark.slow

@@ -58,7 +58,8 @@ def _yield(y) -> str:
 
 
 def _scale(k: float | None) -> str:
-    return "?" if k is None else f"≥ {TOP:g}" if k == math.inf else "< 1/16" if k == 0 else f"{k:.2g}"
+    """A scale factor: ×0.85, ≥ ×4 (the top of the range), < ×1/16, ? (not bracketed)."""
+    return "?" if k is None else f"≥ ×{TOP:g}" if k == math.inf else "< ×1/16" if k == 0 else f"×{k:.2g}"
 
 
 def physical(task: Task, source: str, k: float) -> str:
@@ -101,10 +102,10 @@ def reading(t: Task, s: Study) -> list[str]:
     out = [f"with every calibration perfect (the floor) the {_p95(floor)}: {goal} "
            + ("holds" if meets else "**does not hold**; no calibration can reach it")]  # fmt: skip
     removed = [(kind, s.of(t.name, kind)) for kind in FLOOR_CAUSES]
-    lower = [(k, r) for k, r in removed if r.interval[0][1] < floor.interval[0][0] or r.interval[1][1] < floor.interval[1][0]]
-    out.append("the floor " + "; ".join(f"{FLOOR_CAUSES[k][0]}: {_p95(r)}" for k, r in removed) + ". What limits it: "
-               + (f"{' and '.join(FLOOR_CAUSES[k][1] for k, _ in lower)} (removed, the floor falls below its interval)"
-                  if lower else f"no one cause (none removed takes the floor below its interval at {floor.runs} runs)"))  # fmt: skip
+    lower = [k for k, r in removed if r.interval[0][1] < floor.interval[0][0] or r.interval[1][1] < floor.interval[1][0]]
+    out.append("what limits the floor: " + (f"{' and '.join(FLOOR_CAUSES[k][1] for k in lower)} (removed, the floor "
+               "falls below its interval; the table below)" if lower else
+               f"no one cause (none removed takes the floor below its interval at {floor.runs} runs)"))  # fmt: skip
     y = s.of(t.name, "yield", "all")
     out.append(f"at today's tolerances {_yield(y.yield_)} of rough systems are within {goal} ({_p95(y)})")
     compensated = s.of(t.name, "compensated-floor")
@@ -120,27 +121,40 @@ def reading(t: Task, s: Study) -> list[str]:
                        f"the lowest, {_p95(compensated)}, with {compensated.setting}")  # fmt: skip
     elif not meets:
         out.append("no compensator is declared (a scenario's `compensators:`, or --compensate KEY=LO:HI) to search")
-    sources = [r for r in s.rows if r.task == t.name and r.kind == "source"]
-    for r in sources:
-        lo, hi = r.scale_interval
-        if r.scale == math.inf:
-            out.append(f"{r.source}: alone it stays within {goal} up to {TOP:g}× its tolerance, the top of the range "
-                       f"({physical(t, r.source, TOP)} is enough)")  # fmt: skip
-        elif r.scale == 0:
-            out.append(f"{r.source}: alone, even 1/16 of its tolerance misses {goal}")
-        elif r.scale is not None:
-            out.append(f"{r.source}: alone it reaches {goal} at ×{r.scale:.2g} of its tolerance (95 %: ×{_scale(lo)}–"
-                       f"×{_scale(hi)}): {physical(t, r.source, r.scale)}")  # fmt: skip
+    if any(r.task == t.name and r.kind == "source" for r in s.rows):
+        out.append(f"each source's budget, alone (the others perfect), is in the table below: the scale of its "
+                   f"tolerance at which the p95 reaches {goal}, with the scales where the p95's interval does, in "
+                   "its physical units")  # fmt: skip
     alloc = [r for r in s.rows if r.task == t.name and r.kind == "allocation"]
     confirm = next((r for r in alloc if r.source == "all"), None)
     if confirm is not None and confirm.yield_ is not None:
-        scales = "; ".join(f"{r.source} ×{r.scale:.2g} ({physical(t, r.source, r.scale)})" for r in alloc if r.source != "all")
         verdict = "met" if confirm.note == "met" else "**does not hold**"
-        out.append(f"the allocation for a yield of {100 * s.yield_target:g} %: {scales}; confirmed by "
-                   f"{confirm.runs} fresh runs, yield {_yield(confirm.yield_)}: {verdict}")  # fmt: skip
+        out.append(f"the allocation for a yield of {100 * s.yield_target:g} % (its scales in the table below), "
+                   f"confirmed by {confirm.runs} fresh runs: yield {_yield(confirm.yield_)}, the yield target "
+                   f"{verdict}")  # fmt: skip
     elif alloc:
         out.append(f"no allocation: {alloc[0].note}")
     return out
+
+
+def decision_table(t: Task, s: Study) -> list[str]:
+    """budget.csv's rows of a task as a table: the floors, the yields, each source's budget and the
+    allocation, each scale with its physical units and each figure with its interval."""
+    md = ["| row | scale of the tolerance (95 %) | in its units | p95 mm (95 %) | p95 ° (95 %) | yield (95 %) |",
+          "|---|---|---|---|---|---|"]  # fmt: skip
+    words = {"floor": "floor: every calibration perfect", "yield": "today's tolerances",
+             "compensated-floor": "floor, compensated", **{k: f"floor {v[0]}" for k, v in FLOOR_CAUSES.items()}}
+    for r in (r for r in s.rows if r.task == t.name):
+        what = words.get(r.kind, f"{r.kind}: {r.source}") + (f" ({r.setting})" if r.setting else "")
+        lo, hi = r.scale_interval
+        scale = "" if r.scale is None or r.kind.startswith("floor") or r.kind == "compensated-floor" else (
+            _scale(r.scale) + (f" ({_scale(lo)} – {_scale(hi)})" if r.kind == "source" else ""))
+        units = physical(t, r.source, min(r.scale, TOP)) if r.kind in ("source", "allocation") and r.source in SUMMARY \
+            and r.scale not in (None, 0) else ""  # fmt: skip
+        (tl, th), (rl, rh) = r.interval
+        p = (f"{r.p95[0]:.1f} ({tl:.1f}–{th:.1f}) | {r.p95[1]:.2f} ({rl:.2f}–{rh:.2f})" if r.runs else " | ")
+        md.append(f"| {what} | {scale} | {units} | {p} | {_yield(r.yield_) if r.yield_ else ''} |")
+    return [*md, ""]
 
 
 def write(out, tasks: list[Task], s: Study, parameters: dict) -> dict:
@@ -217,14 +231,7 @@ def _markdown(tasks: list[Task], s: Study, parameters: dict) -> str:
             cells = [f"{rows[(src, o)][k]:.2f} ({rows[(src, o)][k + '_lo']:.2f}–{rows[(src, o)][k + '_hi']:.2f})"
                      for o in OUTPUTS for k in ("S1", "ST")]  # fmt: skip
             md.append(f"| {src} | {' | '.join(cells)} |")
-        md += ["", "| kind | source | scale | p95 mm (95 %) | p95 ° (95 %) | yield (95 %) | runs |", "|---|---|---|---|---|---|---|"]
-        for r in (r for r in s.rows if r.task == t.name):
-            (tl, th), (rl, rh) = r.interval
-            y = r.yield_
-            md.append(f"| {r.kind} | {r.source} | {'' if r.scale is None else _scale(r.scale)} | "
-                      + (f"{r.p95[0]:.1f} ({tl:.1f}–{th:.1f}) | {r.p95[1]:.2f} ({rl:.2f}–{rh:.2f})" if r.runs else " | ")
-                      + f" | {_yield(y) if y else ''} | {r.runs or ''} |")  # fmt: skip
-        md.append("")
+        md += ["", *decision_table(t, s)]
     md += ["## Tolerances used (σ)", ""]
     for t in tasks:
         md.append(f"- **{t.name}**: " + "; ".join(
@@ -275,5 +282,5 @@ def tolerance_section(folder: Path, samples: int, workers: int, executor: str, s
         md += [f"### {t.name}", "", f"![yield](tolerance/plots/yield-{t.name}.png)", ""]
         md += [f"- {line}." for line in reading(t, s)]
         md += [f"- Ranking by ST ({o.replace('_', ' ')}): {ranking(s.sensitivity, t.name, o, t.samples)}." for o in OUTPUTS]
-        md.append("")
+        md += ["", *decision_table(t, s)]
     return md
