@@ -342,9 +342,8 @@ def test_the_report_answers_the_underwater_question(whole_report):
                 ci = binomtest(met, 5).proportion_ci(0.95, method="exact")
                 worst = max(errors, key=lambda e: e[0] / 5 + e[1] / 1)
                 word = "holds in all" if met == 5 else "does not hold in any of" if met == 0 else f"holds in {met} of"
-                assert (f"`{task}` behind the {port} port in {water} water, {belief} belief: 5 mm / 1° {word} 5 runs "
-                        f"(95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %; the worst {worst[0]:.1f} mm, "
-                        f"{worst[1]:.2f}°)") in section  # fmt: skip
+                assert (f"| `{task}` | {port} | {water} | {belief} | {word} 5 runs | "
+                        f"{100 * ci.low:.0f}–{100 * ci.high:.0f} % | {worst[0]:.1f} mm, {worst[1]:.2f}° |") in section  # fmt: skip
                 for s in seeded:
                     counts[water][0] += int(runs[(name, s)]["missed_frames"])
                     counts[water][1] += int(runs[(name, s)]["mistaken_features"])

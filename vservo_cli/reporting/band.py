@@ -86,7 +86,8 @@ def short_label(label: str) -> str:
 
 
 def band_section(t1, t2) -> list[str]:
-    """The band's section: per task, each row's 1-99 % band per axis and the paper's percentile."""
+    """The band's section: per task, its plot, then each row's 1-99 % band per axis and the paper's
+    percentile."""
     blocks = [("paper-table1", t1), *t2.items()]
     if not any(r.band is not None for _, rows in blocks for r in rows):
         return []
@@ -109,7 +110,8 @@ def band_section(t1, t2) -> list[str]:
         relative = any(r.band is not None and r.band.relative for r in rows)
         terms = (" — achieved − desired: the desired position is learnt through each draw's rig, so it moves "
                  "with the draws; the paper's rows taken from its own desired row") if relative else ""  # fmt: skip
-        md += [f"### {block}{terms}", "", "| | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]
+        md += [f"### {block}{terms}", "", f"![band {block}](plots/band-{block}.png)", "",
+               "| row | " + " | ".join(AXES) + " | left out |", "|---" * 8 + "|"]  # fmt: skip
         for r in rows[1:]:
             b = r.band or Band(0, 0)
             out = outside_band(r)
@@ -123,5 +125,5 @@ def band_section(t1, t2) -> list[str]:
                     cell += f" ({b.percentile[i]:.0f} %)"
                 cells.append(f"**{cell}**" if i in out else cell)
             md.append(f"| {r.label} | " + " | ".join(cells) + f" | {b.failed} of {b.n} |")
-        md += ["", f"![band {block}](plots/band-{block}.png)", ""]
+        md.append("")
     return md

@@ -45,12 +45,14 @@ def figures_section(plots: Path, pipeline: str) -> list[str]:
     return [
         "## The image: Figs. 3-5",
         "",
-        text,
-        "",
         *shown,
         "![fig5](plots/fig5.png)",
         "",
+        text,
+        "",
         "## Peg-in-hole (section 3.3, Fig. 8)",
+        "",
+        "![insertion](plots/insertion.png)",
         "",
         "As the paper does it: `paper-peg-in-hole` reaches the learnt image of the peg (the end effector's "
         "cylinder, 5 cm radius) aligned over a second cylinder (4 cm), then slides over it under velocity "
@@ -63,7 +65,5 @@ def figures_section(plots: Path, pipeline: str) -> list[str]:
         f"{peg.required_mm:g} mm asked) using at most {peg.worst_mm:.1f} mm of the {peg.clearance_mm:g} mm"
         + (f"; its wall cut the post at iteration {peg.collided_at}" if peg.collided_at is not None else "")
         + f": **{peg.status}**.",
-        "",
-        "![insertion](plots/insertion.png)",
         "",
     ]

@@ -19,7 +19,7 @@ from vservo_cli.io.atomic import locked, reproducible_sidecars, write_meta, writ
 from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
 from vservo_cli.reporting.figures import plot_band, plot_run, plot_sensitivity
 from vservo_cli.reporting.findings import paper_findings
-from vservo_cli.reporting.fits import fit_runs, fits, fitted_paragraph, moved_rows
+from vservo_cli.reporting.fits import fit_runs, fits, moved_rows
 from vservo_cli.reporting.markdown import markdown_to_html, report_markdown
 from vservo_cli.reporting.paper import (
     SENSITIVITY_ERRORS,
@@ -168,14 +168,14 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
     images = figures_section(staging / "plots", pipeline)
     tags = [*tags_section(results), *underwater_section(results, staging / "plots")] if pipeline == IMAGES else []
-    fitted = fitted_paragraph(fits(), moved_rows(results))
+    fitted = (fits(), moved_rows(results))  # the declared fits and the rows each moves
     md = report_markdown(t1, t2, findings, runs, staging, budget + tags + images, pipeline, fitted)
     write_text(staging / "report.md", md)
     write_text(staging / "report.html", markdown_to_html(md, staging))
     runs = _rows(staging)
     (staging / CONTENT).unlink()
     _replace_folder(staging, out)
-    return {"runs": runs, "made": runs - reused, "reused": reused, "findings": findings}
+    return {"runs": runs, "made": runs - reused, "reused": reused, "findings": [str(f) for f in findings]}
 
 
 def _band(t1, t2, samples: int, staging: Path, workers: int, executor: str, scheduler, tick) -> None:

@@ -133,8 +133,15 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
     behind the flat port (1/n − 1: the water's index scales the true focal length by n), and the
     pictures of each water (water.png in ``plots``) and of a pinhole's error (pinhole.png)."""
     clear, turbid = load_scenario("underwater-table1-flat").water, load_scenario("underwater-table1-flat-turbid").water
+    counts = plot_water(plots / "water.png")
     lines = [
         "## Under water",
+        "",
+        "![water](plots/water.png)",
+        "",
+        "water.png: the flat port's first frame in air and in each preset, the dots the tracker measured (green +) "
+        "and those it missed or measured more than 2 px off (red ×): "
+        + "; ".join(f"{label} {good} of {n}" for label, (good, n) in counts.items()) + ".",
         "",
         "The paper leaves it open (section 3.4): \"the method has not been tested in underwater condition\". "
         "Here the true camera looks through a port into sea water (n = 1.34) — a flat one (glass 10 mm thick, "
@@ -156,7 +163,7 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
             for water, belief in CONDITIONS:
                 runs = [results[(_scenario(prefix, port, water, belief), tuple(s), IMAGES)] for s in _seeded(sets)]
                 lines.append(outcome_row(task, f"{port} port, {water}, {belief}", runs[0]))
-                verdicts.append(f"`{task}` behind the {port} port in {water} water, {belief} belief: {_verdict(runs)}")
+                verdicts.append(f"| `{task}` | {port} | {water} | {belief} | " + " | ".join(_verdict(runs)) + " |")
                 tracker += [(water, outcome) for outcome in runs]
     lines += [
         "",
@@ -165,7 +172,10 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         "interval (Clopper-Pearson) of the fraction of such runs that end within 5 mm / 1° on the true error, "
         "and the worst of them.",
         "",
-        "- " + "; ".join(verdicts) + ".",
+        "| task | port | water | belief | runs within 5 mm / 1° | 95 % interval | the worst |",
+        "|---|---|---|---|---|---|---|",
+        *verdicts,
+        "",
     ]
     for water in WATERS:
         missed = [o.missed_frames for w, o in tracker if w == water and o.missed_frames is not None]
@@ -194,41 +204,32 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
             "of true error with the in-air belief: the specific calibration and pose computation the paper foresaw "
             f"(section 3.4, [Lavest 00]) {'remove' if removed else 'do not remove'} the index's bias."
         )
-    counts = plot_water(plots / "water.png")
-    lines += [
-        "",
-        "water.png: the flat port's first frame in air and in each preset, the dots the tracker measured (green +) "
-        "and those it missed or measured more than 2 px off (red ×): "
-        + "; ".join(f"{label} {good} of {n}" for label, (good, n) in counts.items()) + ".",
-        "",
-        "![water](plots/water.png)",
-    ]
     sc = load_scenario("underwater-table1-flat")
     depth = float(World(build(sc).true).c_M_o()[2, 3])
     found = plot_pinhole_error(plots / "pinhole.png", depth)
     lines += [
         "",
+        "![pinhole](plots/pinhole.png)",
+        "",
         f"pinhole.png: a plane filling the image {depth:.2f} m away (the task's range), seen through each port and "
         "posed by each belief's pinhole; the map is what the pose cannot absorb. "
         + "; ".join(f"{k}: up to {px:.2g} px, the pose {mm:.1f} mm and {deg:.2f}° off" for k, (px, mm, deg) in found.items())
         + ". The in-water pinhole is fitted on views of a board at the tasks' range.",
-        "",
-        "![pinhole](plots/pinhole.png)",
     ]
     return [*lines, ""]
 
 
-def _verdict(runs: list) -> str:
+def _verdict(runs: list) -> tuple[str, str, str]:
     """How many of a condition's runs end within 5 mm / 1° on the true error, the 95 % interval of
-    that fraction and the worst run."""
+    that fraction and the worst run: the cells of its row."""
     from scipy.stats import binomtest
 
     met = sum(o.error_mm <= CRITERION[0] and o.error_deg <= CRITERION[1] for o in runs)  # NaN: not met
     ci = binomtest(met, len(runs)).proportion_ci(0.95, method="exact")
     worst = max(runs, key=lambda o: (not math.isfinite(o.error_mm), o.error_mm / CRITERION[0] + o.error_deg / CRITERION[1]))
     word = "holds in all" if met == len(runs) else "does not hold in any of" if met == 0 else f"holds in {met} of"
-    return (f"5 mm / 1° {word} {len(runs)} runs (95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %; the worst "
-            f"{worst.error_mm:.1f} mm, {worst.error_deg:.2f}°)")  # fmt: skip
+    return (f"{word} {len(runs)} runs", f"{100 * ci.low:.0f}–{100 * ci.high:.0f} %",
+            f"{worst.error_mm:.1f} mm, {worst.error_deg:.2f}°")  # fmt: skip
 
 
 def _water(model) -> str:
