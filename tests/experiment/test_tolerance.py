@@ -391,8 +391,8 @@ def test_the_design_grows_until_the_intervals_are_narrow_or_its_cap(tmp_path):
     first = [j.labels for j in task.sobol_jobs()]
     task.grow(8)
     assert [j.labels for j in task.sobol_jobs()][: len(first)] == first and len(task.sobol_jobs()) == 2 * len(first)
-    tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20)]
-    found = tol.study(tasks, tmp_path / "results.csv", (5.0, 1.0), 2, max_samples=8)
+    tasks = [tol.make_task("paper-table2-trans", ["compensators={}"], 2, 0, ("camera", "rig"), budget_runs=20)]
+    found = tol.study(tasks, tmp_path / "results.csv", (0.01, 0.001), 2, max_samples=8)  # a floor that misses: no search
     widest = max(r["ST_conf"] for r in found.sensitivity)
     assert tasks[0].samples == 8 or widest <= tol.HALF_WIDTH
     assert all(r.interval[0][0] <= r.p95[0] <= r.interval[0][1] for r in found.rows if r.runs)
@@ -403,7 +403,7 @@ def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_limits_it(
     says so, with the floor decomposed: without pixel noise, with an ideal plant, with a tight stop."""
     from vservo_cli.reporting.tolerance import reading
 
-    tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20)]
+    tasks = [tol.make_task("paper-table2-trans", ["compensators={}"], 2, 0, ("camera", "rig"), budget_runs=20)]
     found = tol.study(tasks, tmp_path / "results.csv", (0.01, 0.001), 2)
     assert found.of("paper-table2-trans", "floor").p95[0] > 0.01 and not found.floor_meets["paper-table2-trans"]
     assert not [r for r in found.rows if r.kind in ("source", "allocation")]
