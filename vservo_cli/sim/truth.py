@@ -28,3 +28,6 @@ class Truth:
     seed: int
     latency: float = 0.0  # s: the age of the image the controller gets
     water: Water | None = None  # under water: the medium's effect on the rendered image
+    # the projected dots' noise: the model of what the tracker makes of frames rendered at
+    # pixel_noise (`sim.centroid_noise`), or i.i.d. Gaussian of σ pixel_noise
+    feature_noise: str = "model"

@@ -1,9 +1,9 @@
 """THE SIMULATOR: the true camera, rig, head, arm and plant, and how the camera sees the target.
 
 The world holds the truth of a scenario (`sim.truth.Truth`) and nothing the controller believes.
-It measures — the dots projected through the true camera with pixel noise (`ProjectedDots`), or
-rendered and followed by the real tracker (`TrackedImages`) — and applies the controller's commands
-to the plant. Only the recorder and the judge read its truth.
+It measures — the dots projected through the true camera with what the real tracker adds to them
+(`ProjectedDots`), or rendered and followed by the real tracker (`TrackedImages`) — and applies the
+controller's commands to the plant. Only the recorder and the judge read its truth.
 """
 
 from collections import deque
@@ -18,6 +18,7 @@ from vservo_cli.core.geometry import inverse
 from vservo_cli.core.names import JOINT_LIMIT
 from vservo_cli.core.target import Target, visible
 from vservo_cli.robot.model import fk
+from vservo_cli.sim import centroid_noise
 from vservo_cli.sim.plant import ArmPlant, HeadPlant
 from vservo_cli.sim.render import RenderOptions, render
 from vservo_cli.sim.truth import Truth
@@ -31,11 +32,22 @@ MISTAKEN_PX = 2.0  # a feature measured farther than this from its true image is
 
 
 class ProjectedDots:
-    """The tracker idealised: each visible dot's projection, with Gaussian pixel noise."""
+    """The tracker idealised: each visible dot's projection, with what the real tracker adds to it.
 
-    def __init__(self, noise_px: float, seed: int):
-        self.noise_px, self.rng = noise_px, np.random.default_rng(seed)
+    ``feature_noise`` ``model`` (the default): what the tracker makes of a dot rendered with image
+    noise ``noise_px`` (the scenario's pixel_noise, `TrackedImages`' level), drawn from the model
+    fitted on rendered frames (`sim.centroid_noise`): the centroid of the dot's ellipse, the
+    rendering's error about it (as measured at 0.3, whatever the noise: it does not grow with it;
+    correlated along the dot's path) and the image noise's (in proportion to ``noise_px``); a tag's
+    corners, which it was not fitted on, get i.i.d. Gaussian noise of σ ``noise_px``. ``gaussian``:
+    every point i.i.d. Gaussian noise of σ ``noise_px``, as before the model. Either way ``noise_px``
+    0 is the projections themselves, and the draws come from one stream seeded by ``seed``.
+    """
+
+    def __init__(self, noise_px: float, seed: int, feature_noise: str = "model"):
+        self.noise_px, self.rng, self.feature_noise = noise_px, np.random.default_rng(seed), feature_noise
         self.image = None
+        self.state: tuple[np.ndarray, np.ndarray] | None = None  # per target row: its last uv, its rendering error's z
 
     def __call__(
         self, world: "World", c_M_o: np.ndarray, noise: bool = True
@@ -43,7 +55,27 @@ class ProjectedDots:
         """The target's rows seen and their pixels."""
         rows, uv = seen(world.camera, world.target, c_M_o)
         sigma = self.noise_px if noise else 0.0
+        if self.feature_noise == "model" and sigma and np.any(rows < world.target.n_dots):
+            return rows, uv + self._tracked(world.camera, world.target, c_M_o, rows, uv)
         return rows, uv + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
+
+    def _tracked(self, cam: Camera, target: Target, c_M_o: np.ndarray, rows: np.ndarray, uv: np.ndarray) -> np.ndarray:
+        """What the tracker adds to the projections ``uv`` of ``rows``, by the model (a tag's corners:
+        Gaussian), its state carried on."""
+        if self.state is None:
+            self.state = (np.full((len(target.ids), 2), np.nan), np.full((len(target.ids), 2), np.nan))
+        at, z = self.state
+        draws = self.rng.standard_normal((len(rows), 4))
+        out = self.noise_px * draws[:, :2]  # a tag's corners
+        dots = rows < target.n_dots
+        d = rows[dots]
+        c_P = target.xyz[d] @ c_M_o[:3, :3].T + c_M_o[:3, 3]
+        shape = centroid_noise.ellipses(cam, c_P, target.normal[d] @ c_M_o[:3, :3].T, target.radius[d])
+        moved = np.hypot(*(uv[dots] - at[d]).T)
+        error, z[d] = centroid_noise.load().errors(shape, moved, z[d], draws[dots], self.noise_px)
+        at[d] = uv[dots]
+        out[dots] = shape.shift + error
+        return out
 
     def fresh(self) -> "ProjectedDots":
         """The observer of a separate view: the same one, its noise stream going on."""
@@ -109,7 +141,7 @@ class World:
         self.truth, self.camera, self.target, self.rig = truth, truth.camera, truth.target, truth.rig
         self.robot = truth.robot
         self.ids = np.array(self.target.ids, dtype=int)
-        self.projected = ProjectedDots(truth.pixel_noise, truth.seed)
+        self.projected = ProjectedDots(truth.pixel_noise, truth.seed, truth.feature_noise)
         self.observer = observer or self.projected
         self.instrumented = instrumented
         self.arm = ArmPlant(

@@ -154,6 +154,7 @@ def truth(sc: Scenario) -> Truth:
         sc.seed,
         sc.errors.latency,
         water_of(sc.water, sc.seed),
+        sc.feature_noise,
     )
 
 

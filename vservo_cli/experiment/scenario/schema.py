@@ -340,6 +340,12 @@ class Scenario(Strict):
     gains: GainModel = GainModel()
     plant: PlantModel = PlantModel()
     pixel_noise: float = Field(default=0.3, ge=0, allow_inf_nan=False)
+    # the projected dots' noise (runs without --images): `model`, what the real tracker makes of
+    # frames rendered at pixel_noise (sim/centroid_noise.py, fitted at 0.3 on the paper's tasks: the
+    # ellipse's centroid, the rendering's error whatever the noise, the image noise's in proportion to
+    # pixel_noise), or `gaussian`, i.i.d. Gaussian noise of σ pixel_noise on every dot; pixel_noise 0
+    # is noise-free either way
+    feature_noise: Literal["model", "gaussian"] = "model"
     water: WaterModel = WaterModel()  # under water, what the medium does to the image (the truth's)
     # what the controller believes of a housing: none (its calibration in air), the housing itself,
     # or the pinhole a calibration under water finds (`vision.calibration.underwater_pinhole`)
