@@ -67,21 +67,26 @@ class CentroidNoise:
         (NaN for a dot not seen before) ``moved_px`` pixels ago, and four standard normal draws a dot
         ``draws`` (N,4): AR(1) along the path, z' = ρ z + √(1 − ρ²) ε with ρ = exp(−d / length_px)."""
         seen_before = np.isfinite(z[:, 0]) & np.isfinite(moved_px)
-        rho = np.where(seen_before, np.exp(-np.where(seen_before, moved_px, 0.0) / self.length_px), 0.0)
+        rho = np.exp(np.where(seen_before, moved_px, np.inf) / -self.length_px)
         z = rho[:, None] * np.where(seen_before[:, None], z, 0.0) + np.sqrt(1.0 - rho**2)[:, None] * draws[:, :2]
-        r, c = np.clip(shape.radius_px, *self.radius_px), np.clip(shape.cos, *self.cos)
-        render = _along_axes(shape.minor, self.minor_render(r, c), self.major_render(r, c), z)
-        scale = level_px / self.level_px
-        noise = _along_axes(shape.minor, scale * self.minor_noise(r, c), scale * self.major_noise(r, c), draws[:, 2:])
-        return np.asarray(self.offset_px) + render + noise, z
+        log_s, q, p = self._laws
+        log_r = np.log(np.clip(shape.radius_px, *self.radius_px) / R0_PX)
+        sigma = np.exp(log_s + np.outer(log_r, q) - np.outer(np.log(np.clip(shape.cos, *self.cos)), p))
+        sigma[:, 2:] *= level_px / self.level_px
+        # each part along the axes: L z with L = σ_minor m mᵀ + σ_major M Mᵀ (m the minor axis, M ⊥ m),
+        # the symmetric square root of its covariance, continuous as a dot turns face-on
+        mu, mv = shape.minor[:, :1], shape.minor[:, 1:]
+        parts = np.stack([z, draws[:, 2:]], axis=1)  # (N, render|noise, 2)
+        along = np.sum(sigma[:, ::2] * (mu * parts[..., 0] + mv * parts[..., 1]), axis=1)
+        across = np.sum(sigma[:, 1::2] * (mu * parts[..., 1] - mv * parts[..., 0]), axis=1)
+        mu, mv = mu[:, 0], mv[:, 0]
+        return np.stack([along * mu - across * mv, along * mv + across * mu], axis=1) + self.offset_px, z
 
-
-def _along_axes(minor: np.ndarray, s_minor: np.ndarray, s_major: np.ndarray, z: np.ndarray) -> np.ndarray:
-    """L z with L = s_minor m mᵀ + s_major M Mᵀ (m the minor axis, M ⊥ m): the symmetric square root
-    of the error's covariance, continuous as a dot turns face-on and its axes lose their meaning."""
-    major = np.c_[-minor[:, 1], minor[:, 0]]
-    zm, zM = np.einsum("ij,ij->i", minor, z), np.einsum("ij,ij->i", major, z)
-    return (s_minor * zm)[:, None] * minor + (s_major * zM)[:, None] * major
+    @functools.cached_property
+    def _laws(self) -> np.ndarray:
+        """(3, 4): log s, q and p of minor_render, major_render, minor_noise, major_noise."""
+        spreads = (self.minor_render, self.major_render, self.minor_noise, self.major_noise)
+        return np.array([[np.log(x.s), x.q, x.p] for x in spreads]).T
 
 
 @dataclass(frozen=True)
@@ -98,39 +103,44 @@ class Ellipses:
 
 def ellipses(cam: Camera, c_P: np.ndarray, c_n: np.ndarray, radius: np.ndarray) -> Ellipses:
     """The ellipses of discs (centres c_P (N,3), unit normals c_n (N,3) in the camera frame, radii (N))
-    through the camera's pinhole K, in closed form.
+    through the camera's pinhole, in closed form.
 
     A ray m = (x, y, 1) meets the disc's plane n·X = n·C = d at X = d m / (n·m), on the circle when
     |d m − (n·m) C|² = R² (n·m)²: the cone mᵀ Q m = 0, Q = d² I − d (n Cᵀ + C nᵀ) + (|C|² − R²) n nᵀ
-    (negative inside), in pixels K⁻ᵀ Q K⁻¹ = [[A, b], [bᵀ, c]]; its centre is −A⁻¹ b. Distortion and a
+    (negative inside). With Q = [[A, b], [bᵀ, f]] in normalised coordinates, the ellipse's centre is
+    −A⁻¹ b, and its axes those of A in pixels, diag(1/px, 1/py) A diag(1/px, 1/py). Distortion and a
     housing bend the ellipse by their local scale, which these sub-pixel shifts ignore.
     """
-    C, n, R = np.asarray(c_P, float), np.asarray(c_n, float), np.asarray(radius, float)
-    d = np.einsum("ij,ij->i", n, C)
-    Q = (d**2)[:, None, None] * np.eye(3) - d[:, None, None] * (n[:, :, None] * C[:, None, :] + C[:, :, None] * n[:, None, :])
-    Q += (np.einsum("ij,ij->i", C, C) - R**2)[:, None, None] * (n[:, :, None] * n[:, None, :])
-    K_inv = np.array([[1 / cam.px, 0.0, -cam.u0 / cam.px], [0.0, 1 / cam.py, -cam.v0 / cam.py], [0.0, 0.0, 1.0]])
-    Q = K_inv.T @ Q @ K_inv
-    a, b, c = Q[:, 0, 0], Q[:, 0, 1], Q[:, 1, 1]
-    det = a * c - b**2
-    centre = np.c_[(-c * Q[:, 0, 2] + b * Q[:, 1, 2]) / det, (b * Q[:, 0, 2] - a * Q[:, 1, 2]) / det]
-    at_centre = Q[:, 2, 2] + np.einsum("ij,ij->i", Q[:, :2, 2], centre)  # the form's value there (< 0)
-    half_gap = np.hypot((a - c) / 2, b)
-    smallest = (a + c) / 2 - half_gap  # A's eigenvalues are −at_centre / semi-axis²
+    C1, C2, C3 = np.asarray(c_P, float).T
+    n1, n2, n3 = np.asarray(c_n, float).T
+    d = n1 * C1 + n2 * C2 + n3 * C3
+    e = C1 * C1 + C2 * C2 + C3 * C3 - np.asarray(radius, float) ** 2
+    a = d * d - 2 * d * n1 * C1 + e * n1 * n1
+    b = -d * (n1 * C2 + C1 * n2) + e * n1 * n2
+    c = d * d - 2 * d * n2 * C2 + e * n2 * n2
+    b1 = -d * (n1 * C3 + C1 * n3) + e * n1 * n3
+    b2 = -d * (n2 * C3 + C2 * n3) + e * n2 * n3
+    f = d * d - 2 * d * n3 * C3 + e * n3 * n3
+    det = a * c - b * b
+    x0, y0 = (b * b2 - c * b1) / det, (b * b1 - a * b2) / det
+    at_centre = f + b1 * x0 + b2 * y0  # the form's value there (< 0), in any coordinates
+    a, b, c = a / cam.px**2, b / (cam.px * cam.py), c / cam.py**2  # A in pixels
+    smallest = (a + c) / 2 - np.hypot((a - c) / 2, b)  # A's eigenvalues are −at_centre / semi-axis²
     angle = 0.5 * np.arctan2(2 * b, a - c)  # the largest eigenvalue's eigenvector: the minor axis
-    projected = np.c_[cam.px * C[:, 0] / C[:, 2] + cam.u0, cam.py * C[:, 1] / C[:, 2] + cam.v0]
+    shift = np.stack([cam.px * (x0 - C1 / C3), cam.py * (y0 - C2 / C3)], axis=1)
     return Ellipses(
-        centre - projected,
-        np.c_[np.cos(angle), np.sin(angle)],
+        shift,
+        np.stack([np.cos(angle), np.sin(angle)], axis=1),
         np.sqrt(-at_centre / smallest),
-        np.einsum("ij,ij->i", n, -C) / np.linalg.norm(C, axis=1),
+        -d / np.sqrt(C1 * C1 + C2 * C2 + C3 * C3),
     )
 
 
 @functools.cache
 def load() -> CentroidNoise:
     """The model as fitted (datasets/noise/centroid.yaml)."""
-    data = yaml.safe_load((builtin_dir("noise") / "centroid.yaml").read_text(encoding="utf-8"))
+    text = (builtin_dir("noise") / "centroid.yaml").read_text(encoding="utf-8")
+    data = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # libyaml's where built
     m, sample = data["model"], data["sample"]
     spreads = {k: Spread(**m[k]) for k in ("minor_noise", "major_noise", "minor_render", "major_render")}
     return CentroidNoise(
