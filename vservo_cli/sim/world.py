@@ -6,6 +6,7 @@ It measures — the dots projected through the true camera with what the real tr
 controller's commands to the plant. Only the recorder and the judge read its truth.
 """
 
+import copy
 from collections import deque
 from dataclasses import replace
 
@@ -78,8 +79,11 @@ class ProjectedDots:
         return out
 
     def fresh(self) -> "ProjectedDots":
-        """The observer of a separate view: the same one, its noise stream going on."""
-        return self
+        """The observer of a separate view (the image to reach, learnt elsewhere in time): its noise
+        stream the same one going on, its dots' rendering errors their own."""
+        other = copy.copy(self)
+        other.state = None
+        return other
 
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
