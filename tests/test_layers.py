@@ -139,14 +139,21 @@ def test_every_import_goes_down_the_layers():
     assert back_arrows() == []
 
 
-def test_a_back_arrow_is_caught(tmp_path):
-    """An import of the simulator from the controller, injected into a copy of the package, fails."""
+def with_appended(tmp_path, module: str, text: str) -> tuple[Path, Path]:
+    """A copy of the package with ``text`` appended to ``module`` (a path below the package); the
+    copy and that file."""
     import shutil
 
     copy = tmp_path / "vservo_cli"
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("*.so", "__pycache__"))
-    servo = copy / "control" / "servo.py"
-    servo.write_text(servo.read_text() + "\n\ndef _peek():\n    from vservo_cli.sim.world import World\n")
+    path = copy / module
+    path.write_text(path.read_text() + text)
+    return copy, path
+
+
+def test_a_back_arrow_is_caught(tmp_path):
+    """An import of the simulator from the controller, injected into a copy of the package, fails."""
+    copy, servo = with_appended(tmp_path, "control/servo.py", "\n\ndef _peek():\n    from vservo_cli.sim.world import World\n")
     where = f"vservo_cli/control/servo.py:{len(servo.read_text().splitlines())} imports vservo_cli.sim.world"
     assert back_arrows(copy) == [f"{where} inside a function", f"{where}: control may not import sim"]
 
@@ -159,12 +166,7 @@ def test_no_module_imports_itself_through_others():
 
 def test_a_cycle_inside_a_layer_is_caught(tmp_path):
     """The judge importing the loop that imports it, injected into a copy of the package, is a cycle."""
-    import shutil
-
-    copy = tmp_path / "vservo_cli"
-    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("*.so", "__pycache__"))
-    judge = copy / "experiment" / "judge.py"
-    judge.write_text(judge.read_text() + "\n\nfrom vservo_cli.experiment.loop import LoopResult\n")
+    copy, _ = with_appended(tmp_path, "experiment/judge.py", "\n\nfrom vservo_cli.experiment.loop import LoopResult\n")
     assert back_arrows(copy) == []
     assert cycles(copy) == [["vservo_cli.experiment.judge", "vservo_cli.experiment.loop"]]
 
