@@ -66,21 +66,21 @@ class CentroidNoise:
         part's standardised state after this frame (N,2), from its state ``z`` at the dot's last frame
         (NaN for a dot not seen before) ``moved_px`` pixels ago, and four standard normal draws a dot
         ``draws`` (N,4): AR(1) along the path, z' = ρ z + √(1 − ρ²) ε with ρ = exp(−d / length_px)."""
-        seen_before = np.isfinite(z[:, 0]) & np.isfinite(moved_px)
+        z, draws = np.array(z.T, order="C"), np.array(draws.T, order="C")  # rows: NumPy is slow on strided columns
+        seen_before = np.isfinite(z[0]) & np.isfinite(moved_px)
         rho = np.exp(np.where(seen_before, moved_px, np.inf) / -self.length_px)
-        z = rho[:, None] * np.where(seen_before[:, None], z, 0.0) + np.sqrt(1.0 - rho**2)[:, None] * draws[:, :2]
+        z = rho * np.where(seen_before, z, 0.0) + np.sqrt(1.0 - rho**2) * draws[:2]
         log_s, q, p = self._laws
-        log_r = np.log(np.clip(shape.radius_px, *self.radius_px) / R0_PX)
-        sigma = np.exp(log_s + np.outer(log_r, q) - np.outer(np.log(np.clip(shape.cos, *self.cos)), p))
-        sigma[:, 2:] *= level_px / self.level_px
+        log_r, log_c = np.log(np.clip(shape.radius_px, *self.radius_px) / R0_PX), np.log(np.clip(shape.cos, *self.cos))
+        s_mr, s_Mr, s_mn, s_Mn = np.exp(log_s[:, None] + np.outer(q, log_r) - np.outer(p, log_c))
+        scale = level_px / self.level_px
         # each part along the axes: L z with L = σ_minor m mᵀ + σ_major M Mᵀ (m the minor axis, M ⊥ m),
         # the symmetric square root of its covariance, continuous as a dot turns face-on
-        mu, mv = shape.minor[:, :1], shape.minor[:, 1:]
-        parts = np.stack([z, draws[:, 2:]], axis=1)  # (N, render|noise, 2)
-        along = np.sum(sigma[:, ::2] * (mu * parts[..., 0] + mv * parts[..., 1]), axis=1)
-        across = np.sum(sigma[:, 1::2] * (mu * parts[..., 1] - mv * parts[..., 0]), axis=1)
-        mu, mv = mu[:, 0], mv[:, 0]
-        return np.stack([along * mu - across * mv, along * mv + across * mu], axis=1) + self.offset_px, z
+        mu, mv = np.array(shape.minor.T, order="C")
+        along = s_mr * (mu * z[0] + mv * z[1]) + scale * s_mn * (mu * draws[2] + mv * draws[3])
+        across = s_Mr * (mu * z[1] - mv * z[0]) + scale * s_Mn * (mu * draws[3] - mv * draws[2])
+        du, dv = self.offset_px
+        return np.array([along * mu - across * mv + du, along * mv + across * mu + dv]).T, z.T
 
     @functools.cached_property
     def _laws(self) -> np.ndarray:
@@ -111,29 +111,25 @@ def ellipses(cam: Camera, c_P: np.ndarray, c_n: np.ndarray, radius: np.ndarray) 
     −A⁻¹ b, and its axes those of A in pixels, diag(1/px, 1/py) A diag(1/px, 1/py). Distortion and a
     housing bend the ellipse by their local scale, which these sub-pixel shifts ignore.
     """
-    C1, C2, C3 = np.asarray(c_P, float).T
-    n1, n2, n3 = np.asarray(c_n, float).T
-    d = n1 * C1 + n2 * C2 + n3 * C3
-    e = C1 * C1 + C2 * C2 + C3 * C3 - np.asarray(radius, float) ** 2
-    a = d * d - 2 * d * n1 * C1 + e * n1 * n1
-    b = -d * (n1 * C2 + C1 * n2) + e * n1 * n2
-    c = d * d - 2 * d * n2 * C2 + e * n2 * n2
-    b1 = -d * (n1 * C3 + C1 * n3) + e * n1 * n3
-    b2 = -d * (n2 * C3 + C2 * n3) + e * n2 * n3
-    f = d * d - 2 * d * n3 * C3 + e * n3 * n3
+    P = np.array(np.asarray(c_P, float).T, order="C")  # (3, N): NumPy is slow on strided columns
+    n = np.array(np.asarray(c_n, float).T, order="C")
+    d, PP = np.sum(n * P, axis=0), np.sum(P * P, axis=0)
+    nI, nJ = n[_I], n[_J]  # Q's six distinct elements at once: a, b, c (of A), b1, b2 (of b), f
+    Q = (d * d) * _DIAGONAL - d * (nI * P[_J] + P[_I] * nJ) + (PP - np.asarray(radius, float) ** 2) * (nI * nJ)
+    a, b, c, b1, b2, f = Q
     det = a * c - b * b
     x0, y0 = (b * b2 - c * b1) / det, (b * b1 - a * b2) / det
     at_centre = f + b1 * x0 + b2 * y0  # the form's value there (< 0), in any coordinates
     a, b, c = a / cam.px**2, b / (cam.px * cam.py), c / cam.py**2  # A in pixels
     smallest = (a + c) / 2 - np.hypot((a - c) / 2, b)  # A's eigenvalues are −at_centre / semi-axis²
     angle = 0.5 * np.arctan2(2 * b, a - c)  # the largest eigenvalue's eigenvector: the minor axis
-    shift = np.stack([cam.px * (x0 - C1 / C3), cam.py * (y0 - C2 / C3)], axis=1)
-    return Ellipses(
-        shift,
-        np.stack([np.cos(angle), np.sin(angle)], axis=1),
-        np.sqrt(-at_centre / smallest),
-        -d / np.sqrt(C1 * C1 + C2 * C2 + C3 * C3),
-    )
+    shift = np.array([cam.px * (x0 - P[0] / P[2]), cam.py * (y0 - P[1] / P[2])]).T
+    minor = np.array([np.cos(angle), np.sin(angle)]).T
+    return Ellipses(shift, minor, np.sqrt(-at_centre / smallest), -d / np.sqrt(PP))
+
+
+_I, _J = [0, 0, 1, 0, 1, 2], [0, 1, 1, 2, 2, 2]  # Q's upper triangle, row by row
+_DIAGONAL = np.array([[1.0], [0.0], [1.0], [0.0], [0.0], [1.0]])
 
 
 @functools.cache
