@@ -59,6 +59,18 @@ class CentroidNoise:
     radius_px: tuple[float, float]  # the apparent radii measured over
     cos: tuple[float, float]  # the cosines of obliquity measured over
 
+    def added(
+        self, cam: Camera, c_P: np.ndarray, c_n: np.ndarray, radius: np.ndarray, moved_px: np.ndarray,
+        z: np.ndarray, draws: np.ndarray, level_px: float,
+    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """What the tracker adds to the projected centres of discs (centres c_P and normals c_n, rows
+        (3, N), in the camera frame; radii (N)): each ellipse's shift and the error about it (2, N),
+        and the rendering part's state after this frame (2, N); `errors` on rows (z (2, N), draws
+        (4, N)), for an observer's every frame."""
+        shift, minor, radius_px, cos = _ellipses(cam, c_P, c_n, radius)
+        error, z = self._errors(minor, radius_px, cos, moved_px, z, draws, level_px)
+        return shift + error, z
+
     def errors(
         self, shape: "Ellipses", moved_px: np.ndarray, z: np.ndarray, draws: np.ndarray, level_px: float
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -66,27 +78,39 @@ class CentroidNoise:
         part's standardised state after this frame (N,2), from its state ``z`` at the dot's last frame
         (NaN for a dot not seen before) ``moved_px`` pixels ago, and four standard normal draws a dot
         ``draws`` (N,4): AR(1) along the path, z' = ρ z + √(1 − ρ²) ε with ρ = exp(−d / length_px)."""
-        z, draws = np.array(z.T, order="C"), np.array(draws.T, order="C")  # rows: NumPy is slow on strided columns
-        seen_before = np.isfinite(z[0]) & np.isfinite(moved_px)
-        rho = np.exp(np.where(seen_before, moved_px, np.inf) / -self.length_px)
-        z = rho * np.where(seen_before, z, 0.0) + np.sqrt(1.0 - rho**2) * draws[:2]
+        rows = (np.ascontiguousarray(x.T) for x in (shape.minor, np.nan_to_num(z), draws))
+        error, z = self._errors(next(rows), shape.radius_px, shape.cos, np.where(np.isnan(z[:, 0]), np.nan, moved_px), *rows, level_px)
+        return error.T, z.T
+
+    def _errors(self, minor, radius_px, cos, moved_px, z, draws, level_px) -> tuple[np.ndarray, np.ndarray]:
+        """`errors` on rows (NumPy is slow on a small array's strided columns): minor, z (2, N), draws
+        (4, N); z 0 and moved_px NaN for a dot not seen before."""
+        rho = np.exp(np.fmin(moved_px, 1e9) / -self.length_px)  # NaN, never seen: 0
+        z = rho * z + np.sqrt(1.0 - rho * rho) * draws[:2]
+        lo, hi = self.radius_px
+        log_r = np.log(np.minimum(np.maximum(radius_px, lo), hi) / R0_PX)
+        lo, hi = self.cos
+        log_c = np.log(np.minimum(np.maximum(cos, lo), hi))
         log_s, q, p = self._laws
-        log_r, log_c = np.log(np.clip(shape.radius_px, *self.radius_px) / R0_PX), np.log(np.clip(shape.cos, *self.cos))
-        s_mr, s_Mr, s_mn, s_Mn = np.exp(log_s[:, None] + np.outer(q, log_r) - np.outer(p, log_c))
-        scale = level_px / self.level_px
+        sigma = np.exp(log_s + q * log_r - p * log_c)  # part (render, noise), axis (minor, major), dot
+        sigma[1] *= level_px / self.level_px
         # each part along the axes: L z with L = σ_minor m mᵀ + σ_major M Mᵀ (m the minor axis, M ⊥ m),
         # the symmetric square root of its covariance, continuous as a dot turns face-on
-        mu, mv = np.array(shape.minor.T, order="C")
-        along = s_mr * (mu * z[0] + mv * z[1]) + scale * s_mn * (mu * draws[2] + mv * draws[3])
-        across = s_Mr * (mu * z[1] - mv * z[0]) + scale * s_Mn * (mu * draws[3] - mv * draws[2])
-        du, dv = self.offset_px
-        return np.array([along * mu - across * mv + du, along * mv + across * mu + dv]).T, z.T
+        mu, mv = minor
+        parts = np.stack([z, draws[2:]])  # part, u|v, dot
+        along = (sigma[:, 0] * (mu * parts[:, 0] + mv * parts[:, 1])).sum(0)
+        across = (sigma[:, 1] * (mu * parts[:, 1] - mv * parts[:, 0])).sum(0)
+        return np.array([along * mu - across * mv, along * mv + across * mu]) + self._offset, z
 
     @functools.cached_property
     def _laws(self) -> np.ndarray:
-        """(3, 4): log s, q and p of minor_render, major_render, minor_noise, major_noise."""
-        spreads = (self.minor_render, self.major_render, self.minor_noise, self.major_noise)
-        return np.array([[np.log(x.s), x.q, x.p] for x in spreads]).T
+        """(3, 2, 2, 1): log s, q and p of each part's spread (render, noise) along each axis (minor, major)."""
+        spreads = ((self.minor_render, self.major_render), (self.minor_noise, self.major_noise))
+        return np.array([[[[np.log(x.s), x.q, x.p]] for x in part] for part in spreads]).transpose(3, 0, 1, 2)
+
+    @functools.cached_property
+    def _offset(self) -> np.ndarray:
+        return np.array(self.offset_px)[:, None]
 
 
 @dataclass(frozen=True)
@@ -111,24 +135,30 @@ def ellipses(cam: Camera, c_P: np.ndarray, c_n: np.ndarray, radius: np.ndarray) 
     −A⁻¹ b, and its axes those of A in pixels, diag(1/px, 1/py) A diag(1/px, 1/py). Distortion and a
     housing bend the ellipse by their local scale, which these sub-pixel shifts ignore.
     """
-    P = np.array(np.asarray(c_P, float).T, order="C")  # (3, N): NumPy is slow on strided columns
-    n = np.array(np.asarray(c_n, float).T, order="C")
-    d, PP = np.sum(n * P, axis=0), np.sum(P * P, axis=0)
+    rows = (np.ascontiguousarray(np.asarray(x, float).T) for x in (c_P, c_n))
+    shift, minor, radius_px, cos = _ellipses(cam, *rows, np.asarray(radius, float))
+    return Ellipses(shift.T, minor.T, radius_px, cos)
+
+
+def _ellipses(cam: Camera, P: np.ndarray, n: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, ...]:
+    """`ellipses` on rows (NumPy is slow on a small array's strided columns): P, n (3, N) → shift,
+    minor (2, N), semi-major axis, cos (N)."""
+    d, PP = (n * P).sum(0), (P * P).sum(0)
     nI, nJ = n[_I], n[_J]  # Q's six distinct elements at once: a, b, c (of A), b1, b2 (of b), f
-    Q = (d * d) * _DIAGONAL - d * (nI * P[_J] + P[_I] * nJ) + (PP - np.asarray(radius, float) ** 2) * (nI * nJ)
-    a, b, c, b1, b2, f = Q
+    a, b, c, b1, b2, f = (d * d) * _DIAGONAL - d * (nI * P[_J] + P[_I] * nJ) + (PP - radius**2) * (nI * nJ)
     det = a * c - b * b
     x0, y0 = (b * b2 - c * b1) / det, (b * b1 - a * b2) / det
     at_centre = f + b1 * x0 + b2 * y0  # the form's value there (< 0), in any coordinates
     a, b, c = a / cam.px**2, b / (cam.px * cam.py), c / cam.py**2  # A in pixels
     smallest = (a + c) / 2 - np.hypot((a - c) / 2, b)  # A's eigenvalues are −at_centre / semi-axis²
     angle = 0.5 * np.arctan2(2 * b, a - c)  # the largest eigenvalue's eigenvector: the minor axis
-    shift = np.array([cam.px * (x0 - P[0] / P[2]), cam.py * (y0 - P[1] / P[2])]).T
-    minor = np.array([np.cos(angle), np.sin(angle)]).T
-    return Ellipses(shift, minor, np.sqrt(-at_centre / smallest), -d / np.sqrt(PP))
+    shift = np.array([x0, y0]) - P[:2] / P[2]
+    shift[0] *= cam.px
+    shift[1] *= cam.py
+    return shift, np.array([np.cos(angle), np.sin(angle)]), np.sqrt(-at_centre / smallest), -d / np.sqrt(PP)
 
 
-_I, _J = [0, 0, 1, 0, 1, 2], [0, 1, 1, 2, 2, 2]  # Q's upper triangle, row by row
+_I, _J = np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2])  # Q's upper triangle, row by row
 _DIAGONAL = np.array([[1.0], [0.0], [1.0], [0.0], [0.0], [1.0]])
 
 

@@ -48,7 +48,7 @@ class ProjectedDots:
     def __init__(self, noise_px: float, seed: int, feature_noise: str = "model"):
         self.noise_px, self.rng, self.feature_noise = noise_px, np.random.default_rng(seed), feature_noise
         self.image = None
-        self.state: tuple[np.ndarray, np.ndarray] | None = None  # per target row: its last uv, its rendering error's z
+        self.state: tuple[np.ndarray, np.ndarray] | None = None  # (2, rows): each dot's last uv, its rendering error's z
 
     def __call__(
         self, world: "World", c_M_o: np.ndarray, noise: bool = True
@@ -62,20 +62,22 @@ class ProjectedDots:
 
     def _tracked(self, cam: Camera, target: Target, c_M_o: np.ndarray, rows: np.ndarray, uv: np.ndarray) -> np.ndarray:
         """What the tracker adds to the projections ``uv`` of ``rows``, by the model (a tag's corners:
-        Gaussian), its state carried on."""
+        Gaussian), its state carried on (on rows: NumPy is slow on a small array's strided columns)."""
         if self.state is None:
-            self.state = (np.full((len(target.ids), 2), np.nan), np.full((len(target.ids), 2), np.nan))
+            self.state = (np.full((2, len(target.ids)), np.nan), np.zeros((2, len(target.ids))))  # never seen
         at, z = self.state
-        draws = self.rng.standard_normal((len(rows), 4))
-        out = self.noise_px * draws[:, :2]  # a tag's corners
-        dots = rows < target.n_dots
-        d = rows[dots]
-        c_P = target.xyz[d] @ c_M_o[:3, :3].T + c_M_o[:3, 3]
-        shape = centroid_noise.ellipses(cam, c_P, target.normal[d] @ c_M_o[:3, :3].T, target.radius[d])
-        moved = np.hypot(*(uv[dots] - at[d]).T)
-        error, z[d] = centroid_noise.load().errors(shape, moved, z[d], draws[dots], self.noise_px)
-        at[d] = uv[dots]
-        out[dots] = shape.shift + error
+        draws = self.rng.standard_normal((4, len(rows)))
+        dots = slice(None) if target.n_dots == len(target.ids) else rows < target.n_dots  # no tags: every row
+        d, seen_uv = rows[dots], np.ascontiguousarray(uv[dots].T)
+        c_P = c_M_o[:3, :3] @ target.xyz[d].T + c_M_o[:3, 3:]
+        c_n = c_M_o[:3, :3] @ target.normal[d].T
+        moved = np.hypot(*(seen_uv - at[:, d]))
+        added, z[:, d] = centroid_noise.load().added(cam, c_P, c_n, target.radius[d], moved, z[:, d], draws[:, dots], self.noise_px)
+        at[:, d] = seen_uv
+        if isinstance(dots, slice):
+            return added.T
+        out = self.noise_px * draws[:2].T  # a tag's corners
+        out[dots] = added.T
         return out
 
     def fresh(self) -> "ProjectedDots":
