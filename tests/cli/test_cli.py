@@ -46,7 +46,8 @@ def modules_after(*argv: str) -> set[str]:
 
 def test_a_command_imports_what_it_uses(tmp_path, visp_images):
     """`vservo --help` imports no command and no NumPy; `vservo track … --poses` no other command,
-    no scenario machinery, no Pinocchio, SciPy, matplotlib or pandas (measured: benchmarks/README.md)."""
+    no scenario machinery or simulator (its files-in, files-out pipeline alone of experiment/), no
+    Pinocchio, SciPy, matplotlib or pandas (measured: benchmarks/README.md)."""
     listing = modules_after("--help")
     assert not {m for m in listing if m.startswith("vservo_cli.cli.") and m != "vservo_cli.cli.main"} - {
         "vservo_cli.cli.common"
@@ -60,7 +61,8 @@ def test_a_command_imports_what_it_uses(tmp_path, visp_images):
     )  # fmt: skip
     assert "vservo_cli.cli.track" in used and "pyarrow" in used
     heavy = {"pinocchio", "scipy", "matplotlib", "pandas", "SALib", "vservo_cli.cli.pose"}
-    assert not heavy & used and not {m for m in used if m.startswith(("vservo_cli.experiment", "vservo_cli.sim"))}
+    experiments = {m for m in used if m.startswith(("vservo_cli.experiment", "vservo_cli.sim"))}
+    assert not heavy & used and experiments <= {"vservo_cli.experiment", "vservo_cli.experiment.pipeline"}
 
 
 @pytest.mark.slow
