@@ -29,7 +29,8 @@ def _of_this_code(folder: Path) -> bool:
 
 def _made_once(tmp_path_factory, name: str, args: list[str]) -> Path:
     """`vservo report ARGS` into a folder all of this run's workers share, made by the first to ask."""
-    shared = tmp_path_factory.getbasetemp().parent  # one per run; each xdist worker's basetemp is below it
+    base = tmp_path_factory.getbasetemp()  # an xdist worker's lies in its run's folder; a lone run's is its own
+    shared = base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
     out = shared / name / "paper"
     with open(shared / f"{name}.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # the others wait here while the first makes it
