@@ -102,6 +102,30 @@ def test_the_rendering_error_stays_while_a_dot_stays_where_it_was():
         assert low < rho < high, rho
 
 
+def test_the_ellipses_kept_while_the_dots_move_less_than_a_pixel_change_nothing_that_counts():
+    """ProjectedDots computes the dots' ellipses and spreads again only once a dot has moved SHAPE_PX
+    or the target turned SHAPE_RAD since: over 120 frames of the cylinder turning (4 mrad a frame,
+    the dots near its limb barely moving as their obliquity changes most) and coming closer, its
+    pixels are within 0.003 px of an observer's that computes them every frame (the same draws; the
+    errors it models are 0.015 px, 0.025 px near the limb)."""
+    poses = cylinder_poses(120, turn=0.004)
+    for k, p in enumerate(poses):
+        p[2, 3] -= 0.0004 * k
+    kept, every = ProjectedDots(0.3, seed=7), ProjectedDots(0.3, seed=7)
+    original, gaps = (world.SHAPE_PX, world.SHAPE_RAD), []
+    try:
+        for c_M_o in poses:
+            rows, a = kept(SCENE, c_M_o)
+            world.SHAPE_PX = world.SHAPE_RAD = 0.0
+            rows_too, b = every(SCENE, c_M_o)
+            world.SHAPE_PX, world.SHAPE_RAD = original
+            assert np.array_equal(rows, rows_too)
+            gaps.append(np.abs(a - b).max())
+    finally:
+        world.SHAPE_PX, world.SHAPE_RAD = original
+    assert 0 < max(gaps) < 0.003
+
+
 def test_no_pixel_noise_is_the_projections_themselves():
     """pixel_noise 0 (and the operator's noise-free view) is the dots' projected centres, whichever
     feature noise: no bias, no draw."""

@@ -59,17 +59,23 @@ class CentroidNoise:
     radius_px: tuple[float, float]  # the apparent radii measured over
     cos: tuple[float, float]  # the cosines of obliquity measured over
 
-    def added(
-        self, cam: Camera, c_P: np.ndarray, c_n: np.ndarray, radius: np.ndarray, moved_px: np.ndarray,
-        z: np.ndarray, draws: np.ndarray, level_px: float,
-    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-        """What the tracker adds to the projected centres of discs (centres c_P and normals c_n, rows
-        (3, N), in the camera frame; radii (N)): each ellipse's shift and the error about it (2, N),
-        and the rendering part's state after this frame (2, N); `errors` on rows (z (2, N), draws
-        (4, N)), for an observer's every frame."""
+    def mixing(
+        self, cam: Camera, c_P: np.ndarray, c_n: np.ndarray, radius: np.ndarray, level_px: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """What the tracker makes of discs (centres c_P and normals c_n, rows (3, N), in the camera
+        frame; radii (N)) at image noise ``level_px``, but for the draws: each ellipse's centroid
+        shift (2, N) and the matrix L (2, 4, N) that makes the error about it from the rendering
+        part's state and the image noise's draws (`step`)."""
         shift, minor, radius_px, cos = _ellipses(cam, c_P, c_n, radius)
-        error, z = self._errors(minor, radius_px, cos, moved_px, z, draws, level_px)
-        return shift + error, z
+        return shift, self._mixing(minor, radius_px, cos, level_px)
+
+    def step(self, L: np.ndarray, moved_px: np.ndarray, z: np.ndarray, draws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One frame of `errors` on rows, for an observer's every frame: the error (2, N) from L (2, 4, N)
+        of `mixing`, the rendering part's state z (2, N; 0 with moved_px NaN for a dot not seen before)
+        and four standard normal draws a dot (4, N); and the state after it."""
+        rho = np.exp(np.fmin(moved_px, 1e9) / -self.length_px)  # NaN, never seen: 0
+        zw = np.concatenate([rho * z + np.sqrt(1.0 - rho * rho) * draws[:2], draws[2:]])
+        return (L * zw).sum(1) + self._offset, zw[:2]
 
     def errors(
         self, shape: "Ellipses", moved_px: np.ndarray, z: np.ndarray, draws: np.ndarray, level_px: float
@@ -78,35 +84,32 @@ class CentroidNoise:
         part's standardised state after this frame (N,2), from its state ``z`` at the dot's last frame
         (NaN for a dot not seen before) ``moved_px`` pixels ago, and four standard normal draws a dot
         ``draws`` (N,4): AR(1) along the path, z' = ρ z + √(1 − ρ²) ε with ρ = exp(−d / length_px)."""
-        rows = (np.ascontiguousarray(x.T) for x in (shape.minor, np.nan_to_num(z), draws))
-        error, z = self._errors(next(rows), shape.radius_px, shape.cos, np.where(np.isnan(z[:, 0]), np.nan, moved_px), *rows, level_px)
+        L = self._mixing(np.ascontiguousarray(shape.minor.T), shape.radius_px, shape.cos, level_px)
+        moved = np.where(np.isnan(z[:, 0]), np.nan, moved_px)
+        error, z = self.step(L, moved, np.nan_to_num(z).T, np.ascontiguousarray(draws.T))
         return error.T, z.T
 
-    def _errors(self, minor, radius_px, cos, moved_px, z, draws, level_px) -> tuple[np.ndarray, np.ndarray]:
-        """`errors` on rows (NumPy is slow on a small array's strided columns): minor, z (2, N), draws
-        (4, N); z 0 and moved_px NaN for a dot not seen before."""
-        rho = np.exp(np.fmin(moved_px, 1e9) / -self.length_px)  # NaN, never seen: 0
-        z = rho * z + np.sqrt(1.0 - rho * rho) * draws[:2]
+    def _mixing(self, minor, radius_px, cos, level_px) -> np.ndarray:
+        """L (2, 4, N): each part's L = σ_minor m mᵀ + σ_major M Mᵀ (m the minor axis, M ⊥ m), the
+        symmetric square root of its covariance (continuous as a dot turns face-on and its axes lose
+        their meaning), side by side: the error is L (z_u, z_v, w_u, w_v)."""
         lo, hi = self.radius_px
         log_r = np.log(np.minimum(np.maximum(radius_px, lo), hi) / R0_PX)
         lo, hi = self.cos
         log_c = np.log(np.minimum(np.maximum(cos, lo), hi))
         log_s, q, p = self._laws
-        sigma = np.exp(log_s + q * log_r - p * log_c)  # part (render, noise), axis (minor, major), dot
-        sigma[1] *= level_px / self.level_px
-        # each part along the axes: L z with L = σ_minor m mᵀ + σ_major M Mᵀ (m the minor axis, M ⊥ m),
-        # the symmetric square root of its covariance, continuous as a dot turns face-on
-        mu, mv = minor
-        parts = np.stack([z, draws[2:]])  # part, u|v, dot
-        along = (sigma[:, 0] * (mu * parts[:, 0] + mv * parts[:, 1])).sum(0)
-        across = (sigma[:, 1] * (mu * parts[:, 1] - mv * parts[:, 0])).sum(0)
-        return np.array([along * mu - across * mv, along * mv + across * mu]) + self._offset, z
+        s_minor, s_major = np.exp(log_s + q * log_r - p * log_c)  # axis; part (render, noise); dot
+        scale = np.array([[1.0], [level_px / self.level_px]])
+        s_minor, s_major = s_minor * scale, s_major * scale
+        cc, ss, cs = minor[0] * minor[0], minor[1] * minor[1], minor[0] * minor[1]
+        uu, uv, vv = s_minor * cc + s_major * ss, (s_minor - s_major) * cs, s_minor * ss + s_major * cc
+        return np.array([[uu[0], uv[0], uu[1], uv[1]], [uv[0], vv[0], uv[1], vv[1]]])
 
     @functools.cached_property
     def _laws(self) -> np.ndarray:
-        """(3, 2, 2, 1): log s, q and p of each part's spread (render, noise) along each axis (minor, major)."""
-        spreads = ((self.minor_render, self.major_render), (self.minor_noise, self.major_noise))
-        return np.array([[[[np.log(x.s), x.q, x.p]] for x in part] for part in spreads]).transpose(3, 0, 1, 2)
+        """(3, 2, 2, 1): log s, q and p of each spread, by axis (minor, major) and part (render, noise)."""
+        spreads = ((self.minor_render, self.minor_noise), (self.major_render, self.major_noise))
+        return np.array([[[[np.log(x.s), x.q, x.p]] for x in axis] for axis in spreads]).transpose(3, 0, 1, 2)
 
     @functools.cached_property
     def _offset(self) -> np.ndarray:

@@ -8,7 +8,7 @@ controller's commands to the plant. Only the recorder and the judge read its tru
 
 import copy
 from collections import deque
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -30,6 +30,8 @@ from vservo_cli.vision.tracking import MEASURED, DotTracker
 EDGE_ON_COS = 0.25  # a dot seen more nearly edge-on than this is not measured
 MARGIN_PX = 3.0  # nor one this close to the image border
 MISTAKEN_PX = 2.0  # a feature measured farther than this from its true image is another thing's
+SHAPE_PX = 1.0  # ProjectedDots computes the dots' ellipses again once one has moved this far,
+SHAPE_RAD = 0.01  # or the target has turned this far (an element of c_R_o) since
 
 
 class ProjectedDots:
@@ -48,7 +50,9 @@ class ProjectedDots:
     def __init__(self, noise_px: float, seed: int, feature_noise: str = "model"):
         self.noise_px, self.rng, self.feature_noise = noise_px, np.random.default_rng(seed), feature_noise
         self.image = None
-        self.state: tuple[np.ndarray, np.ndarray] | None = None  # (2, rows): each dot's last uv, its rendering error's z
+        self.last_uv: np.ndarray | None = None  # (2, rows): where each dot was last seen (NaN: never)
+        self.z: np.ndarray | None = None  # (2, rows): its rendering error's state then
+        self.shapes: _Shapes | None = None  # the dots' ellipses as last computed
 
     def __call__(
         self, world: "World", c_M_o: np.ndarray, noise: bool = True
@@ -56,36 +60,60 @@ class ProjectedDots:
         """The target's rows seen and their pixels."""
         rows, uv = seen(world.camera, world.target, c_M_o)
         sigma = self.noise_px if noise else 0.0
-        if self.feature_noise == "model" and sigma and np.any(rows < world.target.n_dots):
-            return rows, uv + self._tracked(world.camera, world.target, c_M_o, rows, uv)
+        target = world.target
+        dots = len(rows) and (target.n_dots == len(target.ids) or np.any(rows < target.n_dots))
+        if self.feature_noise == "model" and sigma and dots:
+            return rows, uv + self._tracked(world.camera, target, c_M_o, rows, uv)
         return rows, uv + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
 
     def _tracked(self, cam: Camera, target: Target, c_M_o: np.ndarray, rows: np.ndarray, uv: np.ndarray) -> np.ndarray:
         """What the tracker adds to the projections ``uv`` of ``rows``, by the model (a tag's corners:
         Gaussian), its state carried on (on rows: NumPy is slow on a small array's strided columns)."""
-        if self.state is None:
-            self.state = (np.full((2, len(target.ids)), np.nan), np.zeros((2, len(target.ids))))  # never seen
-        at, z = self.state
+        model = centroid_noise.load()
+        if self.z is None:
+            self.last_uv, self.z = np.full((2, len(target.ids)), np.nan), np.zeros((2, len(target.ids)))
         draws = self.rng.standard_normal((4, len(rows)))
         dots = slice(None) if target.n_dots == len(target.ids) else rows < target.n_dots  # no tags: every row
-        d, seen_uv = rows[dots], np.ascontiguousarray(uv[dots].T)
-        c_P = c_M_o[:3, :3] @ target.xyz[d].T + c_M_o[:3, 3:]
-        c_n = c_M_o[:3, :3] @ target.normal[d].T
-        moved = np.hypot(*(seen_uv - at[:, d]))
-        added, z[:, d] = centroid_noise.load().added(cam, c_P, c_n, target.radius[d], moved, z[:, d], draws[:, dots], self.noise_px)
-        at[:, d] = seen_uv
+        d, now, c_R_o = rows[dots], np.ascontiguousarray(uv[dots].T), c_M_o[:3, :3]
+        if self.shapes is None or not self.shapes.hold(d, now, c_R_o):
+            c_P, c_n = c_R_o @ target.xyz[d].T + c_M_o[:3, 3:], c_R_o @ target.normal[d].T
+            self.shapes = _Shapes(d, now, c_R_o.copy(), *model.mixing(cam, c_P, c_n, target.radius[d], self.noise_px))
+        error, self.z[:, d] = model.step(self.shapes.L, np.hypot(*(now - self.last_uv[:, d])), self.z[:, d], draws[:, dots])
+        self.last_uv[:, d] = now
+        added = (self.shapes.shift + error).T
         if isinstance(dots, slice):
-            return added.T
+            return added
         out = self.noise_px * draws[:2].T  # a tag's corners
-        out[dots] = added.T
+        out[dots] = added
         return out
 
     def fresh(self) -> "ProjectedDots":
         """The observer of a separate view (the image to reach, learnt elsewhere in time): its noise
         stream the same one going on, its dots' rendering errors their own."""
         other = copy.copy(self)
-        other.state = None
+        other.last_uv = other.z = other.shapes = None
         return other
+
+
+@dataclass(frozen=True)
+class _Shapes:
+    """The dots' ellipses as ProjectedDots last computed them: of which rows, where they were seen and
+    how the target was turned then, each centroid's shift (2, N) and the matrix L (2, 4, N) of its
+    error (`CentroidNoise.mixing`). They hold until the dots seen change, one moves SHAPE_PX or the
+    target turns SHAPE_RAD: a dot's ellipse changes over tens of pixels and degrees."""
+
+    rows: np.ndarray
+    uv: np.ndarray
+    c_R_o: np.ndarray
+    shift: np.ndarray
+    L: np.ndarray
+
+    def hold(self, rows: np.ndarray, uv: np.ndarray, c_R_o: np.ndarray) -> bool:
+        return (
+            np.array_equal(self.rows, rows)
+            and np.max(np.abs(uv - self.uv)) <= SHAPE_PX
+            and np.max(np.abs(c_R_o - self.c_R_o)) <= SHAPE_RAD
+        )
 
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
