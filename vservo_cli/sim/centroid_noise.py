@@ -1,10 +1,10 @@
 """What the dot tracker makes of a rendered dot, as a model that a feature-level observer draws from.
 
 A dot's image is an ellipse, and the tracker (`vision.tracking`, on frames of `sim.render`) measures
-its centroid, not the projection of the disc's centre: under perspective the two differ along the
-ellipse's minor axis (`ellipses`, in closed form). About that centroid the tracker errs in two ways,
-each with its own spread along the ellipse's minor and major axes (`Spread`, of the dot's apparent
-radius and the cosine of its obliquity):
+its centroid, not the projection of the disc's centre: under perspective the two differ, mostly
+along the ellipse's minor axis (`ellipses`, in closed form). About that centroid the tracker errs in
+two ways, each with its own spread along the ellipse's minor and major axes (`Spread`, of the dot's
+apparent radius and the cosine of its obliquity):
 
 - the image noise's part, drawn anew every frame (no correlation from frame to frame), in proportion
   to the image noise;
@@ -14,7 +14,9 @@ radius and the cosine of its obliquity):
   exp(−d / length_px) after a move of d pixels; and a small mean (u, v) error, every dot alike.
 
 The numbers are data, fitted on rendered frames by benchmarks/fit_centroid_noise.py and kept in
-datasets/noise/centroid.yaml (`load`).
+datasets/noise/centroid.yaml (`load`). An observer computes a dot's ellipse and the matrix of its
+error (`CentroidNoise.mixing`) when the dot's image has changed, and draws each frame's error from
+them (`CentroidNoise.step`).
 """
 
 import functools
