@@ -17,10 +17,10 @@ fitted:
   date: '2026-12-21'
 model:
   level_px: 0.3
-  minor_noise: {s: 0.003759, q: -0.254241, p: -0.320474}
+  minor_noise: {s: 0.003759, q: -0.254242, p: -0.320474}
   major_noise: {s: 0.003532, q: -0.384192, p: 0.607515}
   minor_render: {s: 0.011589, q: 0.259714, p: -0.095761}
-  major_render: {s: 0.010344, q: 0.404366, p: 0.781412}
+  major_render: {s: 0.010344, q: 0.404365, p: 0.781412}
   length_px: 0.05136
   offset_px: [0.00555, 0.00801]
 sample:
