@@ -81,20 +81,42 @@ def test_the_values_a_compensator_is_tried_at():
 
 @pytest.mark.slow
 def test_where_the_floor_misses_the_compensators_are_searched_and_the_answer_said(tmp_path):
-    """paper-table2-trans's floor misses 5 mm / 1° at feature level: the study searches its declared
-    compensators one at a time (each point its own runs), writes the compensated-floor row with the
-    setting it found, and says in words whether any setting meets the target, with the lowest floor."""
+    """paper-table2-trans's floor (p95 2.5 mm, set by its 3 mm stop) misses 2 mm / 1°: the study
+    searches its declared compensators one at a time (each point its own runs), writes the
+    compensated-floor row with the setting it found, and says in words whether any setting meets the
+    target, with the lowest floor."""
     from vservo_cli.experiment import tolerance as tol
     from vservo_cli.reporting.tolerance import reading
 
     tasks = [tol.make_task("paper-table2-trans", [], 2, 0, ("camera", "rig"), budget_runs=20,
                            compensate={"convergence.iterations": (5.0, 20.0)})]  # fmt: skip
-    found = tol.study(tasks, tmp_path / "results.csv", (5.0, 1.0), 2)
+    found = tol.study(tasks, tmp_path / "results.csv", (2.0, 1.0), 2)
     row = found.of("paper-table2-trans", "compensated-floor")
     assert row is not None and row.runs == 20 and "convergence.iterations=" in row.setting
     assert set(tasks[0].compensators) >= {"convergence.translation_mm", "servo.filter_frames", "convergence.iterations"}
     words = " ".join(reading(tasks[0], found))
     if found.floor_meets["paper-table2-trans"]:
-        assert f"the setting {row.setting} brings the floor within 5 mm / 1°" in words
+        assert f"the setting {row.setting} brings the floor within 2 mm / 1°" in words
     else:
-        assert f"no setting brings the floor within 5 mm / 1°: the lowest, p95 {row.p95[0]:.1f} mm" in words
+        assert f"no setting brings the floor within 2 mm / 1°: the lowest, p95 {row.p95[0]:.1f} mm" in words
+
+
+@pytest.mark.slow
+def test_under_a_compensated_setting_the_budgets_and_the_allocation_are_written(tmp_path):
+    """A floor that misses 1.5 mm at today's stop and meets it with a tighter one: the yield, the
+    source's budget and the allocation carry that setting, and the files are written from their runs
+    (the allocation's yield curve from its own confirmation)."""
+    from vservo_cli.experiment import tolerance as tol
+    from vservo_cli.reporting.tolerance import write
+
+    sets = ["compensators={}", "tolerances.camera.px=0.005"]
+    tasks = [tol.make_task("paper-table2-trans", sets, 2, 0, ("camera",), budget_runs=20,
+                           compensate={"convergence.translation_mm": (0.3, 3.0)})]  # fmt: skip
+    found = tol.study(tasks, tmp_path / "results.csv", (1.5, 3.0), 2)
+    compensated = found.of("paper-table2-trans", "compensated-floor")
+    assert compensated.p95[0] <= 1.5 and found.floor_meets["paper-table2-trans"]
+    later = [r for r in found.rows if r.kind in ("source", "allocation") or (r.kind == "yield" and r.setting)]
+    assert later and all(r.setting == compensated.setting for r in later)
+    assert len(found.confirmations["paper-table2-trans"]) == tol.CONFIRMATION_RUNS
+    write(tmp_path, tasks, found, {"seed": 0, "samples": 2})
+    assert (tmp_path / "plots" / "yield-paper-table2-trans.png").stat().st_size > 10_000

@@ -170,11 +170,8 @@ def write(out, tasks: list[Task], s: Study, parameters: dict) -> dict:
     plot_histograms(errors, s.target, out / "plots" / "errors.png")
     for t in tasks:
         curves = {"today's tolerances": errors[t.name]}
-        confirm = [r for r in s.rows if r.task == t.name and r.kind == "allocation" and r.source == "all" and r.runs]
-        if confirm:
-            scales = {r.source: r.scale for r in s.rows if r.task == t.name and r.kind == "allocation" and r.source != "all"}
-            last = max(k for k in t.made if k.startswith("allocation-"))
-            curves["the allocation"] = true_errors([s.store.outcome(j) for j in t.draws(last, scales)])
+        if t.name in s.confirmations:
+            curves["the allocation"] = true_errors([s.store.outcome(j) for j in s.confirmations[t.name]])
         plot_yield(curves, s.target, f"{t.name}: the true error's distribution", out / "plots" / f"yield-{t.name}.png")
     md = _markdown(tasks, s, parameters)
     write_text(out / "tolerance.md", md)

@@ -43,6 +43,7 @@ class Study:
     target: tuple[float, float]
     yield_target: float
     floor_meets: dict[str, bool] = field(default_factory=dict)
+    confirmations: dict[str, list[Job]] = field(default_factory=dict)  # each task's allocation's fresh runs
 
     def of(self, task: str, kind: str, source: str = "") -> Row | None:
         return next((r for r in self.rows if r.task == task and r.kind == kind and r.source == source), None)
@@ -124,9 +125,7 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
         for s in t.calibrations:
             upper = max(r["ST_hi"] for r in sens[t.name] if r["source"] == s)
             searches[(t.name, s)] = (t, Search(target), upper < NEGLIGIBLE)
-    while pending := {key: k for key, (t, search, small) in searches.items()
-                      if (k := (TOP if small and not search.points else None if small else search.next_scale()))
-                      is not None}:  # fmt: skip
+    while pending := {key: k for key, (_, search, small) in searches.items() if (k := _next(search, small)) is not None}:
         run([j for (name, s), k in pending.items() for j in searches[(name, s)][0].draws(f"source-{s}-x{k:.6g}", {s: k})])
         for (name, s), k in pending.items():
             t, search, _ = searches[(name, s)]
@@ -147,7 +146,8 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
             result.rows.append(Row(t.name, "allocation", note="a source misses the target even below "
                                    "its smallest scale searched: no allocation"))  # fmt: skip
             continue
-        result.rows += _confirmed(t, inverse, cost, target, yield_target, run, outcomes)
+        rows, result.confirmations[t.name] = _confirmed(t, inverse, cost, target, yield_target, run, outcomes)
+        result.rows += rows
     return result
 
 
@@ -195,10 +195,17 @@ def _nearest(points, k: float | None) -> float:
     return min(points, key=lambda x: abs(math.log(x / want)))
 
 
-def _confirmed(t: Task, inverse, cost, target, yield_target, run, outcomes) -> list[Row]:
+def _next(search: Search, small: bool) -> float | None:
+    """The next scale of a source's search; a negligible source is run at TOP once, no more."""
+    if small:
+        return None if search.points else TOP
+    return search.next_scale()
+
+
+def _confirmed(t: Task, inverse, cost, target, yield_target, run, outcomes) -> tuple[list[Row], list[Job]]:
     """The allocation of ``inverse``, each try confirmed by CONFIRMATION_RUNS fresh runs, every
     scale tightened by SHRINK while the yield's interval's low end misses ``yield_target``: a row a
-    source with its scale, and the confirmation's."""
+    source with its scale and the confirmation's, and the confirmation's runs."""
     margin = 1.0
     for attempt in range(CONFIRMATIONS):
         scales = allocate(inverse, cost, margin)
@@ -210,6 +217,6 @@ def _confirmed(t: Task, inverse, cost, target, yield_target, run, outcomes) -> l
             note = "met" if y.lo >= yield_target else f"does not hold after {CONFIRMATIONS} tries"
             return [*(Row(t.name, "allocation", s, t.setting_text, k) for s, k in scales.items()),
                     Row(t.name, "allocation", "all", t.setting_text, None, p95(o), p95_interval(o), y, runs=len(o),
-                        note=note)]  # fmt: skip
+                        note=note)], js  # fmt: skip
         margin *= SHRINK**2
     raise AssertionError("unreachable")
