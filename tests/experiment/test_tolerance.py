@@ -273,9 +273,10 @@ def test_tolerances_from_a_rig_calibration(tmp_path):
     assert r.returncode == 0, r.stderr
     assert "rig: errors drawn from" in r.stderr and "(from " in (out / "tolerance.md").read_text()
     rows = read(out / "results.csv")
-    drawn = np.array([float(x["errors.rig.pt_M_m.t.0"]) for x in rows])
+    at_tolerance = [x for x in rows if x["sample"].startswith(("sobol-", "tolerances-"))]  # not the searches' scales
+    drawn = np.array([float(x["errors.rig.pt_M_m.t.0"]) for x in at_tolerance])
     assert np.abs(drawn).max() < 6 * std["pt_M_m.t.0"] and np.abs(drawn).max() > 0
-    assert max(abs(float(x["errors.camera.px"])) for x in rows) > 0.01  # the scenario's 10 % tolerance
+    assert max(abs(float(x["errors.camera.px"])) for x in at_tolerance) > 0.01  # the scenario's 10 % tolerance
 
 
 def test_focal_length_and_aspect_ratio_are_drawn_apart():
