@@ -156,6 +156,7 @@ def test_target_file(tmp_path, data):
     )
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", list(CAMERAS))
 def test_camera_file(tmp_path_factory, suffix):
     @FUZZ
@@ -183,6 +184,7 @@ def test_camera_file(tmp_path_factory, suffix):
 MIRE2_FRAME = Path("/usr/share/visp-images-data/ViSP-images/mire-2/image.0001.pgm")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("suffix", [".pgm", ".png"])
 def test_image_file(tmp_path_factory, visp_images, suffix):
     """Bytes near one of ViSP's frames (its PGM, or the same as a PNG), headers included: a frame

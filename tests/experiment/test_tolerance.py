@@ -385,6 +385,7 @@ def test_the_p95_interval_brackets_the_percentile():
     assert 0.92 <= hits / 400 <= 0.99
 
 
+@pytest.mark.slow
 def test_the_design_grows_until_the_intervals_are_narrow_or_its_cap(tmp_path):
     """Doubling the Saltelli design keeps the runs made (Sobol's sequence extends); the study stops
     growing at its cap."""
@@ -399,6 +400,7 @@ def test_the_design_grows_until_the_intervals_are_narrow_or_its_cap(tmp_path):
     assert all(r.interval[0][0] <= r.p95[0] <= r.interval[0][1] for r in found.rows if r.runs)
 
 
+@pytest.mark.slow
 def test_a_floor_that_misses_the_target_gives_no_budget_and_says_what_limits_it(tmp_path):
     """Every calibration perfect and still above the target: no source is searched, and the reading
     says so, with the floor decomposed: without pixel noise, with an ideal plant, with a tight stop."""

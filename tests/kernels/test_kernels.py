@@ -1,4 +1,4 @@
-"""The compiled kernels (vservo_cli/kernels/_native.c) against their NumPy references
+"""The compiled kernels (vservo_cli/kernels/native/*.c) against their NumPy references
 (vservo_cli/kernels/python.py): the same results to rounding on random and edge-case inputs, each
 routine called directly on both, and the library's functions run through `kernels.using`."""
 

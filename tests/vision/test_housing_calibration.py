@@ -40,7 +40,7 @@ def tilt_deg(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.degrees(np.arccos(np.clip(np.dot(a, b) / np.linalg.norm(a) / np.linalg.norm(b), -1, 1))))
 
 
-@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("seed", [0, pytest.param(1, marks=pytest.mark.slow)])
 def test_a_flat_port_is_recovered_from_twenty_views(seed):
     """20 views at 0.3 px, the fit started 1 cm and 1.3° off: d0 within 1 mm (0.1-0.7 mm over 20
     seeds, σ 0.35 mm), the normal within 0.2° (at most 0.1°), the reprojection RMS ≤ 0.35 px (the

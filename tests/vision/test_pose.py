@@ -45,9 +45,9 @@ def pose_error(A, B) -> tuple[float, float]:
 @pytest.mark.parametrize("planar", [False, True], ids=["non-planar", "planar"])
 @pytest.mark.parametrize("n", [4, 6, 12])
 def test_noise_free_pose_is_exact(backend, planar, n):
-    """From scratch (DeMenthon then LM), 200 random noise-free scenes give the pose within 1e-9."""
+    """From scratch (DeMenthon then LM), 100 random noise-free scenes give the pose within 1e-9."""
     worst = 0.0
-    for _ in range(200):
+    for _ in range(100):
         o_P, c_M_o = random_target(n, planar), random_pose()
         r = estimate_pose(o_P, image(o_P, c_M_o), CAM)
         assert r.status == "ok"

@@ -80,7 +80,6 @@ def tolerance(
       vservo tolerance paper-table1 paper-table2-trans --samples 16 --out tolerance/
     """
     from vservo_cli.experiment.tolerance import check_target, parse_compensate, parse_costs, plan_study, study
-    from vservo_cli.reporting.tolerance import write
 
     refuse_folder_outputs(out)
     if executor == "local" and scheduler:
@@ -93,6 +92,8 @@ def tolerance(
     for note in plan.notes:
         info(note)
     tasks = plan.tasks
+    from vservo_cli.reporting.tolerance import write  # scipy.stats: 1 s, not spent on a refused command
+
     ticks = ticker(None, "tolerance")
     try:
         found = study(tasks, Path(out) / "results.csv", target, workers, executor, scheduler, lambda: next(ticks),

@@ -152,7 +152,24 @@ MAX_YAML_NODES = 100_000  # values in a document once its aliases are expanded (
 MAX_YAML_DEPTH = 100  # nesting: a camera, rig, target or scenario needs five or so
 
 
-class _BoundedLoader(yaml.SafeLoader):
+if yaml.__with_libyaml__:
+    from yaml.cyaml import CParser
+
+    class _SafeLoader(yaml.composer.Composer, yaml.constructor.SafeConstructor, yaml.resolver.Resolver, CParser):
+        """PyYAML's safe loader over libyaml's parser (a 10 000-dot target: 0.8 s instead of 3.5),
+        composing in Python, where `_BoundedLoader` keeps its bounds."""
+
+        def __init__(self, text: str):
+            CParser.__init__(self, text)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+
+else:
+    _SafeLoader = yaml.SafeLoader
+
+
+class _BoundedLoader(_SafeLoader):
     """PyYAML's safe loader, refusing what no vservo file holds and a hostile one may: a document
     that its aliases expand beyond MAX_YAML_NODES values (the "billion laughs"), nesting deeper
     than MAX_YAML_DEPTH (which would exhaust Python's stack), and a key given twice in a mapping."""

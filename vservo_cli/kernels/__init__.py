@@ -1,5 +1,5 @@
 """The one dispatch point for the compiled routines: ``kernels.NAME(...)`` runs the compiled kernel
-(`compiled.py` over `_native.c`, built by ``pip install .``) or its NumPy reference (`python.py`),
+(`compiled.py` over `native/*.c`, built by ``pip install .``) or its NumPy reference (`python.py`),
 with one signature; the caller does not know which.
 
 The compiled ones are used when they were built, unless the environment variable

@@ -1,7 +1,7 @@
-"""The compiled kernels (`_native.c`) behind the signatures of their NumPy references (`python.py`):
-the buffers made here, the results returned as the references return them. Where a kernel covers
-only part of the inputs (six-row Jacobians, 8-bit windows) or declines a case (nearly parallel head
-axes), the reference answers."""
+"""The compiled kernels (`native/*.c`, built as `_native`) behind the signatures of their NumPy
+references (`python.py`): the buffers made here, the results returned as the references return them.
+Where a kernel covers only part of the inputs (six-row Jacobians, 8-bit windows) or declines a case
+(nearly parallel head axes), the reference answers."""
 
 import numpy as np
 

@@ -1,5 +1,5 @@
-"""The reference kernels in NumPy: every routine of the compiled extension (`_native.c`) with the
-same name and signature, and the small algebra they share with it.
+"""The reference kernels in NumPy: every routine of the compiled extension (`native/*.c`, built as
+`_native`) with the same name and signature, and the small algebra they share with it.
 
 These are the definitions the compiled twins are tested against, and what runs on a machine without
 a C compiler. They take arrays, scalars and a camera (anything with px, py, u0, v0, dist, kud, kdu,

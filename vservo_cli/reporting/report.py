@@ -111,7 +111,7 @@ def content_digest(parameters: dict) -> str:
         for path in sorted(root.rglob("*")):
             if root != data and data in path.parents:
                 continue
-            if path.suffix in (".py", ".c", ".yaml", ".urdf", ".csv") and "__pycache__" not in path.parts:
+            if path.suffix in (".py", ".c", ".h", ".yaml", ".urdf", ".csv") and "__pycache__" not in path.parts:
                 h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
     return h.hexdigest()
 
