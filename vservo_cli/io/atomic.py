@@ -36,9 +36,9 @@ def made(path: Path) -> None:
 
 
 def made_in(folder: Path) -> int:
-    """How many files the enclosing `all_or_nothing` block has made in ``folder``."""
+    """How many files the enclosing `all_or_nothing` block has made in ``folder`` (noted and there)."""
     folder = Path(folder).resolve()
-    return sum(p.parent.resolve() == folder and not p.is_dir() for p in (_journals[-1] if _journals else []))
+    return sum(p.parent.resolve() == folder and p.is_file() for p in (_journals[-1] if _journals else []))
 
 
 def make_folder(folder: Path) -> None:
@@ -99,10 +99,10 @@ def write_bytes(path: Path, data: bytes) -> None:
             f.write(data)
             f.flush()
             os.fsync(f.fileno())
+        if new:  # noted first: a Ctrl-C between the two leaves no file made and unnoted
+            made(path)
         os.replace(tmp, path)
         tmp = None
-        if new:
-            made(path)
     except OSError as e:
         raise VservoError(f"{path}: cannot write ({e.strerror or e})") from e
     finally:
