@@ -358,8 +358,9 @@ def test_the_search_reads_the_crossing_of_a_power_law():
 
 
 def test_the_allocation_shares_the_budget_by_cost():
-    """(k/k*)² = cost / Σ cost: equal costs halve two sources' squares; a source held at TOP gives
-    its share to the others."""
+    """(k/k*)² = cost / Σ cost: equal costs halve two sources' squares; a source within the target
+    even at TOP is held at its tolerance (k = 1) and takes (1/TOP)² of the margin; one capped at TOP
+    takes (TOP/k*)²."""
     from vservo_cli.experiment.tolerance.budget import TOP, allocate
 
     equal = allocate({"camera": 0.2, "rig": 1.0}, {})
@@ -367,8 +368,8 @@ def test_the_allocation_shares_the_budget_by_cost():
     costly = allocate({"camera": 0.2, "rig": 1.0}, {"rig": 3.0})
     assert costly == pytest.approx({"camera": 0.2 * 0.5, "rig": math.sqrt(0.75)})
     loose = allocate({"camera": 0.2, "rig": 10.0, "head": math.inf}, {})
-    assert loose["head"] == TOP and loose["rig"] == TOP
-    assert loose["camera"] == pytest.approx(0.2 * math.sqrt(1 - (TOP / 10) ** 2))
+    assert loose["head"] == 1.0 and loose["rig"] == TOP
+    assert loose["camera"] == pytest.approx(0.2 * math.sqrt(1 - 1 / TOP**2 - (TOP / 10) ** 2))
 
 
 def test_the_p95_interval_brackets_the_percentile():

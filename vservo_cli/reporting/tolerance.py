@@ -6,7 +6,7 @@ import math
 from pathlib import Path
 
 from vservo_cli.experiment import tolerance as tol
-from vservo_cli.experiment.tolerance import OUTPUTS, TOP, Row, Study, Task, true_errors
+from vservo_cli.experiment.tolerance import BOTTOM, OUTPUTS, TOP, Row, Study, Task, true_errors
 from vservo_cli.io.atomic import write_meta, write_text
 from vservo_cli.io.tables import write_csv
 from vservo_cli.reporting.figures import plot_histograms, plot_yield
@@ -58,8 +58,9 @@ def _yield(y) -> str:
 
 
 def _scale(k: float | None) -> str:
-    """A scale factor: ×0.85, ≥ ×4 (the top of the range), < ×1/16, ? (not bracketed)."""
-    return "?" if k is None else f"≥ ×{TOP:g}" if k == math.inf else "< ×1/16" if k == 0 else f"×{k:.2g}"
+    """A scale factor: ×0.85, ≥ ×4 (the top of the range), < ×1/64 (its bottom), ? (not bracketed)."""
+    return ("?" if k is None else f"≥ ×{TOP:g}" if k == math.inf else f"< ×1/{1 / BOTTOM:g}" if k == 0
+            else f"×{k:.2g}")  # fmt: skip
 
 
 def physical(task: Task, source: str, k: float) -> str:
@@ -145,12 +146,12 @@ def decision_table(t: Task, s: Study) -> list[str]:
     words = {"floor": "floor: every calibration perfect", "yield": "today's tolerances",
              "compensated-floor": "floor, compensated", **{k: f"floor {v[0]}" for k, v in FLOOR_CAUSES.items()}}
     for r in (r for r in s.rows if r.task == t.name):
-        what = words.get(r.kind, f"{r.kind}: {r.source}") + (f" ({r.setting})" if r.setting else "")
+        what = words.get(r.kind, f"{r.kind}: {r.source or 'none, ' + r.note}") + (f" ({r.setting})" if r.setting else "")
         lo, hi = r.scale_interval
         scale = "" if r.scale is None or r.kind.startswith("floor") or r.kind == "compensated-floor" else (
             _scale(r.scale) + (f" ({_scale(lo)} – {_scale(hi)})" if r.kind == "source" else ""))
-        units = physical(t, r.source, min(r.scale, TOP)) if r.kind in ("source", "allocation") and r.source in SUMMARY \
-            and r.scale not in (None, 0) else ""  # fmt: skip
+        units = ("tighter than " if r.scale == 0 else "") + physical(t, r.source, min(max(r.scale, BOTTOM), TOP)) \
+            if r.kind in ("source", "allocation") and r.source in SUMMARY and r.scale is not None else ""  # fmt: skip
         (tl, th), (rl, rh) = r.interval
         p = (f"{r.p95[0]:.1f} ({tl:.1f}–{th:.1f}) | {r.p95[1]:.2f} ({rl:.2f}–{rh:.2f})" if r.runs else " | ")
         md.append(f"| {what} | {scale} | {units} | {p} | {_yield(r.yield_) if r.yield_ else ''} |")

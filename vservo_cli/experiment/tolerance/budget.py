@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 from vservo_cli.experiment.tolerance.statistics import Yield
 
-TOP, BOTTOM = 4.0, 1 / 16  # the search range of a tolerance's scale factor
+TOP, BOTTOM = 4.0, 1 / 64  # the search range of a tolerance's scale factor
 BISECTIONS = 2  # bisections in log scale once the crossing is bracketed
 NEGLIGIBLE = 0.05  # a source whose ST interval stays below this is searched at TOP only
 
@@ -98,8 +98,9 @@ class Allocation:
     """Scales of the sources' tolerances meeting the target together: each source's share of what
     the floor leaves, (k/k*)² = its cost over the costs' sum, minimises Σ cost · log2(1/k) (the cost
     of halving a σ, `--cost`) under Σ (k/k*)² ≤ margin, where k* is its inverse sensitivity: the
-    errors of independent sources add in quadrature. Sources that reach the target even at TOP are
-    held at TOP and leave their share to the others."""
+    errors of independent sources add in quadrature. A source that alone reaches the target even at
+    TOP (k* ≥ TOP, not known further) is held at its tolerance, k = 1, and takes at most (1/TOP)² of
+    the margin: loosened to TOP together, such sources were seen to add up past the target."""
 
     scales: dict[str, float]
     margin: float = 1.0
@@ -107,10 +108,11 @@ class Allocation:
 
 
 def allocate(inverse: dict[str, float], cost: dict[str, float], margin: float = 1.0) -> dict[str, float]:
-    """The scales of `Allocation` for the inverse sensitivities ``inverse`` (math.inf: never
-    reaches the target) and costs ``cost``."""
+    """The scales of `Allocation` for the inverse sensitivities ``inverse`` (math.inf: within the
+    target at TOP) and costs ``cost``."""
     free = {s: k for s, k in inverse.items() if math.isfinite(k) and k > 0}
-    scales = {s: TOP for s in inverse if s not in free}
+    scales = {s: 1.0 for s in inverse if s not in free}
+    margin = max(margin - len(scales) / TOP**2, 0.0)
     while free:
         total = sum(cost.get(s, 1.0) for s in free)
         trial = {s: k * math.sqrt(margin * cost.get(s, 1.0) / total) for s, k in free.items()}

@@ -10,7 +10,7 @@ from pathlib import Path
 from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.sweep.store import ResultStore
-from vservo_cli.experiment.tolerance.budget import NEGLIGIBLE, TOP, Row, Search, allocate, ratio
+from vservo_cli.experiment.tolerance.budget import BOTTOM, NEGLIGIBLE, TOP, Row, Search, allocate, ratio
 from vservo_cli.experiment.tolerance.design import Task, setting_text
 from vservo_cli.experiment.tolerance.statistics import p95, p95_interval, sensitivity, yield_of
 from vservo_cli.io.atomic import locked
@@ -143,8 +143,8 @@ def _study(tasks, store_path, target, workers, executor, scheduler, progress, ma
         inverse = {r.source: r.scale if r.scale is not None else 0.0 for r in result.rows
                    if r.task == t.name and r.kind == "source"}  # fmt: skip
         if any(k == 0.0 for k in inverse.values()):
-            result.rows.append(Row(t.name, "allocation", note="a source misses the target even below "
-                                   "its smallest scale searched: no allocation"))  # fmt: skip
+            result.rows.append(Row(t.name, "allocation", note=f"a source misses the target even at its smallest "
+                                   f"scale searched, ×1/{1 / BOTTOM:g}: no allocation"))  # fmt: skip
             continue
         rows, result.confirmations[t.name] = _confirmed(t, inverse, cost, target, yield_target, run, outcomes)
         result.rows += rows
