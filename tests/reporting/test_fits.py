@@ -31,3 +31,15 @@ def test_the_fitted_paragraph_follows_the_declarations():
     assert "`rig_error.pt_M_m.t.1`" in changed and "another reason" in changed and "commit abc1234" in changed
     assert "it moves 1 of the 21 rows" in changed and "(Table 1: `actual`)" in changed
     assert "every number is a prediction" in fitted_paragraph([], {})
+
+
+def test_the_fitted_noise_model_is_named_with_what_it_bears_on():
+    """The centroid model is data fitted on image runs: the report names its file, its fit's runs and
+    command, and which figures it moves (every one at feature level; none of the image tables)."""
+    from vservo_cli.reporting.fits import noise_fit_sentence
+
+    images, features = noise_fit_sentence("images"), noise_fit_sentence("features")
+    for text in (images, features):
+        assert "`datasets/noise/centroid.yaml`" in text and "`python benchmarks/fit_centroid_noise.py`" in text
+        assert "`paper-table1, every calibration perfect, seeds 1-4`" in text
+    assert "no row of Tables 1-2" in images and "every figure of this report" in features

@@ -213,6 +213,10 @@ def load_yaml(text: str):
     loader = _BoundedLoader(text)
     try:
         return loader.get_single_data()
+    except yaml.MarkedYAMLError as e:
+        if e.problem == "exceeded maximum nesting depth":  # libyaml's own bound (1000), met scanning ahead of ours
+            raise yaml.YAMLError(f"nested more than {MAX_YAML_DEPTH} levels deep") from None
+        raise
     finally:
         loader.dispose()
 

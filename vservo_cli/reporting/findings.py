@@ -10,7 +10,7 @@ from scipy.stats import binomtest
 from vservo_cli.core.names import CONVERGED, IMAGES
 from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.reporting.band import outside_band
-from vservo_cli.reporting.fits import _named, fitted_paragraph
+from vservo_cli.reporting.fits import _named, fitted_paragraph, noise_fit_sentence
 from vservo_cli.reporting.fits import rows as table_rows
 from vservo_cli.reporting.paper import CALIBRATION_ROWS
 from vservo_cli.reporting.tables import AXES
@@ -278,7 +278,7 @@ def disclosures(t1, t2, pipeline: str, fitted: tuple[list, dict]) -> list[str]:
     the paper's: computed from the tables and the scenarios, so that nothing is hidden. Returns
     Markdown blocks, paragraphs and tables."""
     declared, moved = fitted
-    text = fitted_paragraph(declared, moved)
+    text = fitted_paragraph(declared, moved) + " " + noise_fit_sentence(pipeline)
     moved_table = []
     for fit in declared:
         hit = moved.get(fit.key, [])

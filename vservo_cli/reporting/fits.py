@@ -6,8 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from vservo_cli.core.builtin import builtin_dir
 from vservo_cli.core.names import FEATURES
 from vservo_cli.experiment.scenario import load_scenario
+from vservo_cli.io.schema import load_yaml
 from vservo_cli.reporting.paper import TABLE1, TABLE2
 
 MOVED_MM, MOVED_DEG = 0.5, 0.1  # a fit moves a row when an axis moves by more than this
@@ -106,3 +108,15 @@ def fitted_paragraph(declared: list, moved: dict[str, list[Row]]) -> str:
         + ". Every other value of the scenarios was written before its rows were compared with the paper's; "
         "the rows no fit moves are predictions of this model."
     )
+
+
+def noise_fit_sentence(pipeline: str) -> str:
+    """The feature-level observer's noise, fitted too (the `fitted:` block of
+    datasets/noise/centroid.yaml), named with the figures it bears on under ``pipeline``."""
+    fit = load_yaml((builtin_dir("noise") / "centroid.yaml").read_text(encoding="utf-8"))["fitted"][0]
+    bears = ("every figure of this report (its tables run at feature level too)" if pipeline == FEATURES else
+             "no row of Tables 1-2 (they run through the images) but every feature-level figure, the Monte Carlo "
+             "band and the tolerance study among them")  # fmt: skip
+    return (f"The feature-level observer's noise is fitted as well: the centroid model of `datasets/noise/centroid.yaml`"
+            f", fitted on {', '.join(f'`{x}`' for x in fit['fitted_on'])} by `{fit['command']}` ({fit['date']}): "
+            f"{fit['why']}. It bears on {bears}.")  # fmt: skip

@@ -267,7 +267,8 @@ def tolerance_section(folder: Path, samples: int, workers: int, executor: str, s
         "## Tolerance budget: how rough may the calibration be?",
         "",
         "Not in the paper: every calibration error drawn from the default tolerances (`vservo tolerance`, feature "
-        "level: projected dots, not the image pipeline), each run its own noise, the true error at the end; "
+        "level: projected dots, not the image pipeline, with the centroid noise fitted to its tracker (see "
+        "\"Fitted\")), each run its own noise, the true error at the end; "
         + ", ".join(f"{t.name} {t.samples} Saltelli base samples" for t in tasks)
         + f", each Monte Carlo figure from {tasks[0].runs} runs of its own ({len(s.store.jobs)} runs in all). "
         + (f"Every ST is known within ±{tol.HALF_WIDTH:g} (95 %)." if widest <= tol.HALF_WIDTH else
