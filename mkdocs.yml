@@ -68,6 +68,7 @@ nav:
       - Calibrate the camera and the rig: workflows/calibration.md
       - Under water: workflows/underwater.md
       - The paper's report: workflows/report.md
+      - On a cluster: workflows/cluster.md
   - "Python API: a live arm": python-api.md
   - Architecture: architecture.md
   - Reference:

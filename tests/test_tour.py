@@ -147,9 +147,9 @@ def test_every_marker_is_understood_and_set_up_blocks_hold_set_up_only():
 
 def test_the_readme_commands_are_the_quickstarts():
     """The README's quickstart is the quickstart page's, command for command and in order: the
-    quickstart's run in the tour is the README's."""
-    readme = [c for language, body, _ in blocks((ROOT / "README.md").read_text()) if language == "bash"
-              for c in commands(language, body)]  # fmt: skip
+    quickstart's run in the tour is the README's (a block marked skip, such as the cluster's, aside)."""
+    readme = [c for language, body, marker in blocks((ROOT / "README.md").read_text())
+              if language == "bash" and expected_code(marker) is not None for c in commands(language, body)]  # fmt: skip
     quickstart = [c for c, _ in tour("quickstart.md")]
     assert readme, "the README has no quickstart commands"
     rest = iter(quickstart)

@@ -1,6 +1,7 @@
 """Ctrl-C, as a terminal sends it (SIGINT to the whole process group, once or twice): exit 130 within
 5 s with one line, no partial file, and the same command again finishes to what a straight run gives."""
 
+import json
 import random
 import signal
 import subprocess
@@ -87,6 +88,61 @@ def test_tolerance_interrupted(straight_tolerance, tmp_path, twice):
     assert again.returncode == 0, again.stderr
     for name in ("results.csv", "sensitivity.csv", "budget.csv"):
         assert (out / name).read_text() == (straight / name).read_text(), name
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    """A `dask scheduler` and two `dask worker` processes started apart on 127.0.0.1, as on a
+    cluster's nodes (no nanny: a worker killed stays dead); yields the scheduler's address and the
+    workers' processes, and stops them all."""
+    pytest.importorskip("distributed")
+    from distributed import Client
+
+    dask = str(Path(sys.executable).with_name("dask"))
+    quiet = {"stdout": subprocess.DEVNULL, "stderr": subprocess.DEVNULL}
+    where = tmp_path / "scheduler.json"
+    procs = [subprocess.Popen([dask, "scheduler", "--host", "127.0.0.1", "--port", "0", "--no-dashboard",
+                               "--scheduler-file", str(where)], **quiet)]  # fmt: skip
+    try:
+        deadline = time.monotonic() + 60
+        while not where.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        address = json.loads(where.read_text())["address"]
+        workers = [subprocess.Popen([dask, "worker", address, "--nthreads", "1", "--no-nanny", "--no-dashboard"], **quiet)
+                   for _ in range(2)]  # fmt: skip
+        procs += workers
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address, workers
+    finally:
+        for p in procs:
+            p.kill()
+            p.wait()
+
+
+@pytest.mark.slow
+def test_a_tolerance_study_on_a_dask_cluster_survives_a_killed_worker(straight_tolerance, cluster, tmp_path):
+    """`vservo tolerance --executor dask --scheduler ADDR` on a scheduler and two workers of their own,
+    one of them killed (SIGKILL) once the study's first runs are in: the study completes on the
+    other, every run once in results.csv, and its files are the local executor's, run for run."""
+    address, workers = cluster
+    out = tmp_path / "tolerance"
+    results = out / "results.csv"
+    study = subprocess.Popen([sys.executable, "-m", "vservo_cli", *TOLERANCE, "--executor", "dask", "--scheduler",
+                              address, "--out", str(out)], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    deadline = time.monotonic() + 300
+    while study.poll() is None and time.monotonic() < deadline and not (results.exists() and
+                                                                        len(results.read_text().splitlines()) > 20):  # fmt: skip
+        time.sleep(0.1)
+    assert study.poll() is None, "the study ended before a worker could be killed"
+    workers[0].kill()
+    workers[0].wait()
+    _, err = study.communicate(timeout=900)
+    assert study.returncode == 0, err
+    rows = results.read_text().splitlines()
+    assert len(rows) == len(set(rows)) == len((straight_tolerance / "results.csv").read_text().splitlines())
+    for name in ("results.csv", "sensitivity.csv", "budget.csv"):
+        assert (out / name).read_text() == (straight_tolerance / name).read_text(), name
 
 
 SYNTH = ["synth", "paper-table2-trans", "--format", "ros1"]

@@ -52,29 +52,34 @@ def test_report_has_both_tables_with_both_sets_of_figures(whole_report):
 def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole_report):
     """The reading names the fitted e_M_o error and the row it was fitted on, says how the rows were
     measured, lists where ours and the paper's differ, and judges Table 1 by the paper's own
-    criterion (each axis within 5 mm / 1° of the desired position), computed from the table; every
-    row carries the arm's true final error."""
+    criterion (each axis within 5 mm / 1° of the desired position) and on the true error over 20
+    runs a row, each its own seed, as counts computed here from repeats/results.csv; every row
+    carries the arm's true final error."""
     md = (whole_report / "report.md").read_text()
     assert "**Fitted**, as the paper scenarios declare it" in md and "`rig_error.e_M_o.thetau.2` = -0.16" in md
     assert "fitted on `table2 paper-table2-trans actual ty_mm`" in md and "those rows are not predictions" in md
     assert "**Measured how.**" in md and "the first session" not in md
     assert "**Where we differ from the paper**" in md
     assert "The scenarios of the figures were written from the paper's text, none fitted to a figure" in md
+    runs = [r for r in read_csv(whole_report / "repeats" / "results.csv") if r["block"] == "table1"]
     rows = read_csv(whole_report / "table1.csv")
-    desired = next(r for r in rows if r["row"] == "desired")
-    worst = max(
-        abs(float(r[a]) - float(desired[a])) / (5.0 if a.endswith("_mm") else 1.0)
-        for r in rows
-        if r["row"] != "desired"
-        for a in ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
-    )
-    odometry = "holds" if worst <= 1 else "does not hold"
-    done = [r for r in rows if r["row"] != "desired" and r["status"] == "converged"]
-    true_mm, true_deg = max(float(r["true_error_mm"]) for r in done), max(float(r["true_error_deg"]) for r in done)
-    truly = "holds" if true_mm <= 5 and true_deg <= 1 else "does not hold"
-    assert f"on the true error (the true arm and e_M_o) it **{truly}** — the arm truly ends up to {true_mm:.2f} mm" in md
-    assert f"as the paper measured it, each axis of the odometry's reading, it {odometry} (" in md
-    assert "stopping rule (3 mm / 1° of believed error" in md or (abs(5 - true_mm) >= 3 and abs(1 - true_deg) >= 1)
+    labels = [r["row"] for r in rows if r["row"] != "desired"]
+    assert sorted(labels) == sorted({r["row"] for r in runs})
+    assert all(sum(r["row"] == label for r in runs) >= 20 for label in labels)
+    seeds = {label: [r["seed"] for r in runs if r["row"] == label] for label in labels}
+    assert all(len(set(s)) == len(s) and s == seeds[labels[0]] for s in seeds.values())  # each its own; row for row
+    axes = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+    read = [max(abs(float(r[a]) - float(r[f"desired_{a}"])) / (5.0 if a.endswith("_mm") else 1.0) for a in axes)
+            for r in runs]  # fmt: skip
+    truly = [float(r["error_mm"]) <= 5 and float(r["error_deg"]) <= 1 for r in runs]
+    met, met_read, n = sum(truly), sum(x <= 1 for x in read), len(runs)
+    said = "holds" if met == n else f"does not hold in {n - met} of {n} runs"
+    assert f"on the true error (the true arm and e_M_o) it **{said}**: {met} of {n} runs, " in md
+    said = "holds" if met_read == n else f"does not hold in {n - met_read} of {n} runs"
+    assert f"as the paper measured it, each axis of the odometry's reading, it {said} ({met_read} of {n} runs" in md
+    worst_mm, worst_deg = max(float(r["error_mm"]) for r in runs), max(float(r["error_deg"]) for r in runs)
+    assert f"the worst ending {worst_mm:.2f} mm and {worst_deg:.2f}° from its goal" in md
+    assert "stopping rule (3 mm / 1° of believed error" in md or (5 - worst_mm >= 3 and 1 - worst_deg >= 1)
     assert all(float(r["true_error_mm"]) >= 0 for r in rows if r["row"] != "desired")
     assert all(r["true_error_mm"] for r in read_csv(whole_report / "table2.csv") if r["row"] != "desired")
 
@@ -263,7 +268,7 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     assert not list(tmp_path.rglob("*.tmp"))
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 70 - kept
+    assert json.loads(again.stdout)["made"] == 78 - kept  # 70 of the tables and the suite, 8 repeats
     assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 
@@ -276,7 +281,7 @@ def test_a_second_report_of_the_same_content_makes_no_run_and_the_same_files(qui
     shutil.copytree(quick_report, out)
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 70
+    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 78
     for path in sorted(quick_report.rglob("*")):
         copy = out / path.relative_to(quick_report)
         if path.suffix in (".csv", ".md"):
@@ -357,3 +362,32 @@ def test_the_report_answers_the_underwater_question(whole_report):
     assert (f"comes out as {float(flat['tx_mm']):.1f} mm by the odometry; the in-air belief is a calibration "
             f"error E = 1/n − 1 = {100 * e:+.1f} %, and 300/(1+E) = {300 / (1 + e):.1f} mm") in section  # fmt: skip
     assert "does not hold" in section  # the Cartesian move behind the flat port misses by the index
+
+
+@pytest.mark.slow
+def test_the_report_checks_the_feature_level_floor_against_the_image_pipeline(whole_report):
+    """Each tolerance task's section sets the study's floor (budget.csv) beside the p95 of 50 or more
+    image-pipeline runs with every calibration perfect, each its own seed (repeats/results.csv), its
+    interval computed here, and says on which output the floor lies outside it."""
+    from vservo_cli.experiment.sweep.jobs import Outcome
+    from vservo_cli.experiment.tolerance.statistics import p95_interval
+
+    md = (whole_report / "report.md").read_text()
+    runs = [r for r in read_csv(whole_report / "repeats" / "results.csv") if r["block"] == "floor"]
+    budget = read_csv(whole_report / "tolerance" / "budget.csv")
+    for task in ("paper-table1", "paper-table2-trans"):
+        own = [r for r in runs if r["row"] == task]
+        assert len(own) >= 50 and {r["pipeline"] for r in own} == {"images"} and len({r["seed"] for r in own}) == len(own)
+        e = np.array([(float(r["error_mm"]), float(r["error_deg"])) for r in own])
+        got = np.percentile(e, 95, axis=0)
+        (tl, th), (rl, rh) = p95_interval([Outcome("converged", True, error_mm=a, error_deg=b) for a, b in e])
+        floor = next(r for r in budget if r["task"] == task and r["kind"] == "floor")
+        ft, fr = float(floor["p95_translation_mm"]), float(floor["p95_rotation_deg"])
+        section = md.split(f"### {task}\n", 1)[1].split("\n### ", 1)[0]
+        assert (f"over {len(own)} image-pipeline runs with every calibration perfect (each its own noise and principal "
+                f"point) the p95 is {got[0]:.2f} mm ({tl:.2f}–{th:.2f}) / {got[1]:.3f}° ({rl:.3f}–{rh:.3f}); the study's "
+                f"floor, {ft:.2f} mm / {fr:.3f}°") in section  # fmt: skip
+        outside = [o for o, x, lo, hi in (("the translation", ft, tl, th), ("the rotation", fr, rl, rh)) if not lo <= x <= hi]
+        said = ("lies within the image pipeline's interval on both" if not outside else
+                "does not lie within the image pipeline's interval on " + " and ".join(outside))  # fmt: skip
+        assert said + "." in section

@@ -138,7 +138,8 @@ def test_the_report_opens_with_its_findings_table(whole_report):
     assert head.startswith("| the paper's claim | ours | verdict | interval |\n|---|---|---|---|\n")
     rows = [line for line in head.splitlines() if line.startswith("| ") and "---" not in line][1:]
     assert len(rows) == 8 and "| Image to reach (Table 1)" in rows[0]
-    verdict = re.compile(r"—|\*\*(holds|does not hold)( on the true error; (holds|does not hold) by the odometry)?\*\*")
+    held = r"(holds|does not hold( in \d+ of \d+ runs)?)"
+    verdict = re.compile(rf"—|\*\*{held}( on the true error; {held} by the odometry)?\*\*")
     assert all(verdict.fullmatch(r.strip("|").split(" | ")[2].strip()) for r in rows), rows
     if "## Tolerance budget" in md:
         assert "(#tolerance-budget-how-rough-may-the-calibration-be)" in head

@@ -194,32 +194,7 @@ def test_gaussian_feature_noise_draws_what_the_observer_drew_before_the_model():
 # --- the closed loop at feature level against the image pipeline ------------------------------
 
 TASKS = ("paper-table1", "paper-table2-trans")
-IMAGE_RUNS, FEATURE_RUNS = 50, 200
-IMAGE_SEEDS = 10_000  # the image runs' seeds start here: no run shares a seed (a plant's noise) with another
-# Each run's camera has its principal point at its own place between two pixels (uniform ±0.5 px,
-# from its seed; the controller believes it exactly). Without it every image run's first frame is
-# the same picture: the renderer's error there (about two thirds of the tracker's, a function of
-# where each dot falls between the pixels) is one draw shared by all runs, and the image
-# pipeline's p95 is conditional on it, where the model draws it for each run.
-SUBPIXEL = 0.5
-
-
-def perfect_jobs(name: str, seeds: range, images: bool) -> list:
-    """Runs of ``name`` with every calibration perfect (the tolerance study's overrides, all zero),
-    the plant as the scenario has it, each its own seed and principal point."""
-    from vservo_cli.experiment.scenario import build, load_scenario
-    from vservo_cli.experiment.sweep.jobs import Job
-    from vservo_cli.experiment.tolerance.errors import params
-
-    sc = load_scenario(name)
-    setup = build(sc)
-    overrides = params({}, setup.true.robot.nq, len(setup.true.target.ids))
-    jobs = []
-    for seed in seeds:
-        du, dv = np.random.default_rng([seed, 17]).uniform(-SUBPIXEL, SUBPIXEL, 2)
-        at = {"camera.u0": round(sc.camera.u0 + du, 6), "camera.v0": round(sc.camera.v0 + dv, 6)}
-        jobs.append(Job(name, {**overrides, **at, "seed": seed}, images=images))
-    return jobs
+FEATURE_RUNS = 200
 
 
 @pytest.fixture(scope="module")
@@ -227,10 +202,11 @@ def pipelines(tmp_path_factory) -> dict:
     """Per task, the image pipeline's and the feature level's outcomes, run on two workers."""
     from vservo_cli.experiment.sweep.executors import execute
     from vservo_cli.experiment.sweep.store import ResultStore
+    from vservo_cli.reporting.repeats import FLOOR_RUNS, FLOOR_SEEDS, perfect_jobs
 
     out = {}
     for name in TASKS:
-        images = perfect_jobs(name, range(IMAGE_SEEDS, IMAGE_SEEDS + IMAGE_RUNS), images=True)
+        images = perfect_jobs(name, range(FLOOR_SEEDS, FLOOR_SEEDS + FLOOR_RUNS), images=True)
         features = perfect_jobs(name, range(FEATURE_RUNS), images=False)
         store = ResultStore(tmp_path_factory.mktemp(name) / "results.csv", ["pipeline", "set"], images + features)
         execute(store, workers=2)

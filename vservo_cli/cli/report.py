@@ -26,6 +26,9 @@ def report(
         "images",
         help="How the tables' runs see the dots: rendered images and the real tracker, or projected dots.",
     ),
+    repeats: int = typer.Option(
+        20, min=0, help="Runs a row of Table 1 (each its own noise) its verdict is judged over (0: the table's own run)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run the suite and write report.md, a self-contained report.html, the tables as CSV and plots.
@@ -39,7 +42,7 @@ def report(
     \b
     Example:
       vservo report
-      vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --out /tmp/quick
+      vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --repeats 0 --out /tmp/quick
     """
 
     from vservo_cli.reporting.report import build_report
@@ -60,6 +63,7 @@ def report(
             tolerance_samples,
             band_samples,
             pipeline,
+            repeats,
         )
     except KeyboardInterrupt:
         raise InterruptError(
@@ -74,4 +78,4 @@ def report(
             info(f"- {f}")
         reused = f", {summary['reused']} reused from the report it replaces" if summary["reused"] else ""
         info(f"wrote {out / 'report.md'} and {out / 'report.html'}: {summary['runs']} runs in all "
-             f"(tables, suite, band and tolerance study), {summary['made']} made now{reused}")  # fmt: skip
+             f"(tables, suite, band, repeats and tolerance study), {summary['made']} made now{reused}")  # fmt: skip

@@ -33,61 +33,88 @@ class Finding:
         return " ".join(self.detail)
 
 
-def paper_findings(t1, t2, sens) -> list[Finding]:
-    """The report's reading: each of the paper's findings judged by its own criteria, then ours."""
-    out = _table1_finding(t1) + _bias_finding(t2) + _trend_findings(t2) + _measured_q_finding(t2)
+def paper_findings(t1, t2, sens, table1: dict[str, list]) -> list[Finding]:
+    """The report's reading: each of the paper's findings judged by its own criteria, then ours;
+    Table 1's over ``table1``, each row's runs (its label → Outcomes)."""
+    out = _table1_finding(t1, table1) + _bias_finding(t2) + _trend_findings(t2) + _measured_q_finding(t2)
     return out + _sensitivity_finding(sens) + _band_findings(t1, t2)
 
 
 CRITERION = (5.0, 1.0)  # the paper's precision for an image to reach: 5 mm, 1°
 
 
-def _table1_finding(t1) -> list[Finding]:
-    """Table 1 judged by the paper's criterion as the paper measured it (the odometry, each axis
-    within 5 mm / 1° of the desired position) and on the true error, with the stopping rule beside
-    the verdict; then over the Monte Carlo band's rough calibrations, the fraction that meet it."""
-    desired = np.array(t1[0].ours)
-    done = [r for r in t1[1:] if r.status == CONVERGED]
-    if not done:
+def _met(true: np.ndarray) -> np.ndarray:
+    """Which runs' (mm, deg) are within CRITERION; NaN (never started) is not."""
+    return (true[:, 0] <= CRITERION[0]) & (true[:, 1] <= CRITERION[1])
+
+
+def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
+    """Table 1 judged by the paper's criterion over each row's runs (``table1``: the rows' outcomes,
+    the same seeds row for row): on the true error, and as the paper measured it (the odometry, each
+    axis within 5 mm / 1° of the desired position), each as a count with its exact interval, the
+    stopping rule beside the verdict; then over the Monte Carlo band's rough calibrations."""
+    runs = [o for os_ in table1.values() for o in os_]
+    if not runs:
         return []
-    rows = [np.array(r.ours) for r in done]
-    worst_t = max(np.abs(r[:3] - desired[:3]).max() for r in rows)
-    worst_r = max(np.abs(r[3:] - desired[3:]).max() for r in rows)
-    # independence of the calibration: how far the miscalibrated runs land from the calibrated one
-    spread_t = max(np.abs(r[:3] - rows[0][:3]).max() for r in rows)
-    spread_r = max(np.abs(r[3:] - rows[0][3:]).max() for r in rows)
-    true_t, true_r = max(r.true[0] for r in done), max(r.true[1] for r in done)
+    true = np.array([(o.error_mm, o.error_deg) for o in runs], dtype=float)
+    read = np.array([np.subtract(o.achieved, o.desired) if o.achieved else np.full(6, np.nan) for o in runs])
+    by_odometry = (np.abs(read[:, :3]).max(axis=1) <= CRITERION[0]) & (np.abs(read[:, 3:]).max(axis=1) <= CRITERION[1])
+    n, met, met_read = len(runs), int(_met(true).sum()), int(by_odometry.sum())
+    per_row = len(next(iter(table1.values())))
+    worst_t, worst_r = np.nanmax(true[:, 0]), np.nanmax(true[:, 1])
+
+    def verdict(k: int) -> str:
+        return "holds" if k == n else f"does not hold in {n - k} of {n} runs"
+
+    def share(k: int) -> str:
+        ci = binomtest(k, n).proportion_ci(0.95, method="exact")
+        return f"{k} of {n} runs, {100 * k / n:.0f} %, 95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %"
+
+    # independence of the calibration: how far each miscalibrated run lands from the calibrated one of its seed
+    base, *others = [np.array([o.achieved or (np.nan,) * 6 for o in os_]) for os_ in table1.values()]
+    gaps = np.abs(np.concatenate([a - base for a in others])) if others else np.zeros((0, 6))
     stop = load_scenario("paper-table1").convergence
-    read = "holds" if worst_t <= CRITERION[0] and worst_r <= CRITERION[1] else "does not hold"
-    truly = "holds" if true_t <= CRITERION[0] and true_r <= CRITERION[1] else "does not hold"
-    margin = min(CRITERION[0] - true_t, CRITERION[1] - true_r)
     rides = (
-        f" The true error is nearer the criterion than the servo's stopping rule ({stop.translation_mm:g} mm / "
+        f" The worst true error is nearer the criterion than the servo's stopping rule ({stop.translation_mm:g} mm / "
         f"{stop.rotation_deg:g}° of believed error, averaged over {stop.iterations} iterations): the verdict "
         "rides on where the run stopped."
-        if abs(CRITERION[0] - true_t) < stop.translation_mm or abs(CRITERION[1] - true_r) < stop.rotation_deg
+        if CRITERION[0] - worst_t < stop.translation_mm or CRITERION[1] - worst_r < stop.rotation_deg
         else ""
     )
-    detail = (
+    runs_said = f"{per_row} runs a row, each its own noise" if per_row > 1 else "one run a row"
+    detail = [
         f"Image to reach (Table 1), by the paper's criterion (within 5 mm and 1° of the desired position, "
-        f"whatever the calibration error from -20 % to +40 %): on the true error (the true arm and e_M_o) it "
-        f"**{truly}** — the arm truly ends up to {true_t:.2f} mm and {true_r:.2f}° from its goal"
-        f"{' (a margin of ' + f'{margin:.2f}' + ')' if margin >= 0 else ''}; as the paper measured it, each "
-        f"axis of the odometry's reading, it {read} ({worst_t:.1f} mm, {worst_r:.2f}°); the paper's own "
-        f"table reaches 8 mm and 3.7°.",
-        f"{rides.lstrip()}{' ' if rides else ''}The miscalibrated runs end within {spread_t:.1f} mm and "
-        f"{spread_r:.2f}° of the calibrated one: the end point hardly depends on the calibration, the other "
-        "half of the paper's claim.",
-    )
+        f"whatever the calibration error from -20 % to +40 %), over {runs_said}: on the true error (the true arm "
+        f"and e_M_o) it **{verdict(met)}**: {share(met)} meet it, the worst ending {worst_t:.2f} mm and "
+        f"{worst_r:.2f}° from its goal (margins {CRITERION[0] - worst_t:.2f} mm and {CRITERION[1] - worst_r:.2f}°); "
+        f"as the paper measured it, each axis of the odometry's reading, it {verdict(met_read)} ({share(met_read)}); "
+        f"the paper's own table reaches 8 mm and 3.7°.{rides}",
+    ]
+    if len(gaps):
+        detail.append(
+            f"The miscalibrated runs end within {np.nanmax(gaps[:, :3]):.1f} mm and {np.nanmax(gaps[:, 3:]):.2f}° of "
+            "the calibrated run with the same noise: the end point hardly depends on the calibration, the other "
+            "half of the paper's claim."
+        )
+    table = ["| row | runs | within 5 mm / 1° (true error) | worst true error | within by the odometry |",
+             "|---|---|---|---|---|"]  # fmt: skip
+    for label, os_ in table1.items():
+        e = np.array([(o.error_mm, o.error_deg) for o in os_], dtype=float)
+        k = int(_met(e).sum())
+        r = np.array([np.subtract(o.achieved, o.desired) if o.achieved else np.full(6, np.nan) for o in os_])
+        kr = int(((np.abs(r[:, :3]).max(axis=1) <= CRITERION[0]) & (np.abs(r[:, 3:]).max(axis=1) <= CRITERION[1])).sum())
+        table.append(f"| `{label}` | {len(os_)} | {k} | {np.nanmax(e[:, 0]):.2f} mm, {np.nanmax(e[:, 1]):.2f}° | {kr} |")
+    ci = binomtest(met, n).proportion_ci(0.95, method="exact")
     out = [
         Finding(
             "Image to reach (Table 1): within 5 mm / 1° of the desired position whatever the calibration "
             "error, -20 % to +40 %",
-            f"up to {true_t:.2f} mm, {true_r:.2f}° on the true error; {worst_t:.1f} mm, {worst_r:.2f}° by the "
+            f"{met} of {n} runs on the true error (worst {worst_t:.2f} mm, {worst_r:.2f}°); {met_read} of {n} by the "
             "odometry",
-            f"{truly} on the true error; {read} by the odometry",
-            "",
-            detail,
+            f"{verdict(met)} on the true error; {verdict(met_read)} by the odometry",
+            f"{100 * ci.low:.0f}–{100 * ci.high:.0f} % (95 %, {n} runs)",
+            tuple(detail),
+            tuple(table) if per_row > 1 else (),
         )
     ]
     banded = [r.band.true for r in t1[1:] if r.band is not None and r.band.true is not None]
@@ -324,10 +351,12 @@ def disclosures(t1, t2, pipeline: str, fitted: tuple[list, dict]) -> list[str]:
             "clicks them; centring the head before the start uses the projected dots, as the operator does. "
             if pipeline == IMAGES
             else "Every row of Tables 1-2 is the feature-level closed loop (`--pipeline features`): the dots "
-            "projected with 0.3 px of Gaussian noise and known correspondence; the tracker is in none of them. "
+            "projected with the centroid noise fitted to the tracker and known correspondence; the tracker is in "
+            "none of them. "
         )
         + "The sensitivity sweep, and the Monte Carlo band and the tolerance study where the report has them, "
-        "are feature-level: the dots projected with 0.3 px of Gaussian noise and known correspondence.",
+        "are feature-level: the dots projected with the centroid noise fitted to the tracker (above) and known "
+        "correspondence, each run its own noise.",
     ]
     apart = []
     for name, block in [("Table 1", t1), *((f"Table 2 {b}", rows) for b, rows in t2.items())]:

@@ -30,9 +30,10 @@ from vservo_cli.reporting.paper import (
     parse_value,
 )
 from vservo_cli.reporting.paper_figures import figures_section
+from vservo_cli.reporting.repeats import FLOOR_RUNS, TABLE1_RUNS, floor_jobs, table1_jobs
 from vservo_cli.reporting.tables import sensitivity_rows, table1_rows, table2_rows, write_tables
 from vservo_cli.reporting.tags import tag_runs, tags_section
-from vservo_cli.reporting.tolerance import tolerance_section
+from vservo_cli.reporting.tolerance import TOLERANCE_TASKS, tolerance_section
 from vservo_cli.reporting.underwater import underwater_runs, underwater_section
 
 
@@ -74,12 +75,16 @@ def build_report(
     tolerance_samples: int = 8,
     band_samples: int = BAND_SAMPLES,
     pipeline: str = IMAGES,
+    repeats: int = TABLE1_RUNS,
 ) -> dict:
     """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``,
     with a tolerance study of TOLERANCE_TASKS (``tolerance_samples`` base samples; 0: none) in
     ``out/tolerance/`` and the Monte Carlo band of the tables' rows (``band_samples`` rough
     calibrations; 0: none) in ``out/band/``. The tables' rows and the suite's runs go through
     ``pipeline`` (IMAGES: rendered frames, the real tracker and pose; FEATURES: projected dots).
+    Table 1's verdict is judged over ``repeats`` runs a row through it (0: the table's own runs), and
+    through the image pipeline the tolerance study's floor is checked on FLOOR_RUNS image runs a
+    task; both in ``out/repeats/``.
 
     Everything is made in a sibling folder and moved into place only when complete, so that a
     failed or interrupted report leaves the previous one whole; run again, it resumes there (its
@@ -94,10 +99,11 @@ def build_report(
     # a second report on this folder would make every run again, and race the move; the folder is
     # kept under version control, so its sidecars are the same whenever the same report is made
     with locked(out), reproducible_sidecars():
-        return _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline)
+        return _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline,
+                      repeats)  # fmt: skip
 
 
-RESULTS = ("runs.csv", "band/results.csv", "tolerance/results.csv")  # the report's runs, one row each
+RESULTS = ("runs.csv", "band/results.csv", "repeats/results.csv", "tolerance/results.csv")  # the report's runs, one row each
 CONTENT = ".content"  # the content digest of the runs a staging folder holds
 
 
@@ -140,10 +146,11 @@ def _rows(folder: Path) -> int:
     return sum(max(len((folder / f).read_text().splitlines()) - 1, 0) for f in RESULTS if (folder / f).exists())
 
 
-def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline):
+def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline,
+           repeats):  # fmt: skip
     staging = out.with_name(f".{out.name}.partial")
     parameters = {"suite": suite_name, "tolerance_samples": tolerance_samples, "band_samples": band_samples,
-                  "pipeline": pipeline}  # fmt: skip
+                  "pipeline": pipeline, "repeats": repeats}  # fmt: skip
     content = content_digest(parameters)
     _prepare(staging, out, content)
     reused = _rows(staging)
@@ -158,14 +165,16 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     t2 = table2_rows(results, paper, pipeline)
     if band_samples:
         _band(t1, t2, band_samples, staging, workers, executor, scheduler, tick)
+    table1, floors = _repeats(repeats, pipeline, tolerance_samples, staging, workers, executor, scheduler, tick)
+    table1 = table1 or {label: [results[(s, tuple(sets), pipeline)]] for label, s, sets in TABLE1}  # its own runs
     sens = sensitivity_rows(results)
     plot_sensitivity(sens, staging / "plots" / "sensitivity.png")
     runs = [
         (name, load_scenario(name).task.kind, results[(name, (), pipeline)]) for name in suite(suite_name)
     ]
-    findings = paper_findings(t1, t2, sens)
+    findings = paper_findings(t1, t2, sens, table1)
     write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
-    budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress)
+    budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress, floors)
     images = figures_section(staging / "plots", pipeline)
     tags = [*tags_section(results), *underwater_section(results, staging / "plots")] if pipeline == IMAGES else []
     fitted = (fits(), moved_rows(results))  # the declared fits and the rows each moves
@@ -189,6 +198,23 @@ def _band(t1, t2, samples: int, staging: Path, workers: int, executor: str, sche
     write_meta(store.path, [], {"samples": samples, "seed": 0, "pipeline": FEATURES})
     fill_band(t1, t2, {key: [store.outcome(j) for j in js] for key, js in drawn.items()})
     plot_band(t1, t2, staging / "plots")
+
+
+def _repeats(runs: int, pipeline: str, tolerance_samples: int, staging: Path, workers: int, executor: str, scheduler,
+             tick) -> tuple[dict, dict | None]:  # fmt: skip
+    """The repeated runs into staging/repeats/results.csv: Table 1's rows ``runs`` times each through
+    ``pipeline`` ({} when 0) and, through the image pipeline with a tolerance study, each tolerance
+    task's floor (None otherwise); their outcomes, by row and by task."""
+    table1 = table1_jobs(runs, pipeline == IMAGES) if runs else {}
+    floors = floor_jobs(TOLERANCE_TASKS) if pipeline == IMAGES and tolerance_samples else {}
+    jobs = [j for js in [*table1.values(), *floors.values()] for j in js]
+    if not jobs:
+        return {}, None
+    store = ResultStore(staging / "repeats" / "results.csv", ["block", "row", "run", "seed", "pipeline"], jobs)
+    execute(store, workers, executor, scheduler, tick)
+    write_meta(store.path, [], {"table1_runs": runs, "floor_runs": FLOOR_RUNS if floors else 0, "pipeline": pipeline})
+    outcomes = {key: [store.outcome(j) for j in js] for key, js in table1.items()}
+    return outcomes, {key: [store.outcome(j) for j in js] for key, js in floors.items()} or None
 
 
 def _replace_folder(new: Path, old: Path) -> None:

@@ -11,6 +11,7 @@ from vservo_cli.io.atomic import write_meta, write_text
 from vservo_cli.io.tables import write_csv
 from vservo_cli.reporting.figures import plot_histograms, plot_yield
 from vservo_cli.reporting.markdown import markdown_to_html
+from vservo_cli.reporting.repeats import floor_check
 
 SUMMARY = {  # what a source's budget means, in words: the entries its scale factor applies to
     "camera": [("the focal length", "errors.camera.px", "%"), ("the aspect ratio", "errors.camera.aspect", "%"),
@@ -250,10 +251,13 @@ TOLERANCE_TARGET = (5.0, 1.0)  # the precision the paper reports for an image to
 TOLERANCE_CAP = 64  # the report's largest design: its runs fit the report's few minutes (say the N)
 
 
-def tolerance_section(folder: Path, samples: int, workers: int, executor: str, scheduler, progress) -> list[str]:
+def tolerance_section(
+    folder: Path, samples: int, workers: int, executor: str, scheduler, progress, images: dict | None = None
+) -> list[str]:
     """The tolerance study of TOLERANCE_TASKS into ``folder`` (from ``samples`` base samples, grown
     up to TOLERANCE_CAP while an ST interval is wider than ±HALF_WIDTH); returns the report's
-    section: the decision for each task, led by its plot, with the study's sizes."""
+    section: the decision for each task, led by its plot, with the study's sizes, and its floor
+    checked against ``images``, each task's image-pipeline runs with every calibration perfect."""
     if not samples:
         return []
     tasks = [tol.make_task(name, [], samples, 0, tol.SOURCES) for name in TOLERANCE_TASKS]
@@ -280,6 +284,7 @@ def tolerance_section(folder: Path, samples: int, workers: int, executor: str, s
     for t in tasks:
         md += [f"### {t.name}", "", f"![yield](tolerance/plots/yield-{t.name}.png)", ""]
         md += [f"- {line}." for line in reading(t, s)]
+        md += [f"- {line}." for line in (floor_check(images[t.name], s.of(t.name, "floor")) if images else [])]
         md += [f"- Ranking by ST ({o.replace('_', ' ')}): {ranking(s.sensitivity, t.name, o, t.samples)}." for o in OUTPUTS]
         md += ["", *decision_table(t, s)]
     return md

@@ -1,0 +1,80 @@
+"""The report's runs repeated, each its own noise: Table 1's rows through the report's pipeline, and
+the tolerance tasks' floor (every calibration perfect) through the image pipeline, against which
+the tolerance study's feature-level floor is checked, statistics beside statistics."""
+
+import numpy as np
+
+from vservo_cli.experiment import tolerance as tol
+from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.experiment.sweep.jobs import Job, Outcome
+from vservo_cli.experiment.tolerance.statistics import p95, p95_interval
+from vservo_cli.reporting.paper import TABLE1, parse_value
+
+TABLE1_RUNS = 20  # runs a row of Table 1: its verdict a fraction with an interval, not one run
+FLOOR_RUNS = 50  # image runs a tolerance task's floor is checked on
+FLOOR_SEEDS = 10_000  # the floor's image runs' seeds start here, Table 1's at TABLE1_SEEDS: none shares a
+TABLE1_SEEDS = 20_000  # seed (the plant's and the image's noise) with a run of the tables or the band
+# Each run's camera has its principal point at its own place between two pixels (uniform ±0.5 px,
+# from its seed; the controller believes it as the scenario says). Without it every image run's first
+# frame is the same picture: the renderer's error there (about two thirds of the tracker's, a
+# function of where each dot falls between the pixels) is one draw shared by all runs, and the image
+# pipeline's statistics are conditional on it, where the feature-level model draws it for each run.
+SUBPIXEL = 0.5
+
+
+def _own_camera(name: str, seed: int) -> dict:
+    """The principal point of run ``seed``, SUBPIXEL about the scenario's."""
+    cam = load_scenario(name).camera
+    du, dv = np.random.default_rng([seed, 17]).uniform(-SUBPIXEL, SUBPIXEL, 2)
+    return {"camera.u0": round(cam.u0 + du, 6), "camera.v0": round(cam.v0 + dv, 6)}
+
+
+def perfect_jobs(name: str, seeds: range, images: bool, labels: dict | None = None) -> list[Job]:
+    """Runs of ``name`` with every calibration perfect (the tolerance study's overrides, all zero),
+    the plant as the scenario has it, each its own seed and principal point; ``labels`` and the
+    run's index label each."""
+    world = truth(load_scenario(name))
+    overrides = tol.params({}, world.robot.nq, len(world.target.ids))
+    return [
+        Job(name, {**overrides, **_own_camera(name, seed), "seed": seed}, images=images,
+            labels={**(labels or {}), "run": i} if labels is not None else {})
+        for i, seed in enumerate(seeds)
+    ]  # fmt: skip
+
+
+def table1_jobs(runs: int, images: bool) -> dict[str, list[Job]]:
+    """Each row of Table 1 ``runs`` times, the row's own settings on the scenario's, each run its own
+    seed and principal point; the rows share them run for run (common random numbers: two rows
+    differ by their calibration error, not by luck)."""
+    seeds = range(TABLE1_SEEDS, TABLE1_SEEDS + runs)
+    return {
+        label: [
+            Job(name, {**{k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)},
+                       **_own_camera(name, seed), "seed": seed},
+                images=images, labels={"block": "table1", "row": label, "run": i})
+            for i, seed in enumerate(seeds)
+        ]
+        for label, name, sets in TABLE1
+    }  # fmt: skip
+
+
+def floor_jobs(tasks: tuple[str, ...]) -> dict[str, list[Job]]:
+    """FLOOR_RUNS image-pipeline runs of each task's floor."""
+    seeds = range(FLOOR_SEEDS, FLOOR_SEEDS + FLOOR_RUNS)
+    return {name: perfect_jobs(name, seeds, True, {"block": "floor", "row": name}) for name in tasks}
+
+
+def floor_check(images: list[Outcome], floor) -> list[str]:
+    """The feature-level floor (a budget row: its p95 and interval) beside the image pipeline's p95
+    over ``images``, with its distribution-free interval: one sentence, the verdict per output."""
+    got, (t, r) = p95(images), p95_interval(images)
+    inside = [lo <= x <= hi for x, (lo, hi) in zip(floor.p95, (t, r), strict=True)]
+    verdict = ("lies within the image pipeline's interval on both" if all(inside) else
+               "does not lie within the image pipeline's interval on "
+               + " and ".join(o for o, ok in zip(("the translation", "the rotation"), inside, strict=True) if not ok))  # fmt: skip
+    return [
+        f"The feature-level floor checked against the image pipeline: over {len(images)} image-pipeline runs with "
+        f"every calibration perfect (each its own noise and principal point) the p95 is {got[0]:.2f} mm "
+        f"({t[0]:.2f}–{t[1]:.2f}) / {got[1]:.3f}° ({r[0]:.3f}–{r[1]:.3f}); the study's floor, {floor.p95[0]:.2f} mm / "
+        f"{floor.p95[1]:.3f}° over {floor.runs} feature-level runs, {verdict}"
+    ]
