@@ -144,7 +144,7 @@ def test_a_negative_focal_length_is_called_one(tmp_path):
         (["replay", "paper-table2-trans", "--set", "gains.at_zero=1e308"], "gains.at_zero: Input should be less than or equal to 1000"),
         (["sweep", "paper-table2-trans", "--vary", "camera_error=0:1e308:1e-308"], "inf values, more than --max-runs"),
         (["synth", "paper-table2-trans", "--start-time", "1e308"], "'--start-time': 1e+308 is not in the range 0<=x<=2147483647"),
-        (["report", "--tolerance-samples", "-1"], "'--tolerance-samples': -1 is not in the range x>=0"),
+        (["report", "--tolerance-samples", "-1"], "'--tolerance-samples': -1 is not in the range 0<=x<=1024"),
         (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--executor", "dask", "--scheduler", "garbage"],
          "--scheduler garbage: cannot reach the Dask scheduler"),
         (["calibrate", "intrinsics", ROOT / "calib" / "rig.yaml", "--pattern", "circles", "--rows", "6", "--cols", "6",
@@ -159,3 +159,69 @@ def test_values_that_were_internal_errors_are_refused_and_leave_nothing(tmp_path
     r = run_vservo(*args, "--out", out)
     one_line_exit_2(r, needle)
     assert not out.exists() and [p.name for p in tmp_path.iterdir()] == []
+
+
+def _frames(tmp_path: Path, visp_images: Path) -> Path:
+    frames = tmp_path / "imgs"
+    frames.mkdir()
+    for k in range(1, 4):
+        (frames / f"image.{k:04d}.pgm").write_bytes((visp_images / f"mire-2/image.{k:04d}.pgm").read_bytes())
+    return frames
+
+
+@pytest.mark.parametrize(
+    ("source", "out"),
+    [("imgs", "imgs/image.0001.pgm"), ("imgs", "imgs/new.png"), ("imgs/image.%04d.pgm", "imgs/image.0002.pgm"),
+     ("imgs/image.%04d.pgm", "imgs/image.0009.pgm"), ("imgs/*.pgm", "imgs/image.0003.pgm"), ("imgs/*.pgm", "imgs/x.pgm")],
+)  # fmt: skip
+def test_an_output_among_the_frames_of_the_source_is_refused(tmp_path, visp_images, source, out):
+    """`track SOURCE --out F` where F is one of the frames of a folder, a pattern or a glob, or a name
+    the source would read as a frame next time: exit 2 before any work, every frame as it was and
+    nothing added; a table beside the frames (imgs/tracks.csv) is no frame and is written."""
+    frames = _frames(tmp_path, visp_images)
+    before = {p.name: p.read_bytes() for p in frames.iterdir()}
+    init = ["--init", ROOT / "calib" / "mire2-init.csv", "--camera", ROOT / "calib" / "mire2.ros.yaml", "--last", "1"]
+    r = run_vservo("track", tmp_path / source, "--target", "mire2", *init, "--out", tmp_path / out)
+    one_line_exit_2(r, "that is, or would be read as, a frame of")
+    assert {p.name: p.read_bytes() for p in frames.iterdir()} == before
+    table = run_vservo("track", tmp_path / source, "--target", "mire2", *init, "--out", frames / "tracks.csv")
+    assert table.returncode == 0, table.stderr
+    assert (frames / "tracks.csv").read_text().count("\n") == 11  # the header and the 10 dots of frame 0
+
+
+def test_calibrate_refuses_to_draw_over_its_images(tmp_path, visp_images):
+    """`calibrate intrinsics g … --overlay g` would draw the overlays over the images calibrated from."""
+    views = tmp_path / "g"
+    views.mkdir()
+    for k in range(1, 4):
+        name = f"grid36-{k:02d}.pgm"
+        (views / name).write_bytes((visp_images / "calibration" / name).read_bytes())
+    before = {p.name: p.read_bytes() for p in views.iterdir()}
+    r = run_vservo("calibrate", "intrinsics", views, "--pattern", "circles", "--rows", "6", "--cols", "6",
+                   "--spacing", "0.034", "--out", tmp_path / "c.yaml", "--overlay", views)  # fmt: skip
+    one_line_exit_2(r, "--overlay")
+    assert {p.name: p.read_bytes() for p in views.iterdir()} == before and not (tmp_path / "c.yaml").exists()
+
+
+@pytest.mark.parametrize("command", ["pose", "joints"])
+def test_two_outputs_naming_one_file_are_refused(tracks, tmp_path, command):
+    """`pose … --out p.csv --mcap p.csv` (and `joints`): one would replace the other; exit 2 naming
+    both options, nothing written."""
+    p = tmp_path / "p.csv"
+    if command == "pose":
+        args = ["pose", tracks, "--target", "mire2", "--camera", ROOT / "calib" / "mire2.ros.yaml"]
+    else:
+        args = ["joints", tracks, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml"]
+    r = run_vservo(*args, "--out", p, "--mcap", p)
+    one_line_exit_2(r, "--out names the same file")
+    assert not p.exists()
+
+
+@pytest.mark.parametrize("where", ["input", "out"])
+def test_a_symlink_loop_is_a_sentence(tracks, tmp_path, where):
+    """A symlink loop as an input or as --out: exit 2 naming it, no traceback."""
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    source, out = (tmp_path / "a", tmp_path / "p.csv") if where == "input" else (tracks, tmp_path / "a")
+    r = run_vservo("pose", source, "--target", "mire2", "--camera", ROOT / "calib" / "mire2.ros.yaml", "--out", out)
+    one_line_exit_2(r, "a symlink loop")

@@ -14,6 +14,7 @@ from vservo_cli.cli.common import (
     refuse_overwriting_inputs,
 )
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import resolved
 
 app = typer.Typer(help="Calibrate the camera.", no_args_is_help=True)
 
@@ -86,7 +87,10 @@ def intrinsics(
         raise VservoError("--housing and --in-air go together: the port is calibrated in front of an in-air calibration")
     refuse_folder_outputs(overlay)
     board = Board(pattern, rows, cols, spacing)
-    refuse_overwriting_inputs(out, *image_files.expand(images), in_air)
+    views = image_files.expand(images)
+    refuse_overwriting_inputs(out, *views, in_air)
+    if overlay is not None and resolved(overlay) in {resolved(v).parent for v in views}:
+        raise VservoError(f"--overlay {overlay}: that folder holds the images calibrated from; draw them elsewhere")
     parameters = {"pattern": pattern, "rows": rows, "cols": cols, "spacing": spacing, "distortion": distortion,
                   "format": fmt}  # fmt: skip
     if housing is not None:
@@ -154,7 +158,7 @@ def rig(
     ),
     out: Path = typer.Option(..., help="Rig file to write."),
     bootstrap: int = typer.Option(
-        0, help="Also refit on this many resamplings of the frames (σ to compare)."
+        0, min=0, max=10_000, help="Also refit on this many resamplings of the frames (σ to compare)."
     ),
     verbose: bool = typer.Option(False, "--verbose", "-v", help="Print each pose's residual too."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),

@@ -4,12 +4,13 @@ import functools
 import gc
 import itertools
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Any
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.core.files import check_output
+from vservo_cli.core.files import check_output, resolved
 
 state = {"quiet": False, "debug": False}
 
@@ -92,6 +93,17 @@ def ticker(total: int | None, label: str):
     return progress(itertools.repeat(None), total, label)
 
 
+MAX_WORKERS = 1024  # --workers beyond this is a typo, not a machine: refused before a process is forked
+
+
+def note_workers(workers: int, executor: str, scheduler: str | None) -> None:
+    """Say when --workers asks for more parallel runs than this machine has cores (local processes,
+    or a local Dask cluster): no more than the cores run at a time."""
+    cores = os.cpu_count() or 1
+    if workers > cores and not (executor == "dask" and scheduler):
+        info(f"--workers {workers}: this machine has {cores} cores, so at most {cores} runs at a time")
+
+
 def refuse_folder_outputs(*folders: Path | None) -> None:
     """Output folders that exist must be folders (not a device, a FIFO or a file): exit 2 before any work."""
     for folder in folders:
@@ -99,15 +111,28 @@ def refuse_folder_outputs(*folders: Path | None) -> None:
             check_output(Path(folder), folder=True)
 
 
+def refuse_same_outputs(**outputs: Path | None) -> None:
+    """No two outputs of one command may name the same file (the last written would replace the
+    other): exit 2 naming both options, before any work."""
+    seen: dict[Path, str] = {}
+    for option, path in outputs.items():
+        if path is None:
+            continue
+        p = resolved(Path(path))
+        if p in seen:
+            raise VservoError(f"--{option} {path}: --{seen[p]} names the same file; give each output its own")
+        seen[p] = option
+
+
 def refuse_overwriting_inputs(out: Path, *inputs) -> None:
     """``--out`` (or its .meta.json) must be a regular file or not yet exist, and must not be one of
     the inputs, or the input would be replaced by the output: exit 2 naming it, before any work."""
     check_output(Path(out))
-    target = Path(out).resolve()
+    target = resolved(Path(out))
     sidecar = target.with_name(target.stem + ".meta.json")
     for given in inputs:
         if given is None:
             continue
-        p = Path(str(given)).resolve()
+        p = resolved(Path(str(given)))
         if p in (target, sidecar):
             raise VservoError(f"--out {out}: that is the input {given}; write somewhere else")

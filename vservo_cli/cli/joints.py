@@ -16,6 +16,7 @@ from vservo_cli.cli.common import (
     parse_locks,
     progress,
     refuse_overwriting_inputs,
+    refuse_same_outputs,
 )
 from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.core.names import BASE_FRAME, NO_HEAD, TARGET_FRAME
@@ -80,6 +81,7 @@ def joints(
 
     loaded()
 
+    refuse_same_outputs(out=out, mcap=mcap)
     refuse_overwriting_inputs(out, poses, rig, pantilt, robot)
     if mcap is not None:
         refuse_overwriting_inputs(mcap, poses, rig, pantilt, robot)

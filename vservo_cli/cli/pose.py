@@ -14,6 +14,7 @@ from vservo_cli.cli.common import (
     loaded,
     progress,
     refuse_overwriting_inputs,
+    refuse_same_outputs,
 )
 from vservo_cli.core.errors import FAILED, VservoError
 from vservo_cli.core.names import TARGET_FRAME
@@ -56,6 +57,7 @@ def pose(
 
     loaded()
 
+    refuse_same_outputs(out=out, mcap=mcap)
     refuse_overwriting_inputs(out, tracks, camera, target)
     if mcap is not None:
         refuse_overwriting_inputs(mcap, tracks, camera, target)

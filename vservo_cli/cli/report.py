@@ -6,28 +6,30 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, ticker
+from vservo_cli.cli.common import MAX_WORKERS, emit_json, info, note_workers, refuse_folder_outputs, ticker
 from vservo_cli.core.errors import InterruptError, VservoError
 
 
 def report(
     suite: str = typer.Option("paper", help="The suite of built-in scenarios to run."),
     out: Path | None = typer.Option(None, help="Folder for the report (default: reports/SUITE)."),
-    workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
+    workers: int = typer.Option(
+        os.cpu_count() or 1, min=1, max=MAX_WORKERS, help="Parallel runs (default, and at most, the cores)."
+    ),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     tolerance_samples: int = typer.Option(
-        8, min=0, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
+        8, min=0, max=1024, help="Base samples of the tolerance study of paper-table1 and paper-table2-trans (0: none)."
     ),
     band_samples: int = typer.Option(
-        64, min=0, help="Rough calibrations per table row for the Monte Carlo band (0: none)."
+        64, min=0, max=4096, help="Rough calibrations per table row for the Monte Carlo band (0: none)."
     ),
     pipeline: Literal["images", "features"] = typer.Option(
         "images",
         help="How the tables' runs see the dots: rendered images and the real tracker, or projected dots.",
     ),
     repeats: int = typer.Option(
-        20, min=0, help="Runs a row of Table 1 (each its own noise) its verdict is judged over (0: the table's own run)."
+        20, min=0, max=1000, help="Runs a row of Table 1 (each its own noise) its verdict is judged over (0: the table's own run)."
     ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
@@ -48,6 +50,7 @@ def report(
     from vservo_cli.reporting.report import build_report
 
     refuse_folder_outputs(out)
+    note_workers(workers, executor, scheduler)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     out = Path(out or Path("reports") / suite)

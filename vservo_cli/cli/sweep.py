@@ -7,7 +7,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, state
+from vservo_cli.cli.common import MAX_WORKERS, emit_json, info, note_workers, refuse_folder_outputs, state
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
@@ -22,7 +22,9 @@ def sweep(
     max_runs: int = typer.Option(
         100_000, min=1, max=10_000_000, help="Refuse a sweep of more runs than this (at most ten million)."
     ),
-    workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
+    workers: int = typer.Option(
+        os.cpu_count() or 1, min=1, max=MAX_WORKERS, help="Parallel runs (default, and at most, the cores)."
+    ),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     out: Path = typer.Option(..., help="Folder for results.csv (resumed if it exists)."),
@@ -44,6 +46,7 @@ def sweep(
     from vservo_cli.experiment.sweep import plan_sweep, run_sweep
 
     refuse_folder_outputs(out)
+    note_workers(workers, executor, scheduler)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     store = plan_sweep(scenario, vary, samples, seed, max_runs, out)

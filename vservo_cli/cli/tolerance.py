@@ -6,9 +6,12 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import emit_json, info, refuse_folder_outputs, ticker
+from vservo_cli.cli.common import MAX_WORKERS, emit_json, info, note_workers, refuse_folder_outputs, ticker
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
+
+
+MAX_SAMPLES = 16_384  # Saltelli base samples: 16 384 × (sources + 2) runs a task, a day on a laptop
 
 
 def tolerance(
@@ -16,11 +19,13 @@ def tolerance(
         None, metavar="SCENARIO...", help="Scenario files or built-in names."
     ),
     suite: str | None = typer.Option(None, help="Every scenario of a built-in suite instead (e.g. paper)."),
-    samples: int = typer.Option(16, help="Saltelli base samples per task to start from (runs: samples × (sources + 2))."),
-    max_samples: int = typer.Option(
-        1024, min=2, help="Double the samples while an ST's 95 % interval is wider than ±0.1, up to this."
+    samples: int = typer.Option(
+        16, min=2, max=MAX_SAMPLES, help="Saltelli base samples per task to start from (runs: samples × (sources + 2))."
     ),
-    budget_runs: int = typer.Option(200, min=20, help="Runs behind each budget's 95th percentile."),
+    max_samples: int = typer.Option(
+        1024, min=2, max=MAX_SAMPLES, help="Double the samples while an ST's 95 % interval is wider than ±0.1, up to this."
+    ),
+    budget_runs: int = typer.Option(200, min=20, max=100_000, help="Runs behind each budget's 95th percentile."),
     seed: int = typer.Option(0, min=0, help="Seed of the draws."),
     only: list[str] = typer.Option(
         [], help="Draw only these sources (repeat): camera, head, rig, arm, target, latency, plant, and under "
@@ -52,7 +57,9 @@ def tolerance(
     cost: list[str] = typer.Option(
         [], help="Relative cost of halving a source's σ, SOURCE=C (repeat; default 1 each), e.g. --cost rig=3."
     ),
-    workers: int = typer.Option(os.cpu_count() or 1, min=1, help="Parallel runs (default: the cores)."),
+    workers: int = typer.Option(
+        os.cpu_count() or 1, min=1, max=MAX_WORKERS, help="Parallel runs (default, and at most, the cores)."
+    ),
     executor: Literal["local", "dask"] = typer.Option("local", help="local processes, or Dask distributed."),
     scheduler: str | None = typer.Option(None, help="Dask scheduler address (default: a local cluster)."),
     out: Path = typer.Option(
@@ -81,7 +88,10 @@ def tolerance(
     """
     from vservo_cli.experiment.tolerance import check_target, parse_compensate, parse_costs, plan_study, study
 
+    if samples > max_samples:
+        raise VservoError(f"--samples {samples}: more than --max-samples {max_samples}; the design grows from the one up to the other")
     refuse_folder_outputs(out)
+    note_workers(workers, executor, scheduler)
     if executor == "local" and scheduler:
         raise VservoError("--scheduler goes with --executor dask")
     target = check_target(target_mm, target_deg)

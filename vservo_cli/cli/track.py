@@ -13,6 +13,7 @@ from vservo_cli.cli.common import (
     progress,
     refuse_folder_outputs,
     refuse_overwriting_inputs,
+    refuse_same_outputs,
 )
 from vservo_cli.core.errors import FAILED, InterruptError, VservoError
 
@@ -75,6 +76,7 @@ def track(
       --camera calib/mire2.ros.yaml --init calib/mire2-init.csv --out tracks.csv --poses poses.csv
     """
     from vservo_cli.experiment.pipeline import opened, recording_camera, track_recording
+    from vservo_cli.io.recording.sources import reads_as_frame
     from vservo_cli.io.tables import read_init
     from vservo_cli.io.target_file import load_target
 
@@ -89,8 +91,10 @@ def track(
             refuse_overwriting_inputs(
                 written, source, None if from_topic else camera, None if init == "auto" else init, target
             )
-    if poses is not None and Path(poses).resolve() == Path(out).resolve():
-        raise VservoError(f"{poses}: --poses and --out name the same file")
+    refuse_same_outputs(out=out, poses=poses, mcap=mcap)
+    for option, written in (("out", out), ("poses", poses), ("mcap", mcap)):
+        if written is not None and reads_as_frame(source, written):
+            raise VservoError(f"--{option} {written}: that is, or would be read as, a frame of {source}; write elsewhere")
     tgt = load_target(target)
     if tgt.tags and tgt.n_dots:
         raise VservoError(f"{target}: dots and tags; vservo track follows one kind at a time (give a target of either)")

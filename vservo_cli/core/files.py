@@ -20,6 +20,14 @@ def _kind(mode: int) -> str:
     return next((name for test, name in _KINDS if test(mode)), "not a regular file")
 
 
+def resolved(path: Path) -> Path:
+    """The absolute path with its links followed; a symlink loop is exit 2 naming the path."""
+    try:
+        return Path(path).resolve()
+    except (RuntimeError, OSError) as e:  # 3.11-3.12: RuntimeError("Symlink loop …"); 3.13: OSError(ELOOP)
+        raise VservoError(f"{path}: a symlink loop, not a file") from e
+
+
 def check_input(path: Path, what: str) -> os.stat_result:
     """The input's stat; FileNotFoundError for a missing one (its reader says which file it wanted),
     exit 2 for anything but a regular file, or a file over the limit of its kind (LIMITS)."""

@@ -152,6 +152,34 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
     return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, continuous, locked
 
 
+MAX_URDF_JOINTS = 256  # beyond it no arm; Pinocchio's parser crashes on chains of thousands
+
+
+def _check_tree(path: Path, root: ET.Element) -> None:
+    """A URDF is a tree of at most MAX_URDF_JOINTS joints: a link with two parents, or a chain that
+    comes back to itself, is exit 2 naming it, before Pinocchio (or the search for the end
+    effector) walks it for ever."""
+    joints = root.findall("joint")
+    if len(joints) > MAX_URDF_JOINTS:
+        raise VservoError(f"{path}: {len(joints)} joints; vservo loads URDFs of at most {MAX_URDF_JOINTS}")
+    parent: dict[str, str] = {}
+    for j in joints:
+        child, up = j.find("child"), j.find("parent")
+        if child is None or up is None:
+            continue  # Pinocchio names the fault
+        name = child.get("link")
+        if name in parent:
+            raise VservoError(f"{path}: link {name} is the child of two joints; a URDF is a tree")
+        parent[name] = up.get("link")
+    for start in parent:
+        seen, link = {start}, parent[start]
+        while link in parent:
+            if link in seen:
+                raise VservoError(f"{path}: the joints form a cycle through link {link}; a URDF is a tree")
+            seen.add(link)
+            link = parent[link]
+
+
 def _prepared_urdf(path: Path) -> tuple[str, set[str]]:
     """The URDF's text as the inverse models need it, and its continuous joints' names: each made
     revolute over [-π, π] for Pinocchio (which would give it two coordinates, cos and sin; the
@@ -166,6 +194,7 @@ def _prepared_urdf(path: Path) -> tuple[str, set[str]]:
         root = ET.fromstring(text)
     except ET.ParseError:
         return text, set()  # Pinocchio names the fault
+    _check_tree(path, root)
     joints = {j.get("name") for j in root.iter("joint")}
     shared = {link.get("name") for link in root.iter("link")} & joints
     continuous = [j for j in root.iter("joint") if j.get("type") == "continuous"]

@@ -290,7 +290,7 @@ class PlantModel(Strict):
     dead_band: float = Field(default=1e-4, ge=0)
     saturation: float = Field(default=0.5, gt=0)
     lag: float = Field(default=0.04, ge=0)
-    delay_steps: int = Field(default=0, ge=0)
+    delay_steps: int = Field(default=0, ge=0, le=10_000)  # a buffer of that many commands
     noise: float = Field(default=1e-4, ge=0)
 
 

@@ -23,6 +23,8 @@ def execute(
     todo = [j for j in store.jobs if not store.done(j)]
     if not todo:
         return 0
+    if not (executor == "dask" and scheduler):  # processes of this machine: no more than its cores, or the runs
+        workers = max(1, min(workers, len(todo), os.cpu_count() or 1))
     results = _dask(todo, workers, scheduler) if executor == "dask" else _local(todo, workers)
     try:
         for job, outcome in results:

@@ -11,6 +11,7 @@ import yaml
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment.scenario import build, load_scenario
+from vservo_cli.io.schema import load_yaml
 
 NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?")
 
@@ -47,9 +48,9 @@ def parse_values(text: str, key: str, max_runs: int = MAX_RUNS) -> list:
             values.append(int(item) if INTEGER.fullmatch(item.strip()) else float(item))
             continue
         try:
-            values.append(yaml.safe_load(item))
-        except yaml.YAMLError:
-            raise VservoError(f"--vary {key}={text}: {item.strip()!r} is not a value") from None
+            values.append(load_yaml(item))  # bounded as --set's values are: no alias bomb, no depth
+        except yaml.YAMLError as e:
+            raise VservoError(f"--vary {key}={text[:80]}: {item.strip()[:40]!r} is not a value ({e})") from None
     return values
 
 

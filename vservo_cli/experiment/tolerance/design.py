@@ -15,13 +15,13 @@ import zlib
 from dataclasses import dataclass, field
 
 import numpy as np
-import yaml
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.experiment.scenario import load_scenario, truth
 from vservo_cli.experiment.scenario.schema import compensated
 from vservo_cli.experiment.sweep.jobs import Job
 from vservo_cli.experiment.tolerance.errors import SOURCES, Variable, housing_variables, params, variables
+from vservo_cli.io.schema import load_yaml
 
 BUDGET_RUNS = 200  # the runs behind each Monte Carlo figure (a floor, a budget's point, a yield)
 NOISE = Variable("noise", "noise", 1.0)  # u ∈ [0, 1): the run's seed, whence its pixel and plant noise
@@ -112,7 +112,7 @@ class Task:
     @functools.cached_property
     def overrides(self) -> dict:
         """The task's own --set values, read once."""
-        return {k: yaml.safe_load(v) for k, v in (a.split("=", 1) for a in self.sets)}
+        return {k: load_yaml(v) for k, v in (a.split("=", 1) for a in self.sets)}
 
     def sobol_jobs(self) -> list[Job]:
         """The Saltelli design's runs (made once: the study reads them several times)."""

@@ -1,0 +1,101 @@
+"""Hostile input, third pass (issue 41): no fork storm, no unbounded count, no alias bomb in --vary,
+no URDF walked for ever; each refused with one line before any run, or bounded and said."""
+
+import os
+from pathlib import Path
+
+import pytest
+
+from tests.helpers import read_csv, run_vservo
+
+ROOT = Path(__file__).resolve().parents[2]
+BOMB = "[&a [x,x,x,x,x,x,x,x,x], " + ", ".join(
+    f"&{b} [{', '.join([f'*{a}'] * 9)}]" for a, b in zip("abcdef", "bcdefg", strict=True)
+) + "]"  # 9^7 = 4.8 million values once expanded
+
+
+def one_line_exit_2(r, needle: str) -> None:
+    assert r.returncode == 2, r.stderr
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and needle in lines[0] and "Traceback" not in r.stderr, r.stderr
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["sweep", "paper-table2-trans", "--vary", "seed=1,2"], ["tolerance", "paper-table2-trans"], ["report"]],
+)
+@pytest.mark.parametrize("workers", ["1000000000", "1" + "0" * 30])
+def test_absurd_workers_are_refused_before_a_process_is_forked(tmp_path, args, workers):
+    """--workers 10^9 forked about 100 processes a second; 10^30 was an OverflowError."""
+    r = run_vservo(*args, "--workers", workers, "--out", tmp_path / "o")
+    one_line_exit_2(r, f"'--workers': {workers} is not in the range 1<=x<=1024")
+    assert not (tmp_path / "o").exists()
+
+
+def test_more_workers_than_cores_run_as_many_as_the_cores_and_say_so(tmp_path):
+    """--workers 1000 on a 2-run sweep: the runs are made (no more processes than the cores or the
+    runs), and a line says how many run at once; the results are those of one worker."""
+    args = ["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--vary", "max_iterations=5"]
+    many = run_vservo(*args, "--workers", "1000", "--out", tmp_path / "many")
+    one = run_vservo(*args, "--workers", "1", "--out", tmp_path / "one")
+    assert many.returncode == one.returncode == 0, many.stderr
+    cores = os.cpu_count() or 1
+    assert f"--workers 1000: this machine has {cores} cores, so at most {cores} runs at a time" in many.stderr
+    assert read_csv(tmp_path / "many" / "results.csv") == read_csv(tmp_path / "one" / "results.csv")
+
+
+def test_an_alias_bomb_in_a_vary_value_is_refused(tmp_path):
+    """--vary reads its values with --set's bounded loader: a billion-laughs list is refused at once."""
+    r = run_vservo("sweep", "paper-table2-trans", "--vary", f"seed={BOMB}", "--out", tmp_path / "o")
+    one_line_exit_2(r, "more than 100000 values once its aliases are expanded")
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["tolerance", "paper-table2-trans", "--samples", "1000000000"], "'--samples': 1000000000 is not in the range 2<=x<=16384"),
+        (["tolerance", "paper-table2-trans", "--samples", "8", "--max-samples", "2"], "--samples 8: more than --max-samples 2"),
+        (["tolerance", "paper-table2-trans", "--budget-runs", "1000000000"], "'--budget-runs': 1000000000 is not in the range"),
+        (["report", "--band-samples", "1000000000000"], "'--band-samples': 1000000000000 is not in the range 0<=x<=4096"),
+        (["report", "--repeats", "1000000"], "'--repeats': 1000000 is not in the range 0<=x<=1000"),
+        (["replay", "paper-table2-trans", "--set", "plant.delay_steps=1000000000"], "plant.delay_steps: Input should be less than or equal to 10000"),
+    ],
+)  # fmt: skip
+def test_unbounded_counts_are_refused_before_anything_is_allocated(tmp_path, args, needle):
+    r = run_vservo(*args, "--out", tmp_path / "o")
+    one_line_exit_2(r, needle)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("count", ["1000000000", "-1"])
+def test_calibrate_rigs_bootstrap_is_bounded(tmp_path, count):
+    r = run_vservo("calibrate", "rig", tmp_path / "poses.csv", "--joints", tmp_path / "j.csv", "--robot", "gantry6",
+                   "--out", tmp_path / "rig.yaml", "--bootstrap", count)  # fmt: skip
+    one_line_exit_2(r, f"'--bootstrap': {count} is not in the range 0<=x<=10000")
+
+
+def _urdf(joints: list[tuple[str, str]], links: int) -> str:
+    axis = '<axis xyz="0 0 1"/><limit lower="-1" upper="1" effort="1" velocity="1"/>'
+    return ('<robot name="r">' + "".join(f'<link name="l{i}"/>' for i in range(links)) + "".join(
+        f'<joint name="j{k}" type="revolute"><parent link="{a}"/><child link="{b}"/>{axis}</joint>'
+        for k, (a, b) in enumerate(joints)) + "</robot>")  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("joints", "links", "needle"),
+    [
+        ([("l0", "l1"), ("l1", "l2"), ("l2", "l1")], 3, "link l1 is the child of two joints; a URDF is a tree"),
+        ([("l1", "l2"), ("l2", "l1")], 3, "the joints form a cycle through link l2"),
+        ([(f"l{i}", f"l{i + 1}") for i in range(5000)], 5001, "5000 joints; vservo loads URDFs of at most 256"),
+    ],
+    ids=["two parents", "a loop", "5000 joints"],
+)
+def test_a_urdf_that_is_no_tree_or_too_long_is_refused_before_pinocchio(tmp_path, joints, links, needle):
+    """A kinematic cycle looped for ever in the search for the end effector; 5 000 joints crashed
+    Pinocchio's parser (rc −11)."""
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(_urdf(joints, links))
+    poses = tmp_path / "poses.csv"
+    poses.write_text("frame,t,stamp_ns,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n")
+    r = run_vservo("joints", poses, "--robot", urdf, "--rig", ROOT / "calib" / "rig.yaml", "--out", tmp_path / "j.csv")
+    one_line_exit_2(r, needle)
