@@ -10,7 +10,6 @@ from vservo_cli.cli.common import MAX_WORKERS, emit_json, info, note_workers, re
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
-
 MAX_SAMPLES = 16_384  # Saltelli base samples: 16 384 × (sources + 2) runs a task, a day on a laptop
 
 
