@@ -99,3 +99,39 @@ def test_a_urdf_that_is_no_tree_or_too_long_is_refused_before_pinocchio(tmp_path
     poses.write_text("frame,t,stamp_ns,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n")
     r = run_vservo("joints", poses, "--robot", urdf, "--rig", ROOT / "calib" / "rig.yaml", "--out", tmp_path / "j.csv")
     one_line_exit_2(r, needle)
+
+
+@pytest.mark.parametrize(
+    ("scenario", "assignment", "key"),
+    [
+        ("paper-table2-trans", "plant.noise=.nan", "plant.noise"),
+        ("paper-table2-trans", "plant.gain_error=.inf", "plant.gain_error"),
+        ("paper-table2-trans", "plant.gains=[1, 1, .nan, 1, 1, 1]", "plant.gains.2"),
+        ("paper-table2-trans", "plant.dead_band=.inf", "plant.dead_band"),
+        ("paper-table2-trans", "plant.saturation=.inf", "plant.saturation"),
+        ("paper-table2-trans", "plant.lag=.nan", "plant.lag"),
+        ("paper-table2-trans", "pantilt0=[.nan, 0]", "pantilt0.0"),
+        ("paper-table2-trans", "errors.arm.offsets=[.inf, 0, 0, 0, 0, 0]", "errors.arm.offsets.0"),
+        ("paper-table2-trans", "errors.latency=.inf", "errors.latency"),
+        ("paper-table2-trans", "errors.target.scale=-1", "errors.target.scale"),
+        ("paper-table2-trans", "errors.target.scale=.nan", "errors.target.scale"),
+        ("paper-table2-trans", "errors.target.dots=.inf", "errors.target.dots"),
+        ("paper-table2-trans", "errors.housing.distance=.inf", "errors.housing.distance"),
+        ("paper-table2-trans", "camera.width=1", "camera.width"),
+        ("paper-table2-trans", "camera.height=100000", "camera.height"),
+        ("paper-table2-trans", "camera.housing={kind: flat, normal: [1, 0, 0]}", "camera.housing.normal"),
+        ("paper-table2-trans", "camera.housing={kind: flat, normal: [0, 0, -1]}", "camera.housing.normal"),
+        ("paper-table2-trans", "camera.housing={kind: flat, thickness: .inf}", "camera.housing.thickness"),
+        ("paper-table2-trans", "camera.housing={kind: flat, distance: 1e9}", "camera.housing.distance"),
+        ("paper-table2-trans", "camera.housing={kind: dome, radius: .inf}", "camera.housing.radius"),
+        ("paper-peg-in-hole", "peg.peg_radius_mm=.inf", "peg.peg_radius_mm"),
+        ("paper-table1", "task.learn_q=[.nan, 0, 0, 0, 0, 0]", "task.learn_q.0"),
+        ("paper-table1", "task.learn_q=[0, 0]", "task.learn_q has 2 values; gantry6 has 6 joints"),
+    ],
+)  # fmt: skip
+def test_every_number_of_a_scenario_is_finite_and_in_range(tmp_path, scenario, assignment, key):
+    """A NaN, an infinity or a value out of its stated range is exit 2 naming the key, before the
+    loop runs (these ran to a loop status, exit 1, or crashed the renderer)."""
+    r = run_vservo("replay", scenario, "--set", assignment, "--out", tmp_path / "o")
+    one_line_exit_2(r, key)
+    assert not (tmp_path / "o").exists()

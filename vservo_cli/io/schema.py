@@ -24,7 +24,7 @@ from vservo_cli.robot.head import PanTilt, Rig
 
 
 class Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)  # every number of a file finite
 
 
 def three(v: list[float]) -> list[float]:
@@ -53,18 +53,26 @@ class PoseModel(Strict):
         return from_pose(np.array(self.t, dtype=float), np.array(self.thetau, dtype=float))
 
 
+def facing(v: list[float]) -> list[float]:
+    """A flat port's normal within 60° of the optical axis: one turned further sends rays past the
+    port (or back into the housing)."""
+    if v[2] < 0.5 * math.sqrt(sum(x * x for x in v)):
+        raise ValueError(f"the port's normal {v} is more than 60° from the optical axis (0, 0, 1)")
+    return v
+
+
 class HousingModel(Strict):
     """DESIGN's ``housing:`` block (under water): the port, the glass and the medium; m, indices."""
 
     kind: Literal["none", "flat", "dome"] = "none"
     medium_index: float = Field(default=1.333, ge=1.0, le=2.0)
     glass_index: float = Field(default=1.49, ge=1.0, le=3.0)
-    thickness: float = Field(default=0.01, ge=0.0)
-    distance: float = Field(default=0.02, ge=0.0)
+    thickness: float = Field(default=0.01, ge=0.0, le=0.2)
+    distance: float = Field(default=0.02, ge=0.0, le=1.0)
     normal: list[float] = [0.0, 0.0, 1.0]
-    radius: float = Field(default=0.05, gt=0.0)
+    radius: float = Field(default=0.05, gt=0.0, le=1.0)
     offset: list[float] = [0.0, 0.0, 0.0]
-    _check = field_validator("normal")(nonzero_axis)
+    _check = field_validator("normal")(lambda v: facing(nonzero_axis(v)))
     _check_offset = field_validator("offset")(three)
 
 

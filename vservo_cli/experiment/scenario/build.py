@@ -135,6 +135,9 @@ def truth(sc: Scenario) -> Truth:
     q0 = np.array(sc.q0, dtype=float)
     if len(q0) != robot.nq:
         raise VservoError(f"{sc.name}: q0 has {len(q0)} values; {sc.robot} has {robot.nq} joints")
+    learn_q = getattr(sc.task, "learn_q", None)
+    if learn_q is not None and len(learn_q) != robot.nq:
+        raise VservoError(f"{sc.name}: task.learn_q has {len(learn_q)} values; {sc.robot} has {robot.nq} joints")
     if sc.plant.gains is not None and len(sc.plant.gains) != robot.nq:
         raise VservoError(
             f"{sc.name}: plant.gains: {len(sc.plant.gains)} values; {sc.robot} has {robot.nq} joints"

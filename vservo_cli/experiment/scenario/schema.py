@@ -14,6 +14,9 @@ from vservo_cli.io.schema import HousingModel, PoseModel, RigModel, Strict, thre
 Frame = Literal["object", "camera", "reference"]
 
 
+MAX_RENDER_SIDE = 8192  # px: a frame of 8192² is 64 MiB of grey levels, the renderer's supersampling more
+
+
 class WaterModel(Strict):
     """DESIGN's ``water:`` block (the truth's): a preset of `sim.water`, any of its values changed;
     attenuation 1/m, backscatter a grey level, blur px of σ a metre of range, snow particles a frame,
@@ -32,8 +35,8 @@ class CameraModel(Strict):
     py: float = Field(gt=0)
     u0: float
     v0: float
-    width: int = Field(gt=0)
-    height: int = Field(gt=0)
+    width: int = Field(ge=16, le=MAX_RENDER_SIDE)  # what the renderer can draw, and hold in memory
+    height: int = Field(ge=16, le=MAX_RENDER_SIDE)
     housing: HousingModel = HousingModel()  # the truth's; the controller believes the in-air pinhole
 
 
@@ -89,8 +92,8 @@ class TargetErrors(Strict):
     """The believed dots: scaled by 1 + scale, then each moved by ``offsets`` (one [x, y, z] per dot,
     m) or, without them, by a draw of σ = ``dots`` m from the scenario's seed."""
 
-    dots: float = Field(default=0.0, ge=0)
-    scale: float = 0.0
+    dots: float = Field(default=0.0, ge=0, le=1.0)  # m
+    scale: float = Field(default=0.0, gt=-1.0, le=1.0)  # relative: -1 would shrink the target to a point
     offsets: list[list[float]] = []
     _check = field_validator("offsets")(lambda v: [three(x) for x in v])
 
@@ -100,7 +103,7 @@ class HousingErrors(Strict):
     turned by this θu (rad), the dome's centre moved (m), the medium's index off by this much
     (temperature and salinity move it in the third decimal)."""
 
-    distance: float = 0.0
+    distance: float = Field(default=0.0, ge=-1.0, le=1.0)  # m
     normal: list[float] = [0.0, 0.0, 0.0]
     offset: list[float] = [0.0, 0.0, 0.0]
     medium_index: float = Field(default=0.0, ge=-0.3, le=0.3)
@@ -115,7 +118,7 @@ class ErrorsModel(Strict):
     rig: RigErrorModel = RigErrorModel()
     arm: ArmErrors = ArmErrors()
     target: TargetErrors = TargetErrors()
-    latency: float = Field(default=0.0, ge=0)  # s: the image the controller gets is that old
+    latency: float = Field(default=0.0, ge=0, le=10.0)  # s: the image the controller gets is that old
     housing: HousingErrors = HousingErrors()
 
 
@@ -253,10 +256,10 @@ class PegModel(Strict):
     origin there (the operator learnt the image with the peg aligned and held above the post, so
     that the approach stays clear of it)."""
 
-    peg_radius_mm: float = Field(default=50.0, gt=0)
-    post_radius_mm: float = Field(default=40.0, gt=0)
-    depth_mm: float = Field(default=50.0, gt=0)  # how far the peg must go over the post
-    above_mm: float = Field(default=0.0, ge=0)  # the learnt rim's height over the post's top
+    peg_radius_mm: float = Field(default=50.0, gt=0, le=1e4)
+    post_radius_mm: float = Field(default=40.0, gt=0, le=1e4)
+    depth_mm: float = Field(default=50.0, gt=0, le=1e4)  # how far the peg must go over the post
+    above_mm: float = Field(default=0.0, ge=0, le=1e4)  # the learnt rim's height over the post's top
 
 
 class VelocityTask(Strict):
@@ -283,15 +286,13 @@ class GainModel(Strict):
 
 
 class PlantModel(Strict):
-    gain_error: float = Field(
-        default=0.05, ge=0
-    )  # σ of each joint's velocity gain error, drawn with the seed
-    gains: list[float] | None = None  # or each joint's velocity gain itself (1 = exact)
-    dead_band: float = Field(default=1e-4, ge=0)
-    saturation: float = Field(default=0.5, gt=0)
-    lag: float = Field(default=0.04, ge=0)
+    gain_error: float = Field(default=0.05, ge=0, le=1.0)  # σ of each joint's velocity gain error, drawn with the seed
+    gains: list[Annotated[float, Field(ge=0, le=10.0)]] | None = None  # or each joint's velocity gain itself (1 = exact)
+    dead_band: float = Field(default=1e-4, ge=0, le=1.0)  # rad/s or m/s
+    saturation: float = Field(default=0.5, gt=0, le=100.0)
+    lag: float = Field(default=0.04, ge=0, le=10.0)  # s
     delay_steps: int = Field(default=0, ge=0, le=10_000)  # a buffer of that many commands
-    noise: float = Field(default=1e-4, ge=0)
+    noise: float = Field(default=1e-4, ge=0, le=1.0)
 
 
 class ConvergenceModel(Strict):
