@@ -135,3 +135,45 @@ def test_every_number_of_a_scenario_is_finite_and_in_range(tmp_path, scenario, a
     r = run_vservo("replay", scenario, "--set", assignment, "--out", tmp_path / "o")
     one_line_exit_2(r, key)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_joint_axis_of_zeros_is_refused(tmp_path):
+    """`<axis xyz="0 0 0"/>` gave the same results as the axis it replaced (Pinocchio's default)."""
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(_urdf([("l0", "l1")], 2).replace('<axis xyz="0 0 1"/>', '<axis xyz="0 0 0"/>'))
+    poses = tmp_path / "poses.csv"
+    poses.write_text("frame,t,stamp_ns,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n")
+    r = run_vservo("joints", poses, "--robot", urdf, "--rig", ROOT / "calib" / "rig.yaml", "--out", tmp_path / "j.csv")
+    one_line_exit_2(r, "joint j0's axis '0 0 0' is no direction")
+
+
+@pytest.mark.parametrize(
+    ("args", "needle"),
+    [
+        (["synth", "paper-table2-trans", "--start-time", "nan"], "'--start-time': nan is not a finite number"),
+        (["synth", "calibration", "--noise", "nan"], "'--noise': nan is not a finite number"),
+        (["tolerance", "paper-table2-trans", "--target-mm", "inf"], "'--target-mm': inf is not a finite number"),
+        (["tolerance", "paper-table2-trans", "--yield", "nan"], "'--yield': nan is not a finite number"),
+    ],
+)
+def test_a_number_option_that_is_not_finite_is_refused(tmp_path, args, needle):
+    """click's ranges let NaN through (every comparison with it is false): each float option checks."""
+    r = run_vservo(*args, "--out", tmp_path / "o")
+    one_line_exit_2(r, needle)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize(("option", "value"), [("--image-scale", "nan"), ("--image-scale", "inf"), ("--topic", "/cam")])
+def test_track_refuses_a_scale_that_is_not_finite_and_a_topic_without_a_recording(tmp_path, visp_images, option, value):
+    r = run_vservo("track", visp_images / "mire-2" / "image.%04d.pgm", "--target", "mire2", option, value,
+                   "--out", tmp_path / "t.csv")  # fmt: skip
+    one_line_exit_2(r, "not a finite number" if option == "--image-scale" else "is no recording")
+
+
+@pytest.mark.parametrize(("q0", "needle"), [("", "--q0 has 0 values"), ("nan,0,0,0,0,0", "finite")])
+def test_joints_refuses_an_empty_or_nan_q0(tmp_path, q0, needle):
+    poses = tmp_path / "poses.csv"
+    poses.write_text("frame,t,stamp_ns,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n")
+    r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--q0", q0,
+                   "--max-skew", "0.01", "--out", tmp_path / "j.csv")  # fmt: skip
+    one_line_exit_2(r, needle)

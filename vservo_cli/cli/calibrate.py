@@ -8,6 +8,7 @@ import typer
 from vservo_cli.cli.common import (
     all_or_nothing,
     emit_json,
+    finite,
     info,
     parse_locks,
     refuse_folder_outputs,
@@ -33,7 +34,7 @@ def intrinsics(
     ),
     cols: int = typer.Option(..., help="Inner corners per row (chessboard) or circles per row (grids)."),
     spacing: float = typer.Option(
-        ..., help="Corner or circle spacing in metres (acircles: half the in-row gap)."
+        ..., callback=finite, help="Corner or circle spacing in metres (acircles: half the in-row gap)."
     ),
     out: Path = typer.Option(..., help="Camera file to write."),
     fmt: Literal["ros", "opencv", "visp"] = typer.Option(
@@ -56,10 +57,10 @@ def intrinsics(
         None, "--in-air", metavar="CAMERA", help="With --housing: the camera's in-air calibration, whose "
         "intrinsics are kept (a housing block of the same kind in it is the fit's start and its fixed parts).",
     ),
-    medium_index: float | None = typer.Option(None, min=1.0, max=2.0, help="With --housing: the water's index (default 1.333)."),
-    glass_index: float | None = typer.Option(None, min=1.0, max=3.0, help="With --housing: the port glass's index (default 1.49)."),
-    thickness: float | None = typer.Option(None, min=0.0, max=0.2, help="With --housing: the port's glass thickness, m (default 0.01)."),
-    radius: float | None = typer.Option(None, min=0.001, max=1.0, help="With --housing dome: the dome's inner radius, m (default 0.05)."),
+    medium_index: float | None = typer.Option(None, min=1.0, max=2.0, callback=finite, help="With --housing: the water's index (default 1.333)."),
+    glass_index: float | None = typer.Option(None, min=1.0, max=3.0, callback=finite, help="With --housing: the port glass's index (default 1.49)."),
+    thickness: float | None = typer.Option(None, min=0.0, max=0.2, callback=finite, help="With --housing: the port's glass thickness, m (default 0.01)."),
+    radius: float | None = typer.Option(None, min=0.001, max=1.0, callback=finite, help="With --housing dome: the dome's inner radius, m (default 0.05)."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Calibrate px, py, u0, v0 and distortion from views of a planar pattern; or, under water with

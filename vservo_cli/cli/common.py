@@ -40,6 +40,17 @@ def loaded() -> None:
     gc.freeze()
 
 
+def finite(value: float | None) -> float | None:
+    """A number option's check: NaN and infinities are refused (click's ranges let NaN through)."""
+    import math
+
+    import typer
+
+    if value is not None and not math.isfinite(value):
+        raise typer.BadParameter(f"{value} is not a finite number")
+    return value
+
+
 def parse_locks(items: list[str]) -> dict[str, float]:
     """--lock JOINT=VALUE options as {joint: value (rad or m)}; exit 2 naming a malformed one."""
     import math

@@ -11,6 +11,7 @@ from vservo_cli.cli.common import (
     TARGET_FRAME_HELP,
     all_or_nothing,
     emit_json,
+    finite,
     info,
     loaded,
     parse_locks,
@@ -42,7 +43,7 @@ def joints(
         None, help="Joint values 'q0,q1,...' near the first frame's solution (the branch)."
     ),
     max_skew: float = typer.Option(
-        0.005, min=0, help="A --pantilt recording: the head's angles are interpolated at each image's stamp "
+        0.005, min=0, callback=finite, help="A --pantilt recording: the head's angles are interpolated at each image's stamp "
         "from the JointState messages around it; a frame whose nearest message is further than this (s) is "
         "no-head (the head may have moved meanwhile, which would go into the pose)."
     ),
@@ -88,7 +89,7 @@ def joints(
     held = parse_locks(lock)
     arm = load_robot(robot, ee_frame, held)
     the_rig = read_rig(rig)
-    start = _parse_q0(q0, arm.nq) if q0 else None
+    start = _parse_q0(q0, arm.nq) if q0 is not None else None
     rows_in = read_poses(poses)
     head = head_angles(pantilt, topic, rows_in, (pan_joint, tilt_joint), max_skew)
     angles = [head(r) for r in rows_in]

@@ -5,7 +5,7 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import all_or_nothing, emit_json, info, refuse_folder_outputs, ticker
+from vservo_cli.cli.common import all_or_nothing, emit_json, finite, info, refuse_folder_outputs, ticker
 
 
 @all_or_nothing
@@ -17,7 +17,7 @@ def synth(
         "mcap", "--format", help="mcap, ros1, ros2 or images."
     ),
     start_time: float = typer.Option(
-        1704067200.0, min=0, max=2**31 - 1, help="Epoch time (s) of the first frame's stamp (default "
+        1704067200.0, min=0, max=2**31 - 1, callback=finite, help="Epoch time (s) of the first frame's stamp (default "
         "2024-01-01T00:00:00Z; the run must end by 2038-01-19, 2^31 - 1 s, as ROS stamps' signed 32-bit seconds hold)."
     ),
     ros2_version: int = typer.Option(
@@ -32,7 +32,7 @@ def synth(
         "underwater scenarios' flat or dome port.",
     ),
     views: int = typer.Option(20, min=3, max=200, help="synth calibration: how many views of the board."),
-    noise: float = typer.Option(2.0, min=0.0, max=50.0, help="synth calibration: image noise σ, grey levels."),
+    noise: float = typer.Option(2.0, min=0.0, max=50.0, callback=finite, help="synth calibration: image noise σ, grey levels."),
     seed: int = typer.Option(0, min=0, help="synth calibration: the views' and the noise's seed."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:

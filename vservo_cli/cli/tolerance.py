@@ -6,7 +6,15 @@ from typing import Literal
 
 import typer
 
-from vservo_cli.cli.common import MAX_WORKERS, emit_json, info, note_workers, refuse_folder_outputs, ticker
+from vservo_cli.cli.common import (
+    MAX_WORKERS,
+    emit_json,
+    finite,
+    info,
+    note_workers,
+    refuse_folder_outputs,
+    ticker,
+)
 from vservo_cli.core import interrupts
 from vservo_cli.core.errors import InterruptError, VservoError
 
@@ -42,11 +50,11 @@ def tolerance(
         "the believed housing's errors (a refractive belief's).",
     ),
     target_mm: float = typer.Option(
-        5.0, help="Precision to reach: the 95th percentile of the translation error (mm)."
+        5.0, callback=finite, help="Precision to reach: the 95th percentile of the translation error (mm)."
     ),
-    target_deg: float = typer.Option(1.0, help="... and of the rotation error (deg)."),
+    target_deg: float = typer.Option(1.0, callback=finite, help="... and of the rotation error (deg)."),
     yield_target: float = typer.Option(
-        0.95, "--yield", help="The allocation's yield: the fraction of rough systems within the target it must reach."
+        0.95, "--yield", callback=finite, help="The allocation's yield: the fraction of rough systems within the target it must reach."
     ),
     compensate: list[str] = typer.Option(
         [], help="What may be adjusted besides the calibration, searched where the floor misses: KEY=LO:HI "

@@ -8,6 +8,7 @@ from vservo_cli.cli.common import (
     CAMERA_FRAME_HELP,
     all_or_nothing,
     emit_json,
+    finite,
     info,
     loaded,
     progress,
@@ -45,7 +46,7 @@ def track(
         "run (needs the camera).",
     ),
     image_scale: float | None = typer.Option(
-        None, min=0, help="A recording's 16-bit images: times this to 8 bits (default: ÷256, as cv_bridge does; "
+        None, min=0, callback=finite, help="A recording's 16-bit images: times this to 8 bits (default: ÷256, as cv_bridge does; "
         "1 for a camera whose 16-bit values hold 8 bits)."
     ),
     overlay: Path | None = typer.Option(None, help="Folder for each frame with the dots drawn."),
@@ -101,6 +102,8 @@ def track(
     if tgt.tags and init != "auto":
         raise VservoError(f"--init {init}: a target of tags needs none, each tag carries its id")
     with opened(source) as rec:
+        if rec is None and topic is not None:
+            raise VservoError(f"--topic {topic}: {source} is no recording (a bag or an MCAP); its frames have no topic")
         if rec is not None:
             rec.image_scale = image_scale
         chosen = recording_camera(rec, source, camera, camera_name)

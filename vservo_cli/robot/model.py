@@ -162,6 +162,15 @@ def _check_tree(path: Path, root: ET.Element) -> None:
     joints = root.findall("joint")
     if len(joints) > MAX_URDF_JOINTS:
         raise VservoError(f"{path}: {len(joints)} joints; vservo loads URDFs of at most {MAX_URDF_JOINTS}")
+    for j in joints:
+        axis = j.find("axis")
+        if j.get("type") != "fixed" and axis is not None:
+            try:
+                xyz = [float(x) for x in axis.get("xyz", "1 0 0").split()]
+            except ValueError:
+                xyz = []
+            if len(xyz) != 3 or not all(math.isfinite(x) for x in xyz) or not any(xyz):
+                raise VservoError(f"{path}: joint {j.get('name')}'s axis {axis.get('xyz')!r} is no direction (three finite numbers, not all zero)")
     parent: dict[str, str] = {}
     for j in joints:
         child, up = j.find("child"), j.find("parent")
