@@ -93,8 +93,8 @@ def test_an_input_over_its_size_limit_is_refused(tracks, tmp_path):
     [
         (["tolerance", "paper-table1", "--target-mm", "-1"], "--target-mm -1.0: a target is a positive, finite error"),
         (["tolerance", "paper-table1", "--target-mm", "0"], "--target-mm 0.0: a target is a positive"),
-        (["tolerance", "paper-table1", "--target-mm", "nan"], "--target-mm nan: a target is a positive"),
-        (["tolerance", "paper-table1", "--target-deg", "inf"], "--target-deg inf: a target is a positive"),
+        (["tolerance", "paper-table1", "--target-mm", "nan"], "'--target-mm': nan is not a finite number"),
+        (["tolerance", "paper-table1", "--target-deg", "inf"], "'--target-deg': inf is not a finite number"),
         (["tolerance", "paper-table1", "--seed", "-1"], "--seed': -1 is not in the range x>=0"),
         (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--seed", "-5"], "--seed': -5 is not in the range x>=0"),
         (["replay", "paper-table2-trans", "--set", "seed=-1"], "seed: Input should be greater than or equal to 0"),
@@ -148,7 +148,7 @@ def test_a_negative_focal_length_is_called_one(tmp_path):
         (["sweep", "paper-table2-trans", "--vary", "camera_error=0,0.1", "--executor", "dask", "--scheduler", "garbage"],
          "--scheduler garbage: cannot reach the Dask scheduler"),
         (["calibrate", "intrinsics", ROOT / "calib" / "rig.yaml", "--pattern", "circles", "--rows", "6", "--cols", "6",
-          "--spacing", "inf"], "--spacing must be a positive, finite length"),
+          "--spacing", "inf"], "'--spacing': inf is not a finite number"),
     ],
 )
 def test_values_that_were_internal_errors_are_refused_and_leave_nothing(tmp_path, args, needle):

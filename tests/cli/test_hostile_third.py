@@ -177,3 +177,53 @@ def test_joints_refuses_an_empty_or_nan_q0(tmp_path, q0, needle):
     r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--q0", q0,
                    "--max-skew", "0.01", "--out", tmp_path / "j.csv")  # fmt: skip
     one_line_exit_2(r, needle)
+
+
+@pytest.fixture(scope="module")
+def poses(tmp_path_factory, visp_images) -> Path:
+    """poses.csv of mire-2's first three frames."""
+    d = tmp_path_factory.mktemp("poses")
+    cam = ROOT / "calib" / "mire2.ros.yaml"
+    assert run_vservo("track", visp_images / "mire-2" / "image.%04d.pgm", "--target", "mire2", "--camera", cam,
+                      "--init", ROOT / "calib" / "mire2-init.csv", "--last", "3", "--out", d / "t.csv",
+                      "--poses", d / "p.csv").returncode == 0  # fmt: skip
+    return d / "p.csv"
+
+
+@pytest.mark.parametrize(
+    ("extra", "needle"),
+    [
+        (["--ee-frame", "base_link"], "no joint is left to move base_link"),
+        ([x for j in ("x", "y", "z", "q4", "q5", "q6") for x in ("--lock", f"{j}=0")], "no joint is left to move flange"),
+        (["--lock", "x=1e9"], "--lock x=1e+09: beyond the joint's limits [-0.7, 0.65]"),
+    ],
+    ids=["the base as the end effector", "every joint locked", "a lock beyond the limits"],
+)
+def test_an_arm_with_no_joint_left_is_refused(poses, tmp_path, extra, needle):
+    """These were ValueErrors of the kernels (a 0-joint arm, a 5-joint arm through the 6-joint closed form)."""
+    r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", *extra,
+                   "--out", tmp_path / "j.csv")  # fmt: skip
+    one_line_exit_2(r, needle)
+
+
+def test_a_held_joint_is_solved_numerically_not_by_the_six_joint_closed_form(poses, tmp_path):
+    """gantry6 with x held: a 5-joint arm, its frames solved (or not) by the numeric inverse model,
+    each a status, exit 0 or 1, never the kernel's shape error."""
+    r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--lock", "x=0",
+                   "--out", tmp_path / "j.csv")  # fmt: skip
+    assert r.returncode in (0, 1) and "internal error" not in r.stderr, r.stderr
+    assert len(read_csv(tmp_path / "j.csv")) == len(read_csv(poses))
+
+
+def test_sweep_into_the_current_folder_and_report_of_another_suite(tmp_path):
+    """`sweep … --out .` (the lock file was named from ''), `report --suite underwater` (an internal
+    ValueError), an `extends:` chain of 100 files (RecursionError at 1 500)."""
+    r = run_vservo("sweep", "paper-table2-trans", "--vary", "max_iterations=3", "--out", ".", cwd=tmp_path)
+    assert r.returncode in (0, 1) and len(read_csv(tmp_path / "results.csv")) == 1, r.stderr
+    assert not list(tmp_path.parent.glob(f".{tmp_path.name}.lock"))
+    one_line_exit_2(run_vservo("report", "--suite", "underwater", "--out", tmp_path / "r"),
+                    "--suite underwater: only the paper suite has tables to lay out")  # fmt: skip
+    for i in range(100):
+        (tmp_path / f"e{i}.yaml").write_text(f"extends: {tmp_path / f'e{i + 1}.yaml'}\n")
+    (tmp_path / "e100.yaml").write_text("extends: paper-table2-trans\n")
+    one_line_exit_2(run_vservo("replay", tmp_path / "e0.yaml", "--out", tmp_path / "o"), "'extends' goes more than 32 files deep")

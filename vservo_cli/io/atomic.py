@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from vservo_cli.core.errors import FAILED, InterruptError, VservoError
-from vservo_cli.core.files import check_output
+from vservo_cli.core.files import check_output, resolved
 from vservo_cli.core.version import installed_version
 
 
@@ -160,8 +160,10 @@ def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **ext
 def locked(folder: Path):
     """``folder`` held by this process for the block: a second vservo on it is exit 2 at once, naming
     the holder's pid (an advisory lock, .NAME.lock beside the folder, gone with the block)."""
-    folder = Path(folder)
-    lock = folder.with_name(f".{folder.name}.lock")
+    where = resolved(Path(folder))  # "." has no name to lock by; its absolute path has
+    if not where.name:
+        raise VservoError(f"{folder}: the file system's root is no output folder; give one of its folders")
+    lock = where.with_name(f".{where.name}.lock")
     try:
         lock.parent.mkdir(parents=True, exist_ok=True)
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, FILE_MODE)

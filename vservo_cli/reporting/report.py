@@ -92,7 +92,8 @@ def build_report(
     """
     if suite_name != "paper":
         suite(suite_name)  # an unknown suite is an error naming it
-        raise ValueError("only the paper suite has tables to lay out")
+        raise VservoError(f"--suite {suite_name}: only the paper suite has tables to lay out (run its scenarios with "
+                          "vservo sweep or vservo tolerance --suite)")
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not (out / "report.md").exists():
         raise VservoError(f"--out {out}: exists and holds no report; give a new or a report's folder")

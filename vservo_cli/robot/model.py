@@ -97,6 +97,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict
         list(joints),
         revolute,
         continuous,
+        closed_form=not lock,  # a held joint leaves fewer than the closed form's six
     )
 
 
@@ -130,6 +131,8 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
         raise VservoError(f"{path}: the robot has no joint")
     frame_id = _frame(model, path, ee_frame, text)
     model, frame_id, locked = _lock_off_chain(pin, model, frame_id, path, dict(lock))
+    if model.nq == 0:
+        raise VservoError(f"{path}: no joint is left to move {model.frames[frame_id].name} (locked, or off its chain)")
     if model.nq > 6:
         if locked:  # the error is not kept: said at every load that meets it
             warnings.warn(locked, VservoWarning, stacklevel=3)
@@ -323,6 +326,9 @@ def _lock_off_chain(pin, model, frame_id: int, path: Path, held: dict[str, float
         joint = model.joints[model.getJointId(name)]
         if joint.nq != 1:
             raise VservoError(f"--lock {name}: a joint of one coordinate is held, not a {joint.shortname()}")
+        lo, hi = model.lowerPositionLimit[joint.idx_q], model.upperPositionLimit[joint.idx_q]
+        if not lo <= value <= hi:
+            raise VservoError(f"--lock {name}={value:g}: beyond the joint's limits [{lo:g}, {hi:g}]")
         q[joint.idx_q] = value
     lock = [j for j in range(1, model.njoints) if j not in chain or model.names[j] in held]
     if not lock:

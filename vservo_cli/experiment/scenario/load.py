@@ -29,10 +29,15 @@ def _parsed(path: str, mtime_ns: int, size: int):
     return load_yaml(read_text(Path(path), "scenario"))
 
 
+MAX_EXTENDS = 32  # scenarios a chain of 'extends' may hold: the paper's go 2 deep
+
+
 def _read(name_or_path: str | Path, seen: tuple = ()) -> dict:
     path = resolve(name_or_path, "scenarios", ".yaml")
     if path in seen:
         raise VservoError(f"{path}: 'extends' goes round in a circle")
+    if len(seen) >= MAX_EXTENDS:
+        raise VservoError(f"{seen[0]}: 'extends' goes more than {MAX_EXTENDS} files deep")
     try:
         st = path.stat()
         doc = copy.deepcopy(_parsed(str(path), st.st_mtime_ns, st.st_size))  # apply_set changes it
