@@ -227,3 +227,44 @@ def test_sweep_into_the_current_folder_and_report_of_another_suite(tmp_path):
         (tmp_path / f"e{i}.yaml").write_text(f"extends: {tmp_path / f'e{i + 1}.yaml'}\n")
     (tmp_path / "e100.yaml").write_text("extends: paper-table2-trans\n")
     one_line_exit_2(run_vservo("replay", tmp_path / "e0.yaml", "--out", tmp_path / "o"), "'extends' goes more than 32 files deep")
+
+
+ROS_CAMERA = (ROOT / "calib" / "mire2.ros.yaml").read_text()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "needle"),
+    [
+        ("image_width: 384", "image_width: 0", "image_width 0: a whole number of pixels from 1 to 65536"),
+        ("image_width: 384", "image_width: 1000000000000", "image_width 1000000000000: a whole number"),
+        ("image_width: 384", f"image_width: {2**63}", "a whole number of pixels"),
+        ("image_height: 288", "image_height: 288.5", "image_height 288.5: a whole number"),
+        ("image_width: 384", "image_width: wide", "image_width 'wide': a whole number"),
+        ("0.0, 0.0, 1.0]", "0.0, 0.0, 0.0]", "the camera matrix's last two rows must be"),
+        ("data: [0.0, 0.0, 0.0, 0.0, 0.0]", "data: [1.0e+300, 0.0, 0.0, 0.0, 0.0]", "each a finite number within ±1000"),
+        ("data: [0.0, 0.0, 0.0, 0.0, 0.0]", "data: [.nan, 0.0, 0.0, 0.0, 0.0]", "each a finite number within ±1000"),
+    ],
+)  # fmt: skip
+def test_a_camera_file_with_nonsense_numbers_is_refused(tmp_path, old, new, needle):
+    """These passed `pose` (an image 0 or 10^12 wide, K[2,2] = 0; k1 = 1e300 gave the poses of k1 = 0)."""
+    assert old in ROS_CAMERA
+    camera = tmp_path / "c.yaml"
+    camera.write_text(ROS_CAMERA.replace(old, new))
+    tracks = tmp_path / "t.csv"
+    tracks.write_text("frame,t,dot,u,v,area,status\n0,0.0,1,100,100,20,tracked\n")
+    r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "p.csv")
+    one_line_exit_2(r, needle)
+
+
+def test_a_visp_camera_file_with_nonsense_numbers_is_refused(tmp_path):
+    """The same in a ViSP XML: a negative focal length, a width of 0.5."""
+    xml = ("<?xml version=\"1.0\"?><root><camera><name>c</name><image_width>{w}</image_width><image_height>288</image_height>"
+           "<model><type>perspectiveProjWithoutDistortion</type><px>{px}</px><py>820</py><u0>192</u0><v0>144</v0></model>"
+           "</camera></root>")  # fmt: skip
+    tracks = tmp_path / "t.csv"
+    tracks.write_text("frame,t,dot,u,v,area,status\n0,0.0,1,100,100,20,tracked\n")
+    for (w, px), needle in (((384, -820), "positive focal lengths"), ((0.5, 820), "image_width '0.5': a whole number")):
+        camera = tmp_path / "c.xml"
+        camera.write_text(xml.format(w=w, px=px))
+        r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "p.csv")
+        one_line_exit_2(r, needle)

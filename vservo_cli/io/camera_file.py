@@ -3,6 +3,7 @@
 The format is detected from the content on reading; on writing it is chosen by the caller.
 """
 
+import math
 import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import replace
@@ -16,6 +17,7 @@ from vservo_cli.core.errors import VservoError, VservoWarning
 from vservo_cli.core.files import read_text
 from vservo_cli.core.housing import Housing
 from vservo_cli.io.atomic import write_text
+from vservo_cli.io.images import MAX_SIDE
 from vservo_cli.io.schema import HousingModel, housing_of, load_yaml, validate_model
 
 FORMATS = ("ros", "opencv", "visp")
@@ -68,16 +70,39 @@ def _one_line(e: BaseException) -> str:
     return text[0] if text else type(e).__name__
 
 
-def _from_K(K: np.ndarray, dist: np.ndarray, width: float, height: float) -> Camera:
+MAX_DISTORTION = 1e3  # a lens's coefficient beyond this is no lens: the undistortion would not converge
+
+
+def _from_K(K: np.ndarray, dist: np.ndarray, width, height) -> Camera:
     K = np.asarray(K, dtype=float).reshape(3, 3)
+    if not np.isfinite(K).all():
+        raise ValueError("the camera matrix holds a NaN or an infinity")
     if not (K[0, 0] > 0 and K[1, 1] > 0):
         raise ValueError(f"focal lengths px = {K[0, 0]:g}, py = {K[1, 1]:g}: both must be positive")
     if abs(K[0, 1]) > 1e-9 * K[0, 0]:
         raise ValueError("camera matrix has a skew term, which vservo's pinhole model does not carry")
+    if K[1, 0] or K[2, 0] or K[2, 1] or K[2, 2] != 1:
+        raise ValueError(f"the camera matrix's last two rows must be [0 py v0] and [0 0 1], not {K[1:].tolist()}")
     d = tuple(float(x) for x in np.asarray(dist, dtype=float).ravel())
+    if not all(abs(x) <= MAX_DISTORTION for x in d):  # NaN fails too
+        raise ValueError(f"distortion coefficients {list(d)}: each a finite number within ±{MAX_DISTORTION:g}")
     if not any(d):
         d = ()
-    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(width or 0), int(height or 0), dist=d)
+    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], _side(width, "image_width"), _side(height, "image_height"), dist=d)
+
+
+def _side(value, key: str) -> int:
+    """An image size as a file gives it: a whole number of pixels within what an image may claim
+    (0 where the file leaves it out: unknown)."""
+    if value is None:
+        return 0
+    try:
+        number = float(value)  # a text of digits too, as XML holds it
+    except (TypeError, ValueError):
+        number = math.nan
+    if not (number.is_integer() and 1 <= number <= MAX_SIDE):
+        raise ValueError(f"{key} {value!r}: a whole number of pixels from 1 to {MAX_SIDE}")
+    return int(number)
 
 
 def _read_ros(doc: object) -> Camera:
@@ -90,8 +115,8 @@ def _read_ros(doc: object) -> Camera:
     cam = _from_K(
         np.array(doc["camera_matrix"]["data"]),
         np.array(dist),
-        doc.get("image_width", 0),
-        doc.get("image_height", 0),
+        doc.get("image_width"),
+        doc.get("image_height"),
     )
     return _with_housing(cam, doc.get("housing"))
 
@@ -125,7 +150,7 @@ def _read_opencv(text: str, suffix: str) -> Camera:
         D = fs.getNode("distortion_coefficients")
         dist = np.zeros(0) if D.empty() else D.mat()
         size = [fs.getNode(k) for k in ("image_width", "image_height")]
-        w, h = (0 if n.empty() else n.real() for n in size)
+        w, h = (None if n.empty() else n.real() for n in size)
         K = K.mat()
     except cv2.error as e:  # a matrix node whose data does not fill its rows × cols
         raise ValueError(_one_line(e).split("error: ")[-1]) from None
@@ -183,16 +208,13 @@ def _read_visp(root: ET.Element, name: str | None) -> Camera:
             return default
         return float(text)
 
-    return Camera(
-        num("px"),
-        num("py"),
-        num("u0"),
-        num("v0"),
-        int(float(cam.findtext("image_width", "0"))),
-        int(float(cam.findtext("image_height", "0"))),
-        kud=num("kud", 0.0),
-        kdu=num("kdu", 0.0),
-    )
+    px, py, u0, v0, kud, kdu = num("px"), num("py"), num("u0"), num("v0"), num("kud", 0.0), num("kdu", 0.0)
+    if not (px > 0 and py > 0 and np.isfinite([px, py, u0, v0]).all()):
+        raise ValueError(f"px = {px:g}, py = {py:g}, u0 = {u0:g}, v0 = {v0:g}: positive focal lengths, finite centre")
+    if not (abs(kud) <= MAX_DISTORTION and abs(kdu) <= MAX_DISTORTION):
+        raise ValueError(f"kud = {kud:g}, kdu = {kdu:g}: each a finite number within ±{MAX_DISTORTION:g}")
+    width, height = (_side(cam.findtext(k), k) for k in ("image_width", "image_height"))
+    return Camera(px, py, u0, v0, width, height, kud=kud, kdu=kdu)
 
 
 def write_camera(
