@@ -268,3 +268,59 @@ def test_a_visp_camera_file_with_nonsense_numbers_is_refused(tmp_path):
         camera.write_text(xml.format(w=w, px=px))
         r = run_vservo("pose", tracks, "--target", "mire2", "--camera", camera, "--out", tmp_path / "p.csv")
         one_line_exit_2(r, needle)
+
+
+POSES_HEADER = "frame,t,stamp_ns,tx,ty,tz,tux,tuy,tuz,n_points,rms_px,status\n"
+
+
+def _joints(tmp_path: Path, body: str):
+    poses = tmp_path / "poses.csv"
+    poses.write_text(POSES_HEADER + body)
+    return run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--out", tmp_path / "j.csv")
+
+
+def test_an_ok_pose_that_is_not_finite_is_said_not_dropped_silently(tmp_path):
+    """A poses.csv row with status ok and a NaN became a frame without a pose, unsaid: now a warning
+    names its line, and the frame is read as no pose."""
+    r = _joints(tmp_path, "0,0.0,0,0.1,0,0.8,0,0,0,10,0.1,ok\n1,0.04,40000000,nan,0,0.8,0,0,0,10,0.1,ok\n")
+    assert "poses.csv:3: frame 1 is ok but its pose is not finite; read as no pose" in r.stderr, r.stderr
+    rows = read_csv(tmp_path / "j.csv")
+    assert [row["status"] for row in rows][1] != "ok"
+
+
+@pytest.mark.parametrize(
+    ("body", "needle"),
+    [
+        ("-1,0.0,0,0.1,0,0.8,0,0,0,10,0.1,ok\n", "poses.csv:2: frame -1: frames count from 0"),
+        ("0,1.0,0,0.1,0,0.8,0,0,0,10,0.1,ok\n1,0.5,40000000,0.1,0,0.8,0,0,0,10,0.1,ok\n",
+         "poses.csv:3: t = 0.5 comes before the previous frame's (1.0)"),
+    ],
+    ids=["a negative frame", "t backwards, stamp_ns forwards"],
+)  # fmt: skip
+def test_a_poses_table_with_a_negative_frame_or_time_going_back_is_refused(tmp_path, body, needle):
+    one_line_exit_2(_joints(tmp_path, body), needle)
+
+
+@pytest.mark.parametrize(
+    ("body", "needle"),
+    [
+        ("-1,0.0,0,1,100,100,20,tracked\n", "tracks.csv:2: frame -1: frames count from 0"),
+        ("0,1.0,0,1,100,100,20,tracked\n1,0.5,40000000,1,100,100,20,tracked\n", "tracks.csv:3: t = 0.5 comes before"),
+    ],
+    ids=["a negative frame", "t backwards, stamp_ns forwards"],
+)
+def test_a_tracks_table_with_a_negative_frame_or_time_going_back_is_refused(tmp_path, body, needle):
+    tracks = tmp_path / "tracks.csv"
+    tracks.write_text("frame,t,stamp_ns,dot,u,v,area,status\n" + body)
+    r = run_vservo("pose", tracks, "--target", "mire2", "--camera", ROOT / "calib" / "mire2.ros.yaml", "--out", tmp_path / "p.csv")
+    one_line_exit_2(r, needle)
+
+
+def test_a_pantilt_table_with_a_negative_frame_is_refused(tmp_path):
+    pantilt = tmp_path / "pantilt.csv"
+    pantilt.write_text("frame,pan,tilt\n-1,0.0,0.0\n")
+    poses = tmp_path / "poses.csv"
+    poses.write_text(POSES_HEADER + "0,0.0,0,0.1,0,0.8,0,0,0,10,0.1,ok\n")
+    r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--pantilt", pantilt,
+                   "--out", tmp_path / "j.csv")  # fmt: skip
+    one_line_exit_2(r, "pantilt.csv:2: frame -1: frames count from 0")

@@ -175,8 +175,10 @@ def _tracks_of_columns(path: Path, with_stamp: bool) -> Tracks | None:
         return None
     measured = np.fromiter((s in MEASURED for s in status), dtype=bool, count=len(status))
     starts, group = _groups(f)
-    if starts is None or np.any(measured & ~np.all(np.isfinite(uv), axis=1)):
+    if starts is None or np.any(measured & ~np.all(np.isfinite(uv), axis=1)) or (len(f) and f[0] < 0):
         return None
+    if np.any(np.diff(cols["t"][starts]) < 0):
+        return None  # t before the previous frame's
     order = np.lexsort((dot, group))
     if np.any((np.diff(group[order]) == 0) & (np.diff(dot[order]) == 0)):
         return None  # a dot twice in a frame
@@ -197,7 +199,7 @@ def _tracks_by_row(path: Path) -> list[TrackFrame]:
     """`read_tracks` cell by cell: the reference, and the reader that names a fault."""
     rows = read_csv(path, _required(TRACK_COLUMNS))
     frames: dict[int, list] = {}
-    last, previous = None, -math.inf
+    last, previous, previous_t = None, -math.inf, -math.inf
     for line, row in enumerate(rows, start=2):
         f = number(row, "frame", path, line, int)
         if f != last:
@@ -227,7 +229,8 @@ def _tracks_by_row(path: Path) -> list[TrackFrame]:
         if not frames[f]:
             if ns < previous:
                 raise VservoError(f"{path}:{line}: frame {f} at t = {t} comes before the previous frame ({previous / 1e9})")
-            previous = ns
+            _check_time(t, previous_t, path, line)
+            previous, previous_t = ns, t
         frames[f].append((ns, dot, u, v, status))
     out = []
     for f, items in frames.items():
@@ -244,12 +247,24 @@ def _tracks_by_row(path: Path) -> list[TrackFrame]:
 
 
 def _check_next_frame(path: Path, line: int, frame: int, last: int | None, seen) -> None:
-    """A new frame's number must be new and larger than the last one's."""
+    """A new frame's number must be new, not negative, and larger than the last one's."""
+    _check_frame(frame, path, line)
     if frame in seen:
         raise VservoError(f"{path}:{line}: frame {frame} a second time (its rows must be together, once)")
     if last is not None and frame < last:
         raise VservoError(f"{path}:{line}: frame {frame} after frame {last}: frames out of order")
     seen[frame] = []
+
+
+def _check_frame(frame: int, path: Path, line: int) -> None:
+    if frame < 0:
+        raise VservoError(f"{path}:{line}: frame {frame}: frames count from 0")
+
+
+def _check_time(t: float, previous: float, path: Path, line: int) -> None:
+    """A frame's t is not before the previous frame's (t and stamp_ns tell the same stamp)."""
+    if t < previous:
+        raise VservoError(f"{path}:{line}: t = {t} comes before the previous frame's ({previous})")
 
 
 def _known(row: dict[str, str], key: str, allowed: Sequence[str], path: Path, line: int) -> str:
@@ -297,10 +312,14 @@ def _poses_of_columns(path: Path, with_stamp: bool, with_std: bool) -> list[Pose
     if cols is None or (ns := _stamps(cols, with_stamp)) is None:
         return None
     frame, status = cols["frame"], cols["status"]
-    if not set(status) <= set(POSE_STATUSES) or np.any(np.diff(frame) <= 0):
+    if not set(status) <= set(POSE_STATUSES) or np.any(np.diff(frame) <= 0) or (len(frame) and frame[0] < 0):
         return None
+    if np.any(np.diff(cols["t"]) < 0):
+        return None  # t before the previous frame's
     values = np.column_stack([cols[k] for k in POSE_VALUES])
-    ok = (np.array(status, dtype=object) == OK) & np.all(np.isfinite(values), axis=1)
+    ok = np.array(status, dtype=object) == OK
+    if np.any(ok & ~np.all(np.isfinite(values), axis=1)):
+        return None  # the row reader warns of each
     std = np.column_stack([cols[k] for k in STD_COLUMNS]) if with_std else None
     has_std = np.all(np.isfinite(std), axis=1) if with_std else np.zeros(len(frame), dtype=bool)
     return [
@@ -317,11 +336,18 @@ def _poses_by_row(path: Path) -> list[PoseRow]:
     rows = read_csv(path, _required(POSE_COLUMNS))
     out = []
     seen: dict[int, list] = {}
+    previous_t = -math.inf
     for line, row in enumerate(rows, start=2):
         frame, t = number(row, "frame", path, line, int), number(row, "t", path, line)
         _check_next_frame(path, line, frame, out[-1].frame if out else None, seen)
+        _check_time(t, previous_t, path, line)
+        previous_t = t if math.isfinite(t) else previous_t
         values = [number(row, k, path, line) for k in POSE_VALUES]
-        ok = _known(row, "status", POSE_STATUSES, path, line) == OK and np.all(np.isfinite(values))
+        ok = _known(row, "status", POSE_STATUSES, path, line) == OK
+        if ok and not np.all(np.isfinite(values)):
+            warnings.warn(f"{path}:{line}: frame {frame} is ok but its pose is not finite; read as no pose",
+                          VservoWarning, stacklevel=2)  # fmt: skip
+            ok = False
         std = (
             np.array([number(row, k, path, line) for k in STD_COLUMNS])
             if all(k in row for k in STD_COLUMNS)
@@ -353,6 +379,7 @@ def read_pantilt(path: Path) -> dict[int, tuple[float, float]]:
     out = {}
     for k, r in enumerate(read_csv(path, ("frame", "pan", "tilt")), start=2):
         frame = number(r, "frame", path, k, int)
+        _check_frame(frame, path, k)
         if frame in out:
             raise VservoError(f"{path}:{k}: frame {frame} a second time")
         out[frame] = (number(r, "pan", path, k), number(r, "tilt", path, k))
@@ -367,6 +394,7 @@ def read_joint_table(path: Path, n: int) -> dict[int, np.ndarray]:
     out = {}
     for k, r in enumerate(read_csv(path, ("frame", *columns)), start=2):
         frame = number(r, "frame", path, k, int)
+        _check_frame(frame, path, k)
         if frame in out:
             raise VservoError(f"{path}:{k}: frame {frame} a second time")
         out[frame] = np.array([number(r, c, path, k) for c in columns])
