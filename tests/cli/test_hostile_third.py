@@ -324,3 +324,20 @@ def test_a_pantilt_table_with_a_negative_frame_is_refused(tmp_path):
     r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--pantilt", pantilt,
                    "--out", tmp_path / "j.csv")  # fmt: skip
     one_line_exit_2(r, "pantilt.csv:2: frame -1: frames count from 0")
+
+
+@pytest.mark.parametrize("what", ["fifo", "device"])
+def test_a_fifo_or_a_device_among_calibration_images_is_refused_at_once(tmp_path, visp_images, what):
+    """A FIFO in the images' folder, or /dev/zero among the files, hung `calibrate intrinsics` (its
+    inputs were hashed before their kind was checked)."""
+    views = tmp_path / "g"
+    views.mkdir()
+    (views / "grid36-01.pgm").write_bytes((visp_images / "calibration" / "grid36-01.pgm").read_bytes())
+    if what == "fifo":
+        os.mkfifo(views / "fifo.pgm")
+        given, needle = [views], "fifo.pgm: a FIFO, not a file; an image is read from a regular file"
+    else:
+        given, needle = [views / "grid36-01.pgm", "/dev/zero"], "/dev/zero: a character device, not a file"
+    r = run_vservo("calibrate", "intrinsics", *given, "--pattern", "circles", "--rows", "6", "--cols", "6",
+                   "--spacing", "0.034", "--out", tmp_path / "c.yaml")  # fmt: skip
+    one_line_exit_2(r, needle)

@@ -26,6 +26,8 @@ def expand(paths: list[Path]) -> list[Path]:
             out.append(p)
         else:
             raise VservoError(f"{p}: no such file or folder")
+    for q in out:  # a FIFO or a device would hang the first read (the sidecar's hash comes before the images')
+        check_input(q, "image")
     return out
 
 
