@@ -261,3 +261,25 @@ def test_track_overlay_interrupted_says_what_it_kept(tmp_path, visp_images):
     drawn = sorted(overlay.glob("frame_*.png"))
     assert f"; {len(drawn)} overlay frames kept in {overlay}; no tracks written" in r.stderr, r.stderr
     assert len(drawn) >= 20 and not (tmp_path / "t.csv").exists() and not leftovers(tmp_path)
+
+
+@pytest.mark.slow
+def test_a_sigterm_at_any_moment_ends_with_a_documented_code(tmp_path):
+    """SIGTERM to `vservo sweep` at 20 moments spread over its run and just past its end: every exit
+    is 0 (it had finished: the signal changes nothing), 1 (its runs did not converge) or 130 (it
+    stopped), never a death by the signal (-15) or a fatal error of the interpreter's teardown."""
+    args = [sys.executable, "-m", "vservo_cli", "sweep", "paper-table2-trans", "--vary", "seed=1,2", "--vary",
+            "max_iterations=40", "--workers", "1"]  # fmt: skip
+    start = time.monotonic()
+    whole = subprocess.run([*args, "--out", str(tmp_path / "whole")], capture_output=True, text=True)
+    length = time.monotonic() - start
+    assert whole.returncode in (0, 1), whole.stderr
+    codes = []
+    for k in range(20):
+        p = subprocess.Popen([*args, "--out", str(tmp_path / f"s{k}")], stderr=subprocess.PIPE, text=True)
+        time.sleep(length * (0.3 + 0.85 * k / 19))  # from mid-run to past the end
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+        assert "Fatal Python error" not in err and "Traceback" not in err, err
+        codes.append(p.returncode)
+    assert set(codes) <= {0, 1, 130}, codes

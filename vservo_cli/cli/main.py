@@ -2,7 +2,6 @@
 
 import importlib
 import os
-import signal
 import sys
 import warnings
 
@@ -99,13 +98,13 @@ def _quiet_libraries() -> None:
 
 def _fail(message: str, code: int) -> None:
     """One line on stderr and the exit code; with --debug the traceback first, same code."""
+    interrupts.finished()  # what is said is what happened: no signal cuts the line or the exit now
     if state["debug"]:
         import traceback
 
         traceback.print_exc()
     print(f"vservo: {_one_line(message)}", file=sys.stderr)
-    if code == INTERRUPTED:  # a second Ctrl-C must not kill the exit itself (the shell would see -2)
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if code == INTERRUPTED:
         interrupts.kill_children()  # no worker left for the exit to wait for
     sys.exit(code)
 
@@ -143,6 +142,6 @@ def main() -> None:
         _fail(f"internal error: {type(e).__name__}: {first} (run with --debug for the traceback)", FAILED)
     if code == INTERRUPTED and interrupts.interrupted():  # typer turned a Ctrl-C into exit 130
         _fail("interrupted", INTERRUPTED)
-    # the work is done and written: a late Ctrl-C changes nothing (and must not kill the teardown)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # the work is done and written: a late Ctrl-C or SIGTERM changes nothing (and must not kill the teardown)
+    interrupts.finished()
     sys.exit(code if isinstance(code, int) else 0)

@@ -31,11 +31,17 @@ def install() -> None:
         signal.signal(signal.SIGTERM, _on_sigint)
 
 
+STOPS = (signal.SIGINT, signal.SIGTERM)  # what stops a command: Ctrl-C, and kill or a service manager
+
+
 def finished() -> None:
-    """The work is written: a Ctrl-C from now on interrupts nothing, so that what the command says
-    (its summary, its exit code) is what it did, however late the key is pressed."""
+    """The work is written: a Ctrl-C (or a SIGTERM) from now on interrupts nothing, so that what the
+    command says (its summary, its exit code) is what it did, however late the signal comes; and the
+    interpreter's own teardown is never cut by one (a Python handler then, or the default action
+    once the handlers are gone, made exit -15 or a fatal error)."""
     if threading.current_thread() is threading.main_thread():
-        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        for s in STOPS:
+            signal.signal(s, signal.SIG_IGN)
 
 
 def interrupted() -> bool:
@@ -89,13 +95,14 @@ def deferred():
         yield
         return
     pending = []
-    old = signal.signal(signal.SIGINT, lambda s, f: pending.append(s))
+    old = {s: signal.signal(s, lambda s, f: pending.append(s)) for s in STOPS}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
-        if pending and callable(old):
-            old(signal.SIGINT, None)
+        for s, handler in old.items():
+            signal.signal(s, handler)
+        if pending and callable(old[pending[0]]):
+            old[pending[0]](pending[0], None)
 
 
 def kill_children() -> None:
