@@ -106,6 +106,12 @@ def _fail(message: str, code: int) -> None:
     print(f"vservo: {_one_line(message)}", file=sys.stderr)
     if code == INTERRUPTED:
         interrupts.kill_children()  # no worker left for the exit to wait for
+        # Everything kept is on disk (written atomically). CPython would turn the exit into a death by
+        # SIGINT (-2) had the KeyboardInterrupt crossed an exec of a string (an import's, cv2's):
+        # leave with the documented code itself.
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(code)
     sys.exit(code)
 
 
@@ -117,8 +123,8 @@ def main() -> None:
     """
     _quiet_libraries()
     interrupts.install()
-    _register(sys.argv[1:])
     try:
+        _register(sys.argv[1:])  # imports the command's modules: a Ctrl-C there is an interruption too
         code = app(standalone_mode=False)
     except typer.Abort:
         _fail("error: aborted (end of input)", FAILED)
