@@ -341,3 +341,19 @@ def test_a_fifo_or_a_device_among_calibration_images_is_refused_at_once(tmp_path
     r = run_vservo("calibrate", "intrinsics", *given, "--pattern", "circles", "--rows", "6", "--cols", "6",
                    "--spacing", "0.034", "--out", tmp_path / "c.yaml")  # fmt: skip
     one_line_exit_2(r, needle)
+
+
+def test_calibrate_rig_on_one_pose_repeated_is_a_sentence(tmp_path):
+    """50 copies of one measured pose against 50 postures of the arm: OpenCV's hand-eye solver failed
+    inside ('determinant(R) is null'); the poses' spread is checked as the arm's is."""
+    import numpy as np
+
+    rng = np.random.default_rng(0)
+    poses, joints = tmp_path / "poses.csv", tmp_path / "joints.csv"
+    poses.write_text(POSES_HEADER + "".join(f"{k},{k * 0.04},{k * 40_000_000},0.1,0.02,0.8,0.1,0.2,0.3,10,0.1,ok\n"
+                                            for k in range(50)))  # fmt: skip
+    joints.write_text("frame,q0,q1,q2,q3,q4,q5\n" + "".join(
+        f"{k},{','.join(f'{x:.4f}' for x in rng.uniform(-0.3, 0.3, 6))}\n" for k in range(50)))  # fmt: skip
+    r = run_vservo("calibrate", "rig", poses, "--joints", joints, "--robot", "gantry6", "--rig",
+                   ROOT / "calib" / "rig.yaml", "--out", tmp_path / "rig.yaml")  # fmt: skip
+    one_line_exit_2(r, "the target's measured poses are too similar (largest relative turn 0.0°")

@@ -71,20 +71,26 @@ def calibrate_rig(A: list[np.ndarray], B: list[np.ndarray]) -> RigCalibration:
 
     if len(A) < 3:
         raise VservoError(f"{len(A)} poses: the rig needs at least 3 (better 10 or more)")
-    largest, spread = _rotation_axis_spread(B)
-    if largest < np.radians(10) or spread < np.radians(10):
-        raise VservoError(
-            f"the poses are too similar (largest relative turn {np.degrees(largest):.1f}°, axes at most "
-            f"{np.degrees(spread):.1f}° apart): turn the end effector about two different axes by 10° or more"
-        )
+    for what, poses in (("the arm's poses", B), ("the target's measured poses", A)):
+        largest, spread = _rotation_axis_spread(poses)
+        if largest < np.radians(10) or spread < np.radians(10):
+            raise VservoError(
+                f"{what} are too similar (largest relative turn {np.degrees(largest):.1f}°, axes at most "
+                f"{np.degrees(spread):.1f}° apart): turn the end effector about two different axes by 10° or more"
+                + (", and check that the poses are of the same frames as the joints" if poses is A else "")
+            )
     Ai = [inverse(a) for a in A]  # "world to camera" in OpenCV's words: here pt → o
     Bi = [inverse(b) for b in B]  # "base to gripper": here m → e
-    R_b2w, t_b2w, R_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
-        [a[:3, :3].copy() for a in Ai],
-        [a[:3, 3].reshape(3, 1).copy() for a in Ai],
-        [b[:3, :3].copy() for b in Bi],
-        [b[:3, 3].reshape(3, 1).copy() for b in Bi],
-    )
+    try:
+        R_b2w, t_b2w, R_g2c, t_g2c = cv2.calibrateRobotWorldHandEye(
+            [a[:3, :3].copy() for a in Ai],
+            [a[:3, 3].reshape(3, 1).copy() for a in Ai],
+            [b[:3, :3].copy() for b in Bi],
+            [b[:3, 3].reshape(3, 1).copy() for b in Bi],
+        )
+    except cv2.error as e:  # the poses and the joints tell no rig that fits both
+        reason = str(e).strip().splitlines()[-1].split(") ", 1)[-1]
+        raise VservoError(f"{len(A)} poses: no rig fits the poses and the joints together (OpenCV: {reason})") from None
     X0 = np.eye(4)
     X0[:3, :3], X0[:3, 3] = R_b2w, t_b2w.ravel()
     Y0_inv = np.eye(4)
