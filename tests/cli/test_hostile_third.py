@@ -8,6 +8,8 @@ import pytest
 
 from tests.helpers import read_csv, run_vservo
 
+pytestmark = pytest.mark.slow  # the hostile suite runs in the slow tier (the README's command runs it)
+
 ROOT = Path(__file__).resolve().parents[2]
 BOMB = "[&a [x,x,x,x,x,x,x,x,x], " + ", ".join(
     f"&{b} [{', '.join([f'*{a}'] * 9)}]" for a, b in zip("abcdef", "bcdefg", strict=True)
