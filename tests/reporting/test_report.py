@@ -74,7 +74,7 @@ def test_the_report_says_what_was_fitted_and_judges_by_the_papers_criteria(whole
     truly = [float(r["error_mm"]) <= 5 and float(r["error_deg"]) <= 1 for r in runs]
     met, met_read, n = sum(truly), sum(x <= 1 for x in read), len(runs)
     said = "holds" if met == n else f"does not hold in {n - met} of {n} runs"
-    assert f"on the true error (the true arm and e_M_o) it **{said}**: {met} of {n} runs, " in md
+    assert f"on the true error (the true arm and e_M_o) it **{said}**: {met} of {n} runs meet it (" in md
     said = "holds" if met_read == n else f"does not hold in {n - met_read} of {n} runs"
     assert f"as the paper measured it, each axis of the odometry's reading, it {said} ({met_read} of {n} runs" in md
     worst_mm, worst_deg = max(float(r["error_mm"]) for r in runs), max(float(r["error_deg"]) for r in runs)

@@ -43,9 +43,22 @@ def paper_findings(t1, t2, sens, table1: dict[str, list]) -> list[Finding]:
 CRITERION = (5.0, 1.0)  # the paper's precision for an image to reach: 5 mm, 1°
 
 
+def _true(runs: list) -> np.ndarray:
+    """(n, 2): each run's true error, mm and deg (NaN: never started)."""
+    return np.array([(o.error_mm, o.error_deg) for o in runs], dtype=float).reshape(-1, 2)
+
+
 def _met(true: np.ndarray) -> np.ndarray:
     """Which runs' (mm, deg) are within CRITERION; NaN (never started) is not."""
     return (true[:, 0] <= CRITERION[0]) & (true[:, 1] <= CRITERION[1])
+
+
+def _met_by_odometry(runs: list) -> np.ndarray:
+    """Which runs end within CRITERION as the paper measured it: each axis of the odometry's reading
+    of achieved − desired."""
+    read = np.array([np.subtract(o.achieved, o.desired) if o.achieved else np.full(6, np.nan) for o in runs])
+    read = read.reshape(-1, 6)
+    return (np.abs(read[:, :3]).max(axis=1) <= CRITERION[0]) & (np.abs(read[:, 3:]).max(axis=1) <= CRITERION[1])
 
 
 def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
@@ -56,10 +69,8 @@ def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
     runs = [o for os_ in table1.values() for o in os_]
     if not runs:
         return []
-    true = np.array([(o.error_mm, o.error_deg) for o in runs], dtype=float)
-    read = np.array([np.subtract(o.achieved, o.desired) if o.achieved else np.full(6, np.nan) for o in runs])
-    by_odometry = (np.abs(read[:, :3]).max(axis=1) <= CRITERION[0]) & (np.abs(read[:, 3:]).max(axis=1) <= CRITERION[1])
-    n, met, met_read = len(runs), int(_met(true).sum()), int(by_odometry.sum())
+    true = _true(runs)
+    n, met, met_read = len(runs), int(_met(true).sum()), int(_met_by_odometry(runs).sum())
     per_row = len(next(iter(table1.values())))
     worst_t, worst_r = np.nanmax(true[:, 0]), np.nanmax(true[:, 1])
 
@@ -68,7 +79,7 @@ def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
 
     def share(k: int) -> str:
         ci = binomtest(k, n).proportion_ci(0.95, method="exact")
-        return f"{k} of {n} runs, {100 * k / n:.0f} %, 95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %"
+        return f"{100 * k / n:.0f} %, 95 % interval {100 * ci.low:.0f}–{100 * ci.high:.0f} %"
 
     # independence of the calibration: how far each miscalibrated run lands from the calibrated one of its seed
     base, *others = [np.array([o.achieved or (np.nan,) * 6 for o in os_]) for os_ in table1.values()]
@@ -85,9 +96,9 @@ def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
     detail = [
         f"Image to reach (Table 1), by the paper's criterion (within 5 mm and 1° of the desired position, "
         f"whatever the calibration error from -20 % to +40 %), over {runs_said}: on the true error (the true arm "
-        f"and e_M_o) it **{verdict(met)}**: {share(met)} meet it, the worst ending {worst_t:.2f} mm and "
+        f"and e_M_o) it **{verdict(met)}**: {met} of {n} runs meet it ({share(met)}), the worst ending {worst_t:.2f} mm and "
         f"{worst_r:.2f}° from its goal (margins {CRITERION[0] - worst_t:.2f} mm and {CRITERION[1] - worst_r:.2f}°); "
-        f"as the paper measured it, each axis of the odometry's reading, it {verdict(met_read)} ({share(met_read)}); "
+        f"as the paper measured it, each axis of the odometry's reading, it {verdict(met_read)} ({met_read} of {n} runs, {share(met_read)}); "
         f"the paper's own table reaches 8 mm and 3.7°.{rides}",
     ]
     if len(gaps):
@@ -99,11 +110,9 @@ def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
     table = ["| row | runs | within 5 mm / 1° (true error) | worst true error | within by the odometry |",
              "|---|---|---|---|---|"]  # fmt: skip
     for label, os_ in table1.items():
-        e = np.array([(o.error_mm, o.error_deg) for o in os_], dtype=float)
-        k = int(_met(e).sum())
-        r = np.array([np.subtract(o.achieved, o.desired) if o.achieved else np.full(6, np.nan) for o in os_])
-        kr = int(((np.abs(r[:, :3]).max(axis=1) <= CRITERION[0]) & (np.abs(r[:, 3:]).max(axis=1) <= CRITERION[1])).sum())
-        table.append(f"| `{label}` | {len(os_)} | {k} | {np.nanmax(e[:, 0]):.2f} mm, {np.nanmax(e[:, 1]):.2f}° | {kr} |")
+        e = _true(os_)
+        table.append(f"| `{label}` | {len(os_)} | {int(_met(e).sum())} | {np.nanmax(e[:, 0]):.2f} mm, "
+                     f"{np.nanmax(e[:, 1]):.2f}° | {int(_met_by_odometry(os_).sum())} |")  # fmt: skip
     ci = binomtest(met, n).proportion_ci(0.95, method="exact")
     out = [
         Finding(
@@ -120,7 +129,7 @@ def _table1_finding(t1, table1: dict[str, list]) -> list[Finding]:
     banded = [r.band.true for r in t1[1:] if r.band is not None and r.band.true is not None]
     if banded:
         e = np.concatenate(banded)
-        met = int(np.sum((e[:, 0] <= CRITERION[0]) & (e[:, 1] <= CRITERION[1])))  # NaN: never started, not met
+        met = int(_met(e).sum())
         ci = binomtest(met, len(e)).proportion_ci(0.95, method="exact")
         out.append(Finding(
             "Image to reach over rough calibrations (the band's draws of Table 1's rows): within 5 mm / 1°",
