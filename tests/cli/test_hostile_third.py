@@ -359,3 +359,41 @@ def test_calibrate_rig_on_one_pose_repeated_is_a_sentence(tmp_path):
     r = run_vservo("calibrate", "rig", poses, "--joints", joints, "--robot", "gantry6", "--rig",
                    ROOT / "calib" / "rig.yaml", "--out", tmp_path / "rig.yaml")  # fmt: skip
     one_line_exit_2(r, "the target's measured poses are too similar (largest relative turn 0.0°")
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["track", "{loop}", "--target", "mire2", "--out", "{tmp}/t.csv"],
+        ["track", "{mire2}", "--target", "{loop}", "--out", "{tmp}/t.csv"],
+        ["track", "{mire2}", "--target", "mire2", "--camera", "{loop}", "--out", "{tmp}/t.csv"],
+        ["joints", "{poses}", "--robot", "{loop}", "--rig", "{rig}", "--out", "{tmp}/j.csv"],
+        ["joints", "{poses}", "--robot", "gantry6", "--rig", "{loop}", "--out", "{tmp}/j.csv"],
+        ["joints", "{poses}", "--robot", "gantry6", "--rig", "{rig}", "--pantilt", "{loop}", "--out", "{tmp}/j.csv"],
+        ["joints", "{poses}", "--robot", "gantry6", "--rig", "{rig}", "--out", "{loop}"],
+    ],
+    ids=["track source", "target", "camera", "robot", "rig", "pantilt", "joints --out"],
+)
+def test_a_symlink_loop_as_any_input_or_output_is_a_sentence(tmp_path, visp_images, args):
+    """`RuntimeError: Symlink loop` from the check of outputs against inputs, for every kind."""
+    (tmp_path / "a").symlink_to(tmp_path / "b")
+    (tmp_path / "b").symlink_to(tmp_path / "a")
+    poses = tmp_path / "poses.csv"
+    poses.write_text(POSES_HEADER + "0,0.0,0,0.1,0,0.8,0,0,0,10,0.1,ok\n")
+    names = {"loop": tmp_path / "a", "tmp": tmp_path, "mire2": visp_images / "mire-2" / "image.%04d.pgm",
+             "poses": poses, "rig": ROOT / "calib" / "rig.yaml"}  # fmt: skip
+    one_line_exit_2(run_vservo(*(a.format(**names) for a in args)), "a symlink loop, not a file")
+
+
+def test_a_max_skew_that_is_not_finite_and_a_dot_of_infinite_radius_are_refused(tmp_path):
+    poses = tmp_path / "poses.csv"
+    poses.write_text(POSES_HEADER + "0,0.0,0,0.1,0,0.8,0,0,0,10,0.1,ok\n")
+    r = run_vservo("joints", poses, "--robot", "gantry6", "--rig", ROOT / "calib" / "rig.yaml", "--max-skew", "nan",
+                   "--out", tmp_path / "j.csv")  # fmt: skip
+    one_line_exit_2(r, "'--max-skew': nan is not a finite number")
+    target = tmp_path / "t.yaml"
+    target.write_text("dots:\n  - {id: 0, xyz: [0, 0, 0], radius: .inf}\n")
+    tracks = tmp_path / "tracks.csv"
+    tracks.write_text("frame,t,dot,u,v,area,status\n0,0.0,0,100,100,20,tracked\n")
+    r = run_vservo("pose", tracks, "--target", target, "--camera", ROOT / "calib" / "mire2.ros.yaml", "--out", tmp_path / "p.csv")
+    one_line_exit_2(r, "dots.0.radius: Input should be a finite number")

@@ -29,8 +29,23 @@ def test_table1_rows_run_on_seeds_of_their_own_shared_row_for_row():
     assert np.abs(u0).max() <= SUBPIXEL and u0.std() > 0.1
     floor = floor_jobs(("paper-table1",))["paper-table1"]
     assert not {j.params["seed"] for j in floor} & set(seeds)
-    assert all(j.params["errors"]["camera"]["px"] == 0 and not j.params["errors"]["rig"]["e_M_o"]["t"][0]
-               for j in floor)  # fmt: skip
+
+
+def test_the_floors_image_runs_are_the_studys_floor_runs():
+    """The image runs the floor is checked on are the tolerance study's own floor draws (every error
+    zero, the plant's gains exact, the same seeds), through the images, each with its principal
+    point moved; at feature level they are the study's floor itself."""
+    from vservo_cli.experiment import tolerance as tol
+
+    study = tol.make_task("paper-table1", [], 8, 0, tol.SOURCES).draws("floor", {})
+    images = floor_jobs(("paper-table1",), runs=50)["paper-table1"]
+    features = floor_jobs(("paper-table1",), runs=200, images=False)["paper-table1"]
+    assert [j.params for j in features] == [j.params for j in study] and not any(j.images for j in features)
+    assert len(images) == 50 and all(j.images for j in images)
+    for image, drawn in zip(images, study, strict=False):
+        moved = {k: v for k, v in image.params.items() if drawn.params.get(k) != v}
+        assert set(moved) == {"camera.u0", "camera.v0"} and image.params["seed"] == drawn.params["seed"]
+    assert images[0].params["plant.gains"] == [1.0] * 6 and images[0].params["errors"]["camera"]["px"] == 0
 
 
 def _outcomes(mm: np.ndarray, deg: np.ndarray) -> list[Outcome]:

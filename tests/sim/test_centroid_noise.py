@@ -202,12 +202,12 @@ def pipelines(tmp_path_factory) -> dict:
     """Per task, the image pipeline's and the feature level's outcomes, run on two workers."""
     from vservo_cli.experiment.sweep.executors import execute
     from vservo_cli.experiment.sweep.store import ResultStore
-    from vservo_cli.reporting.repeats import FLOOR_RUNS, FLOOR_SEEDS, perfect_jobs
+    from vservo_cli.reporting.repeats import floor_jobs
 
     out = {}
     for name in TASKS:
-        images = perfect_jobs(name, range(FLOOR_SEEDS, FLOOR_SEEDS + FLOOR_RUNS), images=True)
-        features = perfect_jobs(name, range(FEATURE_RUNS), images=False)
+        images = floor_jobs((name,))[name]
+        features = floor_jobs((name,), runs=FEATURE_RUNS, images=False)[name]
         store = ResultStore(tmp_path_factory.mktemp(name) / "results.csv", ["pipeline", "set"], images + features)
         execute(store, workers=2)
         out[name] = ([store.outcome(j) for j in images], [store.outcome(j) for j in features])
@@ -231,7 +231,8 @@ def pipelines(tmp_path_factory) -> dict:
 def test_the_feature_level_p95_lies_within_the_image_pipelines_interval(pipelines, name, output):
     """Every calibration perfect: the 95th percentile of the true translation (0) or rotation (1)
     error over 200 feature-level runs lies within the 95 % order-statistic interval of its 95th
-    percentile over 50 image-pipeline runs (each run its own seed and principal point)."""
+    percentile over 50 image-pipeline runs (the study's own floor draws: every error zero, the plant's
+    gains exact; each image run with its principal point moved)."""
     from vservo_cli.experiment.tolerance.statistics import OUTPUTS, p95, p95_interval
 
     images, features = pipelines[name]

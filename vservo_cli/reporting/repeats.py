@@ -1,19 +1,19 @@
 """The report's runs repeated, each its own noise: Table 1's rows through the report's pipeline, and
-the tolerance tasks' floor (every calibration perfect) through the image pipeline, against which
-the tolerance study's feature-level floor is checked, statistics beside statistics."""
+the tolerance study's floor (every calibration perfect) again through the image pipeline, against
+which its feature-level p95 is checked, statistics beside statistics."""
 
 import numpy as np
 
 from vservo_cli.experiment import tolerance as tol
-from vservo_cli.experiment.scenario import load_scenario, truth
+from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.tolerance.statistics import p95, p95_interval
 from vservo_cli.reporting.paper import TABLE1, parse_value
 
 TABLE1_RUNS = 20  # runs a row of Table 1: its verdict a fraction with an interval, not one run
 FLOOR_RUNS = 50  # image runs a tolerance task's floor is checked on
-FLOOR_SEEDS = 10_000  # the floor's image runs' seeds start here, Table 1's at TABLE1_SEEDS: none shares a
-TABLE1_SEEDS = 20_000  # seed (the plant's and the image's noise) with a run of the tables or the band
+TABLE1_SEEDS = 20_000  # Table 1's runs' seeds start here: none shares one (the plant's and the image's noise)
+# with a run of the tables or the band
 # Each run's camera has its principal point at its own place between two pixels (uniform ±0.5 px,
 # from its seed; the controller believes it as the scenario says). Without it every image run's first
 # frame is the same picture: the renderer's error there (about two thirds of the tracker's, a
@@ -27,19 +27,6 @@ def _own_camera(name: str, seed: int) -> dict:
     cam = load_scenario(name).camera
     du, dv = np.random.default_rng([seed, 17]).uniform(-SUBPIXEL, SUBPIXEL, 2)
     return {"camera.u0": round(cam.u0 + du, 6), "camera.v0": round(cam.v0 + dv, 6)}
-
-
-def perfect_jobs(name: str, seeds: range, images: bool, labels: dict | None = None) -> list[Job]:
-    """Runs of ``name`` with every calibration perfect (the tolerance study's overrides, all zero),
-    the plant as the scenario has it, each its own seed and principal point; ``labels`` and the
-    run's index label each."""
-    world = truth(load_scenario(name))
-    overrides = tol.params({}, world.robot.nq, len(world.target.ids))
-    return [
-        Job(name, {**overrides, **_own_camera(name, seed), "seed": seed}, images=images,
-            labels={**(labels or {}), "run": i} if labels is not None else {})
-        for i, seed in enumerate(seeds)
-    ]  # fmt: skip
 
 
 def table1_jobs(runs: int, images: bool) -> dict[str, list[Job]]:
@@ -58,10 +45,19 @@ def table1_jobs(runs: int, images: bool) -> dict[str, list[Job]]:
     }  # fmt: skip
 
 
-def floor_jobs(tasks: tuple[str, ...]) -> dict[str, list[Job]]:
-    """FLOOR_RUNS image-pipeline runs of each task's floor."""
-    seeds = range(FLOOR_SEEDS, FLOOR_SEEDS + FLOOR_RUNS)
-    return {name: perfect_jobs(name, seeds, True, {"block": "floor", "row": name}) for name in tasks}
+def floor_jobs(tasks: tuple[str, ...], runs: int = FLOOR_RUNS, images: bool = True) -> dict[str, list[Job]]:
+    """The first ``runs`` runs of each task's floor as the tolerance study makes it (every
+    calibration perfect, the plant's gains exact; the same draws, seeds and all), through the image
+    pipeline (``images``), each image run with its own principal point."""
+    out = {}
+    for name in tasks:
+        floor = tol.make_task(name, [], 2, 0, tol.SOURCES).draws("floor", {}, runs=runs)
+        out[name] = [
+            Job(name, {**j.params, **(_own_camera(name, j.params["seed"]) if images else {})}, images=images,
+                labels={"block": "floor", "row": name, "run": i})
+            for i, j in enumerate(floor)
+        ]  # fmt: skip
+    return out
 
 
 def floor_check(images: list[Outcome], floor) -> list[str]:
