@@ -383,7 +383,7 @@ def test_the_report_checks_the_feature_level_floor_against_the_image_pipeline(wh
         (tl, th), (rl, rh) = p95_interval([Outcome("converged", True, error_mm=a, error_deg=b) for a, b in e])
         floor = next(r for r in budget if r["task"] == task and r["kind"] == "floor")
         ft, fr = float(floor["p95_translation_mm"]), float(floor["p95_rotation_deg"])
-        section = md.split(f"### {task}\n", 1)[1].split("\n### ", 1)[0]
+        section = md.split("## Tolerance budget", 1)[1].split(f"### {task}\n", 1)[1].split("\n### ", 1)[0]
         assert (f"over {len(own)} image-pipeline runs with every calibration perfect (each its own noise and principal "
                 f"point) the p95 is {got[0]:.2f} mm ({tl:.2f}–{th:.2f}) / {got[1]:.3f}° ({rl:.3f}–{rh:.3f}); the study's "
                 f"floor, {ft:.2f} mm / {fr:.3f}°") in section  # fmt: skip
