@@ -15,12 +15,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from vservo_cli import kernels
+from vservo_cli.control import hybrid, ibvs
 from vservo_cli.control import laws as control
 from vservo_cli.control.messages import Command, Measurement
 from vservo_cli.control.params import Belief, Convergence, Gains, ImageTask, Step, Task, VelocityTask
-from vservo_cli.core.camera import pixel_to_normalized
+from vservo_cli.core.camera import pixel_to_normalized, project
 from vservo_cli.core.geometry import inverse, rotation, thetau
-from vservo_cli.core.names import CONVERGED, DIVERGED, DONE, OK, TARGET_LOST
+from vservo_cli.core.names import CONVERGED, DIVERGED, DONE, HYBRID, LAWS, OK, PBVS, TARGET_LOST
 from vservo_cli.robot.joints import joints_from_pose
 from vservo_cli.robot.model import fk, jacobian
 from vservo_cli.vision.pose import PoseResult, estimate_pose
@@ -69,6 +70,13 @@ class Servo:
     one. Near the goal the arm's motion is then driven by a pose whose noise is about √N times
     smaller, so it comes to rest nearer the goal; the price is a lag of about N/2 frames, so more
     iterations. It sees only the servo's own estimates; it restarts at each new goal.
+
+    The law that reaches a goal (``law``): the paper's position-based one (5), or image-based
+    (`control.ibvs`) or 2½-D (`control.hybrid`); each gives the target's twist, closed through the
+    head, the rig and the estimated joints by eq. (9) alike, with the same adaptive gain of the
+    believed pose error and the same stopping rule. Velocity segments follow eq. (27) whatever the
+    law. IBVS's desired image is the learnt one for an image to reach, else the believed target's
+    at the desired pose, eq. (10): the calibration enters it as it enters the paper's P_d.
     """
 
     def __init__(
@@ -84,13 +92,20 @@ class Servo:
         feedforward: bool = True,
         on_unreachable: str = "stop",
         filter_frames: int = 1,
+        law: str = PBVS,
+        ibvs_depth: ibvs.Depth = "current",
     ):
         """``period`` is the control period (the trajectory's look-ahead on the first step); ``q0``
         picks the inverse model's first branch (the operator's choice); ``on_unreachable``: ``stop``
         when an estimate has no solution, or ``hold`` and steer on with the last one's Jacobian;
-        ``filter_frames``: the final-pose filter's window (1: off)."""
+        ``filter_frames``: the final-pose filter's window (1: off); ``law``: pbvs, ibvs or 2.5d;
+        ``ibvs_depth``: the depths of IBVS's interaction matrix (current, desired or mean)."""
         if filter_frames < 1:
             raise ValueError("filter_frames: at least 1")
+        if law not in LAWS:
+            raise ValueError(f"law: {law!r}, expected one of {', '.join(LAWS)}")
+        self.law, self.ibvs_depth = law, ibvs_depth
+        self._learnt: dict[int, np.ndarray] = {}  # an image to reach: each learnt dot in F_ci
         self.filter_frames = int(filter_frames)
         self.belief, self.task, self.gains, self.convergence = belief, task, gains, convergence
         self.period, self.q0 = period, None if q0 is None else np.asarray(q0, dtype=float)
@@ -145,6 +160,12 @@ class Servo:
             if at_learnt.status != OK:
                 return TARGET_LOST
             view, ci_M_oi = learnt, at_learnt.c_M_o
+            xy = pixel_to_normalized(self.belief.camera, learnt.uv)
+            o_P = self.belief.target.xyz[[self.rows[int(i)] for i in learnt.ids]]
+            ci_P = o_P @ ci_M_oi[:3, :3].T + ci_M_oi[:3, 3]  # the learnt dots, by their pose
+            if self.belief.camera.housing is None:  # on the rays they were seen on, at those depths
+                ci_P = np.column_stack([xy, np.ones(len(xy))]) * ci_P[:, 2:]
+            self._learnt = dict(zip(map(int, learnt.ids), ci_P, strict=True))
         self.plan, self.first = self._plan(view, ci_M_oi), first
         following = isinstance(self.task, VelocityTask)  # of(0) = oi, eq. (20)
         self.state = ServoState(first.t - self.period, r.c_M_o, r.c_M_o, following=following)
@@ -188,8 +209,10 @@ class Servo:
             return self._stop(status)
         if st.following:
             e, twist, reference = self._velocity_law(m_M_oc, pt_M_cc, dt)
-        else:
+        elif self.law == PBVS:
             e, twist, reference = self._position_law(self._filtered(m_M_oc))
+        else:
+            e, twist, reference = self._feature_law(m, m_M_oc, pt_M_cc)
         robot = self.belief.robot
         m_R_ec = fk(robot, st.q_hat)[:3, :3]
         e_T_o = self.belief.rig.e_M_o[:3, 3]
@@ -250,6 +273,45 @@ class Servo:
         m_M_od = self.plan.goals[self.state.goal]
         e = control.feature_error(m_M_oc, m_M_od)
         return e, control.position_law(m_M_oc, m_M_od, self.gain(math.sqrt(e @ e)), e), m_M_od  # (5)
+
+    def _feature_law(self, m: Measurement, m_M_oc: np.ndarray, pt_M_cc: np.ndarray):
+        """IBVS or 2½-D towards the goal: the target's twist in the current camera frame, turned into
+        F_m; the error logged and judged is P − P_d (3) as for the paper's law."""
+        st = self.state
+        m_M_od = self.plan.goals[st.goal]
+        e = control.feature_error(m_M_oc, m_M_od)
+        gain = self.gain(math.sqrt(e @ e))
+        cc_M_od = control.desired_in_current_camera(
+            inverse(pt_M_cc), self.plan.pt_M_ci, self.plan.ci_goals[st.goal]
+        )  # (10): the goal as the current camera sees it
+        if self.law == HYBRID:
+            e_c, c_P_r = hybrid.features(st.c_M_o, cc_M_od, self.belief.target.xyz.mean(axis=0))
+            c_twist = hybrid.hybrid_law(e_c, c_P_r, st.c_M_o[:3, 3], gain)
+        else:
+            s, o_P, cc_P_d = self._image_features(m, pt_M_cc, cc_M_od)
+            cam = self.belief.camera  # behind a port, the dots' images as the measured ones are read
+            s_d = pixel_to_normalized(cam, project(cam, cc_P_d)) if cam.housing else cc_P_d[:, :2] / cc_P_d[:, 2:]
+            Z = o_P @ st.c_M_o[2, :3] + st.c_M_o[2, 3]
+            L = ibvs.interaction(self.ibvs_depth, s, Z, s_d, cc_P_d[:, 2])
+            c_twist = ibvs.image_law(L, (s - s_d).ravel(), st.c_M_o[:3, 3], gain)
+        m_R_cc = self.m_M_pt[:3, :3] @ pt_M_cc[:3, :3]
+        return e, np.concatenate([m_R_cc @ c_twist[:3], m_R_cc @ c_twist[3:]]), m_M_od
+
+    def _image_features(self, m: Measurement, pt_M_cc: np.ndarray, cc_M_od: np.ndarray):
+        """IBVS's features s (N×2, normalised) of the dots seen, their model points, and the desired
+        points in the current camera frame (N×3), whose image is s*: for an image to reach (its first
+        goal) the learnt dots carried by the head's motion since (at the learnt angles, the learnt
+        image itself; behind a port, the learnt pose's), else the believed target at the desired pose cc_M_od, eq. (10)."""
+        ids = [int(i) for i in m.ids]
+        s = pixel_to_normalized(self.belief.camera, m.uv)
+        if self._learnt and self.state.goal == 0:
+            keep = [k for k, i in enumerate(ids) if i in self._learnt]
+            cc_M_ci = inverse(pt_M_cc) @ self.plan.pt_M_ci
+            ci_P = np.array([self._learnt[ids[k]] for k in keep])
+            o_P = self.belief.target.xyz[[self.rows[ids[k]] for k in keep]]
+            return s[keep], o_P, ci_P @ cc_M_ci[:3, :3].T + cc_M_ci[:3, 3]
+        o_P = self.belief.target.xyz[[self.rows[i] for i in ids]]
+        return s, o_P, o_P @ cc_M_od[:3, :3].T + cc_M_od[:3, 3]
 
     def _velocity_law(self, m_M_oc: np.ndarray, pt_M_cc: np.ndarray, dt: float):
         """Eq. (27) along the trajectory of(t), advanced by (21)-(26), its velocity by (28)(29)."""
@@ -314,7 +376,9 @@ class Servo:
         X, Y = pixel_to_normalized(self.belief.camera, centre)[0]
         omega = law(X, Y)
         pan = head.angles(m.pan, m.tilt)[0]
-        return kernels.head_rates(omega, pt_M_cc, pan, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale)
+        return kernels.head_rates(
+            omega, pt_M_cc, pan, head.pan_axis, head.pan_M_tilt, head.tilt_axis, *head.scale
+        )
 
     def centring_rates(self, m: Measurement, tolerance_px: float = 0.2) -> np.ndarray | None:
         """The rates that bring the target to the image centre with the arm still, as an operator

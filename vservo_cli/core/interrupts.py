@@ -12,6 +12,7 @@ import sys
 import threading
 
 _count = [0]
+STOPS = (signal.SIGINT, signal.SIGTERM)  # what stops a command: Ctrl-C, and kill or a service manager
 
 
 def _on_sigint(signum, frame) -> None:
@@ -21,17 +22,31 @@ def _on_sigint(signum, frame) -> None:
     # a second Ctrl-C: the first is being handled (workers stopped, files closed); let it finish
 
 
+_RETRY = getattr(signal, "SIGALRM", None)  # a stop lost where Python cannot raise comes again on it
+_HANDLED = (*STOPS, _RETRY) if _RETRY is not None else STOPS
+_unraisable = sys.unraisablehook
+
+
+def _on_unraisable(u) -> None:
+    """A stop raised where Python drops exceptions (a weakref callback, as the import system's
+    module locks have, or a `__del__`: it would print "Exception ignored" and run on) is raised
+    again a millisecond later, once that callback has returned."""
+    if isinstance(u.exc_value, KeyboardInterrupt) and _count[0] == 1 and _RETRY is not None:
+        _count[0] = 0
+        signal.setitimer(signal.ITIMER_REAL, 0.001)
+        return
+    _unraisable(u)
+
+
 def install() -> None:
     """The first SIGINT (or SIGTERM, as a service manager or `kill` sends it: handled alike) raises
     KeyboardInterrupt; the next ones are swallowed so the clean-up (terminating workers, removing
     temporary files) runs to its end."""
     if threading.current_thread() is threading.main_thread():
         _count[0] = 0
-        signal.signal(signal.SIGINT, _on_sigint)
-        signal.signal(signal.SIGTERM, _on_sigint)
-
-
-STOPS = (signal.SIGINT, signal.SIGTERM)  # what stops a command: Ctrl-C, and kill or a service manager
+        for s in _HANDLED:
+            signal.signal(s, _on_sigint)
+        sys.unraisablehook = _on_unraisable
 
 
 def finished() -> None:
@@ -40,6 +55,8 @@ def finished() -> None:
     interpreter's own teardown is never cut by one (a Python handler then, or the default action
     once the handlers are gone, made exit -15 or a fatal error)."""
     if threading.current_thread() is threading.main_thread():
+        if _RETRY is not None:
+            signal.setitimer(signal.ITIMER_REAL, 0)
         for s in STOPS:
             signal.signal(s, signal.SIG_IGN)
 
@@ -95,7 +112,7 @@ def deferred():
         yield
         return
     pending = []
-    old = {s: signal.signal(s, lambda s, f: pending.append(s)) for s in STOPS}
+    old = {s: signal.signal(s, lambda s, f: pending.append(s)) for s in _HANDLED}
     try:
         yield
     finally:

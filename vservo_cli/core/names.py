@@ -7,6 +7,10 @@ here, once, and a misspelt one is a NameError instead of a row that silently mat
 # The frames a displacement or a velocity is given in (section 2.3.3)
 OBJECT, CAMERA, REFERENCE = "object", "camera", "reference"
 
+# The servo laws: the paper's position-based one, image-based, and 2½-D (Malis et al. 1999)
+PBVS, IBVS, HYBRID = "pbvs", "ibvs", "2.5d"
+LAWS = (PBVS, IBVS, HYBRID)
+
 # A frame's estimate (poses.csv, joints.csv, the servo's iterations)
 OK = "ok"
 TOO_FEW_POINTS, DEGENERATE, DIVERGED = "too-few-points", "degenerate", "diverged"

@@ -199,4 +199,6 @@ def servo_of(sc: Scenario, belief: Belief | None = None) -> Servo:
         feedforward=sc.feedforward,
         on_unreachable=sc.on_unreachable,
         filter_frames=sc.servo.filter_frames,
+        law=sc.law,
+        ibvs_depth=sc.servo.ibvs_depth,
     )

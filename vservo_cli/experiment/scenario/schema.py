@@ -304,9 +304,11 @@ class ConvergenceModel(Strict):
 
 
 class ServoModel(Strict):
-    """The controller's own settings beyond the paper's: the final-pose filter's window (1: off)."""
+    """The controller's own settings beyond the paper's: the final-pose filter's window (1: off),
+    and the depths the IBVS law's interaction matrix is evaluated with."""
 
     filter_frames: int = Field(default=1, ge=1)
+    ibvs_depth: Literal["current", "desired", "mean"] = "current"
 
 
 class Fit(Strict):
@@ -363,6 +365,7 @@ class Scenario(Strict):
     on_unreachable: Literal["stop", "hold"] = "stop"
     peg: PegModel | None = None  # a peg-in-hole task's post (section 3.3), judged by `loop.insertion`
     fitted: list[Fit] = []  # what was fitted to the paper's numbers (the report's "Fitted")
+    law: Literal["pbvs", "ibvs", "2.5d"] = "pbvs"  # the paper's position-based law, image-based, or 2½-D
     servo: ServoModel = ServoModel()
     # what a team may adjust besides its calibration, for `vservo tolerance` to search: KEY: [lo, hi]
     # with keys as --set writes them (convergence.translation_mm, servo.filter_frames, gains.at_zero)
