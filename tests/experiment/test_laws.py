@@ -1,6 +1,7 @@
 """IBVS and 2½-D closed through the head, the rig and the estimated joints as the paper's PBVS is:
 each brings each paper task to its goal, judged on the true error."""
 
+import dataclasses
 import functools
 import json
 
@@ -86,3 +87,39 @@ def test_an_unknown_law_is_refused_naming_the_choices():
     with pytest.raises(VservoError, match="law") as e:
         load_scenario("paper-table1", ["law=vbvs"])
     assert "ibvs" in str(e.value) and "2.5d" in str(e.value)
+
+
+def test_the_path_measures_against_the_frames_projected_by_opencv():
+    """Each measure recomputed here from the world at every frame (the true camera pose, the dots
+    projected by cv2.projectPoints, the plant's q against the URDF's limits)."""
+    import cv2
+
+    sc = scenario("paper-table2-full", law="ibvs", **{"convergence.translation_mm": 1.0})
+    frames = []
+    r = run(sc, recorder=lambda k, t, w: frames.append((w.c_M_o(), w.arm_pose() @ w.rig.e_M_o, w.arm.q.copy(), w)))
+    world = frames[0][3]
+    cam, robot = world.camera, world.robot
+    K = np.array([[cam.px, 0, cam.u0], [0, cam.py, cam.v0], [0, 0, 1]])
+    border = min(
+        np.minimum(uv, [cam.width - 1, cam.height - 1] - uv).min()
+        for uv in (cv2.projectPoints(world.target.xyz, cv2.Rodrigues(c_M_o[:3, :3])[0], c_M_o[:3, 3], K, None)[0][:, 0]
+                   for c_M_o, *_ in frames)
+    )  # fmt: skip
+    T = np.array([m_M_o[:3, 3] for _, m_M_o, *_ in frames])
+    path = np.linalg.norm(np.diff(T, axis=0), axis=1).sum()
+    ranges = np.array([np.linalg.norm(c_M_o[:3, 3]) for c_M_o, *_ in frames])
+    Q = np.array([q for *_, q, _ in frames])
+    margin = (np.minimum(Q - robot.lower, robot.upper - Q) / (robot.upper - robot.lower)).min()
+    expected = [1e3 * path, 1e3 * (path - np.linalg.norm(T[-1] - T[0])), border,
+                1e3 * max(0.0, ranges.max() - max(ranges[0], ranges[-1])), margin]  # fmt: skip
+    np.testing.assert_allclose(dataclasses.astuple(r.path), expected, rtol=1e-9, atol=1e-9)
+
+
+def test_ibvs_retreats_on_a_rotation_where_pbvs_and_2_5d_do_not():
+    """Chaumette's camera retreat (1998), measured: on Table 2's rotation, noise-free and calibrated,
+    IBVS pulls the target more than 10 mm away from the camera and off the straight path; PBVS and
+    2½-D, which servo the rotation apart, stay within 1 mm of both."""
+    path = {law: run(scenario("paper-table2-rot", law=law)).path for law in LAWS}
+    assert path["ibvs"].retreat_mm > 10 and path["ibvs"].excess_path_mm > 10, path["ibvs"]
+    for law in ("pbvs", "2.5d"):
+        assert path[law].retreat_mm < 1 and path[law].excess_path_mm < 1, (law, path[law])

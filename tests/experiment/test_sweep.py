@@ -1,6 +1,7 @@
 """Sweeps: grids, resumption after a kill, Dask against local processes, failures as rows."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -54,17 +55,17 @@ def wait_rows(table: Path, rows: int) -> None:
         time.sleep(0.05)
 
 
-# 13 × 3 = 39 runs: long enough on one worker (a few seconds) that a kill after the second write
-# of results.csv (at most once a second) finds runs still to make
+# 13 × 6 = 78 runs: long enough on one worker (two seconds of runs, on an idle core) that a kill
+# after the first write of results.csv (at most once a second) finds runs still to make
 SWEEP = [
     "sweep",
     "paper-table2-rot",
     "--vary",
     "camera_error=-0.3:0.3:0.05",
     "--vary",
-    "pixel_noise=0,0.3,0.6",
+    "pixel_noise=0,0.1,0.2,0.3,0.45,0.6",
 ]
-SWEEP_RUNS = 39
+SWEEP_RUNS = 78
 
 
 @pytest.mark.slow
@@ -169,13 +170,13 @@ def test_monte_carlo_over_intrinsics_and_rig(tmp_path):
 
 
 def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
-    """A results.csv written before the missed_frames and mistaken_features columns is read (those
-    counts unknown, empty cells) and written back with the columns."""
-    from vservo_cli.experiment.sweep.jobs import OUTCOME, Job, Outcome
+    """A results.csv written before the missed_frames and mistaken_features columns and the path
+    measures is read (those unknown, empty cells) and written back with the columns."""
+    from vservo_cli.experiment.sweep.jobs import OUTCOME, PATH, Job, Outcome
     from vservo_cli.experiment.sweep.store import ResultStore
 
     job = Job("paper-table2-trans", {"camera_error": 0.2})
-    old = [c for c in OUTCOME if c not in ("missed_frames", "mistaken_features")]
+    old = [c for c in OUTCOME if c not in ("missed_frames", "mistaken_features", *PATH)]
     cells = Outcome("converged", True, 12, (1.0,) * 6, (2.0,) * 6, 0, 0.5, 0.1, None).cells()
     (tmp_path / "results.csv").write_text(
         ",".join(["scenario", "camera_error", *old]) + "\n"
@@ -186,4 +187,5 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
     assert store.done(job) and outcome.missed_frames is None is outcome.mistaken_features and outcome.iterations == 12
     store.flush()
     header, row = (tmp_path / "results.csv").read_text().splitlines()
-    assert header.endswith(",missed_frames,mistaken_features") and row.endswith(",,")
+    assert header.endswith(",missed_frames,mistaken_features," + ",".join(PATH)) and row.endswith("," * (2 + len(PATH)))
+    assert math.isnan(store.outcome(job).path.retreat_mm)

@@ -5,10 +5,12 @@ e_M_o, section 3.2) and the true error."""
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
 from vservo_cli.control.messages import Measurement
+from vservo_cli.core.camera import project
 from vservo_cli.core.geometry import homogeneous, inverse, rotation, thetau
 from vservo_cli.core.names import OBJECT, REFERENCE
 from vservo_cli.experiment.scenario import ImageTask, Setup, VelocityTask
@@ -78,3 +80,42 @@ class Judge:
         return 1e3 * float(np.linalg.norm(m_M_o[:3, 3] - self.m_M_od[:3, 3])), math.degrees(
             float(np.linalg.norm(thetau(d_M_o[:3, :3])))
         )
+
+
+@dataclass(frozen=True)
+class PathMeasures:
+    """How a run went to its goal, the measures Gans, Corke and Hutchinson compare laws by (ICRA
+    2002), all on the truth: NaN where a run has no path (it never moved) or the camera no size."""
+
+    path_mm: float = math.nan  # the length of the target's path
+    excess_path_mm: float = math.nan  # beyond the straight line from its start to its end
+    border_px: float = math.nan  # the smallest margin of any dot's image to the image border (< 0: out)
+    retreat_mm: float = math.nan  # the target's farthest range from the camera beyond its start's and end's
+    joint_margin: float = math.nan  # the nearest approach to a joint limit, a fraction of that joint's range
+
+
+def path_measures(truth, trajectory: list[np.ndarray], head: list[tuple[float, float]], q: list[np.ndarray]) -> PathMeasures:
+    """The path measures of a run from its true target poses m_M_o, the head's true angles and the
+    plant's q at each iteration, seen by the true camera on the true rig (``truth``)."""
+    if not trajectory:
+        return PathMeasures()
+    m_M_o = np.array(trajectory)
+    T = m_M_o[:, :3, 3]
+    path = float(np.linalg.norm(np.diff(T, axis=0), axis=1).sum())
+    rig, cam, target = truth.rig, truth.camera, truth.target
+    c_M_o = np.array([inverse(rig.pantilt.pt_M_c(pan, tilt)) @ rig.pt_M_m for pan, tilt in head]) @ m_M_o
+    ranges = np.linalg.norm(c_M_o[:, :3, 3], axis=1)
+    border = math.nan
+    if cam.width and cam.height:
+        c_P = np.einsum("kij,nj->kni", c_M_o[:, :3, :3], target.xyz) + c_M_o[:, None, :3, 3]
+        uv = project(cam, c_P.reshape(-1, 3))
+        border = float(np.minimum(uv, [cam.width - 1, cam.height - 1] - uv).min())
+    robot = truth.robot
+    bounded = ~np.asarray(robot.continuous, dtype=bool) if len(robot.continuous) else np.ones(robot.nq, dtype=bool)
+    span = (robot.upper - robot.lower)[bounded]
+    Q = np.array(q)[:, bounded]
+    margin = float((np.minimum(Q - robot.lower[bounded], robot.upper[bounded] - Q) / span).min()) if span.size else math.nan
+    return PathMeasures(
+        1e3 * path, 1e3 * (path - float(np.linalg.norm(T[-1] - T[0]))), border,
+        1e3 * max(0.0, float(ranges.max() - max(ranges[0], ranges[-1]))), margin,
+    )  # fmt: skip

@@ -13,7 +13,7 @@ import numpy as np
 from vservo_cli.control.messages import Command, Measurement
 from vservo_cli.control.servo import Servo
 from vservo_cli.core.names import MAX_ITERATIONS, OK, SUCCESS
-from vservo_cli.experiment.judge import Judge
+from vservo_cli.experiment.judge import Judge, PathMeasures, path_measures
 from vservo_cli.experiment.scenario import ImageTask, Scenario, build, servo_of
 from vservo_cli.sim.world import TrackedImages, World
 
@@ -88,6 +88,8 @@ class LoopResult:
     missed_frames: int = 0  # frames whose tracker measured fewer features than were in view (images)
     mistaken: int = 0  # features measured more than MISTAKEN_PX from their true image (images)
     trajectory: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_o over time
+    head: list[tuple[float, float]] = field(default_factory=list, repr=False)  # the head's true angles then
+    path: PathMeasures = field(default_factory=PathMeasures)  # how it got there, measured truly
     progress: list[np.ndarray] = field(
         default_factory=list, repr=False
     )  # the displacement so far, as `achieved`
@@ -155,6 +157,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.true_error = Judge(setup, sc.task, view, setup.true.q0, setup.true.rig.e_M_o).error(world.arm.q)
     result.missed_frames = observer.missed if observer is not None else 0
     result.mistaken = observer.mistaken if observer is not None else 0
+    result.path = path_measures(setup.true, result.trajectory, result.head, result.series.q)
     return result
 
 
@@ -174,6 +177,7 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
         result.series.add(k, t, m, cmd, q)
         m_M_e = world.arm_pose()  # at q: once for both, the truth and the odometry's reading of it
         result.trajectory.append(m_M_e @ true_e_M_o)
+        result.head.append((world.head.pan, world.head.tilt))
         result.progress.append(judge.achieved(m_M_e @ judge.e_M_o))
         result.reference.append(cmd.reference)
         result.views.append(cmd.cc_M_od)

@@ -1,5 +1,6 @@
 """A run's folder, as `vservo replay` writes it: timeseries.csv, summary.json and its plots."""
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -34,6 +35,7 @@ def write_run(result, sc, out: Path, parameters: dict) -> dict:
         "iterations": result.iterations,
         "status": result.status,
         "unreachable_iterations": result.unreachable_iterations,
+        "path": {k: _number(v) for k, v in dataclasses.asdict(result.path).items()},  # measured truly
     }
     write_text(out / "summary.json", json.dumps(summary, indent=2) + "\n")
     plot_run(result, sc, out, title=f"{sc.name} {' '.join(parameters.get('set', []))}")

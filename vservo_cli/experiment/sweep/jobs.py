@@ -3,23 +3,25 @@
 import json
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import astuple, dataclass, field, fields
 from pathlib import Path
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.names import FEATURES, IMAGES
+from vservo_cli.experiment.judge import PathMeasures
 from vservo_cli.experiment.loop import run
 from vservo_cli.experiment.scenario import load_scenario
 
 AXES = ("tx_mm", "ty_mm", "tz_mm", "rx_deg", "ry_deg", "rz_deg")
+PATH = tuple(f.name for f in fields(PathMeasures))  # how a run got there: path_mm … joint_margin
 
 
 
 OUTCOME = (
     *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations",
-    "error_mm", "error_deg", "missed_frames", "mistaken_features",
+    "error_mm", "error_deg", "missed_frames", "mistaken_features", *PATH,
 )  # fmt: skip
-SINCE_LATER = ("missed_frames", "mistaken_features")  # columns an older vservo's results lack: read as unknown
+SINCE_LATER = ("missed_frames", "mistaken_features", *PATH)  # columns an older vservo's results lack: read as unknown
 
 
 
@@ -71,6 +73,7 @@ class Outcome:
     error_deg: float = math.nan
     missed_frames: int | None = None  # frames whose tracker measured fewer features than were in view
     mistaken_features: int | None = None  # features measured more than 2 px from their true image
+    path: PathMeasures = field(default_factory=PathMeasures)  # how it got there, measured truly
 
     @classmethod
     def of(cls, r) -> "Outcome":
@@ -85,6 +88,7 @@ class Outcome:
             *map(float, r.true_error),
             r.missed_frames,
             r.mistaken,
+            r.path,
         )
 
     def cells(self) -> dict[str, str]:
@@ -101,6 +105,7 @@ class Outcome:
             "error_deg": _cell(self.error_deg),
             "missed_frames": "" if self.missed_frames is None else str(self.missed_frames),
             "mistaken_features": "" if self.mistaken_features is None else str(self.mistaken_features),
+            **{k: _cell(v) for k, v in zip(PATH, astuple(self.path), strict=True)},
         }
 
     @classmethod
@@ -124,6 +129,7 @@ class Outcome:
             float(row.get("error_deg") or "nan"),
             int(row["missed_frames"]) if row.get("missed_frames") else None,
             int(row["mistaken_features"]) if row.get("mistaken_features") else None,
+            PathMeasures(*(float(row.get(k) or "nan") for k in PATH)),
         )
 
 
