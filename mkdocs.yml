@@ -65,6 +65,7 @@ nav:
       - Fiducial tags: workflows/tags.md
       - Replay and sweep: workflows/replay-sweep.md
       - A tolerance study: workflows/tolerance.md
+      - "Which law? PBVS, IBVS, 2½-D": workflows/laws.md
       - Calibrate the camera and the rig: workflows/calibration.md
       - Under water: workflows/underwater.md
       - The paper's report: workflows/report.md
@@ -78,6 +79,8 @@ nav:
           - vservo_cli.servo: reference/api/servo.md
           - vservo_cli.control.servo: reference/api/control-servo.md
           - vservo_cli.control.laws: reference/api/control-laws.md
+          - vservo_cli.control.ibvs: reference/api/control-ibvs.md
+          - vservo_cli.control.hybrid: reference/api/control-hybrid.md
           - vservo_cli.core.geometry: reference/api/core-geometry.md
           - vservo_cli.core.camera: reference/api/core-camera.md
           - vservo_cli.core.target: reference/api/core-target.md

@@ -16,7 +16,8 @@ HANG_GUARD_S = 3600  # a guard against a hang only: no test passes or fails on t
 # a tracks table of two dots in one frame
 TRACKS = b"frame,t,dot,u,v,area,status\n0,0.0,0,100.5,80.25,30,tracked\n0,0.0,1,200,80,30,tracked\n"
 # a feature-level report without its Monte Carlo parts: what an interrupted or repeated report must equal
-QUICK_REPORT = ["--workers", "2", "--tolerance-samples", "0", "--band-samples", "0", "--pipeline", "features", "--repeats", "2"]
+QUICK_REPORT = ["--workers", "2", "--tolerance-samples", "0", "--band-samples", "0", "--pipeline", "features", "--repeats", "2",
+                "--law-runs", "2"]
 
 
 def read_csv(path: Path) -> list[dict]:

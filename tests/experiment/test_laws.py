@@ -123,3 +123,16 @@ def test_ibvs_retreats_on_a_rotation_where_pbvs_and_2_5d_do_not():
     assert path["ibvs"].retreat_mm > 10 and path["ibvs"].excess_path_mm > 10, path["ibvs"]
     for law in ("pbvs", "2.5d"):
         assert path[law].retreat_mm < 1 and path[law].excess_path_mm < 1, (law, path[law])
+
+
+def test_the_papers_law_is_the_default_and_a_study_draws_alike_for_every_law():
+    """Without `law` a run is the paper's PBVS, to the bit; a tolerance study with `--set law=…` draws
+    the very errors and noise of the PBVS one, so laws are compared on the same draws."""
+    from vservo_cli.experiment.sweep.jobs import Job, run_one
+
+    assert run_one(Job("paper-table2-full", {"seed": 3})) == run_one(Job("paper-table2-full", {"seed": 3, "law": "pbvs"}))
+    studies = {law: tol.make_task("paper-table1", [f"law={law}"], 2, 0, tol.SOURCES) for law in LAWS}
+    draws = {law: t.draws("tolerances", dict.fromkeys(t.calibrations, 1.0)) for law, t in studies.items()}
+    for law in LAWS:
+        assert [j.labels for j in draws[law]] == [j.labels for j in draws["pbvs"]]
+        assert all({**a.params, "law": "pbvs"} == b.params for a, b in zip(draws[law], draws["pbvs"], strict=True))

@@ -50,7 +50,8 @@ def whole_report(tmp_path_factory) -> Path:
         return Path(named)
     if _of_this_code(COMMITTED):
         return COMMITTED
-    return _made_once(tmp_path_factory, "whole", ["--workers", "2", "--tolerance-samples", "2", "--band-samples", "2"])
+    return _made_once(tmp_path_factory, "whole", ["--workers", "2", "--tolerance-samples", "2", "--band-samples", "2",
+                                                  "--law-runs", "3"])
 
 
 @pytest.fixture(scope="session")

@@ -31,6 +31,9 @@ def report(
     repeats: int = typer.Option(
         20, min=0, max=1000, help="Runs a row of Table 1 (each its own noise) its verdict is judged over (0: the table's own run)."
     ),
+    law_runs: int = typer.Option(
+        20, min=0, max=1000, help="Runs a row and law of \"Which law?\": PBVS, IBVS and 2.5-D compared (0: no section)."
+    ),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Run the suite and write report.md, a self-contained report.html, the tables as CSV and plots.
@@ -38,13 +41,13 @@ def report(
     Table 1 (image to reach) and Table 2 (displacements in the initial object frame) are laid out as
     the paper's, its figures beside ours, each row run through the image pipeline; beside them, the
     Monte Carlo band of each row over rough calibrations, a sensitivity plot per task, Figs. 3-7,
-    the peg-in-hole judged by its clearance, a tolerance budget, what was fitted and interpreted,
-    and a reading of which findings of the paper hold.
+    the peg-in-hole judged by its clearance, a tolerance budget, which servo law misses least, what
+    was fitted and interpreted, and a reading of which findings of the paper hold.
 
     \b
     Example:
       vservo report
-      vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --repeats 0 --out /tmp/quick
+      vservo report --pipeline features --band-samples 0 --tolerance-samples 0 --repeats 0 --law-runs 0 --out /tmp/quick
     """
 
     from vservo_cli.reporting.report import build_report
@@ -67,6 +70,7 @@ def report(
             band_samples,
             pipeline,
             repeats,
+            law_runs,
         )
     except KeyboardInterrupt:
         raise InterruptError(
@@ -81,4 +85,4 @@ def report(
             info(f"- {f}")
         reused = f", {summary['reused']} reused from the report it replaces" if summary["reused"] else ""
         info(f"wrote {out / 'report.md'} and {out / 'report.html'}: {summary['runs']} runs in all "
-             f"(tables, suite, band, repeats and tolerance study), {summary['made']} made now{reused}")  # fmt: skip
+             f"(tables, suite, band, repeats, tolerance study and laws), {summary['made']} made now{reused}")  # fmt: skip

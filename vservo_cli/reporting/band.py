@@ -10,7 +10,7 @@ from vservo_cli.core.names import CONVERGED
 from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario, truth
 from vservo_cli.experiment.sweep.jobs import Job
-from vservo_cli.reporting.paper import TABLE1, TABLE2, parse_value
+from vservo_cli.reporting.paper import TABLE1, TABLE2, row_params
 from vservo_cli.reporting.tables import AXES, Band
 
 BAND_SAMPLES = 64  # rough calibrations per row of the Monte Carlo band: its 1-99 % band more than the range
@@ -33,7 +33,7 @@ def band_jobs(samples: int, seed: int = 0) -> dict[tuple[str, str], list]:
         z = rng.standard_normal((samples, len(variables)))
         seeds = [tol.seed_of(u) for u in np.random.default_rng([seed, 13, zlib.crc32(name.encode())]).random(samples)]
         for label, sets in rows:
-            own = {k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)}
+            own = row_params(sets)
             out[(name, label)] = [
                 Job(name, {**tol.params({v.column: float(x * v.sigma) for v, x in zip(variables, zi, strict=True)},
                                         n_joints, n_dots), **own, "seed": s},

@@ -31,6 +31,7 @@ def _table_md(rows) -> str:
 
 WORDS = 100  # a paragraph of the report is cut, at its sentences, into paragraphs of about this many words
 TOLERANCE_HEADING = "## Tolerance budget"
+LAWS_HEADING = "## Which law?"
 
 
 def findings_table(findings, budget: list[str]) -> list[str]:
@@ -49,6 +50,9 @@ def findings_table(findings, budget: list[str]) -> list[str]:
     if heading:
         title = heading.lstrip("# ")
         lines.append(f"How rough the calibration may be for 5 mm / 1°: the tolerance study decides it in [{title}](#{slug(title)}).")
+    if LAWS_HEADING in budget:
+        title = LAWS_HEADING.lstrip("# ")
+        lines.append(f"Which servo law misses least — the paper's PBVS, IBVS or 2½-D: [{title}](#{slug(title)}).")
     return [*lines, ""]
 
 

@@ -60,3 +60,8 @@ def paper_tables() -> dict:
 
 def parse_value(text: str):
     return yaml.safe_load(text)
+
+
+def row_params(sets: list[str]) -> dict:
+    """A row's settings (``key=value``, as --set writes them) as a run's overrides."""
+    return {k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)}

@@ -8,7 +8,7 @@ from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.tolerance.statistics import p95, p95_interval
-from vservo_cli.reporting.paper import TABLE1, parse_value
+from vservo_cli.reporting.paper import TABLE1, row_params
 
 TABLE1_RUNS = 20  # runs a row of Table 1: its verdict a fraction with an interval, not one run
 FLOOR_RUNS = 50  # image runs a tolerance task's floor is checked on
@@ -36,7 +36,7 @@ def table1_jobs(runs: int, images: bool) -> dict[str, list[Job]]:
     seeds = range(TABLE1_SEEDS, TABLE1_SEEDS + runs)
     return {
         label: [
-            Job(name, {**{k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)},
+            Job(name, {**row_params(sets),
                        **_own_camera(name, seed), "seed": seed},
                 images=images, labels={"block": "table1", "row": label, "run": i})
             for i, seed in enumerate(seeds)

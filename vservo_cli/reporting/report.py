@@ -20,6 +20,7 @@ from vservo_cli.reporting.band import BAND_SAMPLES, band_jobs, fill_band
 from vservo_cli.reporting.figures import plot_band, plot_run, plot_sensitivity
 from vservo_cli.reporting.findings import paper_findings
 from vservo_cli.reporting.fits import fit_runs, fits, moved_rows
+from vservo_cli.reporting.laws import LAW_RUNS, law_jobs, law_section
 from vservo_cli.reporting.markdown import markdown_to_html, report_markdown
 from vservo_cli.reporting.paper import (
     SENSITIVITY_ERRORS,
@@ -27,7 +28,7 @@ from vservo_cli.reporting.paper import (
     TABLE1,
     TABLE2,
     paper_tables,
-    parse_value,
+    row_params,
 )
 from vservo_cli.reporting.paper_figures import figures_section
 from vservo_cli.reporting.repeats import FLOOR_RUNS, TABLE1_RUNS, floor_jobs, table1_jobs
@@ -57,7 +58,7 @@ def _jobs(suite_name: str, plots: Path, pipeline: str):
     for s, sets, figures, how in entries:
         scenario = load_scenario(s, sets).model_dump(mode="json")
         identity = json.dumps([scenario, how], sort_keys=True)
-        params = {k: parse_value(v) for k, v in (x.split("=", 1) for x in sets)}
+        params = row_params(sets)
         job = unique.setdefault(identity, Job(s, params, images=how == IMAGES))
         if figures:
             unique[identity] = dataclasses.replace(job, figures=str(plots), plot=plot_run)
@@ -76,6 +77,7 @@ def build_report(
     band_samples: int = BAND_SAMPLES,
     pipeline: str = IMAGES,
     repeats: int = TABLE1_RUNS,
+    law_runs: int = LAW_RUNS,
 ) -> dict:
     """Run the suite and write report.md, report.html, the tables as CSV and the plots into ``out``,
     with a tolerance study of TOLERANCE_TASKS (``tolerance_samples`` base samples; 0: none) in
@@ -84,7 +86,8 @@ def build_report(
     ``pipeline`` (IMAGES: rendered frames, the real tracker and pose; FEATURES: projected dots).
     Table 1's verdict is judged over ``repeats`` runs a row through it (0: the table's own runs), and
     through the image pipeline the tolerance study's floor is checked on FLOOR_RUNS image runs a
-    task; both in ``out/repeats/``.
+    task; both in ``out/repeats/``. "Which law?" runs each of its rows ``law_runs`` times a law
+    (0: no section), in ``out/laws/``.
 
     Everything is made in a sibling folder and moved into place only when complete, so that a
     failed or interrupted report leaves the previous one whole; run again, it resumes there (its
@@ -101,10 +104,10 @@ def build_report(
     # kept under version control, so its sidecars are the same whenever the same report is made
     with locked(out), reproducible_sidecars():
         return _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline,
-                      repeats)  # fmt: skip
+                      repeats, law_runs)  # fmt: skip
 
 
-RESULTS = ("runs.csv", "band/results.csv", "repeats/results.csv", "tolerance/results.csv")  # the report's runs, one row each
+RESULTS = ("runs.csv", "band/results.csv", "repeats/results.csv", "tolerance/results.csv", "laws/results.csv")  # the report's runs, one row each
 CONTENT = ".content"  # the content digest of the runs a staging folder holds
 
 
@@ -148,10 +151,10 @@ def _rows(folder: Path) -> int:
 
 
 def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_samples, band_samples, pipeline,
-           repeats):  # fmt: skip
+           repeats, law_runs):  # fmt: skip
     staging = out.with_name(f".{out.name}.partial")
     parameters = {"suite": suite_name, "tolerance_samples": tolerance_samples, "band_samples": band_samples,
-                  "pipeline": pipeline, "repeats": repeats}  # fmt: skip
+                  "pipeline": pipeline, "repeats": repeats, "law_runs": law_runs}  # fmt: skip
     content = content_digest(parameters)
     _prepare(staging, out, content)
     reused = _rows(staging)
@@ -176,6 +179,8 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     findings = paper_findings(t1, t2, sens, table1)
     write_tables(staging, t1, t2, sens, {"suite": suite_name}, pipeline)
     budget = tolerance_section(staging / "tolerance", tolerance_samples, workers, executor, scheduler, progress, floors)
+    if law_runs:
+        budget += _laws(law_runs, pipeline, tolerance_samples > 0, staging, workers, executor, scheduler, tick)
     images = figures_section(staging / "plots", pipeline)
     tags = [*tags_section(results), *underwater_section(results, staging / "plots")] if pipeline == IMAGES else []
     fitted = (fits(), moved_rows(results))  # the declared fits and the rows each moves
@@ -216,6 +221,18 @@ def _repeats(runs: int, pipeline: str, tolerance_samples: int, staging: Path, wo
     write_meta(store.path, [], {"table1_runs": runs, "floor_runs": FLOOR_RUNS if floors else 0, "pipeline": pipeline})
     outcomes = {key: [store.outcome(j) for j in js] for key, js in table1.items()}
     return outcomes, {key: [store.outcome(j) for j in js] for key, js in floors.items()} or None
+
+
+def _laws(runs: int, pipeline: str, yields: bool, staging: Path, workers: int, executor: str, scheduler,
+          tick) -> list[str]:  # fmt: skip
+    """"Which law?": its runs into staging/laws/results.csv (the calibrated rows through ``pipeline``
+    too, the yields with a tolerance study), and its lines."""
+    jobs = law_jobs(runs, pipeline == IMAGES, yields)
+    store = ResultStore(staging / "laws" / "results.csv", ["block", "task", "row", "law", "run", "pipeline"],
+                        [j for js in jobs.values() for j in js])  # fmt: skip
+    execute(store, workers, executor, scheduler, tick)
+    write_meta(store.path, [], {"runs": runs, "pipeline": pipeline, "yields": yields})
+    return law_section({key: [store.outcome(j) for j in js] for key, js in jobs.items()})
 
 
 def _replace_folder(new: Path, old: Path) -> None:
