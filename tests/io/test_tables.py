@@ -148,3 +148,34 @@ def test_reading_and_writing_tables_imports_no_pandas(tmp_path):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.split() == ["False", "True"]
+
+
+@pytest.mark.parametrize(
+    "values",
+    [
+        [1.5, None, float("nan"), -0.0, 1e300, 2.0],
+        [1, 2, None, 3],
+        [1, 2, 3],
+        [np.int64(4), 5, np.int32(-6)],
+        [np.float32(0.1), 0.25, None],
+        [1, 2.5],
+        ["a,b", 'say "x"', None, "plain"],
+        [True, False, None],
+        [np.bool_(True), 1],
+        [1.0, "x", None],
+        [2**70, 1],
+        [None, None],
+    ],
+)
+def test_a_column_converted_whole_is_the_column_cell_by_cell(values):
+    """The whole-column conversions of a list (one type: floats, integers, text) give the very Arrow
+    column the cell-by-cell reference gives (or its very error: an integer beyond 64 bits)."""
+    from vservo_cli.io.columns import by_cell, column
+
+    try:
+        expected = by_cell(list(values))
+    except OverflowError:
+        with pytest.raises(OverflowError):
+            column(list(values))
+        return
+    assert column(list(values)).equals(expected)

@@ -10,6 +10,7 @@ from vservo_cli.core.names import LAWS
 from vservo_cli.experiment.judge import PathMeasures
 from vservo_cli.experiment.sweep.jobs import Outcome
 from vservo_cli.reporting.laws import law_rows, law_section, median_interval
+from vservo_cli.reporting.tolerance import TOLERANCE_TASKS
 
 
 @pytest.mark.parametrize("n", [10, 20, 50, 101])
@@ -56,3 +57,20 @@ def test_the_section_tables_every_row_and_law():
     assert len(rows) == len(law_rows()) * len(LAWS) == 45
     assert rows[0].startswith("| paper-table1 | actual | pbvs | 5/5 (48–100 %) | ")
     assert math.isclose(float(rows[0].split("|")[5].split("/")[0]), 2.0, abs_tol=0.3)
+
+
+def test_the_sources_are_ranked_for_each_law_where_their_intervals_part():
+    """Given runs of IBVS's Saltelli design whose error is the camera's drawn error alone, the
+    reading ranks the camera first, apart from every other source."""
+    from vservo_cli.reporting.laws import study_task
+
+    t = study_task("paper-table2-trans", "ibvs")
+    camera = [k for k, v in enumerate(t.variables) if v.source == "camera"]
+    runs = [Outcome("converged", True, 100, error_mm=1 + 50 * float(np.abs(row[camera]).sum()), error_deg=0.1,
+                    path=PathMeasures(300.0, 1.0, 100.0, 0.0, 0.3)) for row in t.sobol]  # fmt: skip
+    rows = outcomes(None, runs=5)
+    yields = {(name, "yield", law): rows[("paper-table1", "actual", law)] for name in TOLERANCE_TASKS for law in LAWS}
+    made = {**rows, **yields, ("paper-table2-trans", "sobol", "ibvs"): runs}
+    ranked = [line for line in law_section(made) if line.startswith("- paper-table2-trans, IBVS, the sources by ST (translation")]
+    assert len(ranked) == 1 and ranked[0].split(": ", 1)[1].startswith("camera "), ranked
+    assert " > " in ranked[0].split("camera ", 1)[1].split(")", 1)[1][:4], ranked  # the camera alone in its tier

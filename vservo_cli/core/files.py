@@ -31,7 +31,23 @@ def resolved(path: Path) -> Path:
 def check_input(path: Path, what: str) -> os.stat_result:
     """The input's stat; FileNotFoundError for a missing one (its reader says which file it wanted),
     exit 2 for anything but a regular file, or a file over the limit of its kind (LIMITS)."""
-    st = os.stat(path)
+    return check_stat(path, os.stat(path), what)
+
+
+def read_bytes(path: Path, what: str) -> bytes:
+    """An input file's bytes, checked as `check_input` does on the very file opened (opened without
+    waiting, so that a FIFO is refused rather than waited on)."""
+    fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    try:
+        st = check_stat(path, os.fstat(fd), what)
+        with open(fd, "rb", closefd=False) as f:
+            return f.read(st.st_size + 1)
+    finally:
+        os.close(fd)
+
+
+def check_stat(path: Path, st: os.stat_result, what: str) -> os.stat_result:
+    """``st``, the stat of ``path``, when it is a regular file within the limit of its kind; else exit 2."""
     if not stat.S_ISREG(st.st_mode):
         article = "an" if what[0] in "aeiou" else "a"
         raise VservoError(f"{path}: {_kind(st.st_mode)}, not a file; {article} {what} is read from a regular file")

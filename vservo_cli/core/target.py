@@ -160,6 +160,10 @@ def visible(target: Target, c_M_o: np.ndarray, min_cos: float = 0.0) -> np.ndarr
     """
     R, t = c_M_o[:3, :3], c_M_o[:3, 3]
     c_P = target.xyz @ R.T + t
-    c_n = target.normal @ R.T
-    cos = np.einsum("ij,ij->i", c_n, -c_P) / np.linalg.norm(c_P, axis=1)
-    return (cos > min_cos) & (c_P[:, 2] > 0)
+    return (seen_at(c_P, target.normal @ R.T) > min_cos) & (c_P[:, 2] > 0)
+
+
+def seen_at(c_P: np.ndarray, c_n: np.ndarray) -> np.ndarray:
+    """The cosine each dot is seen at, n · (−c_P) / |c_P| of its centre and normal in the camera
+    frame: positive when it faces the camera."""
+    return np.einsum("ij,ij->i", c_n, -c_P) / np.linalg.norm(c_P, axis=1)

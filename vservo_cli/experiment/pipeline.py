@@ -218,10 +218,8 @@ def as_track_frames(results: list[FrameTracks], ids) -> list[TrackFrame]:
         if not keep:
             continue
         uv = r.uv[keep]
-        status = tuple(
-            LOST if r.status[k] in MEASURED and not np.all(np.isfinite(uv[i])) else r.status[k]
-            for i, k in enumerate(keep)
-        )
+        finite = np.isfinite(uv).all(axis=1).tolist()
+        status = tuple(LOST if r.status[k] in MEASURED and not ok else r.status[k] for k, ok in zip(keep, finite, strict=True))
         out.append(TrackFrame(r.frame, r.stamp_ns, np.array(ids, dtype=int)[keep], uv, status))
     return out
 

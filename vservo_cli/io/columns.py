@@ -53,12 +53,39 @@ def _missing(v: Any) -> bool:
     return v is None or (isinstance(v, float | np.floating) and math.isnan(v))
 
 
+def _kind(types: set[type]) -> str | None:
+    """FLOAT, INT or TEXT when every cell's type (None aside) makes the column that at once; None
+    when the cells must be looked at one by one."""
+    types = types - {type(None)}
+    if types and all(issubclass(t, str) for t in types):
+        return TEXT
+    if not types or any(issubclass(t, bool | np.bool_) or not issubclass(t, int | float | np.integer | np.floating) for t in types):
+        return None
+    return FLOAT if any(issubclass(t, float | np.floating) for t in types) else INT
+
+
 def column(values: Any):
     """One column: a NumPy array (NaN an empty cell), or a sequence of Python values — numbers, or
     anything else written as its ``str``; None and NaN are empty cells."""
     if isinstance(values, np.ndarray) and values.dtype.kind in "fiu":
         return _numbers(values, ~np.isnan(values) if values.dtype.kind == "f" else np.ones(len(values), bool))
     values = list(values)
+    kind = _kind(set(map(type, values)))  # a column of one type, as most are: converted whole
+    if kind == TEXT:
+        return _texts(values)
+    if kind == FLOAT:
+        data = np.array(values, dtype=float)  # None becomes NaN: empty, as NaN is
+        return _numbers(data, ~np.isnan(data))
+    if kind == INT and None not in values:
+        try:
+            return _numbers(np.array(values, dtype=np.int64), np.ones(len(values), bool))
+        except OverflowError:  # beyond int64: the cell-by-cell way says what it makes of them
+            pass
+    return by_cell(values)
+
+
+def by_cell(values: list):
+    """`column` of a list looked at cell by cell: the reference of its whole-column conversions."""
     present = [v for v in values if not _missing(v)]
     numeric = (int, float, np.integer, np.floating)
     if present and all(isinstance(v, numeric) and not isinstance(v, bool | np.bool_) for v in present):

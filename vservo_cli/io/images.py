@@ -6,7 +6,7 @@ from pathlib import Path
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.core.files import check_input
+from vservo_cli.core.files import check_input, read_bytes
 
 IMAGE_SUFFIXES = {".pgm", ".ppm", ".pbm", ".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp"}
 MAX_SIDE, MAX_PIXELS = 1 << 16, 1 << 28  # what an image header may claim before a pixel is decoded
@@ -54,15 +54,15 @@ def read_image(path: Path, color: bool = False) -> tuple[np.ndarray | None, str 
     import cv2
 
     try:
-        check_input(path, "image")
-        with open(path, "rb") as f:
-            size = claimed_size(f.read(256))
+        data = read_bytes(path, "image")  # read once: its header checked, then decoded from memory
     except (OSError, VservoError) as e:
         return None, str(e)
-    if (too_large := too_large_claim(size)) is not None:
+    if (too_large := too_large_claim(claimed_size(data[:256]))) is not None:
         return None, too_large
+    if not data:
+        return None, "cannot decode the image"
     try:
-        image = cv2.imread(str(path), cv2.IMREAD_COLOR if color else cv2.IMREAD_GRAYSCALE)
+        image = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_COLOR if color else cv2.IMREAD_GRAYSCALE)
     except cv2.error as e:  # OpenCV's own limits (CV_IO_MAX_IMAGE_PIXELS) on other formats
         return None, f"OpenCV refuses it ({e.err.strip() or 'decoder error'})"
     return (image, None) if image is not None else (None, "cannot decode the image")

@@ -4,14 +4,14 @@ tolerances; a reading that ranks laws only where the intervals part."""
 
 import statistics
 
-from vservo_cli.core.names import LAWS
+from vservo_cli.core.names import LAWS, PBVS
 from vservo_cli.experiment import tolerance as tol
 from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.jobs import Job, Outcome
-from vservo_cli.experiment.tolerance.statistics import Yield, yield_of
+from vservo_cli.experiment.tolerance.statistics import OUTPUTS, Yield, sensitivity, yield_of
 from vservo_cli.reporting.markdown import LAWS_HEADING
 from vservo_cli.reporting.paper import CALIBRATION_ROWS, TABLE1, TABLE2, row_params
-from vservo_cli.reporting.tolerance import TOLERANCE_TARGET, TOLERANCE_TASKS
+from vservo_cli.reporting.tolerance import TOLERANCE_CAP, TOLERANCE_TARGET, TOLERANCE_TASKS, ranking
 
 LAW_RUNS = 20  # feature-level runs a row and law, by default: its count within the target has an interval
 LAW_SEEDS = 30_000  # their seeds: shared by the laws and the rows run for run (common random numbers),
@@ -26,11 +26,18 @@ def law_rows() -> list[tuple[str, str, list[str]]]:
                    if label in CALIBRATION_ROWS]  # fmt: skip
 
 
+def study_task(name: str, law: str) -> tol.Task:
+    """The tolerance study of a task under ``law``: the report's (its draws, seeds and all; at its
+    largest design) with the law set."""
+    return tol.make_task(name, [f"law={law}"], TOLERANCE_CAP, 0, tol.SOURCES)
+
+
 def law_jobs(runs: int, images: bool, yields: bool) -> dict[tuple[str, str, str], list[Job]]:
     """The section's runs by (task, row, law): each row ``runs`` times at feature level; with
     ``images`` the calibrated row ("actual") once through the image pipeline, row "images"; with
-    ``yields`` each tolerance task's draws at its default tolerances, row "yield" (the tolerance
-    study's own draws, seeds and all, with the law set)."""
+    ``yields`` each tolerance task's draws at its default tolerances (row "yield") and, for the laws
+    other than the paper's (the tolerance study has its), its Saltelli design (row "sobol"): the
+    study's own draws, seeds and all, with the law set."""
     jobs = {}
     for law in LAWS:
         for name, label, sets in law_rows():
@@ -44,12 +51,15 @@ def law_jobs(runs: int, images: bool, yields: bool) -> dict[tuple[str, str, str]
                 jobs[(name, "images", law)] = [Job(name, params, images=True, labels={
                     "block": "laws", "task": name, "row": "actual", "law": law, "run": 0})]  # fmt: skip
         for name in TOLERANCE_TASKS if yields else ():
-            t = tol.make_task(name, [f"law={law}"], 2, 0, tol.SOURCES)
-            draws = t.draws("tolerances", dict.fromkeys(t.calibrations, 1.0))
-            jobs[(name, "yield", law)] = [
-                Job(name, j.params, labels={"block": "yield", "task": name, "row": "tolerances", "law": law, "run": i})
-                for i, j in enumerate(draws)
-            ]  # fmt: skip
+            t = study_task(name, law)
+            draws = {"yield": t.draws("tolerances", dict.fromkeys(t.calibrations, 1.0))}
+            if law != PBVS:
+                draws["sobol"] = t.sobol_jobs()
+            for block, js in draws.items():
+                jobs[(name, block, law)] = [
+                    Job(name, j.params, labels={"block": block, "task": name, "row": block, "law": law, "run": i})
+                    for i, j in enumerate(js)
+                ]  # fmt: skip
     return jobs
 
 
@@ -138,7 +148,9 @@ def law_section(outcomes: dict[tuple[str, str, str], list[Outcome]]) -> list[str
     tasks = [name for name in TOLERANCE_TASKS if (name, "yield", LAWS[0]) in outcomes]
     if tasks:
         md += [f"Each law's yield at the default tolerances (the tolerance study's own draws of every calibration "
-               f"error, {len(outcomes[(tasks[0], 'yield', LAWS[0])])} runs a task):", "",
+               f"error, {len(outcomes[(tasks[0], 'yield', LAWS[0])])} runs a task); below, for IBVS and 2½-D, the "
+               f"sources ranked by Sobol's total index over the study's Saltelli design with the law set "
+               f"({TOLERANCE_CAP} base samples), a rank only where the intervals part:", "",
                "| task | " + " | ".join(LAWS) + " |", "|---|" + "---|" * len(LAWS)]  # fmt: skip
     for name in tasks:
         ys = {law: yield_of(outcomes[(name, "yield", law)], target) for law in LAWS}
@@ -184,7 +196,14 @@ def _reading(outcomes, yields, tasks: list[str]) -> list[str]:
             lines.append(f"- {name}, calibrated: {worst.upper()} pulls the target back from the camera by "
                          f"{spans[worst][0]:.1f}–{spans[worst][1]:.1f} mm over its runs, the other laws by at most "
                          f"{others:.1f} mm (the camera retreat of image-based laws, Chaumette 1998).")  # fmt: skip
-    lines.append("- Sobol's ranking per law is not run here: at the report's base samples the PBVS study's own "
-                 "intervals do not part (see the tolerance study); `vservo tolerance TASK --set law=ibvs` runs it.")
+    for name in tasks:
+        for law in (law for law in LAWS if (name, "sobol", law) in outcomes):
+            t = study_task(name, law)
+            sens = sensitivity(t, outcomes[(name, "sobol", law)], seed=1)
+            widest = max(r["ST_conf"] for r in sens)
+            for output in OUTPUTS:
+                lines.append(f"- {name}, {law.upper()}, the sources by ST ({output.replace('_', ' ')}; {t.samples} base "
+                             f"samples, the widest interval ±{widest:.2f}): {ranking(sens, name, output, t.samples)}; "
+                             "PBVS's in the tolerance study above.")  # fmt: skip
     return lines
 

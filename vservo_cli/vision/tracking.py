@@ -22,7 +22,7 @@ from vservo_cli.core.camera import Camera, project
 from vservo_cli.core.errors import FAILED, VservoError, VservoWarning
 from vservo_cli.core.names import HIDDEN, LOST, MEASURED, OK, PREDICTED, REACQUIRED, TRACKED, UNTRACKED
 from vservo_cli.core.stamps import Stamped
-from vservo_cli.core.target import Target, visible
+from vservo_cli.core.target import Target, seen_at
 from vservo_cli.vision.autoinit import find_correspondence
 from vservo_cli.vision.dots import Dot, DotMeasure, TrackerOptions, distance, measure, start_dot, track_dot
 from vservo_cli.vision.pose import estimate_pose
@@ -82,6 +82,7 @@ class DotTracker:
         self.target, self.cam, self.options = target, cam, options
         self.dots: dict[int, Dot] = {}  # target row → state, for the dots being followed
         self.c_M_o: np.ndarray | None = None
+        self.areas: np.ndarray | None = None  # the dots' expected image areas at c_M_o
         self.swelling: dict[int, float] = {}  # target row → its area over the model's, smoothed (`_swollen`)
         self.refused: dict[int, int] = {}  # target row → how many blobs in a row `_swollen` refused
 
@@ -145,7 +146,7 @@ class DotTracker:
         opts, target, cam = self.options, self.target, self.cam
         swollen: set[int] = set()
         if self.c_M_o is not None:  # at the last pose's areas: a swollen blob is kept out of this pose too
-            prior = self._expected_areas(self.c_M_o)
+            prior = self.areas
             swollen = {r for r, m in found.items() if self._swollen(r, m.area, prior[r])}
             for r in swollen:
                 del found[r]
@@ -168,15 +169,17 @@ class DotTracker:
         self.c_M_o = pose
         if pose is None:
             return self._finish_image_only(found, uv, area, status)
-        predicted = project(cam, target.xyz @ pose[:3, :3].T + pose[:3, 3])
-        facing = visible(target, pose, opts.min_facing)
-        measurable = visible(target, pose, opts.min_measured_facing)
+        c_P, c_n = target.xyz @ pose[:3, :3].T + pose[:3, 3], target.normal @ pose[:3, :3].T
+        predicted = project(cam, c_P)
+        cos = seen_at(c_P, c_n)
+        facing = (cos > opts.min_facing) & (c_P[:, 2] > 0)
+        measurable = (cos > opts.min_measured_facing) & (c_P[:, 2] > 0)
         inside = np.all(
             (predicted >= opts.margin)
             & (predicted <= [cam.width - 1 - opts.margin, cam.height - 1 - opts.margin]),
             axis=1,
         )
-        size = self._expected_areas(pose)
+        size = self.areas = self._expected_areas(c_P, np.abs(cos))
         for row in range(len(target.ids)):
             m = found.get(row)
             consistent = m is not None and distance(m.uv, predicted[row]) <= opts.gate + 0.5 * math.sqrt(
@@ -237,11 +240,9 @@ class DotTracker:
             return 230.0, 30.0
         return float(np.median([d.fg for d in measured])), float(np.median([d.bg for d in measured]))
 
-    def _expected_areas(self, c_M_o: np.ndarray) -> np.ndarray:
-        """Image areas of the dots at this pose: π r² f² / Z² times the cosine they are seen at."""
-        c_P = self.target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3]
-        c_n = self.target.normal @ c_M_o[:3, :3].T
-        cos = np.abs(np.einsum("ij,ij->i", c_n, c_P)) / np.linalg.norm(c_P, axis=1)
+    def _expected_areas(self, c_P: np.ndarray, cos: np.ndarray) -> np.ndarray:
+        """Image areas of the dots at c_P (the camera frame): π r² f² / Z² times the cosine they are
+        seen at."""
         return np.pi * (self.target.radius * self.cam.px / c_P[:, 2]) ** 2 * cos
 
     def _reacquire(self, gray, prediction, expected_area, found) -> DotMeasure | None:
