@@ -191,3 +191,52 @@ def test_vservo_pose_through_a_camera_file_s_housing(tmp_path):
     through = [np.linalg.norm(p.c_M_o[:3, 3] - M[:3, 3]) for p, M in zip(read_poses(tmp_path / "p.csv"), truths, strict=True)]
     air = [np.linalg.norm(p.c_M_o[:3, 3] - M[:3, 3]) for p, M in zip(read_poses(tmp_path / "air.csv"), truths, strict=True)]
     assert max(through) < 1e-6 and min(air) > 0.01
+
+
+VISP_KANNALA_BRANDT = """<?xml version="1.0"?>
+<root>
+  <camera>
+    <name>Camera</name>
+    <image_width>640</image_width>
+    <image_height>480</image_height>
+    <model>
+      <type>perspectiveProjWithoutDistortion</type>
+      <px>287.6</px>
+      <py>287.4</py>
+      <u0>320.3</u0>
+      <v0>241.1</v0>
+    </model>
+    <model>
+      <type>ProjWithKannalaBrandtDistortion</type>
+      <px>287.6</px>
+      <py>287.4</py>
+      <u0>320.3</u0>
+      <v0>241.1</v0>
+      <k1>-0.0086</k1>
+      <k2>0.0438</k2>
+      <k3>-0.0403</k3>
+      <k4>0.0071</k4>
+      <k5>0</k5>
+    </model>
+  </camera>
+</root>
+"""
+
+
+def test_a_visp_fisheye_calibration_is_refused_not_read_as_a_pinhole(tmp_path):
+    """A ViSP XML whose distortion is Kannala-Brandt (beside its distortion-free pinhole, as ViSP
+    writes it) is exit 2 naming the model, never the pinhole read silently."""
+    (tmp_path / "kb.xml").write_text(VISP_KANNALA_BRANDT)
+    with pytest.raises(VservoError, match="Kannala-Brandt") as e:
+        read_camera(tmp_path / "kb.xml")
+    assert e.value.exit_code == 2 and str(tmp_path / "kb.xml") in str(e.value)
+
+
+def test_rational_polynomial_short_of_its_eight_coefficients_is_refused_naming_the_count(tmp_path):
+    (tmp_path / "r.yaml").write_text(
+        "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\n"
+        "distortion_model: rational_polynomial\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n"
+        "  data: [0.1, -0.05, 0, 0, 0.01]\n"
+    )
+    with pytest.raises(VservoError, match=r"rational_polynomial has 8 coefficients \(k1 k2 p1 p2 k3 k4 k5 k6\), not 5"):
+        read_camera(tmp_path / "r.yaml")

@@ -485,6 +485,33 @@ def test_estimates_as_mcap_for_foxglove(tmp_path):
     assert seen == {"/vservo/joint_states": 10, "/vservo/target_pose": 10, "/tf": 10, "/tf_static": 1}
 
 
+def test_a_frame_without_a_head_reading_has_no_head_transform(tmp_path):
+    """The head's JointState (rosbags' writer) misses frames 4 and 5: `vservo joints --mcap` gives
+    them no-head, and their /tf (read back with mcap-ros2-support's decoder) holds camera → target
+    alone, never a pantilt_base → camera at pan = tilt = 0 (Foxglove would show the camera jump)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    robot = load_robot("rov-arm6")
+    qs, heads = trajectory(robot, n=10, centre=np.array([0.3, -0.3, 1.2, 0.4, 0.8, 0.0]))
+    write_run(tmp_path, robot, qs, heads)
+    stamps = shift_times(tmp_path / "poses.csv", EPOCH_NS, 30.0)
+    kept = [k for k in range(10) if k not in (4, 5)]
+    ros2_joint_states(tmp_path / "js", [stamps[k] for k in kept], ["pan", "tilt"], [heads[k] for k in kept])
+    r = run_vservo(*joints_cmd(tmp_path, qs[0]), "--mcap", tmp_path / "est.mcap")
+    assert r.returncode == 0, r.stderr
+    with open(tmp_path / "joints.csv") as f:
+        assert [row["status"] == "no-head" for row in csv.DictReader(f)] == [k in (4, 5) for k in range(10)]
+    with open(tmp_path / "est.mcap", "rb") as f:
+        tf = [(m.log_time, [(t.header.frame_id, t.child_frame_id) for t in msg.transforms])
+              for _, c, m, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+              if c.topic == "/tf"]  # fmt: skip
+    assert [t for t, _ in tf] == stamps
+    for k, (_, pairs) in enumerate(tf):
+        head = [("pantilt_base", "camera")] if k not in (4, 5) else []
+        assert pairs == [*head, ("camera", "target")], (k, pairs)
+
+
 def ros2_images(path: Path, frames, stamps_ns: list[int], frame_id: str) -> Path:
     """A ROS 2 bag (rosbags' writer) of mono8 images with these header stamps and frame_id."""
     store = get_typestore(Stores.ROS2_HUMBLE)

@@ -102,8 +102,7 @@ def joints(
     if mcap is not None and rows_in:
         tf = TfFrames(recorded_frame(poses, camera_frame), base_frame, target_frame)
         links = (arm.base_link, arm.frame_name.removesuffix(":link"))  # the URDF's names, as Foxglove's
-        write_joints_mcap(mcap, arm.joint_names, links, the_rig, rows_in, [a or (0.0, 0.0) for a in angles],
-                          results, tf)  # fmt: skip
+        write_joints_mcap(mcap, arm.joint_names, links, the_rig, rows_in, angles, results, tf)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if counts.get(NO_HEAD):
         warnings.warn(f"{pantilt}: {counts[NO_HEAD]} frames had no head reading within --max-skew {max_skew:g} s "

@@ -105,13 +105,24 @@ def _side(value, key: str) -> int:
     return int(number)
 
 
+def ros_distortion_trouble(model: object, d) -> str | None:
+    """Why a ROS camera_info's distortion cannot be read as it says, or None: a model vservo does not
+    carry, or rational_polynomial short of its eight coefficients (read as plumb_bob, the lens would
+    be another)."""
+    if model not in ("plumb_bob", "rational_polynomial"):
+        return f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial)"
+    if model == "rational_polynomial" and 0 < len(d) < 8:
+        return f"distortion_model rational_polynomial has 8 coefficients (k1 k2 p1 p2 k3 k4 k5 k6), not {len(d)}"
+    return None
+
+
 def _read_ros(doc: object) -> Camera:
     if not isinstance(doc, dict) or not isinstance(doc.get("camera_matrix"), dict):
         raise ValueError("no camera_matrix with data (ROS camera_info layout)")
-    model = doc.get("distortion_model", "plumb_bob")
-    if model not in ("plumb_bob", "rational_polynomial"):
-        raise ValueError(f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial)")
     dist = (doc.get("distortion_coefficients") or {}).get("data") or []
+    trouble = ros_distortion_trouble(doc.get("distortion_model", "plumb_bob"), dist)
+    if trouble:
+        raise ValueError(trouble)
     cam = _from_K(
         np.array(doc["camera_matrix"]["data"]),
         np.array(dist),
@@ -195,6 +206,9 @@ def _read_visp(root: ET.Element, name: str | None) -> Camera:
     else:
         cam = cameras[0]
     models = {m.findtext("type", "").strip(): m for m in cam.findall("model")}
+    if "ProjWithKannalaBrandtDistortion" in models and "perspectiveProjWithDistortion" not in models:
+        raise ValueError("the camera's distortion is a Kannala-Brandt (fisheye) model, which vservo does not carry: "
+                         "its perspectiveProjWithoutDistortion would leave the lens's distortion out")  # fmt: skip
     # A ViSP file may hold both calibrations; the one with distortion is the finer model.
     m = models.get("perspectiveProjWithDistortion") or models.get("perspectiveProjWithoutDistortion")
     if m is None:

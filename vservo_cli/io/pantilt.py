@@ -33,16 +33,17 @@ def head_angles(pantilt: Path | None, topic: str | None, rows, joints: tuple[str
     if not states:
         raise VservoError(f"{pantilt}: the JointState topic has no message")
     for t, angles in states:
-        check_head_angles(*angles[:2], f"{pantilt}: the JointState at t = {t!r}")
-    times = np.array([t for t, _ in states])
+        check_head_angles(*angles[:2], f"{pantilt}: the JointState at t = {t / 1e9!r}")
+    times = np.array([t for t, _ in states], dtype=np.int64)  # integer ns: the skew compared exactly
     values = np.array([np.asarray(a[:2], dtype=float) for _, a in states])
+    since = (times - times[0]) / 1e9  # seconds from the first message: interpolated without an epoch's rounding
+    skew = round(max_skew * 1e9)
 
     def at(r):
-        k = int(np.searchsorted(times, r.t))  # the messages around the stamp: k - 1 and k
-        nearest = min(abs(times[i] - r.t) for i in (k - 1, k) if 0 <= i < len(times))
-        if nearest > max_skew:
+        k = int(np.searchsorted(times, r.stamp_ns))  # the messages around the stamp: k - 1 and k
+        if min(abs(int(times[i]) - r.stamp_ns) for i in (k - 1, k) if 0 <= i < len(times)) > skew:
             return None
-        return tuple(float(np.interp(r.t, times, values[:, j])) for j in range(2))
+        return tuple(float(np.interp((r.stamp_ns - int(times[0])) / 1e9, since, values[:, j])) for j in range(2))
 
     return at
 
@@ -58,20 +59,19 @@ def arm_joints(path: Path, topic: str | None, names: list[str], rows) -> dict[in
     if not states:
         raise VservoError(f"{path}: the JointState topic has no message")
     latest = _latest(states)
-    return {r.frame: latest(r.t) for r in rows if r.t >= states[0][0] - STAMP_TOLERANCE_S}
+    return {r.frame: latest(r.stamp_ns) for r in rows if r.stamp_ns >= states[0][0] - STAMP_TOLERANCE_NS}
 
 
 def _latest(states):
-    """t → the values of the last (t, values) at or before t (the first before they start)."""
-    times = np.array([t for t, _ in states])
+    """Stamp (ns) → the values of the last (stamp, values) at or before it (the first before they start)."""
+    times = np.array([t for t, _ in states], dtype=np.int64)
 
-    def at(t: float):
-        # "at" within a microsecond: an epoch stamp in seconds is good to a few hundred
-        # nanoseconds in a float, and ns-rounded stamps differ by that
-        k = int(np.clip(np.searchsorted(times, t + STAMP_TOLERANCE_S, side="right") - 1, 0, len(times) - 1))
+    def at(t_ns: int):
+        # "at" within a microsecond: a table of an older vservo has its stamps from float seconds
+        k = int(np.clip(np.searchsorted(times, t_ns + STAMP_TOLERANCE_NS, side="right") - 1, 0, len(times) - 1))
         return np.asarray(states[k][1], dtype=float)
 
     return at
 
 
-STAMP_TOLERANCE_S = 1e-6
+STAMP_TOLERANCE_NS = 1000

@@ -2,6 +2,7 @@
 storage is a reader of its own behind one protocol, chosen by the file's kind, as rosbags' storage
 plugins are; above them, the image topic to read, the head's joint states and the camera_info."""
 
+import warnings
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Protocol
@@ -9,7 +10,8 @@ from typing import Protocol
 import numpy as np
 
 from vservo_cli.core.camera import Camera
-from vservo_cli.core.errors import VservoError
+from vservo_cli.core.errors import VservoError, VservoWarning
+from vservo_cli.io.camera_file import ros_distortion_trouble
 from vservo_cli.io.recording.bag import BagStorage
 from vservo_cli.io.recording.frames import Frame, Source, selected
 from vservo_cli.io.recording.mcap import McapStorage
@@ -95,18 +97,27 @@ def closing(recording: Recording, topic: str | None, first: int, last: int | Non
 
 
 def read_joint_states(path: Path, topic: str | None, names: tuple[str, ...] = ("pan", "tilt")):
-    """(t, positions of ``names``) of every sensor_msgs/JointState message of a recording's topic.
+    """(stamp in integer ns, positions of ``names``) of every sensor_msgs/JointState message of a
+    recording's topic that has those joints.
 
-    Without a topic the only JointState topic is read. Joints are found by name: a message without
-    one of them is exit 2 naming the joints it has (never positions taken by their order, which
-    would read an arm's joints as the head's).
+    Without a topic the only JointState topic is read. Joints are found by name, never positions
+    taken by their order (which would read an arm's joints as the head's). A message without them
+    is another publisher's on the same topic, as a robot's arm and its head each publish their own
+    (counted in one warning); when no message has them, exit 2 naming the joints the first one has.
     """
     path = Path(path)
     if not path.exists():
         raise VservoError(f"{path}: no such file or folder")
     with _open_recording(path) as rec:
         topic = rec.topic_of("sensor_msgs/msg/JointState", topic, "JointState", "pick one with --topic")
-        return [(stamp_ns(msg, t_ns) / 1e9, _joint_positions(path, topic, msg, names)) for t_ns, msg in rec.messages(topic)]
+        messages = [(stamp_ns(msg, t_ns), msg) for t_ns, msg in rec.messages(topic)]
+    kept = [(t, msg) for t, msg in messages if set(names) <= set(msg.name)]
+    if messages and not kept:
+        _joint_positions(path, topic, messages[0][1], names)  # raises, naming the joints it has
+    if len(kept) < len(messages):
+        warnings.warn(f"{path}: {len(messages) - len(kept)} of {len(messages)} messages of {topic} lack "
+                      f"{', '.join(names)} (another publisher's): skipped", VservoWarning, stacklevel=2)  # fmt: skip
+    return [(t, _joint_positions(path, topic, msg, names)) for t, msg in kept]
 
 
 def _joint_positions(path: Path, topic: str, msg, names: tuple[str, ...]) -> np.ndarray:
@@ -132,9 +143,9 @@ def camera_info(rec: Recording, topic: str | None = None) -> Camera:
         raise VservoError(f"{path}: {topic} has no message")
     K = np.asarray(getattr(msg, "k", getattr(msg, "K", None)), dtype=float).reshape(3, 3)
     d = np.asarray(getattr(msg, "d", getattr(msg, "D", [])), dtype=float)
-    model = msg.distortion_model or "plumb_bob"
-    if model not in ("plumb_bob", "rational_polynomial", ""):
-        raise VservoError(f"{path}: {topic}: distortion model {model!r} is not supported")
+    trouble = ros_distortion_trouble(msg.distortion_model or "plumb_bob", d)
+    if trouble:
+        raise VservoError(f"{path}: {topic}: {trouble}")
     if K[0, 0] <= 0:
         raise VservoError(f"{path}: {topic}: the camera is not calibrated (K is zero)")
     dist = tuple(float(x) for x in d) if np.any(d) else ()

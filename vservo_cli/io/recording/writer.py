@@ -296,18 +296,20 @@ def write_joints_mcap(
     """`vservo joints`' estimates as ROS 2 messages, each at its image's stamp: the joints (the URDF's
     names), the target's pose, the tree base → camera → target on /tf, and on /tf_static the arm's
     base link in the head's base (pt_M_m) and the target on the end-effector link (e_M_o), so that
-    the joints pose the URDF where it stands. ``links`` is (base link, end-effector link)."""
+    the joints pose the URDF where it stands. ``links`` is (base link, end-effector link); ``heads``
+    the head's (pan, tilt) per frame, None where it had no reading (no head transform then)."""
     base_link, ee_link = links
 
     def fill(w):
         w.add_transforms("/tf_static", poses[0].stamp_ns, [(tf.base, base_link, rig.pt_M_m),
                                                            (ee_link, tf.target_on_arm, rig.e_M_o)])  # fmt: skip
-        for p, (pan, tilt), r in zip(poses, heads, results, strict=True):
-            tree = [(tf.base, tf.camera, rig.pantilt.pt_M_c(pan, tilt))]
+        for p, head, r in zip(poses, heads, results, strict=True):
+            tree = [] if head is None else [(tf.base, tf.camera, rig.pantilt.pt_M_c(*head))]  # no reading: no head
             if p.c_M_o is not None:
                 w.add_pose("/vservo/target_pose", p.stamp_ns, p.c_M_o, tf.camera)
                 tree.append((tf.camera, tf.target, p.c_M_o))
-            w.add_transforms("/tf", p.stamp_ns, tree)
+            if tree:
+                w.add_transforms("/tf", p.stamp_ns, tree)
             if r.q is not None:
                 w.add_joint_state("/vservo/joint_states", p.stamp_ns, joint_names, r.q)
 
