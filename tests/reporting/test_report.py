@@ -268,7 +268,7 @@ def test_an_interrupted_report_leaves_the_last_one_and_resumes(quick_report, tmp
     assert not list(tmp_path.rglob("*.tmp"))
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 78 - kept  # 70 of the tables and the suite, 8 repeats
+    assert json.loads(again.stdout)["made"] == 168 - kept  # 70 of the tables and the suite, 8 repeats, 90 laws
     assert tables(out) == tables(quick_report) and not store.parent.exists()
 
 
@@ -281,7 +281,7 @@ def test_a_second_report_of_the_same_content_makes_no_run_and_the_same_files(qui
     shutil.copytree(quick_report, out)
     again = run_vservo("report", "--out", out, *QUICK, "--json")
     assert again.returncode == 0, again.stderr
-    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 78
+    assert json.loads(again.stdout)["made"] == 0 and json.loads(again.stdout)["reused"] == 168
     for path in sorted(quick_report.rglob("*")):
         copy = out / path.relative_to(quick_report)
         if path.suffix in (".csv", ".md"):

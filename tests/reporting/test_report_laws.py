@@ -43,11 +43,11 @@ def outcomes(nearer: tuple[str, str, str] | None, runs: int = 20) -> dict:
 
 def test_the_reading_names_a_law_only_where_the_intervals_part():
     lines = law_section(outcomes(("paper-table1", "actual", "ibvs")))
-    told = [line for line in lines if line.startswith("  - ")]
-    assert len(told) == 1 and told[0].startswith("  - paper-table1, actual: IBVS ends nearest"), told
+    told = [line for line in lines if "ends nearest," in line]
+    assert len(told) == 1 and told[0].startswith("- paper-table1, actual, by the true rotation error: IBVS ends nearest"), told
     assert any("one law ends nearest on 0 of 15 rows; on none do the intervals part." in line for line in lines)
     alike = law_section(outcomes(None))
-    assert not [line for line in alike if line.startswith("  - ")]
+    assert not [line for line in alike if "ends nearest," in line]
     assert not [line for line in alike if "pulls the target back" in line]
 
 

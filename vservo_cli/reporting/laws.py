@@ -184,9 +184,9 @@ def _reading(outcomes, yields, tasks: list[str]) -> list[str]:
         for name, label, _ in law_rows():
             nearest = _nearest({law: outcomes[(name, label, law)] for law in LAWS}, field, unit, digits)
             if nearest:
-                told.append(f"  - {name}, {label}: {nearest}")
+                told.append(f"- {name}, {label}, by the true {output} error: {nearest}.")
         lines.append(f"- By the true {output} error (medians with their distribution-free 95 % intervals), one law ends "
-                     f"nearest on {len(told)} of {len(law_rows())} rows" + (":" if told else "; on none do the intervals part."))  # fmt: skip
+                     f"nearest on {len(told)} of {len(law_rows())} rows" + ("." if told else "; on none do the intervals part."))  # fmt: skip
         lines += told
     for name in dict.fromkeys(n for n, _, _ in law_rows()):
         spans = {law: _range(outcomes[(name, "actual", law)], "retreat_mm") for law in LAWS}
