@@ -237,6 +237,50 @@ def test_a_locked_joint_makes_the_panda_a_six_joint_arm(tmp_path):
     assert bad.returncode == 2 and "--lock panda_joint9: no such joint" in bad.stderr
 
 
+def test_the_locked_joints_are_published_so_the_whole_urdf_is_posed(tmp_path):
+    """`vservo joints --lock panda_joint3=0.3 --mcap`: /vservo/joint_states (read back with
+    mcap-ros2-support's decoder) names the six solved joints, then the locked ones at their values
+    (joint 3 at 0.3, the finger at its neutral 0; its mimic follows it, as robot_state_publisher
+    computes it), so that the full URDF posed from the message alone (Pinocchio) puts the hand where
+    joints.csv's q does; the sidecar names both."""
+    import json
+
+    import pinocchio as pin
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from vservo_cli.robot.model import fk
+
+    path = erd("panda_description/urdf/panda.urdf")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        arm = load_robot(path, lock={"panda_joint3": 0.3})
+    qs = [np.array([0.1, -0.4, -1.8, 0.2, 1.6, 0.4]) + 0.02 * k for k in range(4)]
+    write_run(tmp_path, arm, qs, [(0.0, 0.0)] * len(qs))
+    r = run_vservo("joints", tmp_path / "poses.csv", "--robot", path, "--lock", "panda_joint3=0.3", "--rig",
+                   tmp_path / "rig.yaml", "--q0", ",".join(map(str, qs[0])), "--out", tmp_path / "j.csv",
+                   "--mcap", tmp_path / "j.mcap")  # fmt: skip
+    assert r.returncode == 0, r.stderr
+    meta = json.loads((tmp_path / "j.meta.json").read_text())["parameters"]
+    assert meta["joints"] == arm.joint_names
+    assert meta["locked"] == {"panda_joint3": 0.3, "panda_finger_joint1": 0.0}
+    full = pin.buildModelFromUrdf(str(path))
+    data = full.createData()
+    hand = full.getFrameId("panda_hand_tcp")
+    with open(tmp_path / "j.mcap", "rb") as f:
+        states = [msg for _, c, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages()
+                  if c.topic == "/vservo/joint_states"]  # fmt: skip
+    assert len(states) == len(qs)
+    for msg, q in zip(states, qs, strict=True):
+        assert list(msg.name) == [*arm.joint_names, "panda_joint3", "panda_finger_joint1"]
+        q_full = pin.neutral(full)
+        for name, value in zip(msg.name, msg.position, strict=True):
+            q_full[full.joints[full.getJointId(name)].idx_q] = value
+        pin.framesForwardKinematics(full, data, q_full)
+        np.testing.assert_allclose(data.oMf[hand].homogeneous, fk(arm, np.array(msg.position[:6])), atol=1e-9)
+        np.testing.assert_allclose(msg.position[:6], q, atol=1e-6)
+
+
 @pytest.mark.slow
 def test_a_branch_jump_is_a_status_ur5(tmp_path):
     """UR5: a frame whose nearest solution is another posture (the wrist turned over) is not `ok`

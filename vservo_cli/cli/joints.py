@@ -96,13 +96,14 @@ def joints(
     frames = ((r.c_M_o, *(a or (None, None)), r.std) for r, a in zip(rows_in, angles, strict=True))
     results = list(progress(estimate_joints(arm, the_rig, frames, start), len(rows_in), "joints"))
     inputs = [Path(poses), Path(rig)] + ([Path(pantilt)] if pantilt and Path(pantilt).is_file() else [])
-    params = {"robot": robot, "ee_frame": arm.frame_name, "q0": q0, "lock": held, "topic": topic,
+    params = {"robot": robot, "ee_frame": arm.frame_name, "joints": arm.joint_names, "locked": arm.locked,
+              "q0": q0, "lock": held, "topic": topic,
               "pan_joint": pan_joint, "tilt_joint": tilt_joint, "max_skew": max_skew}  # fmt: skip
     write_joints(out, rows_in, results, arm.nq, inputs, params)
     if mcap is not None and rows_in:
         tf = TfFrames(recorded_frame(poses, camera_frame), base_frame, target_frame)
         links = (arm.base_link, arm.frame_name.removesuffix(":link"))  # the URDF's names, as Foxglove's
-        write_joints_mcap(mcap, arm.joint_names, links, the_rig, rows_in, angles, results, tf)
+        write_joints_mcap(mcap, arm.joint_names, links, the_rig, rows_in, angles, results, tf, arm.locked)
     counts = {s: sum(r.status == s for r in results) for s in sorted({r.status for r in results})}
     if counts.get(NO_HEAD):
         warnings.warn(f"{pantilt}: {counts[NO_HEAD]} frames had no head reading within --max-skew {max_skew:g} s "

@@ -24,7 +24,7 @@ FORMATS = ("ros", "opencv", "visp")
 _ROS_MODELS = {5: "plumb_bob", 8: "rational_polynomial"}
 
 
-def read_camera(path: Path, name: str | None = None) -> Camera:
+def read_camera(path: str | Path, name: str | None = None) -> Camera:
     """A camera from any of the supported files; exit 2 naming the file if it cannot be read.
 
     ``name`` picks one camera of a ViSP XML holding several (several and no name is exit 2 listing

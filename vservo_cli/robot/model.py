@@ -36,6 +36,7 @@ class Robot:
     revolute: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
     continuous: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))  # no limits: it turns on
     closed_form: bool = True  # the URDF as written: a built-in's closed form holds (not when perturbed)
+    locked: dict[str, float] = field(default_factory=dict)  # the joints held (--lock, or off the chain) and at what
 
     @property
     def nq(self) -> int:
@@ -80,7 +81,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict
         stat = path.stat()
     except OSError as e:
         raise VservoError(f"{path}: cannot read the robot ({str(e).splitlines()[0]})") from None
-    name, model, frame_id, lower, upper, joints, revolute, continuous, locked = _parsed_robot(
+    name, model, frame_id, lower, upper, joints, revolute, continuous, locked, held_at = _parsed_robot(
         str(path), stat.st_mtime_ns, stat.st_size, ee_frame, tuple(sorted((lock or {}).items()))
     )
     if locked:  # said at every load, parsed or not
@@ -98,6 +99,7 @@ def load_robot(name_or_path: str | Path, ee_frame: str | None = None, lock: dict
         revolute,
         continuous,
         closed_form=not lock,  # a held joint leaves fewer than the closed form's six
+        locked=dict(held_at),
     )
 
 
@@ -130,7 +132,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
     if model.nq == 0:
         raise VservoError(f"{path}: the robot has no joint")
     frame_id = _frame(model, path, ee_frame, text)
-    model, frame_id, locked = _lock_off_chain(pin, model, frame_id, path, dict(lock))
+    model, frame_id, locked, held_at = _lock_off_chain(pin, model, frame_id, path, dict(lock))
     if model.nq == 0:
         raise VservoError(f"{path}: no joint is left to move {model.frames[frame_id].name} (locked, or off its chain)")
     if model.nq > 6:
@@ -152,7 +154,7 @@ def _parsed_robot(path_str: str, mtime_ns: int, size: int, ee_frame: str | None,
     joints = tuple(model.names[i] for i in _moving(model))
     continuous = np.array([n in turning for n in joints], dtype=bool)
     continuous.flags.writeable = False
-    return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, continuous, locked
+    return model.name or path.stem, model, frame_id, lower, upper, joints, revolute, continuous, locked, held_at
 
 
 MAX_URDF_JOINTS = 256  # beyond it no arm; Pinocchio's parser crashes on chains of thousands
@@ -314,7 +316,8 @@ def _frame(model, path: Path, ee_frame: str | None, text: str) -> int:
 
 def _lock_off_chain(pin, model, frame_id: int, path: Path, held: dict[str, float]):
     """Lock the joints that are not between the base and the end effector (at their neutral
-    values), and the ``held`` ones at the values given; (model, frame, what to warn of or None)."""
+    values), and the ``held`` ones at the values given; (model, frame, what to warn of or None, the
+    locked joints of one coordinate and their values, as a JointState names them)."""
     frame = model.frames[frame_id]
     chain = set(model.supports[_parent_joint(frame)])
     unknown = [n for n in held if not model.existJointName(n)]
@@ -332,14 +335,22 @@ def _lock_off_chain(pin, model, frame_id: int, path: Path, held: dict[str, float
         q[joint.idx_q] = value
     lock = [j for j in range(1, model.njoints) if j not in chain or model.names[j] in held]
     if not lock:
-        return model, frame_id, None
+        return model, frame_id, None, ()
+    at = tuple((model.names[j], _angle(q, model.joints[j])) for j in lock if model.joints[j].nq in (1, 2))
     off = [model.names[j] for j in lock if model.names[j] not in held]
     said = (
         f"{path}: locked {', '.join(off)} at the neutral position: not between the base and {frame.name}"
         if off else None
     )  # fmt: skip
     reduced = pin.buildReducedModel(model, lock, q)
-    return reduced, reduced.getFrameId(frame.name, frame.type), said
+    return reduced, reduced.getFrameId(frame.name, frame.type), said, at
+
+
+def _angle(q: np.ndarray, joint) -> float:
+    """A joint's value in q: its coordinate, or a continuous joint's angle from its (cos, sin)."""
+    if joint.nq == 2:
+        return math.atan2(float(q[joint.idx_q + 1]), float(q[joint.idx_q]))
+    return float(q[joint.idx_q])
 
 
 def _parent_joint(frame) -> int:

@@ -6,7 +6,7 @@ the target (object) frame in the camera frame.
 """
 
 import math
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from dataclasses import replace
 from typing import NamedTuple
 
@@ -333,7 +333,9 @@ def _drop_one(o_P, uv, xy, cam, result, threshold) -> PoseResult:
     return result
 
 
-def estimate_poses(frames, cam: Camera, method: str = "dementhon-lm", robust: bool = False):
+def estimate_poses(
+    frames: Iterable[tuple[np.ndarray, np.ndarray]], cam: Camera, method: str = "dementhon-lm", robust: bool = False
+) -> Iterator[PoseResult]:
     """Poses of a sequence of (o_P, uv) frames, each warm-started from the last frame that had one."""
     previous = None
     for o_P, uv in frames:

@@ -291,14 +291,19 @@ def recorded_frame(table: Path, asked: str | None) -> str:
 
 
 def write_joints_mcap(
-    path: Path, joint_names: list[str], links: tuple[str, str], rig, poses, heads, results, tf: TfFrames
-) -> None:
+    path: Path, joint_names: list[str], links: tuple[str, str], rig, poses, heads, results, tf: TfFrames,
+    locked: dict[str, float] | None = None,
+) -> None:  # fmt: skip
     """`vservo joints`' estimates as ROS 2 messages, each at its image's stamp: the joints (the URDF's
     names), the target's pose, the tree base → camera → target on /tf, and on /tf_static the arm's
     base link in the head's base (pt_M_m) and the target on the end-effector link (e_M_o), so that
     the joints pose the URDF where it stands. ``links`` is (base link, end-effector link); ``heads``
-    the head's (pan, tilt) per frame, None where it had no reading (no head transform then)."""
+    the head's (pan, tilt) per frame, None where it had no reading (no head transform then);
+    ``locked`` the joints held, published at their values beside the solved ones so that a
+    robot_state_publisher finds every joint of the chain."""
     base_link, ee_link = links
+    held = locked or {}
+    names = [*joint_names, *held]
 
     def fill(w):
         w.add_transforms("/tf_static", poses[0].stamp_ns, [(tf.base, base_link, rig.pt_M_m),
@@ -311,6 +316,6 @@ def write_joints_mcap(
             if tree:
                 w.add_transforms("/tf", p.stamp_ns, tree)
             if r.q is not None:
-                w.add_joint_state("/vservo/joint_states", p.stamp_ns, joint_names, r.q)
+                w.add_joint_state("/vservo/joint_states", p.stamp_ns, names, [*r.q, *held.values()])
 
     write_mcap(path, fill)
