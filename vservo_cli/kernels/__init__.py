@@ -15,10 +15,15 @@ from collections.abc import Iterator
 
 from vservo_cli.kernels import python
 from vservo_cli.kernels.python import (  # the references; use() below binds the active backend's
+    CONVERGED,
+    EXHAUSTED,
     RANK_TOL,
+    STALLED,
     ArmStep,
     Blob,
     Branches,
+    Chain,
+    ChainRun,
     L_omega,
     Refined,
     Seen,
@@ -26,10 +31,14 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     WarmPose,
     WarmRun,
     arm_step,
+    chain,
+    chain_frames,
+    chain_jacobian,
     cross,
     damped_least_squares,
     degenerate,
     distort,
+    dls_chain,
     head_rates,
     homogeneous,
     housing_normalized,
@@ -40,6 +49,7 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
     into_limits,
     inverse,
     lm_on_pose,
+    log6,
     measure,
     normalize,
     pantilt,
@@ -62,8 +72,8 @@ from vservo_cli.kernels.python import (  # the references; use() below binds the
 )
 
 COMPILED = (
-    "arm_step", "damped_least_squares", "degenerate", "head_rates", "ik_gantry6", "ik_rov_arm6", "ik_select",
-    "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
+    "arm_step", "damped_least_squares", "degenerate", "dls_chain", "head_rates", "ik_gantry6", "ik_rov_arm6",
+    "ik_select", "inverse", "measure", "normalize", "pantilt", "pose_std", "pose_warm", "posit", "project", "refine_lm",
     "refine_quads", "rotation", "seen", "thetau", "warm_run", "housing_normalized", "housing_rays",
 )  # fmt: skip
 BACKENDS = ("compiled", "python")
@@ -112,10 +122,15 @@ use("python" if os.environ.get("VSERVO_PURE_PYTHON", "") not in ("", "0") else a
 
 __all__ = [
     "BACKENDS",
+    "CONVERGED",
+    "EXHAUSTED",
     "RANK_TOL",
+    "STALLED",
     "ArmStep",
     "Blob",
     "Branches",
+    "Chain",
+    "ChainRun",
     "L_omega",
     "Refined",
     "Seen",
@@ -125,10 +140,14 @@ __all__ = [
     "active",
     "arm_step",
     "available",
+    "chain",
+    "chain_frames",
+    "chain_jacobian",
     "cross",
     "damped_least_squares",
     "degenerate",
     "distort",
+    "dls_chain",
     "head_rates",
     "homogeneous",
     "housing_normalized",
@@ -139,6 +158,7 @@ __all__ = [
     "into_limits",
     "inverse",
     "lm_on_pose",
+    "log6",
     "measure",
     "normalize",
     "pantilt",

@@ -6,7 +6,17 @@ Where a kernel covers only part of the inputs (six-row Jacobians, 8-bit windows)
 import numpy as np
 
 from vservo_cli.kernels import _native, python
-from vservo_cli.kernels.python import ArmStep, Blob, Branches, Refined, Seen, Selected, WarmPose, WarmRun
+from vservo_cli.kernels.python import (
+    ArmStep,
+    Blob,
+    Branches,
+    ChainRun,
+    Refined,
+    Seen,
+    Selected,
+    WarmPose,
+    WarmRun,
+)
 
 
 def _c(a) -> np.ndarray:
@@ -203,10 +213,18 @@ def ik_select(Q: np.ndarray, lower: np.ndarray, upper: np.ndarray, turn: np.ndar
     return Selected(Q, _native.ik_select(Q, lower, upper, turn, _c(ref)))
 
 
+def dls_chain(c, m_M_e: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float,
+              max_iterations: int) -> ChainRun:  # fmt: skip
+    q = np.array(q, dtype=float)
+    code, ratio = _native.dls_chain(c.packed, _c(m_M_e), q, _c(lower), _c(upper), tol, max_iterations)
+    return ChainRun(q, code, ratio)
+
+
 __all__ = [
     "arm_step",
     "damped_least_squares",
     "degenerate",
+    "dls_chain",
     "head_rates",
     "housing_normalized",
     "housing_rays",

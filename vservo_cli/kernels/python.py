@@ -719,6 +719,107 @@ def ik_select(Q: np.ndarray, lower: np.ndarray, upper: np.ndarray, turn: np.ndar
 
 
 # ---------------------------------------------------------------------------------------------
+# The inverse geometric model of any serial chain, by damped least squares: one start of ik_numeric
+
+CONVERGED, STALLED, EXHAUSTED = 0, 1, 2  # how a start ended: within tol; stuck; out of iterations
+
+
+class Chain(NamedTuple):
+    """A serial chain of one-degree-of-freedom joints from the base to the end effector: each joint's
+    placement in its parent's frame at q = 0 (n, 4, 4), its unit axis in its own frame (n, 3), whether
+    it slides (1.0) or turns (0.0), and the coordinate of q it reads (n, as floats); the end
+    effector's placement in the last joint's frame (4, 4); and all of it in one array (`chain`), as
+    the compiled twin reads it."""
+
+    placements: np.ndarray
+    axes: np.ndarray
+    prismatic: np.ndarray
+    index: np.ndarray
+    tip: np.ndarray
+    packed: np.ndarray
+
+
+def chain(placements: np.ndarray, axes: np.ndarray, prismatic: np.ndarray, index: np.ndarray, tip: np.ndarray) -> Chain:
+    """A Chain, packed: the tip's 16 numbers, then per joint its placement's 16, its axis, prismatic, index."""
+    n = len(placements)
+    rows = np.column_stack([np.reshape(placements, (n, 16)), axes, prismatic, index]) if n else np.zeros((0, 21))
+    packed = np.ascontiguousarray(np.concatenate([np.ravel(tip), rows.ravel()]), dtype=float)
+    return Chain(np.asarray(placements, float), np.asarray(axes, float), np.asarray(prismatic, float),
+                 np.asarray(index, float), np.asarray(tip, float), packed)  # fmt: skip
+
+
+def chain_frames(c: Chain, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """Each joint's frame in the base frame at q, after its own motion, and the end effector's."""
+    M, frames = _IDENTITY4, []
+    for P, a, slides, i in zip(c.placements, c.axes, c.prismatic, c.index, strict=True):
+        x = q[int(i)]
+        motion = homogeneous(np.eye(3), x * a) if slides else homogeneous(rotation(x * a), np.zeros(3))
+        M = M @ P @ motion
+        frames.append(M)
+    return frames, M @ c.tip
+
+
+def log6(M: np.ndarray) -> np.ndarray:
+    """The twist (v, ω) whose exponential is the rigid motion M: ω = θu, v = V(ω)⁻¹ t (Pinocchio's log6)."""
+    w, t = thetau(M[:3, :3]), M[:3, 3]
+    theta = math.sqrt(w @ w)
+    if theta < _SMALL:
+        alpha, beta = 1.0 - theta**2 / 12.0 - theta**4 / 720.0, 1.0 / 12.0 + theta**2 / 720.0
+    else:
+        s, c = math.sin(theta), math.cos(theta)
+        alpha, beta = theta * s / (2.0 * (1.0 - c)), 1.0 / theta**2 - s / (2.0 * theta * (1.0 - c))
+    return np.concatenate([alpha * t - 0.5 * cross(w, t) + (beta * (w @ t)) * w, w])
+
+
+def chain_jacobian(c: Chain, frames: list[np.ndarray], M: np.ndarray, nq: int) -> np.ndarray:
+    """6 x nq: q̇ → the end effector's (v, ω) in its own frame (Pinocchio's LOCAL), at the frames of
+    `chain_frames`."""
+    J, R, p = np.zeros((6, nq)), M[:3, :3], M[:3, 3]
+    for F, a, slides, i in zip(frames, c.axes, c.prismatic, c.index, strict=True):
+        axis = F[:3, :3] @ a
+        if slides:
+            J[:3, int(i)] += R.T @ axis
+        else:
+            J[:3, int(i)] += R.T @ cross(axis, p - F[:3, 3])
+            J[3:, int(i)] += R.T @ axis
+    return J
+
+
+class ChainRun(NamedTuple):
+    """Where one start of the damped least squares ended, how (CONVERGED, STALLED, EXHAUSTED), and
+    once converged the Jacobian's σ_min / σ_max there (NaN otherwise)."""
+
+    q: np.ndarray
+    code: int
+    conditioning: float = math.nan
+
+
+def dls_chain(
+    c: Chain, m_M_e: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.ndarray, tol: float, max_iterations: int
+) -> ChainRun:
+    """One start of the inverse model by damped least squares on SE(3): the error log6(M(q)⁻¹ m_M_e),
+    λ divided by 10 while it falls and multiplied by 10 when it grew, each step kept within
+    [lower, upper]; stalled when a step is under 1e-12."""
+    lam, err, q = 1e-6, None, np.array(q, dtype=float)
+    for _ in range(max_iterations):
+        frames, M = chain_frames(c, q)
+        e = log6(inverse(M) @ m_M_e)
+        en = float(e @ e)
+        J = chain_jacobian(c, frames, M, len(q))
+        if en < tol * tol:
+            s = np.linalg.svd(J, compute_uv=False)
+            return ChainRun(q, CONVERGED, float(s[-1] / s[0]) if s[0] > 0 else 0.0)
+        lam = lam * 10 if err is not None and en > err else max(lam / 10, 1e-9)
+        err = en
+        q_new = np.minimum(np.maximum(q + damped_least_squares(J, e, lam), lower), upper)
+        step = q_new - q
+        if math.sqrt(step @ step) < 1e-12:
+            return ChainRun(q, STALLED)
+        q = q_new
+    return ChainRun(q, EXHAUSTED)
+
+
+# ---------------------------------------------------------------------------------------------
 # Tag corners (vision.tags)
 
 EDGE_STEPS = 41  # samples across an edge, over [-reach, reach]

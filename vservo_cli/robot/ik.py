@@ -23,6 +23,8 @@ class IKSolution:
     branches: list[int] = field(default_factory=list)
 
 
+WELL_CONDITIONED = 1e-4  # σ_min / σ_max above which a solution is not called singular
+
 # The built-in arms whose inverse model has a closed form (every branch), by (robot, frame): the
 # kernels' ik_gantry6 and ik_rov_arm6.
 CLOSED_FORMS = {("gantry6", "flange"): "ik_gantry6", ("rov-arm6", "flange"): "ik_rov_arm6"}
@@ -54,48 +56,56 @@ def ik_numeric(
 
     A run that stalls with the error still large means the pose is out of reach from there; when
     every start stalls the answer is ``unreachable``; when the iteration limit stops a run that was
-    still progressing, ``not-converged``.
+    still progressing, ``not-converged``. Each start runs in the kernels (`kernels.dls_chain`) on the
+    robot's serial chain, or through Pinocchio where the chain holds a joint they do not model.
     """
-    import pinocchio as pin
-
     rng = None  # made on the first restart: most solves need none, and making one costs 20 µs
-    target = pin.SE3(m_M_e)
     stalled = True
-    turning = robot.continuous
-    lower, upper = np.where(turning, -np.inf, robot.lower), np.where(turning, np.inf, robot.upper)
+    lower, upper = robot.search_limits
     ref = np.asarray(q0, dtype=float)
-    starts = [np.clip(ref, lower, upper)]
+    start = np.minimum(np.maximum(ref, lower), upper)
+    target = np.ascontiguousarray(m_M_e, dtype=float)
     for attempt in range(restarts + 1):
         if attempt:
             rng = rng or np.random.default_rng(seed)
-            starts.append(rng.uniform(robot.lower, robot.upper))  # a continuous joint's over one turn
-        q = starts[-1].copy()
-        lam = 1e-6
-        err = None
-        for _ in range(max_iterations):
-            pin.framesForwardKinematics(robot.model, robot.data, q)
-            e = pin.log6(robot.data.oMf[robot.frame_id].actInv(target)).vector
-            en = float(e @ e)
-            if en < tol * tol:
-                q = np.where(turning, ref + np.remainder(q - ref + math.pi, 2 * math.pi) - math.pi, q)  # nearest turn
-                return IKSolution([q], OK if _well_conditioned(robot, q) else SINGULAR, [0])
-            J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL).reshape(6, -1)
-            if err is not None and en > err:
-                lam *= 10
-            else:
-                lam = max(lam / 10, 1e-9)
-            err = en
-            dq = damped_least_squares(J, e, lam)
-            q_new = np.minimum(np.maximum(q + dq, lower), upper)
-            step = q_new - q
-            if math.sqrt(step @ step) < 1e-12:
-                break  # stalled at a limit or a local minimum with the error still there
-            q = q_new
+            start = rng.uniform(robot.lower, robot.upper)  # a continuous joint's over one turn
+        if robot.chain is not None:
+            q, code, ratio = kernels.dls_chain(robot.chain, target, start, lower, upper, tol, max_iterations)
         else:
-            stalled = False
+            q, code = _dls_pinocchio(robot, target, start, lower, upper, tol, max_iterations)
+            ratio = _conditioning(robot, q) if code == kernels.CONVERGED else math.nan
+        if code == kernels.CONVERGED:
+            if robot.continuous.any():  # to the turn nearest the reference
+                q = np.where(robot.continuous, ref + np.remainder(q - ref + math.pi, 2 * math.pi) - math.pi, q)
+            return IKSolution([q], OK if ratio > WELL_CONDITIONED else SINGULAR, [0])
+        stalled &= code == kernels.STALLED
     return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
 
 
-def _well_conditioned(robot: Robot, q: np.ndarray) -> bool:
+def _dls_pinocchio(robot: Robot, m_M_e, q, lower, upper, tol: float, max_iterations: int) -> tuple[np.ndarray, int]:
+    """`kernels.dls_chain` through Pinocchio's kinematics, for a chain the kernels do not model."""
+    import pinocchio as pin
+
+    target = pin.SE3(m_M_e)
+    q, lam, err = q.copy(), 1e-6, None
+    for _ in range(max_iterations):
+        pin.framesForwardKinematics(robot.model, robot.data, q)
+        e = pin.log6(robot.data.oMf[robot.frame_id].actInv(target)).vector
+        en = float(e @ e)
+        if en < tol * tol:
+            return q, kernels.CONVERGED
+        J = pin.computeFrameJacobian(robot.model, robot.data, q, robot.frame_id, pin.LOCAL).reshape(6, -1)
+        lam = lam * 10 if err is not None and en > err else max(lam / 10, 1e-9)
+        err = en
+        q_new = np.minimum(np.maximum(q + damped_least_squares(J, e, lam), lower), upper)
+        step = q_new - q
+        if math.sqrt(step @ step) < 1e-12:
+            return q, kernels.STALLED  # at a limit or a local minimum with the error still there
+        q = q_new
+    return q, kernels.EXHAUSTED
+
+
+def _conditioning(robot: Robot, q: np.ndarray) -> float:
+    """σ_min / σ_max of the Jacobian at q."""
     s = np.linalg.svd(jacobian(robot, q), compute_uv=False)
-    return bool(s[-1] > 1e-4 * s[0])
+    return float(s[-1] / s[0]) if s[0] > 0 else 0.0

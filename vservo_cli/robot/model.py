@@ -15,6 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vservo_cli import kernels
 from vservo_cli.core.builtin import resolve
 from vservo_cli.core.captured import NativeStderr
 from vservo_cli.core.errors import VservoError, VservoWarning
@@ -52,6 +53,17 @@ class Robot:
         return next(
             f.name for f in self.model.frames if "BODY" in str(f.type) and _parent_joint(f) == 0
         ).removesuffix(":link")
+
+    @functools.cached_property
+    def chain(self):
+        """The joints from the base to the end effector as the kernels' `Chain`, or None where one
+        of them is no plain revolute or prismatic joint (a mimic: Pinocchio computes it)."""
+        return serial_chain(self.model, self.frame_id)
+
+    @functools.cached_property
+    def search_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The bounds the numeric inverse model keeps q within: the limits, none for a continuous joint."""
+        return np.where(self.continuous, -np.inf, self.lower), np.where(self.continuous, np.inf, self.upper)
 
     @functools.cached_property
     def turn(self) -> np.ndarray:
@@ -378,6 +390,33 @@ def perturbed(robot: Robot, origins: list[np.ndarray], offsets: list[float]) -> 
         joint.calc(data, q)
         model.jointPlacements[i] = model.jointPlacements[i] * pin.SE3(o_M) * data.M
     return replace(robot, model=model, data=model.createData(), closed_form=False)
+
+
+AXES = {"X": (1.0, 0.0, 0.0), "Y": (0.0, 1.0, 0.0), "Z": (0.0, 0.0, 1.0)}
+
+
+def serial_chain(model, frame_id: int):
+    """The kernels' Chain of the joints that move frame ``frame_id`` (see `Robot.chain`)."""
+    frame = model.frames[frame_id]
+    path, j = [], _parent_joint(frame)
+    while j > 0:
+        path.append(j)
+        j = model.parents[j]
+    placements, axes, prismatic, index = [], [], [], []
+    for j in reversed(path):
+        joint, kind = model.joints[j], model.joints[j].shortname().removeprefix("JointModel")
+        if kind[:1] in "RP" and kind[1:] in AXES:
+            axis = AXES[kind[1:]]
+        elif kind in ("RevoluteUnaligned", "PrismaticUnaligned"):
+            axis = tuple(joint.extract().axis)
+        else:
+            return None
+        placements.append(model.jointPlacements[j].homogeneous)
+        axes.append(axis)
+        prismatic.append(float(kind.startswith("P")))
+        index.append(float(joint.idx_q))
+    return kernels.chain(np.reshape(placements, (-1, 4, 4)), np.reshape(axes, (-1, 3)), np.array(prismatic),
+                         np.array(index), frame.placement.homogeneous)  # fmt: skip
 
 
 def fk(robot: Robot, q: np.ndarray) -> np.ndarray:

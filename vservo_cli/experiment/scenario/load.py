@@ -59,6 +59,11 @@ def apply_set(doc: dict, assignment: str) -> dict:
         value = load_yaml(text)
     except yaml.YAMLError:
         raise VservoError(f"--set {assignment!r}: the value is not valid YAML") from None
+    return assign(doc, key, value)
+
+
+def assign(doc: dict, key: str, value: object) -> dict:
+    """``value`` set at ``key.path`` of the scenario's mapping, as `apply_set` does with a value read."""
     parts = key.strip().split(".")
     node = doc
     for i, p in enumerate(parts):
@@ -80,11 +85,14 @@ def apply_set(doc: dict, assignment: str) -> dict:
     return doc
 
 
-def load_scenario(name_or_path: str | Path, overrides: list[str] = ()) -> Scenario:
-    """A built-in scenario or a file, with ``--set`` overrides, validated."""
+def load_scenario(name_or_path: str | Path, overrides: list[str] = (), params: dict | None = None) -> Scenario:
+    """A built-in scenario or a file, with ``--set`` overrides, then ``params`` (key.path → a value
+    already parsed: a sweep's run, whose values need no YAML reading), validated."""
     doc = _read(name_or_path)
     for assignment in overrides:
         doc = apply_set(doc, assignment)
+    for key, value in (params or {}).items():
+        doc = assign(doc, key, copy.deepcopy(value))
     return validate(doc, str(name_or_path))
 
 

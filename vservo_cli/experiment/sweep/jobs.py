@@ -137,7 +137,7 @@ class Outcome:
 def run_one(job: Job) -> Outcome:
     """One run; a failure is an outcome with its status, never an exception."""
     try:
-        sc = load_scenario(job.scenario, job.sets())
+        sc = load_scenario(job.scenario, params=job.params)
         r = run(sc, images=job.images)
         if job.figures and job.plot is not None:
             job.plot(r, sc, Path(job.figures), f"-{sc.name}")

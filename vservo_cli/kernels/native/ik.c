@@ -1,9 +1,11 @@
-/* The inverse geometric model in closed form for the built-in arms (python.py's sixth section),
- * eq. (30): every branch of gantry6's and rov-arm6's, and the branches moved into the joint limits,
- * nearest a reference first. */
+/* The inverse geometric model (python.py's sixth and seventh sections), eq. (30): in closed form
+ * for the built-in arms, every branch of gantry6's and rov-arm6's, and the branches moved into the
+ * joint limits, nearest a reference first; for any serial chain, one start of the damped least
+ * squares on SE(3). */
 #include "kernels.h"
 
 #include <math.h>
+#include <string.h>
 
 static double py_mod(double a, double m) /* Python's a % m for m > 0 */
 {
@@ -158,6 +160,191 @@ static int ik_select_core(double *Q, int k, Py_ssize_t nq, const double *lo, con
 }
 
 /* ------------------------------------------------------------------------------------------ */
+/* Any serial chain by damped least squares (python.dls_chain): the chain packed as python.chain does,
+ * the tip's 4x4 then per joint its placement's 16 numbers, its axis, prismatic (1) or not, its index in q */
+
+enum { CHAIN_JOINT = 21, CHAIN_MAX = 64, DLS_CONVERGED = 0, DLS_STALLED = 1, DLS_EXHAUSTED = 2 };
+
+/* out = a b of 4x4 rigid motions (row-major; the last rows 0 0 0 1) */
+static void compose(const double *a, const double *b, double *out)
+{
+    for (int i = 0; i < 3; i++) {
+        for (int j = 0; j < 4; j++)
+            out[4 * i + j] = a[4 * i] * b[j] + a[4 * i + 1] * b[4 + j] + a[4 * i + 2] * b[8 + j]
+                             + (j == 3 ? a[4 * i + 3] : 0.0);
+    }
+    out[12] = out[13] = out[14] = 0.0;
+    out[15] = 1.0;
+}
+
+/* python.chain_frames: each joint's frame after its motion (n x 16) and the tip's, M */
+static void chain_frames_core(const double *chain, Py_ssize_t n, const double *q, double *frames, double *M)
+{
+    double cur[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1}, placed[16];
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const double *joint = chain + 16 + CHAIN_JOINT * k, *a = joint + 16;
+        double x = q[(Py_ssize_t)joint[20]], motion[16] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
+        double w[3] = {x * a[0], x * a[1], x * a[2]};
+        if (joint[19] != 0.0) {
+            motion[3] = w[0], motion[7] = w[1], motion[11] = w[2];
+        } else {
+            double R[9];
+            rotation(w, R);
+            for (int i = 0; i < 3; i++)
+                for (int j = 0; j < 3; j++)
+                    motion[4 * i + j] = R[3 * i + j];
+        }
+        compose(cur, joint, placed);
+        compose(placed, motion, cur);
+        memcpy(frames + 16 * k, cur, sizeof cur);
+    }
+    compose(cur, chain, M);
+}
+
+/* python.log6: (v, ω) of the rigid motion M */
+static void log6(const double *M, double out[6])
+{
+    double R[9] = {M[0], M[1], M[2], M[4], M[5], M[6], M[8], M[9], M[10]}, w[3], t[3] = {M[3], M[7], M[11]};
+    thetau(R, w);
+    double theta = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]), alpha, beta;
+    if (theta < 1e-4) {
+        alpha = 1.0 - theta * theta / 12.0 - theta * theta * theta * theta / 720.0;
+        beta = 1.0 / 12.0 + theta * theta / 720.0;
+    } else {
+        double s = sin(theta), c = cos(theta);
+        alpha = theta * s / (2.0 * (1.0 - c));
+        beta = 1.0 / (theta * theta) - s / (2.0 * theta * (1.0 - c));
+    }
+    double wt = w[0] * t[0] + w[1] * t[1] + w[2] * t[2];
+    double wxt[3] = {w[1] * t[2] - w[2] * t[1], w[2] * t[0] - w[0] * t[2], w[0] * t[1] - w[1] * t[0]};
+    for (int i = 0; i < 3; i++) {
+        out[i] = alpha * t[i] - 0.5 * wxt[i] + (beta * wt) * w[i];
+        out[3 + i] = w[i];
+    }
+}
+
+/* python.chain_jacobian into J (6 x nq, zeroed here) */
+static void chain_jacobian_core(const double *chain, Py_ssize_t n, const double *frames, const double *M,
+                                Py_ssize_t nq, double *J)
+{
+    memset(J, 0, 6 * nq * sizeof *J);
+    for (Py_ssize_t k = 0; k < n; k++) {
+        const double *joint = chain + 16 + CHAIN_JOINT * k, *a = joint + 16, *F = frames + 16 * k;
+        Py_ssize_t col = (Py_ssize_t)joint[20];
+        double axis[3], v[3];
+        for (int i = 0; i < 3; i++)
+            axis[i] = F[4 * i] * a[0] + F[4 * i + 1] * a[1] + F[4 * i + 2] * a[2];
+        if (joint[19] != 0.0) {
+            memcpy(v, axis, sizeof v);
+        } else {
+            double d[3] = {M[3] - F[3], M[7] - F[7], M[11] - F[11]};
+            v[0] = axis[1] * d[2] - axis[2] * d[1], v[1] = axis[2] * d[0] - axis[0] * d[2];
+            v[2] = axis[0] * d[1] - axis[1] * d[0];
+        }
+        for (int r = 0; r < 3; r++) {
+            J[nq * r + col] += M[r] * v[0] + M[4 + r] * v[1] + M[8 + r] * v[2];
+            if (joint[19] == 0.0)
+                J[nq * (3 + r) + col] += M[r] * axis[0] + M[4 + r] * axis[1] + M[8 + r] * axis[2];
+        }
+    }
+}
+
+/* The eigenvalues of the symmetric n x n matrix A (row-major, destroyed) into w, by cyclic Jacobi
+ * rotations until the off-diagonal part is negligible */
+static void symmetric_eigenvalues(double *A, Py_ssize_t n, double *w)
+{
+    for (int sweep = 0; sweep < 50; sweep++) {
+        double off = 0.0, diag = 0.0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            diag += A[n * i + i] * A[n * i + i];
+            for (Py_ssize_t j = i + 1; j < n; j++)
+                off += A[n * i + j] * A[n * i + j];
+        }
+        if (off <= 1e-32 * diag)
+            break;
+        for (Py_ssize_t p = 0; p < n; p++)
+            for (Py_ssize_t r = p + 1; r < n; r++) {
+                double apr = A[n * p + r];
+                if (apr == 0.0)
+                    continue;
+                double theta = (A[n * r + r] - A[n * p + p]) / (2.0 * apr);
+                double t = (theta >= 0 ? 1.0 : -1.0) / (fabs(theta) + sqrt(theta * theta + 1.0));
+                double c = 1.0 / sqrt(t * t + 1.0), s = t * c;
+                for (Py_ssize_t k = 0; k < n; k++) { /* A <- Gᵀ A G on rows and columns p, r */
+                    double akp = A[n * k + p], akr = A[n * k + r];
+                    A[n * k + p] = c * akp - s * akr;
+                    A[n * k + r] = s * akp + c * akr;
+                }
+                for (Py_ssize_t k = 0; k < n; k++) {
+                    double apk = A[n * p + k], ark = A[n * r + k];
+                    A[n * p + k] = c * apk - s * ark;
+                    A[n * r + k] = s * apk + c * ark;
+                }
+            }
+    }
+    for (Py_ssize_t i = 0; i < n; i++)
+        w[i] = A[n * i + i];
+}
+
+/* σ_min / σ_max of J (6 x nq), from the eigenvalues of Jᵀ J; work: nq (nq + 1) doubles */
+static double conditioning(const double *J, Py_ssize_t nq, double *work)
+{
+    double *A = work, *w = work + nq * nq, lo = INFINITY, hi = 0.0;
+    for (Py_ssize_t i = 0; i < nq; i++)
+        for (Py_ssize_t j = 0; j < nq; j++) {
+            double v = 0.0;
+            for (int r = 0; r < 6; r++)
+                v += J[nq * r + i] * J[nq * r + j];
+            A[nq * i + j] = v;
+        }
+    symmetric_eigenvalues(A, nq, w);
+    for (Py_ssize_t i = 0; i < nq; i++) {
+        double sigma = sqrt(w[i] > 0.0 ? w[i] : 0.0);
+        lo = sigma < lo ? sigma : lo;
+        hi = sigma > hi ? sigma : hi;
+    }
+    return hi > 0.0 ? lo / hi : 0.0;
+}
+
+/* python.dls_chain, q (nq) moved in place, *ratio its σ_min / σ_max once converged; work: 16 n + nq² + 9 nq doubles */
+static int dls_chain_core(const double *chain, Py_ssize_t n, const double *target, double *q, Py_ssize_t nq,
+                          const double *lower, const double *upper, double tol, long max_iterations, double *work,
+                          double *ratio)
+{
+    double *frames = work, *J = frames + 16 * n, *dq = J + 6 * nq, *next = dq + nq, *eigen = next + nq;
+    double M[16], Minv[16], D[16], e[6], lambda = 1e-6, err = 0.0;
+    for (long it = 0; it < max_iterations; it++) {
+        chain_frames_core(chain, n, q, frames, M);
+        rigid_inverse(M, Minv);
+        compose(Minv, target, D);
+        log6(D, e);
+        double en = 0.0;
+        for (int i = 0; i < 6; i++)
+            en += e[i] * e[i];
+        chain_jacobian_core(chain, n, frames, M, nq, J);
+        if (en < tol * tol) {
+            *ratio = conditioning(J, nq, eigen);
+            return DLS_CONVERGED;
+        }
+        lambda = it > 0 && en > err ? lambda * 10 : fmax(lambda / 10, 1e-9);
+        err = en;
+        damped_least_squares_core(J, e, nq, lambda, 0, dq);
+        double step = 0.0;
+        for (Py_ssize_t i = 0; i < nq; i++) {
+            double x = q[i] + dq[i];
+            x = x < lower[i] ? lower[i] : x; /* NaN passes, as through NumPy's maximum and minimum */
+            x = x > upper[i] ? upper[i] : x;
+            next[i] = x;
+            step += (x - q[i]) * (x - q[i]);
+        }
+        if (sqrt(step) < 1e-12)
+            return DLS_STALLED;
+        memcpy(q, next, nq * sizeof *q);
+    }
+    return DLS_EXHAUSTED;
+}
+
+/* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
 /* a closed form's call (m_M_e, q4_near or None, out) -> (branches, singular); out (8,6) takes the branches */
@@ -204,4 +391,33 @@ static PyObject *k_ik_select(PyObject *self, PyObject *const *args, Py_ssize_t n
     Py_ssize_t order[64];
     int kept = ik_select_core(Q.data, (int)(Q.n / nq), nq, lower.data, upper.data, turn.data, ref.data, order);
     return call_end(&c, index_list(order, kept));
+}
+
+static PyObject *k_dls_chain(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    /* dls_chain(chain, m_M_e, q, lower, upper, tol, max_iterations) -> (code, σ_min / σ_max): q (nq,)
+     * moved in place, the ratio NaN unless converged */
+    Call c;
+    Doubles chain, M, q, lower, upper;
+    double tol;
+    long max_iterations;
+    if (!(call_begin(&c, "dls_chain", args, nargs, 7) && arg_doubles(&c, 0, "chain", &chain)
+          && arg_doubles(&c, 1, "m_M_e", &M) && arg_doubles_out(&c, 2, "q", &q) && arg_doubles(&c, 3, "lower", &lower)
+          && arg_doubles(&c, 4, "upper", &upper) && arg_double(&c, 5, &tol) && arg_long(&c, 6, &max_iterations)))
+        return call_end(&c, NULL);
+    Py_ssize_t n = (chain.n - 16) / CHAIN_JOINT, nq = q.n;
+    int ok = chain.n >= 16 && (chain.n - 16) % CHAIN_JOINT == 0 && n <= CHAIN_MAX && M.n == 16 && nq >= 1
+             && nq <= 64 && lower.n == nq && upper.n == nq;
+    for (Py_ssize_t k = 0; ok && k < n; k++) {
+        double index = chain.data[16 + CHAIN_JOINT * k + 20];
+        ok = index >= 0 && index < (double)nq && index == floor(index);
+    }
+    if (!arg_sizes(&c, ok, "chain (16 + 21 n, n <= 64, each index within q), m_M_e (4,4), q, lower, upper (nq <= 64)"))
+        return call_end(&c, NULL);
+    double *work = call_work(&c, (16 * n + nq * nq + 9 * nq) * sizeof(double)), ratio = NAN;
+    if (work == NULL)
+        return call_end(&c, NULL);
+    int code = dls_chain_core(chain.data, n, M.data, q.data, nq, lower.data, upper.data, tol, max_iterations, work,
+                              &ratio);
+    return call_end(&c, Py_BuildValue("id", code, ratio));
 }

@@ -21,6 +21,9 @@ static void thetau(const double R[9], double out[3]);
 static void L_omega(const double w[3], double L[9]);
 static int solve(double *A, double *b, int n);
 static int inverse6(const double *A, double *out);
+static void rigid_inverse(const double *M, double *out);
+static int damped_least_squares_core(const double *J, const double *V, Py_ssize_t nq, double damping, int relative,
+                                     double *out);
 
 /* camera.c */
 static void normalize_core(const double *uv, Py_ssize_t n, const double *cam, long iterations, double *x,

@@ -25,6 +25,7 @@
  *   ik.c        ik_gantry6            python.ik_gantry6    closed-form inverse geometric models, eq. (30)
  *               ik_rov_arm6           python.ik_rov_arm6
  *               ik_select             python.ik_select     the branches within the joint limits, nearest first
+ *               dls_chain             python.dls_chain     one start of any serial chain's damped least squares
  *   tags.c      refine_quads          python.refine_quads  tags' corners fitted to their edges to sub-pixel
  *   housing.c   housing_normalized    python.housing_normalized  in-air rays to points behind a port
  *               housing_rays          python.housing_rays  rays out through a port
@@ -72,6 +73,7 @@ static PyMethodDef methods[] = {
     FASTCALL(ik_gantry6, "ik_gantry6(m_M_e, q4_near, out) -> (branches, singular)"),
     FASTCALL(ik_rov_arm6, "ik_rov_arm6(m_M_e, q4_near, out) -> (branches, singular)"),
     FASTCALL(ik_select, "ik_select(Q, lower, upper, turn, ref) -> rows kept, nearest first"),
+    FASTCALL(dls_chain, "dls_chain(chain, m_M_e, q, lower, upper, tol, max_iterations) -> (code, ratio)"),
     FASTCALL(refine_quads, "refine_quads(image, reach, out)"),
     FASTCALL(housing_normalized, "housing_normalized(housing, c_P, out)"),
     FASTCALL(housing_rays, "housing_rays(housing, xy, origin, direction)"),
