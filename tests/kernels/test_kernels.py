@@ -556,3 +556,38 @@ def test_refraction_through_a_port_matches_python(port):
         b = np.hstack(rays(housing, xy))
     np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
     np.testing.assert_allclose(a[np.isfinite(b)], b[np.isfinite(b)], rtol=1e-13, atol=1e-15)
+
+
+def test_dot_noise_matches_python():
+    """What the tracker adds to projected dots, frame after frame (the cylinder turning and moving,
+    its ellipses computed again or held, dots coming into view and leaving it), compiled and in
+    NumPy from the same draws: the errors and the whole carried state within 1e-12, and the ellipses
+    recomputed on the same frames."""
+    from tests.sequences import CAM, cylinder_poses
+    from vservo_cli.io.target_file import load_target
+    from vservo_cli.sim import centroid_noise
+    from vservo_cli.sim.world import SHAPE_PX, SHAPE_RAD
+
+    target = load_target("cylinder")
+    noise = centroid_noise.load().kernel_parameters
+    rng = np.random.default_rng(17)
+    states = {b: (np.zeros((len(target.ids), kernels.STATE_COLUMNS)), np.zeros(kernels.SHAPE_SIZE)) for b in ("c", "p")}
+    for st, _ in states.values():
+        st[:, :2] = np.nan
+    rebuilt, views = 0, set()
+    for k, c_M_o in enumerate(cylinder_poses(60, turn=0.004)):
+        c_M_o[:3, 3] += rng.normal(0, 1e-4 if k % 7 else 0.03, 3)  # creeping, now and then a jump
+        rows, uv = python.seen(CAM, target.xyz, target.normal, c_M_o, 3.0, 0.25)
+        draws = rng.standard_normal((4, len(rows)))
+        views.add(tuple(rows))
+        before = states["p"][1][1:].copy()
+        args = (noise, CAM.px, CAM.py, 0.3, target.discs, c_M_o, rows.astype(float), np.ascontiguousarray(uv), draws)
+        a = compiled.dot_noise(*args, *states["c"], SHAPE_PX, SHAPE_RAD)
+        b = python.dot_noise(*args, *states["p"], SHAPE_PX, SHAPE_RAD)
+        rebuilt += not np.array_equal(before, states["p"][1][1:])
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12)
+        for x, y in zip(states["c"], states["p"], strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12, equal_nan=True)
+    assert 10 < rebuilt < 50 and len(views) >= 3  # both branches taken, dots in and out of view
+    with pytest.raises(ValueError, match="rows"):
+        compiled.dot_noise(*args[:6], np.array([1e6]), args[7][:1], args[8][:, :1], *states["c"], SHAPE_PX, SHAPE_RAD)

@@ -67,6 +67,11 @@ class Target:
     normal: np.ndarray
     tags: tuple[Tag, ...] = ()
 
+    @functools.cached_property
+    def discs(self) -> np.ndarray:
+        """(N, 7): each point's centre, normal and radius side by side, as the kernels read them."""
+        return np.ascontiguousarray(np.column_stack([self.xyz, self.normal, self.radius]), dtype=float)
+
     @property
     def n_dots(self) -> int:
         """How many of the points are dots: the rows before the first tag's corners."""

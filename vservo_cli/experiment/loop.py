@@ -5,6 +5,7 @@ image to reach if there is one, starts the servo and then, each period, measures
 logs and applies its command; the judge (`experiment.judge`) says what was achieved.
 """
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -90,9 +91,8 @@ class LoopResult:
     trajectory: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_o over time
     head: list[tuple[float, float]] = field(default_factory=list, repr=False)  # the head's true angles then
     path: PathMeasures = field(default_factory=PathMeasures)  # how it got there, measured truly
-    progress: list[np.ndarray] = field(
-        default_factory=list, repr=False
-    )  # the displacement so far, as `achieved`
+    arm: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_e over time
+    judge: Judge | None = field(default=None, repr=False)  # the odometry's, which `progress` reads
     reference: list[np.ndarray] = field(default_factory=list, repr=False)  # the goal or of(t), as believed
     velocity_from: int | None = None  # the first iteration on the velocity law (a peg's insertion)
     views: list[np.ndarray] = field(default_factory=list, repr=False)  # cc_M_od, eq. (10): the goal as the
@@ -101,6 +101,12 @@ class LoopResult:
     @property
     def iterations(self) -> int:
         return len(self.series)
+
+    @functools.cached_property
+    def progress(self) -> list[np.ndarray]:
+        """The displacement so far at each iteration, as `achieved` (by the odometry): for the plots,
+        so computed only when one asks."""
+        return [self.judge.achieved(m_M_e @ self.judge.e_M_o) for m_M_e in self.arm]
 
 
 
@@ -148,8 +154,9 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.status = servo.start(first, learnt)
     view = learnt or first
     judge = Judge(setup, sc.task, view, setup.true.q0, setup.believed.rig.e_M_o)
+    result.judge = judge
     if result.status == OK:
-        result.status = _iterate(sc, world, servo, judge, first, recorder, result)
+        result.status = _iterate(sc, world, servo, first, recorder, result)
     result.converged = result.status in SUCCESS
     result.unreachable_iterations = servo.state.unreachable_iterations if servo.state else 0
     result.achieved = judge.achieved(judge.odometry(world.arm.q))
@@ -162,7 +169,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
 
 
 
-def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, result: LoopResult) -> str:
+def _iterate(sc, world: World, servo: Servo, first, recorder, result: LoopResult) -> str:
     """measure → step → log → apply, until the servo is done or something stops the run."""
     true_e_M_o = world.rig.e_M_o
     for k in range(sc.max_iterations):
@@ -175,10 +182,10 @@ def _iterate(sc, world: World, servo: Servo, judge: Judge, first, recorder, resu
         if cmd.done and servo.state.status not in SUCCESS:  # stopped without a law: nothing to log
             return servo.state.status
         result.series.add(k, t, m, cmd, q)
-        m_M_e = world.arm_pose()  # at q: once for both, the truth and the odometry's reading of it
+        m_M_e = world.arm_pose()  # at q: the truth, and the odometry's reading of it for `progress`
         result.trajectory.append(m_M_e @ true_e_M_o)
         result.head.append((world.head.pan, world.head.tilt))
-        result.progress.append(judge.achieved(m_M_e @ judge.e_M_o))
+        result.arm.append(m_M_e)
         result.reference.append(cmd.reference)
         result.views.append(cmd.cc_M_od)
         if result.velocity_from is None and servo.state.following:

@@ -220,11 +220,19 @@ def dls_chain(c, m_M_e: np.ndarray, q: np.ndarray, lower: np.ndarray, upper: np.
     return ChainRun(q, code, ratio)
 
 
+def dot_noise(noise, px, py, level_px, discs, c_M_o, rows, uv, draws, state, shape, shape_px, shape_rad) -> np.ndarray:
+    out = np.empty((len(rows), 2))
+    _native.dot_noise(noise, px, py, level_px, discs, _c(c_M_o), _c(rows), _c(uv), _c(draws), state, shape, shape_px,
+                      shape_rad, out)  # fmt: skip
+    return out
+
+
 __all__ = [
     "arm_step",
     "damped_least_squares",
     "degenerate",
     "dls_chain",
+    "dot_noise",
     "head_rates",
     "housing_normalized",
     "housing_rays",

@@ -202,6 +202,103 @@ def seen_of(cam, c_P: np.ndarray, c_normal: np.ndarray, uv: np.ndarray, margin: 
 
 
 # ---------------------------------------------------------------------------------------------
+# What the dot tracker adds to a projected dot (sim.centroid_noise, the feature-level observer)
+#
+# The model's numbers packed (CentroidNoise.kernel_parameters, NOISE_SIZE): log s, q and p of the
+# four spreads (minor render, minor noise, major render, major noise), the radii and cosines measured
+# over, the correlation length, the mean (u, v) error, the level fitted at, and R0_PX.
+# An observer's state, a row per target row (STATE_COLUMNS): where the dot was last seen (NaN:
+# never), its rendering error's state, where it was when its ellipse was computed, the ellipse's
+# centroid shift and its L (2x4, row by row), and whether it was among the rows computed then;
+# beside it the shapes' header: computed (1) or not, and c_R_o then.
+
+NOISE_SIZE, STATE_COLUMNS, SHAPE_SIZE = 21, 17, 10
+
+
+def disc_ellipses(px: float, py: float, P: np.ndarray, n: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, ...]:
+    """`sim.centroid_noise.ellipses` on rows (NumPy is slow on a small array's strided columns): P, n
+    (3, N) → shift, minor (2, N), semi-major axis, cos (N)."""
+    d, PP = (n * P).sum(0), (P * P).sum(0)
+    nI, nJ = n[_I], n[_J]  # Q's six distinct elements at once: a, b, c (of A), b1, b2 (of b), f
+    a, b, c, b1, b2, f = (d * d) * _DIAGONAL - d * (nI * P[_J] + P[_I] * nJ) + (PP - radius**2) * (nI * nJ)
+    det = a * c - b * b
+    x0, y0 = (b * b2 - c * b1) / det, (b * b1 - a * b2) / det
+    at_centre = f + b1 * x0 + b2 * y0  # the form's value there (< 0), in any coordinates
+    a, b, c = a / px**2, b / (px * py), c / py**2  # A in pixels
+    smallest = (a + c) / 2 - np.hypot((a - c) / 2, b)  # A's eigenvalues are −at_centre / semi-axis²
+    angle = 0.5 * np.arctan2(2 * b, a - c)  # the largest eigenvalue's eigenvector: the minor axis
+    shift = np.array([x0, y0]) - P[:2] / P[2]
+    shift[0] *= px
+    shift[1] *= py
+    return shift, np.array([np.cos(angle), np.sin(angle)]), np.sqrt(-at_centre / smallest), -d / np.sqrt(PP)
+
+
+_I, _J = np.array([0, 0, 1, 0, 1, 2]), np.array([0, 1, 1, 2, 2, 2])  # Q's upper triangle, row by row
+_DIAGONAL = np.array([[1.0], [0.0], [1.0], [0.0], [0.0], [1.0]])
+
+
+def centroid_mixing(
+    noise: np.ndarray, minor: np.ndarray, radius_px: np.ndarray, cos: np.ndarray, level_px: float
+) -> np.ndarray:
+    """L (2, 4, N) of ellipses (minor axes (2, N), semi-major axes, cosines) at image noise
+    ``level_px``: each part's L = σ_minor m mᵀ + σ_major M Mᵀ (m the minor axis, M ⊥ m), the
+    symmetric square root of its covariance (continuous as a dot turns face-on and its axes lose
+    their meaning), side by side: the error is L (z_u, z_v, w_u, w_v)."""
+    log_r = np.log(np.minimum(np.maximum(radius_px, noise[12]), noise[13]) / noise[20])
+    log_c = np.log(np.minimum(np.maximum(cos, noise[14]), noise[15]))
+    log_s, q, p = noise[0:4, None], noise[4:8, None], noise[8:12, None]  # minor (render, noise), major (…)
+    sigma = np.exp(log_s + q * log_r - p * log_c) * np.array([[1.0], [level_px / noise[19]]] * 2)
+    s_minor, s_major = sigma[:2], sigma[2:]  # part (render, noise); dot
+    cc, ss, cs = minor[0] * minor[0], minor[1] * minor[1], minor[0] * minor[1]
+    uu, uv, vv = s_minor * cc + s_major * ss, (s_minor - s_major) * cs, s_minor * ss + s_major * cc
+    return np.array([[uu[0], uv[0], uu[1], uv[1]], [uv[0], vv[0], uv[1], vv[1]]])
+
+
+def centroid_step(
+    noise: np.ndarray, L: np.ndarray, moved_px: np.ndarray, z: np.ndarray, draws: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """One frame's error (2, N) about the ellipses' centroids from L (2, 4, N), the rendering part's
+    state z (2, N) at the dot's last frame ``moved_px`` pixels ago (NaN: never seen, state 0) and four
+    standard normal draws a dot (4, N): z' = ρ z + √(1 − ρ²) ε with ρ = exp(−d / length_px); and z'."""
+    rho = np.exp(np.fmin(moved_px, 1e9) / -noise[16])  # NaN, never seen: 0
+    zw = np.concatenate([rho * z + np.sqrt(1.0 - rho * rho) * draws[:2], draws[2:]])
+    return (L * zw).sum(1) + noise[17:19, None], zw[:2]
+
+
+def dot_noise(
+    noise: np.ndarray, px: float, py: float, level_px: float, discs: np.ndarray, c_M_o: np.ndarray, rows: np.ndarray,
+    uv: np.ndarray, draws: np.ndarray, state: np.ndarray, shape: np.ndarray, shape_px: float, shape_rad: float,
+) -> np.ndarray:  # fmt: skip
+    """What the tracker adds (k, 2) to the projections ``uv`` (k, 2) of the target's dot ``rows`` (k,
+    as floats) at c_M_o, at image noise ``level_px``, from four standard normal draws a dot (4, k);
+    ``discs`` (N, 7) each dot's centre, normal and radius in the target frame. The ellipses (their
+    shifts and L) are computed again unless the rows are those of the last time, none has moved
+    ``shape_px`` since and no element of c_R_o ``shape_rad``; ``state`` (N, STATE_COLUMNS) and
+    ``shape`` (SHAPE_SIZE) are updated in place."""
+    d, R = rows.astype(np.intp), c_M_o[:3, :3]
+    held = (
+        shape[0] == 1.0
+        and int(state[:, 16].sum()) == len(d)
+        and bool(state[d, 16].all())
+        and np.max(np.abs(uv - state[d, 4:6])) <= shape_px
+        and np.max(np.abs(R.ravel() - shape[1:])) <= shape_rad
+    )
+    if not held:
+        P, n = R @ discs[d, :3].T + c_M_o[:3, 3:], R @ discs[d, 3:6].T
+        shift, minor, radius_px, cos = disc_ellipses(px, py, P, n, discs[d, 6])
+        state[:, 16] = 0.0
+        state[d, 16] = 1.0
+        state[d, 4:6], state[d, 6:8] = uv, shift.T
+        state[d, 8:16] = centroid_mixing(noise, minor, radius_px, cos, level_px).transpose(2, 0, 1).reshape(-1, 8)
+        shape[0], shape[1:] = 1.0, R.ravel()
+    moved = np.hypot(*(uv - state[d, 0:2]).T)
+    L = state[d, 8:16].reshape(-1, 2, 4).transpose(1, 2, 0)
+    error, z = centroid_step(noise, L, moved, state[d, 2:4].T, draws)
+    state[d, 2:4], state[d, 0:2] = z.T, uv
+    return state[d, 6:8] + error.T
+
+
+# ---------------------------------------------------------------------------------------------
 # The dot measure (section 3.1)
 
 _KERNEL3 = np.ones((3, 3), np.uint8)

@@ -8,7 +8,7 @@ controller's commands to the plant. Only the recorder and the judge read its tru
 
 import copy
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -50,9 +50,8 @@ class ProjectedDots:
     def __init__(self, noise_px: float, seed: int, feature_noise: str = "model"):
         self.noise_px, self.rng, self.feature_noise = noise_px, np.random.default_rng(seed), feature_noise
         self.image = None
-        self.last_uv: np.ndarray | None = None  # (2, rows): where each dot was last seen (NaN: never)
-        self.z: np.ndarray | None = None  # (2, rows): its rendering error's state then
-        self.shapes: _Shapes | None = None  # the dots' ellipses as last computed
+        self.state: np.ndarray | None = None  # per target row: where last seen, its error's state, its ellipse
+        self.shape: np.ndarray | None = None  # whether the ellipses were computed, and c_R_o then
 
     def __call__(
         self, world: "World", c_M_o: np.ndarray, noise: bool = True
@@ -67,21 +66,22 @@ class ProjectedDots:
         return rows, uv + (self.rng.normal(0.0, sigma, (len(rows), 2)) if sigma else 0.0)
 
     def _tracked(self, cam: Camera, target: Target, c_M_o: np.ndarray, rows: np.ndarray, uv: np.ndarray) -> np.ndarray:
-        """What the tracker adds to the projections ``uv`` of ``rows``, by the model (a tag's corners:
-        Gaussian), its state carried on (on rows: NumPy is slow on a small array's strided columns)."""
-        model = centroid_noise.load()
-        if self.z is None:
-            self.last_uv, self.z = np.full((2, len(target.ids)), np.nan), np.zeros((2, len(target.ids)))
+        """What the tracker adds to the projections ``uv`` of ``rows``, by the model (`kernels.dot_noise`,
+        its state carried on; the dots' ellipses computed again once one has moved SHAPE_PX or the target
+        has turned SHAPE_RAD: a dot's ellipse changes over tens of pixels and degrees); a tag's corners:
+        Gaussian."""
+        if self.state is None:
+            self.state, self.shape = np.zeros((len(target.ids), kernels.STATE_COLUMNS)), np.zeros(kernels.SHAPE_SIZE)
+            self.state[:, :2] = np.nan  # never seen
         draws = self.rng.standard_normal((4, len(rows)))
-        dots = slice(None) if target.n_dots == len(target.ids) else rows < target.n_dots  # no tags: every row
-        d, now, c_R_o = rows[dots], np.ascontiguousarray(uv[dots].T), c_M_o[:3, :3]
-        if self.shapes is None or not self.shapes.hold(d, now, c_R_o):
-            c_P, c_n = c_R_o @ target.xyz[d].T + c_M_o[:3, 3:], c_R_o @ target.normal[d].T
-            self.shapes = _Shapes(d, now, c_R_o.copy(), *model.mixing(cam, c_P, c_n, target.radius[d], self.noise_px))
-        error, self.z[:, d] = model.step(self.shapes.L, np.hypot(*(now - self.last_uv[:, d])), self.z[:, d], draws[:, dots])
-        self.last_uv[:, d] = now
-        added = (self.shapes.shift + error).T
-        if isinstance(dots, slice):
+        all_dots = target.n_dots == len(target.ids)
+        dots = slice(None) if all_dots else rows < target.n_dots
+        added = kernels.dot_noise(
+            centroid_noise.load().kernel_parameters, cam.px, cam.py, self.noise_px, target.discs,
+            np.ascontiguousarray(c_M_o), rows[dots].astype(float), np.ascontiguousarray(uv[dots]),
+            np.ascontiguousarray(draws[:, dots]), self.state, self.shape, SHAPE_PX, SHAPE_RAD,
+        )  # fmt: skip
+        if all_dots:
             return added
         out = self.noise_px * draws[:2].T  # a tag's corners
         out[dots] = added
@@ -91,29 +91,8 @@ class ProjectedDots:
         """The observer of a separate view (the image to reach, learnt elsewhere in time): its noise
         stream the same one going on, its dots' rendering errors their own."""
         other = copy.copy(self)
-        other.last_uv = other.z = other.shapes = None
+        other.state = other.shape = None
         return other
-
-
-@dataclass(frozen=True)
-class _Shapes:
-    """The dots' ellipses as ProjectedDots last computed them: of which rows, where they were seen and
-    how the target was turned then, each centroid's shift (2, N) and the matrix L (2, 4, N) of its
-    error (`CentroidNoise.mixing`). They hold until the dots seen change, one moves SHAPE_PX or the
-    target turns SHAPE_RAD: a dot's ellipse changes over tens of pixels and degrees."""
-
-    rows: np.ndarray
-    uv: np.ndarray
-    c_R_o: np.ndarray
-    shift: np.ndarray
-    L: np.ndarray
-
-    def hold(self, rows: np.ndarray, uv: np.ndarray, c_R_o: np.ndarray) -> bool:
-        return (
-            np.array_equal(self.rows, rows)
-            and np.max(np.abs(uv - self.uv)) <= SHAPE_PX
-            and np.max(np.abs(c_R_o - self.c_R_o)) <= SHAPE_RAD
-        )
 
 
 def seen(cam: Camera, target: Target, c_M_o: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

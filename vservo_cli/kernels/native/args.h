@@ -23,7 +23,7 @@
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
 
-enum { CALL_BUFFERS = 8 }; /* the most arrays a kernel takes */
+enum { CALL_BUFFERS = 10 }; /* the most arrays a kernel takes */
 
 typedef struct {
     const char *kernel; /* its name, for the messages */

@@ -26,6 +26,7 @@
  *               ik_rov_arm6           python.ik_rov_arm6
  *               ik_select             python.ik_select     the branches within the joint limits, nearest first
  *               dls_chain             python.dls_chain     one start of any serial chain's damped least squares
+ *   noise.c     dot_noise             python.dot_noise     what the dot tracker adds to a projected dot
  *   tags.c      refine_quads          python.refine_quads  tags' corners fitted to their edges to sub-pixel
  *   housing.c   housing_normalized    python.housing_normalized  in-air rays to points behind a port
  *               housing_rays          python.housing_rays  rays out through a port
@@ -43,6 +44,7 @@
 #include "pose.c"
 #include "head_arm.c"
 #include "ik.c"
+#include "noise.c"
 #include "tags.c"
 #include "housing.c"
 
@@ -74,6 +76,8 @@ static PyMethodDef methods[] = {
     FASTCALL(ik_rov_arm6, "ik_rov_arm6(m_M_e, q4_near, out) -> (branches, singular)"),
     FASTCALL(ik_select, "ik_select(Q, lower, upper, turn, ref) -> rows kept, nearest first"),
     FASTCALL(dls_chain, "dls_chain(chain, m_M_e, q, lower, upper, tol, max_iterations) -> (code, ratio)"),
+    FASTCALL(dot_noise, "dot_noise(noise, px, py, level_px, discs, c_M_o, rows, uv, draws, state, shape, shape_px, "
+                        "shape_rad, out)"),
     FASTCALL(refine_quads, "refine_quads(image, reach, out)"),
     FASTCALL(housing_normalized, "housing_normalized(housing, c_P, out)"),
     FASTCALL(housing_rays, "housing_rays(housing, xy, origin, direction)"),
