@@ -11,33 +11,43 @@ FLAT = Housing("flat", distance=0.02, thickness=0.01, normal=(np.sin(0.08), 0.0,
 DOME = Housing("dome", radius=0.05, thickness=0.008, offset=(0.002, -0.001, 0.003))
 
 
+def dot(a, b):
+    return np.sum(a * b, axis=-1, keepdims=True)
+
+
 def snell(d, n, n1, n2):
-    """Refraction written from the law itself: the tangential part scales by n1/n2, the normal part
-    takes what is left of a unit vector (n along the way)."""
-    tangential = d - (d @ n) * n
-    t = tangential * n1 / n2
-    return t + np.sqrt(1 - t @ t) * n
+    """Refraction written from the law itself, row by row: the tangential part scales by n1/n2, the
+    normal part takes what is left of a unit vector (n along the way; NaN past the critical angle)."""
+    t = (d - dot(d, n) * n) * n1 / n2
+    with np.errstate(invalid="ignore"):
+        return t + np.sqrt(1 - dot(t, t)) * n
 
 
-def trace(housing: Housing, pixel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One pixel's ray through the port, surface by surface."""
-    x, y = pixel_to_normalized(CAM, pixel[None])[0]
-    d = np.array([x, y, 1.0]) / np.linalg.norm([x, y, 1.0])
+def trace_directions(housing: Housing, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The rays in the medium (N,3 points on the outer surface, N,3 directions) of unit air rays d
+    (N,3) from the camera centre, surface by surface; NaN where a ray meets no port."""
     if housing.kind == "flat":
         n = np.asarray(housing.normal)
-        p = d * housing.distance / (d @ n)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            p = d * np.where(d @ n > 0, housing.distance / (d @ n), np.nan)[:, None]
         d = snell(d, n, 1.0, housing.glass_index)
-        p = p + d * (housing.distance + housing.thickness - p @ n) / (d @ n)
+        p = p + d * (housing.distance + housing.thickness - p @ n)[:, None] / (d @ n)[:, None]
         return p, snell(d, n, housing.glass_index, housing.medium_index)
     c = -np.asarray(housing.offset)
-    p = np.zeros(3)
+    p = np.zeros_like(d)
     for radius, n1, n2 in ((housing.radius, 1.0, housing.glass_index),
                            (housing.radius + housing.thickness, housing.glass_index, housing.medium_index)):  # fmt: skip
         q = p - c
-        lam = -(q @ d) + np.sqrt((q @ d) ** 2 - (q @ q - radius**2))
-        p = p + lam * d
+        p = p + (-dot(q, d) + np.sqrt(dot(q, d) ** 2 - (dot(q, q) - radius**2))) * d
         d = snell(d, (p - c) / radius, n1, n2)
     return p, d
+
+
+def trace(housing: Housing, pixel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One pixel's ray through the port."""
+    x, y = pixel_to_normalized(CAM, pixel[None])[0]
+    origin, direction = trace_directions(housing, np.array([[x, y, 1.0]]) / np.linalg.norm([x, y, 1.0]))
+    return origin[0], direction[0]
 
 
 @pytest.mark.parametrize("housing", [FLAT, DOME], ids=["flat", "dome"])
@@ -77,7 +87,33 @@ def test_a_thin_flat_port_multiplies_the_focal_length_by_the_index():
 
 
 def test_no_housing_and_points_behind_the_port():
-    """No housing is the pinhole; a point between the camera and a flat port's outer surface has no ray."""
+    """No housing is the pinhole, with no pixel behind the camera; a point between the camera and a
+    flat port's outer surface has no ray."""
     c_P = np.array([[0.1, 0.2, 1.0], [0.0, 0.0, 0.025]])
     np.testing.assert_allclose(normalized(Housing(), c_P), c_P[:, :2] / c_P[:, 2:])
     assert np.isnan(normalized(Housing("flat"), c_P)[1]).all()
+    assert np.isnan(normalized(Housing(), np.array([[0.1, 0.2, -1.0], [0.0, 0.0, 0.0]]))).all()
+
+
+NO_RAY = {
+    "dome": (DOME, [(0.0, 0.0, -1.0), (0.1, 0.05, -1.0), (0.0, 0.0, 0.01), (0.0, 0.0, 0.053)]),
+    "flat": (FLAT, [(0.0, 0.0, -1.0), (0.0, 0.0, 0.025), (1.0, 0.0, 0.0), (0.2, 0.3, -0.5)]),
+}
+
+
+@pytest.mark.parametrize("case", NO_RAY, ids=list(NO_RAY))
+def test_a_point_no_forward_ray_reaches_has_no_pixel(case, backend):
+    """Points behind the camera, inside the dome or the glass, and beyond a tilted port where the air
+    ray would leave the camera's front half: the tracer, over the camera's whole front half (every
+    0.2° to 89.9° off axis), passes no ray going forward within 1 mm of them, and the library gives
+    them NaN, not a pixel."""
+    housing, points = NO_RAY[case]
+    off_axis, azimuth = np.meshgrid(np.radians(np.linspace(0, 89.9, 450)), np.radians(np.arange(0, 360, 0.2)))
+    off_axis, azimuth = off_axis.ravel(), azimuth.ravel()
+    d = np.c_[np.sin(off_axis) * np.cos(azimuth), np.sin(off_axis) * np.sin(azimuth), np.cos(off_axis)]
+    origin, direction = trace_directions(housing, d)
+    for P in np.asarray(points):
+        along = np.maximum(np.sum((P - origin) * direction, axis=1), 0.0)  # a ray goes forward only
+        nearest = np.nanmin(np.linalg.norm(P - origin - along[:, None] * direction, axis=1))
+        assert nearest > 1e-3, (P, nearest)
+    assert np.isnan(normalized(housing, np.asarray(points))).all()

@@ -1023,15 +1023,26 @@ def _leave_sphere(p: np.ndarray, d: np.ndarray, centre: np.ndarray, radius: floa
     return p + (-b + np.sqrt(b * b - (np.sum(q * q, axis=1) - radius**2)))[:, None] * d
 
 
+FORWARD_TOL = 1e-9  # m per metre of range (and 1e-9 m): how near its solved ray must pass a point
+
+
 def housing_normalized(housing, c_P: np.ndarray) -> np.ndarray:
     """The normalised coordinates (N,2) of the in-air rays that reach points c_P (N,3) in the medium
-    through the port; NaN for a point not beyond the port."""
+    through the port; NaN for a point that no ray from the camera's front reaches going forward:
+    behind the camera, between it and the port's outer surface, or where the solved air ray would
+    leave the camera's front half, pass through the point backwards, or miss it."""
     c_P = np.asarray(c_P, dtype=float).reshape(-1, 3)
     with np.errstate(divide="ignore", invalid="ignore"):  # a point at or inside the port: NaN
         if housing.kind == "none":
-            return c_P[:, :2] / c_P[:, 2:]
+            return np.where(c_P[:, 2:] > 0, c_P[:, :2] / c_P[:, 2:], np.nan)
         d = _flat_directions(housing, c_P) if housing.kind == "flat" else _dome_directions(housing, c_P)
-        return d[:, :2] / d[:, 2:]
+        xy = d[:, :2] / d[:, 2:]
+        origin, direction = housing_rays(housing, xy)
+        to_point = c_P - origin
+        along = np.sum(to_point * direction, axis=1)
+        off = np.linalg.norm(to_point - along[:, None] * direction, axis=1)
+        forward = (d[:, 2] > 0) & (along > 0) & (off <= FORWARD_TOL * (1.0 + np.linalg.norm(c_P, axis=1)))
+        return np.where(forward[:, None], xy, np.nan)
 
 
 def _flat_directions(housing, c_P: np.ndarray) -> np.ndarray:

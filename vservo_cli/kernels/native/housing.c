@@ -135,16 +135,25 @@ static void dome_direction(const double *h, const double P[3], double d[3])
 }
 
 /* python.housing_normalized on plain arrays: out (n,2) the normalised coordinates of the in-air
- * rays reaching the points c_P (n,3) through the port h; NaN for a point not beyond a flat port */
+ * rays reaching the points c_P (n,3) through the port h; NaN for a point no forward ray reaches */
 static void housing_normalized_core(const double *h, const double *c_P, Py_ssize_t n, double *out)
 {
     for (Py_ssize_t i = 0; i < n; i++) {
-        double dir[3];
+        const double *P = c_P + 3 * i;
+        double dir[3], origin[3], medium[3], to_point[3], off = 0.0;
         if (h[0] == 1.0)
-            flat_direction(h, c_P + 3 * i, dir);
+            flat_direction(h, P, dir);
         else
-            dome_direction(h, c_P + 3 * i, dir);
-        out[2 * i] = dir[0] / dir[2], out[2 * i + 1] = dir[1] / dir[2];
+            dome_direction(h, P, dir);
+        double x = dir[0] / dir[2], y = dir[1] / dir[2];
+        housing_ray(h, x, y, origin, medium);
+        for (int k = 0; k < 3; k++)
+            to_point[k] = P[k] - origin[k];
+        double along = dot3(to_point, medium);
+        for (int k = 0; k < 3; k++)
+            off += (to_point[k] - along * medium[k]) * (to_point[k] - along * medium[k]);
+        int forward = dir[2] > 0 && along > 0 && sqrt(off) <= 1e-9 * (1.0 + sqrt(dot3(P, P)));
+        out[2 * i] = forward ? x : NAN, out[2 * i + 1] = forward ? y : NAN;
     }
 }
 
