@@ -73,3 +73,48 @@ def test_a_housing_error_is_the_believed_housing_s_alone():
     assert believed.medium_index == pytest.approx(true.medium_index + 0.01)
     tilt = np.degrees(np.arccos(np.clip(np.dot(believed.normal, true.normal), -1, 1)))
     assert tilt == pytest.approx(np.degrees(0.02), rel=1e-6)
+
+
+SEA = """extends: paper-table2-trans
+name: sea
+camera: {housing: {kind: flat, seawater: {salinity: 35, temperature: 15, wavelength: 530}}}
+believed_camera: refractive
+"""
+
+
+def test_the_water_s_index_from_its_salinity_and_temperature(tmp_path):
+    """camera.housing.seawater makes the index (Quan and Fry's equation, `core.seawater`); the believed
+    water's salinity and temperature errors move the believed index by what the equation says, the
+    world's untouched; they are then the tolerance study's water source, at a CTD's ±0.5 ‰ / ±0.5 °C;
+    an index given beside the sea water is refused by name."""
+    from vservo_cli.core import seawater
+    from vservo_cli.core.errors import VservoError
+    from vservo_cli.experiment import tolerance as tol
+    from vservo_cli.experiment.scenario import build
+
+    path = tmp_path / "sea.yaml"
+    path.write_text(SEA)
+    setup = build(load_scenario(path, ["errors.housing.temperature=5", "errors.housing.salinity=-2"]))
+    assert setup.true.camera.housing.medium_index == seawater.index(35, 15, 530)
+    assert setup.believed.camera.housing.medium_index == seawater.index(33, 20, 530)
+    columns = {v.column: (v.source, v.sigma) for v in tol.make_task(str(path), [], 8, 0, tol.SOURCES).variables}
+    assert columns["errors.housing.salinity"] == columns["errors.housing.temperature"] == ("water", 0.5)
+    assert "errors.housing.medium_index" not in columns
+    with pytest.raises(VservoError, match="medium_index and seawater"):
+        load_scenario(path, ["camera.housing.medium_index=1.34"])
+    with pytest.raises(VservoError, match=r"need camera\.housing\.seawater"):
+        build(load_scenario("underwater-table2-trans-flat-refractive", ["errors.housing.temperature=5"]))
+
+
+def test_five_degrees_of_water_do_not_move_the_arm_5_mm(tmp_path):
+    """The issue's question, at feature level (no pixel noise, so that the water alone differs): the
+    controller believing the water 5 °C warmer than it is (an index 4e-4 off) ends the 300 mm move
+    behind the flat port within 0.5 mm of where it truly ends believing the right water (and not in
+    the same place: the index is in the loop)."""
+    path = tmp_path / "sea.yaml"
+    path.write_text(SEA)
+    quiet = ["pixel_noise=0"]
+    right, warm = (run(load_scenario(path, [*quiet, f"errors.housing.temperature={dt}"])) for dt in (0, 5))
+    assert right.converged and warm.converged
+    apart = np.linalg.norm(warm.trajectory[-1][:3, 3] - right.trajectory[-1][:3, 3])  # the true end poses
+    assert 1e-3 * 0.01 < apart < 1e-3 * 0.5

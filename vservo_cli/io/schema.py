@@ -16,6 +16,7 @@ from pydantic import (
     model_validator,
 )
 
+from vservo_cli.core import seawater
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose
 from vservo_cli.core.housing import Housing
@@ -61,11 +62,26 @@ def facing(v: list[float]) -> list[float]:
     return v
 
 
+class SeawaterModel(Strict):
+    """The sea water as a team measures it (a CTD's salinity and temperature, the light's wavelength), for
+    its index by Quan and Fry's equation (`core.seawater`), within that equation's range."""
+
+    salinity: float = Field(ge=seawater.SALINITY[0], le=seawater.SALINITY[1])  # ‰ (PSU)
+    temperature: float = Field(ge=seawater.TEMPERATURE[0], le=seawater.TEMPERATURE[1])  # °C
+    wavelength: float = Field(default=550.0, ge=seawater.WAVELENGTH[0], le=seawater.WAVELENGTH[1])  # nm
+
+    @property
+    def index(self) -> float:
+        return seawater.index(self.salinity, self.temperature, self.wavelength)
+
+
 class HousingModel(Strict):
-    """DESIGN's ``housing:`` block (under water): the port, the glass and the medium; m, indices."""
+    """DESIGN's ``housing:`` block (under water): the port, the glass and the medium; m, indices. The
+    medium's index is given, or made from ``seawater`` (not both)."""
 
     kind: Literal["none", "flat", "dome"] = "none"
     medium_index: float = Field(default=1.333, ge=1.0, le=2.0)
+    seawater: SeawaterModel | None = None
     glass_index: float = Field(default=1.49, ge=1.0, le=3.0)
     thickness: float = Field(default=0.01, ge=0.0, le=0.2)
     distance: float = Field(default=0.02, ge=0.0, le=1.0)
@@ -74,6 +90,14 @@ class HousingModel(Strict):
     offset: list[float] = [0.0, 0.0, 0.0]
     _check = field_validator("normal")(lambda v: facing(nonzero_axis(v)))
     _check_offset = field_validator("offset")(three)
+
+    @model_validator(mode="after")
+    def _index_of_the_water(self) -> "HousingModel":
+        if self.seawater is not None:
+            if "medium_index" in self.model_fields_set:
+                raise ValueError("medium_index and seawater both given: the index is one or made from the other")
+            self.medium_index = self.seawater.index
+        return self
 
 
 class HeadModel(Strict):
@@ -247,7 +271,7 @@ def housing_of(model: HousingModel) -> Housing | None:
     """The housing a ``housing:`` block describes, None for ``kind: none``."""
     if model.kind == "none":
         return None
-    return Housing(**{**model.model_dump(), "normal": tuple(model.normal), "offset": tuple(model.offset)})
+    return Housing(**{**model.model_dump(exclude={"seawater"}), "normal": tuple(model.normal), "offset": tuple(model.offset)})
 
 
 def rig_of(model: RigModel) -> Rig:

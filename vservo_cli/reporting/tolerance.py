@@ -26,7 +26,8 @@ SUMMARY = {  # what a source's budget means, in words: the entries its scale fac
     "plant": [("each joint's velocity gain", "plant.gains.0", "%")],
     "housing": [("the port's distance", "errors.housing.distance", "mm"), ("its tilt", "errors.housing.normal.0", "deg"),
                 ("the dome's centre", "errors.housing.offset.0", "mm")],
-    "water": [("the water's index", "errors.housing.medium_index", "")],
+    "water": [("the water's index", "errors.housing.medium_index", ""), ("its salinity", "errors.housing.salinity", "‰"),
+              ("its temperature", "errors.housing.temperature", "°C")],
 }
 
 

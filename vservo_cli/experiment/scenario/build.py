@@ -8,6 +8,7 @@ import numpy as np
 from vservo_cli.control import params
 from vservo_cli.control.params import Belief
 from vservo_cli.control.servo import Servo
+from vservo_cli.core import seawater
 from vservo_cli.core.camera import Camera, with_error
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import rotation
@@ -23,7 +24,7 @@ from vservo_cli.experiment.scenario.schema import (
     TaskModel,
     WaterModel,
 )
-from vservo_cli.io.schema import housing_of, rig_of
+from vservo_cli.io.schema import SeawaterModel, housing_of, rig_of
 from vservo_cli.io.target_file import load_target
 from vservo_cli.robot.head import PanTilt, Rig
 from vservo_cli.robot.model import Robot, load_robot, perturbed
@@ -81,7 +82,7 @@ def _believed_camera(sc: Scenario) -> Camera:
     itself (refractive), or the pinhole a calibration under water finds (in-water)."""
     e, true = sc.errors.camera, camera_of(sc.camera)
     if sc.believed_camera == "refractive" and true.housing is not None:
-        base = replace(true, housing=_believed_housing(true.housing, sc.errors.housing))
+        base = replace(true, housing=_believed_housing(true.housing, sc.camera.housing.seawater, sc.errors.housing))
     elif sc.believed_camera == "in-water" and true.housing is not None:
         base = underwater_pinhole(true)
     else:
@@ -92,11 +93,19 @@ def _believed_camera(sc: Scenario) -> Camera:
         raise VservoError(f"{sc.name}: errors.camera: {err}") from None
 
 
-def _believed_housing(h: Housing, e) -> Housing:
-    """The housing as the controller believes it: the true one with the scenario's errors."""
+def _believed_housing(h: Housing, sea: SeawaterModel | None, e) -> Housing:
+    """The housing as the controller believes it: the true one with the scenario's errors, its index
+    made from the believed sea water where the true one is made from its salinity and temperature."""
     normal = rotation(np.array(e.normal)) @ np.array(h.normal)
+    n = h.medium_index
+    if e.salinity or e.temperature:
+        if sea is None:
+            raise VservoError("errors.housing.salinity and .temperature need camera.housing.seawater (the true water's)")
+        # A believed water a little past the equation's range (35 ‰ and a CTD's error) extrapolates
+        # it; no CTD reads a salinity below zero.
+        n = seawater.quan_fry(max(sea.salinity + e.salinity, 0.0), sea.temperature + e.temperature, sea.wavelength)
     return replace(
-        h, distance=h.distance + e.distance, normal=tuple(normal), medium_index=h.medium_index + e.medium_index,
+        h, distance=h.distance + e.distance, normal=tuple(normal), medium_index=n + e.medium_index,
         offset=tuple(np.array(h.offset) + e.offset),
     )  # fmt: skip
 

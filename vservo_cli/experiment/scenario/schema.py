@@ -101,12 +101,15 @@ class TargetErrors(Strict):
 class HousingErrors(Strict):
     """The believed housing (a refractive belief's): the flat port's distance (m) and its normal
     turned by this θu (rad), the dome's centre moved (m), the medium's index off by this much
-    (temperature and salinity move it in the third decimal)."""
+    (temperature and salinity move it in the fourth decimal), and where the true housing's index is
+    made from its ``water``, the believed water's salinity (‰) and temperature (°C) off by these."""
 
     distance: float = Field(default=0.0, ge=-1.0, le=1.0)  # m
     normal: list[float] = [0.0, 0.0, 0.0]
     offset: list[float] = [0.0, 0.0, 0.0]
     medium_index: float = Field(default=0.0, ge=-0.3, le=0.3)
+    salinity: float = Field(default=0.0, ge=-35.0, le=35.0)  # ‰
+    temperature: float = Field(default=0.0, ge=-30.0, le=30.0)  # °C
     _check = field_validator("normal", "offset")(three)
 
 
@@ -187,12 +190,15 @@ class TargetTolerance(Strict):
 
 class HousingTolerance(Strict):
     """A housing measured by hand: the port's distance to a few millimetres, its tilt to half a
-    degree, the dome's centre to a millimetre; the water's index from a table, to its third decimal."""
+    degree, the dome's centre to a millimetre; the water's index from a table, to its third decimal,
+    or where the housing gives its ``water``, the salinity and temperature as a diver's CTD reads them."""
 
     distance: Sigma = 0.003
     normal: Sigma = 0.01  # rad, about each of the camera's x and y
     offset: Sigma = 0.001
     medium_index: Sigma = 0.003
+    salinity: Sigma = 0.5  # ‰
+    temperature: Sigma = 0.5  # °C
 
 
 class PlantTolerance(Strict):

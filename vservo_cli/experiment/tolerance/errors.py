@@ -80,7 +80,8 @@ def variables(sc, n_joints: int, n_dots: int, only: tuple[str, ...] = SOURCES) -
 
 def housing_variables(sc) -> list[Variable]:
     """The believed housing's errors, where the controller believes one (a refractive belief): the
-    port's distance and tilt (flat) or the dome's centre (dome), and the water's index."""
+    port's distance and tilt (flat) or the dome's centre (dome), and the water's index, or where the
+    index is made from the sea water, the salinity and temperature it is made from."""
     kind, t = sc.camera.housing.kind, sc.tolerances.housing
     if kind == "none" or sc.believed_camera != "refractive":
         return []
@@ -89,6 +90,9 @@ def housing_variables(sc) -> list[Variable]:
         out += [Variable("housing", f"errors.housing.normal.{i}", t.normal) for i in range(2)]
     else:
         out = [Variable("housing", f"errors.housing.offset.{i}", t.offset) for i in range(3)]
+    if sc.camera.housing.seawater is not None:
+        return [*out, Variable("water", "errors.housing.salinity", t.salinity),
+                Variable("water", "errors.housing.temperature", t.temperature)]  # fmt: skip
     return [*out, Variable("water", "errors.housing.medium_index", t.medium_index)]
 
 
