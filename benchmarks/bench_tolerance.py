@@ -1,9 +1,12 @@
-"""Tolerance-study throughput: runs per minute per core of the Saltelli design of paper-table2-trans
-(every source drawn), on local processes (1 and 2 workers) and a 2-worker Dask local cluster.
+"""Tolerance-study throughput: runs per minute per core of the Saltelli design (every source drawn,
+each run its own noise) on paper-table1 and paper-table2-trans, one process; and paper-table2-trans's
+on local processes (2 workers) and a 2-worker Dask local cluster.
 
 Run: python benchmarks/bench_tolerance.py   (the Dask row needs pip install 'vservo[dask]')
-Target: the paper suite's default study (16 base samples) within 10 minutes on two cores.
-Measured on the compiled kernels beside the pure-Python ones (the code before them) in the same run.
+Target (issue 36): ≥ 6 000 runs per minute per core on both paper tasks, ten times the 635 of the
+issue. Measured on the compiled kernels beside the pure-Python ones in the same run; BEFORE is what
+this script gave on the code of commit cf37b46 (this machine, 2026-12-25, best of three; 175 and 227
+in pure Python): the figure each row is read against.
 """
 
 import shutil
@@ -19,53 +22,56 @@ from vservo_cli.experiment.sweep.executors import execute
 from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.experiment.tolerance import SOURCES, make_task
 
-SAMPLES = 4  # 4 × (7 sources + 2) = 36 runs
+SAMPLES = 8  # 8 × (8 sources + 2) = 80 runs a task
+TARGET = 6000
+BEFORE = {"paper-table1 local 1": 506, "paper-table2-trans local 1": 684}
+SETUPS = (
+    ("paper-table1", "local", 1),
+    ("paper-table2-trans", "local", 1),
+    ("paper-table2-trans", "local", 2),
+    ("paper-table2-trans", "dask", 2),
+)
 
 
-def timed(executor: str, workers: int) -> tuple[int, float]:
-    task = make_task("paper-table2-trans", [], SAMPLES, 0, SOURCES)
-    folder = Path(tempfile.mkdtemp())
-    try:
-        store = ResultStore(folder / "results.csv", ["task", "sample"], task.sobol_jobs())
-        t0 = time.perf_counter()
-        execute(store, workers, executor)
-        return len(store.jobs), len(store.jobs) / ((time.perf_counter() - t0) / 60) / workers
-    finally:
-        shutil.rmtree(folder)
-
-
-SETUPS = (("local", 1), ("local", 2), ("dask", 2))
+def timed(name: str, executor: str, workers: int) -> tuple[int, float]:
+    """The design's runs and their rate per core, the best of three (one only on several workers)."""
+    best = 0.0
+    for _ in range(3 if workers == 1 else 1):
+        task = make_task(name, [], SAMPLES, 0, SOURCES)
+        folder = Path(tempfile.mkdtemp())
+        try:
+            store = ResultStore(folder / "results.csv", ["task", "sample"], task.sobol_jobs())
+            t0 = time.perf_counter()
+            execute(store, workers, executor)
+            best = max(best, len(store.jobs) / ((time.perf_counter() - t0) / 60) / workers)
+        finally:
+            shutil.rmtree(folder)
+    return len(store.jobs), best
 
 
 def measure() -> dict[str, list]:
+    make_task("paper-table2-trans", [], 1, 0, SOURCES)  # imports and first calls, not counted
     out = {}
-    for executor, workers in SETUPS:
+    for name, executor, workers in SETUPS:
+        key = f"{name} {executor} {workers}"
         try:
-            out[f"{executor} {workers}"] = [*timed(executor, workers), ""]
+            out[key] = [*timed(name, executor, workers), ""]
         except Exception as e:  # Dask absent: the row says so
-            out[f"{executor} {workers}"] = [0, float("nan"), type(e).__name__]
+            out[key] = [0, float("nan"), type(e).__name__]
     return out
 
 
 def main() -> None:
     here, python = on_both_paths(__file__, measure)
     rows = []
-    for executor, workers in SETUPS:
-        (n, per_core, note), (_, per_core_python, _) = (
-            here[f"{executor} {workers}"],
-            python[f"{executor} {workers}"],
-        )
-        rows.append([executor, workers, n, per_core, per_core_python, note])
+    for name, executor, workers in SETUPS:
+        key = f"{name} {executor} {workers}"
+        (n, per_core, note), (_, per_core_python, _) = here[key], python[key]
+        before = BEFORE.get(key, "")
+        rows.append([name, executor, workers, n, per_core, per_core_python, before, f"≥ {TARGET}", note])
     report(
         "tolerance",
-        [
-            "executor",
-            "workers",
-            "runs",
-            "runs_per_minute_per_core",
-            "runs_per_minute_per_core_python",
-            "note",
-        ],
+        ["task", "executor", "workers", "runs", "per_minute_per_core", "python", "before", "target", "note"],
         rows,
         samples=SAMPLES,
         kernels=kernels(),
