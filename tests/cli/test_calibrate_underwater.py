@@ -72,6 +72,34 @@ def test_the_port_is_calibrated_from_the_set_s_images(tank):
     assert meta["covariance"]["parameters"] == ["housing.distance", "housing.normal.x", "housing.normal.y"]
     assert np.sqrt(meta["covariance"]["matrix"][0][0]) == pytest.approx(summary["std"]["housing.distance"], rel=1e-12)
     assert len(meta["inputs"]) == 13  # the images and the in-air file
+    assert meta["calibration"]["on_bound"] == [] and "does not fit" not in r.stderr
+    assert all(abs(v["sigmas"]) < 4 for v in summary["intrinsics_shift"].values())
+
+
+@pytest.mark.slow
+def test_a_wrong_in_air_focal_length_is_said_then_refined(tank, tmp_path):
+    """The in-air file's focal lengths 5 % long: the port's fit is warned of on stderr (px and py
+    put ~50 px away, hundreds of σ; --refine-intrinsics named) and the .meta.json says the same;
+    with --refine-intrinsics, d0 within 1 mm and the written px, py within 2 px of the truth, their
+    covariance beside the housing's."""
+    (tmp_path / "long.yaml").write_text(
+        "image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1050, 0, 320, 0, 1050, 240, 0, 0, 1]}\n"
+        "distortion_model: plumb_bob\ndistortion_coefficients: {rows: 1, cols: 5, data: [-0.05, 0.01, 0, 0, 0]}\n"
+    )
+    common = ["calibrate", "intrinsics", tank / "set" / "images", *BOARD, "--housing", "flat", "--in-air",
+              tmp_path / "long.yaml", "--medium-index", "1.34", "--thickness", "0.008"]  # fmt: skip
+    r = run_vservo(*common, "--out", tmp_path / "held.yaml")
+    assert r.returncode == 0, r.stderr
+    assert "the underwater views put px -" in r.stderr and "--refine-intrinsics" in r.stderr
+    shift = json.loads((tmp_path / "held.meta.json").read_text())["calibration"]["intrinsics_shift"]
+    assert shift["px"]["shift"] == pytest.approx(-50, abs=2) and shift["px"]["sigmas"] < -50
+    r = run_vservo(*common, "--refine-intrinsics", "--out", tmp_path / "refined.yaml", "--json")
+    assert r.returncode == 0, r.stderr
+    cam, truth = read_camera(tmp_path / "refined.yaml"), read_camera(tank / "tilted.yaml")
+    assert abs(cam.housing.distance - truth.housing.distance) <= 1e-3
+    assert abs(cam.px - truth.px) < 2 and abs(cam.py - truth.py) < 2
+    meta = json.loads((tmp_path / "refined.meta.json").read_text())
+    assert meta["covariance"]["parameters"][3:] == ["px", "py", "u0", "v0"] and meta["calibration"]["refined_intrinsics"]
 
 
 @pytest.mark.slow
@@ -92,6 +120,7 @@ def test_images_of_another_size_than_the_in_air_camera_s_are_refused(tank, tmp_p
         (["--housing", "flat"], "--housing and --in-air go together"),
         (["--in-air", "air.yaml"], "--housing and --in-air go together"),
         (["--housing", "dome", "--in-air", "air.yaml", "--format", "visp"], "ViSP's camera XML has no place for a housing"),
+        (["--refine-intrinsics"], "--refine-intrinsics refines the in-air intrinsics with a port"),
     ],
 )
 def test_a_housing_calibration_s_bad_usage_is_one_line_and_exit_2(visp_images, tmp_path, extra, needle):

@@ -105,3 +105,39 @@ def test_a_view_of_the_board_keeps_its_margin_in_the_image():
         uv = project(cam, margin @ c_M_b[:3, :3].T + c_M_b[:3, 3])
         assert np.all((uv >= 0) & (uv <= [639, 479]))
         assert np.degrees(np.arccos(c_M_b[2, 2])) <= 60 + 1e-9
+
+
+def noisy_views(port: str, seed: int = 0, views: int = 20) -> list[np.ndarray]:
+    cam = replace(AIR, housing=TRUE[port])
+    rng = np.random.default_rng(1000 + seed)
+    return [project(cam, B_P @ M[:3, :3].T + M[:3, 3]) + rng.normal(0, NOISE, (len(B_P), 2))
+            for M in board_views(cam, CALIBRATION_BOARD, views, seed)]  # fmt: skip
+
+
+@pytest.mark.parametrize("scale", [1.05, 0.95])
+def test_a_wrong_in_air_focal_length_is_refined_with_the_flat_port(scale):
+    """The in-air focal length 5 % off: held, the fit puts the port on its bound at the lens (+5 %) or
+    twice as far as it is (−5 %, 41 mm), at an RMS of 0.5 px that no refusal catches; refined with
+    the port, d0 within 1 mm and px, py within 1 px of the truth (σ 0.2 px), the RMS the noise's."""
+    pixels = noisy_views("flat")
+    wrong = replace(AIR, px=AIR.px * scale, py=AIR.py * scale)
+    held = fit_housing(B_P, pixels, wrong, START["flat"])
+    assert held.on_bound == (("distance",) if scale > 1 else ())
+    assert abs(held.housing.distance - TRUE["flat"].distance) > 0.015
+    refined = fit_housing(B_P, pixels, wrong, START["flat"], refine_intrinsics=True)
+    assert abs(refined.housing.distance - TRUE["flat"].distance) <= 1e-3 and refined.on_bound == ()
+    assert abs(refined.camera.px - AIR.px) < 1.0 and abs(refined.camera.py - AIR.py) < 1.0
+    assert refined.std["px"] < 0.5 and refined.rms_px <= 0.35
+    assert refined.parameters == ("distance", "normal.x", "normal.y", "px", "py", "u0", "v0")
+
+
+def test_a_wrong_in_air_focal_length_is_refined_with_the_dome():
+    """Behind the dome the focal length 5 % off, held, moves the camera centre 9 mm along the axis
+    (3 mm is true) at an RMS of 0.31 px; refined, the offset within 0.5 mm and px within 3 px (σ 1.1)."""
+    pixels = noisy_views("dome")
+    wrong = replace(AIR, px=AIR.px * 1.05, py=AIR.py * 1.05)
+    held = fit_housing(B_P, pixels, wrong, START["dome"])
+    assert abs(held.housing.offset[2] - TRUE["dome"].offset[2]) > 0.005
+    refined = fit_housing(B_P, pixels, wrong, START["dome"], refine_intrinsics=True)
+    assert np.abs(np.array(refined.housing.offset) - TRUE["dome"].offset).max() <= 5e-4
+    assert abs(refined.camera.px - AIR.px) < 3.0 and refined.rms_px <= 0.35

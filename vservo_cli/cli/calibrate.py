@@ -61,6 +61,9 @@ def intrinsics(
     glass_index: float | None = typer.Option(None, min=1.0, max=3.0, callback=finite, help="With --housing: the port glass's index (default 1.49)."),
     thickness: float | None = typer.Option(None, min=0.0, max=0.2, callback=finite, help="With --housing: the port's glass thickness, m (default 0.01)."),
     radius: float | None = typer.Option(None, min=0.001, max=1.0, callback=finite, help="With --housing dome: the dome's inner radius, m (default 0.05)."),
+    refine_intrinsics: bool = typer.Option(False, "--refine-intrinsics", help="With --housing: fit px, py, u0 and v0 "
+        "with the port (the camera written with them) rather than keep --in-air's; either way their shift from "
+        "--in-air's is reported, and warned of beyond 4σ."),
     json_out: bool = typer.Option(False, "--json", help="Print a machine-readable summary on stdout."),
 ) -> None:
     """Calibrate px, py, u0, v0 and distortion from views of a planar pattern; or, under water with
@@ -86,6 +89,8 @@ def intrinsics(
 
     if (housing is None) != (in_air is None):
         raise VservoError("--housing and --in-air go together: the port is calibrated in front of an in-air calibration")
+    if refine_intrinsics and housing is None:
+        raise VservoError("--refine-intrinsics refines the in-air intrinsics with a port: it needs --housing and --in-air")
     refuse_folder_outputs(overlay)
     board = Board(pattern, rows, cols, spacing)
     views = image_files.expand(images)
@@ -96,9 +101,9 @@ def intrinsics(
                   "format": fmt}  # fmt: skip
     if housing is not None:
         fixed = {"medium_index": medium_index, "glass_index": glass_index, "thickness": thickness, "radius": radius}
-        parameters |= {"housing": housing, "in_air": str(in_air), **fixed}
+        parameters |= {"housing": housing, "in_air": str(in_air), "refine_intrinsics": refine_intrinsics, **fixed}
         result, summary = calibrate_housing_files(images, board, in_air, housing, fixed, out, fmt, camera_name,
-                                                  overlay, parameters)  # fmt: skip
+                                                  overlay, parameters, refine_intrinsics)  # fmt: skip
         if json_out:
             emit_json(summary)
         else:
@@ -131,6 +136,8 @@ def _print_housing(result) -> None:
     else:
         offset = "  ".join(f"{1e3 * x:.2f} ± {1e3 * s[f'offset.{a}']:.2f}" for x, a in zip(h.offset, "xyz", strict=True))
         print(f"dome port (radius {1e3 * h.radius:.1f} mm): the camera centre off its centre by {offset} mm")
+    shift = "   ".join(f"{k} {v['shift']:+.2f} px ({v['sigmas']:+.1f}σ)" for k, v in result.intrinsics_shift.items())
+    print(f"intrinsics {'refined' if fit.camera is not None else 'freed to check'}, from the in-air file's: {shift}")
     print(f"RMS reprojection error: {result.rms_px:.3f} px")
     for r in result.images:
         print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")

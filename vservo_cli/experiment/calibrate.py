@@ -2,12 +2,14 @@
 (`vservo calibrate intrinsics`) and the rig from measured poses at known joints (`vservo calibrate
 rig`), each written with its covariance in the file's .meta.json."""
 
+import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
+from vservo_cli.core.files import read_text
 from vservo_cli.core.housing import Housing
 from vservo_cli.io import images as image_files
 from vservo_cli.io.atomic import sha256, write_bytes, write_meta
@@ -47,13 +49,15 @@ def calibrate_camera_files(
 
 def calibrate_housing_files(
     images: list[Path], board: Board, in_air: Path, kind: str, fixed: dict[str, float], out: Path, fmt: str,
-    camera_name: str, overlay: Path | None, parameters: dict,
+    camera_name: str, overlay: Path | None, parameters: dict, refine_intrinsics: bool = False,
 ) -> tuple[HousingCalibration, dict]:  # fmt: skip
     """The housing (``kind`` flat or dome) from underwater images of the pattern, the intrinsics of
-    the in-air camera file ``in_air``; its nominal housing, where the file's ``housing:`` block is of
+    the in-air camera file ``in_air`` (refined with it where ``refine_intrinsics`` asks; their σ from
+    its .meta.json where it has one); its nominal housing, where the file's ``housing:`` block is of
     that kind, or the defaults, with ``fixed`` (medium_index, glass_index, thickness, radius) over it,
     is where the fit starts and what it holds fixed. Written to ``out`` as `calibrate_camera_files`
-    writes, the housing's covariance in the .meta.json."""
+    writes, the housing's covariance in the .meta.json, with the parameters the fit ended on a bound
+    of and each intrinsic's shift from the in-air file's."""
     refuse_housing_in(fmt)  # before any image is read
     paths = image_files.expand(images)
     _refuse_repeated(paths)
@@ -61,13 +65,31 @@ def calibrate_housing_files(
     nominal = camera.housing if camera.housing is not None and camera.housing.kind == kind else Housing(kind)
     start = replace(nominal, **{k: v for k, v in fixed.items() if v is not None})
     views = [(str(p), image_files.read_image(p)[0]) for p in paths]
-    result = calibrate_housing(views, board, replace(camera, housing=None), start)
+    result = calibrate_housing(views, board, replace(camera, housing=None), start,
+                               refine_intrinsics=refine_intrinsics, in_air_std=_calibration_std(Path(in_air)))  # fmt: skip
     if overlay is not None:
         _write_overlays(overlay, paths, board, result)
     write_camera(result.camera, out, fmt, camera_name)
-    summary = _summary(result) | {"housing": _housing_summary(result.fit)}
+    summary = _summary(result) | {
+        "housing": _housing_summary(result.fit),
+        "refined_intrinsics": refine_intrinsics,
+        "on_bound": [f"housing.{k}" for k in result.fit.on_bound],
+        "intrinsics_shift": result.intrinsics_shift,
+    }
     write_meta(out, [*paths, Path(in_air)], parameters, calibration=summary, covariance=result.covariance)
     return result, summary
+
+
+def _calibration_std(camera_file: Path) -> dict[str, float]:
+    """The intrinsics' σ that `vservo calibrate intrinsics` wrote beside a camera file; none where
+    the file has no such sidecar."""
+    try:
+        doc = json.loads(read_text(camera_file.with_name(camera_file.stem + ".meta.json"), "calibration sidecar"))
+    except (OSError, ValueError, RecursionError, VservoError):
+        return {}
+    std = doc.get("calibration", {}).get("std", {}) if isinstance(doc, dict) else {}
+    return {k: float(v) for k, v in std.items() if k in ("px", "py", "u0", "v0") and isinstance(v, int | float)} \
+        if isinstance(std, dict) else {}
 
 
 def _housing_summary(fit: HousingFit) -> dict:
