@@ -259,3 +259,13 @@ def test_the_tracker_in_the_loop_measures_what_the_camera_truly_sees(name):
     r = run(load_scenario(name), images=True, recorder=check)
     assert r.converged and frames[0] == r.iterations > 100
     assert worst[0] < 0.3, worst[0]
+
+
+def test_the_true_displacement_is_the_odometry_s_without_the_believed_e_M_o():
+    """Table 2's 300 mm move (feature level): the odometry reads it through the believed e_M_o (its
+    fitted 9° yaw turns x into y: ty ≈ 47 mm), the true displacement through the true one: its
+    distance from the desired is the true error (within 1e-6 mm), the odometry's is 40 mm or more."""
+    r = run(load_scenario("paper-table2-trans"))
+    true_off = np.linalg.norm(r.true_achieved[:3] - r.desired[:3])
+    assert true_off == pytest.approx(r.true_error[0], abs=1e-6)
+    assert np.linalg.norm(r.achieved[:3] - r.desired[:3]) > 40 > 10 > true_off

@@ -170,13 +170,15 @@ def test_monte_carlo_over_intrinsics_and_rig(tmp_path):
 
 
 def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
-    """A results.csv written before the missed_frames and mistaken_features columns and the path
-    measures is read (those unknown, empty cells) and written back with the columns."""
-    from vservo_cli.experiment.sweep.jobs import OUTCOME, PATH, Job, Outcome
+    """A results.csv written before the missed_frames and mistaken_features columns, the path
+    measures and the true displacement is read (those unknown, empty cells) and written back with
+    the columns."""
+    from vservo_cli.experiment.sweep.jobs import AXES, OUTCOME, PATH, Job, Outcome
     from vservo_cli.experiment.sweep.store import ResultStore
 
     job = Job("paper-table2-trans", {"camera_error": 0.2})
-    old = [c for c in OUTCOME if c not in ("missed_frames", "mistaken_features", *PATH)]
+    true = [f"true_{a}" for a in AXES]
+    old = [c for c in OUTCOME if c not in ("missed_frames", "mistaken_features", *PATH, *true)]
     cells = Outcome("converged", True, 12, (1.0,) * 6, (2.0,) * 6, 0, 0.5, 0.1, None).cells()
     (tmp_path / "results.csv").write_text(
         ",".join(["scenario", "camera_error", *old]) + "\n"
@@ -187,5 +189,6 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
     assert store.done(job) and outcome.missed_frames is None is outcome.mistaken_features and outcome.iterations == 12
     store.flush()
     header, row = (tmp_path / "results.csv").read_text().splitlines()
-    assert header.endswith(",missed_frames,mistaken_features," + ",".join(PATH)) and row.endswith("," * (2 + len(PATH)))
-    assert math.isnan(store.outcome(job).path.retreat_mm)
+    assert header.endswith(",missed_frames,mistaken_features," + ",".join([*PATH, *true]))
+    assert row.endswith("," * (2 + len(PATH) + len(true)))
+    assert math.isnan(store.outcome(job).path.retreat_mm) and store.outcome(job).true_achieved is None

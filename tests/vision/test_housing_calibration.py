@@ -114,7 +114,7 @@ def noisy_views(port: str, seed: int = 0, views: int = 20) -> list[np.ndarray]:
             for M in board_views(cam, CALIBRATION_BOARD, views, seed)]  # fmt: skip
 
 
-@pytest.mark.parametrize("scale", [1.05, 0.95])
+@pytest.mark.parametrize("scale", [1.05, pytest.param(0.95, marks=pytest.mark.slow)])
 def test_a_wrong_in_air_focal_length_is_refined_with_the_flat_port(scale):
     """The in-air focal length 5 % off: held, the fit puts the port on its bound at the lens (+5 %) or
     twice as far as it is (−5 %, 41 mm), at an RMS of 0.5 px that no refusal catches; refined with
@@ -131,6 +131,7 @@ def test_a_wrong_in_air_focal_length_is_refined_with_the_flat_port(scale):
     assert refined.parameters == ("distance", "normal.x", "normal.y", "px", "py", "u0", "v0")
 
 
+@pytest.mark.slow
 def test_a_wrong_in_air_focal_length_is_refined_with_the_dome():
     """Behind the dome the focal length 5 % off, held, moves the camera centre 9 mm along the axis
     (3 mm is true) at an RMS of 0.31 px; refined, the offset within 0.5 mm and px within 3 px (σ 1.1)."""

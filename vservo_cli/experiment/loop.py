@@ -86,6 +86,7 @@ class LoopResult:
     achieved: np.ndarray | None = None
     unreachable_iterations: int = 0
     true_error: tuple[float, float] = (math.nan, math.nan)  # (mm, deg) from the goal, measured truly
+    true_achieved: np.ndarray | None = None  # the displacement the target truly made (true arm, true e_M_o)
     missed_frames: int = 0  # frames whose tracker measured fewer features than were in view (images)
     mistaken: int = 0  # features measured more than MISTAKEN_PX from their true image (images)
     trajectory: list[np.ndarray] = field(default_factory=list, repr=False)  # the true m_M_o over time
@@ -161,7 +162,9 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.unreachable_iterations = servo.state.unreachable_iterations if servo.state else 0
     result.achieved = judge.achieved(judge.odometry(world.arm.q))
     result.desired = judge.desired
-    result.true_error = Judge(setup, sc.task, view, setup.true.q0, setup.true.rig.e_M_o).error(world.arm.q)
+    truth = Judge(setup, sc.task, view, setup.true.q0, setup.true.rig.e_M_o)
+    result.true_error = truth.error(world.arm.q)
+    result.true_achieved = truth.achieved(truth.odometry(world.arm.q))
     result.missed_frames = observer.missed if observer is not None else 0
     result.mistaken = observer.mistaken if observer is not None else 0
     result.path = path_measures(setup.true, result.trajectory, result.head, result.series.q)

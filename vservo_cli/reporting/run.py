@@ -18,8 +18,8 @@ def _number(x: float) -> float | None:
 
 def write_run(result, sc, out: Path, parameters: dict) -> dict:
     """A run's folder: timeseries.csv, summary.json and its plots; returns the summary. Beside the
-    achieved displacement as the odometry reads it (through the believed e_M_o), the arm's true final
-    error from its goal (the true arm, the true e_M_o)."""
+    achieved displacement as the odometry reads it (through the believed e_M_o), the displacement the
+    target truly made and the arm's true final error from its goal (the true arm, the true e_M_o)."""
 
     out = Path(out)
     write_csv(out / "timeseries.csv", result.series.columns, result.series.rows(), [], parameters)
@@ -30,6 +30,9 @@ def write_run(result, sc, out: Path, parameters: dict) -> dict:
         if result.desired is None
         else dict(zip(AXES, map(float, result.desired), strict=True)),
         "achieved": dict(zip(AXES, map(float, result.achieved), strict=True)),  # as the odometry reads it
+        "true_achieved": None  # as the target truly moved (the true arm, the true e_M_o)
+        if result.true_achieved is None
+        else dict(zip(AXES, map(float, result.true_achieved), strict=True)),
         "true_error": {"error_mm": _number(result.true_error[0]), "error_deg": _number(result.true_error[1])},
         "converged": result.converged,
         "iterations": result.iterations,

@@ -190,17 +190,21 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
     flat = results[("underwater-table2-trans-flat", sets, IMAGES)]
     n = load_scenario("underwater-table2-trans-flat").camera.housing.medium_index
     e = 1 / n - 1
-    if flat.achieved is not None and math.isfinite(flat.achieved[0]):
+    if flat.true_achieved is not None and math.isfinite(flat.true_achieved[0]):
+        true_x = flat.true_achieved[0]
         lines.append(
-            f"- The 300 mm move behind the flat port comes out as {flat.achieved[0]:.1f} mm by the odometry; "
-            f"the in-air belief is a calibration error E = 1/n − 1 = {100 * e:+.1f} %, and 300/(1+E) = "
-            f"{300 / (1 + e):.1f} mm: the paper's Table 2 bias, with the water's index for the error."
+            f"- The 300 mm move behind the flat port, the controller believing the in-air calibration: the target "
+            f"truly moves {true_x:.1f} mm along x, against n · 300 = 300/(1+E) = {300 / (1 + e):.1f} mm with "
+            f"E = 1/n − 1 = {100 * e:+.1f} %, the focal error the water's index makes ({100 * (true_x * (1 + e) / 300 - 1):+.1f} "
+            "% from it): the paper's Table 2 bias, with the water's index for the error. The odometry, reading the move "
+            f"through the believed e_M_o (its fitted yaw: see \"Fitted\"), says {flat.achieved[0]:.1f} mm."
         )
         others = {b: results[(_scenario("underwater-table2-trans", "flat", "clear", b), sets, IMAGES)] for b in ("refractive", "in-water")}
-        moved = [f"{o.achieved[0]:.1f} mm ({b}; true error {o.error_mm:.1f} mm)" for b, o in others.items() if o.achieved]
+        moved = [f"{o.true_achieved[0]:.1f} mm ({b}; {o.achieved[0]:.1f} by the odometry, true error {o.error_mm:.1f} mm)"
+                 for b, o in others.items() if o.true_achieved and o.achieved]  # fmt: skip
         removed = all(o.error_mm <= CRITERION[0] for o in others.values())
         lines.append(
-            f"- The same move believing the housing comes out as {' and '.join(moved)}, against {flat.error_mm:.1f} mm "
+            f"- The same move believing the housing truly moves {' and '.join(moved)}, against {flat.error_mm:.1f} mm "
             "of true error with the in-air belief: the specific calibration and pose computation the paper foresaw "
             f"(section 3.4, [Lavest 00]) {'remove' if removed else 'do not remove'} the index's bias."
         )

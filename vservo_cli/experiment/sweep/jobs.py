@@ -19,9 +19,10 @@ PATH = tuple(f.name for f in fields(PathMeasures))  # how a run got there: path_
 
 OUTCOME = (
     *AXES, *(f"desired_{a}" for a in AXES), "iterations", "converged", "status", "unreachable_iterations",
-    "error_mm", "error_deg", "missed_frames", "mistaken_features", *PATH,
+    "error_mm", "error_deg", "missed_frames", "mistaken_features", *PATH, *(f"true_{a}" for a in AXES),
 )  # fmt: skip
-SINCE_LATER = ("missed_frames", "mistaken_features", *PATH)  # columns an older vservo's results lack: read as unknown
+# columns an older vservo's results lack: read as unknown
+SINCE_LATER = ("missed_frames", "mistaken_features", *PATH, *(f"true_{a}" for a in AXES))
 
 
 
@@ -74,6 +75,7 @@ class Outcome:
     missed_frames: int | None = None  # frames whose tracker measured fewer features than were in view
     mistaken_features: int | None = None  # features measured more than 2 px from their true image
     path: PathMeasures = field(default_factory=PathMeasures)  # how it got there, measured truly
+    true_achieved: tuple[float, ...] | None = None  # the displacement truly made (true arm, true e_M_o)
 
     @classmethod
     def of(cls, r) -> "Outcome":
@@ -89,6 +91,7 @@ class Outcome:
             r.missed_frames,
             r.mistaken,
             r.path,
+            None if r.true_achieved is None else tuple(map(float, r.true_achieved)),
         )
 
     def cells(self) -> dict[str, str]:
@@ -106,6 +109,7 @@ class Outcome:
             "missed_frames": "" if self.missed_frames is None else str(self.missed_frames),
             "mistaken_features": "" if self.mistaken_features is None else str(self.mistaken_features),
             **{k: _cell(v) for k, v in zip(PATH, astuple(self.path), strict=True)},
+            **{f"true_{a}": _cell(v) for a, v in zip(AXES, self.true_achieved or nan, strict=True)},
         }
 
     @classmethod
@@ -113,7 +117,7 @@ class Outcome:
         """Read back from results.csv; a row that does not parse is a ValueError."""
 
         def axes(prefix: str) -> tuple[float, ...] | None:
-            values = tuple(float(row[f"{prefix}{a}"] or "nan") for a in AXES)
+            values = tuple(float(row.get(f"{prefix}{a}") or "nan") for a in AXES)
             return None if all(math.isnan(v) for v in values) else values
 
         if row.get("converged") not in ("True", "False") or not row.get("status"):
@@ -130,6 +134,7 @@ class Outcome:
             int(row["missed_frames"]) if row.get("missed_frames") else None,
             int(row["mistaken_features"]) if row.get("mistaken_features") else None,
             PathMeasures(*(float(row.get(k) or "nan") for k in PATH)),
+            axes("true_"),
         )
 
 
