@@ -100,17 +100,20 @@ def test_the_end_effector_by_rule_kinova_and_ur5(tmp_path):
 
 
 def test_fingers_locked_and_a_shared_name_asked_z1():
-    """Unitree's Z1: the link that ends its arm is the gripper's (7 joints: refused); `gripperStator` names a
-    joint and a link (asked which); as a link, the gripper joint is locked, saying so, and the
-    remaining 6-joint arm moves as Pinocchio's full model with the gripper at 0."""
+    """Unitree's Z1: by rule the end effector is the gripper's fixed part `gripperStator` (its moving
+    jaw, hung from `jointGripper`, is the gripper's, not the arm's: it was picked, then refused for
+    7 joints); named, `gripperStator` names a joint and a link (asked which); as a link, the gripper
+    joint is locked, saying so, and the remaining 6-joint arm moves as Pinocchio's full model with
+    the gripper at 0."""
     import pinocchio as pin
 
     from vservo_cli.core.errors import VservoError, VservoWarning
-    from vservo_cli.robot.model import fk
+    from vservo_cli.robot.model import end_effectors, fk
 
     path = erd("z1_description/urdf/z1.urdf")
-    with pytest.raises(VservoError, match="7 joints move gripperMover"):
-        load_robot(path)
+    assert end_effectors(path.read_text()) == ["gripperStator"]
+    with pytest.warns(VservoWarning, match="locked jointGripper"):
+        assert load_robot(path).frame_name == "gripperStator:link"
     with pytest.raises(VservoError, match="names both a joint and a link; give gripperStator:joint"):
         load_robot(path, "gripperStator")
     with pytest.warns(VservoWarning, match="locked jointGripper"):
@@ -123,6 +126,33 @@ def test_fingers_locked_and_a_shared_name_asked_z1():
         i for i, f in enumerate(full.frames) if f.name == "gripperStator" and str(f.type).endswith("BODY")
     )
     np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
+
+
+def test_the_end_effector_is_the_gripper_s_base_talos():
+    """Talos's left arm: its gripper's links hang from the gripper's joint or from fixed joints that
+    carry a mimic tag (they move with the gripper): none is the arm's, and the end effector by rule is
+    `gripper_left_base_link` (not `gripper_left_motor_single_link`, 36 mm away on a finger's mimic),
+    the gripper locked saying so; it moves as Pinocchio's full model has it, the gripper at 0."""
+    import pinocchio as pin
+
+    from vservo_cli.core.errors import VservoWarning
+    from vservo_cli.robot.model import end_effectors, fk
+
+    path = erd("talos_data/robots/talos_left_arm.urdf")
+    assert end_effectors(path.read_text()) == ["gripper_left_base_link"]
+    with pytest.warns(VservoWarning, match="locked gripper_left_joint"):
+        arm = load_robot(path)
+    assert arm.frame_name == "gripper_left_base_link" and arm.nq == 6
+    full = pin.buildModelFromUrdf(str(path))
+    data = full.createData()
+    frame = full.getFrameId("gripper_left_base_link")
+    rng = np.random.default_rng(4)
+    for _ in range(5):
+        q = rng.uniform(arm.lower, arm.upper)
+        whole = np.zeros(full.nq)
+        whole[[full.joints[full.getJointId(j)].idx_q for j in arm.joint_names]] = q
+        pin.framesForwardKinematics(full, data, whole)
+        np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
 
 
 def test_a_joint_and_a_link_of_one_name_so100():

@@ -245,19 +245,34 @@ def _prepared_urdf(path: Path) -> tuple[str, set[str]]:
 
 
 FINGER = re.compile(r"finger|jaw|knuckle|thumb|claw", re.IGNORECASE)
+GRIPPER = re.compile(r"gripper|finger|jaw|knuckle|thumb|claw", re.IGNORECASE)
 
 
 def end_effectors(text: str) -> list[str]:
-    """The links that may end the arm, by rule: the arm's chain is the joints that move every leaf
-    link moved at all (what a gripper's fingers hang from); a candidate is moved by that chain
-    alone (not by a finger's joint, mimic or not), has no child that is, and is no finger hung
-    from the chain by fixed joints (a name with finger, jaw, knuckle, thumb or claw on its way)."""
+    """The links that may end the arm, by rule. A gripper's joint — one with a mimic tag (even one
+    declared fixed: it moves with the gripper), or a moving joint whose name says gripper, finger,
+    jaw, knuckle, thumb or claw — moves what hangs from it: those links are none of the arm's. Of
+    the others, the arm's chain is the joints that move every leaf moved at all; a candidate is moved
+    by that chain alone, has no child that is, and is no finger hung from the chain by fixed joints
+    (a name with finger, jaw, knuckle, thumb or claw on its way)."""
     root = ET.fromstring(text)
     up = {j.find("child").get("link"): j for j in root.findall("joint") if j.find("child") is not None}
+
+    def gripper_joint(joint) -> bool:
+        return joint.find("mimic") is not None or (joint.get("type") != "fixed" and bool(GRIPPER.search(joint.get("name", ""))))
+
+    def in_gripper(link: str) -> bool:
+        while link in up:
+            if gripper_joint(up[link]):
+                return True
+            link = up[link].find("parent").get("link")
+        return False
+
+    links = [link.get("name") for link in root.findall("link") if not in_gripper(link.get("name"))]
     below: dict[str, list[str]] = {}
-    for child, joint in up.items():
-        below.setdefault(joint.find("parent").get("link"), []).append(child)
-    links = [link.get("name") for link in root.findall("link")]
+    for child in links:
+        if child in up:
+            below.setdefault(up[child].find("parent").get("link"), []).append(child)
 
     def moved_by(link: str) -> frozenset[str]:
         joints = set()
