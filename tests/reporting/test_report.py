@@ -326,10 +326,12 @@ def test_the_report_answers_the_underwater_question(whole_report):
     """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port in
     clear and turbid water, the controller believing the in-air calibration, the housing and an
     underwater calibration, each condition run with its own seed and seeds 2-5; each verdict counts
-    from runs.csv's true errors the runs within 5 mm / 1° ("does not hold in any" where none is),
-    with the exact 95 % interval and the worst run; the tracker's missed and mistaken features per
-    water over the 60 runs (none missed in clear water), and the 300 mm move's bias beside
-    300/(1 + E) with E = 1/n − 1."""
+    from runs.csv's true errors the runs within 5 mm / 1°, with the exact 95 % interval and the worst
+    run, and says it holds only where that interval's lower end is 80 % or more, does not where its
+    upper end is below ("does not hold" where none of 5 is within), else not decided; the tracker's
+    missed and mistaken features per water over the 60 runs (none missed in clear water), and the
+    300 mm move's true length beside 300/(1 + E) = n · 300 with E = 1/n − 1, the odometry's reading
+    apart."""
     from scipy.stats import binomtest
 
     md = (whole_report / "report.md").read_text()
@@ -346,8 +348,8 @@ def test_the_report_answers_the_underwater_question(whole_report):
                 met = sum(mm <= 5 and deg <= 1 for mm, deg in errors)
                 ci = binomtest(met, 5).proportion_ci(0.95, method="exact")
                 worst = max(errors, key=lambda e: e[0] / 5 + e[1] / 1)
-                word = "holds in all" if met == 5 else "does not hold in any of" if met == 0 else f"holds in {met} of"
-                assert (f"| `{task}` | {port} | {water} | {belief} | {word} 5 runs | "
+                word = "holds" if ci.low >= 0.8 else "does not hold" if ci.high < 0.8 else "not decided"
+                assert (f"| `{task}` | {port} | {water} | {belief} | {word}: {met} of 5 runs | "
                         f"{100 * ci.low:.0f}–{100 * ci.high:.0f} % | {worst[0]:.1f} mm, {worst[1]:.2f}° |") in section  # fmt: skip
                 for s in seeded:
                     counts[water][0] += int(runs[(name, s)]["missed_frames"])
@@ -359,8 +361,10 @@ def test_the_report_answers_the_underwater_question(whole_report):
     assert counts["clear"][0] == 0 and counts["clear"][2] == 60  # the tracker loses no dot in clear water
     flat = runs[("underwater-table2-trans-flat", '{"pantilt_control": false}')]
     e = 1 / 1.34 - 1
-    assert (f"comes out as {float(flat['tx_mm']):.1f} mm by the odometry; the in-air belief is a calibration "
-            f"error E = 1/n − 1 = {100 * e:+.1f} %, and 300/(1+E) = {300 / (1 + e):.1f} mm") in section  # fmt: skip
+    assert (f"truly moves {float(flat['true_tx_mm']):.1f} mm along x, against n · 300 = 300/(1+E) = "
+            f"{300 / (1 + e):.1f} mm with E = 1/n − 1 = {100 * e:+.1f} %") in section  # fmt: skip
+    assert f"says {float(flat['tx_mm']):.1f} mm" in section
+    assert 0.97 < float(flat["true_tx_mm"]) / (300 / (1 + e)) < 1.0
     assert "does not hold" in section  # the Cartesian move behind the flat port misses by the index
 
 

@@ -170,7 +170,9 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         f"Each condition's row is the scenario's own seed; its verdict counts that run and {len(SEEDS)} more, the "
         "image noise and the marine snow drawn anew (seeds " + ", ".join(map(str, SEEDS)) + "), with the 95 % "
         "interval (Clopper-Pearson) of the fraction of such runs that end within 5 mm / 1° on the true error, "
-        "and the worst of them.",
+        f"and the worst of them. A condition holds where that interval's lower end is {100 * HOLDS:.0f} % or more "
+        f"(which takes 14 of 14 runs), does not where its upper end is below {100 * HOLDS:.0f} %, and is not "
+        f"decided by its {len(SEEDS) + 1} runs between.",
         "",
         "| task | port | water | belief | runs within 5 mm / 1° | 95 % interval | the worst |",
         "|---|---|---|---|---|---|---|",
@@ -223,16 +225,21 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
     return [*lines, ""]
 
 
+HOLDS = 0.8  # a condition holds where its 95 % interval puts 80 % of its runs or more within the criterion
+
+
 def _verdict(runs: list) -> tuple[str, str, str]:
     """How many of a condition's runs end within 5 mm / 1° on the true error, the 95 % interval of
-    that fraction and the worst run: the cells of its row."""
+    that fraction and the worst run: the cells of its row. It holds where the interval's lower end
+    is `HOLDS` or more (14 of 14 runs at the least), does not where its upper end is below, and is
+    not decided by its runs between."""
     from scipy.stats import binomtest
 
     met = sum(o.error_mm <= CRITERION[0] and o.error_deg <= CRITERION[1] for o in runs)  # NaN: not met
     ci = binomtest(met, len(runs)).proportion_ci(0.95, method="exact")
     worst = max(runs, key=lambda o: (not math.isfinite(o.error_mm), o.error_mm / CRITERION[0] + o.error_deg / CRITERION[1]))
-    word = "holds in all" if met == len(runs) else "does not hold in any of" if met == 0 else f"holds in {met} of"
-    return (f"{word} {len(runs)} runs", f"{100 * ci.low:.0f}–{100 * ci.high:.0f} %",
+    word = "holds" if ci.low >= HOLDS else "does not hold" if ci.high < HOLDS else "not decided"
+    return (f"{word}: {met} of {len(runs)} runs", f"{100 * ci.low:.0f}–{100 * ci.high:.0f} %",
             f"{worst.error_mm:.1f} mm, {worst.error_deg:.2f}°")  # fmt: skip
 
 
