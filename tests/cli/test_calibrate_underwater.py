@@ -121,6 +121,10 @@ def test_images_of_another_size_than_the_in_air_camera_s_are_refused(tank, tmp_p
         (["--in-air", "air.yaml"], "--housing and --in-air go together"),
         (["--housing", "dome", "--in-air", "air.yaml", "--format", "visp"], "ViSP's camera XML has no place for a housing"),
         (["--refine-intrinsics"], "--refine-intrinsics refines the in-air intrinsics with a port"),
+        (["--housing", "dome", "--in-air", "air.yaml", "--layers", "0.01:1.49"], "--layers: a dome port has none"),
+        (["--housing", "flat", "--in-air", "air.yaml", "--layers", "0.01:1.49,0.003"], "--layers 0.003: give THICKNESS:INDEX"),
+        (["--housing", "flat", "--in-air", "air.yaml", "--layers", "0.01:1.49", "--thickness", "0.01"],
+         "--layers and --thickness or --glass-index both given"),
     ],
 )
 def test_a_housing_calibration_s_bad_usage_is_one_line_and_exit_2(visp_images, tmp_path, extra, needle):

@@ -26,13 +26,16 @@ def snell(d, n, n1, n2):
 def trace_directions(housing: Housing, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The rays in the medium (N,3 points on the outer surface, N,3 directions) of unit air rays d
     (N,3) from the camera centre, surface by surface; NaN where a ray meets no port."""
-    if housing.kind == "flat":
+    if housing.kind == "flat":  # the glass, then each outer layer: a plane and a refraction each
         n = np.asarray(housing.normal)
         with np.errstate(divide="ignore", invalid="ignore"):
             p = d * np.where(d @ n > 0, housing.distance / (d @ n), np.nan)[:, None]
-        d = snell(d, n, 1.0, housing.glass_index)
-        p = p + d * (housing.distance + housing.thickness - p @ n)[:, None] / (d @ n)[:, None]
-        return p, snell(d, n, housing.glass_index, housing.medium_index)
+        plane, n1 = housing.distance, 1.0
+        for thickness, n2 in [(housing.thickness, housing.glass_index), *housing.outer_layers]:
+            d = snell(d, n, n1, n2)
+            plane, n1 = plane + thickness, n2
+            p = p + d * (plane - p @ n)[:, None] / (d @ n)[:, None]
+        return p, snell(d, n, n1, housing.medium_index)
     c = -np.asarray(housing.offset)
     p = np.zeros_like(d)
     for radius, n1, n2 in ((housing.radius, 1.0, housing.glass_index),
@@ -50,8 +53,12 @@ def trace(housing: Housing, pixel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return origin[0], direction[0]
 
 
-@pytest.mark.parametrize("housing", [FLAT, DOME], ids=["flat", "dome"])
-def test_a_point_projects_to_the_pixel_whose_ray_reaches_it(housing):
+LAYERED = Housing("flat", distance=0.02, thickness=0.01, normal=(np.sin(0.08), 0.0, np.cos(0.08)),
+                  outer_layers=((0.003, 1.52), (0.005, 1.49)))  # a protective window, then acrylic
+
+
+@pytest.mark.parametrize("housing", [FLAT, DOME, LAYERED], ids=["flat", "dome", "layered"])
+def test_a_point_projects_to_the_pixel_whose_ray_reaches_it(housing, backend):
     """Over the whole image (a 9 × 7 grid to the corners), each pixel's ray traced here to points
     0.3 to 3 m along it: the library's projection of each point is that pixel within 1e-6 px, and
     its backward rays are the traced ones."""
@@ -117,3 +124,16 @@ def test_a_point_no_forward_ray_reaches_has_no_pixel(case, backend):
         nearest = np.nanmin(np.linalg.norm(P - origin - along[:, None] * direction, axis=1))
         assert nearest > 1e-3, (P, nearest)
     assert np.isnan(normalized(housing, np.asarray(points))).all()
+
+
+def test_layers_of_one_index_are_one_layer(backend):
+    """A flat port of two layers of the glass's own index is one layer of their summed thickness
+    (no refraction between them): the same pixels within 1e-9 px, the same rays within 1e-12."""
+    two = Housing("flat", distance=0.02, thickness=0.006, outer_layers=((0.004, 1.49),))
+    one = Housing("flat", distance=0.02, thickness=0.01)
+    rng = np.random.default_rng(5)
+    c_P = np.c_[rng.uniform(-0.8, 0.8, (100, 2)), rng.uniform(0.3, 3.0, 100)]
+    np.testing.assert_allclose(normalized_to_pixel(CAM, normalized(two, c_P)), normalized_to_pixel(CAM, normalized(one, c_P)), atol=1e-9)
+    xy = rng.uniform(-0.3, 0.3, (50, 2))
+    for a, b in zip(rays(two, xy), rays(one, xy), strict=True):
+        np.testing.assert_allclose(a, b, atol=1e-12)

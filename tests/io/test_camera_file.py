@@ -135,11 +135,13 @@ HOUSED = [
     Camera(800.0, 790.0, 319.5, 239.5, 640, 480, dist=(0.1, -0.02, 0.0, 0.0, 0.0),
            housing=Housing("flat", 1.34, distance=0.025, thickness=0.008, normal=(0.02, 0.0, 1.0))),
     Camera(800.0, 790.0, 319.5, 239.5, 640, 480, housing=Housing("dome", 1.333, radius=0.06, offset=(0.001, -0.002, 0.003))),
+    Camera(800.0, 790.0, 319.5, 239.5, 640, 480, housing=Housing("flat", 1.34, distance=0.025, thickness=0.008,
+                                                                 outer_layers=((0.003, 1.52), (0.005, 1.49)))),
 ]  # fmt: skip
 
 
 @pytest.mark.parametrize("name,fmt", [("c.yaml", "ros"), ("c.yml", "opencv"), ("c.xml", "opencv")])
-@pytest.mark.parametrize("cam", HOUSED, ids=["flat", "dome"])
+@pytest.mark.parametrize("cam", HOUSED, ids=["flat", "dome", "layered"])
 def test_a_housing_block_goes_through_ros_and_opencv_files(tmp_path, cam, name, fmt):
     """A camera behind a port written as ROS YAML or OpenCV YAML/XML (a `housing:` block, which ROS's
     and OpenCV's own readers skip) reads back with the same housing and intrinsics: its pixels the
@@ -162,6 +164,10 @@ def test_a_housing_is_never_dropped_silently(tmp_path):
     write_camera(HOUSED[0], tmp_path / "c.yaml", "ros")
     (tmp_path / "c.yaml").write_text((tmp_path / "c.yaml").read_text() + "  depth: 30\n")
     with pytest.raises(VservoError, match="housing: depth: unknown key"):
+        read_camera(tmp_path / "c.yaml")
+    write_camera(HOUSED[2], tmp_path / "c.yaml", "ros")
+    (tmp_path / "c.yaml").write_text((tmp_path / "c.yaml").read_text() + "  thickness: 0.01\n")
+    with pytest.raises(VservoError, match="layers and thickness or glass_index both given"):
         read_camera(tmp_path / "c.yaml")
 
 

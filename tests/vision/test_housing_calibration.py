@@ -142,3 +142,18 @@ def test_a_wrong_in_air_focal_length_is_refined_with_the_dome():
     refined = fit_housing(B_P, pixels, wrong, START["dome"], refine_intrinsics=True)
     assert np.abs(np.array(refined.housing.offset) - TRUE["dome"].offset).max() <= 5e-4
     assert abs(refined.camera.px - AIR.px) < 3.0 and refined.rms_px <= 0.35
+
+
+@pytest.mark.slow
+def test_a_port_of_two_layers_is_calibrated_with_its_layers():
+    """A flat port with a 6 mm protective window (index 1.52) beyond its glass, the layers known: d0
+    within 1 mm (0.26 mm here, σ 0.34), the RMS the noise's."""
+    true = Housing("flat", 1.34, distance=0.02, thickness=0.01, normal=(0.02, -0.01, 1.0), outer_layers=((0.006, 1.52),))
+    cam = replace(AIR, housing=true)
+    rng = np.random.default_rng(1000)
+    pixels = [project(cam, B_P @ M[:3, :3].T + M[:3, 3]) + rng.normal(0, NOISE, (len(B_P), 2))
+              for M in board_views(cam, CALIBRATION_BOARD, 20, 0)]  # fmt: skip
+    start = Housing("flat", 1.34, distance=0.03, thickness=0.01, outer_layers=((0.006, 1.52),))
+    fit = fit_housing(B_P, pixels, AIR, start)
+    assert abs(fit.housing.distance - true.distance) <= 1e-3 and fit.housing.outer_layers == true.outer_layers
+    assert fit.rms_px <= 0.35

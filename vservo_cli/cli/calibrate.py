@@ -61,6 +61,9 @@ def intrinsics(
     glass_index: float | None = typer.Option(None, min=1.0, max=3.0, callback=finite, help="With --housing: the port glass's index (default 1.49)."),
     thickness: float | None = typer.Option(None, min=0.0, max=0.2, callback=finite, help="With --housing: the port's glass thickness, m (default 0.01)."),
     radius: float | None = typer.Option(None, min=0.001, max=1.0, callback=finite, help="With --housing dome: the dome's inner radius, m (default 0.05)."),
+    layers: str | None = typer.Option(None, metavar="T:N,…", help="With --housing flat: a port of several "
+        "parallel layers, each THICKNESS:INDEX (m, its index) from the camera out, the glass first; instead of "
+        "--thickness and --glass-index. E.g. 0.008:1.49,0.003:1.52."),
     refine_intrinsics: bool = typer.Option(False, "--refine-intrinsics", help="With --housing: fit px, py, u0 and v0 "
         "with the port (the camera written with them) rather than keep --in-air's; either way their shift from "
         "--in-air's is reported, and warned of beyond 4σ."),
@@ -101,6 +104,8 @@ def intrinsics(
                   "format": fmt}  # fmt: skip
     if housing is not None:
         fixed = {"medium_index": medium_index, "glass_index": glass_index, "thickness": thickness, "radius": radius}
+        if layers is not None:
+            fixed |= _layers(layers, housing, thickness, glass_index)
         parameters |= {"housing": housing, "in_air": str(in_air), "refine_intrinsics": refine_intrinsics, **fixed}
         result, summary = calibrate_housing_files(images, board, in_air, housing, fixed, out, fmt, camera_name,
                                                   overlay, parameters, refine_intrinsics)  # fmt: skip
@@ -124,6 +129,31 @@ def intrinsics(
     for r in result.images:
         print(f"  {r.name}: {r.rms_px:.3f} px" if r.status == "used" else f"  {r.name}: rejected, {r.status}")
     info(f"wrote {out}")
+
+
+def _layers(text: str, housing: str, thickness: float | None, glass_index: float | None) -> dict:
+    """--layers T:N,… as the housing's glass and outer layers; exit 2 naming what is wrong."""
+    import math
+
+    from vservo_cli.core.housing import MAX_LAYERS
+
+    if housing != "flat":
+        raise VservoError(f"--layers: a {housing} port has none (a flat port's parallel layers)")
+    if thickness is not None or glass_index is not None:
+        raise VservoError("--layers and --thickness or --glass-index both given: the glass is the first layer")
+    out = []
+    for item in text.split(","):
+        t, sep, n = item.partition(":")
+        try:
+            pair = (float(t), float(n))
+        except ValueError:
+            pair = (math.nan, math.nan)
+        if not (sep and 0 < pair[0] <= 0.2 and 1.0 <= pair[1] <= 3.0):
+            raise VservoError(f"--layers {item}: give THICKNESS:INDEX, 0 < thickness ≤ 0.2 m, 1 ≤ index ≤ 3")
+        out.append(pair)
+    if len(out) > MAX_LAYERS:
+        raise VservoError(f"--layers: {len(out)} layers, at most {MAX_LAYERS}")
+    return {"thickness": out[0][0], "glass_index": out[0][1], "outer_layers": tuple(out[1:])}
 
 
 def _print_housing(result) -> None:

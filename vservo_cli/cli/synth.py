@@ -118,5 +118,7 @@ def _calibration(out: Path, camera: Path | None, housing: str, views: int, noise
 
 def _housing_options(h, in_air: Path) -> str:
     """`calibrate intrinsics`' options for housing ``h``: what it estimates free, the rest as known."""
-    known = f" --medium-index {h.medium_index:g} --glass-index {h.glass_index:g} --thickness {h.thickness:g}"
+    known = f" --medium-index {h.medium_index:g}" + (
+        " --layers " + ",".join(f"{t:g}:{n:g}" for t, n in h.layers) if h.outer_layers
+        else f" --glass-index {h.glass_index:g} --thickness {h.thickness:g}")  # fmt: skip
     return f" --housing {h.kind} --in-air {in_air}{known}" + (f" --radius {h.radius:g}" if h.kind == "dome" else "")

@@ -140,10 +140,14 @@ def _with_housing(cam: Camera, block: object) -> Camera:
 
 
 def housing_block(h: Housing) -> dict:
-    """A housing as its ``housing:`` block's keys and values (the flat port's or the dome's, and the medium's)."""
-    keys = ["kind", "medium_index", "glass_index", "thickness"]
+    """A housing as its ``housing:`` block's keys and values (the flat port's or the dome's, and the
+    medium's); a port of several layers has them as ``layers``."""
+    keys = ["kind", "medium_index", *(["layers"] if h.outer_layers else ["glass_index", "thickness"])]
     keys += ["distance", "normal"] if h.kind == "flat" else ["radius", "offset"]
-    return {k: [float(x) for x in getattr(h, k)] if k in ("normal", "offset") else getattr(h, k) for k in keys}
+    block = {k: [float(x) for x in getattr(h, k)] if k in ("normal", "offset") else getattr(h, k, None) for k in keys}
+    if h.outer_layers:
+        block["layers"] = [{"thickness": t, "index": n} for t, n in h.layers]
+    return block
 
 
 def _read_opencv(text: str, suffix: str) -> Camera:
@@ -187,6 +191,10 @@ def _opencv_housing(node) -> dict | None:
             out[key] = child.real()
         else:
             out[key] = child.mat().ravel().tolist() if child.mat() is not None else None
+    if isinstance(out.get("layers"), list):  # written as thickness, index, thickness, index, …
+        v = out["layers"]
+        out["layers"] = [{"thickness": t, "index": n} for t, n in zip(v[::2], v[1::2], strict=False)] \
+            if len(v) % 2 == 0 else v
     return out
 
 
@@ -299,6 +307,8 @@ def _opencv_text(cam: Camera, suffix: str) -> str:
     if cam.housing is not None:
         fs.startWriteStruct("housing", cv2.FILE_NODE_MAP)
         for key, value in housing_block(cam.housing).items():
+            if key == "layers":  # FileStorage has no list of maps here: the pairs in a row
+                value = [x for layer in value for x in (layer["thickness"], layer["index"])]
             fs.write(key, np.array(value).reshape(1, -1) if isinstance(value, list) else value)
         fs.endWriteStruct()
     return fs.releaseAndGetString()

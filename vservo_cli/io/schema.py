@@ -19,7 +19,7 @@ from pydantic import (
 from vservo_cli.core import seawater
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.geometry import from_pose
-from vservo_cli.core.housing import Housing
+from vservo_cli.core.housing import MAX_LAYERS, Housing
 from vservo_cli.core.target import corner_id, family_name
 from vservo_cli.robot.head import PanTilt, Rig
 
@@ -75,15 +75,24 @@ class SeawaterModel(Strict):
         return seawater.index(self.salinity, self.temperature, self.wavelength)
 
 
+class LayerModel(Strict):
+    """One of a flat port's parallel layers: its thickness (m) and index."""
+
+    thickness: float = Field(gt=0.0, le=0.2)
+    index: float = Field(ge=1.0, le=3.0)
+
+
 class HousingModel(Strict):
     """DESIGN's ``housing:`` block (under water): the port, the glass and the medium; m, indices. The
-    medium's index is given, or made from ``seawater`` (not both)."""
+    medium's index is given, or made from ``seawater`` (not both); a flat port's glass is
+    ``thickness`` of ``glass_index``, or ``layers`` from the camera out (not both)."""
 
     kind: Literal["none", "flat", "dome"] = "none"
     medium_index: float = Field(default=1.333, ge=1.0, le=2.0)
     seawater: SeawaterModel | None = None
     glass_index: float = Field(default=1.49, ge=1.0, le=3.0)
     thickness: float = Field(default=0.01, ge=0.0, le=0.2)
+    layers: list[LayerModel] | None = Field(default=None, min_length=1, max_length=MAX_LAYERS)
     distance: float = Field(default=0.02, ge=0.0, le=1.0)
     normal: list[float] = [0.0, 0.0, 1.0]
     radius: float = Field(default=0.05, gt=0.0, le=1.0)
@@ -97,6 +106,12 @@ class HousingModel(Strict):
             if "medium_index" in self.model_fields_set:
                 raise ValueError("medium_index and seawater both given: the index is one or made from the other")
             self.medium_index = self.seawater.index
+        if self.layers is not None:
+            if self.kind != "flat":
+                raise ValueError(f"layers: a {self.kind} port has none (a flat port's parallel layers)")
+            if {"thickness", "glass_index"} & self.model_fields_set:
+                raise ValueError("layers and thickness or glass_index both given: the glass is the first layer")
+            self.thickness, self.glass_index = self.layers[0].thickness, self.layers[0].index
         return self
 
 
@@ -271,7 +286,9 @@ def housing_of(model: HousingModel) -> Housing | None:
     """The housing a ``housing:`` block describes, None for ``kind: none``."""
     if model.kind == "none":
         return None
-    return Housing(**{**model.model_dump(exclude={"seawater"}), "normal": tuple(model.normal), "offset": tuple(model.offset)})
+    outer = tuple((layer.thickness, layer.index) for layer in (model.layers or [])[1:])
+    return Housing(**{**model.model_dump(exclude={"seawater", "layers"}), "normal": tuple(model.normal),
+                      "offset": tuple(model.offset), "outer_layers": outer})  # fmt: skip
 
 
 def rig_of(model: RigModel) -> Rig:

@@ -1003,12 +1003,15 @@ def housing_rays(housing, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if housing.kind == "none":
         return np.zeros_like(d), d
     n_g, n_m = housing.glass_index, housing.medium_index
-    if housing.kind == "flat":
+    if housing.kind == "flat":  # from plane to parallel plane, the layers' in turn
         axis = np.broadcast_to(np.asarray(housing.normal), d.shape)
-        inner = (housing.distance / (d @ axis[0]))[:, None] * d
-        in_glass = refract(d, axis, 1.0, n_g)
-        outer = inner + ((housing.distance + housing.thickness - inner @ axis[0]) / (in_glass @ axis[0]))[:, None] * in_glass
-        return outer, refract(in_glass, axis, n_g, n_m)
+        depth = housing.distance
+        p, before = (depth / (d @ axis[0]))[:, None] * d, 1.0
+        for thickness, index in housing.layers:
+            d = refract(d, axis, before, index)
+            depth, before = depth + thickness, index
+            p = p + ((depth - p @ axis[0]) / (d @ axis[0]))[:, None] * d
+        return p, refract(d, axis, before, n_m)
     centre = -np.asarray(housing.offset)  # the dome's centre in the camera frame
     inner = _leave_sphere(np.zeros_like(d), d, centre, housing.radius)
     in_glass = refract(d, (inner - centre) / housing.radius, 1.0, n_g)
@@ -1047,14 +1050,15 @@ def housing_normalized(housing, c_P: np.ndarray) -> np.ndarray:
 
 def _flat_directions(housing, c_P: np.ndarray) -> np.ndarray:
     """In-air directions to c_P through a flat port: in the plane of the axis and the point, the
-    sine s of the air ray's angle to the axis solves r(s) = d0 tan θ + t tan θ_g + (z − d0 − t) tan θ_m
-    = the point's distance from the axis, r increasing in s from 0 to ∞ on [0, 1): safeguarded Newton."""
+    sine s of the air ray's angle to the axis solves r(s) = d0 tan θ + Σ tᵢ tan θᵢ + (z − d0 − Σ tᵢ) tan θ_m
+    = the point's distance from the axis (the layers' thicknesses tᵢ, their angles θᵢ), r increasing
+    in s from 0 to ∞ on [0, 1): safeguarded Newton."""
     axis = np.asarray(housing.normal)
     z = c_P @ axis
     radial = c_P - z[:, None] * axis
     r = np.linalg.norm(radial, axis=1)
-    d0, t = housing.distance, housing.thickness
-    spans = ((d0, 1.0), (t, housing.glass_index), (z - d0 - t, housing.medium_index))
+    d0, t = housing.distance, sum(thickness for thickness, _ in housing.layers)
+    spans = ((d0, 1.0), *housing.layers, (z - d0 - t, housing.medium_index))
     lo, hi = np.zeros_like(r), np.ones_like(r)
     s = r / np.hypot(r, z)  # the pinhole's, a start
     for _ in range(100):

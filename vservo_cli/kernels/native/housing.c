@@ -5,8 +5,19 @@
 #include <math.h>
 
 /* housing parameters: kind (1 flat, 2 dome), medium index, glass index, thickness, distance,
- * normal (3), radius, offset (3): Housing.kernel_parameters */
-enum { HOUSING_SIZE = 12 };
+ * normal (3), radius, offset (3), the number K of a flat port's outer layers and each one's
+ * thickness and index: Housing.kernel_parameters, 13 + 2K values */
+enum { HOUSING_SIZE = 13, MAX_OUTER_LAYERS = 7 };
+
+/* the flat port's layers from the camera out: thickness and index of each, the glass first */
+static int flat_layers(const double *h, double thickness[], double index[])
+{
+    int n = 1 + (int)h[12];
+    thickness[0] = h[3], index[0] = h[2];
+    for (int i = 1; i < n; i++)
+        thickness[i] = h[13 + 2 * (i - 1)], index[i] = h[14 + 2 * (i - 1)];
+    return n;
+}
 
 static double dot3(const double a[3], const double b[3]) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
 
@@ -33,16 +44,21 @@ static void housing_ray(const double *h, double x, double y, double origin[3], d
 {
     double norm = sqrt(x * x + y * y + 1.0), d[3] = {x / norm, y / norm, 1.0 / norm}, g[3];
     double n_m = h[1], n_g = h[2], thickness = h[3];
-    if (h[0] == 1.0) {
+    if (h[0] == 1.0) { /* from plane to parallel plane, the layers' in turn */
         const double *a = h + 5;
-        double distance = h[4], scale = distance / dot3(d, a), inner[3];
+        double t[1 + MAX_OUTER_LAYERS], index[1 + MAX_OUTER_LAYERS];
+        int layers = flat_layers(h, t, index);
+        double depth = h[4], scale = depth / dot3(d, a), before = 1.0;
         for (int k = 0; k < 3; k++)
-            inner[k] = scale * d[k];
-        refract3(d, a, 1.0, n_g, g);
-        double s = (distance + thickness - dot3(inner, a)) / dot3(g, a);
-        for (int k = 0; k < 3; k++)
-            origin[k] = inner[k] + s * g[k];
-        refract3(g, a, n_g, n_m, dir);
+            origin[k] = scale * d[k];
+        for (int i = 0; i < layers; i++) {
+            refract3(d, a, before, index[i], g);
+            depth += t[i], before = index[i];
+            double s = (depth - dot3(origin, a)) / dot3(g, a);
+            for (int k = 0; k < 3; k++)
+                origin[k] += s * g[k], d[k] = g[k];
+        }
+        refract3(d, a, before, n_m, dir);
         return;
     }
     double radius = h[8], c[3] = {-h[9], -h[10], -h[11]}, zero[3] = {0.0, 0.0, 0.0}, inner[3], n1[3], n2[3];
@@ -64,12 +80,15 @@ static void flat_direction(const double *h, const double P[3], double d[3])
     for (int k = 0; k < 3; k++)
         radial[k] = P[k] - z * a[k], r += radial[k] * radial[k];
     r = sqrt(r);
-    double d0 = h[4], t = h[3];
-    double lengths[3] = {d0, t, z - d0 - t}, indices[3] = {1.0, h[2], h[1]};
+    double d0 = h[4], t = 0.0, lengths[3 + MAX_OUTER_LAYERS], indices[3 + MAX_OUTER_LAYERS];
+    int layers = flat_layers(h, lengths + 1, indices + 1), spans = layers + 2;
+    for (int i = 0; i < layers; i++)
+        t += lengths[1 + i];
+    lengths[0] = d0, indices[0] = 1.0, lengths[spans - 1] = z - d0 - t, indices[spans - 1] = h[1];
     double lo = 0.0, hi = 1.0, s = r / hypot(r, z);
     for (int it = 0; it < 100; it++) {
         double f = -r, df = 0.0;
-        for (int k = 0; k < 3; k++) {
+        for (int k = 0; k < spans; k++) {
             double sin = s / indices[k], cos = sqrt(1.0 - sin * sin);
             f += lengths[k] * sin / cos;
             df += lengths[k] / (indices[k] * cos * cos * cos);
@@ -160,6 +179,16 @@ static void housing_normalized_core(const double *h, const double *c_P, Py_ssize
 /* ------------------------------------------------------------------------------------------ */
 /* The wrappers */
 
+/* a flat or dome port's parameters of as many values as its outer layers take (none for a dome) */
+static int housing_sized(const Doubles *h)
+{
+    if (h->n < HOUSING_SIZE || !(h->data[0] == 1.0 || h->data[0] == 2.0))
+        return 0;
+    double k = h->data[12];
+    return k >= 0 && k <= MAX_OUTER_LAYERS && k == floor(k) && (h->data[0] == 1.0 || k == 0)
+           && h->n == HOUSING_SIZE + 2 * (Py_ssize_t)k;
+}
+
 static PyObject *k_housing_normalized(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     /* housing_normalized(housing, c_P, out): out (N,2) the normalised coordinates of the in-air rays
@@ -169,9 +198,8 @@ static PyObject *k_housing_normalized(PyObject *self, PyObject *const *args, Py_
     if (!(call_begin(&c, "housing_normalized", args, nargs, 3) && arg_doubles(&c, 0, "housing", &h)
           && arg_doubles(&c, 1, "c_P", &c_P) && arg_doubles_out(&c, 2, "out", &out)
           && arg_sizes(&c,
-                       h.n == HOUSING_SIZE && c_P.n % 3 == 0 && out.n == 2 * (c_P.n / 3)
-                           && (h.data[0] == 1.0 || h.data[0] == 2.0),
-                       "housing (12,) of a flat or dome port, c_P (N,3), out (N,2)")))
+                       housing_sized(&h) && c_P.n % 3 == 0 && out.n == 2 * (c_P.n / 3),
+                       "housing (13 + 2K,) of a flat or dome port of K outer layers (K <= 7), c_P (N,3), out (N,2)")))
         return call_end(&c, NULL);
     housing_normalized_core(h.data, c_P.data, c_P.n / 3, out.data);
     return call_end(&c, Py_NewRef(Py_None));
@@ -187,9 +215,9 @@ static PyObject *k_housing_rays(PyObject *self, PyObject *const *args, Py_ssize_
           && arg_doubles(&c, 1, "xy", &xy) && arg_doubles_out(&c, 2, "origin", &origin)
           && arg_doubles_out(&c, 3, "direction", &direction)
           && arg_sizes(&c,
-                       h.n == HOUSING_SIZE && xy.n % 2 == 0 && origin.n == 3 * (xy.n / 2) && direction.n == origin.n
-                           && (h.data[0] == 1.0 || h.data[0] == 2.0),
-                       "housing (12,) of a flat or dome port, xy (N,2), origin and direction (N,3)")))
+                       housing_sized(&h) && xy.n % 2 == 0 && origin.n == 3 * (xy.n / 2) && direction.n == origin.n,
+                       "housing (13 + 2K,) of a flat or dome port of K outer layers (K <= 7), xy (N,2), origin and "
+                       "direction (N,3)")))
         return call_end(&c, NULL);
     for (Py_ssize_t i = 0; i < xy.n / 2; i++)
         housing_ray(h.data, xy.data[2 * i], xy.data[2 * i + 1], origin.data + 3 * i, direction.data + 3 * i);
