@@ -127,3 +127,16 @@ def test_the_scenario_s_belief_of_the_housing():
     assert seen["in-air"].housing is None and seen["in-air"].px == seen["refractive"].px
     assert seen["refractive"].housing == build(load_scenario("underwater-table2-trans-flat")).true.camera.housing
     assert seen["in-water"].housing is None and seen["in-water"].px == pytest.approx(1.34 * seen["in-air"].px, rel=0.03)
+
+
+def test_the_in_water_pinhole_holds_near_its_calibration_range_only():
+    """The report's table of the in-water pinhole by range (a plane filling the image at 0.3-3 m,
+    seen through each underwater scenario's port, posed by the pinhole): behind the flat port its
+    largest error is 0.48 px at 0.3 m, ten times its 0.019-0.07 px at 1-2 m, where it was fitted;
+    behind the dome (the camera centre a few mm off its centre) it stays 0.04 px at every range."""
+    from vservo_cli.reporting.underwater import PINHOLE_RANGES, pinhole_by_range
+
+    by = pinhole_by_range()
+    flat, dome = (dict(zip(PINHOLE_RANGES, by[p], strict=True)) for p in ("flat", "dome"))
+    assert flat[0.3] > 0.4 and flat[0.3] > 5 * max(flat[1.0], flat[2.0])
+    assert max(dome.values()) < 0.05 and max(dome.values()) < 1.2 * min(dome.values())

@@ -90,6 +90,32 @@ def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str
     return counts
 
 
+def _pinhole_error(cam, belief, depth: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """A plane filling the image ``depth`` metres in front of ``cam``, each of its points on a pixel's
+    ray through the true port: the pixels (u, v grids), each one's error under ``belief`` after the
+    pose `estimate_pose` gives (what a rigid motion cannot absorb), and that pose."""
+    u, v = np.meshgrid(np.linspace(0, cam.width - 1, 33), np.linspace(0, cam.height - 1, 25))
+    uv = np.c_[u.ravel(), v.ravel()]
+    origin, direction = rays(cam.housing, pixel_to_normalized(cam, uv))
+    c_P = origin + ((depth - origin[:, 2]) / direction[:, 2])[:, None] * direction  # the plane, posed at I
+    c_M_o = estimate_pose(c_P, uv, belief).c_M_o
+    error = np.hypot(*(project(belief, c_P @ c_M_o[:3, :3].T + c_M_o[:3, 3]) - uv).T).reshape(u.shape)
+    return u, v, error, c_M_o
+
+
+PINHOLE_RANGES = (0.3, 0.5, 1.0, 2.0, 3.0)  # m: where the in-water pinhole's error is measured
+
+
+def pinhole_by_range() -> dict[str, list[float]]:
+    """The in-water pinhole's largest error (px) after its pose of a plane filling the image at each of
+    `PINHOLE_RANGES`, behind each port: how far from its calibration's range it holds."""
+    out = {}
+    for port in PORTS:
+        cam = camera_of(load_scenario(f"underwater-table1-{port}").camera)
+        out[port] = [float(_pinhole_error(cam, underwater_pinhole(cam), z)[2].max()) for z in PINHOLE_RANGES]
+    return out
+
+
 def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float, float]]:
     """What believing a pinhole costs across the image: a plane filling the image ``depth`` metres in
     front of the camera, each of its points on a pixel's ray through the true port (`core.housing`),
@@ -100,13 +126,8 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
     panels, found = [], {}
     for port in PORTS:
         cam = camera_of(load_scenario(f"underwater-table1-{port}").camera)
-        u, v = np.meshgrid(np.linspace(0, cam.width - 1, 33), np.linspace(0, cam.height - 1, 25))
-        uv = np.c_[u.ravel(), v.ravel()]
-        origin, direction = rays(cam.housing, pixel_to_normalized(cam, uv))
-        c_P = origin + ((depth - origin[:, 2]) / direction[:, 2])[:, None] * direction  # the plane, posed at I
         for label, belief in (("in-air", replace(cam, housing=None)), ("in-water", underwater_pinhole(cam))):
-            c_M_o = estimate_pose(c_P, uv, belief).c_M_o
-            error = np.hypot(*(project(belief, c_P @ c_M_o[:3, :3].T + c_M_o[:3, 3]) - uv).T).reshape(u.shape)
+            u, v, error, c_M_o = _pinhole_error(cam, belief, depth)
             title = f"{port} port, {label} pinhole"
             panels.append((title, u, v, error))
             found[title] = (float(error.max()), 1e3 * float(np.linalg.norm(c_M_o[:3, 3])),
@@ -220,7 +241,12 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         f"pinhole.png: a plane filling the image {depth:.2f} m away (the task's range), seen through each port and "
         "posed by each belief's pinhole; the map is what the pose cannot absorb. "
         + "; ".join(f"{k}: up to {px:.2g} px, the pose {mm:.1f} mm and {deg:.2f}° off" for k, (px, mm, deg) in found.items())
-        + ". The in-water pinhole is fitted on views of a board at the tasks' range.",
+        + ". The in-water pinhole is fitted on views of a board at the tasks' range; away from it the port's rays, "
+        "which meet in no one point, show (its largest error after its pose, px):",
+        "",
+        "| port | " + " | ".join(f"{z:g} m" for z in PINHOLE_RANGES) + " |",
+        "|---" * (len(PINHOLE_RANGES) + 1) + "|",
+        *(f"| {port} | " + " | ".join(f"{e:.2g}" for e in errors) + " |" for port, errors in pinhole_by_range().items()),
     ]
     return [*lines, ""]
 
