@@ -136,7 +136,7 @@ def test_the_end_effector_is_the_gripper_s_base_talos():
     import pinocchio as pin
 
     from vservo_cli.core.errors import VservoWarning
-    from vservo_cli.robot.model import end_effectors, fk
+    from vservo_cli.robot.model import end_effectors
 
     path = erd("talos_data/robots/talos_left_arm.urdf")
     assert end_effectors(path.read_text()) == ["gripper_left_base_link"]
@@ -144,9 +144,18 @@ def test_the_end_effector_is_the_gripper_s_base_talos():
         arm = load_robot(path)
     assert arm.frame_name == "gripper_left_base_link" and arm.nq == 6
     full = pin.buildModelFromUrdf(str(path))
+    moves_as_the_full_model(arm, full, full.getFrameId("gripper_left_base_link"), 4)
+
+
+def moves_as_the_full_model(arm, full, frame: int, seed: int) -> None:
+    """``arm``'s forward model at 5 random q is Pinocchio's ``full`` model's ``frame``, the joints
+    ``arm`` leaves out at 0 (within 1e-12)."""
+    import pinocchio as pin
+
+    from vservo_cli.robot.model import fk
+
     data = full.createData()
-    frame = full.getFrameId("gripper_left_base_link")
-    rng = np.random.default_rng(4)
+    rng = np.random.default_rng(seed)
     for _ in range(5):
         q = rng.uniform(arm.lower, arm.upper)
         whole = np.zeros(full.nq)
@@ -163,11 +172,9 @@ def test_a_joint_and_a_link_of_one_name_so100():
     import pinocchio as pin
 
     from vservo_cli.core.errors import VservoError, VservoWarning
-    from vservo_cli.robot.model import fk
 
     path = erd("so_arm_description/urdf/so100.urdf")
     full = pin.buildModelFromUrdf(str(path))
-    data = full.createData()
     with pytest.raises(VservoError, match="names both a joint and a link; give gripper:joint or gripper:link"):
         load_robot(path, "gripper")
     for ee, kind, nq in (("gripper:link", "BODY", 5), ("gripper:joint", "JOINT", 6), ("wrist", "BODY", 4)):
@@ -177,13 +184,7 @@ def test_a_joint_and_a_link_of_one_name_so100():
         assert arm.nq == nq and (nq == 6) == (not said), [str(w.message) for w in said]  # the rest locked, said
         name = ee.split(":")[0]
         frame = next(i for i, f in enumerate(full.frames) if f.name == name and str(f.type).endswith(kind))
-        rng = np.random.default_rng(2)
-        for _ in range(5):
-            q = rng.uniform(arm.lower, arm.upper)
-            whole = np.zeros(full.nq)
-            whole[[full.joints[full.getJointId(j)].idx_q for j in arm.joint_names]] = q
-            pin.framesForwardKinematics(full, data, whole)
-            np.testing.assert_allclose(fk(arm, q), data.oMf[frame].homogeneous, atol=1e-12)
+        moves_as_the_full_model(arm, full, frame, 2)
 
 
 def test_mimic_joints_follow_their_leader_ur5(tmp_path):
