@@ -325,40 +325,59 @@ def test_the_report_sets_tags_beside_dots(whole_report):
 def test_the_report_answers_the_underwater_question(whole_report):
     """The report's "Under water" section: Table 1's and Table 2's tasks in air and behind each port in
     clear and turbid water, the controller believing the in-air calibration, the housing and an
-    underwater calibration, each condition run with its own seed and seeds 2-5; each verdict counts
-    from runs.csv's true errors the runs within 5 mm / 1°, with the exact 95 % interval and the worst
-    run, and says it holds only where that interval's lower end is 80 % or more, does not where its
-    upper end is below ("does not hold" where none of 5 is within), else not decided; the tracker's
-    missed and mistaken features per water over the 60 runs (none missed in clear water), and the
-    300 mm move's true length beside 300/(1 + E) = n · 300 with E = 1/n − 1, the odometry's reading
-    apart."""
+    underwater calibration, each condition run with its own seed and seeds 2-5 (runs.csv), then four
+    seeds more at a time (underwater/results.csv) while its verdict is open and 17 runs could still
+    close it; each verdict counts the runs within 5 mm / 1° on the true error, with the exact 95 %
+    interval and the worst run, and says it holds only where that interval's lower end is 80 % or
+    more (17 of 17), does not where its upper end is below, else not decided; the tracker's missed and
+    mistaken features per water over every run (none missed in clear water), and the 300 mm move's
+    true length beside 300/(1 + E) = n · 300 with E = 1/n − 1, the odometry's reading apart."""
     from scipy.stats import binomtest
+
+    def word(met: int, n: int) -> str:
+        ci = binomtest(met, n).proportion_ci(0.95, method="exact")
+        return "holds" if ci.low >= 0.8 else "does not hold" if ci.high < 0.8 else "not decided"
+
+    def open_(met: int, n: int) -> bool:  # more runs, up to 17, could decide it
+        return word(met, n) == "not decided" and any(word(met + k, 17) != "not decided" for k in range(18 - n))
 
     md = (whole_report / "report.md").read_text()
     section = md.split("## Under water", 1)[1].split("\n## ", 1)[0]
     runs = {(r["scenario"], r["set"]): r for r in read_csv(whole_report / "runs.csv") if r["pipeline"] == "images"}
+    more = {(r["scenario"], r["set"]): r for r in read_csv(whole_report / "underwater" / "results.csv")}
     counts = {"clear": [0, 0, 0], "turbid": [0, 0, 0]}
+    grown = 0
     for task, prefix, base in (("paper-table1", "underwater-table1", {}),
                                ("paper-table2-trans", "underwater-table2-trans", {"pantilt_control": False})):  # fmt: skip
         for port in ("flat", "dome"):
             for water, belief in itertools.product(("clear", "turbid"), ("in-air", "refractive", "in-water")):
                 name = f"{prefix}-{port}" + ("" if water == "clear" else "-turbid") + ("" if belief == "in-air" else f"-{belief}")
-                seeded = [json.dumps(base)] + [json.dumps({**base, "seed": k}) for k in (2, 3, 4, 5)]
-                errors = [(float(runs[(name, s)]["error_mm"]), float(runs[(name, s)]["error_deg"])) for s in seeded]
-                met = sum(mm <= 5 and deg <= 1 for mm, deg in errors)
-                ci = binomtest(met, 5).proportion_ci(0.95, method="exact")
-                worst = max(errors, key=lambda e: e[0] / 5 + e[1] / 1)
-                word = "holds" if ci.low >= 0.8 else "does not hold" if ci.high < 0.8 else "not decided"
-                assert (f"| `{task}` | {port} | {water} | {belief} | {word}: {met} of 5 runs | "
+                made = [runs[(name, json.dumps(base))]] + [runs[(name, json.dumps({**base, "seed": k}))] for k in (2, 3, 4, 5)]
+                seed = 6
+                while (name, key := json.dumps({**base, "seed": seed})) in more:
+                    made.append(more[(name, key)])
+                    seed += 1
+                errors = [(float(r["error_mm"] or "nan"), float(r["error_deg"] or "nan")) for r in made]
+                within = [mm <= 5 and deg <= 1 for mm, deg in errors]
+                n, met = len(made), sum(within)
+                assert n in (5, 9, 13, 17), (name, n)
+                assert not open_(met, n) or n == 17, (name, n)  # it stopped only when no run could change it
+                assert n == 5 or open_(sum(within[: n - 4]), n - 4), (name, n)  # it grew only while open
+                grown += n - 5
+                ci = binomtest(met, n).proportion_ci(0.95, method="exact")
+                worst = max(errors, key=lambda e: (not np.isfinite(e[0]), e[0] / 5 + e[1] / 1))
+                assert (f"| `{task}` | {port} | {water} | {belief} | {word(met, n)}: {met} of {n} runs | "
                         f"{100 * ci.low:.0f}–{100 * ci.high:.0f} % | {worst[0]:.1f} mm, {worst[1]:.2f}° |") in section  # fmt: skip
-                for s in seeded:
-                    counts[water][0] += int(runs[(name, s)]["missed_frames"])
-                    counts[water][1] += int(runs[(name, s)]["mistaken_features"])
+                for r in made:
+                    counts[water][0] += int(r["missed_frames"])
+                    counts[water][1] += int(r["mistaken_features"])
                     counts[water][2] += 1
+    assert grown == len(more) > 0  # every extra run belongs to a condition's rounds
+    assert f"; {120 + grown} runs in all." in section
     for water, (missed, mistaken, n) in counts.items():
         assert (f"In {water} water the tracker missed a feature in view in {missed} frames and measured {mistaken} "
                 f"features more than 2 px from where they were, over the {n} runs") in section  # fmt: skip
-    assert counts["clear"][0] == 0 and counts["clear"][2] == 60  # the tracker loses no dot in clear water
+    assert counts["clear"][0] == 0 and counts["clear"][2] >= 60  # the tracker loses no dot in clear water
     flat = runs[("underwater-table2-trans-flat", '{"pantilt_control": false}')]
     e = 1 / 1.34 - 1
     assert (f"truly moves {float(flat['true_tx_mm']):.1f} mm along x, against n · 300 = 300/(1+E) = "

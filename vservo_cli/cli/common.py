@@ -11,6 +11,7 @@ from typing import Any
 
 from vservo_cli.core.errors import VservoError
 from vservo_cli.core.files import check_output, resolved
+from vservo_cli.io.atomic import sidecar
 
 state = {"quiet": False, "debug": False}
 
@@ -140,10 +141,10 @@ def refuse_overwriting_inputs(out: Path, *inputs) -> None:
     the inputs, or the input would be replaced by the output: exit 2 naming it, before any work."""
     check_output(Path(out))
     target = resolved(Path(out))
-    sidecar = target.with_name(target.stem + ".meta.json")
+    beside = sidecar(target)
     for given in inputs:
         if given is None:
             continue
         p = resolved(Path(str(given)))
-        if p in (target, sidecar):
+        if p in (target, beside):
             raise VservoError(f"--out {out}: that is the input {given}; write somewhere else")

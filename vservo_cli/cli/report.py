@@ -85,4 +85,4 @@ def report(
             info(f"- {f}")
         reused = f", {summary['reused']} reused from the report it replaces" if summary["reused"] else ""
         info(f"wrote {out / 'report.md'} and {out / 'report.html'}: {summary['runs']} runs in all "
-             f"(tables, suite, band, repeats, tolerance study and laws), {summary['made']} made now{reused}")  # fmt: skip
+             f"(tables, suite, band, repeats, tolerance study, laws and the underwater rounds), {summary['made']} made now{reused}")  # fmt: skip

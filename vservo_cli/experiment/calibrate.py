@@ -2,17 +2,15 @@
 (`vservo calibrate intrinsics`) and the rig from measured poses at known joints (`vservo calibrate
 rig`), each written with its covariance in the file's .meta.json."""
 
-import json
 from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.core.files import read_text
 from vservo_cli.core.housing import Housing
 from vservo_cli.io import images as image_files
-from vservo_cli.io.atomic import sha256, write_bytes, write_meta
+from vservo_cli.io.atomic import read_calibration_meta, sha256, write_bytes, write_meta
 from vservo_cli.io.camera_file import housing_block, read_camera, refuse_housing_in, write_camera
 from vservo_cli.io.pantilt import arm_joints
 from vservo_cli.io.rig_file import read_rig, write_rig
@@ -84,8 +82,8 @@ def _calibration_std(camera_file: Path) -> dict[str, float]:
     """The intrinsics' σ that `vservo calibrate intrinsics` wrote beside a camera file; none where
     the file has no such sidecar."""
     try:
-        doc = json.loads(read_text(camera_file.with_name(camera_file.stem + ".meta.json"), "calibration sidecar"))
-    except (OSError, ValueError, RecursionError, VservoError):
+        doc = read_calibration_meta(camera_file)
+    except VservoError:
         return {}
     std = doc.get("calibration", {}).get("std", {}) if isinstance(doc, dict) else {}
     return {k: float(v) for k, v in std.items() if k in ("px", "py", "u0", "v0") and isinstance(v, int | float)} \

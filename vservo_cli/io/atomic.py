@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from vservo_cli.core.errors import FAILED, InterruptError, VservoError
-from vservo_cli.core.files import check_output, resolved
+from vservo_cli.core.files import check_output, read_text, resolved
 from vservo_cli.core.version import installed_version
 
 
@@ -140,6 +140,23 @@ def reproducible_sidecars():
         _reproducible.reset(token)
 
 
+def sidecar(path: Path) -> Path:
+    """The ``<name>.meta.json`` beside ``path``: where `write_meta` writes."""
+    path = Path(path)
+    return path.with_name(path.stem + ".meta.json")
+
+
+def read_calibration_meta(path: Path) -> Any:
+    """The sidecar `vservo calibrate` wrote beside the file ``path``, as JSON; one line naming it
+    where it cannot be read."""
+    where = sidecar(path)
+    try:
+        return json.loads(read_text(where, "calibration sidecar"))
+    except (OSError, ValueError, RecursionError) as e:
+        reason = "nested too deeply" if isinstance(e, RecursionError) else e
+        raise VservoError(f"{where}: cannot read the calibration's sidecar ({reason})") from None
+
+
 def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **extra: Any) -> None:
     """The sidecar ``<name>.meta.json`` of a written file: version, command line, inputs and their
     sha256, parameters, time, and whatever the command adds."""
@@ -153,7 +170,7 @@ def write_meta(path: Path, inputs: list[Path], parameters: dict[str, Any], **ext
         **({} if same else {"time": time.strftime("%Y-%m-%dT%H:%M:%S%z")}),
         **extra,
     }
-    write_text(path.with_name(path.stem + ".meta.json"), json.dumps(meta, indent=2, default=str) + "\n")
+    write_text(sidecar(path), json.dumps(meta, indent=2, default=str) + "\n")
 
 
 @contextlib.contextmanager

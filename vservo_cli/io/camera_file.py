@@ -142,12 +142,11 @@ def _with_housing(cam: Camera, block: object) -> Camera:
 def housing_block(h: Housing) -> dict:
     """A housing as its ``housing:`` block's keys and values (the flat port's or the dome's, and the
     medium's); a port of several layers has them as ``layers``."""
-    keys = ["kind", "medium_index", *(["layers"] if h.outer_layers else ["glass_index", "thickness"])]
-    keys += ["distance", "normal"] if h.kind == "flat" else ["radius", "offset"]
-    block = {k: [float(x) for x in getattr(h, k)] if k in ("normal", "offset") else getattr(h, k, None) for k in keys}
-    if h.outer_layers:
-        block["layers"] = [{"thickness": t, "index": n} for t, n in h.layers]
-    return block
+    glass = ({"layers": [{"thickness": t, "index": n} for t, n in h.layers]} if h.outer_layers
+             else {"glass_index": h.glass_index, "thickness": h.thickness})  # fmt: skip
+    port = ({"distance": h.distance, "normal": [float(x) for x in h.normal]} if h.kind == "flat"
+            else {"radius": h.radius, "offset": [float(x) for x in h.offset]})  # fmt: skip
+    return {"kind": h.kind, "medium_index": h.medium_index, **glass, **port}
 
 
 def _read_opencv(text: str, suffix: str) -> Camera:

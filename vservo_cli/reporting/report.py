@@ -35,7 +35,15 @@ from vservo_cli.reporting.repeats import FLOOR_RUNS, TABLE1_RUNS, floor_jobs, ta
 from vservo_cli.reporting.tables import sensitivity_rows, table1_rows, table2_rows, write_tables
 from vservo_cli.reporting.tags import tag_runs, tags_section
 from vservo_cli.reporting.tolerance import TOLERANCE_TASKS, tolerance_section
-from vservo_cli.reporting.underwater import underwater_runs, underwater_section
+from vservo_cli.reporting.underwater import (
+    CAP,
+    HOLDS,
+    ROUND,
+    first_round,
+    next_round,
+    underwater_runs,
+    underwater_section,
+)
 
 
 def _jobs(suite_name: str, plots: Path, pipeline: str):
@@ -107,7 +115,8 @@ def build_report(
                       repeats, law_runs)  # fmt: skip
 
 
-RESULTS = ("runs.csv", "band/results.csv", "repeats/results.csv", "tolerance/results.csv", "laws/results.csv")  # the report's runs, one row each
+RESULTS = ("runs.csv", "band/results.csv", "repeats/results.csv", "tolerance/results.csv", "laws/results.csv",
+           "underwater/results.csv")  # the report's runs, one row each
 CONTENT = ".content"  # the content digest of the runs a staging folder holds
 
 
@@ -182,7 +191,10 @@ def _build(suite_name, out, workers, progress, executor, scheduler, tolerance_sa
     if law_runs:
         budget += _laws(law_runs, pipeline, tolerance_samples > 0, staging, workers, executor, scheduler, tick)
     images = figures_section(staging / "plots", pipeline)
-    tags = [*tags_section(results), *underwater_section(results, staging / "plots")] if pipeline == IMAGES else []
+    tags = []
+    if pipeline == IMAGES:
+        conditions = _underwater(first_round(results), staging, workers, executor, scheduler, tick)
+        tags = [*tags_section(results), *underwater_section(results, conditions, staging / "plots")]
     fitted = (fits(), moved_rows(results))  # the declared fits and the rows each moves
     md = report_markdown(t1, t2, findings, runs, staging, budget + tags + images, pipeline, fitted)
     write_text(staging / "report.md", md)
@@ -233,6 +245,22 @@ def _laws(runs: int, pipeline: str, yields: bool, staging: Path, workers: int, e
     execute(store, workers, executor, scheduler, tick)
     write_meta(store.path, [], {"runs": runs, "pipeline": pipeline, "yields": yields})
     return law_section({key: [store.outcome(j) for j in js] for key, js in jobs.items()})
+
+
+def _underwater(conditions: dict, staging: Path, workers: int, executor: str, scheduler, tick) -> dict:
+    """The underwater conditions' runs beyond their first round, into staging/underwater/results.csv:
+    a round at a time where the runs made leave a verdict open (`next_round`); every condition's runs."""
+    conditions = {key: list(runs) for key, runs in conditions.items()}
+    path, jobs = staging / "underwater" / "results.csv", []
+    while more := next_round(conditions):
+        jobs += [j for js in more.values() for j in js]
+        store = ResultStore(path, ["scenario", "set", "pipeline"], jobs)
+        execute(store, workers, executor, scheduler, tick)
+        for key, js in more.items():
+            conditions[key] += [store.outcome(j) for j in js]
+    if jobs:
+        write_meta(path, [], {"pipeline": IMAGES, "round": ROUND, "cap": CAP, "holds": HOLDS})
+    return conditions
 
 
 def _replace_folder(new: Path, old: Path) -> None:

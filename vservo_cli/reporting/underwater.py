@@ -6,6 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import beta
 
 from vservo_cli.core.camera import pixel_to_normalized, project
 from vservo_cli.core.geometry import thetau
@@ -15,9 +16,10 @@ from vservo_cli.core.target import visible
 from vservo_cli.experiment.loop import centre_head
 from vservo_cli.experiment.scenario import build, camera_of, load_scenario, servo_of
 from vservo_cli.experiment.scenario.build import water_of
+from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.reporting.canvas import figure, panel, save
 from vservo_cli.reporting.findings import CRITERION
-from vservo_cli.reporting.paper import TABLE1, TABLE2
+from vservo_cli.reporting.paper import TABLE1, TABLE2, row_params
 from vservo_cli.reporting.variants import HEADER, outcome_row
 from vservo_cli.sim.water import PRESETS
 from vservo_cli.sim.world import EDGE_ON_COS, MISTAKEN_PX, TrackedImages, World
@@ -33,6 +35,11 @@ WATERS = ("clear", "turbid")
 # each condition is run with the scenario's own seed and these (the image noise and the marine snow
 # drawn anew): its verdict is a count of runs with its interval, not one run's word
 SEEDS = (2, 3, 4, 5)
+HOLDS = 0.8  # a condition holds where its 95 % interval puts 80 % of its runs or more within the criterion
+ALPHA = 0.05  # the interval's: 95 %, two-sided (Clopper-Pearson)
+# the fewest runs with which a condition can hold: all of them within, (α/2)^(1/n) ≥ HOLDS
+CAP = math.ceil(math.log(ALPHA / 2) / math.log(HOLDS))
+ROUND = 4  # runs added at a time to a condition its runs leave undecided, up to CAP (seeds 6, 7, …)
 UNDERWATER_ROWS = [
     ("paper-table1", TABLE1[0][2], "underwater-table1"),
     ("paper-table2-trans", TABLE2["paper-table2-trans"][0][1], "underwater-table2-trans"),
@@ -49,12 +56,72 @@ def _seeded(sets: list[str]) -> list[list[str]]:
 
 
 def underwater_runs() -> list[tuple[str, list[str], str]]:
-    """The runs the section needs beyond the tables': each task behind each port in each condition,
-    through the images, with each seed."""
+    """The runs the section needs beyond the tables' (its first round): each task behind each port in
+    each condition, through the images, with each seed."""
     return [
         (_scenario(prefix, port, *condition), seeded, IMAGES)
         for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for condition in CONDITIONS for seeded in _seeded(sets)
     ]  # fmt: skip
+
+
+def first_round(results: dict) -> dict[tuple[str, str], list[Outcome]]:
+    """Each condition's runs of the first round, from the report's ``results``, by (task's scenario
+    prefix, port, water, belief)."""
+    return {
+        (prefix, port, *condition): [results[(_scenario(prefix, port, *condition), tuple(s), IMAGES)]
+                                     for s in _seeded(sets)]
+        for _, sets, prefix in UNDERWATER_ROWS for port in PORTS for condition in CONDITIONS
+    }  # fmt: skip
+
+
+def next_round(runs: dict[tuple, list[Outcome]]) -> dict[tuple, list[Job]]:
+    """The next ROUND runs of each condition that needs them (`undecided`), seeds following its last:
+    the runs go where they can still change a verdict's word."""
+    sets = {prefix: sets for _, sets, prefix in UNDERWATER_ROWS}
+    return {
+        key: [Job(_scenario(*key), {**row_params(sets[key[0]]), "seed": seed}, images=True)
+              for seed in _seeds_after(made)]
+        for key, made in runs.items() if undecided(made)
+    }  # fmt: skip
+
+
+def _seeds_after(made: list[Outcome]) -> range:
+    """The seeds of a condition's next round: those after `SEEDS`' last, one a run, up to CAP runs."""
+    first = SEEDS[-1] + len(made) - len(SEEDS)
+    return range(first, first + min(ROUND, CAP - len(made)))
+
+
+def undecided(runs: list[Outcome]) -> bool:
+    """Whether more runs could decide the condition: its runs leave it "not decided" and some count
+    of the runs left to CAP would decide it."""
+    met, n = _met(runs), len(runs)
+    return _word(met, n) == "not decided" and any(_word(met + k, CAP) != "not decided" for k in range(CAP - n + 1))
+
+
+def false_miss(p: float = HOLDS) -> float:
+    """The chance that a condition whose runs meet the criterion with probability ``p`` is said not
+    to hold, its runs looked at after each round (`next_round`'s rule): the cost of the looks, beside
+    one look's α/2."""
+    alive = {0: 1.0}  # runs met so far → probability, over the conditions still running
+    n, said = 0, 0.0
+    batches = [1 + len(SEEDS), *([ROUND] * CAP)]
+    for batch in batches:
+        batch = min(batch, CAP - n)
+        if batch <= 0:
+            break
+        grown: dict[int, float] = {}
+        for met, w in alive.items():
+            for k in range(batch + 1):
+                grown[met + k] = grown.get(met + k, 0.0) + w * math.comb(batch, k) * p**k * (1 - p) ** (batch - k)
+        n += batch
+        alive = {}
+        for met, w in grown.items():
+            word = _word(met, n)
+            if word == "does not hold":
+                said += w
+            elif word == "not decided" and any(_word(met + k, CAP) != "not decided" for k in range(CAP - n + 1)):
+                alive[met] = w
+    return said
 
 
 def plot_water(path: Path, scenario: str = "underwater-table1-flat") -> dict[str, tuple[int, int]]:
@@ -147,12 +214,13 @@ def plot_pinhole_error(path: Path, depth: float) -> dict[str, tuple[float, float
     return found
 
 
-def underwater_section(results: dict, plots: Path) -> list[str]:
+def underwater_section(results: dict, conditions: dict[tuple, list[Outcome]], plots: Path) -> list[str]:
     """The section's lines: the runs in air and behind each port in clear and turbid water, in how
-    many of each condition's runs (`SEEDS`) 5 mm / 1° holds on the true error, what the tracker
-    missed and mistook, and the 300 mm move's bias against 300 / (1 + E) with the in-air belief's E
-    behind the flat port (1/n − 1: the water's index scales the true focal length by n), and the
-    pictures of each water (water.png in ``plots``) and of a pinhole's error (pinhole.png)."""
+    many of each condition's runs (``conditions``: `first_round`'s, grown by `next_round`'s) 5 mm / 1°
+    holds on the true error, what the tracker missed and mistook, and the 300 mm move's bias against
+    300 / (1 + E) with the in-air belief's E behind the flat port (1/n − 1: the water's index scales
+    the true focal length by n), and the pictures of each water (water.png in ``plots``) and of a
+    pinhole's error (pinhole.png)."""
     clear, turbid = load_scenario("underwater-table1-flat").water, load_scenario("underwater-table1-flat-turbid").water
     counts = plot_water(plots / "water.png")
     lines = [
@@ -173,16 +241,17 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         "believes the camera's in-air calibration (`believed_camera: in-air`), or the housing itself, its "
         "poses computed through the port (`refractive`), or the pinhole a calibration under water finds "
         "(`in-water`: Lavest 2000's; here fitted to noise-free views of a board at the tasks' range through the port). Through the "
-        "image pipeline; five runs a condition.",
+        "image pipeline; five runs a condition, more where they leave its verdict open.",
         "",
         *HEADER,
     ]
     verdicts, tracker = [], []
+    made = sum(map(len, conditions.values()))
     for task, sets, prefix in UNDERWATER_ROWS:
         lines.append(outcome_row(task, "in air", results[(task, tuple(sets), IMAGES)]))
         for port in PORTS:
             for water, belief in CONDITIONS:
-                runs = [results[(_scenario(prefix, port, water, belief), tuple(s), IMAGES)] for s in _seeded(sets)]
+                runs = conditions[(prefix, port, water, belief)]
                 lines.append(outcome_row(task, f"{port} port, {water}, {belief}", runs[0]))
                 verdicts.append(f"| `{task}` | {port} | {water} | {belief} | " + " | ".join(_verdict(runs)) + " |")
                 tracker += [(water, outcome) for outcome in runs]
@@ -192,8 +261,12 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
         "image noise and the marine snow drawn anew (seeds " + ", ".join(map(str, SEEDS)) + "), with the 95 % "
         "interval (Clopper-Pearson) of the fraction of such runs that end within 5 mm / 1° on the true error, "
         f"and the worst of them. A condition holds where that interval's lower end is {100 * HOLDS:.0f} % or more "
-        f"(which takes 14 of 14 runs), does not where its upper end is below {100 * HOLDS:.0f} %, and is not "
-        f"decided by its {len(SEEDS) + 1} runs between.",
+        f"(which takes {CAP} of {CAP} runs), does not where its upper end is below {100 * HOLDS:.0f} %, and is not "
+        f"decided between. Where its runs leave it not decided, {ROUND} more are run at a time (seeds "
+        f"{SEEDS[-1] + 1}, {SEEDS[-1] + 2}, …) until it is decided, it has {CAP} runs, or no count of the runs left to "
+        f"{CAP} could decide it; {made} runs in all. Looking after each round makes \"does not hold\" a little likelier "
+        f"for a condition that truly meets it in {100 * HOLDS:.0f} % of its runs: {100 * false_miss():.1f} %, "
+        f"against one look's {100 * ALPHA / 2:.1f} %.",
         "",
         "| task | port | water | belief | runs within 5 mm / 1° | 95 % interval | the worst |",
         "|---|---|---|---|---|---|---|",
@@ -251,21 +324,32 @@ def underwater_section(results: dict, plots: Path) -> list[str]:
     return [*lines, ""]
 
 
-HOLDS = 0.8  # a condition holds where its 95 % interval puts 80 % of its runs or more within the criterion
+def _met(runs: list[Outcome]) -> int:
+    """How many runs end within 5 mm / 1° on the true error (NaN: not met)."""
+    return sum(o.error_mm <= CRITERION[0] and o.error_deg <= CRITERION[1] for o in runs)
 
 
-def _verdict(runs: list) -> tuple[str, str, str]:
+def _interval(met: int, n: int) -> tuple[float, float]:
+    """The exact (Clopper-Pearson) 1 − ALPHA interval of a fraction ``met`` of ``n``."""
+    low = beta.ppf(ALPHA / 2, met, n - met + 1) if met else 0.0
+    high = beta.ppf(1 - ALPHA / 2, met + 1, n - met) if met < n else 1.0
+    return float(low), float(high)
+
+
+def _word(met: int, n: int) -> str:
+    """It holds where the interval's lower end is `HOLDS` or more (CAP of CAP runs at the least),
+    does not where its upper end is below, and is not decided by its runs between."""
+    low, high = _interval(met, n)
+    return "holds" if low >= HOLDS else "does not hold" if high < HOLDS else "not decided"
+
+
+def _verdict(runs: list[Outcome]) -> tuple[str, str, str]:
     """How many of a condition's runs end within 5 mm / 1° on the true error, the 95 % interval of
-    that fraction and the worst run: the cells of its row. It holds where the interval's lower end
-    is `HOLDS` or more (14 of 14 runs at the least), does not where its upper end is below, and is
-    not decided by its runs between."""
-    from scipy.stats import binomtest
-
-    met = sum(o.error_mm <= CRITERION[0] and o.error_deg <= CRITERION[1] for o in runs)  # NaN: not met
-    ci = binomtest(met, len(runs)).proportion_ci(0.95, method="exact")
+    that fraction and the worst run: the cells of its row."""
+    met = _met(runs)
+    low, high = _interval(met, len(runs))
     worst = max(runs, key=lambda o: (not math.isfinite(o.error_mm), o.error_mm / CRITERION[0] + o.error_deg / CRITERION[1]))
-    word = "holds" if ci.low >= HOLDS else "does not hold" if ci.high < HOLDS else "not decided"
-    return (f"{word}: {met} of {len(runs)} runs", f"{100 * ci.low:.0f}–{100 * ci.high:.0f} %",
+    return (f"{_word(met, len(runs))}: {met} of {len(runs)} runs", f"{100 * low:.0f}–{100 * high:.0f} %",
             f"{worst.error_mm:.1f} mm, {worst.error_deg:.2f}°")  # fmt: skip
 
 

@@ -245,7 +245,7 @@ def _prepared_urdf(path: Path) -> tuple[str, set[str]]:
 
 
 FINGER = re.compile(r"finger|jaw|knuckle|thumb|claw", re.IGNORECASE)
-GRIPPER = re.compile(r"gripper|finger|jaw|knuckle|thumb|claw", re.IGNORECASE)
+GRIPPER = re.compile(f"gripper|{FINGER.pattern}", re.IGNORECASE)
 
 
 def end_effectors(text: str) -> list[str]:

@@ -238,8 +238,11 @@ def calibrate_housing(
         in_air = replace(in_air, width=size[0], height=size[1])
     b_P = board.object_points()
 
+    def corners(used) -> list[np.ndarray]:
+        return [r.points.astype(float) for r in used]
+
     def fit(used: list[ImageResult]) -> HousingFit:
-        result = fit_housing(b_P, [r.points.astype(float) for r in used], in_air, start, refine_intrinsics)
+        result = fit_housing(b_P, corners(used), in_air, start, refine_intrinsics)
         for r, rms in zip(used, result.view_rms_px, strict=True):
             r.rms_px = float(rms)
         return result
@@ -250,8 +253,9 @@ def calibrate_housing(
             f"the housing's fit leaves {result.rms_px:.2f} px RMS, over {MAX_RMS_PX:g}: no port of this kind explains "
             "these views; check the pattern's --rows, --cols and --spacing, the in-air camera and --housing", FAILED,
         )  # fmt: skip
+    # the intrinsics freed on the views the fit kept, its per-view RMS left as the fit's
     check = result if refine_intrinsics else fit_housing(
-        b_P, [r.points.astype(float) for r in results if r.status == "used"], in_air, start, True)  # fmt: skip
+        b_P, corners(r for r in results if r.status == "used"), in_air, start, True)  # fmt: skip
     shift = _shift(check, in_air, in_air_std or {})
     calibration = HousingCalibration(replace(result.camera or in_air, housing=result.housing), result, results, shift)
     _warn(calibration, refine_intrinsics)

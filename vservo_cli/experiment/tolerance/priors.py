@@ -1,14 +1,13 @@
 """Priors from calibration files: the camera's, the housing's and the rig's errors as `vservo calibrate`
 estimated them (the covariances in the files' .meta.json)."""
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from vservo_cli.core.errors import VservoError
-from vservo_cli.core.files import read_text
 from vservo_cli.experiment.tolerance.errors import Correlated
+from vservo_cli.io.atomic import read_calibration_meta, sidecar
 from vservo_cli.io.camera_file import read_camera
 from vservo_cli.vision.housing_calibration import FREE
 
@@ -26,15 +25,10 @@ def from_files(camera_file, rig_file) -> list[Correlated]:
 
     def meta(path: Path, what: str) -> tuple[dict, list[str], np.ndarray]:
         """The sidecar, its covariance's parameter names and its square matrix."""
-        sidecar = path.with_name(path.stem + ".meta.json")
-        try:
-            doc = json.loads(read_text(sidecar, "calibration sidecar"))
-        except (OSError, ValueError, RecursionError) as e:
-            reason = "nested too deeply" if isinstance(e, RecursionError) else e
-            raise VservoError(f"{sidecar}: cannot read the calibration's sidecar ({reason})") from None
+        doc, where = read_calibration_meta(path), sidecar(path)
         cov = doc.get("covariance") if isinstance(doc, dict) else None
         if not isinstance(cov, dict):
-            raise VservoError(f"{sidecar}: no covariance: make {path} with `vservo calibrate {what}`")
+            raise VservoError(f"{where}: no covariance: make {path} with `vservo calibrate {what}`")
         names = cov.get("parameters")
         try:
             matrix = np.array(cov.get("matrix"), dtype=float)
@@ -42,7 +36,7 @@ def from_files(camera_file, rig_file) -> list[Correlated]:
             matrix = np.empty(0)
         if not (isinstance(names, list) and all(isinstance(n, str) for n in names)
                 and matrix.shape == (len(names), len(names)) and np.isfinite(matrix).all()):  # fmt: skip
-            raise VservoError(f"{sidecar}: the covariance is not a finite square matrix over named parameters")
+            raise VservoError(f"{where}: the covariance is not a finite square matrix over named parameters")
         return doc, names, matrix
 
     out = []

@@ -18,7 +18,7 @@ from vservo_cli.core.errors import VservoError
 from vservo_cli.core.files import check_output
 from vservo_cli.core.geometry import thetau
 from vservo_cli.core.names import BASE_FRAME, CAMERA_FRAME, TARGET_FRAME
-from vservo_cli.io.atomic import FILE_MODE, made, make_folder, write_text
+from vservo_cli.io.atomic import FILE_MODE, made, make_folder, sidecar, write_text
 
 FORMATS = ("mcap", "ros1", "ros2", "ros2-sqlite3")
 
@@ -284,7 +284,7 @@ def recorded_frame(table: Path, asked: str | None) -> str:
     if asked:
         return asked
     try:
-        meta = json.loads(Path(table).with_name(Path(table).stem + ".meta.json").read_text())
+        meta = json.loads(sidecar(table).read_text())
         return str(meta["parameters"]["frame_id"] or TfFrames.camera)
     except (OSError, ValueError, KeyError, TypeError):  # no sidecar, or one from before frame_id
         return TfFrames.camera
