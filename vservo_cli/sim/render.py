@@ -55,24 +55,20 @@ class Rendered:
     visible: np.ndarray  # (N,) facing the camera and wholly inside the image
 
 
-def _cross(a, b) -> np.ndarray:
-    """a × b of two 3-vectors (np.cross's arithmetic, without its overhead on tiny arrays)."""
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
 @lru_cache(maxsize=4)
 def _unit_circle(n: int) -> tuple[np.ndarray, np.ndarray]:
     a = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
     return np.cos(a)[:, None], np.sin(a)[:, None]
 
 
-def _disc_outline(centre: np.ndarray, normal: np.ndarray, radius: float, n: int) -> np.ndarray:
-    """n points (n,3) on a circle of the given centre, normal and radius."""
-    e1 = _cross(normal, (1.0, 0.0, 0.0) if abs(normal[0]) < 0.9 else (0.0, 1.0, 0.0))
-    e1 /= np.linalg.norm(e1)
-    e2 = _cross(normal, e1)
+def _disc_outlines(centres: np.ndarray, normals: np.ndarray, radii: np.ndarray, n: int) -> np.ndarray:
+    """n points on each circle of the given centres, normals and radii: (m, n, 3)."""
+    away = np.where(np.abs(normals[:, :1]) < 0.9, [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    e1 = np.cross(normals, away)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(normals, e1)
     cos, sin = _unit_circle(n)
-    return centre + radius * (cos * e1 + sin * e2)
+    return centres[:, None] + radii[:, None, None] * (cos * e1[:, None] + sin * e2[:, None])
 
 
 def _polygon_centroid(p: np.ndarray) -> tuple[np.ndarray, float]:
@@ -242,18 +238,20 @@ def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOpt
     n = len(target.ids)
     centres, centroids = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
     areas, inside = np.full(n, np.nan), np.zeros(n, dtype=bool)
-    outlines = []
-    for k in np.flatnonzero(visible(target, c_M_o)[: target.n_dots]):  # the dots; tags after
-        c_centre = R @ target.xyz[k] + t
-        c_normal = R @ target.normal[k]
-        dot = project(cam, _disc_outline(c_centre, c_normal, target.radius[k], options.vertices))
-        back = _disc_outline(c_centre, c_normal, options.backing_radius * target.radius[k], options.vertices)
-        if np.any(back[:, 2] <= 0):
-            continue
-        outlines.append((project(cam, back), dot))
-        centres[k] = project(cam, c_centre)[0]
-        centroids[k], areas[k] = _polygon_centroid(dot)
-        inside[k] = bool(np.all((dot >= 0) & (dot <= [W - 1, H - 1])))
+    dots = np.flatnonzero(visible(target, c_M_o)[: target.n_dots])  # the dots; tags after
+    c_centre, c_normal = target.xyz[dots] @ R.T + t, target.normal[dots] @ R.T
+    disc = _disc_outlines(c_centre, c_normal, target.radius[dots], options.vertices)
+    back = _disc_outlines(c_centre, c_normal, options.backing_radius * target.radius[dots], options.vertices)
+    front = (back[..., 2] > 0).all(axis=1)
+    dots, disc, back, c_centre = dots[front], disc[front], back[front], c_centre[front]
+    m, v = len(dots), options.vertices
+    uv = project(cam, np.concatenate([disc.reshape(-1, 3), back.reshape(-1, 3), c_centre]))  # one call: behind a
+    disc_uv, back_uv = uv[: m * v].reshape(m, v, 2), uv[m * v : 2 * m * v].reshape(m, v, 2)  # port, one solve
+    centres[dots] = uv[2 * m * v :]
+    outlines = list(zip(back_uv, disc_uv, strict=True))
+    for k, outline in zip(dots, disc_uv, strict=True):
+        centroids[k], areas[k] = _polygon_centroid(outline)
+    inside[dots] = np.all((disc_uv >= 0) & (disc_uv <= [W - 1, H - 1]), axis=(1, 2))
     return outlines, centres, centroids, areas, inside
 
 

@@ -52,7 +52,11 @@ def through_water(image: np.ndarray, water: Water, target_range: float, near: np
     H, W = image.shape
     far_keep, near_keep = np.exp(-water.attenuation * SCENE_RANGE * target_range), np.exp(-water.attenuation * target_range)
     keep = np.float32(far_keep) + np.float32(near_keep - far_keep) * near
-    out = image * _light(H, W, water.lighting) * keep + np.float32(water.backscatter) * (1 - keep)
+    out = image * _light(H, W, water.lighting)
+    out *= keep
+    veil = np.subtract(1, keep, out=keep)  # keep is this call's own
+    veil *= np.float32(water.backscatter)
+    out += veil
     sigma = water.blur * target_range
     if sigma > 0:
         out = cv2.GaussianBlur(out, (0, 0), sigma)
@@ -82,14 +86,21 @@ def snow_particles(H: int, W: int, count: int, seed: int, frame: int) -> np.ndar
 
 
 def _snow(H: int, W: int, count: int, seed: int, frame: int) -> np.ndarray:
-    """The particles of a frame as Gaussian spots of their radius (σ) and peak brightness."""
+    """The particles of a frame as Gaussian spots of their radius (σ) and peak brightness, each over
+    the pixels within 3σ of it: the outer product of its two one-dimensional profiles, as a Gaussian
+    separates (all the profiles computed at once, the spots added in turn)."""
     out = np.zeros((H, W), np.float32)
-    for u, v, s, b in snow_particles(H, W, count, seed, frame):
-        reach = int(np.ceil(3 * s))
-        x0, x1 = max(int(u) - reach, 0), min(int(u) + reach + 2, W)
-        y0, y1 = max(int(v) - reach, 0), min(int(v) + reach + 2, H)
-        if x1 <= x0 or y1 <= y0:
-            continue
-        y, x = np.mgrid[y0:y1, x0:x1]
-        out[y0:y1, x0:x1] += (b * np.exp(-((x - u) ** 2 + (y - v) ** 2) / (2 * s * s))).astype(np.float32)
+    p = snow_particles(H, W, count, seed, frame)
+    if not len(p):
+        return out
+    u, v, s, b = p.T
+    reach = np.ceil(3 * s).astype(int)
+    x0, x1 = np.maximum(u.astype(int) - reach, 0), np.minimum(u.astype(int) + reach + 2, W)
+    y0, y1 = np.maximum(v.astype(int) - reach, 0), np.minimum(v.astype(int) + reach + 2, H)
+    span = np.arange(2 * reach.max() + 2)
+    across = np.exp(-(((x0[:, None] + span) - u[:, None]) ** 2) / (2 * s * s)[:, None])
+    down = b[:, None] * np.exp(-(((y0[:, None] + span) - v[:, None]) ** 2) / (2 * s * s)[:, None])
+    for k in np.flatnonzero((x1 > x0) & (y1 > y0)):
+        w, h = x1[k] - x0[k], y1[k] - y0[k]
+        out[y0[k] : y1[k], x0[k] : x1[k]] += np.outer(down[k, :h], across[k, :w]).astype(np.float32)
     return out
