@@ -18,13 +18,14 @@ def test_every_package_of_the_tree_is_declared():
 
 
 @pytest.mark.slow
-def test_type_checkers_see_the_public_api(tmp_path, monkeypatch):
+def test_type_checkers_see_the_public_api(tmp_path):
     """The lazy exports are real names to mypy (TYPE_CHECKING imports): a wrong argument to
     `track_sequence` and a name the package lacks are caught; the docs' driver for a real arm
-    (docs/python-api.md) type-checks as written (its `rig` is the user's)."""
+    (docs/python-api.md) passes ``mypy --strict`` as written (its `rig` is the user's), its names
+    re-exported explicitly. mypy is given no path: it finds vservo_cli where the README's editable
+    install (``editable_mode=strict``) or a wheel puts it, as a user's type checker does."""
     from mypy import api
 
-    monkeypatch.setenv("MYPYPATH", str(ROOT))  # an editable install's finder is not one mypy reads
     misuse = tmp_path / "misuse.py"
     misuse.write_text(
         "import vservo_cli as vs\n\n"
@@ -33,13 +34,15 @@ def test_type_checkers_see_the_public_api(tmp_path, monkeypatch):
         "error: type[Exception] = vs.VservoError\n"
         "vs.no_such_name\n"
     )
-    flags = ["--follow-imports=silent", "--ignore-missing-imports", "--cache-dir", str(tmp_path / "cache")]
-    out, _, code = api.run([*flags, str(misuse)])
+    cache = ["--cache-dir", str(tmp_path / "cache")]
+    out, _, code = api.run([*cache, "--follow-imports=silent", str(misuse)])
+    assert "Cannot find implementation or library stub" not in out, (
+        f"mypy does not see vservo_cli: install it as the README says (editable_mode=strict)\n{out}")
     assert code == 1 and 'Argument 3 to "track_sequence" has incompatible type "int"' in out, out
     assert 'Module has no attribute "no_such_name"' in out and "VservoError" not in out, out
     page = (ROOT / "docs" / "python-api.md").read_text()
     driver = next(b for b in page.split("```python\n")[1:] if "rig.grab()" in b).split("```", 1)[0]
     script = tmp_path / "driver.py"
     script.write_text("from typing import Any\n\nrig: Any = None\nsend: Any = None\n" + driver)
-    out, _, code = api.run([*flags, str(script)])
+    out, _, code = api.run([*cache, "--strict", "--follow-imports=silent", str(script)])
     assert code == 0, out

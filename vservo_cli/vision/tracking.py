@@ -27,6 +27,10 @@ from vservo_cli.vision.autoinit import find_correspondence
 from vservo_cli.vision.dots import Dot, DotMeasure, TrackerOptions, distance, measure, start_dot, track_dot
 from vservo_cli.vision.pose import estimate_pose
 
+# a driver's imports (docs/python-api.md): the statuses and the first frame's correspondence with the tracker
+__all__ = ["HIDDEN", "LOST", "MEASURED", "PREDICTED", "REACQUIRED", "TRACKED", "UNTRACKED", "DotTracker",
+           "FrameTracks", "default_camera", "find_correspondence", "lost_for_good", "track_sequence"]  # fmt: skip
+
 
 @dataclass(frozen=True)
 class FrameTracks(Stamped):
