@@ -92,7 +92,8 @@ BROKEN = {
     "list.yaml": "- 1\n- 2\n",
     "no_data.yaml": "camera_matrix:\n  rows: 3\n",
     "short_K.yaml": "camera_matrix:\n  rows: 3\n  cols: 3\n  data: [1, 2, 3]\n",
-    "fisheye.yaml": "camera_matrix:\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: equidistant\n",
+    "equidistant_no_coefficients.yaml": "camera_matrix:\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: equidistant\n",
+    "unknown_model.yaml": "camera_matrix:\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_model: double_sphere\n",
     "bad_yaml.yaml": "camera_matrix: [unclosed\n",
     "opencv_broken.yaml": "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: [\n",
     "opencv_no_K.xml": '<?xml version="1.0"?><opencv_storage><x>1</x></opencv_storage>',
@@ -229,13 +230,12 @@ VISP_KANNALA_BRANDT = """<?xml version="1.0"?>
 """
 
 
-def test_a_visp_fisheye_calibration_is_refused_not_read_as_a_pinhole(tmp_path):
+def test_a_visp_fisheye_calibration_is_read_as_the_fisheye_not_the_pinhole(tmp_path):
     """A ViSP XML whose distortion is Kannala-Brandt (beside its distortion-free pinhole, as ViSP
-    writes it) is exit 2 naming the model, never the pinhole read silently."""
+    writes it) is the fisheye with its k1-k4, never the pinhole beside it."""
     (tmp_path / "kb.xml").write_text(VISP_KANNALA_BRANDT)
-    with pytest.raises(VservoError, match="Kannala-Brandt") as e:
-        read_camera(tmp_path / "kb.xml")
-    assert e.value.exit_code == 2 and str(tmp_path / "kb.xml") in str(e.value)
+    cam = read_camera(tmp_path / "kb.xml")
+    assert cam == Camera(287.6, 287.4, 320.3, 241.1, 640, 480, dist=(-0.0086, 0.0438, -0.0403, 0.0071), fisheye=True)
 
 
 def test_rational_polynomial_short_of_its_eight_coefficients_is_refused_naming_the_count(tmp_path):

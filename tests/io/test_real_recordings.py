@@ -773,3 +773,24 @@ def test_a_recording_is_opened_once_for_its_camera_topics_and_images(plate, tmp_
     assert len(opened) == 1
     rows = list(csv.DictReader((tmp_path / "tracks.csv").open()))
     assert len(rows) == 5 * len(frames) and {r["status"] for r in rows} == {"tracked"}
+
+
+def test_a_fisheyes_camera_info_is_read_as_one(tmp_path):
+    """A ROS 1 bag (rosbags' writer) whose CameraInfo says equidistant, with its four coefficients:
+    the recording's camera is the fisheye, as a camera file saying so is; the same with vservo's own
+    writer (what `synth` records), whose CameraInfo says equidistant too."""
+    from types import SimpleNamespace
+
+    from tests.core.test_fisheye import FISHEYE
+    from vservo_cli.io.recording.reader import camera_info, open_recording
+    from vservo_cli.io.recording.writer import RecordingWriter
+
+    frames = [SimpleNamespace(t=0.1 * k, image=np.zeros((600, 800), np.uint8)) for k in range(2)]
+    bag1_with_camera_info(tmp_path / "fisheye.bag", frames, FISHEYE.K.ravel(), np.array(FISHEYE.dist), "equidistant")
+    assert camera_info(open_recording(tmp_path / "fisheye.bag")) == FISHEYE
+    with RecordingWriter(tmp_path / "ours.mcap") as w:
+        w.add_camera_info("/camera/camera_info", 10**11, FISHEYE)
+    recording = open_recording(tmp_path / "ours.mcap")
+    assert camera_info(recording) == FISHEYE
+    msg = next(m for _, m in recording.messages("/camera/camera_info"))
+    assert msg.distortion_model == "equidistant" and len(msg.d) == 4

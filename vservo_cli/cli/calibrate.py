@@ -45,6 +45,11 @@ def intrinsics(
         help="none, radial (k1 k2), plumb_bob (k1 k2 p1 p2 k3), rational, or visp (ViSP's kud, kdu: "
         "k1 alone fitted, kdu its inverse).",
     ),
+    model: Literal["pinhole", "fisheye"] = typer.Option(
+        "pinhole", help="pinhole (with --distortion's terms) or fisheye: the equidistant (Kannala-Brandt) lens "
+        "of cv2.fisheye, k1-k4 (written as ROS's equidistant, OpenCV's fisheye_model, ViSP's "
+        "ProjWithKannalaBrandtDistortion).",
+    ),
     overlay: Path | None = typer.Option(None, help="Folder for each image with the detected pattern drawn."),
     camera_name: str = typer.Option(
         "camera", help="The camera's name in the file (ROS camera_name, ViSP <name>)."
@@ -82,6 +87,9 @@ def intrinsics(
     Example:
       vservo calibrate intrinsics /usr/share/visp-images-data/ViSP-images/calibration/grid36-0*.pgm
       --pattern circles --rows 6 --cols 6 --spacing 0.034 --out camera.yaml
+    A fisheye lens:
+      vservo calibrate intrinsics views/ --pattern chessboard --rows 6 --cols 9 --spacing 0.025
+      --model fisheye --out fisheye.yaml
     Under water (a set `vservo synth calibration` made):
       vservo calibrate intrinsics tank/images --pattern chessboard --rows 24 --cols 32 --spacing 0.0025
       --housing flat --in-air tank/camera_in_air.yaml --out camera_flat.yaml
@@ -90,6 +98,11 @@ def intrinsics(
     from vservo_cli.io import images as image_files
     from vservo_cli.vision.calibration import Board
 
+    if model == "fisheye" and distortion != "plumb_bob":
+        raise VservoError(f"--distortion {distortion} is a pinhole's: a fisheye's lens is its k1-k4 (--model fisheye alone)")
+    if model == "fisheye" and housing is not None:
+        raise VservoError("--model fisheye calibrates a camera in air; --housing keeps --in-air's model")
+    distortion = "fisheye" if model == "fisheye" else distortion
     if (housing is None) != (in_air is None):
         raise VservoError("--housing and --in-air go together: the port is calibrated in front of an in-air calibration")
     if refine_intrinsics and housing is None:

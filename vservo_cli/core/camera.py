@@ -1,11 +1,15 @@
-"""Pinhole camera with OpenCV's distortion model or ViSP's one-term radial model.
+"""Pinhole camera with OpenCV's distortion model or ViSP's one-term radial model, or a fisheye lens.
 
 Pixels (u, v) and normalised coordinates (x, y) = (X/Z, Y/Z) are related by
 u = u0 + px·x_d, v = v0 + py·y_d, where (x_d, y_d) is the distorted point:
 - OpenCV (``dist`` = k1 k2 p1 p2 [k3 [k4 k5 k6 [s1 s2 s3 s4]]]): the rational radial,
   tangential and thin-prism terms of ``cv2.projectPoints``; unprojection inverts them iteratively;
 - ViSP (``kud``, ``kdu``, vpCameraParameters): x_d = x (1 + kud r²) with r² = x² + y², and
-  unprojection by its own approximate inverse x = x_d (1 + kdu r_d²).
+  unprojection by its own approximate inverse x = x_d (1 + kdu r_d²);
+- fisheye (``fisheye``, ``dist`` = k1 k2 k3 k4): the equidistant (Kannala-Brandt) model of
+  ``cv2.fisheye``, ROS's ``equidistant`` and ViSP's ProjWithKannalaBrandtDistortion: with
+  θ = atan r, x_d = x θ_d / r where θ_d = θ (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸); unprojection
+  solves θ_d's polynomial for θ by Newton's method.
 """
 
 from dataclasses import dataclass, replace
@@ -17,7 +21,7 @@ from vservo_cli.core import housing as port
 from vservo_cli.core.errors import VservoError
 
 _DIST_LENGTHS = (0, 4, 5, 8, 12)
-_MODELS = ("pinhole", "opencv", "visp")
+_MODELS = ("pinhole", "opencv", "visp", "fisheye")
 
 
 @dataclass(frozen=True)
@@ -35,11 +39,16 @@ class Camera:
     kud: float = 0.0
     kdu: float = 0.0
     housing: port.Housing | None = None
+    fisheye: bool = False
 
     def __post_init__(self) -> None:
         for name in ("px", "py", "u0", "v0", "kud", "kdu"):
             object.__setattr__(self, name, float(getattr(self, name)))
         object.__setattr__(self, "dist", tuple(float(x) for x in self.dist))
+        if self.fisheye:
+            if len(self.dist) not in (0, 4) or self.kud or self.kdu:
+                raise VservoError(f"a fisheye camera has 4 distortion coefficients (k1 k2 k3 k4), not {len(self.dist)}")
+            object.__setattr__(self, "dist", self.dist or (0.0,) * 4)
         if len(self.dist) not in _DIST_LENGTHS:
             raise VservoError(
                 f"{len(self.dist)} distortion coefficients: expected one of {', '.join(map(str, _DIST_LENGTHS))}"
@@ -64,7 +73,8 @@ class Camera:
                 f"image size {self.width} x {self.height}: whole numbers of pixels, 0 if unknown"
             )
         # The parameters as the compiled kernels take them, built once: a loop asks every frame.
-        # model (0 pinhole, 1 OpenCV, 2 ViSP), kud, kdu, u0, v0, px, py, the 12 OpenCV coefficients.
+        # model (0 pinhole, 1 OpenCV, 2 ViSP, 3 fisheye), kud, kdu, u0, v0, px, py, the 12 coefficients (a
+        # fisheye's k1 k2 k3 k4 first).
         params = np.array(
             [
                 _MODELS.index(self.model),
@@ -88,13 +98,16 @@ class Camera:
 
     @property
     def model(self) -> str:
-        """``pinhole``, ``opencv`` or ``visp``."""
+        """``pinhole``, ``opencv``, ``visp`` or ``fisheye``."""
+        if self.fisheye:
+            return "fisheye"
         if any(self.dist):
             return "opencv"
         return "visp" if (self.kud or self.kdu) else "pinhole"
 
     def opencv_dist(self) -> np.ndarray:
-        """OpenCV's coefficient vector for this camera (ViSP's kud is OpenCV's k1 exactly)."""
+        """OpenCV's coefficient vector for this camera (ViSP's kud is OpenCV's k1 exactly; a fisheye's
+        k1 k2 k3 k4, as `cv2.fisheye` takes them)."""
         if self.model == "visp":
             return np.array([self.kud, 0.0, 0.0, 0.0, 0.0])
         return np.array(self.dist or (0.0,) * 5, dtype=float)
@@ -140,6 +153,8 @@ def with_error(
             raise VservoError(f"a calibration error of {s - 1:+g} makes {name} non-positive")
         cam = replace(cam, **{name: getattr(cam, name) * s})
     if distortion is not None and any(distortion):
+        if cam.fisheye:
+            raise VservoError("distortion errors are OpenCV's k1 k2 p1 p2 k3, which a fisheye camera has not")
         cam = replace(cam, dist=tuple(cam.opencv_dist()[:5] + np.asarray(distortion, dtype=float)))
     return cam
 

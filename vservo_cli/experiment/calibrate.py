@@ -110,7 +110,7 @@ def _refuse_repeated(paths: list[Path]) -> None:
 
 def _summary(result: IntrinsicCalibration | HousingCalibration) -> dict:
     cam = result.camera
-    names = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
+    names = ("k1", "k2", "k3", "k4") if cam.fisheye else ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
     return {
         "camera": {
             "px": cam.px,
@@ -119,6 +119,7 @@ def _summary(result: IntrinsicCalibration | HousingCalibration) -> dict:
             "v0": cam.v0,
             "width": cam.width,
             "height": cam.height,
+            **({"model": "fisheye"} if cam.fisheye else {}),
         },
         "distortion": dict(zip(names, cam.dist, strict=False)),
         "std": result.std,

@@ -22,6 +22,8 @@ from vservo_cli.io.schema import HousingModel, housing_of, load_yaml, validate_m
 
 FORMATS = ("ros", "opencv", "visp")
 _ROS_MODELS = {5: "plumb_bob", 8: "rational_polynomial"}
+FISHEYE_MODELS = ("equidistant", "fisheye")  # ROS's name for the Kannala-Brandt model, and some drivers'
+KANNALA_BRANDT = "ProjWithKannalaBrandtDistortion"  # ViSP's
 
 
 def read_camera(path: str | Path, name: str | None = None) -> Camera:
@@ -73,7 +75,7 @@ def _one_line(e: BaseException) -> str:
 MAX_DISTORTION = 1e3  # a lens's coefficient beyond this is no lens: the undistortion would not converge
 
 
-def _from_K(K: np.ndarray, dist: np.ndarray, width, height) -> Camera:
+def _from_K(K: np.ndarray, dist: np.ndarray, width, height, fisheye: bool = False) -> Camera:
     K = np.asarray(K, dtype=float).reshape(3, 3)
     if not np.isfinite(K).all():
         raise ValueError("the camera matrix holds a NaN or an infinity")
@@ -86,9 +88,10 @@ def _from_K(K: np.ndarray, dist: np.ndarray, width, height) -> Camera:
     d = tuple(float(x) for x in np.asarray(dist, dtype=float).ravel())
     if not all(abs(x) <= MAX_DISTORTION for x in d):  # NaN fails too
         raise ValueError(f"distortion coefficients {list(d)}: each a finite number within ±{MAX_DISTORTION:g}")
-    if not any(d):
+    if not any(d) and not fisheye:
         d = ()
-    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], _side(width, "image_width"), _side(height, "image_height"), dist=d)
+    return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], _side(width, "image_width"), _side(height, "image_height"),
+                  dist=d, fisheye=fisheye)  # fmt: skip
 
 
 def _side(value, key: str) -> int:
@@ -108,11 +111,13 @@ def _side(value, key: str) -> int:
 def ros_distortion_trouble(model: object, d) -> str | None:
     """Why a ROS camera_info's distortion cannot be read as it says, or None: a model vservo does not
     carry, or rational_polynomial short of its eight coefficients (read as plumb_bob, the lens would
-    be another)."""
-    if model not in ("plumb_bob", "rational_polynomial"):
-        return f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial)"
+    be another), or a fisheye without its four."""
+    if model not in ("plumb_bob", "rational_polynomial", *FISHEYE_MODELS):
+        return f"distortion_model {model!r} is not supported (plumb_bob, rational_polynomial, equidistant)"
     if model == "rational_polynomial" and 0 < len(d) < 8:
         return f"distortion_model rational_polynomial has 8 coefficients (k1 k2 p1 p2 k3 k4 k5 k6), not {len(d)}"
+    if model in FISHEYE_MODELS and len(d) != 4:
+        return f"distortion_model {model} has 4 coefficients (k1 k2 k3 k4), not {len(d)}"
     return None
 
 
@@ -128,6 +133,7 @@ def _read_ros(doc: object) -> Camera:
         np.array(dist),
         doc.get("image_width"),
         doc.get("image_height"),
+        doc.get("distortion_model") in FISHEYE_MODELS,
     )
     return _with_housing(cam, doc.get("housing"))
 
@@ -165,12 +171,16 @@ def _read_opencv(text: str, suffix: str) -> Camera:
         dist = np.zeros(0) if D.empty() else D.mat()
         size = [fs.getNode(k) for k in ("image_width", "image_height")]
         w, h = (None if n.empty() else n.real() for n in size)
+        fisheye = fs.getNode("fisheye_model")  # as OpenCV's calibration sample writes a cv2.fisheye lens
+        fisheye = not fisheye.empty() and bool(fisheye.real())
         K = K.mat()
     except cv2.error as e:  # a matrix node whose data does not fill its rows × cols
         raise ValueError(_one_line(e).split("error: ")[-1]) from None
     if K is None or dist is None:
         raise ValueError("camera_matrix or distortion_coefficients is not a matrix")
-    return _with_housing(_from_K(K, dist, w, h), _opencv_housing(fs.getNode("housing")))
+    if fisheye and dist.size != 4:
+        raise ValueError(f"fisheye_model 1 has 4 distortion coefficients (k1 k2 k3 k4), not {dist.size}")
+    return _with_housing(_from_K(K, dist, w, h, fisheye), _opencv_housing(fs.getNode("housing")))
 
 
 def _opencv_housing(node) -> dict | None:
@@ -213,11 +223,9 @@ def _read_visp(root: ET.Element, name: str | None) -> Camera:
     else:
         cam = cameras[0]
     models = {m.findtext("type", "").strip(): m for m in cam.findall("model")}
-    if "ProjWithKannalaBrandtDistortion" in models and "perspectiveProjWithDistortion" not in models:
-        raise ValueError("the camera's distortion is a Kannala-Brandt (fisheye) model, which vservo does not carry: "
-                         "its perspectiveProjWithoutDistortion would leave the lens's distortion out")  # fmt: skip
     # A ViSP file may hold both calibrations; the one with distortion is the finer model.
-    m = models.get("perspectiveProjWithDistortion") or models.get("perspectiveProjWithoutDistortion")
+    m = models.get(KANNALA_BRANDT) or models.get("perspectiveProjWithDistortion") \
+        or models.get("perspectiveProjWithoutDistortion")
     if m is None:
         raise ValueError(f"no perspective projection model in <camera> (found {sorted(models) or 'none'})")
 
@@ -235,6 +243,13 @@ def _read_visp(root: ET.Element, name: str | None) -> Camera:
     if not (abs(kud) <= MAX_DISTORTION and abs(kdu) <= MAX_DISTORTION):
         raise ValueError(f"kud = {kud:g}, kdu = {kdu:g}: each a finite number within ±{MAX_DISTORTION:g}")
     width, height = (_side(cam.findtext(k), k) for k in ("image_width", "image_height"))
+    if m is models.get(KANNALA_BRANDT):
+        k = [num(f"k{i}", 0.0) for i in range(1, 6)]
+        if k[4]:
+            raise ValueError(f"k5 = {k[4]:g}: vservo's fisheye is the four-coefficient Kannala-Brandt model (k1-k4)")
+        if not all(abs(x) <= MAX_DISTORTION for x in k):
+            raise ValueError(f"k1-k4 = {k[:4]}: each a finite number within ±{MAX_DISTORTION:g}")
+        return Camera(px, py, u0, v0, width, height, dist=tuple(k[:4]), fisheye=True)
     return Camera(px, py, u0, v0, width, height, kud=kud, kdu=kdu)
 
 
@@ -268,7 +283,7 @@ def _dist_for_ros_opencv(cam: Camera) -> list[float]:
             VservoWarning,
             stacklevel=3,
         )
-    if len(d) == 4:
+    if len(d) == 4 and not cam.fisheye:
         d.append(0.0)
     if len(d) == 12:
         raise VservoError("ROS and OpenCV camera files here hold 5 or 8 distortion coefficients, not 12")
@@ -286,7 +301,7 @@ def _ros_text(cam: Camera, name: str) -> str:
     housing = "" if cam.housing is None else yaml.safe_dump({"housing": housing_block(cam.housing)}, sort_keys=False)
     return (
         f"image_width: {cam.width}\nimage_height: {cam.height}\ncamera_name: {name}\n"
-        f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {_ROS_MODELS[len(d)]}\n"
+        f"camera_matrix:\n{mat(3, 3, K)}distortion_model: {FISHEYE_MODELS[0] if cam.fisheye else _ROS_MODELS[len(d)]}\n"
         f"distortion_coefficients:\n{mat(1, len(d), d)}"
         f"rectification_matrix:\n{mat(3, 3, np.eye(3).ravel().tolist())}"
         f"projection_matrix:\n{mat(3, 4, P)}{housing}"
@@ -303,6 +318,8 @@ def _opencv_text(cam: Camera, suffix: str) -> str:
     fs.write("image_height", int(cam.height))
     fs.write("camera_matrix", cam.K)
     fs.write("distortion_coefficients", np.array(_dist_for_ros_opencv(cam)).reshape(-1, 1))
+    if cam.fisheye:
+        fs.write("fisheye_model", 1)
     if cam.housing is not None:
         fs.startWriteStruct("housing", cv2.FILE_NODE_MAP)
         for key, value in housing_block(cam.housing).items():
@@ -335,13 +352,18 @@ def _visp_text(cam: Camera, name: str, without: Camera | None = None) -> str:
     ET.SubElement(c, "name").text = name
     ET.SubElement(c, "image_width").text = str(cam.width)
     ET.SubElement(c, "image_height").text = str(cam.height)
-    models = [(without, False)] if without is not None and cam.model == "visp" else []
-    for model, with_dist in [*models, (cam, cam.model == "visp")]:
+    models = [(without, False)] if without is not None and cam.model in ("visp", "fisheye") else []
+    for model, with_dist in [*models, (cam, cam.model in ("visp", "fisheye"))]:
         m = ET.SubElement(c, "model")
         ET.SubElement(m, "type").text = (
-            "perspectiveProjWithDistortion" if with_dist else "perspectiveProjWithoutDistortion"
-        )
-        for tag in ("px", "py", "u0", "v0") + (("kud", "kdu") if with_dist else ()):
+            (KANNALA_BRANDT if cam.fisheye else "perspectiveProjWithDistortion") if with_dist
+            else "perspectiveProjWithoutDistortion"
+        )  # fmt: skip
+        for tag in ("px", "py", "u0", "v0"):
             ET.SubElement(m, tag).text = repr(float(getattr(model, tag)))
+        terms = {} if not with_dist else dict(zip(("k1", "k2", "k3", "k4", "k5"), (*cam.dist, 0.0), strict=True)) \
+            if cam.fisheye else {"kud": cam.kud, "kdu": cam.kdu}
+        for tag, value in terms.items():
+            ET.SubElement(m, tag).text = repr(float(value))
     ET.indent(root)
     return '<?xml version="1.0"?>\n' + ET.tostring(root, encoding="unicode") + "\n"

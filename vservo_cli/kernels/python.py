@@ -138,12 +138,50 @@ def _opencv_terms(cam, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray | float]:
     return radial, np.concatenate([dx, dy], axis=1)
 
 
+def _theta_d(k: tuple[float, ...], theta: np.ndarray) -> np.ndarray:
+    """The fisheye's distorted angle θ_d = θ (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸)."""
+    t2 = theta * theta
+    return theta * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
+
+
+FISHEYE_SMALL = 1e-8  # a radius (or θ_d) below which the fisheye's scale is 1, as cv2.fisheye takes it
+
+
+def _fisheye(cam, xy: np.ndarray) -> np.ndarray:
+    """The equidistant model: x_d = x θ_d / r with θ = atan r."""
+    r = np.sqrt(xy[:, :1] * xy[:, :1] + xy[:, 1:] * xy[:, 1:])
+    small = r <= FISHEYE_SMALL
+    scale = np.where(small, 1.0, _theta_d(cam.dist, np.arctan(r)) / np.where(small, 1.0, r))
+    return xy * scale
+
+
+def _fisheye_inverse(cam, xd: np.ndarray, iterations: int) -> np.ndarray:
+    """The equidistant model inverted: θ from θ_d = |x_d| by Newton's method (every point together,
+    until no step exceeds 1e-14 rad), then x = x_d tan θ / θ_d; NaN where no θ in [0, π/2) gives θ_d."""
+    k1, k2, k3, k4 = cam.dist
+    theta_d = np.sqrt(xd[:, :1] * xd[:, :1] + xd[:, 1:] * xd[:, 1:])
+    theta = theta_d.copy()
+    for _ in range(iterations):
+        t2 = theta * theta
+        slope = 1 + t2 * (3 * k1 + t2 * (5 * k2 + t2 * (7 * k3 + t2 * 9 * k4)))
+        step = (_theta_d(cam.dist, theta) - theta_d) / slope
+        theta = theta - step
+        if not np.max(np.abs(step), initial=0.0) >= 1e-14:  # converged (a NaN stops it too)
+            break
+    small = theta_d <= FISHEYE_SMALL
+    scale = np.where(small, 1.0, np.tan(theta) / np.where(small, 1.0, theta_d))
+    scale[~small & ~((theta >= 0) & (theta < np.pi / 2))] = np.nan
+    return xd * scale
+
+
 def distort(cam, xy: np.ndarray) -> np.ndarray:
     """Normalised undistorted (N,2) → normalised distorted (N,2)."""
     if cam.model == "pinhole":
         return xy
     if cam.model == "visp":
         return xy * (1.0 + cam.kud * np.sum(xy**2, axis=1, keepdims=True))
+    if cam.model == "fisheye":
+        return _fisheye(cam, xy)
     radial, delta = _opencv_terms(cam, xy)
     return radial * xy + delta
 
@@ -162,12 +200,14 @@ def undistort(cam, xd: np.ndarray, iterations: int) -> np.ndarray:
 
 def normalize(cam, uv: np.ndarray, iterations: int) -> np.ndarray:
     """(N,2) pixels → (N,2) normalised coordinates, distortion removed (ViSP's model by its own
-    inverse term: x = x_d (1 + kdu r_d²))."""
+    inverse term: x = x_d (1 + kdu r_d²); a fisheye's by `_fisheye_inverse`)."""
     xd = (uv - (cam.u0, cam.v0)) / (cam.px, cam.py)
     if cam.model == "pinhole":
         return xd
     if cam.model == "visp":
         return xd * (1.0 + cam.kdu * np.sum(xd**2, axis=1, keepdims=True))
+    if cam.model == "fisheye":
+        return _fisheye_inverse(cam, xd, iterations)
     return undistort(cam, xd, iterations)
 
 

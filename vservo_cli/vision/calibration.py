@@ -24,7 +24,7 @@ from vservo_cli.core.geometry import from_pose
 PATTERNS = ("chessboard", "circles", "acircles")
 
 
-DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational", "visp")
+DISTORTION_MODELS = ("none", "radial", "plumb_bob", "rational", "visp", "fisheye")  # fisheye: cv2.fisheye's k1-k4
 
 
 MIN_IMAGES = 3
@@ -138,8 +138,11 @@ def calibrate_intrinsics(
     `detect_views` and `reject_outliers` do."""
     import cv2
 
-    flags = _flags(cv2, distortion)
+    flags = 0 if distortion == "fisheye" else _flags(cv2, distortion)  # an unknown model before any image
     results, size = detect_views(images, board)
+    if distortion == "fisheye":
+        obj = board.object_points()
+        return reject_outliers(results, lambda used: _fit_fisheye(cv2, results, used, obj, size), outlier_factor)
     obj = board.object_points().astype(np.float32)
     fit = reject_outliers(results, lambda used: _fit(cv2, results, used, obj, size, flags), outlier_factor)
     if distortion == "visp":  # kud = k1; kdu, ViSP's approximate inverse, fitted over the image
@@ -220,6 +223,48 @@ def _fit(cv2, results: list[ImageResult], used: list[ImageResult], obj: np.ndarr
         results,
         None if cov is None else {"parameters": [names[i] for i in free], "matrix": cov.tolist()},
     )
+
+
+FISHEYE_NAMES = ("px", "py", "u0", "v0", "k1", "k2", "k3", "k4")
+
+
+def _fit_fisheye(cv2, results: list[ImageResult], used: list[ImageResult], obj: np.ndarray, size) -> IntrinsicCalibration:
+    """cv2.fisheye.calibrate of the views in use (no skew), each view's RMS, and the covariance of the
+    eight intrinsics as `_intrinsics_covariance` makes it, from cv2.fisheye.projectPoints's Jacobian."""
+    obj = obj.astype(np.float64).reshape(-1, 1, 3)
+    flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
+    try:
+        rms, K, D, rvecs, tvecs = cv2.fisheye.calibrate(
+            [obj] * len(used), [r.points.astype(np.float64).reshape(-1, 1, 2) for r in used], size, None, None,
+            flags=flags, criteria=criteria)  # fmt: skip
+    except cv2.error as e:  # an ill-conditioned set: OpenCV's own check, in one line
+        raise VservoError(f"the fisheye fit failed ({str(e).strip().splitlines()[-1]})", FAILED) from None
+    m, k = 2 * len(obj) * len(used), len(FISHEYE_NAMES)
+    J = np.zeros((m, k + 6 * len(used)))
+    residuals = []
+    for v, (r, rvec, tvec) in enumerate(zip(used, rvecs, tvecs, strict=True)):
+        proj, jac = cv2.fisheye.projectPoints(obj, rvec, tvec, K, D)
+        error = proj.reshape(-1, 2) - r.points
+        r.rms_px = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
+        rows = slice(2 * len(obj) * v, 2 * len(obj) * (v + 1))
+        J[rows, :k] = jac[:, :8]  # f (2), c (2), k (4); then the view's rvec, tvec and the skew
+        J[rows, k + 6 * v : k + 6 * v + 6] = jac[:, 8:14]
+        residuals.append(error.ravel())
+    dof = m - J.shape[1]
+    cov = None
+    if dof > 0:
+        sigma2 = float(np.sum(np.concatenate(residuals) ** 2)) / dof
+        try:
+            cov = sigma2 * np.linalg.inv(J.T @ J)[:k, :k]
+        except np.linalg.LinAlgError:
+            cov = None
+    d = tuple(float(x) for x in D.ravel())
+    camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], size[0], size[1], dist=d, fisheye=True)
+    std = dict(zip(FISHEYE_NAMES, np.sqrt(np.diag(cov)).tolist(), strict=True)) if cov is not None else \
+        dict.fromkeys(FISHEYE_NAMES, float("nan"))  # fmt: skip
+    return IntrinsicCalibration(camera, float(rms), std, results, None if cov is None else
+                                {"parameters": list(FISHEYE_NAMES), "matrix": cov.tolist()})  # fmt: skip
 
 
 def _free_distortion(cv2, flags: int, n: int) -> list[int]:

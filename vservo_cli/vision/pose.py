@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from vservo_cli import kernels
-from vservo_cli.core.camera import Camera, pixel_to_normalized, project
+from vservo_cli.core.camera import Camera, normalized_to_pixel, pixel_to_normalized, project
 from vservo_cli.core.geometry import homogeneous
 from vservo_cli.core.names import DEGENERATE, DIVERGED, OK, TOO_FEW_POINTS
 from vservo_cli.kernels import Refined, lm_on_pose, pose_jacobian, pose_parameters_map, reprojection_cost
@@ -191,10 +191,11 @@ def _opencv_pose(o_P, uv, cam, method, previous) -> np.ndarray | None:
     guess = previous is not None and flag == cv2.SOLVEPNP_ITERATIVE
     rvec = cv2.Rodrigues(previous[:3, :3])[0] if guess else None
     tvec = previous[:3, 3].reshape(3, 1).copy() if guess else None
+    K, dist = cam.K, cam.opencv_dist()
+    if cam.fisheye:  # solvePnP knows no fisheye: the points undistorted, posed on a distortion-free camera
+        uv, dist = normalized_to_pixel(replace(cam, dist=(), fisheye=False), pixel_to_normalized(cam, uv)), None
     try:
-        ok, rvec, tvec = cv2.solvePnP(
-            o_P, uv, cam.K, cam.opencv_dist(), rvec, tvec, useExtrinsicGuess=guess, flags=flag
-        )
+        ok, rvec, tvec = cv2.solvePnP(o_P, uv, K, dist, rvec, tvec, useExtrinsicGuess=guess, flags=flag)
     except cv2.error:
         return None
     if not ok:

@@ -43,6 +43,9 @@ def from_files(camera_file, rig_file) -> list[Correlated]:
     if camera_file is not None:
         path = Path(camera_file)
         (doc, names, cov), cam = meta(path, "intrinsics"), read_camera(path)
+        if cam.fisheye:  # its k1-k4 are not the errors.camera.distortion of a scenario's pinhole
+            raise VservoError(f"{path}: a fisheye's calibration; a scenario's camera is a pinhole, which its "
+                              "k1-k4 do not describe")  # fmt: skip
         columns = {k: f"errors.camera.{k}" for k in ("px", "py", "u0", "v0")}
         columns |= {k: f"errors.camera.distortion.{i}" for i, k in enumerate(("k1", "k2", "p1", "p2", "k3"))}
         keep = [i for i, n in enumerate(names) if n in columns]

@@ -11,7 +11,7 @@ import numpy as np
 
 from vservo_cli.core.camera import Camera
 from vservo_cli.core.errors import VservoError, VservoWarning
-from vservo_cli.io.camera_file import ros_distortion_trouble
+from vservo_cli.io.camera_file import FISHEYE_MODELS, ros_distortion_trouble
 from vservo_cli.io.recording.bag import BagStorage
 from vservo_cli.io.recording.frames import Frame, Source, selected
 from vservo_cli.io.recording.mcap import McapStorage
@@ -148,9 +148,10 @@ def camera_info(rec: Recording, topic: str | None = None) -> Camera:
         raise VservoError(f"{path}: {topic}: {trouble}")
     if K[0, 0] <= 0:
         raise VservoError(f"{path}: {topic}: the camera is not calibrated (K is zero)")
-    dist = tuple(float(x) for x in d) if np.any(d) else ()
+    fisheye = msg.distortion_model in FISHEYE_MODELS
+    dist = tuple(float(x) for x in d) if np.any(d) or fisheye else ()
     try:
-        return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(msg.width), int(msg.height), dist=dist)
+        return Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], int(msg.width), int(msg.height), dist=dist, fisheye=fisheye)
     except VservoError as e:
         raise VservoError(f"{path}: {topic}: {e}") from None
 

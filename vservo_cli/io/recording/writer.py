@@ -165,7 +165,8 @@ class RecordingWriter:
         self._write(topic, "sensor_msgs/msg/Image", ns, msg)
 
     def add_camera_info(self, topic: str, ns: int, cam: Camera, frame_id: str = "camera") -> None:
-        """sensor_msgs/CameraInfo with the plumb_bob coefficients (ViSP's kud as k1)."""
+        """sensor_msgs/CameraInfo with the plumb_bob coefficients (ViSP's kud as k1), a fisheye's as
+        equidistant."""
         types = self.store.types
         d = list(cam.opencv_dist())
         roi = types["sensor_msgs/msg/RegionOfInterest"](
@@ -176,7 +177,7 @@ class RecordingWriter:
             "header": self._header(ns, frame_id),
             "height": cam.height,
             "width": cam.width,
-            "distortion_model": "rational_polynomial" if len(d) == 8 else "plumb_bob",
+            "distortion_model": "equidistant" if cam.fisheye else "rational_polynomial" if len(d) == 8 else "plumb_bob",
             "binning_x": 0,
             "binning_y": 0,
             "roi": roi,

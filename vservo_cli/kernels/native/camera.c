@@ -55,9 +55,51 @@ static void undistort_core(const double *uv, Py_ssize_t n, const double *k, cons
     }
 }
 
-/* python.normalize on plain arrays, for the three models: camera as
- * Camera.kernel_parameters (model, kud, kdu, u0, v0, px, py, 12 OpenCV coefficients); work 4 n
- * doubles; OpenCV's model by `iterations` of undistort_core, ViSP's by its inverse term. */
+#define FISHEYE_SMALL 1e-8 /* python.FISHEYE_SMALL */
+
+/* python._theta_d: the fisheye's θ_d = θ (1 + k1 θ² + k2 θ⁴ + k3 θ⁶ + k4 θ⁸) */
+static double theta_d_of(const double *k, double theta)
+{
+    double t2 = theta * theta;
+    return theta * (1 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))));
+}
+
+/* python._fisheye_inverse on x (n,2), the distorted normalised points, in place: θ by Newton's method,
+ * every point together until no step exceeds 1e-14 rad; work n doubles. */
+static void fisheye_inverse(double *x, Py_ssize_t n, const double *k, long iterations, double *work)
+{
+    double *theta = work;
+    for (Py_ssize_t i = 0; i < n; i++)
+        theta[i] = sqrt(x[2 * i] * x[2 * i] + x[2 * i + 1] * x[2 * i + 1]);
+    for (long it = 0; it < iterations; it++) {
+        double largest = 0.0;
+        int nan = 0;
+        for (Py_ssize_t i = 0; i < n; i++) {
+            double td = sqrt(x[2 * i] * x[2 * i] + x[2 * i + 1] * x[2 * i + 1]);
+            double t = theta[i], t2 = t * t;
+            double slope = 1 + t2 * (3 * k[0] + t2 * (5 * k[1] + t2 * (7 * k[2] + t2 * 9 * k[3])));
+            double step = (theta_d_of(k, t) - td) / slope;
+            theta[i] = t - step;
+            if (isnan(step))
+                nan = 1;
+            else if (fabs(step) > largest)
+                largest = fabs(step);
+        }
+        if (nan || !(largest >= 1e-14))
+            break;
+    }
+    for (Py_ssize_t i = 0; i < n; i++) {
+        double td = sqrt(x[2 * i] * x[2 * i] + x[2 * i + 1] * x[2 * i + 1]), scale = 1.0;
+        if (td > FISHEYE_SMALL)
+            scale = theta[i] >= 0 && theta[i] < M_PI / 2 ? tan(theta[i]) / td : NAN;
+        x[2 * i] *= scale, x[2 * i + 1] *= scale;
+    }
+}
+
+/* python.normalize on plain arrays, for the four models: camera as
+ * Camera.kernel_parameters (model, kud, kdu, u0, v0, px, py, 12 coefficients); work 4 n
+ * doubles; OpenCV's model by `iterations` of undistort_core, ViSP's by its inverse term, a
+ * fisheye's by `iterations` of Newton's method. */
 static void normalize_core(const double *uv, Py_ssize_t n, const double *cam, long iterations, double *x,
                            double *work)
 {
@@ -68,6 +110,8 @@ static void normalize_core(const double *uv, Py_ssize_t n, const double *cam, lo
             double X = x[2 * i], Y = x[2 * i + 1], f = 1.0 + cam[2] * (X * X + Y * Y);
             x[2 * i] = X * f, x[2 * i + 1] = Y * f;
         }
+    if (model == 3)
+        fisheye_inverse(x, n, cam + 7, iterations, work);
 }
 
 /* python.project of one point c (camera frame) to pixels (u, v): the model's distortion applied
@@ -80,6 +124,9 @@ static void project_core(const double c[3], const double *cam, double *u, double
     double r2 = x * x + y * y;
     if (model == 2) { /* ViSP: x (1 + kud r²) */
         xd = x * (1.0 + cam[1] * r2), yd = y * (1.0 + cam[1] * r2);
+    } else if (model == 3) { /* fisheye: x θ_d / r, θ = atan r */
+        double r = sqrt(r2), scale = r <= FISHEYE_SMALL ? 1.0 : theta_d_of(k, atan(r)) / r;
+        xd = x * scale, yd = y * scale;
     } else if (model == 1) {
         double k1 = k[0], k2 = k[1], p1 = k[2], p2 = k[3], k3 = k[4], k4 = k[5], k5 = k[6], k6 = k[7];
         double s1 = k[8], s2 = k[9], s3 = k[10], s4 = k[11];

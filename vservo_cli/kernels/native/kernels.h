@@ -1,7 +1,7 @@
 /* What the families of kernels share: the plain C functions one family's file lends another.
  * Matrices are row-major; a camera is Camera.kernel_parameters (19 doubles: model 0 pinhole,
- * 1 OpenCV, 2 ViSP; kud, kdu, u0, v0, px, py, then OpenCV's 12 coefficients k1 k2 p1 p2 k3 k4 k5
- * k6 s1 s2 s3 s4).
+ * 1 OpenCV, 2 ViSP, 3 fisheye; kud, kdu, u0, v0, px, py, then OpenCV's 12 coefficients k1 k2 p1 p2 k3 k4 k5
+ * k6 s1 s2 s3 s4, or a fisheye's k1 k2 k3 k4).
  *
  * The module is one translation unit: module.c includes every file, so that the compiler sees all
  * the functions at once, as it saw the single file they were split from, and everything is static.
