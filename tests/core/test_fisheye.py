@@ -230,3 +230,28 @@ def test_a_fisheyes_calibration_is_not_taken_for_a_scenarios_pinhole(tmp_path):
     (tmp_path / "fisheye.meta.json").write_text(json.dumps(meta))
     with pytest.raises(VservoError, match="a fisheye's calibration"):
         from_files(tmp_path / "fisheye.yaml", None)
+
+
+def test_a_scenario_behind_a_fisheye_lens_closes_its_loop_through_the_images():
+    """`camera.fisheye: [k1, k2, k3, k4]` puts the lens on the scenario's camera (the truth's and, with
+    its calibration errors, the controller's): Table 2's 300 mm move, the head turned 0.2 rad so that
+    the target starts near the image's edge (its dots up to 6 px from where a pinhole of the same
+    intrinsics would put them), rendered through the lens and tracked, ends within 5 mm / 1° on the
+    true error (measured 2.5 mm, 0.06°); four coefficients or none."""
+    from vservo_cli.experiment.loop import run
+    from vservo_cli.experiment.scenario import build, load_scenario
+    from vservo_cli.sim.world import World
+
+    lens = ["camera.fisheye=[-0.012, 0.018, -0.011, 0.0024]", "pantilt_control=false", "pantilt0=[0.2, 0.0]"]
+    sc = load_scenario("paper-table2-trans", lens)
+    cam = build(sc).true.camera
+    assert cam.fisheye and build(sc).believed.camera.fisheye
+    world = World(build(sc).true)
+    c_M_o = world.c_M_o()
+    c_P = world.target.xyz @ c_M_o[:3, :3].T + c_M_o[:3, 3]
+    pinhole = Camera(cam.px, cam.py, cam.u0, cam.v0, cam.width, cam.height)
+    assert np.abs(project(cam, c_P) - project(pinhole, c_P)).max() > 4
+    r = run(sc, images=True)
+    assert r.converged and r.true_error[0] < 5 and r.true_error[1] < 1, (r.status, r.true_error)
+    with pytest.raises(VservoError, match="expected 4 finite numbers"):
+        load_scenario("paper-table2-trans", ["camera.fisheye=[0.1, 0.0, 0.0]"])

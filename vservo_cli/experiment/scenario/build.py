@@ -35,8 +35,10 @@ from vservo_cli.vision.calibration import underwater_pinhole
 
 
 def camera_of(model: CameraModel) -> Camera:
-    """The scenario's camera as it is: behind its housing when the scenario gives one."""
-    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height, housing=housing_of(model.housing))
+    """The scenario's camera as it is: behind its housing when the scenario gives one, a fisheye lens
+    where it gives one's coefficients."""
+    return Camera(model.px, model.py, model.u0, model.v0, model.width, model.height, housing=housing_of(model.housing),
+                  dist=tuple(model.fisheye or ()), fisheye=model.fisheye is not None)  # fmt: skip
 
 
 def water_of(model: WaterModel, seed: int) -> Water | None:

@@ -38,6 +38,14 @@ class CameraModel(Strict):
     width: int = Field(ge=16, le=MAX_RENDER_SIDE)  # what the renderer can draw, and hold in memory
     height: int = Field(ge=16, le=MAX_RENDER_SIDE)
     housing: HousingModel = HousingModel()  # the truth's; the controller believes the in-air pinhole
+    fisheye: list[float] | None = None  # k1 k2 k3 k4: a fisheye lens (cv2.fisheye's equidistant model)
+
+    @field_validator("fisheye")
+    @classmethod
+    def _four(cls, v: list[float] | None) -> list[float] | None:
+        if v is not None and (len(v) != 4 or not all(math.isfinite(x) for x in v)):
+            raise ValueError(f"expected 4 finite numbers (k1 k2 k3 k4), got {v}")
+        return v
 
 
 class RigErrorModel(Strict):
