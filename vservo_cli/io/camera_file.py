@@ -352,8 +352,9 @@ def _visp_text(cam: Camera, name: str, without: Camera | None = None) -> str:
     ET.SubElement(c, "name").text = name
     ET.SubElement(c, "image_width").text = str(cam.width)
     ET.SubElement(c, "image_height").text = str(cam.height)
-    models = [(without, False)] if without is not None and cam.model in ("visp", "fisheye") else []
-    for model, with_dist in [*models, (cam, cam.model in ("visp", "fisheye"))]:
+    distorted = cam.model in ("visp", "fisheye")
+    models = [(without, False)] if without is not None and distorted else []
+    for model, with_dist in [*models, (cam, distorted)]:
         m = ET.SubElement(c, "model")
         ET.SubElement(m, "type").text = (
             (KANNALA_BRANDT if cam.fisheye else "perspectiveProjWithDistortion") if with_dist

@@ -6,7 +6,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import beta
+from scipy.stats import binomtest
 
 from vservo_cli.core.camera import pixel_to_normalized, project
 from vservo_cli.core.geometry import thetau
@@ -92,9 +92,13 @@ def _seeds_after(made: list[Outcome]) -> range:
 
 
 def undecided(runs: list[Outcome]) -> bool:
-    """Whether more runs could decide the condition: its runs leave it "not decided" and some count
-    of the runs left to CAP would decide it."""
-    met, n = _met(runs), len(runs)
+    """Whether more runs could decide the condition (`_open`)."""
+    return _open(_met(runs), len(runs))
+
+
+def _open(met: int, n: int) -> bool:
+    """``met`` of ``n`` runs leave a condition "not decided", and some count of the runs left to CAP
+    would decide it."""
     return _word(met, n) == "not decided" and any(_word(met + k, CAP) != "not decided" for k in range(CAP - n + 1))
 
 
@@ -116,10 +120,9 @@ def false_miss(p: float = HOLDS) -> float:
         n += batch
         alive = {}
         for met, w in grown.items():
-            word = _word(met, n)
-            if word == "does not hold":
+            if _word(met, n) == "does not hold":
                 said += w
-            elif word == "not decided" and any(_word(met + k, CAP) != "not decided" for k in range(CAP - n + 1)):
+            elif _open(met, n):
                 alive[met] = w
     return said
 
@@ -331,9 +334,8 @@ def _met(runs: list[Outcome]) -> int:
 
 def _interval(met: int, n: int) -> tuple[float, float]:
     """The exact (Clopper-Pearson) 1 − ALPHA interval of a fraction ``met`` of ``n``."""
-    low = beta.ppf(ALPHA / 2, met, n - met + 1) if met else 0.0
-    high = beta.ppf(1 - ALPHA / 2, met + 1, n - met) if met < n else 1.0
-    return float(low), float(high)
+    ci = binomtest(met, n).proportion_ci(1 - ALPHA, method="exact")
+    return float(ci.low), float(ci.high)
 
 
 def _word(met: int, n: int) -> str:

@@ -230,7 +230,7 @@ FISHEYE_NAMES = ("px", "py", "u0", "v0", "k1", "k2", "k3", "k4")
 
 def _fit_fisheye(cv2, results: list[ImageResult], used: list[ImageResult], obj: np.ndarray, size) -> IntrinsicCalibration:
     """cv2.fisheye.calibrate of the views in use (no skew), each view's RMS, and the covariance of the
-    eight intrinsics as `_intrinsics_covariance` makes it, from cv2.fisheye.projectPoints's Jacobian."""
+    eight intrinsics (`_covariance`) from cv2.fisheye.projectPoints's Jacobian."""
     obj = obj.astype(np.float64).reshape(-1, 1, 3)
     flags = cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
     criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 200, 1e-12)
@@ -240,25 +240,13 @@ def _fit_fisheye(cv2, results: list[ImageResult], used: list[ImageResult], obj: 
             flags=flags, criteria=criteria)  # fmt: skip
     except cv2.error as e:  # an ill-conditioned set: OpenCV's own check, in one line
         raise VservoError(f"the fisheye fit failed ({str(e).strip().splitlines()[-1]})", FAILED) from None
-    m, k = 2 * len(obj) * len(used), len(FISHEYE_NAMES)
-    J = np.zeros((m, k + 6 * len(used)))
-    residuals = []
-    for v, (r, rvec, tvec) in enumerate(zip(used, rvecs, tvecs, strict=True)):
+    views = []
+    for r, rvec, tvec in zip(used, rvecs, tvecs, strict=True):
         proj, jac = cv2.fisheye.projectPoints(obj, rvec, tvec, K, D)
         error = proj.reshape(-1, 2) - r.points
         r.rms_px = float(np.sqrt(np.mean(np.sum(error**2, axis=1))))
-        rows = slice(2 * len(obj) * v, 2 * len(obj) * (v + 1))
-        J[rows, :k] = jac[:, :8]  # f (2), c (2), k (4); then the view's rvec, tvec and the skew
-        J[rows, k + 6 * v : k + 6 * v + 6] = jac[:, 8:14]
-        residuals.append(error.ravel())
-    dof = m - J.shape[1]
-    cov = None
-    if dof > 0:
-        sigma2 = float(np.sum(np.concatenate(residuals) ** 2)) / dof
-        try:
-            cov = sigma2 * np.linalg.inv(J.T @ J)[:k, :k]
-        except np.linalg.LinAlgError:
-            cov = None
+        views.append((error, jac[:, :8], jac[:, 8:14]))  # f (2), c (2), k (4); the view's rvec, tvec; the skew
+    cov = _covariance(views)
     d = tuple(float(x) for x in D.ravel())
     camera = Camera(K[0, 0], K[1, 1], K[0, 2], K[1, 2], size[0], size[1], dist=d, fisheye=True)
     std = dict(zip(FISHEYE_NAMES, np.sqrt(np.diag(cov)).tolist(), strict=True)) if cov is not None else \
@@ -275,21 +263,27 @@ def _free_distortion(cv2, flags: int, n: int) -> list[int]:
 
 
 def _intrinsics_covariance(cv2, used, obj, K, dist, rvecs, tvecs, free: list[int]) -> np.ndarray | None:
-    """Covariance of the free intrinsics: σ² (JᵀJ)⁻¹ over every view's reprojection residuals, the
-    views' own poses estimated alongside (OpenCV gives only the σ; a draw needs the correlations)."""
-    m, k = 2 * len(obj) * len(used), len(free)
-    J = np.zeros((m, k + 6 * len(used)))
-    residuals = []
-    for v, (r, rvec, tvec) in enumerate(zip(used, rvecs, tvecs, strict=True)):
+    """Covariance of the free intrinsics (OpenCV gives only the σ; a draw needs the correlations)."""
+    views = []
+    for r, rvec, tvec in zip(used, rvecs, tvecs, strict=True):
         proj, jac = cv2.projectPoints(obj.astype(np.float64), rvec, tvec, K, dist)
-        rows = slice(2 * len(obj) * v, 2 * len(obj) * (v + 1))
-        J[rows, :k] = jac[:, 6:][:, free]
-        J[rows, k + 6 * v : k + 6 * v + 6] = jac[:, :6]
-        residuals.append((proj.reshape(-1, 2) - r.points).ravel())
-    dof = m - J.shape[1]
+        views.append((proj.reshape(-1, 2) - r.points, jac[:, 6:][:, free], jac[:, :6]))
+    return _covariance(views)
+
+
+def _covariance(views: list[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray | None:
+    """σ² (JᵀJ)⁻¹ of the intrinsics over every view's reprojection residuals, the views' own poses
+    estimated alongside: each view's residuals (N,2), their derivatives by the intrinsics (2N,k) and
+    by its pose (2N,6); None where the views do not determine them."""
+    k, rows = views[0][1].shape[1], 2 * len(views[0][0])
+    J = np.zeros((rows * len(views), k + 6 * len(views)))
+    for v, (_, by_intrinsics, by_pose) in enumerate(views):
+        J[rows * v : rows * (v + 1), :k] = by_intrinsics
+        J[rows * v : rows * (v + 1), k + 6 * v : k + 6 * v + 6] = by_pose
+    dof = J.shape[0] - J.shape[1]
     if dof <= 0:
         return None
-    sigma2 = float(np.sum(np.concatenate(residuals) ** 2)) / dof
+    sigma2 = float(np.sum(np.concatenate([e.ravel() for e, _, _ in views]) ** 2)) / dof
     try:
         return sigma2 * np.linalg.inv(J.T @ J)[:k, :k]
     except np.linalg.LinAlgError:
