@@ -14,6 +14,7 @@ from typing import Any
 
 from vservo_cli.core.errors import FAILED, InterruptError, VservoError
 from vservo_cli.core.files import check_output, read_text, resolved
+from vservo_cli.core.interrupts import deferred
 from vservo_cli.core.version import installed_version
 
 
@@ -93,7 +94,8 @@ def write_bytes(path: Path, data: bytes) -> None:
     tmp, new = None, not path.exists()
     try:
         make_folder(path.parent)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+        with deferred():  # a Ctrl-C inside mkstemp would leave its file made and unnamed here
+            fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
         with os.fdopen(fd, "wb") as f:
             os.fchmod(f.fileno(), FILE_MODE)
             f.write(data)
