@@ -28,7 +28,7 @@ ALLOWED = {
 LAZY_LIBRARIES = {
     "cv2", "pinocchio", "scipy", "rosbags", "mcap", "mcap_protobuf", "mcap_ros2",
     "dask", "distributed", "matplotlib", "SALib", "markdown_it", "rich", "pyarrow",
-    "ctypes",
+    "ctypes", "pupil_apriltags",
 }  # fmt: skip
 LAZY_ANYTHING = {"cli", "<root>", "kernels"}
 

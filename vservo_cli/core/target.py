@@ -16,9 +16,12 @@ from vservo_cli.core.errors import VservoError
 TAG_CORNERS = np.array([[-0.5, 0.5, 0.0], [0.5, 0.5, 0.0], [0.5, -0.5, 0.0], [-0.5, -0.5, 0.0]])
 
 
-# The families OpenCV's cv2.aruco detects, by its dictionaries' names less DICT_
+# The families: those OpenCV's cv2.aruco detects, by its dictionaries' names less DICT_, and AprilTag 3's
+# (`vision.apriltag3`), whose border is inside the data
+APRILTAG3_FAMILIES = tuple(f"APRILTAG_{f}" for f in ("STANDARD41H12", "STANDARD52H13", "CIRCLE21H7", "CIRCLE49H12", "CUSTOM48H12"))
 TAG_FAMILIES = (
     *(f"APRILTAG_{f}" for f in ("16H5", "25H9", "36H10", "36H11")),
+    *APRILTAG3_FAMILIES,
     *(f"{n}X{n}_{m}" for n in (4, 5, 6, 7) for m in (50, 100, 250, 1000)),
     "ARUCO_ORIGINAL",
     "ARUCO_MIP_36H12",
@@ -42,8 +45,10 @@ def corner_id(tag: int, k: int) -> int:
 
 @dataclass(frozen=True, eq=False)
 class Tag:
-    """A printed tag: its id in ``family`` (OpenCV's dictionary name), the black square's side (m)
-    and its pose in the target frame."""
+    """A printed tag: its id in ``family`` (`TAG_FAMILIES`' name), its ``size`` (m) and its pose in
+    the target frame. The size is the side of the square the detectors find: the black square's for
+    OpenCV's families; for AprilTag 3's, whose black ring lies inside a ring of data, the white
+    square's within it (what the AprilTag library calls the tag size)."""
 
     id: int
     family: str

@@ -144,7 +144,7 @@ MAX_DOTS = 10_000  # a target's dots; the auto initialisation's hypotheses grow 
 
 
 class TagModel(Strict):
-    """A printed tag: ``id`` in ``family``, the black square's ``size`` (m), its ``pose`` in the target."""
+    """A printed tag: ``id`` in ``family``, its ``size`` (m, `core.target.Tag`'s), its ``pose`` in the target."""
 
     id: StrictInt = Field(ge=0, le=2**29 - 1)  # its corners' feature ids, 4·id + k, stay int32
     family: str

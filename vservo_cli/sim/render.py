@@ -16,8 +16,9 @@ import numpy as np
 
 from vservo_cli.core.camera import Camera, pixel_to_normalized, project
 from vservo_cli.core.housing import Housing, rays
-from vservo_cli.core.target import Tag, Target, visible
+from vservo_cli.core.target import APRILTAG3_FAMILIES, Tag, Target, visible
 from vservo_cli.sim.water import Water, through_water
+from vservo_cli.vision import apriltag3
 from vservo_cli.vision.calibration import Board
 
 _SHIFT = 4  # fractional bits of cv2.fillPoly's vertices
@@ -155,17 +156,21 @@ def _with_noise(image: np.ndarray, sigma: float, seed: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=64)
-def _print(family: str, tag_id: int) -> np.ndarray:
-    """A tag as printed, one element a cell: its black square (OpenCV's bit pattern) in a white
-    margin of one cell; row 0 at the top, as printed."""
-    import cv2
+def _print(family: str, tag_id: int) -> tuple[np.ndarray, int]:
+    """A tag as printed, one element a cell, in a white margin of one cell (row 0 at the top, as
+    printed), and how many cells its ``size`` spans: OpenCV's bit pattern and its black square, or
+    AprilTag 3's layout (`vision.apriltag3`) and its white square inside the black ring."""
+    if family in APRILTAG3_FAMILIES:
+        square, span = apriltag3.cells(family, tag_id), apriltag3.layout(family).width_at_border
+    else:
+        import cv2
 
-    dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, f"DICT_{family}"))
-    cells = dictionary.markerSize + 2
-    square = cv2.aruco.generateImageMarker(dictionary, tag_id, cells, borderBits=1)
+        dictionary = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, f"DICT_{family}"))
+        span = dictionary.markerSize + 2
+        square = cv2.aruco.generateImageMarker(dictionary, tag_id, span, borderBits=1)
     printed = np.pad(square, 1, constant_values=255)
     printed.flags.writeable = False
-    return printed
+    return printed, span
 
 
 def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, options: RenderOptions):
@@ -176,10 +181,9 @@ def _draw_tag(image: np.ndarray, tag: Tag, cam: Camera, c_M_o: np.ndarray, optio
     (anti-aliasing). Its four corners' pixels and its print's outline, or None when it is not drawn."""
     import cv2
 
-    printed = _print(tag.family, tag.id)
-    cells = printed.shape[0]
-    cell = tag.size / (cells - 2)
-    half = tag.size / 2 + cell  # the printed square's half side, margin included
+    printed, span = _print(tag.family, tag.id)
+    cell = tag.size / span
+    half = cell * printed.shape[0] / 2  # the printed square's half side, margin included
     c_M_t = c_M_o @ tag.o_M_t
     R, t = c_M_t[:3, :3], c_M_t[:3, 3]
     margin = np.array([[-1.0, 1.0, 0.0], [1.0, 1.0, 0.0], [1.0, -1.0, 0.0], [-1.0, -1.0, 0.0]]) * half

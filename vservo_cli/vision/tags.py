@@ -1,7 +1,8 @@
-"""Printed tags (AprilTag, ArUco) found and followed: OpenCV's ArucoDetector finds each tag and its
-id, each side of the black square is then fitted as a line through its edge to sub-pixel (the edge
-where the grey level crosses half-way between the square and its white border, as a blurred step's
-edge lies), and the corners are the lines' intersections. The search is restricted to where the tags
+"""Printed tags (AprilTag, ArUco) found and followed: OpenCV's ArucoDetector (for AprilTag 3's own
+families, the AprilTag library: `vision.apriltag3`) finds each tag and its id, each side of its
+square (the black square; AprilTag 3's white square inside its black ring) is then fitted as a line
+through its edge to sub-pixel (the edge where the grey level crosses half-way between the square and
+the ring around it, as a blurred step's edge lies), and the corners are the lines' intersections. The search is restricted to where the tags
 were in the previous frame, and widened to the whole image when one is missing.
 """
 
@@ -16,7 +17,8 @@ from vservo_cli import kernels
 from vservo_cli.core.camera import pixel_to_normalized
 from vservo_cli.core.errors import VservoWarning
 from vservo_cli.core.names import LOST, TRACKED
-from vservo_cli.core.target import Target
+from vservo_cli.core.target import APRILTAG3_FAMILIES, Target
+from vservo_cli.vision import apriltag3
 from vservo_cli.vision.tracking import FrameTracks
 
 REACH = 2.5  # px each side of a side's first guess where its edge is looked for, at most
@@ -42,6 +44,23 @@ def _detector(family: str, near: bool = False):
     return cv2.aruco.ArucoDetector(dictionary, parameters)
 
 
+def _detect(image: np.ndarray, family: str, near: bool) -> list[tuple[int, np.ndarray]]:
+    """Each tag of ``family`` in ``image``: its id and its corners (4, 2), OpenCV's order, by
+    OpenCV's detector or, for AprilTag 3's own families, the AprilTag library's."""
+    if apriltag3.is_apriltag3(family):
+        return apriltag3.detect(image, family)
+    corners, ids, _ = _detector(family, near).detectMarkers(image)
+    return [(int(i), np.asarray(q, dtype=float).reshape(4, 2)) for q, i in zip(corners, [] if ids is None else ids.ravel(), strict=True)]
+
+
+@functools.lru_cache(maxsize=32)
+def _span(family: str) -> int:
+    """How many cells the detected square spans: its edges are refined within one cell each side."""
+    if apriltag3.is_apriltag3(family):
+        return apriltag3.layout(family).width_at_border
+    return _detector(family).getDictionary().markerSize + 2
+
+
 @dataclass(frozen=True)
 class Detection:
     """The tags of one image: {id: corners (4,2) in OpenCV's order} for the target's tags, how many
@@ -58,41 +77,53 @@ def detect_tags(image: np.ndarray, target: Target, roi: tuple[int, int, int, int
     window = image if roi is None else image[roi[1] : roi[3], roi[0] : roi[2]]
     found: dict[int, list[np.ndarray]] = {}
     unknown = 0
-    cells = {}
+    cells, light = {}, {}
     for family in dict.fromkeys(t.family for t in target.tags):
         wanted = {t.id for t in target.tags if t.family == family}  # an id of another family is not the tag
-        detector = _detector(family, near=roi is not None)
-        corners, ids, _ = detector.detectMarkers(window)
-        for quad, tag_id in zip(corners, [] if ids is None else ids.ravel(), strict=True):
-            if int(tag_id) not in wanted:
+        for tag_id, quad in _detect(window, family, near=roi is not None):
+            if tag_id not in wanted:
                 unknown += 1
                 continue
-            found.setdefault(int(tag_id), []).append(np.asarray(quad, dtype=float).reshape(4, 2) + np.array([x0, y0]))
-            cells[int(tag_id)] = detector.getDictionary().markerSize + 2
+            found.setdefault(tag_id, []).append(quad + np.array([x0, y0]))
+            cells[tag_id] = _span(family)
+            light[tag_id] = family in APRILTAG3_FAMILIES
     repeated = tuple(sorted(i for i, quads in found.items() if len(quads) > 1))
     single = [i for i, quads in found.items() if len(quads) == 1]
     if not single:
         return Detection({}, unknown, repeated)
     first = np.array([found[i][0] for i in single])
-    refined = refine_corners(image, first, np.array([cells[i] for i in single]))
+    refined = refine_corners(image, first, np.array([cells[i] for i in single]), np.array([light[i] for i in single]))
     moved = np.abs(refined - first).max(axis=(1, 2))
     # a fit that went further than the detector's own error is off on another edge (a tag seen
     # nearly edge-on, its cells a pixel wide): the tag is left out of that frame
     return Detection({i: q for i, q, m in zip(single, refined, moved, strict=True) if m <= MOVE_MAX}, unknown, repeated)
 
 
-def refine_corners(image: np.ndarray, quads: np.ndarray, cells: np.ndarray) -> np.ndarray:
-    """The corners of tags' black squares (T,4,2) to sub-pixel (`kernels.refine_quads`: each side
-    fitted as a line through its edge, the corners the lines' intersections). The levels either side
-    are read within the black border and the white margin, each one cell wide: a tag's search
-    reaches `CELL_REACH` of its cell (``cells`` across its black square), at most `REACH` px; the
-    part of the image it can reach is handed over, not the whole image."""
+def refine_corners(image: np.ndarray, quads: np.ndarray, cells: np.ndarray, light: np.ndarray | None = None) -> np.ndarray:
+    """The corners of tags' squares (T,4,2) to sub-pixel (`kernels.refine_quads`: each side fitted
+    as a line through its edge, the corners the lines' intersections). The levels either side are
+    read within the ring inside the edge and the one outside it, each one cell wide: a tag's search
+    reaches `CELL_REACH` of its cell (``cells`` across its square), at most `REACH` px; the part of
+    the image it can reach is handed over, not the whole image. The kernel reads a dark square in a
+    light ring: a tag whose square is light inside a dark ring (``light``, AprilTag 3's) is read in
+    the image's negative, where the half-way edge is the same."""
     quads = np.asarray(quads, dtype=float)
     side = np.linalg.norm(quads - quads[:, [1, 2, 3, 0]], axis=2).mean(axis=1)
     reach = np.clip(CELL_REACH * side / np.asarray(cells, dtype=float), MIN_REACH, REACH)
+    light = np.zeros(len(quads), dtype=bool) if light is None else np.asarray(light, dtype=bool)
+    out = np.empty_like(quads)
+    for negative in (False, True):
+        rows = light == negative
+        if rows.any():
+            out[rows] = _refine(image, quads[rows], reach[rows], negative)
+    return out
+
+
+def _refine(image: np.ndarray, quads: np.ndarray, reach: np.ndarray, negative: bool) -> np.ndarray:
     origin = np.maximum(np.floor(quads.reshape(-1, 2).min(axis=0) - 2 * REACH), 0).astype(int)
     end = np.minimum(np.ceil(quads.reshape(-1, 2).max(axis=0) + 2 * REACH) + 1, image.shape[1::-1]).astype(int)
-    crop = np.ascontiguousarray(image[origin[1] : end[1], origin[0] : end[0]])
+    crop = image[origin[1] : end[1], origin[0] : end[0]]
+    crop = np.ascontiguousarray(255 - crop if negative else crop)
     return kernels.refine_quads(crop, quads - origin, reach) + origin
 
 
