@@ -354,3 +354,43 @@ def test_xacro_is_refused_with_the_command(tmp_path):
         tmp_path / "j.csv",
     )
     assert r.returncode == 2 and "expand it first: xacro" in r.stderr, r.stderr
+
+
+def test_the_solution_nearest_the_previous_is_kept_near_a_singularity_panda():
+    """The Panda with joint 3 held at 0.3 rad: ten random walks of 28 frames (0.04 rad a joint a
+    frame) solved frame after frame from the previous solution. Near its singularities the descent
+    from the previous q used to end on another exact solution (23 of the 280 frames, up to 0.35 rad
+    off, one walk staying on the other posture from frame 8 on). Now every frame gives the q it was
+    made with, but where a second solution lies within 0.05 rad and is flagged `singular`; and no
+    solution found by 48 descents from random starts in the joint ranges, none of vservo's, is
+    nearer the previous q than the one kept."""
+    from vservo_cli.core.names import OK, SINGULAR
+    from vservo_cli.kernels import CONVERGED, dls_chain
+    from vservo_cli.robot.ik import ik
+    from vservo_cli.robot.model import fk
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        arm = load_robot(erd("panda_description/urdf/panda.urdf"), lock={"panda_joint3": 0.3})
+    rng = np.random.default_rng(0)
+    checks = np.random.default_rng(99)
+    wrong, flagged = [], 0
+    for walk in range(10):
+        q = rng.uniform(0.8 * arm.lower, 0.8 * arm.upper)
+        previous = q.copy()
+        for k in range(28):
+            q = np.clip(q + 0.04 * rng.standard_normal(6), arm.lower, arm.upper)
+            m_M_e = fk(arm, q)
+            solution = ik(arm, m_M_e, previous)
+            got = solution.solutions[0]
+            assert solution.status in (OK, SINGULAR)
+            flagged += solution.status == SINGULAR
+            if np.abs(got - q).max() > 1e-6:
+                wrong.append((walk, k, solution.status))
+            for _ in range(48):
+                other, code, _ = dls_chain(arm.chain, m_M_e, checks.uniform(arm.lower, arm.upper), arm.lower, arm.upper, 1e-10, 100)
+                if code == CONVERGED:
+                    assert np.linalg.norm(other - previous) > np.linalg.norm(got - previous) - 1e-6, (walk, k)
+            previous = got
+    assert all(status == SINGULAR for *_, status in wrong) and len(wrong) <= 1, wrong
+    assert flagged <= 10, flagged  # measured: 6 of the 280, all in the walk that passes nearest a singularity (condition 900–27 000)

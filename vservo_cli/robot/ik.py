@@ -24,6 +24,9 @@ class IKSolution:
 
 
 WELL_CONDITIONED = 1e-4  # σ_min / σ_max above which a solution is not called singular
+CROWDED = 1e-2  # σ_min / σ_max below which the numeric model looks for nearer solutions
+AROUND, SPREAD = 8, 0.2  # how many more starts, and how far from the reference (rad or m)
+TWIN, TWIN_MIN = 0.05, 1e-6  # a second solution this near (L2) makes the choice uncertain: singular
 
 # The built-in arms whose inverse model has a closed form (every branch), by (robot, frame): the
 # kernels' ik_gantry6 and ik_rov_arm6.
@@ -57,7 +60,8 @@ def ik_numeric(
     A run that stalls with the error still large means the pose is out of reach from there; when
     every start stalls the answer is ``unreachable``; when the iteration limit stops a run that was
     still progressing, ``not-converged``. Each start runs in the kernels (`kernels.dls_chain`) on the
-    robot's serial chain, or through Pinocchio where the chain holds a joint they do not model.
+    robot's serial chain, or through Pinocchio where the chain holds a joint they do not model. Near
+    a singularity the solution kept is the nearest of several descents (`_nearest`).
     """
     rng = None  # made on the first restart: most solves need none, and making one costs 20 µs
     stalled = True
@@ -69,17 +73,52 @@ def ik_numeric(
         if attempt:
             rng = rng or np.random.default_rng(seed)
             start = rng.uniform(robot.lower, robot.upper)  # a continuous joint's over one turn
-        if robot.chain is not None:
-            q, code, ratio = kernels.dls_chain(robot.chain, target, start, lower, upper, tol, max_iterations)
-        else:
-            q, code = _dls_pinocchio(robot, target, start, lower, upper, tol, max_iterations)
-            ratio = _conditioning(robot, q) if code == kernels.CONVERGED else math.nan
+        q, code, ratio = _solve(robot, target, start, tol, max_iterations)
         if code == kernels.CONVERGED:
-            if robot.continuous.any():  # to the turn nearest the reference
-                q = np.where(robot.continuous, ref + np.remainder(q - ref + math.pi, 2 * math.pi) - math.pi, q)
+            q = _near(robot, q, ref)
+            if ratio < CROWDED:  # other solutions may lie nearer the reference than this one
+                return _nearest(robot, target, ref, q, ratio, tol, max_iterations, seed)
             return IKSolution([q], OK if ratio > WELL_CONDITIONED else SINGULAR, [0])
         stalled &= code == kernels.STALLED
     return IKSolution([], UNREACHABLE if stalled else NOT_CONVERGED)
+
+
+def _near(robot: Robot, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """q with each continuous joint on the turn nearest the reference."""
+    if not robot.continuous.any():
+        return q
+    return np.where(robot.continuous, ref + np.remainder(q - ref + math.pi, 2 * math.pi) - math.pi, q)
+
+
+def _solve(robot: Robot, target: np.ndarray, start: np.ndarray, tol: float, max_iterations: int):
+    """One damped-least-squares descent from ``start``: (q, code, σ_min/σ_max at q)."""
+    lower, upper = robot.search_limits
+    if robot.chain is not None:
+        return kernels.dls_chain(robot.chain, target, start, lower, upper, tol, max_iterations)
+    q, code = _dls_pinocchio(robot, target, start, lower, upper, tol, max_iterations)
+    return q, code, _conditioning(robot, q) if code == kernels.CONVERGED else math.nan
+
+
+def _nearest(robot: Robot, target, ref, q, ratio: float, tol: float, max_iterations: int, seed: int) -> IKSolution:
+    """Near a singularity the descent from the reference may end on a solution other than the one
+    nearest it: descents from `AROUND` more starts about the reference, each `SPREAD` rad away in
+    its own direction, and the converged solution nearest the reference is kept (``singular``
+    where another lies within `TWIN` of it, or the Jacobian is as ill-conditioned as
+    WELL_CONDITIONED)."""
+    rng = np.random.default_rng(seed)
+    directions = rng.standard_normal((AROUND, len(ref)))
+    directions /= np.linalg.norm(directions, axis=1, keepdims=True)
+    lower, upper = robot.search_limits
+    found = [(q, ratio)]
+    for d in directions:
+        start = np.minimum(np.maximum(ref + SPREAD * d, lower), upper)
+        p, code, r = _solve(robot, target, start, tol, max_iterations)
+        if code == kernels.CONVERGED:
+            found.append((_near(robot, p, ref), r))
+    found.sort(key=lambda f: float(np.linalg.norm(f[0] - ref)))
+    best, best_ratio = found[0]
+    twin = any(TWIN_MIN < np.linalg.norm(p - best) < TWIN for p, _ in found[1:])
+    return IKSolution([best], SINGULAR if twin or best_ratio <= WELL_CONDITIONED else OK, [0])
 
 
 def _dls_pinocchio(robot: Robot, m_M_e, q, lower, upper, tol: float, max_iterations: int) -> tuple[np.ndarray, int]:
