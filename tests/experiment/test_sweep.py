@@ -55,8 +55,9 @@ def wait_rows(table: Path, rows: int) -> None:
         time.sleep(0.05)
 
 
-# 13 × 6 = 78 runs: long enough on one worker (two seconds of runs, on an idle core) that a kill
-# after the first write of results.csv (at most once a second) finds runs still to make
+# 13 × 6 × 5 = 390 runs: long enough on one worker (three seconds of runs through the compiled loop,
+# on an idle core) that a kill after the first write of results.csv (at most once a second) finds
+# runs still to make
 SWEEP = [
     "sweep",
     "paper-table2-rot",
@@ -64,8 +65,10 @@ SWEEP = [
     "camera_error=-0.3:0.3:0.05",
     "--vary",
     "pixel_noise=0,0.1,0.2,0.3,0.45,0.6",
+    "--vary",
+    "seed=1,2,3,4,5",
 ]
-SWEEP_RUNS = 78
+SWEEP_RUNS = 390
 
 
 @pytest.mark.slow

@@ -94,20 +94,23 @@ class PathMeasures:
     joint_margin: float = math.nan  # the nearest approach to a joint limit, a fraction of that joint's range
 
 
-def path_measures(truth, trajectory: list[np.ndarray], head: list[tuple[float, float]], q: list[np.ndarray]) -> PathMeasures:
+def path_measures(truth, trajectory: list[np.ndarray], head: list[tuple[float, float]], q: list[np.ndarray],
+                  c_M_o: np.ndarray | None = None) -> PathMeasures:  # fmt: skip
     """The path measures of a run from its true target poses m_M_o, the head's true angles and the
-    plant's q at each iteration, seen by the true camera on the true rig (``truth``)."""
+    plant's q at each iteration, seen by the true camera on the true rig (``truth``; ``c_M_o``, the
+    target in the camera at each iteration, where the caller has it)."""
     if not trajectory:
         return PathMeasures()
     m_M_o = np.array(trajectory)
     T = m_M_o[:, :3, 3]
     path = float(np.linalg.norm(np.diff(T, axis=0), axis=1).sum())
     rig, cam, target = truth.rig, truth.camera, truth.target
-    c_M_o = np.array([inverse(rig.pantilt.pt_M_c(pan, tilt)) @ rig.pt_M_m for pan, tilt in head]) @ m_M_o
+    if c_M_o is None:
+        c_M_o = np.array([inverse(rig.pantilt.pt_M_c(pan, tilt)) @ rig.pt_M_m for pan, tilt in head]) @ m_M_o
     ranges = np.linalg.norm(c_M_o[:, :3, 3], axis=1)
     border = math.nan
     if cam.width and cam.height:
-        c_P = np.einsum("kij,nj->kni", c_M_o[:, :3, :3], target.xyz) + c_M_o[:, None, :3, 3]
+        c_P = target.xyz @ c_M_o[:, :3, :3].transpose(0, 2, 1) + c_M_o[:, None, :3, 3]  # (k, n, 3)
         uv = project(cam, c_P.reshape(-1, 3))
         border = float(np.minimum(uv, [cam.width - 1, cam.height - 1] - uv).min())
     robot = truth.robot

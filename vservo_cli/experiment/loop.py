@@ -14,6 +14,7 @@ import numpy as np
 from vservo_cli.control.messages import Command, Measurement
 from vservo_cli.control.servo import Servo
 from vservo_cli.core.names import MAX_ITERATIONS, OK, SUCCESS
+from vservo_cli.experiment import compiled_loop
 from vservo_cli.experiment.judge import Judge, PathMeasures, path_measures
 from vservo_cli.experiment.scenario import ImageTask, Scenario, build, servo_of
 from vservo_cli.sim.world import TrackedImages, World
@@ -98,6 +99,8 @@ class LoopResult:
     velocity_from: int | None = None  # the first iteration on the velocity law (a peg's insertion)
     views: list[np.ndarray] = field(default_factory=list, repr=False)  # cc_M_od, eq. (10): the goal as the
     # current camera is believed to see it, to draw the desired position on the image (Figs. 3-4)
+    seen_from: np.ndarray | None = field(default=None, repr=False)  # the true cc_M_o over time, where the
+    # compiled loop gave it (else the path's measures compute it from the head's angles)
 
     @property
     def iterations(self) -> int:
@@ -111,8 +114,11 @@ class LoopResult:
 
 
 
-def centre_head(world: World, servo: Servo, dt: float) -> None:
-    """Turn the head until the target is centred, the arm still, as the operator does first."""
+def centre_head(world: World, servo: Servo, dt: float, sc: Scenario | None = None) -> None:
+    """Turn the head until the target is centred, the arm still, as the operator does first (with
+    ``sc``, through the compiled kernel where it does this run's)."""
+    if sc is not None and compiled_loop.centres(world, servo) and compiled_loop.centre_head(sc, world, servo, SETTLE_ITERATIONS):
+        return
     for _ in range(SETTLE_ITERATIONS):
         rates = servo.centring_rates(world.project(0.0, noise=False))
         if rates is None:
@@ -121,25 +127,28 @@ def centre_head(world: World, servo: Servo, dt: float) -> None:
 
 
 
-def learn(world: World, servo: Servo, sc: Scenario) -> Measurement:
+def learn(world: World, servo: Servo, sc: Scenario, compiled: bool = False) -> Measurement:
     """The learning step of an image to reach: the arm at learn_q, the head centred on it, the view
     recorded (by the run's observer: tracked in a rendered frame at image level); then the arm and
     the head back where they were."""
     q, pan, tilt = world.arm.q.copy(), world.head.pan, world.head.tilt
     world.place(np.array(sc.task.learn_q, dtype=float), pan, tilt)
-    centre_head(world, servo, sc.dt)
+    centre_head(world, servo, sc.dt, sc if compiled else None)
     learnt = world.snapshot(0.0)
     world.place(q, pan, tilt)
     return learnt
 
 
 
-def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
+def run(sc: Scenario, images: bool = False, recorder=None, compiled: bool = False) -> LoopResult:
     """Run a scenario to convergence (or its end, or a failure); with ``images`` the camera's frames
     are rendered and the real tracker finds the dots.
 
     ``recorder(k, t, world)`` is called with each frame measured, before the servo's step: the
-    world's truth and rendered image are what `vservo synth` records.
+    world's truth and rendered image are what `vservo synth` records. ``compiled``: the iterations
+    in one compiled call where the run is of the kind it does (`experiment.compiled_loop`), the
+    result then holding what a sweep's outcome reads (the status, the true q, head and target pose
+    of each iteration, where it ended), not the commands and estimates for the plots.
     """
     setup = build(sc)
     servo = servo_of(sc, setup.believed)
@@ -149,15 +158,19 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     world = World(setup.true, observer, instrumented=sc.measured_q)
     result = LoopResult(TimeSeries(setup.true.robot.nq))
     if sc.pantilt_control:  # the run starts with the target centred
-        centre_head(world, servo, sc.dt)
+        centre_head(world, servo, sc.dt, sc if compiled else None)
     first = world.measure(0.0)
-    learnt = learn(world, servo, sc) if isinstance(sc.task, ImageTask) and len(first.ids) else None
+    learnt = learn(world, servo, sc, compiled) if isinstance(sc.task, ImageTask) and len(first.ids) else None
     result.status = servo.start(first, learnt)
     view = learnt or first
     judge = Judge(setup, sc.task, view, setup.true.q0, setup.believed.rig.e_M_o)
     result.judge = judge
     if result.status == OK:
-        result.status = _iterate(sc, world, servo, first, recorder, result)
+        fast = compiled and recorder is None and compiled_loop.supported(world, servo)
+        status = compiled_loop.iterate(sc, world, servo, first, result) if fast else None
+        if fast and status is None:  # handed back: the per-run loop runs it, from the start
+            return run(sc, images, recorder)
+        result.status = status or _iterate(sc, world, servo, first, recorder, result)
     result.converged = result.status in SUCCESS
     result.unreachable_iterations = servo.state.unreachable_iterations if servo.state else 0
     result.achieved = judge.achieved(judge.odometry(world.arm.q))
@@ -167,7 +180,7 @@ def run(sc: Scenario, images: bool = False, recorder=None) -> LoopResult:
     result.true_achieved = truth.achieved(truth.odometry(world.arm.q))
     result.missed_frames = observer.missed if observer is not None else 0
     result.mistaken = observer.mistaken if observer is not None else 0
-    result.path = path_measures(setup.true, result.trajectory, result.head, result.series.q)
+    result.path = path_measures(setup.true, result.trajectory, result.head, result.series.q, result.seen_from)
     return result
 
 

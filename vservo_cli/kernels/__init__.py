@@ -109,6 +109,27 @@ def use(name: str) -> None:
     backend = name
 
 
+def compiled_loop():
+    """The feature-level loop in one compiled call (`native/loop.c`: `experiment.compiled_loop`'s
+    kernel), or None on the NumPy backend: its reference is no NumPy kernel but the per-run loop
+    itself (`experiment.loop`), which the parity tests hold it to."""
+    if backend != "compiled":
+        return None
+    from vservo_cli.kernels import compiled
+
+    return compiled.feature_loop
+
+
+def compiled_centre():
+    """The head's centring before a run in one compiled call (`native/loop.c`), or None on the NumPy
+    backend (its reference: `experiment.loop.centre_head`)."""
+    if backend != "compiled":
+        return None
+    from vservo_cli.kernels import compiled
+
+    return compiled.feature_centre
+
+
 def active() -> str:
     """The backend the kernels run on now."""
     return backend

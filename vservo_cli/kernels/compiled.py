@@ -255,6 +255,15 @@ __all__ = [
 ]  # fmt: skip
 
 
+def feature_loop(p: np.ndarray, state: np.ndarray, first: np.ndarray, draws: np.ndarray, arm_draws: np.ndarray,
+                 log: np.ndarray) -> tuple[int, int]:  # fmt: skip
+    return _native.feature_loop(p, state, first, draws, arm_draws, log)
+
+
+def feature_centre(p: np.ndarray, q: np.ndarray, head: np.ndarray, iterations: int) -> bool:
+    return _native.feature_centre(p, _c(q), head, iterations)
+
+
 def refine_quads(image: np.ndarray, quads: np.ndarray, reach: np.ndarray) -> np.ndarray:
     if image.dtype != np.uint8:
         return python.refine_quads(image, quads, reach)

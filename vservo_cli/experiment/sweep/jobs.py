@@ -143,7 +143,7 @@ def run_one(job: Job) -> Outcome:
     """One run; a failure is an outcome with its status, never an exception."""
     try:
         sc = load_scenario(job.scenario, params=job.params)
-        r = run(sc, images=job.images)
+        r = run(sc, images=job.images, compiled=job.plot is None)  # a plot reads the commands and estimates
         if job.figures and job.plot is not None:
             job.plot(r, sc, Path(job.figures), f"-{sc.name}")
         return Outcome.of(r)

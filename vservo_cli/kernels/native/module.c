@@ -27,6 +27,8 @@
  *               ik_select             python.ik_select     the branches within the joint limits, nearest first
  *               dls_chain             python.dls_chain     one start of any serial chain's damped least squares
  *   noise.c     dot_noise             python.dot_noise     what the dot tracker adds to a projected dot
+ *   loop.c      feature_loop          experiment.loop      the feature-level closed loop, its iterations in one call
+ *               feature_centre        experiment.loop      the head centred on the dots before a run
  *   tags.c      refine_quads          python.refine_quads  tags' corners fitted to their edges to sub-pixel
  *   housing.c   housing_normalized    python.housing_normalized  in-air rays to points behind a port
  *               housing_rays          python.housing_rays  rays out through a port
@@ -45,6 +47,7 @@
 #include "head_arm.c"
 #include "ik.c"
 #include "noise.c"
+#include "loop.c"
 #include "tags.c"
 #include "housing.c"
 
@@ -79,6 +82,8 @@ static PyMethodDef methods[] = {
     FASTCALL(dot_noise, "dot_noise(noise, px, py, level_px, discs, c_M_o, rows, uv, draws, state, shape, shape_px, "
                         "shape_rad, out)"),
     FASTCALL(refine_quads, "refine_quads(image, reach, out)"),
+    FASTCALL(feature_loop, "feature_loop(p, state, first, draws, arm_draws, log) -> (code, status)"),
+    FASTCALL(feature_centre, "feature_centre(p, q, head, iterations) -> bool"),
     FASTCALL(housing_normalized, "housing_normalized(housing, c_P, out)"),
     FASTCALL(housing_rays, "housing_rays(housing, xy, origin, direction)"),
     {NULL, NULL, 0, NULL},
