@@ -11,8 +11,9 @@ from vservo_cli.experiment.sweep.jobs import Job, Outcome
 from vservo_cli.experiment.tolerance.statistics import OUTPUTS, Yield, sensitivity, yield_of
 from vservo_cli.reporting.markdown import LAWS_HEADING
 from vservo_cli.reporting.paper import CALIBRATION_ROWS, TABLE1, TABLE2, row_params
-from vservo_cli.reporting.tolerance import TOLERANCE_CAP, TOLERANCE_TARGET, TOLERANCE_TASKS, ranking
+from vservo_cli.reporting.tolerance import TOLERANCE_TARGET, TOLERANCE_TASKS, ranking
 
+LAW_SAMPLES = 64  # the laws' Saltelli designs: IBVS and 2½-D run through the per-run loop, not the compiled one
 LAW_RUNS = 20  # feature-level runs a row and law, by default: its count within the target has an interval
 LAW_SEEDS = 30_000  # their seeds: shared by the laws and the rows run for run (common random numbers),
 # none shared with another block of the report
@@ -27,9 +28,9 @@ def law_rows() -> list[tuple[str, str, list[str]]]:
 
 
 def study_task(name: str, law: str) -> tol.Task:
-    """The tolerance study of a task under ``law``: the report's (its draws, seeds and all; at its
-    largest design) with the law set."""
-    return tol.make_task(name, [f"law={law}"], TOLERANCE_CAP, 0, tol.SOURCES)
+    """The tolerance study of a task under ``law``: the report's draws, seeds and all, at LAW_SAMPLES
+    base samples, with the law set."""
+    return tol.make_task(name, [f"law={law}"], LAW_SAMPLES, 0, tol.SOURCES)
 
 
 def law_jobs(runs: int, images: bool, yields: bool) -> dict[tuple[str, str, str], list[Job]]:
@@ -150,7 +151,7 @@ def law_section(outcomes: dict[tuple[str, str, str], list[Outcome]]) -> list[str
         md += [f"Each law's yield at the default tolerances (the tolerance study's own draws of every calibration "
                f"error, {len(outcomes[(tasks[0], 'yield', LAWS[0])])} runs a task); below, for IBVS and 2½-D, the "
                f"sources ranked by Sobol's total index over the study's Saltelli design with the law set "
-               f"({TOLERANCE_CAP} base samples), a rank only where the intervals part:", "",
+               f"({LAW_SAMPLES} base samples), a rank only where the intervals part:", "",
                "| task | " + " | ".join(LAWS) + " |", "|---|" + "---|" * len(LAWS)]  # fmt: skip
     for name in tasks:
         ys = {law: yield_of(outcomes[(name, "yield", law)], target) for law in LAWS}

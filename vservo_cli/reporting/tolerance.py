@@ -249,7 +249,7 @@ def _markdown(tasks: list[Task], s: Study, parameters: dict) -> str:
 
 TOLERANCE_TASKS = ("paper-table1", "paper-table2-trans")
 TOLERANCE_TARGET = (5.0, 1.0)  # the precision the paper reports for an image to reach: 5 mm, 1°
-TOLERANCE_CAP = 64  # the report's largest design: its runs fit the report's few minutes (say the N)
+TOLERANCE_CAP = 1024  # the report's largest design, which the compiled loop makes affordable (say the N)
 
 
 def tolerance_section(
