@@ -19,7 +19,10 @@ def leftovers(folder: Path) -> list[str]:
     return [str(p) for p in folder.rglob("*") if p.name.endswith((".tmp", ".partial"))]
 
 
-SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.05", "--vary", "pixel_noise=0,0.3"]
+# 9 × 2 × 40 = 720 runs: two to three seconds on two workers through the compiled loop, long enough
+# for an interrupt to find runs still to make
+SWEEP = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.2:0.2:0.05", "--vary", "pixel_noise=0,0.3",
+         "--vary", "seed=" + ",".join(map(str, range(1, 41)))]  # fmt: skip
 
 
 @pytest.fixture(scope="module")
@@ -230,7 +233,7 @@ def test_workers_die_with_their_parent(tmp_path, executor, how):
 def test_a_second_sweep_on_the_same_folder_is_refused_at_once(tmp_path):
     """Two sweeps on one --out would make every run twice: the second is exit 2 naming the first's pid."""
     out = tmp_path / "sweep"
-    long = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.3:0.3:0.002", "--workers", "1", "--out", str(out)]
+    long = ["sweep", "paper-table2-rot", "--vary", "camera_error=-0.3:0.3:0.0002", "--workers", "1", "--out", str(out)]
     cmd = [sys.executable, "-m", "vservo_cli", *long]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
