@@ -4,9 +4,11 @@ on local processes (2 workers) and a 2-worker Dask local cluster.
 
 Run: python benchmarks/bench_tolerance.py   (the Dask row needs pip install 'vservo[dask]')
 Target (issue 36): ≥ 6 000 runs per minute per core on both paper tasks, ten times the 635 of the
-issue. Measured on the compiled kernels beside the pure-Python ones in the same run; BEFORE is what
-this script gave on the code of commit cf37b46 (this machine, 2026-12-25, best of three; 175 and 227
-in pure Python): the figure each row is read against.
+issue. Measured on the compiled kernels beside the pure-Python ones in the same run, and beside the
+per-run loop (`experiment.loop` without its compiled iterations, on the compiled kernels: what every
+feature-level run went through before `experiment.compiled_loop`), the design's runs one after the
+other in this process; BEFORE is what this script gave on the code of commit cf37b46 (this
+machine, 2026-12-25, best of three; 175 and 227 in pure Python).
 """
 
 import shutil
@@ -18,13 +20,17 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import kernels, on_both_paths, report
 
+from vservo_cli.experiment.loop import run
+from vservo_cli.experiment.scenario import load_scenario
 from vservo_cli.experiment.sweep.executors import execute
+from vservo_cli.experiment.sweep.jobs import Outcome
 from vservo_cli.experiment.sweep.store import ResultStore
 from vservo_cli.experiment.tolerance import SOURCES, make_task
 
 SAMPLES = 8  # 8 × (8 sources + 2) = 80 runs a task
 TARGET = 6000
 BEFORE = {"paper-table1 local 1": 506, "paper-table2-trans local 1": 684}
+COLUMNS = ["task", "executor", "workers", "runs", "per_minute_per_core", "python", "per_run_loop", "before", "target", "note"]
 SETUPS = (
     ("paper-table1", "local", 1),
     ("paper-table2-trans", "local", 1),
@@ -49,9 +55,18 @@ def timed(name: str, executor: str, workers: int) -> tuple[int, float]:
     return len(store.jobs), best
 
 
+def per_run_loop(name: str) -> float:
+    """The design's runs through the per-run loop, one after the other here: runs per minute."""
+    jobs = make_task(name, [], SAMPLES, 0, SOURCES).sobol_jobs()
+    t0 = time.perf_counter()
+    for job in jobs:
+        Outcome.of(run(load_scenario(job.scenario, params=job.params)))
+    return len(jobs) / ((time.perf_counter() - t0) / 60)
+
+
 def measure() -> dict[str, list]:
     make_task("paper-table2-trans", [], 1, 0, SOURCES)  # imports and first calls, not counted
-    out = {}
+    out = {f"{name} per-run": per_run_loop(name) for name in ("paper-table1", "paper-table2-trans")}
     for name, executor, workers in SETUPS:
         key = f"{name} {executor} {workers}"
         try:
@@ -68,10 +83,11 @@ def main() -> None:
         key = f"{name} {executor} {workers}"
         (n, per_core, note), (_, per_core_python, _) = here[key], python[key]
         before = BEFORE.get(key, "")
-        rows.append([name, executor, workers, n, per_core, per_core_python, before, f"≥ {TARGET}", note])
+        per_run = round(here[f"{name} per-run"]) if workers == 1 else ""
+        rows.append([name, executor, workers, n, per_core, per_core_python, per_run, before, f"≥ {TARGET}", note])
     report(
         "tolerance",
-        ["task", "executor", "workers", "runs", "per_minute_per_core", "python", "before", "target", "note"],
+        COLUMNS,
         rows,
         samples=SAMPLES,
         kernels=kernels(),
