@@ -24,7 +24,7 @@ from vservo_cli.sim.world import EDGE_ON_COS, MARGIN_PX, SHAPE_PX, SHAPE_RAD, Pr
 from vservo_cli.vision import pose
 
 STATUSES = (CONVERGED, MAX_ITERATIONS, TARGET_LOST, DIVERGED, JOINT_LIMIT)  # loop.c's LOOP_CONVERGED …
-DONE, PYTHON, DRAWS = 0, 1, 2  # what the kernel says
+DONE, DRAWS = 0, 2  # what the kernel says (1: the run handed back)
 IK_MODES = {None: 0, "ik_gantry6": 1, "ik_rov_arm6": 2}
 NOISE_MODES = {"gaussian": 1, "model": 2}
 FIRST_DRAWS = 200  # iterations' worth of the dots' normals drawn at first; more when the kernel asks
@@ -33,8 +33,7 @@ FIRST_DRAWS = 200  # iterations' worth of the dots' normals drawn at first; more
 def supported(world: World, servo: Servo) -> bool:
     """Whether the compiled loop runs this run's iterations (else the per-run loop does, as always)."""
     return (
-        kernels.compiled_loop() is not None
-        and centres(world, servo)
+        centres(world, servo)
         and not isinstance(servo.task, VelocityTask)
         and not servo.plan.segments
         and not servo.state.following
@@ -84,10 +83,9 @@ def iterate(sc, world: World, servo: Servo, first, result) -> str | None:
     if code != DONE:
         return None
     done = int(state[-2])
-    cut = _state_sizes(sc, world)
+    head = (2 + world.arm.model.delay_steps) * nq + 1  # read_state's q, applied, queue, then the head
     world.arm.q = state[: nq].copy()
-    world.head.pan, world.head.tilt = float(state[cut["head"]]), float(state[cut["head"] + 1])
-    servo.state.unreachable_iterations = 0
+    world.head.pan, world.head.tilt = float(state[head]), float(state[head + 1])
     series = result.series
     series.k.extend(range(done))
     series.q.extend(log[:done, :nq].copy())
@@ -165,12 +163,6 @@ def _constants(sc, world: World, servo: Servo) -> list:
 
 def _capacity(sc, world: World) -> int:
     return math.ceil(world.truth.latency / sc.dt) + 3
-
-
-def _state_sizes(sc, world: World) -> dict[str, int]:
-    """Where loop.c's read_state finds the head's angles (the one offset read back besides q)."""
-    nq, delay = world.robot.nq, world.arm.model.delay_steps
-    return {"head": 2 * nq + 1 + delay * nq}
 
 
 def _state(sc, world: World, servo: Servo) -> list:

@@ -120,11 +120,6 @@ class Layout:
     width_at_border: int
 
 
-def is_apriltag3(family: str) -> bool:
-    """Whether ``family`` (`core.target.TAG_FAMILIES`' name) is one of AprilTag 3's own."""
-    return family in NAMES
-
-
 @functools.lru_cache(maxsize=8)
 def detector(family: str):
     """The library's detector of ``family``: one thread, full resolution, its edges refined (the

@@ -47,7 +47,7 @@ def _detector(family: str, near: bool = False):
 def _detect(image: np.ndarray, family: str, near: bool) -> list[tuple[int, np.ndarray]]:
     """Each tag of ``family`` in ``image``: its id and its corners (4, 2), OpenCV's order, by
     OpenCV's detector or, for AprilTag 3's own families, the AprilTag library's."""
-    if apriltag3.is_apriltag3(family):
+    if family in APRILTAG3_FAMILIES:
         return apriltag3.detect(image, family)
     corners, ids, _ = _detector(family, near).detectMarkers(image)
     return [(int(i), np.asarray(q, dtype=float).reshape(4, 2)) for q, i in zip(corners, [] if ids is None else ids.ravel(), strict=True)]
@@ -56,7 +56,7 @@ def _detect(image: np.ndarray, family: str, near: bool) -> list[tuple[int, np.nd
 @functools.lru_cache(maxsize=32)
 def _span(family: str) -> int:
     """How many cells the detected square spans: its edges are refined within one cell each side."""
-    if apriltag3.is_apriltag3(family):
+    if family in APRILTAG3_FAMILIES:
         return apriltag3.layout(family).width_at_border
     return _detector(family).getDictionary().markerSize + 2
 

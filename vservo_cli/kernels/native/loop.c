@@ -116,18 +116,36 @@ static int read_state(double *s, Py_ssize_t n, const Run *r, State *st)
     return at == end && states_capacity(r) <= LOOP_MAX_STATES;
 }
 
-static void mul4(const double *A, const double *B, double *C) { matmul4(A, B, C); }
-
 static void head_pose(const Head *h, double pan, double tilt, double *M)
 {
     double a = h->scale[0] * pan + h->offset[0], b = h->scale[1] * tilt + h->offset[1];
     pantilt_core(h->pan_axis, a, h->pan_M_tilt, h->tilt_axis, b, h->tilt_M_c, M);
 }
 
-/* m_M_e of a chain at q */
-static void chain_pose(const double *chain, long n, const double *q, double *frames, double *M)
+/* the dots' centre of gravity, in pixels */
+static void centre_of(const double *uv, Py_ssize_t n, double centre[2])
 {
-    chain_frames_core(chain, n, q, frames, M);
+    centre[0] = centre[1] = 0.0;
+    for (Py_ssize_t i = 0; i < n; i++)
+        centre[0] += uv[2 * i], centre[1] += uv[2 * i + 1];
+    centre[0] /= (double)n, centre[1] /= (double)n;
+}
+
+/* Servo.head_rates: the rates that centre `centre` (pixels) through the believed head at pt_M_cc
+ * (its pan reading `pan`), the law's sum `total` advanced, eqs. (32)-(34); 0 when the head's least
+ * squares are needed */
+static int head_rates_of(const Run *r, const double centre[2], const double *pt_M_cc, double pan, double mu,
+                         double total[2], double rates[2])
+{
+    const Head *h = &r->believed_head;
+    double X[2], work[8];
+    normalize_core(centre, 1, r->believed_cam, 20, X, work);
+    double d = 1.0 + X[0] * X[0] + X[1] * X[1], err[2] = {X[1] / d, -X[0] / d}, omega[2];
+    total[0] += err[0], total[1] += err[1];
+    omega[0] = -r->pan_gain * err[0] - mu * total[0];
+    omega[1] = -r->pan_gain * err[1] - mu * total[1];
+    double a = h->scale[0] * pan + h->offset[0];
+    return head_rates_core(omega, pt_M_cc, a, h->pan_axis, h->pan_M_tilt, h->tilt_axis, h->scale[0], h->scale[1], rates);
 }
 
 /* cc_M_oc = pt_M_c(pan, tilt)⁻¹ pt_M_m m_M_e e_M_o, the truth */
@@ -136,9 +154,9 @@ static void true_c_M_o(const Run *r, const double *m_M_e, double pan, double til
     double pt_M_c[16], c_M_pt[16], a[16], b[16];
     head_pose(&r->true_head, pan, tilt, pt_M_c);
     rigid_inverse(pt_M_c, c_M_pt);
-    mul4(c_M_pt, r->true_pt_M_m, a);
-    mul4(a, m_M_e, b);
-    mul4(b, r->true_e_M_o, out);
+    matmul4(c_M_pt, r->true_pt_M_m, a);
+    matmul4(a, m_M_e, b);
+    matmul4(b, r->true_e_M_o, out);
 }
 
 typedef struct {
@@ -177,7 +195,7 @@ static int measure(const Run *r, State *st, double t, const double *draws, Py_ss
     }
 #undef STATE
     double m_M_e[16], c_M_o[16];
-    chain_pose(r->true_chain, r->n_true, q, frames, m_M_e);
+    chain_frames_core(r->true_chain, r->n_true, q, frames, m_M_e);
     true_c_M_o(r, m_M_e, pan, tilt, c_M_o);
     m->n = seen_core(r->xyz, r->normal, r->dots, c_M_o, r->true_cam, r->size, r->margin, r->min_cos, m->uv, m->rows);
     m->t = at, m->pan = pan, m->tilt = tilt;
@@ -326,9 +344,9 @@ static int servo_step(const Run *r, State *st, const Seen *m, int first, double 
     }
     double pt_M_cc[16], a[16], m_M_oc[16], m_M_ec[16], q[LOOP_MAX_Q];
     head_pose(&r->believed_head, m->pan, m->tilt, pt_M_cc);
-    mul4(r->m_M_pt, pt_M_cc, a);
-    mul4(a, c_M_o, m_M_oc); /* eq. (6) inverted */
-    mul4(m_M_oc, r->o_M_e, m_M_ec);
+    matmul4(r->m_M_pt, pt_M_cc, a);
+    matmul4(a, c_M_o, m_M_oc); /* eq. (6) inverted */
+    matmul4(m_M_oc, r->o_M_e, m_M_ec);
     int previous = st->has_q_hat[0] != 0.0; /* q̂ nearest the previous, else the operator's q0, else the middle */
     if (!joints(r, m_M_ec, previous ? st->q_hat : r->q0, previous || r->has_q0, q, work))
         return -2;
@@ -345,7 +363,7 @@ static int servo_step(const Run *r, State *st, const Seen *m, int first, double 
         twist[3 + i] = -gain * (fed[4 * i] * e[3] + fed[4 * i + 1] * e[4] + fed[4 * i + 2] * e[5]);
     /* eq. (9) at q̂: the effector's twist, then q̇ by damped least squares */
     double M[16], J[6 * LOOP_MAX_Q], Jl[6 * LOOP_MAX_Q], V[6], c[3], x[3];
-    chain_pose(r->believed_chain, r->n_believed, q, frames, M);
+    chain_frames_core(r->believed_chain, r->n_believed, q, frames, M);
     chain_jacobian_core(r->believed_chain, r->n_believed, frames, M, nq, Jl);
     for (long k = 0; k < nq; k++) /* LOCAL → LOCAL_WORLD_ALIGNED: both parts turned by m_R_e */
         for (int part = 0; part < 2; part++)
@@ -364,18 +382,9 @@ static int servo_step(const Run *r, State *st, const Seen *m, int first, double 
     rates[0] = rates[1] = 0.0;
     double total[2] = {st->total[0], st->total[1]};
     if (r->pantilt_control && m->n) {
-        double centre[2] = {0.0, 0.0}, X[2], nwork[8];
-        for (Py_ssize_t i = 0; i < m->n; i++)
-            centre[0] += m->uv[2 * i], centre[1] += m->uv[2 * i + 1];
-        centre[0] /= (double)m->n, centre[1] /= (double)m->n;
-        normalize_core(centre, 1, r->believed_cam, 20, X, nwork);
-        double d = 1.0 + X[0] * X[0] + X[1] * X[1], err[2] = {X[1] / d, -X[0] / d}, omega[2];
-        total[0] += err[0], total[1] += err[1];
-        omega[0] = -r->pan_gain * err[0] - r->pan_mu * total[0];
-        omega[1] = -r->pan_gain * err[1] - r->pan_mu * total[1];
-        double pan = r->believed_head.scale[0] * m->pan + r->believed_head.offset[0];
-        if (!head_rates_core(omega, pt_M_cc, pan, r->believed_head.pan_axis, r->believed_head.pan_M_tilt,
-                             r->believed_head.tilt_axis, r->believed_head.scale[0], r->believed_head.scale[1], rates))
+        double centre[2];
+        centre_of(m->uv, m->n, centre);
+        if (!head_rates_of(r, centre, pt_M_cc, m->pan, r->pan_mu, total, rates))
             return -2;
     }
     /* committed: the pose, q̂, the centring law's sum */
@@ -460,29 +469,22 @@ static int apply(const Run *r, State *st, const double *qdot, const double rates
  * without its integrator); 0 when the head's least squares are needed */
 static int centre_head(const Run *r, const double *q, double *head, long iterations, double *frames)
 {
-    double m_M_e[16], c_M_o[16], uv[2 * LOOP_MAX_DOTS], pt_M_c[16];
+    double m_M_e[16], c_M_o[16], uv[2 * LOOP_MAX_DOTS], pt_M_c[16], total[2] = {0.0, 0.0};
     Py_ssize_t rows[LOOP_MAX_DOTS];
-    const Head *h = &r->believed_head;
-    chain_pose(r->true_chain, r->n_true, q, frames, m_M_e);
+    chain_frames_core(r->true_chain, r->n_true, q, frames, m_M_e);
     for (long it = 0; it < iterations; it++) {
         true_c_M_o(r, m_M_e, head[0], head[1], c_M_o);
         Py_ssize_t n = seen_core(r->xyz, r->normal, r->dots, c_M_o, r->true_cam, r->size, r->margin, r->min_cos, uv,
                                  rows);
         if (n == 0)
             return 1;
-        double centre[2] = {0.0, 0.0}, X[2], work[8], rates[2];
-        for (Py_ssize_t i = 0; i < n; i++)
-            centre[0] += uv[2 * i], centre[1] += uv[2 * i + 1];
-        centre[0] /= (double)n, centre[1] /= (double)n;
+        double centre[2], rates[2];
+        centre_of(uv, n, centre);
         double du = centre[0] - r->believed_cam[3], dv = centre[1] - r->believed_cam[4];
         if (sqrt(du * du + dv * dv) < 0.2)
             return 1;
-        normalize_core(centre, 1, r->believed_cam, 20, X, work);
-        double d = 1.0 + X[0] * X[0] + X[1] * X[1], omega[2] = {-r->pan_gain * (X[1] / d), -r->pan_gain * (-X[0] / d)};
-        head_pose(h, head[0], head[1], pt_M_c);
-        double pan = h->scale[0] * head[0] + h->offset[0];
-        if (!head_rates_core(omega, pt_M_c, pan, h->pan_axis, h->pan_M_tilt, h->tilt_axis, h->scale[0], h->scale[1],
-                             rates))
+        head_pose(&r->believed_head, head[0], head[1], pt_M_c);
+        if (!head_rates_of(r, centre, pt_M_c, head[0], 0.0, total, rates)) /* the operator's law: no integrator */
             return 0;
         head_step(r, head, rates);
     }
@@ -577,8 +579,8 @@ static PyObject *k_feature_loop(PyObject *self, PyObject *const *args, Py_ssize_
         double *out = log.data + row * k, m_M_e[16];
         memcpy(out, q_before, nq * sizeof(double));
         out[nq] = st.head[0], out[nq + 1] = st.head[1];
-        chain_pose(r.true_chain, r.n_true, st.q, frames, m_M_e);
-        mul4(m_M_e, r.true_e_M_o, out + nq + 2);
+        chain_frames_core(r.true_chain, r.n_true, st.q, frames, m_M_e);
+        matmul4(m_M_e, r.true_e_M_o, out + nq + 2);
         true_c_M_o(&r, m_M_e, st.head[0], st.head[1], out + nq + 18);
         *st.k = (double)(k + 1);
         if (stepped == LOOP_CONVERGED + 100) {
