@@ -37,9 +37,19 @@ class ResultStore:
     def __post_init__(self):
         self.rows: dict[tuple[str, ...], Outcome] = {}
         self.read_cells: dict[tuple[str, ...], list[str]] = {}  # a row's key and extra cells, as read
-        self.written = -math.inf
+        self.lines: dict[tuple[str, ...], str] = {}  # a row's line of results.csv, made once
+        self.written, self.write_s = -math.inf, 0.0  # when results.csv was last rewritten, and how long it took
+        self._order: dict[tuple[str, ...], int] = {}  # a run's place in jobs
+        self._ids: dict[int, tuple[Job, tuple[str, ...]]] = {}  # the jobs' ids, by identity: worked out once
+        for i, j in enumerate(self.jobs):
+            self._register(i, j)
         if self.path.exists():
             self._read()
+
+    def _register(self, i: int, job: Job) -> None:
+        key = _canonical([job.cell(k) for k in self.keys])
+        self._order[key] = i
+        self._ids[id(job)] = (job, key)  # the job is held by jobs, so its identity is never reused
 
     def _read(self) -> None:
         try:
@@ -71,13 +81,15 @@ class ResultStore:
 
     def extend(self, jobs: list[Job]) -> None:
         """More runs to make (those it has already are not added twice)."""
-        known = {self._id(j) for j in self.jobs}
         for j in jobs:
-            if self._id(j) not in known:
-                known.add(self._id(j))
+            if self._id(j) not in self._order:
                 self.jobs.append(j)
+                self._register(len(self.jobs) - 1, j)
 
     def _id(self, job: Job) -> tuple[str, ...]:
+        known = self._ids.get(id(job))
+        if known is not None and known[0] is job:
+            return known[1]
         return _canonical([job.cell(k) for k in self.keys])
 
     def done(self, job: Job) -> bool:
@@ -87,31 +99,47 @@ class ResultStore:
         return self.rows[self._id(job)]
 
     def add(self, job: Job, outcome: Outcome) -> None:
-        """Keep a run's outcome; the file is rewritten at most every FLUSH_S seconds (and by flush)."""
-        self.rows[self._id(job)] = outcome
-        if time.monotonic() - self.written >= FLUSH_S:
+        """Keep a run's outcome; the file is rewritten at most every FLUSH_S seconds, and at most a
+        tenth of the time (a long table is rewritten less often), and by flush."""
+        key = self._id(job)
+        self.rows[key] = outcome
+        self.lines.pop(key, None)
+        if time.monotonic() - self.written >= max(FLUSH_S, 10 * self.write_s):
             self.flush()
 
     def flush(self) -> None:
+        start = time.monotonic()
         self._write()
         self.written = time.monotonic()
+        self.write_s = self.written - start
 
     def _write(self) -> None:
-        order = {self._id(j): i for i, j in enumerate(self.jobs)}
-        jobs = {self._id(j): j for j in self.jobs}
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        w.writerow([*self.keys, *self.extra, *OUTCOME])
-        for key, outcome in sorted(self.rows.items(), key=lambda kv: order.get(kv[0], len(order))):
-            cells, job = outcome.cells(), jobs.get(key)
-            if job is not None:
+        last = len(self.jobs)
+        order = sorted(self.rows, key=lambda key: self._order.get(key, last))
+        header = _line([*self.keys, *self.extra, *OUTCOME])
+        write_text(self.path, header + "".join(self._row_line(key) for key in order))
+
+    def _row_line(self, key: tuple[str, ...]) -> str:
+        """A row's line: its run's cells (as read, for a row of no run of this sweep), its outcome's."""
+        line = self.lines.get(key)
+        if line is None:
+            cells = self.rows[key].cells()
+            i = self._order.get(key)
+            if i is not None:
+                job = self.jobs[i]
                 head = [job.cell(k) for k in self.keys]
                 head += [job.cell(c) if c in job.labels or c in job.params else "" for c in self.extra]
             else:
                 head = self.read_cells[key]
-            w.writerow([*head, *(cells[k] for k in OUTCOME)])
-        write_text(self.path, buf.getvalue())
+            line = self.lines[key] = _line([*head, *(cells[k] for k in OUTCOME)])
+        return line
 
+
+def _line(cells: list[str]) -> str:
+    """One line of CSV."""
+    buf = io.StringIO()
+    csv.writer(buf, lineterminator="\n").writerow(cells)
+    return buf.getvalue()
 
 
 def _canonical(cells: list[str]) -> tuple[str, ...]:
