@@ -90,13 +90,37 @@ def test_the_plant_the_noise_and_the_filter_are_the_same(sets, handed_back):
     assert handed_back == [False] * 3
 
 
+@pytest.mark.parametrize("law", ["ibvs", "2.5d"])
+@pytest.mark.parametrize("name", ["paper-table1", "paper-table2-trans"])
+def test_ibvs_and_two_and_a_half_d_are_the_per_run_loops(name, law, backend, handed_back):
+    """The other laws on 50 draws of the report's "Which law?" design (its Saltelli draws, the law
+    set): IBVS towards the learnt image (paper-table1) or the believed target at the goal, 2½-D by
+    its reference point and rotation; the same outcomes through the kernel, none handed back."""
+    jobs = make_task(name, [f"law={law}"], 8, 0, SOURCES).sobol_jobs()[:50]
+    for job in jobs:
+        sc = load_scenario(job.scenario, params=job.params)
+        assert_same(Outcome.of(run(sc)), Outcome.of(run(sc, compiled=True)))
+    assert handed_back == ([False] * 50 if backend == "compiled" else [])
+
+
+@pytest.mark.parametrize("depth", ["desired", "mean"])
+def test_ibvss_other_depths_are_the_same(depth, handed_back):
+    """IBVS's interaction matrix at the desired depths, and the mean of the two matrices: three
+    seeds each, the same outcome, none handed back."""
+    if "compiled" not in kernels.available():
+        pytest.skip("the compiled kernels are not built")
+    with kernels.using("compiled"):
+        for seed in range(1, 4):
+            sc = load_scenario("paper-table2-trans", ["law=ibvs", f"servo.ibvs_depth={depth}", f"seed={seed}"])
+            assert_same(Outcome.of(run(sc)), Outcome.of(run(sc, compiled=True)))
+    assert handed_back == [False] * 3
+
+
 def test_what_it_does_not_do_runs_through_the_per_run_loop(handed_back):
-    """Rendered frames (the image pipeline), a velocity task, the IBVS law and tags: their iterations
-    never given to the kernel (the head's centring before them may be), each run as the per-run loop
-    makes it."""
+    """Rendered frames (the image pipeline), a velocity task and tags: their iterations never given
+    to the kernel (the head's centring before them may be), each run as the per-run loop makes it."""
     cases = [
         ("paper-velocity-rectangle", ["max_iterations=60"], False),
-        ("paper-table2-trans", ["law=ibvs", "max_iterations=60"], False),
         ("paper-table2-trans-tags", ["max_iterations=60"], False),
         ("paper-table2-trans", ["max_iterations=8"], True),
     ]

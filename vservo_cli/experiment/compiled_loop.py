@@ -1,6 +1,6 @@
 """The feature-level loop's iterations in one compiled call (`kernels/native/loop.c`), where a run is
-of the kind it does: projected dots (no tags, no housing), the position-based law towards goals
-(no velocity segments), the arm's q estimated, its model a serial chain. `iterate` packs the
+of the kind it does: projected dots (no tags, no housing), the position-based law, IBVS or 2½-D
+towards goals (no velocity segments), the arm's q estimated, its model a serial chain. `iterate` packs the
 world's and the servo's state as `experiment.loop._iterate` leaves them after the start, runs the
 kernel, and puts back what the judge reads; it returns None where the kernel hands the run back
 (a pose to start again from scratch, an inverse model's restarts, …): the caller then runs it
@@ -16,7 +16,16 @@ from vservo_cli import kernels
 from vservo_cli.control.laws import CentringLaw
 from vservo_cli.control.params import VelocityTask
 from vservo_cli.control.servo import Servo
-from vservo_cli.core.names import CONVERGED, DIVERGED, JOINT_LIMIT, MAX_ITERATIONS, PBVS, TARGET_LOST
+from vservo_cli.core.names import (
+    CONVERGED,
+    DIVERGED,
+    HYBRID,
+    IBVS,
+    JOINT_LIMIT,
+    MAX_ITERATIONS,
+    PBVS,
+    TARGET_LOST,
+)
 from vservo_cli.robot.head import PanTilt
 from vservo_cli.robot.ik import CLOSED_FORMS
 from vservo_cli.sim import centroid_noise
@@ -27,6 +36,8 @@ STATUSES = (CONVERGED, MAX_ITERATIONS, TARGET_LOST, DIVERGED, JOINT_LIMIT)  # lo
 DONE, DRAWS = 0, 2  # what the kernel says (1: the run handed back)
 IK_MODES = {None: 0, "ik_gantry6": 1, "ik_rov_arm6": 2}
 NOISE_MODES = {"gaussian": 1, "model": 2}
+LAW_CODES = {PBVS: 0, IBVS: 1, HYBRID: 2}
+DEPTH_CODES = {"current": 0, "desired": 1, "mean": 2}  # control.ibvs.Depth
 FIRST_DRAWS = 200  # iterations' worth of the dots' normals drawn at first; more when the kernel asks
 
 
@@ -51,7 +62,8 @@ def centres(world: World, servo: Servo) -> bool:
         and truth.camera.housing is None
         and belief.camera.housing is None
         and tuple(belief.target.ids) == tuple(target.ids)
-        and servo.law == PBVS
+        and servo.law in LAW_CODES
+        and servo.ibvs_depth in DEPTH_CODES
         and truth.robot.chain is not None
         and belief.robot.chain is not None
         and belief.robot.nq == truth.robot.nq
@@ -114,16 +126,23 @@ _PACKED: "weakref.WeakKeyDictionary[World, tuple[np.ndarray, int]]" = weakref.We
 
 def _packed(sc, world: World, servo: Servo, goals: bool) -> np.ndarray:
     """loop.c's constants of this run, packed once (the head is centred once or twice before the
-    loop): without the goals before the servo has planned them, then with them at the end."""
+    loop): without the plan before the servo has made it, then with it at the end — the goals
+    (m_M_od each), the head's pose pt_M_ci, the goals in F_ci, and each dot's learnt point in F_ci
+    (an image to reach: 1, x, y, z; else 0s)."""
+    dots = len(world.target.ids)
     if world not in _PACKED:
         parts = _constants(sc, world, servo)
         at = sum(np.size(x) for x in parts[: next(i for i, x in enumerate(parts) if x is GOALS)])
         _PACKED[world] = (_flat([0.0 if x is GOALS else x for x in parts]), at)
     p, at = _PACKED[world]
     if not goals:
-        return p
-    p = np.concatenate([p, np.ravel(servo.plan.goals)])
-    p[at] = len(servo.plan.goals)
+        return np.concatenate([p, np.zeros(16 + 4 * dots)])
+    plan, learnt = servo.plan, np.zeros((dots, 4))
+    for k, i in enumerate(servo.belief.target.ids):
+        if int(i) in servo._learnt:
+            learnt[k] = [1.0, *servo._learnt[int(i)]]
+    p = np.concatenate([p, np.ravel(plan.goals), np.ravel(plan.pt_M_ci), np.ravel(plan.ci_goals), np.ravel(learnt)])
+    p[at] = len(plan.goals)
     return p
 
 
@@ -153,10 +172,10 @@ def _constants(sc, world: World, servo: Servo) -> list:
         gains.at_zero, gains.at_infinity, gains.slope_at_zero, gains.pantilt, gains.pantilt_mu,
         servo.convergence.translation_mm, servo.convergence.rotation_deg, servo.convergence.iterations,
         servo.filter_frames, servo.pantilt_control, IK_MODES[closed], 1.0, GOALS,
-        pose._RANK_TOL, pose._RESTART_RMS_PX, 1e-10, 100,
+        pose._RANK_TOL, pose._RESTART_RMS_PX, 1e-10, 100, LAW_CODES[servo.law], DEPTH_CODES[servo.ibvs_depth],
         world.arm.lower, world.arm.upper, world.arm.gains,
         robot.lower, robot.upper, lower, upper, robot.turn, robot.continuous, robot.middle, servo.q0,
-        world.target.xyz, world.target.normal, world.target.discs, belief.target.xyz,
+        world.target.xyz, world.target.normal, world.target.discs, belief.target.xyz, belief.target.xyz.mean(axis=0),
         centroid_noise.load().kernel_parameters, true_robot.chain.packed, robot.chain.packed,
     ]  # fmt: skip  (then the goals, m_M_od each: `_packed`)
 

@@ -13,7 +13,7 @@ from vservo_cli.reporting.markdown import LAWS_HEADING
 from vservo_cli.reporting.paper import CALIBRATION_ROWS, TABLE1, TABLE2, row_params
 from vservo_cli.reporting.tolerance import TOLERANCE_TARGET, TOLERANCE_TASKS, ranking
 
-LAW_SAMPLES = 64  # the laws' Saltelli designs: IBVS and 2½-D run through the per-run loop, not the compiled one
+LAW_SAMPLES = 64  # the laws' Saltelli designs, fixed (the tolerance study's grow until every ST is resolved; these do not)
 LAW_RUNS = 20  # feature-level runs a row and law, by default: its count within the target has an interval
 LAW_SEEDS = 30_000  # their seeds: shared by the laws and the rows run for run (common random numbers),
 # none shared with another block of the report

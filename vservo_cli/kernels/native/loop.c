@@ -2,8 +2,9 @@
  * iteration in one call: the world measures (its latency interpolated, the dots seen and what the
  * tracker adds to them), the servo steps (the warm pose, the inverse geometric model, the position
  * law (5) with the final-pose filter, eq. (9), the head's rates (32)-(34), the stopping rule), the
- * plant applies. Every piece is the kernel the per-run loop calls; the per-run loop (Python over the
- * same kernels) is the reference, and the parity tests hold the two together.
+ * plant applies. The law is the paper's position-based one, or IBVS or 2½-D (control.ibvs,
+ * control.hybrid). Every piece is the kernel the per-run loop calls; the per-run loop (Python over
+ * the same kernels) is the reference, and the parity tests hold the two together.
  *
  * What this loop does not do it hands back (LOOP_PYTHON) before changing anything of that
  * iteration — a warm pose to start again from scratch, an inverse model that needs its restarts or
@@ -23,6 +24,8 @@ enum { LOOP_DONE = 0, LOOP_PYTHON = 1, LOOP_DRAWS = 2 };
 enum { LOOP_CONVERGED = 0, LOOP_MAX_ITERATIONS = 1, LOOP_TARGET_LOST = 2, LOOP_DIVERGED = 3, LOOP_JOINT_LIMIT = 4 };
 enum { IK_CHAIN = 0, IK_GANTRY6 = 1, IK_ROV_ARM6 = 2 };
 enum { NOISE_NONE = 0, NOISE_GAUSSIAN = 1, NOISE_MODEL = 2 };
+enum { LAW_PBVS = 0, LAW_IBVS = 1, LAW_HYBRID = 2 };
+enum { DEPTH_CURRENT = 0, DEPTH_DESIRED = 1, DEPTH_MEAN = 2 }; /* control.ibvs.Depth */
 enum { LOOP_MAX_DOTS = 256, LOOP_MAX_Q = 16, LOOP_MAX_WINDOW = 256, LOOP_MAX_STATES = 64 };
 
 static const double DIVERGED_MM = 5e3, SLOW = 3.0, WELL_CONDITIONED = 1e-4, CROWDED = 1e-2;
@@ -40,10 +43,11 @@ typedef struct {
     double at_zero, at_infinity, slope, pan_gain, pan_mu, translation_mm, rotation_deg;
     long window, filter_frames, pantilt_control;
     double rank_tol, restart_rms, ik_tol;
-    long ik_iterations;
+    long ik_iterations, law, depth;
     const double *lower, *upper, *gains;                                       /* the true arm */
     const double *b_lower, *b_upper, *search_lower, *search_upper, *turn, *continuous, *middle, *q0;
-    const double *xyz, *normal, *discs, *b_xyz, *goal, *noise, *true_chain, *believed_chain;
+    const double *xyz, *normal, *discs, *b_xyz, *o_P_r, *goal, *noise, *true_chain, *believed_chain;
+    const double *pt_M_ci, *ci_goal, *learnt; /* the plan's head pose and goals in F_ci; the learnt dots (flag, F_ci) */
 } Run;
 
 typedef struct {
@@ -84,19 +88,22 @@ static int read_run(const double *p, Py_ssize_t n, Run *r)
     r->translation_mm = *at++, r->rotation_deg = *at++, r->window = (long)*at++, r->filter_frames = (long)*at++;
     r->pantilt_control = (long)*at++, r->ik_mode = (long)*at++, r->has_q0 = (long)*at++, r->goals = (long)*at++;
     r->rank_tol = *at++, r->restart_rms = *at++, r->ik_tol = *at++, r->ik_iterations = (long)*at++;
+    r->law = (long)*at++, r->depth = (long)*at++;
     long nq = r->nq, dots = r->dots;
     if (at > end || nq < 1 || nq > LOOP_MAX_Q || dots < 1 || dots > LOOP_MAX_DOTS || r->window < 1 ||
-        r->window > LOOP_MAX_WINDOW || r->filter_frames < 1 || r->filter_frames > LOOP_MAX_WINDOW || r->goals < 0)
+        r->window > LOOP_MAX_WINDOW || r->filter_frames < 1 || r->filter_frames > LOOP_MAX_WINDOW || r->goals < 0 ||
+        r->law < LAW_PBVS || r->law > LAW_HYBRID || r->depth < DEPTH_CURRENT || r->depth > DEPTH_MEAN)
         return 0;
     r->lower = next_field(&at, nq), r->upper = next_field(&at, nq), r->gains = next_field(&at, nq);
     r->b_lower = next_field(&at, nq), r->b_upper = next_field(&at, nq), r->search_lower = next_field(&at, nq);
     r->search_upper = next_field(&at, nq), r->turn = next_field(&at, nq), r->continuous = next_field(&at, nq);
     r->middle = next_field(&at, nq), r->q0 = next_field(&at, nq);
     r->xyz = next_field(&at, 3 * dots), r->normal = next_field(&at, 3 * dots), r->discs = next_field(&at, 7 * dots);
-    r->b_xyz = next_field(&at, 3 * dots), r->noise = next_field(&at, NOISE_SIZE);
+    r->b_xyz = next_field(&at, 3 * dots), r->o_P_r = next_field(&at, 3), r->noise = next_field(&at, NOISE_SIZE);
     r->true_chain = next_field(&at, 16 + CHAIN_JOINT * r->n_true);
     r->believed_chain = next_field(&at, 16 + CHAIN_JOINT * r->n_believed);
     r->goal = next_field(&at, 16 * r->goals);
+    r->pt_M_ci = next_field(&at, 16), r->ci_goal = next_field(&at, 16 * r->goals), r->learnt = next_field(&at, 4 * dots);
     return at == end && r->n_true <= CHAIN_MAX && r->n_believed <= CHAIN_MAX;
 }
 
@@ -284,6 +291,155 @@ static void filtered(const Run *r, State *st, const double *m_M_oc, double *out)
     }
 }
 
+/* x (n ≤ 6) minimising |A x − b| for A (m×n, row-major, m ≥ n) by Householder's QR, A and b
+ * overwritten: numpy.linalg.lstsq where A has full rank; 0 where its rank is short (there lstsq's
+ * minimum-norm solution is the per-run loop's) */
+static int least_squares(double *A, double *b, long m, int n, double *x)
+{
+    double diag[6], largest = 0.0;
+    if (m < n)
+        return 0;
+    for (int k = 0; k < n; k++) {
+        double norm = 0.0;
+        for (long i = k; i < m; i++)
+            norm += A[n * i + k] * A[n * i + k];
+        norm = sqrt(norm);
+        if (norm == 0.0)
+            return 0;
+        double alpha = A[n * k + k] > 0 ? -norm : norm, vv = 0.0;
+        A[n * k + k] -= alpha; /* v = a_k − α e_k, in column k from row k */
+        for (long i = k; i < m; i++)
+            vv += A[n * i + k] * A[n * i + k];
+        for (int j = k + 1; j <= n; j++) { /* H = I − 2 v vᵀ / vᵀv on the columns after k, then on b */
+            double dot = 0.0;
+            for (long i = k; i < m; i++)
+                dot += A[n * i + k] * (j < n ? A[n * i + j] : b[i]);
+            dot *= 2.0 / vv;
+            for (long i = k; i < m; i++)
+                if (j < n)
+                    A[n * i + j] -= dot * A[n * i + k];
+                else
+                    b[i] -= dot * A[n * i + k];
+        }
+        diag[k] = alpha, largest = fabs(alpha) > largest ? fabs(alpha) : largest;
+    }
+    for (int k = n - 1; k >= 0; k--) { /* R x = (Qᵀ b)[:n] */
+        if (fabs(diag[k]) <= 1e-12 * largest)
+            return 0;
+        double sum = b[k];
+        for (int j = k + 1; j < n; j++)
+            sum -= A[n * k + j] * x[j];
+        x[k] = sum / diag[k];
+    }
+    return 1;
+}
+
+/* a point's two rows of control.ibvs.point_interaction at normalised (x, y), depth Z, added
+ * `weight` times to L (2×6) */
+static void add_point_rows(double x, double y, double Z, double weight, double *L)
+{
+    double inv = 1.0 / Z;
+    double rows[12] = {-inv, 0.0, x * inv, x * y, -(1 + x * x), y, 0.0, -inv, y * inv, 1 + y * y, -x * y, -x};
+    for (int i = 0; i < 12; i++)
+        L[i] += weight * rows[i];
+}
+
+/* P = M p (M 4×4, p a point) */
+static void transform_point(const double *M, const double *p, double P[3])
+{
+    for (int i = 0; i < 3; i++)
+        P[i] = M[4 * i] * p[0] + M[4 * i + 1] * p[1] + M[4 * i + 2] * p[2] + M[4 * i + 3];
+}
+
+/* Servo._feature_law: IBVS (control.ibvs) or 2½-D (control.hybrid) towards the goal, from the pose
+ * c_M_o and the dots seen m: the target's twist in F_m (twist); 0 where the per-run loop is needed */
+static int feature_law(const Run *r, const State *st, const Seen *m, const double *c_M_o, const double *pt_M_cc,
+                       double gain, double twist[6])
+{
+    double cc_M_pt[16], cc_M_ci[16], cc_M_od[16], v_w[6];
+    long goal = (long)st->goal[0];
+    rigid_inverse(pt_M_cc, cc_M_pt);
+    matmul4(cc_M_pt, r->pt_M_ci, cc_M_ci);
+    matmul4(cc_M_ci, r->ci_goal + 16 * goal, cc_M_od); /* (10): the goal as the current camera sees it */
+    if (r->law == LAW_HYBRID) {
+        double P[3], D[3], e[6], R[9], L[36] = {0}, Lw[9];
+        transform_point(c_M_o, r->o_P_r, P);
+        transform_point(cc_M_od, r->o_P_r, D);
+        e[0] = P[0] / P[2] - D[0] / D[2], e[1] = P[1] / P[2] - D[1] / D[2], e[2] = log(P[2] / D[2]);
+        for (int i = 0; i < 3; i++) /* c_R_o c_R_odᵀ */
+            for (int j = 0; j < 3; j++)
+                R[3 * i + j] = c_M_o[4 * i] * cc_M_od[4 * j] + c_M_o[4 * i + 1] * cc_M_od[4 * j + 1] +
+                               c_M_o[4 * i + 2] * cc_M_od[4 * j + 2];
+        thetau(R, e + 3);
+        double X = P[0], Y = P[1], Z = P[2];
+        double A[9] = {1.0 / Z, 0.0, -X / Z / Z, 0.0, 1.0 / Z, -Y / Z / Z, 0.0, 0.0, 1.0 / Z};
+        double S[9] = {0.0, -Z, Y, Z, 0.0, -X, -Y, X, 0.0}; /* skew(P) */
+        L_omega(e + 3, Lw);
+        for (int i = 0; i < 3; i++)
+            for (int j = 0; j < 3; j++) {
+                L[6 * i + j] = A[3 * i + j];
+                L[6 * i + 3 + j] = -(A[3 * i] * S[j] + A[3 * i + 1] * S[3 + j] + A[3 * i + 2] * S[6 + j]);
+                L[6 * (3 + i) + 3 + j] = Lw[3 * i + j];
+            }
+        memcpy(v_w, e, sizeof v_w);
+        if (solve(L, v_w, 6) < 0)
+            return 0;
+        for (int i = 0; i < 6; i++)
+            v_w[i] *= -gain;
+    } else {
+        double L[2 * LOOP_MAX_DOTS * 6];
+        double s[2 * LOOP_MAX_DOTS], e[2 * LOOP_MAX_DOTS], work[4 * LOOP_MAX_DOTS];
+        int learnt = 0;
+        for (long k = 0; k < r->dots && goal == 0; k++)
+            learnt = learnt || r->learnt[4 * k] != 0.0;
+        normalize_core(m->uv, m->n, r->believed_cam, 20, s, work);
+        long kept = 0;
+        for (Py_ssize_t i = 0; i < m->n; i++) {
+            const double *o_P = r->b_xyz + 3 * m->rows[i];
+            double D[3];
+            if (learnt) { /* the learnt dots carried by the head's motion since */
+                if (r->learnt[4 * m->rows[i]] == 0.0)
+                    continue;
+                transform_point(cc_M_ci, r->learnt + 4 * m->rows[i] + 1, D);
+            } else {
+                transform_point(cc_M_od, o_P, D);
+            }
+            double x = s[2 * i], y = s[2 * i + 1], xd = D[0] / D[2], yd = D[1] / D[2];
+            double Z = c_M_o[8] * o_P[0] + c_M_o[9] * o_P[1] + c_M_o[10] * o_P[2] + c_M_o[11];
+            double *rows = L + 12 * kept;
+            memset(rows, 0, 12 * sizeof(double));
+            if (r->depth == DEPTH_CURRENT)
+                add_point_rows(x, y, Z, 1.0, rows);
+            else if (r->depth == DEPTH_DESIRED)
+                add_point_rows(xd, yd, D[2], 1.0, rows);
+            else
+                add_point_rows(x, y, Z, 0.5, rows), add_point_rows(xd, yd, D[2], 0.5, rows);
+            e[2 * kept] = x - xd, e[2 * kept + 1] = y - yd;
+            kept++;
+        }
+        if (!least_squares(L, e, 2 * kept, 6, v_w))
+            return 0;
+        for (int i = 0; i < 6; i++)
+            v_w[i] *= gain;
+    }
+    /* about the target's origin, V = v + ω × c_T_o, then in F_m */
+    double V[6], m_R_cc[9];
+    const double *w = v_w + 3;
+    V[0] = v_w[0] + (w[1] * c_M_o[11] - w[2] * c_M_o[7]);
+    V[1] = v_w[1] + (w[2] * c_M_o[3] - w[0] * c_M_o[11]);
+    V[2] = v_w[2] + (w[0] * c_M_o[7] - w[1] * c_M_o[3]);
+    V[3] = w[0], V[4] = w[1], V[5] = w[2];
+    for (int i = 0; i < 3; i++)
+        for (int j = 0; j < 3; j++)
+            m_R_cc[3 * i + j] = r->m_M_pt[4 * i] * pt_M_cc[j] + r->m_M_pt[4 * i + 1] * pt_M_cc[4 + j] +
+                                r->m_M_pt[4 * i + 2] * pt_M_cc[8 + j];
+    for (int part = 0; part < 2; part++)
+        for (int i = 0; i < 3; i++)
+            twist[3 * part + i] = m_R_cc[3 * i] * V[3 * part] + m_R_cc[3 * i + 1] * V[3 * part + 1] +
+                                  m_R_cc[3 * i + 2] * V[3 * part + 2];
+    return 1;
+}
+
 /* robot.ik.ik on the believed arm, without its restarts and its search about a singularity: q̂ into q;
  * 1 solved, 0 when the per-run loop's longer paths are needed */
 static int joints(const Run *r, const double *m_M_e, const double *near, int has_near, double *q, double *work)
@@ -350,17 +506,25 @@ static int servo_step(const Run *r, State *st, const Seen *m, int first, double 
     int previous = st->has_q_hat[0] != 0.0; /* q̂ nearest the previous, else the operator's q0, else the middle */
     if (!joints(r, m_M_ec, previous ? st->q_hat : r->q0, previous || r->has_q0, q, work))
         return -2;
-    /* the law: the filtered pose, eq. (5) */
+    /* the law: eq. (5) on the filtered pose, or IBVS or 2½-D; the error P − P_d judged either way */
     double fed[16], e[6], twist[6];
     const double *m_M_od = r->goal + 16 * (long)st->goal[0];
-    filtered(r, st, m_M_oc, fed);
+    if (r->law == LAW_PBVS)
+        filtered(r, st, m_M_oc, fed);
+    else
+        memcpy(fed, m_M_oc, sizeof fed);
     feature_error(fed, m_M_od, e);
     double gain = adaptive_gain(r, sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2] + e[3] * e[3] + e[4] * e[4] +
                                         e[5] * e[5]));
-    for (int i = 0; i < 3; i++)
-        twist[i] = -gain * e[i];
-    for (int i = 0; i < 3; i++)
-        twist[3 + i] = -gain * (fed[4 * i] * e[3] + fed[4 * i + 1] * e[4] + fed[4 * i + 2] * e[5]);
+    if (r->law != LAW_PBVS) {
+        if (!feature_law(r, st, m, c_M_o, pt_M_cc, gain, twist))
+            return -2;
+    } else {
+        for (int i = 0; i < 3; i++)
+            twist[i] = -gain * e[i];
+        for (int i = 0; i < 3; i++)
+            twist[3 + i] = -gain * (fed[4 * i] * e[3] + fed[4 * i + 1] * e[4] + fed[4 * i + 2] * e[5]);
+    }
     /* eq. (9) at q̂: the effector's twist, then q̇ by damped least squares */
     double M[16], J[6 * LOOP_MAX_Q], Jl[6 * LOOP_MAX_Q], V[6], c[3], x[3];
     chain_frames_core(r->believed_chain, r->n_believed, q, frames, M);
