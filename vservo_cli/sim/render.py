@@ -93,6 +93,18 @@ def _texture(shape: tuple[int, int], seed: int) -> np.ndarray:
     return texture
 
 
+@lru_cache(maxsize=4)
+def _backdrop(shape: tuple[int, int], level: float, texture: float, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
+    """The scene without the target (the grey ``level`` and ``texture`` times the texture of
+    ``seed``), and that texture alone (None when there is none): read-only, shared by every frame."""
+    scaled = texture * _texture(shape, seed) if texture else None
+    image = scaled + np.float32(level) if scaled is not None else np.full(shape, level, np.float32)
+    for a in (image, scaled):
+        if a is not None:
+            a.flags.writeable = False
+    return image, scaled
+
+
 def _patch(polygons: list[np.ndarray], W: int, H: int, margin: int = 2) -> tuple[int, int, int, int]:
     """The pixels (x0, y0, x1, y1), x1 and y1 excluded, that the polygons may touch, in the image."""
     if not polygons:
@@ -135,7 +147,8 @@ def _as_shot(image: np.ndarray, options: RenderOptions) -> np.ndarray:
 
     if options.blur > 0:
         image = cv2.GaussianBlur(image, (0, 0), options.blur)
-    image = options.gain * image + options.offset
+    if (options.gain, options.offset) != (1.0, 0.0):  # two passes over the image, for nothing when 1 and 0
+        image = options.gain * image + options.offset
     if options.noise > 0:
         return _with_noise(image, options.noise, options.seed)
     np.clip(np.rint(image, out=image), 0, 255, out=image)
@@ -272,7 +285,9 @@ def _scene(outlines: list, W: int, H: int, options: RenderOptions) -> np.ndarray
     f = options.supersample
     x0, y0, x1, y1 = _patch([back for back, _ in outlines], W, H)
     canvas = np.full(((y1 - y0) * f, (x1 - x0) * f), options.scene, np.float32)
-    texture = options.texture * _texture((H, W), options.texture_seed) if options.texture else None
+    block = np.full((f, f), options.scene, np.float32)
+    level = float(cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0])  # a plain block, resampled
+    backdrop, texture = _backdrop((H, W), level, options.texture, options.texture_seed)
     if texture is not None and x1 > x0 and y1 > y0:
         canvas += cv2.resize(texture[y0:y1, x0:x1], ((x1 - x0) * f, (y1 - y0) * f))
     shift = np.array([x0 * f, y0 * f], dtype=np.int64) << _SHIFT
@@ -282,10 +297,7 @@ def _scene(outlines: list, W: int, H: int, options: RenderOptions) -> np.ndarray
             cv2.fillPoly(canvas, [pts], float(level), lineType=cv2.LINE_8, shift=_SHIFT)
     if (x0, y0, x1, y1) == (0, 0, W, H):
         return cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)
-    block = np.full((f, f), options.scene, np.float32)
-    image = np.full((H, W), cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0], np.float32)
-    if texture is not None:
-        image += texture
+    image = backdrop.copy()
     if x1 > x0 and y1 > y0:
         image[y0:y1, x0:x1] = cv2.resize(canvas, (x1 - x0, y1 - y0), interpolation=cv2.INTER_AREA)
     return image
