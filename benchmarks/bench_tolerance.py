@@ -1,6 +1,7 @@
 """Tolerance-study throughput: runs per minute per core of the Saltelli design (every source drawn,
-each run its own noise) on paper-table1 and paper-table2-trans, one process; and paper-table2-trans's
-on local processes (2 workers) and a 2-worker Dask local cluster.
+each run its own noise) on paper-table1 and paper-table2-trans, one process, under the paper's law and
+under IBVS and 2½-D (paper-table1); and paper-table2-trans's on local processes (2 workers) and a
+2-worker Dask local cluster.
 
 Run: python benchmarks/bench_tolerance.py   (the Dask row needs pip install 'vservo[dask]')
 Target (issue 36): ≥ 6 000 runs per minute per core on both paper tasks, ten times the 635 of the
@@ -31,19 +32,25 @@ SAMPLES = 8  # 8 × (8 sources + 2) = 80 runs a task
 TARGET = 6000
 BEFORE = {"paper-table1 local 1": 506, "paper-table2-trans local 1": 684}
 COLUMNS = ["task", "executor", "workers", "runs", "per_minute_per_core", "python", "per_run_loop", "before", "target", "note"]
-SETUPS = (
-    ("paper-table1", "local", 1),
-    ("paper-table2-trans", "local", 1),
-    ("paper-table2-trans", "local", 2),
-    ("paper-table2-trans", "dask", 2),
+SETUPS = (  # task, its --set values, executor, workers
+    ("paper-table1", [], "local", 1),
+    ("paper-table2-trans", [], "local", 1),
+    ("paper-table1", ["law=ibvs"], "local", 1),
+    ("paper-table1", ["law=2.5d"], "local", 1),
+    ("paper-table2-trans", [], "local", 2),
+    ("paper-table2-trans", [], "dask", 2),
 )
 
 
-def timed(name: str, executor: str, workers: int) -> tuple[int, float]:
+def label(name: str, sets: list[str]) -> str:
+    return " ".join([name, *sets])
+
+
+def timed(name: str, sets: list[str], executor: str, workers: int) -> tuple[int, float]:
     """The design's runs and their rate per core, the best of three (one only on several workers)."""
     best = 0.0
     for _ in range(3 if workers == 1 else 1):
-        task = make_task(name, [], SAMPLES, 0, SOURCES)
+        task = make_task(name, sets, SAMPLES, 0, SOURCES)
         folder = Path(tempfile.mkdtemp())
         try:
             store = ResultStore(folder / "results.csv", ["task", "sample"], task.sobol_jobs())
@@ -55,9 +62,9 @@ def timed(name: str, executor: str, workers: int) -> tuple[int, float]:
     return len(store.jobs), best
 
 
-def per_run_loop(name: str) -> float:
+def per_run_loop(name: str, sets: list[str]) -> float:
     """The design's runs through the per-run loop, one after the other here: runs per minute."""
-    jobs = make_task(name, [], SAMPLES, 0, SOURCES).sobol_jobs()
+    jobs = make_task(name, sets, SAMPLES, 0, SOURCES).sobol_jobs()
     t0 = time.perf_counter()
     for job in jobs:
         Outcome.of(run(load_scenario(job.scenario, params=job.params)))
@@ -66,11 +73,11 @@ def per_run_loop(name: str) -> float:
 
 def measure() -> dict[str, list]:
     make_task("paper-table2-trans", [], 1, 0, SOURCES)  # imports and first calls, not counted
-    out = {f"{name} per-run": per_run_loop(name) for name in ("paper-table1", "paper-table2-trans")}
-    for name, executor, workers in SETUPS:
-        key = f"{name} {executor} {workers}"
+    out = {f"{label(name, sets)} per-run": per_run_loop(name, sets) for name, sets, _, w in SETUPS if w == 1}
+    for name, sets, executor, workers in SETUPS:
+        key = f"{label(name, sets)} {executor} {workers}"
         try:
-            out[key] = [*timed(name, executor, workers), ""]
+            out[key] = [*timed(name, sets, executor, workers), ""]
         except Exception as e:  # Dask absent: the row says so
             out[key] = [0, float("nan"), type(e).__name__]
     return out
@@ -79,12 +86,13 @@ def measure() -> dict[str, list]:
 def main() -> None:
     here, python = on_both_paths(__file__, measure)
     rows = []
-    for name, executor, workers in SETUPS:
-        key = f"{name} {executor} {workers}"
+    for name, sets, executor, workers in SETUPS:
+        key = f"{label(name, sets)} {executor} {workers}"
         (n, per_core, note), (_, per_core_python, _) = here[key], python[key]
         before = BEFORE.get(key, "")
-        per_run = round(here[f"{name} per-run"]) if workers == 1 else ""
-        rows.append([name, executor, workers, n, per_core, per_core_python, per_run, before, f"≥ {TARGET}", note])
+        per_run = round(here[f"{label(name, sets)} per-run"]) if workers == 1 else ""
+        target = f"≥ {TARGET}" if not sets else ""
+        rows.append([label(name, sets), executor, workers, n, per_core, per_core_python, per_run, before, target, note])
     report(
         "tolerance",
         COLUMNS,
