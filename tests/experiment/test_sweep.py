@@ -195,3 +195,31 @@ def test_a_results_table_of_an_older_vservo_resumes(tmp_path):
     assert header.endswith(",missed_frames,mistaken_features," + ",".join([*PATH, *true]))
     assert row.endswith("," * (2 + len(PATH) + len(true)))
     assert math.isnan(store.outcome(job).path.retreat_mm) and store.outcome(job).true_achieved is None
+
+
+def test_a_row_read_back_takes_its_runs_cells_once_the_run_joins(tmp_path):
+    """A row read from results.csv with no run of the sweep behind it is written back as read (its
+    value as written, 0.00001, its label); once a run of that key joins (a design grown), the row
+    is written with the run's cells (1e-05, the run's label), not the line kept from before."""
+    from vservo_cli.experiment.sweep.jobs import Job, Outcome
+    from vservo_cli.experiment.sweep.store import ResultStore
+
+    outcome = Outcome("converged", True, 3, (1.0,) * 6, (2.0,) * 6)
+    path, keys = tmp_path / "results.csv", ["task", "sample", "x"]
+    first = Job("s", {"x": 1e-05}, labels={"task": "t", "sample": "s1", "draws": "old"})
+    store = ResultStore(path, keys, [first], ["draws"])
+    store.add(first, outcome)
+    store.flush()
+    path.write_text(path.read_text().replace("1e-05", "0.00001"))
+    other = Job("s", {"x": 2.0}, labels={"task": "t", "sample": "s0", "draws": "a"})
+    store = ResultStore(path, keys, [other], ["draws"])
+    store.add(other, outcome)
+    store.flush()
+    assert [line.split(",")[:4] for line in path.read_text().splitlines()[1:]] == [
+        ["t", "s0", "2.0", "a"], ["t", "s1", "0.00001", "old"],
+    ]  # fmt: skip
+    store.extend([Job("s", {"x": 1e-05}, labels={"task": "t", "sample": "s1", "draws": "new"})])
+    store.flush()
+    assert [line.split(",")[:4] for line in path.read_text().splitlines()[1:]] == [
+        ["t", "s0", "2.0", "a"], ["t", "s1", "1e-05", "new"],
+    ]  # fmt: skip

@@ -72,13 +72,14 @@ def _disc_outlines(centres: np.ndarray, normals: np.ndarray, radii: np.ndarray, 
     return centres[:, None] + radii[:, None, None] * (cos * e1[:, None] + sin * e2[:, None])
 
 
-def _polygon_centroid(p: np.ndarray) -> tuple[np.ndarray, float]:
-    """Area centroid and area of a closed polygon (shoelace formula)."""
-    x, y = p[:, 0], p[:, 1]
-    xn, yn = np.concatenate((x[1:], x[:1])), np.concatenate((y[1:], y[:1]))  # np.roll(·, -1), for less
+def _polygon_centroids(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Area centroids (m, 2) and areas (m,) of m closed polygons (m, n, 2) (shoelace formula)."""
+    x, y = p[..., 0], p[..., 1]
+    xn, yn = np.roll(x, -1, axis=1), np.roll(y, -1, axis=1)
     cross = x * yn - xn * y
-    area = cross.sum() / 2.0
-    return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area), abs(area)
+    area = cross.sum(axis=1) / 2.0
+    sums = np.stack([((x + xn) * cross).sum(axis=1), ((y + yn) * cross).sum(axis=1)], axis=1)
+    return sums / (6.0 * area)[:, None], np.abs(area)
 
 
 @lru_cache(maxsize=4)
@@ -151,7 +152,8 @@ def _as_shot(image: np.ndarray, options: RenderOptions) -> np.ndarray:
         image = options.gain * image + options.offset
     if options.noise > 0:
         return _with_noise(image, options.noise, options.seed)
-    np.clip(np.rint(image, out=image), 0, 255, out=image)
+    image = np.rint(image)  # not in place: without the illumination change, image is the caller's
+    np.clip(image, 0, 255, out=image)
     return image.astype(np.uint8)
 
 
@@ -257,8 +259,10 @@ def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOpt
     areas, inside = np.full(n, np.nan), np.zeros(n, dtype=bool)
     dots = np.flatnonzero(visible(target, c_M_o)[: target.n_dots])  # the dots; tags after
     c_centre, c_normal = target.xyz[dots] @ R.T + t, target.normal[dots] @ R.T
-    disc = _disc_outlines(c_centre, c_normal, target.radius[dots], options.vertices)
-    back = _disc_outlines(c_centre, c_normal, options.backing_radius * target.radius[dots], options.vertices)
+    radius = target.radius[dots]
+    both = _disc_outlines(np.tile(c_centre, (2, 1)), np.tile(c_normal, (2, 1)),
+                          np.concatenate([radius, options.backing_radius * radius]), options.vertices)  # fmt: skip
+    disc, back = both[: len(dots)], both[len(dots) :]  # one call for the discs and their backings
     front = (back[..., 2] > 0).all(axis=1)
     dots, disc, back, c_centre = dots[front], disc[front], back[front], c_centre[front]
     m, v = len(dots), options.vertices
@@ -266,8 +270,7 @@ def _outlines(target: Target, cam: Camera, c_M_o: np.ndarray, options: RenderOpt
     disc_uv, back_uv = uv[: m * v].reshape(m, v, 2), uv[m * v : 2 * m * v].reshape(m, v, 2)  # port, one solve
     centres[dots] = uv[2 * m * v :]
     outlines = list(zip(back_uv, disc_uv, strict=True))
-    for k, outline in zip(dots, disc_uv, strict=True):
-        centroids[k], areas[k] = _polygon_centroid(outline)
+    centroids[dots], areas[dots] = _polygon_centroids(disc_uv)
     inside[dots] = np.all((disc_uv >= 0) & (disc_uv <= [W - 1, H - 1]), axis=(1, 2))
     return outlines, centres, centroids, areas, inside
 
@@ -292,8 +295,10 @@ def _scene(outlines: list, W: int, H: int, options: RenderOptions) -> np.ndarray
         canvas += cv2.resize(texture[y0:y1, x0:x1], ((x1 - x0) * f, (y1 - y0) * f))
     shift = np.array([x0 * f, y0 * f], dtype=np.int64) << _SHIFT
     for level, k in ((options.backing, 0), (options.dot, 1)):
-        for outline in outlines:
-            pts = (np.round((f * outline[k] + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int64) - shift).astype(np.int32)
+        if not outlines:
+            continue
+        every = np.stack([outline[k] for outline in outlines])  # the vertices of them all at once
+        for pts in (np.round((f * every + (f - 1) / 2) * (1 << _SHIFT)).astype(np.int64) - shift).astype(np.int32):
             cv2.fillPoly(canvas, [pts], float(level), lineType=cv2.LINE_8, shift=_SHIFT)
     if (x0, y0, x1, y1) == (0, 0, W, H):
         return cv2.resize(canvas, (W, H), interpolation=cv2.INTER_AREA)

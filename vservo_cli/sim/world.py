@@ -139,7 +139,9 @@ class TrackedImages:
             self.tracker.start(shot.image, np.flatnonzero(in_view), shot.centroids[in_view])
         uv, _, status = self.tracker.step(shot.image)
         rows = np.array([r for r, st in enumerate(status) if st in MEASURED], dtype=int)
-        self.missed += bool(np.any(in_view & ~np.isin(np.arange(len(in_view)), rows)))
+        measured = np.zeros(len(in_view), dtype=bool)
+        measured[rows] = True
+        self.missed += bool(np.any(in_view & ~measured))
         off = np.hypot(*(uv[rows] - shot.centroids[rows]).T)
         self.mistaken += int(np.sum(~(off <= MISTAKEN_PX)))  # NaN: measured where no dot is seen
         return rows, uv[rows]

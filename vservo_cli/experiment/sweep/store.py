@@ -49,6 +49,7 @@ class ResultStore:
     def _register(self, i: int, job: Job) -> None:
         key = _canonical([job.cell(k) for k in self.keys])
         self._order[key] = i
+        self.lines.pop(key, None)  # a row read with no run of its own: its cells are now this job's
         self._ids[id(job)] = (job, key)  # the job is held by jobs, so its identity is never reused
 
     def _read(self) -> None:
