@@ -141,6 +141,11 @@ class Servo:
         )
 
     @property
+    def learnt(self) -> dict[int, np.ndarray]:
+        """An image to reach: each learnt dot's point in F_ci, by its id (empty otherwise)."""
+        return self._learnt
+
+    @property
     def status(self) -> str:
         """How the servo stands: ``not-started`` before `start`, ``ok`` while it runs, then how it
         ended (``converged``, ``done``, or why it stopped)."""

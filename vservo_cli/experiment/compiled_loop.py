@@ -139,8 +139,8 @@ def _packed(sc, world: World, servo: Servo, goals: bool) -> np.ndarray:
         return np.concatenate([p, np.zeros(16 + 4 * dots)])
     plan, learnt = servo.plan, np.zeros((dots, 4))
     for k, i in enumerate(servo.belief.target.ids):
-        if int(i) in servo._learnt:
-            learnt[k] = [1.0, *servo._learnt[int(i)]]
+        if int(i) in servo.learnt:
+            learnt[k] = [1.0, *servo.learnt[int(i)]]
     p = np.concatenate([p, np.ravel(plan.goals), np.ravel(plan.pt_M_ci), np.ravel(plan.ci_goals), np.ravel(learnt)])
     p[at] = len(plan.goals)
     return p

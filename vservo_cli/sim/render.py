@@ -95,9 +95,15 @@ def _texture(shape: tuple[int, int], seed: int) -> np.ndarray:
 
 
 @lru_cache(maxsize=4)
-def _backdrop(shape: tuple[int, int], level: float, texture: float, seed: int) -> tuple[np.ndarray, np.ndarray | None]:
-    """The scene without the target (the grey ``level`` and ``texture`` times the texture of
-    ``seed``), and that texture alone (None when there is none): read-only, shared by every frame."""
+def _backdrop(shape: tuple[int, int], scene: float, supersample: int, texture: float,
+              seed: int) -> tuple[np.ndarray, np.ndarray | None]:  # fmt: skip
+    """The scene without the target (the grey level ``scene`` as the area resampling of a plain
+    block of it gives it, and ``texture`` times the texture of ``seed``), and that texture alone (None
+    when there is none): read-only, shared by every frame."""
+    import cv2
+
+    block = np.full((supersample, supersample), scene, np.float32)
+    level = float(cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0])
     scaled = texture * _texture(shape, seed) if texture else None
     image = scaled + np.float32(level) if scaled is not None else np.full(shape, level, np.float32)
     for a in (image, scaled):
@@ -288,9 +294,7 @@ def _scene(outlines: list, W: int, H: int, options: RenderOptions) -> np.ndarray
     f = options.supersample
     x0, y0, x1, y1 = _patch([back for back, _ in outlines], W, H)
     canvas = np.full(((y1 - y0) * f, (x1 - x0) * f), options.scene, np.float32)
-    block = np.full((f, f), options.scene, np.float32)
-    level = float(cv2.resize(block, (1, 1), interpolation=cv2.INTER_AREA)[0, 0])  # a plain block, resampled
-    backdrop, texture = _backdrop((H, W), level, options.texture, options.texture_seed)
+    backdrop, texture = _backdrop((H, W), options.scene, f, options.texture, options.texture_seed)
     if texture is not None and x1 > x0 and y1 > y0:
         canvas += cv2.resize(texture[y0:y1, x0:x1], ((x1 - x0) * f, (y1 - y0) * f))
     shift = np.array([x0 * f, y0 * f], dtype=np.int64) << _SHIFT

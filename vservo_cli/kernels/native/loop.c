@@ -43,7 +43,7 @@ typedef struct {
     double at_zero, at_infinity, slope, pan_gain, pan_mu, translation_mm, rotation_deg;
     long window, filter_frames, pantilt_control;
     double rank_tol, restart_rms, ik_tol;
-    long ik_iterations, law, depth;
+    long ik_iterations, law, depth, has_learnt; /* has_learnt: an image to reach, its dots learnt */
     const double *lower, *upper, *gains;                                       /* the true arm */
     const double *b_lower, *b_upper, *search_lower, *search_upper, *turn, *continuous, *middle, *q0;
     const double *xyz, *normal, *discs, *b_xyz, *o_P_r, *goal, *noise, *true_chain, *believed_chain;
@@ -104,7 +104,12 @@ static int read_run(const double *p, Py_ssize_t n, Run *r)
     r->believed_chain = next_field(&at, 16 + CHAIN_JOINT * r->n_believed);
     r->goal = next_field(&at, 16 * r->goals);
     r->pt_M_ci = next_field(&at, 16), r->ci_goal = next_field(&at, 16 * r->goals), r->learnt = next_field(&at, 4 * dots);
-    return at == end && r->n_true <= CHAIN_MAX && r->n_believed <= CHAIN_MAX;
+    if (at != end || r->n_true > CHAIN_MAX || r->n_believed > CHAIN_MAX)
+        return 0;
+    r->has_learnt = 0;
+    for (long k = 0; k < dots; k++)
+        r->has_learnt = r->has_learnt || r->learnt[4 * k] != 0.0;
+    return 1;
 }
 
 static long states_capacity(const Run *r) { return (long)ceil(r->latency / r->dt) + 3; }
@@ -389,9 +394,7 @@ static int feature_law(const Run *r, const State *st, const Seen *m, const doubl
     } else {
         double L[2 * LOOP_MAX_DOTS * 6];
         double s[2 * LOOP_MAX_DOTS], e[2 * LOOP_MAX_DOTS], work[4 * LOOP_MAX_DOTS];
-        int learnt = 0;
-        for (long k = 0; k < r->dots && goal == 0; k++)
-            learnt = learnt || r->learnt[4 * k] != 0.0;
+        int learnt = r->has_learnt && goal == 0;
         normalize_core(m->uv, m->n, r->believed_cam, 20, s, work);
         long kept = 0;
         for (Py_ssize_t i = 0; i < m->n; i++) {
